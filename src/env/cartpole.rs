@@ -1,0 +1,99 @@
+//! CartPole-v1 (Gymnasium 1.x), explicit Euler, reproduced operation for operation.
+//!
+//! Not here: the time limit (the episode runner applies it) and rendering.
+
+use super::params::physical_params;
+use super::{Dynamics, EnvKind, Transition};
+use crate::rng::{Rng, uniform};
+
+physical_params! {
+    /// CartPole's constants, named as Gymnasium's attributes.
+    pub struct CartPoleParams for "cartpole" {
+        /// Half the pole's length (the paper's variants change this).
+        length = 0.5,
+        gravity = 9.8,
+        masscart = 1.0,
+        masspole = 0.1,
+        force_mag = 10.0,
+        /// Seconds between state updates.
+        tau = 0.02,
+        x_threshold = 2.4,
+        /// Gymnasium writes `12 * 2 * pi / 360`, which differs from `radians(12)` in the last bit.
+        theta_threshold_radians = 12.0 * 2.0 * std::f64::consts::PI / 360.0,
+    }
+}
+
+/// The dynamics, with the constants Gymnasium derives once at construction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CartPole {
+    params: CartPoleParams,
+    total_mass: f64,
+    polemass_length: f64,
+}
+
+impl CartPole {
+    pub fn new(params: CartPoleParams) -> Self {
+        Self {
+            params,
+            total_mass: params.masspole + params.masscart,
+            polemass_length: params.masspole * params.length,
+        }
+    }
+
+    pub fn params(&self) -> &CartPoleParams {
+        &self.params
+    }
+
+    /// `masspole * length`, derived once as Gymnasium does.
+    pub fn polemass_length(&self) -> f64 {
+        self.polemass_length
+    }
+
+    /// `masspole + masscart`.
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+}
+
+impl Dynamics for CartPole {
+    /// `[x, x_dot, theta, theta_dot]`.
+    type State = [f64; 4];
+    type Obs = [f32; 4];
+    /// 0 pushes left, 1 pushes right.
+    type Action = u32;
+    const KIND: EnvKind = EnvKind::CartPole;
+
+    fn reset(&self, rng: &mut Rng) -> Self::State {
+        std::array::from_fn(|_| uniform(rng, -0.05, 0.05))
+    }
+
+    fn step(&self, state: &mut Self::State, action: u32) -> Transition {
+        let p = &self.params;
+        let [x, x_dot, theta, theta_dot] = *state;
+        let force = if action == 1 { p.force_mag } else { -p.force_mag };
+        let costheta = theta.cos();
+        let sintheta = theta.sin();
+        // np.square is an exact multiply, unlike `**2`.
+        let temp = (force + self.polemass_length * (theta_dot * theta_dot) * sintheta) / self.total_mass;
+        let thetaacc = (p.gravity * sintheta - costheta * temp)
+            / (p.length * (4.0 / 3.0 - p.masspole * (costheta * costheta) / self.total_mass));
+        let xacc = temp - self.polemass_length * thetaacc * costheta / self.total_mass;
+        let next = [
+            x + p.tau * x_dot,
+            x_dot + p.tau * xacc,
+            theta + p.tau * theta_dot,
+            theta_dot + p.tau * thetaacc,
+        ];
+        *state = next;
+        let terminated = next[0] < -p.x_threshold
+            || next[0] > p.x_threshold
+            || next[2] < -p.theta_threshold_radians
+            || next[2] > p.theta_threshold_radians;
+        // Gymnasium pays 1 on every step, the terminating one included.
+        Transition { reward: 1.0, terminated }
+    }
+
+    fn observe(&self, state: &Self::State) -> Self::Obs {
+        state.map(|v| v as f32)
+    }
+}

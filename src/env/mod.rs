@@ -1,0 +1,299 @@
+//! The environments: CartPole, Acrobot and Pendulum, re-implemented from Gymnasium 1.x
+//! (CartPole-v1, Acrobot-v1, Pendulum-v1) so that the same state and action give the same next
+//! state, reward and flags bit for bit; the task specifications (`cartpole:A`,
+//! `pendulum(max_torque=2.5)`) that name a configured environment; and the episode runner that
+//! applies time limits.
+//!
+//! Pure: nothing here reads or writes files. Not here: policies, fitness, seeds (see `rng`).
+
+mod acrobot;
+mod cartpole;
+mod params;
+mod pendulum;
+mod pymath;
+mod spec;
+
+pub use acrobot::{Acrobot, AcrobotParams};
+pub use cartpole::{CartPole, CartPoleParams};
+pub use pendulum::{Pendulum, PendulumParams};
+pub use spec::{PRESETS, TaskSpec};
+
+use crate::rng::Rng;
+use crate::{Error, Result};
+
+/// The three environment families.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum EnvKind {
+    CartPole,
+    Acrobot,
+    Pendulum,
+}
+
+impl EnvKind {
+    pub const ALL: [EnvKind; 3] = [EnvKind::CartPole, EnvKind::Acrobot, EnvKind::Pendulum];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            EnvKind::CartPole => "cartpole",
+            EnvKind::Acrobot => "acrobot",
+            EnvKind::Pendulum => "pendulum",
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|kind| kind.name() == name)
+            .ok_or_else(|| Error::UnknownEnv { name: name.to_string() })
+    }
+
+    /// Gymnasium's registered `max_episode_steps`.
+    pub fn time_limit(self) -> u32 {
+        match self {
+            EnvKind::CartPole | EnvKind::Acrobot => 500,
+            EnvKind::Pendulum => 200,
+        }
+    }
+
+    /// The internal state's components, in order.
+    pub fn state_names(self) -> &'static [&'static str] {
+        match self {
+            EnvKind::CartPole => &["x", "x_dot", "theta", "theta_dot"],
+            EnvKind::Acrobot => &["theta1", "theta2", "dtheta1", "dtheta2"],
+            EnvKind::Pendulum => &["theta", "theta_dot"],
+        }
+    }
+
+    pub fn obs_dim(self) -> usize {
+        match self {
+            EnvKind::CartPole => 4,
+            EnvKind::Acrobot => 6,
+            EnvKind::Pendulum => 3,
+        }
+    }
+
+    /// Discrete actions `0..n` (`Some(n)`), or one continuous torque (`None`).
+    pub fn discrete_actions(self) -> Option<u32> {
+        match self {
+            EnvKind::CartPole => Some(2),
+            EnvKind::Acrobot => Some(3),
+            EnvKind::Pendulum => None,
+        }
+    }
+}
+
+impl std::fmt::Display for EnvKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What one step returns besides the new state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    pub reward: f64,
+    pub terminated: bool,
+}
+
+/// One environment's dynamics, statically typed so that hot loops monomorphise.
+pub trait Dynamics {
+    type State: Copy + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> + Default;
+    type Obs: Copy + std::fmt::Debug + AsRef<[f32]>;
+    type Action: Copy + std::fmt::Debug;
+    const KIND: EnvKind;
+
+    /// A state from Gymnasium's reset distribution, drawn from `rng`.
+    fn reset(&self, rng: &mut Rng) -> Self::State;
+    /// Advances `state` by one action.
+    fn step(&self, state: &mut Self::State, action: Self::Action) -> Transition;
+    /// The observation Gymnasium returns for `state` (float64 state cast to float32).
+    fn observe(&self, state: &Self::State) -> Self::Obs;
+}
+
+/// An action of any environment, as it arrives from outside (a file, the CLI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    Discrete(u32),
+    Continuous(f64),
+}
+
+/// A configured environment of any family, for code that is not on the hot path.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Env {
+    CartPole(CartPole),
+    Acrobot(Acrobot),
+    Pendulum(Pendulum),
+}
+
+impl Env {
+    pub fn kind(&self) -> EnvKind {
+        match self {
+            Env::CartPole(_) => EnvKind::CartPole,
+            Env::Acrobot(_) => EnvKind::Acrobot,
+            Env::Pendulum(_) => EnvKind::Pendulum,
+        }
+    }
+
+    /// Every parameter with its value, in a fixed order.
+    pub fn params(&self) -> Vec<(&'static str, f64)> {
+        match self {
+            Env::CartPole(e) => e.params().values(),
+            Env::Acrobot(e) => e.params().values(),
+            Env::Pendulum(e) => e.params().values(),
+        }
+    }
+}
+
+/// Why an episode ended, if it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepFlags {
+    pub terminated: bool,
+    /// Gymnasium's `TimeLimit`: set when the step count reaches the limit, even on a
+    /// terminating step.
+    pub truncated: bool,
+}
+
+/// One episode: a state, a step counter and the time limit, which is the environment's own
+/// (500 / 500 / 200) or a smaller `max_steps` cap.
+#[derive(Debug, Clone)]
+pub struct Episode<'a, D: Dynamics> {
+    dynamics: &'a D,
+    state: D::State,
+    steps: u32,
+    limit: u32,
+}
+
+impl<'a, D: Dynamics> Episode<'a, D> {
+    /// An episode from `state`, stopping after `max_steps` steps if that is sooner than the
+    /// environment's own limit.
+    pub fn new(dynamics: &'a D, state: D::State, max_steps: Option<u32>) -> Self {
+        let own = D::KIND.time_limit();
+        Self { dynamics, state, steps: 0, limit: max_steps.map_or(own, |cap| cap.min(own)) }
+    }
+
+    pub fn state(&self) -> &D::State {
+        &self.state
+    }
+
+    pub fn observe(&self) -> D::Obs {
+        self.dynamics.observe(&self.state)
+    }
+
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    pub fn step(&mut self, action: D::Action) -> (Transition, StepFlags) {
+        let transition = self.dynamics.step(&mut self.state, action);
+        self.steps += 1;
+        let flags = StepFlags { terminated: transition.terminated, truncated: self.steps >= self.limit };
+        (transition, flags)
+    }
+}
+
+/// Checks a raw state from outside: the right number of finite components.
+pub fn check_state(kind: EnvKind, values: &[f64]) -> Result<()> {
+    let names = kind.state_names();
+    if values.len() != names.len() {
+        return Err(Error::StateLength {
+            env: kind.name(),
+            expected: names.len(),
+            names: names.join(", "),
+            got: values.len(),
+        });
+    }
+    match values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((index, &value)) => Err(Error::NonFiniteState { env: kind.name(), index, value }),
+        None => Ok(()),
+    }
+}
+
+/// A checked raw state as an environment's own state type.
+pub fn checked_state<S: Default + AsMut<[f64]>>(kind: EnvKind, values: &[f64]) -> Result<S> {
+    check_state(kind, values)?;
+    let mut state = S::default();
+    state.as_mut().copy_from_slice(values);
+    Ok(state)
+}
+
+/// Converts an outside action into the environment's own type, refusing what it cannot take.
+pub fn checked_action(kind: EnvKind, action: Action) -> Result<Action> {
+    let invalid = |reason, shown: String| Error::InvalidAction { env: kind.name(), reason, action: shown };
+    match (kind.discrete_actions(), action) {
+        (Some(n), Action::Discrete(a)) if a < n => Ok(action),
+        (Some(2), _) => Err(invalid("actions are the integers 0 and 1", show(action))),
+        (Some(_), _) => Err(invalid("actions are the integers 0, 1 and 2", show(action))),
+        (None, Action::Continuous(u)) if u.is_finite() => Ok(action),
+        (None, Action::Discrete(a)) => Ok(Action::Continuous(a as f64)),
+        (None, _) => Err(invalid("actions are finite torques", show(action))),
+    }
+}
+
+fn show(action: Action) -> String {
+    match action {
+        Action::Discrete(a) => a.to_string(),
+        Action::Continuous(u) => u.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_for;
+
+    fn cartpole() -> CartPole {
+        CartPole::new(CartPoleParams::default())
+    }
+
+    #[test]
+    fn an_episode_truncates_at_the_smaller_of_its_cap_and_the_time_limit() {
+        let env = cartpole();
+        let mut episode = Episode::new(&env, [0.0; 4], Some(2));
+        assert!(!episode.step(1).1.truncated);
+        assert!(episode.step(0).1.truncated);
+
+        let pendulum = Pendulum::new(PendulumParams::default());
+        let mut episode = Episode::new(&pendulum, [0.0; 2], Some(10_000));
+        let last = (0..200).map(|_| episode.step(0.0).1).last().unwrap();
+        assert!(last.truncated && episode.steps() == 200);
+    }
+
+    #[test]
+    fn a_terminating_step_at_the_limit_is_both_terminated_and_truncated() {
+        let env = cartpole();
+        // Already past the angle limit: the first step terminates, and the cap of 1 truncates it.
+        let mut episode = Episode::new(&env, [0.0, 0.0, 0.5, 0.0], Some(1));
+        let (transition, flags) = episode.step(1);
+        assert_eq!(transition.reward, 1.0);
+        assert!(flags.terminated && flags.truncated);
+    }
+
+    #[test]
+    fn resets_follow_gymnasiums_distributions() {
+        let mut rng = rng_for(3);
+        let (cart, acro, pend) =
+            (cartpole(), Acrobot::new(AcrobotParams::default()), Pendulum::new(PendulumParams::default()));
+        for _ in 0..1000 {
+            assert!(cart.reset(&mut rng).iter().all(|v| (-0.05..0.05).contains(v)));
+            let a = acro.reset(&mut rng);
+            assert!(a.iter().all(|&v| (-0.1..=0.1).contains(&v) && v == v as f32 as f64), "{a:?}");
+            let [th, thdot] = pend.reset(&mut rng);
+            assert!(
+                (-std::f64::consts::PI..std::f64::consts::PI).contains(&th) && (-1.0..1.0).contains(&thdot)
+            );
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_initial_state() {
+        let env = Acrobot::new(AcrobotParams::default());
+        assert_eq!(env.reset(&mut rng_for(11)), env.reset(&mut rng_for(11)));
+        assert_ne!(env.reset(&mut rng_for(11)), env.reset(&mut rng_for(12)));
+        // Pinned: the reset stream is part of the log format (replay re-derives it).
+        assert_eq!(cartpole().reset(&mut rng_for(0)).map(f64::to_bits), PINNED_CARTPOLE_RESET);
+    }
+
+    // A regression pin, recorded from this code: it fails if rand, ChaCha8 or `rng_for` change.
+    const PINNED_CARTPOLE_RESET: [u64; 4] =
+        [4582815841312612236, 13806859747358438775, 13806541563114362890, 13809400144732645466];
+}

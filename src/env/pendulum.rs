@@ -1,0 +1,75 @@
+//! Pendulum-v1 (Gymnasium 1.x), reproduced operation for operation: the torque is clipped first,
+//! the cost uses the pre-step (normalised) angle, the pre-step velocity and the clipped torque,
+//! the velocity is clipped to `max_speed`, and the angle itself is never wrapped.
+//!
+//! Not here: the time limit (the episode runner applies it) and rendering.
+
+use std::f64::consts::PI;
+
+use super::params::physical_params;
+use super::pymath::{np_clip, py_mod, py_square};
+use super::{Dynamics, EnvKind, Transition};
+use crate::rng::{Rng, uniform};
+
+physical_params! {
+    /// Pendulum's constants, named as Gymnasium's attributes.
+    pub struct PendulumParams for "pendulum" {
+        max_speed = 8.0,
+        max_torque = 2.0,
+        /// Gravity (Gymnasium's constructor argument `g`).
+        g = 10.0,
+        m = 1.0,
+        l = 1.0,
+        dt = 0.05,
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pendulum {
+    params: PendulumParams,
+}
+
+impl Pendulum {
+    pub fn new(params: PendulumParams) -> Self {
+        Self { params }
+    }
+
+    pub fn params(&self) -> &PendulumParams {
+        &self.params
+    }
+}
+
+/// Gymnasium's `angle_normalize`: into `[-pi, pi)` by a floored modulo.
+fn angle_normalize(x: f64) -> f64 {
+    py_mod(x + PI, 2.0 * PI) - PI
+}
+
+impl Dynamics for Pendulum {
+    /// `[theta, theta_dot]`; theta is not wrapped.
+    type State = [f64; 2];
+    /// `[cos theta, sin theta, theta_dot]`.
+    type Obs = [f32; 3];
+    /// The torque; clipped to `[-max_torque, max_torque]` by the environment.
+    type Action = f64;
+    const KIND: EnvKind = EnvKind::Pendulum;
+
+    fn reset(&self, rng: &mut Rng) -> Self::State {
+        [uniform(rng, -PI, PI), uniform(rng, -1.0, 1.0)]
+    }
+
+    fn step(&self, state: &mut Self::State, torque: f64) -> Transition {
+        let p = &self.params;
+        let [th, thdot] = *state;
+        let u = np_clip(torque, -p.max_torque, p.max_torque);
+        let costs = py_square(angle_normalize(th)) + 0.1 * py_square(thdot) + 0.001 * py_square(u);
+        let newthdot = thdot + (3.0 * p.g / (2.0 * p.l) * th.sin() + 3.0 / (p.m * py_square(p.l)) * u) * p.dt;
+        let newthdot = np_clip(newthdot, -p.max_speed, p.max_speed);
+        let newth = th + newthdot * p.dt;
+        *state = [newth, newthdot];
+        Transition { reward: -costs, terminated: false }
+    }
+
+    fn observe(&self, s: &Self::State) -> Self::Obs {
+        [s[0].cos(), s[0].sin(), s[1]].map(|v| v as f32)
+    }
+}

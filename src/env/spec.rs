@@ -1,0 +1,219 @@
+//! Task specifications: the one parser for the names that select a configured environment.
+//!
+//! A specification is `ENV`, `ENV:PRESET`, or either followed by parameter overrides in
+//! parentheses, e.g. `cartpole:A`, `pendulum:D`, `cartpole(length=0.55)`,
+//! `acrobot:B(link_mass_2=0.8, dt=0.1)`. The presets are Table I of the paper; a bare `ENV` is
+//! Gymnasium's default configuration (which equals preset A for all three). Pipeline tables
+//! (`{ env = "cartpole", length = 0.55 }`) and simulate's `params` go through [`TaskSpec::new`],
+//! so every form is validated by the same code.
+//!
+//! Not here: the dynamics (see the environment modules).
+
+use super::{Acrobot, AcrobotParams, CartPole, CartPoleParams, Env, EnvKind, Pendulum, PendulumParams};
+use crate::{Error, Result};
+
+/// The preset letters of the paper's Table I.
+pub const PRESETS: [&str; 4] = ["A", "B", "C", "D"];
+
+/// A validated task specification: an environment family, an optional preset and overrides.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskSpec {
+    kind: EnvKind,
+    preset: Option<&'static str>,
+    overrides: Vec<(String, f64)>,
+    env: Env,
+}
+
+/// The parameters a preset sets; everything else keeps Gymnasium's default.
+fn preset_params(kind: EnvKind, preset: &str) -> &'static [(&'static str, f64)] {
+    match (kind, preset) {
+        (EnvKind::CartPole, "A") => &[("length", 0.5)],
+        (EnvKind::CartPole, "B") => &[("length", 0.6)],
+        (EnvKind::CartPole, "C") => &[("length", 0.7)],
+        (EnvKind::CartPole, "D") => &[("length", 0.4)],
+        (EnvKind::Acrobot, "A") => &[("link_length", 1.0)],
+        (EnvKind::Acrobot, "B") => &[("link_length", 1.2)],
+        (EnvKind::Acrobot, "C") => &[("link_length", 1.4)],
+        (EnvKind::Acrobot, "D") => &[("link_length", 1.6)],
+        (EnvKind::Pendulum, "A") => &[("max_speed", 8.0), ("max_torque", 2.0)],
+        (EnvKind::Pendulum, "B") => &[("max_speed", 6.0), ("max_torque", 2.0)],
+        (EnvKind::Pendulum, "C") => &[("max_speed", 10.0), ("max_torque", 2.0)],
+        (EnvKind::Pendulum, "D") => &[("max_speed", 8.0), ("max_torque", 2.5)],
+        _ => &[],
+    }
+}
+
+impl TaskSpec {
+    /// Builds and validates a specification from its parts.
+    pub fn new(kind: EnvKind, preset: Option<&str>, overrides: Vec<(String, f64)>) -> Result<Self> {
+        let preset = preset
+            .map(|p| {
+                PRESETS
+                    .into_iter()
+                    .find(|known| *known == p)
+                    .ok_or_else(|| Error::UnknownPreset { env: kind.name(), preset: p.to_string() })
+            })
+            .transpose()?;
+        for (i, (name, _)) in overrides.iter().enumerate() {
+            if overrides[..i].iter().any(|(earlier, _)| earlier == name) {
+                return Err(Error::TaskSyntax {
+                    spec: kind.name().to_string(),
+                    reason: format!("parameter `{name}` is given twice"),
+                });
+            }
+        }
+        let settings = preset
+            .map_or(&[][..], |p| preset_params(kind, p))
+            .iter()
+            .map(|&(name, value)| (name, value))
+            .chain(overrides.iter().map(|(name, value)| (name.as_str(), *value)));
+        let env = match kind {
+            EnvKind::CartPole => {
+                Env::CartPole(CartPole::new(apply(CartPoleParams::default(), settings, CartPoleParams::set)?))
+            }
+            EnvKind::Acrobot => {
+                Env::Acrobot(Acrobot::new(apply(AcrobotParams::default(), settings, AcrobotParams::set)?))
+            }
+            EnvKind::Pendulum => {
+                Env::Pendulum(Pendulum::new(apply(PendulumParams::default(), settings, PendulumParams::set)?))
+            }
+        };
+        Ok(Self { kind, preset, overrides, env })
+    }
+
+    /// Parses `ENV[:PRESET][(NAME=VALUE, ...)]`.
+    pub fn parse(text: &str) -> Result<Self> {
+        let syntax = |reason: String| Error::TaskSyntax { spec: text.to_string(), reason };
+        let trimmed = text.trim();
+        let (head, overrides) = match trimmed.split_once('(') {
+            None => (trimmed, Vec::new()),
+            Some((head, rest)) => {
+                let inner = rest
+                    .strip_suffix(')')
+                    .ok_or_else(|| syntax("parameter list must end with `)`".to_string()))?;
+                (head.trim_end(), parse_overrides(inner).map_err(syntax)?)
+            }
+        };
+        let (env_name, preset) = match head.split_once(':') {
+            Some((env, preset)) => (env.trim(), Some(preset.trim())),
+            None => (head, None),
+        };
+        if env_name.is_empty() {
+            return Err(syntax("no environment name".to_string()));
+        }
+        Self::new(EnvKind::parse(env_name)?, preset, overrides)
+    }
+
+    pub fn kind(&self) -> EnvKind {
+        self.kind
+    }
+
+    pub fn preset(&self) -> Option<&'static str> {
+        self.preset
+    }
+
+    pub fn overrides(&self) -> &[(String, f64)] {
+        &self.overrides
+    }
+
+    /// The configured environment.
+    pub fn env(&self) -> &Env {
+        &self.env
+    }
+
+    /// The canonical name, which parses back to the same specification: `cartpole:A`,
+    /// `cartpole(length=0.55)`. Floats are printed shortest round-trip.
+    pub fn name(&self) -> String {
+        let mut name = self.kind.name().to_string();
+        if let Some(preset) = self.preset {
+            name.push(':');
+            name.push_str(preset);
+        }
+        if !self.overrides.is_empty() {
+            let list: Vec<String> = self.overrides.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
+            name.push('(');
+            name.push_str(&list.join(", "));
+            name.push(')');
+        }
+        name
+    }
+}
+
+impl std::fmt::Display for TaskSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+fn apply<'a, P>(
+    mut params: P,
+    settings: impl Iterator<Item = (&'a str, f64)>,
+    set: fn(&mut P, &str, f64) -> Result<()>,
+) -> Result<P> {
+    for (name, value) in settings {
+        set(&mut params, name, value)?;
+    }
+    Ok(params)
+}
+
+fn parse_overrides(inner: &str) -> std::result::Result<Vec<(String, f64)>, String> {
+    inner
+        .split(',')
+        .map(str::trim)
+        .filter(|item| !item.is_empty())
+        .map(|item| {
+            let (name, value) =
+                item.split_once('=').ok_or_else(|| format!("`{item}` is not of the form NAME=VALUE"))?;
+            let (name, value) = (name.trim(), value.trim());
+            let number: f64 = value
+                .parse()
+                .map_err(|_| format!("value `{value}` of parameter `{name}` is not a number"))?;
+            Ok((name.to_string(), number))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_set_the_papers_table_one_values() {
+        let length = |spec: &str| match TaskSpec::parse(spec).unwrap().env() {
+            Env::CartPole(c) => c.params().length,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(
+            [length("cartpole:A"), length("cartpole:B"), length("cartpole:C"), length("cartpole:D")],
+            [0.5, 0.6, 0.7, 0.4]
+        );
+        match TaskSpec::parse("pendulum:D").unwrap().env() {
+            Env::Pendulum(p) => assert_eq!((p.params().max_speed, p.params().max_torque), (8.0, 2.5)),
+            other => panic!("{other:?}"),
+        }
+        match TaskSpec::parse("acrobot:C").unwrap().env() {
+            Env::Acrobot(a) => assert_eq!(a.params().link_length, 1.4),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn overrides_apply_on_top_of_a_preset() {
+        let spec = TaskSpec::parse(" pendulum:B ( max_torque = 1.5 ) ").unwrap();
+        match spec.env() {
+            Env::Pendulum(p) => assert_eq!((p.params().max_speed, p.params().max_torque), (6.0, 1.5)),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(spec.name(), "pendulum:B(max_torque=1.5)");
+        assert_eq!(TaskSpec::parse(&spec.name()).unwrap(), spec);
+    }
+
+    #[test]
+    fn changing_length_updates_polemass_length() {
+        let spec = TaskSpec::parse("cartpole(length=0.55, masspole=0.2)").unwrap();
+        assert_eq!(spec.name(), "cartpole(length=0.55, masspole=0.2)");
+        let Env::CartPole(c) = spec.env() else { panic!() };
+        assert_eq!(c.polemass_length(), 0.2 * 0.55);
+        assert_eq!(c.total_mass(), 0.2 + 1.0);
+    }
+}

@@ -1,0 +1,47 @@
+//! The library's one error type. Every message names the thing that is wrong (file, line, field,
+//! parameter, value) so that a user can fix the input without reading our code.
+//!
+//! Not here: the CLI's reporting, which prints these with their chain (`main.rs`).
+
+use std::path::PathBuf;
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("unknown environment `{name}` (known: cartpole, acrobot, pendulum)")]
+    UnknownEnv { name: String },
+
+    #[error("unknown preset `{preset}` for {env} (known: A, B, C, D)")]
+    UnknownPreset { env: &'static str, preset: String },
+
+    #[error("unknown {env} parameter `{name}` (known: {known})")]
+    UnknownParameter { env: &'static str, name: String, known: String },
+
+    #[error("{env} parameter `{name}` must be {rule}, got {value}")]
+    InvalidParameter { env: &'static str, name: &'static str, value: f64, rule: &'static str },
+
+    #[error("invalid task `{spec}`: {reason}")]
+    TaskSyntax { spec: String, reason: String },
+
+    #[error("{env} state has {expected} components ({names}), got {got}")]
+    StateLength { env: &'static str, expected: usize, names: String, got: usize },
+
+    #[error("{env} state component {index} must be finite, got {value}")]
+    NonFiniteState { env: &'static str, index: usize, value: f64 },
+
+    #[error("{env} {reason}, got {action}")]
+    InvalidAction { env: &'static str, reason: &'static str, action: String },
+
+    #[error("{task}: the state became non-finite ({value}) at step {step}")]
+    Diverged { task: String, step: u32, value: f64 },
+
+    #[error("{source_name} line {line}: {message}")]
+    InputLine { source_name: String, line: usize, message: String },
+
+    #[error("{what} `{}`: {source}", path.display())]
+    Io { what: &'static str, path: PathBuf, source: std::io::Error },
+
+    #[error("{} already exists; pass --force to overwrite it", path.display())]
+    WouldOverwrite { path: PathBuf },
+}

@@ -1,0 +1,15 @@
+//! mfea-rl: evolutionary multitask reinforcement learning with a Multifactorial Evolutionary
+//! Algorithm, reproducing "MFEA for deep Q-learning" style experiments on Gymnasium's classic
+//! control tasks, with every decision recorded for offline audit.
+//!
+//! The public surface: [`env`] (faithful physics and task specifications), [`rng`] (the one RNG
+//! and seed derivation), [`simulate`] (open-loop audit runs), [`fsutil`] (safe output files) and
+//! the [`Error`] type.
+
+pub mod env;
+mod error;
+pub mod fsutil;
+pub mod rng;
+pub mod simulate;
+
+pub use error::{Error, Result};

@@ -1,0 +1,73 @@
+//! Helpers shared by the integration tests: the golden Gymnasium data and the real binary.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn golden_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
+}
+
+pub fn golden_lines(name: &str) -> Vec<String> {
+    let path = golden_dir().join(name);
+    std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+/// Runs the real `mfea-rl` binary with `args`, feeding `stdin`.
+pub fn mfea_rl(args: &[&str], stdin: &str) -> Output {
+    use std::io::Write;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(args)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+pub fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// One expected or produced step, with observations held as the f32 they are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub t: u64,
+    pub action: f64,
+    pub obs: Vec<f32>,
+    pub state: Vec<f64>,
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+/// Parses one `simulate` output line (ours or Gymnasium's) into its id and steps.
+pub fn parse_output_line(line: &str) -> (String, Vec<Step>) {
+    let value: serde_json::Value = serde_json::from_str(line).expect("valid JSON");
+    let floats = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    let steps = value["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| Step {
+            t: s["t"].as_u64().unwrap(),
+            action: s["action"].as_f64().unwrap(),
+            // Gymnasium's float32 observations are written as the float64 holding them exactly.
+            obs: floats(&s["obs"]).into_iter().map(|x| x as f32).collect(),
+            state: floats(&s["state"]),
+            reward: s["reward"].as_f64().unwrap(),
+            terminated: s["terminated"].as_bool().unwrap(),
+            truncated: s["truncated"].as_bool().unwrap(),
+        })
+        .collect();
+    (value["traj_id"].as_str().unwrap().to_string(), steps)
+}
