@@ -21,6 +21,9 @@ pub enum Error {
     #[error("{env} parameter `{name}` must be {rule}, got {value}")]
     InvalidParameter { env: &'static str, name: &'static str, value: f64, rule: &'static str },
 
+    #[error("setting `{name}` must be {rule}, got {value}")]
+    InvalidSetting { name: &'static str, value: String, rule: &'static str },
+
     #[error("invalid task `{spec}`: {reason}")]
     TaskSyntax { spec: String, reason: String },
 

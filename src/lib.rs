@@ -6,10 +6,13 @@
 //! and seed derivation), [`simulate`] (open-loop audit runs), [`fsutil`] (safe output files) and
 //! the [`Error`] type.
 
+pub mod bench;
 pub mod env;
 mod error;
+pub mod eval;
 pub mod fsutil;
 pub mod rng;
 pub mod simulate;
 
 pub use error::{Error, Result};
+pub mod policy;

@@ -2,6 +2,8 @@
 //!
 //! Not here: logic. Subcommands turn raw arguments into library calls and nothing more.
 
+mod bench;
+mod layout;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -17,12 +19,16 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Simulate(simulate::SimulateCommand),
+    Layout(layout::LayoutCommand),
+    Bench(bench::BenchCommand),
 }
 
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
             Command::Simulate(command) => command.run(),
+            Command::Layout(command) => command.run(),
+            Command::Bench(command) => command.run(),
         }
     }
 }

@@ -1,6 +1,10 @@
 //! Acrobot-v1 (Gymnasium 1.x), `book` dynamics, one RK4 step per action, reproduced operation
 //! for operation (including libm `pow` for every `**2`).
 //!
+//! Products of constants that Python evaluates left to right before reaching a variable (such
+//! as `m2 * l1 * lc2` in `m2 * l1 * lc2 * dtheta1**2`) are computed once at construction; the
+//! same operations in the same order give the same bits.
+//!
 //! Not here: the time limit (the episode runner applies it), torque noise (off in Gymnasium's
 //! default) and rendering.
 
@@ -34,53 +38,110 @@ physical_params! {
 const AVAIL_TORQUE: [f64; 3] = [-1.0, 0.0, 1.0];
 const GRAVITY: f64 = 9.8;
 
+/// Constant sub-expressions of `_dsdt`, each evaluated as Python evaluates it.
+#[derive(Debug, Clone, PartialEq)]
+struct Constants {
+    /// `m1 * lc1**2`
+    m1_lc1_sq: f64,
+    /// `l1**2 + lc2**2`
+    l1_sq_plus_lc2_sq: f64,
+    /// `2 * l1 * lc2`
+    two_l1_lc2: f64,
+    /// `lc2**2`
+    lc2_sq: f64,
+    /// `l1 * lc2`
+    l1_lc2: f64,
+    /// `m2 * lc2 * g`
+    m2_lc2_g: f64,
+    /// `-m2 * l1 * lc2`
+    neg_m2_l1_lc2: f64,
+    /// `2 * m2 * l1 * lc2`
+    two_m2_l1_lc2: f64,
+    /// `(m1 * lc1 + m2 * l1) * g`
+    link1_gravity: f64,
+    /// `m2 * l1 * lc2`
+    m2_l1_lc2: f64,
+    /// `m2 * lc2**2 + I2`
+    m2_lc2_sq_plus_i2: f64,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Acrobot {
     params: AcrobotParams,
+    c: Constants,
+}
+
+/// `cos` and `sin` of both angles of a state.
+#[derive(Debug, Clone, Copy)]
+pub struct AcrobotTrig {
+    cos1: f64,
+    sin1: f64,
+    cos2: f64,
+    sin2: f64,
 }
 
 impl Acrobot {
     pub fn new(params: AcrobotParams) -> Self {
-        Self { params }
+        let p = params;
+        let (m1, m2, l1, lc1, lc2, i2, g) = (
+            p.link_mass_1,
+            p.link_mass_2,
+            p.link_length,
+            p.link_com_pos_1,
+            p.link_com_pos_2,
+            p.link_moi,
+            GRAVITY,
+        );
+        let c = Constants {
+            m1_lc1_sq: m1 * py_square(lc1),
+            l1_sq_plus_lc2_sq: py_square(l1) + py_square(lc2),
+            two_l1_lc2: 2.0 * l1 * lc2,
+            lc2_sq: py_square(lc2),
+            l1_lc2: l1 * lc2,
+            m2_lc2_g: m2 * lc2 * g,
+            neg_m2_l1_lc2: -m2 * l1 * lc2,
+            two_m2_l1_lc2: 2.0 * m2 * l1 * lc2,
+            link1_gravity: (m1 * lc1 + m2 * l1) * g,
+            m2_l1_lc2: m2 * l1 * lc2,
+            m2_lc2_sq_plus_i2: m2 * py_square(lc2) + i2,
+        };
+        Self { params, c }
     }
 
     pub fn params(&self) -> &AcrobotParams {
         &self.params
     }
 
-    /// `_dsdt` of the state augmented with the torque as a fifth component.
-    fn derivatives(&self, s: &[f64; 5]) -> [f64; 5] {
-        let p = &self.params;
-        let (m1, m2, l1) = (p.link_mass_1, p.link_mass_2, p.link_length);
-        let (lc1, lc2, i1, i2, g) = (p.link_com_pos_1, p.link_com_pos_2, p.link_moi, p.link_moi, GRAVITY);
-        let [theta1, theta2, dtheta1, dtheta2, a] = *s;
-        let cos_theta2 = theta2.cos();
-        let sin_theta2 = theta2.sin();
-        let d1 = m1 * py_square(lc1)
-            + m2 * (py_square(l1) + py_square(lc2) + 2.0 * l1 * lc2 * cos_theta2)
-            + i1
-            + i2;
-        let d2 = m2 * (py_square(lc2) + l1 * lc2 * cos_theta2) + i2;
-        let phi2 = m2 * lc2 * g * (theta1 + theta2 - PI / 2.0).cos();
-        let phi1 = -m2 * l1 * lc2 * py_square(dtheta2) * sin_theta2
-            - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin_theta2
-            + (m1 * lc1 + m2 * l1) * g * (theta1 - PI / 2.0).cos()
+    /// `_dsdt` of the state augmented with the torque `a`, given `(cos theta2, sin theta2)`.
+    fn derivatives(&self, s: &[f64; 4], a: f64, (cos_theta2, sin_theta2): (f64, f64)) -> [f64; 4] {
+        let c = &self.c;
+        let m2 = self.params.link_mass_2;
+        let (i1, i2) = (self.params.link_moi, self.params.link_moi);
+        let [theta1, theta2, dtheta1, dtheta2] = *s;
+        let d1 = c.m1_lc1_sq + m2 * (c.l1_sq_plus_lc2_sq + c.two_l1_lc2 * cos_theta2) + i1 + i2;
+        let d2 = m2 * (c.lc2_sq + c.l1_lc2 * cos_theta2) + i2;
+        let phi2 = c.m2_lc2_g * (theta1 + theta2 - PI / 2.0).cos();
+        let phi1 = c.neg_m2_l1_lc2 * py_square(dtheta2) * sin_theta2
+            - c.two_m2_l1_lc2 * dtheta2 * dtheta1 * sin_theta2
+            + c.link1_gravity * (theta1 - PI / 2.0).cos()
             + phi2;
-        let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * py_square(dtheta1) * sin_theta2 - phi2)
-            / (m2 * py_square(lc2) + i2 - py_square(d2) / d1);
+        let ddtheta2 = (a + d2 / d1 * phi1 - c.m2_l1_lc2 * py_square(dtheta1) * sin_theta2 - phi2)
+            / (c.m2_lc2_sq_plus_i2 - py_square(d2) / d1);
         let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
-        [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
+        [dtheta1, dtheta2, ddtheta1, ddtheta2]
     }
 
-    /// Gymnasium's `rk4` over `t = [0, dt]`: a single classical Runge-Kutta step.
-    fn rk4(&self, y0: [f64; 5]) -> [f64; 5] {
+    /// Gymnasium's `rk4` over `t = [0, dt]`: one classical Runge-Kutta step. The torque is
+    /// the augmented state's fifth component, whose derivative is zero, so it stays `a`.
+    fn rk4(&self, y0: [f64; 4], a: f64, trig: &AcrobotTrig) -> [f64; 4] {
         let dt = self.params.dt;
         let dt2 = dt / 2.0;
-        let along = |k: &[f64; 5], h: f64| std::array::from_fn(|i| y0[i] + h * k[i]);
-        let k1 = self.derivatives(&y0);
-        let k2 = self.derivatives(&along(&k1, dt2));
-        let k3 = self.derivatives(&along(&k2, dt2));
-        let k4 = self.derivatives(&along(&k3, dt));
+        let along = |k: &[f64; 4], h: f64| -> [f64; 4] { std::array::from_fn(|i| y0[i] + h * k[i]) };
+        let derivatives = |y: &[f64; 4]| self.derivatives(y, a, (y[1].cos(), y[1].sin()));
+        let k1 = self.derivatives(&y0, a, (trig.cos2, trig.sin2));
+        let k2 = derivatives(&along(&k1, dt2));
+        let k3 = derivatives(&along(&k2, dt2));
+        let k4 = derivatives(&along(&k3, dt));
         std::array::from_fn(|i| y0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
     }
 }
@@ -110,6 +171,7 @@ impl Dynamics for Acrobot {
     type Obs = [f32; 6];
     /// 0, 1, 2: torque -1, 0, +1 on the joint between the links.
     type Action = u32;
+    type Shared = AcrobotTrig;
     const KIND: EnvKind = EnvKind::Acrobot;
 
     fn reset(&self, rng: &mut Rng) -> Self::State {
@@ -117,9 +179,12 @@ impl Dynamics for Acrobot {
         std::array::from_fn(|_| uniform(rng, -0.1, 0.1) as f32 as f64)
     }
 
-    fn step(&self, state: &mut Self::State, action: u32) -> Transition {
-        let [t1, t2, v1, v2] = *state;
-        let ns = self.rk4([t1, t2, v1, v2, AVAIL_TORQUE[action as usize]]);
+    fn shared(&self, s: &Self::State) -> AcrobotTrig {
+        AcrobotTrig { cos1: s[0].cos(), sin1: s[0].sin(), cos2: s[1].cos(), sin2: s[1].sin() }
+    }
+
+    fn step_shared(&self, state: &mut Self::State, trig: &AcrobotTrig, action: u32) -> Transition {
+        let ns = self.rk4(*state, AVAIL_TORQUE[action as usize], trig);
         let next = [
             wrap(ns[0]),
             wrap(ns[1]),
@@ -131,7 +196,7 @@ impl Dynamics for Acrobot {
         Transition { reward: if terminated { 0.0 } else { -1.0 }, terminated }
     }
 
-    fn observe(&self, s: &Self::State) -> Self::Obs {
-        [s[0].cos(), s[0].sin(), s[1].cos(), s[1].sin(), s[2], s[3]].map(|v| v as f32)
+    fn observe_shared(&self, s: &Self::State, t: &AcrobotTrig) -> Self::Obs {
+        [t.cos1, t.sin1, t.cos2, t.sin2, s[2], s[3]].map(|v| v as f32)
     }
 }

@@ -61,13 +61,17 @@ impl Dynamics for CartPole {
     type Obs = [f32; 4];
     /// 0 pushes left, 1 pushes right.
     type Action = u32;
+    /// The observation needs no trigonometry: nothing to share.
+    type Shared = ();
     const KIND: EnvKind = EnvKind::CartPole;
 
     fn reset(&self, rng: &mut Rng) -> Self::State {
         std::array::from_fn(|_| uniform(rng, -0.05, 0.05))
     }
 
-    fn step(&self, state: &mut Self::State, action: u32) -> Transition {
+    fn shared(&self, _state: &Self::State) {}
+
+    fn step_shared(&self, state: &mut Self::State, _shared: &(), action: u32) -> Transition {
         let p = &self.params;
         let [x, x_dot, theta, theta_dot] = *state;
         let force = if action == 1 { p.force_mag } else { -p.force_mag };
@@ -93,7 +97,7 @@ impl Dynamics for CartPole {
         Transition { reward: 1.0, terminated }
     }
 
-    fn observe(&self, state: &Self::State) -> Self::Obs {
+    fn observe_shared(&self, state: &Self::State, _shared: &()) -> Self::Obs {
         state.map(|v| v as f32)
     }
 }

@@ -96,18 +96,40 @@ pub struct Transition {
 }
 
 /// One environment's dynamics, statically typed so that hot loops monomorphise.
+///
+/// The observation and the step of a state often need the same trigonometry; [`Shared`] holds
+/// it so the hot loop computes it once. The same libm call on the same input gives the same
+/// bits, so sharing changes speed, never a result; [`observe`] and [`step`] are defined through
+/// the shared versions, so the golden tests check the very code the hot loop runs.
+///
+/// [`Shared`]: Dynamics::Shared
+/// [`observe`]: Dynamics::observe
+/// [`step`]: Dynamics::step
 pub trait Dynamics {
     type State: Copy + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> + Default;
     type Obs: Copy + std::fmt::Debug + AsRef<[f32]>;
     type Action: Copy + std::fmt::Debug;
+    /// Values of a state that both the observation and the step use.
+    type Shared: Copy + std::fmt::Debug;
     const KIND: EnvKind;
 
     /// A state from Gymnasium's reset distribution, drawn from `rng`.
     fn reset(&self, rng: &mut Rng) -> Self::State;
-    /// Advances `state` by one action.
-    fn step(&self, state: &mut Self::State, action: Self::Action) -> Transition;
+    fn shared(&self, state: &Self::State) -> Self::Shared;
     /// The observation Gymnasium returns for `state` (float64 state cast to float32).
-    fn observe(&self, state: &Self::State) -> Self::Obs;
+    fn observe_shared(&self, state: &Self::State, shared: &Self::Shared) -> Self::Obs;
+    /// Advances `state` by one action; `shared` must be `self.shared(state)`.
+    fn step_shared(&self, state: &mut Self::State, shared: &Self::Shared, action: Self::Action)
+    -> Transition;
+
+    fn observe(&self, state: &Self::State) -> Self::Obs {
+        self.observe_shared(state, &self.shared(state))
+    }
+
+    fn step(&self, state: &mut Self::State, action: Self::Action) -> Transition {
+        let shared = self.shared(state);
+        self.step_shared(state, &shared, action)
+    }
 }
 
 /// An action of any environment, as it arrives from outside (a file, the CLI).
@@ -115,6 +137,18 @@ pub trait Dynamics {
 pub enum Action {
     Discrete(u32),
     Continuous(f64),
+}
+
+impl From<u32> for Action {
+    fn from(a: u32) -> Self {
+        Action::Discrete(a)
+    }
+}
+
+impl From<f64> for Action {
+    fn from(u: f64) -> Self {
+        Action::Continuous(u)
+    }
 }
 
 /// A configured environment of any family, for code that is not on the hot path.

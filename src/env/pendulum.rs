@@ -27,11 +27,16 @@ physical_params! {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pendulum {
     params: PendulumParams,
+    /// `3 * g / (2 * l)`, evaluated as Python does, once.
+    gravity_gain: f64,
+    /// `3.0 / (m * l**2)`.
+    torque_gain: f64,
 }
 
 impl Pendulum {
     pub fn new(params: PendulumParams) -> Self {
-        Self { params }
+        let p = params;
+        Self { params, gravity_gain: 3.0 * p.g / (2.0 * p.l), torque_gain: 3.0 / (p.m * py_square(p.l)) }
     }
 
     pub fn params(&self) -> &PendulumParams {
@@ -44,6 +49,13 @@ fn angle_normalize(x: f64) -> f64 {
     py_mod(x + PI, 2.0 * PI) - PI
 }
 
+/// `(cos theta, sin theta)` of the state.
+#[derive(Debug, Clone, Copy)]
+pub struct PendulumTrig {
+    cos: f64,
+    sin: f64,
+}
+
 impl Dynamics for Pendulum {
     /// `[theta, theta_dot]`; theta is not wrapped.
     type State = [f64; 2];
@@ -51,25 +63,30 @@ impl Dynamics for Pendulum {
     type Obs = [f32; 3];
     /// The torque; clipped to `[-max_torque, max_torque]` by the environment.
     type Action = f64;
+    type Shared = PendulumTrig;
     const KIND: EnvKind = EnvKind::Pendulum;
 
     fn reset(&self, rng: &mut Rng) -> Self::State {
         [uniform(rng, -PI, PI), uniform(rng, -1.0, 1.0)]
     }
 
-    fn step(&self, state: &mut Self::State, torque: f64) -> Transition {
+    fn shared(&self, state: &Self::State) -> PendulumTrig {
+        PendulumTrig { cos: state[0].cos(), sin: state[0].sin() }
+    }
+
+    fn step_shared(&self, state: &mut Self::State, trig: &PendulumTrig, torque: f64) -> Transition {
         let p = &self.params;
         let [th, thdot] = *state;
         let u = np_clip(torque, -p.max_torque, p.max_torque);
         let costs = py_square(angle_normalize(th)) + 0.1 * py_square(thdot) + 0.001 * py_square(u);
-        let newthdot = thdot + (3.0 * p.g / (2.0 * p.l) * th.sin() + 3.0 / (p.m * py_square(p.l)) * u) * p.dt;
+        let newthdot = thdot + (self.gravity_gain * trig.sin + self.torque_gain * u) * p.dt;
         let newthdot = np_clip(newthdot, -p.max_speed, p.max_speed);
         let newth = th + newthdot * p.dt;
         *state = [newth, newthdot];
         Transition { reward: -costs, terminated: false }
     }
 
-    fn observe(&self, s: &Self::State) -> Self::Obs {
-        [s[0].cos(), s[0].sin(), s[1]].map(|v| v as f32)
+    fn observe_shared(&self, s: &Self::State, trig: &PendulumTrig) -> Self::Obs {
+        [trig.cos, trig.sin, s[1]].map(|v| v as f32)
     }
 }

@@ -13,9 +13,40 @@
 
 use std::hint::black_box;
 
-/// `x ** 2` as CPython and numpy compute it: libm `pow(x, 2.0)`.
+/// `x ** 2` as CPython and numpy compute it: libm `pow(x, 2.0)`, which for a small share of
+/// inputs is one ulp away from the correctly rounded `x * x`.
+///
+/// `pow` is slow, so it is called only when its answer is in doubt. glibc documents its `pow` as
+/// within 0.54 ulp of the true value. Let `hi = x * x` (correctly rounded) and `lo = x^2 - hi`
+/// exactly (Dekker's product, plain operations). A neighbour of `hi` is at least `1 - |lo|` ulp
+/// from the true value, so while `|lo| < 0.46` ulp `pow` cannot return anything but `hi`. Below
+/// 0.4 ulp (with margin) we return `hi`; otherwise, at powers of two (where the ulp below is
+/// smaller) and for tiny or huge values, we call `pow` itself.
 #[inline]
 pub fn py_square(x: f64) -> f64 {
+    const SPLIT: f64 = 134_217_729.0; // 2^27 + 1
+    const MANTISSA: u64 = (1 << 52) - 1;
+    let hi = x * x;
+    let bits = hi.to_bits();
+    let exponent = (bits >> 52) & 0x7ff;
+    // 2^-900 < hi < 2^1000, and not a power of two.
+    if (124..2023).contains(&exponent) && bits & MANTISSA != 0 {
+        let c = SPLIT * x;
+        let xh = c - (c - x);
+        let xl = x - xh;
+        let lo = ((xh * xh - hi) + 2.0 * xh * xl) + xl * xl;
+        let ulp = f64::from_bits((exponent - 52) << 52);
+        if lo.abs() < 0.4 * ulp {
+            return hi;
+        }
+    }
+    libm_pow_2(x)
+}
+
+/// libm `pow(x, 2.0)` itself. The exponent goes through `black_box` because LLVM rewrites a
+/// visible `pow(x, 2.0)` into `x * x`.
+#[inline(never)]
+pub fn libm_pow_2(x: f64) -> f64 {
     x.powf(black_box(2.0))
 }
 
@@ -54,9 +85,32 @@ mod tests {
     }
 
     #[test]
-    fn python_square_is_libm_pow() {
-        for x in [0.1, 1.2, -3.7, 1e-300, 12.566370614359172] {
-            assert_eq!(py_square(x).to_bits(), x.powf(std::hint::black_box(2.0)).to_bits());
+    fn python_square_is_libm_pow_on_millions_of_inputs() {
+        // Random magnitudes over the whole range the fast path serves, plus inputs whose square
+        // sits near a rounding midpoint, where pow and x * x part ways.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut checked = 0u64;
+        let mut differ_from_product = 0u64;
+        for _ in 0..2_000_000 {
+            let bits = next();
+            let x = f64::from_bits((bits & !(0x7ffu64 << 52)) | ((1023 - 40 + (bits >> 52) % 80) << 52));
+            for x in [x, x.sqrt(), (x * 3.0).sqrt()] {
+                let want = libm_pow_2(x);
+                assert_eq!(py_square(x).to_bits(), want.to_bits(), "x = {x:e}");
+                checked += 1;
+                differ_from_product += (want != x * x) as u64;
+            }
         }
+        for x in [0.0, -0.0, 1e-300, 1e300, 1.0, 2.0, 0.5, 3.0, 1.2, 12.566370614359172, f64::MIN_POSITIVE] {
+            assert_eq!(py_square(x).to_bits(), libm_pow_2(x).to_bits(), "x = {x:e}");
+        }
+        // The fast path is only worth testing if pow really differs from x * x somewhere.
+        assert!(differ_from_product > 0, "pow(x, 2) == x * x on all {checked} inputs");
     }
 }

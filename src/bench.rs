@@ -1,0 +1,127 @@
+//! The evaluation benchmark: env steps per second of fitness evaluation (network pass
+//! included) on each environment, for every engine side by side in one run, single-threaded and
+//! on all cores. Each configuration's results are checked equal to the scalar reference's, so a
+//! faster engine can never be a different one.
+//!
+//! Not here: printing (the `bench` subcommand does that).
+
+use std::time::Instant;
+
+use crate::env::TaskSpec;
+use crate::eval::{Candidate, Engine, EpisodeSettings, Evaluation, Evaluator};
+use crate::policy::{Activation, Kernel, UnifiedLayout};
+use crate::rng::{Purpose, Rng, derive_seed, rng_for, unit_f64};
+use crate::{Error, Result};
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct BenchSettings {
+    pub tasks: Vec<TaskSpec>,
+    pub genomes: usize,
+    pub episodes: u32,
+    pub max_steps: u32,
+    pub hidden: Vec<usize>,
+    pub activation: Activation,
+    /// Timed repetitions; the fastest is reported.
+    pub repeat: usize,
+    /// Engine names to measure (`scalar`, `lockstep-avx512`, ...); empty for all. Every
+    /// measured engine is checked against the first one measured.
+    pub engines: Vec<String>,
+    pub seed: u64,
+}
+
+/// One measured configuration.
+#[derive(Debug, Clone)]
+pub struct BenchRow {
+    pub task: String,
+    pub engine: String,
+    pub threads: usize,
+    pub env_steps: u64,
+    pub seconds: f64,
+}
+
+impl BenchRow {
+    pub fn steps_per_second(&self) -> f64 {
+        self.env_steps as f64 / self.seconds
+    }
+}
+
+fn engine_name(engine: Engine) -> String {
+    match engine {
+        Engine::Scalar => "scalar".to_string(),
+        Engine::Lockstep(kernel) => format!("lockstep-{}", format!("{kernel:?}").to_lowercase()),
+    }
+}
+
+/// Runs the benchmark, calling `report` after each row.
+pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Result<Vec<BenchRow>> {
+    if settings.genomes == 0 || settings.repeat == 0 {
+        return Err(Error::InvalidSetting { name: "genomes/repeat", value: "0".into(), rule: "at least 1" });
+    }
+    let all_threads = rayon::current_num_threads();
+    let mut engines = vec![Engine::Scalar];
+    engines.extend(Kernel::available().into_iter().map(Engine::Lockstep));
+    let known: Vec<String> = engines.iter().map(|&e| engine_name(e)).collect();
+    if let Some(unknown) = settings.engines.iter().find(|name| !known.contains(name)) {
+        return Err(Error::InvalidSetting {
+            name: "engines",
+            value: unknown.clone(),
+            rule: "engines this CPU has (see `mfea-rl bench` without --engines)",
+        });
+    }
+    engines.retain(|&e| settings.engines.is_empty() || settings.engines.contains(&engine_name(e)));
+    let mut rows = Vec::new();
+    for task in &settings.tasks {
+        let tasks = vec![task.clone()];
+        let layout = UnifiedLayout::for_tasks(&tasks, &settings.hidden, settings.activation, 0, (-1.0, 1.0))?;
+        let mut rng: Rng = rng_for(derive_seed(settings.seed, Purpose::Simulation, &[]));
+        let genomes: Vec<Vec<f64>> = (0..settings.genomes)
+            .map(|_| (0..layout.dimension).map(|_| unit_f64(&mut rng)).collect())
+            .collect();
+        let candidates: Vec<Candidate> = genomes
+            .iter()
+            .enumerate()
+            .map(|(i, genes)| Candidate { genome_id: i as u64, genes, task: 0 })
+            .collect();
+        let base =
+            Evaluator::new(tasks, layout, EpisodeSettings::new(settings.episodes, settings.max_steps)?)?;
+        let mut reference: Option<Vec<Evaluation>> = None;
+        for &engine in &engines {
+            let evaluator = base.clone().with_engine(engine);
+            let mut threads = vec![1];
+            if all_threads > 1 && engine != Engine::Scalar {
+                threads.push(all_threads);
+            }
+            for threads in threads {
+                let pool =
+                    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+                let mut best = f64::INFINITY;
+                let mut result = Vec::new();
+                for _ in 0..settings.repeat {
+                    let start = Instant::now();
+                    result = pool
+                        .install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates));
+                    best = best.min(start.elapsed().as_secs_f64());
+                }
+                match &reference {
+                    None => reference = Some(result.clone()),
+                    Some(expected) => assert!(
+                        *expected == result,
+                        "engine {} on {threads} threads differs from the first engine measured",
+                        engine_name(engine)
+                    ),
+                }
+                let row = BenchRow {
+                    task: task.name(),
+                    engine: engine_name(engine),
+                    threads,
+                    env_steps: result.iter().map(|e| e.env_steps).sum(),
+                    seconds: best,
+                };
+                report(&row);
+                rows.push(row);
+            }
+        }
+    }
+    Ok(rows)
+}

@@ -1,0 +1,75 @@
+//! `mfea-rl bench`: the evaluation benchmark (see `mfea_rl::bench`).
+
+use clap::Args;
+use mfea_rl::bench::{BenchSettings, run};
+use mfea_rl::env::TaskSpec;
+use mfea_rl::policy::Activation;
+
+/// Measure fitness-evaluation speed (env steps per second, network included) for every engine
+/// side by side, on one thread and on all cores. Build with --release.
+#[derive(Debug, Args)]
+pub struct BenchCommand {
+    /// Tasks to measure, each alone.
+    #[arg(long, num_args = 1.., default_values = ["cartpole:A", "acrobot:A", "pendulum:A"])]
+    tasks: Vec<String>,
+    /// Random genomes per task.
+    #[arg(long, default_value_t = 100)]
+    genomes: usize,
+    /// Episodes per genome.
+    #[arg(long, default_value_t = 50)]
+    episodes: u32,
+    /// Episode cap on top of each environment's time limit.
+    #[arg(long, default_value_t = 300)]
+    max_steps: u32,
+    /// Hidden layer widths.
+    #[arg(long, value_delimiter = ',', default_value = "16,16,16")]
+    hidden: Vec<usize>,
+    /// Hidden activation: relu or tanh.
+    #[arg(long, default_value = "relu")]
+    activation: String,
+    /// Timed repetitions per configuration; the fastest is reported.
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    /// Engines to measure (scalar, lockstep-portable, lockstep-sse2, lockstep-avx2,
+    /// lockstep-avx512); all that this CPU has by default.
+    #[arg(long, value_delimiter = ',')]
+    engines: Vec<String>,
+    /// Seed of the random genomes and their episodes.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl BenchCommand {
+    pub fn run(self) -> anyhow::Result<()> {
+        let settings = BenchSettings {
+            tasks: self.tasks.iter().map(|t| TaskSpec::parse(t)).collect::<Result<_, _>>()?,
+            genomes: self.genomes,
+            episodes: self.episodes,
+            max_steps: self.max_steps,
+            hidden: self.hidden,
+            activation: Activation::parse(&self.activation)?,
+            repeat: self.repeat,
+            seed: self.seed,
+            engines: self.engines,
+        };
+        if cfg!(debug_assertions) {
+            eprintln!("warning: a debug build; measure with `cargo run --release -- bench`");
+        }
+        println!(
+            "{:<12} {:<18} {:>7} {:>12} {:>9} {:>12}",
+            "task", "engine", "threads", "env steps", "seconds", "M steps/s"
+        );
+        run(&settings, &mut |row| {
+            println!(
+                "{:<12} {:<18} {:>7} {:>12} {:>9.4} {:>12.2}",
+                row.task,
+                row.engine,
+                row.threads,
+                row.env_steps,
+                row.seconds,
+                row.steps_per_second() / 1e6
+            );
+        })?;
+        Ok(())
+    }
+}

@@ -1,0 +1,322 @@
+//! Fitness evaluation: run a genome's decoded policy on a task for a number of episodes and
+//! report each episode's seed, return and length, their mean, and the env steps spent.
+//!
+//! Episode `e` of genome `g` on task `t` starts from the reset drawn with the seed
+//! [`episode_seed`]`(run_seed, purpose, g, t, e)`, so any single episode can be re-run alone
+//! ([`run_episode`]). A candidate's episodes are stepped in lockstep, the network evaluated over
+//! 16 episodes at once, finished episodes compacted out; every episode computes exactly the
+//! sequence of operations of the scalar path, so results are bit-identical to it. Work is split
+//! into fixed units (a candidate and up to [`EPISODE_CHUNK`] of its episodes), independent of
+//! the thread count, and results are gathered in order: any number of rayon threads gives the
+//! same bits.
+//!
+//! Pure: no I/O. Not here: choosing candidates (see `mfea`).
+
+mod lockstep;
+
+use rayon::prelude::*;
+
+use crate::env::{Acrobot, CartPole, Dynamics, Env, Episode, Pendulum, TaskSpec};
+use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout};
+use crate::rng::{Purpose, derive_seed, rng_for};
+use crate::{Error, Result};
+
+pub use lockstep::run_lockstep;
+
+/// Episodes per unit of parallel work.
+pub const EPISODE_CHUNK: usize = 64;
+
+/// The seed of one episode's reset, by a fixed formula (see `rng::derive_seed`):
+/// `derive_seed(run_seed, purpose, [genome_id, task, episode])`.
+pub fn episode_seed(run_seed: u64, purpose: Purpose, genome_id: u64, task: usize, episode: u32) -> u64 {
+    derive_seed(run_seed, purpose, &[genome_id, task as u64, episode as u64])
+}
+
+/// One finished episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeResult {
+    pub index: u32,
+    pub seed: u64,
+    /// The sum of rewards in step order.
+    pub ret: f64,
+    pub length: u32,
+    pub terminated: bool,
+}
+
+/// One genome evaluated on one task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub genome_id: u64,
+    pub task: usize,
+    pub episodes: Vec<EpisodeResult>,
+    /// The sum of the returns in episode order, divided by the episode count.
+    pub mean: f64,
+    /// Steps actually simulated: the sum of the episode lengths.
+    pub env_steps: u64,
+}
+
+/// A genome to evaluate on one task.
+#[derive(Debug, Clone, Copy)]
+pub struct Candidate<'a> {
+    pub genome_id: u64,
+    pub genes: &'a [f64],
+    pub task: usize,
+}
+
+/// How episodes are run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EpisodeSettings {
+    pub episodes: u32,
+    /// A cap on top of each environment's own time limit.
+    pub max_steps: u32,
+}
+
+impl EpisodeSettings {
+    pub fn new(episodes: u32, max_steps: u32) -> Result<Self> {
+        if episodes == 0 {
+            return Err(Error::InvalidSetting { name: "episodes", value: "0".into(), rule: "at least 1" });
+        }
+        if max_steps == 0 {
+            return Err(Error::InvalidSetting { name: "max_steps", value: "0".into(), rule: "at least 1" });
+        }
+        Ok(Self { episodes, max_steps })
+    }
+}
+
+/// How episodes are computed. Every engine gives the same bits; they differ in speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// One episode at a time, one network pass per step: the reference.
+    Scalar,
+    /// A candidate's episodes in lockstep, the network batched over lanes on this kernel.
+    Lockstep(Kernel),
+}
+
+impl Default for Engine {
+    fn default() -> Self {
+        Engine::Lockstep(Kernel::best())
+    }
+}
+
+/// Tasks, their unified layout and episode settings: everything fitness depends on.
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    tasks: Vec<TaskSpec>,
+    layout: UnifiedLayout,
+    settings: EpisodeSettings,
+    engine: Engine,
+}
+
+impl Evaluator {
+    pub fn new(tasks: Vec<TaskSpec>, layout: UnifiedLayout, settings: EpisodeSettings) -> Result<Self> {
+        let fits = |task: &TaskSpec, shape: &NetworkShape| {
+            NetworkShape::for_env(task.kind(), &shape.hidden, shape.activation).is_ok_and(|s| s == *shape)
+        };
+        let shapes_fit = layout.tasks.len() == tasks.len()
+            && tasks.iter().zip(&layout.tasks).all(|(task, l)| fits(task, &l.shape));
+        if !shapes_fit {
+            return Err(Error::InvalidSetting {
+                name: "layout",
+                value: format!("{} task layouts for {} tasks", layout.tasks.len(), tasks.len()),
+                rule: "one network per task, shaped for its environment",
+            });
+        }
+        Ok(Self { tasks, layout, settings, engine: Engine::default() })
+    }
+
+    /// The same evaluator on another engine.
+    pub fn with_engine(mut self, engine: Engine) -> Self {
+        self.engine = engine;
+        self
+    }
+
+    pub fn tasks(&self) -> &[TaskSpec] {
+        &self.tasks
+    }
+
+    pub fn layout(&self) -> &UnifiedLayout {
+        &self.layout
+    }
+
+    pub fn settings(&self) -> EpisodeSettings {
+        self.settings
+    }
+
+    /// Evaluates every candidate, in parallel, returning the evaluations in candidate order.
+    pub fn evaluate(&self, run_seed: u64, purpose: Purpose, candidates: &[Candidate]) -> Vec<Evaluation> {
+        let episodes = self.settings.episodes as usize;
+        let chunks_per_candidate = episodes.div_ceil(EPISODE_CHUNK);
+        let units: Vec<(usize, usize)> =
+            (0..candidates.len()).flat_map(|c| (0..chunks_per_candidate).map(move |k| (c, k))).collect();
+        let results: Vec<Vec<EpisodeResult>> = units
+            .par_iter()
+            .map(|&(c, k)| {
+                let candidate = &candidates[c];
+                let first = k * EPISODE_CHUNK;
+                let last = (first + EPISODE_CHUNK).min(episodes);
+                let seeds: Vec<(u32, u64)> = (first as u32..last as u32)
+                    .map(|e| (e, episode_seed(run_seed, purpose, candidate.genome_id, candidate.task, e)))
+                    .collect();
+                let mlp = self.layout.decode(candidate.genes, candidate.task);
+                self.run_chunk(candidate.task, &mlp, &seeds)
+            })
+            .collect();
+        let mut chunks = results.into_iter();
+        candidates
+            .iter()
+            .map(|candidate| {
+                let episodes: Vec<EpisodeResult> =
+                    chunks.by_ref().take(chunks_per_candidate).flatten().collect();
+                summarise(candidate.genome_id, candidate.task, episodes)
+            })
+            .collect()
+    }
+
+    fn run_chunk(&self, task: usize, mlp: &Mlp, seeds: &[(u32, u64)]) -> Vec<EpisodeResult> {
+        fn on<D: Actor>(
+            d: &D,
+            engine: Engine,
+            mlp: &Mlp,
+            seeds: &[(u32, u64)],
+            max_steps: u32,
+        ) -> Vec<EpisodeResult>
+        where
+            D::Action: Into<crate::env::Action>,
+        {
+            match engine {
+                Engine::Lockstep(kernel) => run_lockstep(d, kernel, mlp, seeds, max_steps),
+                Engine::Scalar => seeds
+                    .iter()
+                    .map(|&(index, seed)| run_episode(d, mlp, index, seed, max_steps, &mut |_| {}))
+                    .collect(),
+            }
+        }
+        let max_steps = self.settings.max_steps;
+        match self.tasks[task].env() {
+            Env::CartPole(d) => on(d, self.engine, mlp, seeds, max_steps),
+            Env::Acrobot(d) => on(d, self.engine, mlp, seeds, max_steps),
+            Env::Pendulum(d) => on(d, self.engine, mlp, seeds, max_steps),
+        }
+    }
+
+    /// Re-runs one episode alone on the scalar path, calling `on_step` after every step.
+    pub fn run_episode(
+        &self,
+        genes: &[f64],
+        task: usize,
+        seed: u64,
+        on_step: &mut dyn FnMut(&StepView),
+    ) -> EpisodeResult {
+        let mlp = self.layout.decode(genes, task);
+        let max_steps = self.settings.max_steps;
+        match self.tasks[task].env() {
+            Env::CartPole(d) => run_episode(d, &mlp, 0, seed, max_steps, on_step),
+            Env::Acrobot(d) => run_episode(d, &mlp, 0, seed, max_steps, on_step),
+            Env::Pendulum(d) => run_episode(d, &mlp, 0, seed, max_steps, on_step),
+        }
+    }
+}
+
+fn summarise(genome_id: u64, task: usize, episodes: Vec<EpisodeResult>) -> Evaluation {
+    let total: f64 = episodes.iter().fold(0.0, |acc, e| acc + e.ret);
+    let env_steps = episodes.iter().map(|e| e.length as u64).sum();
+    let mean = total / episodes.len() as f64;
+    Evaluation { genome_id, task, episodes, mean, env_steps }
+}
+
+/// What a network's outputs mean for an environment.
+pub trait Actor: Dynamics {
+    /// The action for lane `lane` of batched outputs `y[o][lane]`.
+    fn act_lane(y: &[Lanes], lane: usize) -> Self::Action;
+    /// The action for one output vector.
+    fn act(y: &[f32]) -> Self::Action;
+}
+
+/// Greedy choice; ties go to the lowest index.
+fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
+    let mut best = 0;
+    for o in 1..n {
+        if y(o) > y(best) {
+            best = o;
+        }
+    }
+    best as u32
+}
+
+impl Actor for CartPole {
+    fn act_lane(y: &[Lanes], lane: usize) -> u32 {
+        argmax(y.len(), |o| y[o][lane])
+    }
+    fn act(y: &[f32]) -> u32 {
+        argmax(y.len(), |o| y[o])
+    }
+}
+
+impl Actor for Acrobot {
+    fn act_lane(y: &[Lanes], lane: usize) -> u32 {
+        argmax(y.len(), |o| y[o][lane])
+    }
+    fn act(y: &[f32]) -> u32 {
+        argmax(y.len(), |o| y[o])
+    }
+}
+
+impl Actor for Pendulum {
+    fn act_lane(y: &[Lanes], lane: usize) -> f64 {
+        y[0][lane] as f64
+    }
+    fn act(y: &[f32]) -> f64 {
+        y[0] as f64
+    }
+}
+
+/// One step as seen by [`run_episode`]'s callback.
+#[derive(Debug, Clone)]
+pub struct StepView<'a> {
+    pub step: u32,
+    /// The observation after the step.
+    pub obs: &'a [f32],
+    /// The internal state after the step.
+    pub state: &'a [f64],
+    pub action: crate::env::Action,
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+/// The scalar reference: one episode from `seed`, one network pass per step.
+pub fn run_episode<D: Actor>(
+    dynamics: &D,
+    mlp: &Mlp,
+    index: u32,
+    seed: u64,
+    max_steps: u32,
+    on_step: &mut dyn FnMut(&StepView),
+) -> EpisodeResult
+where
+    D::Action: Into<crate::env::Action>,
+{
+    let initial = dynamics.reset(&mut rng_for(seed));
+    let mut episode = Episode::new(dynamics, initial, Some(max_steps));
+    let mut scratch = Vec::new();
+    let mut ret = 0.0;
+    loop {
+        let obs = episode.observe();
+        let action = D::act(mlp.forward(obs.as_ref(), &mut scratch));
+        let (transition, flags) = episode.step(action);
+        ret += transition.reward;
+        let obs = episode.observe();
+        on_step(&StepView {
+            step: episode.steps(),
+            obs: obs.as_ref(),
+            state: episode.state().as_ref(),
+            action: action.into(),
+            reward: transition.reward,
+            terminated: flags.terminated,
+            truncated: flags.truncated,
+        });
+        if flags.terminated || flags.truncated {
+            return EpisodeResult { index, seed, ret, length: episode.steps(), terminated: flags.terminated };
+        }
+    }
+}

@@ -1,0 +1,472 @@
+//! The decoded network: f32 parameters in one buffer, a scalar forward pass and a batched one
+//! over [`LANES`] independent inputs, both in the order documented in the parent module.
+
+#[cfg(target_arch = "x86_64")]
+use super::simd::{Avx2, Avx512, Sse2};
+use super::simd::{Portable, Vec16};
+use super::{Activation, NetworkShape};
+
+/// Inputs evaluated together by [`Mlp::forward_lanes`]: one episode per lane.
+pub const LANES: usize = 16;
+/// One value per lane.
+pub type Lanes = [f32; LANES];
+
+#[derive(Debug, Clone, PartialEq)]
+struct Layer {
+    inputs: usize,
+    outputs: usize,
+    /// Offset of the `outputs x inputs` row-major weights in `params`.
+    weights: usize,
+    /// Offset of the `outputs` biases in `params`.
+    bias: usize,
+    /// Offset of this layer's weights in `packed`.
+    packed: usize,
+}
+
+/// A feed-forward network with f32 weights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    shape: NetworkShape,
+    layers: Vec<Layer>,
+    params: Vec<f32>,
+    /// The weights again, ordered for the batched kernels: for each block of [`UNIT_BLOCK`]
+    /// output units, input by input, the block's weights side by side (`[i][k]`); the units
+    /// past the last full block keep their rows. Rebuilt by [`Mlp::update_layer`].
+    packed: Vec<f32>,
+    max_width: usize,
+}
+
+/// Scratch space for [`Mlp::forward_lanes`], allocated once and reused across steps.
+#[derive(Debug, Clone, Default)]
+pub struct LaneBuffers {
+    a: Vec<Lanes>,
+    b: Vec<Lanes>,
+}
+
+/// The vector kernels a batched forward pass can run on; all give identical results.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// Plain arrays; whatever the compiler makes of them.
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Sse2,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU supports.
+    pub fn best() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Kernel::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Kernel::Avx2;
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        return Kernel::Sse2;
+        #[cfg(not(target_arch = "x86_64"))]
+        Kernel::Portable
+    }
+
+    /// Every kernel this CPU can run.
+    pub fn available() -> Vec<Self> {
+        let mut kernels = vec![Kernel::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            kernels.push(Kernel::Sse2);
+            if std::arch::is_x86_feature_detected!("avx2") {
+                kernels.push(Kernel::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                kernels.push(Kernel::Avx512);
+            }
+        }
+        kernels
+    }
+}
+
+impl Mlp {
+    /// A network of the given shape with every parameter zero.
+    pub fn zeros(shape: &NetworkShape) -> Self {
+        let (mut offset, mut packed) = (0, 0);
+        let layers = shape
+            .layers()
+            .into_iter()
+            .map(|(inputs, outputs)| {
+                let layer =
+                    Layer { inputs, outputs, weights: offset, bias: offset + inputs * outputs, packed };
+                offset += inputs * outputs + outputs;
+                packed += inputs * outputs;
+                layer
+            })
+            .collect();
+        let max_width = shape.layers().iter().map(|&(i, o)| i.max(o)).max().unwrap_or(0);
+        Self { shape: shape.clone(), layers, params: vec![0.0; offset], packed: vec![0.0; packed], max_width }
+    }
+
+    pub fn shape(&self) -> &NetworkShape {
+        &self.shape
+    }
+
+    pub fn layer_count(&self) -> usize {
+        self.layers.len()
+    }
+
+    /// Layer `l`'s weights, `outputs x inputs` row-major: row `o` feeds output unit `o`.
+    pub fn weights(&self, l: usize) -> &[f32] {
+        let layer = &self.layers[l];
+        &self.params[layer.weights..layer.bias]
+    }
+
+    pub fn bias(&self, l: usize) -> &[f32] {
+        let layer = &self.layers[l];
+        &self.params[layer.bias..layer.bias + layer.outputs]
+    }
+
+    /// Changes layer `l`'s weights (`outputs x inputs` row-major) and biases in place.
+    pub fn update_layer(&mut self, l: usize, update: impl FnOnce(&mut [f32], &mut [f32])) {
+        let layer = &self.layers[l];
+        let (weights, rest) = self.params[layer.weights..].split_at_mut(layer.inputs * layer.outputs);
+        update(weights, &mut rest[..layer.outputs]);
+        let packed = &mut self.packed[layer.packed..layer.packed + layer.inputs * layer.outputs];
+        pack(weights, layer.inputs, layer.outputs, packed);
+    }
+
+    /// One input through the network. `scratch` is resized once and reused.
+    pub fn forward<'s>(&self, x: &[f32], scratch: &'s mut Vec<f32>) -> &'s [f32] {
+        assert_eq!(x.len(), self.shape.inputs, "input width");
+        let width = self.max_width;
+        scratch.resize(2 * width, 0.0);
+        let (a, b) = scratch.split_at_mut(width);
+        a[..x.len()].copy_from_slice(x);
+        let (mut input, mut output) = (a, b);
+        let last = self.layers.len() - 1;
+        for (l, layer) in self.layers.iter().enumerate() {
+            let weights = &self.params[layer.weights..layer.bias];
+            let bias = &self.params[layer.bias..layer.bias + layer.outputs];
+            for o in 0..layer.outputs {
+                let row = &weights[o * layer.inputs..(o + 1) * layer.inputs];
+                let mut acc = 0.0f32;
+                for i in 0..layer.inputs {
+                    acc += row[i] * input[i];
+                }
+                let y = acc + bias[o];
+                output[o] = if l == last { y } else { activate(self.shape.activation, y) };
+            }
+            std::mem::swap(&mut input, &mut output);
+        }
+        &input[..self.shape.outputs]
+    }
+
+    /// [`LANES`] inputs through the network at once, on the fastest kernel: `x[i][lane]` is
+    /// input `i` of lane `lane`; the result is `y[o][lane]`.
+    pub fn forward_lanes<'s>(&self, x: &[Lanes], buffers: &'s mut LaneBuffers) -> &'s [Lanes] {
+        self.forward_lanes_on(Kernel::best(), x, buffers)
+    }
+
+    /// [`Mlp::forward_lanes`] on a chosen kernel (every kernel gives the same bits).
+    pub fn forward_lanes_on<'s>(
+        &self,
+        kernel: Kernel,
+        x: &[Lanes],
+        buffers: &'s mut LaneBuffers,
+    ) -> &'s [Lanes] {
+        assert_eq!(x.len(), self.shape.inputs, "input width");
+        buffers.a.resize(self.max_width, [0.0; LANES]);
+        buffers.b.resize(self.max_width, [0.0; LANES]);
+        buffers.a[..x.len()].copy_from_slice(x);
+        let (a, b) = (&mut buffers.a[..], &mut buffers.b[..]);
+        let in_a = match kernel {
+            Kernel::Portable => layers_lanes_portable(self, a, b),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Sse2 => layers_lanes_sse2(self, a, b),
+            // SAFETY: `Kernel::available` and `Kernel::best` offer these only where the CPU has them.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { layers_lanes_avx2(self, a, b) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { layers_lanes_avx512(self, a, b) },
+        };
+        let out = if in_a { &buffers.a } else { &buffers.b };
+        &out[..self.shape.outputs]
+    }
+}
+
+#[inline]
+fn activate(activation: Activation, y: f32) -> f32 {
+    match activation {
+        // max(y, 0) with -0.0 and NaN mapped as `if y > 0 { y } else { 0 }`.
+        Activation::Relu => {
+            if y > 0.0 {
+                y
+            } else {
+                0.0
+            }
+        }
+        Activation::Tanh => tanh_f32(y),
+    }
+}
+
+/// Output units computed together: independent accumulators hide the add latency. Each unit
+/// still sums its inputs in ascending order, so blocking changes no result.
+const UNIT_BLOCK: usize = 8;
+
+/// Orders row-major `weights` for [`dense`] (see [`Mlp::packed`]).
+fn pack(weights: &[f32], inputs: usize, outputs: usize, packed: &mut [f32]) {
+    let blocks = outputs / UNIT_BLOCK;
+    for block in 0..blocks {
+        for i in 0..inputs {
+            for k in 0..UNIT_BLOCK {
+                packed[(block * inputs + i) * UNIT_BLOCK + k] =
+                    weights[(block * UNIT_BLOCK + k) * inputs + i];
+            }
+        }
+    }
+    let done = blocks * UNIT_BLOCK * inputs;
+    packed[done..].copy_from_slice(&weights[done..]);
+}
+
+/// One dense layer over lanes: `output[o] = act(sum_i w[o][i] * input[i] + b[o])`, with the
+/// weights `packed`.
+#[inline(always)]
+unsafe fn dense<V: Vec16>(
+    weights: &[f32],
+    bias: &[f32],
+    input: &[Lanes],
+    output: &mut [Lanes],
+    activation: Option<Activation>,
+) {
+    // SAFETY (for every `V` operation below): the caller runs on a CPU that has V's instructions;
+    // weight indices are below `inputs * outputs`, the length checked above.
+    unsafe { dense_body::<V>(weights, bias, input, output, activation) }
+}
+
+#[inline(always)]
+unsafe fn dense_body<V: Vec16>(
+    weights: &[f32],
+    bias: &[f32],
+    input: &[Lanes],
+    output: &mut [Lanes],
+    activation: Option<Activation>,
+) {
+    let inputs = input.len();
+    let outputs = bias.len();
+    assert_eq!(weights.len(), inputs * outputs);
+    unsafe {
+        let mut o = 0;
+        while o + UNIT_BLOCK <= outputs {
+            let mut acc = [V::splat(0.0); UNIT_BLOCK];
+            let block = weights.as_ptr().add(o * inputs);
+            for (i, x) in input.iter().enumerate() {
+                let x = V::load(x);
+                let w = block.add(i * UNIT_BLOCK);
+                for (k, acc) in acc.iter_mut().enumerate() {
+                    *acc = acc.add(V::splat(*w.add(k)).mul(x));
+                }
+            }
+            for (k, acc) in acc.into_iter().enumerate() {
+                finish_unit(acc, bias[o + k], &mut output[o + k], activation);
+            }
+            o += UNIT_BLOCK;
+        }
+        while o < outputs {
+            let mut acc = V::splat(0.0);
+            for (i, x) in input.iter().enumerate() {
+                acc = acc.add(V::splat(*weights.get_unchecked(o * inputs + i)).mul(V::load(x)));
+            }
+            finish_unit(acc, bias[o], &mut output[o], activation);
+            o += 1;
+        }
+    }
+}
+
+/// Adds the bias, applies the activation and stores one unit's lanes.
+#[inline(always)]
+unsafe fn finish_unit<V: Vec16>(acc: V, bias: f32, out: &mut Lanes, activation: Option<Activation>) {
+    unsafe {
+        let y = acc.add(V::splat(bias));
+        match activation {
+            None => y.store(out),
+            Some(Activation::Relu) => y.relu().store(out),
+            Some(Activation::Tanh) => {
+                y.store(out);
+                for v in out.iter_mut() {
+                    *v = tanh_f32(*v);
+                }
+            }
+        }
+    }
+}
+
+/// Runs every layer over lanes, ping-ponging between `a` (holding the input) and `b`.
+/// Returns whether the result ended in `a`.
+#[inline(always)]
+unsafe fn layers_lanes<V: Vec16>(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    let (mut input, mut output) = (a, b);
+    let mut in_a = true;
+    let last = mlp.layers.len() - 1;
+    for (l, layer) in mlp.layers.iter().enumerate() {
+        let weights = &mlp.packed[layer.packed..layer.packed + layer.inputs * layer.outputs];
+        let bias = &mlp.params[layer.bias..layer.bias + layer.outputs];
+        let activation = (l != last).then_some(mlp.shape.activation);
+        // SAFETY: the caller runs on a CPU that has V's instructions.
+        unsafe {
+            dense::<V>(weights, bias, &input[..layer.inputs], &mut output[..layer.outputs], activation)
+        };
+        std::mem::swap(&mut input, &mut output);
+        in_a = !in_a;
+    }
+    in_a
+}
+
+fn layers_lanes_portable(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    // SAFETY: the portable implementation uses no special instructions.
+    unsafe { layers_lanes::<Portable>(mlp, a, b) }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn layers_lanes_sse2(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    // SAFETY: SSE2 is part of the x86_64 baseline.
+    unsafe { layers_lanes::<Sse2>(mlp, a, b) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn layers_lanes_avx2(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    unsafe { layers_lanes::<Avx2>(mlp, a, b) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn layers_lanes_avx512(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    unsafe { layers_lanes::<Avx512>(mlp, a, b) }
+}
+
+/// tanh in f32 from +, -, *, / only, so every machine computes the same bits: `(e - 1) / (e + 1)`
+/// with `e = exp(2x)` evaluated in f64 by a fixed range reduction and a degree-11 Taylor
+/// polynomial, then rounded to f32; `x - x^3/3` below 1e-4, and ±1 beyond |x| = 10. Within
+/// about one f32 ulp of the true tanh (tested), but not always libm's `tanhf` bit for bit.
+pub fn tanh_f32(x: f32) -> f32 {
+    let x = x as f64;
+    let magnitude = x.abs();
+    let t = if magnitude < 1e-4 {
+        magnitude - magnitude * magnitude * magnitude / 3.0
+    } else if magnitude > 10.0 {
+        1.0
+    } else {
+        let e = exp_fixed(2.0 * magnitude);
+        (e - 1.0) / (e + 1.0)
+    };
+    (t as f32).copysign(x as f32)
+}
+
+/// e^y for 0 <= y <= 20, deterministic: y = k ln2 + r with |r| <= ln2/2, then 2^k * P(r).
+fn exp_fixed(y: f64) -> f64 {
+    // ln 2 split into a head with 32 significant bits (so k * LN2_HI is exact) and the rest.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let k = (y * std::f64::consts::LOG2_E + 0.5).floor();
+    let r = (y - k * LN2_HI) - k * LN2_LO;
+    // Horner form of sum r^n / n!, n = 0..=11.
+    let mut p = 1.0 / 39_916_800.0;
+    for n in (1..=10).rev() {
+        p = p * r + 1.0 / FACTORIALS[n];
+    }
+    p = p * r + 1.0;
+    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
+const FACTORIALS: [f64; 11] =
+    [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0, 40320.0, 362_880.0, 3_628_800.0];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::EnvKind;
+
+    fn filled(shape: &NetworkShape, seed: u32) -> Mlp {
+        let mut mlp = Mlp::zeros(shape);
+        let mut state = seed;
+        for l in 0..mlp.layer_count() {
+            mlp.update_layer(l, |w, b| {
+                for v in w.iter_mut().chain(b.iter_mut()) {
+                    state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    *v = (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0;
+                }
+            });
+        }
+        mlp
+    }
+
+    #[test]
+    fn a_hand_computed_network_gives_the_hand_computed_output() {
+        // 2 inputs -> 2 relu -> 1 linear.
+        let shape = NetworkShape { inputs: 2, hidden: vec![2], outputs: 1, activation: Activation::Relu };
+        let mut mlp = Mlp::zeros(&shape);
+        mlp.update_layer(0, |w, b| {
+            w.copy_from_slice(&[1.0, 2.0, -1.0, 0.5]); // row o feeds unit o
+            b.copy_from_slice(&[0.5, -3.0]);
+        });
+        mlp.update_layer(1, |w, b| {
+            w.copy_from_slice(&[2.0, -1.0]);
+            b.copy_from_slice(&[0.25]);
+        });
+        let mut buffers = LaneBuffers::default();
+        let x = [[1.0; LANES], [2.0; LANES]];
+        assert_eq!(mlp.forward_lanes(&x, &mut buffers)[0], [11.25; LANES]);
+        let mut scratch = Vec::new();
+        // h = relu([1*1 + 2*2 + 0.5, -1*1 + 0.5*2 - 3]) = [5.5, 0]; y = 2*5.5 - 0 + 0.25
+        assert_eq!(mlp.forward(&[1.0, 2.0], &mut scratch), &[11.25]);
+    }
+
+    #[test]
+    fn every_lane_of_every_kernel_equals_the_scalar_pass_bit_for_bit() {
+        for activation in [Activation::Relu, Activation::Tanh] {
+            for kind in EnvKind::ALL {
+                let shape = NetworkShape::for_env(kind, &[16, 16, 16], activation).unwrap();
+                let mlp = filled(&shape, kind as u32 + 7);
+                let mut x = vec![[0.0f32; LANES]; shape.inputs];
+                for (i, row) in x.iter_mut().enumerate() {
+                    for (lane, v) in row.iter_mut().enumerate() {
+                        *v = ((i * 31 + lane * 17) % 23) as f32 / 7.0 - 1.5;
+                    }
+                }
+                let mut scratch = Vec::new();
+                let expected: Vec<Vec<u32>> = (0..LANES)
+                    .map(|lane| {
+                        let input: Vec<f32> = x.iter().map(|row| row[lane]).collect();
+                        mlp.forward(&input, &mut scratch).iter().map(|v| v.to_bits()).collect()
+                    })
+                    .collect();
+                for kernel in Kernel::available() {
+                    let mut buffers = LaneBuffers::default();
+                    let y = mlp.forward_lanes_on(kernel, &x, &mut buffers);
+                    for lane in 0..LANES {
+                        let got: Vec<u32> = y.iter().map(|row| row[lane].to_bits()).collect();
+                        assert_eq!(got, expected[lane], "{kernel:?} {kind} {activation:?} lane {lane}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tanh_is_within_one_ulp_and_odd() {
+        let mut worst = 0u32;
+        for i in -200_000i32..=200_000 {
+            let x = i as f32 * 1e-4 * (1.0 + (i.abs() % 7) as f32 * 0.1);
+            let got = tanh_f32(x);
+            let want = (x as f64).tanh() as f32;
+            worst = worst.max((got.to_bits() as i64 - want.to_bits() as i64).unsigned_abs() as u32);
+            assert_eq!(tanh_f32(-x).to_bits(), (-got).to_bits());
+        }
+        assert!(worst <= 1, "worst error {worst} ulp");
+        assert_eq!(tanh_f32(50.0), 1.0);
+        assert_eq!(tanh_f32(0.0), 0.0);
+    }
+}

@@ -1,0 +1,125 @@
+//! Policies: the feed-forward networks that act in the environments, and the unified search
+//! space (the paper's encoding) that maps one genome to every task's network.
+//!
+//! A network is f32 throughout (as the paper's Keras models) and is evaluated in one fixed,
+//! documented order of operations, so a genome gives the same actions on every machine and for
+//! any batch size or SIMD width:
+//!
+//! ```text
+//! for each layer, for each output unit o:
+//!     acc = 0.0;  for i in 0..inputs (ascending): acc = acc + w[o][i] * x[i]   (two roundings: no FMA)
+//!     y[o] = activation(acc + b[o])          (the last layer is linear)
+//! ```
+//!
+//! Batched evaluation ([`Mlp::forward_lanes`]) runs that same sequence in each of [`LANES`]
+//! lanes; lanes never mix, so every lane equals the scalar [`Mlp::forward`] bit for bit.
+//! Rust never contracts `a * b + c` into an FMA, so dispatching the batched kernel to wider
+//! vector units (AVX2, AVX-512) changes speed only, never a result.
+//!
+//! Pure: no I/O. Not here: fitness (see `eval`).
+
+mod layout;
+mod mlp;
+mod simd;
+
+pub use layout::{GeneRange, LayerGenes, TaskLayout, UnifiedLayout};
+pub use mlp::{Kernel, LANES, LaneBuffers, Lanes, Mlp, tanh_f32};
+
+use crate::env::EnvKind;
+use crate::{Error, Result};
+
+/// The hidden layers' activation; the output layer is always linear.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Activation {
+    #[default]
+    Relu,
+    /// A deterministic rational approximation of tanh (see [`tanh_f32`]), not libm's.
+    Tanh,
+}
+
+impl Activation {
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "relu" => Ok(Activation::Relu),
+            "tanh" => Ok(Activation::Tanh),
+            _ => Err(Error::InvalidSetting {
+                name: "activation",
+                value: name.to_string(),
+                rule: "one of relu, tanh",
+            }),
+        }
+    }
+}
+
+/// How a network's outputs become an action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ActionRule {
+    /// Greedy over Q-values: the index of the largest output, ties to the lowest index.
+    Argmax,
+    /// The single output is the action itself (pendulum's torque; the environment clips it).
+    Identity,
+}
+
+impl ActionRule {
+    pub fn for_env(kind: EnvKind) -> Self {
+        match kind.discrete_actions() {
+            Some(_) => ActionRule::Argmax,
+            None => ActionRule::Identity,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionRule::Argmax => "argmax",
+            ActionRule::Identity => "identity",
+        }
+    }
+}
+
+/// A network's architecture: obs -> hidden... -> outputs.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct NetworkShape {
+    pub inputs: usize,
+    pub hidden: Vec<usize>,
+    pub outputs: usize,
+    pub activation: Activation,
+}
+
+/// The largest hidden layer we accept: far above anything useful here, low enough that a typo
+/// cannot ask for gigabytes.
+pub const MAX_LAYER_WIDTH: usize = 4096;
+
+impl NetworkShape {
+    /// The network for an environment: its observation in, one output per discrete action (or
+    /// one torque).
+    pub fn for_env(kind: EnvKind, hidden: &[usize], activation: Activation) -> Result<Self> {
+        if let Some(&bad) = hidden.iter().find(|&&w| w == 0 || w > MAX_LAYER_WIDTH) {
+            return Err(Error::InvalidSetting {
+                name: "hidden",
+                value: format!("{hidden:?} (a layer of {bad})"),
+                rule: "layer widths from 1 to 4096",
+            });
+        }
+        let outputs = kind.discrete_actions().map_or(1, |n| n as usize);
+        Ok(Self { inputs: kind.obs_dim(), hidden: hidden.to_vec(), outputs, activation })
+    }
+
+    /// `(inputs, outputs)` of every layer, first to last.
+    pub fn layers(&self) -> Vec<(usize, usize)> {
+        let widths: Vec<usize> =
+            std::iter::once(self.inputs).chain(self.hidden.iter().copied()).chain([self.outputs]).collect();
+        widths.windows(2).map(|w| (w[0], w[1])).collect()
+    }
+
+    /// Parameters of each layer: weights then biases, `inputs * outputs + outputs`.
+    pub fn layer_params(&self) -> Vec<usize> {
+        self.layers().iter().map(|&(i, o)| i * o + o).collect()
+    }
+}
