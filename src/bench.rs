@@ -125,3 +125,51 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
     }
     Ok(rows)
 }
+
+/// The cost of recording: the same run evolved with no observer and with the MCAP recorder
+/// (into `scratch_dir`), alternately, `repeat` times each; the fastest of each is reported.
+#[derive(Debug, Clone)]
+pub struct RecordingCost {
+    pub seconds_without: f64,
+    pub seconds_with: f64,
+    pub log_bytes: u64,
+    pub messages: u64,
+}
+
+impl RecordingCost {
+    pub fn overhead(&self) -> f64 {
+        self.seconds_with / self.seconds_without - 1.0
+    }
+}
+
+pub fn recording_cost(
+    pipeline: &crate::config::Pipeline,
+    experiment: usize,
+    repeat: usize,
+    scratch_dir: &std::path::Path,
+) -> Result<RecordingCost> {
+    use crate::log::{Recorder, RecorderOptions, RunHeader};
+    use crate::mfea::{Mfea, NoObserver};
+    let e = &pipeline.experiments[experiment];
+    let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
+    let evaluator = e.evaluator()?;
+    let mfea = Mfea::new(e.settings.mfea.clone(), &evaluator, header.run_seed)?;
+    let path = scratch_dir.join(format!(".bench-recording-{}.mcap", std::process::id()));
+    let (mut without, mut with, mut log_bytes) = (f64::INFINITY, f64::INFINITY, 0);
+    for _ in 0..repeat.max(1) {
+        let start = Instant::now();
+        mfea.run(&mut NoObserver)?;
+        without = without.min(start.elapsed().as_secs_f64());
+
+        let start = Instant::now();
+        let mut recorder = Recorder::create(&path, &header, &pipeline.source, &RecorderOptions::default())?;
+        mfea.run(&mut recorder)?;
+        recorder.finish()?;
+        with = with.min(start.elapsed().as_secs_f64());
+        log_bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    }
+    let messages = crate::log::read_log(&path)
+        .map(|l| (2 + l.genomes.len() + l.evaluations.len() + l.matings.len() + l.generations.len()) as u64);
+    let _ = std::fs::remove_file(&path);
+    Ok(RecordingCost { seconds_without: without, seconds_with: with, log_bytes, messages: messages? })
+}

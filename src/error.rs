@@ -39,11 +39,23 @@ pub enum Error {
     #[error("{task}: the state became non-finite ({value}) at step {step}")]
     Diverged { task: String, step: u32, value: f64 },
 
+    #[error("{} line {line}: {message}", path.display())]
+    Pipeline { path: PathBuf, line: usize, message: String },
+
+    #[error("no experiment `{name}` in the pipeline (known: {known})")]
+    UnknownExperiment { name: String, known: String },
+
+    #[error("cannot write the log `{}`: {message}", path.display())]
+    LogWrite { path: PathBuf, message: String },
+
+    #[error("`{}` is not a readable mfea-rl log: {message}", path.display())]
+    Corrupt { path: PathBuf, message: String },
+
     #[error("{source_name} line {line}: {message}")]
     InputLine { source_name: String, line: usize, message: String },
 
-    #[error("{what} `{}`: {source}", path.display())]
-    Io { what: &'static str, path: PathBuf, source: std::io::Error },
+    #[error("{what} `{}`: {cause}", path.display())]
+    Io { what: &'static str, path: PathBuf, cause: std::io::Error },
 
     #[error("{} already exists; pass --force to overwrite it", path.display())]
     WouldOverwrite { path: PathBuf },

@@ -37,7 +37,7 @@ impl AtomicFile {
             std::fs::create_dir_all(parent).map_err(|source| Error::Io {
                 what: "cannot create the folder",
                 path: parent.to_path_buf(),
-                source,
+                cause: source,
             })?;
         }
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -45,7 +45,7 @@ impl AtomicFile {
         let file = File::create(&temp).map_err(|source| Error::Io {
             what: "cannot create",
             path: temp.clone(),
-            source,
+            cause: source,
         })?;
         Ok(Self { target, temp, writer: Some(BufWriter::new(file)), committed: false })
     }
@@ -58,13 +58,13 @@ impl AtomicFile {
     /// (by drop) and the target keeps its previous content.
     pub fn commit(mut self) -> Result<()> {
         let writer = self.writer.take().expect("writer is present until commit");
-        let write_error = |source| Error::Io { what: "cannot write", path: self.temp.clone(), source };
+        let write_error = |source| Error::Io { what: "cannot write", path: self.temp.clone(), cause: source };
         let file = writer.into_inner().map_err(|e| write_error(e.into_error()))?;
         file.sync_all().map_err(write_error)?;
         std::fs::rename(&self.temp, &self.target).map_err(|source| Error::Io {
             what: "cannot move the finished file to",
             path: self.target.clone(),
-            source,
+            cause: source,
         })?;
         self.committed = true;
         Ok(())

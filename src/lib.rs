@@ -7,10 +7,15 @@
 //! the [`Error`] type.
 
 pub mod bench;
+pub mod config;
+mod detmath;
 pub mod env;
 mod error;
 pub mod eval;
+pub mod evolve;
 pub mod fsutil;
+pub mod log;
+pub mod mfea;
 pub mod rng;
 pub mod simulate;
 

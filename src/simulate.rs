@@ -197,7 +197,7 @@ pub fn simulate_lines(input: impl BufRead, source_name: &str, mut output: impl W
         writeln!(output, "{encoded}").map_err(|e| Error::Io {
             what: "cannot write the output",
             path: "-".into(),
-            source: e,
+            cause: e,
         })?;
         summary.trajectories += 1;
         summary.steps += steps.len() as u64;

@@ -3,6 +3,9 @@
 //! Not here: logic. Subcommands turn raw arguments into library calls and nothing more.
 
 mod bench;
+mod bench_recording;
+mod evolve;
+mod inspect;
 mod layout;
 mod simulate;
 
@@ -18,17 +21,23 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    Evolve(evolve::EvolveCommand),
+    Inspect(inspect::InspectCommand),
     Simulate(simulate::SimulateCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
+    BenchRecording(bench_recording::BenchRecordingCommand),
 }
 
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
+            Command::Evolve(command) => command.run(),
+            Command::Inspect(command) => command.run(),
             Command::Simulate(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),
+            Command::BenchRecording(command) => command.run(),
         }
     }
 }

@@ -347,42 +347,22 @@ unsafe fn layers_lanes_avx512(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bo
     unsafe { layers_lanes::<Avx512>(mlp, a, b) }
 }
 
-/// tanh in f32 from +, -, *, / only, so every machine computes the same bits: `(e - 1) / (e + 1)`
-/// with `e = exp(2x)` evaluated in f64 by a fixed range reduction and a degree-11 Taylor
-/// polynomial, then rounded to f32; `x - x^3/3` below 1e-4, and ±1 beyond |x| = 10. Within
-/// about one f32 ulp of the true tanh (tested), but not always libm's `tanhf` bit for bit.
+/// tanh in f32, deterministic on every machine: `(e - 1) / (e + 1)` with `e = exp(2x)` from
+/// `detmath` (only +, -, *, /), evaluated in f64 and rounded to f32; `x - x^3/3` below 1e-4,
+/// and ±1 beyond |x| = 10. Within one f32 ulp of the true tanh (tested), but not always libm's
+/// `tanhf` bit for bit.
 pub fn tanh_f32(x: f32) -> f32 {
-    let x = x as f64;
-    let magnitude = x.abs();
+    let magnitude = (x as f64).abs();
     let t = if magnitude < 1e-4 {
         magnitude - magnitude * magnitude * magnitude / 3.0
     } else if magnitude > 10.0 {
         1.0
     } else {
-        let e = exp_fixed(2.0 * magnitude);
+        let e = crate::detmath::exp(2.0 * magnitude);
         (e - 1.0) / (e + 1.0)
     };
-    (t as f32).copysign(x as f32)
+    (t as f32).copysign(x)
 }
-
-/// e^y for 0 <= y <= 20, deterministic: y = k ln2 + r with |r| <= ln2/2, then 2^k * P(r).
-fn exp_fixed(y: f64) -> f64 {
-    // ln 2 split into a head with 32 significant bits (so k * LN2_HI is exact) and the rest.
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    let k = (y * std::f64::consts::LOG2_E + 0.5).floor();
-    let r = (y - k * LN2_HI) - k * LN2_LO;
-    // Horner form of sum r^n / n!, n = 0..=11.
-    let mut p = 1.0 / 39_916_800.0;
-    for n in (1..=10).rev() {
-        p = p * r + 1.0 / FACTORIALS[n];
-    }
-    p = p * r + 1.0;
-    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
-}
-
-const FACTORIALS: [f64; 11] =
-    [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0, 40320.0, 362_880.0, 3_628_800.0];
 
 #[cfg(test)]
 mod tests {

@@ -71,3 +71,45 @@ pub fn parse_output_line(line: &str) -> (String, Vec<Step>) {
         .collect();
     (value["traj_id"].as_str().unwrap().to_string(), steps)
 }
+
+/// The Python of the outside-tools venv (mcap, pyarrow, DuckDB, Gymnasium), created on first use
+/// by `tests/python/setup-venv.sh` under `target/` (CI creates it up front in `.ci/run`).
+/// `MFEA_RL_PYTHON` points at another interpreter instead.
+pub fn outside_python() -> PathBuf {
+    if let Some(python) = std::env::var_os("MFEA_RL_PYTHON") {
+        return PathBuf::from(python);
+    }
+    static SETUP: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _once = SETUP.lock().unwrap_or_else(|e| e.into_inner());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let venv = root.join("target/python-venv");
+    let status = Command::new("bash")
+        .arg(root.join("tests/python/setup-venv.sh"))
+        .arg(&venv)
+        .status()
+        .expect("bash runs");
+    assert!(
+        status.success(),
+        "tests/python/setup-venv.sh failed: the outside-tool checks need python3 and PyPI"
+    );
+    venv.join("bin/python")
+}
+
+/// Runs a script of `tests/python/` with the outside-tools Python; returns its standard output.
+pub fn run_python(script: &str, args: &[&Path]) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let output = Command::new(outside_python())
+        .arg(root.join("tests/python").join(script))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{script} failed:\n{}", String::from_utf8_lossy(&output.stderr));
+    String::from_utf8(output.stdout).unwrap()
+}
+
+/// Writes a pipeline file into `dir` and returns its path.
+pub fn write_pipeline(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}

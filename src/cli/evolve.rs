@@ -1,0 +1,96 @@
+//! `mfea-rl evolve`: runs a pipeline's experiments and records each run to MCAP.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mfea_rl::config::Pipeline;
+use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
+use mfea_rl::fsutil::Overwrite;
+use mfea_rl::mfea::{GenerationEvent, Observer};
+
+/// Evolve every (experiment, run) of a pipeline, each into
+/// DIR/<experiment>/run-<N>/evolve.mcap.
+#[derive(Debug, Args)]
+pub struct EvolveCommand {
+    /// The pipeline file (TOML).
+    pipeline: PathBuf,
+    /// Output folder [default: out/<pipeline name>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Only this experiment (repeatable).
+    #[arg(long = "experiment", value_name = "NAME")]
+    experiments: Vec<String>,
+    /// Only this run index (repeatable).
+    #[arg(long = "run", value_name = "N")]
+    runs: Vec<u32>,
+    /// Replace existing logs.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar and no summaries.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// A progress bar over generations, drawn only on a terminal.
+struct Progress(ProgressBar);
+
+impl Observer for Progress {
+    fn generation(&mut self, event: &GenerationEvent) -> mfea_rl::Result<()> {
+        self.0.set_position(event.generation as u64);
+        Ok(())
+    }
+}
+
+impl EvolveCommand {
+    pub fn run(self) -> anyhow::Result<()> {
+        let pipeline = Pipeline::load(&self.pipeline)?;
+        let options = EvolveOptions {
+            out_dir: self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name)),
+            experiments: self.experiments.clone(),
+            runs: self.runs.clone(),
+            overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
+            ..EvolveOptions::default()
+        };
+        let jobs = plan(&pipeline, &options)?;
+        for job in &jobs {
+            let experiment = &pipeline.experiments[job.experiment];
+            let bar = if self.quiet {
+                ProgressBar::hidden()
+            } else {
+                ProgressBar::with_draw_target(
+                    Some(experiment.settings.mfea.generations as u64),
+                    ProgressDrawTarget::stderr(),
+                )
+            };
+            bar.set_style(
+                ProgressStyle::with_template("{prefix} [{bar:30}] generation {pos}/{len} {elapsed}")
+                    .expect("a valid template")
+                    .progress_chars("=> "),
+            );
+            bar.set_prefix(format!("{} run {}", experiment.name, job.run));
+            let summary = evolve_run(&pipeline, job, &options, &mut Progress(bar.clone()))?;
+            bar.finish_and_clear();
+            if !self.quiet {
+                let best: Vec<String> =
+                    mfea_rl::mfea::best_per_task(&summary.state.population, experiment.tasks.len())
+                        .iter()
+                        .zip(&experiment.tasks)
+                        .map(|(b, t)| format!("{t} {:.1}", b.fitness))
+                        .collect();
+                eprintln!(
+                    "{} run {}: {} generations, {} evaluations, {:.2} M env steps, {:.1} s -> {}\n  best: {}",
+                    experiment.name,
+                    job.run,
+                    summary.state.generation,
+                    summary.state.evaluations,
+                    summary.state.env_steps as f64 / 1e6,
+                    summary.seconds,
+                    summary.log.display(),
+                    best.join(", ")
+                );
+            }
+        }
+        Ok(())
+    }
+}

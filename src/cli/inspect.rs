@@ -1,0 +1,55 @@
+//! `mfea-rl inspect`: a log's header and its best fitness per task, generation by generation.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use mfea_rl::log::read_log;
+
+/// Print what an evolve log holds: its run, and per generation the best fitness of each task,
+/// evaluations and env steps spent, and the effective-crossover counts.
+#[derive(Debug, Args)]
+pub struct InspectCommand {
+    /// An evolve.mcap file.
+    log: PathBuf,
+}
+
+impl InspectCommand {
+    pub fn run(self) -> anyhow::Result<()> {
+        let log = read_log(&self.log)?;
+        let h = &log.header;
+        println!(
+            "{} / {} / run {} (run seed {}), {} tasks",
+            h.pipeline,
+            h.experiment,
+            h.run_index,
+            h.run_seed,
+            h.tasks.len()
+        );
+        let names = h.task_names();
+        println!("{:>10} {:>11} {:>10}  {}", "generation", "evaluations", "M steps", names.join("  "));
+        for g in &log.generations {
+            let best: Vec<String> =
+                g.best.iter().zip(&names).map(|(b, n)| format!("{:>w$.2}", b.fitness, w = n.len())).collect();
+            println!(
+                "{:>10} {:>11} {:>10.3}  {}",
+                g.generation,
+                g.evaluations,
+                g.env_steps as f64 / 1e6,
+                best.join("  ")
+            );
+        }
+        if let Some(last) = log.generations.last() {
+            println!("effective crossovers / attempts (row = donor, column = receiver):");
+            for (donor, name) in names.iter().enumerate() {
+                let cells: Vec<String> = (0..names.len())
+                    .map(|r| {
+                        format!("{}/{}", last.transfer.effective(donor, r), last.transfer.attempts(donor, r))
+                    })
+                    .collect();
+                println!("  {name:<28} {}", cells.join(" "));
+            }
+        }
+        println!("{}", if log.is_complete() { "complete" } else { "incomplete: the run did not finish" });
+        Ok(())
+    }
+}

@@ -1,0 +1,409 @@
+//! Pipeline files: the only place raw TOML is seen. A pipeline has a name, a root seed,
+//! `[defaults]` and a list of `[[experiment]]`s, each with its tasks and any overrides:
+//!
+//! ```toml
+//! name = "quickstart"
+//! seed = 1
+//! [defaults]
+//! population = 100
+//! [[experiment]]
+//! name = "rq3"
+//! tasks = ["cartpole:A", "acrobot:A", { env = "pendulum", max_torque = 2.5 }]
+//! generations = 10
+//! ```
+//!
+//! Parsing turns the file into a validated [`Pipeline`]; every error names the file, the line
+//! and the key (unknown keys, wrong types, empty task lists, duplicate names, impossible values).
+//! Not here: running anything.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::env::{EnvKind, TaskSpec};
+use crate::eval::{EpisodeSettings, Evaluator};
+use crate::mfea::{InitialEvaluation, MfeaSettings, Selection};
+use crate::policy::{Activation, MAX_LAYER_WIDTH, UnifiedLayout};
+use crate::rng::{Purpose, derive_seed};
+use crate::{Error, Result};
+
+/// A validated pipeline.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    pub path: PathBuf,
+    /// The file's text, recorded with every run.
+    pub source: String,
+    pub name: String,
+    pub seed: u64,
+    pub experiments: Vec<Experiment>,
+}
+
+/// One experiment: tasks evolved together, `runs` times.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub name: String,
+    pub tasks: Vec<TaskSpec>,
+    pub settings: ExperimentSettings,
+}
+
+/// Every setting of an experiment, defaults applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentSettings {
+    pub mfea: MfeaSettings,
+    pub hidden: Vec<usize>,
+    pub activation: Activation,
+    pub shared_layers: usize,
+    pub weight_range: (f64, f64),
+    pub episodes: u32,
+    pub max_steps: u32,
+    pub test_episodes: u32,
+    pub runs: u32,
+}
+
+impl Default for ExperimentSettings {
+    /// The paper's settings.
+    fn default() -> Self {
+        Self {
+            mfea: MfeaSettings::default(),
+            hidden: vec![16, 16, 16],
+            activation: Activation::Relu,
+            shared_layers: 3,
+            weight_range: (-1.0, 1.0),
+            episodes: 50,
+            max_steps: 300,
+            test_episodes: 250,
+            runs: 5,
+        }
+    }
+}
+
+impl Experiment {
+    /// The seed of run `run`: `derive_seed(root, Run, [fnv1a64(experiment name), run])`.
+    pub fn run_seed(&self, root_seed: u64, run: u32) -> u64 {
+        derive_seed(root_seed, Purpose::Run, &[fnv1a64(self.name.as_bytes()), run as u64])
+    }
+
+    pub fn layout(&self) -> Result<UnifiedLayout> {
+        let s = &self.settings;
+        UnifiedLayout::for_tasks(&self.tasks, &s.hidden, s.activation, s.shared_layers, s.weight_range)
+    }
+
+    pub fn evaluator(&self) -> Result<Evaluator> {
+        let s = &self.settings;
+        Evaluator::new(self.tasks.clone(), self.layout()?, EpisodeSettings::new(s.episodes, s.max_steps)?)
+    }
+}
+
+/// FNV-1a, 64 bits: a stable hash of a name for seed keys.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// Declares a settings table: the optional keys shared by `[defaults]` and `[[experiment]]`.
+macro_rules! settings_table {
+    ($(#[$meta:meta])* struct $name:ident { $($field:ident: $ty:ty,)* }) => {
+        $(#[$meta])*
+        #[derive(Debug, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct $name {
+            $($field: $ty,)*
+            population: Option<Spanned<i64>>,
+            generations: Option<Spanned<i64>>,
+            max_evaluations: Option<Spanned<i64>>,
+            rmp: Option<Spanned<f64>>,
+            sbx_eta: Option<Spanned<f64>>,
+            pm_eta: Option<Spanned<f64>>,
+            pm_prob: Option<Spanned<f64>>,
+            episodes: Option<Spanned<i64>>,
+            max_steps: Option<Spanned<i64>>,
+            test_episodes: Option<Spanned<i64>>,
+            runs: Option<Spanned<i64>>,
+            hidden: Option<Spanned<Vec<i64>>>,
+            activation: Option<Spanned<String>>,
+            shared_layers: Option<Spanned<i64>>,
+            initial_evaluation: Option<Spanned<String>>,
+            selection: Option<Spanned<String>>,
+            weight_range: Option<Spanned<Vec<f64>>>,
+        }
+
+        impl $name {
+            /// Applies the keys present to `s`.
+            fn apply(&self, s: &mut ExperimentSettings, at: &Locator) -> Result<()> {
+                if let Some(v) = &self.population { s.mfea.population = at.count(v, "population", 2, crate::mfea::MAX_POPULATION as i64)?; }
+                if let Some(v) = &self.generations { s.mfea.generations = at.count(v, "generations", 0, 1_000_000)?; }
+                if let Some(v) = &self.max_evaluations { s.mfea.max_evaluations = Some(at.count(v, "max_evaluations", 1, i64::MAX)?); }
+                if let Some(v) = &self.rmp { s.mfea.rmp = at.unit(v, "rmp")?; }
+                if let Some(v) = &self.sbx_eta { s.mfea.sbx_eta = at.range(v, "sbx_eta", 0.0, 1000.0)?; }
+                if let Some(v) = &self.pm_eta { s.mfea.pm_eta = at.range(v, "pm_eta", 0.0, 1000.0)?; }
+                if let Some(v) = &self.pm_prob { s.mfea.pm_prob = Some(at.unit(v, "pm_prob")?); }
+                if let Some(v) = &self.episodes { s.episodes = at.count(v, "episodes", 1, 100_000)?; }
+                if let Some(v) = &self.max_steps { s.max_steps = at.count(v, "max_steps", 1, 100_000)?; }
+                if let Some(v) = &self.test_episodes { s.test_episodes = at.count(v, "test_episodes", 1, 1_000_000)?; }
+                if let Some(v) = &self.runs { s.runs = at.count(v, "runs", 1, 10_000)?; }
+                if let Some(v) = &self.hidden { s.hidden = at.hidden(v)?; }
+                if let Some(v) = &self.activation {
+                    s.activation = at.choice(v, "activation", Activation::parse(v.get_ref()).ok(), "relu, tanh")?;
+                }
+                if let Some(v) = &self.shared_layers { s.shared_layers = at.count(v, "shared_layers", 0, 64)?; }
+                if let Some(v) = &self.initial_evaluation {
+                    s.mfea.initial_evaluation = at.choice(v, "initial_evaluation", InitialEvaluation::parse(v.get_ref()), "paper, all")?;
+                }
+                if let Some(v) = &self.selection {
+                    s.mfea.selection = at.choice(v, "selection", Selection::parse(v.get_ref()), "global, per_task")?;
+                }
+                if let Some(v) = &self.weight_range { s.weight_range = at.weight_range(v)?; }
+                Ok(())
+            }
+        }
+    };
+}
+
+settings_table! {
+    struct RawDefaults {}
+}
+
+settings_table! {
+    struct RawExperiment {
+        name: Spanned<String>,
+        tasks: Spanned<Vec<Spanned<toml::Value>>>,
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPipeline {
+    name: Spanned<String>,
+    seed: Spanned<i64>,
+    defaults: Option<RawDefaults>,
+    experiment: Option<Vec<RawExperiment>>,
+}
+
+/// Turns byte offsets into `file line N` messages.
+struct Locator<'a> {
+    path: &'a Path,
+    source: &'a str,
+}
+
+impl Locator<'_> {
+    fn line_of(&self, offset: usize) -> usize {
+        self.source[..offset.min(self.source.len())].matches('\n').count() + 1
+    }
+
+    fn error(&self, offset: usize, message: String) -> Error {
+        Error::Pipeline { path: self.path.to_path_buf(), line: self.line_of(offset), message }
+    }
+
+    fn at<T>(&self, value: &Spanned<T>, key: &str, message: impl std::fmt::Display) -> Error {
+        self.error(value.span().start, format!("`{key}` {message}"))
+    }
+
+    fn count<T: TryFrom<i64>>(&self, v: &Spanned<i64>, key: &str, min: i64, max: i64) -> Result<T> {
+        let n = *v.get_ref();
+        if n < min || n > max {
+            return Err(self.at(v, key, format!("must be an integer from {min} to {max}, got {n}")));
+        }
+        T::try_from(n).map_err(|_| self.at(v, key, format!("is out of range: {n}")))
+    }
+
+    fn range(&self, v: &Spanned<f64>, key: &str, min: f64, max: f64) -> Result<f64> {
+        let x = *v.get_ref();
+        if !(x >= min && x <= max) {
+            return Err(self.at(v, key, format!("must be a number in [{min}, {max}], got {x}")));
+        }
+        Ok(x)
+    }
+
+    fn unit(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
+        self.range(v, key, 0.0, 1.0)
+    }
+
+    fn choice<T>(&self, v: &Spanned<String>, key: &str, parsed: Option<T>, known: &str) -> Result<T> {
+        parsed.ok_or_else(|| self.at(v, key, format!("must be one of {known}, got `{}`", v.get_ref())))
+    }
+
+    fn hidden(&self, v: &Spanned<Vec<i64>>) -> Result<Vec<usize>> {
+        let widths = v.get_ref();
+        if widths.len() > 16 {
+            return Err(self.at(v, "hidden", format!("allows at most 16 layers, got {}", widths.len())));
+        }
+        widths
+            .iter()
+            .map(|&w| {
+                if (1..=MAX_LAYER_WIDTH as i64).contains(&w) {
+                    Ok(w as usize)
+                } else {
+                    Err(self.at(
+                        v,
+                        "hidden",
+                        format!("layer widths must be from 1 to {MAX_LAYER_WIDTH}, got {w}"),
+                    ))
+                }
+            })
+            .collect()
+    }
+
+    fn weight_range(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
+        match v.get_ref()[..] {
+            [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => Ok((lo, hi)),
+            _ => Err(self.at(
+                v,
+                "weight_range",
+                format!("must be [lo, hi] with finite lo < hi, got {:?}", v.get_ref()),
+            )),
+        }
+    }
+
+    fn task(&self, value: &Spanned<toml::Value>) -> Result<TaskSpec> {
+        let fail = |message: String| self.error(value.span().start, format!("task: {message}"));
+        match value.get_ref() {
+            toml::Value::String(text) => TaskSpec::parse(text).map_err(|e| fail(e.to_string())),
+            toml::Value::Table(table) => {
+                let env = match table.get("env") {
+                    Some(toml::Value::String(env)) => EnvKind::parse(env).map_err(|e| fail(e.to_string()))?,
+                    _ => {
+                        return Err(fail(
+                            "a task table needs `env = \"cartpole\" | \"acrobot\" | \"pendulum\"`".into(),
+                        ));
+                    }
+                };
+                let preset = match table.get("preset") {
+                    None => None,
+                    Some(toml::Value::String(p)) => Some(p.as_str()),
+                    Some(other) => {
+                        return Err(fail(format!("`preset` must be a string, got {}", kind_of(other))));
+                    }
+                };
+                let overrides = table
+                    .iter()
+                    .filter(|(key, _)| *key != "env" && *key != "preset")
+                    .map(|(key, v)| match v {
+                        toml::Value::Float(x) => Ok((key.clone(), *x)),
+                        toml::Value::Integer(n) => Ok((key.clone(), *n as f64)),
+                        other => {
+                            Err(fail(format!("parameter `{key}` must be a number, got {}", kind_of(other))))
+                        }
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                TaskSpec::new(env, preset, overrides).map_err(|e| fail(e.to_string()))
+            }
+            other => {
+                Err(fail(format!("must be a string like \"cartpole:A\" or a table, got {}", kind_of(other))))
+            }
+        }
+    }
+}
+
+fn kind_of(value: &toml::Value) -> &'static str {
+    match value {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a float",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+/// Names become folder names: keep them portable.
+fn check_name(at: &Locator, v: &Spanned<String>, key: &str) -> Result<String> {
+    let name = v.get_ref();
+    let portable = !name.is_empty()
+        && name.len() <= 100
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+        && !name.starts_with('.');
+    if !portable {
+        return Err(at.at(
+            v,
+            key,
+            format!("must be 1 to 100 letters, digits, `-`, `_` or `.` (not first), got `{name}`"),
+        ));
+    }
+    Ok(name.clone())
+}
+
+impl Pipeline {
+    /// Reads and validates a pipeline file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            what: "cannot read the pipeline",
+            path: path.to_path_buf(),
+            cause: source,
+        })?;
+        Self::parse(path, source)
+    }
+
+    /// Validates a pipeline's text; `path` names it in errors.
+    pub fn parse(path: &Path, source: String) -> Result<Self> {
+        let at = Locator { path, source: &source };
+        let raw: RawPipeline = toml::from_str(&source).map_err(|e| {
+            let offset = e.span().map_or(0, |s| s.start);
+            let line = at.line_of(offset);
+            let text = source.lines().nth(line - 1).unwrap_or("").trim();
+            Error::Pipeline {
+                path: path.to_path_buf(),
+                line,
+                message: format!("{} (at `{text}`)", e.message().trim()),
+            }
+        })?;
+        let name = check_name(&at, &raw.name, "name")?;
+        let seed = u64::try_from(*raw.seed.get_ref()).map_err(|_| {
+            at.at(&raw.seed, "seed", format!("must be a non-negative integer, got {}", raw.seed.get_ref()))
+        })?;
+        let mut defaults = ExperimentSettings::default();
+        if let Some(d) = &raw.defaults {
+            d.apply(&mut defaults, &at)?;
+        }
+        let raw_experiments = raw.experiment.unwrap_or_default();
+        if raw_experiments.is_empty() {
+            return Err(Error::Pipeline {
+                path: path.to_path_buf(),
+                line: 1,
+                message: "no `[[experiment]]`".into(),
+            });
+        }
+        let mut experiments: Vec<Experiment> = Vec::new();
+        for e in &raw_experiments {
+            let name = check_name(&at, &e.name, "name")?;
+            if experiments.iter().any(|other| other.name == name) {
+                return Err(at.at(&e.name, "name", format!("`{name}` is used by an earlier experiment")));
+            }
+            if e.tasks.get_ref().is_empty() {
+                return Err(at.at(&e.tasks, "tasks", "must list at least one task"));
+            }
+            let tasks = e.tasks.get_ref().iter().map(|t| at.task(t)).collect::<Result<Vec<_>>>()?;
+            for (i, task) in tasks.iter().enumerate() {
+                if tasks[..i].iter().any(|t| t.name() == task.name()) {
+                    return Err(
+                        at.error(e.tasks.get_ref()[i].span().start, format!("task `{task}` is listed twice"))
+                    );
+                }
+            }
+            let mut settings = defaults.clone();
+            e.apply(&mut settings, &at)?;
+            let experiment = Experiment { name, tasks, settings };
+            let checked = experiment.layout().and_then(|layout| {
+                experiment.settings.mfea.validate(experiment.tasks.len())?;
+                let bytes = 16 * layout.dimension as u128 * experiment.settings.mfea.population as u128;
+                if bytes > 4 << 30 {
+                    return Err(Error::InvalidSetting {
+                        name: "population",
+                        value: format!(
+                            "{} genomes of {} genes",
+                            experiment.settings.mfea.population, layout.dimension
+                        ),
+                        rule: "small enough for parents and offspring to fit in 4 GiB",
+                    });
+                }
+                Ok(())
+            });
+            if let Err(error) = checked {
+                return Err(at.at(&e.name, "experiment", format!("`{}`: {error}", experiment.name)));
+            }
+            experiments.push(experiment);
+        }
+        Ok(Self { path: path.to_path_buf(), source: source.clone(), name, seed, experiments })
+    }
+}

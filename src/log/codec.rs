@@ -1,0 +1,501 @@
+//! Conversions between the engine's events and the log's protobuf messages, both ways.
+
+use super::{FORMAT, proto};
+use crate::Result;
+use crate::config::{Experiment, ExperimentSettings};
+use crate::env::TaskSpec;
+use crate::eval::{EpisodeResult, Evaluation};
+use crate::mfea::{
+    Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, InitialEvaluation, MatingEvent,
+    MfeaSettings, Operator, Selection, TransferCounts,
+};
+use crate::policy::{ActionRule, Activation, NetworkShape};
+
+/// Everything a run's log starts with: where it comes from and how to interpret it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunHeader {
+    pub pipeline: String,
+    pub experiment: String,
+    pub run_index: u32,
+    pub root_seed: u64,
+    pub run_seed: u64,
+    pub tasks: Vec<TaskSpec>,
+    pub settings: ExperimentSettings,
+    pub crate_version: String,
+}
+
+impl RunHeader {
+    pub fn new(pipeline: &str, root_seed: u64, experiment: &Experiment, run_index: u32) -> Self {
+        Self {
+            pipeline: pipeline.to_string(),
+            experiment: experiment.name.clone(),
+            run_index,
+            root_seed,
+            run_seed: experiment.run_seed(root_seed, run_index),
+            tasks: experiment.tasks.clone(),
+            settings: experiment.settings.clone(),
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    }
+
+    /// The experiment this run belongs to, rebuilt from the header alone.
+    pub fn experiment(&self) -> Experiment {
+        Experiment {
+            name: self.experiment.clone(),
+            tasks: self.tasks.clone(),
+            settings: self.settings.clone(),
+        }
+    }
+
+    pub fn task_names(&self) -> Vec<String> {
+        self.tasks.iter().map(TaskSpec::name).collect()
+    }
+
+    pub fn to_proto(&self) -> Result<proto::Run> {
+        let s = &self.settings;
+        let layout = self.experiment().layout()?;
+        let range =
+            |r: &crate::policy::GeneRange| proto::GeneRange { start: r.start as u32, end: r.end as u32 };
+        let mut run = proto::Run {
+            format: FORMAT.to_string(),
+            crate_version: self.crate_version.clone(),
+            pipeline: self.pipeline.clone(),
+            experiment: self.experiment.clone(),
+            run_index: self.run_index,
+            root_seed: self.root_seed,
+            run_seed: self.run_seed,
+            tasks: self
+                .tasks
+                .iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    let kind = t.kind();
+                    let shape = NetworkShape::for_env(kind, &s.hidden, s.activation)?;
+                    Ok(proto::Task {
+                        index: i as u32,
+                        name: t.name(),
+                        env: kind.name().to_string(),
+                        params: t
+                            .env()
+                            .params()
+                            .into_iter()
+                            .map(|(name, value)| proto::Param { name: name.to_string(), value })
+                            .collect(),
+                        obs_dim: kind.obs_dim() as u32,
+                        outputs: shape.outputs as u32,
+                        action_rule: ActionRule::for_env(kind).name().to_string(),
+                        time_limit: kind.time_limit(),
+                    })
+                })
+                .collect::<Result<_>>()?,
+            algorithm: Some(proto::Algorithm {
+                name: "mfea".to_string(),
+                population: s.mfea.population as u32,
+                generations: s.mfea.generations,
+                max_evaluations: s.mfea.max_evaluations.unwrap_or(0),
+                rmp: s.mfea.rmp,
+                sbx_eta: s.mfea.sbx_eta,
+                pm_eta: s.mfea.pm_eta,
+                pm_prob: s.mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
+                initial_evaluation: s.mfea.initial_evaluation.name().to_string(),
+                selection: s.mfea.selection.name().to_string(),
+            }),
+            network: Some(proto::Network {
+                hidden: s.hidden.iter().map(|&h| h as u32).collect(),
+                activation: s.activation.name().to_string(),
+                shared_layers: s.shared_layers as u32,
+                weight_lo: s.weight_range.0,
+                weight_hi: s.weight_range.1,
+            }),
+            layout: Some(proto::Layout {
+                dimension: layout.dimension as u32,
+                slots: layout.slots.iter().map(range).collect(),
+                tasks: layout
+                    .tasks
+                    .iter()
+                    .enumerate()
+                    .map(|(i, t)| proto::TaskLayout {
+                        task: i as u32,
+                        layers: t
+                            .layers
+                            .iter()
+                            .map(|l| proto::LayerGenes {
+                                inputs: l.inputs as u32,
+                                outputs: l.outputs as u32,
+                                weights: Some(range(&l.weights)),
+                                bias: Some(range(&l.bias)),
+                                shared: l.shared,
+                            })
+                            .collect(),
+                    })
+                    .collect(),
+            }),
+            episodes: s.episodes,
+            max_steps: s.max_steps,
+            test_episodes: s.test_episodes,
+            runs: s.runs,
+            fingerprint: String::new(),
+        };
+        run.fingerprint = fingerprint(&run);
+        Ok(run)
+    }
+
+    /// Rebuilds a header from its message, checking it against what this build would write.
+    pub fn from_proto(run: &proto::Run) -> std::result::Result<Self, String> {
+        if run.format != FORMAT {
+            return Err(format!("format is `{}`, expected `{FORMAT}`", run.format));
+        }
+        let algorithm = run.algorithm.as_ref().ok_or("the /run message has no algorithm")?;
+        let network = run.network.as_ref().ok_or("the /run message has no network")?;
+        let tasks = run
+            .tasks
+            .iter()
+            .map(|t| TaskSpec::parse(&t.name).map_err(|e| format!("task {}: {e}", t.index)))
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        let recorded_pm_prob = algorithm.pm_prob;
+        let settings = ExperimentSettings {
+            mfea: MfeaSettings {
+                population: algorithm.population as usize,
+                generations: algorithm.generations,
+                max_evaluations: (algorithm.max_evaluations > 0).then_some(algorithm.max_evaluations),
+                rmp: algorithm.rmp,
+                sbx_eta: algorithm.sbx_eta,
+                pm_eta: algorithm.pm_eta,
+                pm_prob: Some(recorded_pm_prob),
+                initial_evaluation: InitialEvaluation::parse(&algorithm.initial_evaluation).ok_or_else(
+                    || format!("unknown initial evaluation `{}`", algorithm.initial_evaluation),
+                )?,
+                selection: Selection::parse(&algorithm.selection)
+                    .ok_or_else(|| format!("unknown selection `{}`", algorithm.selection))?,
+            },
+            hidden: network.hidden.iter().map(|&h| h as usize).collect(),
+            activation: Activation::parse(&network.activation).map_err(|e| e.to_string())?,
+            shared_layers: network.shared_layers as usize,
+            weight_range: (network.weight_lo, network.weight_hi),
+            episodes: run.episodes,
+            max_steps: run.max_steps,
+            test_episodes: run.test_episodes,
+            runs: run.runs,
+        };
+        let mut header = Self {
+            pipeline: run.pipeline.clone(),
+            experiment: run.experiment.clone(),
+            run_index: run.run_index,
+            root_seed: run.root_seed,
+            run_seed: run.run_seed,
+            tasks,
+            settings,
+            crate_version: run.crate_version.clone(),
+        };
+        // The recorded pm_prob is 1/D when the pipeline left it unset; keep the settings as the
+        // pipeline would give them so that fingerprints compare equal.
+        let layout = header.experiment().layout().map_err(|e| e.to_string())?;
+        if recorded_pm_prob == 1.0 / layout.dimension as f64 {
+            header.settings.mfea.pm_prob = None;
+        }
+        let rebuilt = header.to_proto().map_err(|e| e.to_string())?;
+        if rebuilt.fingerprint != run.fingerprint {
+            return Err(format!(
+                "its settings do not match its fingerprint (recorded {}, rebuilt {}): written by another version?",
+                run.fingerprint, rebuilt.fingerprint
+            ));
+        }
+        Ok(header)
+    }
+}
+
+/// FNV-1a of the encoded message with the version and fingerprint blanked: what determines a
+/// run's content.
+fn fingerprint(run: &proto::Run) -> String {
+    let mut content = run.clone();
+    content.crate_version.clear();
+    content.fingerprint.clear();
+    format!("{:016x}", crate::config::fnv1a64(&prost::Message::encode_to_vec(&content)))
+}
+
+/// A genome as stored in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenomeRecord {
+    pub id: u64,
+    pub generation: u32,
+    pub operator: Operator,
+    pub parents: Vec<u64>,
+    pub skill_factor: usize,
+    pub genes: Vec<f64>,
+}
+
+/// A survivor of a generation as stored in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurvivorRecord {
+    pub genome_id: u64,
+    pub skill_factor: usize,
+    pub scalar_fitness: f64,
+    /// Per task: -fitness, or NaN where not evaluated.
+    pub factorial_costs: Vec<f64>,
+    /// Per task: 1 = best, 0 where not evaluated.
+    pub factorial_ranks: Vec<u32>,
+}
+
+/// A completed generation as stored in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenerationRecord {
+    pub generation: u32,
+    pub survivors: Vec<SurvivorRecord>,
+    pub best: Vec<Best>,
+    pub evaluations: u64,
+    pub env_steps: u64,
+    pub transfer: TransferCounts,
+}
+
+fn operator_to_proto(op: Operator) -> proto::Operator {
+    match op {
+        Operator::Initial => proto::Operator::Initial,
+        Operator::Crossover => proto::Operator::Crossover,
+        Operator::Mutation => proto::Operator::Mutation,
+    }
+}
+
+#[cfg(test)]
+fn genome_to_proto(e: &GenomeEvent) -> proto::Genome {
+    proto::Genome {
+        id: e.id,
+        generation: e.generation,
+        operator: operator_to_proto(e.operator) as i32,
+        parents: e.parents.clone(),
+        skill_factor: e.skill_factor as u32,
+        genes: e.genes.to_vec(),
+    }
+}
+
+/// The bytes of `genome_to_proto(e).encode_to_vec()`, written straight from the borrowed genes
+/// (one copy instead of two: genomes are most of a log). Follows prost's proto3 rules: fields at
+/// their default are skipped, repeated numbers are packed.
+pub(super) fn encode_genome(e: &GenomeEvent, buf: &mut Vec<u8>) {
+    use prost::encoding::{double, int32, uint32, uint64};
+    let operator = operator_to_proto(e.operator) as i32;
+    let skill_factor = e.skill_factor as u32;
+    buf.reserve(32 + 10 * e.parents.len() + 8 * e.genes.len());
+    if e.id != 0 {
+        uint64::encode(1, &e.id, buf);
+    }
+    if e.generation != 0 {
+        uint32::encode(2, &e.generation, buf);
+    }
+    if operator != 0 {
+        int32::encode(3, &operator, buf);
+    }
+    uint64::encode_packed(4, &e.parents, buf);
+    if skill_factor != 0 {
+        uint32::encode(5, &skill_factor, buf);
+    }
+    double::encode_packed(6, e.genes, buf);
+}
+
+pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeRecord, String> {
+    let operator = match proto::Operator::try_from(g.operator) {
+        Ok(proto::Operator::Initial) => Operator::Initial,
+        Ok(proto::Operator::Crossover) => Operator::Crossover,
+        Ok(proto::Operator::Mutation) => Operator::Mutation,
+        _ => return Err(format!("genome {} has an unknown operator {}", g.id, g.operator)),
+    };
+    Ok(GenomeRecord {
+        id: g.id,
+        generation: g.generation,
+        operator,
+        parents: g.parents,
+        skill_factor: g.skill_factor as usize,
+        genes: g.genes,
+    })
+}
+
+pub(super) fn evaluation_to_proto(generation: u32, e: &Evaluation) -> proto::Evaluation {
+    proto::Evaluation {
+        genome_id: e.genome_id,
+        generation,
+        task: e.task as u32,
+        mean_return: e.mean,
+        env_steps: e.env_steps,
+        episode_seeds: e.episodes.iter().map(|p| p.seed).collect(),
+        episode_returns: e.episodes.iter().map(|p| p.ret).collect(),
+        episode_lengths: e.episodes.iter().map(|p| p.length).collect(),
+        episode_terminated: e.episodes.iter().map(|p| p.terminated).collect(),
+    }
+}
+
+pub(super) fn evaluation_from_proto(e: proto::Evaluation) -> std::result::Result<(u32, Evaluation), String> {
+    let n = e.episode_seeds.len();
+    if e.episode_returns.len() != n || e.episode_lengths.len() != n || e.episode_terminated.len() != n {
+        return Err(format!("evaluation of genome {} has episode lists of different lengths", e.genome_id));
+    }
+    let episodes = (0..n)
+        .map(|i| EpisodeResult {
+            index: i as u32,
+            seed: e.episode_seeds[i],
+            ret: e.episode_returns[i],
+            length: e.episode_lengths[i],
+            terminated: e.episode_terminated[i],
+        })
+        .collect();
+    Ok((
+        e.generation,
+        Evaluation {
+            genome_id: e.genome_id,
+            task: e.task as usize,
+            episodes,
+            mean: e.mean_return,
+            env_steps: e.env_steps,
+        },
+    ))
+}
+
+pub(super) fn mating_to_proto(m: &MatingEvent) -> proto::Mating {
+    proto::Mating {
+        generation: m.generation,
+        index: m.index,
+        parent_a: m.parents[0],
+        parent_b: m.parents[1],
+        skill_factor_a: m.skill_factors[0] as u32,
+        skill_factor_b: m.skill_factors[1] as u32,
+        rmp_draw: m.rmp_draw,
+        crossover: m.crossover,
+        children: m
+            .children
+            .iter()
+            .map(|c| proto::Child {
+                genome_id: c.genome_id,
+                skill_factor: c.skill_factor as u32,
+                imitated_parent: c.imitated_parent,
+                fitness: c.fitness,
+                imitated_parent_fitness: c.imitated_parent_fitness,
+                effective: c.effective,
+            })
+            .collect(),
+    }
+}
+
+pub(super) fn mating_from_proto(m: proto::Mating) -> MatingEvent {
+    MatingEvent {
+        generation: m.generation,
+        index: m.index,
+        parents: [m.parent_a, m.parent_b],
+        skill_factors: [m.skill_factor_a as usize, m.skill_factor_b as usize],
+        rmp_draw: m.rmp_draw,
+        crossover: m.crossover,
+        children: m
+            .children
+            .into_iter()
+            .map(|c| ChildOutcome {
+                genome_id: c.genome_id,
+                skill_factor: c.skill_factor as usize,
+                imitated_parent: c.imitated_parent,
+                fitness: c.fitness,
+                imitated_parent_fitness: c.imitated_parent_fitness,
+                effective: c.effective,
+            })
+            .collect(),
+    }
+}
+
+pub(super) fn generation_to_proto(e: &GenerationEvent) -> proto::Generation {
+    proto::Generation {
+        generation: e.generation,
+        survivors: e
+            .population
+            .iter()
+            .map(|p| proto::Survivor {
+                genome_id: p.id,
+                skill_factor: p.skill_factor as u32,
+                scalar_fitness: p.scalar_fitness,
+                factorial_costs: p.fitness.iter().map(|f| f.map_or(f64::NAN, |f| -f)).collect(),
+                factorial_ranks: p.ranks.iter().map(|r| r.unwrap_or(0)).collect(),
+            })
+            .collect(),
+        best_fitness: e.best.iter().map(|b| b.fitness).collect(),
+        best_genome: e.best.iter().map(|b| b.genome_id).collect(),
+        evaluations: e.evaluations,
+        env_steps: e.env_steps,
+        crossover_attempts: e.transfer.attempts.clone(),
+        crossover_effective: e.transfer.effective.clone(),
+    }
+}
+
+pub(super) fn generation_from_proto(
+    g: proto::Generation,
+    tasks: usize,
+) -> std::result::Result<GenerationRecord, String> {
+    if g.best_fitness.len() != tasks
+        || g.best_genome.len() != tasks
+        || g.crossover_attempts.len() != tasks * tasks
+        || g.crossover_effective.len() != tasks * tasks
+    {
+        return Err(format!("generation {} does not describe {tasks} tasks", g.generation));
+    }
+    Ok(GenerationRecord {
+        generation: g.generation,
+        survivors: g
+            .survivors
+            .into_iter()
+            .map(|s| SurvivorRecord {
+                genome_id: s.genome_id,
+                skill_factor: s.skill_factor as usize,
+                scalar_fitness: s.scalar_fitness,
+                factorial_costs: s.factorial_costs,
+                factorial_ranks: s.factorial_ranks,
+            })
+            .collect(),
+        best: g
+            .best_fitness
+            .iter()
+            .zip(&g.best_genome)
+            .map(|(&fitness, &genome_id)| Best { fitness, genome_id })
+            .collect(),
+        evaluations: g.evaluations,
+        env_steps: g.env_steps,
+        transfer: TransferCounts { tasks, attempts: g.crossover_attempts, effective: g.crossover_effective },
+    })
+}
+
+pub(super) fn finished_to_proto(f: &FinishedEvent) -> proto::Finished {
+    proto::Finished {
+        generations: f.generations,
+        evaluations: f.evaluations,
+        env_steps: f.env_steps,
+        best_genome: f.best.iter().map(|b| b.genome_id).collect(),
+        best_fitness: f.best.iter().map(|b| b.fitness).collect(),
+    }
+}
+
+pub(super) fn finished_from_proto(f: proto::Finished) -> FinishedEvent {
+    FinishedEvent {
+        generations: f.generations,
+        evaluations: f.evaluations,
+        env_steps: f.env_steps,
+        best: f
+            .best_fitness
+            .iter()
+            .zip(&f.best_genome)
+            .map(|(&fitness, &genome_id)| Best { fitness, genome_id })
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prost::Message as _;
+
+    #[test]
+    fn the_hand_encoded_genome_is_exactly_prosts_encoding() {
+        let genes = [0.25, 1.0, 0.0, 0.123456789];
+        for (id, generation, operator, parents, skill_factor, genes) in [
+            (0, 0, Operator::Initial, vec![], 0, &genes[..]),
+            (17, 3, Operator::Crossover, vec![4, 9], 2, &genes[..]),
+            (300, 60, Operator::Mutation, vec![0], 1, &genes[..0]),
+        ] {
+            let event = GenomeEvent { id, generation, operator, parents, skill_factor, genes };
+            let mut ours = Vec::new();
+            encode_genome(&event, &mut ours);
+            assert_eq!(ours, genome_to_proto(&event).encode_to_vec());
+        }
+    }
+}

@@ -1,0 +1,39 @@
+//! The evolve log: an MCAP file of protobuf messages, self-describing (every file embeds the
+//! schemas of `schemas/mfea_rl/v1/log.proto`), one channel per message type:
+//! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`.
+//!
+//! [`Recorder`] is an [`Observer`](crate::mfea::Observer) of the engine and the only writer;
+//! [`LogReader`] streams a file back into the same event types the engine emitted, and the
+//! codec between them lives in one place (`codec`). Content is deterministic: log times are a
+//! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into a separate
+//! metadata record (`mfea-rl.timing`).
+
+mod codec;
+mod reader;
+mod recorder;
+
+/// The protobuf types generated from `schemas/mfea_rl/v1/log.proto`.
+#[allow(clippy::all, missing_docs)]
+pub mod proto {
+    include!(concat!(env!("OUT_DIR"), "/mfea_rl.v1.rs"));
+}
+
+pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord};
+pub use reader::{LogEvent, LogReader, RunLog, read_log};
+pub use recorder::{Recorder, RecorderOptions};
+
+/// The FileDescriptorSet of the log's schemas, with every imported file.
+pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_descriptor_set.bin"));
+
+/// The `format` field of every log's `/run` message.
+pub const FORMAT: &str = "mfea-rl/evolve/1";
+
+/// Channel topics and their message types.
+pub const TOPICS: [(&str, &str); 6] = [
+    ("/run", "mfea_rl.v1.Run"),
+    ("/genomes", "mfea_rl.v1.Genome"),
+    ("/evaluations", "mfea_rl.v1.Evaluation"),
+    ("/matings", "mfea_rl.v1.Mating"),
+    ("/generations", "mfea_rl.v1.Generation"),
+    ("/finished", "mfea_rl.v1.Finished"),
+];

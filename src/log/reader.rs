@@ -1,0 +1,283 @@
+//! The streaming reader: an MCAP log back into typed events, with clear errors on a truncated
+//! or corrupt file (and how much of it was complete).
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use prost::Message as _;
+
+use super::codec::{
+    GenerationRecord, GenomeRecord, RunHeader, evaluation_from_proto, finished_from_proto,
+    generation_from_proto, genome_from_proto, mating_from_proto,
+};
+use super::{TOPICS, proto};
+use crate::eval::Evaluation;
+use crate::mfea::{FinishedEvent, MatingEvent};
+use crate::{Error, Result};
+
+/// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
+const RECORD_LIMIT: usize = 256 << 20;
+
+/// One message of a log, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LogEvent {
+    Run(Box<RunHeader>),
+    Genome(GenomeRecord),
+    Evaluation { generation: u32, evaluation: Evaluation },
+    Mating(MatingEvent),
+    Generation(GenerationRecord),
+    Finished(FinishedEvent),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Topic {
+    Run,
+    Genomes,
+    Evaluations,
+    Matings,
+    Generations,
+    Finished,
+}
+
+/// Streams the events of one log file, in file order.
+pub struct LogReader {
+    path: PathBuf,
+    file: File,
+    reader: LinearReader,
+    topics: HashMap<u16, Topic>,
+    tasks: Option<usize>,
+    generations_seen: Option<u32>,
+    done: bool,
+}
+
+impl LogReader {
+    pub fn open(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::open(&path).map_err(|source| Error::Io {
+            what: "cannot open the log",
+            path: path.clone(),
+            cause: source,
+        })?;
+        let options = LinearReaderOptions::default()
+            .with_record_length_limit(RECORD_LIMIT)
+            .with_validate_chunk_crcs(true);
+        Ok(Self {
+            path,
+            file,
+            reader: LinearReader::new_with_options(options),
+            topics: HashMap::new(),
+            tasks: None,
+            generations_seen: None,
+            done: false,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The last complete generation read so far.
+    pub fn last_generation(&self) -> Option<u32> {
+        self.generations_seen
+    }
+
+    fn corrupt(&self, what: impl std::fmt::Display) -> Error {
+        let complete = match self.generations_seen {
+            None => "no generation is complete before that point".to_string(),
+            Some(g) => format!("generations 0 to {g} before that point are complete"),
+        };
+        Error::Corrupt { path: self.path.clone(), message: format!("{what} ({complete})") }
+    }
+
+    /// The next event, or `None` at the end of the file.
+    pub fn next_event(&mut self) -> Result<Option<LogEvent>> {
+        if self.done {
+            return Ok(None);
+        }
+        loop {
+            let event = match self.reader.next_event() {
+                None => {
+                    self.done = true;
+                    return Ok(None);
+                }
+                Some(Err(e)) => {
+                    self.done = true;
+                    return Err(self.corrupt(format!("truncated or damaged MCAP data: {e}")));
+                }
+                Some(Ok(event)) => event,
+            };
+            let (opcode, data) = match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let buffer = self.reader.insert(need);
+                    let read = match self.file.read(buffer) {
+                        Ok(n) => n,
+                        Err(e) => {
+                            self.done = true;
+                            return Err(Error::Io {
+                                what: "cannot read the log",
+                                path: self.path.clone(),
+                                cause: e,
+                            });
+                        }
+                    };
+                    self.reader.notify_read(read);
+                    continue;
+                }
+                LinearReadEvent::Record { opcode, data } => (opcode, data.to_vec()),
+            };
+            let record = match mcap::parse_record(opcode, &data) {
+                Ok(record) => record,
+                Err(e) => {
+                    self.done = true;
+                    return Err(self.corrupt(format!("a damaged record: {e}")));
+                }
+            };
+            match record {
+                mcap::records::Record::Channel(channel) => {
+                    let topic = match TOPICS.iter().position(|(t, _)| *t == channel.topic) {
+                        Some(0) => Topic::Run,
+                        Some(1) => Topic::Genomes,
+                        Some(2) => Topic::Evaluations,
+                        Some(3) => Topic::Matings,
+                        Some(4) => Topic::Generations,
+                        Some(5) => Topic::Finished,
+                        _ => continue,
+                    };
+                    if channel.message_encoding != "protobuf" {
+                        self.done = true;
+                        return Err(self.corrupt(format!("channel {} is not protobuf", channel.topic)));
+                    }
+                    self.topics.insert(channel.id, topic);
+                }
+                mcap::records::Record::Message { header, data } => {
+                    let Some(&topic) = self.topics.get(&header.channel_id) else { continue };
+                    match self.decode(topic, &data) {
+                        Ok(event) => return Ok(Some(event)),
+                        Err(message) => {
+                            self.done = true;
+                            return Err(self.corrupt(message));
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn decode(&mut self, topic: Topic, data: &[u8]) -> std::result::Result<LogEvent, String> {
+        let bad = |what: &str, e: prost::DecodeError| format!("a damaged {what} message: {e}");
+        let tasks = self.tasks;
+        let needs_run = || tasks.ok_or_else(|| "a message before the /run message".to_string());
+        Ok(match topic {
+            Topic::Run => {
+                if tasks.is_some() {
+                    return Err("a second /run message".into());
+                }
+                let run = proto::Run::decode(data).map_err(|e| bad("/run", e))?;
+                let header = RunHeader::from_proto(&run).map_err(|e| format!("its /run message: {e}"))?;
+                self.tasks = Some(header.tasks.len());
+                LogEvent::Run(Box::new(header))
+            }
+            Topic::Genomes => {
+                needs_run()?;
+                LogEvent::Genome(genome_from_proto(
+                    proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?,
+                )?)
+            }
+            Topic::Evaluations => {
+                needs_run()?;
+                let (generation, evaluation) = evaluation_from_proto(
+                    proto::Evaluation::decode(data).map_err(|e| bad("/evaluations", e))?,
+                )?;
+                LogEvent::Evaluation { generation, evaluation }
+            }
+            Topic::Matings => {
+                needs_run()?;
+                LogEvent::Mating(mating_from_proto(
+                    proto::Mating::decode(data).map_err(|e| bad("/matings", e))?,
+                ))
+            }
+            Topic::Generations => {
+                let tasks = needs_run()?;
+                let g = proto::Generation::decode(data).map_err(|e| bad("/generations", e))?;
+                let record = generation_from_proto(g, tasks)?;
+                self.generations_seen = Some(record.generation);
+                LogEvent::Generation(record)
+            }
+            Topic::Finished => {
+                needs_run()?;
+                LogEvent::Finished(finished_from_proto(
+                    proto::Finished::decode(data).map_err(|e| bad("/finished", e))?,
+                ))
+            }
+        })
+    }
+}
+
+impl Iterator for LogReader {
+    type Item = Result<LogEvent>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_event().transpose()
+    }
+}
+
+/// A whole log in memory, grouped by kind.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunLog {
+    pub path: PathBuf,
+    pub header: RunHeader,
+    pub genomes: Vec<GenomeRecord>,
+    pub evaluations: Vec<(u32, Evaluation)>,
+    pub matings: Vec<MatingEvent>,
+    pub generations: Vec<GenerationRecord>,
+    pub finished: Option<FinishedEvent>,
+}
+
+impl RunLog {
+    pub fn is_complete(&self) -> bool {
+        self.finished.is_some()
+    }
+
+    pub fn genome(&self, id: u64) -> Option<&GenomeRecord> {
+        self.genomes
+            .get(id as usize)
+            .filter(|g| g.id == id)
+            .or_else(|| self.genomes.iter().find(|g| g.id == id))
+    }
+}
+
+/// Reads a whole log. A log without its `/run` message is refused; a truncated log is an error
+/// that says which generations were complete.
+pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
+    let mut reader = LogReader::open(&path)?;
+    let mut header = None;
+    let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
+    while let Some(event) = reader.next_event()? {
+        match event {
+            LogEvent::Run(h) => header = Some(*h),
+            LogEvent::Genome(g) => log.0.push(g),
+            LogEvent::Evaluation { generation, evaluation } => log.1.push((generation, evaluation)),
+            LogEvent::Mating(m) => log.2.push(m),
+            LogEvent::Generation(g) => log.3.push(g),
+            LogEvent::Finished(f) => log.4 = Some(f),
+        }
+    }
+    let header = header.ok_or_else(|| Error::Corrupt {
+        path: reader.path().to_path_buf(),
+        message: "it has no /run channel or message (is it an mfea-rl evolve log?)".into(),
+    })?;
+    let (genomes, evaluations, matings, generations, finished) = log;
+    Ok(RunLog {
+        path: reader.path().to_path_buf(),
+        header,
+        genomes,
+        evaluations,
+        matings,
+        generations,
+        finished,
+    })
+}

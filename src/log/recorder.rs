@@ -1,0 +1,288 @@
+//! The recorder: an observer of the engine that writes every event to an MCAP file.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use mcap::records::MessageHeader;
+
+use super::codec::{
+    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto,
+};
+use super::{DESCRIPTOR_SET, RunHeader, TOPICS};
+use crate::eval::Evaluation;
+use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer};
+use crate::{Error, Result};
+
+/// How logs are written.
+#[derive(Debug, Clone)]
+pub struct RecorderOptions {
+    /// zstd level for chunks (1 fast .. 19 small).
+    pub compression_level: u32,
+    /// A chunk is closed when it reaches this many uncompressed bytes, and always at the end of
+    /// every generation, so a killed run leaves every completed generation readable.
+    pub chunk_size: u64,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self { compression_level: 1, chunk_size: 4 << 20 }
+    }
+}
+
+/// Channel ids, in the order of [`TOPICS`].
+struct Channels {
+    run: u16,
+    genomes: u16,
+    evaluations: u16,
+    matings: u16,
+    generations: u16,
+    finished: u16,
+}
+
+/// Work for the writer thread, in log order.
+enum Job {
+    Message {
+        header: MessageHeader,
+        data: Vec<u8>,
+    },
+    /// Close the current chunk (end of a generation).
+    Flush,
+    /// Write the timing metadata and the summary; the last job.
+    Finish(BTreeMap<String, String>),
+}
+
+/// How many encoded messages may wait for the writer thread (a few generations' worth).
+const QUEUE: usize = 4096;
+
+/// Writes one run's log. The engine's thread encodes each event and queues it; a writer thread
+/// compresses and writes, so recording overlaps the engine's single-threaded phases. Content
+/// and order are exactly the engine's. Call [`Recorder::finish`] at the end; a recorder dropped
+/// without it still closes a readable file (without `/finished`) but cannot report errors.
+pub struct Recorder {
+    path: PathBuf,
+    channels: Channels,
+    queue: Option<SyncSender<Job>>,
+    writer: Option<JoinHandle<Result<()>>>,
+    /// Logical clock: the current generation and the message's number within it.
+    generation: u32,
+    sequence: u32,
+    started: Instant,
+    /// Seconds from the start to the end of each generation.
+    generation_end_seconds: Vec<f64>,
+}
+
+impl Recorder {
+    /// Creates `path` and writes the run's header, metadata and the pipeline file.
+    pub fn create(
+        path: impl AsRef<Path>,
+        header: &RunHeader,
+        pipeline_source: &str,
+        options: &RecorderOptions,
+    ) -> Result<Self> {
+        let path = path.as_ref();
+        let file = File::create(path).map_err(|source| Error::Io {
+            what: "cannot create",
+            path: path.into(),
+            cause: source,
+        })?;
+        Self::new(BufWriter::new(file), path, header, pipeline_source, options)
+    }
+
+    /// Records into `out` (`path` names it in errors).
+    pub fn new<W: Write + Seek + Send + 'static>(
+        out: W,
+        path: &Path,
+        header: &RunHeader,
+        pipeline_source: &str,
+        options: &RecorderOptions,
+    ) -> Result<Self> {
+        let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: e.to_string() };
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(options.compression_level)
+            // zstd would otherwise start one thread per CPU beside rayon's workers.
+            .compression_threads(0)
+            .chunk_size(Some(options.chunk_size))
+            .profile("")
+            .create(out)
+            .map_err(fail)?;
+        let mut ids = Vec::new();
+        for (topic, message) in TOPICS {
+            let schema = writer.add_schema(message, "protobuf", DESCRIPTOR_SET).map_err(fail)?;
+            ids.push(writer.add_channel(schema, topic, "protobuf", &BTreeMap::new()).map_err(fail)?);
+        }
+        let channels = Channels {
+            run: ids[0],
+            genomes: ids[1],
+            evaluations: ids[2],
+            matings: ids[3],
+            generations: ids[4],
+            finished: ids[5],
+        };
+        let run = header.to_proto()?;
+        let metadata: BTreeMap<String, String> = [
+            ("pipeline", run.pipeline.clone()),
+            ("experiment", run.experiment.clone()),
+            ("run_index", run.run_index.to_string()),
+            ("root_seed", run.root_seed.to_string()),
+            ("run_seed", run.run_seed.to_string()),
+            ("tasks", header.task_names().join(" ")),
+            ("dimension", run.layout.as_ref().map_or(0, |l| l.dimension).to_string()),
+            ("crate_version", run.crate_version.clone()),
+            ("fingerprint", run.fingerprint.clone()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        writer
+            .write_metadata(&mcap::records::Metadata { name: "mfea-rl.run".into(), metadata })
+            .map_err(fail)?;
+        writer
+            .attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: "pipeline.toml".into(),
+                media_type: "application/toml".into(),
+                data: std::borrow::Cow::Borrowed(pipeline_source.as_bytes()),
+            })
+            .map_err(fail)?;
+        let (queue, jobs) = sync_channel(QUEUE);
+        let thread_path = path.to_path_buf();
+        let handle = std::thread::Builder::new()
+            .name("mfea-rl-recorder".into())
+            .spawn(move || write_jobs(writer, jobs, &thread_path))
+            .map_err(|source| Error::Io {
+                what: "cannot start the recorder thread for",
+                path: path.into(),
+                cause: source,
+            })?;
+        let mut recorder = Self {
+            path: path.into(),
+            channels,
+            queue: Some(queue),
+            writer: Some(handle),
+            generation: 0,
+            sequence: 0,
+            started: Instant::now(),
+            generation_end_seconds: Vec::new(),
+        };
+        recorder.write(recorder.channels.run, &run)?;
+        Ok(recorder)
+    }
+
+    fn send(&mut self, job: Job) -> Result<()> {
+        let queue = self.queue.as_ref().expect("the queue is open until finish");
+        if queue.send(job).is_err() {
+            // The writer stopped: it has an error to tell.
+            return Err(self.join().err().unwrap_or_else(|| Error::LogWrite {
+                path: self.path.clone(),
+                message: "the recorder thread stopped".into(),
+            }));
+        }
+        Ok(())
+    }
+
+    fn join(&mut self) -> Result<()> {
+        self.queue = None;
+        match self.writer.take().map(JoinHandle::join) {
+            None | Some(Ok(Ok(()))) => Ok(()),
+            Some(Ok(Err(e))) => Err(e),
+            Some(Err(_)) => Err(Error::LogWrite {
+                path: self.path.clone(),
+                message: "the recorder thread panicked".into(),
+            }),
+        }
+    }
+
+    fn write(&mut self, channel: u16, message: &impl prost::Message) -> Result<()> {
+        self.write_bytes(channel, message.encode_to_vec())
+    }
+
+    fn write_bytes(&mut self, channel: u16, data: Vec<u8>) -> Result<()> {
+        let log_time = self.generation as u64 * 1_000_000_000 + self.sequence as u64;
+        let header =
+            MessageHeader { channel_id: channel, sequence: self.sequence, log_time, publish_time: log_time };
+        self.sequence += 1;
+        self.send(Job::Message { header, data })
+    }
+
+    /// Writes the timing metadata and the summary section, and waits for the file to be written.
+    pub fn finish(mut self) -> Result<()> {
+        let timing: BTreeMap<String, String> = [
+            ("wall_seconds".to_string(), format!("{:.3}", self.started.elapsed().as_secs_f64())),
+            (
+                "generation_end_seconds".to_string(),
+                self.generation_end_seconds.iter().map(|s| format!("{s:.3}")).collect::<Vec<_>>().join(","),
+            ),
+        ]
+        .into_iter()
+        .collect();
+        self.send(Job::Finish(timing))?;
+        self.join()
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // Closing the queue ends the writer thread, whose mcap writer then closes the file.
+        let _ = self.join();
+    }
+}
+
+/// The writer thread: every job in order, stopping at the first error.
+fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>, path: &Path) -> Result<()> {
+    let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: e.to_string() };
+    for job in jobs {
+        match job {
+            Job::Message { header, data } => writer.write_to_known_channel(&header, &data).map_err(fail)?,
+            Job::Flush => writer.flush().map_err(fail)?,
+            Job::Finish(timing) => {
+                writer
+                    .write_metadata(&mcap::records::Metadata {
+                        name: "mfea-rl.timing".into(),
+                        metadata: timing,
+                    })
+                    .map_err(fail)?;
+                writer.finish().map_err(fail)?;
+                return Ok(());
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Observer for Recorder {
+    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
+        if event.generation != self.generation {
+            self.generation = event.generation;
+            self.sequence = 0;
+        }
+        let mut data = Vec::new();
+        encode_genome(event, &mut data);
+        self.write_bytes(self.channels.genomes, data)
+    }
+
+    fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
+        self.write(self.channels.evaluations, &evaluation_to_proto(generation, evaluation))
+    }
+
+    fn mating(&mut self, event: &MatingEvent) -> Result<()> {
+        self.write(self.channels.matings, &mating_to_proto(event))
+    }
+
+    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
+        self.write(self.channels.generations, &generation_to_proto(event))?;
+        self.generation_end_seconds.push(self.started.elapsed().as_secs_f64());
+        self.send(Job::Flush)
+    }
+
+    fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
+        self.write(self.channels.finished, &finished_to_proto(event))?;
+        self.send(Job::Flush)
+    }
+}

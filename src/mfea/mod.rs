@@ -1,0 +1,294 @@
+//! The Multifactorial Evolutionary Algorithm (Gupta et al.; the paper's Algorithms 1 and 2):
+//! one population over the unified search space, factorial ranks, scalar fitness and skill
+//! factors, assortative mating with `rmp`, SBX and polynomial mutation, vertical cultural
+//! transmission and elitist selection. With one task it is a plain generational GA (RQ1).
+//!
+//! The engine owns the loop and reports every decision to an [`Observer`]: every genome
+//! created, every evaluation, every mating (with the effectiveness of its crossover children)
+//! and every generation. Generation `g`'s random stream is `rng_for(derive_seed(run_seed,
+//! Generation, [g]))`, drawn in a fixed order (see [`Mfea::step`]), so a run can be resumed
+//! from any completed generation's population without saved RNG state.
+//!
+//! Pure: no I/O (the MCAP recorder is an observer in `log`). Not here: fitness (see `eval`).
+
+mod engine;
+mod operators;
+mod ranking;
+
+pub use engine::{Mfea, RunState, best_per_task};
+pub use operators::{below, permutation, polynomial_mutation, sbx};
+pub use ranking::{assign as assign_ranks, factorial_ranks, select};
+
+use crate::eval::Evaluation;
+use crate::{Error, Result};
+
+/// How the initial population is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InitialEvaluation {
+    /// As the paper's code: individual `i` gets skill factor `i mod K` and is evaluated on
+    /// that task only.
+    #[default]
+    Paper,
+    /// As Gupta et al.: every initial individual on every task; skill factors from the ranks.
+    All,
+}
+
+impl InitialEvaluation {
+    pub fn name(self) -> &'static str {
+        match self {
+            InitialEvaluation::Paper => "paper",
+            InitialEvaluation::All => "all",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Self> {
+        [InitialEvaluation::Paper, InitialEvaluation::All].into_iter().find(|v| v.name() == name)
+    }
+}
+
+/// How parents + offspring are cut back to the population size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Selection {
+    /// The paper's: the best by scalar fitness.
+    #[default]
+    Global,
+    /// MToP's: each task keeps an equal share of its best skill-factor members.
+    PerTask,
+}
+
+impl Selection {
+    pub fn name(self) -> &'static str {
+        match self {
+            Selection::Global => "global",
+            Selection::PerTask => "per_task",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Self> {
+        [Selection::Global, Selection::PerTask].into_iter().find(|v| v.name() == name)
+    }
+}
+
+/// The algorithm's settings; [`MfeaSettings::default`] is the paper's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MfeaSettings {
+    /// The whole population (not per task): 100.
+    pub population: usize,
+    pub generations: u32,
+    /// Stop before a generation would take the evaluations past this budget.
+    pub max_evaluations: Option<u64>,
+    pub rmp: f64,
+    pub sbx_eta: f64,
+    pub pm_eta: f64,
+    /// Per-gene mutation probability; `None` is 1 / |X^U|.
+    pub pm_prob: Option<f64>,
+    pub initial_evaluation: InitialEvaluation,
+    pub selection: Selection,
+}
+
+impl Default for MfeaSettings {
+    fn default() -> Self {
+        Self {
+            population: 100,
+            generations: 60,
+            max_evaluations: None,
+            rmp: 0.3,
+            sbx_eta: 2.0,
+            pm_eta: 5.0,
+            pm_prob: None,
+            initial_evaluation: InitialEvaluation::Paper,
+            selection: Selection::Global,
+        }
+    }
+}
+
+/// The largest population accepted: far above any useful size, low enough that a typo cannot
+/// exhaust memory.
+pub const MAX_POPULATION: usize = 100_000;
+
+impl MfeaSettings {
+    /// Checks every value; `tasks` is K.
+    pub fn validate(&self, tasks: usize) -> Result<()> {
+        let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
+        if self.population < 2 || !self.population.is_multiple_of(2) || self.population > MAX_POPULATION {
+            return invalid("population", self.population.to_string(), "an even number from 2 to 100000");
+        }
+        if self.population < tasks {
+            return invalid("population", self.population.to_string(), "at least the number of tasks");
+        }
+        if !(0.0..=1.0).contains(&self.rmp) {
+            return invalid("rmp", self.rmp.to_string(), "a number in [0, 1]");
+        }
+        for (name, eta) in [("sbx_eta", self.sbx_eta), ("pm_eta", self.pm_eta)] {
+            if !(0.0..=1000.0).contains(&eta) {
+                return invalid(name, eta.to_string(), "a number in [0, 1000]");
+            }
+        }
+        if let Some(p) = self.pm_prob
+            && !(0.0..=1.0).contains(&p)
+        {
+            return invalid("pm_prob", p.to_string(), "a number in [0, 1]");
+        }
+        if self.max_evaluations == Some(0) {
+            return invalid("max_evaluations", "0".into(), "at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// A member of the population.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Individual {
+    pub id: u64,
+    pub genes: Vec<f64>,
+    /// Mean return per task; `None` where not evaluated.
+    pub fitness: Vec<Option<f64>>,
+    pub skill_factor: usize,
+    /// Factorial rank per task (1 = best); `None` where not evaluated.
+    pub ranks: Vec<Option<u32>>,
+    pub scalar_fitness: f64,
+}
+
+/// How a genome came to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Operator {
+    Initial,
+    Crossover,
+    Mutation,
+}
+
+/// A genome was created.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenomeEvent<'a> {
+    pub id: u64,
+    pub generation: u32,
+    pub operator: Operator,
+    pub parents: Vec<u64>,
+    pub skill_factor: usize,
+    pub genes: &'a [f64],
+}
+
+/// A child of a mating, once evaluated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChildOutcome {
+    pub genome_id: u64,
+    pub skill_factor: usize,
+    /// The parent whose skill factor it took (its only parent after mutation alone).
+    pub imitated_parent: u64,
+    pub fitness: f64,
+    pub imitated_parent_fitness: f64,
+    /// Crossover children only: `fitness > imitated_parent_fitness`.
+    pub effective: bool,
+}
+
+/// Two parents mated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatingEvent {
+    pub generation: u32,
+    pub index: u32,
+    pub parents: [u64; 2],
+    pub skill_factors: [usize; 2],
+    pub rmp_draw: f64,
+    pub crossover: bool,
+    pub children: Vec<ChildOutcome>,
+}
+
+/// Effective-crossover accounting: K x K, row = the donor's (other parent's) skill factor,
+/// column = the skill factor the child inherited (the receiver). Only crossover children count.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TransferCounts {
+    pub tasks: usize,
+    pub attempts: Vec<u64>,
+    pub effective: Vec<u64>,
+}
+
+impl TransferCounts {
+    pub fn new(tasks: usize) -> Self {
+        Self { tasks, attempts: vec![0; tasks * tasks], effective: vec![0; tasks * tasks] }
+    }
+
+    pub fn record(&mut self, donor: usize, receiver: usize, effective: bool) {
+        self.attempts[donor * self.tasks + receiver] += 1;
+        self.effective[donor * self.tasks + receiver] += u64::from(effective);
+    }
+
+    pub fn attempts(&self, donor: usize, receiver: usize) -> u64 {
+        self.attempts[donor * self.tasks + receiver]
+    }
+
+    pub fn effective(&self, donor: usize, receiver: usize) -> u64 {
+        self.effective[donor * self.tasks + receiver]
+    }
+}
+
+/// The best of the population on one task.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Best {
+    pub fitness: f64,
+    pub genome_id: u64,
+}
+
+/// A generation is complete: the population after selection (generation 0: the initial one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenerationEvent<'a> {
+    pub generation: u32,
+    pub population: &'a [Individual],
+    pub best: Vec<Best>,
+    pub evaluations: u64,
+    pub env_steps: u64,
+    pub transfer: &'a TransferCounts,
+}
+
+/// The run reached its generation or evaluation budget.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FinishedEvent {
+    pub generations: u32,
+    pub evaluations: u64,
+    pub env_steps: u64,
+    pub best: Vec<Best>,
+}
+
+/// Watches a run. Every method may fail (a recorder's disk may fill up), which stops the run.
+pub trait Observer {
+    fn genome(&mut self, _event: &GenomeEvent) -> Result<()> {
+        Ok(())
+    }
+    fn evaluation(&mut self, _generation: u32, _evaluation: &Evaluation) -> Result<()> {
+        Ok(())
+    }
+    fn mating(&mut self, _event: &MatingEvent) -> Result<()> {
+        Ok(())
+    }
+    fn generation(&mut self, _event: &GenerationEvent) -> Result<()> {
+        Ok(())
+    }
+    fn finished(&mut self, _event: &FinishedEvent) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// An observer that watches nothing.
+pub struct NoObserver;
+
+impl Observer for NoObserver {}
+
+/// Several observers, called in order.
+pub struct Observers<'a>(pub Vec<&'a mut dyn Observer>);
+
+impl Observer for Observers<'_> {
+    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.genome(event))
+    }
+    fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.evaluation(generation, evaluation))
+    }
+    fn mating(&mut self, event: &MatingEvent) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.mating(event))
+    }
+    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.generation(event))
+    }
+    fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.finished(event))
+    }
+}

@@ -1,0 +1,131 @@
+//! The variation operators, as in the MFEA of Gupta et al. (and the paper's code): simulated
+//! binary crossover (SBX) and polynomial mutation on genes in [0, 1]. Every random draw comes
+//! from the `rng` passed in, in the order documented on each function; powers use `detmath`, so
+//! the same draws give the same genes on every machine.
+
+use crate::detmath::pow_unit;
+use crate::rng::{Rng, unit_f64};
+
+/// SBX without variable swap: for each gene (ascending), one draw `u`; spread
+/// `beta = (2u)^(1/(eta+1))` if `u <= 0.5`, else `(2(1-u))^(-1/(eta+1))`; then
+/// `c1 = ((1+beta) p1 + (1-beta) p2) / 2`, `c2 = ((1-beta) p1 + (1+beta) p2) / 2`, both clipped
+/// to [0, 1].
+pub fn sbx(p1: &[f64], p2: &[f64], eta: f64, rng: &mut Rng, c1: &mut [f64], c2: &mut [f64]) {
+    let exponent = 1.0 / (eta + 1.0);
+    for i in 0..p1.len() {
+        let u = unit_f64(rng);
+        let beta = if u <= 0.5 {
+            // u may be 0: 0^exponent = 0.
+            if u == 0.0 { 0.0 } else { pow_unit(2.0 * u, exponent) }
+        } else {
+            pow_unit(2.0 * (1.0 - u), -exponent)
+        };
+        c1[i] = (0.5 * ((1.0 + beta) * p1[i] + (1.0 - beta) * p2[i])).clamp(0.0, 1.0);
+        c2[i] = (0.5 * ((1.0 - beta) * p1[i] + (1.0 + beta) * p2[i])).clamp(0.0, 1.0);
+    }
+}
+
+/// Polynomial mutation in place, for genes in [0, 1]: for each gene (ascending), one draw
+/// decides whether it mutates (`< prob`); a mutating gene takes a second draw `u` and moves to
+/// `x + ((2u)^(1/(eta+1)) - 1) x` if `u <= 0.5`, else `x + (1 - (2(1-u))^(1/(eta+1))) (1 - x)`,
+/// which stays in [0, 1]. Returns how many genes mutated.
+pub fn polynomial_mutation(genes: &mut [f64], eta: f64, prob: f64, rng: &mut Rng) -> usize {
+    let exponent = 1.0 / (eta + 1.0);
+    let mut mutated = 0;
+    for x in genes.iter_mut() {
+        if unit_f64(rng) >= prob {
+            continue;
+        }
+        mutated += 1;
+        let u = unit_f64(rng);
+        let moved = if u <= 0.5 {
+            let delta = if u == 0.0 { -1.0 } else { pow_unit(2.0 * u, exponent) - 1.0 };
+            *x + delta * *x
+        } else {
+            let delta = 1.0 - pow_unit(2.0 * (1.0 - u), exponent);
+            *x + delta * (1.0 - *x)
+        };
+        *x = moved.clamp(0.0, 1.0);
+    }
+    mutated
+}
+
+/// A uniform integer in `0..n` from one draw: the high 64 bits of `draw * n` (Lemire's method
+/// without the rejection step; the bias is below 2^-50 for our sizes).
+pub fn below(n: usize, rng: &mut Rng) -> usize {
+    use rand::Rng as _;
+    ((rng.next_u64() as u128 * n as u128) >> 64) as usize
+}
+
+/// A uniformly random permutation of `0..n` (Fisher-Yates from the top, one draw per swap).
+pub fn permutation(n: usize, rng: &mut Rng) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = below(i + 1, rng);
+        order.swap(i, j);
+    }
+    order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_for;
+
+    #[test]
+    fn sbx_children_stay_in_bounds_and_are_symmetric_about_the_parents_mean() {
+        let mut rng = rng_for(1);
+        let p1: Vec<f64> = (0..1000).map(|_| unit_f64(&mut rng)).collect();
+        let p2: Vec<f64> = (0..1000).map(|_| unit_f64(&mut rng)).collect();
+        let (mut c1, mut c2) = (vec![0.0; 1000], vec![0.0; 1000]);
+        sbx(&p1, &p2, 2.0, &mut rng, &mut c1, &mut c2);
+        let mut unclipped = 0;
+        for i in 0..1000 {
+            assert!((0.0..=1.0).contains(&c1[i]) && (0.0..=1.0).contains(&c2[i]));
+            if c1[i] > 0.0 && c1[i] < 1.0 && c2[i] > 0.0 && c2[i] < 1.0 {
+                unclipped += 1;
+                assert!(((c1[i] + c2[i]) - (p1[i] + p2[i])).abs() < 1e-12, "gene {i}");
+            }
+        }
+        assert!(unclipped > 500);
+    }
+
+    #[test]
+    fn sbx_spread_follows_its_distribution_index() {
+        // With eta = 2, P(beta <= 1) = 0.5 and P(beta <= b) = b^3 / 2 for b <= 1.
+        let mut rng = rng_for(2);
+        let (p1, p2) = (vec![0.4; 20_000], vec![0.6; 20_000]);
+        let (mut c1, mut c2) = (vec![0.0; 20_000], vec![0.0; 20_000]);
+        sbx(&p1, &p2, 2.0, &mut rng, &mut c1, &mut c2);
+        let beta: Vec<f64> = c1.iter().zip(&c2).map(|(a, b)| (b - a).abs() / 0.2).collect();
+        let share = |limit: f64| beta.iter().filter(|&&b| b <= limit).count() as f64 / beta.len() as f64;
+        assert!((share(1.0) - 0.5).abs() < 0.02, "{}", share(1.0));
+        assert!((share(0.5) - 0.0625).abs() < 0.01, "{}", share(0.5));
+    }
+
+    #[test]
+    fn polynomial_mutation_touches_about_prob_times_d_genes_and_stays_in_bounds() {
+        let mut rng = rng_for(3);
+        let mut total = 0;
+        for _ in 0..200 {
+            let mut genes: Vec<f64> = (0..500).map(|_| unit_f64(&mut rng)).collect();
+            let before = genes.clone();
+            let mutated = polynomial_mutation(&mut genes, 5.0, 1.0 / 500.0, &mut rng);
+            total += mutated;
+            let changed = genes.iter().zip(&before).filter(|(a, b)| a != b).count();
+            assert!(changed <= mutated);
+            assert!(genes.iter().all(|g| (0.0..=1.0).contains(g)));
+        }
+        // Expected 200 mutations (1 per genome); a binomial with sd ~14.
+        assert!((150..=250).contains(&total), "{total}");
+    }
+
+    #[test]
+    fn permutations_cover_every_index_once() {
+        let mut rng = rng_for(4);
+        let mut order = permutation(101, &mut rng);
+        assert_ne!(order, (0..101).collect::<Vec<_>>());
+        order.sort();
+        assert_eq!(order, (0..101).collect::<Vec<_>>());
+    }
+}

@@ -1,0 +1,178 @@
+//! Pipeline files: the shipped ones parse, and every kind of mistake gets a message naming the
+//! file, the line and the key.
+
+use std::path::Path;
+
+use mfea_rl::config::Pipeline;
+
+fn error_of(text: &str) -> String {
+    match Pipeline::parse(Path::new("bad.toml"), text.to_string()) {
+        Ok(_) => panic!("parsed:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const HEAD: &str = "name = \"p\"\nseed = 1\n";
+
+/// An experiment block with `line` added after its tasks (line 6 of the file).
+fn with_experiment_line(line: &str) -> String {
+    format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\n{line}\n")
+}
+
+#[test]
+fn malformed_pipelines_are_reported_with_file_line_and_key() {
+    let cases: Vec<(String, &str)> = vec![
+        ("name = \"p\"\nseed = \n".into(), "bad.toml line 2: "),
+        (format!("{HEAD}population = 4\n"), "bad.toml line 3: unknown field `population`"),
+        (format!("{HEAD}[defaults]\npopulaton = 4\n"), "bad.toml line 4: unknown field `populaton`"),
+        (with_experiment_line("foo = 1"), "bad.toml line 6: unknown field `foo`"),
+        (with_experiment_line("population = \"abc\""), "bad.toml line 6: invalid type: string \"abc\""),
+        (
+            with_experiment_line("population = 0"),
+            "bad.toml line 6: `population` must be an integer from 2 to 100000, got 0",
+        ),
+        (
+            with_experiment_line("population = -4"),
+            "bad.toml line 6: `population` must be an integer from 2 to 100000, got -4",
+        ),
+        (
+            with_experiment_line("population = 7"),
+            "bad.toml line 4: `experiment` `e`: setting `population` must be an even number",
+        ),
+        (with_experiment_line("rmp = 1.5"), "bad.toml line 6: `rmp` must be a number in [0, 1], got 1.5"),
+        (with_experiment_line("rmp = nan"), "bad.toml line 6: `rmp` must be a number in [0, 1], got NaN"),
+        (with_experiment_line("rmp = -0.1"), "`rmp` must be a number in [0, 1], got -0.1"),
+        (
+            with_experiment_line("pm_prob = 2.0"),
+            "bad.toml line 6: `pm_prob` must be a number in [0, 1], got 2",
+        ),
+        (
+            with_experiment_line("sbx_eta = inf"),
+            "bad.toml line 6: `sbx_eta` must be a number in [0, 1000], got inf",
+        ),
+        (
+            with_experiment_line("episodes = 0"),
+            "bad.toml line 6: `episodes` must be an integer from 1 to 100000, got 0",
+        ),
+        (
+            with_experiment_line("episodes = 100000000000"),
+            "`episodes` must be an integer from 1 to 100000, got 100000000000",
+        ),
+        (
+            with_experiment_line("hidden = [16, 0]"),
+            "bad.toml line 6: `hidden` layer widths must be from 1 to 4096, got 0",
+        ),
+        (
+            with_experiment_line("hidden = [4096, 4096, 4096, 4096]\npopulation = 100000"),
+            "setting `population` must be small enough for parents and offspring to fit in 4 GiB",
+        ),
+        (
+            with_experiment_line("shared_layers = 9"),
+            "setting `shared_layers` must be at most the number of layers",
+        ),
+        (
+            with_experiment_line("activation = \"sigmoid\""),
+            "bad.toml line 6: `activation` must be one of relu, tanh, got `sigmoid`",
+        ),
+        (
+            with_experiment_line("selection = \"tournament\""),
+            "`selection` must be one of global, per_task, got `tournament`",
+        ),
+        (
+            with_experiment_line("initial_evaluation = \"some\""),
+            "`initial_evaluation` must be one of paper, all",
+        ),
+        (
+            with_experiment_line("weight_range = [1.0, -1.0]"),
+            "`weight_range` must be [lo, hi] with finite lo < hi",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = []\n"),
+            "bad.toml line 5: `tasks` must list at least one task",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpol:A\"]\n"),
+            "bad.toml line 5: task: unknown environment `cartpol` (known: cartpole, acrobot, pendulum)",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:Z\"]\n"),
+            "task: unknown preset `Z` for cartpole",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole(length=nan)\"]\n"),
+            "cartpole parameter `length` must be finite and positive, got NaN",
+        ),
+        (
+            format!(
+                "{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\n  \"cartpole:A\",\n  {{ env = \"cartpole\", length = -1 }},\n]\n"
+            ),
+            "bad.toml line 7: task: cartpole parameter `length` must be finite and positive, got -1",
+        ),
+        (
+            format!(
+                "{HEAD}[[experiment]]\nname = \"e\"\ntasks = [{{ env = \"pendulum\", max_torque = \"big\" }}]\n"
+            ),
+            "task: parameter `max_torque` must be a number, got a string",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [{{ length = 0.5 }}]\n"),
+            "a task table needs `env =",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\", \"cartpole:A\"]\n"),
+            "task `cartpole:A` is listed twice",
+        ),
+        (
+            format!(
+                "{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\n[[experiment]]\nname = \"e\"\ntasks = [\"acrobot:A\"]\n"
+            ),
+            "bad.toml line 7: `name` `e` is used by an earlier experiment",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"a/b\"\ntasks = [\"cartpole:A\"]\n"),
+            "bad.toml line 4: `name` must be 1 to 100 letters",
+        ),
+        (HEAD.to_string(), "bad.toml line 1: no `[[experiment]]`"),
+        ("seed = 1\n[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\n".into(), "missing field `name`"),
+        (
+            "name = \"p\"\nseed = -1\n[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\n".into(),
+            "bad.toml line 2: `seed` must be a non-negative integer, got -1",
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = error_of(&text);
+        assert!(message.contains(expected), "for:\n{text}\nexpected: {expected}\ngot: {message}");
+    }
+}
+
+#[test]
+fn defaults_apply_and_experiments_override_them() {
+    let text = format!(
+        "{HEAD}[defaults]\npopulation = 20\nrmp = 0.1\nhidden = [8, 8]\nshared_layers = 2\n\
+         [[experiment]]\nname = \"a\"\ntasks = [\"cartpole:A\", {{ env = \"acrobot\", preset = \"B\", dt = 0.1 }}]\n\
+         [[experiment]]\nname = \"b\"\ntasks = [\"pendulum:D\"]\nrmp = 0.9\nruns = 2\n"
+    );
+    let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
+    let (a, b) = (&pipeline.experiments[0], &pipeline.experiments[1]);
+    assert_eq!((a.settings.mfea.population, a.settings.mfea.rmp, a.settings.runs), (20, 0.1, 5));
+    assert_eq!((b.settings.mfea.population, b.settings.mfea.rmp, b.settings.runs), (20, 0.9, 2));
+    assert_eq!(a.settings.hidden, [8, 8]);
+    assert_eq!(a.tasks[1].name(), "acrobot:B(dt=0.1)");
+    assert_eq!(a.layout().unwrap().dimension, 56 + 72 + (18 + 27));
+    assert_ne!(a.run_seed(1, 0), a.run_seed(1, 1));
+    assert_ne!(a.run_seed(1, 0), b.run_seed(1, 0));
+}
+
+#[test]
+fn the_shipped_pipelines_parse() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines");
+    let mut parsed = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Pipeline::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            parsed += 1;
+        }
+    }
+    assert!(parsed >= 1);
+}

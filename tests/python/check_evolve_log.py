@@ -1,0 +1,28 @@
+"""Reads an evolve log with the Python mcap reader alone (no mfea-rl code) and prints a JSON
+summary that the Rust test compares with its own reading."""
+
+import json
+import sys
+
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+counts = {}
+summary = {"counts": counts, "tasks": [], "best_fitness": None, "genes_per_genome": set(), "metadata": [],
+           "attachments": []}
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f, decoder_factories=[DecoderFactory()])
+    for schema, channel, message, decoded in reader.iter_decoded_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        if channel.topic == "/run":
+            summary["tasks"] = [t.name for t in decoded.tasks]
+            summary["dimension"] = decoded.layout.dimension
+            summary["run_seed"] = decoded.run_seed
+        elif channel.topic == "/genomes":
+            summary["genes_per_genome"].add(len(decoded.genes))
+        elif channel.topic == "/finished":
+            summary["best_fitness"] = list(decoded.best_fitness)
+    summary["metadata"] = sorted(m.name for m in reader.iter_metadata())
+    summary["attachments"] = sorted(a.name for a in reader.iter_attachments())
+summary["genes_per_genome"] = sorted(summary["genes_per_genome"])
+print(json.dumps(summary))
