@@ -51,6 +51,15 @@ pub enum Error {
     #[error("`{}` is not a readable mfea-rl log: {message}", path.display())]
     Corrupt { path: PathBuf, message: String },
 
+    #[error("`{}`: {what}", path.display())]
+    NothingToDo { path: PathBuf, what: &'static str },
+
+    #[error("`{}`: genome {genome} on {task}, episode {episode}: the log says {logged}, the replay gives {replayed}", path.display())]
+    Mismatch { path: PathBuf, genome: u64, task: String, episode: u32, logged: String, replayed: String },
+
+    #[error("cannot write `{}`: {message}", path.display())]
+    TableWrite { path: PathBuf, message: String },
+
     #[error("{source_name} line {line}: {message}")]
     InputLine { source_name: String, line: usize, message: String },
 

@@ -21,3 +21,4 @@ pub mod simulate;
 
 pub use error::{Error, Result};
 pub mod policy;
+pub mod replay;

@@ -7,6 +7,7 @@ mod bench_recording;
 mod evolve;
 mod inspect;
 mod layout;
+mod replay;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +24,7 @@ pub struct Cli {
 enum Command {
     Evolve(evolve::EvolveCommand),
     Inspect(inspect::InspectCommand),
+    Replay(replay::ReplayCommand),
     Simulate(simulate::SimulateCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
@@ -34,6 +36,7 @@ impl Cli {
         match self.command {
             Command::Evolve(command) => command.run(),
             Command::Inspect(command) => command.run(),
+            Command::Replay(command) => command.run(),
             Command::Simulate(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),

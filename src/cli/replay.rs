@@ -1,0 +1,83 @@
+//! `mfea-rl replay`: re-runs evolved policies and writes their trajectories to Parquet.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget};
+use mfea_rl::fsutil::Overwrite;
+use mfea_rl::replay::{ReplayOptions, find_logs, replay_log};
+
+/// Re-run the best policies of evolve logs deterministically: verify recorded episodes, test
+/// each policy on fresh episodes, and write trajectories.parquet, episodes.parquet and
+/// policies.json next to each log.
+#[derive(Debug, Args)]
+pub struct ReplayCommand {
+    /// An evolve.mcap, or a folder searched for them (a pipeline's output).
+    path: PathBuf,
+    /// Test episodes per policy [default: the run's test_episodes, 250 in the paper].
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Replay this genome (on its skill factor) instead of the best per task.
+    #[arg(long)]
+    genome: Option<u64>,
+    /// Take the best per task of this generation instead of the final one.
+    #[arg(long)]
+    generation: Option<u32>,
+    /// Verify every recorded episode (by default only the selected policies' own).
+    #[arg(long)]
+    verify: bool,
+    /// Replace existing outputs.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar and no summaries.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl ReplayCommand {
+    pub fn run(self) -> anyhow::Result<()> {
+        let logs = find_logs(&self.path)?;
+        let options = ReplayOptions {
+            episodes: self.episodes,
+            genome: self.genome,
+            generation: self.generation,
+            verify_all: self.verify,
+            overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
+            ..ReplayOptions::default()
+        };
+        let bar = if self.quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::with_draw_target(Some(logs.len() as u64), ProgressDrawTarget::stderr())
+        };
+        for log in &logs {
+            let summary = replay_log(log, &options)?;
+            bar.inc(1);
+            if !self.quiet {
+                bar.suspend(|| {
+                    eprintln!(
+                        "{}: verified {} recorded episodes; {} trajectory rows in {:.2} s ({:.2} M rows/s)",
+                        log.display(),
+                        summary.verified_episodes,
+                        summary.trajectory_rows,
+                        summary.write_seconds,
+                        summary.trajectory_rows as f64 / summary.write_seconds / 1e6
+                    );
+                    for test in &summary.tests {
+                        eprintln!(
+                            "  {} genome {}: training {:.2}, test {:.2} ± {:.2} over {} episodes",
+                            summary.task_names[test.policy.task],
+                            test.policy.genome_id,
+                            test.policy.training_fitness,
+                            test.mean_return(),
+                            test.std_return(),
+                            test.episodes.len()
+                        );
+                    }
+                });
+            }
+        }
+        bar.finish_and_clear();
+        Ok(())
+    }
+}

@@ -1,0 +1,290 @@
+//! The replay stage: reads an evolve log, picks policies (by default the best genome per task of
+//! the final population, the ones the paper tests), verifies that recorded fitness episodes
+//! re-run to exactly the logged returns and lengths, tests each policy on fresh episodes, and
+//! writes `trajectories.parquet`, `episodes.parquet` and `policies.json` next to the log.
+//!
+//! Test episode `e` of genome `g` on task `t` starts from `derive_seed(run_seed, TestEpisode,
+//! [g, t, e])`, disjoint from every training seed (which use the TrainingEpisode purpose).
+//! Episodes run in parallel and are gathered in order, so outputs are identical for any thread
+//! count. Not here: the Parquet and JSON encodings (see `tables` and `policies`).
+
+mod policies;
+mod tables;
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+
+pub use policies::{POLICIES_FORMAT, write_policies};
+pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes, write_trajectories};
+
+use crate::env::Action;
+use crate::eval::{EpisodeResult, Evaluation, Evaluator, episode_seed};
+use crate::fsutil::Overwrite;
+use crate::log::{RunLog, read_log};
+use crate::rng::Purpose;
+use crate::{Error, Result};
+
+/// Output file names, beside the log.
+pub const TRAJECTORIES: &str = "trajectories.parquet";
+pub const EPISODES: &str = "episodes.parquet";
+pub const POLICIES: &str = "policies.json";
+
+/// Which policies to replay and how.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayOptions {
+    /// Test episodes per policy; `None`: the run's `test_episodes` (the paper: 250).
+    pub episodes: Option<u32>,
+    /// Replay this genome (on its skill factor) instead of the best per task.
+    pub genome: Option<u64>,
+    /// Take the best per task of this generation's population instead of the final one.
+    pub generation: Option<u32>,
+    /// Verify every recorded evaluation, not only the selected policies' own.
+    pub verify_all: bool,
+    pub overwrite: Overwrite,
+    pub tables: TableOptions,
+}
+
+/// A policy chosen for replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SelectedPolicy {
+    pub task: usize,
+    pub genome_id: u64,
+    pub generation: u32,
+    pub genes: Vec<f64>,
+    /// Its recorded training fitness on `task`.
+    pub training_fitness: f64,
+}
+
+/// One tested policy's episodes, in episode order.
+#[derive(Debug, Clone)]
+pub struct PolicyTest {
+    pub policy: SelectedPolicy,
+    pub episodes: Vec<EpisodeResult>,
+    pub steps: Vec<Vec<StepRow>>,
+}
+
+impl PolicyTest {
+    pub fn mean_return(&self) -> f64 {
+        self.episodes.iter().map(|e| e.ret).sum::<f64>() / self.episodes.len() as f64
+    }
+
+    pub fn std_return(&self) -> f64 {
+        let mean = self.mean_return();
+        (self.episodes.iter().map(|e| (e.ret - mean).powi(2)).sum::<f64>() / self.episodes.len() as f64)
+            .sqrt()
+    }
+}
+
+/// What a replay of one log did.
+#[derive(Debug, Clone)]
+pub struct ReplaySummary {
+    pub log: PathBuf,
+    pub task_names: Vec<String>,
+    pub tests: Vec<PolicyTest>,
+    pub verified_episodes: u64,
+    pub trajectory_rows: u64,
+    pub write_seconds: f64,
+}
+
+/// Every `evolve.mcap` at `path` (a log, or a folder searched recursively), sorted.
+pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
+    let io = |source| Error::Io { what: "cannot read", path: path.to_path_buf(), cause: source };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if meta.is_file() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let mut found = Vec::new();
+    let mut pending = vec![path.to_path_buf()];
+    while let Some(dir) = pending.pop() {
+        for entry in std::fs::read_dir(&dir).map_err(|source| Error::Io {
+            what: "cannot list",
+            path: dir.clone(),
+            cause: source,
+        })? {
+            let entry = entry.map_err(|source| Error::Io {
+                what: "cannot list",
+                path: dir.clone(),
+                cause: source,
+            })?;
+            let p = entry.path();
+            if p.is_dir() {
+                pending.push(p);
+            } else if p.file_name().is_some_and(|n| n == crate::evolve::LOG_NAME) {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    if found.is_empty() {
+        return Err(Error::NothingToDo { path: path.to_path_buf(), what: "no evolve.mcap below it" });
+    }
+    Ok(found)
+}
+
+/// The policies `options` select from a log.
+pub fn select_policies(log: &RunLog, options: &ReplayOptions) -> Result<Vec<SelectedPolicy>> {
+    let corrupt = |message: String| Error::Corrupt { path: log.path.clone(), message };
+    let fitness_of = |genome: u64, task: usize| {
+        log.evaluations.iter().find(|(_, e)| e.genome_id == genome && e.task == task).map(|(_, e)| e.mean)
+    };
+    let policy = |task: usize, genome_id: u64| -> Result<SelectedPolicy> {
+        let genome =
+            log.genome(genome_id).ok_or_else(|| corrupt(format!("genome {genome_id} is not in the log")))?;
+        let training_fitness = fitness_of(genome_id, task)
+            .ok_or_else(|| corrupt(format!("genome {genome_id} has no evaluation on task {task}")))?;
+        Ok(SelectedPolicy {
+            task,
+            genome_id,
+            generation: genome.generation,
+            genes: genome.genes.clone(),
+            training_fitness,
+        })
+    };
+    if let Some(id) = options.genome {
+        let genome = log.genome(id).ok_or(Error::InvalidSetting {
+            name: "--genome",
+            value: id.to_string(),
+            rule: "a genome id recorded in the log",
+        })?;
+        return Ok(vec![policy(genome.skill_factor, id)?]);
+    }
+    let generation = match options.generation {
+        Some(g) => log.generations.iter().find(|r| r.generation == g).ok_or(Error::InvalidSetting {
+            name: "--generation",
+            value: g.to_string(),
+            rule: "a generation recorded in the log",
+        })?,
+        None if log.is_complete() => log.generations.last().expect("a complete log has generations"),
+        None => {
+            return Err(corrupt(
+                "the run did not finish (no /finished message); pass --generation to replay a completed generation".into(),
+            ));
+        }
+    };
+    generation.best.iter().enumerate().map(|(task, best)| policy(task, best.genome_id)).collect()
+}
+
+/// Re-runs every recorded episode of `evaluations` on the scalar path and checks its return and
+/// length against the log, exactly. Returns how many episodes were checked.
+pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[&Evaluation]) -> Result<u64> {
+    let checks: Vec<(usize, usize)> = evaluations
+        .iter()
+        .enumerate()
+        .flat_map(|(i, e)| (0..e.episodes.len()).map(move |k| (i, k)))
+        .collect();
+    let genes: Vec<&[f64]> = evaluations
+        .iter()
+        .map(|e| log.genome(e.genome_id).map(|g| g.genes.as_slice()).ok_or(e.genome_id))
+        .collect::<std::result::Result<_, u64>>()
+        .map_err(|id| Error::Corrupt {
+            path: log.path.clone(),
+            message: format!("genome {id} is evaluated but not recorded"),
+        })?;
+    let failure = checks.par_iter().find_map_first(|&(i, k)| {
+        let e = evaluations[i];
+        let logged = &e.episodes[k];
+        let replayed = evaluator.run_episode(genes[i], e.task, logged.seed, &mut |_| {});
+        (replayed.ret.to_bits() != logged.ret.to_bits() || replayed.length != logged.length).then(|| {
+            Error::Mismatch {
+                path: log.path.clone(),
+                genome: e.genome_id,
+                task: log.header.tasks[e.task].name(),
+                episode: k as u32,
+                logged: format!("return {:?} in {} steps", logged.ret, logged.length),
+                replayed: format!("return {:?} in {} steps", replayed.ret, replayed.length),
+            }
+        })
+    });
+    match failure {
+        Some(error) => Err(error),
+        None => Ok(checks.len() as u64),
+    }
+}
+
+/// Tests each policy on `episodes` fresh episodes, recording every step; in parallel, gathered
+/// in order.
+pub fn test_policies(
+    log: &RunLog,
+    evaluator: &Evaluator,
+    policies: &[SelectedPolicy],
+    episodes: u32,
+) -> Vec<PolicyTest> {
+    let run_seed = log.header.run_seed;
+    let units: Vec<(usize, u32)> =
+        (0..policies.len()).flat_map(|p| (0..episodes).map(move |e| (p, e))).collect();
+    let mut results: Vec<(EpisodeResult, Vec<StepRow>)> = units
+        .par_iter()
+        .map(|&(p, e)| {
+            let policy = &policies[p];
+            let seed = episode_seed(run_seed, Purpose::TestEpisode, policy.genome_id, policy.task, e);
+            let mut steps = Vec::new();
+            let mut result = evaluator.run_episode(&policy.genes, policy.task, seed, &mut |view| {
+                let (discrete, continuous) = match view.action {
+                    Action::Discrete(a) => (Some(a as i32), None),
+                    Action::Continuous(u) => (None, Some(u)),
+                };
+                steps.push(StepRow {
+                    step: view.step,
+                    obs: view.obs.to_vec(),
+                    state: view.state.to_vec(),
+                    action_discrete: discrete,
+                    action_continuous: continuous,
+                    reward: view.reward,
+                    terminated: view.terminated,
+                    truncated: view.truncated,
+                });
+            });
+            result.index = e;
+            (result, steps)
+        })
+        .collect();
+    let mut tests = Vec::with_capacity(policies.len());
+    for policy in policies.iter().rev() {
+        let tail = results.split_off(results.len() - episodes as usize);
+        let (episodes, steps) = tail.into_iter().unzip();
+        tests.push(PolicyTest { policy: policy.clone(), episodes, steps });
+    }
+    tests.reverse();
+    tests
+}
+
+/// Replays one log and writes its outputs beside it.
+pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let outputs = [TRAJECTORIES, EPISODES, POLICIES].map(|name| dir.join(name));
+    if options.overwrite == Overwrite::Refuse
+        && let Some(existing) = outputs.iter().find(|p| p.exists())
+    {
+        return Err(Error::WouldOverwrite { path: existing.clone() });
+    }
+    let log = read_log(path)?;
+    let experiment = log.header.experiment();
+    let evaluator = experiment.evaluator()?;
+    let policies = select_policies(&log, options)?;
+    let to_verify: Vec<&Evaluation> = if options.verify_all {
+        log.evaluations.iter().map(|(_, e)| e).collect()
+    } else {
+        log.evaluations
+            .iter()
+            .map(|(_, e)| e)
+            .filter(|e| policies.iter().any(|p| p.genome_id == e.genome_id && p.task == e.task))
+            .collect()
+    };
+    let verified_episodes = verify(&log, &evaluator, &to_verify)?;
+    let episodes = options.episodes.unwrap_or(log.header.settings.test_episodes);
+    if episodes == 0 {
+        return Err(Error::InvalidSetting { name: "--episodes", value: "0".into(), rule: "at least 1" });
+    }
+    let tests = test_policies(&log, &evaluator, &policies, episodes);
+    let started = std::time::Instant::now();
+    let trajectory_rows = tables::write_all(&log, &tests, &outputs, options)?;
+    Ok(ReplaySummary {
+        log: path.to_path_buf(),
+        task_names: log.header.task_names(),
+        tests,
+        verified_episodes,
+        trajectory_rows,
+        write_seconds: started.elapsed().as_secs_f64(),
+    })
+}

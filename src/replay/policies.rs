@@ -1,0 +1,97 @@
+//! `policies.json`: the decoded networks, so anyone can run a policy without our code.
+//!
+//! `{"format": "mfea-rl/policies/1", "policies": [{"experiment", "run", "task", "env", "params",
+//! "max_steps", "genome_id", "activation", "action", "layers": [{"weights": [[...]], "bias":
+//! [...]}]}]}`: `weights` is outputs x inputs (row i feeds unit i: y = W x + b), hidden layers
+//! apply `activation`, the last layer is linear; `action` is `argmax` (ties to the lowest index)
+//! or `identity` (the single output is the torque; the environment clips it). Weights are f32,
+//! printed shortest round-trip.
+
+use std::io::Write;
+
+use serde::Serialize;
+
+use super::PolicyTest;
+use crate::fsutil::AtomicFile;
+use crate::log::RunLog;
+use crate::policy::ActionRule;
+use crate::{Error, Result};
+
+pub const POLICIES_FORMAT: &str = "mfea-rl/policies/1";
+
+#[derive(Serialize)]
+struct PoliciesFile<'a> {
+    format: &'static str,
+    policies: Vec<PolicyJson<'a>>,
+}
+
+#[derive(Serialize)]
+struct PolicyJson<'a> {
+    experiment: &'a str,
+    run: u32,
+    task: String,
+    env: &'static str,
+    params: serde_json::Map<String, serde_json::Value>,
+    max_steps: u32,
+    genome_id: u64,
+    activation: &'static str,
+    action: &'static str,
+    /// The mean training return recorded in the log, and the replayed test return.
+    training_fitness: f64,
+    test_mean_return: f64,
+    test_episodes: usize,
+    layers: Vec<LayerJson>,
+}
+
+#[derive(Serialize)]
+struct LayerJson {
+    weights: Vec<Vec<f32>>,
+    bias: Vec<f32>,
+}
+
+/// Writes the tested policies into `file` (still to commit).
+pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) -> Result<AtomicFile> {
+    let header = &log.header;
+    let layout = header.experiment().layout()?;
+    let policies = tests
+        .iter()
+        .map(|test| {
+            let task = &header.tasks[test.policy.task];
+            let mlp = layout.decode(&test.policy.genes, test.policy.task);
+            let layers = (0..mlp.layer_count())
+                .map(|l| {
+                    let inputs = mlp.weights(l).len() / mlp.bias(l).len();
+                    LayerJson {
+                        weights: mlp.weights(l).chunks(inputs).map(<[f32]>::to_vec).collect(),
+                        bias: mlp.bias(l).to_vec(),
+                    }
+                })
+                .collect();
+            PolicyJson {
+                experiment: &header.experiment,
+                run: header.run_index,
+                task: task.name(),
+                env: task.kind().name(),
+                params: task
+                    .env()
+                    .params()
+                    .into_iter()
+                    .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+                    .collect(),
+                max_steps: header.settings.max_steps.min(task.kind().time_limit()),
+                genome_id: test.policy.genome_id,
+                activation: header.settings.activation.name(),
+                action: ActionRule::for_env(task.kind()).name(),
+                training_fitness: test.policy.training_fitness,
+                test_mean_return: test.mean_return(),
+                test_episodes: test.episodes.len(),
+                layers,
+            }
+        })
+        .collect();
+    let text = serde_json::to_string_pretty(&PoliciesFile { format: POLICIES_FORMAT, policies })
+        .expect("policies hold finite numbers");
+    let path = file.target().to_path_buf();
+    file.write_all(text.as_bytes()).map_err(|cause| Error::Io { what: "cannot write", path, cause })?;
+    Ok(file)
+}

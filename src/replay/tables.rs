@@ -1,0 +1,396 @@
+//! The Parquet tables of replay: `trajectories.parquet` (one row per step) and
+//! `episodes.parquet` (one row per test episode). Separate scalar columns (`obs_0` .. `obs_5`,
+//! `state_0` .. `state_3`, null where an environment has fewer) read most naturally in pandas
+//! and DuckDB, and every file has the same schema, so a glob over a pipeline's folders is one
+//! table. String keys are dictionary-encoded; chunks are zstd-compressed. Each column carries
+//! its description as field metadata; `schemas/trajectories.md` and `schemas/episodes.md`
+//! document them.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use arrow_array::builder::{
+    BooleanBuilder, Float32Builder, Float64Builder, Int32Builder, StringDictionaryBuilder, UInt32Builder,
+    UInt64Builder,
+};
+use arrow_array::types::Int32Type;
+use arrow_array::{ArrayRef, RecordBatch};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+
+use super::{PolicyTest, ReplayOptions};
+use crate::fsutil::AtomicFile;
+use crate::log::RunLog;
+use crate::{Error, Result};
+
+/// Most observation and state components of any environment (acrobot's 6, cartpole's 4).
+pub const OBS_COLUMNS: usize = 6;
+pub const STATE_COLUMNS: usize = 4;
+
+/// How tables are written.
+#[derive(Debug, Clone)]
+pub struct TableOptions {
+    /// Rows per row group: large, for scanning.
+    pub row_group_rows: usize,
+    pub zstd_level: i32,
+}
+
+impl Default for TableOptions {
+    fn default() -> Self {
+        Self { row_group_rows: 1 << 20, zstd_level: 3 }
+    }
+}
+
+/// One step of a test episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRow {
+    pub step: u32,
+    pub obs: Vec<f32>,
+    pub state: Vec<f64>,
+    pub action_discrete: Option<i32>,
+    pub action_continuous: Option<f64>,
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+/// The columns that identify an episode, shared by both tables.
+#[derive(Debug, Clone)]
+pub struct EpisodeKey<'a> {
+    pub experiment: &'a str,
+    pub run: u32,
+    pub task: &'a str,
+    pub env: &'a str,
+    pub genome_id: u64,
+    pub episode: u32,
+    pub episode_seed: u64,
+}
+
+fn field(name: &str, data_type: DataType, nullable: bool, description: &str) -> Field {
+    Field::new(name, data_type, nullable)
+        .with_metadata(HashMap::from([("description".to_string(), description.to_string())]))
+}
+
+fn dictionary() -> DataType {
+    DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
+}
+
+fn key_fields() -> Vec<Field> {
+    vec![
+        field("experiment", dictionary(), false, "experiment name, as in the pipeline"),
+        field("run", DataType::UInt32, false, "run index within the experiment"),
+        field("task", dictionary(), false, "task specification, e.g. cartpole:A"),
+        field("env", dictionary(), false, "environment family: cartpole, acrobot or pendulum"),
+        field("genome_id", DataType::UInt64, false, "the policy's genome id in the evolve log"),
+        field("episode", DataType::UInt32, false, "test episode index, from 0"),
+        field("episode_seed", DataType::UInt64, false, "seed of the episode's reset (see src/rng.rs)"),
+    ]
+}
+
+/// The schema of `trajectories.parquet`.
+pub fn trajectory_schema() -> Schema {
+    let mut fields = key_fields();
+    fields.push(field("step", DataType::UInt32, false, "1-based step number within the episode"));
+    for i in 0..OBS_COLUMNS {
+        fields.push(field(
+            &format!("obs_{i}"),
+            DataType::Float32,
+            true,
+            "observation after the step (null past the env's size)",
+        ));
+    }
+    for i in 0..STATE_COLUMNS {
+        fields.push(field(
+            &format!("state_{i}"),
+            DataType::Float64,
+            true,
+            "internal f64 state after the step (null past the env's size)",
+        ));
+    }
+    fields.push(field(
+        "action_discrete",
+        DataType::Int32,
+        true,
+        "discrete action (cartpole, acrobot); null for pendulum",
+    ));
+    fields.push(field(
+        "action_continuous",
+        DataType::Float64,
+        true,
+        "torque before clipping (pendulum); null otherwise",
+    ));
+    fields.push(field("reward", DataType::Float64, false, "reward of the step"));
+    fields.push(field("terminated", DataType::Boolean, false, "the environment's terminal condition"));
+    fields.push(field("truncated", DataType::Boolean, false, "the step count reached the episode limit"));
+    Schema::new(fields).with_metadata(HashMap::from([("mfea-rl.table".into(), "trajectories/1".into())]))
+}
+
+/// The schema of `episodes.parquet`.
+pub fn episode_schema() -> Schema {
+    let mut fields = key_fields();
+    fields.push(field("return", DataType::Float64, false, "sum of the episode's rewards"));
+    fields.push(field("length", DataType::UInt32, false, "steps in the episode"));
+    fields.push(field(
+        "terminated",
+        DataType::Boolean,
+        false,
+        "whether it ended by termination (else truncation)",
+    ));
+    Schema::new(fields).with_metadata(HashMap::from([("mfea-rl.table".into(), "episodes/1".into())]))
+}
+
+struct Keys {
+    experiment: StringDictionaryBuilder<Int32Type>,
+    run: UInt32Builder,
+    task: StringDictionaryBuilder<Int32Type>,
+    env: StringDictionaryBuilder<Int32Type>,
+    genome_id: UInt64Builder,
+    episode: UInt32Builder,
+    episode_seed: UInt64Builder,
+}
+
+impl Keys {
+    fn new() -> Self {
+        Self {
+            experiment: StringDictionaryBuilder::new(),
+            run: UInt32Builder::new(),
+            task: StringDictionaryBuilder::new(),
+            env: StringDictionaryBuilder::new(),
+            genome_id: UInt64Builder::new(),
+            episode: UInt32Builder::new(),
+            episode_seed: UInt64Builder::new(),
+        }
+    }
+
+    fn push(&mut self, key: &EpisodeKey) {
+        self.experiment.append_value(key.experiment);
+        self.run.append_value(key.run);
+        self.task.append_value(key.task);
+        self.env.append_value(key.env);
+        self.genome_id.append_value(key.genome_id);
+        self.episode.append_value(key.episode);
+        self.episode_seed.append_value(key.episode_seed);
+    }
+
+    fn finish(&mut self) -> Vec<ArrayRef> {
+        vec![
+            Arc::new(self.experiment.finish()),
+            Arc::new(self.run.finish()),
+            Arc::new(self.task.finish()),
+            Arc::new(self.env.finish()),
+            Arc::new(self.genome_id.finish()),
+            Arc::new(self.episode.finish()),
+            Arc::new(self.episode_seed.finish()),
+        ]
+    }
+}
+
+/// A Parquet file being written under a temporary name.
+struct TableFile {
+    writer: ArrowWriter<AtomicFile>,
+    schema: Arc<Schema>,
+    path: PathBuf,
+}
+
+impl TableFile {
+    fn create(file: AtomicFile, schema: Schema, options: &TableOptions) -> Result<Self> {
+        let path = file.target().to_path_buf();
+        let fail = |e: parquet::errors::ParquetError| Error::TableWrite {
+            path: path.clone(),
+            message: e.to_string(),
+        };
+        let level = ZstdLevel::try_new(options.zstd_level).map_err(fail)?;
+        let mut properties = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(level))
+            .set_max_row_group_row_count(Some(options.row_group_rows))
+            .set_dictionary_enabled(false);
+        // Dictionary-encode only the string keys.
+        for name in ["experiment", "task", "env"] {
+            properties = properties.set_column_dictionary_enabled(name.into(), true);
+        }
+        let schema = Arc::new(schema);
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(properties.build())).map_err(fail)?;
+        Ok(Self { writer, schema, path })
+    }
+
+    fn write(&mut self, columns: Vec<ArrayRef>) -> Result<()> {
+        let fail = |message: String| Error::TableWrite { path: self.path.clone(), message };
+        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| fail(e.to_string()))?;
+        self.writer.write(&batch).map_err(|e| fail(e.to_string()))
+    }
+
+    /// Writes the footer; the file is published by the caller's commit.
+    fn close(self) -> Result<AtomicFile> {
+        let path = self.path.clone();
+        self.writer.into_inner().map_err(|e| Error::TableWrite { path, message: e.to_string() })
+    }
+}
+
+/// Rows buffered before a record batch is handed to the writer.
+const BATCH_ROWS: usize = 1 << 16;
+
+/// The builders of `trajectories.parquet`'s columns.
+struct TrajectoryColumns {
+    keys: Keys,
+    step: UInt32Builder,
+    obs: Vec<Float32Builder>,
+    state: Vec<Float64Builder>,
+    action_discrete: Int32Builder,
+    action_continuous: Float64Builder,
+    reward: Float64Builder,
+    terminated: BooleanBuilder,
+    truncated: BooleanBuilder,
+    rows: usize,
+}
+
+impl TrajectoryColumns {
+    fn new() -> Self {
+        Self {
+            keys: Keys::new(),
+            step: UInt32Builder::new(),
+            obs: (0..OBS_COLUMNS).map(|_| Float32Builder::new()).collect(),
+            state: (0..STATE_COLUMNS).map(|_| Float64Builder::new()).collect(),
+            action_discrete: Int32Builder::new(),
+            action_continuous: Float64Builder::new(),
+            reward: Float64Builder::new(),
+            terminated: BooleanBuilder::new(),
+            truncated: BooleanBuilder::new(),
+            rows: 0,
+        }
+    }
+
+    fn push(&mut self, key: &EpisodeKey, row: &StepRow) {
+        self.keys.push(key);
+        self.step.append_value(row.step);
+        for (i, b) in self.obs.iter_mut().enumerate() {
+            b.append_option(row.obs.get(i).copied());
+        }
+        for (i, b) in self.state.iter_mut().enumerate() {
+            b.append_option(row.state.get(i).copied());
+        }
+        self.action_discrete.append_option(row.action_discrete);
+        self.action_continuous.append_option(row.action_continuous);
+        self.reward.append_value(row.reward);
+        self.terminated.append_value(row.terminated);
+        self.truncated.append_value(row.truncated);
+        self.rows += 1;
+    }
+
+    /// The buffered rows as columns in schema order; the builders start empty again.
+    fn finish(&mut self) -> Vec<ArrayRef> {
+        self.rows = 0;
+        let mut columns = self.keys.finish();
+        columns.push(Arc::new(self.step.finish()));
+        columns.extend(self.obs.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
+        columns.extend(self.state.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
+        columns.push(Arc::new(self.action_discrete.finish()));
+        columns.push(Arc::new(self.action_continuous.finish()));
+        columns.push(Arc::new(self.reward.finish()));
+        columns.push(Arc::new(self.terminated.finish()));
+        columns.push(Arc::new(self.truncated.finish()));
+        columns
+    }
+}
+
+/// Writes every step of every test into `file`; returns it (still to commit) and the row count.
+pub fn write_trajectories(
+    file: AtomicFile,
+    log: &RunLog,
+    tests: &[PolicyTest],
+    options: &TableOptions,
+) -> Result<(AtomicFile, u64)> {
+    let mut table = TableFile::create(file, trajectory_schema(), options)?;
+    let mut columns = TrajectoryColumns::new();
+    let mut rows = 0u64;
+    let names = log.header.task_names();
+    for test in tests {
+        let env = log.header.tasks[test.policy.task].kind().name();
+        for (episode, steps) in test.episodes.iter().zip(&test.steps) {
+            let key = EpisodeKey {
+                experiment: &log.header.experiment,
+                run: log.header.run_index,
+                task: &names[test.policy.task],
+                env,
+                genome_id: test.policy.genome_id,
+                episode: episode.index,
+                episode_seed: episode.seed,
+            };
+            for row in steps {
+                columns.push(&key, row);
+                rows += 1;
+                if columns.rows == BATCH_ROWS {
+                    table.write(columns.finish())?;
+                }
+            }
+        }
+    }
+    if columns.rows > 0 {
+        table.write(columns.finish())?;
+    }
+    Ok((table.close()?, rows))
+}
+
+/// Writes one row per test episode into `file`.
+pub fn write_episodes(
+    file: AtomicFile,
+    log: &RunLog,
+    tests: &[PolicyTest],
+    options: &TableOptions,
+) -> Result<AtomicFile> {
+    let mut table = TableFile::create(file, episode_schema(), options)?;
+    let mut keys = Keys::new();
+    let (mut ret, mut length, mut terminated) =
+        (Float64Builder::new(), UInt32Builder::new(), BooleanBuilder::new());
+    let names = log.header.task_names();
+    for test in tests {
+        let env = log.header.tasks[test.policy.task].kind().name();
+        for episode in &test.episodes {
+            keys.push(&EpisodeKey {
+                experiment: &log.header.experiment,
+                run: log.header.run_index,
+                task: &names[test.policy.task],
+                env,
+                genome_id: test.policy.genome_id,
+                episode: episode.index,
+                episode_seed: episode.seed,
+            });
+            ret.append_value(episode.ret);
+            length.append_value(episode.length);
+            terminated.append_value(episode.terminated);
+        }
+    }
+    let mut columns = keys.finish();
+    columns.push(Arc::new(ret.finish()));
+    columns.push(Arc::new(length.finish()));
+    columns.push(Arc::new(terminated.finish()));
+    table.write(columns)?;
+    table.close()
+}
+
+/// Writes all three outputs under temporary names, then publishes them together; on any error
+/// none of them appears (and earlier outputs stay as they were).
+pub(super) fn write_all(
+    log: &RunLog,
+    tests: &[PolicyTest],
+    outputs: &[PathBuf; 3],
+    options: &ReplayOptions,
+) -> Result<u64> {
+    let [trajectories, episodes, policies] = outputs;
+    let (trajectories, rows) = write_trajectories(
+        AtomicFile::create(trajectories, options.overwrite)?,
+        log,
+        tests,
+        &options.tables,
+    )?;
+    let episodes =
+        write_episodes(AtomicFile::create(episodes, options.overwrite)?, log, tests, &options.tables)?;
+    let policies =
+        super::policies::write_policies(AtomicFile::create(policies, options.overwrite)?, log, tests)?;
+    trajectories.commit()?;
+    episodes.commit()?;
+    policies.commit()?;
+    Ok(rows)
+}
