@@ -6,6 +6,7 @@
 //! and seed derivation), [`simulate`] (open-loop audit runs), [`fsutil`] (safe output files) and
 //! the [`Error`] type.
 
+pub mod analyse;
 pub mod bench;
 pub mod config;
 mod detmath;
@@ -16,6 +17,7 @@ pub mod evolve;
 pub mod fsutil;
 pub mod log;
 pub mod mfea;
+pub mod pipeline;
 pub mod rng;
 pub mod simulate;
 

@@ -2,11 +2,13 @@
 //!
 //! Not here: logic. Subcommands turn raw arguments into library calls and nothing more.
 
+mod analyse;
 mod bench;
 mod bench_recording;
 mod evolve;
 mod inspect;
 mod layout;
+mod pipeline;
 mod replay;
 mod simulate;
 
@@ -22,9 +24,11 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    Pipeline(pipeline::PipelineCommand),
     Evolve(evolve::EvolveCommand),
     Inspect(inspect::InspectCommand),
     Replay(replay::ReplayCommand),
+    Analyse(analyse::AnalyseCommand),
     Simulate(simulate::SimulateCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
@@ -34,9 +38,11 @@ enum Command {
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
+            Command::Pipeline(command) => command.run(),
             Command::Evolve(command) => command.run(),
             Command::Inspect(command) => command.run(),
             Command::Replay(command) => command.run(),
+            Command::Analyse(command) => command.run(),
             Command::Simulate(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),

@@ -1,0 +1,132 @@
+//! Lineage: every genome of every run as a Parquet table, and the ancestry of each best policy
+//! (its ancestors, counted by the task they were evaluated on).
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::builder::{Float64Builder, StringDictionaryBuilder, UInt32Builder, UInt64Builder};
+use arrow_array::types::Int32Type;
+use arrow_array::{ArrayRef, RecordBatch};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+
+use super::{Loaded, Table};
+use crate::fsutil::{AtomicFile, Overwrite};
+use crate::mfea::Operator;
+use crate::{Error, Result};
+
+fn dictionary() -> DataType {
+    DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
+}
+
+pub fn schema() -> Schema {
+    Schema::new(vec![
+        Field::new("experiment", dictionary(), false),
+        Field::new("run", DataType::UInt32, false),
+        Field::new("genome_id", DataType::UInt64, false),
+        Field::new("generation", DataType::UInt32, false),
+        Field::new("operator", dictionary(), false),
+        Field::new("parent_a", DataType::UInt64, true),
+        Field::new("parent_b", DataType::UInt64, true),
+        Field::new("skill_factor", DataType::UInt32, false),
+        Field::new("task", dictionary(), false),
+        Field::new("fitness", DataType::Float64, true),
+    ])
+    .with_metadata(HashMap::from([("mfea-rl.table".into(), "lineage/1".into())]))
+}
+
+/// Writes `lineage.parquet` and returns the ancestry table.
+pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
+    let fail = |message: String| Error::TableWrite { path: path.into(), message };
+    let schema = Arc::new(schema());
+    let properties = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("level 3")))
+        .build();
+    let file = AtomicFile::create(path, Overwrite::Replace)?;
+    let mut writer =
+        ArrowWriter::try_new(file, schema.clone(), Some(properties)).map_err(|e| fail(e.to_string()))?;
+    let mut ancestry = Table::new(
+        "Ancestors of each best policy, by the task they were evaluated on",
+        &["experiment", "run", "policy task", "genome_id", "ancestor task", "ancestors"],
+    );
+    for (name, runs) in &loaded.experiments {
+        for run in runs {
+            let log = &run.log;
+            let tasks = log.header.task_names();
+            let fitness: HashMap<(u64, usize), f64> =
+                log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect();
+            let mut experiment = StringDictionaryBuilder::<Int32Type>::new();
+            let (mut run_col, mut id, mut generation, mut skill) =
+                (UInt32Builder::new(), UInt64Builder::new(), UInt32Builder::new(), UInt32Builder::new());
+            let (mut operator, mut task) =
+                (StringDictionaryBuilder::<Int32Type>::new(), StringDictionaryBuilder::<Int32Type>::new());
+            let (mut parent_a, mut parent_b, mut fit) =
+                (UInt64Builder::new(), UInt64Builder::new(), Float64Builder::new());
+            for g in &log.genomes {
+                experiment.append_value(name);
+                run_col.append_value(log.header.run_index);
+                id.append_value(g.id);
+                generation.append_value(g.generation);
+                operator.append_value(match g.operator {
+                    Operator::Initial => "initial",
+                    Operator::Crossover => "crossover",
+                    Operator::Mutation => "mutation",
+                });
+                parent_a.append_option(g.parents.first().copied());
+                parent_b.append_option(g.parents.get(1).copied());
+                skill.append_value(g.skill_factor as u32);
+                task.append_value(&tasks[g.skill_factor]);
+                fit.append_option(fitness.get(&(g.id, g.skill_factor)).copied());
+            }
+            let columns: Vec<ArrayRef> = vec![
+                Arc::new(experiment.finish()),
+                Arc::new(run_col.finish()),
+                Arc::new(id.finish()),
+                Arc::new(generation.finish()),
+                Arc::new(operator.finish()),
+                Arc::new(parent_a.finish()),
+                Arc::new(parent_b.finish()),
+                Arc::new(skill.finish()),
+                Arc::new(task.finish()),
+                Arc::new(fit.finish()),
+            ];
+            let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| fail(e.to_string()))?;
+            writer.write(&batch).map_err(|e| fail(e.to_string()))?;
+
+            let parents: HashMap<u64, &[u64]> =
+                log.genomes.iter().map(|g| (g.id, g.parents.as_slice())).collect();
+            let skill_of: HashMap<u64, usize> = log.genomes.iter().map(|g| (g.id, g.skill_factor)).collect();
+            if let Some(last) = log.generations.last() {
+                for (k, best) in last.best.iter().enumerate() {
+                    let mut seen = HashSet::new();
+                    let mut pending: Vec<u64> =
+                        parents.get(&best.genome_id).map_or(Vec::new(), |p| p.to_vec());
+                    while let Some(ancestor) = pending.pop() {
+                        if seen.insert(ancestor) {
+                            pending.extend(parents.get(&ancestor).map_or(&[][..], |p| p));
+                        }
+                    }
+                    let mut by_task = vec![0usize; tasks.len()];
+                    for a in &seen {
+                        by_task[skill_of[a]] += 1;
+                    }
+                    for (t, count) in by_task.iter().enumerate() {
+                        ancestry.push(vec![
+                            name.clone(),
+                            log.header.run_index.to_string(),
+                            tasks[k].clone(),
+                            best.genome_id.to_string(),
+                            tasks[t].clone(),
+                            count.to_string(),
+                        ]);
+                    }
+                }
+            }
+        }
+    }
+    writer.into_inner().map_err(|e| fail(e.to_string()))?.commit()?;
+    Ok(ancestry)
+}

@@ -1,0 +1,417 @@
+//! The analyse stage: reads a pipeline's logs and replay outputs (one folder or several, e.g.
+//! the shards of a split run) and writes, into the analysis folder:
+//!
+//! - `tables.md` (every table, what is missing, what could not be read), and per table a CSV
+//!   (`test-returns.csv`, `table2.csv`, `table3-<experiment>.csv`) and for the paper's tables
+//!   LaTeX (`table2.tex`, `table3-<experiment>.tex`);
+//! - `transfer-<experiment>.csv` and `.svg`: effective crossovers per ordered task pair (row =
+//!   the donor's task, column = the receiver's), per run and over all runs;
+//! - `convergence-<experiment>.csv` and `.svg`: best fitness per task against evaluations spent,
+//!   mean and std over runs;
+//! - `lineage.parquet` (every genome with parents, operator, generation, skill factor and
+//!   fitness) and `ancestry.csv` (for each best policy, its ancestors counted by task).
+//!
+//! A file that cannot be read is named in `tables.md` and on standard error, and skipped; runs
+//! without replay outputs are analysed without test returns. Not here: running anything.
+
+mod lineage;
+mod stats;
+mod svg;
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, UInt64Type};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+pub use stats::{Stats, Table};
+
+use crate::fsutil::{AtomicFile, Overwrite};
+use crate::log::{RunLog, read_log};
+use crate::replay::{EPISODES, find_logs};
+use crate::{Error, Result};
+
+/// One run's log with its test episodes (if replayed): (task, genome, return).
+pub struct RunData {
+    pub log: RunLog,
+    pub test_returns: Option<Vec<(String, u64, f64)>>,
+}
+
+/// Runs grouped by experiment, in run order.
+pub struct Loaded {
+    pub experiments: BTreeMap<String, Vec<RunData>>,
+    /// What could not be read or is missing, one sentence each.
+    pub problems: Vec<String>,
+}
+
+fn read_test_returns(path: &Path) -> std::result::Result<Vec<(String, u64, f64)>, String> {
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| e.to_string())?
+        .build()
+        .map_err(|e| e.to_string())?;
+    let mut rows = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(|e| e.to_string())?;
+        let column = |name: &str| batch.column_by_name(name).ok_or_else(|| format!("no column `{name}`"));
+        let task = arrow_array::cast::as_dictionary_array::<arrow_array::types::Int32Type>(column("task")?);
+        let names = task.values().as_string::<i32>();
+        let genome = column("genome_id")?.as_primitive::<UInt64Type>();
+        let ret = column("return")?.as_primitive::<Float64Type>();
+        for i in 0..batch.num_rows() {
+            let key = task.keys().value(i) as usize;
+            rows.push((names.value(key).to_string(), genome.value(i), ret.value(i)));
+        }
+    }
+    Ok(rows)
+}
+
+/// Reads every log below `inputs`, skipping (and reporting) what cannot be read.
+pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
+    let mut problems = Vec::new();
+    let mut experiments: BTreeMap<String, Vec<RunData>> = BTreeMap::new();
+    let mut logs = Vec::new();
+    for input in inputs {
+        match find_logs(input) {
+            Ok(found) => logs.extend(found),
+            Err(e) => problems.push(e.to_string()),
+        }
+    }
+    for path in logs {
+        let log = match read_log(&path) {
+            Ok(log) => log,
+            Err(e) => {
+                problems.push(format!("skipped: {e}"));
+                continue;
+            }
+        };
+        if !log.is_complete() {
+            problems.push(format!(
+                "`{}`: the run did not finish; its generations are analysed, it has no test returns",
+                path.display()
+            ));
+        }
+        let episodes = path.with_file_name(EPISODES);
+        let test_returns = if episodes.exists() {
+            match read_test_returns(&episodes) {
+                Ok(rows) => Some(rows),
+                Err(e) => {
+                    problems.push(format!("skipped `{}`: {e}", episodes.display()));
+                    None
+                }
+            }
+        } else {
+            problems.push(format!("`{}` has no replay outputs (run `mfea-rl replay`)", path.display()));
+            None
+        };
+        let runs = experiments.entry(log.header.experiment.clone()).or_default();
+        if runs.iter().any(|r| r.log.header.run_index == log.header.run_index) {
+            problems.push(format!(
+                "skipped `{}`: run {} of {} was already read from another folder",
+                path.display(),
+                log.header.run_index,
+                log.header.experiment
+            ));
+            continue;
+        }
+        runs.push(RunData { log, test_returns });
+    }
+    if experiments.is_empty() {
+        let listed: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
+        return Err(Error::NothingToDo {
+            path: PathBuf::from(listed.join(", ")),
+            what: "no readable evolve log (see the messages above)",
+        })
+        .inspect_err(|_| problems.iter().for_each(|p| eprintln!("warning: {p}")));
+    }
+    for (name, runs) in experiments.iter_mut() {
+        runs.sort_by_key(|r| r.log.header.run_index);
+        let expected = runs[0].log.header.settings.runs;
+        let missing: Vec<String> = (0..expected)
+            .filter(|i| !runs.iter().any(|r| r.log.header.run_index == *i))
+            .map(|i| i.to_string())
+            .collect();
+        if !missing.is_empty() {
+            problems
+                .push(format!("experiment {name}: runs {} of {expected} are missing", missing.join(", ")));
+        }
+    }
+    Ok(Loaded { experiments, problems })
+}
+
+/// The pooled test returns of `task` in an experiment, over all its runs.
+fn test_stats(runs: &[RunData], task: &str) -> (Option<Stats>, usize) {
+    let mut values = Vec::new();
+    let mut with_returns = 0;
+    for run in runs {
+        if let Some(rows) = &run.test_returns {
+            let before = values.len();
+            values.extend(rows.iter().filter(|(t, _, _)| t == task).map(|(_, _, r)| *r));
+            with_returns += usize::from(values.len() > before);
+        }
+    }
+    (Stats::of(&values), with_returns)
+}
+
+fn env_of(task: &str) -> &str {
+    task.split([':', '(']).next().unwrap_or(task)
+}
+
+/// Table of every experiment's test returns, and the paper's Tables II and III.
+pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
+    let mut all = Table::new(
+        "Test return per experiment and task (mean ± std over all runs and test episodes)",
+        &["experiment", "task", "K", "runs", "test episodes", "test return", "final training best"],
+    );
+    for (name, runs) in &loaded.experiments {
+        let tasks = runs[0].log.header.task_names();
+        for (k, task) in tasks.iter().enumerate() {
+            let (stats, runs_with) = test_stats(runs, task);
+            let training: Vec<f64> =
+                runs.iter().filter_map(|r| r.log.generations.last().map(|g| g.best[k].fitness)).collect();
+            all.push(vec![
+                name.clone(),
+                task.clone(),
+                tasks.len().to_string(),
+                runs_with.to_string(),
+                stats.map_or(0, |s| s.n).to_string(),
+                stats::mean_std(stats),
+                stats::mean_std(Stats::of(&training)),
+            ]);
+        }
+    }
+    // Table II: a task alone (K = 1) against the same task evolved with the other configurations
+    // of its environment (K > 1, one environment).
+    let mut table2 = Table::new(
+        "Table II: each task alone (K = 1) and with the other configurations of its environment (test return)",
+        &["task", "alone (K = 1)", "runs", "together", "runs", "experiment together"],
+    );
+    let single_env = |runs: &[RunData]| {
+        let tasks = runs[0].log.header.task_names();
+        tasks.len() > 1 && tasks.iter().all(|t| env_of(t) == env_of(&tasks[0]))
+    };
+    for runs in loaded.experiments.values() {
+        let tasks = runs[0].log.header.task_names();
+        if tasks.len() != 1 {
+            continue;
+        }
+        let task = &tasks[0];
+        let (alone, alone_runs) = test_stats(runs, task);
+        let together = loaded
+            .experiments
+            .iter()
+            .find(|(_, r)| single_env(r) && r[0].log.header.task_names().contains(task));
+        let (together_stats, together_runs, together_name) = match together {
+            Some((n, r)) => {
+                let (s, count) = test_stats(r, task);
+                (s, count, n.clone())
+            }
+            None => (None, 0, "–".to_string()),
+        };
+        table2.push(vec![
+            task.clone(),
+            stats::mean_std(alone),
+            alone_runs.to_string(),
+            stats::mean_std(together_stats),
+            together_runs.to_string(),
+            together_name,
+        ]);
+    }
+    // Table III: experiments spanning several environments.
+    let mut table3 = Vec::new();
+    for (name, runs) in &loaded.experiments {
+        let tasks = runs[0].log.header.task_names();
+        let envs: std::collections::BTreeSet<&str> = tasks.iter().map(|t| env_of(t)).collect();
+        if envs.len() < 2 {
+            continue;
+        }
+        let mut table = Table::new(
+            format!(
+                "Table III: {name}, {} tasks of {} environments evolved together (test return)",
+                tasks.len(),
+                envs.len()
+            ),
+            &["task", "test return", "runs"],
+        );
+        for task in &tasks {
+            let (s, count) = test_stats(runs, task);
+            table.push(vec![task.clone(), stats::mean_std(s), count.to_string()]);
+        }
+        table3.push((name.clone(), table));
+    }
+    (all, table2, table3)
+}
+
+/// Effective-crossover counts: per run, and summed over runs.
+pub fn transfer(runs: &[RunData]) -> (Table, Vec<Vec<f64>>) {
+    let tasks = runs[0].log.header.task_names();
+    let k = tasks.len();
+    let mut table = Table::new(
+        "Effective crossovers (row = donor's task, column = receiver's task)",
+        &["scope", "donor", "receiver", "attempts", "effective", "percent"],
+    );
+    let (mut attempts, mut effective) = (vec![0u64; k * k], vec![0u64; k * k]);
+    let percent = |e: u64, a: u64| if a == 0 { f64::NAN } else { 100.0 * e as f64 / a as f64 };
+    let format = |p: f64| if p.is_nan() { String::new() } else { format!("{p:.2}") };
+    let push = |table: &mut Table, scope: &str, a: &[u64], e: &[u64]| {
+        for donor in 0..k {
+            for receiver in 0..k {
+                let i = donor * k + receiver;
+                table.push(vec![
+                    scope.to_string(),
+                    tasks[donor].clone(),
+                    tasks[receiver].clone(),
+                    a[i].to_string(),
+                    e[i].to_string(),
+                    format(percent(e[i], a[i])),
+                ]);
+            }
+        }
+    };
+    for run in runs {
+        if let Some(last) = run.log.generations.last() {
+            push(
+                &mut table,
+                &format!("run-{}", run.log.header.run_index),
+                &last.transfer.attempts,
+                &last.transfer.effective,
+            );
+            for i in 0..k * k {
+                attempts[i] += last.transfer.attempts[i];
+                effective[i] += last.transfer.effective[i];
+            }
+        }
+    }
+    push(&mut table, "all", &attempts, &effective);
+    let matrix = (0..k)
+        .map(|d| (0..k).map(|r| percent(effective[d * k + r], attempts[d * k + r])).collect())
+        .collect();
+    (table, matrix)
+}
+
+/// Best fitness per task at each generation: (evaluations, per task (mean, std)) over runs.
+pub fn convergence(runs: &[RunData]) -> (Table, Vec<svg::Series>) {
+    let tasks = runs[0].log.header.task_names();
+    let generations = runs.iter().map(|r| r.log.generations.len()).min().unwrap_or(0);
+    let mut table = Table::new(
+        "Best fitness per task against evaluations (mean and std over runs)",
+        &["generation", "evaluations", "task", "mean", "std", "runs"],
+    );
+    let mut series: Vec<svg::Series> = tasks
+        .iter()
+        .map(|t| svg::Series { label: t.clone(), x: Vec::new(), mean: Vec::new(), std: Vec::new() })
+        .collect();
+    for g in 0..generations {
+        let evaluations =
+            Stats::of(&runs.iter().map(|r| r.log.generations[g].evaluations as f64).collect::<Vec<_>>())
+                .map_or(0.0, |s| s.mean);
+        for (k, task) in tasks.iter().enumerate() {
+            let values: Vec<f64> = runs.iter().map(|r| r.log.generations[g].best[k].fitness).collect();
+            let s = Stats::of(&values).expect("at least one run");
+            table.push(vec![
+                g.to_string(),
+                format!("{evaluations:.0}"),
+                task.clone(),
+                format!("{:.4}", s.mean),
+                format!("{:.4}", s.std),
+                s.n.to_string(),
+            ]);
+            series[k].x.push(evaluations);
+            series[k].mean.push(s.mean);
+            series[k].std.push(s.std);
+        }
+    }
+    (table, series)
+}
+
+/// Writes `text` to `dir/name` (complete or not at all) and notes the file.
+fn emit(dir: &Path, name: &str, text: &str, written: &mut Vec<PathBuf>) -> Result<()> {
+    let path = dir.join(name);
+    let mut file = AtomicFile::create(&path, Overwrite::Replace)?;
+    file.write_all(text.as_bytes()).map_err(|cause| Error::Io {
+        what: "cannot write",
+        path: path.clone(),
+        cause,
+    })?;
+    file.commit()?;
+    written.push(path);
+    Ok(())
+}
+
+/// What an analysis wrote and what it found wrong.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    pub written: Vec<PathBuf>,
+    pub problems: Vec<String>,
+    pub runs: usize,
+}
+
+/// Analyses every log below `inputs` into `out_dir` (replacing earlier analysis files there).
+pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
+    let loaded = load(inputs)?;
+    std::fs::create_dir_all(out_dir).map_err(|cause| Error::Io {
+        what: "cannot create the folder",
+        path: out_dir.into(),
+        cause,
+    })?;
+    let mut written = Vec::new();
+    let (all, table2, table3) = tables(&loaded);
+    let mut md = String::from("# Analysis\n\n");
+    md.push_str(&format!(
+        "Inputs: {}.\n\n",
+        inputs.iter().map(|p| format!("`{}`", p.display())).collect::<Vec<_>>().join(", ")
+    ));
+    md.push_str(&all.markdown());
+    emit(out_dir, "test-returns.csv", &all.csv(), &mut written)?;
+    if !table2.rows.is_empty() {
+        md.push('\n');
+        md.push_str(&table2.markdown());
+        emit(out_dir, "table2.csv", &table2.csv(), &mut written)?;
+        emit(out_dir, "table2.tex", &table2.latex(), &mut written)?;
+    }
+    for (name, table) in &table3 {
+        md.push('\n');
+        md.push_str(&table.markdown());
+        emit(out_dir, &format!("table3-{name}.csv"), &table.csv(), &mut written)?;
+        emit(out_dir, &format!("table3-{name}.tex"), &table.latex(), &mut written)?;
+    }
+    for (name, runs) in &loaded.experiments {
+        let tasks = runs[0].log.header.task_names();
+        if tasks.len() > 1 {
+            let (table, matrix) = transfer(runs);
+            emit(out_dir, &format!("transfer-{name}.csv"), &table.csv(), &mut written)?;
+            let title = format!("{name}: effective crossover % ({} runs)", runs.len());
+            emit(
+                out_dir,
+                &format!("transfer-{name}.svg"),
+                &svg::heat_map(&title, &tasks, &matrix, "donor's task", "receiver's task"),
+                &mut written,
+            )?;
+        }
+        let (table, series) = convergence(runs);
+        emit(out_dir, &format!("convergence-{name}.csv"), &table.csv(), &mut written)?;
+        let title = format!("{name}: best fitness per task ({} runs)", runs.len());
+        emit(
+            out_dir,
+            &format!("convergence-{name}.svg"),
+            &svg::line_panels(&title, "evaluations", "best fitness (mean return)", &series),
+            &mut written,
+        )?;
+    }
+    let ancestry = lineage::write(&loaded, &out_dir.join("lineage.parquet"))?;
+    written.push(out_dir.join("lineage.parquet"));
+    emit(out_dir, "ancestry.csv", &ancestry.csv(), &mut written)?;
+    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (K > 1), `convergence-<experiment>.csv/.svg`; `lineage.parquet` and `ancestry.csv` for all.\n");
+    md.push_str("\n## Problems\n\n");
+    if loaded.problems.is_empty() {
+        md.push_str("None: every log was read and every run replayed.\n");
+    }
+    for p in &loaded.problems {
+        md.push_str(&format!("- {p}\n"));
+    }
+    emit(out_dir, "tables.md", &md, &mut written)?;
+    let runs = loaded.experiments.values().map(Vec::len).sum();
+    Ok(Analysis { written, problems: loaded.problems, runs })
+}

@@ -1,0 +1,74 @@
+//! `mfea-rl pipeline`: evolve, replay and analyse in sequence, resuming where outputs exist.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use mfea_rl::analyse::analyse;
+use mfea_rl::config::Pipeline;
+use mfea_rl::evolve::evolve_run;
+use mfea_rl::fsutil::Overwrite;
+use mfea_rl::mfea::NoObserver;
+use mfea_rl::pipeline::{Progress, Shard, jobs, progress};
+use mfea_rl::replay::{ReplayOptions, replay_log};
+
+/// Run a whole pipeline: evolve every run, replay its best policies, analyse. Each stage is
+/// skipped where its outputs are complete, so running again resumes an interrupted pipeline.
+#[derive(Debug, Args)]
+pub struct PipelineCommand {
+    /// The pipeline file (TOML).
+    pipeline: PathBuf,
+    /// Output folder [default: out/<pipeline name>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only shard I of N (I from 0): the k-th (experiment, run) pair belongs to shard k mod N.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// No per-run summaries.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl PipelineCommand {
+    pub fn run(self) -> anyhow::Result<()> {
+        let started = std::time::Instant::now();
+        let pipeline = Pipeline::load(&self.pipeline)?;
+        let shard = self.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
+        let out = self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name));
+        let (options, jobs) = jobs(&pipeline, out.clone(), shard)?;
+        let replay_options = ReplayOptions { overwrite: Overwrite::Replace, ..ReplayOptions::default() };
+        let say = |text: String| {
+            if !self.quiet {
+                eprintln!("{text}");
+            }
+        };
+        for job in &jobs {
+            let name = &pipeline.experiments[job.experiment].name;
+            if progress(job) == Progress::NeedsEvolve {
+                let summary = evolve_run(&pipeline, job, &options, &mut NoObserver)?;
+                say(format!("evolved {name} run {} in {:.1} s", job.run, summary.seconds));
+            }
+            if progress(job) == Progress::NeedsReplay {
+                let summary = replay_log(&job.log, &replay_options)?;
+                say(format!(
+                    "replayed {name} run {} ({} test episodes)",
+                    job.run,
+                    summary.tests.iter().map(|t| t.episodes.len()).sum::<usize>()
+                ));
+            }
+        }
+        let analysis = analyse(std::slice::from_ref(&out), &out.join("analysis"))?;
+        for problem in &analysis.problems {
+            say(format!("note: {problem}"));
+        }
+        say(format!(
+            "pipeline {} (shard {}/{}): {} runs analysed into {} in {:.1} s",
+            pipeline.name,
+            shard.index,
+            shard.count,
+            analysis.runs,
+            out.join("analysis").display(),
+            started.elapsed().as_secs_f64()
+        ));
+        Ok(())
+    }
+}

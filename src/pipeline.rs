@@ -1,0 +1,79 @@
+//! The whole pipeline: evolve, replay, analyse, each stage skipped where its outputs are
+//! already complete, so an interrupted pipeline resumes where it stopped. `--shard I/N` runs a
+//! deterministic share of the (experiment, run) pairs: the k-th pair in pipeline order belongs
+//! to shard k mod N, so N machines (a Slurm job array, a Kubernetes indexed Job) each run one
+//! shard into their own folder, and `mfea-rl analyse` merges the folders.
+//!
+//! Not here: any stage's work (see `evolve`, `replay`, `analyse`).
+
+use std::path::PathBuf;
+
+use crate::config::Pipeline;
+use crate::evolve::{EvolveOptions, RunJob, plan};
+use crate::fsutil::Overwrite;
+use crate::replay::{EPISODES, POLICIES, TRAJECTORIES};
+use crate::{Error, Result};
+
+/// A share of the runs: this machine runs the pairs whose position is `index` mod `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `I/N` with `0 <= I < N`.
+    pub fn parse(text: &str) -> Result<Self> {
+        let bad = || Error::InvalidSetting {
+            name: "--shard",
+            value: text.to_string(),
+            rule: "I/N with 0 <= I < N, e.g. 0/4",
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) =
+            (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+
+    /// The jobs of this shard, of all the pipeline's jobs in pipeline order.
+    pub fn select(self, jobs: Vec<RunJob>) -> Vec<RunJob> {
+        jobs.into_iter()
+            .enumerate()
+            .filter(|(k, _)| k % self.count == self.index)
+            .map(|(_, job)| job)
+            .collect()
+    }
+}
+
+/// What is left to do for a job.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    NeedsEvolve,
+    NeedsReplay,
+    Done,
+}
+
+/// A job's progress from the files in its folder.
+pub fn progress(job: &RunJob) -> Progress {
+    if !job.log.exists() {
+        return Progress::NeedsEvolve;
+    }
+    let dir = job.log.parent().expect("a run log lives in a run folder");
+    if [TRAJECTORIES, EPISODES, POLICIES].iter().all(|f| dir.join(f).exists()) {
+        Progress::Done
+    } else {
+        Progress::NeedsReplay
+    }
+}
+
+/// The jobs of a shard of a pipeline, with every existing log kept (stages skip finished work).
+pub fn jobs(pipeline: &Pipeline, out_dir: PathBuf, shard: Shard) -> Result<(EvolveOptions, Vec<RunJob>)> {
+    let options = EvolveOptions { out_dir, overwrite: Overwrite::Replace, ..EvolveOptions::default() };
+    let jobs = shard.select(plan(pipeline, &options)?);
+    Ok((options, jobs))
+}

@@ -1,0 +1,408 @@
+//! `mfea-rl analyse` and `mfea-rl pipeline`: tables, transfer matrices and convergence checked
+//! against hand-made logs with known numbers; damaged and missing inputs reported, not fatal;
+//! a sharded pipeline merges to the same results as an unsharded one.
+
+mod common;
+
+use std::path::Path;
+
+use common::{run_python, stderr, write_pipeline};
+use mfea_rl::analyse::analyse;
+use mfea_rl::config::{Experiment, ExperimentSettings};
+use mfea_rl::env::TaskSpec;
+use mfea_rl::eval::{EpisodeResult, Evaluation};
+use mfea_rl::fsutil::{AtomicFile, Overwrite};
+use mfea_rl::log::{Recorder, RecorderOptions, RunHeader, read_log};
+use mfea_rl::mfea::{
+    Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator, TransferCounts,
+};
+use mfea_rl::replay::{PolicyTest, SelectedPolicy, TableOptions, write_episodes};
+
+fn experiment(name: &str, tasks: &[&str], runs: u32) -> Experiment {
+    let settings = ExperimentSettings { runs, ..ExperimentSettings::default() };
+    Experiment {
+        name: name.into(),
+        tasks: tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect(),
+        settings,
+    }
+}
+
+/// Writes a log whose generation g has best fitness `bests[g][k]` for task k (held by genome k),
+/// whose final transfer counts are `transfer`, and an episodes.parquet with `returns[k]`.
+fn hand_made_run(
+    root: &Path,
+    e: &Experiment,
+    run: u32,
+    bests: &[Vec<f64>],
+    transfer: TransferCounts,
+    returns: &[Vec<f64>],
+) {
+    let dir = root.join(&e.name).join(format!("run-{run}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let header = RunHeader::new("hand-made", 1, e, run);
+    let dimension = e.layout().unwrap().dimension;
+    let k = e.tasks.len();
+    let mut recorder =
+        Recorder::create(dir.join("evolve.mcap"), &header, "# hand-made\n", &RecorderOptions::default())
+            .unwrap();
+    let genes = vec![0.5; dimension];
+    for task in 0..k {
+        recorder
+            .genome(&GenomeEvent {
+                id: task as u64,
+                generation: 0,
+                operator: Operator::Initial,
+                parents: vec![],
+                skill_factor: task,
+                genes: &genes,
+            })
+            .unwrap();
+        let episode = EpisodeResult { index: 0, seed: 0, ret: bests[0][task], length: 1, terminated: true };
+        recorder
+            .evaluation(
+                0,
+                &Evaluation {
+                    genome_id: task as u64,
+                    task,
+                    episodes: vec![episode],
+                    mean: bests[0][task],
+                    env_steps: 1,
+                },
+            )
+            .unwrap();
+    }
+    for (g, best) in bests.iter().enumerate() {
+        let population: Vec<Individual> = (0..k)
+            .map(|task| {
+                let mut fitness = vec![None; k];
+                fitness[task] = Some(best[task]);
+                let mut ranks = vec![None; k];
+                ranks[task] = Some(1);
+                Individual {
+                    id: task as u64,
+                    genes: genes.clone(),
+                    fitness,
+                    skill_factor: task,
+                    ranks,
+                    scalar_fitness: 1.0,
+                }
+            })
+            .collect();
+        let counts = if g + 1 == bests.len() { transfer.clone() } else { TransferCounts::new(k) };
+        let best: Vec<Best> = best
+            .iter()
+            .enumerate()
+            .map(|(task, &fitness)| Best { fitness, genome_id: task as u64 })
+            .collect();
+        recorder
+            .generation(&GenerationEvent {
+                generation: g as u32,
+                population: &population,
+                best,
+                evaluations: 100 * (g as u64 + 1),
+                env_steps: 0,
+                transfer: &counts,
+            })
+            .unwrap();
+    }
+    let last: Vec<Best> = bests
+        .last()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(t, &fitness)| Best { fitness, genome_id: t as u64 })
+        .collect();
+    recorder
+        .finished(&FinishedEvent {
+            generations: bests.len() as u32 - 1,
+            evaluations: 0,
+            env_steps: 0,
+            best: last,
+        })
+        .unwrap();
+    recorder.finish().unwrap();
+
+    let log = read_log(dir.join("evolve.mcap")).unwrap();
+    let tests: Vec<PolicyTest> = returns
+        .iter()
+        .enumerate()
+        .map(|(task, rets)| PolicyTest {
+            policy: SelectedPolicy {
+                task,
+                genome_id: task as u64,
+                generation: 0,
+                genes: genes.clone(),
+                training_fitness: 0.0,
+            },
+            episodes: rets
+                .iter()
+                .enumerate()
+                .map(|(i, &ret)| EpisodeResult {
+                    index: i as u32,
+                    seed: i as u64,
+                    ret,
+                    length: 1,
+                    terminated: true,
+                })
+                .collect(),
+            steps: vec![],
+        })
+        .collect();
+    let file = AtomicFile::create(dir.join("episodes.parquet"), Overwrite::Refuse).unwrap();
+    write_episodes(file, &log, &tests, &TableOptions::default()).unwrap().commit().unwrap();
+}
+
+fn counts(k: usize, attempts: &[u64], effective: &[u64]) -> TransferCounts {
+    TransferCounts { tasks: k, attempts: attempts.to_vec(), effective: effective.to_vec() }
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("out");
+    let alone = experiment("alone", &["cartpole:A"], 2);
+    let family = experiment("family", &["cartpole:A", "cartpole:B"], 2);
+    let mixed = experiment("mixed", &["cartpole:A", "acrobot:A"], 3);
+    for run in 0..2 {
+        hand_made_run(
+            &root,
+            &alone,
+            run,
+            &[vec![100.0], vec![200.0]],
+            TransferCounts::new(1),
+            &[vec![300.0, 300.0]],
+        );
+        hand_made_run(
+            &root,
+            &family,
+            run,
+            &[vec![50.0, 60.0], vec![150.0, 160.0]],
+            TransferCounts::new(2),
+            &[vec![100.0, 200.0], vec![10.0, 20.0]],
+        );
+    }
+    // Transfer: run 0 attempts [[2, 4], [5, 1]], effective [[1, 1], [0, 1]];
+    //           run 1 attempts [[0, 2], [1, 3]], effective [[0, 2], [1, 0]].
+    // Summed: attempts [[2, 6], [6, 4]], effective [[1, 3], [1, 1]] -> 50 %, 50 %, 16.67 %, 25 %.
+    hand_made_run(
+        &root,
+        &mixed,
+        0,
+        &[vec![10.0, -200.0], vec![20.0, -150.0]],
+        counts(2, &[2, 4, 5, 1], &[1, 1, 0, 1]),
+        &[vec![1.0, 3.0], vec![-100.0]],
+    );
+    hand_made_run(
+        &root,
+        &mixed,
+        1,
+        &[vec![30.0, -100.0], vec![40.0, -100.0]],
+        counts(2, &[0, 2, 1, 3], &[0, 2, 1, 0]),
+        &[vec![5.0, 7.0], vec![-50.0]],
+    );
+
+    let out = root.join("analysis");
+    let analysis = analyse(std::slice::from_ref(&root), &out).unwrap();
+    assert_eq!(analysis.runs, 6);
+
+    let all: Vec<Vec<String>> =
+        csv_rows(&out.join("transfer-mixed.csv")).into_iter().filter(|r| r[0] == "all").collect();
+    let cells: Vec<(&str, &str, &str)> =
+        all.iter().map(|r| (r[3].as_str(), r[4].as_str(), r[5].as_str())).collect();
+    assert_eq!(cells, [("2", "1", "50.00"), ("6", "3", "50.00"), ("6", "1", "16.67"), ("4", "1", "25.00")]);
+    assert_eq!(
+        all[1][1..3],
+        ["cartpole:A".to_string(), "acrobot:A".to_string()],
+        "row = donor, column = receiver"
+    );
+    let run1: Vec<Vec<String>> =
+        csv_rows(&out.join("transfer-mixed.csv")).into_iter().filter(|r| r[0] == "run-1").collect();
+    assert_eq!(run1[0][5], "", "no attempts: no percentage");
+    assert!(std::fs::read_to_string(out.join("transfer-mixed.svg")).unwrap().contains(">16.7<"));
+
+    // Convergence: cartpole:A at generation 1 is 20 and 40 over the two runs.
+    let convergence = csv_rows(&out.join("convergence-mixed.csv"));
+    let row = convergence.iter().find(|r| r[0] == "1" && r[2] == "cartpole:A").unwrap();
+    assert_eq!(
+        row[1..],
+        ["200".to_string(), "cartpole:A".into(), "30.0000".into(), "10.0000".into(), "2".into()]
+    );
+
+    // Test returns pooled over runs: cartpole:A in mixed = {1, 3, 5, 7}: mean 4, std sqrt(5).
+    let returns = std::fs::read_to_string(out.join("test-returns.csv")).unwrap();
+    assert!(returns.contains("mixed,cartpole:A,2,2,4,4.00 ± 2.24,30.00 ± 10.00"), "{returns}");
+    // Table II: cartpole:A alone (300 ± 0) against family (100, 200, 100, 200: 150 ± 50).
+    let table2 = std::fs::read_to_string(out.join("table2.csv")).unwrap();
+    assert!(table2.contains("cartpole:A,300.00 ± 0.00,2,150.00 ± 50.00,2,family"), "{table2}");
+    // Table III: only the experiment spanning two environments.
+    assert!(out.join("table3-mixed.tex").exists() && !out.join("table3-family.csv").exists());
+    assert!(std::fs::read_to_string(out.join("table2.tex")).unwrap().contains("300.00 $\\pm$ 0.00"));
+    // What is missing is said.
+    let tables = std::fs::read_to_string(out.join("tables.md")).unwrap();
+    assert!(tables.contains("experiment mixed: runs 2 of 3 are missing"), "{tables}");
+    // Lineage and ancestry exist for every run.
+    assert!(out.join("lineage.parquet").exists());
+    assert_eq!(csv_rows(&out.join("ancestry.csv")).len(), 2 + 2 * 4 + 2 * 4);
+}
+
+#[test]
+fn a_damaged_log_is_named_and_skipped_and_the_rest_is_analysed() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("out");
+    let alone = experiment("alone", &["cartpole:A"], 2);
+    hand_made_run(&root, &alone, 0, &[vec![1.0], vec![2.0]], TransferCounts::new(1), &[vec![3.0]]);
+    let broken = root.join("alone/run-1");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("evolve.mcap"), b"\x89MCAP0\r\nnot really").unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["analyse", root.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("alone/run-1/evolve.mcap` is not a readable mfea-rl log"),
+        "{}",
+        stderr(&output)
+    );
+    let tables = std::fs::read_to_string(root.join("analysis/tables.md")).unwrap();
+    assert!(tables.contains("skipped: `") && tables.contains("runs 1 of 2 are missing"), "{tables}");
+    // Nothing readable at all is an error, not an empty report.
+    let empty = dir.path().join("nothing");
+    std::fs::create_dir_all(&empty).unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["analyse", empty.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    assert!(stderr(&output).contains("no readable evolve log"), "{}", stderr(&output));
+}
+
+const TINY: &str = r#"
+name = "tiny"
+seed = 5
+[defaults]
+population = 8
+generations = 2
+episodes = 3
+max_steps = 50
+test_episodes = 5
+runs = 2
+[[experiment]]
+name = "alone"
+tasks = ["cartpole:A"]
+[[experiment]]
+name = "family"
+tasks = ["cartpole:A", "cartpole:B"]
+[[experiment]]
+name = "mixed"
+tasks = ["cartpole:C", "acrobot:A", "pendulum:A"]
+"#;
+
+fn pipeline(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .arg("pipeline")
+        .args(args)
+        .arg("--quiet")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn the_pipeline_runs_every_stage_and_resumes_without_redoing_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "tiny.toml", TINY);
+    let out = dir.path().join("out");
+    let first = pipeline(&[file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(first.status.success(), "{}", stderr(&first));
+    for name in [
+        "tables.md",
+        "test-returns.csv",
+        "table2.csv",
+        "table2.tex",
+        "table3-mixed.csv",
+        "table3-mixed.tex",
+        "transfer-mixed.svg",
+        "transfer-family.csv",
+        "convergence-alone.svg",
+        "lineage.parquet",
+        "ancestry.csv",
+    ] {
+        assert!(out.join("analysis").join(name).exists(), "{name} missing");
+    }
+    let log = out.join("mixed/run-1/evolve.mcap");
+    let modified = std::fs::metadata(&log).unwrap().modified().unwrap();
+    std::fs::remove_file(out.join("family/run-0/episodes.parquet")).unwrap();
+    let second = pipeline(&[file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(second.status.success(), "{}", stderr(&second));
+    assert_eq!(
+        std::fs::metadata(&log).unwrap().modified().unwrap(),
+        modified,
+        "a complete run is not evolved again"
+    );
+    assert!(out.join("family/run-0/episodes.parquet").exists(), "a missing replay is redone");
+}
+
+#[test]
+fn shards_merge_to_the_same_analysis_as_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "tiny.toml", TINY);
+    let whole = dir.path().join("whole");
+    assert!(pipeline(&[file.to_str().unwrap(), "--out", whole.to_str().unwrap()]).status.success());
+    let (a, b) = (dir.path().join("shard-0"), dir.path().join("shard-1"));
+    assert!(
+        pipeline(&[file.to_str().unwrap(), "--out", a.to_str().unwrap(), "--shard", "0/2"]).status.success()
+    );
+    assert!(
+        pipeline(&[file.to_str().unwrap(), "--out", b.to_str().unwrap(), "--shard", "1/2"]).status.success()
+    );
+    assert!(a.join("alone/run-0/evolve.mcap").exists() && !a.join("alone/run-1").exists());
+    let merged = dir.path().join("merged");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["analyse", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    for name in
+        ["test-returns.csv", "table2.csv", "transfer-mixed.csv", "convergence-mixed.csv", "ancestry.csv"]
+    {
+        assert_eq!(
+            std::fs::read_to_string(merged.join(name)).unwrap(),
+            std::fs::read_to_string(whole.join("analysis").join(name)).unwrap(),
+            "{name}"
+        );
+    }
+    let bad = pipeline(&[file.to_str().unwrap(), "--shard", "2/2"]);
+    assert!(
+        stderr(&bad).contains("setting `--shard` must be I/N with 0 <= I < N, e.g. 0/4, got 2/2"),
+        "{}",
+        stderr(&bad)
+    );
+}
+
+#[test]
+fn the_shipped_duckdb_and_pandas_examples_run_on_a_pipelines_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "tiny.toml", TINY);
+    let out = dir.path().join("out");
+    assert!(pipeline(&[file.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis");
+    let printed = run_python("run_examples.py", &[&root, &out]);
+    for example in [
+        "test_returns.sql",
+        "how_cartpole_episodes_end.sql",
+        "offspring_by_operator.sql",
+        "returns_by_task_pandas.py",
+    ] {
+        assert!(printed.contains(&format!("== {example}")), "{example} did not run:\n{printed}");
+    }
+    assert!(printed.contains("mixed") && printed.contains("acrobot:A"), "{printed}");
+}
