@@ -46,7 +46,7 @@ fn hand_made_run(
         Recorder::create(dir.join("evolve.mcap"), &header, "# hand-made\n", &RecorderOptions::default())
             .unwrap();
     let genes = vec![0.5; dimension];
-    for task in 0..k {
+    for (task, &fitness) in bests[0].iter().enumerate() {
         recorder
             .genome(&GenomeEvent {
                 id: task as u64,
@@ -57,7 +57,7 @@ fn hand_made_run(
                 genes: &genes,
             })
             .unwrap();
-        let episode = EpisodeResult { index: 0, seed: 0, ret: bests[0][task], length: 1, terminated: true };
+        let episode = EpisodeResult { index: 0, seed: 0, ret: fitness, length: 1, terminated: true };
         recorder
             .evaluation(
                 0,
@@ -65,7 +65,7 @@ fn hand_made_run(
                     genome_id: task as u64,
                     task,
                     episodes: vec![episode],
-                    mean: bests[0][task],
+                    mean: fitness,
                     env_steps: 1,
                 },
             )
