@@ -45,6 +45,9 @@ pub enum Error {
     #[error("no experiment `{name}` in the pipeline (known: {known})")]
     UnknownExperiment { name: String, known: String },
 
+    #[error("`{}` belongs to another run: it holds {found}, this pipeline makes {expected}; move it away or use another --out", path.display())]
+    ForeignLog { path: PathBuf, found: String, expected: String },
+
     #[error("cannot write the log `{}`: {message}", path.display())]
     LogWrite { path: PathBuf, message: String },
 

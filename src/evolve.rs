@@ -1,16 +1,24 @@
 //! The evolve stage: every selected (experiment, run) of a pipeline, each into
 //! `<out>/<experiment>/run-<N>/evolve.mcap`. A run writes `evolve.mcap.partial` and renames it
-//! when complete, so a file under the final name is always a finished log.
+//! when complete, so a file under the final name is always a finished log. A killed run
+//! resumes from its partial log: the messages of its complete generations are copied byte for
+//! byte into a new log, the population is rebuilt from the last one, and the engine continues
+//! (each generation's random stream derives from its number), so the final log holds exactly
+//! the messages of an uninterrupted run.
 //!
 //! Not here: command-line parsing and progress display (the `evolve` subcommand).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use std::collections::HashMap;
+
 use crate::config::Pipeline;
 use crate::fsutil::Overwrite;
-use crate::log::{Recorder, RecorderOptions, RunHeader};
-use crate::mfea::{Mfea, Observer, Observers, RunState};
+use crate::log::{
+    GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader, Topic, read_log,
+};
+use crate::mfea::{Individual, Mfea, Observer, Observers, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -25,6 +33,9 @@ pub struct EvolveOptions {
     /// Run indices to run; empty for all.
     pub runs: Vec<u32>,
     pub overwrite: Overwrite,
+    /// Continue interrupted runs from their `.partial` log and skip complete ones (after
+    /// checking both belong to this pipeline's settings).
+    pub resume: bool,
     pub recorder: RecorderOptions,
 }
 
@@ -73,6 +84,7 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
         });
     }
     if options.overwrite == Overwrite::Refuse
+        && !options.resume
         && let Some(existing) = jobs.iter().find(|j| j.log.exists())
     {
         return Err(Error::WouldOverwrite { path: existing.log.clone() });
@@ -80,15 +92,120 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
     Ok(jobs)
 }
 
-/// What one finished run did.
+/// What one run did.
 #[derive(Debug, Clone)]
 pub struct RunSummary {
     pub log: PathBuf,
     pub state: RunState,
     pub seconds: f64,
+    /// The generation a resumed run continued from; `None` for a fresh run.
+    pub resumed_from: Option<u32>,
+    /// The log was complete already (resume): nothing ran.
+    pub already_complete: bool,
 }
 
-/// Evolves one job into its log, with `extra` watching too (progress display, tests).
+/// The partial log of a run, beside its final name.
+pub fn partial_path(log: &Path) -> PathBuf {
+    log.with_extension("mcap.partial")
+}
+
+/// What can be kept of an interrupted run: its state after the last complete generation and
+/// every message up to that generation, byte for byte.
+pub struct Salvage {
+    pub state: RunState,
+    pub messages: Vec<RawMessage>,
+}
+
+/// Refuses a log whose `/run` message is not this run's (another pipeline, seed or settings).
+fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> Result<()> {
+    let (found_print, expected_print) = (found.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
+    if found_print != expected_print || found.run_seed != expected.run_seed {
+        return Err(Error::ForeignLog {
+            path: path.to_path_buf(),
+            found: format!(
+                "{} / {} run {} (fingerprint {found_print})",
+                found.pipeline, found.experiment, found.run_index
+            ),
+            expected: format!(
+                "{} / {} run {} (fingerprint {expected_print})",
+                expected.pipeline, expected.experiment, expected.run_index
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Reads a partial log up to its damage or end and rebuilds the run after its last complete
+/// generation; `None` if no generation is complete.
+pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
+    let mut reader = LogReader::open(path)?;
+    let mut messages = Vec::new();
+    let mut genes: HashMap<u64, (u32, Vec<f64>)> = HashMap::new();
+    let mut last: Option<GenerationRecord> = None;
+    let mut header_seen = false;
+    loop {
+        // A damaged tail is what a killed run leaves: keep what precedes it.
+        let raw = match reader.next_raw() {
+            Ok(Some(raw)) => raw,
+            Ok(None) | Err(_) => break,
+        };
+        let event = match reader.decode_raw(&raw) {
+            Ok(event) => event,
+            Err(_) => break,
+        };
+        match event {
+            LogEvent::Run(found) => {
+                check_same_run(path, &found, expected)?;
+                header_seen = true;
+                continue;
+            }
+            LogEvent::Genome(g) => {
+                genes.insert(g.id, (g.generation, g.genes));
+            }
+            LogEvent::Generation(g) => last = Some(g),
+            _ => {}
+        }
+        messages.push(raw);
+    }
+    let Some(last) = last.filter(|_| header_seen) else { return Ok(None) };
+    let complete = last.generation as u64;
+    messages.retain(|m| m.generation() <= complete && m.topic != Topic::Finished);
+    let tasks = expected.tasks.len();
+    let population = last
+        .survivors
+        .iter()
+        .map(|s| {
+            let (_, genes) = genes.get(&s.genome_id).cloned().ok_or_else(|| Error::Corrupt {
+                path: path.to_path_buf(),
+                message: format!("survivor {} of generation {complete} has no genome record", s.genome_id),
+            })?;
+            Ok(Individual {
+                id: s.genome_id,
+                genes,
+                fitness: s.factorial_costs.iter().map(|&c| (!c.is_nan()).then_some(-c)).collect(),
+                skill_factor: s.skill_factor,
+                ranks: s.factorial_ranks.iter().map(|&r| (r > 0).then_some(r)).collect(),
+                scalar_fitness: s.scalar_fitness,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let next_id =
+        genes.iter().filter(|(_, (g, _))| *g as u64 <= complete).map(|(id, _)| id + 1).max().unwrap_or(0);
+    debug_assert_eq!(last.transfer.tasks, tasks);
+    let state = RunState {
+        generation: last.generation,
+        population,
+        next_id,
+        evaluations: last.evaluations,
+        env_steps: last.env_steps,
+        transfer: last.transfer,
+    };
+    Ok(Some(Salvage { state, messages }))
+}
+
+/// Evolves one job into its log, with `extra` watching too (progress display, tests). With
+/// `options.resume`, a complete log of the same run is left as it is, and a partial one is
+/// continued from its last complete generation.
 pub fn evolve_run(
     pipeline: &Pipeline,
     job: &RunJob,
@@ -98,22 +215,62 @@ pub fn evolve_run(
     let started = Instant::now();
     let experiment = &pipeline.experiments[job.experiment];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, job.run);
+    let partial = partial_path(&job.log);
+    if options.resume && job.log.exists() {
+        let log = read_log(&job.log)?;
+        check_same_run(&job.log, &log.header, &header)?;
+        if log.is_complete() {
+            let state = salvage(&job.log, &header)?.expect("a complete log has generations").state;
+            return Ok(RunSummary {
+                log: job.log.clone(),
+                state,
+                seconds: 0.0,
+                resumed_from: None,
+                already_complete: true,
+            });
+        }
+    }
+    let salvaged = if options.resume && partial.exists() { salvage(&partial, &header)? } else { None };
     let evaluator = experiment.evaluator()?;
     let mfea = Mfea::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
     let dir = job.log.parent().expect("a run log lives in a run folder");
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+    std::fs::create_dir_all(dir).map_err(|cause| Error::Io {
         what: "cannot create the folder",
         path: dir.into(),
-        cause: source,
+        cause,
     })?;
-    let partial = job.log.with_extension("mcap.partial");
-    let mut recorder = Recorder::create(&partial, &header, &pipeline.source, &options.recorder)?;
-    let state = mfea.run(&mut Observers(vec![&mut recorder, extra]))?;
+    // A resumed run is rewritten beside the partial log, which stays until the copy is safe.
+    let next = job.log.with_extension("mcap.partial-next");
+    let writing = if salvaged.is_some() { &next } else { &partial };
+    let mut recorder = Recorder::create(writing, &header, &pipeline.source, &options.recorder)?;
+    let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
+    let state = match salvaged {
+        None => mfea.run(&mut Observers(vec![&mut recorder, extra]))?,
+        Some(Salvage { state, messages }) => {
+            for message in &messages {
+                recorder.copy_raw(message)?;
+            }
+            recorder.checkpoint()?;
+            std::fs::rename(&next, &partial).map_err(|cause| Error::Io {
+                what: "cannot move the resumed log to",
+                path: partial.clone(),
+                cause,
+            })?;
+            recorder.renamed(&partial);
+            mfea.run_from(state, &mut Observers(vec![&mut recorder, extra]))?
+        }
+    };
     recorder.finish()?;
-    std::fs::rename(&partial, &job.log).map_err(|source| Error::Io {
+    std::fs::rename(&partial, &job.log).map_err(|cause| Error::Io {
         what: "cannot move the finished log to",
         path: job.log.clone(),
-        cause: source,
+        cause,
     })?;
-    Ok(RunSummary { log: job.log.clone(), state, seconds: started.elapsed().as_secs_f64() })
+    Ok(RunSummary {
+        log: job.log.clone(),
+        state,
+        seconds: started.elapsed().as_secs_f64(),
+        resumed_from,
+        already_complete: false,
+    })
 }

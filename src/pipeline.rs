@@ -10,7 +10,6 @@ use std::path::PathBuf;
 
 use crate::config::Pipeline;
 use crate::evolve::{EvolveOptions, RunJob, plan};
-use crate::fsutil::Overwrite;
 use crate::replay::{EPISODES, POLICIES, TRAJECTORIES};
 use crate::{Error, Result};
 
@@ -73,7 +72,7 @@ pub fn progress(job: &RunJob) -> Progress {
 
 /// The jobs of a shard of a pipeline, with every existing log kept (stages skip finished work).
 pub fn jobs(pipeline: &Pipeline, out_dir: PathBuf, shard: Shard) -> Result<(EvolveOptions, Vec<RunJob>)> {
-    let options = EvolveOptions { out_dir, overwrite: Overwrite::Replace, ..EvolveOptions::default() };
+    let options = EvolveOptions { out_dir, resume: true, ..EvolveOptions::default() };
     let jobs = shard.select(plan(pipeline, &options)?);
     Ok((options, jobs))
 }

@@ -25,8 +25,11 @@ pub struct EvolveCommand {
     #[arg(long = "run", value_name = "N")]
     runs: Vec<u32>,
     /// Replace existing logs.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Continue interrupted runs from their last complete generation; leave complete ones.
+    #[arg(long)]
+    resume: bool,
     /// No progress bar and no summaries.
     #[arg(long)]
     quiet: bool,
@@ -50,6 +53,7 @@ impl EvolveCommand {
             experiments: self.experiments.clone(),
             runs: self.runs.clone(),
             overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
+            resume: self.resume,
             ..EvolveOptions::default()
         };
         let jobs = plan(&pipeline, &options)?;
@@ -71,6 +75,20 @@ impl EvolveCommand {
             bar.set_prefix(format!("{} run {}", experiment.name, job.run));
             let summary = evolve_run(&pipeline, job, &options, &mut Progress(bar.clone()))?;
             bar.finish_and_clear();
+            if summary.already_complete {
+                if !self.quiet {
+                    eprintln!(
+                        "{} run {}: already complete in {}",
+                        experiment.name,
+                        job.run,
+                        summary.log.display()
+                    );
+                }
+                continue;
+            }
+            if let (Some(generation), false) = (summary.resumed_from, self.quiet) {
+                eprintln!("{} run {}: resumed after generation {generation}", experiment.name, job.run);
+            }
             if !self.quiet {
                 let best: Vec<String> =
                     mfea_rl::mfea::best_per_task(&summary.state.population, experiment.tasks.len())

@@ -45,7 +45,10 @@ impl PipelineCommand {
             let name = &pipeline.experiments[job.experiment].name;
             if progress(job) == Progress::NeedsEvolve {
                 let summary = evolve_run(&pipeline, job, &options, &mut NoObserver)?;
-                say(format!("evolved {name} run {} in {:.1} s", job.run, summary.seconds));
+                let resumed = summary
+                    .resumed_from
+                    .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
+                say(format!("evolved {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
             }
             if progress(job) == Progress::NeedsReplay {
                 let summary = replay_log(&job.log, &replay_options)?;

@@ -19,7 +19,7 @@ pub mod proto {
 }
 
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord};
-pub use reader::{LogEvent, LogReader, RunLog, read_log};
+pub use reader::{LogEvent, LogReader, RawMessage, RunLog, Topic, read_log};
 pub use recorder::{Recorder, RecorderOptions};
 
 /// The FileDescriptorSet of the log's schemas, with every imported file.

@@ -32,14 +32,38 @@ pub enum LogEvent {
     Finished(FinishedEvent),
 }
 
+/// A message as stored: its channel, header fields and encoded bytes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawMessage {
+    pub topic: Topic,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+impl RawMessage {
+    /// The generation of the logical clock (`log_time / 1e9`).
+    pub fn generation(&self) -> u64 {
+        self.log_time / 1_000_000_000
+    }
+}
+
+/// Our channels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Topic {
+pub enum Topic {
     Run,
     Genomes,
     Evaluations,
     Matings,
     Generations,
     Finished,
+}
+
+impl Topic {
+    /// The position in [`TOPICS`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
 }
 
 /// Streams the events of one log file, in file order.
@@ -94,6 +118,22 @@ impl LogReader {
 
     /// The next event, or `None` at the end of the file.
     pub fn next_event(&mut self) -> Result<Option<LogEvent>> {
+        match self.next_raw()? {
+            None => Ok(None),
+            Some(raw) => self.decode_raw(&raw).map(Some),
+        }
+    }
+
+    /// Decodes a message read by [`LogReader::next_raw`].
+    pub fn decode_raw(&mut self, raw: &RawMessage) -> Result<LogEvent> {
+        self.decode(raw.topic, &raw.data).map_err(|message| {
+            self.done = true;
+            self.corrupt(message)
+        })
+    }
+
+    /// The next message of one of our channels, undecoded, or `None` at the end of the file.
+    pub fn next_raw(&mut self) -> Result<Option<RawMessage>> {
         if self.done {
             return Ok(None);
         }
@@ -154,13 +194,12 @@ impl LogReader {
                 }
                 mcap::records::Record::Message { header, data } => {
                     let Some(&topic) = self.topics.get(&header.channel_id) else { continue };
-                    match self.decode(topic, &data) {
-                        Ok(event) => return Ok(Some(event)),
-                        Err(message) => {
-                            self.done = true;
-                            return Err(self.corrupt(message));
-                        }
-                    }
+                    return Ok(Some(RawMessage {
+                        topic,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        data: data.into_owned(),
+                    }));
                 }
                 _ => {}
             }

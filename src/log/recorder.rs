@@ -13,7 +13,7 @@ use mcap::records::MessageHeader;
 use super::codec::{
     encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto,
 };
-use super::{DESCRIPTOR_SET, RunHeader, TOPICS};
+use super::{DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS};
 use crate::eval::Evaluation;
 use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer};
 use crate::{Error, Result};
@@ -52,6 +52,8 @@ enum Job {
     },
     /// Close the current chunk (end of a generation).
     Flush,
+    /// Close the current chunk, push it to the file and answer.
+    Checkpoint(SyncSender<()>),
     /// Write the timing metadata and the summary; the last job.
     Finish(BTreeMap<String, String>),
 }
@@ -211,6 +213,45 @@ impl Recorder {
         self.send(Job::Message { header, data })
     }
 
+    /// Copies a message of an earlier log of the same run as it was (resume), and moves the
+    /// logical clock to it, so the engine's next events continue the sequence.
+    pub fn copy_raw(&mut self, raw: &RawMessage) -> Result<()> {
+        let channel = [
+            self.channels.run,
+            self.channels.genomes,
+            self.channels.evaluations,
+            self.channels.matings,
+            self.channels.generations,
+            self.channels.finished,
+        ][raw.topic.index()];
+        self.generation = raw.generation() as u32;
+        self.sequence = raw.sequence + 1;
+        let header = MessageHeader {
+            channel_id: channel,
+            sequence: raw.sequence,
+            log_time: raw.log_time,
+            publish_time: raw.log_time,
+        };
+        self.send(Job::Message { header, data: raw.data.clone() })
+    }
+
+    /// Closes the current chunk and waits until it is in the file.
+    pub fn checkpoint(&mut self) -> Result<()> {
+        let (done, wait) = sync_channel(1);
+        self.send(Job::Checkpoint(done))?;
+        wait.recv().map_err(|_| {
+            self.join().err().unwrap_or_else(|| Error::LogWrite {
+                path: self.path.clone(),
+                message: "the recorder thread stopped".into(),
+            })
+        })
+    }
+
+    /// The file was renamed: name the new path in errors.
+    pub fn renamed(&mut self, path: &Path) {
+        self.path = path.to_path_buf();
+    }
+
     /// Writes the timing metadata and the summary section, and waits for the file to be written.
     pub fn finish(mut self) -> Result<()> {
         let timing: BTreeMap<String, String> = [
@@ -241,6 +282,10 @@ fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>,
         match job {
             Job::Message { header, data } => writer.write_to_known_channel(&header, &data).map_err(fail)?,
             Job::Flush => writer.flush().map_err(fail)?,
+            Job::Checkpoint(done) => {
+                writer.flush().map_err(fail)?;
+                let _ = done.send(());
+            }
             Job::Finish(timing) => {
                 writer
                     .write_metadata(&mcap::records::Metadata {

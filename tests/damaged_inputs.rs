@@ -1,0 +1,284 @@
+//! Bad input never crashes a stage: logs truncated at every chunk boundary and inside chunks,
+//! flipped bytes, empty files, non-MCAP files, MCAP files of another tool, logs with missing
+//! channels and absurd record lengths give clear errors (never a panic, never a silently
+//! different result); a full disk leaves earlier outputs intact.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{stderr, write_pipeline};
+use mfea_rl::log::read_log;
+
+const PIPELINE: &str = r#"
+name = "damaged"
+seed = 2
+[defaults]
+population = 10
+generations = 4
+episodes = 3
+max_steps = 60
+test_episodes = 4
+runs = 1
+[[experiment]]
+name = "mixed"
+tasks = ["cartpole:A", "pendulum:B"]
+"#;
+
+/// A real log, evolved into `dir`, and its bytes.
+fn real_log(dir: &Path) -> (PathBuf, Vec<u8>) {
+    let pipeline = write_pipeline(dir, "p.toml", PIPELINE);
+    let out = dir.join("out");
+    let output = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let log = out.join("mixed/run-0/evolve.mcap");
+    let bytes = std::fs::read(&log).unwrap();
+    (log, bytes)
+}
+
+/// Reads `bytes` as a log without letting a panic escape: Err(panic message) if it panicked.
+fn read_bytes(dir: &Path, name: &str, bytes: &[u8]) -> Result<mfea_rl::Result<mfea_rl::log::RunLog>, String> {
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    catch_unwind(AssertUnwindSafe(|| read_log(&path)))
+        .map_err(|p| format!("{:?}", p.downcast_ref::<String>()))
+}
+
+#[test]
+fn a_log_truncated_at_any_chunk_boundary_or_inside_a_chunk_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (log, bytes) = real_log(dir.path());
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let mut cuts = vec![0, 1, 7, 8, 9, 20, bytes.len() - 1];
+    for chunk in &summary.chunk_indexes {
+        let (start, end) =
+            (chunk.chunk_start_offset as usize, (chunk.chunk_start_offset + chunk.chunk_length) as usize);
+        cuts.extend([start - 1, start, start + 1, start + 9, (start + end) / 2, end - 1, end, end + 1]);
+    }
+    cuts.extend((0..bytes.len()).step_by(bytes.len() / 50));
+    cuts.sort();
+    cuts.dedup();
+    assert!(summary.chunk_indexes.len() >= 5, "one chunk per generation at least");
+    let original = read_log(&log).unwrap();
+    let mut readable_prefixes = 0;
+    for cut in cuts {
+        match read_bytes(dir.path(), "cut.mcap", &bytes[..cut]) {
+            Err(panic) => panic!("cut at {cut} of {}: panicked: {panic}", bytes.len()),
+            Ok(Ok(log)) => panic!(
+                "cut at {cut} of {} read as a whole log ({} generations)",
+                bytes.len(),
+                log.generations.len()
+            ),
+            Ok(Err(e)) => {
+                let message = e.to_string();
+                assert!(
+                    message.contains("cut.mcap` is not a readable mfea-rl log"),
+                    "cut at {cut}: {message}"
+                );
+                readable_prefixes += usize::from(message.contains("generations 0 to"));
+            }
+        }
+    }
+    assert!(readable_prefixes > 0, "some cuts report the complete generations before them");
+    assert_eq!(original.generations.len(), 5);
+}
+
+#[test]
+fn flipped_bytes_give_an_error_or_the_same_content_never_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (log, bytes) = real_log(dir.path());
+    let original = read_log(&log).unwrap();
+    let mut errors = 0;
+    for k in 0..400 {
+        let position = (k * 7919 + 13) % bytes.len();
+        let mut damaged = bytes.clone();
+        damaged[position] ^= 1 << (k % 8);
+        match read_bytes(dir.path(), "flipped.mcap", &damaged) {
+            Err(panic) => panic!("flip at {position}: panicked: {panic}"),
+            Ok(Err(_)) => errors += 1,
+            // A flip outside the data (the summary's indexes, the footer) may go unnoticed by a
+            // linear read, but must not change what the log says.
+            // (Generations hold NaN costs where a genome was not evaluated: compare their text.)
+            Ok(Ok(log)) => assert!(
+                log.genomes == original.genomes
+                    && format!("{:?}", log.generations) == format!("{:?}", original.generations)
+                    && log.matings == original.matings
+                    && log.evaluations == original.evaluations,
+                "flip at {position} changed the content silently"
+            ),
+        }
+    }
+    assert!(errors > 300, "only {errors} of 400 flips were noticed");
+}
+
+#[test]
+fn files_that_are_not_our_logs_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    // Another tool's MCAP: a JSON channel of camera frames.
+    let mut other = Cursor::new(Vec::new());
+    {
+        let mut writer = mcap::Writer::new(&mut other).unwrap();
+        let channel = writer.add_channel(0, "/camera", "json", &BTreeMap::new()).unwrap();
+        writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence: 0,
+                    log_time: 0,
+                    publish_time: 0,
+                },
+                b"{}",
+            )
+            .unwrap();
+        writer.finish().unwrap();
+    }
+    // A huge record length right after the magic: must be refused, not allocated.
+    let (_, real) = real_log(dir.path());
+    let mut huge = real.clone();
+    huge[9..17].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("empty", Vec::new(), "not a readable mfea-rl log"),
+        ("text", b"seed = 1\n".to_vec(), "not a readable mfea-rl log"),
+        (
+            "other-tool",
+            other.into_inner(),
+            "it has no /run channel or message (is it an mfea-rl evolve log?)",
+        ),
+        ("huge-record", huge, "not a readable mfea-rl log"),
+    ];
+    for (name, bytes, expected) in cases {
+        match read_bytes(dir.path(), &format!("{name}.mcap"), &bytes) {
+            Err(panic) => panic!("{name}: panicked: {panic}"),
+            Ok(Ok(_)) => panic!("{name}: read as a log"),
+            Ok(Err(e)) => assert!(e.to_string().contains(expected), "{name}: {e}"),
+        }
+        // The real binary says the same and exits 1, not 101.
+        let folder = dir.path().join(name);
+        std::fs::create_dir_all(&folder).unwrap();
+        std::fs::write(folder.join("evolve.mcap"), &bytes).unwrap();
+        for stage in ["replay", "inspect"] {
+            let output = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+                .args([stage, folder.join("evolve.mcap").to_str().unwrap()])
+                .output()
+                .unwrap();
+            assert_eq!(output.status.code(), Some(1), "{stage} {name}: {}", stderr(&output));
+            assert!(stderr(&output).contains(expected), "{stage} {name}: {}", stderr(&output));
+        }
+    }
+}
+
+#[test]
+fn a_log_cut_before_its_first_chunk_has_no_complete_generation() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, bytes) = real_log(dir.path());
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let first_chunk = summary.chunk_indexes[0].chunk_start_offset as usize;
+    let path = dir.path().join("head.mcap");
+    std::fs::write(&path, &bytes[..first_chunk]).unwrap();
+    let error = read_log(&path).unwrap_err().to_string();
+    assert!(error.contains("no generation is complete before that point"), "{error}");
+}
+
+#[test]
+fn an_unfinished_log_is_replayed_only_at_a_completed_generation() {
+    use mfea_rl::config::Pipeline;
+    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+    use mfea_rl::mfea::Mfea;
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = Pipeline::parse(Path::new("p.toml"), PIPELINE.to_string()).unwrap();
+    let experiment = &pipeline.experiments[0];
+    let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, 0);
+    let evaluator = experiment.evaluator().unwrap();
+    let mfea = Mfea::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let log = dir.path().join("evolve.mcap");
+    let mut recorder =
+        Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
+    let state = mfea.initialize(&mut recorder).unwrap();
+    mfea.step(state, &mut recorder).unwrap();
+    drop(recorder); // closes a readable file without /finished
+    let bin = env!("CARGO_BIN_EXE_mfea-rl");
+    let output = Command::new(bin).args(["replay", log.to_str().unwrap(), "--quiet"]).output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    assert!(
+        stderr(&output).contains("the run did not finish (no /finished message); pass --generation"),
+        "{}",
+        stderr(&output)
+    );
+    let output = Command::new(bin)
+        .args(["replay", log.to_str().unwrap(), "--generation", "1", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let inspected = Command::new(bin).args(["inspect", log.to_str().unwrap()]).output().unwrap();
+    assert!(String::from_utf8_lossy(&inspected.stdout).contains("incomplete: the run did not finish"));
+}
+
+fn limited(command: &str) -> std::process::Output {
+    // A file-size limit makes writes fail as on a full disk; SIGXFSZ ignored, so they return EFBIG.
+    Command::new("bash")
+        .args(["-c", &format!("trap '' XFSZ; ulimit -f 96; exec {command}")])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_full_disk_is_a_clear_error_and_earlier_outputs_stay_intact() {
+    let dir = tempfile::tempdir().unwrap();
+    let (log, bytes) = real_log(dir.path());
+    let bin = env!("CARGO_BIN_EXE_mfea-rl");
+    let pipeline = dir.path().join("p.toml");
+    let out = dir.path().join("out");
+
+    // Evolve again over the existing log: the new log cannot be written; the old one survives.
+    let output =
+        limited(&format!("{bin} evolve {} --out {} --force --quiet", pipeline.display(), out.display()));
+    assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("cannot write the log") || stderr(&output).contains("File too large"),
+        "{}",
+        stderr(&output)
+    );
+    assert_eq!(std::fs::read(&log).unwrap(), bytes);
+
+    // Replay: earlier outputs stay as they were, and no temporary file is left.
+    assert!(Command::new(bin).args(["replay", log.to_str().unwrap(), "--quiet"]).status().unwrap().success());
+    let run = log.parent().unwrap();
+    let before: Vec<Vec<u8>> = ["trajectories.parquet", "episodes.parquet", "policies.json"]
+        .iter()
+        .map(|f| std::fs::read(run.join(f)).unwrap())
+        .collect();
+    let output = limited(&format!("{bin} replay {} --episodes 400 --force --quiet", log.display()));
+    assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
+    assert!(stderr(&output).contains("File too large"), "{}", stderr(&output));
+    let after: Vec<Vec<u8>> = ["trajectories.parquet", "episodes.parquet", "policies.json"]
+        .iter()
+        .map(|f| std::fs::read(run.join(f)).unwrap())
+        .collect();
+    assert_eq!(before, after);
+    let names: Vec<String> = std::fs::read_dir(run)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    // Replay's temporary files are gone; evolve's own partial log stays, for `--resume`.
+    assert!(names.iter().all(|n| !n.starts_with('.')), "{names:?}");
+    assert!(names.contains(&"evolve.mcap.partial".to_string()), "{names:?}");
+
+    // An output folder that cannot be created.
+    let output = Command::new(bin)
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", "/proc/mfea-rl-cannot", "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    assert!(
+        stderr(&output).contains("cannot create the folder `/proc/mfea-rl-cannot"),
+        "{}",
+        stderr(&output)
+    );
+}

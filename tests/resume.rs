@@ -1,0 +1,127 @@
+//! Nothing lost: a real `evolve` killed with SIGKILL at several points resumes to exactly the
+//! messages of a run never interrupted; complete logs are left alone; logs of other settings
+//! are refused.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{stderr, write_pipeline};
+use mfea_rl::log::{LogEvent, LogReader};
+
+const SLOW: &str = r#"
+name = "killed"
+seed = 11
+[defaults]
+population = 16
+generations = 24
+episodes = 6
+max_steps = 500
+runs = 1
+[[experiment]]
+name = "pair"
+tasks = ["acrobot:A", "cartpole:B"]
+"#;
+
+fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
+    command
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args(extra);
+    command
+}
+
+/// Every message of a log as (topic, log time, bytes).
+fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
+        .collect()
+}
+
+/// Complete generations readable in a (possibly truncated) log.
+fn complete_generations(path: &Path) -> usize {
+    let Ok(reader) = LogReader::open(path) else { return 0 };
+    reader.map_while(|e| e.ok()).filter(|e| matches!(e, LogEvent::Generation(_))).count()
+}
+
+#[test]
+fn a_run_killed_at_any_point_resumes_to_the_uninterrupted_runs_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "slow.toml", SLOW);
+    let reference_out = dir.path().join("reference");
+    assert!(evolve(&pipeline, &reference_out, &[]).status().unwrap().success());
+    let reference = messages(&reference_out.join("pair/run-0/evolve.mcap"));
+
+    // Kill points: as soon as the partial log exists (inside generation 0), after 3 complete
+    // generations, and after 15.
+    for (case, kill_after) in [(0, 0usize), (1, 3), (2, 15)] {
+        let out = dir.path().join(format!("killed-{case}"));
+        let partial = out.join("pair/run-0/evolve.mcap.partial");
+        let mut child =
+            evolve(&pipeline, &out, &[]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let killed_at = loop {
+            let done = complete_generations(&partial);
+            if (partial.exists() && done >= kill_after) || Instant::now() > deadline {
+                child.kill().unwrap(); // SIGKILL
+                break done;
+            }
+            if child.try_wait().unwrap().is_some() {
+                panic!("case {case}: the run finished before it could be killed; make the pipeline slower");
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        };
+        child.wait().unwrap();
+        assert!(partial.exists(), "case {case}");
+        assert!(
+            !out.join("pair/run-0/evolve.mcap").exists(),
+            "case {case}: an unfinished run has no final log"
+        );
+
+        let resumed = evolve(&pipeline, &out, &["--resume"]).output().unwrap();
+        assert!(resumed.status.success(), "case {case}: {}", stderr(&resumed));
+        let log = out.join("pair/run-0/evolve.mcap");
+        assert_eq!(messages(&log), reference, "case {case} (killed after {killed_at} complete generations)");
+        assert!(!partial.exists() && !out.join("pair/run-0/evolve.mcap.partial-next").exists());
+    }
+}
+
+#[test]
+fn resume_leaves_a_complete_log_alone_and_refuses_another_runs_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline =
+        write_pipeline(dir.path(), "slow.toml", &SLOW.replace("generations = 24", "generations = 2"));
+    let out = dir.path().join("out");
+    assert!(evolve(&pipeline, &out, &[]).status().unwrap().success());
+    let log = out.join("pair/run-0/evolve.mcap");
+    let before = std::fs::read(&log).unwrap();
+    let again = evolve(&pipeline, &out, &["--resume"]).output().unwrap();
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert_eq!(std::fs::read(&log).unwrap(), before, "a complete log is not rerun");
+    let said = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume"])
+        .output()
+        .unwrap();
+    assert!(stderr(&said).contains("already complete"), "{}", stderr(&said));
+
+    // Same names, other settings: refused, and the log stays as it was.
+    let other = write_pipeline(
+        dir.path(),
+        "other.toml",
+        &SLOW.replace("generations = 24", "generations = 2\nrmp = 0.9"),
+    );
+    let refused = evolve(&other, &out, &["--resume"]).output().unwrap();
+    assert_eq!(refused.status.code(), Some(1));
+    assert!(stderr(&refused).contains("belongs to another run"), "{}", stderr(&refused));
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+
+    // The same for a partial log of other settings.
+    std::fs::rename(&log, out.join("pair/run-0/evolve.mcap.partial")).unwrap();
+    let refused = evolve(&other, &out, &["--resume"]).output().unwrap();
+    assert!(stderr(&refused).contains("belongs to another run"), "{}", stderr(&refused));
+}
