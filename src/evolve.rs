@@ -143,12 +143,8 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
     let mut genes: HashMap<u64, (u32, Vec<f64>)> = HashMap::new();
     let mut last: Option<GenerationRecord> = None;
     let mut header_seen = false;
-    loop {
-        // A damaged tail is what a killed run leaves: keep what precedes it.
-        let raw = match reader.next_raw() {
-            Ok(Some(raw)) => raw,
-            Ok(None) | Err(_) => break,
-        };
+    // A damaged tail is what a killed run leaves: keep what precedes it.
+    while let Ok(Some(raw)) = reader.next_raw() {
         let event = match reader.decode_raw(&raw) {
             Ok(event) => event,
             Err(_) => break,
