@@ -1,10 +1,14 @@
 //! mfea-rl: evolutionary multitask reinforcement learning with a Multifactorial Evolutionary
-//! Algorithm, reproducing "MFEA for deep Q-learning" style experiments on Gymnasium's classic
-//! control tasks, with every decision recorded for offline audit.
+//! Algorithm, reproducing the MFEA deep-Q-learning paper on Gymnasium's classic control tasks,
+//! with every decision recorded for offline audit and replay.
 //!
-//! The public surface: [`env`] (faithful physics and task specifications), [`rng`] (the one RNG
-//! and seed derivation), [`simulate`] (open-loop audit runs), [`fsutil`] (safe output files) and
-//! the [`Error`] type.
+//! Data flows one way: a pipeline file ([`config`]) drives the engine ([`mfea`]), which
+//! evaluates genomes ([`eval`], on [`policy`] networks in [`env`] physics) and reports to
+//! observers, one of which records the MCAP log ([`log`]); [`evolve`], [`replay`] and
+//! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
+//! [`bench`] are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
+//! [`fsutil`] writes output files atomically. The pure modules (`env`, `policy`, `eval`, `mfea`)
+//! never touch files.
 
 pub mod analyse;
 pub mod bench;
@@ -18,9 +22,9 @@ pub mod fsutil;
 pub mod log;
 pub mod mfea;
 pub mod pipeline;
+pub mod policy;
+pub mod replay;
 pub mod rng;
 pub mod simulate;
 
 pub use error::{Error, Result};
-pub mod policy;
-pub mod replay;

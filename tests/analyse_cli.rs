@@ -239,10 +239,12 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
 
     // Test returns pooled over runs: cartpole:A in mixed = {1, 3, 5, 7}: mean 4, std sqrt(5).
     let returns = std::fs::read_to_string(out.join("test-returns.csv")).unwrap();
-    assert!(returns.contains("mixed,cartpole:A,2,2,4,4.00 ± 2.24,30.00 ± 10.00"), "{returns}");
-    // Table II: cartpole:A alone (300 ± 0) against family (100, 200, 100, 200: 150 ± 50).
+    // The per-run means are 2 and 6: their std is 2.
+    assert!(returns.contains("mixed,cartpole:A,2,2,4,4.00 ± 2.24,2.00,30.00 ± 10.00"), "{returns}");
+    // Table II: cartpole:A alone (300 ± 0) against family (100, 200, 100, 200: 150 ± 50, both
+    // runs' means 150, so no spread between runs).
     let table2 = std::fs::read_to_string(out.join("table2.csv")).unwrap();
-    assert!(table2.contains("cartpole:A,300.00 ± 0.00,2,150.00 ± 50.00,2,family"), "{table2}");
+    assert!(table2.contains("cartpole:A,300.00 ± 0.00,0.00,2,150.00 ± 50.00,0.00,2,family"), "{table2}");
     // Table III: only the experiment spanning two environments.
     assert!(out.join("table3-mixed.tex").exists() && !out.join("table3-family.csv").exists());
     assert!(std::fs::read_to_string(out.join("table2.tex")).unwrap().contains("300.00 $\\pm$ 0.00"));

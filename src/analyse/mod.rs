@@ -141,18 +141,48 @@ pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
     Ok(Loaded { experiments, problems })
 }
 
-/// The pooled test returns of `task` in an experiment, over all its runs.
-fn test_stats(runs: &[RunData], task: &str) -> (Option<Stats>, usize) {
-    let mut values = Vec::new();
-    let mut with_returns = 0;
-    for run in runs {
-        if let Some(rows) = &run.test_returns {
-            let before = values.len();
-            values.extend(rows.iter().filter(|(t, _, _)| t == task).map(|(_, _, r)| *r));
-            with_returns += usize::from(values.len() > before);
+/// Test returns of `task` in an experiment: pooled over all runs' episodes, and the spread of
+/// the per-run means (what the paper's tables report as std).
+#[derive(Debug, Clone, Copy)]
+struct TestReturns {
+    pooled: Option<Stats>,
+    run_means: Option<Stats>,
+}
+
+impl TestReturns {
+    fn of(runs: &[RunData], task: &str) -> Self {
+        let mut pooled = Vec::new();
+        let mut means = Vec::new();
+        for run in runs {
+            if let Some(rows) = &run.test_returns {
+                let values: Vec<f64> =
+                    rows.iter().filter(|(t, _, _)| t == task).map(|(_, _, r)| *r).collect();
+                if let Some(s) = Stats::of(&values) {
+                    means.push(s.mean);
+                }
+                pooled.extend(values);
+            }
         }
+        Self { pooled: Stats::of(&pooled), run_means: Stats::of(&means) }
     }
-    (Stats::of(&values), with_returns)
+
+    fn runs(&self) -> String {
+        self.run_means.map_or(0, |s| s.n).to_string()
+    }
+
+    fn episodes(&self) -> String {
+        self.pooled.map_or(0, |s| s.n).to_string()
+    }
+
+    /// `mean ± pooled std`.
+    fn cell(&self) -> String {
+        stats::mean_std(self.pooled)
+    }
+
+    /// The std of the run means.
+    fn spread(&self) -> String {
+        self.run_means.map_or("–".to_string(), |s| format!("{:.2}", s.std))
+    }
 }
 
 fn env_of(task: &str) -> &str {
@@ -162,22 +192,32 @@ fn env_of(task: &str) -> &str {
 /// Table of every experiment's test returns, and the paper's Tables II and III.
 pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
     let mut all = Table::new(
-        "Test return per experiment and task (mean ± std over all runs and test episodes)",
-        &["experiment", "task", "K", "runs", "test episodes", "test return", "final training best"],
+        "Test return per experiment and task (mean ± std over all runs' test episodes; std of the per-run means)",
+        &[
+            "experiment",
+            "task",
+            "K",
+            "runs",
+            "test episodes",
+            "test return",
+            "std of run means",
+            "final training best",
+        ],
     );
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
         for (k, task) in tasks.iter().enumerate() {
-            let (stats, runs_with) = test_stats(runs, task);
+            let returns = TestReturns::of(runs, task);
             let training: Vec<f64> =
                 runs.iter().filter_map(|r| r.log.generations.last().map(|g| g.best[k].fitness)).collect();
             all.push(vec![
                 name.clone(),
                 task.clone(),
                 tasks.len().to_string(),
-                runs_with.to_string(),
-                stats.map_or(0, |s| s.n).to_string(),
-                stats::mean_std(stats),
+                returns.runs(),
+                returns.episodes(),
+                returns.cell(),
+                returns.spread(),
                 stats::mean_std(Stats::of(&training)),
             ]);
         }
@@ -185,8 +225,18 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
     // Table II: a task alone (K = 1) against the same task evolved with the other configurations
     // of its environment (K > 1, one environment).
     let mut table2 = Table::new(
-        "Table II: each task alone (K = 1) and with the other configurations of its environment (test return)",
-        &["task", "alone (K = 1)", "runs", "together", "runs", "experiment together"],
+        "Table II: each task alone (K = 1) and with the other configurations of its environment \
+         (test return: mean ± pooled std; std of run means)",
+        &[
+            "task",
+            "alone (K = 1)",
+            "std of run means",
+            "runs",
+            "together",
+            "std of run means",
+            "runs",
+            "experiment together",
+        ],
     );
     let single_env = |runs: &[RunData]| {
         let tasks = runs[0].log.header.task_names();
@@ -198,25 +248,24 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
             continue;
         }
         let task = &tasks[0];
-        let (alone, alone_runs) = test_stats(runs, task);
+        let alone = TestReturns::of(runs, task);
         let together = loaded
             .experiments
             .iter()
             .find(|(_, r)| single_env(r) && r[0].log.header.task_names().contains(task));
-        let (together_stats, together_runs, together_name) = match together {
-            Some((n, r)) => {
-                let (s, count) = test_stats(r, task);
-                (s, count, n.clone())
-            }
-            None => (None, 0, "–".to_string()),
+        let (with_family, family) = match together {
+            Some((n, r)) => (TestReturns::of(r, task), n.clone()),
+            None => (TestReturns { pooled: None, run_means: None }, "–".to_string()),
         };
         table2.push(vec![
             task.clone(),
-            stats::mean_std(alone),
-            alone_runs.to_string(),
-            stats::mean_std(together_stats),
-            together_runs.to_string(),
-            together_name,
+            alone.cell(),
+            alone.spread(),
+            alone.runs(),
+            with_family.cell(),
+            with_family.spread(),
+            with_family.runs(),
+            family,
         ]);
     }
     // Table III: experiments spanning several environments.
@@ -229,15 +278,15 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         }
         let mut table = Table::new(
             format!(
-                "Table III: {name}, {} tasks of {} environments evolved together (test return)",
+                "Table III: {name}, {} tasks of {} environments evolved together (test return: mean ± pooled std; std of run means)",
                 tasks.len(),
                 envs.len()
             ),
-            &["task", "test return", "runs"],
+            &["task", "test return", "std of run means", "runs"],
         );
         for task in &tasks {
-            let (s, count) = test_stats(runs, task);
-            table.push(vec![task.clone(), stats::mean_std(s), count.to_string()]);
+            let returns = TestReturns::of(runs, task);
+            table.push(vec![task.clone(), returns.cell(), returns.spread(), returns.runs()]);
         }
         table3.push((name.clone(), table));
     }

@@ -22,6 +22,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
 use super::{PolicyTest, ReplayOptions};
+use crate::eval::EpisodeResult;
 use crate::fsutil::AtomicFile;
 use crate::log::RunLog;
 use crate::{Error, Result};
@@ -229,6 +230,24 @@ impl TableFile {
     }
 }
 
+/// The key columns of one test episode.
+fn episode_key<'a>(
+    log: &'a RunLog,
+    names: &'a [String],
+    test: &PolicyTest,
+    episode: &EpisodeResult,
+) -> EpisodeKey<'a> {
+    EpisodeKey {
+        experiment: &log.header.experiment,
+        run: log.header.run_index,
+        task: &names[test.policy.task],
+        env: log.header.tasks[test.policy.task].kind().name(),
+        genome_id: test.policy.genome_id,
+        episode: episode.index,
+        episode_seed: episode.seed,
+    }
+}
+
 /// Rows buffered before a record batch is handed to the writer.
 const BATCH_ROWS: usize = 1 << 16;
 
@@ -307,17 +326,8 @@ pub fn write_trajectories(
     let mut rows = 0u64;
     let names = log.header.task_names();
     for test in tests {
-        let env = log.header.tasks[test.policy.task].kind().name();
         for (episode, steps) in test.episodes.iter().zip(&test.steps) {
-            let key = EpisodeKey {
-                experiment: &log.header.experiment,
-                run: log.header.run_index,
-                task: &names[test.policy.task],
-                env,
-                genome_id: test.policy.genome_id,
-                episode: episode.index,
-                episode_seed: episode.seed,
-            };
+            let key = episode_key(log, &names, test, episode);
             for row in steps {
                 columns.push(&key, row);
                 rows += 1;
@@ -346,17 +356,8 @@ pub fn write_episodes(
         (Float64Builder::new(), UInt32Builder::new(), BooleanBuilder::new());
     let names = log.header.task_names();
     for test in tests {
-        let env = log.header.tasks[test.policy.task].kind().name();
         for episode in &test.episodes {
-            keys.push(&EpisodeKey {
-                experiment: &log.header.experiment,
-                run: log.header.run_index,
-                task: &names[test.policy.task],
-                env,
-                genome_id: test.policy.genome_id,
-                episode: episode.index,
-                episode_seed: episode.seed,
-            });
+            keys.push(&episode_key(log, &names, test, episode));
             ret.append_value(episode.ret);
             length.append_value(episode.length);
             terminated.append_value(episode.terminated);
