@@ -119,7 +119,8 @@ pub struct Salvage {
 /// Refuses a log whose `/run` message is not this run's (another pipeline, seed or settings).
 fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> Result<()> {
     let (found_print, expected_print) = (found.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
-    if found_print != expected_print || found.run_seed != expected.run_seed {
+    // The fingerprint covers every setting and both seeds.
+    if found_print != expected_print {
         return Err(Error::ForeignLog {
             path: path.to_path_buf(),
             found: format!(
@@ -147,6 +148,8 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
     while let Ok(Some(raw)) = reader.next_raw() {
         let event = match reader.decode_raw(&raw) {
             Ok(event) => event,
+            // A header we cannot read is not ours to overwrite.
+            Err(error) if !header_seen => return Err(error),
             Err(_) => break,
         };
         match event {

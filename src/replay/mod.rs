@@ -213,7 +213,7 @@ pub fn test_policies(
     let run_seed = log.header.run_seed;
     let units: Vec<(usize, u32)> =
         (0..policies.len()).flat_map(|p| (0..episodes).map(move |e| (p, e))).collect();
-    let mut results: Vec<(EpisodeResult, Vec<StepRow>)> = units
+    let results: Vec<(EpisodeResult, Vec<StepRow>)> = units
         .par_iter()
         .map(|&(p, e)| {
             let policy = &policies[p];
@@ -239,14 +239,14 @@ pub fn test_policies(
             (result, steps)
         })
         .collect();
-    let mut tests = Vec::with_capacity(policies.len());
-    for policy in policies.iter().rev() {
-        let tail = results.split_off(results.len() - episodes as usize);
-        let (episodes, steps) = tail.into_iter().unzip();
-        tests.push(PolicyTest { policy: policy.clone(), episodes, steps });
-    }
-    tests.reverse();
-    tests
+    let mut results = results.into_iter();
+    policies
+        .iter()
+        .map(|policy| {
+            let (episodes, steps) = results.by_ref().take(episodes as usize).unzip();
+            PolicyTest { policy: policy.clone(), episodes, steps }
+        })
+        .collect()
 }
 
 /// Replays one log and writes its outputs beside it.
