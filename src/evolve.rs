@@ -188,9 +188,16 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
             })
         })
         .collect::<Result<Vec<_>>>()?;
+    // The engine relies on these: every survivor was evaluated on its own task, every task has one.
+    let invalid = |message: String| Error::Corrupt { path: path.to_path_buf(), message };
+    if let Some(p) = population.iter().find(|p| p.fitness.get(p.skill_factor).is_none_or(Option::is_none)) {
+        return Err(invalid(format!("survivor {} has no fitness on its own task", p.id)));
+    }
+    if let Some(task) = (0..tasks).find(|&t| !population.iter().any(|p| p.skill_factor == t)) {
+        return Err(invalid(format!("no survivor of generation {complete} has task {task}")));
+    }
     let next_id =
         genes.iter().filter(|(_, (g, _))| *g as u64 <= complete).map(|(id, _)| id + 1).max().unwrap_or(0);
-    debug_assert_eq!(last.transfer.tasks, tasks);
     let state = RunState {
         generation: last.generation,
         population,
@@ -219,7 +226,12 @@ pub fn evolve_run(
         let log = read_log(&job.log)?;
         check_same_run(&job.log, &log.header, &header)?;
         if log.is_complete() {
-            let state = salvage(&job.log, &header)?.expect("a complete log has generations").state;
+            let state = salvage(&job.log, &header)?
+                .ok_or_else(|| Error::Corrupt {
+                    path: job.log.clone(),
+                    message: "it is marked finished but has no generation".into(),
+                })?
+                .state;
             return Ok(RunSummary {
                 log: job.log.clone(),
                 state,

@@ -5,11 +5,10 @@ mod common;
 
 use std::path::Path;
 
-use common::{run_python, stderr, write_pipeline};
+use common::{EventCollector, run_python, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
-use mfea_rl::eval::Evaluation;
 use mfea_rl::log::read_log;
-use mfea_rl::mfea::{GenerationEvent, GenomeEvent, MatingEvent, Mfea, Observer};
+use mfea_rl::mfea::Mfea;
 
 const TINY: &str = r#"
 name = "tiny"
@@ -38,33 +37,6 @@ fn evolve(dir: &Path, pipeline: &Path, extra: &[&str], threads: &str) -> std::pr
     command.output().unwrap()
 }
 
-#[derive(Default)]
-struct Collector {
-    genomes: Vec<(u64, Vec<u64>, Vec<u64>)>,
-    evaluations: Vec<(u32, Evaluation)>,
-    matings: Vec<MatingEvent>,
-    best: Vec<Vec<(u64, u64)>>,
-}
-
-impl Observer for Collector {
-    fn genome(&mut self, e: &GenomeEvent) -> mfea_rl::Result<()> {
-        self.genomes.push((e.id, e.parents.clone(), e.genes.iter().map(|g| g.to_bits()).collect()));
-        Ok(())
-    }
-    fn evaluation(&mut self, generation: u32, e: &Evaluation) -> mfea_rl::Result<()> {
-        self.evaluations.push((generation, e.clone()));
-        Ok(())
-    }
-    fn mating(&mut self, e: &MatingEvent) -> mfea_rl::Result<()> {
-        self.matings.push(e.clone());
-        Ok(())
-    }
-    fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {
-        self.best.push(e.best.iter().map(|b| (b.fitness.to_bits(), b.genome_id)).collect());
-        Ok(())
-    }
-}
-
 #[test]
 fn evolve_writes_logs_that_read_back_into_the_engines_events() {
     let dir = tempfile::tempdir().unwrap();
@@ -84,7 +56,7 @@ fn evolve_writes_logs_that_read_back_into_the_engines_events() {
         assert_eq!(log.header.task_names(), e.tasks.iter().map(|t| t.name()).collect::<Vec<_>>());
 
         let evaluator = e.evaluator().unwrap();
-        let mut expected = Collector::default();
+        let mut expected = EventCollector::default();
         Mfea::new(e.settings.mfea.clone(), &evaluator, e.run_seed(7, run))
             .unwrap()
             .run(&mut expected)
@@ -94,7 +66,9 @@ fn evolve_writes_logs_that_read_back_into_the_engines_events() {
             .iter()
             .map(|g| (g.id, g.parents.clone(), g.genes.iter().map(|x| x.to_bits()).collect()))
             .collect();
-        assert_eq!(genomes, expected.genomes);
+        let expected_genomes: Vec<_> =
+            expected.genomes.iter().map(|g| (g.0, g.3.clone(), g.5.clone())).collect();
+        assert_eq!(genomes, expected_genomes);
         assert_eq!(log.evaluations, expected.evaluations);
         assert_eq!(log.matings, expected.matings);
         let best: Vec<Vec<(u64, u64)>> = log

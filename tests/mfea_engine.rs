@@ -2,11 +2,14 @@
 //! the paper's rules (assortative mating, vertical cultural transmission, effective-crossover
 //! accounting) and be identical for any thread count.
 
+mod common;
+
+use common::EventCollector as Collector;
+
 use mfea_rl::env::TaskSpec;
-use mfea_rl::eval::{EpisodeSettings, Evaluation, Evaluator};
+use mfea_rl::eval::{EpisodeSettings, Evaluator};
 use mfea_rl::mfea::{
-    GenerationEvent, GenomeEvent, InitialEvaluation, MatingEvent, Mfea, MfeaSettings, Observer, Operator,
-    Selection, TransferCounts,
+    InitialEvaluation, MatingEvent, Mfea, MfeaSettings, Operator, Selection, TransferCounts,
 };
 use mfea_rl::policy::{Activation, UnifiedLayout};
 
@@ -14,42 +17,6 @@ fn evaluator(tasks: &[&str], episodes: u32, max_steps: u32) -> Evaluator {
     let tasks: Vec<TaskSpec> = tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect();
     let layout = UnifiedLayout::for_tasks(&tasks, &[16, 16, 16], Activation::Relu, 3, (-1.0, 1.0)).unwrap();
     Evaluator::new(tasks, layout, EpisodeSettings::new(episodes, max_steps).unwrap()).unwrap()
-}
-
-/// A genome as (id, generation, operator, parents, skill factor, gene bits).
-type GenomeRow = (u64, u32, Operator, Vec<u64>, usize, Vec<u64>);
-/// A generation as (number, [(id, skill factor, scalar fitness bits)], evaluations, env steps, transfer).
-type GenerationRow = (u32, Vec<(u64, usize, u64)>, u64, u64, TransferCounts);
-
-/// Records everything, as the MCAP recorder would.
-#[derive(Default, Debug, PartialEq)]
-struct Collector {
-    genomes: Vec<GenomeRow>,
-    evaluations: Vec<(u32, Evaluation)>,
-    matings: Vec<MatingEvent>,
-    generations: Vec<GenerationRow>,
-}
-
-impl Observer for Collector {
-    fn genome(&mut self, e: &GenomeEvent) -> mfea_rl::Result<()> {
-        let genes = e.genes.iter().map(|g| g.to_bits()).collect();
-        self.genomes.push((e.id, e.generation, e.operator, e.parents.clone(), e.skill_factor, genes));
-        Ok(())
-    }
-    fn evaluation(&mut self, generation: u32, e: &Evaluation) -> mfea_rl::Result<()> {
-        self.evaluations.push((generation, e.clone()));
-        Ok(())
-    }
-    fn mating(&mut self, e: &MatingEvent) -> mfea_rl::Result<()> {
-        self.matings.push(e.clone());
-        Ok(())
-    }
-    fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {
-        let members =
-            e.population.iter().map(|p| (p.id, p.skill_factor, p.scalar_fitness.to_bits())).collect();
-        self.generations.push((e.generation, members, e.evaluations, e.env_steps, e.transfer.clone()));
-        Ok(())
-    }
 }
 
 fn settings(population: usize, generations: u32, rmp: f64) -> MfeaSettings {

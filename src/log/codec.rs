@@ -430,6 +430,16 @@ pub(super) fn generation_from_proto(
     {
         return Err(format!("generation {} does not describe {tasks} tasks", g.generation));
     }
+    if let Some(s) = g.survivors.iter().find(|s| {
+        s.skill_factor as usize >= tasks
+            || s.factorial_costs.len() != tasks
+            || s.factorial_ranks.len() != tasks
+    }) {
+        return Err(format!(
+            "generation {}: survivor {} does not describe {tasks} tasks",
+            g.generation, s.genome_id
+        ));
+    }
     Ok(GenerationRecord {
         generation: g.generation,
         survivors: g

@@ -73,6 +73,8 @@ pub struct LogReader {
     reader: LinearReader,
     topics: HashMap<u16, Topic>,
     tasks: Option<usize>,
+    /// |X^U| of the run, once its /run message is read.
+    dimension: usize,
     generations_seen: Option<u32>,
     done: bool,
 }
@@ -94,6 +96,7 @@ impl LogReader {
             reader: LinearReader::new_with_options(options),
             topics: HashMap::new(),
             tasks: None,
+            dimension: 0,
             generations_seen: None,
             done: false,
         })
@@ -217,20 +220,36 @@ impl LogReader {
                 }
                 let run = proto::Run::decode(data).map_err(|e| bad("/run", e))?;
                 let header = RunHeader::from_proto(&run).map_err(|e| format!("its /run message: {e}"))?;
+                self.dimension =
+                    header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?.dimension;
                 self.tasks = Some(header.tasks.len());
                 LogEvent::Run(Box::new(header))
             }
             Topic::Genomes => {
-                needs_run()?;
-                LogEvent::Genome(genome_from_proto(
-                    proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?,
-                )?)
+                let tasks = needs_run()?;
+                let genome = genome_from_proto(proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?)?;
+                if genome.genes.len() != self.dimension || genome.skill_factor >= tasks {
+                    return Err(format!(
+                        "genome {} has {} genes and skill factor {} (the run has {} genes and {tasks} tasks)",
+                        genome.id,
+                        genome.genes.len(),
+                        genome.skill_factor,
+                        self.dimension
+                    ));
+                }
+                LogEvent::Genome(genome)
             }
             Topic::Evaluations => {
-                needs_run()?;
+                let tasks = needs_run()?;
                 let (generation, evaluation) = evaluation_from_proto(
                     proto::Evaluation::decode(data).map_err(|e| bad("/evaluations", e))?,
                 )?;
+                if evaluation.task >= tasks {
+                    return Err(format!(
+                        "evaluation of genome {} names task {} of {tasks}",
+                        evaluation.genome_id, evaluation.task
+                    ));
+                }
                 LogEvent::Evaluation { generation, evaluation }
             }
             Topic::Matings => {

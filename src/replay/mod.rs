@@ -155,7 +155,10 @@ pub fn select_policies(log: &RunLog, options: &ReplayOptions) -> Result<Vec<Sele
             value: g.to_string(),
             rule: "a generation recorded in the log",
         })?,
-        None if log.is_complete() => log.generations.last().expect("a complete log has generations"),
+        None if log.is_complete() => log
+            .generations
+            .last()
+            .ok_or_else(|| corrupt("it is marked finished but has no generation".into()))?,
         None => {
             return Err(corrupt(
                 "the run did not finish (no /finished message); pass --generation to replay a completed generation".into(),

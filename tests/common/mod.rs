@@ -5,6 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use mfea_rl::eval::Evaluation;
+use mfea_rl::mfea::{GenerationEvent, GenomeEvent, MatingEvent, Observer, Operator, TransferCounts};
+
 pub fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
 }
@@ -112,4 +115,43 @@ pub fn write_pipeline(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, text).unwrap();
     path
+}
+
+/// A genome as (id, generation, operator, parents, skill factor, gene bits).
+pub type GenomeRow = (u64, u32, Operator, Vec<u64>, usize, Vec<u64>);
+/// A generation as (number, [(id, skill factor, scalar fitness bits)], evaluations, env steps, transfer).
+pub type GenerationRow = (u32, Vec<(u64, usize, u64)>, u64, u64, TransferCounts);
+
+/// Records every event of a run, as the MCAP recorder would.
+#[derive(Default, Debug, PartialEq)]
+pub struct EventCollector {
+    pub genomes: Vec<GenomeRow>,
+    pub evaluations: Vec<(u32, Evaluation)>,
+    pub matings: Vec<MatingEvent>,
+    pub generations: Vec<GenerationRow>,
+    /// Per generation, per task: (best fitness bits, genome id).
+    pub best: Vec<Vec<(u64, u64)>>,
+}
+
+impl Observer for EventCollector {
+    fn genome(&mut self, e: &GenomeEvent) -> mfea_rl::Result<()> {
+        let genes = e.genes.iter().map(|g| g.to_bits()).collect();
+        self.genomes.push((e.id, e.generation, e.operator, e.parents.clone(), e.skill_factor, genes));
+        Ok(())
+    }
+    fn evaluation(&mut self, generation: u32, e: &Evaluation) -> mfea_rl::Result<()> {
+        self.evaluations.push((generation, e.clone()));
+        Ok(())
+    }
+    fn mating(&mut self, e: &MatingEvent) -> mfea_rl::Result<()> {
+        self.matings.push(e.clone());
+        Ok(())
+    }
+    fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {
+        let members =
+            e.population.iter().map(|p| (p.id, p.skill_factor, p.scalar_fitness.to_bits())).collect();
+        self.generations.push((e.generation, members, e.evaluations, e.env_steps, e.transfer.clone()));
+        self.best.push(e.best.iter().map(|b| (b.fitness.to_bits(), b.genome_id)).collect());
+        Ok(())
+    }
 }
