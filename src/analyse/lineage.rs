@@ -5,22 +5,16 @@ use std::collections::{HashMap, HashSet};
 use std::path::Path;
 use std::sync::Arc;
 
+use arrow_array::ArrayRef;
 use arrow_array::builder::{Float64Builder, StringDictionaryBuilder, UInt32Builder, UInt64Builder};
 use arrow_array::types::Int32Type;
-use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
-use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::properties::WriterProperties;
 
 use super::{Loaded, Table};
+use crate::Result;
 use crate::fsutil::{AtomicFile, Overwrite};
 use crate::mfea::Operator;
-use crate::{Error, Result};
-
-fn dictionary() -> DataType {
-    DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
-}
+use crate::replay::{TableFile, TableOptions, dictionary};
 
 pub fn schema() -> Schema {
     Schema::new(vec![
@@ -40,14 +34,8 @@ pub fn schema() -> Schema {
 
 /// Writes `lineage.parquet` and returns the ancestry table.
 pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
-    let fail = |message: String| Error::TableWrite { path: path.into(), message };
-    let schema = Arc::new(schema());
-    let properties = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("level 3")))
-        .build();
-    let file = AtomicFile::create(path, Overwrite::Replace)?;
-    let mut writer =
-        ArrowWriter::try_new(file, schema.clone(), Some(properties)).map_err(|e| fail(e.to_string()))?;
+    let mut table =
+        TableFile::create(AtomicFile::create(path, Overwrite::Replace)?, schema(), &TableOptions::default())?;
     let mut ancestry = Table::new(
         "Ancestors of each best policy, by the task they were evaluated on",
         &["experiment", "run", "policy task", "genome_id", "ancestor task", "ancestors"],
@@ -93,8 +81,7 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
                 Arc::new(task.finish()),
                 Arc::new(fit.finish()),
             ];
-            let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| fail(e.to_string()))?;
-            writer.write(&batch).map_err(|e| fail(e.to_string()))?;
+            table.write(columns)?;
 
             let parents: HashMap<u64, &[u64]> =
                 log.genomes.iter().map(|g| (g.id, g.parents.as_slice())).collect();
@@ -127,6 +114,6 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
             }
         }
     }
-    writer.into_inner().map_err(|e| fail(e.to_string()))?.commit()?;
+    table.close()?.commit()?;
     Ok(ancestry)
 }

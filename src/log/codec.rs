@@ -453,16 +453,16 @@ pub(super) fn generation_from_proto(
                 factorial_ranks: s.factorial_ranks,
             })
             .collect(),
-        best: g
-            .best_fitness
-            .iter()
-            .zip(&g.best_genome)
-            .map(|(&fitness, &genome_id)| Best { fitness, genome_id })
-            .collect(),
+        best: bests(&g.best_fitness, &g.best_genome),
         evaluations: g.evaluations,
         env_steps: g.env_steps,
         transfer: TransferCounts { tasks, attempts: g.crossover_attempts, effective: g.crossover_effective },
     })
+}
+
+/// Per-task best (fitness, genome) pairs from their two parallel lists.
+fn bests(fitness: &[f64], genomes: &[u64]) -> Vec<Best> {
+    fitness.iter().zip(genomes).map(|(&fitness, &genome_id)| Best { fitness, genome_id }).collect()
 }
 
 pub(super) fn finished_to_proto(f: &FinishedEvent) -> proto::Finished {
@@ -480,12 +480,7 @@ pub(super) fn finished_from_proto(f: proto::Finished) -> FinishedEvent {
         generations: f.generations,
         evaluations: f.evaluations,
         env_steps: f.env_steps,
-        best: f
-            .best_fitness
-            .iter()
-            .zip(&f.best_genome)
-            .map(|(&fitness, &genome_id)| Best { fitness, genome_id })
-            .collect(),
+        best: bests(&f.best_fitness, &f.best_genome),
     }
 }
 

@@ -60,6 +60,10 @@ pub enum Topic {
 }
 
 impl Topic {
+    /// Every topic, in the order of [`TOPICS`].
+    pub const ALL: [Topic; 6] =
+        [Topic::Run, Topic::Genomes, Topic::Evaluations, Topic::Matings, Topic::Generations, Topic::Finished];
+
     /// The position in [`TOPICS`].
     pub fn index(self) -> usize {
         self as usize
@@ -180,14 +184,10 @@ impl LogReader {
             };
             match record {
                 mcap::records::Record::Channel(channel) => {
-                    let topic = match TOPICS.iter().position(|(t, _)| *t == channel.topic) {
-                        Some(0) => Topic::Run,
-                        Some(1) => Topic::Genomes,
-                        Some(2) => Topic::Evaluations,
-                        Some(3) => Topic::Matings,
-                        Some(4) => Topic::Generations,
-                        Some(5) => Topic::Finished,
-                        _ => continue,
+                    let Some(topic) =
+                        TOPICS.iter().position(|(t, _)| *t == channel.topic).map(|i| Topic::ALL[i])
+                    else {
+                        continue;
                     };
                     if channel.message_encoding != "protobuf" {
                         self.done = true;

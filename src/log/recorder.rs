@@ -13,7 +13,7 @@ use mcap::records::MessageHeader;
 use super::codec::{
     encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto,
 };
-use super::{DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS};
+use super::{DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
 use crate::eval::Evaluation;
 use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer};
 use crate::{Error, Result};
@@ -32,16 +32,6 @@ impl Default for RecorderOptions {
     fn default() -> Self {
         Self { compression_level: 1, chunk_size: 4 << 20 }
     }
-}
-
-/// Channel ids, in the order of [`TOPICS`].
-struct Channels {
-    run: u16,
-    genomes: u16,
-    evaluations: u16,
-    matings: u16,
-    generations: u16,
-    finished: u16,
 }
 
 /// Work for the writer thread, in log order.
@@ -67,7 +57,8 @@ const QUEUE: usize = 4096;
 /// without it still closes a readable file (without `/finished`) but cannot report errors.
 pub struct Recorder {
     path: PathBuf,
-    channels: Channels,
+    /// Channel ids, indexed by [`Topic::index`].
+    channels: [u16; 6],
     queue: Option<SyncSender<Job>>,
     writer: Option<JoinHandle<Result<()>>>,
     /// Logical clock: the current generation and the message's number within it.
@@ -118,14 +109,7 @@ impl Recorder {
             let schema = writer.add_schema(message, "protobuf", DESCRIPTOR_SET).map_err(fail)?;
             ids.push(writer.add_channel(schema, topic, "protobuf", &BTreeMap::new()).map_err(fail)?);
         }
-        let channels = Channels {
-            run: ids[0],
-            genomes: ids[1],
-            evaluations: ids[2],
-            matings: ids[3],
-            generations: ids[4],
-            finished: ids[5],
-        };
+        let channels: [u16; 6] = ids.try_into().expect("one channel per topic");
         let run = header.to_proto()?;
         let metadata: BTreeMap<String, String> = [
             ("pipeline", run.pipeline.clone()),
@@ -173,7 +157,7 @@ impl Recorder {
             started: Instant::now(),
             generation_end_seconds: Vec::new(),
         };
-        recorder.write(recorder.channels.run, &run)?;
+        recorder.write(recorder.channels[Topic::Run.index()], &run)?;
         Ok(recorder)
     }
 
@@ -216,14 +200,7 @@ impl Recorder {
     /// Copies a message of an earlier log of the same run as it was (resume), and moves the
     /// logical clock to it, so the engine's next events continue the sequence.
     pub fn copy_raw(&mut self, raw: &RawMessage) -> Result<()> {
-        let channel = [
-            self.channels.run,
-            self.channels.genomes,
-            self.channels.evaluations,
-            self.channels.matings,
-            self.channels.generations,
-            self.channels.finished,
-        ][raw.topic.index()];
+        let channel = self.channels[raw.topic.index()];
         self.generation = raw.generation() as u32;
         self.sequence = raw.sequence + 1;
         let header = MessageHeader {
@@ -309,25 +286,25 @@ impl Observer for Recorder {
         }
         let mut data = Vec::new();
         encode_genome(event, &mut data);
-        self.write_bytes(self.channels.genomes, data)
+        self.write_bytes(self.channels[Topic::Genomes.index()], data)
     }
 
     fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
-        self.write(self.channels.evaluations, &evaluation_to_proto(generation, evaluation))
+        self.write(self.channels[Topic::Evaluations.index()], &evaluation_to_proto(generation, evaluation))
     }
 
     fn mating(&mut self, event: &MatingEvent) -> Result<()> {
-        self.write(self.channels.matings, &mating_to_proto(event))
+        self.write(self.channels[Topic::Matings.index()], &mating_to_proto(event))
     }
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
-        self.write(self.channels.generations, &generation_to_proto(event))?;
+        self.write(self.channels[Topic::Generations.index()], &generation_to_proto(event))?;
         self.generation_end_seconds.push(self.started.elapsed().as_secs_f64());
         self.send(Job::Flush)
     }
 
     fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
-        self.write(self.channels.finished, &finished_to_proto(event))?;
+        self.write(self.channels[Topic::Finished.index()], &finished_to_proto(event))?;
         self.send(Job::Flush)
     }
 }

@@ -17,6 +17,7 @@ use rayon::prelude::*;
 
 pub use policies::{POLICIES_FORMAT, write_policies};
 pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes, write_trajectories};
+pub(crate) use tables::{TableFile, dictionary};
 
 use crate::env::Action;
 use crate::eval::{EpisodeResult, Evaluation, Evaluator, episode_seed};

@@ -75,7 +75,8 @@ fn field(name: &str, data_type: DataType, nullable: bool, description: &str) -> 
         .with_metadata(HashMap::from([("description".to_string(), description.to_string())]))
 }
 
-fn dictionary() -> DataType {
+/// The Arrow type of a string key column: dictionary-encoded UTF-8.
+pub(crate) fn dictionary() -> DataType {
     DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
 }
 
@@ -189,15 +190,16 @@ impl Keys {
     }
 }
 
-/// A Parquet file being written under a temporary name.
-struct TableFile {
+/// A Parquet file being written under a temporary name: zstd chunks, large row groups, and
+/// Parquet dictionary encoding for exactly the schema's dictionary (string key) columns.
+pub(crate) struct TableFile {
     writer: ArrowWriter<AtomicFile>,
     schema: Arc<Schema>,
     path: PathBuf,
 }
 
 impl TableFile {
-    fn create(file: AtomicFile, schema: Schema, options: &TableOptions) -> Result<Self> {
+    pub(crate) fn create(file: AtomicFile, schema: Schema, options: &TableOptions) -> Result<Self> {
         let path = file.target().to_path_buf();
         let fail = |e: parquet::errors::ParquetError| Error::TableWrite {
             path: path.clone(),
@@ -208,23 +210,22 @@ impl TableFile {
             .set_compression(Compression::ZSTD(level))
             .set_max_row_group_row_count(Some(options.row_group_rows))
             .set_dictionary_enabled(false);
-        // Dictionary-encode only the string keys.
-        for name in ["experiment", "task", "env"] {
-            properties = properties.set_column_dictionary_enabled(name.into(), true);
+        for key in schema.fields().iter().filter(|f| matches!(f.data_type(), DataType::Dictionary(..))) {
+            properties = properties.set_column_dictionary_enabled(key.name().as_str().into(), true);
         }
         let schema = Arc::new(schema);
         let writer = ArrowWriter::try_new(file, schema.clone(), Some(properties.build())).map_err(fail)?;
         Ok(Self { writer, schema, path })
     }
 
-    fn write(&mut self, columns: Vec<ArrayRef>) -> Result<()> {
+    pub(crate) fn write(&mut self, columns: Vec<ArrayRef>) -> Result<()> {
         let fail = |message: String| Error::TableWrite { path: self.path.clone(), message };
         let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| fail(e.to_string()))?;
         self.writer.write(&batch).map_err(|e| fail(e.to_string()))
     }
 
     /// Writes the footer; the file is published by the caller's commit.
-    fn close(self) -> Result<AtomicFile> {
+    pub(crate) fn close(self) -> Result<AtomicFile> {
         let path = self.path.clone();
         self.writer.into_inner().map_err(|e| Error::TableWrite { path, message: e.to_string() })
     }
