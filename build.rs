@@ -9,7 +9,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("cargo:rerun-if-changed={proto}");
     let descriptors = protox::compile([proto], ["schemas"])?;
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
-    std::fs::write(out.join("log_descriptor_set.bin"), prost::Message::encode_to_vec(&descriptors))?;
+    // Logs embed the schemas without their comments (a third of the size, seven times per
+    // file); the comments live in the .proto file and the generated Rust docs.
+    let mut embedded = descriptors.clone();
+    embedded.file.iter_mut().for_each(|file| file.source_code_info = None);
+    std::fs::write(out.join("log_descriptor_set.bin"), prost::Message::encode_to_vec(&embedded))?;
     prost_build::Config::new().compile_fds(descriptors)?;
     Ok(())
 }

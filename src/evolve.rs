@@ -18,7 +18,7 @@ use crate::fsutil::Overwrite;
 use crate::log::{
     GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader, Topic, read_log,
 };
-use crate::mfea::{Individual, Mfea, Observer, Observers, RunState};
+use crate::mfea::{Algorithm, Individual, Mfea, Observer, Observers, RmpMatrices, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -143,6 +143,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
     let mut messages = Vec::new();
     let mut genes: HashMap<u64, (u32, Vec<f64>)> = HashMap::new();
     let mut last: Option<GenerationRecord> = None;
+    let mut rmp: HashMap<u32, RmpMatrices> = HashMap::new();
     let mut header_seen = false;
     // A damaged tail is what a killed run leaves: keep what precedes it.
     while let Ok(Some(raw)) = reader.next_raw() {
@@ -162,6 +163,9 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
                 genes.insert(g.id, (g.generation, g.genes));
             }
             LogEvent::Generation(g) => last = Some(g),
+            LogEvent::Rmp { generation, rmp: matrices } => {
+                rmp.insert(generation, matrices);
+            }
             _ => {}
         }
         messages.push(raw);
@@ -196,6 +200,14 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
     if let Some(task) = (0..tasks).find(|&t| !population.iter().any(|p| p.skill_factor == t)) {
         return Err(invalid(format!("no survivor of generation {complete} has task {task}")));
     }
+    let uses_rmp = matches!(expected.settings.mfea.algorithm, Algorithm::Mfea2 | Algorithm::Amfea);
+    let rmp = match rmp.remove(&last.generation) {
+        Some(matrices) if uses_rmp => Some(matrices),
+        None if uses_rmp => {
+            return Err(invalid(format!("generation {complete} has no /rmp message")));
+        }
+        _ => None,
+    };
     let next_id =
         genes.iter().filter(|(_, (g, _))| *g as u64 <= complete).map(|(id, _)| id + 1).max().unwrap_or(0);
     let state = RunState {
@@ -205,6 +217,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
         evaluations: last.evaluations,
         env_steps: last.env_steps,
         transfer: last.transfer,
+        rmp,
     };
     Ok(Some(Salvage { state, messages }))
 }

@@ -28,6 +28,8 @@ pub enum Purpose {
     Generation = 4,
     /// A free-standing simulation (demos, benchmarks).
     Simulation = 5,
+    /// MFEA-II's noise samples and rmp perturbations after one generation.
+    RmpLearning = 6,
 }
 
 /// SplitMix64's output function: a bijection on u64 with full avalanche.

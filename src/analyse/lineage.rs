@@ -13,7 +13,6 @@ use arrow_schema::{DataType, Field, Schema};
 use super::{Loaded, Table};
 use crate::Result;
 use crate::fsutil::{AtomicFile, Overwrite};
-use crate::mfea::Operator;
 use crate::replay::{TableFile, TableOptions, dictionary};
 
 pub fn schema() -> Schema {
@@ -58,11 +57,7 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
                 run_col.append_value(log.header.run_index);
                 id.append_value(g.id);
                 generation.append_value(g.generation);
-                operator.append_value(match g.operator {
-                    Operator::Initial => "initial",
-                    Operator::Crossover => "crossover",
-                    Operator::Mutation => "mutation",
-                });
+                operator.append_value(g.operator.name());
                 parent_a.append_option(g.parents.first().copied());
                 parent_b.append_option(g.parents.get(1).copied());
                 skill.append_value(g.skill_factor as u32);

@@ -12,6 +12,10 @@
 //! generations = 10
 //! ```
 //!
+//! `algorithm` picks `mfea` (the default), `mfea2`, `amfea` (with `rmp_bounds`, `rmp_raise`,
+//! `rmp_lower`) or `sequential-transfer` (with `source`, a task of the experiment,
+//! `source_share` and `freeze`); an experiment that sets another algorithm's option is refused.
+//!
 //! Parsing turns the file into a validated [`Pipeline`]; every error names the file, the line
 //! and the key (unknown keys, wrong types, empty task lists, duplicate names, impossible values).
 //! Not here: running anything.
@@ -23,7 +27,7 @@ use toml::Spanned;
 
 use crate::env::{EnvKind, TaskSpec};
 use crate::eval::{EpisodeSettings, Evaluator};
-use crate::mfea::{InitialEvaluation, MfeaSettings, Selection};
+use crate::mfea::{Algorithm, InitialEvaluation, MfeaSettings, Selection};
 use crate::policy::{Activation, MAX_LAYER_WIDTH, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed};
 use crate::{Error, Result};
@@ -125,6 +129,13 @@ macro_rules! settings_table {
             initial_evaluation: Option<Spanned<String>>,
             selection: Option<Spanned<String>>,
             weight_range: Option<Spanned<Vec<f64>>>,
+            algorithm: Option<Spanned<String>>,
+            rmp_bounds: Option<Spanned<Vec<f64>>>,
+            rmp_raise: Option<Spanned<f64>>,
+            rmp_lower: Option<Spanned<f64>>,
+            source: Option<Spanned<String>>,
+            source_share: Option<Spanned<f64>>,
+            freeze: Option<Spanned<bool>>,
         }
 
         impl $name {
@@ -153,7 +164,43 @@ macro_rules! settings_table {
                     s.mfea.selection = at.choice(v, "selection", Selection::parse(v.get_ref()), "global, per_task")?;
                 }
                 if let Some(v) = &self.weight_range { s.weight_range = at.weight_range(v)?; }
+                if let Some(v) = &self.algorithm {
+                    let known = Algorithm::ALL.map(Algorithm::name).join(", ");
+                    s.mfea.algorithm = at.choice(v, "algorithm", Algorithm::parse(v.get_ref()), &known)?;
+                }
+                if let Some(v) = &self.rmp_bounds { (s.mfea.amfea.rmp_min, s.mfea.amfea.rmp_max) = at.rmp_bounds(v)?; }
+                if let Some(v) = &self.rmp_raise { s.mfea.amfea.raise = at.unit(v, "rmp_raise")?; }
+                if let Some(v) = &self.rmp_lower { s.mfea.amfea.lower = at.unit(v, "rmp_lower")?; }
+                if let Some(v) = &self.source_share {
+                    let share = *v.get_ref();
+                    if !(share > 0.0 && share < 1.0) {
+                        return Err(at.at(v, "source_share", format!("must be a number strictly between 0 and 1, got {share}")));
+                    }
+                    s.mfea.sequential.source_share = Some(share);
+                }
+                if let Some(v) = &self.freeze { s.mfea.sequential.freeze = *v.get_ref(); }
                 Ok(())
+            }
+
+            /// The first option this table sets that `algorithm` does not use, with its offset.
+            #[allow(dead_code, reason = "`[defaults]` may hold any algorithm's options")]
+            fn foreign_option(&self, algorithm: Algorithm) -> Option<(&'static str, usize, Algorithm)> {
+                let amfea = [
+                    ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start)),
+                    ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start)),
+                    ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start)),
+                ]
+                .map(|(key, at)| (key, at, Algorithm::Amfea));
+                let sequential = [
+                    ("source", self.source.as_ref().map(|v| v.span().start)),
+                    ("source_share", self.source_share.as_ref().map(|v| v.span().start)),
+                    ("freeze", self.freeze.as_ref().map(|v| v.span().start)),
+                ]
+                .map(|(key, at)| (key, at, Algorithm::SequentialTransfer));
+                amfea
+                    .into_iter()
+                    .chain(sequential)
+                    .find_map(|(key, at, owner)| at.filter(|_| owner != algorithm).map(|at| (key, at, owner)))
             }
         }
     };
@@ -241,6 +288,17 @@ impl Locator<'_> {
                 }
             })
             .collect()
+    }
+
+    fn rmp_bounds(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
+        match v.get_ref()[..] {
+            [lo, hi] if 0.0 <= lo && lo <= hi && hi <= 1.0 => Ok((lo, hi)),
+            _ => Err(self.at(
+                v,
+                "rmp_bounds",
+                format!("must be [min, max] with 0 <= min <= max <= 1, got {:?}", v.get_ref()),
+            )),
+        }
     }
 
     fn weight_range(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
@@ -383,9 +441,32 @@ impl Pipeline {
             }
             let mut settings = defaults.clone();
             e.apply(&mut settings, &at)?;
+            if let Some((key, offset, owner)) = e.foreign_option(settings.mfea.algorithm) {
+                return Err(at.error(
+                    offset,
+                    format!(
+                        "`{key}` applies to algorithm {} only; experiment `{name}` runs {}",
+                        owner.name(),
+                        settings.mfea.algorithm.name()
+                    ),
+                ));
+            }
+            let source = e.source.as_ref().or(raw.defaults.as_ref().and_then(|d| d.source.as_ref()));
+            if let Some(v) = source.filter(|_| settings.mfea.algorithm == Algorithm::SequentialTransfer) {
+                let wanted = TaskSpec::parse(v.get_ref()).map_err(|err| at.at(v, "source", err))?;
+                settings.mfea.sequential.source =
+                    tasks.iter().position(|t| t.name() == wanted.name()).ok_or_else(|| {
+                        let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
+                        at.at(
+                            v,
+                            "source",
+                            format!("`{wanted}` is not a task of `{name}` ({})", names.join(", ")),
+                        )
+                    })?;
+            }
             let experiment = Experiment { name, tasks, settings };
             let checked = experiment.layout().and_then(|layout| {
-                experiment.settings.mfea.validate(experiment.tasks.len())?;
+                experiment.settings.mfea.validate(experiment.tasks.len(), layout.slots.len())?;
                 let bytes = 16 * layout.dimension as u128 * experiment.settings.mfea.population as u128;
                 if bytes > 4 << 30 {
                     return Err(Error::InvalidSetting {

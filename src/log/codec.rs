@@ -6,8 +6,9 @@ use crate::config::{Experiment, ExperimentSettings};
 use crate::env::TaskSpec;
 use crate::eval::{EpisodeResult, Evaluation};
 use crate::mfea::{
-    Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, InitialEvaluation, MatingEvent,
-    MfeaSettings, Operator, Selection, TransferCounts,
+    Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent,
+    InitialEvaluation, MatingEvent, MfeaSettings, Operator, RmpMatrices, Schedule, Selection,
+    SequentialOptions, TransferCounts,
 };
 use crate::policy::{ActionRule, Activation, NetworkShape};
 
@@ -54,6 +55,13 @@ impl RunHeader {
     pub fn to_proto(&self) -> Result<proto::Run> {
         let s = &self.settings;
         let layout = self.experiment().layout()?;
+        // Options of the other algorithms stay at 0, unencoded: an MFEA log's /run message
+        // (and fingerprint) is what it was before there were other algorithms.
+        let (amfea, sequential) = (&s.mfea.amfea, &s.mfea.sequential);
+        let is_amfea = s.mfea.algorithm == Algorithm::Amfea;
+        let schedule = (s.mfea.algorithm == Algorithm::SequentialTransfer)
+            .then(|| Schedule::new(&s.mfea, self.tasks.len()))
+            .transpose()?;
         let range =
             |r: &crate::policy::GeneRange| proto::GeneRange { start: r.start as u32, end: r.end as u32 };
         let mut run = proto::Run {
@@ -89,7 +97,7 @@ impl RunHeader {
                 })
                 .collect::<Result<_>>()?,
             algorithm: Some(proto::Algorithm {
-                name: "mfea".to_string(),
+                name: s.mfea.algorithm.name().to_string(),
                 population: s.mfea.population as u32,
                 generations: s.mfea.generations,
                 max_evaluations: s.mfea.max_evaluations.unwrap_or(0),
@@ -99,6 +107,16 @@ impl RunHeader {
                 pm_prob: s.mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
                 initial_evaluation: s.mfea.initial_evaluation.name().to_string(),
                 selection: s.mfea.selection.name().to_string(),
+                rmp_min: if is_amfea { amfea.rmp_min } else { 0.0 },
+                rmp_max: if is_amfea { amfea.rmp_max } else { 0.0 },
+                rmp_raise: if is_amfea { amfea.raise } else { 0.0 },
+                rmp_lower: if is_amfea { amfea.lower } else { 0.0 },
+                source_task: schedule.as_ref().map_or(0, |_| sequential.source as u32),
+                source_share: schedule
+                    .as_ref()
+                    .map_or(0.0, |_| sequential.source_share.unwrap_or(1.0 / self.tasks.len() as f64)),
+                freeze: schedule.is_some() && sequential.freeze,
+                phase_population: schedule.as_ref().map_or(0, |s| s.phase_population as u32),
             }),
             network: Some(proto::Network {
                 hidden: s.hidden.iter().map(|&h| h as u32).collect(),
@@ -153,6 +171,25 @@ impl RunHeader {
             .map(|t| TaskSpec::parse(&t.name).map_err(|e| format!("task {}: {e}", t.index)))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         let recorded_pm_prob = algorithm.pm_prob;
+        let kind = Algorithm::parse(&algorithm.name)
+            .ok_or_else(|| format!("unknown algorithm `{}`", algorithm.name))?;
+        let amfea = match kind {
+            Algorithm::Amfea => AmfeaOptions {
+                rmp_min: algorithm.rmp_min,
+                rmp_max: algorithm.rmp_max,
+                raise: algorithm.rmp_raise,
+                lower: algorithm.rmp_lower,
+            },
+            _ => AmfeaOptions::default(),
+        };
+        let sequential = match kind {
+            Algorithm::SequentialTransfer => SequentialOptions {
+                source: algorithm.source_task as usize,
+                source_share: Some(algorithm.source_share),
+                freeze: algorithm.freeze,
+            },
+            _ => SequentialOptions::default(),
+        };
         let settings = ExperimentSettings {
             mfea: MfeaSettings {
                 population: algorithm.population as usize,
@@ -167,6 +204,9 @@ impl RunHeader {
                 )?,
                 selection: Selection::parse(&algorithm.selection)
                     .ok_or_else(|| format!("unknown selection `{}`", algorithm.selection))?,
+                algorithm: kind,
+                amfea,
+                sequential,
             },
             hidden: network.hidden.iter().map(|&h| h as usize).collect(),
             activation: Activation::parse(&network.activation).map_err(|e| e.to_string())?,
@@ -193,6 +233,11 @@ impl RunHeader {
         if recorded_pm_prob == 1.0 / layout.dimension as f64 {
             header.settings.mfea.pm_prob = None;
         }
+        // Likewise the recorded source share is 1/K when the pipeline left it unset.
+        if kind == Algorithm::SequentialTransfer && algorithm.source_share == 1.0 / run.tasks.len() as f64 {
+            header.settings.mfea.sequential.source_share = None;
+        }
+        header.settings.mfea.validate(header.tasks.len(), layout.slots.len()).map_err(|e| e.to_string())?;
         let rebuilt = header.to_proto().map_err(|e| e.to_string())?;
         if rebuilt.fingerprint != run.fingerprint {
             return Err(format!(
@@ -252,6 +297,7 @@ fn operator_to_proto(op: Operator) -> proto::Operator {
         Operator::Initial => proto::Operator::Initial,
         Operator::Crossover => proto::Operator::Crossover,
         Operator::Mutation => proto::Operator::Mutation,
+        Operator::Transfer => proto::Operator::Transfer,
     }
 }
 
@@ -296,6 +342,7 @@ pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeR
         Ok(proto::Operator::Initial) => Operator::Initial,
         Ok(proto::Operator::Crossover) => Operator::Crossover,
         Ok(proto::Operator::Mutation) => Operator::Mutation,
+        Ok(proto::Operator::Transfer) => Operator::Transfer,
         _ => return Err(format!("genome {} has an unknown operator {}", g.id, g.operator)),
     };
     Ok(GenomeRecord {
@@ -368,6 +415,7 @@ pub(super) fn mating_to_proto(m: &MatingEvent) -> proto::Mating {
                 fitness: c.fitness,
                 imitated_parent_fitness: c.imitated_parent_fitness,
                 effective: c.effective,
+                donor_layers: c.donor_layers.clone(),
             })
             .collect(),
     }
@@ -391,9 +439,28 @@ pub(super) fn mating_from_proto(m: proto::Mating) -> MatingEvent {
                 fitness: c.fitness,
                 imitated_parent_fitness: c.imitated_parent_fitness,
                 effective: c.effective,
+                donor_layers: c.donor_layers,
             })
             .collect(),
     }
+}
+
+pub(super) fn rmp_to_proto(generation: u32, rmp: &RmpMatrices) -> proto::Rmp {
+    proto::Rmp { generation, layers: rmp.layers as u32, values: rmp.values.clone() }
+}
+
+pub(super) fn rmp_from_proto(r: proto::Rmp, tasks: usize) -> std::result::Result<(u32, RmpMatrices), String> {
+    let layers = r.layers as usize;
+    if layers == 0
+        || r.values.len() != layers * tasks * tasks
+        || r.values.iter().any(|v| !(0.0..=1.0).contains(v))
+    {
+        return Err(format!(
+            "the rmp of generation {} is not {} layer(s) of {tasks} x {tasks} values in [0, 1]",
+            r.generation, r.layers
+        ));
+    }
+    Ok((r.generation, RmpMatrices { tasks, layers, values: r.values }))
 }
 
 pub(super) fn generation_to_proto(e: &GenerationEvent) -> proto::Generation {

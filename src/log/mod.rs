@@ -1,6 +1,7 @@
 //! The evolve log: an MCAP file of protobuf messages, self-describing (every file embeds the
 //! schemas of `schemas/mfea_rl/v1/log.proto`), one channel per message type:
-//! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`.
+//! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`, and `/rmp`
+//! (the learned rmp of MFEA-II and A-MFEA runs).
 //!
 //! [`Recorder`] is an [`Observer`](crate::mfea::Observer) of the engine and the only writer;
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
@@ -29,11 +30,12 @@ pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_
 pub const FORMAT: &str = "mfea-rl/evolve/1";
 
 /// Channel topics and their message types.
-pub const TOPICS: [(&str, &str); 6] = [
+pub const TOPICS: [(&str, &str); 7] = [
     ("/run", "mfea_rl.v1.Run"),
     ("/genomes", "mfea_rl.v1.Genome"),
     ("/evaluations", "mfea_rl.v1.Evaluation"),
     ("/matings", "mfea_rl.v1.Mating"),
     ("/generations", "mfea_rl.v1.Generation"),
     ("/finished", "mfea_rl.v1.Finished"),
+    ("/rmp", "mfea_rl.v1.Rmp"),
 ];

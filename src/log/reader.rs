@@ -11,11 +11,11 @@ use prost::Message as _;
 
 use super::codec::{
     GenerationRecord, GenomeRecord, RunHeader, evaluation_from_proto, finished_from_proto,
-    generation_from_proto, genome_from_proto, mating_from_proto,
+    generation_from_proto, genome_from_proto, mating_from_proto, rmp_from_proto,
 };
-use super::{TOPICS, proto};
+use super::{DESCRIPTOR_SET, TOPICS, proto};
 use crate::eval::Evaluation;
-use crate::mfea::{FinishedEvent, MatingEvent};
+use crate::mfea::{FinishedEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
 /// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
@@ -26,10 +26,18 @@ const RECORD_LIMIT: usize = 256 << 20;
 pub enum LogEvent {
     Run(Box<RunHeader>),
     Genome(GenomeRecord),
-    Evaluation { generation: u32, evaluation: Evaluation },
+    Evaluation {
+        generation: u32,
+        evaluation: Evaluation,
+    },
     Mating(MatingEvent),
     Generation(GenerationRecord),
     Finished(FinishedEvent),
+    /// The rmp in force after `generation` (MFEA-II, A-MFEA).
+    Rmp {
+        generation: u32,
+        rmp: RmpMatrices,
+    },
 }
 
 /// A message as stored: its channel, header fields and encoded bytes.
@@ -57,17 +65,68 @@ pub enum Topic {
     Matings,
     Generations,
     Finished,
+    Rmp,
 }
 
 impl Topic {
     /// Every topic, in the order of [`TOPICS`].
-    pub const ALL: [Topic; 6] =
-        [Topic::Run, Topic::Genomes, Topic::Evaluations, Topic::Matings, Topic::Generations, Topic::Finished];
+    pub const ALL: [Topic; 7] = [
+        Topic::Run,
+        Topic::Genomes,
+        Topic::Evaluations,
+        Topic::Matings,
+        Topic::Generations,
+        Topic::Finished,
+        Topic::Rmp,
+    ];
 
     /// The position in [`TOPICS`].
     pub fn index(self) -> usize {
         self as usize
     }
+}
+
+/// Our message types' fields as (number, name, type), decoded once from [`DESCRIPTOR_SET`].
+fn our_fields() -> &'static HashMap<String, Vec<(i32, String, i32)>> {
+    static FIELDS: std::sync::OnceLock<HashMap<String, Vec<(i32, String, i32)>>> = std::sync::OnceLock::new();
+    FIELDS.get_or_init(|| message_fields(DESCRIPTOR_SET).expect("the crate's own descriptor set decodes"))
+}
+
+/// Every message of a FileDescriptorSet by full name, with its fields.
+fn message_fields(data: &[u8]) -> Option<HashMap<String, Vec<(i32, String, i32)>>> {
+    let set = prost_types::FileDescriptorSet::decode(data).ok()?;
+    let mut messages = HashMap::new();
+    for file in &set.file {
+        for message in &file.message_type {
+            let name = format!("{}.{}", file.package(), message.name());
+            let fields =
+                message.field.iter().map(|f| (f.number(), f.name().to_string(), f.r#type() as i32)).collect();
+            messages.insert(name, fields);
+        }
+    }
+    Some(messages)
+}
+
+/// Whether a channel's schema describes `message` as we do: it names it, and each of its fields
+/// that we also have (same number) has our name and type. Fields only one side has are fine
+/// (a log of an older or newer version).
+fn schema_fits(schema: &mcap::records::SchemaHeader, data: &[u8], message: &str) -> Result<(), String> {
+    if schema.name != message || schema.encoding != "protobuf" {
+        return Err(format!(
+            "its schema is `{}` ({}), expected `{message}` (protobuf)",
+            schema.name, schema.encoding
+        ));
+    }
+    let theirs = message_fields(data).ok_or("its schema is not a protobuf FileDescriptorSet")?;
+    let theirs = theirs.get(message).ok_or_else(|| format!("its schema does not define `{message}`"))?;
+    for (number, name, kind) in theirs {
+        if let Some((_, ours, our_kind)) = our_fields()[message].iter().find(|(n, ..)| n == number)
+            && (ours != name || our_kind != kind)
+        {
+            return Err(format!("its schema's field {number} of `{message}` is `{name}`, expected `{ours}`"));
+        }
+    }
+    Ok(())
 }
 
 /// Streams the events of one log file, in file order.
@@ -76,6 +135,8 @@ pub struct LogReader {
     file: File,
     reader: LinearReader,
     topics: HashMap<u16, Topic>,
+    /// Schema records seen, by id: whether each fits the message type it names.
+    schemas: HashMap<u16, (mcap::records::SchemaHeader, Vec<u8>)>,
     tasks: Option<usize>,
     /// |X^U| of the run, once its /run message is read.
     dimension: usize,
@@ -99,6 +160,7 @@ impl LogReader {
             file,
             reader: LinearReader::new_with_options(options),
             topics: HashMap::new(),
+            schemas: HashMap::new(),
             tasks: None,
             dimension: 0,
             generations_seen: None,
@@ -193,7 +255,19 @@ impl LogReader {
                         self.done = true;
                         return Err(self.corrupt(format!("channel {} is not protobuf", channel.topic)));
                     }
+                    let message = TOPICS[topic.index()].1;
+                    let fits = match self.schemas.get(&channel.schema_id) {
+                        None => Err(format!("it has no schema record ({})", channel.schema_id)),
+                        Some((header, data)) => schema_fits(header, data, message),
+                    };
+                    if let Err(why) = fits {
+                        self.done = true;
+                        return Err(self.corrupt(format!("channel {}: {why}", channel.topic)));
+                    }
                     self.topics.insert(channel.id, topic);
+                }
+                mcap::records::Record::Schema { header, data } => {
+                    self.schemas.insert(header.id, (header, data.into_owned()));
                 }
                 mcap::records::Record::Message { header, data } => {
                     let Some(&topic) = self.topics.get(&header.channel_id) else { continue };
@@ -271,6 +345,12 @@ impl LogReader {
                     proto::Finished::decode(data).map_err(|e| bad("/finished", e))?,
                 ))
             }
+            Topic::Rmp => {
+                let tasks = needs_run()?;
+                let (generation, rmp) =
+                    rmp_from_proto(proto::Rmp::decode(data).map_err(|e| bad("/rmp", e))?, tasks)?;
+                LogEvent::Rmp { generation, rmp }
+            }
         })
     }
 }
@@ -293,6 +373,8 @@ pub struct RunLog {
     pub matings: Vec<MatingEvent>,
     pub generations: Vec<GenerationRecord>,
     pub finished: Option<FinishedEvent>,
+    /// MFEA-II and A-MFEA: the rmp in force after each generation, in order.
+    pub rmp: Vec<(u32, RmpMatrices)>,
 }
 
 impl RunLog {
@@ -314,6 +396,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
     let mut reader = LogReader::open(&path)?;
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
+    let mut rmp = Vec::new();
     while let Some(event) = reader.next_event()? {
         match event {
             LogEvent::Run(h) => header = Some(*h),
@@ -322,6 +405,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
             LogEvent::Mating(m) => log.2.push(m),
             LogEvent::Generation(g) => log.3.push(g),
             LogEvent::Finished(f) => log.4 = Some(f),
+            LogEvent::Rmp { generation, rmp: matrices } => rmp.push((generation, matrices)),
         }
     }
     let header = header.ok_or_else(|| Error::Corrupt {
@@ -337,5 +421,6 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         matings,
         generations,
         finished,
+        rmp,
     })
 }

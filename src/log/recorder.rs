@@ -11,11 +11,11 @@ use std::time::Instant;
 use mcap::records::MessageHeader;
 
 use super::codec::{
-    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto,
+    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto, rmp_to_proto,
 };
 use super::{DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
 use crate::eval::Evaluation;
-use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer};
+use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer, RmpMatrices};
 use crate::{Error, Result};
 
 /// How logs are written.
@@ -58,7 +58,7 @@ const QUEUE: usize = 4096;
 pub struct Recorder {
     path: PathBuf,
     /// Channel ids, indexed by [`Topic::index`].
-    channels: [u16; 6],
+    channels: [u16; TOPICS.len()],
     queue: Option<SyncSender<Job>>,
     writer: Option<JoinHandle<Result<()>>>,
     /// Logical clock: the current generation and the message's number within it.
@@ -109,7 +109,7 @@ impl Recorder {
             let schema = writer.add_schema(message, "protobuf", DESCRIPTOR_SET).map_err(fail)?;
             ids.push(writer.add_channel(schema, topic, "protobuf", &BTreeMap::new()).map_err(fail)?);
         }
-        let channels: [u16; 6] = ids.try_into().expect("one channel per topic");
+        let channels: [u16; TOPICS.len()] = ids.try_into().expect("one channel per topic");
         let run = header.to_proto()?;
         let metadata: BTreeMap<String, String> = [
             ("pipeline", run.pipeline.clone()),
@@ -295,6 +295,10 @@ impl Observer for Recorder {
 
     fn mating(&mut self, event: &MatingEvent) -> Result<()> {
         self.write(self.channels[Topic::Matings.index()], &mating_to_proto(event))
+    }
+
+    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
+        self.write(self.channels[Topic::Rmp.index()], &rmp_to_proto(generation, rmp))
     }
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {

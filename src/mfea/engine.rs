@@ -3,11 +3,13 @@
 use super::operators::{permutation, polynomial_mutation, sbx};
 use super::ranking::{assign, select};
 use super::{
-    Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, Individual, InitialEvaluation,
-    MatingEvent, MfeaSettings, Observer, Operator, TransferCounts,
+    Algorithm, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, Individual,
+    InitialEvaluation, LayerTransfer, MatingEvent, MfeaSettings, Observer, Operator, RmpMatrices, Schedule,
+    TaskSample, TransferCounts, learn_rmp,
 };
 use crate::Result;
 use crate::eval::{Candidate, Evaluator};
+use crate::policy::GeneRange;
 use crate::rng::{Purpose, derive_seed, rng_for, unit_f64};
 
 /// Everything a run needs to continue: the population after the last completed generation and
@@ -20,6 +22,8 @@ pub struct RunState {
     pub evaluations: u64,
     pub env_steps: u64,
     pub transfer: TransferCounts,
+    /// MFEA-II and A-MFEA: the rmp the next generation's matings use.
+    pub rmp: Option<RmpMatrices>,
 }
 
 /// The algorithm bound to its settings, tasks and run seed.
@@ -28,6 +32,8 @@ pub struct Mfea<'e> {
     evaluator: &'e Evaluator,
     run_seed: u64,
     tasks: usize,
+    /// Sequential transfer's phases.
+    schedule: Option<Schedule>,
 }
 
 /// A child before evaluation.
@@ -40,13 +46,29 @@ struct Offspring {
     imitated: usize,
     /// Index of the other parent, for crossover children.
     donor: Option<usize>,
+    /// A-MFEA: the shared layers taken from the crossover.
+    donor_layers: Vec<u32>,
 }
 
 impl<'e> Mfea<'e> {
     pub fn new(settings: MfeaSettings, evaluator: &'e Evaluator, run_seed: u64) -> Result<Self> {
         let tasks = evaluator.tasks().len();
-        settings.validate(tasks)?;
-        Ok(Self { settings, evaluator, run_seed, tasks })
+        settings.validate(tasks, evaluator.layout().slots.len())?;
+        let schedule = (settings.algorithm == Algorithm::SequentialTransfer)
+            .then(|| Schedule::new(&settings, tasks))
+            .transpose()?;
+        Ok(Self { settings, evaluator, run_seed, tasks, schedule })
+    }
+
+    /// Sequential transfer's phases; `None` for the multitask algorithms.
+    pub fn schedule(&self) -> Option<&Schedule> {
+        self.schedule.as_ref()
+    }
+
+    /// The size of generation 0: the population, or under sequential transfer one phase
+    /// population per task.
+    fn initial_size(&self) -> usize {
+        self.schedule.as_ref().map_or(self.settings.population, |s| s.phase_population * self.tasks)
     }
 
     pub fn settings(&self) -> &MfeaSettings {
@@ -64,6 +86,9 @@ impl<'e> Mfea<'e> {
 
     /// Whether the budget forbids another generation.
     pub fn is_done(&self, state: &RunState) -> bool {
+        if let Some(schedule) = &self.schedule {
+            return state.generation >= schedule.last_generation();
+        }
         state.generation >= self.settings.generations
             || self
                 .settings
@@ -94,7 +119,7 @@ impl<'e> Mfea<'e> {
     /// Generation 0: `population` genomes of uniform genes (drawn genome by genome, gene by
     /// gene, from generation 0's stream), evaluated as `initial_evaluation` says.
     pub fn initialize(&self, observer: &mut dyn Observer) -> Result<RunState> {
-        let (size, dimension) = (self.settings.population, self.evaluator.layout().dimension);
+        let (size, dimension) = (self.initial_size(), self.evaluator.layout().dimension);
         let mut rng = self.generation_rng(0);
         let genomes: Vec<Vec<f64>> =
             (0..size).map(|_| (0..dimension).map(|_| unit_f64(&mut rng)).collect()).collect();
@@ -149,40 +174,100 @@ impl<'e> Mfea<'e> {
             env_steps: evaluations.iter().map(|e| e.env_steps).sum(),
             transfer: TransferCounts::new(self.tasks),
             population: select(population, size, self.tasks, self.settings.selection),
+            rmp: (self.settings.algorithm == Algorithm::Amfea).then(|| {
+                RmpMatrices::uniform(self.tasks, self.evaluator.layout().slots.len(), self.settings.rmp)
+            }),
         };
-        self.report_generation(&state, observer)?;
-        Ok(state)
+        self.finish_generation(state, observer)
     }
 
-    /// One generation. Its stream is drawn in this order: a permutation of the population
+    /// One generation: a target's transfer generation under sequential transfer, otherwise
+    /// variation of the members in play (every member; under sequential transfer the phase's
+    /// task's only). Its stream is drawn in this order: a permutation of those members
     /// (Fisher-Yates, one draw per swap); then for each consecutive pair of it (parents a, b):
-    /// the rmp draw; if a and b share a skill factor or the draw is below rmp, the SBX draws
-    /// (one per gene), the mutation draws of child 1 then child 2, and one draw per child for
-    /// the parent it imitates (below 0.5: a); otherwise the mutation draws of a's child then
-    /// b's. Children get consecutive ids in that order and are evaluated on their skill factor.
+    /// the rmp draw; if a and b share a skill factor, or (MFEA, MFEA-II) the draw is below the
+    /// pair's rmp, the SBX draws (one per gene), the mutation draws of child 1 then child 2,
+    /// and one draw per child for the parent it imitates (below 0.5: a); A-MFEA across tasks
+    /// instead takes the SBX draws, then for a's child one draw per shared layer (below
+    /// rmp[layer][b's task][a's task]: the layer comes from the SBX child) and its mutation
+    /// draws, then the same for b's child; otherwise the mutation draws of a's child then b's.
+    /// Children get consecutive ids in that order and are evaluated on their skill factor.
     pub fn step(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
         let generation = state.generation + 1;
+        if let Some(schedule) = &self.schedule
+            && schedule.is_transfer(generation)
+        {
+            let target = schedule.phase_at(generation).expect("a transfer generation is in a phase").task;
+            return self.transfer_generation(state, target, observer);
+        }
+        let active = self.schedule.as_ref().and_then(|s| s.phase_at(generation)).map(|p| p.task);
         let s = &self.settings;
         let parents = &state.population;
+        let in_play: Vec<usize> =
+            (0..parents.len()).filter(|&i| active.is_none_or(|t| parents[i].skill_factor == t)).collect();
         let dimension = self.evaluator.layout().dimension;
+        let slots = &self.evaluator.layout().slots;
         let pm_prob = self.pm_prob();
+        let frozen = self.schedule.is_some() && s.sequential.freeze && active != Some(s.sequential.source);
         let mut rng = self.generation_rng(generation);
-        let order = permutation(parents.len(), &mut rng);
-        let mut offspring: Vec<Offspring> = Vec::with_capacity(parents.len());
-        let mut draws = Vec::with_capacity(parents.len() / 2);
+        let order: Vec<usize> =
+            permutation(in_play.len(), &mut rng).into_iter().map(|i| in_play[i]).collect();
+        let mut offspring: Vec<Offspring> = Vec::with_capacity(order.len());
+        let mut draws = Vec::with_capacity(order.len() / 2);
         for pair in order.chunks_exact(2) {
             let (ia, ib) = (pair[0], pair[1]);
             let (a, b) = (&parents[ia], &parents[ib]);
             let rmp_draw = unit_f64(&mut rng);
-            let crossover = a.skill_factor == b.skill_factor || rmp_draw < s.rmp;
-            draws.push((ia, ib, rmp_draw, crossover));
-            if crossover {
+            let same_task = a.skill_factor == b.skill_factor;
+            let crossover = same_task
+                || match s.algorithm {
+                    Algorithm::Mfea | Algorithm::SequentialTransfer => rmp_draw < s.rmp,
+                    Algorithm::Mfea2 => rmp_draw < self.rmp_of(&state).get(0, b.skill_factor, a.skill_factor),
+                    Algorithm::Amfea => false,
+                };
+            let layered = !same_task && s.algorithm == Algorithm::Amfea;
+            if crossover || layered {
                 let (mut c1, mut c2) = (vec![0.0; dimension], vec![0.0; dimension]);
                 sbx(&a.genes, &b.genes, s.sbx_eta, &mut rng, &mut c1, &mut c2);
+                if layered {
+                    let rmp = self.rmp_of(&state);
+                    for (home, other, crossed) in [(ia, ib, c1), (ib, ia, c2)] {
+                        let (receiver, donor) = (parents[home].skill_factor, parents[other].skill_factor);
+                        let mut genes = parents[home].genes.clone();
+                        let mut donor_layers = Vec::new();
+                        for (layer, slot) in slots.iter().enumerate() {
+                            if unit_f64(&mut rng) < rmp.get(layer, donor, receiver) {
+                                genes[slot.start..slot.end].copy_from_slice(&crossed[slot.start..slot.end]);
+                                donor_layers.push(layer as u32);
+                            }
+                        }
+                        polynomial_mutation(&mut genes, s.pm_eta, pm_prob, &mut rng);
+                        let took = !donor_layers.is_empty();
+                        offspring.push(Offspring {
+                            genes,
+                            skill_factor: receiver,
+                            operator: if took { Operator::Crossover } else { Operator::Mutation },
+                            parents: if took { vec![a.id, b.id] } else { vec![parents[home].id] },
+                            imitated: home,
+                            donor: took.then_some(other),
+                            donor_layers,
+                        });
+                    }
+                    draws.push((
+                        ia,
+                        ib,
+                        rmp_draw,
+                        offspring[offspring.len() - 2..].iter().any(|c| c.donor.is_some()),
+                    ));
+                    continue;
+                }
                 polynomial_mutation(&mut c1, s.pm_eta, pm_prob, &mut rng);
                 polynomial_mutation(&mut c2, s.pm_eta, pm_prob, &mut rng);
-                for genes in [c1, c2] {
+                for mut genes in [c1, c2] {
                     let (imitated, donor) = if unit_f64(&mut rng) < 0.5 { (ia, ib) } else { (ib, ia) };
+                    if frozen {
+                        keep_slots(&mut genes, &parents[imitated].genes, slots);
+                    }
                     offspring.push(Offspring {
                         genes,
                         skill_factor: parents[imitated].skill_factor,
@@ -190,12 +275,16 @@ impl<'e> Mfea<'e> {
                         parents: vec![a.id, b.id],
                         imitated,
                         donor: Some(donor),
+                        donor_layers: Vec::new(),
                     });
                 }
             } else {
                 for parent in [ia, ib] {
                     let mut genes = parents[parent].genes.clone();
                     polynomial_mutation(&mut genes, s.pm_eta, pm_prob, &mut rng);
+                    if frozen {
+                        keep_slots(&mut genes, &parents[parent].genes, slots);
+                    }
                     offspring.push(Offspring {
                         genes,
                         skill_factor: parents[parent].skill_factor,
@@ -203,36 +292,16 @@ impl<'e> Mfea<'e> {
                         parents: vec![parents[parent].id],
                         imitated: parent,
                         donor: None,
+                        donor_layers: Vec::new(),
                     });
                 }
             }
+            draws.push((ia, ib, rmp_draw, crossover));
         }
         let first_id = state.next_id;
-        let candidates: Vec<Candidate> = offspring
-            .iter()
-            .enumerate()
-            .map(|(i, child)| Candidate {
-                genome_id: first_id + i as u64,
-                genes: &child.genes,
-                task: child.skill_factor,
-            })
-            .collect();
-        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates);
-
-        for (i, child) in offspring.iter().enumerate() {
-            observer.genome(&GenomeEvent {
-                id: first_id + i as u64,
-                generation,
-                operator: child.operator,
-                parents: child.parents.clone(),
-                skill_factor: child.skill_factor,
-                genes: &child.genes,
-            })?;
-        }
-        for e in &evaluations {
-            observer.evaluation(generation, e)?;
-        }
+        let evaluations = self.evaluate_and_report(generation, first_id, &offspring, observer)?;
         let mut transfer = state.transfer.clone();
+        let mut layer_events = Vec::new();
         for (m, &(ia, ib, rmp_draw, crossover)) in draws.iter().enumerate() {
             let children = (2 * m..2 * m + 2)
                 .map(|i| {
@@ -244,7 +313,14 @@ impl<'e> Mfea<'e> {
                     let effective =
                         child.operator == Operator::Crossover && fitness > imitated_parent_fitness;
                     if let Some(donor) = child.donor {
-                        transfer.record(parents[donor].skill_factor, child.skill_factor, effective);
+                        let donor = parents[donor].skill_factor;
+                        transfer.record(donor, child.skill_factor, effective);
+                        layer_events.extend(child.donor_layers.iter().map(|&layer| LayerTransfer {
+                            layer: layer as usize,
+                            donor,
+                            receiver: child.skill_factor,
+                            effective,
+                        }));
                     }
                     ChildOutcome {
                         genome_id: first_id + i as u64,
@@ -253,6 +329,7 @@ impl<'e> Mfea<'e> {
                         fitness,
                         imitated_parent_fitness,
                         effective,
+                        donor_layers: child.donor_layers.clone(),
                     }
                 })
                 .collect();
@@ -267,9 +344,134 @@ impl<'e> Mfea<'e> {
             })?;
         }
 
+        let size = match &self.schedule {
+            Some(schedule) => schedule.phase_population,
+            None => s.population,
+        };
         let mut pool = state.population;
-        pool.extend(offspring.into_iter().zip(&evaluations).enumerate().map(|(i, (child, e))| {
-            let mut fitness = vec![None; self.tasks];
+        pool.extend(Self::children(offspring, &evaluations, first_id, self.tasks));
+        assign(&mut pool, self.tasks);
+        let population = match active {
+            None => select(pool, size, self.tasks, s.selection),
+            Some(task) => {
+                let (playing, resting): (Vec<_>, Vec<_>) =
+                    pool.into_iter().partition(|p| p.skill_factor == task);
+                resting.into_iter().chain(select(playing, size, self.tasks, s.selection)).collect()
+            }
+        };
+        let mut rmp = state.rmp;
+        if let Some(rmp) = &mut rmp
+            && s.algorithm == Algorithm::Amfea
+        {
+            s.amfea.update(rmp, &layer_events);
+        }
+        let next = RunState {
+            generation,
+            next_id: first_id + evaluations.len() as u64,
+            evaluations: state.evaluations + evaluations.len() as u64,
+            env_steps: state.env_steps + evaluations.iter().map(|e| e.env_steps).sum::<u64>(),
+            transfer,
+            population,
+            rmp,
+        };
+        self.finish_generation(next, observer)
+    }
+
+    /// Sequential transfer's start of a target: each of its members gets the source's best
+    /// shared-slot genes (its own layers unchanged) as a new genome, evaluated; they replace
+    /// the target's members. No random draw.
+    fn transfer_generation(
+        &self,
+        state: RunState,
+        target: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<RunState> {
+        let generation = state.generation + 1;
+        let source = self.settings.sequential.source;
+        let slots = &self.evaluator.layout().slots;
+        let best = best_per_task(&state.population, self.tasks)[source];
+        let source_best =
+            state.population.iter().find(|p| p.id == best.genome_id).expect("the best is a member");
+        let offspring: Vec<Offspring> = state
+            .population
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.skill_factor == target)
+            .map(|(i, member)| {
+                let mut genes = member.genes.clone();
+                keep_slots(&mut genes, &source_best.genes, slots);
+                Offspring {
+                    genes,
+                    skill_factor: target,
+                    operator: Operator::Transfer,
+                    parents: vec![source_best.id, member.id],
+                    imitated: i,
+                    donor: None,
+                    donor_layers: Vec::new(),
+                }
+            })
+            .collect();
+        let first_id = state.next_id;
+        let evaluations = self.evaluate_and_report(generation, first_id, &offspring, observer)?;
+        let mut population: Vec<Individual> =
+            state.population.into_iter().filter(|p| p.skill_factor != target).collect();
+        population.extend(Self::children(offspring, &evaluations, first_id, self.tasks));
+        assign(&mut population, self.tasks);
+        let next = RunState {
+            generation,
+            next_id: first_id + evaluations.len() as u64,
+            evaluations: state.evaluations + evaluations.len() as u64,
+            env_steps: state.env_steps + evaluations.iter().map(|e| e.env_steps).sum::<u64>(),
+            transfer: state.transfer,
+            population,
+            rmp: state.rmp,
+        };
+        self.finish_generation(next, observer)
+    }
+
+    /// Evaluates children on their skill factors, reporting each genome then each evaluation.
+    fn evaluate_and_report(
+        &self,
+        generation: u32,
+        first_id: u64,
+        offspring: &[Offspring],
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<crate::eval::Evaluation>> {
+        let candidates: Vec<Candidate> = offspring
+            .iter()
+            .enumerate()
+            .map(|(i, child)| Candidate {
+                genome_id: first_id + i as u64,
+                genes: &child.genes,
+                task: child.skill_factor,
+            })
+            .collect();
+        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates);
+        for (i, child) in offspring.iter().enumerate() {
+            observer.genome(&GenomeEvent {
+                id: first_id + i as u64,
+                generation,
+                operator: child.operator,
+                parents: child.parents.clone(),
+                skill_factor: child.skill_factor,
+                genes: &child.genes,
+            })?;
+        }
+        for e in &evaluations {
+            observer.evaluation(generation, e)?;
+        }
+        Ok(evaluations)
+    }
+
+    /// Evaluated children as members (ranks still to assign).
+    fn children(
+        offspring: Vec<Offspring>,
+        evaluations: &[crate::eval::Evaluation],
+        first_id: u64,
+        tasks: usize,
+    ) -> impl Iterator<Item = Individual> {
+        offspring.into_iter().zip(evaluations).enumerate().map(move |(i, (child, e))| {
+            let mut fitness = vec![None; tasks];
             fitness[child.skill_factor] = Some(e.mean);
             Individual {
                 id: first_id + i as u64,
@@ -279,18 +481,53 @@ impl<'e> Mfea<'e> {
                 ranks: Vec::new(),
                 scalar_fitness: 0.0,
             }
-        }));
-        assign(&mut pool, self.tasks);
-        let next = RunState {
-            generation,
-            next_id: first_id + evaluations.len() as u64,
-            evaluations: state.evaluations + evaluations.len() as u64,
-            env_steps: state.env_steps + evaluations.iter().map(|e| e.env_steps).sum::<u64>(),
-            transfer,
-            population: select(pool, s.population, self.tasks, s.selection),
+        })
+    }
+
+    /// The rmp the next generation uses (MFEA-II learns it from this generation's members),
+    /// then the reports: the rmp (if any), the generation.
+    fn finish_generation(&self, mut state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
+        if self.settings.algorithm == Algorithm::Mfea2 {
+            state.rmp = Some(self.learn_rmp(&state));
+        }
+        if let Some(rmp) = &state.rmp {
+            observer.rmp(state.generation, rmp)?;
+        }
+        self.report_generation(&state, observer)?;
+        Ok(state)
+    }
+
+    /// MFEA-II's rmp from the members, comparing two tasks on the shared-slot genes both read.
+    fn learn_rmp(&self, state: &RunState) -> RmpMatrices {
+        let layout = self.evaluator.layout();
+        let samples: Vec<TaskSample> = (0..self.tasks)
+            .map(|task| TaskSample {
+                members: state
+                    .population
+                    .iter()
+                    .filter(|p| p.skill_factor == task)
+                    .map(|p| p.genes.as_slice())
+                    .collect(),
+            })
+            .collect();
+        let read = |task: usize, slot: usize| {
+            let layer = &layout.tasks[task].layers[slot];
+            layer.bias.end - layer.weights.start
         };
-        self.report_generation(&next, observer)?;
-        Ok(next)
+        let common = |i: usize, j: usize| -> Vec<usize> {
+            layout
+                .slots
+                .iter()
+                .enumerate()
+                .flat_map(|(l, slot)| slot.start..slot.start + read(i, l).min(read(j, l)))
+                .collect()
+        };
+        let mut rng = rng_for(derive_seed(self.run_seed, Purpose::RmpLearning, &[state.generation as u64]));
+        learn_rmp(&samples, layout.dimension, common, &mut rng)
+    }
+
+    fn rmp_of<'s>(&self, state: &'s RunState) -> &'s RmpMatrices {
+        state.rmp.as_ref().expect("MFEA-II and A-MFEA runs carry an rmp")
     }
 
     fn report_generation(&self, state: &RunState, observer: &mut dyn Observer) -> Result<()> {
@@ -317,4 +554,11 @@ pub fn best_per_task(population: &[Individual], tasks: usize) -> Vec<Best> {
                 .expect("every task keeps a member")
         })
         .collect()
+}
+
+/// Copies the shared-slot genes of `from` into `genes`.
+fn keep_slots(genes: &mut [f64], from: &[f64], slots: &[GeneRange]) {
+    for slot in slots {
+        genes[slot.start..slot.end].copy_from_slice(&from[slot.start..slot.end]);
+    }
 }

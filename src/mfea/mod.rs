@@ -9,15 +9,23 @@
 //! Generation, [g]))`, drawn in a fixed order (see [`Mfea::step`]), so a run can be resumed
 //! from any completed generation's population without saved RNG state.
 //!
+//! Beyond the paper, the same engine runs three other algorithms ([`Algorithm`]): MFEA-II's
+//! learned rmp matrix, A-MFEA-RL's per-layer adaptive rmp (both in `transfer`), and the
+//! traditional sequential transfer (`sequential`).
+//!
 //! Pure: no I/O (the MCAP recorder is an observer in `log`). Not here: fitness (see `eval`).
 
 mod engine;
 mod operators;
 mod ranking;
+mod sequential;
+mod transfer;
 
 pub use engine::{Mfea, RunState, best_per_task};
 pub use operators::{below, permutation, polynomial_mutation, sbx};
 pub use ranking::{assign as assign_ranks, factorial_ranks, select};
+pub use sequential::{Phase, Schedule, SequentialOptions};
+pub use transfer::{AmfeaOptions, LayerTransfer, RmpMatrices, TaskSample, learn_rmp};
 
 use crate::eval::Evaluation;
 use crate::{Error, Result};
@@ -69,6 +77,40 @@ impl Selection {
     }
 }
 
+/// Which algorithm evolves the tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Algorithm {
+    /// The paper's MFEA: one fixed `rmp` for every pair of tasks.
+    #[default]
+    Mfea,
+    /// MFEA-II (Bali et al. 2019): the rmp matrix is learned each generation from the population.
+    Mfea2,
+    /// A-MFEA-RL style (Martinez et al. 2022): crossover across tasks only in the shared layers,
+    /// with an rmp per ordered task pair and layer, adapted by the crossovers' outcomes.
+    Amfea,
+    /// The traditional method: the source task alone, then each other task from a copy of the
+    /// source's best shared layers.
+    SequentialTransfer,
+}
+
+impl Algorithm {
+    pub const ALL: [Algorithm; 4] =
+        [Algorithm::Mfea, Algorithm::Mfea2, Algorithm::Amfea, Algorithm::SequentialTransfer];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Mfea => "mfea",
+            Algorithm::Mfea2 => "mfea2",
+            Algorithm::Amfea => "amfea",
+            Algorithm::SequentialTransfer => "sequential-transfer",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|v| v.name() == name)
+    }
+}
+
 /// The algorithm's settings; [`MfeaSettings::default`] is the paper's.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MfeaSettings {
@@ -84,6 +126,11 @@ pub struct MfeaSettings {
     pub pm_prob: Option<f64>,
     pub initial_evaluation: InitialEvaluation,
     pub selection: Selection,
+    pub algorithm: Algorithm,
+    /// Used by [`Algorithm::Amfea`] only.
+    pub amfea: AmfeaOptions,
+    /// Used by [`Algorithm::SequentialTransfer`] only.
+    pub sequential: SequentialOptions,
 }
 
 impl Default for MfeaSettings {
@@ -98,6 +145,9 @@ impl Default for MfeaSettings {
             pm_prob: None,
             initial_evaluation: InitialEvaluation::Paper,
             selection: Selection::Global,
+            algorithm: Algorithm::Mfea,
+            amfea: AmfeaOptions::default(),
+            sequential: SequentialOptions::default(),
         }
     }
 }
@@ -107,8 +157,8 @@ impl Default for MfeaSettings {
 pub const MAX_POPULATION: usize = 100_000;
 
 impl MfeaSettings {
-    /// Checks every value; `tasks` is K.
-    pub fn validate(&self, tasks: usize) -> Result<()> {
+    /// Checks every value; `tasks` is K, `shared_layers` the layers in shared slots.
+    pub fn validate(&self, tasks: usize, shared_layers: usize) -> Result<()> {
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
         if self.population < 2 || !self.population.is_multiple_of(2) || self.population > MAX_POPULATION {
             return invalid("population", self.population.to_string(), "an even number from 2 to 100000");
@@ -132,7 +182,32 @@ impl MfeaSettings {
         if self.max_evaluations == Some(0) {
             return invalid("max_evaluations", "0".into(), "at least 1");
         }
-        Ok(())
+        match self.algorithm {
+            Algorithm::Mfea | Algorithm::Mfea2 => Ok(()),
+            Algorithm::Amfea => {
+                if shared_layers == 0 {
+                    return invalid("shared_layers", "0".into(), "at least 1 with algorithm amfea");
+                }
+                self.amfea.validate(self.rmp)
+            }
+            Algorithm::SequentialTransfer => {
+                if self.initial_evaluation != InitialEvaluation::Paper {
+                    return invalid(
+                        "initial_evaluation",
+                        self.initial_evaluation.name().into(),
+                        "paper with algorithm sequential-transfer",
+                    );
+                }
+                if self.selection != Selection::Global {
+                    return invalid(
+                        "selection",
+                        self.selection.name().into(),
+                        "global with algorithm sequential-transfer",
+                    );
+                }
+                Schedule::new(self, tasks).map(|_| ())
+            }
+        }
     }
 }
 
@@ -155,6 +230,20 @@ pub enum Operator {
     Initial,
     Crossover,
     Mutation,
+    /// Sequential transfer: a target's initial genome with the source's best shared layers.
+    Transfer,
+}
+
+impl Operator {
+    /// The name in tables (`lineage.parquet`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Operator::Initial => "initial",
+            Operator::Crossover => "crossover",
+            Operator::Mutation => "mutation",
+            Operator::Transfer => "transfer",
+        }
+    }
 }
 
 /// A genome was created.
@@ -179,6 +268,9 @@ pub struct ChildOutcome {
     pub imitated_parent_fitness: f64,
     /// Crossover children only: `fitness > imitated_parent_fitness`.
     pub effective: bool,
+    /// A-MFEA only: the shared layers this child took from the crossover with the other
+    /// parent (ascending); empty for every other algorithm.
+    pub donor_layers: Vec<u32>,
 }
 
 /// Two parents mated.
@@ -259,6 +351,10 @@ pub trait Observer {
     fn mating(&mut self, _event: &MatingEvent) -> Result<()> {
         Ok(())
     }
+    /// MFEA-II and A-MFEA: the rmp in force after `generation`, used by the next one's matings.
+    fn rmp(&mut self, _generation: u32, _rmp: &RmpMatrices) -> Result<()> {
+        Ok(())
+    }
     fn generation(&mut self, _event: &GenerationEvent) -> Result<()> {
         Ok(())
     }
@@ -284,6 +380,9 @@ impl Observer for Observers<'_> {
     }
     fn mating(&mut self, event: &MatingEvent) -> Result<()> {
         self.0.iter_mut().try_for_each(|o| o.mating(event))
+    }
+    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.rmp(generation, rmp))
     }
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
         self.0.iter_mut().try_for_each(|o| o.generation(event))

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use mfea_rl::eval::Evaluation;
-use mfea_rl::mfea::{GenerationEvent, GenomeEvent, MatingEvent, Observer, Operator, TransferCounts};
+use mfea_rl::mfea::{
+    GenerationEvent, GenomeEvent, MatingEvent, Observer, Operator, RmpMatrices, TransferCounts,
+};
 
 pub fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
@@ -131,6 +133,8 @@ pub struct EventCollector {
     pub generations: Vec<GenerationRow>,
     /// Per generation, per task: (best fitness bits, genome id).
     pub best: Vec<Vec<(u64, u64)>>,
+    /// MFEA-II and A-MFEA: the rmp in force after each generation.
+    pub rmp: Vec<(u32, RmpMatrices)>,
 }
 
 impl Observer for EventCollector {
@@ -145,6 +149,10 @@ impl Observer for EventCollector {
     }
     fn mating(&mut self, e: &MatingEvent) -> mfea_rl::Result<()> {
         self.matings.push(e.clone());
+        Ok(())
+    }
+    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> mfea_rl::Result<()> {
+        self.rmp.push((generation, rmp.clone()));
         Ok(())
     }
     fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {

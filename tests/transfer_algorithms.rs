@@ -1,0 +1,218 @@
+//! The algorithms beyond the paper through the engine's observer: sequential transfer copies
+//! and freezes exactly the source's layers, A-MFEA crosses tasks only in shared layers and its
+//! recorded rmp follows its rule, MFEA-II mates at its learned rmp; all are identical for any
+//! thread count.
+
+mod common;
+
+use common::EventCollector as Collector;
+
+use mfea_rl::env::TaskSpec;
+use mfea_rl::eval::{EpisodeSettings, Evaluator};
+use mfea_rl::mfea::{
+    Algorithm, AmfeaOptions, LayerTransfer, Mfea, MfeaSettings, Operator, RmpMatrices, Schedule,
+    SequentialOptions,
+};
+use mfea_rl::policy::{Activation, UnifiedLayout};
+
+fn evaluator(tasks: &[&str], episodes: u32, max_steps: u32) -> Evaluator {
+    let tasks: Vec<TaskSpec> = tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect();
+    let layout = UnifiedLayout::for_tasks(&tasks, &[8, 8], Activation::Relu, 2, (-1.0, 1.0)).unwrap();
+    Evaluator::new(tasks, layout, EpisodeSettings::new(episodes, max_steps).unwrap()).unwrap()
+}
+
+fn settings(algorithm: Algorithm, population: usize, generations: u32) -> MfeaSettings {
+    MfeaSettings { population, generations, algorithm, ..MfeaSettings::default() }
+}
+
+fn collect(evaluator: &Evaluator, settings: MfeaSettings, seed: u64) -> Collector {
+    let mut collector = Collector::default();
+    Mfea::new(settings, evaluator, seed).unwrap().run(&mut collector).unwrap();
+    collector
+}
+
+fn slot_genes(evaluator: &Evaluator, genes: &[u64]) -> Vec<u64> {
+    evaluator.layout().slots.iter().flat_map(|s| genes[s.start..s.end].to_vec()).collect()
+}
+
+#[test]
+fn sequential_transfer_with_frozen_layers_leaves_them_bit_identical_to_the_sources() {
+    let evaluator = evaluator(&["cartpole:A", "cartpole:C", "acrobot:A"], 3, 60);
+    let mut s = settings(Algorithm::SequentialTransfer, 24, 6);
+    s.sequential = SequentialOptions { source: 1, source_share: None, freeze: true };
+    let schedule = Schedule::new(&s, 3).unwrap();
+    let c = collect(&evaluator, s, 4);
+    let source_end = schedule.phases[0].last;
+    let source_best = c.best[source_end as usize][1].1;
+    let frozen = slot_genes(&evaluator, &c.genomes[source_best as usize].5);
+    let mut checked = 0;
+    for g in c.genomes.iter().filter(|g| g.4 != 1 && g.1 > source_end) {
+        assert_eq!(slot_genes(&evaluator, &g.5), frozen, "genome {} ({:?})", g.0, g.2);
+        checked += 1;
+    }
+    assert!(checked >= 2 * 8 * 2, "{checked} target genomes checked");
+    // A transfer genome names the source's best and the target genome it started from, whose
+    // own layers it keeps.
+    for g in c.genomes.iter().filter(|g| g.2 == Operator::Transfer) {
+        assert_eq!(g.3[0], source_best);
+        let start = &c.genomes[g.3[1] as usize];
+        assert_eq!((start.4, start.1), (g.4, 0), "starts from the target's own generation-0 genome");
+        let own = evaluator.layout().slots.last().unwrap().end;
+        assert_eq!(g.5[own..], start.5[own..]);
+    }
+    // The final best network of each target has the source's shared layers, weight for weight.
+    let last = c.best.last().unwrap();
+    for target in [0, 2] {
+        let best = &c.genomes[last[target].1 as usize];
+        assert_eq!(slot_genes(&evaluator, &best.5), frozen);
+    }
+}
+
+#[test]
+fn sequential_transfer_without_freezing_starts_from_the_sources_layers_and_moves_them() {
+    let evaluator = evaluator(&["cartpole:A", "cartpole:C"], 3, 60);
+    let mut s = settings(Algorithm::SequentialTransfer, 20, 12);
+    s.sequential.freeze = false;
+    // Mutate often so that the shared genes surely move.
+    s.pm_prob = Some(0.2);
+    let c = collect(&evaluator, s, 5);
+    let transfers: Vec<_> = c.genomes.iter().filter(|g| g.2 == Operator::Transfer).collect();
+    assert_eq!(transfers.len(), 10);
+    let source = slot_genes(&evaluator, &c.genomes[transfers[0].3[0] as usize].5);
+    assert!(transfers.iter().all(|g| slot_genes(&evaluator, &g.5) == source));
+    let later = c.genomes.iter().filter(|g| g.4 == 1 && g.1 > transfers[0].1);
+    assert!(later.clone().count() > 0);
+    assert!(
+        later.into_iter().any(|g| slot_genes(&evaluator, &g.5) != source),
+        "the copied layers are searched"
+    );
+}
+
+#[test]
+fn sequential_transfer_evolves_one_task_at_a_time_within_mfeas_budget() {
+    let evaluator = evaluator(&["cartpole:A", "acrobot:A", "pendulum:A"], 2, 40);
+    let s = settings(Algorithm::SequentialTransfer, 30, 8);
+    let schedule = Schedule::new(&s, 3).unwrap();
+    let c = collect(&evaluator, s, 6);
+    let (_, members, evaluations, ..) = c.generations.last().unwrap();
+    assert_eq!(*evaluations, schedule.evaluations);
+    assert!(*evaluations <= 30 * 9, "no more than MFEA's {} evaluations", 30 * 9);
+    assert_eq!(members.len(), 3 * schedule.phase_population, "every task keeps its members");
+    for phase in &schedule.phases {
+        for (generation, e) in &c.evaluations {
+            if (phase.first..=phase.last).contains(generation) {
+                assert_eq!(e.task, phase.task, "generation {generation} belongs to task {}", phase.task);
+            }
+        }
+    }
+    // Nothing crosses tasks.
+    assert!(c.matings.iter().all(|m| m.skill_factors[0] == m.skill_factors[1]));
+}
+
+#[test]
+fn amfea_crosses_tasks_only_in_the_shared_layers_it_records() {
+    let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 2, 40);
+    // Without mutation a child is its parent exactly outside the layers it took.
+    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea, 20, 6) };
+    let c = collect(&evaluator, s, 7);
+    let slots = evaluator.layout().slots.clone();
+    let mut took_some = 0;
+    for m in c.matings.iter().filter(|m| m.skill_factors[0] != m.skill_factors[1]) {
+        for child in &m.children {
+            let genes = &c.genomes[child.genome_id as usize].5;
+            let parent = &c.genomes[child.imitated_parent as usize].5;
+            assert_eq!(child.skill_factor, c.genomes[child.imitated_parent as usize].4);
+            for (i, (g, p)) in genes.iter().zip(parent).enumerate() {
+                let layer = slots.iter().position(|s| (s.start..s.end).contains(&i));
+                if layer.is_none_or(|l| !child.donor_layers.contains(&(l as u32))) {
+                    assert_eq!(g, p, "gene {i} of child {} outside its donor layers", child.genome_id);
+                }
+            }
+            took_some += usize::from(!child.donor_layers.is_empty());
+        }
+    }
+    assert!(took_some > 10, "{took_some} children took layers");
+}
+
+#[test]
+fn amfea_recorded_rmp_follows_its_update_rule_from_the_recorded_matings() {
+    let evaluator = evaluator(&["cartpole:A", "cartpole:B", "acrobot:A"], 2, 40);
+    let options = AmfeaOptions::default();
+    let c = collect(&evaluator, settings(Algorithm::Amfea, 30, 8), 8);
+    let mut rmp = RmpMatrices::uniform(3, 2, 0.3);
+    assert_eq!(c.rmp[0], (0, rmp.clone()));
+    let mut moved = false;
+    for (generation, recorded) in &c.rmp[1..] {
+        let events: Vec<LayerTransfer> = c
+            .matings
+            .iter()
+            .filter(|m| m.generation == *generation)
+            .flat_map(|m| {
+                m.children.iter().flat_map(move |child| {
+                    let donor = if child.imitated_parent == m.parents[0] {
+                        m.skill_factors[1]
+                    } else {
+                        m.skill_factors[0]
+                    };
+                    child.donor_layers.iter().map(move |&layer| LayerTransfer {
+                        layer: layer as usize,
+                        donor,
+                        receiver: child.skill_factor,
+                        effective: child.effective,
+                    })
+                })
+            })
+            .collect();
+        options.update(&mut rmp, &events);
+        assert_eq!(&rmp, recorded, "generation {generation}");
+        moved |= recorded.values.iter().any(|&v| v != 0.3 && v != 1.0);
+    }
+    assert!(moved, "the rmp adapts");
+}
+
+#[test]
+fn mfea2_mates_across_tasks_at_the_rmp_it_learned_the_generation_before() {
+    let evaluator = evaluator(&["cartpole:A", "pendulum:A", "acrobot:A"], 2, 40);
+    let c = collect(&evaluator, settings(Algorithm::Mfea2, 30, 6), 9);
+    assert_eq!(c.rmp.len(), 7);
+    for m in &c.matings {
+        let (a, b) = (m.skill_factors[0], m.skill_factors[1]);
+        let rmp = &c.rmp[m.generation as usize - 1].1;
+        assert_eq!(rmp.get(0, a, b), rmp.get(0, b, a));
+        assert_eq!(
+            m.crossover,
+            a == b || m.rmp_draw < rmp.get(0, b, a),
+            "mating {} of {}",
+            m.index,
+            m.generation
+        );
+    }
+}
+
+#[test]
+fn every_algorithm_gives_the_same_run_on_one_and_two_threads() {
+    let evaluator = evaluator(&["cartpole:A", "pendulum:A"], 3, 50);
+    for algorithm in [Algorithm::Mfea2, Algorithm::Amfea, Algorithm::SequentialTransfer] {
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| collect(&evaluator, settings(algorithm, 12, 5), 21))
+        };
+        let one = run(1);
+        assert_eq!(one, run(2), "{}", algorithm.name());
+        assert_ne!(one, collect(&evaluator, settings(algorithm, 12, 5), 22), "another seed, another run");
+    }
+}
+
+#[test]
+fn algorithm_settings_out_of_range_are_refused_with_their_name() {
+    let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 1, 10);
+    let refuse = |s: MfeaSettings| Mfea::new(s, &evaluator, 0).err().expect("refused").to_string();
+    let mut s = settings(Algorithm::Amfea, 10, 2);
+    s.amfea.rmp_min = 0.5;
+    assert!(refuse(s).contains("setting `rmp` must be within rmp_bounds with algorithm amfea, got 0.3"));
+    let mut s = settings(Algorithm::SequentialTransfer, 10, 2);
+    s.sequential.source = 2;
+    assert!(refuse(s).contains("setting `source` must be one of the experiment's tasks, got 2"));
+    let s = settings(Algorithm::SequentialTransfer, 4, 1);
+    assert!(refuse(s).contains("sequential-transfer"));
+}
