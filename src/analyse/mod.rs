@@ -8,12 +8,18 @@
 //!   the donor's task, column = the receiver's), per run and over all runs;
 //! - `convergence-<experiment>.csv` and `.svg`: best fitness per task against evaluations spent,
 //!   mean and std over runs;
+//! - where experiments evolve the same tasks under different algorithms: `algorithms.csv`
+//!   (test return, evaluations to 90 % / 99 %, wall time) and `gap.csv` (the share of the gap
+//!   to evolving alone each recovers), see `compare`; for MFEA-II and A-MFEA experiments
+//!   `rmp-<experiment>.csv` and `.svg` (learned rmp over generations) and
+//!   `rmp-final-<experiment>-layer<l>.svg`;
 //! - `lineage.parquet` (every genome with parents, operator, generation, skill factor and
 //!   fitness) and `ancestry.csv` (for each best policy, its ancestors counted by task).
 //!
 //! A file that cannot be read is named in `tables.md` and on standard error, and skipped; runs
 //! without replay outputs are analysed without test returns. Not here: running anything.
 
+mod compare;
 mod lineage;
 mod stats;
 mod svg;
@@ -426,8 +432,26 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
         emit(out_dir, &format!("table3-{name}.csv"), &table.csv(), &mut written)?;
         emit(out_dir, &format!("table3-{name}.tex"), &table.latex(), &mut written)?;
     }
+    let groups = compare::groups(&loaded.experiments);
+    if !groups.is_empty() {
+        let (algorithms, gap) = (compare::table(&groups), compare::gap_table(&groups, &loaded.experiments));
+        md.push('\n');
+        md.push_str(&algorithms.markdown());
+        emit(out_dir, "algorithms.csv", &algorithms.csv(), &mut written)?;
+        if !gap.rows.is_empty() {
+            md.push('\n');
+            md.push_str(&gap.markdown());
+            emit(out_dir, "gap.csv", &gap.csv(), &mut written)?;
+        }
+    }
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
+        if let Some((table, series, finals)) = compare::rmp(runs) {
+            emit(out_dir, &format!("rmp-{name}.csv"), &table.csv(), &mut written)?;
+            for (file, figure) in compare::rmp_figures(name, &tasks, &series, &finals) {
+                emit(out_dir, &file, &figure, &mut written)?;
+            }
+        }
         if tasks.len() > 1 {
             let (table, matrix) = transfer(runs);
             emit(out_dir, &format!("transfer-{name}.csv"), &table.csv(), &mut written)?;
@@ -435,7 +459,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
             emit(
                 out_dir,
                 &format!("transfer-{name}.svg"),
-                &svg::heat_map(&title, &tasks, &matrix, "donor's task", "receiver's task"),
+                &svg::heat_map(&title, &tasks, &matrix, ("donor's task", "receiver's task"), "no crossover"),
                 &mut written,
             )?;
         }
@@ -452,7 +476,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let ancestry = lineage::write(&loaded, &out_dir.join("lineage.parquet"))?;
     written.push(out_dir.join("lineage.parquet"));
     emit(out_dir, "ancestry.csv", &ancestry.csv(), &mut written)?;
-    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (K > 1), `convergence-<experiment>.csv/.svg`; `lineage.parquet` and `ancestry.csv` for all.\n");
+    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); `lineage.parquet` and `ancestry.csv` for all.\n");
     md.push_str("\n## Problems\n\n");
     if loaded.problems.is_empty() {
         md.push_str("None: every log was read and every run replayed.\n");

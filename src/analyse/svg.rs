@@ -15,14 +15,15 @@ fn shade(t: f64) -> String {
     format!("#{:02x}{:02x}{:02x}", channel(255.0, 8.0), channel(255.0, 48.0), channel(255.0, 107.0))
 }
 
-/// A heat map of percentages `values[row][column]` (NaN for no data), with labels; the colour
-/// runs from white at 0 to dark blue at the largest value, printed in the legend.
+/// A heat map of percentages `values[row][column]` (NaN for no data, grey, which `missing`
+/// explains), with labels; the colour runs from white at 0 to dark blue at the largest value,
+/// printed in the legend.
 pub fn heat_map(
     title: &str,
     labels: &[String],
     values: &[Vec<f64>],
-    row_axis: &str,
-    column_axis: &str,
+    (row_axis, column_axis): (&str, &str),
+    missing: &str,
 ) -> String {
     let n = labels.len();
     let cell = 56.0;
@@ -45,9 +46,10 @@ pub fn heat_map(
     );
     let _ = writeln!(
         s,
-        r#"<text x="10" y="42" fill="dimgray">rows: {}; columns: {}; darkest = {darkest:.1} %, grey = no crossover</text>"#,
+        r#"<text x="10" y="42" fill="dimgray">rows: {}; columns: {}; darkest = {darkest:.1} %, grey = {}</text>"#,
         escape(row_axis),
-        escape(column_axis)
+        escape(column_axis),
+        escape(missing)
     );
     for (i, label) in labels.iter().enumerate() {
         let y = top + cell * (i as f64 + 0.5) + 4.0;

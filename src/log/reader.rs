@@ -141,6 +141,8 @@ pub struct LogReader {
     /// |X^U| of the run, once its /run message is read.
     dimension: usize,
     generations_seen: Option<u32>,
+    /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
+    wall_seconds: Option<f64>,
     done: bool,
 }
 
@@ -164,12 +166,18 @@ impl LogReader {
             tasks: None,
             dimension: 0,
             generations_seen: None,
+            wall_seconds: None,
             done: false,
         })
     }
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// How long the run took, from the log's timing metadata (written when it finished).
+    pub fn wall_seconds(&self) -> Option<f64> {
+        self.wall_seconds
     }
 
     /// The last complete generation read so far.
@@ -265,6 +273,9 @@ impl LogReader {
                         return Err(self.corrupt(format!("channel {}: {why}", channel.topic)));
                     }
                     self.topics.insert(channel.id, topic);
+                }
+                mcap::records::Record::Metadata(m) if m.name == "mfea-rl.timing" => {
+                    self.wall_seconds = m.metadata.get("wall_seconds").and_then(|s| s.parse().ok());
                 }
                 mcap::records::Record::Schema { header, data } => {
                     self.schemas.insert(header.id, (header, data.into_owned()));
@@ -375,6 +386,8 @@ pub struct RunLog {
     pub finished: Option<FinishedEvent>,
     /// MFEA-II and A-MFEA: the rmp in force after each generation, in order.
     pub rmp: Vec<(u32, RmpMatrices)>,
+    /// How long the run took (wall clock), if it finished.
+    pub wall_seconds: Option<f64>,
 }
 
 impl RunLog {
@@ -422,5 +435,6 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         generations,
         finished,
         rmp,
+        wall_seconds: reader.wall_seconds(),
     })
 }

@@ -66,10 +66,12 @@ pub struct LayerTransfer {
 }
 
 /// A-MFEA's rule and bounds. The defaults: rmp starts at the experiment's `rmp` and moves in
-/// [0.05, 0.95], up 0.05 after an effective crossover and down 0.01 after an ineffective one,
-/// so a (donor, receiver, layer) keeps its rmp when one crossover in six beats its parent:
-/// about the success rate of crossover within one task in the paper's runs (13-20 %, see
-/// `analysis/reproduction/transfer-rq3.csv`).
+/// [0.05, 0.95], up 0.05 after an effective crossover and down 0.005 after an ineffective one,
+/// so a (donor, receiver, layer) keeps its rmp when one crossover in eleven beats its parent:
+/// half the success rate of crossover within one task (13-20 % in the paper's runs, see
+/// `analysis/reproduction/transfer-rq3.csv`), since a failed transfer costs one evaluation and
+/// a successful one can move a task's best. Chosen on a tuning seed (7) among four settings
+/// on the paper's pendulum experiment (`analysis/beyond.md`); the reported runs use others.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AmfeaOptions {
     pub rmp_min: f64,
@@ -80,7 +82,7 @@ pub struct AmfeaOptions {
 
 impl Default for AmfeaOptions {
     fn default() -> Self {
-        Self { rmp_min: 0.05, rmp_max: 0.95, raise: 0.05, lower: 0.01 }
+        Self { rmp_min: 0.05, rmp_max: 0.95, raise: 0.05, lower: 0.005 }
     }
 }
 
@@ -362,10 +364,10 @@ mod tests {
 
     #[test]
     fn amfea_holds_its_rmp_at_the_success_rate_its_defaults_name() {
-        // One success in six: +0.05 once, -0.01 five times.
+        // One success in eleven: +0.05 once, -0.005 ten times.
         let options = AmfeaOptions::default();
         let mut rmp = RmpMatrices::uniform(2, 1, 0.3);
-        let cycle = [true, false, false, false, false, false].map(|e| event(0, 0, 1, e));
+        let cycle = std::array::from_fn::<_, 11, _>(|i| event(0, 0, 1, i == 0));
         for _ in 0..100 {
             options.update(&mut rmp, &cycle);
         }

@@ -1,0 +1,278 @@
+//! Algorithms side by side: experiments that evolve the same tasks (in the same order) under
+//! different algorithms form a comparison group. For each group and task:
+//!
+//! - test return (mean ± pooled std, std of run means, runs), wall time per run;
+//! - evaluations to reach 90 % and 99 % of the way from the worst generation-0 best of the
+//!   group's runs to the best training fitness any of its runs reached (returns may be
+//!   negative, so "90 % of the best" is measured from where the search starts), averaged over
+//!   the runs that reach it, with how many did;
+//! - where the task was also evolved alone (a K = 1 MFEA experiment), how much of the gap
+//!   between MFEA together and alone each algorithm recovers, and its change against MFEA.
+//!
+//! And for MFEA-II and A-MFEA experiments, the learned rmp over generations (CSV, per-receiver
+//! panels, final heat maps per layer). Not here: the per-experiment tables (see the parent).
+
+use std::collections::BTreeMap;
+
+use super::stats::{self, Stats, Table};
+use super::svg::{self, Series};
+use super::{RunData, TestReturns};
+use crate::mfea::Algorithm;
+
+/// Experiments over the same task list, each with its algorithm.
+#[derive(Clone)]
+pub struct Group<'a> {
+    pub tasks: Vec<String>,
+    pub experiments: Vec<(&'a str, Algorithm, &'a [RunData])>,
+}
+
+/// Every task list evolved by more than one experiment, with at least two algorithms; MFEA
+/// first, then the others in [`Algorithm::ALL`] order.
+pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
+    let mut by_tasks: BTreeMap<Vec<String>, Group> = BTreeMap::new();
+    for (name, runs) in experiments {
+        let header = &runs[0].log.header;
+        let tasks = header.task_names();
+        by_tasks
+            .entry(tasks.clone())
+            .or_insert_with(|| Group { tasks, experiments: Vec::new() })
+            .experiments
+            .push((name, header.settings.mfea.algorithm, runs));
+    }
+    let mut groups: Vec<Group> = by_tasks
+        .into_values()
+        .filter(|g| {
+            let first = g.experiments[0].1;
+            g.experiments.iter().any(|e| e.1 != first)
+        })
+        .collect();
+    for g in &mut groups {
+        g.experiments.sort_by_key(|(name, algorithm, _)| {
+            (Algorithm::ALL.iter().position(|a| a == algorithm), name.to_string())
+        });
+    }
+    groups
+}
+
+/// The evaluations at which a run's best on `task` first reaches `level`.
+fn evaluations_to(run: &RunData, task: usize, level: f64) -> Option<u64> {
+    run.log.generations.iter().find(|g| g.best[task].fitness >= level).map(|g| g.evaluations)
+}
+
+fn reach_cell(values: &[u64], runs: usize) -> String {
+    let as_f64: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+    match Stats::of(&as_f64) {
+        None => format!("not reached (0/{runs})"),
+        Some(s) => format!("{:.0} ± {:.0} ({}/{runs})", s.mean, s.std, s.n),
+    }
+}
+
+/// The comparison table of every group.
+pub fn table(groups: &[Group]) -> Table {
+    let mut table = Table::new(
+        "Algorithms compared on the same tasks (test return: mean ± pooled std; evaluations to 90 % / 99 % \
+         of the way from the worst initial best to the best seen: mean ± std over the runs that reach it)",
+        &[
+            "tasks",
+            "task",
+            "algorithm",
+            "experiment",
+            "runs",
+            "test return",
+            "std of run means",
+            "evaluations to 90 %",
+            "evaluations to 99 %",
+            "wall seconds per run",
+        ],
+    );
+    for group in groups {
+        let label = group_label(group);
+        for (k, task) in group.tasks.iter().enumerate() {
+            let all_runs = group.experiments.iter().flat_map(|(_, _, runs)| runs.iter());
+            let start = all_runs
+                .clone()
+                .filter_map(|r| r.log.generations.first().map(|g| g.best[k].fitness))
+                .fold(f64::INFINITY, f64::min);
+            let best = all_runs
+                .flat_map(|r| r.log.generations.iter().map(move |g| g.best[k].fitness))
+                .fold(f64::NEG_INFINITY, f64::max);
+            for (name, algorithm, runs) in &group.experiments {
+                let returns = TestReturns::of(runs, task);
+                let reach = |share: f64| {
+                    let level = start + share * (best - start);
+                    let reached: Vec<u64> = runs.iter().filter_map(|r| evaluations_to(r, k, level)).collect();
+                    reach_cell(&reached, runs.len())
+                };
+                let wall: Vec<f64> = runs.iter().filter_map(|r| r.log.wall_seconds).collect();
+                table.push(vec![
+                    label.clone(),
+                    task.clone(),
+                    algorithm.name().to_string(),
+                    name.to_string(),
+                    returns.runs(),
+                    returns.cell(),
+                    returns.spread(),
+                    reach(0.9),
+                    reach(0.99),
+                    stats::mean_std(Stats::of(&wall)),
+                ]);
+            }
+        }
+    }
+    table
+}
+
+/// A group's name in tables: its MFEA experiment's name, else its first.
+fn group_label(group: &Group) -> String {
+    group
+        .experiments
+        .iter()
+        .find(|e| e.1 == Algorithm::Mfea)
+        .unwrap_or(&group.experiments[0])
+        .0
+        .to_string()
+}
+
+/// For tasks also evolved alone: what share of MFEA's gap to "alone" each algorithm recovers.
+pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
+    let mut table = Table::new(
+        "The gap to evolving alone: test return alone (K = 1, MFEA), together under MFEA, and under each \
+         other algorithm; recovered = (algorithm - MFEA) / (alone - MFEA); change = (algorithm - MFEA) / |MFEA|",
+        &["tasks", "task", "alone", "MFEA together", "algorithm", "together", "recovered", "change against MFEA"],
+    );
+    let mean = |runs: &[RunData], task: &str| TestReturns::of(runs, task).pooled.map(|s| s.mean);
+    for group in groups {
+        let Some((_, _, mfea_runs)) = group.experiments.iter().find(|e| e.1 == Algorithm::Mfea) else {
+            continue;
+        };
+        for task in &group.tasks {
+            let alone = experiments.values().find(|runs| {
+                let h = &runs[0].log.header;
+                h.settings.mfea.algorithm == Algorithm::Mfea && h.task_names() == [task.clone()]
+            });
+            let (Some(mfea), alone) = (mean(mfea_runs, task), alone.and_then(|runs| mean(runs, task))) else {
+                continue;
+            };
+            for (_, algorithm, runs) in group.experiments.iter().filter(|e| e.1 != Algorithm::Mfea) {
+                let Some(together) = mean(runs, task) else { continue };
+                let recovered = alone
+                    .filter(|a| (a - mfea).abs() > 1e-9)
+                    .map_or("–".to_string(), |a| format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea)));
+                table.push(vec![
+                    group_label(group),
+                    task.clone(),
+                    alone.map_or("–".to_string(), |a| format!("{a:.2}")),
+                    format!("{mfea:.2}"),
+                    algorithm.name().to_string(),
+                    format!("{together:.2}"),
+                    recovered,
+                    format!("{:+.1} %", 100.0 * (together - mfea) / mfea.abs().max(1e-9)),
+                ]);
+            }
+        }
+    }
+    table
+}
+
+/// The learned rmp of an MFEA-II or A-MFEA experiment: a long table (run, generation, layer,
+/// donor, receiver, rmp), per receiver task the mean incoming rmp over generations (over
+/// donors, layers and runs), and per layer the final matrix averaged over runs. `None` for
+/// algorithms without a learned rmp.
+pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Vec<Vec<f64>>>)> {
+    let first = runs.iter().find(|r| !r.log.rmp.is_empty())?;
+    let tasks = first.log.header.task_names();
+    let (k, layers) = (tasks.len(), first.log.rmp[0].1.layers);
+    let mut table = Table::new(
+        "Learned rmp after each generation (row = donor's task, column = receiver's)",
+        &["run", "generation", "layer", "donor", "receiver", "rmp"],
+    );
+    for run in runs {
+        for (generation, matrices) in &run.log.rmp {
+            for layer in 0..matrices.layers {
+                for donor in 0..k {
+                    for receiver in (0..k).filter(|&r| r != donor) {
+                        table.push(vec![
+                            run.log.header.run_index.to_string(),
+                            generation.to_string(),
+                            layer.to_string(),
+                            tasks[donor].clone(),
+                            tasks[receiver].clone(),
+                            format!("{:.6}", matrices.get(layer, donor, receiver)),
+                        ]);
+                    }
+                }
+            }
+        }
+    }
+    let generations = runs.iter().map(|r| r.log.rmp.len()).min().unwrap_or(0);
+    let incoming = |matrices: &crate::mfea::RmpMatrices, receiver: usize| {
+        let values: Vec<f64> = (0..matrices.layers)
+            .flat_map(|l| (0..k).filter(move |&d| d != receiver).map(move |d| matrices.get(l, d, receiver)))
+            .collect();
+        Stats::of(&values).map_or(f64::NAN, |s| s.mean)
+    };
+    let series = (0..k)
+        .map(|receiver| {
+            let mut line = Series {
+                label: format!("into {}", tasks[receiver]),
+                x: Vec::new(),
+                mean: Vec::new(),
+                std: Vec::new(),
+            };
+            for g in 0..generations {
+                let values: Vec<f64> = runs.iter().map(|r| incoming(&r.log.rmp[g].1, receiver)).collect();
+                let s = Stats::of(&values).expect("at least one run");
+                line.x.push(runs[0].log.rmp[g].0 as f64);
+                line.mean.push(s.mean);
+                line.std.push(s.std);
+            }
+            line
+        })
+        .collect();
+    let finals = (0..layers)
+        .map(|layer| {
+            (0..k)
+                .map(|donor| {
+                    (0..k)
+                        .map(|receiver| {
+                            if receiver == donor {
+                                return f64::NAN;
+                            }
+                            let values: Vec<f64> = runs
+                                .iter()
+                                .filter_map(|r| r.log.rmp.last().map(|(_, m)| m.get(layer, donor, receiver)))
+                                .collect();
+                            Stats::of(&values).map_or(f64::NAN, |s| 100.0 * s.mean)
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
+    Some((table, series, finals))
+}
+
+/// The rmp outputs' SVGs for one experiment.
+pub fn rmp_figures(name: &str, tasks: &[String], series: &[Series], finals: &[Vec<Vec<f64>>]) -> Vec<(String, String)> {
+    let mut figures = vec![(
+        format!("rmp-{name}.svg"),
+        svg::line_panels(
+            &format!("{name}: learned rmp into each task (mean over donors and layers)"),
+            "generation",
+            "rmp",
+            series,
+        ),
+    )];
+    for (layer, matrix) in finals.iter().enumerate() {
+        let title = if finals.len() == 1 {
+            format!("{name}: final learned rmp, % (mean over runs)")
+        } else {
+            format!("{name}: final learned rmp of shared layer {layer}, % (mean over runs)")
+        };
+        figures.push((
+            format!("rmp-final-{name}-layer{layer}.svg"),
+            svg::heat_map(&title, tasks, matrix, ("donor's task", "receiver's task"), "a task with itself"),
+        ));
+    }
+    figures
+}
