@@ -8,7 +8,7 @@ use std::path::Path;
 use common::{EventCollector, run_python, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
 use mfea_rl::log::read_log;
-use mfea_rl::mfea::Mfea;
+use mfea_rl::mfea::{Mfea, Operator};
 
 const TINY: &str = r#"
 name = "tiny"
@@ -181,4 +181,66 @@ fn the_python_mcap_reader_decodes_the_log_without_our_code() {
     assert_eq!(summary["best_fitness"], serde_json::json!(best));
     assert_eq!(summary["metadata"], serde_json::json!(["mfea-rl.run", "mfea-rl.timing"]));
     assert_eq!(summary["attachments"], serde_json::json!(["pipeline.toml"]));
+}
+
+const ALGORITHMS: &str = r#"
+name = "algorithms"
+seed = 3
+[defaults]
+population = 12
+generations = 4
+episodes = 2
+max_steps = 40
+runs = 1
+[[experiment]]
+name = "adaptive"
+tasks = ["cartpole:A", "acrobot:A"]
+algorithm = "amfea"
+rmp_bounds = [0.1, 0.9]
+[[experiment]]
+name = "learned"
+tasks = ["cartpole:A", "acrobot:A"]
+algorithm = "mfea2"
+[[experiment]]
+name = "sequential"
+tasks = ["cartpole:A", "acrobot:A"]
+algorithm = "sequential-transfer"
+source = "acrobot:A"
+"#;
+
+#[test]
+fn the_python_mcap_reader_decodes_every_algorithms_new_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "algorithms.toml", ALGORITHMS);
+    assert!(evolve(dir.path(), &pipeline, &["--quiet"], "2").status.success());
+    for (experiment, algorithm) in [("adaptive", "amfea"), ("learned", "mfea2"), ("sequential", "sequential-transfer")] {
+        let path = dir.path().join(format!("out/{experiment}/run-0/evolve.mcap"));
+        let summary: serde_json::Value =
+            serde_json::from_str(&run_python("check_evolve_log.py", &[&path])).unwrap();
+        let log = read_log(&path).unwrap();
+        assert_eq!(summary["algorithm"], algorithm);
+        assert_eq!(log.header.settings.mfea.algorithm.name(), algorithm);
+        assert_eq!(summary["counts"]["/genomes"], log.genomes.len());
+        match log.rmp.last() {
+            Some((generation, rmp)) => {
+                assert_eq!(summary["counts"]["/rmp"], log.rmp.len(), "{experiment}");
+                assert_eq!(summary["last_rmp"]["generation"], *generation);
+                assert_eq!(summary["last_rmp"]["layers"], rmp.layers);
+                assert_eq!(summary["last_rmp"]["values"], serde_json::json!(rmp.values));
+            }
+            None => assert_eq!(algorithm, "sequential-transfer"),
+        }
+        let donor_layers: usize =
+            log.matings.iter().flat_map(|m| &m.children).map(|c| c.donor_layers.len()).sum();
+        assert_eq!(summary["donor_layers"], donor_layers);
+        assert_eq!(donor_layers > 0, algorithm == "amfea", "{experiment}: {donor_layers} donor layers");
+        let transfers = log.genomes.iter().filter(|g| g.operator == Operator::Transfer).count();
+        // Protobuf enums reach Python as numbers: OPERATOR_TRANSFER = 4.
+        assert_eq!(summary["operators"].get("4").map_or(0, |n| n.as_u64().unwrap() as usize), transfers);
+        assert_eq!(transfers > 0, algorithm == "sequential-transfer");
+    }
+    let sequential = read_log(dir.path().join("out/sequential/run-0/evolve.mcap")).unwrap();
+    assert_eq!(sequential.header.settings.mfea.sequential.source, 1);
+    let adaptive = read_log(dir.path().join("out/adaptive/run-0/evolve.mcap")).unwrap();
+    assert_eq!((adaptive.header.settings.mfea.amfea.rmp_min, adaptive.header.settings.mfea.amfea.rmp_max), (0.1, 0.9));
 }

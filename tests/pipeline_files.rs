@@ -176,3 +176,86 @@ fn the_shipped_pipelines_parse() {
     }
     assert!(parsed >= 1);
 }
+
+/// An experiment over two tasks with `lines` after its tasks (from line 6 of the file).
+fn two_task_experiment(lines: &str) -> String {
+    format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\", \"acrobot:A\"]\n{lines}\n")
+}
+
+#[test]
+fn algorithm_keys_are_checked_against_the_algorithm_and_the_tasks() {
+    let cases: Vec<(String, &str)> = vec![
+        (
+            two_task_experiment("algorithm = \"mfea3\""),
+            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, got `mfea3`",
+        ),
+        (
+            two_task_experiment("freeze = false"),
+            "bad.toml line 6: `freeze` applies to algorithm sequential-transfer only; experiment `e` runs mfea",
+        ),
+        (
+            two_task_experiment("algorithm = \"mfea2\"\nrmp_raise = 0.1"),
+            "bad.toml line 7: `rmp_raise` applies to algorithm amfea only; experiment `e` runs mfea2",
+        ),
+        (
+            two_task_experiment("algorithm = \"amfea\"\nrmp_bounds = [0.5, 0.2]"),
+            "bad.toml line 7: `rmp_bounds` must be [min, max] with 0 <= min <= max <= 1, got [0.5, 0.2]",
+        ),
+        (
+            two_task_experiment("algorithm = \"amfea\"\nrmp_bounds = [0.4, 0.9]"),
+            "`e`: setting `rmp` must be within rmp_bounds with algorithm amfea, got 0.3",
+        ),
+        (
+            two_task_experiment("algorithm = \"amfea\"\nrmp_lower = nan"),
+            "bad.toml line 7: `rmp_lower` must be a number in [0, 1], got NaN",
+        ),
+        (
+            two_task_experiment("algorithm = \"amfea\"\nshared_layers = 0"),
+            "setting `shared_layers` must be at least 1 with algorithm amfea, got 0",
+        ),
+        (
+            two_task_experiment("algorithm = \"sequential-transfer\"\nsource = \"pendulum:A\""),
+            "bad.toml line 7: `source` `pendulum:A` is not a task of `e` (cartpole:A, acrobot:A)",
+        ),
+        (
+            two_task_experiment("algorithm = \"sequential-transfer\"\nsource = \"pendulum:Z\""),
+            "bad.toml line 7: `source` unknown preset",
+        ),
+        (
+            two_task_experiment("algorithm = \"sequential-transfer\"\nsource_share = 1.0"),
+            "bad.toml line 7: `source_share` must be a number strictly between 0 and 1, got 1",
+        ),
+        (
+            two_task_experiment("algorithm = \"sequential-transfer\"\nselection = \"per_task\""),
+            "setting `selection` must be global with algorithm sequential-transfer, got per_task",
+        ),
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"sequential-transfer\"\n"),
+            "setting `tasks` must be at least 2 with algorithm sequential-transfer, got 1",
+        ),
+        (
+            two_task_experiment("algorithm = \"sequential-transfer\"\npopulation = 4\ngenerations = 1"),
+            "enough for the source and every target to get at least one generation",
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = error_of(&text);
+        assert!(message.contains(expected), "for:\n{text}\nexpected: {expected}\ngot: {message}");
+    }
+}
+
+#[test]
+fn algorithm_options_in_defaults_reach_the_experiments_that_use_them() {
+    let text = format!(
+        "{HEAD}[defaults]\nrmp_lower = 0.02\nsource = \"acrobot:A\"\nfreeze = false\n\
+         [[experiment]]\nname = \"adaptive\"\ntasks = [\"cartpole:A\", \"acrobot:A\"]\nalgorithm = \"amfea\"\n\
+         [[experiment]]\nname = \"sequential\"\ntasks = [\"cartpole:A\", \"acrobot:A\"]\nalgorithm = \"sequential-transfer\"\n\
+         [[experiment]]\nname = \"plain\"\ntasks = [\"cartpole:A\", \"pendulum:A\"]\n"
+    );
+    let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
+    let [adaptive, sequential, plain] = &pipeline.experiments[..] else { panic!("three experiments") };
+    assert_eq!(adaptive.settings.mfea.amfea.lower, 0.02);
+    assert_eq!((sequential.settings.mfea.sequential.source, sequential.settings.mfea.sequential.freeze), (1, false));
+    // `source` names a task `plain` does not have, but `plain` does not use it.
+    assert_eq!(plain.settings.mfea.algorithm.name(), "mfea");
+}

@@ -125,3 +125,65 @@ fn resume_leaves_a_complete_log_alone_and_refuses_another_runs_log() {
     let refused = evolve(&other, &out, &["--resume"]).output().unwrap();
     assert!(stderr(&refused).contains("belongs to another run"), "{}", stderr(&refused));
 }
+
+const ALGORITHMS: &str = r#"
+name = "cut"
+seed = 5
+[defaults]
+population = 12
+generations = 8
+episodes = 3
+max_steps = 60
+runs = 1
+[[experiment]]
+name = "adaptive"
+tasks = ["acrobot:A", "cartpole:B"]
+algorithm = "amfea"
+[[experiment]]
+name = "learned"
+tasks = ["acrobot:A", "cartpole:B"]
+algorithm = "mfea2"
+[[experiment]]
+name = "sequential"
+tasks = ["acrobot:A", "cartpole:B", "pendulum:A"]
+algorithm = "sequential-transfer"
+"#;
+
+#[test]
+fn every_algorithm_resumes_from_a_log_cut_after_any_chunk_to_the_uninterrupted_runs_messages() {
+    // A killed run leaves its log cut after some chunk (one closes every generation): cut the
+    // complete log there instead of racing a kill, at every chunk boundary.
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "cut.toml", ALGORITHMS);
+    let reference_out = dir.path().join("reference");
+    assert!(evolve(&pipeline, &reference_out, &[]).status().unwrap().success());
+    for experiment in ["adaptive", "learned", "sequential"] {
+        let log = reference_out.join(experiment).join("run-0/evolve.mcap");
+        let (reference, bytes) = (messages(&log), std::fs::read(&log).unwrap());
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+        assert!(summary.chunk_indexes.len() >= 8, "{experiment}: a chunk per generation");
+        let mut resumptions = 0;
+        for chunk in &summary.chunk_indexes {
+            let cut = (chunk.chunk_start_offset + chunk.chunk_length) as usize;
+            let out = dir.path().join(format!("{experiment}-{cut}"));
+            let run = out.join(experiment).join("run-0");
+            std::fs::create_dir_all(&run).unwrap();
+            let partial = run.join("evolve.mcap.partial");
+            std::fs::write(&partial, &bytes[..cut]).unwrap();
+            let complete = complete_generations(&partial);
+            let resumed = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+                .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()])
+                .args(["--resume", "--experiment", experiment])
+                .output()
+                .unwrap();
+            assert!(resumed.status.success(), "{experiment} cut at {cut}: {}", stderr(&resumed));
+            if complete > 0 {
+                let said = format!("{experiment} run 0: resumed after generation {}", complete - 1);
+                assert!(stderr(&resumed).contains(&said), "{experiment} cut at {cut}: {}", stderr(&resumed));
+                resumptions += 1;
+            }
+            assert_eq!(messages(&run.join("evolve.mcap")), reference, "{experiment} cut at {cut}");
+        }
+        assert!(resumptions >= 7, "{experiment}: {resumptions} cuts resumed mid-run");
+    }
+}

@@ -9,7 +9,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 counts = {}
 summary = {"counts": counts, "tasks": [], "best_fitness": None, "genes_per_genome": set(), "metadata": [],
-           "attachments": []}
+           "attachments": [], "algorithm": None, "last_rmp": None, "donor_layers": 0, "operators": {}}
 with open(sys.argv[1], "rb") as f:
     reader = make_reader(f, decoder_factories=[DecoderFactory()])
     for schema, channel, message, decoded in reader.iter_decoded_messages():
@@ -18,8 +18,15 @@ with open(sys.argv[1], "rb") as f:
             summary["tasks"] = [t.name for t in decoded.tasks]
             summary["dimension"] = decoded.layout.dimension
             summary["run_seed"] = decoded.run_seed
+            summary["algorithm"] = decoded.algorithm.name
         elif channel.topic == "/genomes":
             summary["genes_per_genome"].add(len(decoded.genes))
+            summary["operators"][decoded.operator] = summary["operators"].get(decoded.operator, 0) + 1
+        elif channel.topic == "/matings":
+            summary["donor_layers"] += sum(len(child.donor_layers) for child in decoded.children)
+        elif channel.topic == "/rmp":
+            summary["last_rmp"] = {"generation": decoded.generation, "layers": decoded.layers,
+                                   "values": list(decoded.values)}
         elif channel.topic == "/finished":
             summary["best_fitness"] = list(decoded.best_fitness)
     summary["metadata"] = sorted(m.name for m in reader.iter_metadata())
