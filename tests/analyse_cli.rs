@@ -14,7 +14,8 @@ use mfea_rl::eval::{EpisodeResult, Evaluation};
 use mfea_rl::fsutil::{AtomicFile, Overwrite};
 use mfea_rl::log::{Recorder, RecorderOptions, RunHeader, read_log};
 use mfea_rl::mfea::{
-    Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator, TransferCounts,
+    Algorithm, Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator,
+    RmpMatrices, TransferCounts,
 };
 use mfea_rl::replay::{PolicyTest, SelectedPolicy, TableOptions, write_episodes};
 
@@ -28,12 +29,13 @@ fn experiment(name: &str, tasks: &[&str], runs: u32) -> Experiment {
 }
 
 /// Writes a log whose generation g has best fitness `bests[g][k]` for task k (held by genome k),
-/// whose final transfer counts are `transfer`, and an episodes.parquet with `returns[k]`.
+/// whose final transfer counts are `transfer`, with `rmp[g]` after generation g (if any), and an
+/// episodes.parquet with `returns[k]`.
 fn hand_made_run(
     root: &Path,
     e: &Experiment,
     run: u32,
-    bests: &[Vec<f64>],
+    (bests, rmp): (&[Vec<f64>], &[RmpMatrices]),
     transfer: TransferCounts,
     returns: &[Vec<f64>],
 ) {
@@ -94,6 +96,9 @@ fn hand_made_run(
             .enumerate()
             .map(|(task, &fitness)| Best { fitness, genome_id: task as u64 })
             .collect();
+        if let Some(matrices) = rmp.get(g) {
+            recorder.rmp(g as u32, matrices).unwrap();
+        }
         recorder
             .generation(&GenerationEvent {
                 generation: g as u32,
@@ -177,7 +182,7 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
             &root,
             &alone,
             run,
-            &[vec![100.0], vec![200.0]],
+            (&[vec![100.0], vec![200.0]], &[]),
             TransferCounts::new(1),
             &[vec![300.0, 300.0]],
         );
@@ -185,7 +190,7 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
             &root,
             &family,
             run,
-            &[vec![50.0, 60.0], vec![150.0, 160.0]],
+            (&[vec![50.0, 60.0], vec![150.0, 160.0]], &[]),
             TransferCounts::new(2),
             &[vec![100.0, 200.0], vec![10.0, 20.0]],
         );
@@ -197,7 +202,7 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
         &root,
         &mixed,
         0,
-        &[vec![10.0, -200.0], vec![20.0, -150.0]],
+        (&[vec![10.0, -200.0], vec![20.0, -150.0]], &[]),
         counts(2, &[2, 4, 5, 1], &[1, 1, 0, 1]),
         &[vec![1.0, 3.0], vec![-100.0]],
     );
@@ -205,7 +210,7 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
         &root,
         &mixed,
         1,
-        &[vec![30.0, -100.0], vec![40.0, -100.0]],
+        (&[vec![30.0, -100.0], vec![40.0, -100.0]], &[]),
         counts(2, &[0, 2, 1, 3], &[0, 2, 1, 0]),
         &[vec![5.0, 7.0], vec![-50.0]],
     );
@@ -257,11 +262,78 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
 }
 
 #[test]
+fn algorithms_on_the_same_tasks_are_compared_with_hand_computed_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("out");
+    let alone = experiment("alone", &["cartpole:A"], 1);
+    let family = experiment("family", &["cartpole:A", "cartpole:B"], 1);
+    let mut adaptive = experiment("family-amfea", &["cartpole:A", "cartpole:B"], 1);
+    adaptive.settings.mfea.algorithm = Algorithm::Amfea;
+    hand_made_run(&root, &alone, 0, (&[vec![100.0]], &[]), TransferCounts::new(1), &[vec![300.0]]);
+    hand_made_run(
+        &root,
+        &family,
+        0,
+        (&[vec![50.0, 60.0], vec![150.0, 160.0]], &[]),
+        TransferCounts::new(2),
+        &[vec![100.0, 200.0], vec![10.0, 20.0]],
+    );
+    // rmp per shared layer (3) and ordered pair: 0.3 everywhere, then cartpole:A -> B at 0.5 in
+    // layer 1.
+    let start = RmpMatrices::uniform(2, 3, 0.3);
+    let mut moved = start.clone();
+    moved.set(1, 0, 1, 0.5);
+    hand_made_run(
+        &root,
+        &adaptive,
+        0,
+        (&[vec![40.0, 60.0], vec![250.0, 100.0], vec![260.0, 110.0]], &[start.clone(), moved.clone(), moved]),
+        TransferCounts::new(2),
+        &[vec![250.0, 250.0], vec![30.0, 30.0]],
+    );
+    let out = dir.path().join("analysis");
+    analyse(std::slice::from_ref(&root), &out).unwrap();
+    let rows = csv_rows(&out.join("algorithms.csv"));
+    let row = |task: &str, experiment: &str| {
+        rows.iter()
+            .find(|r| r[1] == task && r[3] == experiment)
+            .unwrap_or_else(|| panic!("{task} {experiment}: {rows:?}"))
+    };
+    // cartpole:A: from the worst initial best, 40, to the best seen, 260: 90 % is 238, reached
+    // by the A-MFEA run at its generation 1 (200 evaluations); 99 % is 257.8, at generation 2.
+    let (mfea, amfea) = (row("cartpole:A", "family"), row("cartpole:A", "family-amfea"));
+    assert_eq!((mfea[0].as_str(), mfea[2].as_str(), amfea[2].as_str()), ("family", "mfea", "amfea"));
+    assert_eq!((mfea[7].as_str(), mfea[8].as_str()), ("not reached (0/1)", "not reached (0/1)"));
+    assert_eq!((amfea[7].as_str(), amfea[8].as_str()), ("200 ± 0 (1/1)", "300 ± 0 (1/1)"));
+    assert_eq!((mfea[5].as_str(), amfea[5].as_str()), ("150.00 ± 50.00", "250.00 ± 0.00"));
+    // cartpole:B: from 60 to 160: the MFEA run reaches both levels at generation 1.
+    assert_eq!(row("cartpole:B", "family")[7], "200 ± 0 (1/1)");
+    assert_eq!(row("cartpole:B", "family-amfea")[7], "not reached (0/1)");
+    // The gap: alone 300, MFEA 150, A-MFEA 250: two thirds recovered, +66.7 % against MFEA;
+    // cartpole:B was never evolved alone: only its change against MFEA (15 to 30).
+    let gap = csv_rows(&out.join("gap.csv"));
+    assert_eq!(
+        gap[0][1..],
+        ["cartpole:A", "300.00", "150.00", "amfea", "family-amfea", "250.00", "67 %", "+66.7 %"]
+    );
+    assert_eq!(gap[1][1..], ["cartpole:B", "–", "15.00", "amfea", "family-amfea", "30.00", "–", "+100.0 %"]);
+    assert_eq!(gap.len(), 2);
+    // The learned rmp, long form: 3 generations x 3 layers x 2 ordered pairs.
+    let rmp = csv_rows(&out.join("rmp-family-amfea.csv"));
+    assert_eq!(rmp.len(), 18);
+    assert!(rmp.iter().any(|r| r[1..] == ["2", "1", "cartpole:A", "cartpole:B", "0.500000"]));
+    for file in ["algorithms-family.svg", "rmp-family-amfea.svg", "rmp-final-family-amfea-layer2.svg"] {
+        assert!(std::fs::read_to_string(out.join(file)).unwrap().starts_with("<svg"), "{file}");
+    }
+    assert!(!out.join("rmp-family.csv").exists(), "MFEA learns no rmp");
+}
+
+#[test]
 fn a_damaged_log_is_named_and_skipped_and_the_rest_is_analysed() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("out");
     let alone = experiment("alone", &["cartpole:A"], 2);
-    hand_made_run(&root, &alone, 0, &[vec![1.0], vec![2.0]], TransferCounts::new(1), &[vec![3.0]]);
+    hand_made_run(&root, &alone, 0, (&[vec![1.0], vec![2.0]], &[]), TransferCounts::new(1), &[vec![3.0]]);
     let broken = root.join("alone/run-1");
     std::fs::create_dir_all(&broken).unwrap();
     std::fs::write(broken.join("evolve.mcap"), b"\x89MCAP0\r\nnot really").unwrap();

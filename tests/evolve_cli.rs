@@ -213,7 +213,9 @@ fn the_python_mcap_reader_decodes_every_algorithms_new_records() {
     let dir = tempfile::tempdir().unwrap();
     let pipeline = write_pipeline(dir.path(), "algorithms.toml", ALGORITHMS);
     assert!(evolve(dir.path(), &pipeline, &["--quiet"], "2").status.success());
-    for (experiment, algorithm) in [("adaptive", "amfea"), ("learned", "mfea2"), ("sequential", "sequential-transfer")] {
+    for (experiment, algorithm) in
+        [("adaptive", "amfea"), ("learned", "mfea2"), ("sequential", "sequential-transfer")]
+    {
         let path = dir.path().join(format!("out/{experiment}/run-0/evolve.mcap"));
         let summary: serde_json::Value =
             serde_json::from_str(&run_python("check_evolve_log.py", &[&path])).unwrap();
@@ -242,5 +244,8 @@ fn the_python_mcap_reader_decodes_every_algorithms_new_records() {
     let sequential = read_log(dir.path().join("out/sequential/run-0/evolve.mcap")).unwrap();
     assert_eq!(sequential.header.settings.mfea.sequential.source, 1);
     let adaptive = read_log(dir.path().join("out/adaptive/run-0/evolve.mcap")).unwrap();
-    assert_eq!((adaptive.header.settings.mfea.amfea.rmp_min, adaptive.header.settings.mfea.amfea.rmp_max), (0.1, 0.9));
+    assert_eq!(
+        (adaptive.header.settings.mfea.amfea.rmp_min, adaptive.header.settings.mfea.amfea.rmp_max),
+        (0.1, 0.9)
+    );
 }

@@ -230,7 +230,9 @@ fn algorithm_keys_are_checked_against_the_algorithm_and_the_tasks() {
             "setting `selection` must be global with algorithm sequential-transfer, got per_task",
         ),
         (
-            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"sequential-transfer\"\n"),
+            format!(
+                "{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"sequential-transfer\"\n"
+            ),
             "setting `tasks` must be at least 2 with algorithm sequential-transfer, got 1",
         ),
         (
@@ -255,7 +257,10 @@ fn algorithm_options_in_defaults_reach_the_experiments_that_use_them() {
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let [adaptive, sequential, plain] = &pipeline.experiments[..] else { panic!("three experiments") };
     assert_eq!(adaptive.settings.mfea.amfea.lower, 0.02);
-    assert_eq!((sequential.settings.mfea.sequential.source, sequential.settings.mfea.sequential.freeze), (1, false));
+    assert_eq!(
+        (sequential.settings.mfea.sequential.source, sequential.settings.mfea.sequential.freeze),
+        (1, false)
+    );
     // `source` names a task `plain` does not have, but `plain` does not use it.
     assert_eq!(plain.settings.mfea.algorithm.name(), "mfea");
 }

@@ -122,15 +122,40 @@ pub fn table(groups: &[Group]) -> Table {
     table
 }
 
-/// A group's name in tables: its MFEA experiment's name, else its first.
-fn group_label(group: &Group) -> String {
-    group
+/// Best fitness per task against evaluations, one panel per task, one line per experiment.
+pub fn convergence_figure(group: &Group) -> (String, String) {
+    let lines: Vec<Vec<Series>> = group
         .experiments
         .iter()
-        .find(|e| e.1 == Algorithm::Mfea)
-        .unwrap_or(&group.experiments[0])
-        .0
-        .to_string()
+        .map(|(name, _, runs)| {
+            let (_, mut series) = super::convergence(runs);
+            series.iter_mut().for_each(|s| s.label = name.to_string());
+            series
+        })
+        .collect();
+    let per_task: Vec<Vec<Series>> =
+        (0..group.tasks.len()).map(|k| lines.iter().map(|l| l[k].clone()).collect()).collect();
+    let panels: Vec<svg::Panel> = group
+        .tasks
+        .iter()
+        .zip(&per_task)
+        .map(|(task, lines)| svg::Panel { label: task.clone(), lines })
+        .collect();
+    let label = group_label(group);
+    (
+        format!("algorithms-{label}.svg"),
+        svg::compared_panels(
+            &format!("{label}: best fitness per task, by algorithm"),
+            "evaluations",
+            "best fitness (mean return)",
+            &panels,
+        ),
+    )
+}
+
+/// A group's name in tables: its MFEA experiment's name, else its first.
+fn group_label(group: &Group) -> String {
+    group.experiments.iter().find(|e| e.1 == Algorithm::Mfea).unwrap_or(&group.experiments[0]).0.to_string()
 }
 
 /// For tasks also evolved alone: what share of MFEA's gap to "alone" each algorithm recovers.
@@ -138,7 +163,17 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
     let mut table = Table::new(
         "The gap to evolving alone: test return alone (K = 1, MFEA), together under MFEA, and under each \
          other algorithm; recovered = (algorithm - MFEA) / (alone - MFEA); change = (algorithm - MFEA) / |MFEA|",
-        &["tasks", "task", "alone", "MFEA together", "algorithm", "together", "recovered", "change against MFEA"],
+        &[
+            "tasks",
+            "task",
+            "alone",
+            "MFEA together",
+            "algorithm",
+            "experiment",
+            "together",
+            "recovered",
+            "change against MFEA",
+        ],
     );
     let mean = |runs: &[RunData], task: &str| TestReturns::of(runs, task).pooled.map(|s| s.mean);
     for group in groups {
@@ -153,17 +188,18 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
             let (Some(mfea), alone) = (mean(mfea_runs, task), alone.and_then(|runs| mean(runs, task))) else {
                 continue;
             };
-            for (_, algorithm, runs) in group.experiments.iter().filter(|e| e.1 != Algorithm::Mfea) {
+            for (name, algorithm, runs) in group.experiments.iter().filter(|e| e.1 != Algorithm::Mfea) {
                 let Some(together) = mean(runs, task) else { continue };
-                let recovered = alone
-                    .filter(|a| (a - mfea).abs() > 1e-9)
-                    .map_or("–".to_string(), |a| format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea)));
+                let recovered = alone.filter(|a| (a - mfea).abs() > 1e-9).map_or("–".to_string(), |a| {
+                    format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea))
+                });
                 table.push(vec![
                     group_label(group),
                     task.clone(),
                     alone.map_or("–".to_string(), |a| format!("{a:.2}")),
                     format!("{mfea:.2}"),
                     algorithm.name().to_string(),
+                    name.to_string(),
                     format!("{together:.2}"),
                     recovered,
                     format!("{:+.1} %", 100.0 * (together - mfea) / mfea.abs().max(1e-9)),
@@ -253,7 +289,12 @@ pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Vec<Vec<f64>>>)>
 }
 
 /// The rmp outputs' SVGs for one experiment.
-pub fn rmp_figures(name: &str, tasks: &[String], series: &[Series], finals: &[Vec<Vec<f64>>]) -> Vec<(String, String)> {
+pub fn rmp_figures(
+    name: &str,
+    tasks: &[String],
+    series: &[Series],
+    finals: &[Vec<Vec<f64>>],
+) -> Vec<(String, String)> {
     let mut figures = vec![(
         format!("rmp-{name}.svg"),
         svg::line_panels(

@@ -9,7 +9,8 @@
 //! - `convergence-<experiment>.csv` and `.svg`: best fitness per task against evaluations spent,
 //!   mean and std over runs;
 //! - where experiments evolve the same tasks under different algorithms: `algorithms.csv`
-//!   (test return, evaluations to 90 % / 99 %, wall time) and `gap.csv` (the share of the gap
+//!   (test return, evaluations to 90 % / 99 %, wall time), `algorithms-<experiment>.svg`
+//!   (convergence, one line per algorithm) and `gap.csv` (the share of the gap
 //!   to evolving alone each recovers), see `compare`; for MFEA-II and A-MFEA experiments
 //!   `rmp-<experiment>.csv` and `.svg` (learned rmp over generations) and
 //!   `rmp-final-<experiment>-layer<l>.svg`;
@@ -438,6 +439,10 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
         md.push('\n');
         md.push_str(&algorithms.markdown());
         emit(out_dir, "algorithms.csv", &algorithms.csv(), &mut written)?;
+        for group in &groups {
+            let (file, figure) = compare::convergence_figure(group);
+            emit(out_dir, &file, &figure, &mut written)?;
+        }
         if !gap.rows.is_empty() {
             md.push('\n');
             md.push_str(&gap.markdown());

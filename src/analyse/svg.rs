@@ -30,7 +30,11 @@ pub fn heat_map(
     let longest = labels.iter().map(|l| l.len()).max().unwrap_or(0) as f64;
     let left = 20.0 + 7.5 * longest;
     let top = 70.0 + 5.5 * longest;
-    let (width, height) = (left + cell * n as f64 + 20.0 + 5.5 * longest, top + cell * n as f64 + 40.0);
+    // Wide enough for the grid, the title and the legend line.
+    let width = (left + cell * n as f64 + 20.0 + 5.5 * longest)
+        .max(20.0 + 8.5 * title.len() as f64)
+        .max(20.0 + 6.0 * (row_axis.len() + column_axis.len() + missing.len() + 50) as f64);
+    let height = top + cell * n as f64 + 40.0;
     let darkest = values.iter().flatten().copied().filter(|v| v.is_finite()).fold(1.0, f64::max);
     let mut s = String::new();
     let _ = writeln!(
@@ -90,6 +94,7 @@ pub fn heat_map(
 }
 
 /// One line of a chart: x values, mean and std per point.
+#[derive(Clone)]
 pub struct Series {
     pub label: String,
     pub x: Vec<f64>,
@@ -105,9 +110,36 @@ const COLOURS: [&str; 12] = [
 /// Small multiples: one panel per series (tasks have different return scales), each a line of
 /// the mean with a band of ± std.
 pub fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
+    let panels: Vec<Panel> =
+        series.iter().map(|s| Panel { label: s.label.clone(), lines: std::slice::from_ref(s) }).collect();
+    panels_svg(title, x_label, y_label, &panels, None)
+}
+
+/// One panel of several lines.
+pub struct Panel<'a> {
+    pub label: String,
+    pub lines: &'a [Series],
+}
+
+/// Small multiples with several lines per panel (the same line labels in every panel, e.g.
+/// one per algorithm), coloured by line and named in a legend.
+pub fn compared_panels(title: &str, x_label: &str, y_label: &str, panels: &[Panel]) -> String {
+    let legend: Vec<String> =
+        panels.first().map_or(Vec::new(), |p| p.lines.iter().map(|l| l.label.clone()).collect());
+    panels_svg(title, x_label, y_label, panels, Some(&legend))
+}
+
+fn panels_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    panels: &[Panel],
+    legend: Option<&[String]>,
+) -> String {
     let (panel_w, panel_h, columns) = (320.0, 200.0, 3usize);
-    let rows = series.len().div_ceil(columns).max(1);
-    let (width, height) = (panel_w * columns as f64 + 20.0, 50.0 + rows as f64 * (panel_h + 40.0));
+    let rows = panels.len().div_ceil(columns).max(1);
+    let top = if legend.is_some() { 66.0 } else { 50.0 };
+    let (width, height) = (panel_w * columns as f64 + 20.0, top + rows as f64 * (panel_h + 40.0));
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -121,16 +153,27 @@ pub fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series])
         escape(x_label),
         escape(y_label)
     );
-    for (k, line) in series.iter().enumerate() {
-        let (ox, oy) =
-            (10.0 + panel_w * (k % columns) as f64, 50.0 + (panel_h + 40.0) * (k / columns) as f64);
+    let mut legend_x = 10.0;
+    for (i, label) in legend.unwrap_or(&[]).iter().enumerate() {
+        let colour = COLOURS[i % COLOURS.len()];
+        let _ = writeln!(s, r#"<rect x="{legend_x:.1}" y="47" width="12" height="4" fill="{colour}"/>"#);
+        let _ = writeln!(s, r#"<text x="{:.1}" y="53">{}</text>"#, legend_x + 16.0, escape(label));
+        legend_x += 30.0 + 6.5 * label.len() as f64;
+    }
+    for (k, panel) in panels.iter().enumerate() {
+        let (ox, oy) = (10.0 + panel_w * (k % columns) as f64, top + (panel_h + 40.0) * (k / columns) as f64);
         let (plot_x, plot_y, plot_w, plot_h) = (ox + 55.0, oy + 20.0, panel_w - 75.0, panel_h - 45.0);
-        let finite = |v: &f64| v.is_finite();
-        let lows: Vec<f64> = line.mean.iter().zip(&line.std).map(|(m, s)| m - s).filter(finite).collect();
-        let highs: Vec<f64> = line.mean.iter().zip(&line.std).map(|(m, s)| m + s).filter(finite).collect();
+        let bounds = |pick: fn(f64, f64) -> f64| -> Vec<f64> {
+            panel
+                .lines
+                .iter()
+                .flat_map(|l| l.mean.iter().zip(&l.std).map(move |(m, d)| pick(*m, *d)))
+                .filter(|v| v.is_finite())
+                .collect()
+        };
         let (mut y_min, mut y_max) = (
-            lows.iter().cloned().fold(f64::INFINITY, f64::min),
-            highs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            bounds(|m, d| m - d).into_iter().fold(f64::INFINITY, f64::min),
+            bounds(|m, d| m + d).into_iter().fold(f64::NEG_INFINITY, f64::max),
         );
         if !(y_min.is_finite() && y_max.is_finite()) {
             continue;
@@ -139,16 +182,15 @@ pub fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series])
             y_min -= 1.0;
             y_max += 1.0;
         }
-        let x_max = line.x.iter().cloned().fold(0.0, f64::max).max(1.0);
+        let x_max = panel.lines.iter().flat_map(|l| l.x.iter().cloned()).fold(0.0, f64::max).max(1.0);
         let px = |x: f64| plot_x + plot_w * x / x_max;
         let py = |y: f64| plot_y + plot_h * (1.0 - (y - y_min) / (y_max - y_min));
-        let colour = COLOURS[k % COLOURS.len()];
         let _ = writeln!(
             s,
             r#"<text x="{:.1}" y="{:.1}" font-weight="bold">{}</text>"#,
             plot_x,
             oy + 12.0,
-            escape(&line.label)
+            escape(&panel.label)
         );
         let _ = writeln!(
             s,
@@ -157,8 +199,9 @@ pub fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series])
         for (v, anchor_y) in [(y_max, plot_y + 4.0), (y_min, plot_y + plot_h)] {
             let _ = writeln!(
                 s,
-                r#"<text x="{:.1}" y="{anchor_y:.1}" text-anchor="end">{v:.0}</text>"#,
-                plot_x - 4.0
+                r#"<text x="{:.1}" y="{anchor_y:.1}" text-anchor="end">{}</text>"#,
+                plot_x - 4.0,
+                tick(v, y_max - y_min)
             );
         }
         let _ = writeln!(
@@ -168,33 +211,41 @@ pub fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series])
             plot_y + plot_h + 14.0
         );
         let _ = writeln!(s, r#"<text x="{plot_x:.1}" y="{:.1}">0</text>"#, plot_y + plot_h + 14.0);
-        let upper: Vec<String> = line
-            .x
-            .iter()
-            .zip(line.mean.iter().zip(&line.std))
-            .map(|(&x, (m, d))| format!("{:.1},{:.1}", px(x), py(m + d)))
-            .collect();
-        let lower: Vec<String> = line
-            .x
-            .iter()
-            .zip(line.mean.iter().zip(&line.std))
-            .rev()
-            .map(|(&x, (m, d))| format!("{:.1},{:.1}", px(x), py(m - d)))
-            .collect();
-        let _ = writeln!(
-            s,
-            r#"<polygon points="{} {}" fill="{colour}" fill-opacity="0.2" stroke="none"/>"#,
-            upper.join(" "),
-            lower.join(" ")
-        );
-        let points: Vec<String> =
-            line.x.iter().zip(&line.mean).map(|(&x, &m)| format!("{:.1},{:.1}", px(x), py(m))).collect();
-        let _ = writeln!(
-            s,
-            r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2"/>"#,
-            points.join(" ")
-        );
+        for (i, line) in panel.lines.iter().enumerate() {
+            let colour = COLOURS[if legend.is_some() { i } else { k } % COLOURS.len()];
+            let upper: Vec<String> = line
+                .x
+                .iter()
+                .zip(line.mean.iter().zip(&line.std))
+                .map(|(&x, (m, d))| format!("{:.1},{:.1}", px(x), py(m + d)))
+                .collect();
+            let lower: Vec<String> = line
+                .x
+                .iter()
+                .zip(line.mean.iter().zip(&line.std))
+                .rev()
+                .map(|(&x, (m, d))| format!("{:.1},{:.1}", px(x), py(m - d)))
+                .collect();
+            let _ = writeln!(
+                s,
+                r#"<polygon points="{} {}" fill="{colour}" fill-opacity="0.15" stroke="none"/>"#,
+                upper.join(" "),
+                lower.join(" ")
+            );
+            let points: Vec<String> =
+                line.x.iter().zip(&line.mean).map(|(&x, &m)| format!("{:.1},{:.1}", px(x), py(m))).collect();
+            let _ = writeln!(
+                s,
+                r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2"/>"#,
+                points.join(" ")
+            );
+        }
     }
     s.push_str("</svg>\n");
     s
+}
+
+/// An axis value: whole numbers for wide ranges, two decimals for narrow ones (rmp in [0, 1]).
+fn tick(v: f64, range: f64) -> String {
+    if range < 10.0 { format!("{v:.2}") } else { format!("{v:.0}") }
 }

@@ -6,7 +6,8 @@ use clap::Args;
 use mfea_rl::log::read_log;
 
 /// Print what an evolve log holds: its run, and per generation the best fitness of each task,
-/// evaluations and env steps spent, and the effective-crossover counts.
+/// evaluations and env steps spent, the effective-crossover counts and (MFEA-II, A-MFEA) the
+/// last learned rmp.
 #[derive(Debug, Args)]
 pub struct InspectCommand {
     /// An evolve.mcap file.
@@ -18,12 +19,13 @@ impl InspectCommand {
         let log = read_log(&self.log)?;
         let h = &log.header;
         println!(
-            "{} / {} / run {} (run seed {}), {} tasks",
+            "{} / {} / run {} (run seed {}), {} tasks, algorithm {}",
             h.pipeline,
             h.experiment,
             h.run_index,
             h.run_seed,
-            h.tasks.len()
+            h.tasks.len(),
+            h.settings.mfea.algorithm.name()
         );
         let names = h.task_names();
         println!("{:>10} {:>11} {:>10}  {}", "generation", "evaluations", "M steps", names.join("  "));
@@ -47,6 +49,19 @@ impl InspectCommand {
                     })
                     .collect();
                 println!("  {name:<28} {}", cells.join(" "));
+            }
+        }
+        if let Some((generation, rmp)) = log.rmp.last() {
+            println!(
+                "learned rmp after generation {generation} (row = donor, column = receiver, per shared layer):"
+            );
+            for layer in 0..rmp.layers {
+                for (donor, name) in names.iter().enumerate() {
+                    let cells: Vec<String> =
+                        (0..names.len()).map(|r| format!("{:.3}", rmp.get(layer, donor, r))).collect();
+                    let tag = if rmp.layers > 1 { format!("layer {layer} ") } else { String::new() };
+                    println!("  {tag}{name:<28} {}", cells.join(" "));
+                }
             }
         }
         println!("{}", if log.is_complete() { "complete" } else { "incomplete: the run did not finish" });
