@@ -230,35 +230,9 @@ impl<'e> Mfea<'e> {
                 let (mut c1, mut c2) = (vec![0.0; dimension], vec![0.0; dimension]);
                 sbx(&a.genes, &b.genes, s.sbx_eta, &mut rng, &mut c1, &mut c2);
                 if layered {
-                    let rmp = self.rmp_of(&state);
-                    for (home, other, crossed) in [(ia, ib, c1), (ib, ia, c2)] {
-                        let (receiver, donor) = (parents[home].skill_factor, parents[other].skill_factor);
-                        let mut genes = parents[home].genes.clone();
-                        let mut donor_layers = Vec::new();
-                        for (layer, slot) in slots.iter().enumerate() {
-                            if unit_f64(&mut rng) < rmp.get(layer, donor, receiver) {
-                                genes[slot.start..slot.end].copy_from_slice(&crossed[slot.start..slot.end]);
-                                donor_layers.push(layer as u32);
-                            }
-                        }
-                        polynomial_mutation(&mut genes, s.pm_eta, pm_prob, &mut rng);
-                        let took = !donor_layers.is_empty();
-                        offspring.push(Offspring {
-                            genes,
-                            skill_factor: receiver,
-                            operator: if took { Operator::Crossover } else { Operator::Mutation },
-                            parents: if took { vec![a.id, b.id] } else { vec![parents[home].id] },
-                            imitated: home,
-                            donor: took.then_some(other),
-                            donor_layers,
-                        });
-                    }
-                    draws.push((
-                        ia,
-                        ib,
-                        rmp_draw,
-                        offspring[offspring.len() - 2..].iter().any(|c| c.donor.is_some()),
-                    ));
+                    let children = self.layered_children(&state, [ia, ib], [c1, c2], &mut rng);
+                    draws.push((ia, ib, rmp_draw, children.iter().any(|c| c.donor.is_some())));
+                    offspring.extend(children);
                     continue;
                 }
                 polynomial_mutation(&mut c1, s.pm_eta, pm_prob, &mut rng);
@@ -375,6 +349,42 @@ impl<'e> Mfea<'e> {
             rmp,
         };
         self.finish_generation(next, observer)
+    }
+
+    /// A-MFEA across tasks: each parent's child is a copy of it that takes shared layer `l`
+    /// from its SBX child with probability rmp[l][other's task][its task], then mutates.
+    fn layered_children(
+        &self,
+        state: &RunState,
+        pair: [usize; 2],
+        crossed: [Vec<f64>; 2],
+        rng: &mut crate::rng::Rng,
+    ) -> [Offspring; 2] {
+        let (parents, rmp, s) = (&state.population, self.rmp_of(state), &self.settings);
+        let ids = vec![parents[pair[0]].id, parents[pair[1]].id];
+        let [first, second] = crossed;
+        [(pair[0], pair[1], first), (pair[1], pair[0], second)].map(|(home, other, crossed)| {
+            let (receiver, donor) = (parents[home].skill_factor, parents[other].skill_factor);
+            let mut genes = parents[home].genes.clone();
+            let mut donor_layers = Vec::new();
+            for (layer, slot) in self.evaluator.layout().slots.iter().enumerate() {
+                if unit_f64(rng) < rmp.get(layer, donor, receiver) {
+                    genes[slot.start..slot.end].copy_from_slice(&crossed[slot.start..slot.end]);
+                    donor_layers.push(layer as u32);
+                }
+            }
+            polynomial_mutation(&mut genes, s.pm_eta, self.pm_prob(), rng);
+            let took = !donor_layers.is_empty();
+            Offspring {
+                genes,
+                skill_factor: receiver,
+                operator: if took { Operator::Crossover } else { Operator::Mutation },
+                parents: if took { ids.clone() } else { vec![parents[home].id] },
+                imitated: home,
+                donor: took.then_some(other),
+                donor_layers,
+            }
+        })
     }
 
     /// Sequential transfer's start of a target: each of its members gets the source's best
