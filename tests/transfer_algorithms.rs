@@ -171,10 +171,11 @@ fn amfea_recorded_rmp_follows_its_update_rule_from_the_recorded_matings() {
 }
 
 #[test]
-fn mfea2_mates_across_tasks_at_the_rmp_it_learned_the_generation_before() {
+fn mfea2_mates_across_tasks_at_its_learned_rmp_and_otherwise_within_each_task() {
     let evaluator = evaluator(&["cartpole:A", "pendulum:A", "acrobot:A"], 2, 40);
     let c = collect(&evaluator, settings(Algorithm::Mfea2, 30, 6), 9);
     assert_eq!(c.rmp.len(), 7);
+    let mut intra = 0;
     for m in &c.matings {
         let (a, b) = (m.skill_factors[0], m.skill_factors[1]);
         let rmp = &c.rmp[m.generation as usize - 1].1;
@@ -186,7 +187,20 @@ fn mfea2_mates_across_tasks_at_the_rmp_it_learned_the_generation_before() {
             m.index,
             m.generation
         );
+        if !m.crossover {
+            // Each parent gets a child by crossover with a partner of its own task.
+            for (child, (parent, task)) in m.children.iter().zip(m.parents.iter().zip(m.skill_factors)) {
+                let genome = &c.genomes[child.genome_id as usize];
+                assert_eq!((genome.2, genome.3[0], genome.4), (Operator::Crossover, *parent, task));
+                let partner = genome.3[1];
+                assert!(partner != *parent && child.imitated_parent == *parent);
+                let members = &c.generations[m.generation as usize - 1].1;
+                assert_eq!(members.iter().find(|p| p.0 == partner).unwrap().1, task, "a partner of its task");
+            }
+            intra += 1;
+        }
     }
+    assert!(intra > 20, "{intra} pairs fell back to crossover within their tasks");
 }
 
 #[test]

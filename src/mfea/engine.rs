@@ -1,6 +1,6 @@
 //! The loop: initialisation, then generation after generation, each from its own random stream.
 
-use super::operators::{permutation, polynomial_mutation, sbx};
+use super::operators::{below, permutation, polynomial_mutation, sbx};
 use super::ranking::{assign, select};
 use super::{
     Algorithm, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, Individual,
@@ -190,7 +190,9 @@ impl<'e> Mfea<'e> {
     /// and one draw per child for the parent it imitates (below 0.5: a); A-MFEA across tasks
     /// instead takes the SBX draws, then for a's child one draw per shared layer (below
     /// rmp[layer][b's task][a's task]: the layer comes from the SBX child) and its mutation
-    /// draws, then the same for b's child; otherwise the mutation draws of a's child then b's.
+    /// draws, then the same for b's child; MFEA-II's pairs that do not cross over give each
+    /// parent a child with a partner of its own task (see `intra_task_children`); otherwise the
+    /// mutation draws of a's child then b's.
     /// Children get consecutive ids in that order and are evaluated on their skill factor.
     pub fn step(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
         let generation = state.generation + 1;
@@ -252,6 +254,8 @@ impl<'e> Mfea<'e> {
                         donor_layers: Vec::new(),
                     });
                 }
+            } else if s.algorithm == Algorithm::Mfea2 {
+                offspring.extend(self.intra_task_children(&in_play, parents, [ia, ib], &mut rng));
             } else {
                 for parent in [ia, ib] {
                     let mut genes = parents[parent].genes.clone();
@@ -385,6 +389,42 @@ impl<'e> Mfea<'e> {
                 donor_layers,
             }
         })
+    }
+
+    /// MFEA-II when a pair across tasks does not cross over: each parent (a, then b) draws a
+    /// partner among the other members in play of its own task (one draw), takes the first
+    /// SBX child of (parent, partner) and mutates it; a parent alone in its task mutates only.
+    fn intra_task_children(
+        &self,
+        in_play: &[usize],
+        parents: &[Individual],
+        pair: [usize; 2],
+        rng: &mut crate::rng::Rng,
+    ) -> Vec<Offspring> {
+        let (s, dimension) = (&self.settings, self.evaluator.layout().dimension);
+        pair.into_iter()
+            .map(|parent| {
+                let task = parents[parent].skill_factor;
+                let mates: Vec<usize> =
+                    in_play.iter().copied().filter(|&i| i != parent && parents[i].skill_factor == task).collect();
+                let mut genes = parents[parent].genes.clone();
+                let partner = (!mates.is_empty()).then(|| mates[below(mates.len(), rng)]);
+                if let Some(partner) = partner {
+                    let mut second = vec![0.0; dimension];
+                    sbx(&parents[parent].genes, &parents[partner].genes, s.sbx_eta, rng, &mut genes, &mut second);
+                }
+                polynomial_mutation(&mut genes, s.pm_eta, self.pm_prob(), rng);
+                Offspring {
+                    genes,
+                    skill_factor: task,
+                    operator: if partner.is_some() { Operator::Crossover } else { Operator::Mutation },
+                    parents: std::iter::once(parents[parent].id).chain(partner.map(|p| parents[p].id)).collect(),
+                    imitated: parent,
+                    donor: partner,
+                    donor_layers: Vec::new(),
+                }
+            })
+            .collect()
     }
 
     /// Sequential transfer's start of a target: each of its members gets the source's best

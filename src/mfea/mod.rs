@@ -83,7 +83,8 @@ pub enum Algorithm {
     /// The paper's MFEA: one fixed `rmp` for every pair of tasks.
     #[default]
     Mfea,
-    /// MFEA-II (Bali et al. 2019): the rmp matrix is learned each generation from the population.
+    /// MFEA-II (Bali et al. 2019): the rmp matrix is learned each generation from the population;
+    /// a pair across tasks that does not cross over crosses each parent within its own task.
     Mfea2,
     /// A-MFEA-RL style (Martinez et al. 2022): crossover across tasks only in the shared layers,
     /// with an rmp per ordered task pair and layer, adapted by the crossovers' outcomes.
