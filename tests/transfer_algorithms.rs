@@ -112,8 +112,10 @@ fn sequential_transfer_evolves_one_task_at_a_time_within_mfeas_budget() {
 #[test]
 fn amfea_crosses_tasks_only_in_the_shared_layers_it_records() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 2, 40);
-    // Without mutation a child is its parent exactly outside the layers it took.
-    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea, 20, 6) };
+    // Without mutation, and without crossover within the task, a child is its parent exactly
+    // outside the layers it took.
+    let mut s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea, 20, 6) };
+    s.amfea.within_task = false;
     let c = collect(&evaluator, s, 7);
     let slots = evaluator.layout().slots.clone();
     let mut took_some = 0;
@@ -132,6 +134,31 @@ fn amfea_crosses_tasks_only_in_the_shared_layers_it_records() {
         }
     }
     assert!(took_some > 10, "{took_some} children took layers");
+}
+
+#[test]
+fn amfea_within_task_crosses_a_childs_own_layers_with_a_member_of_its_task() {
+    let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 2, 40);
+    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea, 20, 6) };
+    assert!(s.amfea.within_task, "the default");
+    let c = collect(&evaluator, s, 7);
+    let own_start = evaluator.layout().slots.last().unwrap().end;
+    let (mut checked, mut crossed) = (0, 0);
+    for m in c.matings.iter().filter(|m| m.skill_factors[0] != m.skill_factors[1]) {
+        for child in &m.children {
+            let genome = &c.genomes[child.genome_id as usize];
+            // [parent, other task's parent if a layer came from it, own task's partner].
+            let partner = *genome.3.last().unwrap();
+            assert_eq!(genome.3.len(), if child.donor_layers.is_empty() { 2 } else { 3 });
+            assert_eq!((genome.2, genome.3[0]), (Operator::Crossover, child.imitated_parent));
+            assert_eq!(c.genomes[partner as usize].4, child.skill_factor, "the partner shares its task");
+            // Its own layers are not its parent's (mutation is off): they were crossed.
+            let parent = &c.genomes[genome.3[0] as usize].5;
+            crossed += usize::from(genome.5[own_start..] != parent[own_start..]);
+            checked += 1;
+        }
+    }
+    assert!(checked > 20 && crossed * 10 > checked * 9, "{crossed} of {checked} children crossed");
 }
 
 #[test]

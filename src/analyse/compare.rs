@@ -19,6 +19,9 @@ use super::svg::{self, Series};
 use super::{RunData, TestReturns};
 use crate::mfea::Algorithm;
 
+/// Percentages per (donor, receiver), as the heat maps take them.
+pub type Matrix = Vec<Vec<f64>>;
+
 /// Experiments over the same task list, each with its algorithm.
 #[derive(Clone)]
 pub struct Group<'a> {
@@ -214,7 +217,7 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
 /// donor, receiver, rmp), per receiver task the mean incoming rmp over generations (over
 /// donors, layers and runs), and per layer the final matrix averaged over runs. `None` for
 /// algorithms without a learned rmp.
-pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Vec<Vec<f64>>>)> {
+pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Matrix>)> {
     let first = runs.iter().find(|r| !r.log.rmp.is_empty())?;
     let tasks = first.log.header.task_names();
     let (k, layers) = (tasks.len(), first.log.rmp[0].1.layers);
@@ -293,7 +296,7 @@ pub fn rmp_figures(
     name: &str,
     tasks: &[String],
     series: &[Series],
-    finals: &[Vec<Vec<f64>>],
+    finals: &[Matrix],
 ) -> Vec<(String, String)> {
     let mut figures = vec![(
         format!("rmp-{name}.svg"),

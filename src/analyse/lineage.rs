@@ -24,11 +24,13 @@ pub fn schema() -> Schema {
         Field::new("operator", dictionary(), false),
         Field::new("parent_a", DataType::UInt64, true),
         Field::new("parent_b", DataType::UInt64, true),
+        // A-MFEA's children of two tasks: the own task's crossover partner.
+        Field::new("parent_c", DataType::UInt64, true),
         Field::new("skill_factor", DataType::UInt32, false),
         Field::new("task", dictionary(), false),
         Field::new("fitness", DataType::Float64, true),
     ])
-    .with_metadata(HashMap::from([("mfea-rl.table".into(), "lineage/1".into())]))
+    .with_metadata(HashMap::from([("mfea-rl.table".into(), "lineage/2".into())]))
 }
 
 /// Writes `lineage.parquet` and returns the ancestry table.
@@ -50,8 +52,8 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
                 (UInt32Builder::new(), UInt64Builder::new(), UInt32Builder::new(), UInt32Builder::new());
             let (mut operator, mut task) =
                 (StringDictionaryBuilder::<Int32Type>::new(), StringDictionaryBuilder::<Int32Type>::new());
-            let (mut parent_a, mut parent_b, mut fit) =
-                (UInt64Builder::new(), UInt64Builder::new(), Float64Builder::new());
+            let (mut parent_a, mut parent_b, mut parent_c, mut fit) =
+                (UInt64Builder::new(), UInt64Builder::new(), UInt64Builder::new(), Float64Builder::new());
             for g in &log.genomes {
                 experiment.append_value(name);
                 run_col.append_value(log.header.run_index);
@@ -60,6 +62,7 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
                 operator.append_value(g.operator.name());
                 parent_a.append_option(g.parents.first().copied());
                 parent_b.append_option(g.parents.get(1).copied());
+                parent_c.append_option(g.parents.get(2).copied());
                 skill.append_value(g.skill_factor as u32);
                 task.append_value(&tasks[g.skill_factor]);
                 fit.append_option(fitness.get(&(g.id, g.skill_factor)).copied());
@@ -72,6 +75,7 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
                 Arc::new(operator.finish()),
                 Arc::new(parent_a.finish()),
                 Arc::new(parent_b.finish()),
+                Arc::new(parent_c.finish()),
                 Arc::new(skill.finish()),
                 Arc::new(task.finish()),
                 Arc::new(fit.finish()),

@@ -13,7 +13,7 @@
 //! ```
 //!
 //! `algorithm` picks `mfea` (the default), `mfea2`, `amfea` (with `rmp_bounds`, `rmp_raise`,
-//! `rmp_lower`) or `sequential-transfer` (with `source`, a task of the experiment,
+//! `rmp_lower`, `within_task`) or `sequential-transfer` (with `source`, a task of the experiment,
 //! `source_share` and `freeze`); an experiment that sets another algorithm's option is refused.
 //!
 //! Parsing turns the file into a validated [`Pipeline`]; every error names the file, the line
@@ -133,6 +133,7 @@ macro_rules! settings_table {
             rmp_bounds: Option<Spanned<Vec<f64>>>,
             rmp_raise: Option<Spanned<f64>>,
             rmp_lower: Option<Spanned<f64>>,
+            within_task: Option<Spanned<bool>>,
             source: Option<Spanned<String>>,
             source_share: Option<Spanned<f64>>,
             freeze: Option<Spanned<bool>>,
@@ -171,6 +172,7 @@ macro_rules! settings_table {
                 if let Some(v) = &self.rmp_bounds { (s.mfea.amfea.rmp_min, s.mfea.amfea.rmp_max) = at.rmp_bounds(v)?; }
                 if let Some(v) = &self.rmp_raise { s.mfea.amfea.raise = at.unit(v, "rmp_raise")?; }
                 if let Some(v) = &self.rmp_lower { s.mfea.amfea.lower = at.unit(v, "rmp_lower")?; }
+                if let Some(v) = &self.within_task { s.mfea.amfea.within_task = *v.get_ref(); }
                 if let Some(v) = &self.source_share {
                     let share = *v.get_ref();
                     if !(share > 0.0 && share < 1.0) {
@@ -189,6 +191,7 @@ macro_rules! settings_table {
                     ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start)),
                     ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start)),
                     ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start)),
+                    ("within_task", self.within_task.as_ref().map(|v| v.span().start)),
                 ]
                 .map(|(key, at)| (key, at, Algorithm::Amfea));
                 let sequential = [

@@ -111,6 +111,7 @@ impl RunHeader {
                 rmp_max: if is_amfea { amfea.rmp_max } else { 0.0 },
                 rmp_raise: if is_amfea { amfea.raise } else { 0.0 },
                 rmp_lower: if is_amfea { amfea.lower } else { 0.0 },
+                within_task: is_amfea && amfea.within_task,
                 source_task: schedule.as_ref().map_or(0, |_| sequential.source as u32),
                 source_share: schedule
                     .as_ref()
@@ -179,6 +180,7 @@ impl RunHeader {
                 rmp_max: algorithm.rmp_max,
                 raise: algorithm.rmp_raise,
                 lower: algorithm.rmp_lower,
+                within_task: algorithm.within_task,
             },
             _ => AmfeaOptions::default(),
         };

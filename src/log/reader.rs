@@ -86,14 +86,17 @@ impl Topic {
     }
 }
 
-/// Our message types' fields as (number, name, type), decoded once from [`DESCRIPTOR_SET`].
-fn our_fields() -> &'static HashMap<String, Vec<(i32, String, i32)>> {
-    static FIELDS: std::sync::OnceLock<HashMap<String, Vec<(i32, String, i32)>>> = std::sync::OnceLock::new();
+/// Message types by full name, each with its fields as (number, name, type).
+type MessageFields = HashMap<String, Vec<(i32, String, i32)>>;
+
+/// Our message types' fields, decoded once from [`DESCRIPTOR_SET`].
+fn our_fields() -> &'static MessageFields {
+    static FIELDS: std::sync::OnceLock<MessageFields> = std::sync::OnceLock::new();
     FIELDS.get_or_init(|| message_fields(DESCRIPTOR_SET).expect("the crate's own descriptor set decodes"))
 }
 
 /// Every message of a FileDescriptorSet by full name, with its fields.
-fn message_fields(data: &[u8]) -> Option<HashMap<String, Vec<(i32, String, i32)>>> {
+fn message_fields(data: &[u8]) -> Option<MessageFields> {
     let set = prost_types::FileDescriptorSet::decode(data).ok()?;
     let mut messages = HashMap::new();
     for file in &set.file {

@@ -232,7 +232,7 @@ impl<'e> Mfea<'e> {
                 let (mut c1, mut c2) = (vec![0.0; dimension], vec![0.0; dimension]);
                 sbx(&a.genes, &b.genes, s.sbx_eta, &mut rng, &mut c1, &mut c2);
                 if layered {
-                    let children = self.layered_children(&state, [ia, ib], [c1, c2], &mut rng);
+                    let children = self.layered_children(&in_play, &state, [ia, ib], [c1, c2], &mut rng);
                     draws.push((ia, ib, rmp_draw, children.iter().any(|c| c.donor.is_some())));
                     offspring.extend(children);
                     continue;
@@ -355,21 +355,26 @@ impl<'e> Mfea<'e> {
         self.finish_generation(next, observer)
     }
 
-    /// A-MFEA across tasks: each parent's child is a copy of it that takes shared layer `l`
-    /// from its SBX child with probability rmp[l][other's task][its task], then mutates.
+    /// A-MFEA across tasks: each parent's child starts as the parent (with `within_task`: as
+    /// its crossover with a partner of its own task, see `intra_task_children`), takes shared
+    /// layer `l` from its SBX child with the other parent with probability rmp[l][other's
+    /// task][its task], then mutates. Draws per child, a's then b's: the partner and its SBX
+    /// (with `within_task`), one per shared layer, the mutation's.
     fn layered_children(
         &self,
+        in_play: &[usize],
         state: &RunState,
         pair: [usize; 2],
         crossed: [Vec<f64>; 2],
         rng: &mut crate::rng::Rng,
     ) -> [Offspring; 2] {
         let (parents, rmp, s) = (&state.population, self.rmp_of(state), &self.settings);
-        let ids = vec![parents[pair[0]].id, parents[pair[1]].id];
         let [first, second] = crossed;
         [(pair[0], pair[1], first), (pair[1], pair[0], second)].map(|(home, other, crossed)| {
             let (receiver, donor) = (parents[home].skill_factor, parents[other].skill_factor);
-            let mut genes = parents[home].genes.clone();
+            let partner =
+                if s.amfea.within_task { own_task_partner(in_play, parents, home, rng) } else { None };
+            let mut genes = self.within_task_genes(parents, home, partner, rng);
             let mut donor_layers = Vec::new();
             for (layer, slot) in self.evaluator.layout().slots.iter().enumerate() {
                 if unit_f64(rng) < rmp.get(layer, donor, receiver) {
@@ -379,13 +384,16 @@ impl<'e> Mfea<'e> {
             }
             polynomial_mutation(&mut genes, s.pm_eta, self.pm_prob(), rng);
             let took = !donor_layers.is_empty();
+            let mut ids = vec![parents[home].id];
+            ids.extend(took.then_some(parents[other].id));
+            ids.extend(partner.map(|p| parents[p].id));
             Offspring {
                 genes,
                 skill_factor: receiver,
-                operator: if took { Operator::Crossover } else { Operator::Mutation },
-                parents: if took { ids.clone() } else { vec![parents[home].id] },
+                operator: if took || partner.is_some() { Operator::Crossover } else { Operator::Mutation },
+                parents: ids,
                 imitated: home,
-                donor: took.then_some(other),
+                donor: if took { Some(other) } else { partner },
                 donor_layers,
             }
         })
@@ -401,30 +409,47 @@ impl<'e> Mfea<'e> {
         pair: [usize; 2],
         rng: &mut crate::rng::Rng,
     ) -> Vec<Offspring> {
-        let (s, dimension) = (&self.settings, self.evaluator.layout().dimension);
         pair.into_iter()
             .map(|parent| {
-                let task = parents[parent].skill_factor;
-                let mates: Vec<usize> =
-                    in_play.iter().copied().filter(|&i| i != parent && parents[i].skill_factor == task).collect();
-                let mut genes = parents[parent].genes.clone();
-                let partner = (!mates.is_empty()).then(|| mates[below(mates.len(), rng)]);
-                if let Some(partner) = partner {
-                    let mut second = vec![0.0; dimension];
-                    sbx(&parents[parent].genes, &parents[partner].genes, s.sbx_eta, rng, &mut genes, &mut second);
-                }
-                polynomial_mutation(&mut genes, s.pm_eta, self.pm_prob(), rng);
+                let partner = own_task_partner(in_play, parents, parent, rng);
+                let mut genes = self.within_task_genes(parents, parent, partner, rng);
+                polynomial_mutation(&mut genes, self.settings.pm_eta, self.pm_prob(), rng);
                 Offspring {
                     genes,
-                    skill_factor: task,
+                    skill_factor: parents[parent].skill_factor,
                     operator: if partner.is_some() { Operator::Crossover } else { Operator::Mutation },
-                    parents: std::iter::once(parents[parent].id).chain(partner.map(|p| parents[p].id)).collect(),
+                    parents: std::iter::once(parents[parent].id)
+                        .chain(partner.map(|p| parents[p].id))
+                        .collect(),
                     imitated: parent,
                     donor: partner,
                     donor_layers: Vec::new(),
                 }
             })
             .collect()
+    }
+
+    /// The first SBX child of (parent, partner), or the parent's genes without a partner.
+    fn within_task_genes(
+        &self,
+        parents: &[Individual],
+        parent: usize,
+        partner: Option<usize>,
+        rng: &mut crate::rng::Rng,
+    ) -> Vec<f64> {
+        let mut genes = parents[parent].genes.clone();
+        if let Some(partner) = partner {
+            let mut second = vec![0.0; genes.len()];
+            sbx(
+                &parents[parent].genes,
+                &parents[partner].genes,
+                self.settings.sbx_eta,
+                rng,
+                &mut genes,
+                &mut second,
+            );
+        }
+        genes
     }
 
     /// Sequential transfer's start of a target: each of its members gets the source's best
@@ -604,6 +629,19 @@ pub fn best_per_task(population: &[Individual], tasks: usize) -> Vec<Best> {
                 .expect("every task keeps a member")
         })
         .collect()
+}
+
+/// One draw: a random other member in play of `parent`'s task, if it has one.
+fn own_task_partner(
+    in_play: &[usize],
+    parents: &[Individual],
+    parent: usize,
+    rng: &mut crate::rng::Rng,
+) -> Option<usize> {
+    let task = parents[parent].skill_factor;
+    let mates: Vec<usize> =
+        in_play.iter().copied().filter(|&i| i != parent && parents[i].skill_factor == task).collect();
+    (!mates.is_empty()).then(|| mates[below(mates.len(), rng)])
 }
 
 /// Copies the shared-slot genes of `from` into `genes`.

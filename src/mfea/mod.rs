@@ -87,7 +87,8 @@ pub enum Algorithm {
     /// a pair across tasks that does not cross over crosses each parent within its own task.
     Mfea2,
     /// A-MFEA-RL style (Martinez et al. 2022): crossover across tasks only in the shared layers,
-    /// with an rmp per ordered task pair and layer, adapted by the crossovers' outcomes.
+    /// with an rmp per ordered task pair and layer, adapted by the crossovers' outcomes; the
+    /// child's other layers cross within its own task (`within_task`).
     Amfea,
     /// The traditional method: the source task alone, then each other task from a copy of the
     /// source's best shared layers.

@@ -70,19 +70,25 @@ pub struct LayerTransfer {
 /// so a (donor, receiver, layer) keeps its rmp when one crossover in eleven beats its parent:
 /// half the success rate of crossover within one task (13-20 % in the paper's runs, see
 /// `analysis/reproduction/transfer-rq3.csv`), since a failed transfer costs one evaluation and
-/// a successful one can move a task's best. Chosen on a tuning seed (7) among four settings
-/// on the paper's pendulum experiment (`analysis/beyond.md`); the reported runs use others.
+/// a successful one can move a task's best. `within_task` (default true) gives a child the
+/// layers it does not take from the other task by crossover within its own task, as MFEA-II
+/// does when a pair does not cross: without it those children are near-copies of their parent
+/// (mutation at 1/|X^U| changes about one gene). Both chosen on a tuning seed (7) on the
+/// paper's pendulum experiment (`analysis/beyond.md`); the reported runs use other seeds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AmfeaOptions {
     pub rmp_min: f64,
     pub rmp_max: f64,
     pub raise: f64,
     pub lower: f64,
+    /// A child of two tasks gets the layers it does not take from the other task by crossover
+    /// with a member of its own task (as MFEA-II's fallback), instead of as its parent's.
+    pub within_task: bool,
 }
 
 impl Default for AmfeaOptions {
     fn default() -> Self {
-        Self { rmp_min: 0.05, rmp_max: 0.95, raise: 0.05, lower: 0.005 }
+        Self { rmp_min: 0.05, rmp_max: 0.95, raise: 0.05, lower: 0.005, within_task: true }
     }
 }
 
@@ -338,7 +344,8 @@ mod tests {
 
     #[test]
     fn amfea_raises_after_an_effective_crossover_and_lowers_after_an_ineffective_one() {
-        let options = AmfeaOptions { rmp_min: 0.1, rmp_max: 0.5, raise: 0.1, lower: 0.05 };
+        let options =
+            AmfeaOptions { rmp_min: 0.1, rmp_max: 0.5, raise: 0.1, lower: 0.05, within_task: false };
         let mut rmp = RmpMatrices::uniform(3, 2, 0.3);
         options.update(&mut rmp, &[event(0, 1, 2, true), event(1, 2, 1, false), event(1, 2, 1, false)]);
         assert!((rmp.get(0, 1, 2) - 0.4).abs() < 1e-12);
@@ -352,7 +359,8 @@ mod tests {
 
     #[test]
     fn amfea_keeps_every_rmp_within_its_bounds() {
-        let options = AmfeaOptions { rmp_min: 0.1, rmp_max: 0.5, raise: 0.1, lower: 0.05 };
+        let options =
+            AmfeaOptions { rmp_min: 0.1, rmp_max: 0.5, raise: 0.1, lower: 0.05, within_task: false };
         let mut rmp = RmpMatrices::uniform(2, 1, 0.3);
         options.update(&mut rmp, &vec![event(0, 0, 1, true); 10]);
         options.update(&mut rmp, &vec![event(0, 1, 0, false); 10]);
