@@ -317,7 +317,12 @@ fn algorithms_on_the_same_tasks_are_compared_with_hand_computed_numbers() {
         ["cartpole:A", "300.00", "150.00", "amfea", "family-amfea", "250.00", "67 %", "+66.7 %"]
     );
     assert_eq!(gap[1][1..], ["cartpole:B", "–", "15.00", "amfea", "family-amfea", "30.00", "–", "+100.0 %"]);
-    assert_eq!(gap.len(), 2);
+    // Over the environment: MFEA 82.5, A-MFEA 140; no "alone" for every task, so no share.
+    assert_eq!(
+        gap[2][1..],
+        ["cartpole (mean of 2 tasks)", "–", "82.50", "amfea", "family-amfea", "140.00", "–", "+69.7 %"]
+    );
+    assert_eq!(gap.len(), 3);
     // The learned rmp, long form: 3 generations x 3 layers x 2 ordered pairs.
     let rmp = csv_rows(&out.join("rmp-family-amfea.csv"));
     assert_eq!(rmp.len(), 18);

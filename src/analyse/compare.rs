@@ -161,7 +161,9 @@ fn group_label(group: &Group) -> String {
     group.experiments.iter().find(|e| e.1 == Algorithm::Mfea).unwrap_or(&group.experiments[0]).0.to_string()
 }
 
-/// For tasks also evolved alone: what share of MFEA's gap to "alone" each algorithm recovers.
+/// Per task, and averaged over each environment's tasks: each algorithm's change against MFEA
+/// together and, where the tasks were also evolved alone, the share of MFEA's gap to "alone"
+/// it recovers.
 pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
     let mut table = Table::new(
         "The gap to evolving alone: test return alone (K = 1, MFEA), together under MFEA, and under each \
@@ -179,34 +181,53 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
         ],
     );
     let mean = |runs: &[RunData], task: &str| TestReturns::of(runs, task).pooled.map(|s| s.mean);
+    let alone_of = |task: &String| {
+        let alone = experiments.values().find(|runs| {
+            let h = &runs[0].log.header;
+            h.settings.mfea.algorithm == Algorithm::Mfea && h.task_names() == [task.clone()]
+        });
+        alone.and_then(|runs| mean(runs, task))
+    };
     for group in groups {
         let Some((_, _, mfea_runs)) = group.experiments.iter().find(|e| e.1 == Algorithm::Mfea) else {
             continue;
         };
-        for task in &group.tasks {
-            let alone = experiments.values().find(|runs| {
-                let h = &runs[0].log.header;
-                h.settings.mfea.algorithm == Algorithm::Mfea && h.task_names() == [task.clone()]
-            });
-            let (Some(mfea), alone) = (mean(mfea_runs, task), alone.and_then(|runs| mean(runs, task))) else {
-                continue;
-            };
+        let label = group_label(group);
+        let mut envs: Vec<&str> = group.tasks.iter().map(|t| super::env_of(t)).collect();
+        envs.dedup();
+        for env in envs {
+            let tasks: Vec<&String> = group.tasks.iter().filter(|t| super::env_of(t) == env).collect();
             for (name, algorithm, runs) in group.experiments.iter().filter(|e| e.1 != Algorithm::Mfea) {
-                let Some(together) = mean(runs, task) else { continue };
-                let recovered = alone.filter(|a| (a - mfea).abs() > 1e-9).map_or("–".to_string(), |a| {
-                    format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea))
-                });
-                table.push(vec![
-                    group_label(group),
-                    task.clone(),
-                    alone.map_or("–".to_string(), |a| format!("{a:.2}")),
-                    format!("{mfea:.2}"),
-                    algorithm.name().to_string(),
-                    name.to_string(),
-                    format!("{together:.2}"),
-                    recovered,
-                    format!("{:+.1} %", 100.0 * (together - mfea) / mfea.abs().max(1e-9)),
-                ]);
+                // Per task (alone, MFEA, this algorithm), then their means over the environment.
+                let mut rows = Vec::new();
+                for &task in &tasks {
+                    if let (Some(mfea), Some(together)) = (mean(mfea_runs, task), mean(runs, task)) {
+                        rows.push((task.clone(), alone_of(task), mfea, together));
+                    }
+                }
+                if rows.len() > 1 && rows.len() == tasks.len() {
+                    let n = rows.len() as f64;
+                    let alone = rows.iter().map(|r| r.1).sum::<Option<f64>>().map(|a| a / n);
+                    let mfea = rows.iter().map(|r| r.2).sum::<f64>() / n;
+                    let together = rows.iter().map(|r| r.3).sum::<f64>() / n;
+                    rows.push((format!("{env} (mean of {n} tasks)"), alone, mfea, together));
+                }
+                for (task, alone, mfea, together) in rows {
+                    let recovered = alone.filter(|a| (a - mfea).abs() > 1e-9).map_or("–".to_string(), |a| {
+                        format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea))
+                    });
+                    table.push(vec![
+                        label.clone(),
+                        task,
+                        alone.map_or("–".to_string(), |a| format!("{a:.2}")),
+                        format!("{mfea:.2}"),
+                        algorithm.name().to_string(),
+                        name.to_string(),
+                        format!("{together:.2}"),
+                        recovered,
+                        format!("{:+.1} %", 100.0 * (together - mfea) / mfea.abs().max(1e-9)),
+                    ]);
+                }
             }
         }
     }

@@ -138,8 +138,20 @@ fn panels_svg(
 ) -> String {
     let (panel_w, panel_h, columns) = (320.0, 200.0, 3usize);
     let rows = panels.len().div_ceil(columns).max(1);
-    let top = if legend.is_some() { 66.0 } else { 50.0 };
-    let (width, height) = (panel_w * columns as f64 + 20.0, top + rows as f64 * (panel_h + 40.0));
+    let width = panel_w * columns as f64 + 20.0;
+    // The legend's entries left to right, wrapping to a new line at the right edge.
+    let mut entries = Vec::new();
+    let (mut entry_x, mut entry_y) = (10.0, 47.0);
+    for label in legend.unwrap_or(&[]) {
+        let entry_w = 30.0 + 6.5 * label.len() as f64;
+        if entry_x + entry_w > width && entry_x > 10.0 {
+            (entry_x, entry_y) = (10.0, entry_y + 16.0);
+        }
+        entries.push((entry_x, entry_y, label));
+        entry_x += entry_w;
+    }
+    let top = entries.last().map_or(50.0, |e| e.1 + 19.0);
+    let height = top + rows as f64 * (panel_h + 40.0);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -153,12 +165,10 @@ fn panels_svg(
         escape(x_label),
         escape(y_label)
     );
-    let mut legend_x = 10.0;
-    for (i, label) in legend.unwrap_or(&[]).iter().enumerate() {
+    for (i, (x, y, label)) in entries.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
-        let _ = writeln!(s, r#"<rect x="{legend_x:.1}" y="47" width="12" height="4" fill="{colour}"/>"#);
-        let _ = writeln!(s, r#"<text x="{:.1}" y="53">{}</text>"#, legend_x + 16.0, escape(label));
-        legend_x += 30.0 + 6.5 * label.len() as f64;
+        let _ = writeln!(s, r#"<rect x="{x:.1}" y="{y:.1}" width="12" height="4" fill="{colour}"/>"#);
+        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}">{}</text>"#, x + 16.0, y + 6.0, escape(label));
     }
     for (k, panel) in panels.iter().enumerate() {
         let (ox, oy) = (10.0 + panel_w * (k % columns) as f64, top + (panel_h + 40.0) * (k / columns) as f64);
