@@ -26,6 +26,8 @@ runs = 1
 [[experiment]]
 name = "pair"
 tasks = ["cartpole:A", "acrobot:A"]
+# A-MFEA: its log has every record type, the /rmp channel and donor layers included.
+algorithm = "amfea"
 "#;
 
 #[test]
@@ -44,8 +46,8 @@ fn fuzz_the_log_reader() {
     // Everything a log says, as text (generations hold NaN, which never equals itself).
     let content = |log: &mfea_rl::log::RunLog| {
         format!(
-            "{:?}{:?}{:?}{:?}{:?}{:?}",
-            log.header, log.genomes, log.evaluations, log.matings, log.generations, log.finished
+            "{:?}{:?}{:?}{:?}{:?}{:?}{:?}",
+            log.header, log.genomes, log.evaluations, log.matings, log.generations, log.finished, log.rmp
         )
     };
     let original = content(&read_log(out.join("pair/run-0/evolve.mcap")).unwrap());

@@ -213,9 +213,10 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
                     rows.push((format!("{env} (mean of {n} tasks)"), alone, mfea, together));
                 }
                 for (task, alone, mfea, together) in rows {
-                    let recovered = alone.filter(|a| (a - mfea).abs() > 1e-9).map_or("–".to_string(), |a| {
-                        format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea))
-                    });
+                    let recovered =
+                        alone.filter(|a| (a - mfea).abs() > 1e-9).map_or("–".to_string(), |a| {
+                            format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea))
+                        });
                     table.push(vec![
                         label.clone(),
                         task,
