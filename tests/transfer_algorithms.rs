@@ -157,6 +157,8 @@ fn amfea_within_task_crosses_a_childs_own_layers_with_a_member_of_its_task() {
             crossed += usize::from(genome.5[own_start..] != parent[own_start..]);
             checked += 1;
         }
+        // The pair "crossed over" only if a child took a layer from the other task.
+        assert_eq!(m.crossover, m.children.iter().any(|child| !child.donor_layers.is_empty()));
     }
     assert!(checked > 20 && crossed * 10 > checked * 9, "{crossed} of {checked} children crossed");
 }

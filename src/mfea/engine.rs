@@ -185,14 +185,15 @@ impl<'e> Mfea<'e> {
     /// variation of the members in play (every member; under sequential transfer the phase's
     /// task's only). Its stream is drawn in this order: a permutation of those members
     /// (Fisher-Yates, one draw per swap); then for each consecutive pair of it (parents a, b):
-    /// the rmp draw; if a and b share a skill factor, or (MFEA, MFEA-II) the draw is below the
-    /// pair's rmp, the SBX draws (one per gene), the mutation draws of child 1 then child 2,
-    /// and one draw per child for the parent it imitates (below 0.5: a); A-MFEA across tasks
-    /// instead takes the SBX draws, then for a's child one draw per shared layer (below
-    /// rmp[layer][b's task][a's task]: the layer comes from the SBX child) and its mutation
-    /// draws, then the same for b's child; MFEA-II's pairs that do not cross over give each
-    /// parent a child with a partner of its own task (see `intra_task_children`); otherwise the
-    /// mutation draws of a's child then b's.
+    /// the rmp draw; then
+    /// - if a and b share a skill factor, or (MFEA, MFEA-II) the draw is below the pair's rmp:
+    ///   the SBX draws (one per gene), the mutation draws of child 1 then child 2, and one draw
+    ///   per child for the parent it imitates (below 0.5: a);
+    /// - A-MFEA across tasks: the SBX draws, then a's child's draws, then b's (see
+    ///   `layered_children`);
+    /// - MFEA-II otherwise: a's child's draws, then b's (see `intra_task_children`);
+    /// - otherwise: the mutation draws of a's child, then b's.
+    ///
     /// Children get consecutive ids in that order and are evaluated on their skill factor.
     pub fn step(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
         let generation = state.generation + 1;
@@ -233,7 +234,7 @@ impl<'e> Mfea<'e> {
                 sbx(&a.genes, &b.genes, s.sbx_eta, &mut rng, &mut c1, &mut c2);
                 if layered {
                     let children = self.layered_children(&in_play, &state, [ia, ib], [c1, c2], &mut rng);
-                    draws.push((ia, ib, rmp_draw, children.iter().any(|c| c.donor.is_some())));
+                    draws.push((ia, ib, rmp_draw, children.iter().any(|c| !c.donor_layers.is_empty())));
                     offspring.extend(children);
                     continue;
                 }
