@@ -23,7 +23,6 @@ use crate::mfea::Algorithm;
 pub type Matrix = Vec<Vec<f64>>;
 
 /// Experiments over the same task list, each with its algorithm.
-#[derive(Clone)]
 pub struct Group<'a> {
     pub tasks: Vec<String>,
     pub experiments: Vec<(&'a str, Algorithm, &'a [RunData])>,

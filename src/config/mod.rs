@@ -184,27 +184,6 @@ macro_rules! settings_table {
                 Ok(())
             }
 
-            /// The first option this table sets that `algorithm` does not use, with its offset.
-            #[allow(dead_code, reason = "`[defaults]` may hold any algorithm's options")]
-            fn foreign_option(&self, algorithm: Algorithm) -> Option<(&'static str, usize, Algorithm)> {
-                let amfea = [
-                    ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start)),
-                    ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start)),
-                    ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start)),
-                    ("within_task", self.within_task.as_ref().map(|v| v.span().start)),
-                ]
-                .map(|(key, at)| (key, at, Algorithm::Amfea));
-                let sequential = [
-                    ("source", self.source.as_ref().map(|v| v.span().start)),
-                    ("source_share", self.source_share.as_ref().map(|v| v.span().start)),
-                    ("freeze", self.freeze.as_ref().map(|v| v.span().start)),
-                ]
-                .map(|(key, at)| (key, at, Algorithm::SequentialTransfer));
-                amfea
-                    .into_iter()
-                    .chain(sequential)
-                    .find_map(|(key, at, owner)| at.filter(|_| owner != algorithm).map(|at| (key, at, owner)))
-            }
         }
     };
 }
@@ -217,6 +196,29 @@ settings_table! {
     struct RawExperiment {
         name: Spanned<String>,
         tasks: Spanned<Vec<Spanned<toml::Value>>>,
+    }
+}
+
+impl RawExperiment {
+    /// The first option this table sets that `algorithm` does not use, with its offset.
+    fn foreign_option(&self, algorithm: Algorithm) -> Option<(&'static str, usize, Algorithm)> {
+        let amfea = [
+            ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start)),
+            ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start)),
+            ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start)),
+            ("within_task", self.within_task.as_ref().map(|v| v.span().start)),
+        ]
+        .map(|(key, at)| (key, at, Algorithm::Amfea));
+        let sequential = [
+            ("source", self.source.as_ref().map(|v| v.span().start)),
+            ("source_share", self.source_share.as_ref().map(|v| v.span().start)),
+            ("freeze", self.freeze.as_ref().map(|v| v.span().start)),
+        ]
+        .map(|(key, at)| (key, at, Algorithm::SequentialTransfer));
+        amfea
+            .into_iter()
+            .chain(sequential)
+            .find_map(|(key, at, owner)| at.filter(|_| owner != algorithm).map(|at| (key, at, owner)))
     }
 }
 

@@ -60,11 +60,6 @@ impl<'e> Mfea<'e> {
         Ok(Self { settings, evaluator, run_seed, tasks, schedule })
     }
 
-    /// Sequential transfer's phases; `None` for the multitask algorithms.
-    pub fn schedule(&self) -> Option<&Schedule> {
-        self.schedule.as_ref()
-    }
-
     /// The size of generation 0: the population, or under sequential transfer one phase
     /// population per task.
     fn initial_size(&self) -> usize {
@@ -259,20 +254,11 @@ impl<'e> Mfea<'e> {
                 offspring.extend(self.intra_task_children(&in_play, parents, [ia, ib], &mut rng));
             } else {
                 for parent in [ia, ib] {
-                    let mut genes = parents[parent].genes.clone();
-                    polynomial_mutation(&mut genes, s.pm_eta, pm_prob, &mut rng);
+                    let mut child = self.own_task_child(parents, parent, None, &mut rng);
                     if frozen {
-                        keep_slots(&mut genes, &parents[parent].genes, slots);
+                        keep_slots(&mut child.genes, &parents[parent].genes, slots);
                     }
-                    offspring.push(Offspring {
-                        genes,
-                        skill_factor: parents[parent].skill_factor,
-                        operator: Operator::Mutation,
-                        parents: vec![parents[parent].id],
-                        imitated: parent,
-                        donor: None,
-                        donor_layers: Vec::new(),
-                    });
+                    offspring.push(child);
                 }
             }
             draws.push((ia, ib, rmp_draw, crossover));
@@ -413,21 +399,31 @@ impl<'e> Mfea<'e> {
         pair.into_iter()
             .map(|parent| {
                 let partner = own_task_partner(in_play, parents, parent, rng);
-                let mut genes = self.within_task_genes(parents, parent, partner, rng);
-                polynomial_mutation(&mut genes, self.settings.pm_eta, self.pm_prob(), rng);
-                Offspring {
-                    genes,
-                    skill_factor: parents[parent].skill_factor,
-                    operator: if partner.is_some() { Operator::Crossover } else { Operator::Mutation },
-                    parents: std::iter::once(parents[parent].id)
-                        .chain(partner.map(|p| parents[p].id))
-                        .collect(),
-                    imitated: parent,
-                    donor: partner,
-                    donor_layers: Vec::new(),
-                }
+                self.own_task_child(parents, parent, partner, rng)
             })
             .collect()
+    }
+
+    /// A child of `parent` on its own task: its SBX with `partner` (or a copy without one),
+    /// mutated.
+    fn own_task_child(
+        &self,
+        parents: &[Individual],
+        parent: usize,
+        partner: Option<usize>,
+        rng: &mut crate::rng::Rng,
+    ) -> Offspring {
+        let mut genes = self.within_task_genes(parents, parent, partner, rng);
+        polynomial_mutation(&mut genes, self.settings.pm_eta, self.pm_prob(), rng);
+        Offspring {
+            genes,
+            skill_factor: parents[parent].skill_factor,
+            operator: if partner.is_some() { Operator::Crossover } else { Operator::Mutation },
+            parents: std::iter::once(parents[parent].id).chain(partner.map(|p| parents[p].id)).collect(),
+            imitated: parent,
+            donor: partner,
+            donor_layers: Vec::new(),
+        }
     }
 
     /// The first SBX child of (parent, partner), or the parent's genes without a partner.
