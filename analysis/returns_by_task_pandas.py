@@ -14,7 +14,12 @@ import pandas as pd
 
 root = sys.argv[1]
 episodes = pd.concat(pd.read_parquet(p) for p in glob.glob(f"{root}/**/episodes.parquet", recursive=True))
-summary = episodes.groupby(["task", "experiment"], observed=True)["return"].agg(["count", "mean", "std"]).round(2)
+# std with divisor n (ddof=0), as mfea-rl's own tables; pandas' default would divide by n - 1.
+summary = (
+    episodes.groupby(["task", "experiment"], observed=True)["return"]
+    .agg(count="count", mean="mean", std_ddof0=lambda r: r.std(ddof=0))
+    .round(2)
+)
 print(summary.to_string())
 print()
 print("best experiment per task:")

@@ -49,7 +49,7 @@ impl BenchRow {
 fn engine_name(engine: Engine) -> String {
     match engine {
         Engine::Scalar => "scalar".to_string(),
-        Engine::Lockstep(kernel) => format!("lockstep-{}", format!("{kernel:?}").to_lowercase()),
+        Engine::Lockstep(kernel) => format!("lockstep-{}", kernel.name()),
     }
 }
 
@@ -150,17 +150,21 @@ pub fn recording_cost(
 ) -> Result<RecordingCost> {
     use crate::log::{Recorder, RecorderOptions, RunHeader};
     use crate::mfea::{Mfea, NoObserver};
+    if repeat == 0 {
+        return Err(Error::InvalidSetting { name: "--repeat", value: "0".into(), rule: "at least 1" });
+    }
     let e = &pipeline.experiments[experiment];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator()?;
     let mfea = Mfea::new(e.settings.mfea.clone(), &evaluator, header.run_seed)?;
     let path = scratch_dir.join(format!(".bench-recording-{}.mcap", std::process::id()));
     let (mut without, mut with, mut log_bytes) = (f64::INFINITY, f64::INFINITY, 0);
-    for _ in 0..repeat.max(1) {
+    for _ in 0..repeat {
         let start = Instant::now();
         mfea.run(&mut NoObserver)?;
         without = without.min(start.elapsed().as_secs_f64());
 
+        crate::fsutil::remove_if_present(&path)?;
         let start = Instant::now();
         let mut recorder = Recorder::create(&path, &header, &pipeline.source, &RecorderOptions::default())?;
         mfea.run(&mut recorder)?;

@@ -18,8 +18,8 @@ pub enum Error {
     #[error("unknown {env} parameter `{name}` (known: {known})")]
     UnknownParameter { env: &'static str, name: String, known: String },
 
-    #[error("{env} parameter `{name}` must be {rule}, got {value}")]
-    InvalidParameter { env: &'static str, name: &'static str, value: f64, rule: &'static str },
+    #[error("{env} parameter `{name}` must be a number in [{lo}, {hi}], got {value}")]
+    ParameterRange { env: &'static str, name: &'static str, value: f64, lo: f64, hi: f64 },
 
     #[error("setting `{name}` must be {rule}, got {value}")]
     InvalidSetting { name: &'static str, value: String, rule: &'static str },
@@ -71,4 +71,35 @@ pub enum Error {
 
     #[error("{} already exists; pass --force to overwrite it", path.display())]
     WouldOverwrite { path: PathBuf },
+
+    #[error("`{}` is in use by {holder} (it holds `.mfea-rl.lock`); wait for it to finish, or use another --out", path.display())]
+    RunInUse { path: PathBuf, holder: String },
+
+    #[error("`{}` holds an interrupted run; continue it with --resume, or pass --force to discard it and start over", path.display())]
+    InterruptedRunExists { path: PathBuf },
+
+    #[error("interrupted: `{}` keeps {kept}; run the same command with --resume to continue", path.display())]
+    Interrupted { path: PathBuf, kept: String },
+
+    #[error("{what} would need about {needed}, more than the {limit} allowed ({why}); {hint}")]
+    TooLarge { what: String, needed: String, limit: String, why: &'static str, hint: &'static str },
+
+    #[error("the replay outputs in `{}` are {state}; pass --force to write them again", path.display())]
+    ReplayOutputs { path: PathBuf, state: String },
+}
+
+/// An error's message followed by each of its causes (`a: b: c`), so that what the operating
+/// system said (for example "No space left on device") is never lost behind a wrapper's text.
+pub(crate) fn chain(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        let more = cause.to_string();
+        if !text.contains(&more) {
+            text.push_str(": ");
+            text.push_str(&more);
+        }
+        source = cause.source();
+    }
+    text
 }

@@ -6,6 +6,11 @@
 //! (each generation's random stream derives from its number), so the final log holds exactly
 //! the messages of an uninterrupted run.
 //!
+//! A run folder is locked for as long as a process writes there ([`RunLock`]): a second process
+//! on the same run is refused at once. A partial log is never discarded silently (only
+//! `--resume` or `--force` touch it), and a Ctrl-C ends the run after its current generation
+//! with a note on how to continue.
+//!
 //! Not here: command-line parsing and progress display (the `evolve` subcommand).
 
 use std::path::{Path, PathBuf};
@@ -14,11 +19,12 @@ use std::time::Instant;
 use std::collections::HashMap;
 
 use crate::config::Pipeline;
-use crate::fsutil::Overwrite;
+use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::log::{
-    GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader, Topic, read_log,
+    ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
+    Topic, read_log,
 };
-use crate::mfea::{Algorithm, Individual, Mfea, Observer, Observers, RmpMatrices, RunState};
+use crate::mfea::{Algorithm, GenerationEvent, Individual, Mfea, Observer, Observers, RmpMatrices, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -83,13 +89,29 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
             rule: "a run index below the selected experiments' `runs`",
         });
     }
-    if options.overwrite == Overwrite::Refuse
-        && !options.resume
-        && let Some(existing) = jobs.iter().find(|j| j.log.exists())
-    {
-        return Err(Error::WouldOverwrite { path: existing.log.clone() });
+    if options.overwrite == Overwrite::Refuse && !options.resume {
+        for job in &jobs {
+            refuse_existing(job)?;
+        }
+    }
+    let limit = crate::memory::limit();
+    for job in &jobs {
+        let experiment = &pipeline.experiments[job.experiment];
+        crate::memory::check(&format!("a generation of `{}`", experiment.name), experiment.generation_bytes()?, limit)?;
     }
     Ok(jobs)
+}
+
+/// Refuses a run whose complete or partial log exists (without `--force` or `--resume`).
+fn refuse_existing(job: &RunJob) -> Result<()> {
+    if occupied(&job.log) {
+        return Err(Error::WouldOverwrite { path: job.log.clone() });
+    }
+    let partial = partial_path(&job.log);
+    if occupied(&partial) {
+        return Err(Error::InterruptedRunExists { path: partial });
+    }
+    Ok(())
 }
 
 /// What one run did.
@@ -114,12 +136,19 @@ pub fn partial_path(log: &Path) -> PathBuf {
 pub struct Salvage {
     pub state: RunState,
     pub messages: Vec<RawMessage>,
+    /// The wall clock of the kept generations.
+    pub clock: Vec<ClockRecord>,
 }
 
 /// Refuses a log whose `/run` message is not this run's (another pipeline, seed or settings).
-fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> Result<()> {
-    let (found_print, expected_print) = (found.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
-    // The fingerprint covers every setting and both seeds.
+/// `test_episodes` and `runs` do not change what a run evolves, so a log made under other
+/// values of those is still this run's (replay checks its own outputs against `test_episodes`).
+pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> Result<()> {
+    let mut comparable = found.clone();
+    comparable.settings.test_episodes = expected.settings.test_episodes;
+    comparable.settings.runs = expected.settings.runs;
+    let (found_print, expected_print) = (comparable.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
+    // The fingerprint covers every other setting and both seeds.
     if found_print != expected_print {
         return Err(Error::ForeignLog {
             path: path.to_path_buf(),
@@ -172,6 +201,8 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
     }
     let Some(last) = last.filter(|_| header_seen) else { return Ok(None) };
     let complete = last.generation as u64;
+    let clock: Vec<ClockRecord> =
+        reader.clock().iter().filter(|c| c.generation as u64 <= complete).copied().collect();
     messages.retain(|m| m.generation() <= complete && m.topic != Topic::Finished);
     let tasks = expected.tasks.len();
     let population = last
@@ -219,7 +250,30 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
         transfer: last.transfer,
         rmp,
     };
-    Ok(Some(Salvage { state, messages }))
+    Ok(Some(Salvage { state, messages, clock }))
+}
+
+/// Ends a run with [`Error::Interrupted`] after the first generation completed (and recorded:
+/// it watches after the recorder) since Ctrl-C was pressed.
+struct StopOnInterrupt {
+    partial: PathBuf,
+    /// The first generation this invocation runs.
+    first: u32,
+}
+
+impl Observer for StopOnInterrupt {
+    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
+        if !crate::interrupt::requested() {
+            return Ok(());
+        }
+        Err(Error::Interrupted {
+            path: self.partial.clone(),
+            kept: format!(
+                "generations 0 to {} (this invocation ran {} to {})",
+                event.generation, self.first, event.generation
+            ),
+        })
+    }
 }
 
 /// Evolves one job into its log, with `extra` watching too (progress display, tests). With
@@ -235,6 +289,21 @@ pub fn evolve_run(
     let experiment = &pipeline.experiments[job.experiment];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, job.run);
     let partial = partial_path(&job.log);
+    let dir = job.log.parent().expect("a run log lives in a run folder");
+    // Held until this function returns: no other process writes this run meanwhile.
+    let _lock = RunLock::acquire(dir)?;
+    remove_stale_temporaries(dir)?;
+    // A resumed run is rewritten beside the partial log, which stays until the copy is safe;
+    // a leftover of an earlier resume is only ever a copy.
+    let next = job.log.with_extension("mcap.partial-next");
+    remove_if_present(&next)?;
+    match (options.resume, options.overwrite) {
+        // Checked again under the lock: another process may have written since `plan`.
+        (false, Overwrite::Refuse) => refuse_existing(job)?,
+        // Removes a link itself, never what it points to.
+        (false, Overwrite::Replace) => remove_if_present(&partial)?,
+        (true, _) => {}
+    }
     if options.resume && job.log.exists() {
         let log = read_log(&job.log)?;
         check_same_run(&job.log, &log.header, &header)?;
@@ -254,26 +323,24 @@ pub fn evolve_run(
             });
         }
     }
-    let salvaged = if options.resume && partial.exists() { salvage(&partial, &header)? } else { None };
+    let salvaged = if options.resume && occupied(&partial) { salvage(&partial, &header)? } else { None };
+    if salvaged.is_none() {
+        // Nothing of it can be kept (no complete generation): start over.
+        remove_if_present(&partial)?;
+    }
     let evaluator = experiment.evaluator()?;
     let mfea = Mfea::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
-    let dir = job.log.parent().expect("a run log lives in a run folder");
-    std::fs::create_dir_all(dir).map_err(|cause| Error::Io {
-        what: "cannot create the folder",
-        path: dir.into(),
-        cause,
-    })?;
-    // A resumed run is rewritten beside the partial log, which stays until the copy is safe.
-    let next = job.log.with_extension("mcap.partial-next");
     let writing = if salvaged.is_some() { &next } else { &partial };
     let mut recorder = Recorder::create(writing, &header, &pipeline.source, &options.recorder)?;
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
+    let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let state = match salvaged {
-        None => mfea.run(&mut Observers(vec![&mut recorder, extra]))?,
-        Some(Salvage { state, messages }) => {
+        None => mfea.run(&mut Observers(vec![&mut recorder, extra, &mut stop]))?,
+        Some(Salvage { state, messages, clock }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
             }
+            recorder.continue_clock(&clock)?;
             recorder.checkpoint()?;
             std::fs::rename(&next, &partial).map_err(|cause| Error::Io {
                 what: "cannot move the resumed log to",
@@ -281,7 +348,7 @@ pub fn evolve_run(
                 cause,
             })?;
             recorder.renamed(&partial);
-            mfea.run_from(state, &mut Observers(vec![&mut recorder, extra]))?
+            mfea.run_from(state, &mut Observers(vec![&mut recorder, extra, &mut stop]))?
         }
     };
     recorder.finish()?;

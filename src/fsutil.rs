@@ -1,12 +1,16 @@
 //! Safe output files: written under a temporary name beside the target and renamed into place
 //! only when complete, so an interrupted or failed write never leaves a partial file under the
-//! final name, and an existing file is never replaced unless the caller allows it.
+//! final name, and an existing file is never replaced unless the caller allows it. Every file we
+//! create is created exclusively, never through a symbolic link and never over an existing file,
+//! and a run folder is locked by the process writing into it, so two processes never write the
+//! same files.
 //!
 //! Not here: any format; this only moves bytes.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::{Error, Result};
 
@@ -18,11 +22,97 @@ pub enum Overwrite {
     Replace,
 }
 
+/// Creates the folder and its parents.
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|cause| Error::Io {
+        what: "cannot create the folder",
+        path: dir.to_path_buf(),
+        cause,
+    })
+}
+
+/// Creates a new file for writing. Fails if anything exists at `path`, a symbolic link
+/// included (which is therefore never followed).
+pub fn create_new(path: &Path) -> Result<File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NOFOLLOW);
+    }
+    options.open(path).map_err(|cause| Error::Io { what: "cannot create", path: path.to_path_buf(), cause })
+}
+
+/// Whether anything (a file, a folder, a link, even a dangling one) is at `path`.
+pub fn occupied(path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok()
+}
+
+/// Removes whatever file or link is at `path` (a link itself, never its target); fine if none.
+pub fn remove_if_present(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(cause) if cause.kind() != std::io::ErrorKind::NotFound => {
+            Err(Error::Io { what: "cannot remove", path: path.to_path_buf(), cause })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The marker of our temporary files: `.<name>.partial-<pid>-<n>`.
+const TEMP_MARK: &str = ".partial-";
+
+/// A temporary name beside `target`, unique to this process and call.
+fn temp_name(target: &Path) -> PathBuf {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    target.with_file_name(format!(".{name}{TEMP_MARK}{}-{n}", std::process::id()))
+}
+
+/// Whether a process with this id is running (on other systems: assume it is).
+fn process_alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
+        // SAFETY: signal 0 only checks whether the process exists; nothing is sent.
+        let status = unsafe { libc::kill(pid, 0) };
+        status == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes the temporary files in `dir` that processes no longer running left behind (a
+/// `kill -9` during a write); returns the removed paths. Others' live temporaries stay.
+pub fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(cause) if cause.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(cause) => return Err(Error::Io { what: "cannot list", path: dir.to_path_buf(), cause }),
+    };
+    let mut removed = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some((_, tail)) = name.strip_prefix('.').and_then(|n| n.rsplit_once(TEMP_MARK)) else { continue };
+        let Some(pid) = tail.split('-').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+        if pid != std::process::id() && !process_alive(pid) {
+            remove_if_present(&entry.path())?;
+            removed.push(entry.path());
+        }
+    }
+    Ok(removed)
+}
+
 /// A file being written; call [`AtomicFile::commit`] to publish it. Dropping it uncommitted
 /// removes the temporary file and leaves any previous file at the target untouched.
 pub struct AtomicFile {
     target: PathBuf,
     temp: PathBuf,
+    overwrite: Overwrite,
     writer: Option<BufWriter<File>>,
     committed: bool,
 }
@@ -30,41 +120,42 @@ pub struct AtomicFile {
 impl AtomicFile {
     pub fn create(target: impl AsRef<Path>, overwrite: Overwrite) -> Result<Self> {
         let target = target.as_ref().to_path_buf();
-        if overwrite == Overwrite::Refuse && target.exists() {
+        if overwrite == Overwrite::Refuse && occupied(&target) {
             return Err(Error::WouldOverwrite { path: target });
         }
         if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|source| Error::Io {
-                what: "cannot create the folder",
-                path: parent.to_path_buf(),
-                cause: source,
-            })?;
+            create_dir(parent)?;
         }
-        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let temp = target.with_file_name(format!(".{name}.partial-{}", std::process::id()));
-        let file = File::create(&temp).map_err(|source| Error::Io {
-            what: "cannot create",
-            path: temp.clone(),
-            cause: source,
-        })?;
-        Ok(Self { target, temp, writer: Some(BufWriter::new(file)), committed: false })
+        let temp = temp_name(&target);
+        let file = create_new(&temp)?;
+        Ok(Self { target, temp, overwrite, writer: Some(BufWriter::new(file)), committed: false })
     }
 
     pub fn target(&self) -> &Path {
         &self.target
     }
 
-    /// Flushes, syncs and renames the file into place. On failure the temporary file is removed
-    /// (by drop) and the target keeps its previous content.
+    /// Flushes, syncs and moves the file into place: over the target with
+    /// [`Overwrite::Replace`] (a link there is replaced, not followed), and only if nothing is
+    /// there yet with [`Overwrite::Refuse`], checked atomically. On failure the temporary file
+    /// is removed (by drop) and the target keeps its previous content.
     pub fn commit(mut self) -> Result<()> {
         let writer = self.writer.take().expect("writer is present until commit");
         let write_error = |source| Error::Io { what: "cannot write", path: self.temp.clone(), cause: source };
         let file = writer.into_inner().map_err(|e| write_error(e.into_error()))?;
         file.sync_all().map_err(write_error)?;
-        std::fs::rename(&self.temp, &self.target).map_err(|source| Error::Io {
-            what: "cannot move the finished file to",
-            path: self.target.clone(),
-            cause: source,
+        drop(file);
+        let moved = match self.overwrite {
+            Overwrite::Replace => std::fs::rename(&self.temp, &self.target),
+            // A hard link fails if the target exists, where a rename would replace it.
+            Overwrite::Refuse => std::fs::hard_link(&self.temp, &self.target).and_then(|()| {
+                let _ = std::fs::remove_file(&self.temp);
+                Ok(())
+            }),
+        };
+        moved.map_err(|cause| match cause.kind() {
+            std::io::ErrorKind::AlreadyExists => Error::WouldOverwrite { path: self.target.clone() },
+            _ => Error::Io { what: "cannot move the finished file to", path: self.target.clone(), cause },
         })?;
         self.committed = true;
         Ok(())
@@ -87,5 +178,107 @@ impl Drop for AtomicFile {
             drop(self.writer.take());
             let _ = std::fs::remove_file(&self.temp);
         }
+    }
+}
+
+/// The lock file of a run folder.
+pub const LOCK_NAME: &str = ".mfea-rl.lock";
+
+/// An exclusive lock on a run folder, held by one process for as long as it writes there. It is
+/// an advisory `flock` on `.mfea-rl.lock` in the folder, so a killed process leaves no lock
+/// behind (the kernel drops it), and the holder removes the file when it is done. The file holds
+/// the holder's process id, for the next one's error.
+#[derive(Debug)]
+pub struct RunLock {
+    file: File,
+    path: PathBuf,
+}
+
+impl RunLock {
+    /// Locks `dir` (creating it), or fails at once with [`Error::RunInUse`].
+    pub fn acquire(dir: &Path) -> Result<Self> {
+        create_dir(dir)?;
+        let path = dir.join(LOCK_NAME);
+        // A holder removes the file before it lets go, so a file we lock may already be gone
+        // from the folder: then lock the new one.
+        for _ in 0..100 {
+            let mut file = open_lock_file(&path)?;
+            if !try_lock(&file, &path)? {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                let holder = match holder.trim() {
+                    "" => "another process".to_string(),
+                    pid => format!("process {pid}"),
+                };
+                return Err(Error::RunInUse { path: dir.to_path_buf(), holder });
+            }
+            if !same_file(&file, &path) {
+                continue;
+            }
+            file.set_len(0)
+                .and_then(|()| file.write_all(std::process::id().to_string().as_bytes()))
+                .map_err(|cause| Error::Io { what: "cannot write", path: path.clone(), cause })?;
+            return Ok(Self { file, path });
+        }
+        Err(Error::RunInUse { path: dir.to_path_buf(), holder: "processes that keep replacing it".into() })
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        // Removed while still locked (the lock goes with the descriptor, after this).
+        if same_file(&self.file, &self.path) {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}
+
+fn open_lock_file(path: &Path) -> Result<File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true).write(true).create(true).truncate(false);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NOFOLLOW);
+    }
+    options.open(path).map_err(|cause| Error::Io {
+        what: "cannot open the lock file",
+        path: path.to_path_buf(),
+        cause,
+    })
+}
+
+/// Takes the lock without waiting: `false` if another process holds it.
+fn try_lock(file: &File, path: &Path) -> Result<bool> {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: flock on a descriptor that `file` owns for the duration of the call.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            let cause = std::io::Error::last_os_error();
+            if cause.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                return Ok(false);
+            }
+            return Err(Error::Io { what: "cannot lock", path: path.to_path_buf(), cause });
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (file, path);
+    Ok(true)
+}
+
+/// Whether `path` still names the file open as `file`.
+fn same_file(file: &File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), std::fs::symlink_metadata(path)) {
+            (Ok(open), Ok(named)) => open.dev() == named.dev() && open.ino() == named.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        true
     }
 }

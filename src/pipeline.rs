@@ -9,8 +9,10 @@
 use std::path::PathBuf;
 
 use crate::config::Pipeline;
-use crate::evolve::{EvolveOptions, RunJob, plan};
-use crate::replay::{EPISODES, POLICIES, TRAJECTORIES};
+use crate::evolve::{EvolveOptions, RunJob, check_same_run, plan};
+use crate::fsutil::occupied;
+use crate::log::{RunHeader, read_header};
+use crate::replay::{OutputsState, ReplaySettings, outputs_state};
 use crate::{Error, Result};
 
 /// A share of the runs: this machine runs the pairs whose position is `index` mod `count`.
@@ -57,17 +59,34 @@ pub enum Progress {
     Done,
 }
 
-/// A job's progress from the files in its folder.
-pub fn progress(job: &RunJob) -> Progress {
-    if !job.log.exists() {
-        return Progress::NeedsEvolve;
+/// A job's progress from the files in its folder. A log made under other settings than the
+/// pipeline's is refused (as `evolve --resume` refuses it); replay outputs count as done only
+/// when they are a complete set made from this log with the pipeline's `test_episodes` and the
+/// default selection (each task's final best).
+pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
+    if !occupied(&job.log) {
+        return Ok(Progress::NeedsEvolve);
     }
+    let experiment = &pipeline.experiments[job.experiment];
+    let expected = RunHeader::new(&pipeline.name, pipeline.seed, experiment, job.run);
+    let found = read_header(&job.log)?;
+    check_same_run(&job.log, &found, &expected)?;
     let dir = job.log.parent().expect("a run log lives in a run folder");
-    if [TRAJECTORIES, EPISODES, POLICIES].iter().all(|f| dir.join(f).exists()) {
-        Progress::Done
-    } else {
-        Progress::NeedsReplay
-    }
+    let wanted = replay_settings(&found, experiment.settings.test_episodes)?;
+    Ok(match outputs_state(dir) {
+        OutputsState::Complete(settings) if settings == wanted => Progress::Done,
+        _ => Progress::NeedsReplay,
+    })
+}
+
+/// The replay settings a pipeline asks of a run's log.
+fn replay_settings(log_header: &RunHeader, test_episodes: u32) -> Result<ReplaySettings> {
+    Ok(ReplaySettings {
+        log_fingerprint: log_header.to_proto()?.fingerprint,
+        test_episodes,
+        genome: None,
+        generation: None,
+    })
 }
 
 /// The jobs of a shard of a pipeline, with every existing log kept (stages skip finished work).

@@ -150,7 +150,6 @@ fn hand_made_run(
                     terminated: true,
                 })
                 .collect(),
-            steps: vec![],
         })
         .collect();
     let file = AtomicFile::create(dir.join("episodes.parquet"), Overwrite::Refuse).unwrap();

@@ -266,8 +266,10 @@ fn a_full_disk_is_a_clear_error_and_earlier_outputs_stay_intact() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    // Replay's temporary files are gone; evolve's own partial log stays, for `--resume`.
+    // Replay's temporary files and the run folder's lock are gone; evolve's own partial log
+    // stays, for `--resume`.
     assert!(names.iter().all(|n| !n.starts_with('.')), "{names:?}");
+    assert!(names.contains(&"replay.json".to_string()), "the earlier set stays whole: {names:?}");
     assert!(names.contains(&"evolve.mcap.partial".to_string()), "{names:?}");
 
     // An output folder that cannot be created.

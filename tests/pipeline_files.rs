@@ -68,7 +68,7 @@ fn malformed_pipelines_are_reported_with_file_line_and_key() {
         ),
         (
             with_experiment_line("shared_layers = 9"),
-            "setting `shared_layers` must be at most the number of layers",
+            "bad.toml line 6: `shared_layers` must be at most the number of layers (4: 3 hidden and the output), got 9",
         ),
         (
             with_experiment_line("activation = \"sigmoid\""),
@@ -84,7 +84,7 @@ fn malformed_pipelines_are_reported_with_file_line_and_key() {
         ),
         (
             with_experiment_line("weight_range = [1.0, -1.0]"),
-            "`weight_range` must be [lo, hi] with finite lo < hi",
+            "`weight_range` must be [lo, hi] with lo < hi, both finite and within f32's range",
         ),
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = []\n"),
@@ -100,13 +100,13 @@ fn malformed_pipelines_are_reported_with_file_line_and_key() {
         ),
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole(length=nan)\"]\n"),
-            "cartpole parameter `length` must be finite and positive, got NaN",
+            "cartpole parameter `length` must be a number in [0.01, 100], got NaN",
         ),
         (
             format!(
                 "{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\n  \"cartpole:A\",\n  {{ env = \"cartpole\", length = -1 }},\n]\n"
             ),
-            "bad.toml line 7: task: cartpole parameter `length` must be finite and positive, got -1",
+            "bad.toml line 7: task: cartpole parameter `length` must be a number in [0.01, 100], got -1",
         ),
         (
             format!(

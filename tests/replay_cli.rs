@@ -70,7 +70,14 @@ fn replay_writes_tables_that_round_trip_and_equal_the_engines_test_episodes() {
     let evaluator = log.header.experiment().evaluator().unwrap();
     let policies = select_policies(&log, &ReplayOptions::default()).unwrap();
     assert_eq!(policies.len(), 3);
-    let tests = test_policies(&log, &evaluator, &policies, 12);
+    let mut first_episode_steps = Vec::new();
+    let tests = test_policies(&log, &evaluator, &policies, 12, &mut |policy, episode, steps| {
+        if policy.genome_id == policies[0].genome_id && episode.index == 0 {
+            first_episode_steps = steps;
+        }
+        Ok(())
+    })
+    .unwrap();
 
     let episodes = read_parquet(&run.join("episodes.parquet"));
     let episode_schema = episodes[0].schema();
@@ -122,7 +129,8 @@ fn replay_writes_tables_that_round_trip_and_equal_the_engines_test_episodes() {
     }
     // The first episode's rewards, step by step, are the engine's.
     let rewards = trajectories[0].column_by_name("reward").unwrap().as_primitive::<Float64Type>();
-    for (i, step) in tests[0].steps[0].iter().enumerate() {
+    assert!(!first_episode_steps.is_empty());
+    for (i, step) in first_episode_steps.iter().enumerate() {
         assert_eq!(rewards.value(i).to_bits(), step.reward.to_bits());
     }
 
@@ -271,7 +279,8 @@ fn pyarrow_and_duckdb_read_the_tables_with_the_documented_columns() {
     let log = read_log(run.join("evolve.mcap")).unwrap();
     let evaluator = log.header.experiment().evaluator().unwrap();
     let tests =
-        test_policies(&log, &evaluator, &select_policies(&log, &ReplayOptions::default()).unwrap(), 12);
+        test_policies(&log, &evaluator, &select_policies(&log, &ReplayOptions::default()).unwrap(), 12, &mut |_, _, _| Ok(()))
+            .unwrap();
     let ours: BTreeMap<String, f64> =
         tests.iter().map(|t| (log.header.tasks[t.policy.task].name(), t.mean_return())).collect();
     for row in summary["per_task"].as_array().unwrap() {

@@ -90,7 +90,7 @@ fn malformed_lines_are_reported_with_their_line_number_and_field() {
         ),
         (
             r#"{"traj_id": "a", "env": "cartpole", "params": {"length": -0.5}, "initial_state": [0,0,0,0], "actions": []}"#,
-            "field `params`: cartpole parameter `length` must be finite and positive, got -0.5",
+            "field `params`: cartpole parameter `length` must be a number in [0.01, 100], got -0.5",
         ),
         (
             r#"{"traj_id": "a", "env": "cartpole", "initial_state": [0,0,0], "actions": []}"#,

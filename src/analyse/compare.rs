@@ -73,7 +73,7 @@ fn reach_cell(values: &[u64], runs: usize) -> String {
 pub fn table(groups: &[Group]) -> Table {
     let mut table = Table::new(
         "Algorithms compared on the same tasks (test return: mean ± pooled std; evaluations to 90 % / 99 % \
-         of the way from the worst initial best to the best seen: mean ± std over the runs that reach it)",
+         of the way from the worst initial best to the best seen: mean ± std over the runs that reach it; every std divides by n)",
         &[
             "tasks",
             "task",

@@ -199,7 +199,7 @@ fn env_of(task: &str) -> &str {
 /// Table of every experiment's test returns, and the paper's Tables II and III.
 pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
     let mut all = Table::new(
-        "Test return per experiment and task (mean ± std over all runs' test episodes; std of the per-run means)",
+        "Test return per experiment and task (mean ± std over all runs' test episodes; std of the per-run means; every std divides by n)",
         &[
             "experiment",
             "task",
@@ -233,7 +233,7 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
     // of its environment (K > 1, one environment).
     let mut table2 = Table::new(
         "Table II: each task alone (K = 1) and with the other configurations of its environment \
-         (test return: mean ± pooled std; std of run means)",
+         (test return: mean ± pooled std; std of run means; every std divides by n)",
         &[
             "task",
             "alone (K = 1)",
@@ -285,7 +285,7 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         }
         let mut table = Table::new(
             format!(
-                "Table III: {name}, {} tasks of {} environments evolved together (test return: mean ± pooled std; std of run means)",
+                "Table III: {name}, {} tasks of {} environments evolved together (test return: mean ± pooled std; std of run means; every std divides by n)",
                 tasks.len(),
                 envs.len()
             ),
@@ -352,7 +352,7 @@ pub fn convergence(runs: &[RunData]) -> (Table, Vec<svg::Series>) {
     let tasks = runs[0].log.header.task_names();
     let generations = runs.iter().map(|r| r.log.generations.len()).min().unwrap_or(0);
     let mut table = Table::new(
-        "Best fitness per task against evaluations (mean and std over runs)",
+        "Best fitness per task against evaluations (mean and std over runs; std divides by n)",
         &["generation", "evaluations", "task", "mean", "std", "runs"],
     );
     let mut series: Vec<svg::Series> = tasks

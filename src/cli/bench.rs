@@ -13,13 +13,13 @@ pub struct BenchCommand {
     #[arg(long, num_args = 1.., default_values = ["cartpole:A", "acrobot:A", "pendulum:A"])]
     tasks: Vec<String>,
     /// Random genomes per task.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = at_least_one)]
     genomes: usize,
     /// Episodes per genome.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = at_least_one_u32)]
     episodes: u32,
     /// Episode cap on top of each environment's time limit.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, value_parser = at_least_one_u32)]
     max_steps: u32,
     /// Hidden layer widths.
     #[arg(long, value_delimiter = ',', default_value = "16,16,16")]
@@ -28,7 +28,7 @@ pub struct BenchCommand {
     #[arg(long, default_value = "relu")]
     activation: String,
     /// Timed repetitions per configuration; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeat: usize,
     /// Engines to measure (scalar, lockstep-portable, lockstep-sse2, lockstep-avx2,
     /// lockstep-avx512); all that this CPU has by default.
@@ -37,6 +37,18 @@ pub struct BenchCommand {
     /// Seed of the random genomes and their episodes.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+}
+
+/// A count of at least 1 (checked by clap, before anything is printed).
+pub(super) fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("must be a whole number of at least 1, got `{text}`")),
+    }
+}
+
+fn at_least_one_u32(text: &str) -> Result<u32, String> {
+    at_least_one(text).and_then(|n| u32::try_from(n).map_err(|_| format!("must be at most {}, got `{text}`", u32::MAX)))
 }
 
 impl BenchCommand {

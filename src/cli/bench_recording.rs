@@ -16,7 +16,7 @@ pub struct BenchRecordingCommand {
     #[arg(long)]
     experiment: Option<String>,
     /// Runs of each kind; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = super::bench::at_least_one)]
     repeat: usize,
     /// Where the scratch log is written (and removed).
     #[arg(long, default_value = "out")]

@@ -57,13 +57,14 @@ impl EvolveCommand {
             ..EvolveOptions::default()
         };
         let jobs = plan(&pipeline, &options)?;
+        let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
         for job in &jobs {
             let experiment = &pipeline.experiments[job.experiment];
             let bar = if self.quiet {
                 ProgressBar::hidden()
             } else {
                 ProgressBar::with_draw_target(
-                    Some(experiment.settings.mfea.generations as u64),
+                    Some(experiment.generation_limit() as u64),
                     ProgressDrawTarget::stderr(),
                 )
             };

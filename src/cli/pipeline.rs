@@ -42,16 +42,20 @@ impl PipelineCommand {
             }
         };
         for job in &jobs {
-            let name = &pipeline.experiments[job.experiment].name;
-            if progress(job) == Progress::NeedsEvolve {
+            let experiment = &pipeline.experiments[job.experiment];
+            let name = &experiment.name;
+            if progress(&pipeline, job)? == Progress::NeedsEvolve {
+                let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
                 let summary = evolve_run(&pipeline, job, &options, &mut NoObserver)?;
                 let resumed = summary
                     .resumed_from
                     .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
                 say(format!("evolved {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
             }
-            if progress(job) == Progress::NeedsReplay {
-                let summary = replay_log(&job.log, &replay_options)?;
+            if progress(&pipeline, job)? == Progress::NeedsReplay {
+                let options =
+                    ReplayOptions { episodes: Some(experiment.settings.test_episodes), ..replay_options.clone() };
+                let summary = replay_log(&job.log, &options)?;
                 say(format!(
                     "replayed {name} run {} ({} test episodes)",
                     job.run,

@@ -97,7 +97,37 @@ impl Experiment {
         let s = &self.settings;
         Evaluator::new(self.tasks.clone(), self.layout()?, EpisodeSettings::new(s.episodes, s.max_steps)?)
     }
+
+    /// The most generations the run can make: `generations`, or as many as `max_evaluations`
+    /// allows after the initial population.
+    pub fn generation_limit(&self) -> u32 {
+        let s = &self.settings.mfea;
+        match s.max_evaluations {
+            None => s.generations,
+            Some(budget) => {
+                let after_initial = budget.saturating_sub(s.initial_evaluations(self.tasks.len()));
+                (after_initial / s.population as u64).min(s.generations as u64) as u32
+            }
+        }
+    }
+
+    /// About how many bytes one generation holds at once: the evaluations of its candidates
+    /// (every episode's result, in memory and encoded for the log) and the genes of parents,
+    /// offspring and their queued log messages.
+    pub fn generation_bytes(&self) -> Result<u64> {
+        let s = &self.settings;
+        let dimension = self.layout()?.dimension as u64;
+        let population = s.mfea.population as u64;
+        let candidates = s.mfea.initial_evaluations(self.tasks.len()).max(population);
+        let episodes = candidates.saturating_mul(s.episodes as u64);
+        Ok(episodes
+            .saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES)
+            .saturating_add(3 * population * dimension * 8))
+    }
 }
+
+/// The most generations a run may have; also the limit a `max_evaluations` budget runs under.
+pub const MAX_GENERATIONS: u32 = 1_000_000;
 
 /// FNV-1a, 64 bits: a stable hash of a name for seed keys.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
@@ -143,8 +173,21 @@ macro_rules! settings_table {
             /// Applies the keys present to `s`.
             fn apply(&self, s: &mut ExperimentSettings, at: &Locator) -> Result<()> {
                 if let Some(v) = &self.population { s.mfea.population = at.count(v, "population", 2, crate::mfea::MAX_POPULATION as i64)?; }
-                if let Some(v) = &self.generations { s.mfea.generations = at.count(v, "generations", 0, 1_000_000)?; }
-                if let Some(v) = &self.max_evaluations { s.mfea.max_evaluations = Some(at.count(v, "max_evaluations", 1, i64::MAX)?); }
+                // Two ways to give the budget: a table sets one, replacing what it inherits.
+                match (&self.generations, &self.max_evaluations) {
+                    (Some(_), Some(v)) => {
+                        return Err(at.at(v, "max_evaluations", "and `generations` are two ways to set the budget: set one of them"));
+                    }
+                    (Some(v), None) => {
+                        s.mfea.generations = at.count(v, "generations", 0, MAX_GENERATIONS as i64)?;
+                        s.mfea.max_evaluations = None;
+                    }
+                    (None, Some(v)) => {
+                        s.mfea.max_evaluations = Some(at.count(v, "max_evaluations", 1, i64::MAX)?);
+                        s.mfea.generations = MAX_GENERATIONS;
+                    }
+                    (None, None) => {}
+                }
                 if let Some(v) = &self.rmp { s.mfea.rmp = at.unit(v, "rmp")?; }
                 if let Some(v) = &self.sbx_eta { s.mfea.sbx_eta = at.range(v, "sbx_eta", 0.0, 1000.0)?; }
                 if let Some(v) = &self.pm_eta { s.mfea.pm_eta = at.range(v, "pm_eta", 0.0, 1000.0)?; }
@@ -308,11 +351,11 @@ impl Locator<'_> {
 
     fn weight_range(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
         match v.get_ref()[..] {
-            [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => Ok((lo, hi)),
+            [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi && lo.abs() <= f32::MAX as f64 && hi.abs() <= f32::MAX as f64 => Ok((lo, hi)),
             _ => Err(self.at(
                 v,
                 "weight_range",
-                format!("must be [lo, hi] with finite lo < hi, got {:?}", v.get_ref()),
+                format!("must be [lo, hi] with lo < hi, both finite and within f32's range (|x| <= 3.4028235e38: weights are f32), got {:?}", v.get_ref()),
             )),
         }
     }
@@ -446,6 +489,35 @@ impl Pipeline {
             }
             let mut settings = defaults.clone();
             e.apply(&mut settings, &at)?;
+            let layers = settings.hidden.len() + 1;
+            if settings.shared_layers > layers {
+                // Point at the key the user wrote: this experiment's, else the defaults'.
+                let defaults_table = raw.defaults.as_ref();
+                let hidden = e.hidden.as_ref().or(defaults_table.and_then(|d| d.hidden.as_ref()));
+                let shared = e.shared_layers.as_ref().or(defaults_table.and_then(|d| d.shared_layers.as_ref()));
+                let message = match (hidden, shared) {
+                    (Some(v), _) => (
+                        v.span().start,
+                        format!(
+                            "`hidden` = {:?} makes {layers} layer(s) (the hidden ones and the output), fewer than {}; set `shared_layers` to at most {layers}",
+                            settings.hidden,
+                            match shared {
+                                Some(_) => format!("`shared_layers` = {}", settings.shared_layers),
+                                None => format!("the default `shared_layers` = {}", settings.shared_layers),
+                            }
+                        ),
+                    ),
+                    (None, shared) => (
+                        shared.map_or(e.name.span().start, |v| v.span().start),
+                        format!(
+                            "`shared_layers` must be at most the number of layers ({layers}: {} hidden and the output), got {}",
+                            settings.hidden.len(),
+                            settings.shared_layers
+                        ),
+                    ),
+                };
+                return Err(at.error(message.0, message.1));
+            }
             if let Some((key, offset, owner)) = e.foreign_option(settings.mfea.algorithm) {
                 return Err(at.error(
                     offset,

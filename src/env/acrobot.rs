@@ -20,18 +20,18 @@ physical_params! {
     pub struct AcrobotParams for "acrobot" {
         /// Sets LINK_LENGTH_1 and LINK_LENGTH_2, as the paper's variants do; only the first
         /// enters the dynamics.
-        link_length = 1.0,
-        link_mass_1 = 1.0,
-        link_mass_2 = 1.0,
+        link_length in [0.1, 10.0] = 1.0,
+        link_mass_1 in [0.01, 100.0] = 1.0,
+        link_mass_2 in [0.01, 100.0] = 1.0,
         /// Position of each link's centre of mass.
-        link_com_pos_1 = 0.5,
-        link_com_pos_2 = 0.5,
+        link_com_pos_1 in [0.01, 10.0] = 0.5,
+        link_com_pos_2 in [0.01, 10.0] = 0.5,
         /// Moment of inertia of both links.
-        link_moi = 1.0,
+        link_moi in [0.01, 100.0] = 1.0,
         /// Integration time step in seconds.
-        dt = 0.2,
-        max_vel_1 = 4.0 * PI,
-        max_vel_2 = 9.0 * PI,
+        dt in [0.001, 1.0] = 0.2,
+        max_vel_1 in [0.1, 100.0] = 4.0 * PI,
+        max_vel_2 in [0.1, 100.0] = 9.0 * PI,
     }
 }
 
@@ -146,14 +146,29 @@ impl Acrobot {
     }
 }
 
-/// Gymnasium's `wrap(x, -pi, pi)`: repeated shifts by 2 pi, not a modulo.
+/// The most shifts [`wrap`] makes. An angle needing more has left any physical meaning (one
+/// RK4 step moved it by over 6,000 radians); Gymnasium would spin on it for ever (a huge `x`
+/// minus 2 pi is `x` again), we give NaN, which the episode reports as a non-finite state.
+const MAX_WRAPS: u32 = 1000;
+
+/// Gymnasium's `wrap(x, -pi, pi)`: repeated shifts by 2 pi, not a modulo (whose rounding
+/// differs), bounded by [`MAX_WRAPS`].
 fn wrap(mut x: f64) -> f64 {
     let diff = PI - (-PI);
+    let mut shifts = 0;
     while x > PI {
         x -= diff;
+        shifts += 1;
+        if shifts > MAX_WRAPS {
+            return f64::NAN;
+        }
     }
     while x < -PI {
         x += diff;
+        shifts += 1;
+        if shifts > MAX_WRAPS {
+            return f64::NAN;
+        }
     }
     x
 }

@@ -10,16 +10,16 @@ physical_params! {
     /// CartPole's constants, named as Gymnasium's attributes.
     pub struct CartPoleParams for "cartpole" {
         /// Half the pole's length (the paper's variants change this).
-        length = 0.5,
-        gravity = 9.8,
-        masscart = 1.0,
-        masspole = 0.1,
-        force_mag = 10.0,
+        length in [0.01, 100.0] = 0.5,
+        gravity in [0.01, 1000.0] = 9.8,
+        masscart in [0.001, 1000.0] = 1.0,
+        masspole in [0.001, 1000.0] = 0.1,
+        force_mag in [0.001, 10000.0] = 10.0,
         /// Seconds between state updates.
-        tau = 0.02,
-        x_threshold = 2.4,
+        tau in [1e-5, 1.0] = 0.02,
+        x_threshold in [0.01, 1000.0] = 2.4,
         /// Gymnasium writes `12 * 2 * pi / 360`, which differs from `radians(12)` in the last bit.
-        theta_threshold_radians = 12.0 * 2.0 * std::f64::consts::PI / 360.0,
+        theta_threshold_radians in [0.001, std::f64::consts::PI] = 12.0 * 2.0 * std::f64::consts::PI / 360.0,
     }
 }
 

@@ -3,12 +3,15 @@
 //!
 //! Not here: presets (see `spec`) and the dynamics that use the values.
 
-/// Declares a parameter struct whose every field is a finite, positive f64 with a default.
+/// Declares a parameter struct whose every field is an f64 with a default and a valid range
+/// (closed, positive): `name in [lo, hi] = default`. The ranges keep every step finite and
+/// quick (an acrobot with `dt = 100` would otherwise wrap its angles for ever); they are
+/// documented in the README and named in every error.
 macro_rules! physical_params {
     (
         $(#[$meta:meta])*
         pub struct $name:ident for $env:literal {
-            $( $(#[$field_meta:meta])* $field:ident = $default:expr ),* $(,)?
+            $( $(#[$field_meta:meta])* $field:ident in [$lo:expr, $hi:expr] = $default:expr ),* $(,)?
         }
     ) => {
         $(#[$meta])*
@@ -27,15 +30,18 @@ macro_rules! physical_params {
             /// The parameter names, in declaration order.
             pub const NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
 
+            /// Every parameter with its valid range `[lo, hi]`, in declaration order.
+            pub const RANGES: &'static [(&'static str, f64, f64)] = &[$( (stringify!($field), $lo, $hi) ),*];
+
             /// Every parameter with its value, in declaration order.
             pub fn values(&self) -> Vec<(&'static str, f64)> {
                 vec![$( (stringify!($field), self.$field), )*]
             }
 
-            /// Sets one parameter by name, validating it (finite and positive).
+            /// Sets one parameter by name, validating it against its range.
             pub fn set(&mut self, name: &str, value: f64) -> $crate::Result<()> {
-                let (slot, name): (&mut f64, &'static str) = match name {
-                    $( stringify!($field) => (&mut self.$field, stringify!($field)), )*
+                let (slot, name, lo, hi): (&mut f64, &'static str, f64, f64) = match name {
+                    $( stringify!($field) => (&mut self.$field, stringify!($field), $lo, $hi), )*
                     _ => {
                         return Err($crate::Error::UnknownParameter {
                             env: $env,
@@ -44,13 +50,8 @@ macro_rules! physical_params {
                         })
                     }
                 };
-                if !(value.is_finite() && value > 0.0) {
-                    return Err($crate::Error::InvalidParameter {
-                        env: $env,
-                        name,
-                        value,
-                        rule: "finite and positive",
-                    });
+                if !(value >= lo && value <= hi) {
+                    return Err($crate::Error::ParameterRange { env: $env, name, value, lo, hi });
                 }
                 *slot = value;
                 Ok(())

@@ -14,13 +14,13 @@ use crate::rng::{Rng, uniform};
 physical_params! {
     /// Pendulum's constants, named as Gymnasium's attributes.
     pub struct PendulumParams for "pendulum" {
-        max_speed = 8.0,
-        max_torque = 2.0,
+        max_speed in [0.01, 1000.0] = 8.0,
+        max_torque in [0.01, 1000.0] = 2.0,
         /// Gravity (Gymnasium's constructor argument `g`).
-        g = 10.0,
-        m = 1.0,
-        l = 1.0,
-        dt = 0.05,
+        g in [0.01, 1000.0] = 10.0,
+        m in [0.01, 1000.0] = 1.0,
+        l in [0.01, 100.0] = 1.0,
+        dt in [1e-4, 1.0] = 0.05,
     }
 }
 

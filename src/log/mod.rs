@@ -6,8 +6,8 @@
 //! [`Recorder`] is an [`Observer`](crate::mfea::Observer) of the engine and the only writer;
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
 //! codec between them lives in one place (`codec`). Content is deterministic: log times are a
-//! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into a separate
-//! metadata record (`mfea-rl.timing`).
+//! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into metadata records
+//! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end).
 
 mod codec;
 mod reader;
@@ -20,8 +20,20 @@ pub mod proto {
 }
 
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord};
-pub use reader::{LogEvent, LogReader, RawMessage, RunLog, Topic, read_log};
+pub use reader::{LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log};
 pub use recorder::{Recorder, RecorderOptions};
+
+/// The name of the metadata record written after every generation: the wall clock then.
+pub const CLOCK_METADATA: &str = "mfea-rl.clock";
+
+/// The wall clock at the end of a generation: seconds since the run first started, summed over
+/// every invocation of a resumed run, and which invocation (0 first) completed it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockRecord {
+    pub generation: u32,
+    pub seconds: f64,
+    pub invocation: u32,
+}
 
 /// The FileDescriptorSet of the log's schemas, with every imported file.
 pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_descriptor_set.bin"));

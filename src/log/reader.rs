@@ -13,7 +13,7 @@ use super::codec::{
     GenerationRecord, GenomeRecord, RunHeader, evaluation_from_proto, finished_from_proto,
     generation_from_proto, genome_from_proto, mating_from_proto, rmp_from_proto,
 };
-use super::{DESCRIPTOR_SET, TOPICS, proto};
+use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, TOPICS, proto};
 use crate::eval::Evaluation;
 use crate::mfea::{FinishedEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
@@ -146,6 +146,9 @@ pub struct LogReader {
     generations_seen: Option<u32>,
     /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
     wall_seconds: Option<f64>,
+    /// The `mfea-rl.timing` metadata's `invocations`, once read.
+    invocations: Option<String>,
+    clock: Vec<ClockRecord>,
     done: bool,
 }
 
@@ -170,6 +173,8 @@ impl LogReader {
             dimension: 0,
             generations_seen: None,
             wall_seconds: None,
+            invocations: None,
+            clock: Vec::new(),
             done: false,
         })
     }
@@ -181,6 +186,17 @@ impl LogReader {
     /// How long the run took, from the log's timing metadata (written when it finished).
     pub fn wall_seconds(&self) -> Option<f64> {
         self.wall_seconds
+    }
+
+    /// Which generations each invocation of the run completed and the seconds it spent, from
+    /// the timing metadata (`first-last seconds`, comma-separated); older logs have none.
+    pub fn invocations(&self) -> Option<&str> {
+        self.invocations.as_deref()
+    }
+
+    /// The wall clock at the end of each generation read so far.
+    pub fn clock(&self) -> &[ClockRecord] {
+        &self.clock
     }
 
     /// The last complete generation read so far.
@@ -279,6 +295,20 @@ impl LogReader {
                 }
                 mcap::records::Record::Metadata(m) if m.name == "mfea-rl.timing" => {
                     self.wall_seconds = m.metadata.get("wall_seconds").and_then(|s| s.parse().ok());
+                    self.invocations = m.metadata.get("invocations").cloned();
+                }
+                mcap::records::Record::Metadata(m) if m.name == CLOCK_METADATA => {
+                    let field = |name: &str| m.metadata.get(name).and_then(|v| v.parse::<f64>().ok());
+                    // Timing is informative: a record we cannot read is left out, not an error.
+                    if let (Some(generation), Some(seconds), Some(invocation)) =
+                        (field("generation"), field("seconds"), field("invocation"))
+                    {
+                        self.clock.push(ClockRecord {
+                            generation: generation as u32,
+                            seconds,
+                            invocation: invocation as u32,
+                        });
+                    }
                 }
                 mcap::records::Record::Schema { header, data } => {
                     self.schemas.insert(header.id, (header, data.into_owned()));
@@ -324,6 +354,10 @@ impl LogReader {
                         genome.skill_factor,
                         self.dimension
                     ));
+                }
+                // Genes live in [0, 1]; anything else would decode to weights no run made.
+                if let Some((i, gene)) = genome.genes.iter().enumerate().find(|(_, g)| !(0.0..=1.0).contains(*g)) {
+                    return Err(format!("genome {} has gene {i} = {gene}, outside [0, 1]", genome.id));
                 }
                 LogEvent::Genome(genome)
             }
@@ -389,8 +423,11 @@ pub struct RunLog {
     pub finished: Option<FinishedEvent>,
     /// MFEA-II and A-MFEA: the rmp in force after each generation, in order.
     pub rmp: Vec<(u32, RmpMatrices)>,
-    /// How long the run took (wall clock), if it finished.
+    /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
+    /// finished.
     pub wall_seconds: Option<f64>,
+    /// The generations each invocation completed and its seconds (see [`LogReader::invocations`]).
+    pub invocations: Option<String>,
 }
 
 impl RunLog {
@@ -404,6 +441,22 @@ impl RunLog {
             .filter(|g| g.id == id)
             .or_else(|| self.genomes.iter().find(|g| g.id == id))
     }
+}
+
+/// Reads only a log's `/run` message: what run it belongs to, without reading the rest.
+pub fn read_header(path: impl AsRef<Path>) -> Result<RunHeader> {
+    let mut reader = LogReader::open(&path)?;
+    while let Some(raw) = reader.next_raw()? {
+        if raw.topic == Topic::Run {
+            if let LogEvent::Run(header) = reader.decode_raw(&raw)? {
+                return Ok(*header);
+            }
+        }
+    }
+    Err(Error::Corrupt {
+        path: reader.path().to_path_buf(),
+        message: "it has no /run channel or message (is it an mfea-rl evolve log?)".into(),
+    })
 }
 
 /// Reads a whole log. A log without its `/run` message is refused; a truncated log is an error
@@ -439,5 +492,6 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         finished,
         rmp,
         wall_seconds: reader.wall_seconds(),
+        invocations: reader.invocations().map(str::to_string),
     })
 }

@@ -1,7 +1,6 @@
 //! The recorder: an observer of the engine that writes every event to an MCAP file.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
@@ -13,7 +12,7 @@ use mcap::records::MessageHeader;
 use super::codec::{
     encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto, rmp_to_proto,
 };
-use super::{DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
+use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
 use crate::eval::Evaluation;
 use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer, RmpMatrices};
 use crate::{Error, Result};
@@ -40,8 +39,8 @@ enum Job {
         header: MessageHeader,
         data: Vec<u8>,
     },
-    /// Close the current chunk (end of a generation).
-    Flush,
+    /// Close the current chunk (end of a generation) and write the wall clock after it.
+    Flush(Option<ClockRecord>),
     /// Close the current chunk, push it to the file and answer.
     Checkpoint(SyncSender<()>),
     /// Write the timing metadata and the summary; the last job.
@@ -65,8 +64,12 @@ pub struct Recorder {
     generation: u32,
     sequence: u32,
     started: Instant,
-    /// Seconds from the start to the end of each generation.
-    generation_end_seconds: Vec<f64>,
+    /// Wall time of the earlier invocations of a resumed run, in seconds.
+    prior_seconds: f64,
+    /// Which invocation of the run this is (0 for a fresh run).
+    invocation: u32,
+    /// The wall clock at the end of each generation, over every invocation.
+    clock: Vec<ClockRecord>,
 }
 
 impl Recorder {
@@ -78,11 +81,7 @@ impl Recorder {
         options: &RecorderOptions,
     ) -> Result<Self> {
         let path = path.as_ref();
-        let file = File::create(path).map_err(|source| Error::Io {
-            what: "cannot create",
-            path: path.into(),
-            cause: source,
-        })?;
+        let file = crate::fsutil::create_new(path)?;
         Self::new(BufWriter::new(file), path, header, pipeline_source, options)
     }
 
@@ -94,7 +93,7 @@ impl Recorder {
         pipeline_source: &str,
         options: &RecorderOptions,
     ) -> Result<Self> {
-        let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: e.to_string() };
+        let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: crate::error::chain(&e) };
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(options.compression_level)
@@ -155,7 +154,9 @@ impl Recorder {
             generation: 0,
             sequence: 0,
             started: Instant::now(),
-            generation_end_seconds: Vec::new(),
+            prior_seconds: 0.0,
+            invocation: 0,
+            clock: Vec::new(),
         };
         recorder.write(recorder.channels[Topic::Run.index()], &run)?;
         Ok(recorder)
@@ -224,6 +225,22 @@ impl Recorder {
         })
     }
 
+    /// Continues the wall clock of an earlier invocation of the same run (resume): `clock` is
+    /// what that log recorded up to the generation it is resumed from. The records are written
+    /// again, so that a later resume still finds them; time spent on generations that did not
+    /// complete before the interruption is not counted.
+    pub fn continue_clock(&mut self, clock: &[ClockRecord]) -> Result<()> {
+        self.clock = clock.to_vec();
+        if let Some(last) = clock.last() {
+            self.prior_seconds = last.seconds;
+            self.invocation = last.invocation + 1;
+        }
+        for record in clock {
+            self.send(Job::Flush(Some(*record)))?;
+        }
+        Ok(())
+    }
+
     /// The file was renamed: name the new path in errors.
     pub fn renamed(&mut self, path: &Path) {
         self.path = path.to_path_buf();
@@ -232,16 +249,47 @@ impl Recorder {
     /// Writes the timing metadata and the summary section, and waits for the file to be written.
     pub fn finish(mut self) -> Result<()> {
         let timing: BTreeMap<String, String> = [
-            ("wall_seconds".to_string(), format!("{:.3}", self.started.elapsed().as_secs_f64())),
+            ("wall_seconds".to_string(), format!("{:.3}", self.seconds())),
             (
                 "generation_end_seconds".to_string(),
-                self.generation_end_seconds.iter().map(|s| format!("{s:.3}")).collect::<Vec<_>>().join(","),
+                self.clock.iter().map(|c| format!("{:.3}", c.seconds)).collect::<Vec<_>>().join(","),
             ),
+            ("invocations".to_string(), self.invocations()),
         ]
         .into_iter()
         .collect();
         self.send(Job::Finish(timing))?;
         self.join()
+    }
+}
+
+impl Recorder {
+    /// Seconds since the run first started, over every invocation.
+    fn seconds(&self) -> f64 {
+        self.prior_seconds + self.started.elapsed().as_secs_f64()
+    }
+
+    /// `first-last seconds` per invocation, comma-separated: the generations each invocation
+    /// completed and the wall time it spent on them (the last one up to the finish).
+    fn invocations(&self) -> String {
+        // (first generation, last generation, clock at its last generation) per invocation.
+        let mut spans: Vec<(u32, u32, u32, f64)> = Vec::new();
+        for c in &self.clock {
+            match spans.last_mut() {
+                Some(span) if span.0 == c.invocation => (span.2, span.3) = (c.generation, c.seconds),
+                _ => spans.push((c.invocation, c.generation, c.generation, c.seconds)),
+            }
+        }
+        if let Some(last) = spans.last_mut() {
+            last.3 = self.seconds();
+        }
+        let mut started = 0.0;
+        let mut text = Vec::new();
+        for (_, first, last, ended) in spans {
+            text.push(format!("{first}-{last} {:.3}", ended - started));
+            started = ended;
+        }
+        text.join(",")
     }
 }
 
@@ -254,11 +302,26 @@ impl Drop for Recorder {
 
 /// The writer thread: every job in order, stopping at the first error.
 fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>, path: &Path) -> Result<()> {
-    let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: e.to_string() };
+    let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: crate::error::chain(&e) };
     for job in jobs {
         match job {
             Job::Message { header, data } => writer.write_to_known_channel(&header, &data).map_err(fail)?,
-            Job::Flush => writer.flush().map_err(fail)?,
+            Job::Flush(clock) => {
+                writer.flush().map_err(fail)?;
+                if let Some(c) = clock {
+                    let metadata = [
+                        ("generation", c.generation.to_string()),
+                        ("seconds", format!("{:.3}", c.seconds)),
+                        ("invocation", c.invocation.to_string()),
+                    ];
+                    writer
+                        .write_metadata(&mcap::records::Metadata {
+                            name: CLOCK_METADATA.into(),
+                            metadata: metadata.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+                        })
+                        .map_err(fail)?;
+                }
+            }
             Job::Checkpoint(done) => {
                 writer.flush().map_err(fail)?;
                 let _ = done.send(());
@@ -303,12 +366,13 @@ impl Observer for Recorder {
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
         self.write(self.channels[Topic::Generations.index()], &generation_to_proto(event))?;
-        self.generation_end_seconds.push(self.started.elapsed().as_secs_f64());
-        self.send(Job::Flush)
+        let clock = ClockRecord { generation: event.generation, seconds: self.seconds(), invocation: self.invocation };
+        self.clock.push(clock);
+        self.send(Job::Flush(Some(clock)))
     }
 
     fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
         self.write(self.channels[Topic::Finished.index()], &finished_to_proto(event))?;
-        self.send(Job::Flush)
+        self.send(Job::Flush(None))
     }
 }

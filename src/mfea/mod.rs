@@ -135,6 +135,16 @@ pub struct MfeaSettings {
     pub sequential: SequentialOptions,
 }
 
+impl MfeaSettings {
+    /// Evaluations of the initial population: one per member, or one per member and task.
+    pub fn initial_evaluations(&self, tasks: usize) -> u64 {
+        match self.initial_evaluation {
+            InitialEvaluation::Paper => self.population as u64,
+            InitialEvaluation::All => self.population as u64 * tasks as u64,
+        }
+    }
+}
+
 impl Default for MfeaSettings {
     fn default() -> Self {
         Self {
@@ -181,8 +191,15 @@ impl MfeaSettings {
         {
             return invalid("pm_prob", p.to_string(), "a number in [0, 1]");
         }
-        if self.max_evaluations == Some(0) {
-            return invalid("max_evaluations", "0".into(), "at least 1");
+        if let Some(budget) = self.max_evaluations {
+            let least = self.initial_evaluations(tasks) + self.population as u64;
+            if budget < least {
+                return Err(Error::InvalidSetting {
+                    name: "max_evaluations",
+                    value: budget.to_string(),
+                    rule: "at least one generation after the initial population: the initial evaluations plus `population`",
+                });
+            }
         }
         match self.algorithm {
             Algorithm::Mfea | Algorithm::Mfea2 => Ok(()),

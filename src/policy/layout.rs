@@ -69,6 +69,8 @@ pub struct UnifiedLayout {
 
 impl UnifiedLayout {
     /// The layout for tasks with these networks, sharing the first `shared_layers` layers.
+    /// Weights are f32: `weight_range` must lie within f32's finite range, or decoded weights
+    /// would be infinite.
     pub fn new(shapes: &[NetworkShape], shared_layers: usize, weight_range: (f64, f64)) -> Result<Self> {
         let depth = shapes.first().map_or(0, |s| s.layers().len());
         if shapes.is_empty() {
@@ -93,11 +95,11 @@ impl UnifiedLayout {
             });
         }
         let (lo, hi) = weight_range;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && fits_f32(lo) && fits_f32(hi)) {
             return Err(Error::InvalidSetting {
                 name: "weight_range",
                 value: format!("[{lo}, {hi}]"),
-                rule: "two finite numbers, the first below the second",
+                rule: WEIGHT_RANGE_RULE,
             });
         }
         let mut offset = 0;
@@ -139,7 +141,9 @@ impl UnifiedLayout {
         Ok(Self { slots, tasks, dimension: offset, weight_range })
     }
 
-    /// The layout for tasks with the same hidden layers, each shaped for its environment.
+    /// The layout for tasks with the same hidden layers, each shaped for its environment. A
+    /// task listed twice is refused, as pipelines refuse it: its two segments would be two
+    /// tasks that cannot be told apart.
     pub fn for_tasks(
         tasks: &[crate::env::TaskSpec],
         hidden: &[usize],
@@ -147,6 +151,13 @@ impl UnifiedLayout {
         shared_layers: usize,
         weight_range: (f64, f64),
     ) -> Result<Self> {
+        if let Some((i, task)) = tasks.iter().enumerate().find(|(i, t)| tasks[..*i].iter().any(|o| o.name() == t.name())) {
+            return Err(Error::InvalidSetting {
+                name: "tasks",
+                value: format!("`{task}` (listed at positions {} and {})", tasks.iter().position(|t| t.name() == task.name()).unwrap_or(0) + 1, i + 1),
+                rule: "a list of distinct tasks",
+            });
+        }
         let shapes = tasks
             .iter()
             .map(|t| NetworkShape::for_env(t.kind(), hidden, activation))
@@ -207,4 +218,13 @@ impl UnifiedLayout {
         }
         out
     }
+}
+
+/// What `weight_range` must be.
+pub const WEIGHT_RANGE_RULE: &str =
+    "two finite numbers, the first below the second, each within f32's range (|x| <= 3.4028235e38)";
+
+/// Whether `x` decodes to a finite f32 weight.
+fn fits_f32(x: f64) -> bool {
+    x.abs() <= f32::MAX as f64
 }

@@ -43,9 +43,15 @@ pub struct LaneBuffers {
     b: Vec<Lanes>,
 }
 
-/// The vector kernels a batched forward pass can run on; all give identical results.
+/// A vector kernel a batched forward pass can run on; all give identical results. A `Kernel`
+/// can only be had from [`Kernel::best`] or [`Kernel::available`], which detect the CPU's
+/// features at run time, so holding one proves the CPU can run it: safe code cannot pick an
+/// instruction set the machine lacks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kernel {
+pub struct Kernel(KernelKind);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum KernelKind {
     /// Plain arrays; whatever the compiler makes of them.
     Portable,
     #[cfg(target_arch = "x86_64")]
@@ -59,35 +65,36 @@ pub enum Kernel {
 impl Kernel {
     /// The fastest kernel this CPU supports.
     pub fn best() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Kernel::Avx2;
-            }
-        }
-        #[cfg(target_arch = "x86_64")]
-        return Kernel::Sse2;
-        #[cfg(not(target_arch = "x86_64"))]
-        Kernel::Portable
+        *Self::available().last().expect("the portable kernel is always available")
     }
 
-    /// Every kernel this CPU can run.
+    /// Every kernel this CPU can run, slowest first.
     pub fn available() -> Vec<Self> {
-        let mut kernels = vec![Kernel::Portable];
+        let mut kernels = vec![KernelKind::Portable];
         #[cfg(target_arch = "x86_64")]
         {
-            kernels.push(Kernel::Sse2);
+            kernels.push(KernelKind::Sse2);
             if std::arch::is_x86_feature_detected!("avx2") {
-                kernels.push(Kernel::Avx2);
+                kernels.push(KernelKind::Avx2);
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
-                kernels.push(Kernel::Avx512);
+                kernels.push(KernelKind::Avx512);
             }
         }
-        kernels
+        kernels.into_iter().map(Kernel).collect()
+    }
+
+    /// The kernel's name, as `bench` prints it.
+    pub fn name(self) -> &'static str {
+        match self.0 {
+            KernelKind::Portable => "portable",
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Sse2 => "sse2",
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx2 => "avx2",
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx512 => "avx512",
+        }
     }
 }
 
@@ -182,15 +189,17 @@ impl Mlp {
         buffers.b.resize(self.max_width, [0.0; LANES]);
         buffers.a[..x.len()].copy_from_slice(x);
         let (a, b) = (&mut buffers.a[..], &mut buffers.b[..]);
-        let in_a = match kernel {
-            Kernel::Portable => layers_lanes_portable(self, a, b),
+        let in_a = match kernel.0 {
+            KernelKind::Portable => layers_lanes_portable(self, a, b),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Sse2 => layers_lanes_sse2(self, a, b),
-            // SAFETY: `Kernel::available` and `Kernel::best` offer these only where the CPU has them.
+            KernelKind::Sse2 => layers_lanes_sse2(self, a, b),
+            // SAFETY: a `Kernel` exists only as made by `Kernel::available`, after detecting the
+            // CPU feature it needs (`KernelKind` is private, so no other code can make one).
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { layers_lanes_avx2(self, a, b) },
+            KernelKind::Avx2 => unsafe { layers_lanes_avx2(self, a, b) },
+            // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe { layers_lanes_avx512(self, a, b) },
+            KernelKind::Avx512 => unsafe { layers_lanes_avx512(self, a, b) },
         };
         let out = if in_a { &buffers.a } else { &buffers.b };
         &out[..self.shape.outputs]

@@ -5,9 +5,16 @@
 //!
 //! Test episode `e` of genome `g` on task `t` starts from `derive_seed(run_seed, TestEpisode,
 //! [g, t, e])`, disjoint from every training seed (which use the TrainingEpisode purpose).
-//! Episodes run in parallel and are gathered in order, so outputs are identical for any thread
-//! count. Not here: the Parquet and JSON encodings (see `tables` and `policies`).
+//! Episodes run in parallel, a chunk at a time, and are gathered in order, so outputs are
+//! identical for any thread count; each chunk's steps go to the tables and are dropped, so
+//! memory does not grow with the number of test episodes.
+//!
+//! The three outputs and `replay.json` are one set (see `manifest`): written together under the
+//! run folder's lock, published only when all are complete, and recognised as incomplete or
+//! stale when they are not. Not here: the Parquet and JSON encodings (see `tables` and
+//! `policies`).
 
+mod manifest;
 mod policies;
 mod tables;
 
@@ -16,12 +23,13 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 pub use policies::{POLICIES_FORMAT, write_policies};
-pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes, write_trajectories};
+pub use manifest::{MANIFEST, OutputsState, ReplaySettings, outputs_state};
+pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
 pub(crate) use tables::{TableFile, dictionary};
 
 use crate::env::Action;
 use crate::eval::{EpisodeResult, Evaluation, Evaluator, episode_seed};
-use crate::fsutil::Overwrite;
+use crate::fsutil::{Overwrite, RunLock, remove_if_present, remove_stale_temporaries};
 use crate::log::{RunLog, read_log};
 use crate::rng::Purpose;
 use crate::{Error, Result};
@@ -62,7 +70,6 @@ pub struct SelectedPolicy {
 pub struct PolicyTest {
     pub policy: SelectedPolicy,
     pub episodes: Vec<EpisodeResult>,
-    pub steps: Vec<Vec<StepRow>>,
 }
 
 impl PolicyTest {
@@ -206,66 +213,102 @@ pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[&Evaluation]) 
     }
 }
 
-/// Tests each policy on `episodes` fresh episodes, recording every step; in parallel, gathered
-/// in order.
+/// Test episodes computed at once (in parallel) before their steps are handed on.
+const TEST_CHUNK: usize = 256;
+
+/// Tests each policy on `episodes` fresh episodes, recording every step. `sink` gets each
+/// episode with its steps, in order (policy by policy, episode by episode), one parallel chunk
+/// at a time; the results are returned without the steps.
 pub fn test_policies(
     log: &RunLog,
     evaluator: &Evaluator,
     policies: &[SelectedPolicy],
     episodes: u32,
-) -> Vec<PolicyTest> {
+    sink: &mut dyn FnMut(&SelectedPolicy, &EpisodeResult, Vec<StepRow>) -> Result<()>,
+) -> Result<Vec<PolicyTest>> {
     let run_seed = log.header.run_seed;
-    let units: Vec<(usize, u32)> =
-        (0..policies.len()).flat_map(|p| (0..episodes).map(move |e| (p, e))).collect();
-    let results: Vec<(EpisodeResult, Vec<StepRow>)> = units
-        .par_iter()
-        .map(|&(p, e)| {
-            let policy = &policies[p];
-            let seed = episode_seed(run_seed, Purpose::TestEpisode, policy.genome_id, policy.task, e);
-            let mut steps = Vec::new();
-            let mut result = evaluator.run_episode(&policy.genes, policy.task, seed, &mut |view| {
-                let (discrete, continuous) = match view.action {
-                    Action::Discrete(a) => (Some(a as i32), None),
-                    Action::Continuous(u) => (None, Some(u)),
-                };
-                steps.push(StepRow {
-                    step: view.step,
-                    obs: view.obs.to_vec(),
-                    state: view.state.to_vec(),
-                    action_discrete: discrete,
-                    action_continuous: continuous,
-                    reward: view.reward,
-                    terminated: view.terminated,
-                    truncated: view.truncated,
+    let per_policy = episodes as usize;
+    let mut tests: Vec<PolicyTest> =
+        policies.iter().map(|p| PolicyTest { policy: p.clone(), episodes: Vec::new() }).collect();
+    let total = policies.len() * per_policy;
+    for start in (0..total).step_by(TEST_CHUNK) {
+        let chunk = start..(start + TEST_CHUNK).min(total);
+        let results: Vec<(EpisodeResult, Vec<StepRow>)> = chunk
+            .clone()
+            .into_par_iter()
+            .map(|unit| {
+                let (policy, e) = (&policies[unit / per_policy], (unit % per_policy) as u32);
+                let seed = episode_seed(run_seed, Purpose::TestEpisode, policy.genome_id, policy.task, e);
+                let mut steps = Vec::new();
+                let mut result = evaluator.run_episode(&policy.genes, policy.task, seed, &mut |view| {
+                    let (discrete, continuous) = match view.action {
+                        Action::Discrete(a) => (Some(a as i32), None),
+                        Action::Continuous(u) => (None, Some(u)),
+                    };
+                    steps.push(StepRow {
+                        step: view.step,
+                        obs: view.obs.to_vec(),
+                        state: view.state.to_vec(),
+                        action_discrete: discrete,
+                        action_continuous: continuous,
+                        reward: view.reward,
+                        terminated: view.terminated,
+                        truncated: view.truncated,
+                    });
                 });
-            });
-            result.index = e;
-            (result, steps)
-        })
-        .collect();
-    let mut results = results.into_iter();
-    policies
-        .iter()
-        .map(|policy| {
-            let (episodes, steps) = results.by_ref().take(episodes as usize).unzip();
-            PolicyTest { policy: policy.clone(), episodes, steps }
-        })
-        .collect()
+                result.index = e;
+                (result, steps)
+            })
+            .collect();
+        for (unit, (result, steps)) in chunk.zip(results) {
+            let test = &mut tests[unit / per_policy];
+            sink(&test.policy, &result, steps)?;
+            test.episodes.push(result);
+        }
+    }
+    Ok(tests)
+}
+
+/// About how many bytes a replay holds: the log read whole (its genes do not compress, so about
+/// its file size, twice for decoding) and every test episode's result; the steps are streamed.
+fn replay_bytes(log_path: &Path, policies: usize, episodes: u32) -> u64 {
+    let log_bytes = std::fs::metadata(log_path).map_or(0, |m| m.len());
+    let results = policies as u64 * episodes as u64 * std::mem::size_of::<EpisodeResult>() as u64;
+    2 * log_bytes + results
 }
 
 /// Replays one log and writes its outputs beside it.
 pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary> {
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    // Held until this function returns: no other process writes this run's files meanwhile.
+    let _lock = RunLock::acquire(dir)?;
+    remove_stale_temporaries(dir)?;
     let outputs = [TRAJECTORIES, EPISODES, POLICIES].map(|name| dir.join(name));
-    if options.overwrite == Overwrite::Refuse
-        && let Some(existing) = outputs.iter().find(|p| p.exists())
-    {
-        return Err(Error::WouldOverwrite { path: existing.clone() });
+    if options.overwrite == Overwrite::Refuse {
+        match outputs_state(dir) {
+            OutputsState::Absent => {}
+            OutputsState::Complete(_) => {
+                return Err(Error::WouldOverwrite { path: outputs[0].clone() });
+            }
+            OutputsState::Incomplete(state) => {
+                return Err(Error::ReplayOutputs { path: dir.to_path_buf(), state });
+            }
+        }
+    }
+    let episodes = options.episodes.unwrap_or(0);
+    if options.episodes == Some(0) {
+        return Err(Error::InvalidSetting { name: "--episodes", value: "0".into(), rule: "at least 1" });
     }
     let log = read_log(path)?;
     let experiment = log.header.experiment();
     let evaluator = experiment.evaluator()?;
     let policies = select_policies(&log, options)?;
+    let episodes = if episodes == 0 { log.header.settings.test_episodes } else { episodes };
+    crate::memory::check(
+        &format!("replaying {} policies on {episodes} test episodes each", policies.len()),
+        replay_bytes(path, policies.len(), episodes),
+        crate::memory::limit(),
+    )?;
     let to_verify: Vec<&Evaluation> = if options.verify_all {
         log.evaluations.iter().map(|(_, e)| e).collect()
     } else {
@@ -276,13 +319,30 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
             .collect()
     };
     let verified_episodes = verify(&log, &evaluator, &to_verify)?;
-    let episodes = options.episodes.unwrap_or(log.header.settings.test_episodes);
-    if episodes == 0 {
-        return Err(Error::InvalidSetting { name: "--episodes", value: "0".into(), rule: "at least 1" });
-    }
-    let tests = test_policies(&log, &evaluator, &policies, episodes);
+    let settings = ReplaySettings {
+        log_fingerprint: log.header.to_proto()?.fingerprint,
+        test_episodes: episodes,
+        genome: options.genome,
+        generation: options.generation,
+    };
     let started = std::time::Instant::now();
-    let trajectory_rows = tables::write_all(&log, &tests, &outputs, options)?;
+    let [trajectories, episodes_path, policies_path] = &outputs;
+    let mut tables =
+        tables::ReplayTables::create(&log, trajectories, episodes_path, options.overwrite, &options.tables)?;
+    let tests = test_policies(&log, &evaluator, &policies, episodes, &mut |policy, episode, steps| {
+        tables.push(policy, episode, &steps)
+    })?;
+    let trajectory_rows = tables.rows;
+    let (trajectories, episodes_file) = tables.close()?;
+    let policies_file =
+        write_policies(crate::fsutil::AtomicFile::create(policies_path, options.overwrite)?, &log, &tests)?;
+    // Everything is written: publish. From the first rename until the manifest is written the
+    // folder holds a mix of two sets, which without a manifest reads as incomplete.
+    remove_if_present(&dir.join(MANIFEST))?;
+    trajectories.commit()?;
+    episodes_file.commit()?;
+    policies_file.commit()?;
+    manifest::write_manifest(dir, &settings)?;
     Ok(ReplaySummary {
         log: path.to_path_buf(),
         task_names: log.header.task_names(),

@@ -55,9 +55,21 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
     let layout = header.experiment().layout()?;
     let policies = tests
         .iter()
-        .map(|test| {
+        .map(|test| -> Result<PolicyJson> {
             let task = &header.tasks[test.policy.task];
             let mlp = layout.decode(&test.policy.genes, test.policy.task);
+            // JSON has no infinity or NaN (serde would write null): refuse rather than mislead.
+            if let Some(l) = (0..mlp.layer_count())
+                .find(|&l| mlp.weights(l).iter().chain(mlp.bias(l)).any(|w| !w.is_finite()))
+            {
+                return Err(Error::Corrupt {
+                    path: log.path.clone(),
+                    message: format!(
+                        "genome {} decodes to a non-finite weight in layer {l} (weight_range {:?})",
+                        test.policy.genome_id, header.settings.weight_range
+                    ),
+                });
+            }
             let layers = (0..mlp.layer_count())
                 .map(|l| {
                     let inputs = mlp.weights(l).len() / mlp.bias(l).len();
@@ -67,7 +79,7 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                     }
                 })
                 .collect();
-            PolicyJson {
+            Ok(PolicyJson {
                 experiment: &header.experiment,
                 run: header.run_index,
                 task: task.name(),
@@ -86,9 +98,9 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 test_mean_return: test.mean_return(),
                 test_episodes: test.episodes.len(),
                 layers,
-            }
+            })
         })
-        .collect();
+        .collect::<Result<Vec<_>>>()?;
     let text = serde_json::to_string_pretty(&PoliciesFile { format: POLICIES_FORMAT, policies })
         .expect("policies hold finite numbers");
     let path = file.target().to_path_buf();

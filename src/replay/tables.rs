@@ -21,9 +21,9 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
-use super::{PolicyTest, ReplayOptions};
+use super::{PolicyTest, SelectedPolicy};
 use crate::eval::EpisodeResult;
-use crate::fsutil::AtomicFile;
+use crate::fsutil::{AtomicFile, Overwrite};
 use crate::log::RunLog;
 use crate::{Error, Result};
 
@@ -203,7 +203,7 @@ impl TableFile {
         let path = file.target().to_path_buf();
         let fail = |e: parquet::errors::ParquetError| Error::TableWrite {
             path: path.clone(),
-            message: e.to_string(),
+            message: crate::error::chain(&e),
         };
         let level = ZstdLevel::try_new(options.zstd_level).map_err(fail)?;
         let mut properties = WriterProperties::builder()
@@ -220,14 +220,14 @@ impl TableFile {
 
     pub(crate) fn write(&mut self, columns: Vec<ArrayRef>) -> Result<()> {
         let fail = |message: String| Error::TableWrite { path: self.path.clone(), message };
-        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| fail(e.to_string()))?;
-        self.writer.write(&batch).map_err(|e| fail(e.to_string()))
+        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| fail(crate::error::chain(&e)))?;
+        self.writer.write(&batch).map_err(|e| fail(crate::error::chain(&e)))
     }
 
     /// Writes the footer; the file is published by the caller's commit.
     pub(crate) fn close(self) -> Result<AtomicFile> {
         let path = self.path.clone();
-        self.writer.into_inner().map_err(|e| Error::TableWrite { path, message: e.to_string() })
+        self.writer.into_inner().map_err(|e| Error::TableWrite { path, message: crate::error::chain(&e) })
     }
 }
 
@@ -235,15 +235,15 @@ impl TableFile {
 fn episode_key<'a>(
     log: &'a RunLog,
     names: &'a [String],
-    test: &PolicyTest,
+    policy: &SelectedPolicy,
     episode: &EpisodeResult,
 ) -> EpisodeKey<'a> {
     EpisodeKey {
         experiment: &log.header.experiment,
         run: log.header.run_index,
-        task: &names[test.policy.task],
-        env: log.header.tasks[test.policy.task].kind().name(),
-        genome_id: test.policy.genome_id,
+        task: &names[policy.task],
+        env: log.header.tasks[policy.task].kind().name(),
+        genome_id: policy.genome_id,
         episode: episode.index,
         episode_seed: episode.seed,
     }
@@ -315,33 +315,42 @@ impl TrajectoryColumns {
     }
 }
 
-/// Writes every step of every test into `file`; returns it (still to commit) and the row count.
-pub fn write_trajectories(
-    file: AtomicFile,
-    log: &RunLog,
-    tests: &[PolicyTest],
-    options: &TableOptions,
-) -> Result<(AtomicFile, u64)> {
-    let mut table = TableFile::create(file, trajectory_schema(), options)?;
-    let mut columns = TrajectoryColumns::new();
-    let mut rows = 0u64;
-    let names = log.header.task_names();
-    for test in tests {
-        for (episode, steps) in test.episodes.iter().zip(&test.steps) {
-            let key = episode_key(log, &names, test, episode);
-            for row in steps {
-                columns.push(&key, row);
-                rows += 1;
-                if columns.rows == BATCH_ROWS {
-                    table.write(columns.finish())?;
-                }
-            }
+/// The builders of `episodes.parquet`'s columns.
+struct EpisodeColumns {
+    keys: Keys,
+    ret: Float64Builder,
+    length: UInt32Builder,
+    terminated: BooleanBuilder,
+    rows: usize,
+}
+
+impl EpisodeColumns {
+    fn new() -> Self {
+        Self {
+            keys: Keys::new(),
+            ret: Float64Builder::new(),
+            length: UInt32Builder::new(),
+            terminated: BooleanBuilder::new(),
+            rows: 0,
         }
     }
-    if columns.rows > 0 {
-        table.write(columns.finish())?;
+
+    fn push(&mut self, key: &EpisodeKey, episode: &EpisodeResult) {
+        self.keys.push(key);
+        self.ret.append_value(episode.ret);
+        self.length.append_value(episode.length);
+        self.terminated.append_value(episode.terminated);
+        self.rows += 1;
     }
-    Ok((table.close()?, rows))
+
+    fn finish(&mut self) -> Vec<ArrayRef> {
+        self.rows = 0;
+        let mut columns = self.keys.finish();
+        columns.push(Arc::new(self.ret.finish()));
+        columns.push(Arc::new(self.length.finish()));
+        columns.push(Arc::new(self.terminated.finish()));
+        columns
+    }
 }
 
 /// Writes one row per test episode into `file`.
@@ -352,47 +361,79 @@ pub fn write_episodes(
     options: &TableOptions,
 ) -> Result<AtomicFile> {
     let mut table = TableFile::create(file, episode_schema(), options)?;
-    let mut keys = Keys::new();
-    let (mut ret, mut length, mut terminated) =
-        (Float64Builder::new(), UInt32Builder::new(), BooleanBuilder::new());
+    let mut columns = EpisodeColumns::new();
     let names = log.header.task_names();
     for test in tests {
         for episode in &test.episodes {
-            keys.push(&episode_key(log, &names, test, episode));
-            ret.append_value(episode.ret);
-            length.append_value(episode.length);
-            terminated.append_value(episode.terminated);
+            columns.push(&episode_key(log, &names, &test.policy, episode), episode);
         }
     }
-    let mut columns = keys.finish();
-    columns.push(Arc::new(ret.finish()));
-    columns.push(Arc::new(length.finish()));
-    columns.push(Arc::new(terminated.finish()));
-    table.write(columns)?;
+    table.write(columns.finish())?;
     table.close()
 }
 
-/// Writes all three outputs under temporary names, then publishes them together; on any error
-/// none of them appears (and earlier outputs stay as they were).
-pub(super) fn write_all(
-    log: &RunLog,
-    tests: &[PolicyTest],
-    outputs: &[PathBuf; 3],
-    options: &ReplayOptions,
-) -> Result<u64> {
-    let [trajectories, episodes, policies] = outputs;
-    let (trajectories, rows) = write_trajectories(
-        AtomicFile::create(trajectories, options.overwrite)?,
-        log,
-        tests,
-        &options.tables,
-    )?;
-    let episodes =
-        write_episodes(AtomicFile::create(episodes, options.overwrite)?, log, tests, &options.tables)?;
-    let policies =
-        super::policies::write_policies(AtomicFile::create(policies, options.overwrite)?, log, tests)?;
-    trajectories.commit()?;
-    episodes.commit()?;
-    policies.commit()?;
-    Ok(rows)
+/// Both tables of a replay, written as its episodes arrive (in episode order), so that memory
+/// holds one batch of rows at a time, not the whole replay.
+pub(super) struct ReplayTables<'a> {
+    log: &'a RunLog,
+    names: Vec<String>,
+    trajectories: TableFile,
+    steps: TrajectoryColumns,
+    episodes: TableFile,
+    episode_rows: EpisodeColumns,
+    /// Trajectory rows written so far.
+    pub rows: u64,
+}
+
+impl<'a> ReplayTables<'a> {
+    pub(super) fn create(
+        log: &'a RunLog,
+        trajectories: &std::path::Path,
+        episodes: &std::path::Path,
+        overwrite: Overwrite,
+        options: &TableOptions,
+    ) -> Result<Self> {
+        Ok(Self {
+            log,
+            names: log.header.task_names(),
+            trajectories: TableFile::create(
+                AtomicFile::create(trajectories, overwrite)?,
+                trajectory_schema(),
+                options,
+            )?,
+            steps: TrajectoryColumns::new(),
+            episodes: TableFile::create(AtomicFile::create(episodes, overwrite)?, episode_schema(), options)?,
+            episode_rows: EpisodeColumns::new(),
+            rows: 0,
+        })
+    }
+
+    /// Adds one episode and its steps.
+    pub(super) fn push(&mut self, policy: &SelectedPolicy, episode: &EpisodeResult, steps: &[StepRow]) -> Result<()> {
+        let key = episode_key(self.log, &self.names, policy, episode);
+        for row in steps {
+            self.steps.push(&key, row);
+            self.rows += 1;
+            if self.steps.rows == BATCH_ROWS {
+                self.trajectories.write(self.steps.finish())?;
+            }
+        }
+        self.episode_rows.push(&key, episode);
+        if self.episode_rows.rows == BATCH_ROWS {
+            self.episodes.write(self.episode_rows.finish())?;
+        }
+        Ok(())
+    }
+
+    /// Writes what is buffered and both footers; returns the files (trajectories, episodes),
+    /// still to commit.
+    pub(super) fn close(mut self) -> Result<(AtomicFile, AtomicFile)> {
+        if self.steps.rows > 0 {
+            self.trajectories.write(self.steps.finish())?;
+        }
+        if self.episode_rows.rows > 0 {
+            self.episodes.write(self.episode_rows.finish())?;
+        }
+        Ok((self.trajectories.close()?, self.episodes.close()?))
+    }
 }

@@ -1,0 +1,118 @@
+//! `replay.json`: the record that a run's replay outputs form one complete set. It is removed
+//! before a replay writes anything and written last, after `trajectories.parquet`,
+//! `episodes.parquet` and `policies.json` are in place, naming the log (by fingerprint), the
+//! replay's settings and each member's size. A folder whose members are there without it, or
+//! whose members are missing or of other sizes, holds an interrupted replay; one whose settings
+//! differ from what is asked is stale.
+//!
+//! Not here: the members' own formats (`tables`, `policies`).
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::{EPISODES, POLICIES, TRAJECTORIES};
+use crate::fsutil::{AtomicFile, Overwrite, occupied};
+use crate::{Error, Result};
+
+pub const MANIFEST: &str = "replay.json";
+pub const MANIFEST_FORMAT: &str = "mfea-rl/replay/1";
+
+/// What a set of replay outputs was made from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ReplaySettings {
+    /// The fingerprint of the log replayed (its `/run` message's).
+    pub log_fingerprint: String,
+    /// Test episodes per policy.
+    pub test_episodes: u32,
+    /// The genome replayed instead of the best per task, if any.
+    pub genome: Option<u64>,
+    /// The generation whose best per task were replayed instead of the final one, if any.
+    pub generation: Option<u32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+struct Manifest {
+    format: String,
+    #[serde(flatten)]
+    settings: ReplaySettings,
+    /// Each member's size in bytes.
+    files: BTreeMap<String, u64>,
+}
+
+/// The replay outputs found in a run folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OutputsState {
+    /// None of them.
+    Absent,
+    /// A whole set, made with these settings.
+    Complete(ReplaySettings),
+    /// Part of a set (an interrupted replay, or files of an older version): why.
+    Incomplete(String),
+}
+
+const MEMBERS: [&str; 3] = [TRAJECTORIES, EPISODES, POLICIES];
+
+fn size(path: &Path) -> Option<u64> {
+    std::fs::symlink_metadata(path).ok().filter(|m| m.is_file()).map(|m| m.len())
+}
+
+/// Reads the state of the replay outputs in `dir`.
+pub fn outputs_state(dir: &Path) -> OutputsState {
+    let manifest_path = dir.join(MANIFEST);
+    let present: Vec<&str> = MEMBERS.into_iter().filter(|m| occupied(&dir.join(m))).collect();
+    if !occupied(&manifest_path) {
+        return match present.len() {
+            0 => OutputsState::Absent,
+            _ => OutputsState::Incomplete(format!(
+                "incomplete ({} present without {MANIFEST}: an interrupted replay, or one of an older version)",
+                present.join(", ")
+            )),
+        };
+    }
+    let manifest: Option<Manifest> = std::fs::read_to_string(&manifest_path)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+        .filter(|m: &Manifest| m.format == MANIFEST_FORMAT);
+    let Some(manifest) = manifest else {
+        return OutputsState::Incomplete(format!("incomplete ({MANIFEST} cannot be read)"));
+    };
+    for member in MEMBERS {
+        let recorded = manifest.files.get(member).copied();
+        let found = size(&dir.join(member));
+        if found.is_none() {
+            return OutputsState::Incomplete(format!("incomplete ({member} is missing)"));
+        }
+        if recorded != found {
+            return OutputsState::Incomplete(format!(
+                "incomplete ({member} has {} bytes, {MANIFEST} says {})",
+                found.unwrap_or(0),
+                recorded.map_or("nothing".to_string(), |r| r.to_string())
+            ));
+        }
+    }
+    OutputsState::Complete(manifest.settings)
+}
+
+/// Writes the manifest of the set now in `dir`: the last step of a replay.
+pub fn write_manifest(dir: &Path, settings: &ReplaySettings) -> Result<()> {
+    let files = MEMBERS
+        .into_iter()
+        .map(|m| {
+            let path = dir.join(m);
+            size(&path).map(|s| (m.to_string(), s)).ok_or_else(|| Error::Io {
+                what: "cannot read",
+                path,
+                cause: std::io::Error::from(std::io::ErrorKind::NotFound),
+            })
+        })
+        .collect::<Result<BTreeMap<_, _>>>()?;
+    let manifest = Manifest { format: MANIFEST_FORMAT.into(), settings: settings.clone(), files };
+    let text = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
+    let path = dir.join(MANIFEST);
+    let mut file = AtomicFile::create(&path, Overwrite::Replace)?;
+    file.write_all(text.as_bytes()).map_err(|cause| Error::Io { what: "cannot write", path, cause })?;
+    file.commit()
+}
