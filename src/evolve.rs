@@ -91,7 +91,7 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
     }
     if options.overwrite == Overwrite::Refuse && !options.resume {
         for job in &jobs {
-            refuse_existing(job)?;
+            refuse_existing(job, false)?;
         }
     }
     let limit = crate::memory::limit();
@@ -102,13 +102,18 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
     Ok(jobs)
 }
 
-/// Refuses a run whose complete or partial log exists (without `--force` or `--resume`).
-fn refuse_existing(job: &RunJob) -> Result<()> {
+/// Refuses a run whose complete or partial log exists (without `--force` or `--resume`). A
+/// partial log is a run in progress if another process holds the folder (`locked`: this process
+/// holds it, so that question is settled), else an interrupted one.
+fn refuse_existing(job: &RunJob, locked: bool) -> Result<()> {
     if occupied(&job.log) {
         return Err(Error::WouldOverwrite { path: job.log.clone() });
     }
     let partial = partial_path(&job.log);
     if occupied(&partial) {
+        if !locked {
+            drop(RunLock::acquire(job.log.parent().expect("a run log lives in a run folder"))?);
+        }
         return Err(Error::InterruptedRunExists { path: partial });
     }
     Ok(())
@@ -299,7 +304,7 @@ pub fn evolve_run(
     remove_if_present(&next)?;
     match (options.resume, options.overwrite) {
         // Checked again under the lock: another process may have written since `plan`.
-        (false, Overwrite::Refuse) => refuse_existing(job)?,
+        (false, Overwrite::Refuse) => refuse_existing(job, true)?,
         // Removes a link itself, never what it points to.
         (false, Overwrite::Replace) => remove_if_present(&partial)?,
         (true, _) => {}

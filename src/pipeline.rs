@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use crate::config::Pipeline;
 use crate::evolve::{EvolveOptions, RunJob, check_same_run, plan};
-use crate::fsutil::occupied;
+use crate::fsutil::{RunLock, occupied, remove_stale_temporaries};
 use crate::log::{RunHeader, read_header};
 use crate::replay::{OutputsState, ReplaySettings, outputs_state};
 use crate::{Error, Result};
@@ -77,6 +77,18 @@ pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
         OutputsState::Complete(settings) if settings == wanted => Progress::Done,
         _ => Progress::NeedsReplay,
     })
+}
+
+/// Takes a started run folder's lock for a moment and removes the temporary files dead processes
+/// left there (a replay killed while writing, whose old set may still be whole); refuses at once
+/// a folder another process is writing.
+pub fn tidy(job: &RunJob) -> Result<()> {
+    let dir = job.log.parent().expect("a run log lives in a run folder");
+    if occupied(dir) {
+        let _lock = RunLock::acquire(dir)?;
+        remove_stale_temporaries(dir)?;
+    }
+    Ok(())
 }
 
 /// The replay settings a pipeline asks of a run's log.

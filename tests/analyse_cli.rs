@@ -4,6 +4,7 @@
 
 mod common;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use common::{run_python, stderr, write_pipeline};
@@ -483,4 +484,51 @@ fn the_shipped_duckdb_and_pandas_examples_run_on_a_pipelines_output() {
         assert!(printed.contains(&format!("== {example}")), "{example} did not run:\n{printed}");
     }
     assert!(printed.contains("mixed") && printed.contains("acrobot:A"), "{printed}");
+
+    // The pandas example's spread is ours: the std with divisor n, labelled so.
+    let pandas = printed.split("== returns_by_task_pandas.py").nth(1).unwrap();
+    assert!(pandas.lines().any(|l| l.contains("count") && l.contains("mean") && l.contains("std_ddof0")), "{pandas}");
+    // Rows are `task experiment count mean std`, the task left blank after its first row.
+    let mut theirs = BTreeMap::new();
+    let mut task = String::new();
+    for line in pandas.lines().take_while(|l| !l.starts_with("best experiment")) {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        let (experiment, std) = match words[..] {
+            [t, e, _, _, std] if std.parse::<f64>().is_ok() => {
+                task = t.to_string();
+                (e, std)
+            }
+            [e, _, _, std] if std.parse::<f64>().is_ok() => (e, std),
+            _ => continue,
+        };
+        theirs.insert((task.clone(), experiment.to_string()), std.parse::<f64>().unwrap());
+    }
+    let ours = csv_rows(&out.join("analysis/test-returns.csv"));
+    assert_eq!(theirs.len(), ours.len(), "{pandas}");
+    for row in &ours {
+        let (experiment, task, cell) = (&row[0], &row[1], &row[5]);
+        let std: f64 = cell.split(" ± ").nth(1).unwrap().parse().unwrap();
+        let pandas_std = theirs[&(task.clone(), experiment.clone())];
+        assert!((pandas_std - std).abs() <= 0.011, "{task} {experiment}: pandas {pandas_std}, ours {std}");
+    }
+}
+
+#[test]
+fn the_lineage_and_ancestry_documents_name_every_column_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "tiny.toml", TINY);
+    let out = dir.path().join("out");
+    assert!(pipeline(&[file.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/lineage.md")).unwrap();
+    let lineage = std::fs::File::open(out.join("analysis/lineage.parquet")).unwrap();
+    let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(lineage).unwrap();
+    let schema = reader.schema();
+    assert_eq!(schema.metadata()["mfea-rl.table"], "lineage/2");
+    for field in schema.fields() {
+        assert!(doc.contains(&format!("| `{}` |", field.name())), "lineage column `{}` is not documented", field.name());
+    }
+    let ancestry = std::fs::read_to_string(out.join("analysis/ancestry.csv")).unwrap();
+    for column in ancestry.lines().next().unwrap().split(',') {
+        assert!(doc.contains(&format!("| `{column}` |")), "ancestry column `{column}` is not documented");
+    }
 }

@@ -240,8 +240,9 @@ fn a_full_disk_is_a_clear_error_and_earlier_outputs_stay_intact() {
     let output =
         limited(&format!("{bin} evolve {} --out {} --force --quiet", pipeline.display(), out.display()));
     assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
+    // The operating system's reason is kept behind the recorder's own words.
     assert!(
-        stderr(&output).contains("cannot write the log") || stderr(&output).contains("File too large"),
+        stderr(&output).contains("cannot write the log") && stderr(&output).contains("File too large"),
         "{}",
         stderr(&output)
     );

@@ -264,3 +264,39 @@ fn algorithm_options_in_defaults_reach_the_experiments_that_use_them() {
     // `source` names a task `plain` does not have, but `plain` does not use it.
     assert_eq!(plain.settings.mfea.algorithm.name(), "mfea");
 }
+
+#[test]
+fn the_budget_is_generations_or_max_evaluations_and_at_least_one_generation() {
+    let cases: Vec<(String, &str)> = vec![
+        (
+            with_experiment_line("generations = 10\nmax_evaluations = 1000"),
+            "bad.toml line 7: `max_evaluations` and `generations` are two ways to set the budget: set one of them",
+        ),
+        (
+            with_experiment_line("max_evaluations = 150"),
+            "setting `max_evaluations` must be at least one generation after the initial population: the initial evaluations plus `population`, got 150",
+        ),
+        (
+            with_experiment_line("hidden = []"),
+            "bad.toml line 6: `hidden` = [] makes 1 layer(s) (the hidden ones and the output), fewer than the default `shared_layers` = 3; set `shared_layers` to at most 1",
+        ),
+        (
+            format!("{HEAD}[defaults]\nhidden = [8]\n[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nshared_layers = 3\n"),
+            "bad.toml line 4: `hidden` = [8] makes 2 layer(s) (the hidden ones and the output), fewer than `shared_layers` = 3",
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = error_of(&text);
+        assert!(message.contains(expected), "for:\n{text}\nexpected: {expected}\ngot: {message}");
+    }
+    // A table's budget replaces the one it inherits.
+    let text = format!(
+        "{HEAD}[defaults]\ngenerations = 15\n[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nmax_evaluations = 1000\n\
+         [[experiment]]\nname = \"f\"\ntasks = [\"cartpole:A\"]\n"
+    );
+    let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
+    let (e, f) = (&pipeline.experiments[0], &pipeline.experiments[1]);
+    assert_eq!(e.settings.mfea.max_evaluations, Some(1000));
+    assert_eq!(e.generation_limit(), 9, "(1000 - 100 initial) / 100 per generation");
+    assert_eq!((f.settings.mfea.max_evaluations, f.generation_limit()), (None, 15));
+}

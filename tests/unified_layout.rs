@@ -122,3 +122,18 @@ fn the_report_names_every_tasks_gene_ranges() {
     assert!(report.contains("layer 0   4 -> 16  weights [0, 64) bias [64, 80) (shared)"), "{report}");
     assert!(report.contains("layer 3  16 -> 3   weights [690, 738) bias [738, 741) (own)"), "{report}");
 }
+
+#[test]
+fn a_task_listed_twice_is_refused_by_the_layout_command_as_by_pipelines() {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["layout", "cartpole:A", "acrobot:A", "cartpole:A"])
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        text.contains("setting `tasks` must be a list of distinct tasks, got `cartpole:A` (listed at positions 1 and 3)"),
+        "{text}"
+    );
+    assert!(output.stdout.is_empty());
+}

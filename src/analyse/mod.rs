@@ -407,11 +407,9 @@ pub struct Analysis {
 /// Analyses every log below `inputs` into `out_dir` (replacing earlier analysis files there).
 pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let loaded = load(inputs)?;
-    std::fs::create_dir_all(out_dir).map_err(|cause| Error::Io {
-        what: "cannot create the folder",
-        path: out_dir.into(),
-        cause,
-    })?;
+    crate::fsutil::create_dir(out_dir)?;
+    // What a killed analyse left: its temporaries (the analysis files themselves are replaced).
+    crate::fsutil::remove_stale_temporaries(out_dir)?;
     let mut written = Vec::new();
     let (all, table2, table3) = tables(&loaded);
     let mut md = String::from("# Analysis\n\n");

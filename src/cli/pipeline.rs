@@ -8,7 +8,7 @@ use mfea_rl::config::Pipeline;
 use mfea_rl::evolve::evolve_run;
 use mfea_rl::fsutil::Overwrite;
 use mfea_rl::mfea::NoObserver;
-use mfea_rl::pipeline::{Progress, Shard, jobs, progress};
+use mfea_rl::pipeline::{Progress, Shard, jobs, progress, tidy};
 use mfea_rl::replay::{ReplayOptions, replay_log};
 
 /// Run a whole pipeline: evolve every run, replay its best policies, analyse. Each stage is
@@ -44,6 +44,7 @@ impl PipelineCommand {
         for job in &jobs {
             let experiment = &pipeline.experiments[job.experiment];
             let name = &experiment.name;
+            tidy(job)?;
             if progress(&pipeline, job)? == Progress::NeedsEvolve {
                 let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
                 let summary = evolve_run(&pipeline, job, &options, &mut NoObserver)?;

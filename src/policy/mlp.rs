@@ -47,6 +47,16 @@ pub struct LaneBuffers {
 /// can only be had from [`Kernel::best`] or [`Kernel::available`], which detect the CPU's
 /// features at run time, so holding one proves the CPU can run it: safe code cannot pick an
 /// instruction set the machine lacks.
+///
+/// ```compile_fail
+/// // Not from safe code: a kernel is only ever one that run-time detection found.
+/// let kernel = mfea_rl::policy::Kernel::Avx512;
+/// ```
+///
+/// ```
+/// let kernel = mfea_rl::policy::Kernel::best();
+/// assert!(mfea_rl::policy::Kernel::available().contains(&kernel));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Kernel(KernelKind);
 
