@@ -95,9 +95,12 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
         }
     }
     let limit = crate::memory::limit();
-    for job in &jobs {
-        let experiment = &pipeline.experiments[job.experiment];
-        crate::memory::check(&format!("a generation of `{}`", experiment.name), experiment.generation_bytes()?, limit)?;
+    for (index, experiment) in pipeline.experiments.iter().enumerate() {
+        if jobs.iter().any(|j| j.experiment == index) {
+            let what = format!("a generation of `{}`", experiment.name);
+            let bytes = experiment.generation_bytes()?;
+            crate::memory::check(&what, bytes, limit, "lower `population` or `episodes`")?;
+        }
     }
     Ok(jobs)
 }
@@ -152,7 +155,8 @@ pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> R
     let mut comparable = found.clone();
     comparable.settings.test_episodes = expected.settings.test_episodes;
     comparable.settings.runs = expected.settings.runs;
-    let (found_print, expected_print) = (comparable.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
+    let (found_print, expected_print) =
+        (comparable.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
     // The fingerprint covers every other setting and both seeds.
     if found_print != expected_print {
         return Err(Error::ForeignLog {

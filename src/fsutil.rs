@@ -148,10 +148,17 @@ impl AtomicFile {
         let moved = match self.overwrite {
             Overwrite::Replace => std::fs::rename(&self.temp, &self.target),
             // A hard link fails if the target exists, where a rename would replace it.
-            Overwrite::Refuse => std::fs::hard_link(&self.temp, &self.target).and_then(|()| {
-                let _ = std::fs::remove_file(&self.temp);
-                Ok(())
-            }),
+            Overwrite::Refuse => match std::fs::hard_link(&self.temp, &self.target) {
+                Ok(()) => {
+                    let _ = std::fs::remove_file(&self.temp);
+                    Ok(())
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(e),
+                // A file system without hard links: check, then rename (our callers hold the
+                // run folder's lock, so nothing of ours can come in between).
+                Err(_) if occupied(&self.target) => Err(std::io::ErrorKind::AlreadyExists.into()),
+                Err(_) => std::fs::rename(&self.temp, &self.target),
+            },
         };
         moved.map_err(|cause| match cause.kind() {
             std::io::ErrorKind::AlreadyExists => Error::WouldOverwrite { path: self.target.clone() },

@@ -17,7 +17,8 @@ fn physical_memory() -> Option<u64> {
     #[cfg(unix)]
     {
         // SAFETY: sysconf only reads system constants.
-        let (pages, size) = unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
+        let (pages, size) =
+            unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
         (pages > 0 && size > 0).then(|| pages as u64 * size as u64)
     }
     #[cfg(not(unix))]
@@ -27,11 +28,15 @@ fn physical_memory() -> Option<u64> {
 /// Bytes in a human unit.
 pub fn describe(bytes: u64) -> String {
     let gib = bytes as f64 / (1u64 << 30) as f64;
-    if gib >= 1.0 { format!("{gib:.1} GiB") } else { format!("{:.0} MiB", bytes as f64 / (1u64 << 20) as f64) }
+    if gib >= 1.0 {
+        format!("{gib:.1} GiB")
+    } else {
+        format!("{:.0} MiB", bytes as f64 / (1u64 << 20) as f64)
+    }
 }
 
-/// Refuses `needed` bytes above `limit`, naming `what` needs them.
-pub fn check(what: &str, needed: u64, limit: u64) -> Result<()> {
+/// Refuses `needed` bytes above `limit`, naming `what` needs them and which settings to lower.
+pub fn check(what: &str, needed: u64, limit: u64, hint: &'static str) -> Result<()> {
     if needed <= limit {
         return Ok(());
     }
@@ -40,7 +45,7 @@ pub fn check(what: &str, needed: u64, limit: u64) -> Result<()> {
         needed: describe(needed),
         limit: describe(limit),
         why: "four fifths of this machine's memory",
-        hint: "lower population, episodes or test episodes",
+        hint,
     })
 }
 

@@ -487,7 +487,10 @@ fn the_shipped_duckdb_and_pandas_examples_run_on_a_pipelines_output() {
 
     // The pandas example's spread is ours: the std with divisor n, labelled so.
     let pandas = printed.split("== returns_by_task_pandas.py").nth(1).unwrap();
-    assert!(pandas.lines().any(|l| l.contains("count") && l.contains("mean") && l.contains("std_ddof0")), "{pandas}");
+    assert!(
+        pandas.lines().any(|l| l.contains("count") && l.contains("mean") && l.contains("std_ddof0")),
+        "{pandas}"
+    );
     // Rows are `task experiment count mean std`, the task left blank after its first row.
     let mut theirs = BTreeMap::new();
     let mut task = String::new();
@@ -519,13 +522,18 @@ fn the_lineage_and_ancestry_documents_name_every_column_written() {
     let file = write_pipeline(dir.path(), "tiny.toml", TINY);
     let out = dir.path().join("out");
     assert!(pipeline(&[file.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
-    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/lineage.md")).unwrap();
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/lineage.md")).unwrap();
     let lineage = std::fs::File::open(out.join("analysis/lineage.parquet")).unwrap();
     let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(lineage).unwrap();
     let schema = reader.schema();
     assert_eq!(schema.metadata()["mfea-rl.table"], "lineage/2");
     for field in schema.fields() {
-        assert!(doc.contains(&format!("| `{}` |", field.name())), "lineage column `{}` is not documented", field.name());
+        assert!(
+            doc.contains(&format!("| `{}` |", field.name())),
+            "lineage column `{}` is not documented",
+            field.name()
+        );
     }
     let ancestry = std::fs::read_to_string(out.join("analysis/ancestry.csv")).unwrap();
     for column in ancestry.lines().next().unwrap().split(',') {

@@ -281,7 +281,9 @@ fn the_budget_is_generations_or_max_evaluations_and_at_least_one_generation() {
             "bad.toml line 6: `hidden` = [] makes 1 layer(s) (the hidden ones and the output), fewer than the default `shared_layers` = 3; set `shared_layers` to at most 1",
         ),
         (
-            format!("{HEAD}[defaults]\nhidden = [8]\n[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nshared_layers = 3\n"),
+            format!(
+                "{HEAD}[defaults]\nhidden = [8]\n[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:A\"]\nshared_layers = 3\n"
+            ),
             "bad.toml line 4: `hidden` = [8] makes 2 layer(s) (the hidden ones and the output), fewer than `shared_layers` = 3",
         ),
     ];

@@ -57,8 +57,10 @@ fn s(path: &Path) -> &str {
 
 /// Every file name in a folder, sorted.
 fn names(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     names.sort();
     names
 }
@@ -91,7 +93,8 @@ fn wait_for(child: &mut std::process::Child, what: &str, mut done: impl FnMut() 
 
 /// Runs a command with a time limit; `None` if it had to be killed.
 fn output_within(command: &mut Command, limit: Duration) -> Option<Output> {
-    let mut child = command.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut child =
+        command.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
     let deadline = Instant::now() + limit;
     while child.try_wait().unwrap().is_none() {
         if Instant::now() > deadline {
@@ -123,7 +126,12 @@ fn several_evolve_processes_on_one_run_folder_leave_one_writer_and_a_whole_log()
         .collect();
     let outputs: Vec<Output> = children.into_iter().map(|c| c.wait_with_output().unwrap()).collect();
     let winners = outputs.iter().filter(|o| o.status.success()).count();
-    assert_eq!(winners, 1, "exactly one process writes: {:?}", outputs.iter().map(stderr).collect::<Vec<_>>());
+    assert_eq!(
+        winners,
+        1,
+        "exactly one process writes: {:?}",
+        outputs.iter().map(stderr).collect::<Vec<_>>()
+    );
     for refused in outputs.iter().filter(|o| !o.status.success()) {
         let text = stderr(refused);
         assert_eq!(refused.status.code(), Some(1), "{text}");
@@ -181,7 +189,8 @@ fn pipeline_refuses_logs_of_other_settings_and_replays_when_replay_settings_chan
     let log = out.join("alone/run-0/evolve.mcap");
     let log_bytes = std::fs::read(&log).unwrap();
     let policies = || -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(out.join("alone/run-0/policies.json")).unwrap()).unwrap()
+        serde_json::from_str(&std::fs::read_to_string(out.join("alone/run-0/policies.json")).unwrap())
+            .unwrap()
     };
     let best = policies()["policies"][0]["genome_id"].clone();
 
@@ -235,7 +244,8 @@ fn weight_ranges_beyond_f32_and_genes_outside_the_unit_interval_are_refused() {
     let dimension = pipeline.experiments[0].layout().unwrap().dimension;
     let log = dir.path().join("crafted/evolve.mcap");
     std::fs::create_dir_all(log.parent().unwrap()).unwrap();
-    let mut recorder = Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
+    let mut recorder =
+        Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
     let mut genes = vec![0.5; dimension];
     genes[3] = 2.0;
     let event = GenomeEvent {
@@ -278,7 +288,10 @@ fn an_interrupted_run_is_kept_says_how_to_resume_and_its_timing_adds_up() {
     let text = stderr(&interrupted);
     assert_eq!(interrupted.status.code(), Some(130), "{text}");
     assert!(text.contains("stopping after the current generation"), "{text}");
-    assert!(text.contains("interrupted: `") && text.contains("evolve.mcap.partial` keeps generations 0 to"), "{text}");
+    assert!(
+        text.contains("interrupted: `") && text.contains("evolve.mcap.partial` keeps generations 0 to"),
+        "{text}"
+    );
     assert!(text.contains("run the same command with --resume to continue"), "{text}");
     let kept = complete_generations(&partial);
     assert!((3..61).contains(&kept), "{kept}");
@@ -342,7 +355,8 @@ fn an_acrobot_time_step_too_large_to_wrap_is_refused_instead_of_spinning() {
             .unwrap_or_else(|| panic!("acrobot(dt={dt}) did not finish within 30 s"));
         assert_eq!(output.status.code(), Some(1));
         assert!(
-            stderr(&output).contains(&format!("acrobot parameter `dt` must be a number in [0.001, 1], got {dt}")),
+            stderr(&output)
+                .contains(&format!("acrobot parameter `dt` must be a number in [0.001, 1], got {dt}")),
             "{}",
             stderr(&output)
         );
@@ -355,7 +369,11 @@ fn an_acrobot_time_step_too_large_to_wrap_is_refused_instead_of_spinning() {
         Duration::from_secs(30),
     )
     .expect("evolve with dt = 1e6 ends");
-    assert!(stderr(&output).contains("acrobot parameter `dt` must be a number in [0.001, 1], got 1000000"), "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("acrobot parameter `dt` must be a number in [0.001, 1], got 1000000"),
+        "{}",
+        stderr(&output)
+    );
 }
 
 // 6. Memory.
@@ -376,7 +394,10 @@ fn a_generation_too_large_for_memory_is_refused_with_its_estimate_and_the_limit(
     assert_eq!(output.status.code(), Some(1));
     let text = stderr(&output);
     assert!(text.contains("a generation of `alone` would need about"), "{text}");
-    assert!(text.contains("GiB, more than the") && text.contains("four fifths of this machine's memory"), "{text}");
+    assert!(
+        text.contains("GiB, more than the") && text.contains("four fifths of this machine's memory"),
+        "{text}"
+    );
     assert!(!dir.path().join("out/alone/run-0").join("evolve.mcap.partial").exists());
 }
 
@@ -519,9 +540,14 @@ fn a_replay_killed_at_any_rename_is_detected_and_the_pipeline_repairs_it() {
     }
 
     std::fs::remove_file(run_dir.join("episodes.parquet")).unwrap();
-    assert_eq!(outputs_state(&run_dir), OutputsState::Incomplete("incomplete (episodes.parquet is missing)".into()));
+    assert_eq!(
+        outputs_state(&run_dir),
+        OutputsState::Incomplete("incomplete (episodes.parquet is missing)".into())
+    );
     std::fs::write(run_dir.join("episodes.parquet"), &old[1]).unwrap();
-    assert!(matches!(outputs_state(&run_dir), OutputsState::Incomplete(why) if why.contains("episodes.parquet has")));
+    assert!(
+        matches!(outputs_state(&run_dir), OutputsState::Incomplete(why) if why.contains("episodes.parquet has"))
+    );
     assert!(run(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"]).status.success());
     assert_eq!(std::fs::read(run_dir.join("episodes.parquet")).unwrap(), new[1]);
 }
@@ -529,7 +555,8 @@ fn a_replay_killed_at_any_rename_is_detected_and_the_pipeline_repairs_it() {
 #[test]
 fn a_replay_killed_at_random_points_never_passes_for_complete_and_is_repaired() {
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = write_pipeline(dir.path(), "small.toml", &SMALL.replace("test_episodes = 5", "test_episodes = 3000"));
+    let pipeline =
+        write_pipeline(dir.path(), "small.toml", &SMALL.replace("test_episodes = 5", "test_episodes = 3000"));
     let out = dir.path().join("out");
     assert!(run(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"]).status.success());
     let run_dir = out.join("alone/run-0");
@@ -547,13 +574,17 @@ fn a_replay_killed_at_random_points_never_passes_for_complete_and_is_repaired() 
         child.wait().unwrap();
         if let OutputsState::Complete(settings) = outputs_state(&run_dir) {
             // Only a replay that got to its manifest reads as complete, and then it is whole.
-            let members: Vec<Vec<u8>> = MEMBERS.iter().map(|m| std::fs::read(run_dir.join(m)).unwrap()).collect();
+            let members: Vec<Vec<u8>> =
+                MEMBERS.iter().map(|m| std::fs::read(run_dir.join(m)).unwrap()).collect();
             assert!(settings.test_episodes == 3000 && members == complete || settings.test_episodes == 2999);
         }
         assert!(run(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"]).status.success());
         let members: Vec<Vec<u8>> = MEMBERS.iter().map(|m| std::fs::read(run_dir.join(m)).unwrap()).collect();
         assert!(members == complete, "after a kill at {delay_ms} ms the pipeline restores the set");
-        assert_eq!(names(&run_dir), ["episodes.parquet", "evolve.mcap", "policies.json", "replay.json", "trajectories.parquet"]);
+        assert_eq!(
+            names(&run_dir),
+            ["episodes.parquet", "evolve.mcap", "policies.json", "replay.json", "trajectories.parquet"]
+        );
     }
 }
 
@@ -585,12 +616,17 @@ fn every_corner_of_every_parameter_range_steps_in_bounded_time() {
     ] {
         for task in corners(kind, ranges) {
             let tasks = vec![task];
-            let layout = UnifiedLayout::for_tasks(&tasks, &[16, 16, 16], Activation::Relu, 3, (-1.0, 1.0)).unwrap();
-            let genes: Vec<Vec<f64>> =
-                (0..3).map(|g| (0..layout.dimension).map(|i| ((i * 7 + g * 13) % 101) as f64 / 100.0).collect()).collect();
+            let layout =
+                UnifiedLayout::for_tasks(&tasks, &[16, 16, 16], Activation::Relu, 3, (-1.0, 1.0)).unwrap();
+            let genes: Vec<Vec<f64>> = (0..3)
+                .map(|g| (0..layout.dimension).map(|i| ((i * 7 + g * 13) % 101) as f64 / 100.0).collect())
+                .collect();
             let evaluator = Evaluator::new(tasks, layout, EpisodeSettings::new(2, 500).unwrap()).unwrap();
-            let candidates: Vec<Candidate> =
-                genes.iter().enumerate().map(|(g, genes)| Candidate { genome_id: g as u64, genes, task: 0 }).collect();
+            let candidates: Vec<Candidate> = genes
+                .iter()
+                .enumerate()
+                .map(|(g, genes)| Candidate { genome_id: g as u64, genes, task: 0 })
+                .collect();
             for evaluation in evaluator.evaluate(1, Purpose::TrainingEpisode, &candidates) {
                 assert!(evaluation.episodes.iter().all(|e| e.length >= 1 && e.length <= 500));
             }
@@ -603,20 +639,27 @@ fn every_corner_of_every_parameter_range_steps_in_bounded_time() {
 #[test]
 fn every_parameter_range_is_documented_where_users_read_it() {
     use mfea_rl::env::{AcrobotParams, CartPoleParams, PendulumParams};
-    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/simulate-jsonl.md")).unwrap();
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/simulate-jsonl.md"))
+            .unwrap();
     let shown = |x: f64| {
         if x == std::f64::consts::PI { "π".to_string() } else { format!("{x}") }
     };
-    for (env, ranges) in
-        [("cartpole", CartPoleParams::RANGES), ("acrobot", AcrobotParams::RANGES), ("pendulum", PendulumParams::RANGES)]
-    {
+    for (env, ranges) in [
+        ("cartpole", CartPoleParams::RANGES),
+        ("acrobot", AcrobotParams::RANGES),
+        ("pendulum", PendulumParams::RANGES),
+    ] {
         for &(name, lo, hi) in ranges {
             let row = doc
                 .lines()
                 .find(|l| l.starts_with(&format!("| {env} | `{name}`")))
                 .unwrap_or_else(|| panic!("{env} `{name}` has no row in schemas/simulate-jsonl.md"));
             let range = format!("[{}, {}]", shown(lo), shown(hi));
-            assert!(row.ends_with(&format!("| {range} |")), "{env} `{name}`: the code says {range}, the doc: {row}");
+            assert!(
+                row.ends_with(&format!("| {range} |")),
+                "{env} `{name}`: the code says {range}, the doc: {row}"
+            );
         }
     }
 }
@@ -631,15 +674,14 @@ fn bench_refuses_zero_counts_before_printing_anything() {
         &["bench", "--episodes", "0"],
         &["bench-recording", "pipelines/quickstart.toml", "--repeat", "0"],
     ] {
-        let output = mfea_rl()
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(args)
-            .output()
-            .unwrap();
+        let output = mfea_rl().current_dir(env!("CARGO_MANIFEST_DIR")).args(args).output().unwrap();
         assert_eq!(output.status.code(), Some(2), "{args:?}");
         assert!(output.stdout.is_empty(), "{args:?}: {}", String::from_utf8_lossy(&output.stdout));
         let flag = args.iter().find(|a| a.starts_with("--")).unwrap();
         let text = String::from_utf8_lossy(&output.stderr);
-        assert!(text.contains(&format!("invalid value '0' for '{flag}")) && text.contains("at least 1"), "{text}");
+        assert!(
+            text.contains(&format!("invalid value '0' for '{flag}")) && text.contains("at least 1"),
+            "{text}"
+        );
     }
 }

@@ -278,9 +278,14 @@ fn pyarrow_and_duckdb_read_the_tables_with_the_documented_columns() {
     assert!(summary["descriptions"]["obs_0"].as_str().unwrap().contains("observation"));
     let log = read_log(run.join("evolve.mcap")).unwrap();
     let evaluator = log.header.experiment().evaluator().unwrap();
-    let tests =
-        test_policies(&log, &evaluator, &select_policies(&log, &ReplayOptions::default()).unwrap(), 12, &mut |_, _, _| Ok(()))
-            .unwrap();
+    let tests = test_policies(
+        &log,
+        &evaluator,
+        &select_policies(&log, &ReplayOptions::default()).unwrap(),
+        12,
+        &mut |_, _, _| Ok(()),
+    )
+    .unwrap();
     let ours: BTreeMap<String, f64> =
         tests.iter().map(|t| (log.header.tasks[t.policy.task].name(), t.mean_return())).collect();
     for row in summary["per_task"].as_array().unwrap() {

@@ -50,9 +50,15 @@ fn bad_specifications_get_errors_naming_what_is_wrong() {
         ),
         ("acrobot(length=1.2)", "unknown acrobot parameter `length` (known: link_length,"),
         ("cartpole(length=nan)", "cartpole parameter `length` must be a number in [0.01, 100], got NaN"),
-        ("pendulum(max_torque=-1)", "pendulum parameter `max_torque` must be a number in [0.01, 1000], got -1"),
+        (
+            "pendulum(max_torque=-1)",
+            "pendulum parameter `max_torque` must be a number in [0.01, 1000], got -1",
+        ),
         ("pendulum(max_speed=0)", "pendulum parameter `max_speed` must be a number in [0.01, 1000], got 0"),
-        ("acrobot(link_length=inf)", "acrobot parameter `link_length` must be a number in [0.1, 10], got inf"),
+        (
+            "acrobot(link_length=inf)",
+            "acrobot parameter `link_length` must be a number in [0.1, 10], got inf",
+        ),
         ("cartpole(length=0.5", "invalid task `cartpole(length=0.5`: parameter list must end with `)`"),
         ("cartpole(length)", "invalid task `cartpole(length)`: `length` is not of the form NAME=VALUE"),
         ("cartpole(length=abc)", "value `abc` of parameter `length` is not a number"),

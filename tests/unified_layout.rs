@@ -132,7 +132,9 @@ fn a_task_listed_twice_is_refused_by_the_layout_command_as_by_pipelines() {
     assert_eq!(output.status.code(), Some(1));
     let text = String::from_utf8_lossy(&output.stderr);
     assert!(
-        text.contains("setting `tasks` must be a list of distinct tasks, got `cartpole:A` (listed at positions 1 and 3)"),
+        text.contains(
+            "setting `tasks` must be a list of distinct tasks, got `cartpole:A` (listed at positions 1 and 3)"
+        ),
         "{text}"
     );
     assert!(output.stdout.is_empty());

@@ -48,7 +48,8 @@ pub(super) fn at_least_one(text: &str) -> Result<usize, String> {
 }
 
 fn at_least_one_u32(text: &str) -> Result<u32, String> {
-    at_least_one(text).and_then(|n| u32::try_from(n).map_err(|_| format!("must be at most {}, got `{text}`", u32::MAX)))
+    at_least_one(text)
+        .and_then(|n| u32::try_from(n).map_err(|_| format!("must be at most {}, got `{text}`", u32::MAX)))
 }
 
 impl BenchCommand {

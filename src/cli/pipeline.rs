@@ -54,8 +54,10 @@ impl PipelineCommand {
                 say(format!("evolved {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
             }
             if progress(&pipeline, job)? == Progress::NeedsReplay {
-                let options =
-                    ReplayOptions { episodes: Some(experiment.settings.test_episodes), ..replay_options.clone() };
+                let options = ReplayOptions {
+                    episodes: Some(experiment.settings.test_episodes),
+                    ..replay_options.clone()
+                };
                 let summary = replay_log(&job.log, &options)?;
                 say(format!(
                     "replayed {name} run {} ({} test episodes)",

@@ -494,7 +494,8 @@ impl Pipeline {
                 // Point at the key the user wrote: this experiment's, else the defaults'.
                 let defaults_table = raw.defaults.as_ref();
                 let hidden = e.hidden.as_ref().or(defaults_table.and_then(|d| d.hidden.as_ref()));
-                let shared = e.shared_layers.as_ref().or(defaults_table.and_then(|d| d.shared_layers.as_ref()));
+                let shared =
+                    e.shared_layers.as_ref().or(defaults_table.and_then(|d| d.shared_layers.as_ref()));
                 let message = match (hidden, shared) {
                     (Some(v), _) => (
                         v.span().start,

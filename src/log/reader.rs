@@ -356,7 +356,9 @@ impl LogReader {
                     ));
                 }
                 // Genes live in [0, 1]; anything else would decode to weights no run made.
-                if let Some((i, gene)) = genome.genes.iter().enumerate().find(|(_, g)| !(0.0..=1.0).contains(*g)) {
+                if let Some((i, gene)) =
+                    genome.genes.iter().enumerate().find(|(_, g)| !(0.0..=1.0).contains(*g))
+                {
                     return Err(format!("genome {} has gene {i} = {gene}, outside [0, 1]", genome.id));
                 }
                 LogEvent::Genome(genome)

@@ -93,7 +93,8 @@ impl Recorder {
         pipeline_source: &str,
         options: &RecorderOptions,
     ) -> Result<Self> {
-        let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: crate::error::chain(&e) };
+        let fail =
+            |e: mcap::McapError| Error::LogWrite { path: path.into(), message: crate::error::chain(&e) };
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(options.compression_level)
@@ -366,7 +367,11 @@ impl Observer for Recorder {
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
         self.write(self.channels[Topic::Generations.index()], &generation_to_proto(event))?;
-        let clock = ClockRecord { generation: event.generation, seconds: self.seconds(), invocation: self.invocation };
+        let clock = ClockRecord {
+            generation: event.generation,
+            seconds: self.seconds(),
+            invocation: self.invocation,
+        };
         self.clock.push(clock);
         self.send(Job::Flush(Some(clock)))
     }

@@ -151,10 +151,16 @@ impl UnifiedLayout {
         shared_layers: usize,
         weight_range: (f64, f64),
     ) -> Result<Self> {
-        if let Some((i, task)) = tasks.iter().enumerate().find(|(i, t)| tasks[..*i].iter().any(|o| o.name() == t.name())) {
+        if let Some((i, task)) =
+            tasks.iter().enumerate().find(|(i, t)| tasks[..*i].iter().any(|o| o.name() == t.name()))
+        {
             return Err(Error::InvalidSetting {
                 name: "tasks",
-                value: format!("`{task}` (listed at positions {} and {})", tasks.iter().position(|t| t.name() == task.name()).unwrap_or(0) + 1, i + 1),
+                value: format!(
+                    "`{task}` (listed at positions {} and {})",
+                    tasks.iter().position(|t| t.name() == task.name()).unwrap_or(0) + 1,
+                    i + 1
+                ),
                 rule: "a list of distinct tasks",
             });
         }

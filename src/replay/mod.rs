@@ -22,8 +22,8 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-pub use policies::{POLICIES_FORMAT, write_policies};
 pub use manifest::{MANIFEST, OutputsState, ReplaySettings, outputs_state};
+pub use policies::{POLICIES_FORMAT, write_policies};
 pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
 pub(crate) use tables::{TableFile, dictionary};
 
@@ -295,7 +295,6 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
             }
         }
     }
-    let episodes = options.episodes.unwrap_or(0);
     if options.episodes == Some(0) {
         return Err(Error::InvalidSetting { name: "--episodes", value: "0".into(), rule: "at least 1" });
     }
@@ -303,11 +302,12 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
     let experiment = log.header.experiment();
     let evaluator = experiment.evaluator()?;
     let policies = select_policies(&log, options)?;
-    let episodes = if episodes == 0 { log.header.settings.test_episodes } else { episodes };
+    let episodes = options.episodes.unwrap_or(log.header.settings.test_episodes);
     crate::memory::check(
         &format!("replaying {} policies on {episodes} test episodes each", policies.len()),
         replay_bytes(path, policies.len(), episodes),
         crate::memory::limit(),
+        "lower --episodes (or the pipeline's `test_episodes`)",
     )?;
     let to_verify: Vec<&Evaluation> = if options.verify_all {
         log.evaluations.iter().map(|(_, e)| e).collect()

@@ -220,7 +220,8 @@ impl TableFile {
 
     pub(crate) fn write(&mut self, columns: Vec<ArrayRef>) -> Result<()> {
         let fail = |message: String| Error::TableWrite { path: self.path.clone(), message };
-        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| fail(crate::error::chain(&e)))?;
+        let batch =
+            RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| fail(crate::error::chain(&e)))?;
         self.writer.write(&batch).map_err(|e| fail(crate::error::chain(&e)))
     }
 
@@ -409,7 +410,12 @@ impl<'a> ReplayTables<'a> {
     }
 
     /// Adds one episode and its steps.
-    pub(super) fn push(&mut self, policy: &SelectedPolicy, episode: &EpisodeResult, steps: &[StepRow]) -> Result<()> {
+    pub(super) fn push(
+        &mut self,
+        policy: &SelectedPolicy,
+        episode: &EpisodeResult,
+        steps: &[StepRow],
+    ) -> Result<()> {
         let key = episode_key(self.log, &self.names, policy, episode);
         for row in steps {
             self.steps.push(&key, row);
