@@ -11,7 +11,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{stderr, write_pipeline};
+use common::{log_of_one_genome, stderr, write_pipeline};
 use mfea_rl::log::read_log;
 
 const PIPELINE: &str = r#"
@@ -288,27 +288,9 @@ fn a_full_disk_is_a_clear_error_and_earlier_outputs_stay_intact() {
 
 #[test]
 fn a_crafted_log_with_wrong_gene_counts_is_refused_not_a_panic() {
-    use mfea_rl::config::Pipeline;
-    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
-    use mfea_rl::mfea::{GenomeEvent, Observer, Operator};
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = Pipeline::parse(Path::new("p.toml"), PIPELINE.to_string()).unwrap();
-    let header = RunHeader::new(&pipeline.name, pipeline.seed, &pipeline.experiments[0], 0);
     let log = dir.path().join("evolve.mcap");
-    let mut recorder =
-        Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
-    let genes = [0.5; 3];
-    recorder
-        .genome(&GenomeEvent {
-            id: 0,
-            generation: 0,
-            operator: Operator::Initial,
-            parents: vec![],
-            skill_factor: 0,
-            genes: &genes,
-        })
-        .unwrap();
-    recorder.finish().unwrap();
+    log_of_one_genome(&log, PIPELINE, &[0.5; 3]);
     let error = read_log(&log).unwrap_err().to_string();
     assert!(error.contains("genome 0 has 3 genes and skill factor 0 (the run has"), "{error}");
     let output =

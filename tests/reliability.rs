@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{stderr, write_pipeline};
+use common::{complete_generations, log_of_one_genome, messages, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
-use mfea_rl::log::{LogEvent, LogReader, read_log};
+use mfea_rl::log::{LogReader, read_log};
 use mfea_rl::replay::{OutputsState, outputs_state};
 
 const SMALL: &str = r#"
@@ -63,22 +63,6 @@ fn names(dir: &Path) -> Vec<String> {
         .collect();
     names.sort();
     names
-}
-
-/// Complete generations readable in a (possibly growing) log.
-fn complete_generations(path: &Path) -> usize {
-    let Ok(reader) = LogReader::open(path) else { return 0 };
-    reader.map_while(|e| e.ok()).filter(|e| matches!(e, LogEvent::Generation(_))).count()
-}
-
-/// Every message of a log as (topic, log time, bytes).
-fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
-        .collect()
 }
 
 /// Waits (at most a minute) until `done` holds, failing if `child` exits first.
@@ -237,27 +221,12 @@ fn weight_ranges_beyond_f32_and_genes_outside_the_unit_interval_are_refused() {
     assert!(!dir.path().join("out").exists(), "nothing was written");
 
     // A crafted log whose genes lie outside [0, 1] is refused by every reader.
-    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
-    use mfea_rl::mfea::{GenomeEvent, Observer, Operator};
     let pipeline = Pipeline::parse(Path::new("small.toml"), SMALL.to_string()).unwrap();
-    let header = RunHeader::new(&pipeline.name, pipeline.seed, &pipeline.experiments[0], 0);
-    let dimension = pipeline.experiments[0].layout().unwrap().dimension;
+    let mut genes = vec![0.5; pipeline.experiments[0].layout().unwrap().dimension];
+    genes[3] = 2.0;
     let log = dir.path().join("crafted/evolve.mcap");
     std::fs::create_dir_all(log.parent().unwrap()).unwrap();
-    let mut recorder =
-        Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
-    let mut genes = vec![0.5; dimension];
-    genes[3] = 2.0;
-    let event = GenomeEvent {
-        id: 0,
-        generation: 0,
-        operator: Operator::Initial,
-        parents: vec![],
-        skill_factor: 0,
-        genes: &genes,
-    };
-    recorder.genome(&event).unwrap();
-    recorder.finish().unwrap();
+    log_of_one_genome(&log, SMALL, &genes);
     let error = read_log(&log).unwrap_err().to_string();
     assert!(error.contains("genome 0 has gene 3 = 2, outside [0, 1]"), "{error}");
     let replay = run(&["replay", s(&log), "--quiet"]);

@@ -8,8 +8,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{stderr, write_pipeline};
-use mfea_rl::log::{LogEvent, LogReader};
+use common::{complete_generations, messages, stderr, write_pipeline};
 
 const SLOW: &str = r#"
 name = "killed"
@@ -31,22 +30,6 @@ fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
         .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
         .args(extra);
     command
-}
-
-/// Every message of a log as (topic, log time, bytes).
-fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
-        .collect()
-}
-
-/// Complete generations readable in a (possibly truncated) log.
-fn complete_generations(path: &Path) -> usize {
-    let Ok(reader) = LogReader::open(path) else { return 0 };
-    reader.map_while(|e| e.ok()).filter(|e| matches!(e, LogEvent::Generation(_))).count()
 }
 
 #[test]

@@ -1,9 +1,10 @@
-//! `replay.json`: the record that a run's replay outputs form one complete set. It is removed
-//! before a replay writes anything and written last, after `trajectories.parquet`,
-//! `episodes.parquet` and `policies.json` are in place, naming the log (by fingerprint), the
-//! replay's settings and each member's size. A folder whose members are there without it, or
-//! whose members are missing or of other sizes, holds an interrupted replay; one whose settings
-//! differ from what is asked is stale.
+//! `replay.json`: the record that a run's replay outputs form one complete set, naming the log
+//! (by fingerprint), the replay's settings and each member's size. A replay writes its members
+//! under temporary names first (the old set stays whole meanwhile), removes the old manifest,
+//! moves `trajectories.parquet`, `episodes.parquet` and `policies.json` into place and writes the
+//! manifest last. A folder whose members are there without it, or whose members are missing or
+//! of other sizes, holds an interrupted replay; one whose settings differ from what is asked is
+//! stale.
 //!
 //! Not here: the members' own formats (`tables`, `policies`).
 

@@ -167,3 +167,42 @@ impl Observer for EventCollector {
         Ok(())
     }
 }
+
+/// Every message of a log as (topic, log time, bytes).
+pub fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
+        .collect()
+}
+
+/// Complete generations readable in a (possibly truncated, possibly growing) log.
+pub fn complete_generations(path: &Path) -> usize {
+    use mfea_rl::log::{LogEvent, LogReader};
+    let Ok(reader) = LogReader::open(path) else { return 0 };
+    reader.map_while(|e| e.ok()).filter(|e| matches!(e, LogEvent::Generation(_))).count()
+}
+
+/// Writes a log at `path` for run 0 of the first experiment of `pipeline` (a pipeline file's
+/// text) holding one initial genome with `genes`, finished: a crafted log for readers to refuse.
+pub fn log_of_one_genome(path: &Path, pipeline: &str, genes: &[f64]) {
+    use mfea_rl::config::Pipeline;
+    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+    use mfea_rl::mfea::GenomeEvent;
+    let pipeline = Pipeline::parse(Path::new("p.toml"), pipeline.to_string()).unwrap();
+    let header = RunHeader::new(&pipeline.name, pipeline.seed, &pipeline.experiments[0], 0);
+    let mut recorder =
+        Recorder::create(path, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
+    let event = GenomeEvent {
+        id: 0,
+        generation: 0,
+        operator: Operator::Initial,
+        parents: vec![],
+        skill_factor: 0,
+        genes,
+    };
+    recorder.genome(&event).unwrap();
+    recorder.finish().unwrap();
+}
