@@ -215,3 +215,19 @@ impl Dynamics for Acrobot {
         [t.cos1, t.sin1, t.cos2, t.sin2, s[2], s[3]].map(|v| v as f32)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrapping_shifts_by_two_pi_as_gymnasium_and_gives_up_on_angles_beyond_meaning() {
+        let diff = PI - (-PI);
+        assert_eq!(wrap(7.0).to_bits(), (7.0 - diff).to_bits());
+        assert_eq!(wrap(-20.0).to_bits(), (-20.0 + diff + diff + diff).to_bits());
+        assert_eq!(wrap(PI), PI);
+        // Gymnasium's loop never ends on these (x - 2 pi == x); ours stops at once.
+        assert!(wrap(1e300).is_nan() && wrap(-1e20).is_nan());
+        assert!(wrap(diff * (MAX_WRAPS as f64 - 1.0)).is_finite());
+    }
+}
