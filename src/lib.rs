@@ -7,8 +7,10 @@
 //! observers, one of which records the MCAP log ([`log`]); [`evolve`], [`replay`] and
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
 //! [`bench`] are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
-//! [`fsutil`] writes output files atomically. The pure modules (`env`, `policy`, `eval`, `mfea`)
-//! never touch files.
+//! [`fsutil`] writes output files atomically and locks run folders; [`memory`] estimates what a
+//! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`learn`] holds
+//! the building blocks of learning by gradient (not yet a learner of the pipeline). The pure
+//! modules (`env`, `policy`, `eval`, `mfea`, `learn`) never touch files.
 
 pub mod analyse;
 pub mod bench;
@@ -20,6 +22,7 @@ pub mod eval;
 pub mod evolve;
 pub mod fsutil;
 pub mod interrupt;
+pub mod learn;
 pub mod log;
 pub mod memory;
 pub mod mfea;

@@ -74,6 +74,13 @@ pub fn unit_f64(rng: &mut Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// A uniform integer in `0..n` from one draw: the high 64 bits of `draw * n` (Lemire's method
+/// without the rejection step; the bias is below 2^-50 for our sizes).
+pub fn below(n: usize, rng: &mut Rng) -> usize {
+    use rand::Rng as _;
+    ((rng.next_u64() as u128 * n as u128) >> 64) as usize
+}
+
 /// A uniform draw in `[low, high)`, computed as numpy's `Generator.uniform` does:
 /// `low + (high - low) * unit`.
 pub fn uniform(rng: &mut Rng, low: f64, high: f64) -> f64 {

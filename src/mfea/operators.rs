@@ -50,12 +50,7 @@ pub fn polynomial_mutation(genes: &mut [f64], eta: f64, prob: f64, rng: &mut Rng
     mutated
 }
 
-/// A uniform integer in `0..n` from one draw: the high 64 bits of `draw * n` (Lemire's method
-/// without the rejection step; the bias is below 2^-50 for our sizes).
-pub fn below(n: usize, rng: &mut Rng) -> usize {
-    use rand::Rng as _;
-    ((rng.next_u64() as u128 * n as u128) >> 64) as usize
-}
+pub use crate::rng::below;
 
 /// A uniformly random permutation of `0..n` (Fisher-Yates from the top, one draw per swap).
 pub fn permutation(n: usize, rng: &mut Rng) -> Vec<usize> {

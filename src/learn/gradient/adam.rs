@@ -1,0 +1,141 @@
+//! Adam as Keras 2.2.4 computes it (the optimiser of the paper's code): at step `t` (from 1),
+//! `lr_t = lr * sqrt(1 - beta2^t) / (1 - beta1^t)`, `m = beta1 m + (1 - beta1) g`,
+//! `v = beta2 v + (1 - beta2) g^2`, `p -= lr_t m / (sqrt(v) + epsilon)`, with Keras' defaults
+//! (beta1 0.9, beta2 0.999, epsilon 1e-7). `clipnorm` scales the whole gradient (every layer
+//! together, as Keras' `clipnorm` does) to at most that Euclidean norm before the step.
+//!
+//! Not here: the losses whose gradients it applies.
+
+use super::nets::{Gradients, Network};
+
+/// Adam's settings; the default is Keras'.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamOptions {
+    pub learning_rate: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub epsilon: f32,
+    /// Clip the gradient's global norm to this (DDPG in the paper's code: 1); `None`: no clip.
+    pub clipnorm: Option<f32>,
+}
+
+impl Default for AdamOptions {
+    fn default() -> Self {
+        Self { learning_rate: 1e-3, beta1: 0.9, beta2: 0.999, epsilon: 1e-7, clipnorm: None }
+    }
+}
+
+/// Adam's state for one network: the step count and both moments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Adam {
+    pub options: AdamOptions,
+    /// Steps taken so far.
+    pub steps: u64,
+    pub m: Gradients,
+    pub v: Gradients,
+}
+
+impl Adam {
+    pub fn new(network: &Network, options: AdamOptions) -> Self {
+        Self { options, steps: 0, m: network.zero_gradients(), v: network.zero_gradients() }
+    }
+
+    /// One step on `network` with `gradients`; returns the gradient's norm before clipping.
+    pub fn step(&mut self, network: &mut Network, gradients: &Gradients) -> f32 {
+        let o = self.options;
+        let norm = gradients.norm();
+        let mut g = gradients.clone();
+        if let Some(clip) = o.clipnorm {
+            // Keras' clip_norm: g * clip / max(norm, clip).
+            g.scale(clip / norm.max(clip));
+        }
+        self.steps += 1;
+        let t = self.steps as f32;
+        let lr_t = o.learning_rate * (1.0 - o.beta2.powf(t)).sqrt() / (1.0 - o.beta1.powf(t));
+        let mut delta = g.clone();
+        let moments = self.m.weights.iter_mut().zip(self.v.weights.iter_mut()).zip(delta.weights.iter_mut());
+        for ((m, v), d) in moments {
+            update(m.as_mut_slice(), v.as_mut_slice(), d.as_mut_slice(), &o, lr_t);
+        }
+        let moments = self.m.bias.iter_mut().zip(self.v.bias.iter_mut()).zip(delta.bias.iter_mut());
+        for ((m, v), d) in moments {
+            update(m.as_mut_slice(), v.as_mut_slice(), d.as_mut_slice(), &o, lr_t);
+        }
+        network.apply(&delta);
+        norm
+    }
+}
+
+/// Updates the moments with the gradient in `g` and leaves in `g` the amount to subtract.
+fn update(m: &mut [f32], v: &mut [f32], g: &mut [f32], o: &AdamOptions, lr_t: f32) {
+    for ((m, v), g) in m.iter_mut().zip(v.iter_mut()).zip(g.iter_mut()) {
+        *m = o.beta1 * *m + (1.0 - o.beta1) * *g;
+        *v = o.beta2 * *v + (1.0 - o.beta2) * *g * *g;
+        *g = lr_t * *m / (v.sqrt() + o.epsilon);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{DMatrix, DVector};
+
+    use super::*;
+    use crate::learn::gradient::Dense;
+
+    /// A network of one 1x2 layer, parameters [w0, w1 | b].
+    fn tiny(w: [f32; 2], b: f32) -> Network {
+        Network {
+            layers: vec![Dense {
+                weights: DMatrix::from_row_slice(1, 2, &w),
+                bias: DVector::from_element(1, b),
+            }],
+        }
+    }
+
+    fn grads(w: [f32; 2], b: f32) -> Gradients {
+        Gradients {
+            weights: vec![DMatrix::from_row_slice(1, 2, &w)],
+            bias: vec![DVector::from_element(1, b)],
+        }
+    }
+
+    #[test]
+    fn two_steps_match_the_hand_computed_keras_update() {
+        let mut net = tiny([1.0, -2.0], 0.5);
+        let mut adam = Adam::new(&net, AdamOptions::default());
+        // Step 1, gradient (0.5, -1, 2): m = 0.1 g, v = 0.001 g^2, lr_t = 1e-3 sqrt(0.001) / 0.1,
+        // so each parameter moves by lr_t * 0.1 g / (sqrt(0.001) |g| + 1e-7) ~ 1e-3 sign(g).
+        adam.step(&mut net, &grads([0.5, -1.0], 2.0));
+        let by_hand = |g: f64| {
+            let lr_t = 1e-3 * (1.0 - 0.999f64).sqrt() / (1.0 - 0.9);
+            lr_t * (0.1 * g) / ((0.001 * g * g).sqrt() + 1e-7)
+        };
+        let w = &net.layers[0].weights;
+        assert!((w[(0, 0)] as f64 - (1.0 - by_hand(0.5))).abs() < 1e-6, "{}", w[(0, 0)]);
+        assert!((w[(0, 1)] as f64 - (-2.0 - by_hand(-1.0))).abs() < 1e-6, "{}", w[(0, 1)]);
+        assert!((net.layers[0].bias[0] as f64 - (0.5 - by_hand(2.0))).abs() < 1e-6);
+        // Step 2 with gradient 1 on w0 only: m = 0.9 * 0.05 + 0.1, v = 0.999 * 0.00025 + 0.001.
+        let before = net.layers[0].weights[(0, 0)] as f64;
+        adam.step(&mut net, &grads([1.0, 0.0], 0.0));
+        let (m, v) = (0.9 * 0.05 + 0.1, 0.999 * 0.00025 + 0.001);
+        let lr_t = 1e-3 * (1.0 - 0.999f64.powi(2)).sqrt() / (1.0 - 0.9f64.powi(2));
+        let expected = before - lr_t * m / (f64::sqrt(v) + 1e-7);
+        assert!((net.layers[0].weights[(0, 0)] as f64 - expected).abs() < 1e-6);
+        assert_eq!(adam.steps, 2);
+    }
+
+    #[test]
+    fn clipnorm_scales_the_whole_gradient_to_the_limit_and_leaves_small_ones() {
+        // Gradient (3, 4 | 0): norm 5, clipped to 1 -> (0.6, 0.8 | 0).
+        let options = AdamOptions { clipnorm: Some(1.0), ..AdamOptions::default() };
+        let mut clipped = tiny([0.0, 0.0], 0.0);
+        let mut adam = Adam::new(&clipped, options);
+        assert_eq!(adam.step(&mut clipped, &grads([3.0, 4.0], 0.0)), 5.0);
+        let m = &adam.m.weights[0];
+        assert!((m[(0, 0)] - 0.06).abs() < 1e-7 && (m[(0, 1)] - 0.08).abs() < 1e-7, "{m}");
+        let mut small = tiny([0.0, 0.0], 0.0);
+        let mut adam = Adam::new(&small, options);
+        adam.step(&mut small, &grads([0.3, 0.4], 0.0));
+        assert!((adam.m.weights[0][(0, 0)] - 0.03).abs() < 1e-7, "a norm of 0.5 is not clipped");
+    }
+}

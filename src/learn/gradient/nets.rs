@@ -1,0 +1,272 @@
+//! Dense networks trained by gradient, batched on nalgebra: ReLU hidden layers and a linear
+//! output, the DQL models of the paper's own code (a task's 16-16-16 network; the DDPG critic's
+//! 32-32-32 over the action and observation). A batch is a matrix with one column per sample
+//! (`features x batch`), so every layer is one product `W (outputs x inputs) * X (inputs x
+//! batch)`. The forward pass can keep what the backward pass needs ([`Tape`]); the backward
+//! pass turns the gradient of a loss with respect to the outputs into every parameter's
+//! gradient and the gradient with respect to the inputs (which DDPG's actor update takes from
+//! its critic).
+//!
+//! Deterministic: nalgebra's products run on one thread in a fixed order. Not here: losses and
+//! optimisers (see `dqn` and `adam`).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::rng::{Rng, uniform};
+
+/// One dense layer: `y = W x + b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dense {
+    /// `outputs x inputs`: row `o` feeds unit `o`, as in the crate's `Mlp` and `policies.json`.
+    pub weights: DMatrix<f32>,
+    /// `outputs`.
+    pub bias: DVector<f32>,
+}
+
+/// Hidden layers with ReLU, then a linear output layer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Network {
+    pub layers: Vec<Dense>,
+}
+
+/// What a forward pass keeps for the backward pass: each layer's input (`inputs x batch`) and
+/// pre-activation (`outputs x batch`).
+#[derive(Debug, Clone)]
+pub struct Tape {
+    inputs: Vec<DMatrix<f32>>,
+    pre_activations: Vec<DMatrix<f32>>,
+}
+
+/// A gradient (or any per-parameter quantity: Adam's moments) shaped like a network.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gradients {
+    pub weights: Vec<DMatrix<f32>>,
+    pub bias: Vec<DVector<f32>>,
+}
+
+impl Gradients {
+    /// The Euclidean norm over every parameter, summed layer by layer in order.
+    pub fn norm(&self) -> f32 {
+        let squares: f32 = self
+            .weights
+            .iter()
+            .zip(&self.bias)
+            .map(|(w, b)| w.iter().map(|x| x * x).sum::<f32>() + b.iter().map(|x| x * x).sum::<f32>())
+            .sum();
+        squares.sqrt()
+    }
+
+    /// Every entry times `factor`.
+    pub fn scale(&mut self, factor: f32) {
+        self.weights.iter_mut().for_each(|w| *w *= factor);
+        self.bias.iter_mut().for_each(|b| *b *= factor);
+    }
+}
+
+impl Network {
+    /// A network of layer widths `widths` (inputs first, outputs last), initialised as Keras
+    /// does by default: weights Glorot-uniform, `U(-l, l)` with `l = sqrt(6 / (inputs +
+    /// outputs))`, drawn row by row; biases zero.
+    pub fn glorot_uniform(widths: &[usize], rng: &mut Rng) -> Self {
+        assert!(widths.len() >= 2, "a network needs inputs and outputs");
+        let layers = widths
+            .windows(2)
+            .map(|w| {
+                let (inputs, outputs) = (w[0], w[1]);
+                let limit = (6.0 / (inputs + outputs) as f64).sqrt();
+                let weights = DMatrix::from_row_iterator(
+                    outputs,
+                    inputs,
+                    (0..inputs * outputs).map(|_| uniform(rng, -limit, limit) as f32),
+                );
+                Dense { weights, bias: DVector::zeros(outputs) }
+            })
+            .collect();
+        Self { layers }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.layers[0].weights.ncols()
+    }
+
+    pub fn outputs(&self) -> usize {
+        self.layers[self.layers.len() - 1].weights.nrows()
+    }
+
+    /// Zeros shaped like this network's parameters.
+    pub fn zero_gradients(&self) -> Gradients {
+        Gradients {
+            weights: self
+                .layers
+                .iter()
+                .map(|l| DMatrix::zeros(l.weights.nrows(), l.weights.ncols()))
+                .collect(),
+            bias: self.layers.iter().map(|l| DVector::zeros(l.bias.len())).collect(),
+        }
+    }
+
+    /// The outputs for a batch `x` (`inputs x batch`): `outputs x batch`.
+    pub fn forward(&self, x: &DMatrix<f32>) -> DMatrix<f32> {
+        self.pass(x, None)
+    }
+
+    /// [`Network::forward`], keeping what [`Network::backward`] needs.
+    pub fn forward_tape(&self, x: &DMatrix<f32>) -> (DMatrix<f32>, Tape) {
+        let mut tape = Tape { inputs: Vec::new(), pre_activations: Vec::new() };
+        let y = self.pass(x, Some(&mut tape));
+        (y, tape)
+    }
+
+    fn pass(&self, x: &DMatrix<f32>, mut tape: Option<&mut Tape>) -> DMatrix<f32> {
+        assert_eq!(x.nrows(), self.inputs(), "input width");
+        let last = self.layers.len() - 1;
+        let mut a = x.clone();
+        for (l, layer) in self.layers.iter().enumerate() {
+            // z (outputs x batch) = W (outputs x inputs) * a (inputs x batch) + b per column.
+            let mut z = &layer.weights * &a;
+            for mut column in z.column_iter_mut() {
+                column += &layer.bias;
+            }
+            if let Some(tape) = tape.as_deref_mut() {
+                tape.inputs.push(a);
+                tape.pre_activations.push(z.clone());
+            }
+            a = if l == last { z } else { z.map(|v| v.max(0.0)) };
+        }
+        a
+    }
+
+    /// Back-propagates `d_output` (`outputs x batch`: the loss's gradient with respect to each
+    /// output of each sample) through the pass recorded in `tape`; returns every parameter's
+    /// gradient and the gradient with respect to the inputs (`inputs x batch`).
+    pub fn backward(&self, tape: &Tape, d_output: &DMatrix<f32>) -> (Gradients, DMatrix<f32>) {
+        let depth = self.layers.len();
+        let mut weights = vec![DMatrix::zeros(0, 0); depth];
+        let mut bias = vec![DVector::zeros(0); depth];
+        let mut delta = d_output.clone();
+        for l in (0..depth).rev() {
+            if l != depth - 1 {
+                // Through the ReLU: no gradient where the unit was off (TensorFlow's choice at 0).
+                delta.zip_apply(&tape.pre_activations[l], |d, z| {
+                    if z <= 0.0 {
+                        *d = 0.0;
+                    }
+                });
+            }
+            // dW (outputs x inputs) = delta (outputs x batch) * a^T (batch x inputs).
+            weights[l] = &delta * tape.inputs[l].transpose();
+            bias[l] = DVector::from_iterator(delta.nrows(), delta.row_iter().map(|r| r.sum()));
+            // d a (inputs x batch) = W^T (inputs x outputs) * delta (outputs x batch).
+            delta = self.layers[l].weights.transpose() * &delta;
+        }
+        (Gradients { weights, bias }, delta)
+    }
+
+    /// Moves every parameter towards `online`'s: `self = (1 - tau) self + tau online` (a soft
+    /// target-network update; `tau = 1` copies).
+    pub fn blend_towards(&mut self, online: &Network, tau: f32) {
+        for (target, source) in self.layers.iter_mut().zip(&online.layers) {
+            target.weights.zip_apply(&source.weights, |t, s| *t = (1.0 - tau) * *t + tau * s);
+            target.bias.zip_apply(&source.bias, |t, s| *t = (1.0 - tau) * *t + tau * s);
+        }
+    }
+
+    /// Every parameter minus the matching entry of `delta` (an optimiser's step).
+    pub fn apply(&mut self, delta: &Gradients) {
+        for (layer, (w, b)) in self.layers.iter_mut().zip(delta.weights.iter().zip(&delta.bias)) {
+            layer.weights -= w;
+            layer.bias -= b;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::rng_for;
+
+    /// A loss with a known gradient: half the sum of squares of the outputs, weighted.
+    fn loss(net: &Network, x: &DMatrix<f32>, weights: &DMatrix<f32>) -> f64 {
+        let y = net.forward(x);
+        y.iter().zip(weights.iter()).map(|(&y, &w)| 0.5 * w as f64 * (y as f64).powi(2)).sum()
+    }
+
+    fn batch(rows: usize, columns: usize, rng: &mut Rng) -> DMatrix<f32> {
+        DMatrix::from_fn(rows, columns, |_, _| uniform(rng, -2.0, 2.0) as f32)
+    }
+
+    #[test]
+    fn backward_matches_finite_differences_for_every_parameter_and_input() {
+        let mut rng = rng_for(3);
+        let mut net = Network::glorot_uniform(&[5, 7, 6, 3], &mut rng);
+        // Non-zero biases, so that every term of the gradient is exercised.
+        for layer in &mut net.layers {
+            layer.bias = DVector::from_fn(layer.bias.len(), |_, _| uniform(&mut rng, -0.3, 0.3) as f32);
+        }
+        let x = batch(5, 4, &mut rng);
+        let w = batch(3, 4, &mut rng);
+        let (y, tape) = net.forward_tape(&x);
+        let d_output = y.component_mul(&w);
+        let (grads, d_input) = net.backward(&tape, &d_output);
+        let h = 1e-3f32;
+        let close = |analytic: f32, numeric: f64, what: &str| {
+            let scale = numeric.abs().max(analytic.abs() as f64).max(1e-2);
+            assert!(
+                ((analytic as f64) - numeric).abs() / scale < 2e-2,
+                "{what}: {analytic} against {numeric}"
+            );
+        };
+        for l in 0..net.layers.len() {
+            for i in 0..net.layers[l].weights.len() {
+                let mut plus = net.clone();
+                plus.layers[l].weights[i] += h;
+                let mut minus = net.clone();
+                minus.layers[l].weights[i] -= h;
+                let numeric = (loss(&plus, &x, &w) - loss(&minus, &x, &w)) / (2.0 * h as f64);
+                close(grads.weights[l][i], numeric, &format!("layer {l} weight {i}"));
+            }
+            for i in 0..net.layers[l].bias.len() {
+                let mut plus = net.clone();
+                plus.layers[l].bias[i] += h;
+                let mut minus = net.clone();
+                minus.layers[l].bias[i] -= h;
+                let numeric = (loss(&plus, &x, &w) - loss(&minus, &x, &w)) / (2.0 * h as f64);
+                close(grads.bias[l][i], numeric, &format!("layer {l} bias {i}"));
+            }
+        }
+        for i in 0..x.len() {
+            let (mut plus, mut minus) = (x.clone(), x.clone());
+            plus[i] += h;
+            minus[i] -= h;
+            let numeric = (loss(&net, &plus, &w) - loss(&net, &minus, &w)) / (2.0 * h as f64);
+            close(d_input[i], numeric, &format!("input {i}"));
+        }
+    }
+
+    #[test]
+    fn glorot_weights_lie_within_their_limit_and_biases_start_at_zero() {
+        let net = Network::glorot_uniform(&[4, 16, 16, 16, 2], &mut rng_for(1));
+        for layer in &net.layers {
+            let limit = (6.0 / (layer.weights.ncols() + layer.weights.nrows()) as f32).sqrt();
+            assert!(layer.weights.iter().all(|w| w.abs() <= limit));
+            assert!(layer.weights.iter().any(|w| w.abs() > limit / 2.0));
+            assert!(layer.bias.iter().all(|&b| b == 0.0));
+        }
+        assert_eq!((net.inputs(), net.outputs()), (4, 2));
+        assert_eq!(net, Network::glorot_uniform(&[4, 16, 16, 16, 2], &mut rng_for(1)), "seeded");
+    }
+
+    #[test]
+    fn a_soft_update_blends_and_tau_one_copies() {
+        let mut rng = rng_for(9);
+        let online = Network::glorot_uniform(&[3, 4, 2], &mut rng);
+        let mut target = Network::glorot_uniform(&[3, 4, 2], &mut rng);
+        let before = target.clone();
+        target.blend_towards(&online, 0.01);
+        let (t, o, b) =
+            (target.layers[0].weights[5], online.layers[0].weights[5], before.layers[0].weights[5]);
+        assert!((t - (0.99 * b + 0.01 * o)).abs() < 1e-7);
+        target.blend_towards(&online, 1.0);
+        assert_eq!(target, online);
+    }
+}

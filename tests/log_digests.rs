@@ -1,0 +1,134 @@
+//! The logs of today's algorithms, pinned: a digest of every message (topic, log time,
+//! sequence, bytes; the `/run` header without the crate version) of the quickstart's runs and of shortened runs of the paper's experiments
+//! under every algorithm must stay what `tests/golden/log-digests.txt` says. A change to the
+//! engine that is meant to keep behaviour (such as splitting the algorithms into their own
+//! types) keeps these digests; one that changes a log must say so by regenerating the file:
+//!
+//!     MFEA_RL_UPDATE_DIGESTS=1 cargo test --test log_digests
+//!
+//! and explaining the change in its commit.
+
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+use mfea_rl::config::Pipeline;
+use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+use mfea_rl::mfea::Mfea;
+
+/// Which runs are pinned: (pipeline file, experiment, its generations if shortened).
+const PINNED: &[(&str, &str, Option<u32>)] = &[
+    ("quickstart.toml", "cartpole-alone", None),
+    ("quickstart.toml", "cartpole-family", None),
+    ("quickstart.toml", "three-envs", None),
+    ("quickstart.toml", "three-envs-amfea", None),
+    ("beyond.toml", "rq1-acrobot-A", Some(3)),
+    ("beyond.toml", "rq2-pendulum", Some(4)),
+    ("beyond.toml", "rq2-pendulum-mfea2", Some(4)),
+    ("beyond.toml", "rq2-pendulum-amfea", Some(4)),
+    ("beyond.toml", "rq2-pendulum-amfea-own-layers", Some(4)),
+    ("beyond.toml", "rq2-pendulum-sequential", Some(8)),
+    ("beyond.toml", "rq2-pendulum-sequential-unfrozen", Some(8)),
+    ("beyond.toml", "rq3", Some(2)),
+];
+
+fn golden() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/log-digests.txt")
+}
+
+/// FNV-1a over every message of an MCAP file, in file order, and the message count.
+fn digest(bytes: &[u8]) -> (u64, usize) {
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    let mut feed = |data: &[u8]| {
+        for &b in data {
+            hash = (hash ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    let mut count = 0;
+    for message in mcap::MessageStream::new(bytes).unwrap() {
+        let m = message.unwrap();
+        feed(m.channel.topic.as_bytes());
+        feed(&[0]);
+        feed(&m.log_time.to_le_bytes());
+        feed(&m.sequence.to_le_bytes());
+        if m.channel.topic == "/run" {
+            // The header but for the crate's version, which a release changes.
+            let mut run: mfea_rl::log::proto::Run = prost::Message::decode(&m.data[..]).unwrap();
+            run.crate_version.clear();
+            feed(&prost::Message::encode_to_vec(&run));
+        } else {
+            feed(&(m.data.len() as u64).to_le_bytes());
+            feed(&m.data);
+        }
+        count += 1;
+    }
+    (hash, count)
+}
+
+/// Run 0 of an experiment, recorded into memory, as one line of the golden file.
+fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines").join(file);
+    let mut pipeline = Pipeline::load(&path).unwrap();
+    let e = pipeline.experiments.iter_mut().find(|e| e.name == experiment).unwrap();
+    if let Some(g) = generations {
+        e.settings.mfea.generations = g;
+    }
+    let e = &*e;
+    let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
+    let evaluator = e.evaluator().unwrap();
+    let mfea = Mfea::new(e.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let out = std::sync::Arc::new(std::sync::Mutex::new(Cursor::new(Vec::new())));
+    let mut recorder = Recorder::new(
+        Shared(out.clone()),
+        Path::new("memory"),
+        &header,
+        &pipeline.source,
+        &RecorderOptions::default(),
+    )
+    .unwrap();
+    mfea.run(&mut recorder).unwrap();
+    recorder.finish().unwrap();
+    let bytes = out.lock().unwrap().get_ref().clone();
+    let (hash, count) = digest(&bytes);
+    let shortened = generations.map_or("full".to_string(), |g| format!("generations={g}"));
+    format!("{file} {experiment} run-0 {shortened} {count} {hash:016x}")
+}
+
+/// A writer the test keeps a handle on while the recorder owns it.
+struct Shared(std::sync::Arc<std::sync::Mutex<Cursor<Vec<u8>>>>);
+
+impl std::io::Write for Shared {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for Shared {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.0.lock().unwrap().seek(to)
+    }
+}
+
+#[test]
+fn every_algorithm_writes_the_pinned_messages_for_the_pinned_runs() {
+    let lines: Vec<String> = PINNED.iter().map(|&(f, e, g)| pinned_line(f, e, g)).collect();
+    if std::env::var_os("MFEA_RL_UPDATE_DIGESTS").is_some() {
+        let text = format!(
+            "# Digests of every message of pinned runs (tests/log_digests.rs; regenerate with\n\
+             # MFEA_RL_UPDATE_DIGESTS=1 cargo test --test log_digests).\n\
+             # pipeline experiment run budget messages fnv1a64\n{}\n",
+            lines.join("\n")
+        );
+        std::fs::write(golden(), text).unwrap();
+        return;
+    }
+    let expected: Vec<String> = std::fs::read_to_string(golden())
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(str::to_string)
+        .collect();
+    assert_eq!(lines, expected, "a pinned log changed (see the module documentation)");
+}
