@@ -81,6 +81,18 @@ pub fn below(n: usize, rng: &mut Rng) -> usize {
     ((rng.next_u64() as u128 * n as u128) >> 64) as usize
 }
 
+/// A standard normal draw by Marsaglia's polar method (only `+ - * /`, `sqrt` and our `ln`, so
+/// the same bits everywhere).
+pub fn standard_normal(rng: &mut Rng) -> f64 {
+    loop {
+        let (u, v) = (2.0 * unit_f64(rng) - 1.0, 2.0 * unit_f64(rng) - 1.0);
+        let s = u * u + v * v;
+        if s > 0.0 && s < 1.0 {
+            return u * (-2.0 * crate::detmath::ln(s) / s).sqrt();
+        }
+    }
+}
+
 /// A uniform draw in `[low, high)`, computed as numpy's `Generator.uniform` does:
 /// `low + (high - low) * unit`.
 pub fn uniform(rng: &mut Rng, low: f64, high: f64) -> f64 {

@@ -16,7 +16,7 @@
 //! Pure arithmetic on given populations and events; not here: when the engine calls them.
 
 use crate::detmath::{exp, ln};
-use crate::rng::{Rng, unit_f64};
+use crate::rng::{Rng, standard_normal, unit_f64};
 use crate::{Error, Result};
 
 /// rmp values per shared layer and ordered task pair: `layers x K x K`, row = the donor's task,
@@ -202,18 +202,6 @@ fn golden_section(f: impl Fn(f64) -> f64) -> f64 {
     }
     let candidates = [(0.0, f(0.0)), ((lo + hi) / 2.0, f((lo + hi) / 2.0)), (1.0, f(1.0))];
     candidates.into_iter().min_by(|a, b| a.1.total_cmp(&b.1)).map_or(0.0, |c| c.0)
-}
-
-/// A standard normal draw by Marsaglia's polar method (only `+ - * /`, `sqrt` and our `ln`, so
-/// the same bits everywhere).
-fn standard_normal(rng: &mut Rng) -> f64 {
-    loop {
-        let (u, v) = (2.0 * unit_f64(rng) - 1.0, 2.0 * unit_f64(rng) - 1.0);
-        let s = u * u + v * v;
-        if s > 0.0 && s < 1.0 {
-            return u * (-2.0 * ln(s) / s).sqrt();
-        }
-    }
 }
 
 /// The std of MFEA-II's perturbation of each learned rmp.

@@ -31,13 +31,22 @@ pub struct Adam {
     pub options: AdamOptions,
     /// Steps taken so far.
     pub steps: u64,
+    /// `beta1^steps` and `beta2^steps`, kept as running products (the same bits on every
+    /// machine, where a libm `pow` may differ).
+    pub beta_powers: (f32, f32),
     pub m: Gradients,
     pub v: Gradients,
 }
 
 impl Adam {
     pub fn new(network: &Network, options: AdamOptions) -> Self {
-        Self { options, steps: 0, m: network.zero_gradients(), v: network.zero_gradients() }
+        Self {
+            options,
+            steps: 0,
+            beta_powers: (1.0, 1.0),
+            m: network.zero_gradients(),
+            v: network.zero_gradients(),
+        }
     }
 
     /// One step on `network` with `gradients`; returns the gradient's norm before clipping.
@@ -50,8 +59,9 @@ impl Adam {
             g.scale(clip / norm.max(clip));
         }
         self.steps += 1;
-        let t = self.steps as f32;
-        let lr_t = o.learning_rate * (1.0 - o.beta2.powf(t)).sqrt() / (1.0 - o.beta1.powf(t));
+        self.beta_powers = (self.beta_powers.0 * o.beta1, self.beta_powers.1 * o.beta2);
+        let (beta1_t, beta2_t) = self.beta_powers;
+        let lr_t = o.learning_rate * (1.0 - beta2_t).sqrt() / (1.0 - beta1_t);
         let mut delta = g.clone();
         let moments = self.m.weights.iter_mut().zip(self.v.weights.iter_mut()).zip(delta.weights.iter_mut());
         for ((m, v), d) in moments {

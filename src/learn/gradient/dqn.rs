@@ -11,6 +11,7 @@
 use nalgebra::DMatrix;
 
 use super::adam::{Adam, AdamOptions};
+use super::exploration::argmax;
 use super::memory::Batch;
 use super::nets::Network;
 
@@ -71,7 +72,7 @@ pub struct DqnUpdate {
 }
 
 /// The Huber loss of an error and its derivative.
-fn huber(error: f32, delta: f32) -> (f32, f32) {
+pub(super) fn huber(error: f32, delta: f32) -> (f32, f32) {
     if error.abs() <= delta {
         (0.5 * error * error, error)
     } else {
@@ -81,9 +82,7 @@ fn huber(error: f32, delta: f32) -> (f32, f32) {
 
 /// The first index of each column's largest value (numpy's `argmax`).
 fn argmax_columns(q: &DMatrix<f32>) -> Vec<usize> {
-    q.column_iter()
-        .map(|c| c.iter().enumerate().fold(0, |best, (i, &v)| if v > c[best] { i } else { best }))
-        .collect()
+    q.column_iter().map(|c| argmax(c.as_slice())).collect()
 }
 
 impl DqnUpdate {

@@ -1,15 +1,20 @@
 //! The gradient side: [`Network`] (batched forward and backward passes on nalgebra), [`Adam`]
-//! (Keras' Adam, with Keras' global-norm clipping), [`ReplayMemory`] and the DQN update
-//! ([`DqnUpdate`]), as keras-rl configures them for the paper's authors.
+//! (Keras' Adam, with Keras' global-norm clipping), [`ReplayMemory`], exploration
+//! ([`DiscreteExploration`], [`OrnsteinUhlenbeck`]), and the DQN and DDPG updates
+//! ([`DqnUpdate`], [`DdpgUpdate`]), as keras-rl configures them for the paper's authors.
 //!
-//! Not here: environments, exploration schedules and the training loop.
+//! Not here: environments and the training loop.
 
 mod adam;
+mod ddpg;
 mod dqn;
+mod exploration;
 mod memory;
 mod nets;
 
 pub use adam::{Adam, AdamOptions};
+pub use ddpg::{DdpgOptions, DdpgSummary, DdpgUpdate, critic_input};
 pub use dqn::{DqnOptions, DqnUpdate, TargetUpdate, UpdateSummary};
+pub use exploration::{DiscreteExploration, OrnsteinUhlenbeck, argmax};
 pub use memory::{Batch, ReplayMemory};
 pub use nets::{Dense, Gradients, Network, Tape};

@@ -1,0 +1,209 @@
+//! The DDPG update as keras-rl 0.4.2 computes it for the paper's pendulum: a critic `Q(a, s)`
+//! over the action and the observation stacked (action rows first, keras-rl's
+//! `Concatenate([action, observation])`) and an actor `mu(s)`. The critic moves towards
+//! `y = r + gamma * Q_target(mu_target(s'), s')` (no bootstrap where terminal) under the Huber
+//! loss (infinite delta: half the squared error, averaged over the batch); then the actor
+//! moves to raise `mean Q(mu(s), s)` under the updated critic, its gradient taken through the
+//! critic's input; each network has its own Adam, and each target follows softly after its
+//! network's step.
+//!
+//! Not here: noise and when to update (the training loop decides; keras-rl warms up both
+//! networks for 100 steps).
+
+use nalgebra::DMatrix;
+
+use super::adam::{Adam, AdamOptions};
+use super::dqn::huber;
+use super::memory::Batch;
+use super::nets::{Gradients, Network};
+
+/// The update's settings; the default is the paper's code.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DdpgOptions {
+    pub gamma: f32,
+    /// Soft target updates: `target = (1 - tau) target + tau online` after each step.
+    pub tau: f32,
+    pub huber_delta: f32,
+    pub actor_adam: AdamOptions,
+    pub critic_adam: AdamOptions,
+}
+
+impl Default for DdpgOptions {
+    fn default() -> Self {
+        // One optimiser configuration for both networks: Adam lr 1e-3, clipnorm 1.
+        let adam = AdamOptions { clipnorm: Some(1.0), ..AdamOptions::default() };
+        Self { gamma: 0.99, tau: 1e-3, huber_delta: f32::INFINITY, actor_adam: adam, critic_adam: adam }
+    }
+}
+
+/// What one update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DdpgSummary {
+    /// The critic's mean loss before its step.
+    pub critic_loss: f32,
+    /// `mean Q(mu(s), s)` under the updated critic, before the actor's step (if it moved).
+    pub mean_q: f32,
+    pub critic_gradient_norm: f32,
+    /// `None` when the actor did not move (still warming up).
+    pub actor_gradient_norm: Option<f32>,
+}
+
+/// The networks and optimiser states of a DDPG learner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DdpgUpdate {
+    pub actor: Network,
+    pub critic: Network,
+    pub target_actor: Network,
+    pub target_critic: Network,
+    pub actor_adam: Adam,
+    pub critic_adam: Adam,
+    pub options: DdpgOptions,
+}
+
+/// The critic's input: the actions' rows, then the observations'.
+pub fn critic_input(actions: &DMatrix<f32>, observations: &DMatrix<f32>) -> DMatrix<f32> {
+    let (a, o) = (actions.nrows(), observations.nrows());
+    DMatrix::from_fn(
+        a + o,
+        actions.ncols(),
+        |r, c| if r < a { actions[(r, c)] } else { observations[(r - a, c)] },
+    )
+}
+
+impl DdpgUpdate {
+    /// A learner from an actor (observation -> action) and a critic (action and observation ->
+    /// one value); the targets start as copies.
+    pub fn new(actor: Network, critic: Network, options: DdpgOptions) -> Self {
+        assert_eq!(
+            critic.inputs(),
+            actor.outputs() + actor.inputs(),
+            "the critic reads the action and observation"
+        );
+        assert_eq!(critic.outputs(), 1, "the critic gives one value");
+        Self {
+            actor_adam: Adam::new(&actor, options.actor_adam),
+            critic_adam: Adam::new(&critic, options.critic_adam),
+            target_actor: actor.clone(),
+            target_critic: critic.clone(),
+            actor,
+            critic,
+            options,
+        }
+    }
+
+    /// `mean Q(mu(s), s)` over `observations` and its gradient with respect to the actor's
+    /// parameters (the direction that raises it).
+    pub fn actor_objective(&self, observations: &DMatrix<f32>) -> (f32, Gradients) {
+        let size = observations.ncols();
+        let (actions, actor_tape) = self.actor.forward_tape(observations);
+        let (q, critic_tape) = self.critic.forward_tape(&critic_input(&actions, observations));
+        let d_q = DMatrix::from_element(1, size, 1.0 / size as f32);
+        let (_, d_input) = self.critic.backward(&critic_tape, &d_q);
+        let d_actions = d_input.rows(0, actions.nrows()).into_owned();
+        let (gradients, _) = self.actor.backward(&actor_tape, &d_actions);
+        (q.sum() / size as f32, gradients)
+    }
+
+    /// One update on `batch` (its actions: the actions taken, noise included); the actor moves
+    /// too if `train_actor`.
+    pub fn update(&mut self, batch: &Batch, train_actor: bool) -> DdpgSummary {
+        let o = self.options;
+        let size = batch.rewards.len();
+        let next_actions = self.target_actor.forward(&batch.next_observations);
+        let next_q = self.target_critic.forward(&critic_input(&next_actions, &batch.next_observations));
+        let (q, tape) = self.critic.forward_tape(&critic_input(&batch.actions, &batch.observations));
+        let mut d_q = DMatrix::zeros(1, size);
+        let mut loss = 0.0;
+        for c in 0..size {
+            let bootstrap = if batch.terminal[c] { 0.0 } else { o.gamma * next_q[(0, c)] };
+            let (l, slope) = huber(q[(0, c)] - (batch.rewards[c] + bootstrap), o.huber_delta);
+            loss += l;
+            d_q[(0, c)] = slope / size as f32;
+        }
+        let (gradients, _) = self.critic.backward(&tape, &d_q);
+        let critic_gradient_norm = self.critic_adam.step(&mut self.critic, &gradients);
+        self.target_critic.blend_towards(&self.critic, o.tau);
+        let (mean_q, mut ascent) = self.actor_objective(&batch.observations);
+        let actor_gradient_norm = train_actor.then(|| {
+            // Adam descends: give it the gradient of -mean Q.
+            ascent.scale(-1.0);
+            let norm = self.actor_adam.step(&mut self.actor, &ascent);
+            self.target_actor.blend_towards(&self.actor, o.tau);
+            norm
+        });
+        DdpgSummary { critic_loss: loss / size as f32, mean_q, critic_gradient_norm, actor_gradient_norm }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{rng_for, uniform};
+
+    fn learner(seed: u64, options: DdpgOptions) -> DdpgUpdate {
+        let mut rng = rng_for(seed);
+        let actor = Network::glorot_uniform(&[2, 8, 1], &mut rng);
+        let critic = Network::glorot_uniform(&[3, 16, 16, 1], &mut rng);
+        DdpgUpdate::new(actor, critic, options)
+    }
+
+    #[test]
+    fn the_actor_gradient_matches_finite_differences_through_the_critic() {
+        let mut ddpg = learner(1, DdpgOptions::default());
+        for layer in &mut ddpg.actor.layers {
+            layer.bias.iter_mut().enumerate().for_each(|(i, b)| *b = 0.1 * i as f32 - 0.05);
+        }
+        let mut rng = rng_for(2);
+        let observations = DMatrix::from_fn(2, 5, |_, _| uniform(&mut rng, -1.0, 1.0) as f32);
+        let (_, gradients) = ddpg.actor_objective(&observations);
+        let objective = |actor: &Network| {
+            let actions = actor.forward(&observations);
+            ddpg.critic.forward(&critic_input(&actions, &observations)).iter().map(|&q| q as f64).sum::<f64>()
+                / observations.ncols() as f64
+        };
+        let h = 1e-3;
+        for l in 0..ddpg.actor.layers.len() {
+            for i in 0..ddpg.actor.layers[l].weights.len() {
+                let (mut plus, mut minus) = (ddpg.actor.clone(), ddpg.actor.clone());
+                plus.layers[l].weights[i] += h;
+                minus.layers[l].weights[i] -= h;
+                let numeric = (objective(&plus) - objective(&minus)) / (2.0 * h as f64);
+                let analytic = gradients.weights[l][i] as f64;
+                let scale = numeric.abs().max(analytic.abs()).max(1e-2);
+                assert!(
+                    (analytic - numeric).abs() / scale < 3e-2,
+                    "layer {l} weight {i}: {analytic} against {numeric}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_critic_learns_a_one_step_reward_and_the_actor_climbs_to_its_best_action() {
+        // One-step episodes with reward -(a - 0.8)^2: the best action is 0.8 from every state.
+        let options = DdpgOptions {
+            tau: 0.05,
+            actor_adam: AdamOptions { learning_rate: 3e-3, ..DdpgOptions::default().actor_adam },
+            critic_adam: AdamOptions { learning_rate: 3e-3, ..DdpgOptions::default().critic_adam },
+            ..DdpgOptions::default()
+        };
+        let mut ddpg = learner(3, options);
+        let mut rng = rng_for(4);
+        let mut memory = super::super::ReplayMemory::new(5000, 2, 1);
+        for _ in 0..5000 {
+            let s = [uniform(&mut rng, -1.0, 1.0) as f32, uniform(&mut rng, -1.0, 1.0) as f32];
+            let a = uniform(&mut rng, -1.5, 1.5) as f32;
+            memory.push(&s, &[a], -(a - 0.8) * (a - 0.8), &s, true);
+        }
+        let probe = DMatrix::from_column_slice(2, 3, &[0.0, 0.0, 0.7, -0.4, -0.9, 0.9]);
+        let start = ddpg.actor.forward(&probe);
+        assert!(start.iter().all(|a| (a - 0.8).abs() > 0.3), "the actor starts far from 0.8: {start}");
+        for step in 0..8000 {
+            ddpg.update(&memory.sample(64, &mut rng), step >= 300);
+        }
+        let actions = ddpg.actor.forward(&probe);
+        assert!(actions.iter().all(|a| (a - 0.8).abs() < 0.1), "actions {actions}");
+        let q = ddpg.critic.forward(&critic_input(&DMatrix::from_element(1, 3, -0.5), &probe));
+        assert!(q.iter().all(|q| (q + 1.69).abs() < 0.1), "Q(-0.5, s) should be -1.69: {q}");
+    }
+}
