@@ -177,3 +177,98 @@ pub fn recording_cost(
     let _ = std::fs::remove_file(&path);
     Ok(RecordingCost { seconds_without: without, seconds_with: with, log_bytes, messages: messages? })
 }
+
+/// One measured training configuration of a gradient learner.
+#[derive(Debug, Clone)]
+pub struct TrainingRow {
+    pub learner: &'static str,
+    pub task: String,
+    /// The settings' name: `paper` (keras-rl's, the authors') or `zoo` (the rl-zoo's CartPole
+    /// DQN settings, the ones Stable-Baselines3 was measured with).
+    pub settings: &'static str,
+    pub env_steps: u64,
+    pub updates: u64,
+    pub seconds: f64,
+}
+
+impl TrainingRow {
+    pub fn steps_per_second(&self) -> f64 {
+        self.env_steps as f64 / self.seconds
+    }
+}
+
+/// Training throughput (env steps per second, updates included) of DQN on `cartpole:A` under
+/// the paper's settings and the rl-zoo's, and of DDPG on `pendulum:A` under the paper's, each
+/// `steps` env steps long, the fastest of `repeat` runs; one thread (training is sequential).
+pub fn training_throughput(
+    steps: u64,
+    repeat: usize,
+    report: &mut dyn FnMut(&TrainingRow),
+) -> Result<Vec<TrainingRow>> {
+    use crate::learn::gradient::{AdamOptions, DiscreteExploration, DqnOptions, TargetUpdate};
+    use crate::learn::train::{
+        DdpgSettings, DqnSettings, NoTrainingObserver, TrainingSettings, train_ddpg, train_dqn,
+    };
+    if steps == 0 || repeat == 0 {
+        return Err(Error::InvalidSetting {
+            name: "--steps/--repeat",
+            value: "0".into(),
+            rule: "at least 1",
+        });
+    }
+    let paper = TrainingSettings { steps, ..TrainingSettings::default() };
+    // rl-zoo's CartPole-v1 DQN: batch 64, memory 100,000, 1,000 warm-up steps, 128 gradient steps
+    // every 256 env steps, hard target update every 10 updates, epsilon 1 -> 0.04 over 16 %.
+    let zoo = TrainingSettings {
+        memory: 100_000,
+        warmup: 1_000,
+        batch: 64,
+        train_interval: 256,
+        gradient_steps: 128,
+        ..paper.clone()
+    };
+    let zoo_dqn = DqnSettings {
+        update: DqnOptions {
+            double: false,
+            target: TargetUpdate::Hard(10),
+            adam: AdamOptions { learning_rate: 2.3e-3, ..AdamOptions::default() },
+            ..DqnOptions::default()
+        },
+        exploration: DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.04, steps: steps * 16 / 100 },
+    };
+    let cartpole = TaskSpec::parse("cartpole:A")?;
+    let pendulum = TaskSpec::parse("pendulum:A")?;
+    let mut rows = Vec::new();
+    let configurations: [(&'static str, &TaskSpec, &'static str, &TrainingSettings); 3] = [
+        ("dqn", &cartpole, "paper", &paper),
+        ("dqn", &cartpole, "zoo", &zoo),
+        ("ddpg", &pendulum, "paper", &paper),
+    ];
+    for (learner, task, name, settings) in configurations {
+        let mut best = f64::INFINITY;
+        let mut updates = 0;
+        for _ in 0..repeat {
+            let started = Instant::now();
+            let trained = match (learner, name) {
+                ("dqn", "zoo") => train_dqn(task, 0, 1, settings, &zoo_dqn, &mut NoTrainingObserver)?,
+                ("dqn", _) => {
+                    train_dqn(task, 0, 1, settings, &DqnSettings::default(), &mut NoTrainingObserver)?
+                }
+                _ => train_ddpg(task, 0, 1, settings, &DdpgSettings::default(), &mut NoTrainingObserver)?,
+            };
+            best = best.min(started.elapsed().as_secs_f64());
+            updates = trained.updates;
+        }
+        let row = TrainingRow {
+            learner,
+            task: task.name(),
+            settings: name,
+            env_steps: steps,
+            updates,
+            seconds: best,
+        };
+        report(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}

@@ -30,6 +30,13 @@ pub enum Purpose {
     Simulation = 5,
     /// MFEA-II's noise samples and rmp perturbations after one generation.
     RmpLearning = 6,
+    /// The reset of one training episode of a gradient learner (key: task, episode).
+    LearnerEpisode = 7,
+    /// A gradient learner's own stream: initialisation, exploration, replay sampling (key: task).
+    LearnerStream = 8,
+    /// The reset of one episode of a gradient learner's greedy evaluation (key: task,
+    /// evaluation, episode).
+    LearnerEvaluation = 9,
 }
 
 /// SplitMix64's output function: a bijection on u64 with full avalanche.

@@ -47,6 +47,10 @@ pub(super) fn at_least_one(text: &str) -> Result<usize, String> {
     }
 }
 
+pub(super) fn at_least_one_u64(text: &str) -> Result<u64, String> {
+    at_least_one(text).map(|n| n as u64)
+}
+
 fn at_least_one_u32(text: &str) -> Result<u32, String> {
     at_least_one(text)
         .and_then(|n| u32::try_from(n).map_err(|_| format!("must be at most {}, got `{text}`", u32::MAX)))

@@ -5,6 +5,7 @@
 mod analyse;
 mod bench;
 mod bench_recording;
+mod bench_training;
 mod evolve;
 mod inspect;
 mod layout;
@@ -33,6 +34,7 @@ enum Command {
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
     BenchRecording(bench_recording::BenchRecordingCommand),
+    BenchTraining(bench_training::BenchTrainingCommand),
 }
 
 impl Cli {
@@ -47,6 +49,7 @@ impl Cli {
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),
             Command::BenchRecording(command) => command.run(),
+            Command::BenchTraining(command) => command.run(),
         }
     }
 }

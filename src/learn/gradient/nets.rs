@@ -171,6 +171,30 @@ impl Network {
         }
     }
 
+    /// The crate's inference network of `shape` with these parameters (raw f32, as learned),
+    /// the same kind of policy an evolved genome decodes to.
+    pub fn to_mlp(&self, shape: &crate::policy::NetworkShape) -> crate::policy::Mlp {
+        let mut mlp = crate::policy::Mlp::zeros(shape);
+        assert_eq!(mlp.layer_count(), self.layers.len(), "network depth");
+        for (l, layer) in self.layers.iter().enumerate() {
+            mlp.update_layer(l, |weights, bias| {
+                assert_eq!(
+                    (weights.len(), bias.len()),
+                    (layer.weights.len(), layer.bias.len()),
+                    "layer {l} shape"
+                );
+                // Both are outputs x inputs, row-major on our side.
+                for o in 0..layer.weights.nrows() {
+                    for i in 0..layer.weights.ncols() {
+                        weights[o * layer.weights.ncols() + i] = layer.weights[(o, i)];
+                    }
+                }
+                bias.copy_from_slice(layer.bias.as_slice());
+            });
+        }
+        mlp
+    }
+
     /// Every parameter minus the matching entry of `delta` (an optimiser's step).
     pub fn apply(&mut self, delta: &Gradients) {
         for (layer, (w, b)) in self.layers.iter_mut().zip(delta.weights.iter().zip(&delta.bias)) {
