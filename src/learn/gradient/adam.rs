@@ -53,35 +53,51 @@ impl Adam {
     pub fn step(&mut self, network: &mut Network, gradients: &Gradients) -> f32 {
         let o = self.options;
         let norm = gradients.norm();
-        let mut g = gradients.clone();
-        if let Some(clip) = o.clipnorm {
-            // Keras' clip_norm: g * clip / max(norm, clip).
-            g.scale(clip / norm.max(clip));
-        }
+        // Keras' clip_norm: g * clip / max(norm, clip).
+        let scale = o.clipnorm.map_or(1.0, |clip| clip / norm.max(clip));
         self.steps += 1;
         self.beta_powers = (self.beta_powers.0 * o.beta1, self.beta_powers.1 * o.beta2);
         let (beta1_t, beta2_t) = self.beta_powers;
-        let lr_t = o.learning_rate * (1.0 - beta2_t).sqrt() / (1.0 - beta1_t);
-        let mut delta = g.clone();
-        let moments = self.m.weights.iter_mut().zip(self.v.weights.iter_mut()).zip(delta.weights.iter_mut());
-        for ((m, v), d) in moments {
-            update(m.as_mut_slice(), v.as_mut_slice(), d.as_mut_slice(), &o, lr_t);
+        let step = Step { o, scale, lr_t: o.learning_rate * (1.0 - beta2_t).sqrt() / (1.0 - beta1_t) };
+        for (l, layer) in network.layers.iter_mut().enumerate() {
+            step.apply(
+                layer.weights.as_mut_slice(),
+                self.m.weights[l].as_mut_slice(),
+                self.v.weights[l].as_mut_slice(),
+                gradients.weights[l].as_slice(),
+            );
+            step.apply(
+                layer.bias.as_mut_slice(),
+                self.m.bias[l].as_mut_slice(),
+                self.v.bias[l].as_mut_slice(),
+                gradients.bias[l].as_slice(),
+            );
         }
-        let moments = self.m.bias.iter_mut().zip(self.v.bias.iter_mut()).zip(delta.bias.iter_mut());
-        for ((m, v), d) in moments {
-            update(m.as_mut_slice(), v.as_mut_slice(), d.as_mut_slice(), &o, lr_t);
-        }
-        network.apply(&delta);
         norm
     }
 }
 
-/// Updates the moments with the gradient in `g` and leaves in `g` the amount to subtract.
-fn update(m: &mut [f32], v: &mut [f32], g: &mut [f32], o: &AdamOptions, lr_t: f32) {
-    for ((m, v), g) in m.iter_mut().zip(v.iter_mut()).zip(g.iter_mut()) {
-        *m = o.beta1 * *m + (1.0 - o.beta1) * *g;
-        *v = o.beta2 * *v + (1.0 - o.beta2) * *g * *g;
-        *g = lr_t * *m / (v.sqrt() + o.epsilon);
+/// One Adam step's constants.
+struct Step {
+    o: AdamOptions,
+    /// The clipping factor of the gradient.
+    scale: f32,
+    lr_t: f32,
+}
+
+impl Step {
+    /// Updates the moments with the (scaled) gradient `g` and moves the parameters `p`.
+    fn apply(&self, p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+        let (b1, b2, eps, scale, lr_t) = (self.o.beta1, self.o.beta2, self.o.epsilon, self.scale, self.lr_t);
+        let n = p.len();
+        // Slices of one known length: the loop compiles without bounds checks, vectorised.
+        let (m, v, g) = (&mut m[..n], &mut v[..n], &g[..n]);
+        for i in 0..n {
+            let g = g[i] * scale;
+            m[i] = b1 * m[i] + (1.0 - b1) * g;
+            v[i] = b2 * v[i] + (1.0 - b2) * g * g;
+            p[i] -= lr_t * m[i] / (v[i].sqrt() + eps);
+        }
     }
 }
 

@@ -98,7 +98,7 @@ impl DdpgUpdate {
         let (actions, actor_tape) = self.actor.forward_tape(observations);
         let (q, critic_tape) = self.critic.forward_tape(&critic_input(&actions, observations));
         let d_q = DMatrix::from_element(1, size, 1.0 / size as f32);
-        let (_, d_input) = self.critic.backward(&critic_tape, &d_q);
+        let d_input = self.critic.input_gradient(&critic_tape, &d_q);
         let d_actions = d_input.rows(0, actions.nrows()).into_owned();
         let (gradients, _) = self.actor.backward(&actor_tape, &d_actions);
         (q.sum() / size as f32, gradients)

@@ -140,6 +140,22 @@ impl Network {
     /// output of each sample) through the pass recorded in `tape`; returns every parameter's
     /// gradient and the gradient with respect to the inputs (`inputs x batch`).
     pub fn backward(&self, tape: &Tape, d_output: &DMatrix<f32>) -> (Gradients, DMatrix<f32>) {
+        let (gradients, d_input) = self.propagate(tape, d_output, true);
+        (gradients.expect("asked for"), d_input)
+    }
+
+    /// Only the gradient with respect to the inputs (DDPG's actor takes it from the critic,
+    /// whose own parameters it does not move): the parameters' gradients are not computed.
+    pub fn input_gradient(&self, tape: &Tape, d_output: &DMatrix<f32>) -> DMatrix<f32> {
+        self.propagate(tape, d_output, false).1
+    }
+
+    fn propagate(
+        &self,
+        tape: &Tape,
+        d_output: &DMatrix<f32>,
+        parameters: bool,
+    ) -> (Option<Gradients>, DMatrix<f32>) {
         let depth = self.layers.len();
         let mut weights = vec![DMatrix::zeros(0, 0); depth];
         let mut bias = vec![DVector::zeros(0); depth];
@@ -153,13 +169,20 @@ impl Network {
                     }
                 });
             }
-            // dW (outputs x inputs) = delta (outputs x batch) * a^T (batch x inputs).
-            weights[l] = &delta * tape.inputs[l].transpose();
-            bias[l] = DVector::from_iterator(delta.nrows(), delta.row_iter().map(|r| r.sum()));
+            if parameters {
+                // dW (outputs x inputs) = delta (outputs x batch) * a^T (batch x inputs).
+                weights[l] = &delta * tape.inputs[l].transpose();
+                // db (outputs) = the sum of delta's columns, added column by column (contiguous).
+                let mut sums = DVector::zeros(delta.nrows());
+                for column in delta.column_iter() {
+                    sums += column;
+                }
+                bias[l] = sums;
+            }
             // d a (inputs x batch) = W^T (inputs x outputs) * delta (outputs x batch).
             delta = self.layers[l].weights.transpose() * &delta;
         }
-        (Gradients { weights, bias }, delta)
+        (parameters.then_some(Gradients { weights, bias }), delta)
     }
 
     /// Moves every parameter towards `online`'s: `self = (1 - tau) self + tau online` (a soft
@@ -193,14 +216,6 @@ impl Network {
             });
         }
         mlp
-    }
-
-    /// Every parameter minus the matching entry of `delta` (an optimiser's step).
-    pub fn apply(&mut self, delta: &Gradients) {
-        for (layer, (w, b)) in self.layers.iter_mut().zip(delta.weights.iter().zip(&delta.bias)) {
-            layer.weights -= w;
-            layer.bias -= b;
-        }
     }
 }
 
