@@ -71,22 +71,22 @@ impl Default for TrainingSettings {
 }
 
 impl TrainingSettings {
-    /// Refuses settings that cannot train.
+    /// Refuses settings that cannot train, naming the first such setting.
     pub fn validate(&self) -> Result<()> {
-        let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
-        if self.steps == 0 {
-            return invalid("steps", "0".into(), "at least 1");
+        let counts = [
+            ("steps", self.steps),
+            ("memory", self.memory as u64),
+            ("batch", self.batch as u64),
+            ("train_interval", self.train_interval),
+            ("gradient_steps", self.gradient_steps as u64),
+            ("max_steps", self.max_steps as u64),
+            ("eval_episodes", self.eval_episodes as u64),
+            ("eval_every", self.eval_every.unwrap_or(1)),
+        ];
+        match counts.iter().find(|(_, value)| *value == 0) {
+            Some(&(name, _)) => Err(Error::InvalidSetting { name, value: "0".into(), rule: "at least 1" }),
+            None => Ok(()),
         }
-        if self.memory == 0 || self.batch == 0 {
-            return invalid("memory/batch", format!("{}/{}", self.memory, self.batch), "both at least 1");
-        }
-        if self.train_interval == 0 || self.gradient_steps == 0 {
-            return invalid("train_interval", "0".into(), "at least 1 (and gradient_steps too)");
-        }
-        if self.max_steps == 0 || self.eval_episodes == 0 || self.eval_every == Some(0) {
-            return invalid("max_steps/eval_episodes/eval_every", "0".into(), "at least 1");
-        }
-        Ok(())
     }
 }
 
@@ -495,6 +495,17 @@ mod tests {
         let other =
             train_dqn(&task, 0, 43, &short(), &DqnSettings::default(), &mut NoTrainingObserver).unwrap();
         assert_ne!(other.network, trained.network);
+    }
+
+    #[test]
+    fn settings_that_cannot_train_are_refused_by_name() {
+        let task = TaskSpec::parse("cartpole:A").unwrap();
+        let zero_batch = TrainingSettings { batch: 0, ..short() };
+        let error = train_dqn(&task, 0, 1, &zero_batch, &DqnSettings::default(), &mut NoTrainingObserver);
+        assert_eq!(error.unwrap_err().to_string(), "setting `batch` must be at least 1, got 0");
+        let never = TrainingSettings { eval_every: Some(0), ..short() };
+        let error = train_dqn(&task, 0, 1, &never, &DqnSettings::default(), &mut NoTrainingObserver);
+        assert_eq!(error.unwrap_err().to_string(), "setting `eval_every` must be at least 1, got 0");
     }
 
     #[test]
