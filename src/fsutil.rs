@@ -211,12 +211,7 @@ impl RunLock {
         for _ in 0..100 {
             let mut file = open_lock_file(&path)?;
             if !try_lock(&file, &path)? {
-                let holder = std::fs::read_to_string(&path).unwrap_or_default();
-                let holder = match holder.trim() {
-                    "" => "another process".to_string(),
-                    pid => format!("process {pid}"),
-                };
-                return Err(Error::RunInUse { path: dir.to_path_buf(), holder });
+                return Err(Error::RunInUse { path: dir.to_path_buf(), holder: holder(&path) });
             }
             if !same_file(&file, &path) {
                 continue;
@@ -237,6 +232,19 @@ impl Drop for RunLock {
             let _ = std::fs::remove_file(&self.path);
         }
     }
+}
+
+/// Who holds a lock file: the pid its holder writes right after locking (waited for briefly,
+/// since a holder that has just locked may not have written it yet).
+fn holder(path: &Path) -> String {
+    for _ in 0..20 {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        if let Ok(pid) = text.trim().parse::<u32>() {
+            return format!("process {pid}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    "another process".to_string()
 }
 
 fn open_lock_file(path: &Path) -> Result<File> {

@@ -119,8 +119,10 @@ fn several_evolve_processes_on_one_run_folder_leave_one_writer_and_a_whole_log()
     for refused in outputs.iter().filter(|o| !o.status.success()) {
         let text = stderr(refused);
         assert_eq!(refused.status.code(), Some(1), "{text}");
+        // The holder is named by its pid unless it had not written it yet ("another process").
         assert!(
-            text.contains("is in use by process") || text.contains("already exists; pass --force"),
+            text.contains("is in use by") && text.contains("(it holds `.mfea-rl.lock`)")
+                || text.contains("already exists; pass --force"),
             "refused with a reason: {text}"
         );
     }

@@ -340,7 +340,7 @@ pub fn train_dqn(
     let mut rng = rng_for(derive_seed(run_seed, Purpose::LearnerStream, &[task_index as u64]));
     let online = Network::glorot_uniform(&widths(kind.obs_dim(), &settings.hidden, actions), &mut rng);
     let mut agent = Dqn { update: DqnUpdate::new(online, dqn.update), exploration: dqn.exploration };
-    run(task, task_index, run_seed, settings, &mut agent, 1, &mut rng, observer)
+    run(task, task_index, run_seed, settings, &mut agent, &mut rng, observer)
 }
 
 /// Trains a DDPG actor-critic on task `task_index`, `task`, of a run (a continuous task).
@@ -370,23 +370,22 @@ pub fn train_ddpg(
         updates: 0,
         actor_warmup: ddpg.actor_warmup,
     };
-    run(task, task_index, run_seed, settings, &mut agent, 1, &mut rng, observer)
+    run(task, task_index, run_seed, settings, &mut agent, &mut rng, observer)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run<A: Agent>(
     task: &TaskSpec,
     task_index: usize,
     run_seed: u64,
     settings: &TrainingSettings,
     agent: &mut A,
-    action_width: usize,
     rng: &mut Rng,
     observer: &mut dyn TrainingObserver,
 ) -> Result<Trained> {
     let kind: EnvKind = task.kind();
     let shape = NetworkShape::for_env(kind, &settings.hidden, Activation::Relu)?;
-    let mut memory = ReplayMemory::new(settings.memory, kind.obs_dim(), action_width);
+    // One number per action: DQN's action index, DDPG's torque.
+    let mut memory = ReplayMemory::new(settings.memory, kind.obs_dim(), 1);
     let (mut episode_index, mut updates, mut evaluations) = (0u64, 0u64, 0u64);
     let mut last_evaluation = None;
     let mut step = 0u64;
@@ -406,14 +405,14 @@ fn run<A: Agent>(
             step += 1;
             length += 1;
             ret += transition.reward;
-            if step > settings.warmup && step % settings.train_interval == 0 {
+            if step > settings.warmup && step.is_multiple_of(settings.train_interval) {
                 for _ in 0..settings.gradient_steps {
                     let batch = memory.sample(settings.batch, rng);
                     observer.update(&agent.update(&batch, step))?;
                     updates += 1;
                 }
             }
-            if settings.eval_every.is_some_and(|every| step % every == 0) || step == settings.steps {
+            if settings.eval_every.is_some_and(|every| step.is_multiple_of(every)) || step == settings.steps {
                 let mlp = agent.policy().to_mlp(&shape);
                 let (episodes, mean) = evaluate(task, &mlp, run_seed, task_index, evaluations, settings);
                 let evaluation = GreedyEvaluation {

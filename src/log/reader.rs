@@ -449,10 +449,10 @@ impl RunLog {
 pub fn read_header(path: impl AsRef<Path>) -> Result<RunHeader> {
     let mut reader = LogReader::open(&path)?;
     while let Some(raw) = reader.next_raw()? {
-        if raw.topic == Topic::Run {
-            if let LogEvent::Run(header) = reader.decode_raw(&raw)? {
-                return Ok(*header);
-            }
+        if raw.topic == Topic::Run
+            && let LogEvent::Run(header) = reader.decode_raw(&raw)?
+        {
+            return Ok(*header);
         }
     }
     Err(Error::Corrupt {

@@ -213,6 +213,9 @@ pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[&Evaluation]) 
     }
 }
 
+/// Where tested episodes go, in order: the policy, the episode and its steps.
+pub type EpisodeSink<'a> = dyn FnMut(&SelectedPolicy, &EpisodeResult, Vec<StepRow>) -> Result<()> + 'a;
+
 /// Test episodes computed at once (in parallel) before their steps are handed on.
 const TEST_CHUNK: usize = 256;
 
@@ -224,7 +227,7 @@ pub fn test_policies(
     evaluator: &Evaluator,
     policies: &[SelectedPolicy],
     episodes: u32,
-    sink: &mut dyn FnMut(&SelectedPolicy, &EpisodeResult, Vec<StepRow>) -> Result<()>,
+    sink: &mut EpisodeSink,
 ) -> Result<Vec<PolicyTest>> {
     let run_seed = log.header.run_seed;
     let per_policy = episodes as usize;

@@ -118,7 +118,9 @@ impl DqnUpdate {
         self.updates += 1;
         match o.target {
             TargetUpdate::Soft(tau) => self.target.blend_towards(&self.online, tau),
-            TargetUpdate::Hard(every) if self.updates % every == 0 => self.target = self.online.clone(),
+            TargetUpdate::Hard(every) if self.updates.is_multiple_of(every) => {
+                self.target = self.online.clone()
+            }
             TargetUpdate::Hard(_) => {}
         }
         UpdateSummary { loss: loss / size as f32, mean_q, gradient_norm }
