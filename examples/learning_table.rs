@@ -7,8 +7,8 @@
 //!
 //!     cargo run --release --example learning_table
 
-use mfea_rl::env::{Env, TaskSpec};
-use mfea_rl::eval::{episode_seed, run_episode};
+use mfea_rl::env::TaskSpec;
+use mfea_rl::eval::{episode_seed, run_env_episode};
 use mfea_rl::learn::train::{
     DdpgSettings, DqnSettings, GreedyEvaluation, TrainingObserver, TrainingSettings, train_ddpg, train_dqn,
 };
@@ -54,12 +54,7 @@ fn main() -> mfea_rl::Result<()> {
             let test: f64 = (0..250u32)
                 .map(|e| {
                     let seed = episode_seed(seed, Purpose::TestEpisode, 0, 0, e);
-                    let on_step = &mut |_: &mfea_rl::eval::StepView| {};
-                    match task.env() {
-                        Env::CartPole(d) => run_episode(d, &mlp, e, seed, 300, on_step).ret,
-                        Env::Acrobot(d) => run_episode(d, &mlp, e, seed, 300, on_step).ret,
-                        Env::Pendulum(d) => run_episode(d, &mlp, e, seed, 300, on_step).ret,
-                    }
+                    run_env_episode(task.env(), &mlp, e, seed, 300, &mut |_| {}).ret
                 })
                 .sum::<f64>()
                 / 250.0;

@@ -236,33 +236,34 @@ pub fn training_throughput(
         },
         exploration: DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.04, steps: steps * 16 / 100 },
     };
-    let cartpole = TaskSpec::parse("cartpole:A")?;
-    let pendulum = TaskSpec::parse("pendulum:A")?;
-    let mut rows = Vec::new();
-    let configurations: [(&'static str, &TaskSpec, &'static str, &TrainingSettings); 3] = [
-        ("dqn", &cartpole, "paper", &paper),
-        ("dqn", &cartpole, "zoo", &zoo),
-        ("ddpg", &pendulum, "paper", &paper),
+    /// A configuration's learner and its own settings.
+    enum Learner {
+        Dqn(DqnSettings),
+        Ddpg(DdpgSettings),
+    }
+    let (cartpole, pendulum) = (TaskSpec::parse("cartpole:A")?, TaskSpec::parse("pendulum:A")?);
+    let configurations = [
+        ("dqn", &cartpole, "paper", &paper, Learner::Dqn(DqnSettings::default())),
+        ("dqn", &cartpole, "zoo", &zoo, Learner::Dqn(zoo_dqn)),
+        ("ddpg", &pendulum, "paper", &paper, Learner::Ddpg(DdpgSettings::default())),
     ];
-    for (learner, task, name, settings) in configurations {
+    let mut rows = Vec::new();
+    for (name, task, settings_name, settings, learner) in configurations {
         let mut best = f64::INFINITY;
         let mut updates = 0;
         for _ in 0..repeat {
             let started = Instant::now();
-            let trained = match (learner, name) {
-                ("dqn", "zoo") => train_dqn(task, 0, 1, settings, &zoo_dqn, &mut NoTrainingObserver)?,
-                ("dqn", _) => {
-                    train_dqn(task, 0, 1, settings, &DqnSettings::default(), &mut NoTrainingObserver)?
-                }
-                _ => train_ddpg(task, 0, 1, settings, &DdpgSettings::default(), &mut NoTrainingObserver)?,
+            let trained = match &learner {
+                Learner::Dqn(dqn) => train_dqn(task, 0, 1, settings, dqn, &mut NoTrainingObserver)?,
+                Learner::Ddpg(ddpg) => train_ddpg(task, 0, 1, settings, ddpg, &mut NoTrainingObserver)?,
             };
             best = best.min(started.elapsed().as_secs_f64());
             updates = trained.updates;
         }
         let row = TrainingRow {
-            learner,
+            learner: name,
             task: task.name(),
-            settings: name,
+            settings: settings_name,
             env_steps: steps,
             updates,
             seconds: best,

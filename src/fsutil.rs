@@ -192,7 +192,7 @@ impl Drop for AtomicFile {
 pub const LOCK_NAME: &str = ".mfea-rl.lock";
 
 /// An exclusive lock on a run folder, held by one process for as long as it writes there. It is
-/// an advisory `flock` on `.mfea-rl.lock` in the folder, so a killed process leaves no lock
+/// an advisory lock (`File::try_lock`, `flock` on Unix) on `.mfea-rl.lock` in the folder, so a killed process leaves no lock
 /// behind (the kernel drops it), and the holder removes the file when it is done. The file holds
 /// the holder's process id, for the next one's error.
 #[derive(Debug)]
@@ -262,23 +262,16 @@ fn open_lock_file(path: &Path) -> Result<File> {
     })
 }
 
-/// Takes the lock without waiting: `false` if another process holds it.
+/// Takes the lock without waiting (the standard library's `flock`): `false` if another process
+/// holds it.
 fn try_lock(file: &File, path: &Path) -> Result<bool> {
-    #[cfg(unix)]
-    {
-        use std::os::fd::AsRawFd;
-        // SAFETY: flock on a descriptor that `file` owns for the duration of the call.
-        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-            let cause = std::io::Error::last_os_error();
-            if cause.raw_os_error() == Some(libc::EWOULDBLOCK) {
-                return Ok(false);
-            }
-            return Err(Error::Io { what: "cannot lock", path: path.to_path_buf(), cause });
+    match file.try_lock() {
+        Ok(()) => Ok(true),
+        Err(std::fs::TryLockError::WouldBlock) => Ok(false),
+        Err(std::fs::TryLockError::Error(cause)) => {
+            Err(Error::Io { what: "cannot lock", path: path.to_path_buf(), cause })
         }
     }
-    #[cfg(not(unix))]
-    let _ = (file, path);
-    Ok(true)
 }
 
 /// Whether `path` still names the file open as `file`.

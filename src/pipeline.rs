@@ -72,7 +72,7 @@ pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
     let found = read_header(&job.log)?;
     check_same_run(&job.log, &found, &expected)?;
     let dir = job.log.parent().expect("a run log lives in a run folder");
-    let wanted = replay_settings(&found, experiment.settings.test_episodes)?;
+    let wanted = ReplaySettings::new(&found, experiment.settings.test_episodes, None, None)?;
     Ok(match outputs_state(dir) {
         OutputsState::Complete(settings) if settings == wanted => Progress::Done,
         _ => Progress::NeedsReplay,
@@ -89,16 +89,6 @@ pub fn tidy(job: &RunJob) -> Result<()> {
         remove_stale_temporaries(dir)?;
     }
     Ok(())
-}
-
-/// The replay settings a pipeline asks of a run's log.
-fn replay_settings(log_header: &RunHeader, test_episodes: u32) -> Result<ReplaySettings> {
-    Ok(ReplaySettings {
-        log_fingerprint: log_header.to_proto()?.fingerprint,
-        test_episodes,
-        genome: None,
-        generation: None,
-    })
 }
 
 /// The jobs of a shard of a pipeline, with every existing log kept (stages skip finished work).

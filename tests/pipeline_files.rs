@@ -299,6 +299,6 @@ fn the_budget_is_generations_or_max_evaluations_and_at_least_one_generation() {
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let (e, f) = (&pipeline.experiments[0], &pipeline.experiments[1]);
     assert_eq!(e.settings.mfea.max_evaluations, Some(1000));
-    assert_eq!(e.generation_limit(), 9, "(1000 - 100 initial) / 100 per generation");
-    assert_eq!((f.settings.mfea.max_evaluations, f.generation_limit()), (None, 15));
+    assert_eq!(e.settings.mfea.generation_limit(1), 9, "(1000 - 100 initial) / 100 per generation");
+    assert_eq!((f.settings.mfea.max_evaluations, f.settings.mfea.generation_limit(1)), (None, 15));
 }

@@ -5,7 +5,7 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{complete_generations, log_of_one_genome, messages, stderr, write_pipeline};
@@ -47,6 +47,11 @@ fn mfea_rl() -> Command {
     Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
 }
 
+/// Starts the binary with `args` in the background, its standard error kept or dropped.
+fn spawn(args: &[&str], stderr: Stdio) -> Child {
+    mfea_rl().args(args).stdout(Stdio::null()).stderr(stderr).spawn().unwrap()
+}
+
 fn run(args: &[&str]) -> Output {
     mfea_rl().args(args).output().unwrap()
 }
@@ -66,7 +71,7 @@ fn names(dir: &Path) -> Vec<String> {
 }
 
 /// Waits (at most a minute) until `done` holds, failing if `child` exits first.
-fn wait_for(child: &mut std::process::Child, what: &str, mut done: impl FnMut() -> bool) {
+fn wait_for(child: &mut Child, what: &str, mut done: impl FnMut() -> bool) {
     let deadline = Instant::now() + Duration::from_secs(60);
     while !done() {
         assert!(child.try_wait().unwrap().is_none(), "the process ended before {what}");
@@ -99,14 +104,7 @@ fn several_evolve_processes_on_one_run_folder_leave_one_writer_and_a_whole_log()
     let pipeline = write_pipeline(dir.path(), "slow.toml", SLOW);
     let out = dir.path().join("out");
     let children: Vec<_> = (0..4)
-        .map(|_| {
-            mfea_rl()
-                .args(["evolve", s(&pipeline), "--out", s(&out), "--quiet"])
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap()
-        })
+        .map(|_| spawn(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], Stdio::piped()))
         .collect();
     let outputs: Vec<Output> = children.into_iter().map(|c| c.wait_with_output().unwrap()).collect();
     let winners = outputs.iter().filter(|o| o.status.success()).count();
@@ -139,12 +137,7 @@ fn a_second_process_is_refused_at_once_while_a_run_is_in_progress() {
     let pipeline = write_pipeline(dir.path(), "slow.toml", SLOW);
     let out = dir.path().join("out");
     let partial = out.join("pair/run-0/evolve.mcap.partial");
-    let mut first = mfea_rl()
-        .args(["evolve", s(&pipeline), "--out", s(&out), "--quiet"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut first = spawn(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], Stdio::null());
     wait_for(&mut first, "the first generation", || complete_generations(&partial) >= 1);
     let started = Instant::now();
     for args in [vec!["--force"], vec!["--resume"], vec![]] {
@@ -246,12 +239,7 @@ fn an_interrupted_run_is_kept_says_how_to_resume_and_its_timing_adds_up() {
 
     let out = dir.path().join("out");
     let partial = out.join("pair/run-0/evolve.mcap.partial");
-    let mut child = mfea_rl()
-        .args(["evolve", s(&pipeline), "--out", s(&out), "--quiet"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], Stdio::piped());
     wait_for(&mut child, "three generations", || complete_generations(&partial) >= 3);
     // SAFETY: sends SIGINT to our own child process.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0);
@@ -534,12 +522,8 @@ fn a_replay_killed_at_random_points_never_passes_for_complete_and_is_repaired() 
     let log = run_dir.join("evolve.mcap");
     let complete: Vec<Vec<u8>> = MEMBERS.iter().map(|m| std::fs::read(run_dir.join(m)).unwrap()).collect();
     for delay_ms in [1, 20, 60, 150, 400] {
-        let mut child = mfea_rl()
-            .args(["replay", s(&log), "--episodes", "2999", "--force", "--quiet"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child =
+            spawn(&["replay", s(&log), "--episodes", "2999", "--force", "--quiet"], Stdio::null());
         std::thread::sleep(Duration::from_millis(delay_ms));
         child.kill().unwrap(); // SIGKILL, at any point
         child.wait().unwrap();

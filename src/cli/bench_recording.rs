@@ -40,7 +40,7 @@ impl BenchRecordingCommand {
                 }
             })?,
         };
-        std::fs::create_dir_all(&self.scratch)?;
+        mfea_rl::fsutil::create_dir(&self.scratch)?;
         let cost = recording_cost(&pipeline, index, self.repeat, &self.scratch)?;
         println!("experiment {} (run 0), best of {}:", pipeline.experiments[index].name, self.repeat);
         println!("  without recording {:8.3} s", cost.seconds_without);

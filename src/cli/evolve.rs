@@ -64,7 +64,7 @@ impl EvolveCommand {
                 ProgressBar::hidden()
             } else {
                 ProgressBar::with_draw_target(
-                    Some(experiment.generation_limit() as u64),
+                    Some(experiment.settings.mfea.generation_limit(experiment.tasks.len()) as u64),
                     ProgressDrawTarget::stderr(),
                 )
             };

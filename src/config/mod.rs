@@ -98,19 +98,6 @@ impl Experiment {
         Evaluator::new(self.tasks.clone(), self.layout()?, EpisodeSettings::new(s.episodes, s.max_steps)?)
     }
 
-    /// The most generations the run can make: `generations`, or as many as `max_evaluations`
-    /// allows after the initial population.
-    pub fn generation_limit(&self) -> u32 {
-        let s = &self.settings.mfea;
-        match s.max_evaluations {
-            None => s.generations,
-            Some(budget) => {
-                let after_initial = budget.saturating_sub(s.initial_evaluations(self.tasks.len()));
-                (after_initial / s.population as u64).min(s.generations as u64) as u32
-            }
-        }
-    }
-
     /// About how many bytes one generation holds at once: the evaluations of its candidates
     /// (every episode's result, in memory and encoded for the log) and the genes of parents,
     /// offspring and their queued log messages.

@@ -208,12 +208,23 @@ impl Evaluator {
         on_step: &mut dyn FnMut(&StepView),
     ) -> EpisodeResult {
         let mlp = self.layout.decode(genes, task);
-        let max_steps = self.settings.max_steps;
-        match self.tasks[task].env() {
-            Env::CartPole(d) => run_episode(d, &mlp, 0, seed, max_steps, on_step),
-            Env::Acrobot(d) => run_episode(d, &mlp, 0, seed, max_steps, on_step),
-            Env::Pendulum(d) => run_episode(d, &mlp, 0, seed, max_steps, on_step),
-        }
+        run_env_episode(self.tasks[task].env(), &mlp, 0, seed, self.settings.max_steps, on_step)
+    }
+}
+
+/// [`run_episode`] on any environment: one episode of `mlp` on `env` from `seed`.
+pub fn run_env_episode(
+    env: &Env,
+    mlp: &Mlp,
+    index: u32,
+    seed: u64,
+    max_steps: u32,
+    on_step: &mut dyn FnMut(&StepView),
+) -> EpisodeResult {
+    match env {
+        Env::CartPole(d) => run_episode(d, mlp, index, seed, max_steps, on_step),
+        Env::Acrobot(d) => run_episode(d, mlp, index, seed, max_steps, on_step),
+        Env::Pendulum(d) => run_episode(d, mlp, index, seed, max_steps, on_step),
     }
 }
 
@@ -232,8 +243,8 @@ pub trait Actor: Dynamics {
     fn act(y: &[f32]) -> Self::Action;
 }
 
-/// Greedy choice; ties go to the lowest index.
-fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
+/// Greedy choice; ties go to the lowest index (numpy's `argmax`).
+pub(crate) fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
     let mut best = 0;
     for o in 1..n {
         if y(o) > y(best) {

@@ -20,7 +20,7 @@ use super::gradient::{
     OrnsteinUhlenbeck, ReplayMemory, UpdateSummary,
 };
 use crate::env::{Action, Dynamics, Env, EnvKind, Episode, StepFlags, TaskSpec, Transition};
-use crate::eval::{EpisodeResult, run_episode};
+use crate::eval::{EpisodeResult, run_env_episode};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -201,12 +201,7 @@ fn evaluate(
         .map(|e| {
             let seed =
                 derive_seed(run_seed, Purpose::LearnerEvaluation, &[task_index as u64, index, e as u64]);
-            let on_step = &mut |_: &crate::eval::StepView| {};
-            match task.env() {
-                Env::CartPole(d) => run_episode(d, mlp, e, seed, settings.max_steps, on_step),
-                Env::Acrobot(d) => run_episode(d, mlp, e, seed, settings.max_steps, on_step),
-                Env::Pendulum(d) => run_episode(d, mlp, e, seed, settings.max_steps, on_step),
-            }
+            run_env_episode(task.env(), mlp, e, seed, settings.max_steps, &mut |_| {})
         })
         .collect();
     let mean = episodes.iter().fold(0.0, |acc, e| acc + e.ret) / episodes.len() as f64;

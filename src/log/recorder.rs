@@ -273,7 +273,7 @@ impl Recorder {
     /// `first-last seconds` per invocation, comma-separated: the generations each invocation
     /// completed and the wall time it spent on them (the last one up to the finish).
     fn invocations(&self) -> String {
-        // (first generation, last generation, clock at its last generation) per invocation.
+        // (invocation, first generation, last generation, clock at the last) per invocation.
         let mut spans: Vec<(u32, u32, u32, f64)> = Vec::new();
         for c in &self.clock {
             match spans.last_mut() {

@@ -143,6 +143,19 @@ impl MfeaSettings {
             InitialEvaluation::All => self.population as u64 * tasks as u64,
         }
     }
+
+    /// The most generations a run can make: `generations`, or as many as `max_evaluations`
+    /// allows after the initial population (the engine stops before a generation would take
+    /// the evaluations past the budget).
+    pub fn generation_limit(&self, tasks: usize) -> u32 {
+        match self.max_evaluations {
+            None => self.generations,
+            Some(budget) => {
+                let after_initial = budget.saturating_sub(self.initial_evaluations(tasks));
+                (after_initial / self.population as u64).min(self.generations as u64) as u32
+            }
+        }
+    }
 }
 
 impl Default for MfeaSettings {

@@ -73,9 +73,10 @@ enum KernelKind {
 }
 
 impl Kernel {
-    /// The fastest kernel this CPU supports.
+    /// The fastest kernel this CPU supports (detected once).
     pub fn best() -> Self {
-        *Self::available().last().expect("the portable kernel is always available")
+        static BEST: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
+        *BEST.get_or_init(|| *Self::available().last().expect("the portable kernel is always available"))
     }
 
     /// Every kernel this CPU can run, slowest first.

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{EPISODES, POLICIES, TRAJECTORIES};
 use crate::fsutil::{AtomicFile, Overwrite, occupied};
+use crate::log::RunHeader;
 use crate::{Error, Result};
 
 pub const MANIFEST: &str = "replay.json";
@@ -32,6 +33,19 @@ pub struct ReplaySettings {
     pub genome: Option<u64>,
     /// The generation whose best per task were replayed instead of the final one, if any.
     pub generation: Option<u32>,
+}
+
+impl ReplaySettings {
+    /// A replay of the log whose header is `log`; `genome` and `generation` are the selection
+    /// (`None` for each task's final best).
+    pub fn new(
+        log: &RunHeader,
+        test_episodes: u32,
+        genome: Option<u64>,
+        generation: Option<u32>,
+    ) -> Result<Self> {
+        Ok(Self { log_fingerprint: log.to_proto()?.fingerprint, test_episodes, genome, generation })
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

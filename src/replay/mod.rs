@@ -92,6 +92,7 @@ pub struct ReplaySummary {
     pub tests: Vec<PolicyTest>,
     pub verified_episodes: u64,
     pub trajectory_rows: u64,
+    /// Seconds spent testing the policies and writing the tables (they stream together).
     pub write_seconds: f64,
 }
 
@@ -322,12 +323,7 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
             .collect()
     };
     let verified_episodes = verify(&log, &evaluator, &to_verify)?;
-    let settings = ReplaySettings {
-        log_fingerprint: log.header.to_proto()?.fingerprint,
-        test_episodes: episodes,
-        genome: options.genome,
-        generation: options.generation,
-    };
+    let settings = ReplaySettings::new(&log.header, episodes, options.genome, options.generation)?;
     let started = std::time::Instant::now();
     let [trajectories, episodes_path, policies_path] = &outputs;
     let mut tables =

@@ -225,11 +225,27 @@ impl TableFile {
         self.writer.write(&batch).map_err(|e| fail(crate::error::chain(&e)))
     }
 
+    /// Writes `columns`' buffered rows as one batch once there are at least `rows` of them (and
+    /// at least one).
+    fn write_from(&mut self, columns: &mut impl Buffered, rows: usize) -> Result<()> {
+        if columns.buffered() >= rows.max(1) {
+            self.write(columns.finish())?;
+        }
+        Ok(())
+    }
+
     /// Writes the footer; the file is published by the caller's commit.
     pub(crate) fn close(self) -> Result<AtomicFile> {
         let path = self.path.clone();
         self.writer.into_inner().map_err(|e| Error::TableWrite { path, message: crate::error::chain(&e) })
     }
+}
+
+/// Column builders that buffer rows until they are written as a batch.
+trait Buffered {
+    fn buffered(&self) -> usize;
+    /// The buffered rows as columns in schema order; the builders start empty again.
+    fn finish(&mut self) -> Vec<ArrayRef>;
 }
 
 /// The key columns of one test episode.
@@ -299,8 +315,13 @@ impl TrajectoryColumns {
         self.truncated.append_value(row.truncated);
         self.rows += 1;
     }
+}
 
-    /// The buffered rows as columns in schema order; the builders start empty again.
+impl Buffered for TrajectoryColumns {
+    fn buffered(&self) -> usize {
+        self.rows
+    }
+
     fn finish(&mut self) -> Vec<ArrayRef> {
         self.rows = 0;
         let mut columns = self.keys.finish();
@@ -342,6 +363,12 @@ impl EpisodeColumns {
         self.length.append_value(episode.length);
         self.terminated.append_value(episode.terminated);
         self.rows += 1;
+    }
+}
+
+impl Buffered for EpisodeColumns {
+    fn buffered(&self) -> usize {
+        self.rows
     }
 
     fn finish(&mut self) -> Vec<ArrayRef> {
@@ -420,26 +447,17 @@ impl<'a> ReplayTables<'a> {
         for row in steps {
             self.steps.push(&key, row);
             self.rows += 1;
-            if self.steps.rows == BATCH_ROWS {
-                self.trajectories.write(self.steps.finish())?;
-            }
+            self.trajectories.write_from(&mut self.steps, BATCH_ROWS)?;
         }
         self.episode_rows.push(&key, episode);
-        if self.episode_rows.rows == BATCH_ROWS {
-            self.episodes.write(self.episode_rows.finish())?;
-        }
-        Ok(())
+        self.episodes.write_from(&mut self.episode_rows, BATCH_ROWS)
     }
 
     /// Writes what is buffered and both footers; returns the files (trajectories, episodes),
     /// still to commit.
     pub(super) fn close(mut self) -> Result<(AtomicFile, AtomicFile)> {
-        if self.steps.rows > 0 {
-            self.trajectories.write(self.steps.finish())?;
-        }
-        if self.episode_rows.rows > 0 {
-            self.episodes.write(self.episode_rows.finish())?;
-        }
+        self.trajectories.write_from(&mut self.steps, 1)?;
+        self.episodes.write_from(&mut self.episode_rows, 1)?;
         Ok((self.trajectories.close()?, self.episodes.close()?))
     }
 }

@@ -138,6 +138,7 @@ impl DdpgUpdate {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::gradient::nets::assert_matches_finite_differences;
     use crate::rng::{rng_for, uniform};
 
     fn learner(seed: u64, options: DdpgOptions) -> DdpgUpdate {
@@ -161,21 +162,7 @@ mod tests {
             ddpg.critic.forward(&critic_input(&actions, &observations)).iter().map(|&q| q as f64).sum::<f64>()
                 / observations.ncols() as f64
         };
-        let h = 1e-3;
-        for l in 0..ddpg.actor.layers.len() {
-            for i in 0..ddpg.actor.layers[l].weights.len() {
-                let (mut plus, mut minus) = (ddpg.actor.clone(), ddpg.actor.clone());
-                plus.layers[l].weights[i] += h;
-                minus.layers[l].weights[i] -= h;
-                let numeric = (objective(&plus) - objective(&minus)) / (2.0 * h as f64);
-                let analytic = gradients.weights[l][i] as f64;
-                let scale = numeric.abs().max(analytic.abs()).max(1e-2);
-                assert!(
-                    (analytic - numeric).abs() / scale < 3e-2,
-                    "layer {l} weight {i}: {analytic} against {numeric}"
-                );
-            }
-        }
+        assert_matches_finite_differences(&ddpg.actor, &gradients, objective, 3e-2);
     }
 
     #[test]

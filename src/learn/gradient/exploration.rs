@@ -27,9 +27,10 @@ impl Default for DiscreteExploration {
     }
 }
 
-/// The first index of the largest value (numpy's `argmax`).
+/// The first index of the largest value: the greedy action, chosen as the crate's policies
+/// choose it.
 pub fn argmax(values: &[f32]) -> usize {
-    values.iter().enumerate().fold(0, |best, (i, &v)| if v > values[best] { i } else { best })
+    crate::eval::argmax(values.len(), |i| values[i]) as usize
 }
 
 impl DiscreteExploration {

@@ -219,6 +219,46 @@ impl Network {
     }
 }
 
+/// Test support: checks `analytic`, a gradient of `f` at `net`, against central differences
+/// over every weight and bias, each within `tolerance` (relative, the scale floored at 1e-2).
+#[cfg(test)]
+pub(super) fn assert_matches_finite_differences(
+    net: &Network,
+    analytic: &Gradients,
+    f: impl Fn(&Network) -> f64,
+    tolerance: f64,
+) {
+    let h = 1e-3f32;
+    for l in 0..net.layers.len() {
+        let parameters = [
+            ("weight", net.layers[l].weights.len(), analytic.weights[l].as_slice()),
+            ("bias", net.layers[l].bias.len(), analytic.bias[l].as_slice()),
+        ];
+        for (kind, count, expected) in parameters {
+            for i in 0..count {
+                let nudged = |by: f32| {
+                    let mut moved = net.clone();
+                    let layer = &mut moved.layers[l];
+                    let slice = if kind == "weight" {
+                        layer.weights.as_mut_slice()
+                    } else {
+                        layer.bias.as_mut_slice()
+                    };
+                    slice[i] += by;
+                    f(&moved)
+                };
+                let numeric = (nudged(h) - nudged(-h)) / (2.0 * h as f64);
+                let analytic = expected[i] as f64;
+                let scale = numeric.abs().max(analytic.abs()).max(1e-2);
+                assert!(
+                    (analytic - numeric).abs() / scale < tolerance,
+                    "layer {l} {kind} {i}: {analytic} against {numeric}"
+                );
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,38 +287,19 @@ mod tests {
         let (y, tape) = net.forward_tape(&x);
         let d_output = y.component_mul(&w);
         let (grads, d_input) = net.backward(&tape, &d_output);
+        assert_matches_finite_differences(&net, &grads, |net| loss(net, &x, &w), 2e-2);
         let h = 1e-3f32;
-        let close = |analytic: f32, numeric: f64, what: &str| {
-            let scale = numeric.abs().max(analytic.abs() as f64).max(1e-2);
-            assert!(
-                ((analytic as f64) - numeric).abs() / scale < 2e-2,
-                "{what}: {analytic} against {numeric}"
-            );
-        };
-        for l in 0..net.layers.len() {
-            for i in 0..net.layers[l].weights.len() {
-                let mut plus = net.clone();
-                plus.layers[l].weights[i] += h;
-                let mut minus = net.clone();
-                minus.layers[l].weights[i] -= h;
-                let numeric = (loss(&plus, &x, &w) - loss(&minus, &x, &w)) / (2.0 * h as f64);
-                close(grads.weights[l][i], numeric, &format!("layer {l} weight {i}"));
-            }
-            for i in 0..net.layers[l].bias.len() {
-                let mut plus = net.clone();
-                plus.layers[l].bias[i] += h;
-                let mut minus = net.clone();
-                minus.layers[l].bias[i] -= h;
-                let numeric = (loss(&plus, &x, &w) - loss(&minus, &x, &w)) / (2.0 * h as f64);
-                close(grads.bias[l][i], numeric, &format!("layer {l} bias {i}"));
-            }
-        }
         for i in 0..x.len() {
             let (mut plus, mut minus) = (x.clone(), x.clone());
             plus[i] += h;
             minus[i] -= h;
             let numeric = (loss(&net, &plus, &w) - loss(&net, &minus, &w)) / (2.0 * h as f64);
-            close(d_input[i], numeric, &format!("input {i}"));
+            let scale = numeric.abs().max(d_input[i].abs() as f64).max(1e-2);
+            assert!(
+                (d_input[i] as f64 - numeric).abs() / scale < 2e-2,
+                "input {i}: {} against {numeric}",
+                d_input[i]
+            );
         }
     }
 
