@@ -1,18 +1,19 @@
 //! The gradient learners' learning table: DQN on cartpole:A and acrobot:A and DDPG on
-//! pendulum:A with the paper's settings (keras-rl's, as its authors configured them), 50,000
-//! env steps, 5 seeds. For each run: the greedy test return over 250 fresh episodes after
-//! training (episodes capped at 300 steps), and the first env step at which the periodic
-//! greedy evaluation (50 episodes every 1,000 steps, the fitness protocol) reaches 295 / -100 /
-//! -200.
+//! pendulum:A, 50,000 env steps, 5 seeds, with the paper's settings (keras-rl's, as its authors
+//! configured them) or, with `tuned` as argument, the settings `pipelines/dql.toml` documents
+//! as solving cartpole with the small network. For each run: the greedy test return over 250
+//! fresh episodes after training (episodes capped at 300 steps), and the first env step at which
+//! the periodic greedy evaluation (50 episodes every 1,000 steps, the fitness protocol) reaches
+//! 295 / -100 / -200.
 //!
-//!     cargo run --release --example learning_table
+//!     cargo run --release --example learning_table [tuned]
 
-use mfea_rl::env::TaskSpec;
+use mfea_rl::config::{Experiment, ExperimentSettings};
+use mfea_rl::engine::{Observer, execute};
 use mfea_rl::eval::{episode_seed, run_env_episode};
-use mfea_rl::learn::train::{
-    DdpgSettings, DqnSettings, GreedyEvaluation, TrainingObserver, TrainingSettings, train_ddpg, train_dqn,
-};
-use mfea_rl::policy::{Activation, NetworkShape};
+use mfea_rl::learn::gradient::{DiscreteExploration, TargetUpdate};
+use mfea_rl::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
+use mfea_rl::mfea::GenerationEvent;
 use mfea_rl::rng::Purpose;
 
 /// The first evaluation at or above the threshold.
@@ -21,36 +22,51 @@ struct FirstReach {
     reached: Option<u64>,
 }
 
-impl TrainingObserver for FirstReach {
-    fn evaluation(&mut self, e: &GreedyEvaluation) -> mfea_rl::Result<()> {
-        if self.reached.is_none() && e.mean >= self.threshold {
-            self.reached = Some(e.steps);
+impl Observer for FirstReach {
+    fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {
+        if self.reached.is_none() && e.best[0].fitness >= self.threshold {
+            self.reached = Some(e.env_steps);
         }
         Ok(())
     }
 }
 
+/// The paper's settings for the task's learner, or the tuned DQN recipe.
+fn settings(discrete: bool, tuned: bool) -> GradientSettings {
+    let name = if discrete { "dqn" } else { "ddpg" };
+    let mut settings = GradientSettings::new(GradientAlgorithm::parse(name).expect("a learner"));
+    if let (true, GradientAlgorithm::Dqn(dqn)) = (tuned, &mut settings.algorithm) {
+        dqn.update.target = TargetUpdate::Hard(500);
+        dqn.update.huber_delta = 1.0;
+        dqn.exploration = DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.02, steps: 10_000 };
+        settings.training.truncation_is_terminal = false;
+    }
+    settings
+}
+
 fn main() -> mfea_rl::Result<()> {
-    let settings =
-        TrainingSettings { eval_every: Some(1_000), eval_episodes: 50, ..TrainingSettings::default() };
+    let tuned = std::env::args().nth(1).is_some_and(|a| a == "tuned");
     println!("| task | learner | seed | test return (250 episodes) | first reaches | seconds |");
     println!("|---|---|---|---|---|---|");
     for (name, threshold) in [("cartpole:A", 295.0), ("acrobot:A", -100.0), ("pendulum:A", -200.0)] {
-        let task = TaskSpec::parse(name)?;
+        let task = mfea_rl::env::TaskSpec::parse(name)?;
+        let gradient = settings(task.kind().discrete_actions().is_some(), tuned);
+        let experiment = Experiment {
+            name: "learning-table".into(),
+            tasks: vec![task.clone()],
+            settings: ExperimentSettings {
+                gradient: Some(gradient.clone()),
+                ..ExperimentSettings::default()
+            },
+        };
+        let evaluator = experiment.evaluator()?;
         for seed in 0..5u64 {
+            let learner = GradientLearner::new(gradient.clone(), &evaluator, seed)?;
             let mut watch = FirstReach { threshold, reached: None };
             let started = std::time::Instant::now();
-            let (learner, trained) = match task.kind().discrete_actions() {
-                Some(_) => {
-                    ("dqn", train_dqn(&task, 0, seed, &settings, &DqnSettings::default(), &mut watch)?)
-                }
-                None => {
-                    ("ddpg", train_ddpg(&task, 0, seed, &settings, &DdpgSettings::default(), &mut watch)?)
-                }
-            };
+            let (state, _) = execute(&learner, None, &mut watch)?;
             let seconds = started.elapsed().as_secs_f64();
-            let shape = NetworkShape::for_env(task.kind(), &settings.hidden, Activation::Relu)?;
-            let mlp = trained.network.to_mlp(&shape);
+            let mlp = state.network().to_mlp(&evaluator.layout().tasks[0].shape);
             let test: f64 = (0..250u32)
                 .map(|e| {
                     let seed = episode_seed(seed, Purpose::TestEpisode, 0, 0, e);
@@ -59,6 +75,7 @@ fn main() -> mfea_rl::Result<()> {
                 .sum::<f64>()
                 / 250.0;
             let reached = watch.reached.map_or("never".to_string(), |s| format!("{s} ({threshold})"));
+            let learner = gradient.algorithm.name();
             println!("| {name} | {learner} | {seed} | {test:.1} | {reached} | {seconds:.1} |");
         }
     }

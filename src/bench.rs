@@ -199,16 +199,17 @@ impl TrainingRow {
 
 /// Training throughput (env steps per second, updates included) of DQN on `cartpole:A` under
 /// the paper's settings and the rl-zoo's, and of DDPG on `pendulum:A` under the paper's, each
-/// `steps` env steps long, the fastest of `repeat` runs; one thread (training is sequential).
+/// `steps` env steps long with one greedy evaluation at the start and one at the end, the
+/// fastest of `repeat` runs. Training is sequential; the evaluations use rayon's threads.
 pub fn training_throughput(
     steps: u64,
     repeat: usize,
     report: &mut dyn FnMut(&TrainingRow),
 ) -> Result<Vec<TrainingRow>> {
+    use crate::config::{Experiment, ExperimentSettings};
+    use crate::engine::{NoObserver, execute};
     use crate::learn::gradient::{AdamOptions, DiscreteExploration, DqnOptions, TargetUpdate};
-    use crate::learn::train::{
-        DdpgSettings, DqnSettings, NoTrainingObserver, TrainingSettings, train_ddpg, train_dqn,
-    };
+    use crate::learn::{DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings};
     if steps == 0 || repeat == 0 {
         return Err(Error::InvalidSetting {
             name: "--steps/--repeat",
@@ -216,18 +217,15 @@ pub fn training_throughput(
             rule: "at least 1",
         });
     }
-    let paper = TrainingSettings { steps, ..TrainingSettings::default() };
+    let paper = |algorithm| {
+        let mut settings = GradientSettings::new(algorithm);
+        settings.training.steps = steps;
+        settings.training.eval_every = steps;
+        settings
+    };
     // rl-zoo's CartPole-v1 DQN: batch 64, memory 100,000, 1,000 warm-up steps, 128 gradient steps
     // every 256 env steps, hard target update every 10 updates, epsilon 1 -> 0.04 over 16 %.
-    let zoo = TrainingSettings {
-        memory: 100_000,
-        warmup: 1_000,
-        batch: 64,
-        train_interval: 256,
-        gradient_steps: 128,
-        ..paper.clone()
-    };
-    let zoo_dqn = DqnSettings {
+    let mut zoo = paper(GradientAlgorithm::Dqn(DqnSettings {
         update: DqnOptions {
             double: false,
             target: TargetUpdate::Hard(10),
@@ -235,34 +233,44 @@ pub fn training_throughput(
             ..DqnOptions::default()
         },
         exploration: DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.04, steps: steps * 16 / 100 },
+    }));
+    zoo.training = crate::learn::TrainingSettings {
+        memory: 100_000,
+        warmup: 1_000,
+        batch: 64,
+        train_interval: 256,
+        gradient_steps: 128,
+        ..zoo.training
     };
-    /// A configuration's learner and its own settings.
-    enum Learner {
-        Dqn(DqnSettings),
-        Ddpg(DdpgSettings),
-    }
-    let (cartpole, pendulum) = (TaskSpec::parse("cartpole:A")?, TaskSpec::parse("pendulum:A")?);
     let configurations = [
-        ("dqn", &cartpole, "paper", &paper, Learner::Dqn(DqnSettings::default())),
-        ("dqn", &cartpole, "zoo", &zoo, Learner::Dqn(zoo_dqn)),
-        ("ddpg", &pendulum, "paper", &paper, Learner::Ddpg(DdpgSettings::default())),
+        ("cartpole:A", "paper", paper(GradientAlgorithm::parse("dqn").expect("a learner"))),
+        ("cartpole:A", "zoo", zoo),
+        ("pendulum:A", "paper", paper(GradientAlgorithm::parse("ddpg").expect("a learner"))),
     ];
     let mut rows = Vec::new();
-    for (name, task, settings_name, settings, learner) in configurations {
+    for (task, settings_name, gradient) in configurations {
+        let name = gradient.algorithm.name();
+        let experiment = Experiment {
+            name: format!("bench-{name}"),
+            tasks: vec![TaskSpec::parse(task)?],
+            settings: ExperimentSettings {
+                gradient: Some(gradient.clone()),
+                ..ExperimentSettings::default()
+            },
+        };
+        let evaluator = experiment.evaluator()?;
+        let learner = GradientLearner::new(gradient, &evaluator, 1)?;
         let mut best = f64::INFINITY;
         let mut updates = 0;
         for _ in 0..repeat {
             let started = Instant::now();
-            let trained = match &learner {
-                Learner::Dqn(dqn) => train_dqn(task, 0, 1, settings, dqn, &mut NoTrainingObserver)?,
-                Learner::Ddpg(ddpg) => train_ddpg(task, 0, 1, settings, ddpg, &mut NoTrainingObserver)?,
-            };
+            let (state, _) = execute(&learner, None, &mut NoObserver)?;
             best = best.min(started.elapsed().as_secs_f64());
-            updates = trained.updates;
+            updates = state.updates();
         }
         let row = TrainingRow {
             learner: name,
-            task: task.name(),
+            task: task.to_string(),
             settings: settings_name,
             env_steps: steps,
             updates,

@@ -6,6 +6,12 @@
 //! (each generation's random stream derives from its number), so the final log holds exactly
 //! the messages of an uninterrupted run.
 //!
+//! A gradient learner's interrupted run is not continued but run again from its start: the
+//! same seed gives the same messages, so the final log is still exactly an uninterrupted
+//! run's. A checkpoint would have to hold the replay memory, both networks' optimiser moments,
+//! the target networks and the random stream mid-episode; a whole default run (50,000 steps)
+//! takes seconds, which is less than such a checkpoint costs to get right.
+//!
 //! A run folder is locked for as long as a process writes there ([`RunLock`]): a second process
 //! on the same run is refused at once. A partial log is never discarded silently (only
 //! `--resume` or `--force` touch it), and a Ctrl-C ends the run after its current generation
@@ -19,12 +25,14 @@ use std::time::Instant;
 use std::collections::HashMap;
 
 use crate::config::Pipeline;
+use crate::engine::{Observer, Observers, execute};
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
+use crate::learn::GradientLearner;
 use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
-    Topic, read_log,
+    Topic, read_header, read_log,
 };
-use crate::mfea::{Algorithm, GenerationEvent, Individual, Mfea, Observer, Observers, RmpMatrices, RunState};
+use crate::mfea::{Algorithm, FinishedEvent, GenerationEvent, Individual, Mfea, RmpMatrices, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -126,7 +134,8 @@ fn refuse_existing(job: &RunJob, locked: bool) -> Result<()> {
 #[derive(Debug, Clone)]
 pub struct RunSummary {
     pub log: PathBuf,
-    pub state: RunState,
+    /// What the run reached (a complete log's own `/finished` when nothing ran).
+    pub finished: FinishedEvent,
     pub seconds: f64,
     /// The generation a resumed run continued from; `None` for a fresh run.
     pub resumed_from: Option<u32>,
@@ -316,35 +325,47 @@ pub fn evolve_run(
     if options.resume && job.log.exists() {
         let log = read_log(&job.log)?;
         check_same_run(&job.log, &log.header, &header)?;
-        if log.is_complete() {
-            let state = salvage(&job.log, &header)?
-                .ok_or_else(|| Error::Corrupt {
-                    path: job.log.clone(),
-                    message: "it is marked finished but has no generation".into(),
-                })?
-                .state;
+        if let Some(finished) = log.finished.clone().filter(|_| !log.generations.is_empty()) {
             return Ok(RunSummary {
                 log: job.log.clone(),
-                state,
+                finished,
                 seconds: 0.0,
                 resumed_from: None,
                 already_complete: true,
             });
         }
+        if log.is_complete() {
+            return Err(Error::Corrupt {
+                path: job.log.clone(),
+                message: "it is marked finished but has no generation".into(),
+            });
+        }
+    }
+    let evaluator = experiment.evaluator()?;
+    if let Some(gradient) = &experiment.settings.gradient {
+        // A learner's run is re-run from its start rather than continued (see the module docs).
+        if options.resume && occupied(&partial) {
+            check_same_run(&partial, &read_header(&partial)?, &header)?;
+        }
+        remove_if_present(&partial)?;
+        let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed)?;
+        let mut recorder = Recorder::create(&partial, &header, &pipeline.source, &options.recorder)?;
+        let mut stop = StopOnInterrupt { partial: partial.clone(), first: 0 };
+        let (_, finished) = execute(&learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?;
+        return finish_run(recorder, &partial, job, finished, started, None);
     }
     let salvaged = if options.resume && occupied(&partial) { salvage(&partial, &header)? } else { None };
     if salvaged.is_none() {
         // Nothing of it can be kept (no complete generation): start over.
         remove_if_present(&partial)?;
     }
-    let evaluator = experiment.evaluator()?;
     let mfea = Mfea::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
     let writing = if salvaged.is_some() { &next } else { &partial };
     let mut recorder = Recorder::create(writing, &header, &pipeline.source, &options.recorder)?;
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
-    let state = match salvaged {
-        None => mfea.run(&mut Observers(vec![&mut recorder, extra, &mut stop]))?,
+    let (_, finished) = match salvaged {
+        None => execute(&mfea, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
         Some(Salvage { state, messages, clock }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
@@ -357,18 +378,30 @@ pub fn evolve_run(
                 cause,
             })?;
             recorder.renamed(&partial);
-            mfea.run_from(state, &mut Observers(vec![&mut recorder, extra, &mut stop]))?
+            execute(&mfea, Some(state), &mut Observers(vec![&mut recorder, extra, &mut stop]))?
         }
     };
+    finish_run(recorder, &partial, job, finished, started, resumed_from)
+}
+
+/// Closes a run's log and moves it to its final name.
+fn finish_run(
+    recorder: Recorder,
+    partial: &Path,
+    job: &RunJob,
+    finished: FinishedEvent,
+    started: Instant,
+    resumed_from: Option<u32>,
+) -> Result<RunSummary> {
     recorder.finish()?;
-    std::fs::rename(&partial, &job.log).map_err(|cause| Error::Io {
+    std::fs::rename(partial, &job.log).map_err(|cause| Error::Io {
         what: "cannot move the finished log to",
         path: job.log.clone(),
         cause,
     })?;
     Ok(RunSummary {
         log: job.log.clone(),
-        state,
+        finished,
         seconds: started.elapsed().as_secs_f64(),
         resumed_from,
         already_complete: false,

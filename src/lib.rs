@@ -8,14 +8,16 @@
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
 //! [`bench`] are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
 //! [`fsutil`] writes output files atomically and locks run folders; [`memory`] estimates what a
-//! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`learn`] holds
-//! the building blocks of learning by gradient (not yet a learner of the pipeline). The pure
+//! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is the seam
+//! every learner plugs into, the evolutionary ones ([`mfea`]) and the gradient ones ([`learn`]:
+//! DQN, DDPG). The pure
 //! modules (`env`, `policy`, `eval`, `mfea`, `learn`) never touch files.
 
 pub mod analyse;
 pub mod bench;
 pub mod config;
 mod detmath;
+pub mod engine;
 pub mod env;
 mod error;
 pub mod eval;

@@ -58,6 +58,7 @@ fn hand_made_run(
                 parents: vec![],
                 skill_factor: task,
                 genes: &genes,
+                weights: &[],
             })
             .unwrap();
         let episode = EpisodeResult { index: 0, seed: 0, ret: fitness, length: 1, terminated: true };
@@ -137,7 +138,7 @@ fn hand_made_run(
                 task,
                 genome_id: task as u64,
                 generation: 0,
-                genes: genes.clone(),
+                network: e.layout().unwrap().decode(&genes, task),
                 training_fitness: 0.0,
             },
             episodes: rets

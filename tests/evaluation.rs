@@ -2,7 +2,7 @@
 //! independence, and single-episode re-runs from logged seeds.
 
 use mfea_rl::env::TaskSpec;
-use mfea_rl::eval::{Candidate, EpisodeSettings, Evaluation, Evaluator, episode_seed};
+use mfea_rl::eval::{Candidate, EpisodeSettings, Evaluation, Evaluator, Parameters, episode_seed};
 use mfea_rl::policy::{Activation, UnifiedLayout};
 use mfea_rl::rng::{Purpose, rng_for, unit_f64};
 
@@ -50,7 +50,8 @@ fn the_lockstep_engine_equals_the_scalar_episode_bit_for_bit() {
         let evaluations = evaluator.evaluate(42, Purpose::TrainingEpisode, &candidates);
         for (candidate, evaluation) in candidates.iter().zip(&evaluations) {
             for episode in &evaluation.episodes {
-                let alone = evaluator.run_episode(candidate.genes, candidate.task, episode.seed, &mut |_| {});
+                let mlp = evaluator.layout().decode(candidate.genes, candidate.task);
+                let alone = evaluator.run_episode(&mlp, candidate.task, episode.seed, &mut |_| {});
                 assert_eq!(
                     alone.ret.to_bits(),
                     episode.ret.to_bits(),
@@ -62,6 +63,32 @@ fn the_lockstep_engine_equals_the_scalar_episode_bit_for_bit() {
             }
         }
     }
+}
+
+#[test]
+fn a_network_evaluated_by_its_weights_equals_its_genome_evaluated_by_its_genes() {
+    // 70 episodes: two units of work, the second one short.
+    let evaluator = evaluator(Activation::Relu, 70, 300);
+    let genomes = genomes(6, evaluator.layout().dimension, 9);
+    let candidates = candidates(&genomes);
+    let by_genes = evaluator.evaluate(42, Purpose::TrainingEpisode, &candidates);
+    for (candidate, expected) in candidates.iter().zip(&by_genes) {
+        let weights = evaluator.layout().decode(candidate.genes, candidate.task).parameters().to_vec();
+        let mlp = evaluator.network(Parameters::Weights(&weights), candidate.task).unwrap();
+        let by_weights = evaluator.evaluate_network(
+            42,
+            Purpose::TrainingEpisode,
+            candidate.genome_id,
+            candidate.task,
+            &mlp,
+        );
+        assert_eq!(bits(&[by_weights]), bits(std::slice::from_ref(expected)));
+    }
+    let too_few = vec![0.0f32; 3];
+    assert!(
+        evaluator.network(Parameters::Weights(&too_few), 0).is_none(),
+        "weights that do not fit are refused"
+    );
 }
 
 #[test]

@@ -187,7 +187,7 @@ fn algorithm_keys_are_checked_against_the_algorithm_and_the_tasks() {
     let cases: Vec<(String, &str)> = vec![
         (
             two_task_experiment("algorithm = \"mfea3\""),
-            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, got `mfea3`",
+            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, dqn, ddpg, got `mfea3`",
         ),
         (
             two_task_experiment("freeze = false"),

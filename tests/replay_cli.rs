@@ -68,7 +68,7 @@ fn replay_writes_tables_that_round_trip_and_equal_the_engines_test_episodes() {
     // In-process: the same policies, tested the same way.
     let log = read_log(run.join("evolve.mcap")).unwrap();
     let evaluator = log.header.experiment().evaluator().unwrap();
-    let policies = select_policies(&log, &ReplayOptions::default()).unwrap();
+    let policies = select_policies(&log, &evaluator, &ReplayOptions::default()).unwrap();
     assert_eq!(policies.len(), 3);
     let mut first_episode_steps = Vec::new();
     let tests = test_policies(&log, &evaluator, &policies, 12, &mut |policy, episode, steps| {
@@ -145,7 +145,8 @@ fn replay_writes_tables_that_round_trip_and_equal_the_engines_test_episodes() {
     assert_eq!(first["layers"][0]["weights"][0].as_array().unwrap().len(), 4);
     assert_eq!(policies_json["policies"][2]["action"], "identity");
     // Weights are the decoded network's f32 values exactly.
-    let mlp = log.header.experiment().layout().unwrap().decode(&policies[0].genes, 0);
+    let genes = &log.genome(policies[0].genome_id).unwrap().genes;
+    let mlp = log.header.experiment().layout().unwrap().decode(genes, 0);
     assert_eq!(first["layers"][3]["bias"][1].as_f64().unwrap() as f32, mlp.bias(3)[1]);
 }
 
@@ -203,15 +204,20 @@ fn selection_by_genome_and_by_generation() {
     let dir = tempfile::tempdir().unwrap();
     let run = evolved(dir.path());
     let log = read_log(run.join("evolve.mcap")).unwrap();
-    let by_genome = select_policies(&log, &ReplayOptions { genome: Some(17), ..Default::default() }).unwrap();
+    let evaluator = log.header.experiment().evaluator().unwrap();
+    let by_genome =
+        select_policies(&log, &evaluator, &ReplayOptions { genome: Some(17), ..Default::default() }).unwrap();
     assert_eq!(
         (by_genome.len(), by_genome[0].genome_id, by_genome[0].task),
         (1, 17, log.genomes[17].skill_factor)
     );
-    let first = select_policies(&log, &ReplayOptions { generation: Some(0), ..Default::default() }).unwrap();
+    let first =
+        select_policies(&log, &evaluator, &ReplayOptions { generation: Some(0), ..Default::default() })
+            .unwrap();
     assert!(first.iter().all(|p| p.generation == 0));
     let missing =
-        select_policies(&log, &ReplayOptions { generation: Some(99), ..Default::default() }).unwrap_err();
+        select_policies(&log, &evaluator, &ReplayOptions { generation: Some(99), ..Default::default() })
+            .unwrap_err();
     assert!(
         missing
             .to_string()
@@ -281,7 +287,7 @@ fn pyarrow_and_duckdb_read_the_tables_with_the_documented_columns() {
     let tests = test_policies(
         &log,
         &evaluator,
-        &select_policies(&log, &ReplayOptions::default()).unwrap(),
+        &select_policies(&log, &evaluator, &ReplayOptions::default()).unwrap(),
         12,
         &mut |_, _, _| Ok(()),
     )

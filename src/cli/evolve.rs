@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mfea_rl::config::Pipeline;
+use mfea_rl::engine::Observer;
 use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
 use mfea_rl::fsutil::Overwrite;
-use mfea_rl::mfea::{GenerationEvent, Observer};
+use mfea_rl::mfea::GenerationEvent;
 
 /// Evolve every (experiment, run) of a pipeline, each into
 /// DIR/<experiment>/run-<N>/evolve.mcap.
@@ -64,7 +65,7 @@ impl EvolveCommand {
                 ProgressBar::hidden()
             } else {
                 ProgressBar::with_draw_target(
-                    Some(experiment.settings.mfea.generation_limit(experiment.tasks.len()) as u64),
+                    Some(experiment.iteration_limit() as u64),
                     ProgressDrawTarget::stderr(),
                 )
             };
@@ -91,19 +92,20 @@ impl EvolveCommand {
                 eprintln!("{} run {}: resumed after generation {generation}", experiment.name, job.run);
             }
             if !self.quiet {
-                let best: Vec<String> =
-                    mfea_rl::mfea::best_per_task(&summary.state.population, experiment.tasks.len())
-                        .iter()
-                        .zip(&experiment.tasks)
-                        .map(|(b, t)| format!("{t} {:.1}", b.fitness))
-                        .collect();
+                let best: Vec<String> = summary
+                    .finished
+                    .best
+                    .iter()
+                    .zip(&experiment.tasks)
+                    .map(|(b, t)| format!("{t} {:.1}", b.fitness))
+                    .collect();
                 eprintln!(
                     "{} run {}: {} generations, {} evaluations, {:.2} M env steps, {:.1} s -> {}\n  best: {}",
                     experiment.name,
                     job.run,
-                    summary.state.generation,
-                    summary.state.evaluations,
-                    summary.state.env_steps as f64 / 1e6,
+                    summary.finished.generations,
+                    summary.finished.evaluations,
+                    summary.finished.env_steps as f64 / 1e6,
                     summary.seconds,
                     summary.log.display(),
                     best.join(", ")

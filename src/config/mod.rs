@@ -27,6 +27,8 @@ use toml::Spanned;
 
 use crate::env::{EnvKind, TaskSpec};
 use crate::eval::{EpisodeSettings, Evaluator};
+use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
+use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
 use crate::mfea::{Algorithm, InitialEvaluation, MfeaSettings, Selection};
 use crate::policy::{Activation, MAX_LAYER_WIDTH, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed};
@@ -54,7 +56,11 @@ pub struct Experiment {
 /// Every setting of an experiment, defaults applied.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExperimentSettings {
+    /// The evolutionary algorithm's settings; at their defaults (and unused) when `gradient`
+    /// is set.
     pub mfea: MfeaSettings,
+    /// A gradient learner (DQN, DDPG) instead of evolution.
+    pub gradient: Option<GradientSettings>,
     pub hidden: Vec<usize>,
     pub activation: Activation,
     pub shared_layers: usize,
@@ -70,6 +76,7 @@ impl Default for ExperimentSettings {
     fn default() -> Self {
         Self {
             mfea: MfeaSettings::default(),
+            gradient: None,
             hidden: vec![16, 16, 16],
             activation: Activation::Relu,
             shared_layers: 3,
@@ -98,11 +105,28 @@ impl Experiment {
         Evaluator::new(self.tasks.clone(), self.layout()?, EpisodeSettings::new(s.episodes, s.max_steps)?)
     }
 
+    /// The most iterations a run makes: generations, or a learner's evaluations after the
+    /// initial one.
+    pub fn iteration_limit(&self) -> u32 {
+        match &self.settings.gradient {
+            Some(gradient) => gradient.iteration_limit(),
+            None => self.settings.mfea.generation_limit(self.tasks.len()),
+        }
+    }
+
     /// About how many bytes one generation holds at once: the evaluations of its candidates
     /// (every episode's result, in memory and encoded for the log) and the genes of parents,
     /// offspring and their queued log messages.
     pub fn generation_bytes(&self) -> Result<u64> {
         let s = &self.settings;
+        if let Some(gradient) = &s.gradient {
+            // The replay memory (two observations, an action, a reward and a flag per
+            // transition) and one evaluation's episodes.
+            let obs = self.tasks.iter().map(|t| t.kind().obs_dim() as u64).max().unwrap_or(0);
+            let memory = (gradient.training.memory as u64).saturating_mul(4 * (2 * obs + 3));
+            let episodes = (s.episodes as u64).saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES);
+            return Ok(memory.saturating_add(episodes));
+        }
         let dimension = self.layout()?.dimension as u64;
         let population = s.mfea.population as u64;
         let candidates = s.mfea.initial_evaluations(self.tasks.len()).max(population);
@@ -154,6 +178,31 @@ macro_rules! settings_table {
             source: Option<Spanned<String>>,
             source_share: Option<Spanned<f64>>,
             freeze: Option<Spanned<bool>>,
+            steps: Option<Spanned<i64>>,
+            memory: Option<Spanned<i64>>,
+            warmup: Option<Spanned<i64>>,
+            batch: Option<Spanned<i64>>,
+            train_interval: Option<Spanned<i64>>,
+            gradient_steps: Option<Spanned<i64>>,
+            eval_every: Option<Spanned<i64>>,
+            log_every: Option<Spanned<i64>>,
+            truncation_is_terminal: Option<Spanned<bool>>,
+            learning_rate: Option<Spanned<f64>>,
+            gamma: Option<Spanned<f64>>,
+            target_update: Option<Spanned<f64>>,
+            huber_delta: Option<Spanned<f64>>,
+            double_dqn: Option<Spanned<bool>>,
+            exploration: Option<Spanned<String>>,
+            boltzmann_tau: Option<Spanned<f64>>,
+            q_clip: Option<Spanned<f64>>,
+            epsilon: Option<Spanned<Vec<f64>>>,
+            epsilon_steps: Option<Spanned<i64>>,
+            critic_hidden: Option<Spanned<Vec<i64>>>,
+            actor_warmup: Option<Spanned<i64>>,
+            ou_theta: Option<Spanned<f64>>,
+            ou_sigma: Option<Spanned<f64>>,
+            ou_dt: Option<Spanned<f64>>,
+            clipnorm: Option<Spanned<f64>>,
         }
 
         impl $name {
@@ -196,8 +245,18 @@ macro_rules! settings_table {
                 }
                 if let Some(v) = &self.weight_range { s.weight_range = at.weight_range(v)?; }
                 if let Some(v) = &self.algorithm {
-                    let known = Algorithm::ALL.map(Algorithm::name).join(", ");
-                    s.mfea.algorithm = at.choice(v, "algorithm", Algorithm::parse(v.get_ref()), &known)?;
+                    let known: Vec<&str> =
+                        Algorithm::ALL.map(Algorithm::name).into_iter().chain(GradientAlgorithm::NAMES).collect();
+                    let name = v.get_ref();
+                    match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
+                        (Some(algorithm), _) => {
+                            s.mfea.algorithm = algorithm;
+                            s.gradient = None;
+                        }
+                        // Its options are applied once the experiment's learner is known.
+                        (None, Some(learner)) => s.gradient = Some(GradientSettings::new(learner)),
+                        (None, None) => return Err(at.choice::<()>(v, "algorithm", None, &known.join(", ")).unwrap_err()),
+                    }
                 }
                 if let Some(v) = &self.rmp_bounds { (s.mfea.amfea.rmp_min, s.mfea.amfea.rmp_max) = at.rmp_bounds(v)?; }
                 if let Some(v) = &self.rmp_raise { s.mfea.amfea.raise = at.unit(v, "rmp_raise")?; }
@@ -214,6 +273,124 @@ macro_rules! settings_table {
                 Ok(())
             }
 
+            /// Applies the gradient learners' keys present to `g`. A key of the other learner
+            /// (or exploration) is refused when `strict` (an experiment's own table) and left
+            /// for the experiments it fits otherwise (`[defaults]`).
+            fn apply_gradient(&self, g: &mut GradientSettings, at: &Locator, strict: bool) -> Result<()> {
+                let t = &mut g.training;
+                if let Some(v) = &self.steps { t.steps = at.count(v, "steps", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.memory { t.memory = at.count(v, "memory", 1, 10_000_000)?; }
+                if let Some(v) = &self.warmup { t.warmup = at.count(v, "warmup", 0, 1_000_000_000)?; }
+                if let Some(v) = &self.batch { t.batch = at.count(v, "batch", 1, 65_536)?; }
+                if let Some(v) = &self.train_interval { t.train_interval = at.count(v, "train_interval", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.gradient_steps { t.gradient_steps = at.count(v, "gradient_steps", 1, 1_000_000)?; }
+                if let Some(v) = &self.eval_every { t.eval_every = at.count(v, "eval_every", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.log_every { t.log_every = at.count(v, "log_every", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.truncation_is_terminal { t.truncation_is_terminal = *v.get_ref(); }
+                let learner = g.algorithm.name();
+                let misplaced = |key: &str, span: usize, owner: &str| -> Result<()> {
+                    if strict {
+                        Err(at.error(span, format!("`{key}` applies to {owner} only; this experiment runs {learner}")))
+                    } else {
+                        Ok(())
+                    }
+                };
+                match &mut g.algorithm {
+                    GradientAlgorithm::Dqn(dqn) => {
+                        let u = &mut dqn.update;
+                        if let Some(v) = &self.learning_rate { u.adam.learning_rate = at.positive(v, "learning_rate", 1.0)? as f32; }
+                        if let Some(v) = &self.gamma { u.gamma = at.unit(v, "gamma")? as f32; }
+                        if let Some(v) = &self.target_update { u.target = at.target_update(v)?; }
+                        if let Some(v) = &self.huber_delta { u.huber_delta = at.positive(v, "huber_delta", f64::INFINITY)? as f32; }
+                        if let Some(v) = &self.double_dqn { u.double = *v.get_ref(); }
+                        if let Some(v) = &self.exploration {
+                            dqn.exploration = match v.get_ref().as_str() {
+                                "boltzmann" => DiscreteExploration::default(),
+                                "epsilon_greedy" => DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.05, steps: 10_000 },
+                                _ => return Err(at.choice::<()>(v, "exploration", None, "boltzmann, epsilon_greedy").unwrap_err()),
+                            };
+                        }
+                        match &mut dqn.exploration {
+                            DiscreteExploration::Boltzmann { tau, clip } => {
+                                if let Some(v) = &self.boltzmann_tau { *tau = at.positive(v, "boltzmann_tau", 1e6)?; }
+                                if let Some(v) = &self.q_clip { *clip = at.positive(v, "q_clip", 1e6)?; }
+                                for (key, span) in [("epsilon", self.epsilon.as_ref().map(|v| v.span().start)), ("epsilon_steps", self.epsilon_steps.as_ref().map(|v| v.span().start))] {
+                                    if let Some(span) = span { misplaced(key, span, "exploration epsilon_greedy")?; }
+                                }
+                            }
+                            DiscreteExploration::EpsilonGreedy { start, end, steps } => {
+                                if let Some(v) = &self.epsilon { (*start, *end) = at.epsilon(v)?; }
+                                if let Some(v) = &self.epsilon_steps { *steps = at.count(v, "epsilon_steps", 1, 1_000_000_000)?; }
+                                for (key, span) in [("boltzmann_tau", self.boltzmann_tau.as_ref().map(|v| v.span().start)), ("q_clip", self.q_clip.as_ref().map(|v| v.span().start))] {
+                                    if let Some(span) = span { misplaced(key, span, "exploration boltzmann")?; }
+                                }
+                            }
+                        }
+                        for (key, span) in self.ddpg_keys() {
+                            misplaced(key, span, "algorithm ddpg")?;
+                        }
+                    }
+                    GradientAlgorithm::Ddpg(ddpg) => {
+                        let u = &mut ddpg.update;
+                        if let Some(v) = &self.learning_rate {
+                            let rate = at.positive(v, "learning_rate", 1.0)? as f32;
+                            (u.actor_adam.learning_rate, u.critic_adam.learning_rate) = (rate, rate);
+                        }
+                        if let Some(v) = &self.gamma { u.gamma = at.unit(v, "gamma")? as f32; }
+                        if let Some(v) = &self.target_update {
+                            u.tau = match at.target_update(v)? {
+                                TargetUpdate::Soft(tau) => tau,
+                                TargetUpdate::Hard(_) => return Err(at.at(v, "target_update", "must be a soft update rate below 1 with algorithm ddpg")),
+                            };
+                        }
+                        if let Some(v) = &self.huber_delta { u.huber_delta = at.positive(v, "huber_delta", f64::INFINITY)? as f32; }
+                        if let Some(v) = &self.clipnorm {
+                            let clip = at.positive(v, "clipnorm", f64::INFINITY)?;
+                            let clip = clip.is_finite().then_some(clip as f32);
+                            (u.actor_adam.clipnorm, u.critic_adam.clipnorm) = (clip, clip);
+                        }
+                        if let Some(v) = &self.critic_hidden { ddpg.critic_hidden = at.hidden(v)?; }
+                        if let Some(v) = &self.actor_warmup { ddpg.actor_warmup = at.count(v, "actor_warmup", 0, 1_000_000_000)?; }
+                        if let Some(v) = &self.ou_theta { ddpg.noise_theta = at.range(v, "ou_theta", 0.0, 1e3)?; }
+                        if let Some(v) = &self.ou_sigma { ddpg.noise_sigma = at.range(v, "ou_sigma", 0.0, 1e3)?; }
+                        if let Some(v) = &self.ou_dt { ddpg.noise_dt = at.positive(v, "ou_dt", 1e3)?; }
+                        for (key, span) in self.dqn_keys() {
+                            misplaced(key, span, "algorithm dqn")?;
+                        }
+                    }
+                }
+                Ok(())
+            }
+
+            /// DQN's own keys present, with their offsets.
+            fn dqn_keys(&self) -> Vec<(&'static str, usize)> {
+                [
+                    ("double_dqn", self.double_dqn.as_ref().map(|v| v.span().start)),
+                    ("exploration", self.exploration.as_ref().map(|v| v.span().start)),
+                    ("boltzmann_tau", self.boltzmann_tau.as_ref().map(|v| v.span().start)),
+                    ("q_clip", self.q_clip.as_ref().map(|v| v.span().start)),
+                    ("epsilon", self.epsilon.as_ref().map(|v| v.span().start)),
+                    ("epsilon_steps", self.epsilon_steps.as_ref().map(|v| v.span().start)),
+                ]
+                .into_iter()
+                .filter_map(|(key, span)| span.map(|s| (key, s)))
+                .collect()
+            }
+
+            /// DDPG's own keys present, with their offsets.
+            fn ddpg_keys(&self) -> Vec<(&'static str, usize)> {
+                [
+                    ("critic_hidden", self.critic_hidden.as_ref().map(|v| v.span().start)),
+                    ("actor_warmup", self.actor_warmup.as_ref().map(|v| v.span().start)),
+                    ("ou_theta", self.ou_theta.as_ref().map(|v| v.span().start)),
+                    ("ou_sigma", self.ou_sigma.as_ref().map(|v| v.span().start)),
+                    ("ou_dt", self.ou_dt.as_ref().map(|v| v.span().start)),
+                    ("clipnorm", self.clipnorm.as_ref().map(|v| v.span().start)),
+                ]
+                .into_iter()
+                .filter_map(|(key, span)| span.map(|s| (key, s)))
+                .collect()
+            }
         }
     };
 }
@@ -230,6 +407,49 @@ settings_table! {
 }
 
 impl RawExperiment {
+    /// The keys of the gradient learners present, with their offsets.
+    fn gradient_keys(&self) -> Vec<(&'static str, usize)> {
+        let shared = [
+            ("steps", self.steps.as_ref().map(|v| v.span().start)),
+            ("memory", self.memory.as_ref().map(|v| v.span().start)),
+            ("warmup", self.warmup.as_ref().map(|v| v.span().start)),
+            ("batch", self.batch.as_ref().map(|v| v.span().start)),
+            ("train_interval", self.train_interval.as_ref().map(|v| v.span().start)),
+            ("gradient_steps", self.gradient_steps.as_ref().map(|v| v.span().start)),
+            ("eval_every", self.eval_every.as_ref().map(|v| v.span().start)),
+            ("log_every", self.log_every.as_ref().map(|v| v.span().start)),
+            ("truncation_is_terminal", self.truncation_is_terminal.as_ref().map(|v| v.span().start)),
+            ("learning_rate", self.learning_rate.as_ref().map(|v| v.span().start)),
+            ("gamma", self.gamma.as_ref().map(|v| v.span().start)),
+            ("target_update", self.target_update.as_ref().map(|v| v.span().start)),
+            ("huber_delta", self.huber_delta.as_ref().map(|v| v.span().start)),
+        ];
+        shared
+            .into_iter()
+            .filter_map(|(key, span)| span.map(|s| (key, s)))
+            .chain(self.dqn_keys())
+            .chain(self.ddpg_keys())
+            .collect()
+    }
+
+    /// The evolutionary algorithms' keys present, with their offsets.
+    fn evolution_keys(&self) -> Vec<(&'static str, usize)> {
+        [
+            ("population", self.population.as_ref().map(|v| v.span().start)),
+            ("generations", self.generations.as_ref().map(|v| v.span().start)),
+            ("max_evaluations", self.max_evaluations.as_ref().map(|v| v.span().start)),
+            ("rmp", self.rmp.as_ref().map(|v| v.span().start)),
+            ("sbx_eta", self.sbx_eta.as_ref().map(|v| v.span().start)),
+            ("pm_eta", self.pm_eta.as_ref().map(|v| v.span().start)),
+            ("pm_prob", self.pm_prob.as_ref().map(|v| v.span().start)),
+            ("initial_evaluation", self.initial_evaluation.as_ref().map(|v| v.span().start)),
+            ("selection", self.selection.as_ref().map(|v| v.span().start)),
+        ]
+        .into_iter()
+        .filter_map(|(key, span)| span.map(|s| (key, s)))
+        .collect()
+    }
+
     /// The first option this table sets that `algorithm` does not use, with its offset.
     fn foreign_option(&self, algorithm: Algorithm) -> Option<(&'static str, usize, Algorithm)> {
         let amfea = [
@@ -298,6 +518,43 @@ impl Locator<'_> {
 
     fn unit(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
         self.range(v, key, 0.0, 1.0)
+    }
+
+    /// A number in (0, max].
+    fn positive(&self, v: &Spanned<f64>, key: &str, max: f64) -> Result<f64> {
+        let x = *v.get_ref();
+        if !(x > 0.0 && x <= max) {
+            return Err(self.at(v, key, format!("must be a number in (0, {max}], got {x}")));
+        }
+        Ok(x)
+    }
+
+    /// keras-rl's `target_model_update`: below 1 a soft update rate, from 1 up a whole number
+    /// of updates between hard copies.
+    fn target_update(&self, v: &Spanned<f64>) -> Result<TargetUpdate> {
+        let x = *v.get_ref();
+        if x > 0.0 && x < 1.0 {
+            Ok(TargetUpdate::Soft(x as f32))
+        } else if x >= 1.0 && x.fract() == 0.0 && x <= 1e9 {
+            Ok(TargetUpdate::Hard(x as u64))
+        } else {
+            Err(self.at(
+                v,
+                "target_update",
+                format!("must be a soft rate in (0, 1) or a whole number of updates from 1 to 1e9, got {x}"),
+            ))
+        }
+    }
+
+    fn epsilon(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
+        match v.get_ref()[..] {
+            [start, end] if (0.0..=1.0).contains(&start) && (0.0..=1.0).contains(&end) => Ok((start, end)),
+            _ => Err(self.at(
+                v,
+                "epsilon",
+                format!("must be [start, end], both in [0, 1], got {:?}", v.get_ref()),
+            )),
+        }
     }
 
     fn choice<T>(&self, v: &Spanned<String>, key: &str, parsed: Option<T>, known: &str) -> Result<T> {
@@ -476,6 +733,33 @@ impl Pipeline {
             }
             let mut settings = defaults.clone();
             e.apply(&mut settings, &at)?;
+            if let Some(gradient) = &settings.gradient {
+                // The learner's options from `[defaults]` then this table, onto its defaults.
+                let mut g = GradientSettings::new(gradient.algorithm.clone());
+                if let Some(d) = &raw.defaults {
+                    d.apply_gradient(&mut g, &at, false)?;
+                }
+                e.apply_gradient(&mut g, &at, true)?;
+                if let Some(&(key, offset)) = e.evolution_keys().first() {
+                    return Err(at.error(
+                        offset,
+                        format!(
+                            "`{key}` applies to the evolutionary algorithms only; experiment `{name}` runs {}",
+                            g.algorithm.name()
+                        ),
+                    ));
+                }
+                settings.gradient = Some(g);
+                settings.mfea = MfeaSettings::default();
+            } else if let Some(&(key, offset)) = e.gradient_keys().first() {
+                return Err(at.error(
+                    offset,
+                    format!(
+                        "`{key}` applies to algorithms dqn and ddpg only; experiment `{name}` runs {}",
+                        settings.mfea.algorithm.name()
+                    ),
+                ));
+            }
             let layers = settings.hidden.len() + 1;
             if settings.shared_layers > layers {
                 // Point at the key the user wrote: this experiment's, else the defaults'.
@@ -506,7 +790,9 @@ impl Pipeline {
                 };
                 return Err(at.error(message.0, message.1));
             }
-            if let Some((key, offset, owner)) = e.foreign_option(settings.mfea.algorithm) {
+            if let Some((key, offset, owner)) =
+                e.foreign_option(settings.mfea.algorithm).filter(|_| settings.gradient.is_none())
+            {
                 return Err(at.error(
                     offset,
                     format!(
@@ -531,6 +817,9 @@ impl Pipeline {
             }
             let experiment = Experiment { name, tasks, settings };
             let checked = experiment.layout().and_then(|layout| {
+                if let Some(gradient) = &experiment.settings.gradient {
+                    return GradientLearner::new(gradient.clone(), &experiment.evaluator()?, 0).map(drop);
+                }
                 experiment.settings.mfea.validate(experiment.tasks.len(), layout.slots.len())?;
                 let bytes = 16 * layout.dimension as u128 * experiment.settings.mfea.population as u128;
                 if bytes > 4 << 30 {

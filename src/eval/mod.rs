@@ -55,6 +55,15 @@ pub struct Evaluation {
     pub env_steps: u64,
 }
 
+/// What a policy is made of: genes of the unified search space (evolved; decoded through the
+/// layout into the task's network) or the task network's own weights (learned by gradient; in
+/// the order of [`Mlp::parameters`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Parameters<'a> {
+    Genes(&'a [f64]),
+    Weights(&'a [f32]),
+}
+
 /// A genome to evaluate on one task.
 #[derive(Debug, Clone, Copy)]
 pub struct Candidate<'a> {
@@ -144,21 +153,15 @@ impl Evaluator {
 
     /// Evaluates every candidate, in parallel, returning the evaluations in candidate order.
     pub fn evaluate(&self, run_seed: u64, purpose: Purpose, candidates: &[Candidate]) -> Vec<Evaluation> {
-        let episodes = self.settings.episodes as usize;
-        let chunks_per_candidate = episodes.div_ceil(EPISODE_CHUNK);
+        let chunks_per_candidate = self.chunks();
         let units: Vec<(usize, usize)> =
             (0..candidates.len()).flat_map(|c| (0..chunks_per_candidate).map(move |k| (c, k))).collect();
         let results: Vec<Vec<EpisodeResult>> = units
             .par_iter()
             .map(|&(c, k)| {
                 let candidate = &candidates[c];
-                let first = k * EPISODE_CHUNK;
-                let last = (first + EPISODE_CHUNK).min(episodes);
-                let seeds: Vec<(u32, u64)> = (first as u32..last as u32)
-                    .map(|e| (e, episode_seed(run_seed, purpose, candidate.genome_id, candidate.task, e)))
-                    .collect();
                 let mlp = self.layout.decode(candidate.genes, candidate.task);
-                self.run_chunk(candidate.task, &mlp, &seeds)
+                self.run_unit(run_seed, purpose, candidate.genome_id, candidate.task, &mlp, k)
             })
             .collect();
         let mut chunks = results.into_iter();
@@ -170,6 +173,54 @@ impl Evaluator {
                 summarise(candidate.genome_id, candidate.task, episodes)
             })
             .collect()
+    }
+
+    /// Evaluates one network as the policy `genome_id` of `task`, as [`Evaluator::evaluate`]
+    /// evaluates a genome: the same episode seeds, units and engine.
+    pub fn evaluate_network(
+        &self,
+        run_seed: u64,
+        purpose: Purpose,
+        genome_id: u64,
+        task: usize,
+        mlp: &Mlp,
+    ) -> Evaluation {
+        let results: Vec<Vec<EpisodeResult>> = (0..self.chunks())
+            .into_par_iter()
+            .map(|k| self.run_unit(run_seed, purpose, genome_id, task, mlp, k))
+            .collect();
+        summarise(genome_id, task, results.into_iter().flatten().collect())
+    }
+
+    /// Units of work per candidate.
+    fn chunks(&self) -> usize {
+        (self.settings.episodes as usize).div_ceil(EPISODE_CHUNK)
+    }
+
+    /// Unit `k` of a candidate: its episodes `k * EPISODE_CHUNK` onwards, up to a chunk.
+    fn run_unit(
+        &self,
+        run_seed: u64,
+        purpose: Purpose,
+        genome_id: u64,
+        task: usize,
+        mlp: &Mlp,
+        k: usize,
+    ) -> Vec<EpisodeResult> {
+        let first = k * EPISODE_CHUNK;
+        let last = (first + EPISODE_CHUNK).min(self.settings.episodes as usize);
+        let seeds: Vec<(u32, u64)> = (first as u32..last as u32)
+            .map(|e| (e, episode_seed(run_seed, purpose, genome_id, task, e)))
+            .collect();
+        self.run_chunk(task, mlp, &seeds)
+    }
+
+    /// The network of `parameters` on `task`; `None` if learned weights do not fit its shape.
+    pub fn network(&self, parameters: Parameters, task: usize) -> Option<Mlp> {
+        match parameters {
+            Parameters::Genes(genes) => Some(self.layout.decode(genes, task)),
+            Parameters::Weights(weights) => Mlp::from_parameters(&self.layout.tasks[task].shape, weights),
+        }
     }
 
     fn run_chunk(&self, task: usize, mlp: &Mlp, seeds: &[(u32, u64)]) -> Vec<EpisodeResult> {
@@ -199,16 +250,16 @@ impl Evaluator {
         }
     }
 
-    /// Re-runs one episode alone on the scalar path, calling `on_step` after every step.
+    /// Re-runs one episode of `mlp` on `task` alone on the scalar path, calling `on_step` after
+    /// every step.
     pub fn run_episode(
         &self,
-        genes: &[f64],
+        mlp: &Mlp,
         task: usize,
         seed: u64,
         on_step: &mut dyn FnMut(&StepView),
     ) -> EpisodeResult {
-        let mlp = self.layout.decode(genes, task);
-        run_env_episode(self.tasks[task].env(), &mlp, 0, seed, self.settings.max_steps, on_step)
+        run_env_episode(self.tasks[task].env(), mlp, 0, seed, self.settings.max_steps, on_step)
     }
 }
 

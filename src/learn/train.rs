@@ -1,17 +1,25 @@
-//! Training loops of the gradient learners on the crate's environments, as keras-rl's `fit`
-//! runs them: an episode at a time, one action per env step (explored), every transition into
-//! the replay memory, updates after a warm-up every `train_interval` steps, and a greedy
-//! evaluation of the current network every `eval_every` steps with the fitness protocol
-//! (`episodes` episodes capped at `max_steps`). What happens is reported to a
-//! [`TrainingObserver`], as the evolutionary engine reports to its observers.
+//! The gradient learners, DQN and DDPG, as [`Learner`]s of the engine: they train the task's
+//! network as keras-rl's `fit` does (an episode at a time, one explored action per env step,
+//! every transition into the replay memory, updates after a warm-up every `train_interval`
+//! steps) and, every `eval_every` env steps and at the end, evaluate the current network
+//! greedily with the experiment's fitness protocol (`episodes` episodes capped at
+//! `max_steps`, on the evaluator's engine).
 //!
-//! Seeds: training episode `e` of task `t` resets from `derive_seed(run_seed, LearnerEpisode,
-//! [t, e])`; initialisation, exploration and replay sampling draw from one stream,
-//! `derive_seed(run_seed, LearnerStream, [t])`, in that order step by step; evaluation `k`'s
-//! episode `e` resets from `derive_seed(run_seed, LearnerEvaluation, [t, k, e])`. Training is
-//! single-threaded and so the same on any machine and thread count.
+//! An iteration is one such stretch and its evaluation. Iteration `k`'s network is the policy
+//! with id `k` (iteration 0: the initial network, before any training), reported as a genome
+//! with operator `gradient` and its weights (raw f32, in the order of `Mlp::parameters`), then
+//! its evaluation and the iteration's end; training episodes and updates in between are
+//! reported as they happen.
 //!
-//! Not here: recording, resumption and the pipeline's learner seam.
+//! Seeds: training episode `e` resets from `derive_seed(run_seed, LearnerEpisode, [0, e])`;
+//! initialisation, exploration and replay sampling draw from one stream,
+//! `derive_seed(run_seed, LearnerStream, [0])`, in that order step by step; policy `k`'s
+//! evaluation episode `e` resets from `episode_seed(run_seed, LearnerEvaluation, k, 0, e)`.
+//! Training itself is sequential and so the same on any thread count; evaluations are
+//! bit-identical whatever the engine and threads (see `eval`).
+//!
+//! One task per run: several tasks would be several independent learners, which is what
+//! several experiments are.
 
 use nalgebra::DMatrix;
 
@@ -19,13 +27,15 @@ use super::gradient::{
     Batch, DdpgOptions, DdpgSummary, DdpgUpdate, DiscreteExploration, DqnOptions, DqnUpdate, Network,
     OrnsteinUhlenbeck, ReplayMemory, UpdateSummary,
 };
-use crate::env::{Action, Dynamics, Env, EnvKind, Episode, StepFlags, TaskSpec, Transition};
-use crate::eval::{EpisodeResult, run_env_episode};
+use crate::engine::{Learner, Observer};
+use crate::env::{Action, Dynamics, Env, Episode, StepFlags, Transition};
+use crate::eval::{Evaluation, Evaluator};
+use crate::mfea::{Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Operator, TransferCounts};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
 
-/// The settings every gradient learner shares; the defaults are the paper's code's.
+/// The settings every gradient learner shares; see [`GradientSettings::new`] for defaults.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainingSettings {
     /// The training budget in env steps.
@@ -39,20 +49,17 @@ pub struct TrainingSettings {
     pub train_interval: u64,
     /// ...this many at a time.
     pub gradient_steps: u32,
-    /// Hidden layer widths of the network (the actor's, for DDPG).
-    pub hidden: Vec<usize>,
-    /// Episode cap on top of the environment's own time limit.
-    pub max_steps: u32,
     /// keras-rl counts an episode's end by its step cap as terminal (no bootstrap); `false`
     /// bootstraps through time-limit ends.
     pub truncation_is_terminal: bool,
-    /// A greedy evaluation every this many env steps (and at the end); `None`: only at the end.
-    pub eval_every: Option<u64>,
-    /// Episodes of each greedy evaluation.
-    pub eval_episodes: u32,
+    /// A greedy evaluation every this many env steps (and at the end).
+    pub eval_every: u64,
+    /// Every this many updates one is reported (1: every update).
+    pub log_every: u64,
 }
 
 impl Default for TrainingSettings {
+    /// The paper's code's DQN settings.
     fn default() -> Self {
         Self {
             steps: 50_000,
@@ -61,11 +68,9 @@ impl Default for TrainingSettings {
             batch: 32,
             train_interval: 1,
             gradient_steps: 1,
-            hidden: vec![16, 16, 16],
-            max_steps: 300,
             truncation_is_terminal: true,
-            eval_every: None,
-            eval_episodes: 50,
+            eval_every: 1_000,
+            log_every: 1,
         }
     }
 }
@@ -79,9 +84,8 @@ impl TrainingSettings {
             ("batch", self.batch as u64),
             ("train_interval", self.train_interval),
             ("gradient_steps", self.gradient_steps as u64),
-            ("max_steps", self.max_steps as u64),
-            ("eval_episodes", self.eval_episodes as u64),
-            ("eval_every", self.eval_every.unwrap_or(1)),
+            ("eval_every", self.eval_every),
+            ("log_every", self.log_every),
         ];
         match counts.iter().find(|(_, value)| *value == 0) {
             Some(&(name, _)) => Err(Error::InvalidSetting { name, value: "0".into(), rule: "at least 1" }),
@@ -90,7 +94,91 @@ impl TrainingSettings {
     }
 }
 
-/// One finished training episode.
+/// The DQN learner's own settings; the defaults are the paper's code's.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DqnSettings {
+    pub update: DqnOptions,
+    pub exploration: DiscreteExploration,
+}
+
+/// The DDPG learner's own settings; the defaults are the paper's code's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DdpgSettings {
+    pub update: DdpgOptions,
+    /// The critic's hidden widths over [action, observation].
+    pub critic_hidden: Vec<usize>,
+    /// Env steps before the actor's first update (keras-rl's `nb_steps_warmup_actor`; the
+    /// critic's is the shared `warmup`).
+    pub actor_warmup: u64,
+    pub noise_theta: f64,
+    pub noise_sigma: f64,
+    pub noise_dt: f64,
+}
+
+impl Default for DdpgSettings {
+    fn default() -> Self {
+        Self {
+            update: DdpgOptions::default(),
+            critic_hidden: vec![32, 32, 32],
+            actor_warmup: 100,
+            noise_theta: 0.15,
+            noise_sigma: 0.3,
+            noise_dt: 1e-2,
+        }
+    }
+}
+
+/// Which gradient learner, with its own options.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GradientAlgorithm {
+    Dqn(DqnSettings),
+    Ddpg(DdpgSettings),
+}
+
+impl GradientAlgorithm {
+    pub const NAMES: [&str; 2] = ["dqn", "ddpg"];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            GradientAlgorithm::Dqn(_) => "dqn",
+            GradientAlgorithm::Ddpg(_) => "ddpg",
+        }
+    }
+
+    /// The learner of this name with its default options.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "dqn" => Some(GradientAlgorithm::Dqn(DqnSettings::default())),
+            "ddpg" => Some(GradientAlgorithm::Ddpg(DdpgSettings::default())),
+            _ => None,
+        }
+    }
+}
+
+/// A gradient learner's whole configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GradientSettings {
+    pub training: TrainingSettings,
+    pub algorithm: GradientAlgorithm,
+}
+
+impl GradientSettings {
+    /// The paper's code's settings for `algorithm`: DDPG keeps 100,000 transitions, DQN 50,000.
+    pub fn new(algorithm: GradientAlgorithm) -> Self {
+        let memory = match algorithm {
+            GradientAlgorithm::Dqn(_) => 50_000,
+            GradientAlgorithm::Ddpg(_) => 100_000,
+        };
+        Self { training: TrainingSettings { memory, ..TrainingSettings::default() }, algorithm }
+    }
+
+    /// How many iterations (greedy evaluations after the initial one) the budget makes.
+    pub fn iteration_limit(&self) -> u32 {
+        self.training.steps.div_ceil(self.training.eval_every).min(u32::MAX as u64) as u32
+    }
+}
+
+/// One finished training episode (or the last one, cut by the budget: neither flag set).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainingEpisode {
     pub index: u64,
@@ -99,6 +187,8 @@ pub struct TrainingEpisode {
     pub length: u32,
     /// Env steps taken so far, this episode's included.
     pub steps: u64,
+    pub terminated: bool,
+    pub truncated: bool,
 }
 
 /// One update of a learner.
@@ -106,44 +196,6 @@ pub struct TrainingEpisode {
 pub enum UpdateEvent {
     Dqn { number: u64, step: u64, summary: UpdateSummary, exploration: f64 },
     Ddpg { number: u64, step: u64, summary: DdpgSummary },
-}
-
-/// A greedy evaluation of the current network.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GreedyEvaluation {
-    pub index: u64,
-    /// Env steps of training behind the network evaluated.
-    pub steps: u64,
-    pub episodes: Vec<EpisodeResult>,
-    pub mean: f64,
-    /// The network evaluated (the actor, for DDPG).
-    pub network: Network,
-}
-
-/// Watches a training run; every method defaults to nothing.
-pub trait TrainingObserver {
-    fn episode(&mut self, _episode: &TrainingEpisode) -> Result<()> {
-        Ok(())
-    }
-    fn update(&mut self, _update: &UpdateEvent) -> Result<()> {
-        Ok(())
-    }
-    fn evaluation(&mut self, _evaluation: &GreedyEvaluation) -> Result<()> {
-        Ok(())
-    }
-}
-
-/// Observes nothing.
-pub struct NoTrainingObserver;
-impl TrainingObserver for NoTrainingObserver {}
-
-/// What training left: the final network (the actor, for DDPG) and the last evaluation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trained {
-    pub network: Network,
-    pub last_evaluation: GreedyEvaluation,
-    pub episodes: u64,
-    pub updates: u64,
 }
 
 /// One running episode of any environment, with f32 observations and outside actions.
@@ -188,333 +240,476 @@ fn column(obs: &[f32]) -> DMatrix<f32> {
     DMatrix::from_column_slice(obs.len(), 1, obs)
 }
 
-/// Greedy episodes of `mlp` on `task` with the evaluation seeds of evaluation `index`.
-fn evaluate(
-    task: &TaskSpec,
-    mlp: &Mlp,
-    run_seed: u64,
-    task_index: usize,
-    index: u64,
-    settings: &TrainingSettings,
-) -> (Vec<EpisodeResult>, f64) {
-    let episodes: Vec<EpisodeResult> = (0..settings.eval_episodes)
-        .map(|e| {
-            let seed =
-                derive_seed(run_seed, Purpose::LearnerEvaluation, &[task_index as u64, index, e as u64]);
-            run_env_episode(task.env(), mlp, e, seed, settings.max_steps, &mut |_| {})
-        })
-        .collect();
-    let mean = episodes.iter().fold(0.0, |acc, e| acc + e.ret) / episodes.len() as f64;
-    (episodes, mean)
+/// What differs between DQN and DDPG inside the shared loop. One lives per run, so the size
+/// difference of the variants costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
+enum Agent {
+    Dqn { update: DqnUpdate, exploration: DiscreteExploration },
+    Ddpg { update: DdpgUpdate, noise: OrnsteinUhlenbeck, updates: u64, actor_warmup: u64 },
 }
 
-/// What differs between DQN and DDPG inside the shared loop.
-trait Agent {
-    fn action(&mut self, obs: &[f32], step: u64, rng: &mut Rng) -> Action;
-    fn stored_action(action: Action) -> f32;
-    fn new_episode(&mut self) {}
-    fn update(&mut self, batch: &Batch, step: u64) -> UpdateEvent;
-    fn policy(&self) -> &Network;
-}
-
-struct Dqn {
-    update: DqnUpdate,
-    exploration: DiscreteExploration,
-}
-
-impl Agent for Dqn {
-    fn action(&mut self, obs: &[f32], step: u64, rng: &mut Rng) -> Action {
-        let q = self.update.online.forward(&column(obs));
-        Action::Discrete(self.exploration.choose(q.as_slice(), step, rng) as u32)
-    }
-    fn stored_action(action: Action) -> f32 {
-        match action {
-            Action::Discrete(a) => a as f32,
-            Action::Continuous(_) => unreachable!("DQN acts discretely"),
+impl Agent {
+    /// The explored action and the number the replay memory keeps for it (DQN's action
+    /// index, DDPG's torque).
+    fn action(&mut self, obs: &[f32], step: u64, rng: &mut Rng) -> (Action, f32) {
+        match self {
+            Agent::Dqn { update, exploration } => {
+                let q = update.online.forward(&column(obs));
+                let a = exploration.choose(q.as_slice(), step, rng) as u32;
+                (Action::Discrete(a), a as f32)
+            }
+            Agent::Ddpg { update, noise, .. } => {
+                let mu = update.actor.forward(&column(obs))[(0, 0)] as f64;
+                let u = mu + noise.sample(rng)[0];
+                (Action::Continuous(u), u as f32)
+            }
         }
     }
-    fn update(&mut self, batch: &Batch, step: u64) -> UpdateEvent {
-        let summary = self.update.update(batch);
-        UpdateEvent::Dqn {
-            number: self.update.updates,
-            step,
-            summary,
-            exploration: self.exploration.parameter(step),
-        }
-    }
-    fn policy(&self) -> &Network {
-        &self.update.online
-    }
-}
 
-struct Ddpg {
-    update: DdpgUpdate,
-    noise: OrnsteinUhlenbeck,
-    updates: u64,
-    actor_warmup: u64,
-}
-
-impl Agent for Ddpg {
-    fn action(&mut self, obs: &[f32], _step: u64, rng: &mut Rng) -> Action {
-        let mu = self.update.actor.forward(&column(obs))[(0, 0)] as f64;
-        Action::Continuous(mu + self.noise.sample(rng)[0])
-    }
-    fn stored_action(action: Action) -> f32 {
-        match action {
-            Action::Continuous(u) => u as f32,
-            Action::Discrete(_) => unreachable!("DDPG acts continuously"),
-        }
-    }
     fn new_episode(&mut self) {
-        self.noise.reset();
-    }
-    fn update(&mut self, batch: &Batch, step: u64) -> UpdateEvent {
-        let summary = self.update.update(batch, step > self.actor_warmup);
-        self.updates += 1;
-        UpdateEvent::Ddpg { number: self.updates, step, summary }
-    }
-    fn policy(&self) -> &Network {
-        &self.update.actor
-    }
-}
-
-/// The DQN learner's own settings; the defaults are the paper's code's.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct DqnSettings {
-    pub update: DqnOptions,
-    pub exploration: DiscreteExploration,
-}
-
-/// The DDPG learner's own settings; the defaults are the paper's code's.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DdpgSettings {
-    pub update: DdpgOptions,
-    /// The critic's hidden widths over [action, observation].
-    pub critic_hidden: Vec<usize>,
-    /// Env steps before the actor's first update (keras-rl's `nb_steps_warmup_actor`; the
-    /// critic's is the shared `warmup`).
-    pub actor_warmup: u64,
-    pub noise_theta: f64,
-    pub noise_sigma: f64,
-    pub noise_dt: f64,
-}
-
-impl Default for DdpgSettings {
-    fn default() -> Self {
-        Self {
-            update: DdpgOptions::default(),
-            critic_hidden: vec![32, 32, 32],
-            actor_warmup: 100,
-            noise_theta: 0.15,
-            noise_sigma: 0.3,
-            noise_dt: 1e-2,
+        if let Agent::Ddpg { noise, .. } = self {
+            noise.reset();
         }
     }
-}
 
-fn widths(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
-    std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
-}
-
-/// Trains a DQN on task `task_index`, `task`, of a run (a discrete-action task).
-pub fn train_dqn(
-    task: &TaskSpec,
-    task_index: usize,
-    run_seed: u64,
-    settings: &TrainingSettings,
-    dqn: &DqnSettings,
-    observer: &mut dyn TrainingObserver,
-) -> Result<Trained> {
-    settings.validate()?;
-    let kind = task.kind();
-    let actions = kind.discrete_actions().ok_or_else(|| Error::InvalidSetting {
-        name: "algorithm",
-        value: format!("dqn on {task}"),
-        rule: "a task with discrete actions (cartpole, acrobot); pendulum takes ddpg",
-    })? as usize;
-    let mut rng = rng_for(derive_seed(run_seed, Purpose::LearnerStream, &[task_index as u64]));
-    let online = Network::glorot_uniform(&widths(kind.obs_dim(), &settings.hidden, actions), &mut rng);
-    let mut agent = Dqn { update: DqnUpdate::new(online, dqn.update), exploration: dqn.exploration };
-    run(task, task_index, run_seed, settings, &mut agent, &mut rng, observer)
-}
-
-/// Trains a DDPG actor-critic on task `task_index`, `task`, of a run (a continuous task).
-pub fn train_ddpg(
-    task: &TaskSpec,
-    task_index: usize,
-    run_seed: u64,
-    settings: &TrainingSettings,
-    ddpg: &DdpgSettings,
-    observer: &mut dyn TrainingObserver,
-) -> Result<Trained> {
-    settings.validate()?;
-    let kind = task.kind();
-    if kind.discrete_actions().is_some() {
-        return Err(Error::InvalidSetting {
-            name: "algorithm",
-            value: format!("ddpg on {task}"),
-            rule: "a task with continuous actions (pendulum); cartpole and acrobot take dqn",
-        });
-    }
-    let mut rng = rng_for(derive_seed(run_seed, Purpose::LearnerStream, &[task_index as u64]));
-    let actor = Network::glorot_uniform(&widths(kind.obs_dim(), &settings.hidden, 1), &mut rng);
-    let critic = Network::glorot_uniform(&widths(1 + kind.obs_dim(), &ddpg.critic_hidden, 1), &mut rng);
-    let mut agent = Ddpg {
-        update: DdpgUpdate::new(actor, critic, ddpg.update),
-        noise: OrnsteinUhlenbeck::new(1, ddpg.noise_theta, 0.0, ddpg.noise_sigma, ddpg.noise_dt),
-        updates: 0,
-        actor_warmup: ddpg.actor_warmup,
-    };
-    run(task, task_index, run_seed, settings, &mut agent, &mut rng, observer)
-}
-
-fn run<A: Agent>(
-    task: &TaskSpec,
-    task_index: usize,
-    run_seed: u64,
-    settings: &TrainingSettings,
-    agent: &mut A,
-    rng: &mut Rng,
-    observer: &mut dyn TrainingObserver,
-) -> Result<Trained> {
-    let kind: EnvKind = task.kind();
-    let shape = NetworkShape::for_env(kind, &settings.hidden, Activation::Relu)?;
-    // One number per action: DQN's action index, DDPG's torque.
-    let mut memory = ReplayMemory::new(settings.memory, kind.obs_dim(), 1);
-    let (mut episode_index, mut updates, mut evaluations) = (0u64, 0u64, 0u64);
-    let mut last_evaluation = None;
-    let mut step = 0u64;
-    while step < settings.steps {
-        let seed = derive_seed(run_seed, Purpose::LearnerEpisode, &[task_index as u64, episode_index]);
-        let mut running = Running::reset(task.env(), seed, settings.max_steps);
-        agent.new_episode();
-        let mut obs = running.observe();
-        let mut ret = 0.0;
-        let mut length = 0u32;
-        loop {
-            let action = agent.action(&obs, step, rng);
-            let (transition, flags) = running.step(action);
-            let next = running.observe();
-            let terminal = flags.terminated || (flags.truncated && settings.truncation_is_terminal);
-            memory.push(&obs, &[A::stored_action(action)], transition.reward as f32, &next, terminal);
-            step += 1;
-            length += 1;
-            ret += transition.reward;
-            if step > settings.warmup && step.is_multiple_of(settings.train_interval) {
-                for _ in 0..settings.gradient_steps {
-                    let batch = memory.sample(settings.batch, rng);
-                    observer.update(&agent.update(&batch, step))?;
-                    updates += 1;
+    fn update(&mut self, batch: &Batch, step: u64) -> UpdateEvent {
+        match self {
+            Agent::Dqn { update, exploration } => {
+                let summary = update.update(batch);
+                UpdateEvent::Dqn {
+                    number: update.updates,
+                    step,
+                    summary,
+                    exploration: exploration.parameter(step),
                 }
             }
-            if settings.eval_every.is_some_and(|every| step.is_multiple_of(every)) || step == settings.steps {
-                let mlp = agent.policy().to_mlp(&shape);
-                let (episodes, mean) = evaluate(task, &mlp, run_seed, task_index, evaluations, settings);
-                let evaluation = GreedyEvaluation {
-                    index: evaluations,
-                    steps: step,
-                    episodes,
-                    mean,
-                    network: agent.policy().clone(),
-                };
-                observer.evaluation(&evaluation)?;
-                evaluations += 1;
-                last_evaluation = Some(evaluation);
-            }
-            obs = next;
-            if flags.terminated || flags.truncated || step == settings.steps {
-                break;
+            Agent::Ddpg { update, updates, actor_warmup, .. } => {
+                let summary = update.update(batch, step > *actor_warmup);
+                *updates += 1;
+                UpdateEvent::Ddpg { number: *updates, step, summary }
             }
         }
-        observer.episode(&TrainingEpisode { index: episode_index, seed, ret, length, steps: step })?;
-        episode_index += 1;
     }
-    Ok(Trained {
-        network: agent.policy().clone(),
-        last_evaluation: last_evaluation.expect("the last step evaluates"),
-        episodes: episode_index,
-        updates,
-    })
+
+    /// The network that acts: DQN's online network, DDPG's actor.
+    fn policy(&self) -> &Network {
+        match self {
+            Agent::Dqn { update, .. } => &update.online,
+            Agent::Ddpg { update, .. } => &update.actor,
+        }
+    }
+}
+
+/// A training episode in progress.
+struct Ongoing<'e> {
+    running: Running<'e>,
+    obs: Vec<f32>,
+    index: u64,
+    seed: u64,
+    ret: f64,
+    length: u32,
+}
+
+/// Everything a gradient learner carries from one iteration to the next.
+pub struct TrainingState<'e> {
+    agent: Agent,
+    memory: ReplayMemory,
+    rng: Rng,
+    /// Env steps of training so far.
+    step: u64,
+    iteration: u32,
+    episode: Option<Ongoing<'e>>,
+    episodes: u64,
+    updates: u64,
+    evaluations: u64,
+    /// The latest policy and its evaluation's mean.
+    latest: Best,
+}
+
+impl TrainingState<'_> {
+    /// The network that acts, as it is now.
+    pub fn network(&self) -> &Network {
+        self.agent.policy()
+    }
+
+    /// Training episodes finished (the last one cut by the budget included).
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+}
+
+/// DQN or DDPG bound to its settings, its task's evaluator and the run seed.
+pub struct GradientLearner<'e> {
+    settings: GradientSettings,
+    evaluator: &'e Evaluator,
+    run_seed: u64,
+    shape: NetworkShape,
+    /// No crossover ever: the generation reports' empty accounting.
+    transfer: TransferCounts,
+}
+
+impl<'e> GradientLearner<'e> {
+    /// Refuses what the learner cannot train: several tasks, the wrong action space, a tanh
+    /// network, settings of zero.
+    pub fn new(settings: GradientSettings, evaluator: &'e Evaluator, run_seed: u64) -> Result<Self> {
+        settings.training.validate()?;
+        let name = settings.algorithm.name();
+        let tasks = evaluator.tasks();
+        if tasks.len() != 1 {
+            return Err(Error::InvalidSetting {
+                name: "tasks",
+                value: format!("{} tasks with algorithm {name}", tasks.len()),
+                rule: "one task per experiment with a gradient learner (train several tasks as several experiments)",
+            });
+        }
+        let task = &tasks[0];
+        let discrete = task.kind().discrete_actions().is_some();
+        match (&settings.algorithm, discrete) {
+            (GradientAlgorithm::Dqn(_), false) => {
+                return Err(Error::InvalidSetting {
+                    name: "algorithm",
+                    value: format!("dqn on {task}"),
+                    rule: "a task with discrete actions (cartpole, acrobot); pendulum takes ddpg",
+                });
+            }
+            (GradientAlgorithm::Ddpg(_), true) => {
+                return Err(Error::InvalidSetting {
+                    name: "algorithm",
+                    value: format!("ddpg on {task}"),
+                    rule: "a task with continuous actions (pendulum); cartpole and acrobot take dqn",
+                });
+            }
+            _ => {}
+        }
+        let shape = evaluator.layout().tasks[0].shape.clone();
+        if shape.activation != Activation::Relu {
+            return Err(Error::InvalidSetting {
+                name: "activation",
+                value: format!("{} with algorithm {name}", shape.activation.name()),
+                rule: "relu (the gradient learners' networks are ReLU networks)",
+            });
+        }
+        Ok(Self { settings, evaluator, run_seed, shape, transfer: TransferCounts::new(1) })
+    }
+
+    pub fn settings(&self) -> &GradientSettings {
+        &self.settings
+    }
+
+    fn widths(&self, inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
+        std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
+    }
+
+    /// Reports the current network as policy `state.iteration`, evaluates it and ends the
+    /// iteration.
+    fn snapshot(&self, state: &mut TrainingState, observer: &mut dyn Observer) -> Result<()> {
+        let id = state.iteration as u64;
+        let mlp: Mlp = state.agent.policy().to_mlp(&self.shape);
+        let first = state.iteration == 0;
+        observer.genome(&GenomeEvent {
+            id,
+            generation: state.iteration,
+            operator: if first { Operator::Initial } else { Operator::Gradient },
+            parents: if first { Vec::new() } else { vec![id - 1] },
+            skill_factor: 0,
+            genes: &[],
+            weights: mlp.parameters(),
+        })?;
+        let evaluation: Evaluation =
+            self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, 0, &mlp);
+        observer.evaluation(state.iteration, &evaluation)?;
+        state.evaluations += 1;
+        state.latest = Best { fitness: evaluation.mean, genome_id: id };
+        let member = Individual {
+            id,
+            genes: Vec::new(),
+            fitness: vec![Some(evaluation.mean)],
+            skill_factor: 0,
+            ranks: vec![Some(1)],
+            scalar_fitness: 1.0,
+        };
+        observer.generation(&GenerationEvent {
+            generation: state.iteration,
+            population: std::slice::from_ref(&member),
+            best: vec![state.latest],
+            evaluations: state.evaluations,
+            env_steps: state.step,
+            transfer: &self.transfer,
+        })
+    }
+
+    /// One env step of training: act, store, update when due; reports the episode if it ends.
+    fn train_step(&self, state: &mut TrainingState<'e>, observer: &mut dyn Observer) -> Result<()> {
+        let evaluator: &'e Evaluator = self.evaluator;
+        let training = &self.settings.training;
+        let max_steps = self.evaluator.settings().max_steps;
+        let mut ongoing = match state.episode.take() {
+            Some(ongoing) => ongoing,
+            None => {
+                let index = state.episodes;
+                let seed = derive_seed(self.run_seed, Purpose::LearnerEpisode, &[0, index]);
+                let running = Running::reset(evaluator.tasks()[0].env(), seed, max_steps);
+                state.agent.new_episode();
+                Ongoing { obs: running.observe(), running, index, seed, ret: 0.0, length: 0 }
+            }
+        };
+        let (action, stored) = state.agent.action(&ongoing.obs, state.step, &mut state.rng);
+        let (transition, flags) = ongoing.running.step(action);
+        let next = ongoing.running.observe();
+        let terminal = flags.terminated || (flags.truncated && training.truncation_is_terminal);
+        state.memory.push(&ongoing.obs, &[stored], transition.reward as f32, &next, terminal);
+        state.step += 1;
+        ongoing.length += 1;
+        ongoing.ret += transition.reward;
+        ongoing.obs = next;
+        if state.step > training.warmup && state.step.is_multiple_of(training.train_interval) {
+            for _ in 0..training.gradient_steps {
+                let batch = state.memory.sample(training.batch, &mut state.rng);
+                let update = state.agent.update(&batch, state.step);
+                state.updates += 1;
+                if state.updates.is_multiple_of(training.log_every) {
+                    observer.update(state.iteration, &update)?;
+                }
+            }
+        }
+        if flags.terminated || flags.truncated || state.step == training.steps {
+            observer.training_episode(
+                state.iteration,
+                &TrainingEpisode {
+                    index: ongoing.index,
+                    seed: ongoing.seed,
+                    ret: ongoing.ret,
+                    length: ongoing.length,
+                    steps: state.step,
+                    terminated: flags.terminated,
+                    truncated: flags.truncated,
+                },
+            )?;
+            state.episodes += 1;
+        } else {
+            state.episode = Some(ongoing);
+        }
+        Ok(())
+    }
+}
+
+impl<'e> Learner for GradientLearner<'e> {
+    type State = TrainingState<'e>;
+
+    /// Builds the networks (Glorot uniform, zero biases: Keras' initialisation) from the
+    /// learner's stream and evaluates the initial policy.
+    fn init(&self, observer: &mut dyn Observer) -> Result<TrainingState<'e>> {
+        let mut rng = rng_for(derive_seed(self.run_seed, Purpose::LearnerStream, &[0]));
+        let (inputs, outputs) = (self.shape.inputs, self.shape.outputs);
+        let policy = Network::glorot_uniform(&self.widths(inputs, &self.shape.hidden, outputs), &mut rng);
+        let agent = match &self.settings.algorithm {
+            GradientAlgorithm::Dqn(dqn) => {
+                Agent::Dqn { update: DqnUpdate::new(policy, dqn.update), exploration: dqn.exploration }
+            }
+            GradientAlgorithm::Ddpg(ddpg) => {
+                let critic =
+                    Network::glorot_uniform(&self.widths(outputs + inputs, &ddpg.critic_hidden, 1), &mut rng);
+                Agent::Ddpg {
+                    update: DdpgUpdate::new(policy, critic, ddpg.update),
+                    noise: OrnsteinUhlenbeck::new(
+                        outputs,
+                        ddpg.noise_theta,
+                        0.0,
+                        ddpg.noise_sigma,
+                        ddpg.noise_dt,
+                    ),
+                    updates: 0,
+                    actor_warmup: ddpg.actor_warmup,
+                }
+            }
+        };
+        let mut state = TrainingState {
+            agent,
+            memory: ReplayMemory::new(self.settings.training.memory, inputs, 1),
+            rng,
+            step: 0,
+            iteration: 0,
+            episode: None,
+            episodes: 0,
+            updates: 0,
+            evaluations: 0,
+            latest: Best { fitness: f64::NAN, genome_id: 0 },
+        };
+        self.snapshot(&mut state, observer)?;
+        Ok(state)
+    }
+
+    /// Trains up to the next multiple of `eval_every` env steps (or the budget), then
+    /// evaluates.
+    fn next_iter(
+        &self,
+        mut state: TrainingState<'e>,
+        observer: &mut dyn Observer,
+    ) -> Result<TrainingState<'e>> {
+        let training = &self.settings.training;
+        state.iteration += 1;
+        let until = (state.iteration as u64).saturating_mul(training.eval_every).min(training.steps);
+        while state.step < until {
+            self.train_step(&mut state, observer)?;
+        }
+        self.snapshot(&mut state, observer)?;
+        Ok(state)
+    }
+
+    fn terminate(&self, state: &TrainingState<'e>) -> bool {
+        state.step >= self.settings.training.steps
+    }
+
+    fn summary(&self, state: &TrainingState<'e>) -> FinishedEvent {
+        FinishedEvent {
+            generations: state.iteration,
+            evaluations: state.evaluations,
+            env_steps: state.step,
+            best: vec![state.latest],
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::{Experiment, ExperimentSettings};
+    use crate::engine::{NoObserver, execute};
+    use crate::env::TaskSpec;
 
     /// Records what a training run reports.
     #[derive(Default)]
     struct Collect {
-        episodes: Vec<TrainingEpisode>,
-        updates: u64,
-        evaluations: Vec<(u64, f64)>,
+        episodes: Vec<(u32, TrainingEpisode)>,
+        updates: Vec<u64>,
+        /// (iteration, env steps, mean) per evaluation.
+        evaluations: Vec<(u32, u64, f64)>,
+        snapshots: Vec<(u64, Operator, Vec<u64>, usize)>,
     }
 
-    impl TrainingObserver for Collect {
-        fn episode(&mut self, e: &TrainingEpisode) -> Result<()> {
-            self.episodes.push(*e);
+    impl Observer for Collect {
+        fn training_episode(&mut self, iteration: u32, e: &TrainingEpisode) -> Result<()> {
+            self.episodes.push((iteration, *e));
             Ok(())
         }
-        fn update(&mut self, _: &UpdateEvent) -> Result<()> {
-            self.updates += 1;
+        fn update(&mut self, _: u32, u: &UpdateEvent) -> Result<()> {
+            let (UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. }) = *u;
+            self.updates.push(number);
             Ok(())
         }
-        fn evaluation(&mut self, e: &GreedyEvaluation) -> Result<()> {
-            self.evaluations.push((e.steps, e.mean));
+        fn genome(&mut self, g: &GenomeEvent) -> Result<()> {
+            self.snapshots.push((g.id, g.operator, g.parents.clone(), g.weights.len()));
+            Ok(())
+        }
+        fn generation(&mut self, e: &GenerationEvent) -> Result<()> {
+            self.evaluations.push((e.generation, e.env_steps, e.best[0].fitness));
             Ok(())
         }
     }
 
-    fn short() -> TrainingSettings {
-        TrainingSettings {
-            steps: 1_500,
-            eval_every: Some(500),
-            eval_episodes: 3,
-            ..TrainingSettings::default()
-        }
+    fn evaluator(task: &str, episodes: u32) -> Evaluator {
+        let experiment = Experiment {
+            name: "test".into(),
+            tasks: vec![TaskSpec::parse(task).unwrap()],
+            settings: ExperimentSettings { episodes, ..ExperimentSettings::default() },
+        };
+        experiment.evaluator().unwrap()
+    }
+
+    fn short(algorithm: &str) -> GradientSettings {
+        let mut settings = GradientSettings::new(GradientAlgorithm::parse(algorithm).unwrap());
+        settings.training.steps = 1_500;
+        settings.training.eval_every = 500;
+        settings
     }
 
     #[test]
     fn dqn_training_reports_every_episode_update_and_evaluation_and_repeats_from_its_seed() {
-        let task = TaskSpec::parse("cartpole:A").unwrap();
+        let evaluator = evaluator("cartpole:A", 3);
+        let learner = GradientLearner::new(short("dqn"), &evaluator, 42).unwrap();
         let mut seen = Collect::default();
-        let trained = train_dqn(&task, 0, 42, &short(), &DqnSettings::default(), &mut seen).unwrap();
-        assert_eq!(seen.episodes.last().unwrap().steps, 1_500);
-        assert_eq!(seen.episodes.iter().map(|e| e.length as u64).sum::<u64>(), 1_500);
-        assert_eq!(seen.updates, 1_500 - 100, "one update per step after the warm-up");
-        assert_eq!(seen.evaluations.iter().map(|e| e.0).collect::<Vec<_>>(), [500, 1_000, 1_500]);
-        assert_eq!(trained.last_evaluation.episodes.len(), 3);
-        let again =
-            train_dqn(&task, 0, 42, &short(), &DqnSettings::default(), &mut NoTrainingObserver).unwrap();
-        assert_eq!(again, trained, "the same seed trains the same network");
-        let other =
-            train_dqn(&task, 0, 43, &short(), &DqnSettings::default(), &mut NoTrainingObserver).unwrap();
-        assert_ne!(other.network, trained.network);
+        let (state, finished) = execute(&learner, None, &mut seen).unwrap();
+        assert_eq!(seen.episodes.last().unwrap().1.steps, 1_500);
+        assert_eq!(seen.episodes.iter().map(|(_, e)| e.length as u64).sum::<u64>(), 1_500);
+        assert_eq!(seen.updates, (1..=1_400).collect::<Vec<u64>>(), "one update per step after the warm-up");
+        let steps: Vec<(u32, u64)> = seen.evaluations.iter().map(|&(i, s, _)| (i, s)).collect();
+        assert_eq!(steps, [(0, 0), (1, 500), (2, 1_000), (3, 1_500)], "the initial network, then every 500");
+        // 4-16-16-16-2: 80 + 272 + 272 + 34 weights and biases.
+        let expected_snapshots: Vec<(u64, Operator, Vec<u64>, usize)> = vec![
+            (0, Operator::Initial, vec![], 658),
+            (1, Operator::Gradient, vec![0], 658),
+            (2, Operator::Gradient, vec![1], 658),
+            (3, Operator::Gradient, vec![2], 658),
+        ];
+        assert_eq!(seen.snapshots, expected_snapshots);
+        // An episode is reported in the iteration it ends in.
+        assert!(
+            seen.episodes.iter().all(|(i, e)| e.steps <= *i as u64 * 500 && e.steps > (*i as u64 - 1) * 500)
+        );
+        assert_eq!((finished.generations, finished.evaluations, finished.env_steps), (3, 4, 1_500));
+        assert_eq!(finished.best[0].genome_id, 3, "the final network is the run's policy");
+        let (again, _) = execute(&learner, None, &mut NoObserver).unwrap();
+        assert_eq!(again.network(), state.network(), "the same seed trains the same network");
+        let other = GradientLearner::new(short("dqn"), &evaluator, 43).unwrap();
+        assert_ne!(execute(&other, None, &mut NoObserver).unwrap().0.network(), state.network());
+    }
+
+    #[test]
+    fn log_every_thins_the_reported_updates_but_not_the_training() {
+        let evaluator = evaluator("cartpole:A", 2);
+        let mut thinned = short("dqn");
+        thinned.training.log_every = 100;
+        let mut seen = Collect::default();
+        let (state, _) =
+            execute(&GradientLearner::new(thinned, &evaluator, 1).unwrap(), None, &mut seen).unwrap();
+        assert_eq!(seen.updates, (1..=14).map(|k| 100 * k).collect::<Vec<u64>>());
+        let (every, _) =
+            execute(&GradientLearner::new(short("dqn"), &evaluator, 1).unwrap(), None, &mut NoObserver)
+                .unwrap();
+        assert_eq!(state.network(), every.network());
     }
 
     #[test]
     fn settings_that_cannot_train_are_refused_by_name() {
-        let task = TaskSpec::parse("cartpole:A").unwrap();
-        let zero_batch = TrainingSettings { batch: 0, ..short() };
-        let error = train_dqn(&task, 0, 1, &zero_batch, &DqnSettings::default(), &mut NoTrainingObserver);
-        assert_eq!(error.unwrap_err().to_string(), "setting `batch` must be at least 1, got 0");
-        let never = TrainingSettings { eval_every: Some(0), ..short() };
-        let error = train_dqn(&task, 0, 1, &never, &DqnSettings::default(), &mut NoTrainingObserver);
-        assert_eq!(error.unwrap_err().to_string(), "setting `eval_every` must be at least 1, got 0");
+        let evaluator = evaluator("cartpole:A", 2);
+        let mut zero_batch = short("dqn");
+        zero_batch.training.batch = 0;
+        let error = GradientLearner::new(zero_batch, &evaluator, 1).err().unwrap();
+        assert_eq!(error.to_string(), "setting `batch` must be at least 1, got 0");
+        let mut never = short("dqn");
+        never.training.eval_every = 0;
+        let error = GradientLearner::new(never, &evaluator, 1).err().unwrap();
+        assert_eq!(error.to_string(), "setting `eval_every` must be at least 1, got 0");
     }
 
     #[test]
-    fn ddpg_trains_on_pendulum_and_each_learner_refuses_the_other_action_space() {
-        let pendulum = TaskSpec::parse("pendulum:A").unwrap();
+    fn ddpg_trains_on_pendulum_and_each_learner_refuses_the_other_action_space_and_several_tasks() {
+        let pendulum = evaluator("pendulum:A", 2);
         let mut seen = Collect::default();
-        let trained = train_ddpg(&pendulum, 0, 1, &short(), &DdpgSettings::default(), &mut seen).unwrap();
+        let (state, _) =
+            execute(&GradientLearner::new(short("ddpg"), &pendulum, 1).unwrap(), None, &mut seen).unwrap();
         // Pendulum episodes last 200 steps; the budget cuts the eighth at 100.
-        let lengths: Vec<u32> = seen.episodes.iter().map(|e| e.length).collect();
+        let lengths: Vec<u32> = seen.episodes.iter().map(|(_, e)| e.length).collect();
         assert_eq!(lengths, [200, 200, 200, 200, 200, 200, 200, 100]);
-        assert!(trained.network.layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
-        let wrong = train_dqn(&pendulum, 0, 1, &short(), &DqnSettings::default(), &mut NoTrainingObserver);
-        assert!(wrong.unwrap_err().to_string().contains("pendulum takes ddpg"));
-        let cartpole = TaskSpec::parse("cartpole:A").unwrap();
-        let wrong = train_ddpg(&cartpole, 0, 1, &short(), &DdpgSettings::default(), &mut NoTrainingObserver);
-        assert!(wrong.unwrap_err().to_string().contains("cartpole and acrobot take dqn"));
+        let last = seen.episodes.last().unwrap().1;
+        assert!(!last.terminated && !last.truncated, "the cut episode is neither terminated nor truncated");
+        assert!(state.network().layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
+        let wrong = GradientLearner::new(short("dqn"), &pendulum, 1).err().unwrap();
+        assert!(wrong.to_string().contains("pendulum takes ddpg"), "{wrong}");
+        let wrong = GradientLearner::new(short("ddpg"), &evaluator("cartpole:A", 2), 1).err().unwrap();
+        assert!(wrong.to_string().contains("cartpole and acrobot take dqn"), "{wrong}");
+        let two = Experiment {
+            name: "two".into(),
+            tasks: vec![TaskSpec::parse("cartpole:A").unwrap(), TaskSpec::parse("cartpole:B").unwrap()],
+            settings: ExperimentSettings::default(),
+        }
+        .evaluator()
+        .unwrap();
+        let wrong = GradientLearner::new(short("dqn"), &two, 1).err().unwrap();
+        assert!(wrong.to_string().contains("one task per experiment"), "{wrong}");
     }
 }

@@ -5,6 +5,8 @@ use crate::Result;
 use crate::config::{Experiment, ExperimentSettings};
 use crate::env::TaskSpec;
 use crate::eval::{EpisodeResult, Evaluation};
+use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
+use crate::learn::{GradientAlgorithm, GradientSettings, TrainingEpisode, TrainingSettings, UpdateEvent};
 use crate::mfea::{
     Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent,
     InitialEvaluation, MatingEvent, MfeaSettings, Operator, RmpMatrices, Schedule, Selection,
@@ -96,28 +98,33 @@ impl RunHeader {
                     })
                 })
                 .collect::<Result<_>>()?,
-            algorithm: Some(proto::Algorithm {
-                name: s.mfea.algorithm.name().to_string(),
-                population: s.mfea.population as u32,
-                generations: s.mfea.generations,
-                max_evaluations: s.mfea.max_evaluations.unwrap_or(0),
-                rmp: s.mfea.rmp,
-                sbx_eta: s.mfea.sbx_eta,
-                pm_eta: s.mfea.pm_eta,
-                pm_prob: s.mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
-                initial_evaluation: s.mfea.initial_evaluation.name().to_string(),
-                selection: s.mfea.selection.name().to_string(),
-                rmp_min: if is_amfea { amfea.rmp_min } else { 0.0 },
-                rmp_max: if is_amfea { amfea.rmp_max } else { 0.0 },
-                rmp_raise: if is_amfea { amfea.raise } else { 0.0 },
-                rmp_lower: if is_amfea { amfea.lower } else { 0.0 },
-                within_task: is_amfea && amfea.within_task,
-                source_task: schedule.as_ref().map_or(0, |_| sequential.source as u32),
-                source_share: schedule
-                    .as_ref()
-                    .map_or(0.0, |_| sequential.source_share.unwrap_or(1.0 / self.tasks.len() as f64)),
-                freeze: schedule.is_some() && sequential.freeze,
-                phase_population: schedule.as_ref().map_or(0, |s| s.phase_population as u32),
+            algorithm: Some(match &s.gradient {
+                Some(gradient) => {
+                    proto::Algorithm { name: gradient.algorithm.name().to_string(), ..Default::default() }
+                }
+                None => proto::Algorithm {
+                    name: s.mfea.algorithm.name().to_string(),
+                    population: s.mfea.population as u32,
+                    generations: s.mfea.generations,
+                    max_evaluations: s.mfea.max_evaluations.unwrap_or(0),
+                    rmp: s.mfea.rmp,
+                    sbx_eta: s.mfea.sbx_eta,
+                    pm_eta: s.mfea.pm_eta,
+                    pm_prob: s.mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
+                    initial_evaluation: s.mfea.initial_evaluation.name().to_string(),
+                    selection: s.mfea.selection.name().to_string(),
+                    rmp_min: if is_amfea { amfea.rmp_min } else { 0.0 },
+                    rmp_max: if is_amfea { amfea.rmp_max } else { 0.0 },
+                    rmp_raise: if is_amfea { amfea.raise } else { 0.0 },
+                    rmp_lower: if is_amfea { amfea.lower } else { 0.0 },
+                    within_task: is_amfea && amfea.within_task,
+                    source_task: schedule.as_ref().map_or(0, |_| sequential.source as u32),
+                    source_share: schedule
+                        .as_ref()
+                        .map_or(0.0, |_| sequential.source_share.unwrap_or(1.0 / self.tasks.len() as f64)),
+                    freeze: schedule.is_some() && sequential.freeze,
+                    phase_population: schedule.as_ref().map_or(0, |s| s.phase_population as u32),
+                },
             }),
             network: Some(proto::Network {
                 hidden: s.hidden.iter().map(|&h| h as u32).collect(),
@@ -153,6 +160,7 @@ impl RunHeader {
             max_steps: s.max_steps,
             test_episodes: s.test_episodes,
             runs: s.runs,
+            learner: s.gradient.as_ref().map(learner_to_proto),
             fingerprint: String::new(),
         };
         run.fingerprint = fingerprint(&run);
@@ -171,9 +179,18 @@ impl RunHeader {
             .iter()
             .map(|t| TaskSpec::parse(&t.name).map_err(|e| format!("task {}: {e}", t.index)))
             .collect::<std::result::Result<Vec<_>, _>>()?;
+        let gradient = match (GradientAlgorithm::parse(&algorithm.name), &run.learner) {
+            (Some(learner), Some(options)) => Some(learner_from_proto(learner, options)?),
+            (Some(_), None) => return Err(format!("algorithm `{}` has no learner options", algorithm.name)),
+            (None, Some(_)) => return Err(format!("algorithm `{}` has learner options", algorithm.name)),
+            (None, None) => None,
+        };
         let recorded_pm_prob = algorithm.pm_prob;
-        let kind = Algorithm::parse(&algorithm.name)
-            .ok_or_else(|| format!("unknown algorithm `{}`", algorithm.name))?;
+        let kind = match gradient {
+            Some(_) => Algorithm::default(),
+            None => Algorithm::parse(&algorithm.name)
+                .ok_or_else(|| format!("unknown algorithm `{}`", algorithm.name))?,
+        };
         let amfea = match kind {
             Algorithm::Amfea => AmfeaOptions {
                 rmp_min: algorithm.rmp_min,
@@ -192,8 +209,9 @@ impl RunHeader {
             },
             _ => SequentialOptions::default(),
         };
-        let settings = ExperimentSettings {
-            mfea: MfeaSettings {
+        let mfea = match gradient {
+            Some(_) => MfeaSettings::default(),
+            None => MfeaSettings {
                 population: algorithm.population as usize,
                 generations: algorithm.generations,
                 max_evaluations: (algorithm.max_evaluations > 0).then_some(algorithm.max_evaluations),
@@ -210,6 +228,10 @@ impl RunHeader {
                 amfea,
                 sequential,
             },
+        };
+        let settings = ExperimentSettings {
+            mfea,
+            gradient,
             hidden: network.hidden.iter().map(|&h| h as usize).collect(),
             activation: Activation::parse(&network.activation).map_err(|e| e.to_string())?,
             shared_layers: network.shared_layers as usize,
@@ -232,14 +254,20 @@ impl RunHeader {
         // The recorded pm_prob is 1/D when the pipeline left it unset; keep the settings as the
         // pipeline would give them so that fingerprints compare equal.
         let layout = header.experiment().layout().map_err(|e| e.to_string())?;
-        if recorded_pm_prob == 1.0 / layout.dimension as f64 {
+        if recorded_pm_prob == 1.0 / layout.dimension as f64 || header.settings.gradient.is_some() {
             header.settings.mfea.pm_prob = None;
         }
         // Likewise the recorded source share is 1/K when the pipeline left it unset.
         if kind == Algorithm::SequentialTransfer && algorithm.source_share == 1.0 / run.tasks.len() as f64 {
             header.settings.mfea.sequential.source_share = None;
         }
-        header.settings.mfea.validate(header.tasks.len(), layout.slots.len()).map_err(|e| e.to_string())?;
+        if header.settings.gradient.is_none() {
+            header
+                .settings
+                .mfea
+                .validate(header.tasks.len(), layout.slots.len())
+                .map_err(|e| e.to_string())?;
+        }
         let rebuilt = header.to_proto().map_err(|e| e.to_string())?;
         if rebuilt.fingerprint != run.fingerprint {
             return Err(format!(
@@ -268,7 +296,21 @@ pub struct GenomeRecord {
     pub operator: Operator,
     pub parents: Vec<u64>,
     pub skill_factor: usize,
+    /// An evolved genome's genes; empty for a learned network.
     pub genes: Vec<f64>,
+    /// A learned network's weights; empty for an evolved genome.
+    pub weights: Vec<f32>,
+}
+
+impl GenomeRecord {
+    /// What the policy is made of.
+    pub fn parameters(&self) -> crate::eval::Parameters<'_> {
+        if self.weights.is_empty() {
+            crate::eval::Parameters::Genes(&self.genes)
+        } else {
+            crate::eval::Parameters::Weights(&self.weights)
+        }
+    }
 }
 
 /// A survivor of a generation as stored in the log.
@@ -300,6 +342,7 @@ fn operator_to_proto(op: Operator) -> proto::Operator {
         Operator::Crossover => proto::Operator::Crossover,
         Operator::Mutation => proto::Operator::Mutation,
         Operator::Transfer => proto::Operator::Transfer,
+        Operator::Gradient => proto::Operator::Gradient,
     }
 }
 
@@ -312,6 +355,7 @@ fn genome_to_proto(e: &GenomeEvent) -> proto::Genome {
         parents: e.parents.clone(),
         skill_factor: e.skill_factor as u32,
         genes: e.genes.to_vec(),
+        weights: e.weights.to_vec(),
     }
 }
 
@@ -319,10 +363,10 @@ fn genome_to_proto(e: &GenomeEvent) -> proto::Genome {
 /// (one copy instead of two: genomes are most of a log). Follows prost's proto3 rules: fields at
 /// their default are skipped, repeated numbers are packed.
 pub(super) fn encode_genome(e: &GenomeEvent, buf: &mut Vec<u8>) {
-    use prost::encoding::{double, int32, uint32, uint64};
+    use prost::encoding::{double, float, int32, uint32, uint64};
     let operator = operator_to_proto(e.operator) as i32;
     let skill_factor = e.skill_factor as u32;
-    buf.reserve(32 + 10 * e.parents.len() + 8 * e.genes.len());
+    buf.reserve(32 + 10 * e.parents.len() + 8 * e.genes.len() + 4 * e.weights.len());
     if e.id != 0 {
         uint64::encode(1, &e.id, buf);
     }
@@ -337,6 +381,7 @@ pub(super) fn encode_genome(e: &GenomeEvent, buf: &mut Vec<u8>) {
         uint32::encode(5, &skill_factor, buf);
     }
     double::encode_packed(6, e.genes, buf);
+    float::encode_packed(7, e.weights, buf);
 }
 
 pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeRecord, String> {
@@ -345,6 +390,7 @@ pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeR
         Ok(proto::Operator::Crossover) => Operator::Crossover,
         Ok(proto::Operator::Mutation) => Operator::Mutation,
         Ok(proto::Operator::Transfer) => Operator::Transfer,
+        Ok(proto::Operator::Gradient) => Operator::Gradient,
         _ => return Err(format!("genome {} has an unknown operator {}", g.id, g.operator)),
     };
     Ok(GenomeRecord {
@@ -354,6 +400,7 @@ pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeR
         parents: g.parents,
         skill_factor: g.skill_factor as usize,
         genes: g.genes,
+        weights: g.weights,
     })
 }
 
@@ -553,6 +600,195 @@ pub(super) fn finished_from_proto(f: proto::Finished) -> FinishedEvent {
     }
 }
 
+fn learner_to_proto(g: &GradientSettings) -> proto::Learner {
+    let t = &g.training;
+    let (learning_rate, gamma, huber_delta, options) = match &g.algorithm {
+        GradientAlgorithm::Dqn(dqn) => {
+            let u = &dqn.update;
+            let (target_soft, target_hard_every) = match u.target {
+                TargetUpdate::Soft(tau) => (tau as f64, 0),
+                TargetUpdate::Hard(every) => (0.0, every),
+            };
+            let mut options = proto::DqnOptions {
+                double_dqn: u.double,
+                target_soft,
+                target_hard_every,
+                ..Default::default()
+            };
+            match dqn.exploration {
+                DiscreteExploration::Boltzmann { tau, clip } => {
+                    options.exploration = "boltzmann".into();
+                    (options.boltzmann_tau, options.q_clip) = (tau, clip);
+                }
+                DiscreteExploration::EpsilonGreedy { start, end, steps } => {
+                    options.exploration = "epsilon_greedy".into();
+                    (options.epsilon_start, options.epsilon_end, options.epsilon_steps) = (start, end, steps);
+                }
+            }
+            (u.adam.learning_rate, u.gamma, u.huber_delta, proto::learner::Options::Dqn(options))
+        }
+        GradientAlgorithm::Ddpg(ddpg) => {
+            let u = &ddpg.update;
+            let options = proto::DdpgOptions {
+                tau: u.tau as f64,
+                clipnorm: u.critic_adam.clipnorm.map_or(0.0, f64::from),
+                critic_hidden: ddpg.critic_hidden.iter().map(|&h| h as u32).collect(),
+                actor_warmup: ddpg.actor_warmup,
+                ou_theta: ddpg.noise_theta,
+                ou_sigma: ddpg.noise_sigma,
+                ou_dt: ddpg.noise_dt,
+            };
+            (u.critic_adam.learning_rate, u.gamma, u.huber_delta, proto::learner::Options::Ddpg(options))
+        }
+    };
+    proto::Learner {
+        steps: t.steps,
+        memory: t.memory as u64,
+        warmup: t.warmup,
+        batch: t.batch as u32,
+        train_interval: t.train_interval,
+        gradient_steps: t.gradient_steps,
+        truncation_is_terminal: t.truncation_is_terminal,
+        eval_every: t.eval_every,
+        log_every: t.log_every,
+        learning_rate: learning_rate as f64,
+        gamma: gamma as f64,
+        huber_delta: huber_delta as f64,
+        options: Some(options),
+    }
+}
+
+fn learner_from_proto(
+    algorithm: GradientAlgorithm,
+    l: &proto::Learner,
+) -> std::result::Result<GradientSettings, String> {
+    let training = TrainingSettings {
+        steps: l.steps,
+        memory: l.memory as usize,
+        warmup: l.warmup,
+        batch: l.batch as usize,
+        train_interval: l.train_interval,
+        gradient_steps: l.gradient_steps,
+        truncation_is_terminal: l.truncation_is_terminal,
+        eval_every: l.eval_every,
+        log_every: l.log_every,
+    };
+    training.validate().map_err(|e| e.to_string())?;
+    let mut settings = GradientSettings { training, algorithm };
+    let (rate, gamma, delta) = (l.learning_rate as f32, l.gamma as f32, l.huber_delta as f32);
+    match (&mut settings.algorithm, &l.options) {
+        (GradientAlgorithm::Dqn(dqn), Some(proto::learner::Options::Dqn(o))) => {
+            let u = &mut dqn.update;
+            (u.adam.learning_rate, u.gamma, u.huber_delta, u.double) = (rate, gamma, delta, o.double_dqn);
+            u.target = match o.target_hard_every {
+                0 => TargetUpdate::Soft(o.target_soft as f32),
+                every => TargetUpdate::Hard(every),
+            };
+            dqn.exploration = match o.exploration.as_str() {
+                "boltzmann" => DiscreteExploration::Boltzmann { tau: o.boltzmann_tau, clip: o.q_clip },
+                "epsilon_greedy" => DiscreteExploration::EpsilonGreedy {
+                    start: o.epsilon_start,
+                    end: o.epsilon_end,
+                    steps: o.epsilon_steps,
+                },
+                other => return Err(format!("unknown exploration `{other}`")),
+            };
+        }
+        (GradientAlgorithm::Ddpg(ddpg), Some(proto::learner::Options::Ddpg(o))) => {
+            let u = &mut ddpg.update;
+            (u.gamma, u.huber_delta, u.tau) = (gamma, delta, o.tau as f32);
+            let clip = (o.clipnorm > 0.0).then_some(o.clipnorm as f32);
+            for adam in [&mut u.actor_adam, &mut u.critic_adam] {
+                (adam.learning_rate, adam.clipnorm) = (rate, clip);
+            }
+            ddpg.critic_hidden = o.critic_hidden.iter().map(|&h| h as usize).collect();
+            ddpg.actor_warmup = o.actor_warmup;
+            (ddpg.noise_theta, ddpg.noise_sigma, ddpg.noise_dt) = (o.ou_theta, o.ou_sigma, o.ou_dt);
+        }
+        _ => {
+            return Err(format!(
+                "the learner options are not those of algorithm `{}`",
+                settings.algorithm.name()
+            ));
+        }
+    }
+    Ok(settings)
+}
+
+pub(super) fn training_episode_to_proto(e: &TrainingEpisode) -> proto::TrainingEpisode {
+    proto::TrainingEpisode {
+        index: e.index,
+        seed: e.seed,
+        episode_return: e.ret,
+        length: e.length,
+        steps: e.steps,
+        terminated: e.terminated,
+        truncated: e.truncated,
+    }
+}
+
+pub(super) fn training_episode_from_proto(e: proto::TrainingEpisode) -> TrainingEpisode {
+    TrainingEpisode {
+        index: e.index,
+        seed: e.seed,
+        ret: e.episode_return,
+        length: e.length,
+        steps: e.steps,
+        terminated: e.terminated,
+        truncated: e.truncated,
+    }
+}
+
+/// An update as stored: the learner's summary flattened into the shared fields.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateRecord {
+    pub number: u64,
+    pub step: u64,
+    pub loss: f32,
+    pub mean_q: f32,
+    pub gradient_norm: f32,
+    pub exploration: f64,
+    /// DDPG: the actor's gradient norm if it moved.
+    pub actor_gradient_norm: Option<f32>,
+}
+
+pub(super) fn update_to_proto(u: &UpdateEvent, ou_sigma: f64) -> proto::Update {
+    match *u {
+        UpdateEvent::Dqn { number, step, summary, exploration } => proto::Update {
+            number,
+            step,
+            loss: summary.loss,
+            mean_q: summary.mean_q,
+            gradient_norm: summary.gradient_norm,
+            exploration,
+            actor_updated: false,
+            actor_gradient_norm: 0.0,
+        },
+        UpdateEvent::Ddpg { number, step, summary } => proto::Update {
+            number,
+            step,
+            loss: summary.critic_loss,
+            mean_q: summary.mean_q,
+            gradient_norm: summary.critic_gradient_norm,
+            exploration: ou_sigma,
+            actor_updated: summary.actor_gradient_norm.is_some(),
+            actor_gradient_norm: summary.actor_gradient_norm.unwrap_or(0.0),
+        },
+    }
+}
+
+pub(super) fn update_from_proto(u: proto::Update) -> UpdateRecord {
+    UpdateRecord {
+        number: u.number,
+        step: u.step,
+        loss: u.loss,
+        mean_q: u.mean_q,
+        gradient_norm: u.gradient_norm,
+        exploration: u.exploration,
+        actor_gradient_norm: u.actor_updated.then_some(u.actor_gradient_norm),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -566,10 +802,23 @@ mod tests {
             (17, 3, Operator::Crossover, vec![4, 9], 2, &genes[..]),
             (300, 60, Operator::Mutation, vec![0], 1, &genes[..0]),
         ] {
-            let event = GenomeEvent { id, generation, operator, parents, skill_factor, genes };
+            let event = GenomeEvent { id, generation, operator, parents, skill_factor, genes, weights: &[] };
             let mut ours = Vec::new();
             encode_genome(&event, &mut ours);
             assert_eq!(ours, genome_to_proto(&event).encode_to_vec());
         }
+        let weights = [0.5f32, -1.25, 3e-8];
+        let learned = GenomeEvent {
+            id: 4,
+            generation: 4,
+            operator: Operator::Gradient,
+            parents: vec![3],
+            skill_factor: 0,
+            genes: &[],
+            weights: &weights,
+        };
+        let mut ours = Vec::new();
+        encode_genome(&learned, &mut ours);
+        assert_eq!(ours, genome_to_proto(&learned).encode_to_vec());
     }
 }

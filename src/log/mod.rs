@@ -1,9 +1,10 @@
 //! The evolve log: an MCAP file of protobuf messages, self-describing (every file embeds the
 //! schemas of `schemas/mfea_rl/v1/log.proto`), one channel per message type:
-//! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`, and `/rmp`
-//! (the learned rmp of MFEA-II and A-MFEA runs).
+//! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`, `/rmp` (the
+//! learned rmp of MFEA-II and A-MFEA runs), and for the gradient learners `/training_episodes`
+//! and `/updates`.
 //!
-//! [`Recorder`] is an [`Observer`](crate::mfea::Observer) of the engine and the only writer;
+//! [`Recorder`] is an [`Observer`](crate::engine::Observer) of the engine and the only writer;
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
 //! codec between them lives in one place (`codec`). Content is deterministic: log times are a
 //! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into metadata records
@@ -19,7 +20,7 @@ pub mod proto {
     include!(concat!(env!("OUT_DIR"), "/mfea_rl.v1.rs"));
 }
 
-pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord};
+pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
 pub use reader::{LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log};
 pub use recorder::{Recorder, RecorderOptions};
 
@@ -42,7 +43,7 @@ pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_
 pub const FORMAT: &str = "mfea-rl/evolve/1";
 
 /// Channel topics and their message types.
-pub const TOPICS: [(&str, &str); 7] = [
+pub const TOPICS: [(&str, &str); 9] = [
     ("/run", "mfea_rl.v1.Run"),
     ("/genomes", "mfea_rl.v1.Genome"),
     ("/evaluations", "mfea_rl.v1.Evaluation"),
@@ -50,4 +51,6 @@ pub const TOPICS: [(&str, &str); 7] = [
     ("/generations", "mfea_rl.v1.Generation"),
     ("/finished", "mfea_rl.v1.Finished"),
     ("/rmp", "mfea_rl.v1.Rmp"),
+    ("/training_episodes", "mfea_rl.v1.TrainingEpisode"),
+    ("/updates", "mfea_rl.v1.Update"),
 ];

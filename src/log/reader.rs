@@ -10,11 +10,13 @@ use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOp
 use prost::Message as _;
 
 use super::codec::{
-    GenerationRecord, GenomeRecord, RunHeader, evaluation_from_proto, finished_from_proto,
-    generation_from_proto, genome_from_proto, mating_from_proto, rmp_from_proto,
+    GenerationRecord, GenomeRecord, RunHeader, UpdateRecord, evaluation_from_proto, finished_from_proto,
+    generation_from_proto, genome_from_proto, mating_from_proto, rmp_from_proto, training_episode_from_proto,
+    update_from_proto,
 };
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, TOPICS, proto};
 use crate::eval::Evaluation;
+use crate::learn::TrainingEpisode;
 use crate::mfea::{FinishedEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
@@ -38,6 +40,10 @@ pub enum LogEvent {
         generation: u32,
         rmp: RmpMatrices,
     },
+    /// Gradient learners: a training episode ended.
+    TrainingEpisode(TrainingEpisode),
+    /// Gradient learners: an update.
+    Update(UpdateRecord),
 }
 
 /// A message as stored: its channel, header fields and encoded bytes.
@@ -66,11 +72,13 @@ pub enum Topic {
     Generations,
     Finished,
     Rmp,
+    TrainingEpisodes,
+    Updates,
 }
 
 impl Topic {
     /// Every topic, in the order of [`TOPICS`].
-    pub const ALL: [Topic; 7] = [
+    pub const ALL: [Topic; 9] = [
         Topic::Run,
         Topic::Genomes,
         Topic::Evaluations,
@@ -78,6 +86,8 @@ impl Topic {
         Topic::Generations,
         Topic::Finished,
         Topic::Rmp,
+        Topic::TrainingEpisodes,
+        Topic::Updates,
     ];
 
     /// The position in [`TOPICS`].
@@ -143,6 +153,8 @@ pub struct LogReader {
     tasks: Option<usize>,
     /// |X^U| of the run, once its /run message is read.
     dimension: usize,
+    /// Weights per learned network (gradient learners), else 0.
+    weights: usize,
     generations_seen: Option<u32>,
     /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
     wall_seconds: Option<f64>,
@@ -171,6 +183,7 @@ impl LogReader {
             schemas: HashMap::new(),
             tasks: None,
             dimension: 0,
+            weights: 0,
             generations_seen: None,
             wall_seconds: None,
             invocations: None,
@@ -338,8 +351,12 @@ impl LogReader {
                 }
                 let run = proto::Run::decode(data).map_err(|e| bad("/run", e))?;
                 let header = RunHeader::from_proto(&run).map_err(|e| format!("its /run message: {e}"))?;
-                self.dimension =
-                    header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?.dimension;
+                let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
+                // A learner's genomes are its task network's weights instead of genes.
+                (self.dimension, self.weights) = match header.settings.gradient {
+                    Some(_) => (0, layout.tasks[0].shape.layer_params().iter().sum()),
+                    None => (layout.dimension, 0),
+                };
                 self.tasks = Some(header.tasks.len());
                 LogEvent::Run(Box::new(header))
             }
@@ -353,6 +370,14 @@ impl LogReader {
                         genome.genes.len(),
                         genome.skill_factor,
                         self.dimension
+                    ));
+                }
+                if genome.weights.len() != self.weights {
+                    return Err(format!(
+                        "genome {} has {} learned weights (the run's network has {})",
+                        genome.id,
+                        genome.weights.len(),
+                        self.weights
                     ));
                 }
                 // Genes live in [0, 1]; anything else would decode to weights no run made.
@@ -401,6 +426,18 @@ impl LogReader {
                     rmp_from_proto(proto::Rmp::decode(data).map_err(|e| bad("/rmp", e))?, tasks)?;
                 LogEvent::Rmp { generation, rmp }
             }
+            Topic::TrainingEpisodes => {
+                needs_run()?;
+                LogEvent::TrainingEpisode(training_episode_from_proto(
+                    proto::TrainingEpisode::decode(data).map_err(|e| bad("/training_episodes", e))?,
+                ))
+            }
+            Topic::Updates => {
+                needs_run()?;
+                LogEvent::Update(update_from_proto(
+                    proto::Update::decode(data).map_err(|e| bad("/updates", e))?,
+                ))
+            }
         })
     }
 }
@@ -425,6 +462,9 @@ pub struct RunLog {
     pub finished: Option<FinishedEvent>,
     /// MFEA-II and A-MFEA: the rmp in force after each generation, in order.
     pub rmp: Vec<(u32, RmpMatrices)>,
+    /// Gradient learners: every training episode and every recorded update, in order.
+    pub training_episodes: Vec<TrainingEpisode>,
+    pub updates: Vec<UpdateRecord>,
     /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
     /// finished.
     pub wall_seconds: Option<f64>,
@@ -468,6 +508,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
     let mut rmp = Vec::new();
+    let (mut training_episodes, mut updates) = (Vec::new(), Vec::new());
     while let Some(event) = reader.next_event()? {
         match event {
             LogEvent::Run(h) => header = Some(*h),
@@ -477,6 +518,8 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
             LogEvent::Generation(g) => log.3.push(g),
             LogEvent::Finished(f) => log.4 = Some(f),
             LogEvent::Rmp { generation, rmp: matrices } => rmp.push((generation, matrices)),
+            LogEvent::TrainingEpisode(e) => training_episodes.push(e),
+            LogEvent::Update(u) => updates.push(u),
         }
     }
     let header = header.ok_or_else(|| Error::Corrupt {
@@ -493,6 +536,8 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         generations,
         finished,
         rmp,
+        training_episodes,
+        updates,
         wall_seconds: reader.wall_seconds(),
         invocations: reader.invocations().map(str::to_string),
     })

@@ -10,11 +10,14 @@ use std::time::Instant;
 use mcap::records::MessageHeader;
 
 use super::codec::{
-    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto, rmp_to_proto,
+    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto,
+    rmp_to_proto, training_episode_to_proto, update_to_proto,
 };
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
+use crate::engine::Observer;
 use crate::eval::Evaluation;
-use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, Observer, RmpMatrices};
+use crate::learn::{GradientAlgorithm, TrainingEpisode, UpdateEvent};
+use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
 /// How logs are written.
@@ -70,6 +73,8 @@ pub struct Recorder {
     invocation: u32,
     /// The wall clock at the end of each generation, over every invocation.
     clock: Vec<ClockRecord>,
+    /// DDPG: the exploration noise's sigma, recorded with each update.
+    ou_sigma: f64,
 }
 
 impl Recorder {
@@ -158,6 +163,10 @@ impl Recorder {
             prior_seconds: 0.0,
             invocation: 0,
             clock: Vec::new(),
+            ou_sigma: match header.settings.gradient.as_ref().map(|g| &g.algorithm) {
+                Some(GradientAlgorithm::Ddpg(ddpg)) => ddpg.noise_sigma,
+                _ => 0.0,
+            },
         };
         recorder.write(recorder.channels[Topic::Run.index()], &run)?;
         Ok(recorder)
@@ -342,12 +351,19 @@ fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>,
     Ok(())
 }
 
-impl Observer for Recorder {
-    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
-        if event.generation != self.generation {
-            self.generation = event.generation;
+impl Recorder {
+    /// Moves the logical clock to `generation` (sequence 0) when an event of a new one comes.
+    fn at_generation(&mut self, generation: u32) {
+        if generation != self.generation {
+            self.generation = generation;
             self.sequence = 0;
         }
+    }
+}
+
+impl Observer for Recorder {
+    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
+        self.at_generation(event.generation);
         let mut data = Vec::new();
         encode_genome(event, &mut data);
         self.write_bytes(self.channels[Topic::Genomes.index()], data)
@@ -363,6 +379,17 @@ impl Observer for Recorder {
 
     fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
         self.write(self.channels[Topic::Rmp.index()], &rmp_to_proto(generation, rmp))
+    }
+
+    fn training_episode(&mut self, iteration: u32, episode: &TrainingEpisode) -> Result<()> {
+        self.at_generation(iteration);
+        self.write(self.channels[Topic::TrainingEpisodes.index()], &training_episode_to_proto(episode))
+    }
+
+    fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
+        self.at_generation(iteration);
+        let message = update_to_proto(update, self.ou_sigma);
+        self.write(self.channels[Topic::Updates.index()], &message)
     }
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {

@@ -8,6 +8,7 @@ use super::{
     TaskSample, TransferCounts, learn_rmp,
 };
 use crate::Result;
+use crate::engine::{Learner, execute};
 use crate::eval::{Candidate, Evaluator};
 use crate::policy::GeneRange;
 use crate::rng::{Purpose, derive_seed, rng_for, unit_f64};
@@ -79,36 +80,14 @@ impl<'e> Mfea<'e> {
         rng_for(derive_seed(self.run_seed, Purpose::Generation, &[generation as u64]))
     }
 
-    /// Whether the budget forbids another generation.
-    pub fn is_done(&self, state: &RunState) -> bool {
-        if let Some(schedule) = &self.schedule {
-            return state.generation >= schedule.last_generation();
-        }
-        state.generation >= self.settings.generations
-            || self
-                .settings
-                .max_evaluations
-                .is_some_and(|budget| state.evaluations + self.settings.population as u64 > budget)
-    }
-
     /// Runs from scratch to the end of the budget.
     pub fn run(&self, observer: &mut dyn Observer) -> Result<RunState> {
-        let state = self.initialize(observer)?;
-        self.run_from(state, observer)
+        Ok(execute(self, None, observer)?.0)
     }
 
     /// Continues a run from a completed generation to the end of the budget.
-    pub fn run_from(&self, mut state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
-        while !self.is_done(&state) {
-            state = self.step(state, observer)?;
-        }
-        observer.finished(&FinishedEvent {
-            generations: state.generation,
-            evaluations: state.evaluations,
-            env_steps: state.env_steps,
-            best: best_per_task(&state.population, self.tasks),
-        })?;
-        Ok(state)
+    pub fn run_from(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
+        Ok(execute(self, Some(state), observer)?.0)
     }
 
     /// Generation 0: `population` genomes of uniform genes (drawn genome by genome, gene by
@@ -157,6 +136,7 @@ impl<'e> Mfea<'e> {
                 parents: Vec::new(),
                 skill_factor: individual.skill_factor,
                 genes: &individual.genes,
+                weights: &[],
             })?;
         }
         for e in &evaluations {
@@ -527,6 +507,7 @@ impl<'e> Mfea<'e> {
                 parents: child.parents.clone(),
                 skill_factor: child.skill_factor,
                 genes: &child.genes,
+                weights: &[],
             })?;
         }
         for e in &evaluations {
@@ -611,6 +592,39 @@ impl<'e> Mfea<'e> {
             env_steps: state.env_steps,
             transfer: &state.transfer,
         })
+    }
+}
+
+/// MFEA and its variants as a [`Learner`]: an iteration is a generation.
+impl Learner for Mfea<'_> {
+    type State = RunState;
+
+    fn init(&self, observer: &mut dyn Observer) -> Result<RunState> {
+        self.initialize(observer)
+    }
+
+    fn next_iter(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
+        self.step(state, observer)
+    }
+
+    fn terminate(&self, state: &RunState) -> bool {
+        if let Some(schedule) = &self.schedule {
+            return state.generation >= schedule.last_generation();
+        }
+        state.generation >= self.settings.generations
+            || self
+                .settings
+                .max_evaluations
+                .is_some_and(|budget| state.evaluations + self.settings.population as u64 > budget)
+    }
+
+    fn summary(&self, state: &RunState) -> FinishedEvent {
+        FinishedEvent {
+            generations: state.generation,
+            evaluations: state.evaluations,
+            env_steps: state.env_steps,
+            best: best_per_task(&state.population, self.tasks),
+        }
     }
 }
 

@@ -27,7 +27,7 @@ pub use ranking::{assign as assign_ranks, factorial_ranks, select};
 pub use sequential::{Phase, Schedule, SequentialOptions};
 pub use transfer::{AmfeaOptions, LayerTransfer, RmpMatrices, TaskSample, learn_rmp};
 
-use crate::eval::Evaluation;
+pub use crate::engine::{NoObserver, Observer, Observers};
 use crate::{Error, Result};
 
 /// How the initial population is evaluated.
@@ -264,6 +264,8 @@ pub enum Operator {
     Mutation,
     /// Sequential transfer: a target's initial genome with the source's best shared layers.
     Transfer,
+    /// A gradient learner's network after training from its previous snapshot.
+    Gradient,
 }
 
 impl Operator {
@@ -274,6 +276,7 @@ impl Operator {
             Operator::Crossover => "crossover",
             Operator::Mutation => "mutation",
             Operator::Transfer => "transfer",
+            Operator::Gradient => "gradient",
         }
     }
 }
@@ -286,7 +289,10 @@ pub struct GenomeEvent<'a> {
     pub operator: Operator,
     pub parents: Vec<u64>,
     pub skill_factor: usize,
+    /// An evolved genome's genes; empty for a learned network.
     pub genes: &'a [f64],
+    /// A learned network's weights (see [`crate::eval::Parameters`]); empty for an evolved genome.
+    pub weights: &'a [f32],
 }
 
 /// A child of a mating, once evaluated.
@@ -370,56 +376,4 @@ pub struct FinishedEvent {
     pub evaluations: u64,
     pub env_steps: u64,
     pub best: Vec<Best>,
-}
-
-/// Watches a run. Every method may fail (a recorder's disk may fill up), which stops the run.
-pub trait Observer {
-    fn genome(&mut self, _event: &GenomeEvent) -> Result<()> {
-        Ok(())
-    }
-    fn evaluation(&mut self, _generation: u32, _evaluation: &Evaluation) -> Result<()> {
-        Ok(())
-    }
-    fn mating(&mut self, _event: &MatingEvent) -> Result<()> {
-        Ok(())
-    }
-    /// MFEA-II and A-MFEA: the rmp in force after `generation`, used by the next one's matings.
-    fn rmp(&mut self, _generation: u32, _rmp: &RmpMatrices) -> Result<()> {
-        Ok(())
-    }
-    fn generation(&mut self, _event: &GenerationEvent) -> Result<()> {
-        Ok(())
-    }
-    fn finished(&mut self, _event: &FinishedEvent) -> Result<()> {
-        Ok(())
-    }
-}
-
-/// An observer that watches nothing.
-pub struct NoObserver;
-
-impl Observer for NoObserver {}
-
-/// Several observers, called in order.
-pub struct Observers<'a>(pub Vec<&'a mut dyn Observer>);
-
-impl Observer for Observers<'_> {
-    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
-        self.0.iter_mut().try_for_each(|o| o.genome(event))
-    }
-    fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
-        self.0.iter_mut().try_for_each(|o| o.evaluation(generation, evaluation))
-    }
-    fn mating(&mut self, event: &MatingEvent) -> Result<()> {
-        self.0.iter_mut().try_for_each(|o| o.mating(event))
-    }
-    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
-        self.0.iter_mut().try_for_each(|o| o.rmp(generation, rmp))
-    }
-    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
-        self.0.iter_mut().try_for_each(|o| o.generation(event))
-    }
-    fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
-        self.0.iter_mut().try_for_each(|o| o.finished(event))
-    }
 }

@@ -132,6 +132,31 @@ impl Mlp {
         &self.shape
     }
 
+    /// Every parameter in order: per layer its weights (`outputs x inputs` row-major), then its
+    /// biases. This is how a learned policy's weights are recorded.
+    pub fn parameters(&self) -> &[f32] {
+        &self.params
+    }
+
+    /// The network of `shape` with `parameters` in the order of [`Mlp::parameters`]; `None` if
+    /// their number does not fit the shape.
+    pub fn from_parameters(shape: &NetworkShape, parameters: &[f32]) -> Option<Self> {
+        let mut mlp = Self::zeros(shape);
+        if parameters.len() != mlp.params.len() {
+            return None;
+        }
+        let mut offset = 0;
+        for l in 0..mlp.layer_count() {
+            mlp.update_layer(l, |weights, bias| {
+                let (w, rest) = parameters[offset..].split_at(weights.len());
+                weights.copy_from_slice(w);
+                bias.copy_from_slice(&rest[..bias.len()]);
+                offset += weights.len() + bias.len();
+            });
+        }
+        Some(mlp)
+    }
+
     pub fn layer_count(&self) -> usize {
         self.layers.len()
     }

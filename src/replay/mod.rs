@@ -31,6 +31,7 @@ use crate::env::Action;
 use crate::eval::{EpisodeResult, Evaluation, Evaluator, episode_seed};
 use crate::fsutil::{Overwrite, RunLock, remove_if_present, remove_stale_temporaries};
 use crate::log::{RunLog, read_log};
+use crate::policy::Mlp;
 use crate::rng::Purpose;
 use crate::{Error, Result};
 
@@ -60,7 +61,8 @@ pub struct SelectedPolicy {
     pub task: usize,
     pub genome_id: u64,
     pub generation: u32,
-    pub genes: Vec<f64>,
+    /// Its network on `task` (decoded from its genes, or its learned weights).
+    pub network: Mlp,
     /// Its recorded training fitness on `task`.
     pub training_fitness: f64,
 }
@@ -132,7 +134,11 @@ pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// The policies `options` select from a log.
-pub fn select_policies(log: &RunLog, options: &ReplayOptions) -> Result<Vec<SelectedPolicy>> {
+pub fn select_policies(
+    log: &RunLog,
+    evaluator: &Evaluator,
+    options: &ReplayOptions,
+) -> Result<Vec<SelectedPolicy>> {
     let corrupt = |message: String| Error::Corrupt { path: log.path.clone(), message };
     let fitness_of = |genome: u64, task: usize| {
         log.evaluations.iter().find(|(_, e)| e.genome_id == genome && e.task == task).map(|(_, e)| e.mean)
@@ -142,13 +148,10 @@ pub fn select_policies(log: &RunLog, options: &ReplayOptions) -> Result<Vec<Sele
             log.genome(genome_id).ok_or_else(|| corrupt(format!("genome {genome_id} is not in the log")))?;
         let training_fitness = fitness_of(genome_id, task)
             .ok_or_else(|| corrupt(format!("genome {genome_id} has no evaluation on task {task}")))?;
-        Ok(SelectedPolicy {
-            task,
-            genome_id,
-            generation: genome.generation,
-            genes: genome.genes.clone(),
-            training_fitness,
-        })
+        let network = evaluator.network(genome.parameters(), task).ok_or_else(|| {
+            corrupt(format!("genome {genome_id}'s weights do not fit the network of task {task}"))
+        })?;
+        Ok(SelectedPolicy { task, genome_id, generation: genome.generation, network, training_fitness })
     };
     if let Some(id) = options.genome {
         let genome = log.genome(id).ok_or(Error::InvalidSetting {
@@ -185,18 +188,22 @@ pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[&Evaluation]) 
         .enumerate()
         .flat_map(|(i, e)| (0..e.episodes.len()).map(move |k| (i, k)))
         .collect();
-    let genes: Vec<&[f64]> = evaluations
+    let corrupt = |message: String| Error::Corrupt { path: log.path.clone(), message };
+    let networks: Vec<Mlp> = evaluations
         .iter()
-        .map(|e| log.genome(e.genome_id).map(|g| g.genes.as_slice()).ok_or(e.genome_id))
-        .collect::<std::result::Result<_, u64>>()
-        .map_err(|id| Error::Corrupt {
-            path: log.path.clone(),
-            message: format!("genome {id} is evaluated but not recorded"),
-        })?;
+        .map(|e| {
+            let genome = log
+                .genome(e.genome_id)
+                .ok_or_else(|| corrupt(format!("genome {} is evaluated but not recorded", e.genome_id)))?;
+            evaluator.network(genome.parameters(), e.task).ok_or_else(|| {
+                corrupt(format!("genome {}'s weights do not fit the network of task {}", e.genome_id, e.task))
+            })
+        })
+        .collect::<Result<_>>()?;
     let failure = checks.par_iter().find_map_first(|&(i, k)| {
         let e = evaluations[i];
         let logged = &e.episodes[k];
-        let replayed = evaluator.run_episode(genes[i], e.task, logged.seed, &mut |_| {});
+        let replayed = evaluator.run_episode(&networks[i], e.task, logged.seed, &mut |_| {});
         (replayed.ret.to_bits() != logged.ret.to_bits() || replayed.length != logged.length).then(|| {
             Error::Mismatch {
                 path: log.path.clone(),
@@ -244,7 +251,7 @@ pub fn test_policies(
                 let (policy, e) = (&policies[unit / per_policy], (unit % per_policy) as u32);
                 let seed = episode_seed(run_seed, Purpose::TestEpisode, policy.genome_id, policy.task, e);
                 let mut steps = Vec::new();
-                let mut result = evaluator.run_episode(&policy.genes, policy.task, seed, &mut |view| {
+                let mut result = evaluator.run_episode(&policy.network, policy.task, seed, &mut |view| {
                     let (discrete, continuous) = match view.action {
                         Action::Discrete(a) => (Some(a as i32), None),
                         Action::Continuous(u) => (None, Some(u)),
@@ -305,7 +312,7 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
     let log = read_log(path)?;
     let experiment = log.header.experiment();
     let evaluator = experiment.evaluator()?;
-    let policies = select_policies(&log, options)?;
+    let policies = select_policies(&log, &evaluator, options)?;
     let episodes = options.episodes.unwrap_or(log.header.settings.test_episodes);
     crate::memory::check(
         &format!("replaying {} policies on {episodes} test episodes each", policies.len()),

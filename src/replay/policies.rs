@@ -52,12 +52,11 @@ struct LayerJson {
 /// Writes the tested policies into `file` (still to commit).
 pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) -> Result<AtomicFile> {
     let header = &log.header;
-    let layout = header.experiment().layout()?;
     let policies = tests
         .iter()
         .map(|test| -> Result<PolicyJson> {
             let task = &header.tasks[test.policy.task];
-            let mlp = layout.decode(&test.policy.genes, test.policy.task);
+            let mlp = &test.policy.network;
             // JSON has no infinity or NaN (serde would write null): refuse rather than mislead.
             if let Some(l) = (0..mlp.layer_count())
                 .find(|&l| mlp.weights(l).iter().chain(mlp.bias(l)).any(|w| !w.is_finite()))
@@ -65,7 +64,7 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 return Err(Error::Corrupt {
                     path: log.path.clone(),
                     message: format!(
-                        "genome {} decodes to a non-finite weight in layer {l} (weight_range {:?})",
+                        "genome {} has a non-finite weight in layer {l} (weight_range {:?})",
                         test.policy.genome_id, header.settings.weight_range
                     ),
                 });

@@ -202,6 +202,7 @@ pub fn log_of_one_genome(path: &Path, pipeline: &str, genes: &[f64]) {
         parents: vec![],
         skill_factor: 0,
         genes,
+        weights: &[],
     };
     recorder.genome(&event).unwrap();
     recorder.finish().unwrap();
