@@ -30,7 +30,7 @@ use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stal
 use crate::learn::GradientLearner;
 use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
-    Topic, read_header, read_log,
+    Topic, read_log,
 };
 use crate::mfea::{Algorithm, FinishedEvent, GenerationEvent, Individual, Mfea, RmpMatrices, RunState};
 use crate::{Error, Result};
@@ -179,6 +179,19 @@ pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> R
                 expected.pipeline, expected.experiment, expected.run_index
             ),
         });
+    }
+    Ok(())
+}
+
+/// Refuses a partial log whose `/run` message is another run's; one cut before its `/run`
+/// message holds nothing to keep.
+fn refuse_foreign_partial(path: &Path, expected: &RunHeader) -> Result<()> {
+    let mut reader = LogReader::open(path)?;
+    while let Ok(Some(raw)) = reader.next_raw() {
+        if raw.topic == Topic::Run {
+            let LogEvent::Run(found) = reader.decode_raw(&raw)? else { unreachable!("a /run message") };
+            return check_same_run(path, &found, expected);
+        }
     }
     Ok(())
 }
@@ -345,7 +358,7 @@ pub fn evolve_run(
     if let Some(gradient) = &experiment.settings.gradient {
         // A learner's run is re-run from its start rather than continued (see the module docs).
         if options.resume && occupied(&partial) {
-            check_same_run(&partial, &read_header(&partial)?, &header)?;
+            refuse_foreign_partial(&partial, &header)?;
         }
         remove_if_present(&partial)?;
         let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed)?;

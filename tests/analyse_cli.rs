@@ -107,7 +107,7 @@ fn hand_made_run(
                 population: &population,
                 best,
                 evaluations: 100 * (g as u64 + 1),
-                env_steps: 0,
+                env_steps: 3_000 * (g as u64 + 1),
                 transfer: &counts,
             })
             .unwrap();
@@ -240,7 +240,14 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
     let row = convergence.iter().find(|r| r[0] == "1" && r[2] == "cartpole:A").unwrap();
     assert_eq!(
         row[1..],
-        ["200".to_string(), "cartpole:A".into(), "30.0000".into(), "10.0000".into(), "2".into()]
+        [
+            "200".to_string(),
+            "cartpole:A".into(),
+            "30.0000".into(),
+            "10.0000".into(),
+            "2".into(),
+            "6000".into()
+        ]
     );
 
     // Test returns pooled over runs: cartpole:A in mixed = {1, 3, 5, 7}: mean 4, std sqrt(5).
@@ -306,6 +313,11 @@ fn algorithms_on_the_same_tasks_are_compared_with_hand_computed_numbers() {
     assert_eq!((mfea[0].as_str(), mfea[2].as_str(), amfea[2].as_str()), ("family", "mfea", "amfea"));
     assert_eq!((mfea[7].as_str(), mfea[8].as_str()), ("not reached (0/1)", "not reached (0/1)"));
     assert_eq!((amfea[7].as_str(), amfea[8].as_str()), ("200 ± 0 (1/1)", "300 ± 0 (1/1)"));
+    assert_eq!(
+        (amfea[10].as_str(), amfea[11].as_str()),
+        ("6000 ± 0 (1/1)", "9000 ± 0 (1/1)"),
+        "and in env steps"
+    );
     assert_eq!((mfea[5].as_str(), amfea[5].as_str()), ("150.00 ± 50.00", "250.00 ± 0.00"));
     // cartpole:B: from 60 to 160: the MFEA run reaches both levels at generation 1.
     assert_eq!(row("cartpole:B", "family")[7], "200 ± 0 (1/1)");

@@ -302,3 +302,89 @@ fn the_budget_is_generations_or_max_evaluations_and_at_least_one_generation() {
     assert_eq!(e.settings.mfea.generation_limit(1), 9, "(1000 - 100 initial) / 100 per generation");
     assert_eq!((f.settings.mfea.max_evaluations, f.settings.mfea.generation_limit(1)), (None, 15));
 }
+
+#[test]
+fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algorithm() {
+    let dqn = |lines: &str| with_experiment_line(&format!("algorithm = \"dqn\"\n{lines}"));
+    let cases: Vec<(String, &str)> = vec![
+        (
+            format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"pendulum:A\"]\nalgorithm = \"dqn\"\n"),
+            "`e`: setting `algorithm` must be a task with discrete actions (cartpole, acrobot); pendulum takes ddpg, got dqn on pendulum:A",
+        ),
+        (two_task_experiment("algorithm = \"dqn\""), "one task per experiment with a gradient learner"),
+        (
+            dqn("population = 10"),
+            "bad.toml line 7: `population` applies to the evolutionary algorithms only; experiment `e` runs dqn",
+        ),
+        (
+            dqn("clipnorm = 1.0"),
+            "bad.toml line 7: `clipnorm` applies to algorithm ddpg only; this experiment runs dqn",
+        ),
+        (
+            with_experiment_line("algorithm = \"ddpg\"\ndouble_dqn = false")
+                .replace("cartpole:A", "pendulum:A"),
+            "bad.toml line 7: `double_dqn` applies to algorithm dqn only; this experiment runs ddpg",
+        ),
+        (
+            with_experiment_line("steps = 100"),
+            "bad.toml line 6: `steps` applies to algorithms dqn and ddpg only; experiment `e` runs mfea",
+        ),
+        (
+            dqn("epsilon = [1.0, 0.1]"),
+            "bad.toml line 7: `epsilon` applies to exploration epsilon_greedy only",
+        ),
+        (
+            dqn("exploration = \"softmax\""),
+            "`exploration` must be one of boltzmann, epsilon_greedy, got `softmax`",
+        ),
+        (
+            dqn("target_update = 1.5"),
+            "`target_update` must be a soft rate in (0, 1) or a whole number of updates from 1 to 1e9, got 1.5",
+        ),
+        (dqn("learning_rate = 0.0"), "`learning_rate` must be a number in (0, 1], got 0"),
+        (dqn("learning_rate = nan"), "`learning_rate` must be a number in (0, 1], got NaN"),
+        (dqn("batch = 0"), "`batch` must be an integer from 1 to 65536, got 0"),
+        (dqn("steps = 0"), "`steps` must be an integer from 1 to 1000000000, got 0"),
+        (
+            dqn("activation = \"tanh\""),
+            "setting `activation` must be relu (the gradient learners' networks are ReLU networks)",
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = error_of(&text);
+        assert!(message.contains(expected), "for:\n{text}\nexpected: {expected}\ngot: {message}");
+    }
+}
+
+#[test]
+fn learner_options_in_defaults_reach_the_learners_that_use_them() {
+    use mfea_rl::learn::GradientAlgorithm;
+    use mfea_rl::learn::gradient::{DiscreteExploration, TargetUpdate};
+    let text = format!(
+        "{HEAD}[defaults]\nsteps = 20000\nlearning_rate = 0.0005\ndouble_dqn = false\nclipnorm = inf\npopulation = 10\n\
+         [[experiment]]\nname = \"dqn\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"dqn\"\nexploration = \"epsilon_greedy\"\nepsilon = [0.5, 0.01]\ntarget_update = 250\n\
+         [[experiment]]\nname = \"ddpg\"\ntasks = [\"pendulum:A\"]\nalgorithm = \"ddpg\"\n\
+         [[experiment]]\nname = \"evolved\"\ntasks = [\"cartpole:A\"]\n"
+    );
+    let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
+    let [dqn, ddpg, evolved] = &pipeline.experiments[..] else { panic!("three experiments") };
+    let dqn = dqn.settings.gradient.as_ref().unwrap();
+    assert_eq!((dqn.training.steps, dqn.training.memory), (20_000, 50_000));
+    let GradientAlgorithm::Dqn(options) = &dqn.algorithm else { panic!("dqn") };
+    assert_eq!((options.update.adam.learning_rate, options.update.double), (0.0005, false));
+    assert_eq!(options.update.target, TargetUpdate::Hard(250));
+    assert_eq!(
+        options.exploration,
+        DiscreteExploration::EpsilonGreedy { start: 0.5, end: 0.01, steps: 10_000 }
+    );
+    // DDPG keeps its own memory default and takes the shared keys, and `double_dqn` (DQN's) is
+    // left to the experiments it fits.
+    let ddpg = ddpg.settings.gradient.as_ref().unwrap();
+    assert_eq!((ddpg.training.steps, ddpg.training.memory), (20_000, 100_000));
+    let GradientAlgorithm::Ddpg(options) = &ddpg.algorithm else { panic!("ddpg") };
+    assert_eq!(
+        (options.update.actor_adam.learning_rate, options.update.critic_adam.clipnorm),
+        (0.0005, None)
+    );
+    assert_eq!((evolved.settings.gradient.as_ref(), evolved.settings.mfea.population), (None, 10));
+}

@@ -17,19 +17,19 @@ use std::collections::BTreeMap;
 use super::stats::{self, Stats, Table};
 use super::svg::{self, Series};
 use super::{RunData, TestReturns};
-use crate::mfea::Algorithm;
+use crate::config::ALGORITHM_NAMES;
 
 /// Percentages per (donor, receiver), as the heat maps take them.
 pub type Matrix = Vec<Vec<f64>>;
 
-/// Experiments over the same task list, each with its algorithm.
+/// Experiments over the same task list, each with its algorithm's name.
 pub struct Group<'a> {
     pub tasks: Vec<String>,
-    pub experiments: Vec<(&'a str, Algorithm, &'a [RunData])>,
+    pub experiments: Vec<(&'a str, &'static str, &'a [RunData])>,
 }
 
-/// Every task list evolved by more than one experiment, with at least two algorithms; MFEA
-/// first, then the others in [`Algorithm::ALL`] order.
+/// Every task list evolved (or trained) by more than one experiment, with at least two
+/// algorithms; MFEA first, then the others in [`ALGORITHM_NAMES`] order.
 pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
     let mut by_tasks: BTreeMap<Vec<String>, Group> = BTreeMap::new();
     for (name, runs) in experiments {
@@ -39,7 +39,7 @@ pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
             .entry(tasks.clone())
             .or_insert_with(|| Group { tasks, experiments: Vec::new() })
             .experiments
-            .push((name, header.settings.mfea.algorithm, runs));
+            .push((name, header.settings.algorithm_name(), runs));
     }
     let mut groups: Vec<Group> = by_tasks
         .into_values()
@@ -50,15 +50,15 @@ pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
         .collect();
     for g in &mut groups {
         g.experiments.sort_by_key(|(name, algorithm, _)| {
-            (Algorithm::ALL.iter().position(|a| a == algorithm), name.to_string())
+            (ALGORITHM_NAMES.iter().position(|a| a == algorithm), name.to_string())
         });
     }
     groups
 }
 
-/// The evaluations at which a run's best on `task` first reaches `level`.
-fn evaluations_to(run: &RunData, task: usize, level: f64) -> Option<u64> {
-    run.log.generations.iter().find(|g| g.best[task].fitness >= level).map(|g| g.evaluations)
+/// The (evaluations, env steps) at which a run's best on `task` first reaches `level`.
+fn budget_to(run: &RunData, task: usize, level: f64) -> Option<(u64, u64)> {
+    run.log.generations.iter().find(|g| g.best[task].fitness >= level).map(|g| (g.evaluations, g.env_steps))
 }
 
 fn reach_cell(values: &[u64], runs: usize) -> String {
@@ -73,7 +73,8 @@ fn reach_cell(values: &[u64], runs: usize) -> String {
 pub fn table(groups: &[Group]) -> Table {
     let mut table = Table::new(
         "Algorithms compared on the same tasks (test return: mean ± pooled std; evaluations to 90 % / 99 % \
-         of the way from the worst initial best to the best seen: mean ± std over the runs that reach it; every std divides by n)",
+         of the way from the worst initial best to the best seen, and env steps to them: mean ± std over the runs that reach it; \
+         every std divides by n; a gradient learner's evaluations are its greedy ones, its env steps its training steps)",
         &[
             "tasks",
             "task",
@@ -85,6 +86,8 @@ pub fn table(groups: &[Group]) -> Table {
             "evaluations to 90 %",
             "evaluations to 99 %",
             "wall seconds per run",
+            "env steps to 90 %",
+            "env steps to 99 %",
         ],
     );
     for group in groups {
@@ -100,23 +103,30 @@ pub fn table(groups: &[Group]) -> Table {
                 .fold(f64::NEG_INFINITY, f64::max);
             for (name, algorithm, runs) in &group.experiments {
                 let returns = TestReturns::of(runs, task);
-                let reach = |share: f64| {
+                // The budget to a level, in evaluations or (`in_steps`) env steps.
+                let reach = |share: f64, in_steps: bool| {
                     let level = start + share * (best - start);
-                    let reached: Vec<u64> = runs.iter().filter_map(|r| evaluations_to(r, k, level)).collect();
+                    let reached: Vec<u64> = runs
+                        .iter()
+                        .filter_map(|r| budget_to(r, k, level))
+                        .map(|(evaluations, steps)| if in_steps { steps } else { evaluations })
+                        .collect();
                     reach_cell(&reached, runs.len())
                 };
                 let wall: Vec<f64> = runs.iter().filter_map(|r| r.log.wall_seconds).collect();
                 table.push(vec![
                     label.clone(),
                     task.clone(),
-                    algorithm.name().to_string(),
+                    algorithm.to_string(),
                     name.to_string(),
                     returns.runs(),
                     returns.cell(),
                     returns.spread(),
-                    reach(0.9),
-                    reach(0.99),
+                    reach(0.9, false),
+                    reach(0.99, false),
                     stats::mean_std(Stats::of(&wall)),
+                    reach(0.9, true),
+                    reach(0.99, true),
                 ]);
             }
         }
@@ -157,7 +167,7 @@ pub fn convergence_figure(group: &Group) -> (String, String) {
 
 /// A group's name in tables: its MFEA experiment's name, else its first.
 fn group_label(group: &Group) -> String {
-    group.experiments.iter().find(|e| e.1 == Algorithm::Mfea).unwrap_or(&group.experiments[0]).0.to_string()
+    group.experiments.iter().find(|e| e.1 == "mfea").unwrap_or(&group.experiments[0]).0.to_string()
 }
 
 /// Per task, and averaged over each environment's tasks: each algorithm's change against MFEA
@@ -183,12 +193,12 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
     let alone_of = |task: &String| {
         let alone = experiments.values().find(|runs| {
             let h = &runs[0].log.header;
-            h.settings.mfea.algorithm == Algorithm::Mfea && h.task_names() == [task.clone()]
+            h.settings.algorithm_name() == "mfea" && h.task_names() == [task.clone()]
         });
         alone.and_then(|runs| mean(runs, task))
     };
     for group in groups {
-        let Some((_, _, mfea_runs)) = group.experiments.iter().find(|e| e.1 == Algorithm::Mfea) else {
+        let Some((_, _, mfea_runs)) = group.experiments.iter().find(|e| e.1 == "mfea") else {
             continue;
         };
         let label = group_label(group);
@@ -196,7 +206,7 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
         envs.dedup();
         for env in envs {
             let tasks: Vec<&String> = group.tasks.iter().filter(|t| super::env_of(t) == env).collect();
-            for (name, algorithm, runs) in group.experiments.iter().filter(|e| e.1 != Algorithm::Mfea) {
+            for (name, algorithm, runs) in group.experiments.iter().filter(|e| e.1 != "mfea") {
                 // Per task (alone, MFEA, this algorithm), then their means over the environment.
                 let mut rows = Vec::new();
                 for &task in &tasks {
@@ -221,7 +231,7 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
                         task,
                         alone.map_or("–".to_string(), |a| format!("{a:.2}")),
                         format!("{mfea:.2}"),
-                        algorithm.name().to_string(),
+                        algorithm.to_string(),
                         name.to_string(),
                         format!("{together:.2}"),
                         recovered,

@@ -352,17 +352,19 @@ pub fn convergence(runs: &[RunData]) -> (Table, Vec<svg::Series>) {
     let tasks = runs[0].log.header.task_names();
     let generations = runs.iter().map(|r| r.log.generations.len()).min().unwrap_or(0);
     let mut table = Table::new(
-        "Best fitness per task against evaluations (mean and std over runs; std divides by n)",
-        &["generation", "evaluations", "task", "mean", "std", "runs"],
+        "Best fitness per task against evaluations and env steps (mean and std over runs; std divides by n)",
+        &["generation", "evaluations", "task", "mean", "std", "runs", "env_steps"],
     );
     let mut series: Vec<svg::Series> = tasks
         .iter()
         .map(|t| svg::Series { label: t.clone(), x: Vec::new(), mean: Vec::new(), std: Vec::new() })
         .collect();
     for g in 0..generations {
-        let evaluations =
-            Stats::of(&runs.iter().map(|r| r.log.generations[g].evaluations as f64).collect::<Vec<_>>())
-                .map_or(0.0, |s| s.mean);
+        let mean_over_runs = |of: fn(&crate::log::GenerationRecord) -> u64| {
+            Stats::of(&runs.iter().map(|r| of(&r.log.generations[g]) as f64).collect::<Vec<_>>())
+                .map_or(0.0, |s| s.mean)
+        };
+        let (evaluations, env_steps) = (mean_over_runs(|r| r.evaluations), mean_over_runs(|r| r.env_steps));
         for (k, task) in tasks.iter().enumerate() {
             let values: Vec<f64> = runs.iter().map(|r| r.log.generations[g].best[k].fitness).collect();
             let s = Stats::of(&values).expect("at least one run");
@@ -373,6 +375,7 @@ pub fn convergence(runs: &[RunData]) -> (Table, Vec<svg::Series>) {
                 format!("{:.4}", s.mean),
                 format!("{:.4}", s.std),
                 s.n.to_string(),
+                format!("{env_steps:.0}"),
             ]);
             series[k].x.push(evaluations);
             series[k].mean.push(s.mean);

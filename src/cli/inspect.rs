@@ -25,7 +25,7 @@ impl InspectCommand {
             h.run_index,
             h.run_seed,
             h.tasks.len(),
-            h.settings.mfea.algorithm.name()
+            h.settings.algorithm_name()
         );
         let names = h.task_names();
         println!("{:>10} {:>11} {:>10}  {}", "generation", "evaluations", "M steps", names.join("  "));
@@ -40,7 +40,18 @@ impl InspectCommand {
                 best.join("  ")
             );
         }
-        if let Some(last) = log.generations.last() {
+        if let Some(gradient) = &h.settings.gradient {
+            let steps: u64 = log.training_episodes.iter().map(|e| e.length as u64).sum();
+            let last_loss = log.updates.last().map_or("none".to_string(), |u| format!("{}", u.loss));
+            println!(
+                "training: {} episodes, {steps} of {} env steps, {} updates recorded (every {}), last loss {last_loss}",
+                log.training_episodes.len(),
+                gradient.training.steps,
+                log.updates.len(),
+                gradient.training.log_every,
+            );
+        }
+        if let Some(last) = log.generations.last().filter(|_| h.settings.gradient.is_none()) {
             println!("effective crossovers / attempts (row = donor, column = receiver):");
             for (donor, name) in names.iter().enumerate() {
                 let cells: Vec<String> = (0..names.len())

@@ -14,7 +14,10 @@
 //!
 //! `algorithm` picks `mfea` (the default), `mfea2`, `amfea` (with `rmp_bounds`, `rmp_raise`,
 //! `rmp_lower`, `within_task`) or `sequential-transfer` (with `source`, a task of the experiment,
-//! `source_share` and `freeze`); an experiment that sets another algorithm's option is refused.
+//! `source_share` and `freeze`), or a gradient learner, `dqn` or `ddpg`, with its own keys
+//! (`steps`, `memory`, `learning_rate`, ...; see the README's table). An experiment that sets
+//! another algorithm's option is refused; `[defaults]` may hold options of several, each
+//! reaching the experiments it fits.
 //!
 //! Parsing turns the file into a validated [`Pipeline`]; every error names the file, the line
 //! and the key (unknown keys, wrong types, empty task lists, duplicate names, impossible values).
@@ -69,6 +72,19 @@ pub struct ExperimentSettings {
     pub max_steps: u32,
     pub test_episodes: u32,
     pub runs: u32,
+}
+
+/// Every algorithm's name, evolutionary then gradient, in the order comparisons list them.
+pub const ALGORITHM_NAMES: [&str; 6] = ["mfea", "mfea2", "amfea", "sequential-transfer", "dqn", "ddpg"];
+
+impl ExperimentSettings {
+    /// The name of the algorithm in force: the gradient learner's, else the evolutionary one's.
+    pub fn algorithm_name(&self) -> &'static str {
+        match &self.gradient {
+            Some(gradient) => gradient.algorithm.name(),
+            None => self.mfea.algorithm.name(),
+        }
+    }
 }
 
 impl Default for ExperimentSettings {
@@ -444,6 +460,8 @@ impl RawExperiment {
             ("pm_prob", self.pm_prob.as_ref().map(|v| v.span().start)),
             ("initial_evaluation", self.initial_evaluation.as_ref().map(|v| v.span().start)),
             ("selection", self.selection.as_ref().map(|v| v.span().start)),
+            ("weight_range", self.weight_range.as_ref().map(|v| v.span().start)),
+            ("shared_layers", self.shared_layers.as_ref().map(|v| v.span().start)),
         ]
         .into_iter()
         .filter_map(|(key, span)| span.map(|s| (key, s)))
@@ -750,7 +768,11 @@ impl Pipeline {
                     ));
                 }
                 settings.gradient = Some(g);
+                // Evolution's settings mean nothing to a learner of one task: keep them at
+                // their defaults so that the log's header says only what is in force.
                 settings.mfea = MfeaSettings::default();
+                settings.shared_layers = 0;
+                settings.weight_range = ExperimentSettings::default().weight_range;
             } else if let Some(&(key, offset)) = e.gradient_keys().first() {
                 return Err(at.error(
                     offset,

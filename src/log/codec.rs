@@ -821,4 +821,25 @@ mod tests {
         encode_genome(&learned, &mut ours);
         assert_eq!(ours, genome_to_proto(&learned).encode_to_vec());
     }
+
+    #[test]
+    fn a_learners_header_survives_its_message_with_every_option() {
+        let text = "name = \"p\"\nseed = 3\n[[experiment]]\nname = \"d\"\ntasks = [\"acrobot:C\"]\nalgorithm = \"dqn\"\n\
+             exploration = \"epsilon_greedy\"\nepsilon = [0.9, 0.02]\nepsilon_steps = 777\ntarget_update = 40\nhuber_delta = 1.0\n\
+             double_dqn = false\nsteps = 4321\nmemory = 999\nwarmup = 7\nbatch = 5\ntrain_interval = 3\ngradient_steps = 2\n\
+             truncation_is_terminal = false\neval_every = 50\nlog_every = 9\nlearning_rate = 0.01\ngamma = 0.9\n\
+             [[experiment]]\nname = \"c\"\ntasks = [\"pendulum:B\"]\nalgorithm = \"ddpg\"\nclipnorm = inf\ncritic_hidden = [8, 4]\n\
+             actor_warmup = 11\nou_theta = 0.2\nou_sigma = 0.1\nou_dt = 0.05\ntarget_update = 0.25\n";
+        let pipeline = crate::config::Pipeline::parse(std::path::Path::new("p.toml"), text.into()).unwrap();
+        for experiment in &pipeline.experiments {
+            let header = RunHeader::new("p", 3, experiment, 1);
+            let message = header.to_proto().unwrap();
+            assert_eq!(RunHeader::from_proto(&message).unwrap(), header, "{}", experiment.name);
+        }
+        // A learner's name without its options, or options with an evolutionary name: refused.
+        let header = RunHeader::new("p", 3, &pipeline.experiments[0], 0);
+        let mut message = header.to_proto().unwrap();
+        message.learner = None;
+        assert!(RunHeader::from_proto(&message).unwrap_err().contains("has no learner options"));
+    }
 }

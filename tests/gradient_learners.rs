@@ -1,0 +1,241 @@
+//! DQN and DDPG as learners of pipelines: through `evolve`, `replay --verify`, `analyse`,
+//! `pipeline` and `--resume` like the evolutionary algorithms, recorded so that outside tools
+//! read them, and the same on any thread count.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{complete_generations, messages, mfea_rl, run_python, stderr, write_pipeline};
+use mfea_rl::log::read_log;
+use mfea_rl::mfea::Operator;
+
+/// A short DQN run and a short DDPG run.
+const LEARNERS: &str = r#"
+name = "learners"
+seed = 9
+[defaults]
+episodes = 4
+max_steps = 200
+test_episodes = 6
+runs = 1
+[[experiment]]
+name = "dqn-cartpole"
+tasks = ["cartpole:B"]
+algorithm = "dqn"
+steps = 1200
+eval_every = 400
+[[experiment]]
+name = "ddpg-pendulum"
+tasks = ["pendulum:A"]
+algorithm = "ddpg"
+steps = 900
+eval_every = 300
+log_every = 10
+"#;
+
+fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
+    command
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args(extra);
+    command
+}
+
+#[test]
+fn a_learners_log_records_its_training_and_replays_verified_like_an_evolved_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "learners.toml", LEARNERS);
+    let out = dir.path().join("out");
+    let evolved = evolve(&pipeline, &out, &[]).output().unwrap();
+    assert!(evolved.status.success(), "{}", stderr(&evolved));
+
+    let log = read_log(out.join("dqn-cartpole/run-0/evolve.mcap")).unwrap();
+    let gradient = log.header.settings.gradient.as_ref().expect("the header names the learner");
+    assert_eq!((gradient.algorithm.name(), gradient.training.steps), ("dqn", 1200));
+    // The initial network and one per 400 steps, each with 4-16-16-16-2 = 658 raw weights.
+    let ids: Vec<(u64, Operator, Vec<u64>)> =
+        log.genomes.iter().map(|g| (g.id, g.operator, g.parents.clone())).collect();
+    assert_eq!(
+        ids,
+        [
+            (0, Operator::Initial, vec![]),
+            (1, Operator::Gradient, vec![0]),
+            (2, Operator::Gradient, vec![1]),
+            (3, Operator::Gradient, vec![2])
+        ]
+    );
+    assert!(log.genomes.iter().all(|g| g.genes.is_empty() && g.weights.len() == 658));
+    // Keras' initialisation of the first layer: Glorot uniform within sqrt(6 / (4 + 16)), zero
+    // biases; then trained.
+    let first_layer = &log.genomes[0].weights[..80];
+    assert!(
+        first_layer[..64].iter().all(|w| w.abs() <= (6.0f32 / 20.0).sqrt()) && first_layer[64..] == [0.0; 16]
+    );
+    assert_ne!(log.genomes[3].weights, log.genomes[0].weights);
+    let steps: Vec<u64> = log.generations.iter().map(|g| g.env_steps).collect();
+    assert_eq!(steps, [0, 400, 800, 1200]);
+    assert_eq!(log.training_episodes.iter().map(|e| e.length as u64).sum::<u64>(), 1200);
+    assert_eq!(log.training_episodes.last().unwrap().steps, 1200);
+    assert_eq!(log.updates.len(), 1100, "every update after the 100 warm-up steps");
+    assert!(log.updates.iter().all(|u| u.loss.is_finite() && u.exploration == 1.0));
+    let finished = log.finished.as_ref().unwrap();
+    assert_eq!((finished.generations, finished.evaluations, finished.env_steps), (3, 4, 1200));
+    assert_eq!(finished.best[0].genome_id, 3);
+    let ddpg = read_log(out.join("ddpg-pendulum/run-0/evolve.mcap")).unwrap();
+    assert_eq!(ddpg.updates.len(), 80, "every 10th of 800 updates");
+    assert!(ddpg.updates.iter().all(|u| u.actor_gradient_norm.is_some() && u.exploration == 0.3));
+
+    // Replay verifies every recorded evaluation episode against the learned weights.
+    let replayed = mfea_rl(&["replay", out.to_str().unwrap(), "--verify"], "");
+    assert!(replayed.status.success(), "{}", stderr(&replayed));
+    assert!(stderr(&replayed).contains("verified 16 recorded episodes"), "{}", stderr(&replayed));
+    let policies: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dqn-cartpole/run-0/policies.json")).unwrap())
+            .unwrap();
+    let policy = &policies["policies"][0];
+    assert_eq!(policy["genome_id"], 3);
+    let bias = &policy["layers"][3]["bias"];
+    assert_eq!(
+        bias[1].as_f64().unwrap() as f32,
+        log.genomes[3].weights[657],
+        "the recorded weights, unchanged"
+    );
+
+    let analysed = mfea_rl(&["analyse", out.to_str().unwrap()], "");
+    assert!(analysed.status.success(), "{}", stderr(&analysed));
+    let tables = std::fs::read_to_string(out.join("analysis/tables.md")).unwrap();
+    assert!(tables.contains("| dqn-cartpole | cartpole:B | 1 | 1 | 6 |"), "{tables}");
+    let convergence = std::fs::read_to_string(out.join("analysis/convergence-ddpg-pendulum.csv")).unwrap();
+    assert_eq!(convergence.lines().count(), 1 + 4, "{convergence}");
+}
+
+#[test]
+fn the_python_mcap_reader_decodes_a_learners_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "learners.toml", LEARNERS);
+    let out = dir.path().join("out");
+    assert!(evolve(&pipeline, &out, &[]).status().unwrap().success());
+    for (experiment, options, weights) in [("dqn-cartpole", "dqn", 658), ("ddpg-pendulum", "ddpg", 625)] {
+        let path = out.join(format!("{experiment}/run-0/evolve.mcap"));
+        let summary: serde_json::Value =
+            serde_json::from_str(&run_python("check_evolve_log.py", &[&path])).unwrap();
+        let log = read_log(&path).unwrap();
+        assert_eq!(summary["algorithm"], options);
+        assert_eq!(summary["learner_options"], options);
+        assert_eq!(summary["weights_per_genome"], serde_json::json!([weights]));
+        assert_eq!(summary["genes_per_genome"], serde_json::json!([0]));
+        assert_eq!(summary["counts"]["/training_episodes"], log.training_episodes.len());
+        assert_eq!(summary["training_steps"], log.finished.as_ref().unwrap().env_steps);
+        assert_eq!(summary["counts"]["/updates"], log.updates.len());
+        assert_eq!(summary["last_update"]["number"], log.updates.last().unwrap().number);
+    }
+}
+
+#[test]
+fn a_learners_log_is_the_same_on_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "learners.toml", LEARNERS);
+    let logs: Vec<_> = ["1", "2"]
+        .iter()
+        .map(|threads| {
+            let out = dir.path().join(format!("threads-{threads}"));
+            let status = evolve(&pipeline, &out, &[]).env("RAYON_NUM_THREADS", threads).status().unwrap();
+            assert!(status.success());
+            ["dqn-cartpole", "ddpg-pendulum"].map(|e| messages(&out.join(e).join("run-0/evolve.mcap")))
+        })
+        .collect();
+    assert_eq!(logs[0], logs[1]);
+}
+
+#[test]
+fn a_learner_killed_at_any_point_resumes_to_the_uninterrupted_runs_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let slow = LEARNERS.replace("steps = 1200\neval_every = 400", "steps = 40000\neval_every = 1000");
+    let pipeline = write_pipeline(dir.path(), "slow.toml", &slow);
+    let only = ["--experiment", "dqn-cartpole"];
+    let reference_out = dir.path().join("reference");
+    assert!(evolve(&pipeline, &reference_out, &only).status().unwrap().success());
+    let reference = messages(&reference_out.join("dqn-cartpole/run-0/evolve.mcap"));
+    for (case, kill_after) in [(0, 0usize), (1, 5)] {
+        let out = dir.path().join(format!("killed-{case}"));
+        let partial = out.join("dqn-cartpole/run-0/evolve.mcap.partial");
+        let mut child =
+            evolve(&pipeline, &out, &only).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            if (partial.exists() && complete_generations(&partial) >= kill_after) || Instant::now() > deadline
+            {
+                child.kill().unwrap();
+                break;
+            }
+            if child.try_wait().unwrap().is_some() {
+                panic!("case {case}: the run finished before it could be killed; make it slower");
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        child.wait().unwrap();
+        assert!(partial.exists(), "case {case}");
+        let plain = evolve(&pipeline, &out, &only).output().unwrap();
+        assert!(stderr(&plain).contains("--resume"), "an interrupted run is not discarded silently");
+        let resumed = evolve(&pipeline, &out, &[&only[..], &["--resume"]].concat()).output().unwrap();
+        assert!(resumed.status.success(), "case {case}: {}", stderr(&resumed));
+        assert_eq!(messages(&out.join("dqn-cartpole/run-0/evolve.mcap")), reference, "case {case}");
+        assert!(!partial.exists());
+    }
+    // A partial log of other settings is refused, not rerun over.
+    let out = dir.path().join("killed-0");
+    std::fs::rename(
+        out.join("dqn-cartpole/run-0/evolve.mcap"),
+        out.join("dqn-cartpole/run-0/evolve.mcap.partial"),
+    )
+    .unwrap();
+    let other = write_pipeline(dir.path(), "other.toml", &slow.replace("steps = 40000", "steps = 30000"));
+    let refused = evolve(&other, &out, &[&only[..], &["--resume"]].concat()).output().unwrap();
+    assert!(stderr(&refused).contains("belongs to another run"), "{}", stderr(&refused));
+    assert!(out.join("dqn-cartpole/run-0/evolve.mcap.partial").exists());
+}
+
+#[test]
+fn the_pipeline_command_trains_replays_and_analyses_a_learner_and_then_has_nothing_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "learners.toml", LEARNERS);
+    let out = dir.path().join("out");
+    let first = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");
+    assert!(first.status.success(), "{}", stderr(&first));
+    for experiment in ["dqn-cartpole", "ddpg-pendulum"] {
+        assert!(out.join(experiment).join("run-0/episodes.parquet").exists());
+    }
+    let log = out.join("dqn-cartpole/run-0/evolve.mcap");
+    let before = std::fs::read(&log).unwrap();
+    let again = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(!stderr(&again).contains("evolved"), "{}", stderr(&again));
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+}
+
+#[test]
+fn analyse_sets_a_learner_beside_evolution_on_the_same_task_by_its_own_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "{LEARNERS}[[experiment]]\nname = \"mfea-cartpole\"\ntasks = [\"cartpole:B\"]\npopulation = 8\ngenerations = 2\n"
+    );
+    let pipeline = write_pipeline(dir.path(), "both.toml", &text);
+    let out = dir.path().join("out");
+    let ran =
+        mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let table = std::fs::read_to_string(out.join("analysis/algorithms.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = table.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let algorithms: Vec<(&str, &str)> = rows.iter().map(|r| (r[2], r[3])).collect();
+    assert_eq!(algorithms, [("mfea", "mfea-cartpole"), ("dqn", "dqn-cartpole")], "{table}");
+    // The learner's budget to 90 % in env steps is its training steps at an evaluation.
+    let dqn_steps = rows[1][10];
+    assert!(
+        dqn_steps.starts_with("not reached")
+            || ["0 ", "400 ", "800 ", "1200 "].iter().any(|s| dqn_steps.starts_with(s)),
+        "{dqn_steps}"
+    );
+}
