@@ -149,14 +149,14 @@ pub fn recording_cost(
     scratch_dir: &std::path::Path,
 ) -> Result<RecordingCost> {
     use crate::log::{Recorder, RecorderOptions, RunHeader};
-    use crate::mfea::{Mfea, NoObserver};
+    use crate::mfea::{Evolution, NoObserver};
     if repeat == 0 {
         return Err(Error::InvalidSetting { name: "--repeat", value: "0".into(), rule: "at least 1" });
     }
     let e = &pipeline.experiments[experiment];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator()?;
-    let mfea = Mfea::new(e.settings.mfea.clone(), &evaluator, header.run_seed)?;
+    let mfea = Evolution::new(e.settings.mfea.clone(), &evaluator, header.run_seed)?;
     let path = scratch_dir.join(format!(".bench-recording-{}.mcap", std::process::id()));
     let (mut without, mut with, mut log_bytes) = (f64::INFINITY, f64::INFINITY, 0);
     for _ in 0..repeat {

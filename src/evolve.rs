@@ -32,7 +32,7 @@ use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
     Topic, read_log,
 };
-use crate::mfea::{Algorithm, FinishedEvent, GenerationEvent, Individual, Mfea, RmpMatrices, RunState};
+use crate::mfea::{Evolution, FinishedEvent, GenerationEvent, Individual, RmpMatrices, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -262,7 +262,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
     if let Some(task) = (0..tasks).find(|&t| !population.iter().any(|p| p.skill_factor == t)) {
         return Err(invalid(format!("no survivor of generation {complete} has task {task}")));
     }
-    let uses_rmp = matches!(expected.settings.mfea.algorithm, Algorithm::Mfea2 | Algorithm::Amfea);
+    let uses_rmp = expected.settings.mfea.algorithm.uses_rmp();
     let rmp = match rmp.remove(&last.generation) {
         Some(matrices) if uses_rmp => Some(matrices),
         None if uses_rmp => {
@@ -372,13 +372,13 @@ pub fn evolve_run(
         // Nothing of it can be kept (no complete generation): start over.
         remove_if_present(&partial)?;
     }
-    let mfea = Mfea::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
+    let evolution = Evolution::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
     let writing = if salvaged.is_some() { &next } else { &partial };
     let mut recorder = Recorder::create(writing, &header, &pipeline.source, &options.recorder)?;
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let (_, finished) = match salvaged {
-        None => execute(&mfea, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
+        None => execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
         Some(Salvage { state, messages, clock }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
@@ -391,7 +391,7 @@ pub fn evolve_run(
                 cause,
             })?;
             recorder.renamed(&partial);
-            execute(&mfea, Some(state), &mut Observers(vec![&mut recorder, extra, &mut stop]))?
+            execute(&evolution, Some(state), &mut Observers(vec![&mut recorder, extra, &mut stop]))?
         }
     };
     finish_run(recorder, &partial, job, finished, started, resumed_from)

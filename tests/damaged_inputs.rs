@@ -190,18 +190,19 @@ fn a_log_cut_before_its_first_chunk_has_no_complete_generation() {
 fn an_unfinished_log_is_replayed_only_at_a_completed_generation() {
     use mfea_rl::config::Pipeline;
     use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
-    use mfea_rl::mfea::Mfea;
+    use mfea_rl::engine::Learner;
+    use mfea_rl::mfea::Evolution;
     let dir = tempfile::tempdir().unwrap();
     let pipeline = Pipeline::parse(Path::new("p.toml"), PIPELINE.to_string()).unwrap();
     let experiment = &pipeline.experiments[0];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, 0);
     let evaluator = experiment.evaluator().unwrap();
-    let mfea = Mfea::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let mfea = Evolution::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
     let log = dir.path().join("evolve.mcap");
     let mut recorder =
         Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
-    let state = mfea.initialize(&mut recorder).unwrap();
-    mfea.step(state, &mut recorder).unwrap();
+    let state = mfea.init(&mut recorder).unwrap();
+    mfea.next_iter(state, &mut recorder).unwrap();
     drop(recorder); // closes a readable file without /finished
     let bin = env!("CARGO_BIN_EXE_mfea-rl");
     let output = Command::new(bin).args(["replay", log.to_str().unwrap(), "--quiet"]).output().unwrap();

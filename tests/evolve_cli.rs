@@ -8,7 +8,7 @@ use std::path::Path;
 use common::{EventCollector, run_python, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
 use mfea_rl::log::read_log;
-use mfea_rl::mfea::{Mfea, Operator};
+use mfea_rl::mfea::{Algorithm, Evolution, Operator};
 
 const TINY: &str = r#"
 name = "tiny"
@@ -57,7 +57,7 @@ fn evolve_writes_logs_that_read_back_into_the_engines_events() {
 
         let evaluator = e.evaluator().unwrap();
         let mut expected = EventCollector::default();
-        Mfea::new(e.settings.mfea.clone(), &evaluator, e.run_seed(7, run))
+        Evolution::new(e.settings.mfea.clone(), &evaluator, e.run_seed(7, run))
             .unwrap()
             .run(&mut expected)
             .unwrap();
@@ -245,10 +245,9 @@ fn the_python_mcap_reader_decodes_every_algorithms_new_records() {
         assert_eq!(transfers > 0, algorithm == "sequential-transfer");
     }
     let sequential = read_log(dir.path().join("out/sequential/run-0/evolve.mcap")).unwrap();
-    assert_eq!(sequential.header.settings.mfea.sequential.source, 1);
+    let Algorithm::SequentialTransfer(options) = sequential.header.settings.mfea.algorithm else { panic!() };
+    assert_eq!(options.source, 1);
     let adaptive = read_log(dir.path().join("out/adaptive/run-0/evolve.mcap")).unwrap();
-    assert_eq!(
-        (adaptive.header.settings.mfea.amfea.rmp_min, adaptive.header.settings.mfea.amfea.rmp_max),
-        (0.1, 0.9)
-    );
+    let Algorithm::Amfea(options) = adaptive.header.settings.mfea.algorithm else { panic!("amfea") };
+    assert_eq!((options.rmp_min, options.rmp_max), (0.1, 0.9));
 }

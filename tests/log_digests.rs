@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use mfea_rl::config::Pipeline;
 use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
-use mfea_rl::mfea::Mfea;
+use mfea_rl::mfea::Evolution;
 
 /// Which runs are pinned: (pipeline file, experiment, its generations if shortened).
 const PINNED: &[(&str, &str, Option<u32>)] = &[
@@ -75,7 +75,7 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
     let e = &*e;
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator().unwrap();
-    let mfea = Mfea::new(e.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let mfea = Evolution::new(e.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
     let out = std::sync::Arc::new(std::sync::Mutex::new(Cursor::new(Vec::new())));
     let mut recorder = Recorder::new(
         Shared(out.clone()),

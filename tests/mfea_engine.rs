@@ -9,7 +9,7 @@ use common::EventCollector as Collector;
 use mfea_rl::env::TaskSpec;
 use mfea_rl::eval::{EpisodeSettings, Evaluator};
 use mfea_rl::mfea::{
-    InitialEvaluation, MatingEvent, Mfea, MfeaSettings, Operator, Selection, TransferCounts,
+    Evolution, InitialEvaluation, MatingEvent, MfeaSettings, Operator, Selection, TransferCounts,
 };
 use mfea_rl::policy::{Activation, UnifiedLayout};
 
@@ -25,7 +25,7 @@ fn settings(population: usize, generations: u32, rmp: f64) -> MfeaSettings {
 
 fn collect(evaluator: &Evaluator, settings: MfeaSettings, seed: u64) -> Collector {
     let mut collector = Collector::default();
-    Mfea::new(settings, evaluator, seed).unwrap().run(&mut collector).unwrap();
+    Evolution::new(settings, evaluator, seed).unwrap().run(&mut collector).unwrap();
     collector
 }
 
@@ -147,7 +147,7 @@ fn per_task_selection_runs_and_keeps_every_task() {
 #[test]
 fn bad_settings_are_refused_with_their_name() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 1, 10);
-    let refuse = |s: MfeaSettings| Mfea::new(s, &evaluator, 0).err().expect("refused").to_string();
+    let refuse = |s: MfeaSettings| Evolution::new(s, &evaluator, 0).err().expect("refused").to_string();
     assert!(
         refuse(settings(7, 1, 0.3))
             .contains("setting `population` must be an even number from 2 to 100000, got 7")

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use mfea_rl::config::Pipeline;
+use mfea_rl::mfea::Algorithm;
 
 fn error_of(text: &str) -> String {
     match Pipeline::parse(Path::new("bad.toml"), text.to_string()) {
@@ -256,11 +257,10 @@ fn algorithm_options_in_defaults_reach_the_experiments_that_use_them() {
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let [adaptive, sequential, plain] = &pipeline.experiments[..] else { panic!("three experiments") };
-    assert_eq!(adaptive.settings.mfea.amfea.lower, 0.02);
-    assert_eq!(
-        (sequential.settings.mfea.sequential.source, sequential.settings.mfea.sequential.freeze),
-        (1, false)
-    );
+    let Algorithm::Amfea(amfea) = adaptive.settings.mfea.algorithm else { panic!("amfea") };
+    assert_eq!(amfea.lower, 0.02);
+    let Algorithm::SequentialTransfer(options) = sequential.settings.mfea.algorithm else { panic!("sequential") };
+    assert_eq!((options.source, options.freeze), (1, false));
     // `source` names a task `plain` does not have, but `plain` does not use it.
     assert_eq!(plain.settings.mfea.algorithm.name(), "mfea");
 }

@@ -10,7 +10,7 @@ use common::EventCollector as Collector;
 use mfea_rl::env::TaskSpec;
 use mfea_rl::eval::{EpisodeSettings, Evaluator};
 use mfea_rl::mfea::{
-    Algorithm, AmfeaOptions, LayerTransfer, Mfea, MfeaSettings, Operator, RmpMatrices, Schedule,
+    Algorithm, AmfeaOptions, Evolution, LayerTransfer, MfeaSettings, Operator, RmpMatrices, Schedule,
     SequentialOptions,
 };
 use mfea_rl::policy::{Activation, UnifiedLayout};
@@ -27,7 +27,7 @@ fn settings(algorithm: Algorithm, population: usize, generations: u32) -> MfeaSe
 
 fn collect(evaluator: &Evaluator, settings: MfeaSettings, seed: u64) -> Collector {
     let mut collector = Collector::default();
-    Mfea::new(settings, evaluator, seed).unwrap().run(&mut collector).unwrap();
+    Evolution::new(settings, evaluator, seed).unwrap().run(&mut collector).unwrap();
     collector
 }
 
@@ -38,9 +38,9 @@ fn slot_genes(evaluator: &Evaluator, genes: &[u64]) -> Vec<u64> {
 #[test]
 fn sequential_transfer_with_frozen_layers_leaves_them_bit_identical_to_the_sources() {
     let evaluator = evaluator(&["cartpole:A", "cartpole:C", "acrobot:A"], 3, 60);
-    let mut s = settings(Algorithm::SequentialTransfer, 24, 6);
-    s.sequential = SequentialOptions { source: 1, source_share: None, freeze: true };
-    let schedule = Schedule::new(&s, 3).unwrap();
+    let options = SequentialOptions { source: 1, source_share: None, freeze: true };
+    let s = settings(Algorithm::SequentialTransfer(options), 24, 6);
+    let schedule = Schedule::new(&s, &options, 3).unwrap();
     let c = collect(&evaluator, s, 4);
     let source_end = schedule.phases[0].last;
     let source_best = c.best[source_end as usize][1].1;
@@ -71,8 +71,8 @@ fn sequential_transfer_with_frozen_layers_leaves_them_bit_identical_to_the_sourc
 #[test]
 fn sequential_transfer_without_freezing_starts_from_the_sources_layers_and_moves_them() {
     let evaluator = evaluator(&["cartpole:A", "cartpole:C"], 3, 60);
-    let mut s = settings(Algorithm::SequentialTransfer, 20, 12);
-    s.sequential.freeze = false;
+    let unfrozen = SequentialOptions { freeze: false, ..SequentialOptions::default() };
+    let mut s = settings(Algorithm::SequentialTransfer(unfrozen), 20, 12);
     // Mutate often so that the shared genes surely move.
     s.pm_prob = Some(0.2);
     let c = collect(&evaluator, s, 5);
@@ -91,8 +91,8 @@ fn sequential_transfer_without_freezing_starts_from_the_sources_layers_and_moves
 #[test]
 fn sequential_transfer_evolves_one_task_at_a_time_within_mfeas_budget() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A", "pendulum:A"], 2, 40);
-    let s = settings(Algorithm::SequentialTransfer, 30, 8);
-    let schedule = Schedule::new(&s, 3).unwrap();
+    let s = settings(Algorithm::SequentialTransfer(SequentialOptions::default()), 30, 8);
+    let schedule = Schedule::new(&s, &SequentialOptions::default(), 3).unwrap();
     let c = collect(&evaluator, s, 6);
     let (_, members, evaluations, ..) = c.generations.last().unwrap();
     assert_eq!(*evaluations, schedule.evaluations);
@@ -114,8 +114,8 @@ fn amfea_crosses_tasks_only_in_the_shared_layers_it_records() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 2, 40);
     // Without mutation, and without crossover within the task, a child is its parent exactly
     // outside the layers it took.
-    let mut s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea, 20, 6) };
-    s.amfea.within_task = false;
+    let alone = AmfeaOptions { within_task: false, ..AmfeaOptions::default() };
+    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea(alone), 20, 6) };
     let c = collect(&evaluator, s, 7);
     let slots = evaluator.layout().slots.clone();
     let mut took_some = 0;
@@ -139,8 +139,8 @@ fn amfea_crosses_tasks_only_in_the_shared_layers_it_records() {
 #[test]
 fn amfea_within_task_crosses_a_childs_own_layers_with_a_member_of_its_task() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 2, 40);
-    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::Amfea, 20, 6) };
-    assert!(s.amfea.within_task, "the default");
+    assert!(AmfeaOptions::default().within_task, "the default");
+    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::parse("amfea").unwrap(), 20, 6) };
     let c = collect(&evaluator, s, 7);
     let own_start = evaluator.layout().slots.last().unwrap().end;
     let (mut checked, mut crossed) = (0, 0);
@@ -167,7 +167,7 @@ fn amfea_within_task_crosses_a_childs_own_layers_with_a_member_of_its_task() {
 fn amfea_recorded_rmp_follows_its_update_rule_from_the_recorded_matings() {
     let evaluator = evaluator(&["cartpole:A", "cartpole:B", "acrobot:A"], 2, 40);
     let options = AmfeaOptions::default();
-    let c = collect(&evaluator, settings(Algorithm::Amfea, 30, 8), 8);
+    let c = collect(&evaluator, settings(Algorithm::Amfea(options), 30, 8), 8);
     let mut rmp = RmpMatrices::uniform(3, 2, 0.3);
     assert_eq!(c.rmp[0], (0, rmp.clone()));
     let mut moved = false;
@@ -235,7 +235,7 @@ fn mfea2_mates_across_tasks_at_its_learned_rmp_and_otherwise_within_each_task() 
 #[test]
 fn every_algorithm_gives_the_same_run_on_one_and_two_threads() {
     let evaluator = evaluator(&["cartpole:A", "pendulum:A"], 3, 50);
-    for algorithm in [Algorithm::Mfea2, Algorithm::Amfea, Algorithm::SequentialTransfer] {
+    for algorithm in ["mfea2", "amfea", "sequential-transfer"].map(|name| Algorithm::parse(name).unwrap()) {
         let run = |threads| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| collect(&evaluator, settings(algorithm, 12, 5), 21))
@@ -249,13 +249,11 @@ fn every_algorithm_gives_the_same_run_on_one_and_two_threads() {
 #[test]
 fn algorithm_settings_out_of_range_are_refused_with_their_name() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 1, 10);
-    let refuse = |s: MfeaSettings| Mfea::new(s, &evaluator, 0).err().expect("refused").to_string();
-    let mut s = settings(Algorithm::Amfea, 10, 2);
-    s.amfea.rmp_min = 0.5;
+    let refuse = |s: MfeaSettings| Evolution::new(s, &evaluator, 0).err().expect("refused").to_string();
+    let s = settings(Algorithm::Amfea(AmfeaOptions { rmp_min: 0.5, ..AmfeaOptions::default() }), 10, 2);
     assert!(refuse(s).contains("setting `rmp` must be within rmp_bounds with algorithm amfea, got 0.3"));
-    let mut s = settings(Algorithm::SequentialTransfer, 10, 2);
-    s.sequential.source = 2;
+    let s = settings(Algorithm::SequentialTransfer(SequentialOptions { source: 2, ..SequentialOptions::default() }), 10, 2);
     assert!(refuse(s).contains("setting `source` must be one of the experiment's tasks, got 2"));
-    let s = settings(Algorithm::SequentialTransfer, 4, 1);
+    let s = settings(Algorithm::SequentialTransfer(SequentialOptions::default()), 4, 1);
     assert!(refuse(s).contains("sequential-transfer"));
 }

@@ -262,7 +262,7 @@ macro_rules! settings_table {
                 if let Some(v) = &self.weight_range { s.weight_range = at.weight_range(v)?; }
                 if let Some(v) = &self.algorithm {
                     let known: Vec<&str> =
-                        Algorithm::ALL.map(Algorithm::name).into_iter().chain(GradientAlgorithm::NAMES).collect();
+                        Algorithm::NAMES.into_iter().chain(GradientAlgorithm::NAMES).collect();
                     let name = v.get_ref();
                     match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
                         (Some(algorithm), _) => {
@@ -274,18 +274,32 @@ macro_rules! settings_table {
                         (None, None) => return Err(at.choice::<()>(v, "algorithm", None, &known.join(", ")).unwrap_err()),
                     }
                 }
-                if let Some(v) = &self.rmp_bounds { (s.mfea.amfea.rmp_min, s.mfea.amfea.rmp_max) = at.rmp_bounds(v)?; }
-                if let Some(v) = &self.rmp_raise { s.mfea.amfea.raise = at.unit(v, "rmp_raise")?; }
-                if let Some(v) = &self.rmp_lower { s.mfea.amfea.lower = at.unit(v, "rmp_lower")?; }
-                if let Some(v) = &self.within_task { s.mfea.amfea.within_task = *v.get_ref(); }
-                if let Some(v) = &self.source_share {
-                    let share = *v.get_ref();
-                    if !(share > 0.0 && share < 1.0) {
-                        return Err(at.at(v, "source_share", format!("must be a number strictly between 0 and 1, got {share}")));
+                Ok(())
+            }
+
+            /// Applies the keys of `algorithm`'s own options present (A-MFEA's, sequential
+            /// transfer's but `source`, which names a task); keys of other algorithms are left
+            /// (the caller refuses them in an experiment's own table).
+            fn apply_algorithm_options(&self, algorithm: &mut Algorithm, at: &Locator) -> Result<()> {
+                match algorithm {
+                    Algorithm::Amfea(o) => {
+                        if let Some(v) = &self.rmp_bounds { (o.rmp_min, o.rmp_max) = at.rmp_bounds(v)?; }
+                        if let Some(v) = &self.rmp_raise { o.raise = at.unit(v, "rmp_raise")?; }
+                        if let Some(v) = &self.rmp_lower { o.lower = at.unit(v, "rmp_lower")?; }
+                        if let Some(v) = &self.within_task { o.within_task = *v.get_ref(); }
                     }
-                    s.mfea.sequential.source_share = Some(share);
+                    Algorithm::SequentialTransfer(o) => {
+                        if let Some(v) = &self.source_share {
+                            let share = *v.get_ref();
+                            if !(share > 0.0 && share < 1.0) {
+                                return Err(at.at(v, "source_share", format!("must be a number strictly between 0 and 1, got {share}")));
+                            }
+                            o.source_share = Some(share);
+                        }
+                        if let Some(v) = &self.freeze { o.freeze = *v.get_ref(); }
+                    }
+                    Algorithm::Mfea | Algorithm::Mfea2 => {}
                 }
-                if let Some(v) = &self.freeze { s.mfea.sequential.freeze = *v.get_ref(); }
                 Ok(())
             }
 
@@ -465,28 +479,31 @@ impl RawExperiment {
         ]
         .into_iter()
         .filter_map(|(key, span)| span.map(|s| (key, s)))
+        .chain(self.algorithm_options().into_iter().map(|(key, at, _)| (key, at)))
         .collect()
     }
 
-    /// The first option this table sets that `algorithm` does not use, with its offset.
-    fn foreign_option(&self, algorithm: Algorithm) -> Option<(&'static str, usize, Algorithm)> {
-        let amfea = [
-            ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start)),
-            ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start)),
-            ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start)),
-            ("within_task", self.within_task.as_ref().map(|v| v.span().start)),
+    /// The options of A-MFEA and sequential transfer this table sets, with their offsets and
+    /// the algorithm each belongs to.
+    fn algorithm_options(&self) -> Vec<(&'static str, usize, &'static str)> {
+        [
+            ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start), "amfea"),
+            ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start), "amfea"),
+            ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start), "amfea"),
+            ("within_task", self.within_task.as_ref().map(|v| v.span().start), "amfea"),
+            ("source", self.source.as_ref().map(|v| v.span().start), "sequential-transfer"),
+            ("source_share", self.source_share.as_ref().map(|v| v.span().start), "sequential-transfer"),
+            ("freeze", self.freeze.as_ref().map(|v| v.span().start), "sequential-transfer"),
         ]
-        .map(|(key, at)| (key, at, Algorithm::Amfea));
-        let sequential = [
-            ("source", self.source.as_ref().map(|v| v.span().start)),
-            ("source_share", self.source_share.as_ref().map(|v| v.span().start)),
-            ("freeze", self.freeze.as_ref().map(|v| v.span().start)),
-        ]
-        .map(|(key, at)| (key, at, Algorithm::SequentialTransfer));
-        amfea
-            .into_iter()
-            .chain(sequential)
-            .find_map(|(key, at, owner)| at.filter(|_| owner != algorithm).map(|at| (key, at, owner)))
+        .into_iter()
+        .filter_map(|(key, at, owner)| at.map(|at| (key, at, owner)))
+        .collect()
+    }
+
+    /// The first option this table sets that `algorithm` does not use, with its offset and
+    /// the algorithm it belongs to.
+    fn foreign_option(&self, algorithm: &Algorithm) -> Option<(&'static str, usize, &'static str)> {
+        self.algorithm_options().into_iter().find(|(_, _, owner)| *owner != algorithm.name())
     }
 }
 
@@ -812,22 +829,30 @@ impl Pipeline {
                 };
                 return Err(at.error(message.0, message.1));
             }
-            if let Some((key, offset, owner)) =
-                e.foreign_option(settings.mfea.algorithm).filter(|_| settings.gradient.is_none())
-            {
-                return Err(at.error(
-                    offset,
-                    format!(
-                        "`{key}` applies to algorithm {} only; experiment `{name}` runs {}",
-                        owner.name(),
-                        settings.mfea.algorithm.name()
-                    ),
-                ));
+            if settings.gradient.is_none() {
+                // The algorithm's own options: its defaults, then `[defaults]`' keys that fit
+                // it, then this table's, which must all fit it.
+                let mut algorithm =
+                    Algorithm::parse(settings.mfea.algorithm.name()).expect("a known algorithm's name");
+                if let Some(d) = &raw.defaults {
+                    d.apply_algorithm_options(&mut algorithm, &at)?;
+                }
+                if let Some((key, offset, owner)) = e.foreign_option(&algorithm) {
+                    return Err(at.error(
+                        offset,
+                        format!(
+                            "`{key}` applies to algorithm {owner} only; experiment `{name}` runs {}",
+                            algorithm.name()
+                        ),
+                    ));
+                }
+                e.apply_algorithm_options(&mut algorithm, &at)?;
+                settings.mfea.algorithm = algorithm;
             }
             let source = e.source.as_ref().or(raw.defaults.as_ref().and_then(|d| d.source.as_ref()));
-            if let Some(v) = source.filter(|_| settings.mfea.algorithm == Algorithm::SequentialTransfer) {
+            if let (Some(v), Algorithm::SequentialTransfer(options)) = (source, &mut settings.mfea.algorithm) {
                 let wanted = TaskSpec::parse(v.get_ref()).map_err(|err| at.at(v, "source", err))?;
-                settings.mfea.sequential.source =
+                options.source =
                     tasks.iter().position(|t| t.name() == wanted.name()).ok_or_else(|| {
                         let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
                         at.at(

@@ -59,11 +59,18 @@ impl RunHeader {
         let layout = self.experiment().layout()?;
         // Options of the other algorithms stay at 0, unencoded: an MFEA log's /run message
         // (and fingerprint) is what it was before there were other algorithms.
-        let (amfea, sequential) = (&s.mfea.amfea, &s.mfea.sequential);
-        let is_amfea = s.mfea.algorithm == Algorithm::Amfea;
-        let schedule = (s.mfea.algorithm == Algorithm::SequentialTransfer)
-            .then(|| Schedule::new(&s.mfea, self.tasks.len()))
-            .transpose()?;
+        // The flat fields of the protobuf `Algorithm` are the variants' options, as they were
+        // written before the options moved into the variants.
+        let amfea = match s.mfea.algorithm {
+            Algorithm::Amfea(options) => Some(options),
+            _ => None,
+        };
+        let sequential = match s.mfea.algorithm {
+            Algorithm::SequentialTransfer(options) => {
+                Some((options, Schedule::new(&s.mfea, &options, self.tasks.len())?))
+            }
+            _ => None,
+        };
         let range =
             |r: &crate::policy::GeneRange| proto::GeneRange { start: r.start as u32, end: r.end as u32 };
         let mut run = proto::Run {
@@ -113,17 +120,17 @@ impl RunHeader {
                     pm_prob: s.mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
                     initial_evaluation: s.mfea.initial_evaluation.name().to_string(),
                     selection: s.mfea.selection.name().to_string(),
-                    rmp_min: if is_amfea { amfea.rmp_min } else { 0.0 },
-                    rmp_max: if is_amfea { amfea.rmp_max } else { 0.0 },
-                    rmp_raise: if is_amfea { amfea.raise } else { 0.0 },
-                    rmp_lower: if is_amfea { amfea.lower } else { 0.0 },
-                    within_task: is_amfea && amfea.within_task,
-                    source_task: schedule.as_ref().map_or(0, |_| sequential.source as u32),
-                    source_share: schedule
+                    rmp_min: amfea.map_or(0.0, |a| a.rmp_min),
+                    rmp_max: amfea.map_or(0.0, |a| a.rmp_max),
+                    rmp_raise: amfea.map_or(0.0, |a| a.raise),
+                    rmp_lower: amfea.map_or(0.0, |a| a.lower),
+                    within_task: amfea.is_some_and(|a| a.within_task),
+                    source_task: sequential.as_ref().map_or(0, |(o, _)| o.source as u32),
+                    source_share: sequential
                         .as_ref()
-                        .map_or(0.0, |_| sequential.source_share.unwrap_or(1.0 / self.tasks.len() as f64)),
-                    freeze: schedule.is_some() && sequential.freeze,
-                    phase_population: schedule.as_ref().map_or(0, |s| s.phase_population as u32),
+                        .map_or(0.0, |(o, _)| o.source_share.unwrap_or(1.0 / self.tasks.len() as f64)),
+                    freeze: sequential.as_ref().is_some_and(|(o, _)| o.freeze),
+                    phase_population: sequential.as_ref().map_or(0, |(_, s)| s.phase_population as u32),
                 },
             }),
             network: Some(proto::Network {
@@ -191,23 +198,20 @@ impl RunHeader {
             None => Algorithm::parse(&algorithm.name)
                 .ok_or_else(|| format!("unknown algorithm `{}`", algorithm.name))?,
         };
-        let amfea = match kind {
-            Algorithm::Amfea => AmfeaOptions {
+        let kind = match kind {
+            Algorithm::Amfea(_) => Algorithm::Amfea(AmfeaOptions {
                 rmp_min: algorithm.rmp_min,
                 rmp_max: algorithm.rmp_max,
                 raise: algorithm.rmp_raise,
                 lower: algorithm.rmp_lower,
                 within_task: algorithm.within_task,
-            },
-            _ => AmfeaOptions::default(),
-        };
-        let sequential = match kind {
-            Algorithm::SequentialTransfer => SequentialOptions {
+            }),
+            Algorithm::SequentialTransfer(_) => Algorithm::SequentialTransfer(SequentialOptions {
                 source: algorithm.source_task as usize,
                 source_share: Some(algorithm.source_share),
                 freeze: algorithm.freeze,
-            },
-            _ => SequentialOptions::default(),
+            }),
+            other => other,
         };
         let mfea = match gradient {
             Some(_) => MfeaSettings::default(),
@@ -225,8 +229,6 @@ impl RunHeader {
                 selection: Selection::parse(&algorithm.selection)
                     .ok_or_else(|| format!("unknown selection `{}`", algorithm.selection))?,
                 algorithm: kind,
-                amfea,
-                sequential,
             },
         };
         let settings = ExperimentSettings {
@@ -258,8 +260,10 @@ impl RunHeader {
             header.settings.mfea.pm_prob = None;
         }
         // Likewise the recorded source share is 1/K when the pipeline left it unset.
-        if kind == Algorithm::SequentialTransfer && algorithm.source_share == 1.0 / run.tasks.len() as f64 {
-            header.settings.mfea.sequential.source_share = None;
+        if let Algorithm::SequentialTransfer(options) = &mut header.settings.mfea.algorithm
+            && algorithm.source_share == 1.0 / run.tasks.len() as f64
+        {
+            options.source_share = None;
         }
         if header.settings.gradient.is_none() {
             header

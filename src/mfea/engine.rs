@@ -1,17 +1,28 @@
-//! The loop: initialisation, then generation after generation, each from its own random stream.
+//! What the evolutionary algorithms share: the generational machinery of [`Core`] (the initial
+//! population, the pairing of a generation's members, the operators, evaluation and the
+//! reports, selection) and [`Evolution`], which binds [`MfeaSettings`] to the algorithm they
+//! name. Each algorithm is its own type in its own file (`mfea.rs`, `mfea2.rs`, `amfea.rs`,
+//! `sequential.rs`) and decides what differs: which members mate, what a pair's children are,
+//! how rmp moves, how survivors are selected, when the budget is spent.
+//!
+//! Generation `g`'s random stream is `rng_for(derive_seed(run_seed, Generation, [g]))`, drawn
+//! in this order: a permutation of the members in play (Fisher-Yates, one draw per swap); then
+//! for each consecutive pair of it (parents a, b) the rmp draw and the draws of the pair's
+//! children (see each algorithm). Children get consecutive ids in that order and are evaluated
+//! on their skill factor. Nothing random is kept between generations, so a run resumes from any
+//! completed generation's population.
 
 use super::operators::{below, permutation, polynomial_mutation, sbx};
 use super::ranking::{assign, select};
 use super::{
     Algorithm, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, Individual,
-    InitialEvaluation, LayerTransfer, MatingEvent, MfeaSettings, Observer, Operator, RmpMatrices, Schedule,
-    TaskSample, TransferCounts, learn_rmp,
+    InitialEvaluation, LayerTransfer, MatingEvent, MfeaSettings, Operator, RmpMatrices, TransferCounts,
 };
 use crate::Result;
-use crate::engine::{Learner, execute};
-use crate::eval::{Candidate, Evaluator};
+use crate::engine::{Learner, Observer, execute};
+use crate::eval::{Candidate, Evaluation, Evaluator};
 use crate::policy::GeneRange;
-use crate::rng::{Purpose, derive_seed, rng_for, unit_f64};
+use crate::rng::{Purpose, Rng, derive_seed, rng_for, unit_f64};
 
 /// Everything a run needs to continue: the population after the last completed generation and
 /// the counters. Nothing random is kept: the next generation's stream derives from its number.
@@ -27,57 +38,26 @@ pub struct RunState {
     pub rmp: Option<RmpMatrices>,
 }
 
-/// The algorithm bound to its settings, tasks and run seed.
-pub struct Mfea<'e> {
-    settings: MfeaSettings,
-    evaluator: &'e Evaluator,
-    run_seed: u64,
-    tasks: usize,
-    /// Sequential transfer's phases.
-    schedule: Option<Schedule>,
+/// Any evolutionary algorithm, chosen by `settings.algorithm`: the entry point for running one.
+pub struct Evolution<'e> {
+    learner: Box<dyn Learner<State = RunState> + 'e>,
 }
 
-/// A child before evaluation.
-struct Offspring {
-    genes: Vec<f64>,
-    skill_factor: usize,
-    operator: Operator,
-    parents: Vec<u64>,
-    /// Index in the population of the parent whose skill factor it took.
-    imitated: usize,
-    /// Index of the other parent, for crossover children.
-    donor: Option<usize>,
-    /// A-MFEA: the shared layers taken from the crossover.
-    donor_layers: Vec<u32>,
-}
-
-impl<'e> Mfea<'e> {
+impl<'e> Evolution<'e> {
+    /// Checks the settings against the evaluator's tasks and layout and builds the algorithm.
     pub fn new(settings: MfeaSettings, evaluator: &'e Evaluator, run_seed: u64) -> Result<Self> {
-        let tasks = evaluator.tasks().len();
-        settings.validate(tasks, evaluator.layout().slots.len())?;
-        let schedule = (settings.algorithm == Algorithm::SequentialTransfer)
-            .then(|| Schedule::new(&settings, tasks))
-            .transpose()?;
-        Ok(Self { settings, evaluator, run_seed, tasks, schedule })
-    }
-
-    /// The size of generation 0: the population, or under sequential transfer one phase
-    /// population per task.
-    fn initial_size(&self) -> usize {
-        self.schedule.as_ref().map_or(self.settings.population, |s| s.phase_population * self.tasks)
-    }
-
-    pub fn settings(&self) -> &MfeaSettings {
-        &self.settings
-    }
-
-    /// The per-gene mutation probability in force.
-    pub fn pm_prob(&self) -> f64 {
-        self.settings.pm_prob.unwrap_or(1.0 / self.evaluator.layout().dimension as f64)
-    }
-
-    fn generation_rng(&self, generation: u32) -> crate::rng::Rng {
-        rng_for(derive_seed(self.run_seed, Purpose::Generation, &[generation as u64]))
+        settings.validate(evaluator.tasks().len(), evaluator.layout().slots.len())?;
+        let algorithm = settings.algorithm;
+        let core = Core::new(settings, evaluator, run_seed);
+        let learner: Box<dyn Learner<State = RunState> + 'e> = match algorithm {
+            Algorithm::Mfea => Box::new(super::mfea::Mfea::new(core)),
+            Algorithm::Mfea2 => Box::new(super::mfea2::Mfea2::new(core)),
+            Algorithm::Amfea(options) => Box::new(super::amfea::Amfea::new(core, options)),
+            Algorithm::SequentialTransfer(options) => {
+                Box::new(super::sequential::SequentialTransfer::new(core, options)?)
+            }
+        };
+        Ok(Self { learner })
     }
 
     /// Runs from scratch to the end of the budget.
@@ -89,11 +69,141 @@ impl<'e> Mfea<'e> {
     pub fn run_from(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
         Ok(execute(self, Some(state), observer)?.0)
     }
+}
 
-    /// Generation 0: `population` genomes of uniform genes (drawn genome by genome, gene by
-    /// gene, from generation 0's stream), evaluated as `initial_evaluation` says.
-    pub fn initialize(&self, observer: &mut dyn Observer) -> Result<RunState> {
-        let (size, dimension) = (self.initial_size(), self.evaluator.layout().dimension);
+impl Learner for Evolution<'_> {
+    type State = RunState;
+
+    fn init(&self, observer: &mut dyn Observer) -> Result<RunState> {
+        self.learner.init(observer)
+    }
+
+    fn next_iter(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
+        self.learner.next_iter(state, observer)
+    }
+
+    fn terminate(&self, state: &RunState) -> bool {
+        self.learner.terminate(state)
+    }
+
+    fn summary(&self, state: &RunState) -> FinishedEvent {
+        self.learner.summary(state)
+    }
+}
+
+/// A child before evaluation.
+pub(super) struct Offspring {
+    pub genes: Vec<f64>,
+    pub skill_factor: usize,
+    pub operator: Operator,
+    pub parents: Vec<u64>,
+    /// Index in the population of the parent whose skill factor it took.
+    pub imitated: usize,
+    /// Index of the other parent, for crossover children.
+    pub donor: Option<usize>,
+    /// A-MFEA: the shared layers taken from the crossover.
+    pub donor_layers: Vec<u32>,
+}
+
+/// One pair of a generation, as an algorithm sees it when it makes the pair's children.
+pub(super) struct Pair<'s> {
+    pub state: &'s RunState,
+    /// The members in play this generation (indices into the population).
+    pub in_play: &'s [usize],
+    /// The parents' indices into the population.
+    pub a: usize,
+    pub b: usize,
+    pub rmp_draw: f64,
+}
+
+impl Pair<'_> {
+    pub fn parents(&self) -> &[Individual] {
+        &self.state.population
+    }
+
+    pub fn same_task(&self) -> bool {
+        let p = self.parents();
+        p[self.a].skill_factor == p[self.b].skill_factor
+    }
+
+    /// The parents' skill factors (a's, b's).
+    pub fn tasks(&self) -> (usize, usize) {
+        let p = self.parents();
+        (p[self.a].skill_factor, p[self.b].skill_factor)
+    }
+}
+
+/// A pair's two children and whether the mating record calls it a crossover.
+pub(super) struct Children {
+    pub offspring: Vec<Offspring>,
+    pub crossover: bool,
+}
+
+/// A generation's children, evaluated and reported, with what their matings transferred.
+pub(super) struct Bred {
+    pub offspring: Vec<Offspring>,
+    pub evaluations: Vec<Evaluation>,
+    pub first_id: u64,
+    pub transfer: TransferCounts,
+    pub layer_events: Vec<LayerTransfer>,
+}
+
+/// The machinery every evolutionary algorithm is made of, bound to its settings, tasks and run
+/// seed.
+pub(super) struct Core<'e> {
+    pub settings: MfeaSettings,
+    pub evaluator: &'e Evaluator,
+    pub run_seed: u64,
+    pub tasks: usize,
+}
+
+impl<'e> Core<'e> {
+    pub fn new(settings: MfeaSettings, evaluator: &'e Evaluator, run_seed: u64) -> Self {
+        let tasks = evaluator.tasks().len();
+        Self { settings, evaluator, run_seed, tasks }
+    }
+
+    /// The per-gene mutation probability in force.
+    pub fn pm_prob(&self) -> f64 {
+        self.settings.pm_prob.unwrap_or(1.0 / self.evaluator.layout().dimension as f64)
+    }
+
+    pub fn slots(&self) -> &[GeneRange] {
+        &self.evaluator.layout().slots
+    }
+
+    pub fn generation_rng(&self, generation: u32) -> Rng {
+        rng_for(derive_seed(self.run_seed, Purpose::Generation, &[generation as u64]))
+    }
+
+    /// Whether `generations` or `max_evaluations` forbids another generation of `population`.
+    pub fn budget_spent(&self, state: &RunState) -> bool {
+        state.generation >= self.settings.generations
+            || self
+                .settings
+                .max_evaluations
+                .is_some_and(|budget| state.evaluations + self.settings.population as u64 > budget)
+    }
+
+    pub fn summary(&self, state: &RunState) -> FinishedEvent {
+        FinishedEvent {
+            generations: state.generation,
+            evaluations: state.evaluations,
+            env_steps: state.env_steps,
+            best: best_per_task(&state.population, self.tasks),
+        }
+    }
+
+    /// Generation 0 before its reports of rmp and generation: `size` genomes of uniform genes
+    /// (drawn genome by genome, gene by gene, from generation 0's stream), evaluated as
+    /// `initial_evaluation` says, their genomes and evaluations reported, selected to `size`.
+    pub fn initialize(
+        &self,
+        size: usize,
+        rmp: Option<RmpMatrices>,
+        observer: &mut dyn Observer,
+    ) -> Result<RunState> {
+        let dimension = self.evaluator.layout().dimension;
         let mut rng = self.generation_rng(0);
         let genomes: Vec<Vec<f64>> =
             (0..size).map(|_| (0..dimension).map(|_| unit_f64(&mut rng)).collect()).collect();
@@ -142,106 +252,40 @@ impl<'e> Mfea<'e> {
         for e in &evaluations {
             observer.evaluation(0, e)?;
         }
-        let state = RunState {
+        Ok(RunState {
             generation: 0,
             next_id: size as u64,
             evaluations: evaluations.len() as u64,
             env_steps: evaluations.iter().map(|e| e.env_steps).sum(),
             transfer: TransferCounts::new(self.tasks),
             population: select(population, size, self.tasks, self.settings.selection),
-            rmp: (self.settings.algorithm == Algorithm::Amfea).then(|| {
-                RmpMatrices::uniform(self.tasks, self.evaluator.layout().slots.len(), self.settings.rmp)
-            }),
-        };
-        self.finish_generation(state, observer)
+            rmp,
+        })
     }
 
-    /// One generation: a target's transfer generation under sequential transfer, otherwise
-    /// variation of the members in play (every member; under sequential transfer the phase's
-    /// task's only). Its stream is drawn in this order: a permutation of those members
-    /// (Fisher-Yates, one draw per swap); then for each consecutive pair of it (parents a, b):
-    /// the rmp draw; then
-    /// - if a and b share a skill factor, or (MFEA, MFEA-II) the draw is below the pair's rmp:
-    ///   the SBX draws (one per gene), the mutation draws of child 1 then child 2, and one draw
-    ///   per child for the parent it imitates (below 0.5: a);
-    /// - A-MFEA across tasks: the SBX draws, then a's child's draws, then b's (see
-    ///   `layered_children`);
-    /// - MFEA-II otherwise: a's child's draws, then b's (see `intra_task_children`);
-    /// - otherwise: the mutation draws of a's child, then b's.
-    ///
-    /// Children get consecutive ids in that order and are evaluated on their skill factor.
-    pub fn step(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
+    /// One generation's children from the members `in_play`: a permutation of them, then per
+    /// consecutive pair the rmp draw and `children`'s; then every child's genome and evaluation
+    /// are reported, then every mating with how its children did.
+    pub fn breed(
+        &self,
+        state: &RunState,
+        in_play: &[usize],
+        observer: &mut dyn Observer,
+        children: &mut dyn FnMut(&Pair, &mut Rng) -> Children,
+    ) -> Result<Bred> {
         let generation = state.generation + 1;
-        if let Some(schedule) = &self.schedule
-            && schedule.is_transfer(generation)
-        {
-            let target = schedule.phase_at(generation).expect("a transfer generation is in a phase").task;
-            return self.transfer_generation(state, target, observer);
-        }
-        let active = self.schedule.as_ref().and_then(|s| s.phase_at(generation)).map(|p| p.task);
-        let s = &self.settings;
         let parents = &state.population;
-        let in_play: Vec<usize> =
-            (0..parents.len()).filter(|&i| active.is_none_or(|t| parents[i].skill_factor == t)).collect();
-        let dimension = self.evaluator.layout().dimension;
-        let slots = &self.evaluator.layout().slots;
-        let pm_prob = self.pm_prob();
-        let frozen = self.schedule.is_some() && s.sequential.freeze && active != Some(s.sequential.source);
         let mut rng = self.generation_rng(generation);
         let order: Vec<usize> =
             permutation(in_play.len(), &mut rng).into_iter().map(|i| in_play[i]).collect();
         let mut offspring: Vec<Offspring> = Vec::with_capacity(order.len());
         let mut draws = Vec::with_capacity(order.len() / 2);
         for pair in order.chunks_exact(2) {
-            let (ia, ib) = (pair[0], pair[1]);
-            let (a, b) = (&parents[ia], &parents[ib]);
+            let (a, b) = (pair[0], pair[1]);
             let rmp_draw = unit_f64(&mut rng);
-            let same_task = a.skill_factor == b.skill_factor;
-            let crossover = same_task
-                || match s.algorithm {
-                    Algorithm::Mfea | Algorithm::SequentialTransfer => rmp_draw < s.rmp,
-                    Algorithm::Mfea2 => rmp_draw < self.rmp_of(&state).get(0, b.skill_factor, a.skill_factor),
-                    Algorithm::Amfea => false,
-                };
-            let layered = !same_task && s.algorithm == Algorithm::Amfea;
-            if crossover || layered {
-                let (mut c1, mut c2) = (vec![0.0; dimension], vec![0.0; dimension]);
-                sbx(&a.genes, &b.genes, s.sbx_eta, &mut rng, &mut c1, &mut c2);
-                if layered {
-                    let children = self.layered_children(&in_play, &state, [ia, ib], [c1, c2], &mut rng);
-                    draws.push((ia, ib, rmp_draw, children.iter().any(|c| !c.donor_layers.is_empty())));
-                    offspring.extend(children);
-                    continue;
-                }
-                polynomial_mutation(&mut c1, s.pm_eta, pm_prob, &mut rng);
-                polynomial_mutation(&mut c2, s.pm_eta, pm_prob, &mut rng);
-                for mut genes in [c1, c2] {
-                    let (imitated, donor) = if unit_f64(&mut rng) < 0.5 { (ia, ib) } else { (ib, ia) };
-                    if frozen {
-                        keep_slots(&mut genes, &parents[imitated].genes, slots);
-                    }
-                    offspring.push(Offspring {
-                        genes,
-                        skill_factor: parents[imitated].skill_factor,
-                        operator: Operator::Crossover,
-                        parents: vec![a.id, b.id],
-                        imitated,
-                        donor: Some(donor),
-                        donor_layers: Vec::new(),
-                    });
-                }
-            } else if s.algorithm == Algorithm::Mfea2 {
-                offspring.extend(self.intra_task_children(&in_play, parents, [ia, ib], &mut rng));
-            } else {
-                for parent in [ia, ib] {
-                    let mut child = self.own_task_child(parents, parent, None, &mut rng);
-                    if frozen {
-                        keep_slots(&mut child.genes, &parents[parent].genes, slots);
-                    }
-                    offspring.push(child);
-                }
-            }
-            draws.push((ia, ib, rmp_draw, crossover));
+            let made = children(&Pair { state, in_play, a, b, rmp_draw }, &mut rng);
+            draws.push((a, b, rmp_draw, made.crossover));
+            offspring.extend(made.offspring);
         }
         let first_id = state.next_id;
         let evaluations = self.evaluate_and_report(generation, first_id, &offspring, observer)?;
@@ -288,110 +332,92 @@ impl<'e> Mfea<'e> {
                 children,
             })?;
         }
+        Ok(Bred { offspring, evaluations, first_id, transfer, layer_events })
+    }
 
-        let size = match &self.schedule {
-            Some(schedule) => schedule.phase_population,
-            None => s.population,
-        };
+    /// The state after a bred generation: parents and children ranked, then `survivors` picks
+    /// the population from them.
+    pub fn next_state(
+        &self,
+        state: RunState,
+        bred: Bred,
+        survivors: impl FnOnce(Vec<Individual>) -> Vec<Individual>,
+    ) -> RunState {
+        let Bred { offspring, evaluations, first_id, transfer, .. } = bred;
         let mut pool = state.population;
-        pool.extend(Self::children(offspring, &evaluations, first_id, self.tasks));
+        pool.extend(self.children(offspring, &evaluations, first_id));
         assign(&mut pool, self.tasks);
-        let population = match active {
-            None => select(pool, size, self.tasks, s.selection),
-            Some(task) => {
-                let (playing, resting): (Vec<_>, Vec<_>) =
-                    pool.into_iter().partition(|p| p.skill_factor == task);
-                resting.into_iter().chain(select(playing, size, self.tasks, s.selection)).collect()
-            }
-        };
-        let mut rmp = state.rmp;
-        if let Some(rmp) = &mut rmp
-            && s.algorithm == Algorithm::Amfea
-        {
-            s.amfea.update(rmp, &layer_events);
-        }
-        let next = RunState {
-            generation,
+        RunState {
+            generation: state.generation + 1,
             next_id: first_id + evaluations.len() as u64,
             evaluations: state.evaluations + evaluations.len() as u64,
             env_steps: state.env_steps + evaluations.iter().map(|e| e.env_steps).sum::<u64>(),
             transfer,
-            population,
-            rmp,
-        };
-        self.finish_generation(next, observer)
+            population: survivors(pool),
+            rmp: state.rmp,
+        }
     }
 
-    /// A-MFEA across tasks: each parent's child starts as the parent (with `within_task`: as
-    /// its crossover with a partner of its own task, see `intra_task_children`), takes shared
-    /// layer `l` from its SBX child with the other parent with probability rmp[l][other's
-    /// task][its task], then mutates. Draws per child, a's then b's: the partner and its SBX
-    /// (with `within_task`), one per shared layer, the mutation's.
-    fn layered_children(
-        &self,
-        in_play: &[usize],
-        state: &RunState,
-        pair: [usize; 2],
-        crossed: [Vec<f64>; 2],
-        rng: &mut crate::rng::Rng,
-    ) -> [Offspring; 2] {
-        let (parents, rmp, s) = (&state.population, self.rmp_of(state), &self.settings);
-        let [first, second] = crossed;
-        [(pair[0], pair[1], first), (pair[1], pair[0], second)].map(|(home, other, crossed)| {
-            let (receiver, donor) = (parents[home].skill_factor, parents[other].skill_factor);
-            let partner =
-                if s.amfea.within_task { own_task_partner(in_play, parents, home, rng) } else { None };
-            let mut genes = self.within_task_genes(parents, home, partner, rng);
-            let mut donor_layers = Vec::new();
-            for (layer, slot) in self.evaluator.layout().slots.iter().enumerate() {
-                if unit_f64(rng) < rmp.get(layer, donor, receiver) {
-                    genes[slot.start..slot.end].copy_from_slice(&crossed[slot.start..slot.end]);
-                    donor_layers.push(layer as u32);
+    /// The best `size` of `pool` by the configured selection.
+    pub fn select(&self, pool: Vec<Individual>, size: usize) -> Vec<Individual> {
+        select(pool, size, self.tasks, self.settings.selection)
+    }
+
+    /// The pair crossed over: SBX (one draw per gene), the mutation draws of child 1 then child
+    /// 2, and one draw per child for the parent it imitates (below 0.5: a). With `frozen`, each
+    /// child keeps the shared-slot genes of the parent it imitates.
+    pub fn crossover_children(&self, pair: &Pair, frozen: bool, rng: &mut Rng) -> Vec<Offspring> {
+        let (parents, s) = (pair.parents(), &self.settings);
+        let (a, b) = (&parents[pair.a], &parents[pair.b]);
+        let dimension = a.genes.len();
+        let (mut c1, mut c2) = (vec![0.0; dimension], vec![0.0; dimension]);
+        sbx(&a.genes, &b.genes, s.sbx_eta, rng, &mut c1, &mut c2);
+        polynomial_mutation(&mut c1, s.pm_eta, self.pm_prob(), rng);
+        polynomial_mutation(&mut c2, s.pm_eta, self.pm_prob(), rng);
+        [c1, c2]
+            .into_iter()
+            .map(|mut genes| {
+                let (imitated, donor) = if unit_f64(rng) < 0.5 { (pair.a, pair.b) } else { (pair.b, pair.a) };
+                if frozen {
+                    keep_slots(&mut genes, &parents[imitated].genes, self.slots());
                 }
-            }
-            polynomial_mutation(&mut genes, s.pm_eta, self.pm_prob(), rng);
-            let took = !donor_layers.is_empty();
-            let mut ids = vec![parents[home].id];
-            ids.extend(took.then_some(parents[other].id));
-            ids.extend(partner.map(|p| parents[p].id));
-            Offspring {
-                genes,
-                skill_factor: receiver,
-                operator: if took || partner.is_some() { Operator::Crossover } else { Operator::Mutation },
-                parents: ids,
-                imitated: home,
-                donor: if took { Some(other) } else { partner },
-                donor_layers,
-            }
-        })
+                Offspring {
+                    genes,
+                    skill_factor: parents[imitated].skill_factor,
+                    operator: Operator::Crossover,
+                    parents: vec![a.id, b.id],
+                    imitated,
+                    donor: Some(donor),
+                    donor_layers: Vec::new(),
+                }
+            })
+            .collect()
     }
 
-    /// MFEA-II when a pair across tasks does not cross over: each parent (a, then b) draws a
-    /// partner among the other members in play of its own task (one draw), takes the first
-    /// SBX child of (parent, partner) and mutates it; a parent alone in its task mutates only.
-    fn intra_task_children(
-        &self,
-        in_play: &[usize],
-        parents: &[Individual],
-        pair: [usize; 2],
-        rng: &mut crate::rng::Rng,
-    ) -> Vec<Offspring> {
-        pair.into_iter()
+    /// The pair did not cross over: each parent (a, then b) mutates a copy of itself; with
+    /// `frozen`, the copies keep their parent's shared-slot genes.
+    pub fn mutation_children(&self, pair: &Pair, frozen: bool, rng: &mut Rng) -> Vec<Offspring> {
+        let parents = pair.parents();
+        [pair.a, pair.b]
+            .into_iter()
             .map(|parent| {
-                let partner = own_task_partner(in_play, parents, parent, rng);
-                self.own_task_child(parents, parent, partner, rng)
+                let mut child = self.own_task_child(parents, parent, None, rng);
+                if frozen {
+                    keep_slots(&mut child.genes, &parents[parent].genes, self.slots());
+                }
+                child
             })
             .collect()
     }
 
     /// A child of `parent` on its own task: its SBX with `partner` (or a copy without one),
     /// mutated.
-    fn own_task_child(
+    pub fn own_task_child(
         &self,
         parents: &[Individual],
         parent: usize,
         partner: Option<usize>,
-        rng: &mut crate::rng::Rng,
+        rng: &mut Rng,
     ) -> Offspring {
         let mut genes = self.within_task_genes(parents, parent, partner, rng);
         polynomial_mutation(&mut genes, self.settings.pm_eta, self.pm_prob(), rng);
@@ -407,12 +433,12 @@ impl<'e> Mfea<'e> {
     }
 
     /// The first SBX child of (parent, partner), or the parent's genes without a partner.
-    fn within_task_genes(
+    pub fn within_task_genes(
         &self,
         parents: &[Individual],
         parent: usize,
         partner: Option<usize>,
-        rng: &mut crate::rng::Rng,
+        rng: &mut Rng,
     ) -> Vec<f64> {
         let mut genes = parents[parent].genes.clone();
         if let Some(partner) = partner {
@@ -429,66 +455,14 @@ impl<'e> Mfea<'e> {
         genes
     }
 
-    /// Sequential transfer's start of a target: each of its members gets the source's best
-    /// shared-slot genes (its own layers unchanged) as a new genome, evaluated; they replace
-    /// the target's members. No random draw.
-    fn transfer_generation(
-        &self,
-        state: RunState,
-        target: usize,
-        observer: &mut dyn Observer,
-    ) -> Result<RunState> {
-        let generation = state.generation + 1;
-        let source = self.settings.sequential.source;
-        let slots = &self.evaluator.layout().slots;
-        let best = best_per_task(&state.population, self.tasks)[source];
-        let source_best =
-            state.population.iter().find(|p| p.id == best.genome_id).expect("the best is a member");
-        let offspring: Vec<Offspring> = state
-            .population
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.skill_factor == target)
-            .map(|(i, member)| {
-                let mut genes = member.genes.clone();
-                keep_slots(&mut genes, &source_best.genes, slots);
-                Offspring {
-                    genes,
-                    skill_factor: target,
-                    operator: Operator::Transfer,
-                    parents: vec![source_best.id, member.id],
-                    imitated: i,
-                    donor: None,
-                    donor_layers: Vec::new(),
-                }
-            })
-            .collect();
-        let first_id = state.next_id;
-        let evaluations = self.evaluate_and_report(generation, first_id, &offspring, observer)?;
-        let mut population: Vec<Individual> =
-            state.population.into_iter().filter(|p| p.skill_factor != target).collect();
-        population.extend(Self::children(offspring, &evaluations, first_id, self.tasks));
-        assign(&mut population, self.tasks);
-        let next = RunState {
-            generation,
-            next_id: first_id + evaluations.len() as u64,
-            evaluations: state.evaluations + evaluations.len() as u64,
-            env_steps: state.env_steps + evaluations.iter().map(|e| e.env_steps).sum::<u64>(),
-            transfer: state.transfer,
-            population,
-            rmp: state.rmp,
-        };
-        self.finish_generation(next, observer)
-    }
-
     /// Evaluates children on their skill factors, reporting each genome then each evaluation.
-    fn evaluate_and_report(
+    pub fn evaluate_and_report(
         &self,
         generation: u32,
         first_id: u64,
         offspring: &[Offspring],
         observer: &mut dyn Observer,
-    ) -> Result<Vec<crate::eval::Evaluation>> {
+    ) -> Result<Vec<Evaluation>> {
         let candidates: Vec<Candidate> = offspring
             .iter()
             .enumerate()
@@ -517,12 +491,13 @@ impl<'e> Mfea<'e> {
     }
 
     /// Evaluated children as members (ranks still to assign).
-    fn children(
+    pub fn children(
+        &self,
         offspring: Vec<Offspring>,
-        evaluations: &[crate::eval::Evaluation],
+        evaluations: &[Evaluation],
         first_id: u64,
-        tasks: usize,
     ) -> impl Iterator<Item = Individual> {
+        let tasks = self.tasks;
         offspring.into_iter().zip(evaluations).enumerate().map(move |(i, (child, e))| {
             let mut fitness = vec![None; tasks];
             fitness[child.skill_factor] = Some(e.mean);
@@ -537,53 +512,11 @@ impl<'e> Mfea<'e> {
         })
     }
 
-    /// The rmp the next generation uses (MFEA-II learns it from this generation's members),
-    /// then the reports: the rmp (if any), the generation.
-    fn finish_generation(&self, mut state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
-        if self.settings.algorithm == Algorithm::Mfea2 {
-            state.rmp = Some(self.learn_rmp(&state));
-        }
+    /// The reports that end a generation: the rmp in force (if any), then the generation.
+    pub fn report(&self, state: &RunState, observer: &mut dyn Observer) -> Result<()> {
         if let Some(rmp) = &state.rmp {
             observer.rmp(state.generation, rmp)?;
         }
-        self.report_generation(&state, observer)?;
-        Ok(state)
-    }
-
-    /// MFEA-II's rmp from the members, comparing two tasks on the shared-slot genes both read.
-    fn learn_rmp(&self, state: &RunState) -> RmpMatrices {
-        let layout = self.evaluator.layout();
-        let samples: Vec<TaskSample> = (0..self.tasks)
-            .map(|task| TaskSample {
-                members: state
-                    .population
-                    .iter()
-                    .filter(|p| p.skill_factor == task)
-                    .map(|p| p.genes.as_slice())
-                    .collect(),
-            })
-            .collect();
-        let read = |task: usize, slot: usize| {
-            let layer = &layout.tasks[task].layers[slot];
-            layer.bias.end - layer.weights.start
-        };
-        let common = |i: usize, j: usize| -> Vec<usize> {
-            layout
-                .slots
-                .iter()
-                .enumerate()
-                .flat_map(|(l, slot)| slot.start..slot.start + read(i, l).min(read(j, l)))
-                .collect()
-        };
-        let mut rng = rng_for(derive_seed(self.run_seed, Purpose::RmpLearning, &[state.generation as u64]));
-        learn_rmp(&samples, layout.dimension, common, &mut rng)
-    }
-
-    fn rmp_of<'s>(&self, state: &'s RunState) -> &'s RmpMatrices {
-        state.rmp.as_ref().expect("MFEA-II and A-MFEA runs carry an rmp")
-    }
-
-    fn report_generation(&self, state: &RunState, observer: &mut dyn Observer) -> Result<()> {
         observer.generation(&GenerationEvent {
             generation: state.generation,
             population: &state.population,
@@ -592,39 +525,6 @@ impl<'e> Mfea<'e> {
             env_steps: state.env_steps,
             transfer: &state.transfer,
         })
-    }
-}
-
-/// MFEA and its variants as a [`Learner`]: an iteration is a generation.
-impl Learner for Mfea<'_> {
-    type State = RunState;
-
-    fn init(&self, observer: &mut dyn Observer) -> Result<RunState> {
-        self.initialize(observer)
-    }
-
-    fn next_iter(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
-        self.step(state, observer)
-    }
-
-    fn terminate(&self, state: &RunState) -> bool {
-        if let Some(schedule) = &self.schedule {
-            return state.generation >= schedule.last_generation();
-        }
-        state.generation >= self.settings.generations
-            || self
-                .settings
-                .max_evaluations
-                .is_some_and(|budget| state.evaluations + self.settings.population as u64 > budget)
-    }
-
-    fn summary(&self, state: &RunState) -> FinishedEvent {
-        FinishedEvent {
-            generations: state.generation,
-            evaluations: state.evaluations,
-            env_steps: state.env_steps,
-            best: best_per_task(&state.population, self.tasks),
-        }
     }
 }
 
@@ -643,11 +543,11 @@ pub fn best_per_task(population: &[Individual], tasks: usize) -> Vec<Best> {
 }
 
 /// One draw: a random other member in play of `parent`'s task, if it has one.
-fn own_task_partner(
+pub(super) fn own_task_partner(
     in_play: &[usize],
     parents: &[Individual],
     parent: usize,
-    rng: &mut crate::rng::Rng,
+    rng: &mut Rng,
 ) -> Option<usize> {
     let task = parents[parent].skill_factor;
     let mates: Vec<usize> =
@@ -656,7 +556,7 @@ fn own_task_partner(
 }
 
 /// Copies the shared-slot genes of `from` into `genes`.
-fn keep_slots(genes: &mut [f64], from: &[f64], slots: &[GeneRange]) {
+pub(super) fn keep_slots(genes: &mut [f64], from: &[f64], slots: &[GeneRange]) {
     for slot in slots {
         genes[slot.start..slot.end].copy_from_slice(&from[slot.start..slot.end]);
     }

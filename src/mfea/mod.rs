@@ -3,25 +3,30 @@
 //! factors, assortative mating with `rmp`, SBX and polynomial mutation, vertical cultural
 //! transmission and elitist selection. With one task it is a plain generational GA (RQ1).
 //!
-//! The engine owns the loop and reports every decision to an [`Observer`]: every genome
-//! created, every evaluation, every mating (with the effectiveness of its crossover children)
-//! and every generation. Generation `g`'s random stream is `rng_for(derive_seed(run_seed,
-//! Generation, [g]))`, drawn in a fixed order (see [`Mfea::step`]), so a run can be resumed
-//! from any completed generation's population without saved RNG state.
+//! Every algorithm is its own [`Learner`](crate::engine::Learner) (`mfea.rs`, `mfea2.rs`,
+//! `amfea.rs`, `sequential.rs`), made of the machinery they share (`engine`); [`Evolution`]
+//! builds the one [`MfeaSettings::algorithm`] names. Each reports every decision to an
+//! [`Observer`]: every genome created, every evaluation, every mating (with the effectiveness of
+//! its crossover children) and every generation. Generation `g`'s random stream is
+//! `rng_for(derive_seed(run_seed, Generation, [g]))`, drawn in a fixed order, so a run can be
+//! resumed from any completed generation's population without saved RNG state.
 //!
-//! Beyond the paper, the same engine runs three other algorithms ([`Algorithm`]): MFEA-II's
-//! learned rmp matrix, A-MFEA-RL's per-layer adaptive rmp (both in `transfer`), and the
-//! traditional sequential transfer (`sequential`).
+//! Beyond the paper: MFEA-II's learned rmp matrix, A-MFEA-RL's per-layer adaptive rmp (their
+//! arithmetic in `transfer`), and the traditional sequential transfer.
 //!
 //! Pure: no I/O (the MCAP recorder is an observer in `log`). Not here: fitness (see `eval`).
 
+mod amfea;
 mod engine;
+#[allow(clippy::module_inception)]
+mod mfea;
+mod mfea2;
 mod operators;
 mod ranking;
 mod sequential;
 mod transfer;
 
-pub use engine::{Mfea, RunState, best_per_task};
+pub use engine::{Evolution, RunState, best_per_task};
 pub use operators::{below, permutation, polynomial_mutation, sbx};
 pub use ranking::{assign as assign_ranks, factorial_ranks, select};
 pub use sequential::{Phase, Schedule, SequentialOptions};
@@ -77,8 +82,8 @@ impl Selection {
     }
 }
 
-/// Which algorithm evolves the tasks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Which algorithm evolves the tasks, with its own options.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Algorithm {
     /// The paper's MFEA: one fixed `rmp` for every pair of tasks.
     #[default]
@@ -89,27 +94,39 @@ pub enum Algorithm {
     /// A-MFEA-RL style (Martinez et al. 2022): crossover across tasks only in the shared layers,
     /// with an rmp per ordered task pair and layer, adapted by the crossovers' outcomes; the
     /// child's other layers cross within its own task (`within_task`).
-    Amfea,
+    Amfea(AmfeaOptions),
     /// The traditional method: the source task alone, then each other task from a copy of the
     /// source's best shared layers.
-    SequentialTransfer,
+    SequentialTransfer(SequentialOptions),
 }
 
 impl Algorithm {
-    pub const ALL: [Algorithm; 4] =
-        [Algorithm::Mfea, Algorithm::Mfea2, Algorithm::Amfea, Algorithm::SequentialTransfer];
+    /// Every name, in the order comparisons list them.
+    pub const NAMES: [&str; 4] = ["mfea", "mfea2", "amfea", "sequential-transfer"];
 
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &'static str {
         match self {
             Algorithm::Mfea => "mfea",
             Algorithm::Mfea2 => "mfea2",
-            Algorithm::Amfea => "amfea",
-            Algorithm::SequentialTransfer => "sequential-transfer",
+            Algorithm::Amfea(_) => "amfea",
+            Algorithm::SequentialTransfer(_) => "sequential-transfer",
         }
     }
 
+    /// The algorithm of this name with its default options.
     pub fn parse(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|v| v.name() == name)
+        match name {
+            "mfea" => Some(Algorithm::Mfea),
+            "mfea2" => Some(Algorithm::Mfea2),
+            "amfea" => Some(Algorithm::Amfea(AmfeaOptions::default())),
+            "sequential-transfer" => Some(Algorithm::SequentialTransfer(SequentialOptions::default())),
+            _ => None,
+        }
+    }
+
+    /// Whether the algorithm records a learned rmp every generation.
+    pub fn uses_rmp(&self) -> bool {
+        matches!(self, Algorithm::Mfea2 | Algorithm::Amfea(_))
     }
 }
 
@@ -129,10 +146,6 @@ pub struct MfeaSettings {
     pub initial_evaluation: InitialEvaluation,
     pub selection: Selection,
     pub algorithm: Algorithm,
-    /// Used by [`Algorithm::Amfea`] only.
-    pub amfea: AmfeaOptions,
-    /// Used by [`Algorithm::SequentialTransfer`] only.
-    pub sequential: SequentialOptions,
 }
 
 impl MfeaSettings {
@@ -171,8 +184,6 @@ impl Default for MfeaSettings {
             initial_evaluation: InitialEvaluation::Paper,
             selection: Selection::Global,
             algorithm: Algorithm::Mfea,
-            amfea: AmfeaOptions::default(),
-            sequential: SequentialOptions::default(),
         }
     }
 }
@@ -214,15 +225,15 @@ impl MfeaSettings {
                 });
             }
         }
-        match self.algorithm {
+        match &self.algorithm {
             Algorithm::Mfea | Algorithm::Mfea2 => Ok(()),
-            Algorithm::Amfea => {
+            Algorithm::Amfea(options) => {
                 if shared_layers == 0 {
                     return invalid("shared_layers", "0".into(), "at least 1 with algorithm amfea");
                 }
-                self.amfea.validate(self.rmp)
+                options.validate(self.rmp)
             }
-            Algorithm::SequentialTransfer => {
+            Algorithm::SequentialTransfer(options) => {
                 if self.initial_evaluation != InitialEvaluation::Paper {
                     return invalid(
                         "initial_evaluation",
@@ -237,7 +248,7 @@ impl MfeaSettings {
                         "global with algorithm sequential-transfer",
                     );
                 }
-                Schedule::new(self, tasks).map(|_| ())
+                Schedule::new(self, options, tasks).map(|_| ())
             }
         }
     }

@@ -13,10 +13,12 @@
 //! 1 / K: every task the same), the rest equally to the targets; every phase gets whole
 //! generations, so a few evaluations of the budget may stay unspent.
 //!
-//! A phase is a single-task GA on the unified genome, with the engine's operators. Pure: no
-//! I/O; not here: the loop (see `engine`).
+//! A phase is a single-task GA on the unified genome, with MFEA's operators. Pure: no I/O.
 
-use super::MfeaSettings;
+use super::engine::{Children, Core, Offspring, RunState, best_per_task, keep_slots};
+use super::ranking::assign;
+use super::{FinishedEvent, MfeaSettings, Operator};
+use crate::engine::{Learner, Observer};
 use crate::{Error, Result};
 
 /// The options of sequential transfer.
@@ -55,8 +57,7 @@ pub struct Schedule {
 }
 
 impl Schedule {
-    pub fn new(settings: &MfeaSettings, tasks: usize) -> Result<Self> {
-        let options = &settings.sequential;
+    pub fn new(settings: &MfeaSettings, options: &SequentialOptions, tasks: usize) -> Result<Self> {
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
         if tasks < 2 {
             return invalid("tasks", tasks.to_string(), "at least 2 with algorithm sequential-transfer");
@@ -110,6 +111,122 @@ impl Schedule {
     }
 }
 
+/// Sequential transfer as a learner: the schedule's phases, one after the other.
+pub(super) struct SequentialTransfer<'e> {
+    core: Core<'e>,
+    options: SequentialOptions,
+    schedule: Schedule,
+}
+
+impl<'e> SequentialTransfer<'e> {
+    pub fn new(core: Core<'e>, options: SequentialOptions) -> Result<Self> {
+        let schedule = Schedule::new(&core.settings, &options, core.tasks)?;
+        Ok(Self { core, options, schedule })
+    }
+
+    /// A target's start: each of its members gets the source's best shared-slot genes (its own
+    /// layers unchanged) as a new genome, evaluated; they replace the target's members. No
+    /// random draw.
+    fn transfer_generation(
+        &self,
+        state: RunState,
+        target: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<RunState> {
+        let core = &self.core;
+        let generation = state.generation + 1;
+        let best = best_per_task(&state.population, core.tasks)[self.options.source];
+        let source_best =
+            state.population.iter().find(|p| p.id == best.genome_id).expect("the best is a member");
+        let offspring: Vec<Offspring> = state
+            .population
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.skill_factor == target)
+            .map(|(i, member)| {
+                let mut genes = member.genes.clone();
+                keep_slots(&mut genes, &source_best.genes, core.slots());
+                Offspring {
+                    genes,
+                    skill_factor: target,
+                    operator: Operator::Transfer,
+                    parents: vec![source_best.id, member.id],
+                    imitated: i,
+                    donor: None,
+                    donor_layers: Vec::new(),
+                }
+            })
+            .collect();
+        let first_id = state.next_id;
+        let evaluations = core.evaluate_and_report(generation, first_id, &offspring, observer)?;
+        let mut population: Vec<_> = state.population.into_iter().filter(|p| p.skill_factor != target).collect();
+        population.extend(core.children(offspring, &evaluations, first_id));
+        assign(&mut population, core.tasks);
+        let next = RunState {
+            generation,
+            next_id: first_id + evaluations.len() as u64,
+            evaluations: state.evaluations + evaluations.len() as u64,
+            env_steps: state.env_steps + evaluations.iter().map(|e| e.env_steps).sum::<u64>(),
+            transfer: state.transfer,
+            population,
+            rmp: state.rmp,
+        };
+        core.report(&next, observer)?;
+        Ok(next)
+    }
+}
+
+impl Learner for SequentialTransfer<'_> {
+    type State = RunState;
+
+    /// Generation 0: `phase_population` genomes per task.
+    fn init(&self, observer: &mut dyn Observer) -> Result<RunState> {
+        let size = self.schedule.phase_population * self.core.tasks;
+        let state = self.core.initialize(size, None, observer)?;
+        self.core.report(&state, observer)?;
+        Ok(state)
+    }
+
+    /// A target's transfer generation, or a generation of the phase's task's members alone, as
+    /// MFEA's (see `Core::crossover_children`), with the copied layers kept as they are
+    /// (`freeze`) in every phase after the source's. Selection keeps `phase_population` of the
+    /// phase's task and every other task's members as they are.
+    fn next_iter(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
+        let core = &self.core;
+        let generation = state.generation + 1;
+        let phase = self.schedule.phase_at(generation).expect("every generation after 0 is in a phase");
+        if self.schedule.is_transfer(generation) {
+            return self.transfer_generation(state, phase.task, observer);
+        }
+        let task = phase.task;
+        let in_play: Vec<usize> =
+            (0..state.population.len()).filter(|&i| state.population[i].skill_factor == task).collect();
+        let frozen = self.options.freeze && task != self.options.source;
+        let bred = core.breed(&state, &in_play, observer, &mut |pair, rng| {
+            if pair.same_task() || pair.rmp_draw < core.settings.rmp {
+                Children { offspring: core.crossover_children(pair, frozen, rng), crossover: true }
+            } else {
+                Children { offspring: core.mutation_children(pair, frozen, rng), crossover: false }
+            }
+        })?;
+        let size = self.schedule.phase_population;
+        let state = core.next_state(state, bred, |pool| {
+            let (playing, resting): (Vec<_>, Vec<_>) = pool.into_iter().partition(|p| p.skill_factor == task);
+            resting.into_iter().chain(core.select(playing, size)).collect()
+        });
+        core.report(&state, observer)?;
+        Ok(state)
+    }
+
+    fn terminate(&self, state: &RunState) -> bool {
+        state.generation >= self.schedule.last_generation()
+    }
+
+    fn summary(&self, state: &RunState) -> FinishedEvent {
+        self.core.summary(state)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,15 +236,19 @@ mod tests {
         MfeaSettings {
             population,
             generations,
-            algorithm: Algorithm::SequentialTransfer,
+            algorithm: Algorithm::SequentialTransfer(SequentialOptions::default()),
             ..MfeaSettings::default()
         }
+    }
+
+    fn schedule(settings: &MfeaSettings, tasks: usize) -> Result<Schedule> {
+        Schedule::new(settings, &SequentialOptions::default(), tasks)
     }
 
     #[test]
     fn the_schedule_spends_at_most_what_mfea_gets_and_all_but_a_few_evaluations() {
         for (population, generations, tasks) in [(100, 60, 4), (100, 60, 9), (60, 15, 3), (10, 30, 2)] {
-            let s = Schedule::new(&settings(population, generations), tasks).unwrap();
+            let s = schedule(&settings(population, generations), tasks).unwrap();
             let mfea = population as u64 * (generations as u64 + 1);
             assert!(s.evaluations <= mfea, "{s:?}");
             // Whole generations: at most one generation per phase is left unspent.
@@ -138,9 +259,8 @@ mod tests {
 
     #[test]
     fn phases_follow_each_other_source_first() {
-        let mut settings = settings(100, 60);
-        settings.sequential.source = 2;
-        let s = Schedule::new(&settings, 4).unwrap();
+        let options = SequentialOptions { source: 2, ..SequentialOptions::default() };
+        let s = Schedule::new(&settings(100, 60), &options, 4).unwrap();
         assert_eq!(s.phase_population, 24);
         assert_eq!(s.phases.iter().map(|p| p.task).collect::<Vec<_>>(), [2, 0, 1, 3]);
         assert_eq!(s.phases[0].first, 1);
@@ -154,9 +274,9 @@ mod tests {
 
     #[test]
     fn a_budget_too_small_for_every_phase_is_refused_by_name() {
-        let error = Schedule::new(&settings(8, 1), 4).unwrap_err().to_string();
+        let error = schedule(&settings(8, 1), 4).unwrap_err().to_string();
         assert!(error.contains("generations") && error.contains("sequential-transfer"), "{error}");
-        let error = Schedule::new(&settings(100, 60), 1).unwrap_err().to_string();
+        let error = schedule(&settings(100, 60), 1).unwrap_err().to_string();
         assert!(error.contains("at least 2"), "{error}");
     }
 }
