@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use super::stats::{self, Stats, Table};
 use super::svg::{self, Series};
 use super::{RunData, TestReturns};
-use crate::config::ALGORITHM_NAMES;
+use crate::config::ExperimentSettings;
 
 /// Percentages per (donor, receiver), as the heat maps take them.
 pub type Matrix = Vec<Vec<f64>>;
@@ -29,7 +29,7 @@ pub struct Group<'a> {
 }
 
 /// Every task list evolved (or trained) by more than one experiment, with at least two
-/// algorithms; MFEA first, then the others in [`ALGORITHM_NAMES`] order.
+/// algorithms; MFEA first, then the others in [`ExperimentSettings::algorithm_names`] order.
 pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
     let mut by_tasks: BTreeMap<Vec<String>, Group> = BTreeMap::new();
     for (name, runs) in experiments {
@@ -50,7 +50,7 @@ pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
         .collect();
     for g in &mut groups {
         g.experiments.sort_by_key(|(name, algorithm, _)| {
-            (ALGORITHM_NAMES.iter().position(|a| a == algorithm), name.to_string())
+            (ExperimentSettings::algorithm_names().position(|a| a == *algorithm), name.to_string())
         });
     }
     groups

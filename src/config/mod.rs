@@ -74,10 +74,12 @@ pub struct ExperimentSettings {
     pub runs: u32,
 }
 
-/// Every algorithm's name, evolutionary then gradient, in the order comparisons list them.
-pub const ALGORITHM_NAMES: [&str; 6] = ["mfea", "mfea2", "amfea", "sequential-transfer", "dqn", "ddpg"];
-
 impl ExperimentSettings {
+    /// Every algorithm's name, evolutionary then gradient, in the order comparisons list them.
+    pub fn algorithm_names() -> impl Iterator<Item = &'static str> {
+        Algorithm::NAMES.into_iter().chain(GradientAlgorithm::NAMES)
+    }
+
     /// The name of the algorithm in force: the gradient learner's, else the evolutionary one's.
     pub fn algorithm_name(&self) -> &'static str {
         match &self.gradient {
@@ -261,8 +263,7 @@ macro_rules! settings_table {
                 }
                 if let Some(v) = &self.weight_range { s.weight_range = at.weight_range(v)?; }
                 if let Some(v) = &self.algorithm {
-                    let known: Vec<&str> =
-                        Algorithm::NAMES.into_iter().chain(GradientAlgorithm::NAMES).collect();
+                    let known: Vec<&str> = ExperimentSettings::algorithm_names().collect();
                     let name = v.get_ref();
                     match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
                         (Some(algorithm), _) => {
