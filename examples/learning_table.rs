@@ -1,17 +1,16 @@
 //! The gradient learners' learning table: DQN on cartpole:A and acrobot:A and DDPG on
-//! pendulum:A, 50,000 env steps, 5 seeds, with the paper's settings (keras-rl's, as its authors
-//! configured them) or, with `tuned` as argument, the settings `pipelines/dql.toml` documents
-//! as solving cartpole with the small network. For each run: the greedy test return over 250
-//! fresh episodes after training (episodes capped at 300 steps), and the first env step at which
-//! the periodic greedy evaluation (50 episodes every 1,000 steps, the fitness protocol) reaches
-//! 295 / -100 / -200.
+//! pendulum:A, 5 seeds, with the paper's settings (keras-rl's, as its authors configured them),
+//! 50,000 env steps or as many as the argument says. For each run: the greedy test return over
+//! 250 fresh episodes after training (episodes capped at 300 steps), and the first env step at
+//! which the periodic greedy evaluation (50 episodes every 1,000 steps, the fitness protocol)
+//! reaches 295 / -100 / -200. (`analysis/dql_learning_table.py` makes the same table from a
+//! pipeline's outputs.)
 //!
-//!     cargo run --release --example learning_table [tuned]
+//!     cargo run --release --example learning_table [STEPS]
 
 use mfea_rl::config::{Experiment, ExperimentSettings};
 use mfea_rl::engine::{Observer, execute};
 use mfea_rl::eval::{episode_seed, run_env_episode};
-use mfea_rl::learn::gradient::{DiscreteExploration, TargetUpdate};
 use mfea_rl::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
 use mfea_rl::mfea::GenerationEvent;
 use mfea_rl::rng::Purpose;
@@ -31,26 +30,28 @@ impl Observer for FirstReach {
     }
 }
 
-/// The paper's settings for the task's learner, or the tuned DQN recipe.
-fn settings(discrete: bool, tuned: bool) -> GradientSettings {
+/// The paper's settings for the task's learner, trained `steps` env steps.
+fn settings(discrete: bool, steps: u64) -> GradientSettings {
     let name = if discrete { "dqn" } else { "ddpg" };
     let mut settings = GradientSettings::new(GradientAlgorithm::parse(name).expect("a learner"));
-    if let (true, GradientAlgorithm::Dqn(dqn)) = (tuned, &mut settings.algorithm) {
-        dqn.update.target = TargetUpdate::Hard(500);
-        dqn.update.huber_delta = 1.0;
-        dqn.exploration = DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.02, steps: 10_000 };
-        settings.training.truncation_is_terminal = false;
-    }
+    settings.training.steps = steps;
     settings
 }
 
 fn main() -> mfea_rl::Result<()> {
-    let tuned = std::env::args().nth(1).is_some_and(|a| a == "tuned");
+    let steps = match std::env::args().nth(1) {
+        None => 50_000,
+        Some(arg) => arg.parse().ok().filter(|&n| n > 0).ok_or(mfea_rl::Error::InvalidSetting {
+            name: "STEPS",
+            value: arg,
+            rule: "a whole number of env steps, at least 1",
+        })?,
+    };
     println!("| task | learner | seed | test return (250 episodes) | first reaches | seconds |");
     println!("|---|---|---|---|---|---|");
     for (name, threshold) in [("cartpole:A", 295.0), ("acrobot:A", -100.0), ("pendulum:A", -200.0)] {
         let task = mfea_rl::env::TaskSpec::parse(name)?;
-        let gradient = settings(task.kind().discrete_actions().is_some(), tuned);
+        let gradient = settings(task.kind().discrete_actions().is_some(), steps);
         let experiment = Experiment {
             name: "learning-table".into(),
             tasks: vec![task.clone()],

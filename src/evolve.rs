@@ -141,6 +141,8 @@ pub struct RunSummary {
     pub resumed_from: Option<u32>,
     /// The log was complete already (resume): nothing ran.
     pub already_complete: bool,
+    /// A gradient learner's interrupted run that ran again from its start (resume).
+    pub restarted: bool,
 }
 
 /// The partial log of a run, beside its final name.
@@ -345,6 +347,7 @@ pub fn evolve_run(
                 seconds: 0.0,
                 resumed_from: None,
                 already_complete: true,
+                restarted: false,
             });
         }
         if log.is_complete() {
@@ -357,7 +360,8 @@ pub fn evolve_run(
     let evaluator = experiment.evaluator()?;
     if let Some(gradient) = &experiment.settings.gradient {
         // A learner's run is re-run from its start rather than continued (see the module docs).
-        if options.resume && occupied(&partial) {
+        let restarted = options.resume && occupied(&partial);
+        if restarted {
             refuse_foreign_partial(&partial, &header)?;
         }
         remove_if_present(&partial)?;
@@ -365,7 +369,8 @@ pub fn evolve_run(
         let mut recorder = Recorder::create(&partial, &header, &pipeline.source, &options.recorder)?;
         let mut stop = StopOnInterrupt { partial: partial.clone(), first: 0 };
         let (_, finished) = execute(&learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?;
-        return finish_run(recorder, &partial, job, finished, started, None);
+        let summary = finish_run(recorder, &partial, job, finished, started, None)?;
+        return Ok(RunSummary { restarted, ..summary });
     }
     let salvaged = if options.resume && occupied(&partial) { salvage(&partial, &header)? } else { None };
     if salvaged.is_none() {
@@ -418,5 +423,6 @@ fn finish_run(
         seconds: started.elapsed().as_secs_f64(),
         resumed_from,
         already_complete: false,
+        restarted: false,
     })
 }

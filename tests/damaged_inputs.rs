@@ -189,8 +189,8 @@ fn a_log_cut_before_its_first_chunk_has_no_complete_generation() {
 #[test]
 fn an_unfinished_log_is_replayed_only_at_a_completed_generation() {
     use mfea_rl::config::Pipeline;
-    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
     use mfea_rl::engine::Learner;
+    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
     use mfea_rl::mfea::Evolution;
     let dir = tempfile::tempdir().unwrap();
     let pipeline = Pipeline::parse(Path::new("p.toml"), PIPELINE.to_string()).unwrap();

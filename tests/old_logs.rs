@@ -52,7 +52,8 @@ fn todays_code_writes_the_previous_versions_messages_for_the_same_pipeline() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let pipeline = golden().join("pipeline.toml");
-    let evolved = mfea_rl(&["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
+    let evolved =
+        mfea_rl(&["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
     assert!(evolved.status.success(), "{}", stderr(&evolved));
     for (experiment, _) in EXPERIMENTS {
         let today = content(&out.join(experiment).join("run-0/evolve.mcap"));

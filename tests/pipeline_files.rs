@@ -259,7 +259,9 @@ fn algorithm_options_in_defaults_reach_the_experiments_that_use_them() {
     let [adaptive, sequential, plain] = &pipeline.experiments[..] else { panic!("three experiments") };
     let Algorithm::Amfea(amfea) = adaptive.settings.mfea.algorithm else { panic!("amfea") };
     assert_eq!(amfea.lower, 0.02);
-    let Algorithm::SequentialTransfer(options) = sequential.settings.mfea.algorithm else { panic!("sequential") };
+    let Algorithm::SequentialTransfer(options) = sequential.settings.mfea.algorithm else {
+        panic!("sequential")
+    };
     assert_eq!((options.source, options.freeze), (1, false));
     // `source` names a task `plain` does not have, but `plain` does not use it.
     assert_eq!(plain.settings.mfea.algorithm.name(), "mfea");

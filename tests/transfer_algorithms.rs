@@ -140,7 +140,8 @@ fn amfea_crosses_tasks_only_in_the_shared_layers_it_records() {
 fn amfea_within_task_crosses_a_childs_own_layers_with_a_member_of_its_task() {
     let evaluator = evaluator(&["cartpole:A", "acrobot:A"], 2, 40);
     assert!(AmfeaOptions::default().within_task, "the default");
-    let s = MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::parse("amfea").unwrap(), 20, 6) };
+    let s =
+        MfeaSettings { pm_prob: Some(0.0), rmp: 0.5, ..settings(Algorithm::parse("amfea").unwrap(), 20, 6) };
     let c = collect(&evaluator, s, 7);
     let own_start = evaluator.layout().slots.last().unwrap().end;
     let (mut checked, mut crossed) = (0, 0);
@@ -252,7 +253,11 @@ fn algorithm_settings_out_of_range_are_refused_with_their_name() {
     let refuse = |s: MfeaSettings| Evolution::new(s, &evaluator, 0).err().expect("refused").to_string();
     let s = settings(Algorithm::Amfea(AmfeaOptions { rmp_min: 0.5, ..AmfeaOptions::default() }), 10, 2);
     assert!(refuse(s).contains("setting `rmp` must be within rmp_bounds with algorithm amfea, got 0.3"));
-    let s = settings(Algorithm::SequentialTransfer(SequentialOptions { source: 2, ..SequentialOptions::default() }), 10, 2);
+    let s = settings(
+        Algorithm::SequentialTransfer(SequentialOptions { source: 2, ..SequentialOptions::default() }),
+        10,
+        2,
+    );
     assert!(refuse(s).contains("setting `source` must be one of the experiment's tasks, got 2"));
     let s = settings(Algorithm::SequentialTransfer(SequentialOptions::default()), 4, 1);
     assert!(refuse(s).contains("sequential-transfer"));

@@ -134,13 +134,20 @@ pub fn table(groups: &[Group]) -> Table {
     table
 }
 
-/// Best fitness per task against evaluations, one panel per task, one line per experiment.
+/// Best fitness per task against evaluations, one panel per task, one line per experiment;
+/// against log10 env steps when a gradient learner is among them (its evaluations are greedy
+/// ones, not its budget).
 pub fn convergence_figure(group: &Group) -> (String, String) {
+    let learner = group.experiments.iter().any(|(_, _, runs)| runs[0].log.header.settings.gradient.is_some());
+    let (axis, x_label) = match learner {
+        true => (super::Axis::LogEnvSteps, "env steps (log10)"),
+        false => (super::Axis::Evaluations, "evaluations"),
+    };
     let lines: Vec<Vec<Series>> = group
         .experiments
         .iter()
         .map(|(name, _, runs)| {
-            let (_, mut series) = super::convergence(runs);
+            let (_, mut series) = super::convergence(runs, axis);
             series.iter_mut().for_each(|s| s.label = name.to_string());
             series
         })
@@ -158,7 +165,7 @@ pub fn convergence_figure(group: &Group) -> (String, String) {
         format!("algorithms-{label}.svg"),
         svg::compared_panels(
             &format!("{label}: best fitness per task, by algorithm"),
-            "evaluations",
+            x_label,
             "best fitness (mean return)",
             &panels,
         ),

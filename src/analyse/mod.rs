@@ -348,7 +348,17 @@ pub fn transfer(runs: &[RunData]) -> (Table, Vec<Vec<f64>>) {
 }
 
 /// Best fitness per task at each generation: (evaluations, per task (mean, std)) over runs.
-pub fn convergence(runs: &[RunData]) -> (Table, Vec<svg::Series>) {
+/// The x axis of convergence curves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    Evaluations,
+    /// log10 of the env steps spent: evolution and gradient learners on one axis (their
+    /// budgets differ by orders of magnitude).
+    LogEnvSteps,
+}
+
+/// Best fitness per task and generation over the runs (the table), and the curves on `axis`.
+pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
     let tasks = runs[0].log.header.task_names();
     let generations = runs.iter().map(|r| r.log.generations.len()).min().unwrap_or(0);
     let mut table = Table::new(
@@ -377,7 +387,10 @@ pub fn convergence(runs: &[RunData]) -> (Table, Vec<svg::Series>) {
                 s.n.to_string(),
                 format!("{env_steps:.0}"),
             ]);
-            series[k].x.push(evaluations);
+            series[k].x.push(match axis {
+                Axis::Evaluations => evaluations,
+                Axis::LogEnvSteps => env_steps.max(1.0).log10(),
+            });
             series[k].mean.push(s.mean);
             series[k].std.push(s.std);
         }
@@ -469,7 +482,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
                 &mut written,
             )?;
         }
-        let (table, series) = convergence(runs);
+        let (table, series) = convergence(runs, Axis::Evaluations);
         emit(out_dir, &format!("convergence-{name}.csv"), &table.csv(), &mut written)?;
         let title = format!("{name}: best fitness per task ({} runs)", runs.len());
         emit(

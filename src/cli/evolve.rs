@@ -91,6 +91,12 @@ impl EvolveCommand {
             if let (Some(generation), false) = (summary.resumed_from, self.quiet) {
                 eprintln!("{} run {}: resumed after generation {generation}", experiment.name, job.run);
             }
+            if summary.restarted && !self.quiet {
+                eprintln!(
+                    "{} run {}: the interrupted run ran again from its start (a learner's run repeats exactly)",
+                    experiment.name, job.run
+                );
+            }
             if !self.quiet {
                 let best: Vec<String> = summary
                     .finished

@@ -851,17 +851,13 @@ impl Pipeline {
                 settings.mfea.algorithm = algorithm;
             }
             let source = e.source.as_ref().or(raw.defaults.as_ref().and_then(|d| d.source.as_ref()));
-            if let (Some(v), Algorithm::SequentialTransfer(options)) = (source, &mut settings.mfea.algorithm) {
+            if let (Some(v), Algorithm::SequentialTransfer(options)) = (source, &mut settings.mfea.algorithm)
+            {
                 let wanted = TaskSpec::parse(v.get_ref()).map_err(|err| at.at(v, "source", err))?;
-                options.source =
-                    tasks.iter().position(|t| t.name() == wanted.name()).ok_or_else(|| {
-                        let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
-                        at.at(
-                            v,
-                            "source",
-                            format!("`{wanted}` is not a task of `{name}` ({})", names.join(", ")),
-                        )
-                    })?;
+                options.source = tasks.iter().position(|t| t.name() == wanted.name()).ok_or_else(|| {
+                    let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
+                    at.at(v, "source", format!("`{wanted}` is not a task of `{name}` ({})", names.join(", ")))
+                })?;
             }
             let experiment = Experiment { name, tasks, settings };
             let checked = experiment.layout().and_then(|layout| {

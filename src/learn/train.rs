@@ -194,8 +194,19 @@ pub struct TrainingEpisode {
 /// One update of a learner.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum UpdateEvent {
-    Dqn { number: u64, step: u64, summary: UpdateSummary, exploration: f64 },
-    Ddpg { number: u64, step: u64, summary: DdpgSummary },
+    Dqn {
+        number: u64,
+        step: u64,
+        summary: UpdateSummary,
+        exploration: f64,
+    },
+    /// `exploration`: the noise's sigma.
+    Ddpg {
+        number: u64,
+        step: u64,
+        summary: DdpgSummary,
+        exploration: f64,
+    },
 }
 
 /// One running episode of any environment, with f32 observations and outside actions.
@@ -283,10 +294,10 @@ impl Agent {
                     exploration: exploration.parameter(step),
                 }
             }
-            Agent::Ddpg { update, updates, actor_warmup, .. } => {
+            Agent::Ddpg { update, noise, updates, actor_warmup } => {
                 let summary = update.update(batch, step > *actor_warmup);
                 *updates += 1;
-                UpdateEvent::Ddpg { number: *updates, step, summary }
+                UpdateEvent::Ddpg { number: *updates, step, summary, exploration: noise.sigma }
             }
         }
     }

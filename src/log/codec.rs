@@ -756,7 +756,7 @@ pub struct UpdateRecord {
     pub actor_gradient_norm: Option<f32>,
 }
 
-pub(super) fn update_to_proto(u: &UpdateEvent, ou_sigma: f64) -> proto::Update {
+pub(super) fn update_to_proto(u: &UpdateEvent) -> proto::Update {
     match *u {
         UpdateEvent::Dqn { number, step, summary, exploration } => proto::Update {
             number,
@@ -768,13 +768,13 @@ pub(super) fn update_to_proto(u: &UpdateEvent, ou_sigma: f64) -> proto::Update {
             actor_updated: false,
             actor_gradient_norm: 0.0,
         },
-        UpdateEvent::Ddpg { number, step, summary } => proto::Update {
+        UpdateEvent::Ddpg { number, step, summary, exploration } => proto::Update {
             number,
             step,
             loss: summary.critic_loss,
             mean_q: summary.mean_q,
             gradient_norm: summary.critic_gradient_norm,
-            exploration: ou_sigma,
+            exploration,
             actor_updated: summary.actor_gradient_norm.is_some(),
             actor_gradient_norm: summary.actor_gradient_norm.unwrap_or(0.0),
         },

@@ -16,7 +16,7 @@ use super::codec::{
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
 use crate::engine::Observer;
 use crate::eval::Evaluation;
-use crate::learn::{GradientAlgorithm, TrainingEpisode, UpdateEvent};
+use crate::learn::{TrainingEpisode, UpdateEvent};
 use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
@@ -73,8 +73,6 @@ pub struct Recorder {
     invocation: u32,
     /// The wall clock at the end of each generation, over every invocation.
     clock: Vec<ClockRecord>,
-    /// DDPG: the exploration noise's sigma, recorded with each update.
-    ou_sigma: f64,
 }
 
 impl Recorder {
@@ -163,10 +161,6 @@ impl Recorder {
             prior_seconds: 0.0,
             invocation: 0,
             clock: Vec::new(),
-            ou_sigma: match header.settings.gradient.as_ref().map(|g| &g.algorithm) {
-                Some(GradientAlgorithm::Ddpg(ddpg)) => ddpg.noise_sigma,
-                _ => 0.0,
-            },
         };
         recorder.write(recorder.channels[Topic::Run.index()], &run)?;
         Ok(recorder)
@@ -388,8 +382,7 @@ impl Observer for Recorder {
 
     fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
         self.at_generation(iteration);
-        let message = update_to_proto(update, self.ou_sigma);
-        self.write(self.channels[Topic::Updates.index()], &message)
+        self.write(self.channels[Topic::Updates.index()], &update_to_proto(update))
     }
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {

@@ -30,13 +30,23 @@ impl<'e> Amfea<'e> {
         let rmp = pair.state.rmp.as_ref().expect("A-MFEA runs carry an rmp");
         let dimension = parents[pair.a].genes.len();
         let (mut first, mut second) = (vec![0.0; dimension], vec![0.0; dimension]);
-        sbx(&parents[pair.a].genes, &parents[pair.b].genes, core.settings.sbx_eta, rng, &mut first, &mut second);
+        sbx(
+            &parents[pair.a].genes,
+            &parents[pair.b].genes,
+            core.settings.sbx_eta,
+            rng,
+            &mut first,
+            &mut second,
+        );
         let offspring: Vec<Offspring> = [(pair.a, pair.b, first), (pair.b, pair.a, second)]
             .into_iter()
             .map(|(home, other, crossed)| {
                 let (receiver, donor) = (parents[home].skill_factor, parents[other].skill_factor);
-                let partner =
-                    if self.options.within_task { own_task_partner(pair.in_play, parents, home, rng) } else { None };
+                let partner = if self.options.within_task {
+                    own_task_partner(pair.in_play, parents, home, rng)
+                } else {
+                    None
+                };
                 let mut genes = core.within_task_genes(parents, home, partner, rng);
                 let mut donor_layers = Vec::new();
                 for (layer, slot) in core.slots().iter().enumerate() {
@@ -53,7 +63,11 @@ impl<'e> Amfea<'e> {
                 Offspring {
                     genes,
                     skill_factor: receiver,
-                    operator: if took || partner.is_some() { Operator::Crossover } else { Operator::Mutation },
+                    operator: if took || partner.is_some() {
+                        Operator::Crossover
+                    } else {
+                        Operator::Mutation
+                    },
                     parents: ids,
                     imitated: home,
                     donor: if took { Some(other) } else { partner },

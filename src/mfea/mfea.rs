@@ -4,8 +4,8 @@
 //! `population` from parents and children by scalar fitness (or per task). With one task it is
 //! a plain generational GA (RQ1).
 
-use super::engine::{Children, Core, RunState};
 use super::FinishedEvent;
+use super::engine::{Children, Core, RunState};
 use crate::Result;
 use crate::engine::{Learner, Observer};
 

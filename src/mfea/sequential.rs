@@ -159,7 +159,8 @@ impl<'e> SequentialTransfer<'e> {
             .collect();
         let first_id = state.next_id;
         let evaluations = core.evaluate_and_report(generation, first_id, &offspring, observer)?;
-        let mut population: Vec<_> = state.population.into_iter().filter(|p| p.skill_factor != target).collect();
+        let mut population: Vec<_> =
+            state.population.into_iter().filter(|p| p.skill_factor != target).collect();
         population.extend(core.children(offspring, &evaluations, first_id));
         assign(&mut population, core.tasks);
         let next = RunState {
