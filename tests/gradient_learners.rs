@@ -239,3 +239,129 @@ fn analyse_sets_a_learner_beside_evolution_on_the_same_task_by_its_own_name() {
         "{dqn_steps}"
     );
 }
+
+/// Traditional transfer learning: cartpole:A to cartpole:B (same shapes) and to acrobot:A
+/// (a larger first and output layer), frozen and not.
+const TRANSFER: &str = r#"
+name = "transfer"
+seed = 12
+[defaults]
+episodes = 3
+max_steps = 200
+test_episodes = 4
+runs = 1
+algorithm = "dql-transfer"
+source_steps = 900
+target_steps = 600
+eval_every = 300
+[[experiment]]
+name = "frozen"
+tasks = ["cartpole:A", "cartpole:B", "acrobot:A"]
+[[experiment]]
+name = "free"
+tasks = ["cartpole:A", "cartpole:B", "acrobot:A"]
+freeze = false
+"#;
+
+/// A learned genome's weights per layer (the task network's order), for a 16-16-16 network.
+fn layers_of(weights: &[f32], inputs: usize, outputs: usize) -> Vec<Vec<f32>> {
+    let widths = [inputs, 16, 16, 16, outputs];
+    let mut at = 0;
+    widths
+        .windows(2)
+        .map(|w| {
+            let n = w[0] * w[1] + w[1];
+            at += n;
+            weights[at - n..at].to_vec()
+        })
+        .collect()
+}
+
+#[test]
+fn dql_transfer_trains_the_source_then_each_target_from_its_copied_layers_frozen_or_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "transfer.toml", TRANSFER);
+    let out = dir.path().join("out");
+    let ran = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let frozen = read_log(out.join("frozen/run-0/evolve.mcap")).unwrap();
+    // Iteration 0: the three initial networks; the source's 3 stretches; per target a transfer
+    // and 2 stretches.
+    let operators: Vec<(u64, usize, Operator)> =
+        frozen.genomes.iter().map(|g| (g.id, g.skill_factor, g.operator)).collect();
+    use Operator::{Gradient, Initial, Transfer};
+    assert_eq!(
+        operators,
+        [
+            (0, 0, Initial),
+            (1, 1, Initial),
+            (2, 2, Initial),
+            (3, 0, Gradient),
+            (4, 0, Gradient),
+            (5, 0, Gradient),
+            (6, 1, Transfer),
+            (7, 1, Gradient),
+            (8, 1, Gradient),
+            (9, 2, Transfer),
+            (10, 2, Gradient),
+            (11, 2, Gradient)
+        ]
+    );
+    assert_eq!(frozen.genomes[6].parents, [5, 1], "the source's final network and the target's initial one");
+    assert_eq!(frozen.generations.len(), 1 + 3 + 3 + 3);
+    let steps: Vec<u64> = frozen.generations.iter().map(|g| g.env_steps).collect();
+    assert_eq!(steps, [0, 300, 600, 900, 900, 1200, 1500, 1500, 1800, 2100]);
+    let per_task = |task| frozen.training_episodes.iter().filter(|e| e.task == task).map(|e| e.length as u64).sum::<u64>();
+    assert_eq!((per_task(0), per_task(1), per_task(2)), (900, 600, 600));
+    let best: Vec<u64> = frozen.finished.as_ref().unwrap().best.iter().map(|b| b.genome_id).collect();
+    assert_eq!(best, [5, 8, 11], "each task's final network is its policy");
+
+    // Frozen: the target's first three layers are the source's final ones, bit for bit, to the end.
+    let source = layers_of(&frozen.genomes[5].weights, 4, 2);
+    let cartpole_b = layers_of(&frozen.genomes[8].weights, 4, 2);
+    assert_eq!(cartpole_b[..3], source[..3]);
+    assert_ne!(cartpole_b[3], layers_of(&frozen.genomes[6].weights, 4, 2)[3], "the output layer trains");
+    // Across shapes: acrobot's first layer (6 inputs: 112 values) takes the source's 80 in
+    // order and keeps its own initial values after them; its hidden layers are the source's.
+    let (acrobot_start, acrobot_initial) =
+        (layers_of(&frozen.genomes[9].weights, 6, 3), layers_of(&frozen.genomes[2].weights, 6, 3));
+    assert_eq!(acrobot_start[0][..80], source[0][..]);
+    assert_eq!(acrobot_start[0][80..], acrobot_initial[0][80..]);
+    assert_eq!(acrobot_start[1..3], source[1..3]);
+    assert_eq!(acrobot_start[3], acrobot_initial[3], "the output layer is not copied");
+    assert_eq!(layers_of(&frozen.genomes[11].weights, 6, 3)[..3], acrobot_start[..3], "and stays frozen");
+
+    // Not frozen: it starts from the copy, then the copied layers train too.
+    let free = read_log(out.join("free/run-0/evolve.mcap")).unwrap();
+    let free_source = layers_of(&free.genomes[5].weights, 4, 2);
+    assert_eq!(layers_of(&free.genomes[6].weights, 4, 2)[..3], free_source[..3]);
+    assert_ne!(layers_of(&free.genomes[8].weights, 4, 2)[0], free_source[0]);
+    // Replayed and verified like every learner's log.
+    let replayed = mfea_rl(&["replay", out.to_str().unwrap(), "--verify", "--force"], "");
+    assert!(replayed.status.success(), "{}", stderr(&replayed));
+}
+
+#[test]
+fn a_killed_dql_transfer_run_resumes_to_the_uninterrupted_runs_messages_on_any_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let slow = TRANSFER.replace("source_steps = 900\ntarget_steps = 600", "source_steps = 15000\ntarget_steps = 10000");
+    let pipeline = write_pipeline(dir.path(), "slow.toml", &slow);
+    let only = ["--experiment", "frozen"];
+    let reference_out = dir.path().join("reference");
+    assert!(evolve(&pipeline, &reference_out, &only).env("RAYON_NUM_THREADS", "1").status().unwrap().success());
+    let reference = messages(&reference_out.join("frozen/run-0/evolve.mcap"));
+    let out = dir.path().join("killed");
+    let partial = out.join("frozen/run-0/evolve.mcap.partial");
+    let mut child = evolve(&pipeline, &out, &only).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    // Killed in the first target's phase.
+    while !(partial.exists() && complete_generations(&partial) >= 60) && Instant::now() < deadline {
+        assert!(child.try_wait().unwrap().is_none(), "the run finished before it could be killed");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let resumed = evolve(&pipeline, &out, &[&only[..], &["--resume"]].concat()).output().unwrap();
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert_eq!(messages(&out.join("frozen/run-0/evolve.mcap")), reference);
+}

@@ -188,7 +188,7 @@ fn algorithm_keys_are_checked_against_the_algorithm_and_the_tasks() {
     let cases: Vec<(String, &str)> = vec![
         (
             two_task_experiment("algorithm = \"mfea3\""),
-            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, dqn, ddpg, got `mfea3`",
+            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, dqn, ddpg, dql-transfer, got `mfea3`",
         ),
         (
             two_task_experiment("freeze = false"),
@@ -329,7 +329,7 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
         ),
         (
             with_experiment_line("steps = 100"),
-            "bad.toml line 6: `steps` applies to algorithms dqn and ddpg only; experiment `e` runs mfea",
+            "bad.toml line 6: `steps` applies to algorithms dqn, ddpg and dql-transfer only; experiment `e` runs mfea",
         ),
         (
             dqn("epsilon = [1.0, 0.1]"),
@@ -350,6 +350,27 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
         (
             dqn("activation = \"tanh\""),
             "setting `activation` must be relu (the gradient learners' networks are ReLU networks)",
+        ),
+        (dqn("source_steps = 10"), "bad.toml line 7: `source_steps` applies to algorithm dql-transfer only; experiment `e` runs dqn"),
+        (
+            two_task_experiment("algorithm = \"dql-transfer\"\nsteps = 100"),
+            "bad.toml line 7: `steps` does not apply to dql-transfer: set `source_steps` and `target_steps`",
+        ),
+        (
+            two_task_experiment("algorithm = \"dql-transfer\"\nsource = \"pendulum:A\""),
+            "`source` `pendulum:A` is not a task of `e` (cartpole:A, acrobot:A)",
+        ),
+        (
+            two_task_experiment("algorithm = \"dql-transfer\"\ntransfer_layers = 5"),
+            "`transfer_layers` must be an integer from 0 to 4, got 5",
+        ),
+        (
+            two_task_experiment("algorithm = \"dql-transfer\"\nrmp = 0.5"),
+            "`rmp` applies to the evolutionary algorithms only; experiment `e` runs dql-transfer",
+        ),
+        (
+            with_experiment_line("algorithm = \"dql-transfer\""),
+            "setting `tasks` must be at least 2 with algorithm dql-transfer, got 1",
         ),
     ];
     for (text, expected) in cases {
@@ -389,4 +410,25 @@ fn learner_options_in_defaults_reach_the_learners_that_use_them() {
         (0.0005, None)
     );
     assert_eq!((evolved.settings.gradient.as_ref(), evolved.settings.mfea.population), (None, 10));
+}
+
+#[test]
+fn dql_transfer_takes_each_learners_keys_and_its_own() {
+    use mfea_rl::learn::GradientAlgorithm;
+    use mfea_rl::learn::gradient::TargetUpdate;
+    let text = format!(
+        "{HEAD}[defaults]\nshared_layers = 2\nlearning_rate = 0.002\n[[experiment]]\nname = \"t\"\n\
+         tasks = [\"cartpole:A\", \"pendulum:B\", \"acrobot:A\"]\nalgorithm = \"dql-transfer\"\nsource = \"acrobot:A\"\n\
+         freeze = false\ntarget_steps = 777\ntarget_update = 100\nclipnorm = 2.0\nmemory = 999\n"
+    );
+    let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
+    let gradient = pipeline.experiments[0].settings.gradient.as_ref().unwrap();
+    let GradientAlgorithm::Transfer(t) = &gradient.algorithm else { panic!("dql-transfer") };
+    assert_eq!((t.source, t.freeze, t.source_steps, t.target_steps, t.layers), (2, false, 50_000, 777, 2));
+    // The hard target copies are DQN's; DDPG keeps its soft rate, and takes its clipnorm.
+    assert_eq!(t.dqn.update.target, TargetUpdate::Hard(100));
+    assert_eq!((t.ddpg.update.tau, t.ddpg.update.critic_adam.clipnorm), (0.001, Some(2.0)));
+    assert_eq!((t.dqn.update.adam.learning_rate, t.ddpg.update.actor_adam.learning_rate), (0.002, 0.002));
+    assert_eq!((gradient.training.memory, t.ddpg_memory), (999, 999));
+    assert_eq!(gradient.iteration_limit(3), 50 + 1 + 1 + 1 + 1, "50 stretches, then per target a transfer and one");
 }

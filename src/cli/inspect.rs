@@ -42,11 +42,12 @@ impl InspectCommand {
         }
         if let Some(gradient) = &h.settings.gradient {
             let steps: u64 = log.training_episodes.iter().map(|e| e.length as u64).sum();
+            let budget: u64 = gradient.phases(h.tasks.len()).iter().map(|p| p.steps).sum();
             let last_loss = log.updates.last().map_or("none".to_string(), |u| format!("{}", u.loss));
             println!(
                 "training: {} episodes, {steps} of {} env steps, {} updates recorded (every {}), last loss {last_loss}",
                 log.training_episodes.len(),
-                gradient.training.steps,
+                budget,
                 log.updates.len(),
                 gradient.training.log_every,
             );

@@ -31,7 +31,7 @@ use toml::Spanned;
 use crate::env::{EnvKind, TaskSpec};
 use crate::eval::{EpisodeSettings, Evaluator};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
-use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
+use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings, TransferSettings};
 use crate::mfea::{Algorithm, InitialEvaluation, MfeaSettings, Selection};
 use crate::policy::{Activation, MAX_LAYER_WIDTH, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed};
@@ -127,7 +127,7 @@ impl Experiment {
     /// initial one.
     pub fn iteration_limit(&self) -> u32 {
         match &self.settings.gradient {
-            Some(gradient) => gradient.iteration_limit(),
+            Some(gradient) => gradient.iteration_limit(self.tasks.len()),
             None => self.settings.mfea.generation_limit(self.tasks.len()),
         }
     }
@@ -141,7 +141,11 @@ impl Experiment {
             // The replay memory (two observations, an action, a reward and a flag per
             // transition) and one evaluation's episodes.
             let obs = self.tasks.iter().map(|t| t.kind().obs_dim() as u64).max().unwrap_or(0);
-            let memory = (gradient.training.memory as u64).saturating_mul(4 * (2 * obs + 3));
+            let transitions = match &gradient.algorithm {
+                GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
+                _ => gradient.training.memory,
+            };
+            let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
             let episodes = (s.episodes as u64).saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES);
             return Ok(memory.saturating_add(episodes));
         }
@@ -221,6 +225,9 @@ macro_rules! settings_table {
             ou_sigma: Option<Spanned<f64>>,
             ou_dt: Option<Spanned<f64>>,
             clipnorm: Option<Spanned<f64>>,
+            source_steps: Option<Spanned<i64>>,
+            target_steps: Option<Spanned<i64>>,
+            transfer_layers: Option<Spanned<i64>>,
         }
 
         impl $name {
@@ -369,10 +376,12 @@ macro_rules! settings_table {
                         }
                         if let Some(v) = &self.gamma { u.gamma = at.unit(v, "gamma")? as f32; }
                         if let Some(v) = &self.target_update {
-                            u.tau = match at.target_update(v)? {
-                                TargetUpdate::Soft(tau) => tau,
+                            match at.target_update(v)? {
+                                TargetUpdate::Soft(tau) => u.tau = tau,
+                                // DQN's hard copies, left to the DQN tasks of dql-transfer.
+                                TargetUpdate::Hard(_) if !strict => {}
                                 TargetUpdate::Hard(_) => return Err(at.at(v, "target_update", "must be a soft update rate below 1 with algorithm ddpg")),
-                            };
+                            }
                         }
                         if let Some(v) = &self.huber_delta { u.huber_delta = at.positive(v, "huber_delta", f64::INFINITY)? as f32; }
                         if let Some(v) = &self.clipnorm {
@@ -389,7 +398,19 @@ macro_rules! settings_table {
                             misplaced(key, span, "algorithm dqn")?;
                         }
                     }
+                    // Its two learners take these keys one at a time (see `apply_transfer`).
+                    GradientAlgorithm::Transfer(_) => {}
                 }
+                Ok(())
+            }
+
+            /// Applies `dql-transfer`'s own keys present to `t` (`source` names a task: the
+            /// caller resolves it).
+            fn apply_transfer(&self, t: &mut TransferSettings, layers: usize, at: &Locator) -> Result<()> {
+                if let Some(v) = &self.source_steps { t.source_steps = at.count(v, "source_steps", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.target_steps { t.target_steps = at.count(v, "target_steps", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.transfer_layers { t.layers = at.count(v, "transfer_layers", 0, layers as i64)?; }
+                if let Some(v) = &self.freeze { t.freeze = *v.get_ref(); }
                 Ok(())
             }
 
@@ -438,6 +459,19 @@ settings_table! {
 }
 
 impl RawExperiment {
+    /// `dql-transfer`'s own keys present (`source` and `freeze` it shares with
+    /// sequential-transfer), with their offsets.
+    fn transfer_keys(&self) -> Vec<(&'static str, usize)> {
+        [
+            ("source_steps", self.source_steps.as_ref().map(|v| v.span().start)),
+            ("target_steps", self.target_steps.as_ref().map(|v| v.span().start)),
+            ("transfer_layers", self.transfer_layers.as_ref().map(|v| v.span().start)),
+        ]
+        .into_iter()
+        .filter_map(|(key, span)| span.map(|s| (key, s)))
+        .collect()
+    }
+
     /// The keys of the gradient learners present, with their offsets.
     fn gradient_keys(&self) -> Vec<(&'static str, usize)> {
         let shared = [
@@ -455,8 +489,14 @@ impl RawExperiment {
             ("target_update", self.target_update.as_ref().map(|v| v.span().start)),
             ("huber_delta", self.huber_delta.as_ref().map(|v| v.span().start)),
         ];
+        let transfer = [
+            ("source_steps", self.source_steps.as_ref().map(|v| v.span().start)),
+            ("target_steps", self.target_steps.as_ref().map(|v| v.span().start)),
+            ("transfer_layers", self.transfer_layers.as_ref().map(|v| v.span().start)),
+        ];
         shared
             .into_iter()
+            .chain(transfer)
             .filter_map(|(key, span)| span.map(|s| (key, s)))
             .chain(self.dqn_keys())
             .chain(self.ddpg_keys())
@@ -709,6 +749,56 @@ fn check_name(at: &Locator, v: &Spanned<String>, key: &str) -> Result<String> {
     Ok(name.clone())
 }
 
+/// `dql-transfer`'s settings from `[defaults]` then the experiment's table: the keys of DQN
+/// and of DDPG go to the learner they fit (both take the shared ones), then its own keys;
+/// `steps` is refused (each phase has its budget). `transfer_layers` defaults to the
+/// `shared_layers` in force.
+fn transfer_settings(
+    at: &Locator,
+    defaults: Option<&RawDefaults>,
+    e: &RawExperiment,
+    tasks: &[TaskSpec],
+    name: &str,
+    shared_layers: usize,
+    layers: usize,
+) -> Result<GradientSettings> {
+    if let Some(v) = &e.steps {
+        return Err(at.at(v, "steps", "does not apply to dql-transfer: set `source_steps` and `target_steps`"));
+    }
+    let learner = |algorithm: &str| -> Result<GradientSettings> {
+        let mut g = GradientSettings::new(GradientAlgorithm::parse(algorithm).expect("a learner's name"));
+        if let Some(d) = defaults {
+            d.apply_gradient(&mut g, at, false)?;
+        }
+        e.apply_gradient(&mut g, at, false)?;
+        Ok(g)
+    };
+    let (dqn, ddpg) = (learner("dqn")?, learner("ddpg")?);
+    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) = (dqn.algorithm, ddpg.algorithm)
+    else {
+        unreachable!("parsed by name")
+    };
+    let mut t = TransferSettings {
+        layers: shared_layers.min(layers),
+        dqn: dqn_settings,
+        ddpg: ddpg_settings,
+        ddpg_memory: ddpg.training.memory,
+        ..TransferSettings::default()
+    };
+    if let Some(d) = defaults {
+        d.apply_transfer(&mut t, layers, at)?;
+    }
+    e.apply_transfer(&mut t, layers, at)?;
+    if let Some(v) = e.source.as_ref().or(defaults.and_then(|d| d.source.as_ref())) {
+        let wanted = TaskSpec::parse(v.get_ref()).map_err(|err| at.at(v, "source", err))?;
+        t.source = tasks.iter().position(|task| task.name() == wanted.name()).ok_or_else(|| {
+            let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
+            at.at(v, "source", format!("`{wanted}` is not a task of `{name}` ({})", names.join(", ")))
+        })?;
+    }
+    Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Transfer(Box::new(t)) })
+}
+
 impl Pipeline {
     /// Reads and validates a pipeline file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
@@ -771,12 +861,27 @@ impl Pipeline {
             e.apply(&mut settings, &at)?;
             if let Some(gradient) = &settings.gradient {
                 // The learner's options from `[defaults]` then this table, onto its defaults.
-                let mut g = GradientSettings::new(gradient.algorithm.clone());
-                if let Some(d) = &raw.defaults {
-                    d.apply_gradient(&mut g, &at, false)?;
-                }
-                e.apply_gradient(&mut g, &at, true)?;
-                if let Some(&(key, offset)) = e.evolution_keys().first() {
+                let g = match &gradient.algorithm {
+                    GradientAlgorithm::Transfer(_) => {
+                        transfer_settings(&at, raw.defaults.as_ref(), e, &tasks, &name, settings.shared_layers, settings.hidden.len() + 1)?
+                    }
+                    other => {
+                        let mut g = GradientSettings::new(other.clone());
+                        if let Some(d) = &raw.defaults {
+                            d.apply_gradient(&mut g, &at, false)?;
+                        }
+                        e.apply_gradient(&mut g, &at, true)?;
+                        if let Some(&(key, offset)) = e.transfer_keys().first() {
+                            return Err(at.error(
+                                offset,
+                                format!("`{key}` applies to algorithm dql-transfer only; experiment `{name}` runs {}", g.algorithm.name()),
+                            ));
+                        }
+                        g
+                    }
+                };
+                let own = |key: &str| matches!(g.algorithm, GradientAlgorithm::Transfer(_)) && (key == "source" || key == "freeze");
+                if let Some(&(key, offset)) = e.evolution_keys().iter().find(|(key, _)| !own(key)) {
                     return Err(at.error(
                         offset,
                         format!(
@@ -795,7 +900,7 @@ impl Pipeline {
                 return Err(at.error(
                     offset,
                     format!(
-                        "`{key}` applies to algorithms dqn and ddpg only; experiment `{name}` runs {}",
+                        "`{key}` applies to algorithms dqn, ddpg and dql-transfer only; experiment `{name}` runs {}",
                         settings.mfea.algorithm.name()
                     ),
                 ));

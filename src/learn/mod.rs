@@ -1,6 +1,7 @@
 //! Learning by gradient: the building blocks ([`gradient`]: dense networks with their backward
 //! pass, Adam, the replay memory, exploration, the DQN and DDPG updates) and the two learners
-//! made of them, DQN and DDPG, as learners of the engine (`train`). Pure: no I/O, every random
+//! made of them, DQN, DDPG and the traditional transfer learning that chains them
+//! (`dql-transfer`), as learners of the engine (`train`). Pure: no I/O, every random
 //! draw from an explicit [`Rng`](crate::rng::Rng).
 //!
 //! Not here: recording (the recorder observes these learners as it observes MFEA).
@@ -9,6 +10,6 @@ pub mod gradient;
 mod train;
 
 pub use train::{
-    DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings, TrainingEpisode,
-    TrainingSettings, TrainingState, UpdateEvent,
+    CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings, Phase,
+    TrainingEpisode, TrainingSettings, TrainingState, TransferSettings, UpdateEvent, copy_layers,
 };

@@ -133,15 +133,54 @@ impl Default for DdpgSettings {
 pub enum GradientAlgorithm {
     Dqn(DqnSettings),
     Ddpg(DdpgSettings),
+    /// The paper's traditional transfer learning: the source task trained alone, then each
+    /// other task trained from a copy of the source's first layers.
+    Transfer(Box<TransferSettings>),
+}
+
+/// `dql-transfer`'s options. Each task is trained by the learner of its action space (DQN for
+/// discrete actions, DDPG for continuous ones) with the run's shared training settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferSettings {
+    /// The source task's index.
+    pub source: usize,
+    /// Env steps of the source's training, and of each target's.
+    pub source_steps: u64,
+    pub target_steps: u64,
+    /// The first this many layers of the source's final network are copied into each target's.
+    pub layers: usize,
+    /// The copied layers are not trained (Keras' `trainable = False`).
+    pub freeze: bool,
+    pub dqn: DqnSettings,
+    pub ddpg: DdpgSettings,
+    /// The replay memory of DDPG tasks (the shared `memory` is DQN's).
+    pub ddpg_memory: usize,
+}
+
+impl Default for TransferSettings {
+    /// As the paper's code: 50,000 steps each, three layers copied and frozen.
+    fn default() -> Self {
+        Self {
+            source: 0,
+            source_steps: 50_000,
+            target_steps: 50_000,
+            layers: 3,
+            freeze: true,
+            dqn: DqnSettings::default(),
+            ddpg: DdpgSettings::default(),
+            ddpg_memory: 100_000,
+        }
+    }
 }
 
 impl GradientAlgorithm {
-    pub const NAMES: [&str; 2] = ["dqn", "ddpg"];
+    pub const NAMES: [&str; 3] = ["dqn", "ddpg", "dql-transfer"];
 
     pub fn name(&self) -> &'static str {
         match self {
             GradientAlgorithm::Dqn(_) => "dqn",
             GradientAlgorithm::Ddpg(_) => "ddpg",
+            GradientAlgorithm::Transfer(_) => "dql-transfer",
         }
     }
 
@@ -150,6 +189,7 @@ impl GradientAlgorithm {
         match name {
             "dqn" => Some(GradientAlgorithm::Dqn(DqnSettings::default())),
             "ddpg" => Some(GradientAlgorithm::Ddpg(DdpgSettings::default())),
+            "dql-transfer" => Some(GradientAlgorithm::Transfer(Box::default())),
             _ => None,
         }
     }
@@ -158,6 +198,8 @@ impl GradientAlgorithm {
 /// A gradient learner's whole configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GradientSettings {
+    /// Shared by every task's training; under `dql-transfer` its `steps` is unused (the
+    /// phases' budgets are `source_steps` and `target_steps`).
     pub training: TrainingSettings,
     pub algorithm: GradientAlgorithm,
 }
@@ -166,26 +208,88 @@ impl GradientSettings {
     /// The paper's code's settings for `algorithm`: DDPG keeps 100,000 transitions, DQN 50,000.
     pub fn new(algorithm: GradientAlgorithm) -> Self {
         let memory = match algorithm {
-            GradientAlgorithm::Dqn(_) => 50_000,
             GradientAlgorithm::Ddpg(_) => 100_000,
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Transfer(_) => 50_000,
         };
         Self { training: TrainingSettings { memory, ..TrainingSettings::default() }, algorithm }
     }
 
-    /// How many iterations (greedy evaluations after the initial one) the budget makes.
-    pub fn iteration_limit(&self) -> u32 {
-        self.training.steps.div_ceil(self.training.eval_every).min(u32::MAX as u64) as u32
+    /// The phases of a run of `tasks` tasks: one for DQN and DDPG; the source's, then each
+    /// target's in task order for `dql-transfer`.
+    pub fn phases(&self, tasks: usize) -> Vec<Phase> {
+        match &self.algorithm {
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => {
+                vec![Phase { task: 0, steps: self.training.steps, copy: None }]
+            }
+            GradientAlgorithm::Transfer(t) => std::iter::once(Phase { task: t.source, steps: t.source_steps, copy: None })
+                .chain((0..tasks).filter(|&k| k != t.source).map(|task| Phase {
+                    task,
+                    steps: t.target_steps,
+                    copy: Some(CopiedLayers { source: t.source, layers: t.layers, freeze: t.freeze }),
+                }))
+                .collect(),
+        }
+    }
+
+    /// How many iterations (greedy evaluations after the initial ones) a run of `tasks` tasks
+    /// makes: one per `eval_every` steps of each phase, and one per transfer.
+    pub fn iteration_limit(&self, tasks: usize) -> u32 {
+        let every = self.training.eval_every;
+        let total: u64 =
+            self.phases(tasks).iter().map(|p| p.steps.div_ceil(every) + u64::from(p.copy.is_some())).sum();
+        total.min(u32::MAX as u64) as u32
+    }
+}
+
+/// One task's turn in a run: `steps` env steps of training, from scratch or from copied layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Phase {
+    pub task: usize,
+    pub steps: u64,
+    pub copy: Option<CopiedLayers>,
+}
+
+/// A phase starts from the final network of `source`'s phase: its first `layers` layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CopiedLayers {
+    pub source: usize,
+    pub layers: usize,
+    pub freeze: bool,
+}
+
+/// Copies the first `layers` layers of `source` into `target` as the unified layout shares a
+/// slot: each layer's parameters in order (weights row by row, then biases) fill the target
+/// layer's in the same order as far as both go. Where the target's layer is larger (another
+/// environment's first layer reads more inputs, its output layer has more actions), its
+/// remaining parameters keep their own initial values; where it is smaller, it takes the
+/// source's first ones.
+pub fn copy_layers(source: &Network, target: &mut Network, layers: usize) {
+    let flat = |d: &super::gradient::Dense| -> Vec<f32> {
+        let (rows, cols) = d.weights.shape();
+        (0..rows).flat_map(|o| (0..cols).map(move |i| (o, i))).map(|(o, i)| d.weights[(o, i)]).chain(d.bias.iter().copied()).collect()
+    };
+    for (from, to) in source.layers.iter().zip(target.layers.iter_mut()).take(layers) {
+        let (values, (rows, cols)) = (flat(from), to.weights.shape());
+        for (k, &v) in values.iter().enumerate().take(rows * cols + rows) {
+            if k < rows * cols {
+                to.weights[(k / cols, k % cols)] = v;
+            } else {
+                to.bias[k - rows * cols] = v;
+            }
+        }
     }
 }
 
 /// One finished training episode (or the last one, cut by the budget: neither flag set).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainingEpisode {
+    pub task: usize,
+    /// The task's episode number, from 0.
     pub index: u64,
     pub seed: u64,
     pub ret: f64,
     pub length: u32,
-    /// Env steps taken so far, this episode's included.
+    /// Env steps of training taken so far in the run (every task's), this episode's included.
     pub steps: u64,
     pub terminated: bool,
     pub truncated: bool,
@@ -321,176 +425,314 @@ struct Ongoing<'e> {
     length: u32,
 }
 
-/// Everything a gradient learner carries from one iteration to the next.
-pub struct TrainingState<'e> {
+/// A task's networks as initialised, and its stream, until its phase starts.
+struct Fresh {
+    policy: Network,
+    /// DDPG's critic.
+    critic: Option<Network>,
+    rng: Rng,
+}
+
+/// The phase being trained.
+struct PhaseRun<'e> {
     agent: Agent,
     memory: ReplayMemory,
     rng: Rng,
-    /// Env steps of training so far.
+    /// Env steps of this phase so far.
+    step: u64,
+    episode: Option<Ongoing<'e>>,
+    /// Episodes of this phase's task so far.
+    episodes: u64,
+}
+
+/// Everything a gradient learner carries from one iteration to the next.
+pub struct TrainingState<'e> {
+    phase: usize,
+    run: PhaseRun<'e>,
+    /// Per task: its initial networks, until its phase starts.
+    fresh: Vec<Option<Fresh>>,
+    /// Per task: its policy network at the end of its phase.
+    finals: Vec<Option<Network>>,
+    /// Env steps of training so far, every phase's.
     step: u64,
     iteration: u32,
-    episode: Option<Ongoing<'e>>,
-    episodes: u64,
+    next_id: u64,
     updates: u64,
     evaluations: u64,
-    /// The latest policy and its evaluation's mean.
-    latest: Best,
+    /// Per task: the latest policy and its evaluation's mean.
+    latest: Vec<Best>,
 }
 
 impl TrainingState<'_> {
-    /// The network that acts, as it is now.
+    /// The network that acts in the current (or last) phase, as it is now.
     pub fn network(&self) -> &Network {
-        self.agent.policy()
+        self.run.agent.policy()
     }
 
-    /// Training episodes finished (the last one cut by the budget included).
+    /// Training episodes finished in the current (or last) phase, the one cut by the budget
+    /// included.
     pub fn episodes(&self) -> u64 {
-        self.episodes
+        self.run.episodes
     }
 
+    /// Updates of every phase.
     pub fn updates(&self) -> u64 {
         self.updates
     }
 }
 
-/// DQN or DDPG bound to its settings, its task's evaluator and the run seed.
+/// A gradient learner (DQN, DDPG, or both in turn under `dql-transfer`) bound to its
+/// settings, its tasks' evaluator and the run seed.
 pub struct GradientLearner<'e> {
     settings: GradientSettings,
     evaluator: &'e Evaluator,
     run_seed: u64,
-    shape: NetworkShape,
+    phases: Vec<Phase>,
     /// No crossover ever: the generation reports' empty accounting.
     transfer: TransferCounts,
 }
 
+/// Which learner trains a task, with its options.
+enum TaskLearner<'s> {
+    Dqn(&'s DqnSettings),
+    Ddpg(&'s DdpgSettings, usize),
+}
+
 impl<'e> GradientLearner<'e> {
-    /// Refuses what the learner cannot train: several tasks, the wrong action space, a tanh
-    /// network, settings of zero.
+    /// Refuses what the learner cannot train: several tasks for DQN or DDPG (one for
+    /// `dql-transfer`), the wrong action space, a tanh network, settings of zero, a source or
+    /// layer count that does not exist.
     pub fn new(settings: GradientSettings, evaluator: &'e Evaluator, run_seed: u64) -> Result<Self> {
         settings.training.validate()?;
         let name = settings.algorithm.name();
         let tasks = evaluator.tasks();
-        if tasks.len() != 1 {
-            return Err(Error::InvalidSetting {
-                name: "tasks",
-                value: format!("{} tasks with algorithm {name}", tasks.len()),
-                rule: "one task per experiment with a gradient learner (train several tasks as several experiments)",
-            });
-        }
-        let task = &tasks[0];
-        let discrete = task.kind().discrete_actions().is_some();
-        match (&settings.algorithm, discrete) {
-            (GradientAlgorithm::Dqn(_), false) => {
-                return Err(Error::InvalidSetting {
-                    name: "algorithm",
-                    value: format!("dqn on {task}"),
-                    rule: "a task with discrete actions (cartpole, acrobot); pendulum takes ddpg",
-                });
+        let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
+        match &settings.algorithm {
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) if tasks.len() != 1 => {
+                return invalid(
+                    "tasks",
+                    format!("{} tasks with algorithm {name}", tasks.len()),
+                    "one task per experiment with a gradient learner (train several tasks as several experiments)",
+                );
             }
-            (GradientAlgorithm::Ddpg(_), true) => {
-                return Err(Error::InvalidSetting {
-                    name: "algorithm",
-                    value: format!("ddpg on {task}"),
-                    rule: "a task with continuous actions (pendulum); cartpole and acrobot take dqn",
-                });
+            GradientAlgorithm::Dqn(_) if tasks[0].kind().discrete_actions().is_none() => {
+                return invalid(
+                    "algorithm",
+                    format!("dqn on {}", tasks[0]),
+                    "a task with discrete actions (cartpole, acrobot); pendulum takes ddpg",
+                );
+            }
+            GradientAlgorithm::Ddpg(_) if tasks[0].kind().discrete_actions().is_some() => {
+                return invalid(
+                    "algorithm",
+                    format!("ddpg on {}", tasks[0]),
+                    "a task with continuous actions (pendulum); cartpole and acrobot take dqn",
+                );
+            }
+            GradientAlgorithm::Transfer(t) => {
+                if tasks.len() < 2 {
+                    return invalid("tasks", tasks.len().to_string(), "at least 2 with algorithm dql-transfer");
+                }
+                if t.source >= tasks.len() {
+                    return invalid("source", t.source.to_string(), "one of the experiment's tasks");
+                }
+                let layers = evaluator.layout().tasks[0].shape.hidden.len() + 1;
+                if t.layers > layers {
+                    return invalid(
+                        "transfer_layers",
+                        t.layers.to_string(),
+                        "at most the network's layers (the hidden ones and the output)",
+                    );
+                }
+                for (what, steps) in [("source_steps", t.source_steps), ("target_steps", t.target_steps)] {
+                    if steps == 0 {
+                        return invalid(what, "0".into(), "at least 1");
+                    }
+                }
+                if t.ddpg_memory == 0 {
+                    return invalid("memory", "0".into(), "at least 1");
+                }
             }
             _ => {}
         }
-        let shape = evaluator.layout().tasks[0].shape.clone();
-        if shape.activation != Activation::Relu {
-            return Err(Error::InvalidSetting {
-                name: "activation",
-                value: format!("{} with algorithm {name}", shape.activation.name()),
-                rule: "relu (the gradient learners' networks are ReLU networks)",
-            });
+        if let Some(layout) = evaluator.layout().tasks.iter().find(|l| l.shape.activation != Activation::Relu) {
+            return invalid(
+                "activation",
+                format!("{} with algorithm {name}", layout.shape.activation.name()),
+                "relu (the gradient learners' networks are ReLU networks)",
+            );
         }
-        Ok(Self { settings, evaluator, run_seed, shape, transfer: TransferCounts::new(1) })
+        let phases = settings.phases(tasks.len());
+        Ok(Self { phases, settings, evaluator, run_seed, transfer: TransferCounts::new(tasks.len()) })
     }
 
     pub fn settings(&self) -> &GradientSettings {
         &self.settings
     }
 
-    fn widths(&self, inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
+    fn shape(&self, task: usize) -> &NetworkShape {
+        &self.evaluator.layout().tasks[task].shape
+    }
+
+    fn learner_of(&self, task: usize) -> TaskLearner<'_> {
+        let discrete = self.evaluator.tasks()[task].kind().discrete_actions().is_some();
+        match &self.settings.algorithm {
+            GradientAlgorithm::Dqn(dqn) => TaskLearner::Dqn(dqn),
+            GradientAlgorithm::Ddpg(ddpg) => TaskLearner::Ddpg(ddpg, self.settings.training.memory),
+            GradientAlgorithm::Transfer(t) if discrete => TaskLearner::Dqn(&t.dqn),
+            GradientAlgorithm::Transfer(t) => TaskLearner::Ddpg(&t.ddpg, t.ddpg_memory),
+        }
+    }
+
+    fn widths(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
         std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
     }
 
-    /// Reports the current network as policy `state.iteration`, evaluates it and ends the
-    /// iteration.
-    fn snapshot(&self, state: &mut TrainingState, observer: &mut dyn Observer) -> Result<()> {
-        let id = state.iteration as u64;
-        let mlp: Mlp = state.agent.policy().to_mlp(&self.shape);
-        let first = state.iteration == 0;
+    /// Task `task`'s networks, Glorot-uniform with zero biases (Keras' initialisation), drawn
+    /// from its stream `derive_seed(run_seed, LearnerStream, [task])`: the policy, then DDPG's
+    /// critic.
+    fn fresh(&self, task: usize) -> Fresh {
+        let mut rng = rng_for(derive_seed(self.run_seed, Purpose::LearnerStream, &[task as u64]));
+        let shape = self.shape(task);
+        let policy = Network::glorot_uniform(&Self::widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
+        let critic = match self.learner_of(task) {
+            TaskLearner::Dqn(_) => None,
+            TaskLearner::Ddpg(ddpg, _) => Some(Network::glorot_uniform(
+                &Self::widths(shape.outputs + shape.inputs, &ddpg.critic_hidden, 1),
+                &mut rng,
+            )),
+        };
+        Fresh { policy, critic, rng }
+    }
+
+    /// Phase `phase`'s learner, from its task's fresh networks with the copied layers (if any)
+    /// of their source's final network.
+    fn start(&self, phase: usize, fresh: Fresh, finals: &[Option<Network>]) -> PhaseRun<'e> {
+        let Phase { task, copy, .. } = self.phases[phase];
+        let Fresh { mut policy, critic, rng } = fresh;
+        let mut frozen = 0;
+        if let Some(c) = copy {
+            let source = finals[c.source].as_ref().expect("the source's phase comes first");
+            copy_layers(source, &mut policy, c.layers);
+            frozen = if c.freeze { c.layers } else { 0 };
+        }
+        let inputs = self.shape(task).inputs;
+        let (agent, memory) = match self.learner_of(task) {
+            TaskLearner::Dqn(dqn) => {
+                let mut update = DqnUpdate::new(policy, dqn.update);
+                update.adam.frozen = frozen;
+                (Agent::Dqn { update, exploration: dqn.exploration }, self.settings.training.memory)
+            }
+            TaskLearner::Ddpg(ddpg, memory) => {
+                let critic = critic.expect("a DDPG task has a critic");
+                let mut update = DdpgUpdate::new(policy, critic, ddpg.update);
+                update.actor_adam.frozen = frozen;
+                let outputs = self.shape(task).outputs;
+                let noise = OrnsteinUhlenbeck::new(outputs, ddpg.noise_theta, 0.0, ddpg.noise_sigma, ddpg.noise_dt);
+                (Agent::Ddpg { update, noise, updates: 0, actor_warmup: ddpg.actor_warmup }, memory)
+            }
+        };
+        PhaseRun { agent, memory: ReplayMemory::new(memory, inputs, 1), rng, step: 0, episode: None, episodes: 0 }
+    }
+
+    /// Reports `network` as a new policy of `task`, evaluates it and makes it the task's latest.
+    fn snapshot(
+        &self,
+        state: &mut TrainingState,
+        task: usize,
+        network: &Network,
+        operator: Operator,
+        parents: Vec<u64>,
+        observer: &mut dyn Observer,
+    ) -> Result<()> {
+        let id = state.next_id;
+        state.next_id += 1;
+        let mlp: Mlp = network.to_mlp(self.shape(task));
         observer.genome(&GenomeEvent {
             id,
             generation: state.iteration,
-            operator: if first { Operator::Initial } else { Operator::Gradient },
-            parents: if first { Vec::new() } else { vec![id - 1] },
-            skill_factor: 0,
+            operator,
+            parents,
+            skill_factor: task,
             genes: &[],
             weights: mlp.parameters(),
         })?;
         let evaluation: Evaluation =
-            self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, 0, &mlp);
+            self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, task, &mlp);
         observer.evaluation(state.iteration, &evaluation)?;
         state.evaluations += 1;
-        state.latest = Best { fitness: evaluation.mean, genome_id: id };
-        let member = Individual {
-            id,
-            genes: Vec::new(),
-            fitness: vec![Some(evaluation.mean)],
-            skill_factor: 0,
-            ranks: vec![Some(1)],
-            scalar_fitness: 1.0,
-        };
+        state.latest[task] = Best { fitness: evaluation.mean, genome_id: id };
+        Ok(())
+    }
+
+    /// Ends the iteration: every task's latest policy is the population.
+    fn report(&self, state: &TrainingState, observer: &mut dyn Observer) -> Result<()> {
+        let tasks = state.latest.len();
+        let members: Vec<Individual> = state
+            .latest
+            .iter()
+            .enumerate()
+            .map(|(task, best)| {
+                let mut fitness = vec![None; tasks];
+                fitness[task] = Some(best.fitness);
+                let mut ranks = vec![None; tasks];
+                ranks[task] = Some(1);
+                Individual { id: best.genome_id, genes: Vec::new(), fitness, skill_factor: task, ranks, scalar_fitness: 1.0 }
+            })
+            .collect();
         observer.generation(&GenerationEvent {
             generation: state.iteration,
-            population: std::slice::from_ref(&member),
-            best: vec![state.latest],
+            population: &members,
+            best: state.latest.clone(),
             evaluations: state.evaluations,
             env_steps: state.step,
             transfer: &self.transfer,
         })
     }
 
-    /// One env step of training: act, store, update when due; reports the episode if it ends.
+    /// One env step of the current phase: act, store, update when due; reports the episode if
+    /// it ends.
     fn train_step(&self, state: &mut TrainingState<'e>, observer: &mut dyn Observer) -> Result<()> {
         let evaluator: &'e Evaluator = self.evaluator;
         let training = &self.settings.training;
-        let max_steps = self.evaluator.settings().max_steps;
-        let mut ongoing = match state.episode.take() {
+        let Phase { task, steps, .. } = self.phases[state.phase];
+        let max_steps = evaluator.settings().max_steps;
+        let run = &mut state.run;
+        let mut ongoing = match run.episode.take() {
             Some(ongoing) => ongoing,
             None => {
-                let index = state.episodes;
-                let seed = derive_seed(self.run_seed, Purpose::LearnerEpisode, &[0, index]);
-                let running = Running::reset(evaluator.tasks()[0].env(), seed, max_steps);
-                state.agent.new_episode();
+                let index = run.episodes;
+                let seed = derive_seed(self.run_seed, Purpose::LearnerEpisode, &[task as u64, index]);
+                let running = Running::reset(evaluator.tasks()[task].env(), seed, max_steps);
+                run.agent.new_episode();
                 Ongoing { obs: running.observe(), running, index, seed, ret: 0.0, length: 0 }
             }
         };
-        let (action, stored) = state.agent.action(&ongoing.obs, state.step, &mut state.rng);
+        let (action, stored) = run.agent.action(&ongoing.obs, run.step, &mut run.rng);
         let (transition, flags) = ongoing.running.step(action);
         let next = ongoing.running.observe();
         let terminal = flags.terminated || (flags.truncated && training.truncation_is_terminal);
-        state.memory.push(&ongoing.obs, &[stored], transition.reward as f32, &next, terminal);
+        run.memory.push(&ongoing.obs, &[stored], transition.reward as f32, &next, terminal);
+        run.step += 1;
         state.step += 1;
         ongoing.length += 1;
         ongoing.ret += transition.reward;
         ongoing.obs = next;
-        if state.step > training.warmup && state.step.is_multiple_of(training.train_interval) {
+        if run.step > training.warmup && run.step.is_multiple_of(training.train_interval) {
             for _ in 0..training.gradient_steps {
-                let batch = state.memory.sample(training.batch, &mut state.rng);
-                let update = state.agent.update(&batch, state.step);
+                let batch = run.memory.sample(training.batch, &mut run.rng);
+                let update = run.agent.update(&batch, run.step);
                 state.updates += 1;
                 if state.updates.is_multiple_of(training.log_every) {
                     observer.update(state.iteration, &update)?;
                 }
             }
         }
-        if flags.terminated || flags.truncated || state.step == training.steps {
+        if flags.terminated || flags.truncated || run.step == steps {
             observer.training_episode(
                 state.iteration,
                 &TrainingEpisode {
+                    task,
                     index: ongoing.index,
                     seed: ongoing.seed,
                     ret: ongoing.ret,
@@ -500,9 +742,9 @@ impl<'e> GradientLearner<'e> {
                     truncated: flags.truncated,
                 },
             )?;
-            state.episodes += 1;
+            run.episodes += 1;
         } else {
-            state.episode = Some(ongoing);
+            run.episode = Some(ongoing);
         }
         Ok(())
     }
@@ -511,68 +753,70 @@ impl<'e> GradientLearner<'e> {
 impl<'e> Learner for GradientLearner<'e> {
     type State = TrainingState<'e>;
 
-    /// Builds the networks (Glorot uniform, zero biases: Keras' initialisation) from the
-    /// learner's stream and evaluates the initial policy.
+    /// Iteration 0: every task's initial network, evaluated; then the first phase starts.
     fn init(&self, observer: &mut dyn Observer) -> Result<TrainingState<'e>> {
-        let mut rng = rng_for(derive_seed(self.run_seed, Purpose::LearnerStream, &[0]));
-        let (inputs, outputs) = (self.shape.inputs, self.shape.outputs);
-        let policy = Network::glorot_uniform(&self.widths(inputs, &self.shape.hidden, outputs), &mut rng);
-        let agent = match &self.settings.algorithm {
-            GradientAlgorithm::Dqn(dqn) => {
-                Agent::Dqn { update: DqnUpdate::new(policy, dqn.update), exploration: dqn.exploration }
-            }
-            GradientAlgorithm::Ddpg(ddpg) => {
-                let critic =
-                    Network::glorot_uniform(&self.widths(outputs + inputs, &ddpg.critic_hidden, 1), &mut rng);
-                Agent::Ddpg {
-                    update: DdpgUpdate::new(policy, critic, ddpg.update),
-                    noise: OrnsteinUhlenbeck::new(
-                        outputs,
-                        ddpg.noise_theta,
-                        0.0,
-                        ddpg.noise_sigma,
-                        ddpg.noise_dt,
-                    ),
-                    updates: 0,
-                    actor_warmup: ddpg.actor_warmup,
-                }
-            }
-        };
+        let tasks = self.evaluator.tasks().len();
+        let mut fresh: Vec<Option<Fresh>> = (0..tasks).map(|task| Some(self.fresh(task))).collect();
+        let finals = vec![None; tasks];
+        let first = fresh[self.phases[0].task].take().expect("a task's phase starts once");
         let mut state = TrainingState {
-            agent,
-            memory: ReplayMemory::new(self.settings.training.memory, inputs, 1),
-            rng,
+            phase: 0,
+            run: self.start(0, first, &finals),
+            fresh: Vec::new(),
+            finals,
             step: 0,
             iteration: 0,
-            episode: None,
-            episodes: 0,
+            next_id: 0,
             updates: 0,
             evaluations: 0,
-            latest: Best { fitness: f64::NAN, genome_id: 0 },
+            latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
         };
-        self.snapshot(&mut state, observer)?;
+        for task in 0..tasks {
+            // The first phase's task has its networks in the learner already.
+            let network = fresh[task].as_ref().map_or_else(|| state.run.agent.policy().clone(), |f| f.policy.clone());
+            self.snapshot(&mut state, task, &network, Operator::Initial, Vec::new(), observer)?;
+        }
+        state.fresh = std::mem::take(&mut fresh);
+        self.report(&state, observer)?;
         Ok(state)
     }
 
-    /// Trains up to the next multiple of `eval_every` env steps (or the budget), then
-    /// evaluates.
-    fn next_iter(
-        &self,
-        mut state: TrainingState<'e>,
-        observer: &mut dyn Observer,
-    ) -> Result<TrainingState<'e>> {
+    /// When the current phase is done, the next one starts: with copied layers its network is
+    /// first evaluated as it starts (operator transfer, parents: the source's final policy and
+    /// the task's initial one), which is the iteration. Otherwise trains up to the phase's next
+    /// multiple of `eval_every` env steps (or its budget) and evaluates.
+    fn next_iter(&self, mut state: TrainingState<'e>, observer: &mut dyn Observer) -> Result<TrainingState<'e>> {
         let training = &self.settings.training;
         state.iteration += 1;
-        let until = (state.iteration as u64).saturating_mul(training.eval_every).min(training.steps);
-        while state.step < until {
+        if state.run.step >= self.phases[state.phase].steps {
+            let done = self.phases[state.phase].task;
+            state.finals[done] = Some(state.run.agent.policy().clone());
+            state.phase += 1;
+            let phase = self.phases[state.phase];
+            let fresh = state.fresh[phase.task].take().expect("a task's phase starts once");
+            state.run = self.start(state.phase, fresh, &state.finals);
+            if let Some(copy) = phase.copy {
+                let parents = vec![state.latest[copy.source].genome_id, state.latest[phase.task].genome_id];
+                let network = state.run.agent.policy().clone();
+                self.snapshot(&mut state, phase.task, &network, Operator::Transfer, parents, observer)?;
+                self.report(&state, observer)?;
+                return Ok(state);
+            }
+        }
+        let Phase { task, steps, .. } = self.phases[state.phase];
+        let until = ((state.run.step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
+        while state.run.step < until {
             self.train_step(&mut state, observer)?;
         }
-        self.snapshot(&mut state, observer)?;
+        let parents = vec![state.latest[task].genome_id];
+        let network = state.run.agent.policy().clone();
+        self.snapshot(&mut state, task, &network, Operator::Gradient, parents, observer)?;
+        self.report(&state, observer)?;
         Ok(state)
     }
 
     fn terminate(&self, state: &TrainingState<'e>) -> bool {
-        state.step >= self.settings.training.steps
+        state.phase + 1 == self.phases.len() && state.run.step >= self.phases[state.phase].steps
     }
 
     fn summary(&self, state: &TrainingState<'e>) -> FinishedEvent {
@@ -580,7 +824,7 @@ impl<'e> Learner for GradientLearner<'e> {
             generations: state.iteration,
             evaluations: state.evaluations,
             env_steps: state.step,
-            best: vec![state.latest],
+            best: state.latest.clone(),
         }
     }
 }

@@ -6,7 +6,10 @@ use crate::config::{Experiment, ExperimentSettings};
 use crate::env::TaskSpec;
 use crate::eval::{EpisodeResult, Evaluation};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
-use crate::learn::{GradientAlgorithm, GradientSettings, TrainingEpisode, TrainingSettings, UpdateEvent};
+use crate::learn::{
+    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, TrainingEpisode, TrainingSettings,
+    TransferSettings, UpdateEvent,
+};
 use crate::mfea::{
     Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent,
     InitialEvaluation, MatingEvent, MfeaSettings, Operator, RmpMatrices, Schedule, Selection,
@@ -604,45 +607,68 @@ pub(super) fn finished_from_proto(f: proto::Finished) -> FinishedEvent {
     }
 }
 
+fn dqn_to_proto(dqn: &DqnSettings) -> proto::DqnOptions {
+    let u = &dqn.update;
+    let (target_soft, target_hard_every) = match u.target {
+        TargetUpdate::Soft(tau) => (tau as f64, 0),
+        TargetUpdate::Hard(every) => (0.0, every),
+    };
+    let mut options =
+        proto::DqnOptions { double_dqn: u.double, target_soft, target_hard_every, ..Default::default() };
+    match dqn.exploration {
+        DiscreteExploration::Boltzmann { tau, clip } => {
+            options.exploration = "boltzmann".into();
+            (options.boltzmann_tau, options.q_clip) = (tau, clip);
+        }
+        DiscreteExploration::EpsilonGreedy { start, end, steps } => {
+            options.exploration = "epsilon_greedy".into();
+            (options.epsilon_start, options.epsilon_end, options.epsilon_steps) = (start, end, steps);
+        }
+    }
+    options
+}
+
+fn ddpg_to_proto(ddpg: &DdpgSettings) -> proto::DdpgOptions {
+    let u = &ddpg.update;
+    proto::DdpgOptions {
+        tau: u.tau as f64,
+        clipnorm: u.critic_adam.clipnorm.map_or(0.0, f64::from),
+        critic_hidden: ddpg.critic_hidden.iter().map(|&h| h as u32).collect(),
+        actor_warmup: ddpg.actor_warmup,
+        ou_theta: ddpg.noise_theta,
+        ou_sigma: ddpg.noise_sigma,
+        ou_dt: ddpg.noise_dt,
+    }
+}
+
 fn learner_to_proto(g: &GradientSettings) -> proto::Learner {
+    use proto::learner::Options;
     let t = &g.training;
     let (learning_rate, gamma, huber_delta, options) = match &g.algorithm {
         GradientAlgorithm::Dqn(dqn) => {
             let u = &dqn.update;
-            let (target_soft, target_hard_every) = match u.target {
-                TargetUpdate::Soft(tau) => (tau as f64, 0),
-                TargetUpdate::Hard(every) => (0.0, every),
-            };
-            let mut options = proto::DqnOptions {
-                double_dqn: u.double,
-                target_soft,
-                target_hard_every,
-                ..Default::default()
-            };
-            match dqn.exploration {
-                DiscreteExploration::Boltzmann { tau, clip } => {
-                    options.exploration = "boltzmann".into();
-                    (options.boltzmann_tau, options.q_clip) = (tau, clip);
-                }
-                DiscreteExploration::EpsilonGreedy { start, end, steps } => {
-                    options.exploration = "epsilon_greedy".into();
-                    (options.epsilon_start, options.epsilon_end, options.epsilon_steps) = (start, end, steps);
-                }
-            }
-            (u.adam.learning_rate, u.gamma, u.huber_delta, proto::learner::Options::Dqn(options))
+            (u.adam.learning_rate, u.gamma, u.huber_delta, Options::Dqn(dqn_to_proto(dqn)))
         }
         GradientAlgorithm::Ddpg(ddpg) => {
             let u = &ddpg.update;
-            let options = proto::DdpgOptions {
-                tau: u.tau as f64,
-                clipnorm: u.critic_adam.clipnorm.map_or(0.0, f64::from),
-                critic_hidden: ddpg.critic_hidden.iter().map(|&h| h as u32).collect(),
-                actor_warmup: ddpg.actor_warmup,
-                ou_theta: ddpg.noise_theta,
-                ou_sigma: ddpg.noise_sigma,
-                ou_dt: ddpg.noise_dt,
+            (u.critic_adam.learning_rate, u.gamma, u.huber_delta, Options::Ddpg(ddpg_to_proto(ddpg)))
+        }
+        GradientAlgorithm::Transfer(transfer) => {
+            let (u, d) = (&transfer.dqn.update, &transfer.ddpg.update);
+            let options = proto::TransferOptions {
+                source: transfer.source as u32,
+                source_steps: transfer.source_steps,
+                target_steps: transfer.target_steps,
+                layers: transfer.layers as u32,
+                freeze: transfer.freeze,
+                dqn: Some(dqn_to_proto(&transfer.dqn)),
+                ddpg: Some(ddpg_to_proto(&transfer.ddpg)),
+                ddpg_memory: transfer.ddpg_memory as u64,
+                ddpg_learning_rate: d.critic_adam.learning_rate as f64,
+                ddpg_gamma: d.gamma as f64,
+                ddpg_huber_delta: d.huber_delta as f64,
             };
-            (u.critic_adam.learning_rate, u.gamma, u.huber_delta, proto::learner::Options::Ddpg(options))
+            (u.adam.learning_rate, u.gamma, u.huber_delta, Options::Transfer(options))
         }
     };
     proto::Learner {
@@ -662,10 +688,45 @@ fn learner_to_proto(g: &GradientSettings) -> proto::Learner {
     }
 }
 
+/// DQN's options from their message and the shared (rate, gamma, Huber delta).
+fn dqn_from_proto(o: &proto::DqnOptions, (rate, gamma, delta): (f32, f32, f32)) -> std::result::Result<DqnSettings, String> {
+    let mut dqn = DqnSettings::default();
+    let u = &mut dqn.update;
+    (u.adam.learning_rate, u.gamma, u.huber_delta, u.double) = (rate, gamma, delta, o.double_dqn);
+    u.target = match o.target_hard_every {
+        0 => TargetUpdate::Soft(o.target_soft as f32),
+        every => TargetUpdate::Hard(every),
+    };
+    dqn.exploration = match o.exploration.as_str() {
+        "boltzmann" => DiscreteExploration::Boltzmann { tau: o.boltzmann_tau, clip: o.q_clip },
+        "epsilon_greedy" => {
+            DiscreteExploration::EpsilonGreedy { start: o.epsilon_start, end: o.epsilon_end, steps: o.epsilon_steps }
+        }
+        other => return Err(format!("unknown exploration `{other}`")),
+    };
+    Ok(dqn)
+}
+
+/// DDPG's options from their message and the (rate, gamma, Huber delta) of its optimisers.
+fn ddpg_from_proto(o: &proto::DdpgOptions, (rate, gamma, delta): (f32, f32, f32)) -> DdpgSettings {
+    let mut ddpg = DdpgSettings::default();
+    let u = &mut ddpg.update;
+    (u.gamma, u.huber_delta, u.tau) = (gamma, delta, o.tau as f32);
+    let clip = (o.clipnorm > 0.0).then_some(o.clipnorm as f32);
+    for adam in [&mut u.actor_adam, &mut u.critic_adam] {
+        (adam.learning_rate, adam.clipnorm) = (rate, clip);
+    }
+    ddpg.critic_hidden = o.critic_hidden.iter().map(|&h| h as usize).collect();
+    ddpg.actor_warmup = o.actor_warmup;
+    (ddpg.noise_theta, ddpg.noise_sigma, ddpg.noise_dt) = (o.ou_theta, o.ou_sigma, o.ou_dt);
+    ddpg
+}
+
 fn learner_from_proto(
     algorithm: GradientAlgorithm,
     l: &proto::Learner,
 ) -> std::result::Result<GradientSettings, String> {
+    use proto::learner::Options;
     let training = TrainingSettings {
         steps: l.steps,
         memory: l.memory as usize,
@@ -678,49 +739,34 @@ fn learner_from_proto(
         log_every: l.log_every,
     };
     training.validate().map_err(|e| e.to_string())?;
-    let mut settings = GradientSettings { training, algorithm };
-    let (rate, gamma, delta) = (l.learning_rate as f32, l.gamma as f32, l.huber_delta as f32);
-    match (&mut settings.algorithm, &l.options) {
-        (GradientAlgorithm::Dqn(dqn), Some(proto::learner::Options::Dqn(o))) => {
-            let u = &mut dqn.update;
-            (u.adam.learning_rate, u.gamma, u.huber_delta, u.double) = (rate, gamma, delta, o.double_dqn);
-            u.target = match o.target_hard_every {
-                0 => TargetUpdate::Soft(o.target_soft as f32),
-                every => TargetUpdate::Hard(every),
+    let shared = (l.learning_rate as f32, l.gamma as f32, l.huber_delta as f32);
+    let algorithm = match (&algorithm, &l.options) {
+        (GradientAlgorithm::Dqn(_), Some(Options::Dqn(o))) => GradientAlgorithm::Dqn(dqn_from_proto(o, shared)?),
+        (GradientAlgorithm::Ddpg(_), Some(Options::Ddpg(o))) => GradientAlgorithm::Ddpg(ddpg_from_proto(o, shared)),
+        (GradientAlgorithm::Transfer(_), Some(Options::Transfer(o))) => {
+            let (Some(dqn), Some(ddpg)) = (&o.dqn, &o.ddpg) else {
+                return Err("the dql-transfer options lack DQN's or DDPG's".into());
             };
-            dqn.exploration = match o.exploration.as_str() {
-                "boltzmann" => DiscreteExploration::Boltzmann { tau: o.boltzmann_tau, clip: o.q_clip },
-                "epsilon_greedy" => DiscreteExploration::EpsilonGreedy {
-                    start: o.epsilon_start,
-                    end: o.epsilon_end,
-                    steps: o.epsilon_steps,
-                },
-                other => return Err(format!("unknown exploration `{other}`")),
-            };
+            let ddpg_shared = (o.ddpg_learning_rate as f32, o.ddpg_gamma as f32, o.ddpg_huber_delta as f32);
+            GradientAlgorithm::Transfer(Box::new(TransferSettings {
+                source: o.source as usize,
+                source_steps: o.source_steps,
+                target_steps: o.target_steps,
+                layers: o.layers as usize,
+                freeze: o.freeze,
+                dqn: dqn_from_proto(dqn, shared)?,
+                ddpg: ddpg_from_proto(ddpg, ddpg_shared),
+                ddpg_memory: o.ddpg_memory as usize,
+            }))
         }
-        (GradientAlgorithm::Ddpg(ddpg), Some(proto::learner::Options::Ddpg(o))) => {
-            let u = &mut ddpg.update;
-            (u.gamma, u.huber_delta, u.tau) = (gamma, delta, o.tau as f32);
-            let clip = (o.clipnorm > 0.0).then_some(o.clipnorm as f32);
-            for adam in [&mut u.actor_adam, &mut u.critic_adam] {
-                (adam.learning_rate, adam.clipnorm) = (rate, clip);
-            }
-            ddpg.critic_hidden = o.critic_hidden.iter().map(|&h| h as usize).collect();
-            ddpg.actor_warmup = o.actor_warmup;
-            (ddpg.noise_theta, ddpg.noise_sigma, ddpg.noise_dt) = (o.ou_theta, o.ou_sigma, o.ou_dt);
-        }
-        _ => {
-            return Err(format!(
-                "the learner options are not those of algorithm `{}`",
-                settings.algorithm.name()
-            ));
-        }
-    }
-    Ok(settings)
+        _ => return Err(format!("the learner options are not those of algorithm `{}`", algorithm.name())),
+    };
+    Ok(GradientSettings { training, algorithm })
 }
 
 pub(super) fn training_episode_to_proto(e: &TrainingEpisode) -> proto::TrainingEpisode {
     proto::TrainingEpisode {
+        task: e.task as u32,
         index: e.index,
         seed: e.seed,
         episode_return: e.ret,
@@ -733,6 +779,7 @@ pub(super) fn training_episode_to_proto(e: &TrainingEpisode) -> proto::TrainingE
 
 pub(super) fn training_episode_from_proto(e: proto::TrainingEpisode) -> TrainingEpisode {
     TrainingEpisode {
+        task: e.task as usize,
         index: e.index,
         seed: e.seed,
         ret: e.episode_return,
@@ -833,7 +880,10 @@ mod tests {
              double_dqn = false\nsteps = 4321\nmemory = 999\nwarmup = 7\nbatch = 5\ntrain_interval = 3\ngradient_steps = 2\n\
              truncation_is_terminal = false\neval_every = 50\nlog_every = 9\nlearning_rate = 0.01\ngamma = 0.9\n\
              [[experiment]]\nname = \"c\"\ntasks = [\"pendulum:B\"]\nalgorithm = \"ddpg\"\nclipnorm = inf\ncritic_hidden = [8, 4]\n\
-             actor_warmup = 11\nou_theta = 0.2\nou_sigma = 0.1\nou_dt = 0.05\ntarget_update = 0.25\n";
+             actor_warmup = 11\nou_theta = 0.2\nou_sigma = 0.1\nou_dt = 0.05\ntarget_update = 0.25\n\
+             [[experiment]]\nname = \"t\"\ntasks = [\"pendulum:B\", \"acrobot:C\"]\nalgorithm = \"dql-transfer\"\nsource = \"acrobot:C\"\n\
+             freeze = false\nsource_steps = 12\ntarget_steps = 34\ntransfer_layers = 1\nlearning_rate = 0.05\nmemory = 77\n\
+             exploration = \"epsilon_greedy\"\nou_sigma = 0.7\n";
         let pipeline = crate::config::Pipeline::parse(std::path::Path::new("p.toml"), text.into()).unwrap();
         for experiment in &pipeline.experiments {
             let header = RunHeader::new("p", 3, experiment, 1);

@@ -153,8 +153,8 @@ pub struct LogReader {
     tasks: Option<usize>,
     /// |X^U| of the run, once its /run message is read.
     dimension: usize,
-    /// Weights per learned network (gradient learners), else 0.
-    weights: usize,
+    /// Per task, the weights of a learned network (gradient learners); empty otherwise.
+    weights: Vec<usize>,
     generations_seen: Option<u32>,
     /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
     wall_seconds: Option<f64>,
@@ -183,7 +183,7 @@ impl LogReader {
             schemas: HashMap::new(),
             tasks: None,
             dimension: 0,
-            weights: 0,
+            weights: Vec::new(),
             generations_seen: None,
             wall_seconds: None,
             invocations: None,
@@ -354,8 +354,8 @@ impl LogReader {
                 let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
                 // A learner's genomes are its task network's weights instead of genes.
                 (self.dimension, self.weights) = match header.settings.gradient {
-                    Some(_) => (0, layout.tasks[0].shape.layer_params().iter().sum()),
-                    None => (layout.dimension, 0),
+                    Some(_) => (0, layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect()),
+                    None => (layout.dimension, Vec::new()),
                 };
                 self.tasks = Some(header.tasks.len());
                 LogEvent::Run(Box::new(header))
@@ -372,12 +372,12 @@ impl LogReader {
                         self.dimension
                     ));
                 }
-                if genome.weights.len() != self.weights {
+                let expected = self.weights.get(genome.skill_factor).copied().unwrap_or(0);
+                if genome.weights.len() != expected {
                     return Err(format!(
-                        "genome {} has {} learned weights (the run's network has {})",
+                        "genome {} has {} learned weights (the network of its task has {expected})",
                         genome.id,
                         genome.weights.len(),
-                        self.weights
                     ));
                 }
                 // Genes live in [0, 1]; anything else would decode to weights no run made.

@@ -1,8 +1,10 @@
 //! Adam as Keras 2.2.4 computes it (the optimiser of the paper's code): at step `t` (from 1),
 //! `lr_t = lr * sqrt(1 - beta2^t) / (1 - beta1^t)`, `m = beta1 m + (1 - beta1) g`,
 //! `v = beta2 v + (1 - beta2) g^2`, `p -= lr_t m / (sqrt(v) + epsilon)`, with Keras' defaults
-//! (beta1 0.9, beta2 0.999, epsilon 1e-7). `clipnorm` scales the whole gradient (every layer
-//! together, as Keras' `clipnorm` does) to at most that Euclidean norm before the step.
+//! (beta1 0.9, beta2 0.999, epsilon 1e-7). `clipnorm` scales the whole gradient (every
+//! trainable layer together, as Keras' `clipnorm` does) to at most that Euclidean norm before
+//! the step. Frozen layers (Keras' `trainable = False`, the first `frozen` of the network) are
+//! left out entirely: not moved, not in the norm, no moments.
 //!
 //! Not here: the losses whose gradients it applies.
 
@@ -36,6 +38,8 @@ pub struct Adam {
     pub beta_powers: (f32, f32),
     pub m: Gradients,
     pub v: Gradients,
+    /// The first this many layers are frozen.
+    pub frozen: usize,
 }
 
 impl Adam {
@@ -46,20 +50,22 @@ impl Adam {
             beta_powers: (1.0, 1.0),
             m: network.zero_gradients(),
             v: network.zero_gradients(),
+            frozen: 0,
         }
     }
 
-    /// One step on `network` with `gradients`; returns the gradient's norm before clipping.
+    /// One step on `network` with `gradients`; returns the norm of the trainable layers'
+    /// gradient before clipping.
     pub fn step(&mut self, network: &mut Network, gradients: &Gradients) -> f32 {
         let o = self.options;
-        let norm = gradients.norm();
+        let norm = gradients.norm_from(self.frozen);
         // Keras' clip_norm: g * clip / max(norm, clip).
         let scale = o.clipnorm.map_or(1.0, |clip| clip / norm.max(clip));
         self.steps += 1;
         self.beta_powers = (self.beta_powers.0 * o.beta1, self.beta_powers.1 * o.beta2);
         let (beta1_t, beta2_t) = self.beta_powers;
         let step = Step { o, scale, lr_t: o.learning_rate * (1.0 - beta2_t).sqrt() / (1.0 - beta1_t) };
-        for (l, layer) in network.layers.iter_mut().enumerate() {
+        for (l, layer) in network.layers.iter_mut().enumerate().skip(self.frozen) {
             step.apply(
                 layer.weights.as_mut_slice(),
                 self.m.weights[l].as_mut_slice(),
@@ -163,5 +169,27 @@ mod tests {
         let mut adam = Adam::new(&small, options);
         adam.step(&mut small, &grads([0.3, 0.4], 0.0));
         assert!((adam.m.weights[0][(0, 0)] - 0.03).abs() < 1e-7, "a norm of 0.5 is not clipped");
+    }
+
+    #[test]
+    fn frozen_layers_stay_bit_identical_and_out_of_the_clipped_norm() {
+        // Two layers: the first frozen. Gradient (3, 4 | 0) on the first, (0.6, 0.8 | 0) on the
+        // second: the norm is the second's alone, 1, so clipping at 1 leaves it unscaled.
+        let mut net = tiny([1.0, 2.0], 3.0);
+        net.layers.push(net.layers[0].clone());
+        let before = net.layers[0].clone();
+        let options = AdamOptions { clipnorm: Some(1.0), ..AdamOptions::default() };
+        let mut adam = Adam::new(&net, options);
+        adam.frozen = 1;
+        let mut g = grads([3.0, 4.0], 0.0);
+        g.weights.push(DMatrix::from_row_slice(1, 2, &[0.6, 0.8]));
+        g.bias.push(DVector::from_element(1, 0.0));
+        for _ in 0..3 {
+            assert!((adam.step(&mut net, &g) - 1.0).abs() < 1e-6);
+        }
+        assert_eq!(net.layers[0], before, "the frozen layer is untouched");
+        assert_eq!(adam.m.weights[0], DMatrix::zeros(1, 2), "and has no moments");
+        assert!((adam.m.weights[1][(0, 0)] - 0.6 * (1.0 - 0.9f32.powi(3))).abs() < 1e-6);
+        assert_ne!(net.layers[1], before, "the trainable layer moves");
     }
 }

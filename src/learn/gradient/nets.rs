@@ -47,10 +47,16 @@ pub struct Gradients {
 impl Gradients {
     /// The Euclidean norm over every parameter, summed layer by layer in order.
     pub fn norm(&self) -> f32 {
+        self.norm_from(0)
+    }
+
+    /// The Euclidean norm over the parameters of layers `first` onwards.
+    pub fn norm_from(&self, first: usize) -> f32 {
         let squares: f32 = self
             .weights
             .iter()
             .zip(&self.bias)
+            .skip(first)
             .map(|(w, b)| w.iter().map(|x| x * x).sum::<f32>() + b.iter().map(|x| x * x).sum::<f32>())
             .sum();
         squares.sqrt()
