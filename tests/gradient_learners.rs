@@ -282,7 +282,8 @@ fn dql_transfer_trains_the_source_then_each_target_from_its_copied_layers_frozen
     let dir = tempfile::tempdir().unwrap();
     let pipeline = write_pipeline(dir.path(), "transfer.toml", TRANSFER);
     let out = dir.path().join("out");
-    let ran = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
+    let ran =
+        mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
     assert!(ran.status.success(), "{}", stderr(&ran));
     let frozen = read_log(out.join("frozen/run-0/evolve.mcap")).unwrap();
     // Iteration 0: the three initial networks; the source's 3 stretches; per target a transfer
@@ -311,7 +312,9 @@ fn dql_transfer_trains_the_source_then_each_target_from_its_copied_layers_frozen
     assert_eq!(frozen.generations.len(), 1 + 3 + 3 + 3);
     let steps: Vec<u64> = frozen.generations.iter().map(|g| g.env_steps).collect();
     assert_eq!(steps, [0, 300, 600, 900, 900, 1200, 1500, 1500, 1800, 2100]);
-    let per_task = |task| frozen.training_episodes.iter().filter(|e| e.task == task).map(|e| e.length as u64).sum::<u64>();
+    let per_task = |task| {
+        frozen.training_episodes.iter().filter(|e| e.task == task).map(|e| e.length as u64).sum::<u64>()
+    };
     assert_eq!((per_task(0), per_task(1), per_task(2)), (900, 600, 600));
     let best: Vec<u64> = frozen.finished.as_ref().unwrap().best.iter().map(|b| b.genome_id).collect();
     assert_eq!(best, [5, 8, 11], "each task's final network is its policy");
@@ -344,15 +347,19 @@ fn dql_transfer_trains_the_source_then_each_target_from_its_copied_layers_frozen
 #[test]
 fn a_killed_dql_transfer_run_resumes_to_the_uninterrupted_runs_messages_on_any_thread_count() {
     let dir = tempfile::tempdir().unwrap();
-    let slow = TRANSFER.replace("source_steps = 900\ntarget_steps = 600", "source_steps = 15000\ntarget_steps = 10000");
+    let slow = TRANSFER
+        .replace("source_steps = 900\ntarget_steps = 600", "source_steps = 15000\ntarget_steps = 10000");
     let pipeline = write_pipeline(dir.path(), "slow.toml", &slow);
     let only = ["--experiment", "frozen"];
     let reference_out = dir.path().join("reference");
-    assert!(evolve(&pipeline, &reference_out, &only).env("RAYON_NUM_THREADS", "1").status().unwrap().success());
+    assert!(
+        evolve(&pipeline, &reference_out, &only).env("RAYON_NUM_THREADS", "1").status().unwrap().success()
+    );
     let reference = messages(&reference_out.join("frozen/run-0/evolve.mcap"));
     let out = dir.path().join("killed");
     let partial = out.join("frozen/run-0/evolve.mcap.partial");
-    let mut child = evolve(&pipeline, &out, &only).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let mut child =
+        evolve(&pipeline, &out, &only).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
     let deadline = Instant::now() + Duration::from_secs(60);
     // Killed in the first target's phase.
     while !(partial.exists() && complete_generations(&partial) >= 60) && Instant::now() < deadline {
@@ -364,4 +371,48 @@ fn a_killed_dql_transfer_run_resumes_to_the_uninterrupted_runs_messages_on_any_t
     let resumed = evolve(&pipeline, &out, &[&only[..], &["--resume"]].concat()).output().unwrap();
     assert!(resumed.status.success(), "{}", stderr(&resumed));
     assert_eq!(messages(&out.join("frozen/run-0/evolve.mcap")), reference);
+}
+
+#[test]
+fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "{TRANSFER}[[experiment]]\nname = \"scratch-cartpole-B\"\ntasks = [\"cartpole:B\"]\nalgorithm = \"dqn\"\nsteps = 600\n"
+    );
+    let pipeline = write_pipeline(dir.path(), "tl.toml", &text);
+    let out = dir.path().join("out");
+    let ran =
+        mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let table = std::fs::read_to_string(out.join("analysis/tl-metrics.csv")).unwrap();
+    let rows: Vec<Vec<String>> =
+        table.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
+    let row = rows.iter().find(|r| r[0] == "cartpole:B" && r[1] == "frozen").expect("a row per target");
+    assert_eq!(row[2..6], ["cartpole:A", "true", "1", "scratch-cartpole-B"]);
+    // From the logs: the transfer's first point is its network as the target phase starts, the
+    // scratch's is its initial network; the last, each one's final network.
+    let frozen = read_log(out.join("frozen/run-0/evolve.mcap")).unwrap();
+    let scratch = read_log(out.join("scratch-cartpole-B/run-0/evolve.mcap")).unwrap();
+    let mean_of = |log: &mfea_rl::log::RunLog, id: u64| {
+        log.evaluations.iter().find(|(_, e)| e.genome_id == id).unwrap().1.mean
+    };
+    let (start, scratch_start) = (mean_of(&frozen, 6), mean_of(&scratch, 0));
+    let (last, scratch_last) = (mean_of(&frozen, 8), mean_of(&scratch, 2));
+    assert_eq!(
+        row[6..12],
+        [
+            format!("{start:.2}"),
+            format!("{scratch_start:.2}"),
+            format!("{:.2}", start - scratch_start),
+            format!("{last:.2}"),
+            format!("{scratch_last:.2}"),
+            format!("{:.2}", last - scratch_last),
+        ]
+    );
+    // Three points 300 steps apart: the mean return over training is their trapezoid mean.
+    let trapezoid = |a: f64, b: f64, c: f64| (a + 2.0 * b + c) / 4.0;
+    let area = trapezoid(start, mean_of(&frozen, 7), last);
+    assert_eq!(row[12], format!("{area:.2}"));
+    assert!(rows.iter().any(|r| r[0] == "acrobot:A" && r[5] == "–"), "no scratch run of acrobot:A: {table}");
+    assert!(out.join("analysis/tl-cartpole-B.svg").exists());
 }

@@ -351,7 +351,10 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
             dqn("activation = \"tanh\""),
             "setting `activation` must be relu (the gradient learners' networks are ReLU networks)",
         ),
-        (dqn("source_steps = 10"), "bad.toml line 7: `source_steps` applies to algorithm dql-transfer only; experiment `e` runs dqn"),
+        (
+            dqn("source_steps = 10"),
+            "bad.toml line 7: `source_steps` applies to algorithm dql-transfer only; experiment `e` runs dqn",
+        ),
         (
             two_task_experiment("algorithm = \"dql-transfer\"\nsteps = 100"),
             "bad.toml line 7: `steps` does not apply to dql-transfer: set `source_steps` and `target_steps`",
@@ -430,5 +433,9 @@ fn dql_transfer_takes_each_learners_keys_and_its_own() {
     assert_eq!((t.ddpg.update.tau, t.ddpg.update.critic_adam.clipnorm), (0.001, Some(2.0)));
     assert_eq!((t.dqn.update.adam.learning_rate, t.ddpg.update.actor_adam.learning_rate), (0.002, 0.002));
     assert_eq!((gradient.training.memory, t.ddpg_memory), (999, 999));
-    assert_eq!(gradient.iteration_limit(3), 50 + 1 + 1 + 1 + 1, "50 stretches, then per target a transfer and one");
+    assert_eq!(
+        gradient.iteration_limit(3),
+        50 + 1 + 1 + 1 + 1,
+        "50 stretches, then per target a transfer and one"
+    );
 }

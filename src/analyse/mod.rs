@@ -21,6 +21,7 @@
 //! without replay outputs are analysed without test returns. Not here: running anything.
 
 mod compare;
+mod learning;
 mod lineage;
 mod stats;
 mod svg;
@@ -463,6 +464,23 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
             emit(out_dir, "gap.csv", &gap.csv(), &mut written)?;
         }
     }
+    let transfer_learning = learning::comparisons(&loaded.experiments);
+    if !transfer_learning.is_empty() {
+        let table = learning::table(&transfer_learning);
+        md.push('\n');
+        md.push_str(&table.markdown());
+        emit(out_dir, "tl-metrics.csv", &table.csv(), &mut written)?;
+        for (task, lines) in learning::figures(&transfer_learning) {
+            let panel = svg::Panel { label: task.clone(), lines: &lines };
+            let figure = svg::compared_panels(
+                &format!("{task}: trained from copied layers and from scratch"),
+                "env steps into its training (log10)",
+                "greedy evaluation (mean return)",
+                &[panel],
+            );
+            emit(out_dir, &format!("tl-{}.svg", task.replace(':', "-")), &figure, &mut written)?;
+        }
+    }
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
         if let Some((table, series, finals)) = compare::rmp(runs) {
@@ -471,7 +489,8 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
                 emit(out_dir, &file, &figure, &mut written)?;
             }
         }
-        if tasks.len() > 1 {
+        // Crossover transfer exists only between evolved genomes.
+        if tasks.len() > 1 && runs[0].log.header.settings.gradient.is_none() {
             let (table, matrix) = transfer(runs);
             emit(out_dir, &format!("transfer-{name}.csv"), &table.csv(), &mut written)?;
             let title = format!("{name}: effective crossover % ({} runs)", runs.len());
@@ -495,7 +514,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let ancestry = lineage::write(&loaded, &out_dir.join("lineage.parquet"))?;
     written.push(out_dir.join("lineage.parquet"));
     emit(out_dir, "ancestry.csv", &ancestry.csv(), &mut written)?;
-    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); `lineage.parquet` and `ancestry.csv` for all.\n");
+    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all.\n");
     md.push_str("\n## Problems\n\n");
     if loaded.problems.is_empty() {
         md.push_str("None: every log was read and every run replayed.\n");

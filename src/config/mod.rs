@@ -763,7 +763,11 @@ fn transfer_settings(
     layers: usize,
 ) -> Result<GradientSettings> {
     if let Some(v) = &e.steps {
-        return Err(at.at(v, "steps", "does not apply to dql-transfer: set `source_steps` and `target_steps`"));
+        return Err(at.at(
+            v,
+            "steps",
+            "does not apply to dql-transfer: set `source_steps` and `target_steps`",
+        ));
     }
     let learner = |algorithm: &str| -> Result<GradientSettings> {
         let mut g = GradientSettings::new(GradientAlgorithm::parse(algorithm).expect("a learner's name"));
@@ -774,7 +778,8 @@ fn transfer_settings(
         Ok(g)
     };
     let (dqn, ddpg) = (learner("dqn")?, learner("ddpg")?);
-    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) = (dqn.algorithm, ddpg.algorithm)
+    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
+        (dqn.algorithm, ddpg.algorithm)
     else {
         unreachable!("parsed by name")
     };
@@ -862,9 +867,15 @@ impl Pipeline {
             if let Some(gradient) = &settings.gradient {
                 // The learner's options from `[defaults]` then this table, onto its defaults.
                 let g = match &gradient.algorithm {
-                    GradientAlgorithm::Transfer(_) => {
-                        transfer_settings(&at, raw.defaults.as_ref(), e, &tasks, &name, settings.shared_layers, settings.hidden.len() + 1)?
-                    }
+                    GradientAlgorithm::Transfer(_) => transfer_settings(
+                        &at,
+                        raw.defaults.as_ref(),
+                        e,
+                        &tasks,
+                        &name,
+                        settings.shared_layers,
+                        settings.hidden.len() + 1,
+                    )?,
                     other => {
                         let mut g = GradientSettings::new(other.clone());
                         if let Some(d) = &raw.defaults {
@@ -880,7 +891,10 @@ impl Pipeline {
                         g
                     }
                 };
-                let own = |key: &str| matches!(g.algorithm, GradientAlgorithm::Transfer(_)) && (key == "source" || key == "freeze");
+                let own = |key: &str| {
+                    matches!(g.algorithm, GradientAlgorithm::Transfer(_))
+                        && (key == "source" || key == "freeze")
+                };
                 if let Some(&(key, offset)) = e.evolution_keys().iter().find(|(key, _)| !own(key)) {
                     return Err(at.error(
                         offset,

@@ -221,13 +221,15 @@ impl GradientSettings {
             GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => {
                 vec![Phase { task: 0, steps: self.training.steps, copy: None }]
             }
-            GradientAlgorithm::Transfer(t) => std::iter::once(Phase { task: t.source, steps: t.source_steps, copy: None })
-                .chain((0..tasks).filter(|&k| k != t.source).map(|task| Phase {
-                    task,
-                    steps: t.target_steps,
-                    copy: Some(CopiedLayers { source: t.source, layers: t.layers, freeze: t.freeze }),
-                }))
-                .collect(),
+            GradientAlgorithm::Transfer(t) => {
+                std::iter::once(Phase { task: t.source, steps: t.source_steps, copy: None })
+                    .chain((0..tasks).filter(|&k| k != t.source).map(|task| Phase {
+                        task,
+                        steps: t.target_steps,
+                        copy: Some(CopiedLayers { source: t.source, layers: t.layers, freeze: t.freeze }),
+                    }))
+                    .collect()
+            }
         }
     }
 
@@ -266,7 +268,11 @@ pub struct CopiedLayers {
 pub fn copy_layers(source: &Network, target: &mut Network, layers: usize) {
     let flat = |d: &super::gradient::Dense| -> Vec<f32> {
         let (rows, cols) = d.weights.shape();
-        (0..rows).flat_map(|o| (0..cols).map(move |i| (o, i))).map(|(o, i)| d.weights[(o, i)]).chain(d.bias.iter().copied()).collect()
+        (0..rows)
+            .flat_map(|o| (0..cols).map(move |i| (o, i)))
+            .map(|(o, i)| d.weights[(o, i)])
+            .chain(d.bias.iter().copied())
+            .collect()
     };
     for (from, to) in source.layers.iter().zip(target.layers.iter_mut()).take(layers) {
         let (values, (rows, cols)) = (flat(from), to.weights.shape());
@@ -531,7 +537,11 @@ impl<'e> GradientLearner<'e> {
             }
             GradientAlgorithm::Transfer(t) => {
                 if tasks.len() < 2 {
-                    return invalid("tasks", tasks.len().to_string(), "at least 2 with algorithm dql-transfer");
+                    return invalid(
+                        "tasks",
+                        tasks.len().to_string(),
+                        "at least 2 with algorithm dql-transfer",
+                    );
                 }
                 if t.source >= tasks.len() {
                     return invalid("source", t.source.to_string(), "one of the experiment's tasks");
@@ -555,7 +565,8 @@ impl<'e> GradientLearner<'e> {
             }
             _ => {}
         }
-        if let Some(layout) = evaluator.layout().tasks.iter().find(|l| l.shape.activation != Activation::Relu) {
+        if let Some(layout) = evaluator.layout().tasks.iter().find(|l| l.shape.activation != Activation::Relu)
+        {
             return invalid(
                 "activation",
                 format!("{} with algorithm {name}", layout.shape.activation.name()),
@@ -594,7 +605,8 @@ impl<'e> GradientLearner<'e> {
     fn fresh(&self, task: usize) -> Fresh {
         let mut rng = rng_for(derive_seed(self.run_seed, Purpose::LearnerStream, &[task as u64]));
         let shape = self.shape(task);
-        let policy = Network::glorot_uniform(&Self::widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
+        let policy =
+            Network::glorot_uniform(&Self::widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
         let critic = match self.learner_of(task) {
             TaskLearner::Dqn(_) => None,
             TaskLearner::Ddpg(ddpg, _) => Some(Network::glorot_uniform(
@@ -628,11 +640,19 @@ impl<'e> GradientLearner<'e> {
                 let mut update = DdpgUpdate::new(policy, critic, ddpg.update);
                 update.actor_adam.frozen = frozen;
                 let outputs = self.shape(task).outputs;
-                let noise = OrnsteinUhlenbeck::new(outputs, ddpg.noise_theta, 0.0, ddpg.noise_sigma, ddpg.noise_dt);
+                let noise =
+                    OrnsteinUhlenbeck::new(outputs, ddpg.noise_theta, 0.0, ddpg.noise_sigma, ddpg.noise_dt);
                 (Agent::Ddpg { update, noise, updates: 0, actor_warmup: ddpg.actor_warmup }, memory)
             }
         };
-        PhaseRun { agent, memory: ReplayMemory::new(memory, inputs, 1), rng, step: 0, episode: None, episodes: 0 }
+        PhaseRun {
+            agent,
+            memory: ReplayMemory::new(memory, inputs, 1),
+            rng,
+            step: 0,
+            episode: None,
+            episodes: 0,
+        }
     }
 
     /// Reports `network` as a new policy of `task`, evaluates it and makes it the task's latest.
@@ -677,7 +697,14 @@ impl<'e> GradientLearner<'e> {
                 fitness[task] = Some(best.fitness);
                 let mut ranks = vec![None; tasks];
                 ranks[task] = Some(1);
-                Individual { id: best.genome_id, genes: Vec::new(), fitness, skill_factor: task, ranks, scalar_fitness: 1.0 }
+                Individual {
+                    id: best.genome_id,
+                    genes: Vec::new(),
+                    fitness,
+                    skill_factor: task,
+                    ranks,
+                    scalar_fitness: 1.0,
+                }
             })
             .collect();
         observer.generation(&GenerationEvent {
@@ -771,12 +798,12 @@ impl<'e> Learner for GradientLearner<'e> {
             evaluations: 0,
             latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
         };
-        for task in 0..tasks {
+        for (task, waiting) in fresh.iter().enumerate() {
             // The first phase's task has its networks in the learner already.
-            let network = fresh[task].as_ref().map_or_else(|| state.run.agent.policy().clone(), |f| f.policy.clone());
+            let network = waiting.as_ref().map_or_else(|| state.run.agent.policy().clone(), |f| f.policy.clone());
             self.snapshot(&mut state, task, &network, Operator::Initial, Vec::new(), observer)?;
         }
-        state.fresh = std::mem::take(&mut fresh);
+        state.fresh = fresh;
         self.report(&state, observer)?;
         Ok(state)
     }
@@ -785,7 +812,11 @@ impl<'e> Learner for GradientLearner<'e> {
     /// first evaluated as it starts (operator transfer, parents: the source's final policy and
     /// the task's initial one), which is the iteration. Otherwise trains up to the phase's next
     /// multiple of `eval_every` env steps (or its budget) and evaluates.
-    fn next_iter(&self, mut state: TrainingState<'e>, observer: &mut dyn Observer) -> Result<TrainingState<'e>> {
+    fn next_iter(
+        &self,
+        mut state: TrainingState<'e>,
+        observer: &mut dyn Observer,
+    ) -> Result<TrainingState<'e>> {
         let training = &self.settings.training;
         state.iteration += 1;
         if state.run.step >= self.phases[state.phase].steps {
@@ -804,7 +835,8 @@ impl<'e> Learner for GradientLearner<'e> {
             }
         }
         let Phase { task, steps, .. } = self.phases[state.phase];
-        let until = ((state.run.step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
+        let until =
+            ((state.run.step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
         while state.run.step < until {
             self.train_step(&mut state, observer)?;
         }

@@ -689,7 +689,10 @@ fn learner_to_proto(g: &GradientSettings) -> proto::Learner {
 }
 
 /// DQN's options from their message and the shared (rate, gamma, Huber delta).
-fn dqn_from_proto(o: &proto::DqnOptions, (rate, gamma, delta): (f32, f32, f32)) -> std::result::Result<DqnSettings, String> {
+fn dqn_from_proto(
+    o: &proto::DqnOptions,
+    (rate, gamma, delta): (f32, f32, f32),
+) -> std::result::Result<DqnSettings, String> {
     let mut dqn = DqnSettings::default();
     let u = &mut dqn.update;
     (u.adam.learning_rate, u.gamma, u.huber_delta, u.double) = (rate, gamma, delta, o.double_dqn);
@@ -699,9 +702,11 @@ fn dqn_from_proto(o: &proto::DqnOptions, (rate, gamma, delta): (f32, f32, f32)) 
     };
     dqn.exploration = match o.exploration.as_str() {
         "boltzmann" => DiscreteExploration::Boltzmann { tau: o.boltzmann_tau, clip: o.q_clip },
-        "epsilon_greedy" => {
-            DiscreteExploration::EpsilonGreedy { start: o.epsilon_start, end: o.epsilon_end, steps: o.epsilon_steps }
-        }
+        "epsilon_greedy" => DiscreteExploration::EpsilonGreedy {
+            start: o.epsilon_start,
+            end: o.epsilon_end,
+            steps: o.epsilon_steps,
+        },
         other => return Err(format!("unknown exploration `{other}`")),
     };
     Ok(dqn)
@@ -741,8 +746,12 @@ fn learner_from_proto(
     training.validate().map_err(|e| e.to_string())?;
     let shared = (l.learning_rate as f32, l.gamma as f32, l.huber_delta as f32);
     let algorithm = match (&algorithm, &l.options) {
-        (GradientAlgorithm::Dqn(_), Some(Options::Dqn(o))) => GradientAlgorithm::Dqn(dqn_from_proto(o, shared)?),
-        (GradientAlgorithm::Ddpg(_), Some(Options::Ddpg(o))) => GradientAlgorithm::Ddpg(ddpg_from_proto(o, shared)),
+        (GradientAlgorithm::Dqn(_), Some(Options::Dqn(o))) => {
+            GradientAlgorithm::Dqn(dqn_from_proto(o, shared)?)
+        }
+        (GradientAlgorithm::Ddpg(_), Some(Options::Ddpg(o))) => {
+            GradientAlgorithm::Ddpg(ddpg_from_proto(o, shared))
+        }
         (GradientAlgorithm::Transfer(_), Some(Options::Transfer(o))) => {
             let (Some(dqn), Some(ddpg)) = (&o.dqn, &o.ddpg) else {
                 return Err("the dql-transfer options lack DQN's or DDPG's".into());

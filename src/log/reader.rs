@@ -354,7 +354,9 @@ impl LogReader {
                 let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
                 // A learner's genomes are its task network's weights instead of genes.
                 (self.dimension, self.weights) = match header.settings.gradient {
-                    Some(_) => (0, layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect()),
+                    Some(_) => {
+                        (0, layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect())
+                    }
                     None => (layout.dimension, Vec::new()),
                 };
                 self.tasks = Some(header.tasks.len());

@@ -1,0 +1,272 @@
+//! The transfer-learning literature's measures (Taylor and Stone, JMLR 2009) for every target
+//! task of a `dql-transfer` experiment, against the same task learned from scratch: a `dqn` or
+//! `ddpg` experiment of that task alone among the analysed runs. A curve is a task's greedy
+//! evaluations over its own training (env steps from the start of its phase; for a target, the
+//! first point is its network as its phase starts, with the copied layers):
+//!
+//! - jumpstart: the first point's return, transfer minus scratch (each the mean over its runs);
+//! - asymptotic performance: the last point's, both, and their difference;
+//! - total reward: the area under the curve (trapezoids over env steps) divided by the env steps
+//!   it spans, i.e. the mean return over training; the transfer ratio is
+//!   `(transfer - scratch) / |scratch|` of it;
+//! - time to threshold: the env steps at which a run's curve first reaches 90 % of the way
+//!   from the worst first point (of either) to the best point seen (of either), averaged over
+//!   the runs that reach it.
+//!
+//! Not here: drawing (see `svg`).
+
+use std::collections::BTreeMap;
+
+use super::RunData;
+use super::stats::{Stats, Table};
+use super::svg::Series;
+use crate::learn::GradientAlgorithm;
+use crate::log::RunLog;
+use crate::mfea::Operator;
+
+/// Greedy evaluations of one task over its training: (env steps into it, mean return).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    pub points: Vec<(f64, f64)>,
+}
+
+impl Curve {
+    fn first(&self) -> f64 {
+        self.points[0].1
+    }
+
+    fn last(&self) -> f64 {
+        self.points[self.points.len() - 1].1
+    }
+
+    /// The mean return over the span: trapezoids over env steps, divided by the span (the one
+    /// point's return if the curve has no span).
+    pub fn mean_return(&self) -> f64 {
+        let span = self.points[self.points.len() - 1].0 - self.points[0].0;
+        if span <= 0.0 {
+            return self.first();
+        }
+        let area: f64 = self.points.windows(2).map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0).sum();
+        area / span
+    }
+
+    /// The env steps at which the curve first reaches `level`.
+    pub fn steps_to(&self, level: f64) -> Option<f64> {
+        self.points.iter().find(|p| p.1 >= level).map(|p| p.0)
+    }
+}
+
+/// Task `task`'s curve in a learner's log: every evaluation of its networks from its phase's
+/// start (a target's transfer network, else its initial one), env steps counted from there.
+pub fn task_curve(log: &RunLog, task: usize) -> Option<Curve> {
+    let genome = |id: u64| log.genome(id);
+    let start = log
+        .genomes
+        .iter()
+        .filter(|g| g.skill_factor == task)
+        .find(|g| g.operator == Operator::Transfer)
+        .or_else(|| log.genomes.iter().find(|g| g.skill_factor == task && g.operator == Operator::Initial))?;
+    let steps_at = |generation: u32| {
+        log.generations.iter().find(|g| g.generation == generation).map(|g| g.env_steps as f64)
+    };
+    // The phase's first training stretch starts where the previous phase ended: the env steps
+    // of the generation before the first network trained from this start.
+    let origin = steps_at(start.generation)?;
+    let points: Vec<(f64, f64)> = log
+        .evaluations
+        .iter()
+        .filter(|(generation, e)| {
+            e.task == task
+                && *generation >= start.generation
+                && genome(e.genome_id).is_some_and(|g| g.operator != Operator::Initial || g.id == start.id)
+        })
+        .filter_map(|(generation, e)| Some((steps_at(*generation)? - origin, e.mean)))
+        .collect();
+    (!points.is_empty()).then_some(Curve { points })
+}
+
+/// One target of a transfer experiment, its curves beside the scratch ones.
+pub struct Comparison<'a> {
+    pub task: String,
+    pub experiment: &'a str,
+    pub source: String,
+    pub freeze: bool,
+    pub transfer: Vec<Curve>,
+    /// The scratch experiment's name and curves, if one was analysed.
+    pub scratch: Option<(&'a str, Vec<Curve>)>,
+}
+
+/// Every target task of every `dql-transfer` experiment, with its scratch counterpart.
+pub fn comparisons(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Comparison<'_>> {
+    let scratch_of = |task: &str| {
+        experiments.iter().find(|(_, runs)| {
+            let h = &runs[0].log.header;
+            let single = matches!(
+                h.settings.gradient.as_ref().map(|g| &g.algorithm),
+                Some(GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_))
+            );
+            single && h.task_names() == [task]
+        })
+    };
+    let mut out = Vec::new();
+    for (name, runs) in experiments {
+        let header = &runs[0].log.header;
+        let Some(GradientAlgorithm::Transfer(t)) = header.settings.gradient.as_ref().map(|g| &g.algorithm)
+        else {
+            continue;
+        };
+        let names = header.task_names();
+        for (task, task_name) in names.iter().enumerate().filter(|&(k, _)| k != t.source) {
+            let transfer: Vec<Curve> = runs.iter().filter_map(|r| task_curve(&r.log, task)).collect();
+            let scratch = scratch_of(task_name).map(|(scratch_name, scratch_runs)| {
+                (scratch_name.as_str(), scratch_runs.iter().filter_map(|r| task_curve(&r.log, 0)).collect())
+            });
+            out.push(Comparison {
+                task: task_name.clone(),
+                experiment: name,
+                source: names[t.source].clone(),
+                freeze: t.freeze,
+                transfer,
+                scratch,
+            });
+        }
+    }
+    out
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    Stats::of(&values.collect::<Vec<_>>()).map(|s| s.mean)
+}
+
+fn cell(value: Option<f64>) -> String {
+    value.map_or("–".to_string(), |v| format!("{v:.2}"))
+}
+
+fn reach_cell(curves: &[Curve], level: f64) -> String {
+    let reached: Vec<f64> = curves.iter().filter_map(|c| c.steps_to(level)).collect();
+    match Stats::of(&reached) {
+        None => format!("not reached (0/{})", curves.len()),
+        Some(s) => format!("{:.0} ± {:.0} ({}/{})", s.mean, s.std, s.n, curves.len()),
+    }
+}
+
+/// The measures of every comparison, one row per target task and experiment.
+pub fn table(comparisons: &[Comparison]) -> Table {
+    let mut table = Table::new(
+        "Transfer learning against learning from scratch (Taylor and Stone 2009; means over runs; \
+         env steps counted from the start of each task's training; 90 % of the way from the worst first point to the best point seen)",
+        &[
+            "task",
+            "experiment",
+            "source",
+            "frozen",
+            "runs",
+            "scratch experiment",
+            "start: transfer",
+            "start: scratch",
+            "jumpstart",
+            "final: transfer",
+            "final: scratch",
+            "asymptotic gain",
+            "mean return over training: transfer",
+            "mean return over training: scratch",
+            "transfer ratio",
+            "env steps to 90 %: transfer",
+            "env steps to 90 %: scratch",
+        ],
+    );
+    for c in comparisons {
+        let scratch: &[Curve] = c.scratch.as_ref().map_or(&[], |(_, curves)| curves);
+        let both = c.transfer.iter().chain(scratch);
+        let worst = both.clone().map(Curve::first).fold(f64::INFINITY, f64::min);
+        let best = both.flat_map(|c| c.points.iter().map(|p| p.1)).fold(f64::NEG_INFINITY, f64::max);
+        let level = worst + 0.9 * (best - worst);
+        let (start_t, start_s) =
+            (mean(c.transfer.iter().map(Curve::first)), mean(scratch.iter().map(Curve::first)));
+        let (final_t, final_s) =
+            (mean(c.transfer.iter().map(Curve::last)), mean(scratch.iter().map(Curve::last)));
+        let (area_t, area_s) =
+            (mean(c.transfer.iter().map(Curve::mean_return)), mean(scratch.iter().map(Curve::mean_return)));
+        let difference = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| a - b);
+        let ratio = area_t.zip(area_s).filter(|(_, s)| s.abs() > 1e-12).map(|(t, s)| (t - s) / s.abs());
+        table.push(vec![
+            c.task.clone(),
+            c.experiment.to_string(),
+            c.source.clone(),
+            c.freeze.to_string(),
+            c.transfer.len().to_string(),
+            c.scratch.as_ref().map_or("–".to_string(), |(name, _)| name.to_string()),
+            cell(start_t),
+            cell(start_s),
+            cell(difference(start_t, start_s)),
+            cell(final_t),
+            cell(final_s),
+            cell(difference(final_t, final_s)),
+            cell(area_t),
+            cell(area_s),
+            ratio.map_or("–".to_string(), |r| format!("{:+.1} %", 100.0 * r)),
+            reach_cell(&c.transfer, level),
+            if scratch.is_empty() { "–".to_string() } else { reach_cell(scratch, level) },
+        ]);
+    }
+    table
+}
+
+/// Per target task, its curves (mean over runs at each point, ± std) against log10 env steps,
+/// one line per transfer experiment and one for its scratch experiment.
+pub fn figures(comparisons: &[Comparison]) -> BTreeMap<String, Vec<Series>> {
+    let mut by_task: BTreeMap<String, Vec<Series>> = BTreeMap::new();
+    let series = |label: &str, curves: &[Curve]| -> Series {
+        let points = curves.iter().map(|c| c.points.len()).min().unwrap_or(0);
+        let mut s = Series { label: label.to_string(), x: Vec::new(), mean: Vec::new(), std: Vec::new() };
+        for i in 0..points {
+            let at = Stats::of(&curves.iter().map(|c| c.points[i].1).collect::<Vec<_>>()).expect("runs");
+            s.x.push(curves[0].points[i].0.max(1.0).log10());
+            s.mean.push(at.mean);
+            s.std.push(at.std);
+        }
+        s
+    };
+    for c in comparisons {
+        let lines = by_task.entry(c.task.clone()).or_default();
+        lines.push(series(c.experiment, &c.transfer));
+        if let Some((name, curves)) = &c.scratch
+            && !lines.iter().any(|l| l.label == *name)
+        {
+            lines.push(series(name, curves));
+        }
+    }
+    by_task
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curve(points: &[(f64, f64)]) -> Curve {
+        Curve { points: points.to_vec() }
+    }
+
+    #[test]
+    fn the_measures_of_hand_made_curves_are_the_hand_computed_ones() {
+        let transfer = curve(&[(0.0, 10.0), (100.0, 30.0), (200.0, 50.0)]);
+        let scratch = curve(&[(0.0, 0.0), (100.0, 10.0), (200.0, 30.0)]);
+        // Trapezoids: (100 * 20 + 100 * 40) / 200 = 30, and (100 * 5 + 100 * 20) / 200 = 12.5.
+        assert_eq!((transfer.mean_return(), scratch.mean_return()), (30.0, 12.5));
+        let c = Comparison {
+            task: "cartpole:B".into(),
+            experiment: "tl",
+            source: "cartpole:A".into(),
+            freeze: true,
+            transfer: vec![transfer],
+            scratch: Some(("scratch", vec![scratch])),
+        };
+        let row = &table(&[c]).rows[0];
+        // Jumpstart 10 - 0; final 50 against 30; ratio (30 - 12.5) / 12.5 = +140 %; 90 % of the
+        // way from 0 to 50 is 45: the transfer reaches it at 200 steps, scratch never.
+        assert_eq!(row[6..9], ["10.00", "0.00", "10.00"]);
+        assert_eq!(row[9..12], ["50.00", "30.00", "20.00"]);
+        assert_eq!(row[12..15], ["30.00", "12.50", "+140.0 %"]);
+        assert_eq!(row[15..], ["200 ± 0 (1/1)", "not reached (0/1)"]);
+    }
+}
