@@ -18,7 +18,7 @@ use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, RmpM
 
 /// An algorithm that learns policies for a run's tasks, an iteration at a time. The executor
 /// calls `init` once (or starts from a state rebuilt elsewhere, to resume), then `next_iter`
-/// until `terminate` holds, then `finish`.
+/// until `terminate` holds, then reports the `summary`.
 pub trait Learner {
     /// Everything the next iteration needs, passed through each step explicitly.
     type State;

@@ -377,7 +377,8 @@ fn a_killed_dql_transfer_run_resumes_to_the_uninterrupted_runs_messages_on_any_t
 fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     let dir = tempfile::tempdir().unwrap();
     let text = format!(
-        "{TRANSFER}[[experiment]]\nname = \"scratch-cartpole-B\"\ntasks = [\"cartpole:B\"]\nalgorithm = \"dqn\"\nsteps = 600\n"
+        "{TRANSFER}[[experiment]]\nname = \"scratch-cartpole-B\"\ntasks = [\"cartpole:B\"]\nalgorithm = \"dqn\"\nsteps = 600\n\
+         [[experiment]]\nname = \"scratch-300-cartpole-B\"\ntasks = [\"cartpole:B\"]\nalgorithm = \"dqn\"\nsteps = 300\n"
     );
     let pipeline = write_pipeline(dir.path(), "tl.toml", &text);
     let out = dir.path().join("out");
@@ -388,6 +389,7 @@ fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     let rows: Vec<Vec<String>> =
         table.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
     let row = rows.iter().find(|r| r[0] == "cartpole:B" && r[1] == "frozen").expect("a row per target");
+    // The scratch baseline is the one with the target's budget (600 steps), not the first by name.
     assert_eq!(row[2..6], ["cartpole:A", "true", "1", "scratch-cartpole-B"]);
     // From the logs: the transfer's first point is its network as the target phase starts, the
     // scratch's is its initial network; the last, each one's final network.

@@ -1,6 +1,7 @@
 //! The transfer-learning literature's measures (Taylor and Stone, JMLR 2009) for every target
 //! task of a `dql-transfer` experiment, against the same task learned from scratch: a `dqn` or
-//! `ddpg` experiment of that task alone among the analysed runs. A curve is a task's greedy
+//! `ddpg` experiment of that task alone among the analysed runs, with the target's budget
+//! (`steps` = `target_steps`) if one has it, else the first by name. A curve is a task's greedy
 //! evaluations over its own training (env steps from the start of its phase; for a target, the
 //! first point is its network as its phase starts, with the copied layers):
 //!
@@ -24,10 +25,12 @@ use crate::learn::GradientAlgorithm;
 use crate::log::RunLog;
 use crate::mfea::Operator;
 
-/// Greedy evaluations of one task over its training: (env steps into it, mean return).
+/// Greedy evaluations of one task over its training: (env steps into it, mean return), and the
+/// wall seconds into it at each point (NaN where the log has no clock record).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
     pub points: Vec<(f64, f64)>,
+    pub seconds: Vec<f64>,
 }
 
 impl Curve {
@@ -56,10 +59,15 @@ impl Curve {
     }
 }
 
+/// The wall clock of a log at the end of `generation`, NaN if not recorded.
+fn seconds_at(log: &RunLog, generation: u32) -> f64 {
+    log.clock.iter().find(|c| c.generation == generation).map_or(f64::NAN, |c| c.seconds)
+}
+
 /// Task `task`'s curve in a learner's log: every evaluation of its networks from its phase's
-/// start (a target's transfer network, else its initial one), env steps counted from there.
+/// start (a target's transfer network, else its initial one), env steps and seconds counted
+/// from there.
 pub fn task_curve(log: &RunLog, task: usize) -> Option<Curve> {
-    let genome = |id: u64| log.genome(id);
     let start = log
         .genomes
         .iter()
@@ -69,20 +77,27 @@ pub fn task_curve(log: &RunLog, task: usize) -> Option<Curve> {
     let steps_at = |generation: u32| {
         log.generations.iter().find(|g| g.generation == generation).map(|g| g.env_steps as f64)
     };
-    // The phase's first training stretch starts where the previous phase ended: the env steps
-    // of the generation before the first network trained from this start.
-    let origin = steps_at(start.generation)?;
-    let points: Vec<(f64, f64)> = log
-        .evaluations
-        .iter()
-        .filter(|(generation, e)| {
-            e.task == task
-                && *generation >= start.generation
-                && genome(e.genome_id).is_some_and(|g| g.operator != Operator::Initial || g.id == start.id)
-        })
-        .filter_map(|(generation, e)| Some((steps_at(*generation)? - origin, e.mean)))
-        .collect();
-    (!points.is_empty()).then_some(Curve { points })
+    let (origin, clock_origin) = (steps_at(start.generation)?, seconds_at(log, start.generation));
+    let mut curve = Curve { points: Vec::new(), seconds: Vec::new() };
+    for (generation, e) in &log.evaluations {
+        let ours = e.task == task
+            && *generation >= start.generation
+            && log.genome(e.genome_id).is_some_and(|g| g.operator != Operator::Initial || g.id == start.id);
+        if let (true, Some(steps)) = (ours, steps_at(*generation)) {
+            curve.points.push((steps - origin, e.mean));
+            curve.seconds.push(seconds_at(log, *generation) - clock_origin);
+        }
+    }
+    (!curve.points.is_empty()).then_some(curve)
+}
+
+/// Task `task`'s curve in an evolutionary log: its best fitness after each generation against
+/// the run's env steps (every task's) and wall seconds.
+fn evolved_curve(log: &RunLog, task: usize) -> Curve {
+    Curve {
+        points: log.generations.iter().map(|g| (g.env_steps as f64, g.best[task].fitness)).collect(),
+        seconds: log.generations.iter().map(|g| seconds_at(log, g.generation)).collect(),
+    }
 }
 
 /// One target of a transfer experiment, its curves beside the scratch ones.
@@ -98,15 +113,22 @@ pub struct Comparison<'a> {
 
 /// Every target task of every `dql-transfer` experiment, with its scratch counterpart.
 pub fn comparisons(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Comparison<'_>> {
-    let scratch_of = |task: &str| {
-        experiments.iter().find(|(_, runs)| {
-            let h = &runs[0].log.header;
-            let single = matches!(
-                h.settings.gradient.as_ref().map(|g| &g.algorithm),
-                Some(GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_))
-            );
-            single && h.task_names() == [task]
-        })
+    // The scratch runs of a task: one learner alone on it, with the target's budget if one has it.
+    let scratch_of = |task: &str, steps: u64| {
+        let alone: Vec<(&String, &Vec<RunData>)> = experiments
+            .iter()
+            .filter(|(_, runs)| {
+                let h = &runs[0].log.header;
+                let single = matches!(
+                    h.settings.gradient.as_ref().map(|g| &g.algorithm),
+                    Some(GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_))
+                );
+                single && h.task_names() == [task]
+            })
+            .collect();
+        let budget =
+            |runs: &Vec<RunData>| runs[0].log.header.settings.gradient.as_ref().map(|g| g.training.steps);
+        alone.iter().find(|(_, runs)| budget(runs) == Some(steps)).or(alone.first()).copied()
     };
     let mut out = Vec::new();
     for (name, runs) in experiments {
@@ -118,7 +140,7 @@ pub fn comparisons(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Comparis
         let names = header.task_names();
         for (task, task_name) in names.iter().enumerate().filter(|&(k, _)| k != t.source) {
             let transfer: Vec<Curve> = runs.iter().filter_map(|r| task_curve(&r.log, task)).collect();
-            let scratch = scratch_of(task_name).map(|(scratch_name, scratch_runs)| {
+            let scratch = scratch_of(task_name, t.target_steps).map(|(scratch_name, scratch_runs)| {
                 (scratch_name.as_str(), scratch_runs.iter().filter_map(|r| task_curve(&r.log, 0)).collect())
             });
             out.push(Comparison {
@@ -212,31 +234,48 @@ pub fn table(comparisons: &[Comparison]) -> Table {
     table
 }
 
-/// Per target task, its curves (mean over runs at each point, ± std) against log10 env steps,
-/// one line per transfer experiment and one for its scratch experiment.
-pub fn figures(comparisons: &[Comparison]) -> BTreeMap<String, Vec<Series>> {
-    let mut by_task: BTreeMap<String, Vec<Series>> = BTreeMap::new();
-    let series = |label: &str, curves: &[Curve]| -> Series {
-        let points = curves.iter().map(|c| c.points.len()).min().unwrap_or(0);
-        let mut s = Series { label: label.to_string(), x: Vec::new(), mean: Vec::new(), std: Vec::new() };
-        for i in 0..points {
-            let at = Stats::of(&curves.iter().map(|c| c.points[i].1).collect::<Vec<_>>()).expect("runs");
-            s.x.push(curves[0].points[i].0.max(1.0).log10());
-            s.mean.push(at.mean);
-            s.std.push(at.std);
+/// Per target task, every analysed experiment that learned it (evolved, from scratch, from
+/// copied layers), its curve as the mean over runs at each point (± std): against log10 env
+/// steps and against wall seconds.
+pub fn figures(
+    comparisons: &[Comparison],
+    experiments: &BTreeMap<String, Vec<RunData>>,
+) -> BTreeMap<String, [Vec<Series>; 2]> {
+    let mut by_task = BTreeMap::new();
+    for task in comparisons.iter().map(|c| c.task.clone()) {
+        if by_task.contains_key(&task) {
+            continue;
         }
-        s
-    };
-    for c in comparisons {
-        let lines = by_task.entry(c.task.clone()).or_default();
-        lines.push(series(c.experiment, &c.transfer));
-        if let Some((name, curves)) = &c.scratch
-            && !lines.iter().any(|l| l.label == *name)
-        {
-            lines.push(series(name, curves));
+        let (mut by_steps, mut by_seconds) = (Vec::new(), Vec::new());
+        for (name, runs) in experiments {
+            let header = &runs[0].log.header;
+            let Some(k) = header.task_names().iter().position(|t| *t == task) else { continue };
+            let curves: Vec<Curve> = match header.settings.gradient {
+                None => runs.iter().map(|r| evolved_curve(&r.log, k)).collect(),
+                Some(_) => runs.iter().filter_map(|r| task_curve(&r.log, k)).collect(),
+            };
+            if curves.is_empty() {
+                continue;
+            }
+            by_steps.push(series(name, &curves, |c, i| c.points[i].0.max(1.0).log10()));
+            by_seconds.push(series(name, &curves, |c, i| c.seconds[i]));
         }
+        by_task.insert(task, [by_steps, by_seconds]);
     }
     by_task
+}
+
+/// The mean (± std) over `curves` at each point they all have, at the mean of `x`.
+fn series(label: &str, curves: &[Curve], x: impl Fn(&Curve, usize) -> f64) -> Series {
+    let points = curves.iter().map(|c| c.points.len()).min().unwrap_or(0);
+    let mut s = Series { label: label.to_string(), x: Vec::new(), mean: Vec::new(), std: Vec::new() };
+    for i in 0..points {
+        let at = Stats::of(&curves.iter().map(|c| c.points[i].1).collect::<Vec<_>>()).expect("curves");
+        s.x.push(mean(curves.iter().map(|c| x(c, i))).unwrap_or(f64::NAN));
+        s.mean.push(at.mean);
+        s.std.push(at.std);
+    }
+    s
 }
 
 #[cfg(test)]
@@ -244,7 +283,7 @@ mod tests {
     use super::*;
 
     fn curve(points: &[(f64, f64)]) -> Curve {
-        Curve { points: points.to_vec() }
+        Curve { points: points.to_vec(), seconds: vec![0.0; points.len()] }
     }
 
     #[test]

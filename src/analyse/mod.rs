@@ -470,13 +470,16 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
         md.push('\n');
         md.push_str(&table.markdown());
         emit(out_dir, "tl-metrics.csv", &table.csv(), &mut written)?;
-        for (task, lines) in learning::figures(&transfer_learning) {
-            let panel = svg::Panel { label: task.clone(), lines: &lines };
+        for (task, [by_steps, by_seconds]) in learning::figures(&transfer_learning, &loaded.experiments) {
+            let panels = [
+                svg::Panel { label: "against env steps (log10)".into(), lines: &by_steps },
+                svg::Panel { label: "against wall seconds".into(), lines: &by_seconds },
+            ];
             let figure = svg::compared_panels(
-                &format!("{task}: trained from copied layers and from scratch"),
-                "env steps into its training (log10)",
-                "greedy evaluation (mean return)",
-                &[panel],
+                &format!("{task}: evolved, learned from scratch and from copied layers"),
+                "env steps or seconds into its training (evolution: into the whole run)",
+                "best fitness or greedy evaluation (mean return)",
+                &panels,
             );
             emit(out_dir, &format!("tl-{}.svg", task.replace(':', "-")), &figure, &mut written)?;
         }

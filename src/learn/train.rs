@@ -1,25 +1,23 @@
-//! The gradient learners, DQN and DDPG, as [`Learner`]s of the engine: they train the task's
-//! network as keras-rl's `fit` does (an episode at a time, one explored action per env step,
-//! every transition into the replay memory, updates after a warm-up every `train_interval`
-//! steps) and, every `eval_every` env steps and at the end, evaluate the current network
-//! greedily with the experiment's fitness protocol (`episodes` episodes capped at
-//! `max_steps`, on the evaluator's engine).
+//! The gradient learners as [`Learner`]s of the engine: DQN and DDPG train one task's network
+//! as keras-rl's `fit` does (an episode at a time, one explored action per env step, every
+//! transition into the replay memory, updates after a warm-up every `train_interval` steps)
+//! and, every `eval_every` env steps and at the end, evaluate the current network greedily
+//! with the experiment's fitness protocol (`episodes` episodes capped at `max_steps`, on the
+//! evaluator's engine). `dql-transfer` chains such trainings, one [`Phase`] per task: the
+//! source's from scratch, then each target's from copied layers ([`copy_layers`]).
 //!
-//! An iteration is one such stretch and its evaluation. Iteration `k`'s network is the policy
-//! with id `k` (iteration 0: the initial network, before any training), reported as a genome
-//! with operator `gradient` and its weights (raw f32, in the order of `Mlp::parameters`), then
-//! its evaluation and the iteration's end; training episodes and updates in between are
-//! reported as they happen.
+//! An iteration is one stretch of a phase and its evaluation (or a target's start, evaluated
+//! as it starts). Every evaluated network is a policy with the next id, reported as a genome
+//! with its weights (raw f32, in the order of `Mlp::parameters`), then its evaluation and the
+//! iteration's end; training episodes and updates in between are reported as they happen.
+//! Iteration 0 is every task's initial network, before any training.
 //!
-//! Seeds: training episode `e` resets from `derive_seed(run_seed, LearnerEpisode, [0, e])`;
-//! initialisation, exploration and replay sampling draw from one stream,
-//! `derive_seed(run_seed, LearnerStream, [0])`, in that order step by step; policy `k`'s
-//! evaluation episode `e` resets from `episode_seed(run_seed, LearnerEvaluation, k, 0, e)`.
+//! Seeds, for task `t`: training episode `e` resets from `derive_seed(run_seed, LearnerEpisode,
+//! [t, e])`; initialisation, exploration and replay sampling draw from one stream,
+//! `derive_seed(run_seed, LearnerStream, [t])`, in that order step by step; policy `k`'s
+//! evaluation episode `e` resets from `episode_seed(run_seed, LearnerEvaluation, k, t, e)`.
 //! Training itself is sequential and so the same on any thread count; evaluations are
 //! bit-identical whatever the engine and threads (see `eval`).
-//!
-//! One task per run: several tasks would be several independent learners, which is what
-//! several experiments are.
 
 use nalgebra::DMatrix;
 
@@ -800,7 +798,8 @@ impl<'e> Learner for GradientLearner<'e> {
         };
         for (task, waiting) in fresh.iter().enumerate() {
             // The first phase's task has its networks in the learner already.
-            let network = waiting.as_ref().map_or_else(|| state.run.agent.policy().clone(), |f| f.policy.clone());
+            let network =
+                waiting.as_ref().map_or_else(|| state.run.agent.policy().clone(), |f| f.policy.clone());
             self.snapshot(&mut state, task, &network, Operator::Initial, Vec::new(), observer)?;
         }
         state.fresh = fresh;

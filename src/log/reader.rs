@@ -467,6 +467,8 @@ pub struct RunLog {
     /// Gradient learners: every training episode and every recorded update, in order.
     pub training_episodes: Vec<TrainingEpisode>,
     pub updates: Vec<UpdateRecord>,
+    /// The wall clock at the end of each generation (metadata, not messages).
+    pub clock: Vec<ClockRecord>,
     /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
     /// finished.
     pub wall_seconds: Option<f64>,
@@ -540,6 +542,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         rmp,
         training_episodes,
         updates,
+        clock: reader.clock().to_vec(),
         wall_seconds: reader.wall_seconds(),
         invocations: reader.invocations().map(str::to_string),
     })
