@@ -279,7 +279,7 @@ macro_rules! settings_table {
                         }
                         // Its options are applied once the experiment's learner is known.
                         (None, Some(learner)) => s.gradient = Some(GradientSettings::new(learner)),
-                        (None, None) => return Err(at.choice::<()>(v, "algorithm", None, &known.join(", ")).unwrap_err()),
+                        (None, None) => return Err(at.unknown(v, "algorithm", &known.join(", "))),
                     }
                 }
                 Ok(())
@@ -345,7 +345,7 @@ macro_rules! settings_table {
                             dqn.exploration = match v.get_ref().as_str() {
                                 "boltzmann" => DiscreteExploration::default(),
                                 "epsilon_greedy" => DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.05, steps: 10_000 },
-                                _ => return Err(at.choice::<()>(v, "exploration", None, "boltzmann, epsilon_greedy").unwrap_err()),
+                                _ => return Err(at.unknown(v, "exploration", "boltzmann, epsilon_greedy")),
                             };
                         }
                         match &mut dqn.exploration {
@@ -634,7 +634,12 @@ impl Locator<'_> {
     }
 
     fn choice<T>(&self, v: &Spanned<String>, key: &str, parsed: Option<T>, known: &str) -> Result<T> {
-        parsed.ok_or_else(|| self.at(v, key, format!("must be one of {known}, got `{}`", v.get_ref())))
+        parsed.ok_or_else(|| self.unknown(v, key, known))
+    }
+
+    /// `key`'s value names none of `known`.
+    fn unknown(&self, v: &Spanned<String>, key: &str, known: &str) -> Error {
+        self.at(v, key, format!("must be one of {known}, got `{}`", v.get_ref()))
     }
 
     fn hidden(&self, v: &Spanned<Vec<i64>>) -> Result<Vec<usize>> {
