@@ -8,10 +8,10 @@
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
 //! [`bench`] are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
 //! [`fsutil`] writes output files atomically and locks run folders; [`memory`] estimates what a
-//! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is the seam
-//! every learner plugs into, the evolutionary ones ([`mfea`]) and the gradient ones ([`learn`]:
-//! DQN, DDPG). The pure
-//! modules (`env`, `policy`, `eval`, `mfea`, `learn`) never touch files.
+//! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is
+//! the seam every learner plugs into: the evolutionary ones ([`mfea`]) and the gradient ones
+//! ([`learn`]: DQN, DDPG, traditional transfer learning). The pure modules (`env`, `policy`,
+//! `eval`, `engine`, `mfea`, `learn`) never touch files.
 
 pub mod analyse;
 pub mod bench;
