@@ -4,11 +4,10 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::{complete_generations, messages, mfea_rl, run_python, stderr, write_pipeline};
+use common::{complete_generations, evolve, messages, mfea_rl, run_python, stderr, write_pipeline};
 use mfea_rl::log::read_log;
 use mfea_rl::mfea::Operator;
 
@@ -35,14 +34,6 @@ steps = 900
 eval_every = 300
 log_every = 10
 "#;
-
-fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
-    command
-        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
-        .args(extra);
-    command
-}
 
 #[test]
 fn a_learners_log_records_its_training_and_replays_verified_like_an_evolved_one() {

@@ -4,11 +4,10 @@
 
 mod common;
 
-use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{complete_generations, messages, stderr, write_pipeline};
+use common::{complete_generations, evolve, messages, stderr, write_pipeline};
 
 const SLOW: &str = r#"
 name = "killed"
@@ -23,14 +22,6 @@ runs = 1
 name = "pair"
 tasks = ["acrobot:A", "cartpole:B"]
 "#;
-
-fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
-    command
-        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
-        .args(extra);
-    command
-}
 
 #[test]
 fn a_run_killed_at_any_point_resumes_to_the_uninterrupted_runs_messages() {

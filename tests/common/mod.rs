@@ -116,6 +116,15 @@ pub fn run_python(script: &str, args: &[&Path]) -> String {
     String::from_utf8(output.stdout).unwrap()
 }
 
+/// `mfea-rl evolve PIPELINE --out OUT --quiet` with `extra` arguments, to run or spawn.
+pub fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
+    command
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args(extra);
+    command
+}
+
 /// Writes a pipeline file into `dir` and returns its path.
 pub fn write_pipeline(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(name);
