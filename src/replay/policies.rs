@@ -64,8 +64,12 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 return Err(Error::Corrupt {
                     path: log.path.clone(),
                     message: format!(
-                        "genome {} has a non-finite weight in layer {l} (weight_range {:?})",
-                        test.policy.genome_id, header.settings.weight_range
+                        "genome {} has a non-finite weight in layer {l} ({})",
+                        test.policy.genome_id,
+                        match header.settings.gradient {
+                            Some(_) => "its training diverged".to_string(),
+                            None => format!("weight_range {:?}", header.settings.weight_range),
+                        }
                     ),
                 });
             }
