@@ -61,14 +61,6 @@ fn budget_to(run: &RunData, task: usize, level: f64) -> Option<(u64, u64)> {
     run.log.generations.iter().find(|g| g.best[task].fitness >= level).map(|g| (g.evaluations, g.env_steps))
 }
 
-fn reach_cell(values: &[u64], runs: usize) -> String {
-    let as_f64: Vec<f64> = values.iter().map(|&v| v as f64).collect();
-    match Stats::of(&as_f64) {
-        None => format!("not reached (0/{runs})"),
-        Some(s) => format!("{:.0} ± {:.0} ({}/{runs})", s.mean, s.std, s.n),
-    }
-}
-
 /// The comparison table of every group.
 pub fn table(groups: &[Group]) -> Table {
     let mut table = Table::new(
@@ -106,12 +98,12 @@ pub fn table(groups: &[Group]) -> Table {
                 // The budget to a level, in evaluations or (`in_steps`) env steps.
                 let reach = |share: f64, in_steps: bool| {
                     let level = start + share * (best - start);
-                    let reached: Vec<u64> = runs
+                    let reached: Vec<f64> = runs
                         .iter()
                         .filter_map(|r| budget_to(r, k, level))
-                        .map(|(evaluations, steps)| if in_steps { steps } else { evaluations })
+                        .map(|(evaluations, steps)| if in_steps { steps } else { evaluations } as f64)
                         .collect();
-                    reach_cell(&reached, runs.len())
+                    stats::reach_cell(&reached, runs.len())
                 };
                 let wall: Vec<f64> = runs.iter().filter_map(|r| r.log.wall_seconds).collect();
                 table.push(vec![

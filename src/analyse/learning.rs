@@ -166,10 +166,7 @@ fn cell(value: Option<f64>) -> String {
 
 fn reach_cell(curves: &[Curve], level: f64) -> String {
     let reached: Vec<f64> = curves.iter().filter_map(|c| c.steps_to(level)).collect();
-    match Stats::of(&reached) {
-        None => format!("not reached (0/{})", curves.len()),
-        Some(s) => format!("{:.0} ± {:.0} ({}/{})", s.mean, s.std, s.n, curves.len()),
-    }
+    super::stats::reach_cell(&reached, curves.len())
 }
 
 /// The measures of every comparison, one row per target task and experiment.

@@ -21,6 +21,15 @@ impl Stats {
     }
 }
 
+/// How much of a budget (evaluations, env steps) the runs that reached a level spent:
+/// "mean ± std (reached/runs)", or "not reached (0/runs)".
+pub fn reach_cell(values: &[f64], runs: usize) -> String {
+    match Stats::of(values) {
+        None => format!("not reached (0/{runs})"),
+        Some(s) => format!("{:.0} ± {:.0} ({}/{runs})", s.mean, s.std, s.n),
+    }
+}
+
 /// A table: a title, a header row and rows of cells (already formatted).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {

@@ -167,6 +167,16 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }
 
+/// The keys among `$key`s a table sets, each with the offset of its value.
+macro_rules! present_keys {
+    ($table:expr, $($key:ident),+ $(,)?) => {
+        [$((stringify!($key), $table.$key.as_ref().map(|v| v.span().start))),+]
+            .into_iter()
+            .filter_map(|(key, at)| at.map(|at| (key, at)))
+            .collect::<Vec<(&'static str, usize)>>()
+    };
+}
+
 /// Declares a settings table: the optional keys shared by `[defaults]` and `[[experiment]]`.
 macro_rules! settings_table {
     ($(#[$meta:meta])* struct $name:ident { $($field:ident: $ty:ty,)* }) => {
@@ -416,32 +426,12 @@ macro_rules! settings_table {
 
             /// DQN's own keys present, with their offsets.
             fn dqn_keys(&self) -> Vec<(&'static str, usize)> {
-                [
-                    ("double_dqn", self.double_dqn.as_ref().map(|v| v.span().start)),
-                    ("exploration", self.exploration.as_ref().map(|v| v.span().start)),
-                    ("boltzmann_tau", self.boltzmann_tau.as_ref().map(|v| v.span().start)),
-                    ("q_clip", self.q_clip.as_ref().map(|v| v.span().start)),
-                    ("epsilon", self.epsilon.as_ref().map(|v| v.span().start)),
-                    ("epsilon_steps", self.epsilon_steps.as_ref().map(|v| v.span().start)),
-                ]
-                .into_iter()
-                .filter_map(|(key, span)| span.map(|s| (key, s)))
-                .collect()
+                present_keys!(self, double_dqn, exploration, boltzmann_tau, q_clip, epsilon, epsilon_steps)
             }
 
             /// DDPG's own keys present, with their offsets.
             fn ddpg_keys(&self) -> Vec<(&'static str, usize)> {
-                [
-                    ("critic_hidden", self.critic_hidden.as_ref().map(|v| v.span().start)),
-                    ("actor_warmup", self.actor_warmup.as_ref().map(|v| v.span().start)),
-                    ("ou_theta", self.ou_theta.as_ref().map(|v| v.span().start)),
-                    ("ou_sigma", self.ou_sigma.as_ref().map(|v| v.span().start)),
-                    ("ou_dt", self.ou_dt.as_ref().map(|v| v.span().start)),
-                    ("clipnorm", self.clipnorm.as_ref().map(|v| v.span().start)),
-                ]
-                .into_iter()
-                .filter_map(|(key, span)| span.map(|s| (key, s)))
-                .collect()
+                present_keys!(self, critic_hidden, actor_warmup, ou_theta, ou_sigma, ou_dt, clipnorm)
             }
         }
     };
@@ -462,64 +452,47 @@ impl RawExperiment {
     /// `dql-transfer`'s own keys present (`source` and `freeze` it shares with
     /// sequential-transfer), with their offsets.
     fn transfer_keys(&self) -> Vec<(&'static str, usize)> {
-        [
-            ("source_steps", self.source_steps.as_ref().map(|v| v.span().start)),
-            ("target_steps", self.target_steps.as_ref().map(|v| v.span().start)),
-            ("transfer_layers", self.transfer_layers.as_ref().map(|v| v.span().start)),
-        ]
-        .into_iter()
-        .filter_map(|(key, span)| span.map(|s| (key, s)))
-        .collect()
+        present_keys!(self, source_steps, target_steps, transfer_layers)
     }
 
     /// The keys of the gradient learners present, with their offsets.
     fn gradient_keys(&self) -> Vec<(&'static str, usize)> {
-        let shared = [
-            ("steps", self.steps.as_ref().map(|v| v.span().start)),
-            ("memory", self.memory.as_ref().map(|v| v.span().start)),
-            ("warmup", self.warmup.as_ref().map(|v| v.span().start)),
-            ("batch", self.batch.as_ref().map(|v| v.span().start)),
-            ("train_interval", self.train_interval.as_ref().map(|v| v.span().start)),
-            ("gradient_steps", self.gradient_steps.as_ref().map(|v| v.span().start)),
-            ("eval_every", self.eval_every.as_ref().map(|v| v.span().start)),
-            ("log_every", self.log_every.as_ref().map(|v| v.span().start)),
-            ("truncation_is_terminal", self.truncation_is_terminal.as_ref().map(|v| v.span().start)),
-            ("learning_rate", self.learning_rate.as_ref().map(|v| v.span().start)),
-            ("gamma", self.gamma.as_ref().map(|v| v.span().start)),
-            ("target_update", self.target_update.as_ref().map(|v| v.span().start)),
-            ("huber_delta", self.huber_delta.as_ref().map(|v| v.span().start)),
-        ];
-        let transfer = [
-            ("source_steps", self.source_steps.as_ref().map(|v| v.span().start)),
-            ("target_steps", self.target_steps.as_ref().map(|v| v.span().start)),
-            ("transfer_layers", self.transfer_layers.as_ref().map(|v| v.span().start)),
-        ];
-        shared
-            .into_iter()
-            .chain(transfer)
-            .filter_map(|(key, span)| span.map(|s| (key, s)))
-            .chain(self.dqn_keys())
-            .chain(self.ddpg_keys())
-            .collect()
+        let shared = present_keys!(
+            self,
+            steps,
+            memory,
+            warmup,
+            batch,
+            train_interval,
+            gradient_steps,
+            eval_every,
+            log_every,
+            truncation_is_terminal,
+            learning_rate,
+            gamma,
+            target_update,
+            huber_delta,
+        );
+        [shared, self.transfer_keys(), self.dqn_keys(), self.ddpg_keys()].concat()
     }
 
     /// The evolutionary algorithms' keys present, with their offsets.
     fn evolution_keys(&self) -> Vec<(&'static str, usize)> {
-        [
-            ("population", self.population.as_ref().map(|v| v.span().start)),
-            ("generations", self.generations.as_ref().map(|v| v.span().start)),
-            ("max_evaluations", self.max_evaluations.as_ref().map(|v| v.span().start)),
-            ("rmp", self.rmp.as_ref().map(|v| v.span().start)),
-            ("sbx_eta", self.sbx_eta.as_ref().map(|v| v.span().start)),
-            ("pm_eta", self.pm_eta.as_ref().map(|v| v.span().start)),
-            ("pm_prob", self.pm_prob.as_ref().map(|v| v.span().start)),
-            ("initial_evaluation", self.initial_evaluation.as_ref().map(|v| v.span().start)),
-            ("selection", self.selection.as_ref().map(|v| v.span().start)),
-            ("weight_range", self.weight_range.as_ref().map(|v| v.span().start)),
-            ("shared_layers", self.shared_layers.as_ref().map(|v| v.span().start)),
-        ]
+        present_keys!(
+            self,
+            population,
+            generations,
+            max_evaluations,
+            rmp,
+            sbx_eta,
+            pm_eta,
+            pm_prob,
+            initial_evaluation,
+            selection,
+            weight_range,
+            shared_layers,
+        )
         .into_iter()
-        .filter_map(|(key, span)| span.map(|s| (key, s)))
         .chain(self.algorithm_options().into_iter().map(|(key, at, _)| (key, at)))
         .collect()
     }
@@ -527,18 +500,11 @@ impl RawExperiment {
     /// The options of A-MFEA and sequential transfer this table sets, with their offsets and
     /// the algorithm each belongs to.
     fn algorithm_options(&self) -> Vec<(&'static str, usize, &'static str)> {
-        [
-            ("rmp_bounds", self.rmp_bounds.as_ref().map(|v| v.span().start), "amfea"),
-            ("rmp_raise", self.rmp_raise.as_ref().map(|v| v.span().start), "amfea"),
-            ("rmp_lower", self.rmp_lower.as_ref().map(|v| v.span().start), "amfea"),
-            ("within_task", self.within_task.as_ref().map(|v| v.span().start), "amfea"),
-            ("source", self.source.as_ref().map(|v| v.span().start), "sequential-transfer"),
-            ("source_share", self.source_share.as_ref().map(|v| v.span().start), "sequential-transfer"),
-            ("freeze", self.freeze.as_ref().map(|v| v.span().start), "sequential-transfer"),
-        ]
-        .into_iter()
-        .filter_map(|(key, at, owner)| at.map(|at| (key, at, owner)))
-        .collect()
+        let owned =
+            |keys: Vec<(&'static str, usize)>, owner| keys.into_iter().map(move |(k, at)| (k, at, owner));
+        owned(present_keys!(self, rmp_bounds, rmp_raise, rmp_lower, within_task), "amfea")
+            .chain(owned(present_keys!(self, source, source_share, freeze), "sequential-transfer"))
+            .collect()
     }
 
     /// The first option this table sets that `algorithm` does not use, with its offset and
