@@ -14,7 +14,7 @@
 use crate::Result;
 use crate::eval::Evaluation;
 use crate::learn::{TrainingEpisode, UpdateEvent};
-use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, RmpMatrices};
+use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, MatingEvent, RmpMatrices};
 
 /// An algorithm that learns policies for a run's tasks, an iteration at a time. The executor
 /// calls `init` once (or starts from a state rebuilt elsewhere, to resume), then `next_iter`
@@ -78,6 +78,10 @@ pub trait Observer {
     fn update(&mut self, _iteration: u32, _update: &UpdateEvent) -> Result<()> {
         Ok(())
     }
+    /// mfea-dql: a migrated or refined genome, after its evaluation.
+    fn injection(&mut self, _event: &InjectionEvent) -> Result<()> {
+        Ok(())
+    }
     fn generation(&mut self, _event: &GenerationEvent) -> Result<()> {
         Ok(())
     }
@@ -112,6 +116,9 @@ impl Observer for Observers<'_> {
     }
     fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
         self.0.iter_mut().try_for_each(|o| o.update(iteration, update))
+    }
+    fn injection(&mut self, event: &InjectionEvent) -> Result<()> {
+        self.0.iter_mut().try_for_each(|o| o.injection(event))
     }
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
         self.0.iter_mut().try_for_each(|o| o.generation(event))

@@ -6,7 +6,7 @@
 //! (each generation's random stream derives from its number), so the final log holds exactly
 //! the messages of an uninterrupted run.
 //!
-//! A gradient learner's interrupted run is not continued but run again from its start: the
+//! A gradient learner's (or mfea-dql's) interrupted run is not continued but run again from its start: the
 //! same seed gives the same messages, so the final log is still exactly an uninterrupted
 //! run's. A checkpoint would have to hold the replay memory, both networks' optimiser moments,
 //! the target networks and the random stream mid-episode; a whole default run (50,000 steps)
@@ -32,7 +32,7 @@ use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
     Topic, read_log,
 };
-use crate::mfea::{Evolution, FinishedEvent, GenerationEvent, Individual, RmpMatrices, RunState};
+use crate::mfea::{Evolution, FinishedEvent, GenerationEvent, Hybrid, Individual, RmpMatrices, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -358,17 +358,29 @@ pub fn evolve_run(
         }
     }
     let evaluator = experiment.evaluator()?;
-    if let Some(gradient) = &experiment.settings.gradient {
+    let s = &experiment.settings;
+    if s.gradient.is_some() || s.hybrid.is_some() {
         // A learner's run is re-run from its start rather than continued (see the module docs).
         let restarted = options.resume && occupied(&partial);
         if restarted {
             refuse_foreign_partial(&partial, &header)?;
         }
         remove_if_present(&partial)?;
-        let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed)?;
         let mut recorder = Recorder::create(&partial, &header, &pipeline.source, &options.recorder)?;
         let mut stop = StopOnInterrupt { partial: partial.clone(), first: 0 };
-        let (_, finished) = execute(&learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?;
+        let mut observers = Observers(vec![&mut recorder, extra, &mut stop]);
+        let finished = match (&s.gradient, &s.hybrid) {
+            (Some(gradient), _) => {
+                let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed)?;
+                execute(&learner, None, &mut observers)?.1
+            }
+            (None, Some(hybrid)) => {
+                let learner = Hybrid::new(s.mfea.clone(), hybrid.clone(), &evaluator, header.run_seed)?;
+                execute(&learner, None, &mut observers)?.1
+            }
+            (None, None) => unreachable!("checked above"),
+        };
+        drop(observers);
         let summary = finish_run(recorder, &partial, job, finished, started, None)?;
         return Ok(RunSummary { restarted, ..summary });
     }

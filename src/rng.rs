@@ -37,6 +37,11 @@ pub enum Purpose {
     /// The reset of one episode of a gradient learner's greedy evaluation (key: task,
     /// evaluation, episode).
     LearnerEvaluation = 9,
+    /// mfea-dql: which evaluation episodes of a generation go into a task's replay memory
+    /// (key: generation, task).
+    HybridMemory = 10,
+    /// mfea-dql: the replay batches of one refinement (key: generation, genome id).
+    Refinement = 11,
 }
 
 /// SplitMix64's output function: a bijection on u64 with full avalanche.

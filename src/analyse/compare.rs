@@ -129,11 +129,28 @@ pub fn table(groups: &[Group]) -> Table {
 /// Best fitness per task against evaluations, one panel per task, one line per experiment;
 /// against log10 env steps when a gradient learner is among them (its evaluations are greedy
 /// ones, not its budget).
-pub fn convergence_figure(group: &Group) -> (String, String) {
-    let learner = group.experiments.iter().any(|(_, _, runs)| runs[0].log.header.settings.gradient.is_some());
-    let (axis, x_label) = match learner {
-        true => (super::Axis::LogEnvSteps, "env steps (log10)"),
-        false => (super::Axis::Evaluations, "evaluations"),
+/// A group's convergence figures: against evaluations, or where a gradient learner or mfea-dql
+/// takes part against env steps (log10) and against wall seconds.
+pub fn convergence_figures(group: &Group) -> Vec<(String, String)> {
+    let learner = group.experiments.iter().any(|(_, _, runs)| {
+        let s = &runs[0].log.header.settings;
+        s.gradient.is_some() || s.hybrid.is_some()
+    });
+    let label = group_label(group);
+    match learner {
+        true => vec![
+            (format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::LogEnvSteps)),
+            (format!("algorithms-{label}-seconds.svg"), convergence_figure(group, super::Axis::Seconds)),
+        ],
+        false => vec![(format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::Evaluations))],
+    }
+}
+
+fn convergence_figure(group: &Group, axis: super::Axis) -> String {
+    let x_label = match axis {
+        super::Axis::Evaluations => "evaluations",
+        super::Axis::LogEnvSteps => "env steps (log10)",
+        super::Axis::Seconds => "wall seconds into the run",
     };
     let lines: Vec<Vec<Series>> = group
         .experiments
@@ -152,16 +169,74 @@ pub fn convergence_figure(group: &Group) -> (String, String) {
         .zip(&per_task)
         .map(|(task, lines)| svg::Panel { label: task.clone(), lines })
         .collect();
-    let label = group_label(group);
-    (
-        format!("algorithms-{label}.svg"),
-        svg::compared_panels(
-            &format!("{label}: best fitness per task, by algorithm"),
-            x_label,
-            "best fitness (mean return)",
-            &panels,
-        ),
+    svg::compared_panels(
+        &format!("{}: best fitness per task, by algorithm", group_label(group)),
+        x_label,
+        "best fitness (mean return)",
+        &panels,
     )
+}
+
+/// mfea-dql: per experiment, task and kind of injection (migration, refinement), summed over
+/// runs: how many genomes came in, how many survived selection (a refined genome in its own
+/// generation's survivors, a migrant in the next generation's), how many were the task's best
+/// in some generation, and the mean fitness before and after (migration: the learner's
+/// snapshot and the migrant; refinement: the child and the refined genome).
+pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
+    use crate::mfea::Operator;
+    use std::collections::HashSet;
+    let mut table = Table::new(
+        "mfea-dql: migrated and refined genomes per task, summed over runs (survived: kept by selection; best: the task's best in some generation)",
+        &["experiment", "task", "operator", "genomes", "survived", "best", "fitness before", "fitness after", "clipped weights"],
+    );
+    for (name, runs) in experiments {
+        if runs[0].log.header.settings.hybrid.is_none() {
+            continue;
+        }
+        for (task, task_name) in runs[0].log.header.task_names().iter().enumerate() {
+            for operator in [Operator::Migration, Operator::Refinement] {
+                let (mut count, mut survived, mut best, mut clipped) = (0, 0, 0, 0);
+                let (mut before, mut after) = (Vec::new(), Vec::new());
+                for run in runs {
+                    let log = &run.log;
+                    let survivors: Vec<HashSet<u64>> = log
+                        .generations
+                        .iter()
+                        .map(|g| g.survivors.iter().map(|s| s.genome_id).collect())
+                        .collect();
+                    let bests: HashSet<u64> = log.generations.iter().map(|g| g.best[task].genome_id).collect();
+                    for i in log.injections.iter().filter(|i| i.task == task && i.operator == operator) {
+                        let checked = match operator {
+                            Operator::Migration => i.generation as usize + 1,
+                            _ => i.generation as usize,
+                        };
+                        count += 1;
+                        survived += usize::from(survivors.get(checked).is_some_and(|s| s.contains(&i.genome_id)));
+                        best += usize::from(bests.contains(&i.genome_id));
+                        clipped += i.clipped;
+                        before.push(i.fitness_before);
+                        after.push(i.fitness_after);
+                    }
+                }
+                if count == 0 {
+                    continue;
+                }
+                let mean = |v: &[f64]| Stats::of(v).map_or(f64::NAN, |s| s.mean);
+                table.push(vec![
+                    name.clone(),
+                    task_name.clone(),
+                    operator.name().to_string(),
+                    count.to_string(),
+                    survived.to_string(),
+                    best.to_string(),
+                    format!("{:.2}", mean(&before)),
+                    format!("{:.2}", mean(&after)),
+                    clipped.to_string(),
+                ]);
+            }
+        }
+    }
+    table
 }
 
 /// A group's name in tables: its MFEA experiment's name, else its first.

@@ -356,6 +356,8 @@ pub enum Axis {
     /// log10 of the env steps spent: evolution and gradient learners on one axis (their
     /// budgets differ by orders of magnitude).
     LogEnvSteps,
+    /// Wall seconds into the run (the log's clock records).
+    Seconds,
 }
 
 /// Best fitness per task and generation over the runs (the table), and the curves on `axis`.
@@ -391,6 +393,11 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
             series[k].x.push(match axis {
                 Axis::Evaluations => evaluations,
                 Axis::LogEnvSteps => env_steps.max(1.0).log10(),
+                Axis::Seconds => {
+                    let seconds: Vec<f64> =
+                        runs.iter().filter_map(|r| r.log.clock.get(g).map(|c| c.seconds)).collect();
+                    Stats::of(&seconds).map_or(f64::NAN, |s| s.mean)
+                }
             });
             series[k].mean.push(s.mean);
             series[k].std.push(s.std);
@@ -455,8 +462,9 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
         md.push_str(&algorithms.markdown());
         emit(out_dir, "algorithms.csv", &algorithms.csv(), &mut written)?;
         for group in &groups {
-            let (file, figure) = compare::convergence_figure(group);
-            emit(out_dir, &file, &figure, &mut written)?;
+            for (file, figure) in compare::convergence_figures(group) {
+                emit(out_dir, &file, &figure, &mut written)?;
+            }
         }
         if !gap.rows.is_empty() {
             md.push('\n');
@@ -483,6 +491,12 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
             );
             emit(out_dir, &format!("tl-{}.svg", task.replace(':', "-")), &figure, &mut written)?;
         }
+    }
+    let injections = compare::injections(&loaded.experiments);
+    if !injections.rows.is_empty() {
+        md.push('\n');
+        md.push_str(&injections.markdown());
+        emit(out_dir, "injections.csv", &injections.csv(), &mut written)?;
     }
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
@@ -517,7 +531,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let ancestry = lineage::write(&loaded, &out_dir.join("lineage.parquet"))?;
     written.push(out_dir.join("lineage.parquet"));
     emit(out_dir, "ancestry.csv", &ancestry.csv(), &mut written)?;
-    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all.\n");
+    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all.\n");
     md.push_str("\n## Problems\n\n");
     if loaded.problems.is_empty() {
         md.push_str("None: every log was read and every run replayed.\n");

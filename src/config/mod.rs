@@ -32,7 +32,7 @@ use crate::env::{EnvKind, TaskSpec};
 use crate::eval::{EpisodeSettings, Evaluator};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings, TransferSettings};
-use crate::mfea::{Algorithm, InitialEvaluation, MfeaSettings, Selection};
+use crate::mfea::{Algorithm, HYBRID_NAME, Hybrid, HybridSettings, InitialEvaluation, MfeaSettings, Selection};
 use crate::policy::{Activation, MAX_LAYER_WIDTH, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed};
 use crate::{Error, Result};
@@ -64,6 +64,8 @@ pub struct ExperimentSettings {
     pub mfea: MfeaSettings,
     /// A gradient learner (DQN, DDPG) instead of evolution.
     pub gradient: Option<GradientSettings>,
+    /// mfea-dql: `mfea` (the paper's MFEA) with a gradient learner per task beside it.
+    pub hybrid: Option<HybridSettings>,
     pub hidden: Vec<usize>,
     pub activation: Activation,
     pub shared_layers: usize,
@@ -75,16 +77,19 @@ pub struct ExperimentSettings {
 }
 
 impl ExperimentSettings {
-    /// Every algorithm's name, evolutionary then gradient, in the order comparisons list them.
+    /// Every algorithm's name, evolutionary, the hybrid, then gradient, in the order comparisons
+    /// list them.
     pub fn algorithm_names() -> impl Iterator<Item = &'static str> {
-        Algorithm::NAMES.into_iter().chain(GradientAlgorithm::NAMES)
+        Algorithm::NAMES.into_iter().chain([HYBRID_NAME]).chain(GradientAlgorithm::NAMES)
     }
 
-    /// The name of the algorithm in force: the gradient learner's, else the evolutionary one's.
+    /// The name of the algorithm in force: the gradient learner's, the hybrid's, else the
+    /// evolutionary one's.
     pub fn algorithm_name(&self) -> &'static str {
-        match &self.gradient {
-            Some(gradient) => gradient.algorithm.name(),
-            None => self.mfea.algorithm.name(),
+        match (&self.gradient, &self.hybrid) {
+            (Some(gradient), _) => gradient.algorithm.name(),
+            (None, Some(_)) => HYBRID_NAME,
+            (None, None) => self.mfea.algorithm.name(),
         }
     }
 }
@@ -95,6 +100,7 @@ impl Default for ExperimentSettings {
         Self {
             mfea: MfeaSettings::default(),
             gradient: None,
+            hybrid: None,
             hidden: vec![16, 16, 16],
             activation: Activation::Relu,
             shared_layers: 3,
@@ -153,9 +159,25 @@ impl Experiment {
         let population = s.mfea.population as u64;
         let candidates = s.mfea.initial_evaluations(self.tasks.len()).max(population);
         let episodes = candidates.saturating_mul(s.episodes as u64);
+        // mfea-dql: every task's replay memory, and a generation's stored episodes re-run.
+        let learners = s.hybrid.as_ref().map_or(0, |h| {
+            let per_transition = |t: &TaskSpec| 4 * (2 * t.kind().obs_dim() as u64 + 3);
+            let generation = match h.memory_per_generation {
+                0 => episodes.saturating_mul(s.max_steps as u64),
+                stored => stored,
+            };
+            self.tasks
+                .iter()
+                .map(|t| {
+                    let ring = if t.kind().discrete_actions().is_some() { h.memory } else { h.ddpg_memory };
+                    (ring as u64).saturating_add(generation).saturating_mul(per_transition(t))
+                })
+                .fold(0u64, u64::saturating_add)
+        });
         Ok(episodes
             .saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES)
-            .saturating_add(3 * population * dimension * 8))
+            .saturating_add(3 * population * dimension * 8)
+            .saturating_add(learners))
     }
 }
 
@@ -238,6 +260,12 @@ macro_rules! settings_table {
             source_steps: Option<Spanned<i64>>,
             target_steps: Option<Spanned<i64>>,
             transfer_layers: Option<Spanned<i64>>,
+            updates_per_generation: Option<Spanned<i64>>,
+            memory_per_generation: Option<Spanned<i64>>,
+            migration_period: Option<Spanned<i64>>,
+            refine: Option<Spanned<i64>>,
+            refine_steps: Option<Spanned<i64>>,
+            refinement: Option<Spanned<String>>,
         }
 
         impl $name {
@@ -285,10 +313,16 @@ macro_rules! settings_table {
                     match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
                         (Some(algorithm), _) => {
                             s.mfea.algorithm = algorithm;
-                            s.gradient = None;
+                            (s.gradient, s.hybrid) = (None, None);
                         }
                         // Its options are applied once the experiment's learner is known.
-                        (None, Some(learner)) => s.gradient = Some(GradientSettings::new(learner)),
+                        (None, Some(learner)) => {
+                            (s.gradient, s.hybrid) = (Some(GradientSettings::new(learner)), None);
+                        }
+                        (None, None) if name == HYBRID_NAME => {
+                            s.mfea.algorithm = Algorithm::Mfea;
+                            (s.gradient, s.hybrid) = (None, Some(HybridSettings::default()));
+                        }
                         (None, None) => return Err(at.unknown(v, "algorithm", &known.join(", "))),
                     }
                 }
@@ -424,6 +458,23 @@ macro_rules! settings_table {
                 Ok(())
             }
 
+            /// Applies mfea-dql's own keys present to `h`.
+            fn apply_hybrid(&self, h: &mut HybridSettings, at: &Locator) -> Result<()> {
+                if let Some(v) = &self.updates_per_generation { h.updates_per_generation = at.count(v, "updates_per_generation", 0, 1_000_000_000)?; }
+                if let Some(v) = &self.memory_per_generation { h.memory_per_generation = at.count(v, "memory_per_generation", 0, 1_000_000_000)?; }
+                if let Some(v) = &self.migration_period { h.migration_period = at.count(v, "migration_period", 0, MAX_GENERATIONS as i64)?; }
+                if let Some(v) = &self.refine { h.refine = at.count(v, "refine", 0, crate::mfea::MAX_POPULATION as i64)?; }
+                if let Some(v) = &self.refine_steps { h.refine_steps = at.count(v, "refine_steps", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.refinement {
+                    h.lamarckian = at.choice(v, "refinement", match v.get_ref().as_str() {
+                        "lamarckian" => Some(true),
+                        "baldwinian" => Some(false),
+                        _ => None,
+                    }, "lamarckian, baldwinian")?;
+                }
+                Ok(())
+            }
+
             /// DQN's own keys present, with their offsets.
             fn dqn_keys(&self) -> Vec<(&'static str, usize)> {
                 present_keys!(self, double_dqn, exploration, boltzmann_tau, q_clip, epsilon, epsilon_steps)
@@ -449,6 +500,19 @@ settings_table! {
 }
 
 impl RawExperiment {
+    /// mfea-dql's own keys present, with their offsets.
+    fn hybrid_keys(&self) -> Vec<(&'static str, usize)> {
+        present_keys!(
+            self,
+            updates_per_generation,
+            memory_per_generation,
+            migration_period,
+            refine,
+            refine_steps,
+            refinement
+        )
+    }
+
     /// `dql-transfer`'s own keys present (`source` and `freeze` it shares with
     /// sequential-transfer), with their offsets.
     fn transfer_keys(&self) -> Vec<(&'static str, usize)> {
@@ -775,6 +839,67 @@ fn transfer_settings(
     Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Transfer(Box::new(t)) })
 }
 
+/// mfea-dql's settings from `[defaults]` then the experiment's table: the keys of DQN and of
+/// DDPG go to the learner they fit (both take the shared ones), then its own keys. Keys of the
+/// learners' own acting and schedule (they never act: they learn from the population's
+/// episodes) are refused in the experiment's table.
+fn hybrid_settings(at: &Locator, defaults: Option<&RawDefaults>, e: &RawExperiment, name: &str) -> Result<HybridSettings> {
+    let acting = present_keys!(
+        e,
+        steps,
+        warmup,
+        train_interval,
+        gradient_steps,
+        eval_every,
+        exploration,
+        boltzmann_tau,
+        q_clip,
+        epsilon,
+        epsilon_steps,
+        actor_warmup,
+        ou_theta,
+        ou_sigma,
+        ou_dt,
+    );
+    if let Some(&(key, offset)) = acting.iter().chain(&e.transfer_keys()).min_by_key(|(_, at)| *at) {
+        return Err(at.error(
+            offset,
+            format!(
+                "`{key}` does not apply to algorithm {HYBRID_NAME} (experiment `{name}`): its learners never act, they learn from the population's evaluation episodes between generations"
+            ),
+        ));
+    }
+    let learner = |algorithm: &str| -> Result<GradientSettings> {
+        let mut g = GradientSettings::new(GradientAlgorithm::parse(algorithm).expect("a learner's name"));
+        if let Some(d) = defaults {
+            d.apply_gradient(&mut g, at, false)?;
+        }
+        e.apply_gradient(&mut g, at, false)?;
+        Ok(g)
+    };
+    let (dqn, ddpg) = (learner("dqn")?, learner("ddpg")?);
+    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
+        (dqn.algorithm, ddpg.algorithm)
+    else {
+        unreachable!("parsed by name")
+    };
+    let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
+    // The learners' defaults differ from the hybrid's: take only what a table sets.
+    let set = |key: fn(&RawExperiment) -> bool, d: fn(&RawDefaults) -> bool| key(e) || defaults.is_some_and(d);
+    if set(|e| e.memory.is_some(), |d| d.memory.is_some()) {
+        (h.memory, h.ddpg_memory) = (dqn.training.memory, ddpg.training.memory);
+    }
+    if set(|e| e.log_every.is_some(), |d| d.log_every.is_some()) {
+        h.log_every = dqn.training.log_every;
+    }
+    (h.batch, h.truncation_is_terminal) = (dqn.training.batch, dqn.training.truncation_is_terminal);
+    if let Some(d) = defaults {
+        d.apply_hybrid(&mut h, at)?;
+    }
+    e.apply_hybrid(&mut h, at)?;
+    Ok(h)
+}
+
 impl Pipeline {
     /// Reads and validates a pipeline file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
@@ -853,10 +978,10 @@ impl Pipeline {
                             d.apply_gradient(&mut g, &at, false)?;
                         }
                         e.apply_gradient(&mut g, &at, true)?;
-                        if let Some(&(key, offset)) = e.transfer_keys().first() {
+                        if let Some(&(key, offset)) = e.transfer_keys().iter().chain(&e.hybrid_keys()).next() {
                             return Err(at.error(
                                 offset,
-                                format!("`{key}` applies to algorithm dql-transfer only; experiment `{name}` runs {}", g.algorithm.name()),
+                                format!("`{key}` applies to algorithm {} only; experiment `{name}` runs {}", if e.hybrid_keys().iter().any(|(k, _)| *k == key) { HYBRID_NAME } else { "dql-transfer" }, g.algorithm.name()),
                             ));
                         }
                         g
@@ -881,11 +1006,21 @@ impl Pipeline {
                 settings.mfea = MfeaSettings::default();
                 settings.shared_layers = 0;
                 settings.weight_range = ExperimentSettings::default().weight_range;
+            } else if settings.hybrid.is_some() {
+                settings.hybrid = Some(hybrid_settings(&at, raw.defaults.as_ref(), e, &name)?);
             } else if let Some(&(key, offset)) = e.gradient_keys().first() {
                 return Err(at.error(
                     offset,
                     format!(
-                        "`{key}` applies to algorithms dqn, ddpg and dql-transfer only; experiment `{name}` runs {}",
+                        "`{key}` applies to algorithms dqn, ddpg, dql-transfer and {HYBRID_NAME} only; experiment `{name}` runs {}",
+                        settings.mfea.algorithm.name()
+                    ),
+                ));
+            } else if let Some(&(key, offset)) = e.hybrid_keys().first() {
+                return Err(at.error(
+                    offset,
+                    format!(
+                        "`{key}` applies to algorithm {HYBRID_NAME} only; experiment `{name}` runs {}",
                         settings.mfea.algorithm.name()
                     ),
                 ));
@@ -933,7 +1068,7 @@ impl Pipeline {
                         offset,
                         format!(
                             "`{key}` applies to algorithm {owner} only; experiment `{name}` runs {}",
-                            algorithm.name()
+                            settings.algorithm_name()
                         ),
                     ));
                 }
@@ -953,6 +1088,10 @@ impl Pipeline {
             let checked = experiment.layout().and_then(|layout| {
                 if let Some(gradient) = &experiment.settings.gradient {
                     return GradientLearner::new(gradient.clone(), &experiment.evaluator()?, 0).map(drop);
+                }
+                if let Some(hybrid) = &experiment.settings.hybrid {
+                    let (mfea, evaluator) = (experiment.settings.mfea.clone(), experiment.evaluator()?);
+                    Hybrid::new(mfea, hybrid.clone(), &evaluator, 0)?;
                 }
                 experiment.settings.mfea.validate(experiment.tasks.len(), layout.slots.len())?;
                 let bytes = 16 * layout.dimension as u128 * experiment.settings.mfea.population as u128;

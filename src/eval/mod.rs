@@ -263,6 +263,67 @@ impl Evaluator {
     }
 }
 
+/// One episode's transitions, as a replay memory takes them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experience {
+    /// The `length + 1` observations, one after another (`observation width` floats each).
+    pub observations: Vec<f32>,
+    /// Per step, the action as a number: a discrete action's index, a continuous one's value
+    /// as the policy gave it (the environment clips it).
+    pub actions: Vec<f32>,
+    pub rewards: Vec<f64>,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+impl Experience {
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+}
+
+impl Evaluator {
+    /// Re-runs one episode of `mlp` on `task` from `seed` on the scalar path and keeps its
+    /// transitions. The engines agree bit for bit, so an evaluation episode re-run from its seed
+    /// gives exactly the transitions the evaluation saw.
+    pub fn experience(&self, mlp: &Mlp, task: usize, seed: u64) -> Experience {
+        fn record<D: Actor>(d: &D, mlp: &Mlp, seed: u64, max_steps: u32) -> Experience
+        where
+            D::Action: Into<crate::env::Action>,
+        {
+            let mut episode = Episode::new(d, d.reset(&mut rng_for(seed)), Some(max_steps));
+            let mut scratch = Vec::new();
+            let mut observations = episode.observe().as_ref().to_vec();
+            let (mut actions, mut rewards) = (Vec::new(), Vec::new());
+            loop {
+                let obs = episode.observe();
+                let action = D::act(mlp.forward(obs.as_ref(), &mut scratch));
+                let (transition, flags) = episode.step(action);
+                observations.extend_from_slice(episode.observe().as_ref());
+                actions.push(match action.into() {
+                    crate::env::Action::Discrete(a) => a as f32,
+                    crate::env::Action::Continuous(u) => u as f32,
+                });
+                rewards.push(transition.reward);
+                if flags.terminated || flags.truncated {
+                    let (terminated, truncated) = (flags.terminated, flags.truncated);
+                    return Experience { observations, actions, rewards, terminated, truncated };
+                }
+            }
+        }
+        let max_steps = self.settings.max_steps;
+        match self.tasks[task].env() {
+            Env::CartPole(d) => record(d, mlp, seed, max_steps),
+            Env::Acrobot(d) => record(d, mlp, seed, max_steps),
+            Env::Pendulum(d) => record(d, mlp, seed, max_steps),
+        }
+    }
+}
+
 /// [`run_episode`] on any environment: one episode of `mlp` on `env` from `seed`.
 pub fn run_env_episode(
     env: &Env,

@@ -299,10 +299,11 @@ pub struct TrainingEpisode {
     pub truncated: bool,
 }
 
-/// One update of a learner.
+/// One update of a learner; `task` is the task it learns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum UpdateEvent {
     Dqn {
+        task: usize,
         number: u64,
         step: u64,
         summary: UpdateSummary,
@@ -310,6 +311,7 @@ pub enum UpdateEvent {
     },
     /// `exploration`: the noise's sigma.
     Ddpg {
+        task: usize,
         number: u64,
         step: u64,
         summary: DdpgSummary,
@@ -391,11 +393,12 @@ impl Agent {
         }
     }
 
-    fn update(&mut self, batch: &Batch, step: u64) -> UpdateEvent {
+    fn update(&mut self, task: usize, batch: &Batch, step: u64) -> UpdateEvent {
         match self {
             Agent::Dqn { update, exploration } => {
                 let summary = update.update(batch);
                 UpdateEvent::Dqn {
+                    task,
                     number: update.updates,
                     step,
                     summary,
@@ -405,7 +408,7 @@ impl Agent {
             Agent::Ddpg { update, noise, updates, actor_warmup } => {
                 let summary = update.update(batch, step > *actor_warmup);
                 *updates += 1;
-                UpdateEvent::Ddpg { number: *updates, step, summary, exploration: noise.sigma }
+                UpdateEvent::Ddpg { task, number: *updates, step, summary, exploration: noise.sigma }
             }
         }
     }
@@ -746,7 +749,7 @@ impl<'e> GradientLearner<'e> {
         if run.step > training.warmup && run.step.is_multiple_of(training.train_interval) {
             for _ in 0..training.gradient_steps {
                 let batch = run.memory.sample(training.batch, &mut run.rng);
-                let update = run.agent.update(&batch, run.step);
+                let update = run.agent.update(task, &batch, run.step);
                 state.updates += 1;
                 if state.updates.is_multiple_of(training.log_every) {
                     observer.update(state.iteration, &update)?;

@@ -11,9 +11,9 @@ use crate::learn::{
     TransferSettings, UpdateEvent,
 };
 use crate::mfea::{
-    Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent,
-    InitialEvaluation, MatingEvent, MfeaSettings, Operator, RmpMatrices, Schedule, Selection,
-    SequentialOptions, TransferCounts,
+    Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, HYBRID_NAME,
+    HybridSettings, InitialEvaluation, InjectionEvent, MatingEvent, MfeaSettings, Operator, RmpMatrices,
+    Schedule, Selection, SequentialOptions, TransferCounts,
 };
 use crate::policy::{ActionRule, Activation, NetworkShape};
 
@@ -113,7 +113,7 @@ impl RunHeader {
                     proto::Algorithm { name: gradient.algorithm.name().to_string(), ..Default::default() }
                 }
                 None => proto::Algorithm {
-                    name: s.mfea.algorithm.name().to_string(),
+                    name: s.algorithm_name().to_string(),
                     population: s.mfea.population as u32,
                     generations: s.mfea.generations,
                     max_evaluations: s.mfea.max_evaluations.unwrap_or(0),
@@ -170,7 +170,7 @@ impl RunHeader {
             max_steps: s.max_steps,
             test_episodes: s.test_episodes,
             runs: s.runs,
-            learner: s.gradient.as_ref().map(learner_to_proto),
+            learner: s.gradient.as_ref().map(learner_to_proto).or(s.hybrid.as_ref().map(hybrid_to_proto)),
             fingerprint: String::new(),
         };
         run.fingerprint = fingerprint(&run);
@@ -189,15 +189,19 @@ impl RunHeader {
             .iter()
             .map(|t| TaskSpec::parse(&t.name).map_err(|e| format!("task {}: {e}", t.index)))
             .collect::<std::result::Result<Vec<_>, _>>()?;
-        let gradient = match (GradientAlgorithm::parse(&algorithm.name), &run.learner) {
-            (Some(learner), Some(options)) => Some(learner_from_proto(learner, options)?),
+        let hybrid = algorithm.name == HYBRID_NAME;
+        let (gradient, hybrid) = match (GradientAlgorithm::parse(&algorithm.name), &run.learner) {
+            (Some(learner), Some(options)) => (Some(learner_from_proto(learner, options)?), None),
+            (None, Some(options)) if hybrid => (None, Some(hybrid_from_proto(options)?)),
             (Some(_), None) => return Err(format!("algorithm `{}` has no learner options", algorithm.name)),
+            (None, None) if hybrid => return Err(format!("algorithm `{}` has no learner options", algorithm.name)),
             (None, Some(_)) => return Err(format!("algorithm `{}` has learner options", algorithm.name)),
-            (None, None) => None,
+            (None, None) => (None, None),
         };
         let recorded_pm_prob = algorithm.pm_prob;
         let kind = match gradient {
             Some(_) => Algorithm::default(),
+            None if hybrid.is_some() => Algorithm::Mfea,
             None => Algorithm::parse(&algorithm.name)
                 .ok_or_else(|| format!("unknown algorithm `{}`", algorithm.name))?,
         };
@@ -237,6 +241,7 @@ impl RunHeader {
         let settings = ExperimentSettings {
             mfea,
             gradient,
+            hybrid,
             hidden: network.hidden.iter().map(|&h| h as usize).collect(),
             activation: Activation::parse(&network.activation).map_err(|e| e.to_string())?,
             shared_layers: network.shared_layers as usize,
@@ -350,6 +355,8 @@ fn operator_to_proto(op: Operator) -> proto::Operator {
         Operator::Mutation => proto::Operator::Mutation,
         Operator::Transfer => proto::Operator::Transfer,
         Operator::Gradient => proto::Operator::Gradient,
+        Operator::Migration => proto::Operator::Migration,
+        Operator::Refinement => proto::Operator::Refinement,
     }
 }
 
@@ -398,6 +405,8 @@ pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeR
         Ok(proto::Operator::Mutation) => Operator::Mutation,
         Ok(proto::Operator::Transfer) => Operator::Transfer,
         Ok(proto::Operator::Gradient) => Operator::Gradient,
+        Ok(proto::Operator::Migration) => Operator::Migration,
+        Ok(proto::Operator::Refinement) => Operator::Refinement,
         _ => return Err(format!("genome {} has an unknown operator {}", g.id, g.operator)),
     };
     Ok(GenomeRecord {
@@ -727,6 +736,63 @@ fn ddpg_from_proto(o: &proto::DdpgOptions, (rate, gamma, delta): (f32, f32, f32)
     ddpg
 }
 
+fn hybrid_to_proto(h: &HybridSettings) -> proto::Learner {
+    let (u, d) = (&h.dqn.update, &h.ddpg.update);
+    let options = proto::HybridOptions {
+        updates_per_generation: h.updates_per_generation,
+        memory_per_generation: h.memory_per_generation,
+        migration_period: h.migration_period,
+        refine: h.refine as u32,
+        refine_steps: h.refine_steps,
+        lamarckian: h.lamarckian,
+        dqn: Some(dqn_to_proto(&h.dqn)),
+        ddpg: Some(ddpg_to_proto(&h.ddpg)),
+        ddpg_memory: h.ddpg_memory as u64,
+        ddpg_learning_rate: d.critic_adam.learning_rate as f64,
+        ddpg_gamma: d.gamma as f64,
+        ddpg_huber_delta: d.huber_delta as f64,
+    };
+    proto::Learner {
+        memory: h.memory as u64,
+        batch: h.batch as u32,
+        truncation_is_terminal: h.truncation_is_terminal,
+        log_every: h.log_every,
+        learning_rate: u.adam.learning_rate as f64,
+        gamma: u.gamma as f64,
+        huber_delta: u.huber_delta as f64,
+        options: Some(proto::learner::Options::Hybrid(options)),
+        ..Default::default()
+    }
+}
+
+fn hybrid_from_proto(l: &proto::Learner) -> std::result::Result<HybridSettings, String> {
+    let Some(proto::learner::Options::Hybrid(o)) = &l.options else {
+        return Err(format!("the learner options are not those of algorithm `{HYBRID_NAME}`"));
+    };
+    let (Some(dqn), Some(ddpg)) = (&o.dqn, &o.ddpg) else {
+        return Err(format!("the {HYBRID_NAME} options lack DQN's or DDPG's"));
+    };
+    let shared = (l.learning_rate as f32, l.gamma as f32, l.huber_delta as f32);
+    let ddpg_shared = (o.ddpg_learning_rate as f32, o.ddpg_gamma as f32, o.ddpg_huber_delta as f32);
+    let settings = HybridSettings {
+        memory: l.memory as usize,
+        ddpg_memory: o.ddpg_memory as usize,
+        batch: l.batch as usize,
+        log_every: l.log_every,
+        truncation_is_terminal: l.truncation_is_terminal,
+        updates_per_generation: o.updates_per_generation,
+        memory_per_generation: o.memory_per_generation,
+        migration_period: o.migration_period,
+        refine: o.refine as usize,
+        refine_steps: o.refine_steps,
+        lamarckian: o.lamarckian,
+        dqn: dqn_from_proto(dqn, shared)?,
+        ddpg: ddpg_from_proto(ddpg, ddpg_shared),
+    };
+    settings.validate().map_err(|e| e.to_string())?;
+    Ok(settings)
+}
+
 fn learner_from_proto(
     algorithm: GradientAlgorithm,
     l: &proto::Learner,
@@ -802,6 +868,8 @@ pub(super) fn training_episode_from_proto(e: proto::TrainingEpisode) -> Training
 /// An update as stored: the learner's summary flattened into the shared fields.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateRecord {
+    /// The task whose learner updated.
+    pub task: usize,
     pub number: u64,
     pub step: u64,
     pub loss: f32,
@@ -814,7 +882,8 @@ pub struct UpdateRecord {
 
 pub(super) fn update_to_proto(u: &UpdateEvent) -> proto::Update {
     match *u {
-        UpdateEvent::Dqn { number, step, summary, exploration } => proto::Update {
+        UpdateEvent::Dqn { task, number, step, summary, exploration } => proto::Update {
+            task: task as u32,
             number,
             step,
             loss: summary.loss,
@@ -824,7 +893,8 @@ pub(super) fn update_to_proto(u: &UpdateEvent) -> proto::Update {
             actor_updated: false,
             actor_gradient_norm: 0.0,
         },
-        UpdateEvent::Ddpg { number, step, summary, exploration } => proto::Update {
+        UpdateEvent::Ddpg { task, number, step, summary, exploration } => proto::Update {
+            task: task as u32,
             number,
             step,
             loss: summary.critic_loss,
@@ -837,8 +907,48 @@ pub(super) fn update_to_proto(u: &UpdateEvent) -> proto::Update {
     }
 }
 
+pub(super) fn injection_to_proto(i: &InjectionEvent) -> proto::Injection {
+    proto::Injection {
+        generation: i.generation,
+        operator: operator_to_proto(i.operator) as i32,
+        genome_id: i.genome_id,
+        source_id: i.source_id,
+        replaced_id: i.replaced_id.unwrap_or(0),
+        task: i.task as u32,
+        steps: i.steps,
+        loss_before: i.loss_before,
+        loss_after: i.loss_after,
+        fitness_before: i.fitness_before,
+        fitness_after: i.fitness_after,
+        clipped: i.clipped as u32,
+    }
+}
+
+pub(super) fn injection_from_proto(i: proto::Injection) -> std::result::Result<InjectionEvent, String> {
+    let operator = match proto::Operator::try_from(i.operator) {
+        Ok(proto::Operator::Migration) => Operator::Migration,
+        Ok(proto::Operator::Refinement) => Operator::Refinement,
+        _ => return Err(format!("injection of genome {} has operator {}, not migration or refinement", i.genome_id, i.operator)),
+    };
+    Ok(InjectionEvent {
+        generation: i.generation,
+        operator,
+        genome_id: i.genome_id,
+        source_id: i.source_id,
+        replaced_id: (operator == Operator::Migration).then_some(i.replaced_id),
+        task: i.task as usize,
+        steps: i.steps,
+        loss_before: i.loss_before,
+        loss_after: i.loss_after,
+        fitness_before: i.fitness_before,
+        fitness_after: i.fitness_after,
+        clipped: i.clipped as usize,
+    })
+}
+
 pub(super) fn update_from_proto(u: proto::Update) -> UpdateRecord {
     UpdateRecord {
+        task: u.task as usize,
         number: u.number,
         step: u.step,
         loss: u.loss,

@@ -1,8 +1,8 @@
 //! The evolve log: an MCAP file of protobuf messages, self-describing (every file embeds the
 //! schemas of `schemas/mfea_rl/v1/log.proto`), one channel per message type:
 //! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`, `/rmp` (the
-//! learned rmp of MFEA-II and A-MFEA runs), and for the gradient learners `/training_episodes`
-//! and `/updates`.
+//! learned rmp of MFEA-II and A-MFEA runs), for the gradient learners `/training_episodes`
+//! and `/updates`, and for mfea-dql `/updates` and `/injections` (migrated and refined genomes).
 //!
 //! [`Recorder`] is an [`Observer`](crate::engine::Observer) of the engine and the only writer;
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
@@ -43,7 +43,7 @@ pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_
 pub const FORMAT: &str = "mfea-rl/evolve/1";
 
 /// Channel topics and their message types.
-pub const TOPICS: [(&str, &str); 9] = [
+pub const TOPICS: [(&str, &str); 10] = [
     ("/run", "mfea_rl.v1.Run"),
     ("/genomes", "mfea_rl.v1.Genome"),
     ("/evaluations", "mfea_rl.v1.Evaluation"),
@@ -53,4 +53,5 @@ pub const TOPICS: [(&str, &str); 9] = [
     ("/rmp", "mfea_rl.v1.Rmp"),
     ("/training_episodes", "mfea_rl.v1.TrainingEpisode"),
     ("/updates", "mfea_rl.v1.Update"),
+    ("/injections", "mfea_rl.v1.Injection"),
 ];

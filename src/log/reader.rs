@@ -11,13 +11,13 @@ use prost::Message as _;
 
 use super::codec::{
     GenerationRecord, GenomeRecord, RunHeader, UpdateRecord, evaluation_from_proto, finished_from_proto,
-    generation_from_proto, genome_from_proto, mating_from_proto, rmp_from_proto, training_episode_from_proto,
-    update_from_proto,
+    generation_from_proto, genome_from_proto, injection_from_proto, mating_from_proto, rmp_from_proto,
+    training_episode_from_proto, update_from_proto,
 };
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, TOPICS, proto};
 use crate::eval::Evaluation;
 use crate::learn::TrainingEpisode;
-use crate::mfea::{FinishedEvent, MatingEvent, RmpMatrices};
+use crate::mfea::{FinishedEvent, InjectionEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
 /// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
@@ -42,8 +42,10 @@ pub enum LogEvent {
     },
     /// Gradient learners: a training episode ended.
     TrainingEpisode(TrainingEpisode),
-    /// Gradient learners: an update.
+    /// Gradient learners and mfea-dql: an update.
     Update(UpdateRecord),
+    /// mfea-dql: a migrated or refined genome.
+    Injection(InjectionEvent),
 }
 
 /// A message as stored: its channel, header fields and encoded bytes.
@@ -74,11 +76,12 @@ pub enum Topic {
     Rmp,
     TrainingEpisodes,
     Updates,
+    Injections,
 }
 
 impl Topic {
     /// Every topic, in the order of [`TOPICS`].
-    pub const ALL: [Topic; 9] = [
+    pub const ALL: [Topic; 10] = [
         Topic::Run,
         Topic::Genomes,
         Topic::Evaluations,
@@ -88,6 +91,7 @@ impl Topic {
         Topic::Rmp,
         Topic::TrainingEpisodes,
         Topic::Updates,
+        Topic::Injections,
     ];
 
     /// The position in [`TOPICS`].
@@ -155,6 +159,8 @@ pub struct LogReader {
     dimension: usize,
     /// Per task, the weights of a learned network (gradient learners); empty otherwise.
     weights: Vec<usize>,
+    /// mfea-dql: a genome has genes, the weights of its task's network, or both.
+    mixed: bool,
     generations_seen: Option<u32>,
     /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
     wall_seconds: Option<f64>,
@@ -184,6 +190,7 @@ impl LogReader {
             tasks: None,
             dimension: 0,
             weights: Vec::new(),
+            mixed: false,
             generations_seen: None,
             wall_seconds: None,
             invocations: None,
@@ -353,19 +360,22 @@ impl LogReader {
                 let header = RunHeader::from_proto(&run).map_err(|e| format!("its /run message: {e}"))?;
                 let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
                 // A learner's genomes are its task network's weights instead of genes.
-                (self.dimension, self.weights) = match header.settings.gradient {
-                    Some(_) => {
-                        (0, layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect())
-                    }
-                    None => (layout.dimension, Vec::new()),
+                let learned = || layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect();
+                (self.dimension, self.weights) = match (&header.settings.gradient, &header.settings.hybrid) {
+                    (Some(_), _) => (0, learned()),
+                    (None, Some(_)) => (layout.dimension, learned()),
+                    (None, None) => (layout.dimension, Vec::new()),
                 };
+                self.mixed = header.settings.hybrid.is_some();
                 self.tasks = Some(header.tasks.len());
                 LogEvent::Run(Box::new(header))
             }
             Topic::Genomes => {
                 let tasks = needs_run()?;
                 let genome = genome_from_proto(proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?)?;
-                if genome.genes.len() != self.dimension || genome.skill_factor >= tasks {
+                let genes_fit = genome.genes.len() == self.dimension
+                    || (self.mixed && genome.genes.is_empty() && !genome.weights.is_empty());
+                if !genes_fit || genome.skill_factor >= tasks {
                     return Err(format!(
                         "genome {} has {} genes and skill factor {} (the run has {} genes and {tasks} tasks)",
                         genome.id,
@@ -375,7 +385,9 @@ impl LogReader {
                     ));
                 }
                 let expected = self.weights.get(genome.skill_factor).copied().unwrap_or(0);
-                if genome.weights.len() != expected {
+                let weights_fit =
+                    genome.weights.len() == expected || (self.mixed && genome.weights.is_empty());
+                if !weights_fit {
                     return Err(format!(
                         "genome {} has {} learned weights (the network of its task has {expected})",
                         genome.id,
@@ -440,6 +452,15 @@ impl LogReader {
                     proto::Update::decode(data).map_err(|e| bad("/updates", e))?,
                 ))
             }
+            Topic::Injections => {
+                let tasks = needs_run()?;
+                let injection =
+                    injection_from_proto(proto::Injection::decode(data).map_err(|e| bad("/injections", e))?)?;
+                if injection.task >= tasks {
+                    return Err(format!("injection of genome {} names task {} of {tasks}", injection.genome_id, injection.task));
+                }
+                LogEvent::Injection(injection)
+            }
         })
     }
 }
@@ -467,6 +488,8 @@ pub struct RunLog {
     /// Gradient learners: every training episode and every recorded update, in order.
     pub training_episodes: Vec<TrainingEpisode>,
     pub updates: Vec<UpdateRecord>,
+    /// mfea-dql: every migrated and refined genome, in order.
+    pub injections: Vec<InjectionEvent>,
     /// The wall clock at the end of each generation (metadata, not messages).
     pub clock: Vec<ClockRecord>,
     /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
@@ -512,7 +535,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
     let mut rmp = Vec::new();
-    let (mut training_episodes, mut updates) = (Vec::new(), Vec::new());
+    let (mut training_episodes, mut updates, mut injections) = (Vec::new(), Vec::new(), Vec::new());
     while let Some(event) = reader.next_event()? {
         match event {
             LogEvent::Run(h) => header = Some(*h),
@@ -524,6 +547,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
             LogEvent::Rmp { generation, rmp: matrices } => rmp.push((generation, matrices)),
             LogEvent::TrainingEpisode(e) => training_episodes.push(e),
             LogEvent::Update(u) => updates.push(u),
+            LogEvent::Injection(i) => injections.push(i),
         }
     }
     let header = header.ok_or_else(|| Error::Corrupt {
@@ -542,6 +566,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         rmp,
         training_episodes,
         updates,
+        injections,
         clock: reader.clock().to_vec(),
         wall_seconds: reader.wall_seconds(),
         invocations: reader.invocations().map(str::to_string),

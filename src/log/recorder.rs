@@ -10,14 +10,14 @@ use std::time::Instant;
 use mcap::records::MessageHeader;
 
 use super::codec::{
-    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, mating_to_proto,
-    rmp_to_proto, training_episode_to_proto, update_to_proto,
+    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, injection_to_proto,
+    mating_to_proto, rmp_to_proto, training_episode_to_proto, update_to_proto,
 };
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
 use crate::engine::Observer;
 use crate::eval::Evaluation;
 use crate::learn::{TrainingEpisode, UpdateEvent};
-use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, MatingEvent, RmpMatrices};
+use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
 /// How logs are written.
@@ -383,6 +383,10 @@ impl Observer for Recorder {
     fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
         self.at_generation(iteration);
         self.write(self.channels[Topic::Updates.index()], &update_to_proto(update))
+    }
+
+    fn injection(&mut self, event: &InjectionEvent) -> Result<()> {
+        self.write(self.channels[Topic::Injections.index()], &injection_to_proto(event))
     }
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {

@@ -18,6 +18,7 @@
 
 mod amfea;
 mod engine;
+mod hybrid;
 #[allow(clippy::module_inception)]
 mod mfea;
 mod mfea2;
@@ -27,6 +28,7 @@ mod sequential;
 mod transfer;
 
 pub use engine::{Evolution, RunState, best_per_task};
+pub use hybrid::{HYBRID_NAME, Hybrid, HybridSettings, HybridState, fit_to_range};
 pub use operators::{below, permutation, polynomial_mutation, sbx};
 pub use ranking::{assign as assign_ranks, factorial_ranks, select};
 pub use sequential::{Phase, Schedule, SequentialOptions};
@@ -277,6 +279,10 @@ pub enum Operator {
     Transfer,
     /// A gradient learner's network after training from its previous snapshot.
     Gradient,
+    /// mfea-dql: a task's learner network encoded into genes, replacing the worst of its task.
+    Migration,
+    /// mfea-dql: a child after gradient steps.
+    Refinement,
 }
 
 impl Operator {
@@ -288,6 +294,8 @@ impl Operator {
             Operator::Mutation => "mutation",
             Operator::Transfer => "transfer",
             Operator::Gradient => "gradient",
+            Operator::Migration => "migration",
+            Operator::Refinement => "refinement",
         }
     }
 }
@@ -332,6 +340,30 @@ pub struct MatingEvent {
     pub rmp_draw: f64,
     pub crossover: bool,
     pub children: Vec<ChildOutcome>,
+}
+
+/// mfea-dql: a learner's knowledge entered the population (see `hybrid`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InjectionEvent {
+    pub generation: u32,
+    /// [`Operator::Migration`] or [`Operator::Refinement`].
+    pub operator: Operator,
+    pub genome_id: u64,
+    /// Migration: the learner's snapshot; refinement: the child refined.
+    pub source_id: u64,
+    /// Migration: the member of its task it replaced.
+    pub replaced_id: Option<u64>,
+    pub task: usize,
+    /// Refinement: its gradient steps and the loss of the first and the last.
+    pub steps: u64,
+    pub loss_before: f32,
+    pub loss_after: f32,
+    /// Migration: the snapshot's fitness, then the migrant's; refinement: the child's, then the
+    /// refined genome's.
+    pub fitness_before: f64,
+    pub fitness_after: f64,
+    /// Weights clipped to the weight range when encoded into genes.
+    pub clipped: usize,
 }
 
 /// Effective-crossover accounting: K x K, row = the donor's (other parent's) skill factor,

@@ -193,6 +193,36 @@ impl UnifiedLayout {
         }
     }
 
+    /// Writes task `task`'s network `mlp` into `genome`'s genes of that task (the inverse of
+    /// [`UnifiedLayout::decode_into`]; the genome's other genes are left as they are): a weight
+    /// w becomes the gene `(w - lo) / (hi - lo)` in f64, which decodes back to w exactly. A
+    /// weight outside the range is clipped to its nearer end; returns how many were.
+    pub fn encode_into(&self, mlp: &Mlp, task: usize, genome: &mut [f64]) -> usize {
+        assert_eq!(genome.len(), self.dimension, "genome length");
+        let (lo, hi) = self.weight_range;
+        let mut clipped = 0;
+        let mut gene = |w: f32| {
+            let g = (w as f64 - lo) / (hi - lo);
+            if !(0.0..=1.0).contains(&g) {
+                clipped += 1;
+            }
+            // NaN clips to the low end: a gene is always in [0, 1].
+            if g >= 0.0 { g.min(1.0) } else { 0.0 }
+        };
+        for (l, layer) in self.tasks[task].layers.iter().enumerate() {
+            let (weights, bias) = (mlp.weights(l), mlp.bias(l));
+            for i in 0..layer.inputs {
+                for o in 0..layer.outputs {
+                    genome[layer.weights.start + i * layer.outputs + o] = gene(weights[o * layer.inputs + i]);
+                }
+            }
+            for (b, &w) in bias.iter().enumerate() {
+                genome[layer.bias.start + b] = gene(w);
+            }
+        }
+        clipped
+    }
+
     /// A fresh network of task `task`'s shape, decoded from `genome`.
     pub fn decode(&self, genome: &[f64], task: usize) -> Mlp {
         let mut mlp = Mlp::zeros(&self.tasks[task].shape);

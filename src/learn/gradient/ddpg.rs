@@ -70,6 +70,19 @@ pub fn critic_input(actions: &DMatrix<f32>, observations: &DMatrix<f32>) -> DMat
     )
 }
 
+/// `mean Q(mu(s), s)` of any actor `mu` under `critic` over `observations`, and its gradient
+/// with respect to the actor's parameters (the direction that raises it).
+pub fn actor_objective(actor: &Network, critic: &Network, observations: &DMatrix<f32>) -> (f32, Gradients) {
+    let size = observations.ncols();
+    let (actions, actor_tape) = actor.forward_tape(observations);
+    let (q, critic_tape) = critic.forward_tape(&critic_input(&actions, observations));
+    let d_q = DMatrix::from_element(1, size, 1.0 / size as f32);
+    let d_input = critic.input_gradient(&critic_tape, &d_q);
+    let d_actions = d_input.rows(0, actions.nrows()).into_owned();
+    let (gradients, _) = actor.backward(&actor_tape, &d_actions);
+    (q.sum() / size as f32, gradients)
+}
+
 impl DdpgUpdate {
     /// A learner from an actor (observation -> action) and a critic (action and observation ->
     /// one value); the targets start as copies.
@@ -94,14 +107,7 @@ impl DdpgUpdate {
     /// `mean Q(mu(s), s)` over `observations` and its gradient with respect to the actor's
     /// parameters (the direction that raises it).
     pub fn actor_objective(&self, observations: &DMatrix<f32>) -> (f32, Gradients) {
-        let size = observations.ncols();
-        let (actions, actor_tape) = self.actor.forward_tape(observations);
-        let (q, critic_tape) = self.critic.forward_tape(&critic_input(&actions, observations));
-        let d_q = DMatrix::from_element(1, size, 1.0 / size as f32);
-        let d_input = self.critic.input_gradient(&critic_tape, &d_q);
-        let d_actions = d_input.rows(0, actions.nrows()).into_owned();
-        let (gradients, _) = self.actor.backward(&actor_tape, &d_actions);
-        (q.sum() / size as f32, gradients)
+        actor_objective(&self.actor, &self.critic, observations)
     }
 
     /// One update on `batch` (its actions: the actions taken, noise included); the actor moves

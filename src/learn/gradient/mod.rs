@@ -13,7 +13,7 @@ mod memory;
 mod nets;
 
 pub use adam::{Adam, AdamOptions};
-pub use ddpg::{DdpgOptions, DdpgSummary, DdpgUpdate, critic_input};
+pub use ddpg::{DdpgOptions, DdpgSummary, DdpgUpdate, actor_objective, critic_input};
 pub use dqn::{DqnOptions, DqnUpdate, TargetUpdate, UpdateSummary};
 pub use exploration::{DiscreteExploration, OrnsteinUhlenbeck, argmax};
 pub use memory::{Batch, ReplayMemory};

@@ -200,6 +200,22 @@ impl Network {
         }
     }
 
+    /// The network with the parameters of the crate's inference network `mlp` (an evolved
+    /// genome decoded, say), to train from; [`Network::to_mlp`] gives `mlp` back.
+    pub fn from_mlp(mlp: &crate::policy::Mlp) -> Self {
+        let layers = mlp
+            .shape()
+            .layers()
+            .into_iter()
+            .enumerate()
+            .map(|(l, (inputs, outputs))| Dense {
+                weights: DMatrix::from_row_slice(outputs, inputs, mlp.weights(l)),
+                bias: DVector::from_column_slice(mlp.bias(l)),
+            })
+            .collect();
+        Self { layers }
+    }
+
     /// The crate's inference network of `shape` with these parameters (raw f32, as learned),
     /// the same kind of policy an evolved genome decodes to.
     pub fn to_mlp(&self, shape: &crate::policy::NetworkShape) -> crate::policy::Mlp {

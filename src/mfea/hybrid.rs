@@ -1,0 +1,864 @@
+//! mfea-dql: the paper's MFEA and Deep Q-Learning together, online. The evolution is the
+//! paper's MFEA unchanged (rmp, SBX, polynomial mutation, vertical cultural transmission,
+//! selection); beside it each task has a gradient learner (DQN for discrete actions, DDPG for
+//! continuous ones) that never acts itself: it learns off-policy from the transitions of the
+//! population's evaluation episodes, and its knowledge goes back into the population two ways,
+//! each optional:
+//!
+//! - migration (ERL, Khadka and Tumer 2018): every `migration_period` generations each task's
+//!   learner network is encoded into genes and replaces the worst member of its task;
+//! - refinement (CEM-RL, Pourchot and Sigaud 2019): each generation the best `refine` children
+//!   of each task get `refine_steps` gradient steps (a discrete task's child on the DQN loss of
+//!   its own Q outputs, a continuous task's child as an actor under the learner's critic) and
+//!   enter selection beside their children: Lamarckian (the refined weights become the genes)
+//!   or Baldwinian (the genes stay, the refined network is what was evaluated). A refinement
+//!   that makes a child worse therefore costs its evaluation, not the child.
+//!
+//! A generation: the MFEA's children, bred and evaluated; refinement; selection; migration;
+//! then every evaluation episode of the generation is offered to its task's replay memory and
+//! each learner makes `updates_per_generation` updates. Generation 0 is the initial population,
+//! its experience and the first updates.
+//!
+//! Replay memory, per task: a ring of the newest `memory` transitions (DDPG tasks:
+//! `ddpg_memory`). A generation evaluates far more than a ring holds (the paper's 100 children
+//! x 50 episodes x up to 300 steps is 1.5 million transitions), so from each generation whole
+//! episodes are drawn uniformly without replacement (a permutation from `derive_seed(run_seed,
+//! HybridMemory, [generation, task])`) while they fit in `memory_per_generation` transitions,
+//! and stored in evaluation order; the ring then holds the last `memory /
+//! memory_per_generation` generations evenly. `memory_per_generation = 0` stores every episode.
+//! Stored episodes are re-run from their seeds on the scalar path, which gives exactly the
+//! evaluation's transitions (the engines agree bit for bit); that re-run is computation, not
+//! new interaction, and is not counted as env steps. Batches are drawn uniformly from the ring.
+//!
+//! Genes and weights. A gene g decodes to `lo + (hi - lo) g` (see `UnifiedLayout`). A learned
+//! network is encoded back by the inverse, exact for weights inside the range. A continuous
+//! task's actor (its output is the action itself) is kept inside the range: the learner's and
+//! every refinement's weights are clamped into it after each step (projected gradient), so it
+//! always encodes exactly. A Q-network's weights grow with the returns and are left free;
+//! before encoding it is rescaled, which changes none of its greedy actions: dividing a hidden
+//! layer's weights and biases by c > 0 divides its ReLU outputs by c, which the next layer's
+//! weights absorb (times c), and the output layer is divided by its own c (argmax does not see
+//! a positive scale). Anything still outside the range is clipped to its ends, counted as
+//! `clipped` in the injection record.
+//!
+//! Determinism: each learner's initialisation and replay sampling draw from
+//! `derive_seed(run_seed, LearnerStream, [task])`, each refinement's batches from
+//! `derive_seed(run_seed, Refinement, [generation, genome id])`, the memory's draws as above;
+//! learners train in parallel but each on its own stream, so every thread count gives the same
+//! bits. Resume re-runs a run from its start (the learners' state is not in the log).
+//!
+//! Pure: no I/O.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use super::engine::{Children, Core, RunState};
+use super::operators::permutation;
+use super::ranking::assign;
+use super::{
+    Algorithm, FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, Individual, MatingEvent,
+    MfeaSettings, Operator, RmpMatrices,
+};
+use crate::engine::{Learner, Observer};
+use crate::eval::{Evaluation, Evaluator, Experience};
+use crate::learn::gradient::{Adam, DdpgUpdate, DqnUpdate, Network, ReplayMemory, actor_objective};
+use crate::learn::{DdpgSettings, DqnSettings, TrainingEpisode, UpdateEvent};
+use crate::policy::{Activation, Mlp, NetworkShape};
+use crate::rng::{Purpose, Rng, derive_seed, rng_for};
+use crate::{Error, Result};
+
+/// The algorithm's name in pipelines and logs.
+pub const HYBRID_NAME: &str = "mfea-dql";
+
+/// mfea-dql's options beside its MFEA's (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HybridSettings {
+    /// Replay memory of each DQN task (transitions).
+    pub memory: usize,
+    /// Replay memory of each DDPG task.
+    pub ddpg_memory: usize,
+    pub batch: usize,
+    /// Every this many updates of a learner one is reported.
+    pub log_every: u64,
+    /// A step-cap end is terminal for the TD target (keras-rl's behaviour).
+    pub truncation_is_terminal: bool,
+    pub updates_per_generation: u64,
+    /// 0: every evaluation episode goes into the memory.
+    pub memory_per_generation: u64,
+    /// 0: no migration.
+    pub migration_period: u32,
+    /// 0: no refinement.
+    pub refine: usize,
+    pub refine_steps: u64,
+    pub lamarckian: bool,
+    pub dqn: DqnSettings,
+    pub ddpg: DdpgSettings,
+}
+
+impl Default for HybridSettings {
+    fn default() -> Self {
+        Self {
+            memory: 100_000,
+            ddpg_memory: 100_000,
+            batch: 32,
+            log_every: 100,
+            truncation_is_terminal: true,
+            updates_per_generation: 1_000,
+            memory_per_generation: 25_000,
+            migration_period: 5,
+            refine: 2,
+            refine_steps: 50,
+            lamarckian: true,
+            dqn: DqnSettings::default(),
+            ddpg: DdpgSettings::default(),
+        }
+    }
+}
+
+impl HybridSettings {
+    /// Refuses settings that cannot run, naming the first such setting.
+    pub fn validate(&self) -> Result<()> {
+        let counts = [
+            ("memory", self.memory as u64),
+            ("memory", self.ddpg_memory as u64),
+            ("batch", self.batch as u64),
+            ("log_every", self.log_every),
+        ];
+        if let Some(&(name, _)) = counts.iter().find(|(_, value)| *value == 0) {
+            return Err(Error::InvalidSetting { name, value: "0".into(), rule: "at least 1" });
+        }
+        if self.refine > 0 && self.refine_steps == 0 {
+            return Err(Error::InvalidSetting {
+                name: "refine_steps",
+                value: "0".into(),
+                rule: "at least 1 when `refine` is above 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One task's networks and optimiser state.
+#[allow(clippy::large_enum_variant)]
+enum Model {
+    Dqn(DqnUpdate),
+    Ddpg(DdpgUpdate),
+}
+
+/// One task's learner, its memory and its stream.
+struct TaskLearner {
+    model: Model,
+    memory: ReplayMemory,
+    rng: Rng,
+    updates: u64,
+    /// The id of its last snapshot in the log.
+    snapshot: Option<u64>,
+}
+
+impl TaskLearner {
+    /// The network that would act: DQN's online network, DDPG's actor.
+    fn policy(&self) -> &Network {
+        match &self.model {
+            Model::Dqn(u) => &u.online,
+            Model::Ddpg(u) => &u.actor,
+        }
+    }
+
+    /// `count` updates on batches of `batch` from the memory (none while it is empty); the
+    /// reported ones (every `log_every`-th) are returned.
+    /// A DDPG actor is projected into `range` after each step.
+    fn train(
+        &mut self,
+        task: usize,
+        (count, batch, step, log_every): (u64, usize, u64, u64),
+        range: (f32, f32),
+    ) -> Vec<UpdateEvent> {
+        let mut reported = Vec::new();
+        if self.memory.is_empty() {
+            return reported;
+        }
+        for _ in 0..count {
+            let sample = self.memory.sample(batch, &mut self.rng);
+            self.updates += 1;
+            let number = self.updates;
+            let event = match &mut self.model {
+                Model::Dqn(u) => {
+                    UpdateEvent::Dqn { task, number, step, summary: u.update(&sample), exploration: 0.0 }
+                }
+                Model::Ddpg(u) => {
+                    let summary = u.update(&sample, true);
+                    project(&mut u.actor, range);
+                    UpdateEvent::Ddpg { task, number, step, summary, exploration: 0.0 }
+                }
+            };
+            if number.is_multiple_of(log_every) {
+                reported.push(event);
+            }
+        }
+        reported
+    }
+}
+
+/// Everything a run carries from one generation to the next: the population and the learners.
+pub struct HybridState {
+    pub run: RunState,
+    learners: Vec<TaskLearner>,
+}
+
+impl HybridState {
+    /// Task `task`'s learner network (DQN's online network, DDPG's actor) as it is now.
+    pub fn learner_network(&self, task: usize) -> &Network {
+        self.learners[task].policy()
+    }
+
+    /// Transitions in task `task`'s replay memory.
+    pub fn memory_len(&self, task: usize) -> usize {
+        self.learners[task].memory.len()
+    }
+}
+
+/// What an observer saw of one generation that the learners need: every genome's parameters
+/// and every evaluation, in report order. It passes every report on.
+struct Capture<'o> {
+    inner: &'o mut dyn Observer,
+    genomes: HashMap<u64, Stored>,
+    evaluations: Vec<Evaluation>,
+}
+
+/// A genome as the memories re-run it.
+enum Stored {
+    Genes(Vec<f64>),
+    Weights(Vec<f32>),
+}
+
+impl<'o> Capture<'o> {
+    fn new(inner: &'o mut dyn Observer) -> Self {
+        Self { inner, genomes: HashMap::new(), evaluations: Vec::new() }
+    }
+}
+
+impl Observer for Capture<'_> {
+    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
+        let stored = if event.weights.is_empty() {
+            Stored::Genes(event.genes.to_vec())
+        } else {
+            Stored::Weights(event.weights.to_vec())
+        };
+        self.genomes.insert(event.id, stored);
+        self.inner.genome(event)
+    }
+    fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
+        self.evaluations.push(evaluation.clone());
+        self.inner.evaluation(generation, evaluation)
+    }
+    fn mating(&mut self, event: &MatingEvent) -> Result<()> {
+        self.inner.mating(event)
+    }
+    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
+        self.inner.rmp(generation, rmp)
+    }
+    fn training_episode(&mut self, iteration: u32, episode: &TrainingEpisode) -> Result<()> {
+        self.inner.training_episode(iteration, episode)
+    }
+    fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
+        self.inner.update(iteration, update)
+    }
+    fn injection(&mut self, event: &InjectionEvent) -> Result<()> {
+        self.inner.injection(event)
+    }
+    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
+        self.inner.generation(event)
+    }
+    fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
+        self.inner.finished(event)
+    }
+}
+
+/// A genome made outside breeding (refined, a snapshot, a migrant), before its evaluation.
+struct Made {
+    id: u64,
+    task: usize,
+    operator: Operator,
+    parents: Vec<u64>,
+    genes: Vec<f64>,
+    /// Non-empty: the policy is these weights, not the genes.
+    weights: Vec<f32>,
+    /// The policy evaluated.
+    network: Mlp,
+}
+
+/// A refined child, with what its refinement did.
+struct Refinement {
+    /// The child's index among the generation's offspring.
+    index: usize,
+    made: Made,
+    loss_before: f32,
+    loss_after: f32,
+    clipped: usize,
+}
+
+/// Rescales a ReLU network into `[-bound, bound]` where that keeps what it does (see the module
+/// docs); `argmax_output`: the output layer may be scaled too. Where it may not (a continuous
+/// action), the layers' largest weights are first balanced to their geometric mean: layer l's
+/// weights times `r_l = mean / max|W_l|` and its biases times the product of `r_1..r_l`, which
+/// with the product of every `r_l` being 1 leaves the outputs as they were.
+pub fn fit_to_range(network: &Network, bound: f32, argmax_output: bool) -> Network {
+    let mut fitted = network.clone();
+    let inside = |n: &Network| n.layers.iter().all(|l| l.weights.iter().chain(l.bias.iter()).all(|w| w.abs() <= bound));
+    if inside(&fitted) {
+        return fitted;
+    }
+    let last = fitted.layers.len() - 1;
+    let largest_weight =
+        |layer: &crate::learn::gradient::Dense| layer.weights.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+    let maxima: Vec<f64> = fitted.layers.iter().map(|l| largest_weight(l) as f64).collect();
+    if !argmax_output && maxima.iter().all(|m| m.is_finite() && *m > 0.0) {
+        let mean = (maxima.iter().map(|m| m.ln()).sum::<f64>() / maxima.len() as f64).exp();
+        let mut product = 1.0f64;
+        for (layer, largest) in fitted.layers.iter_mut().zip(&maxima) {
+            let r = mean / largest;
+            product *= r;
+            layer.weights *= r as f32;
+            layer.bias *= product as f32;
+        }
+    }
+    let mut carried = 1.0f32;
+    for (l, layer) in fitted.layers.iter_mut().enumerate() {
+        layer.weights *= carried;
+        carried = 1.0;
+        if l < last || argmax_output {
+            let largest = layer.weights.iter().chain(layer.bias.iter()).fold(0.0f32, |m, w| m.max(w.abs()));
+            if largest > bound && largest.is_finite() {
+                let c = largest / bound;
+                layer.weights /= c;
+                layer.bias /= c;
+                carried = c;
+            }
+        }
+    }
+    fitted
+}
+
+/// Clamps every weight and bias of `network` into `[lo, hi]`: a continuous task's actor is
+/// kept inside the search space after every step (projected gradient descent), so that it
+/// encodes into genes exactly; argmax tasks need not be (see [`fit_to_range`]).
+fn project(network: &mut Network, (lo, hi): (f32, f32)) {
+    for layer in &mut network.layers {
+        layer.weights.iter_mut().chain(layer.bias.iter_mut()).for_each(|w| *w = w.clamp(lo, hi));
+    }
+}
+
+/// MFEA with a gradient learner per task, bound to its settings, tasks and run seed.
+pub struct Hybrid<'e> {
+    core: Core<'e>,
+    settings: HybridSettings,
+}
+
+impl<'e> Hybrid<'e> {
+    /// Checks the settings against the evaluator's tasks and builds the algorithm. Its MFEA must
+    /// be the paper's (`Algorithm::Mfea`) and its networks ReLU networks.
+    pub fn new(
+        mfea: MfeaSettings,
+        settings: HybridSettings,
+        evaluator: &'e Evaluator,
+        run_seed: u64,
+    ) -> Result<Self> {
+        mfea.validate(evaluator.tasks().len(), evaluator.layout().slots.len())?;
+        settings.validate()?;
+        if mfea.algorithm != Algorithm::Mfea {
+            return Err(Error::InvalidSetting {
+                name: "algorithm",
+                value: mfea.algorithm.name().into(),
+                rule: "mfea under mfea-dql",
+            });
+        }
+        if let Some(layout) = evaluator.layout().tasks.iter().find(|l| l.shape.activation != Activation::Relu)
+        {
+            return Err(Error::InvalidSetting {
+                name: "activation",
+                value: format!("{} with algorithm {HYBRID_NAME}", layout.shape.activation.name()),
+                rule: "relu (the gradient learners' networks are ReLU networks)",
+            });
+        }
+        Ok(Self { core: Core::new(mfea, evaluator, run_seed), settings })
+    }
+
+    pub fn settings(&self) -> &HybridSettings {
+        &self.settings
+    }
+
+    fn shape(&self, task: usize) -> &NetworkShape {
+        &self.core.evaluator.layout().tasks[task].shape
+    }
+
+    fn discrete(&self, task: usize) -> bool {
+        self.core.evaluator.tasks()[task].kind().discrete_actions().is_some()
+    }
+
+    /// Task `task`'s learner as it starts: Glorot-uniform networks (the policy, then DDPG's
+    /// critic) from its stream, an empty memory.
+    fn fresh(&self, task: usize) -> TaskLearner {
+        let mut rng = rng_for(derive_seed(self.core.run_seed, Purpose::LearnerStream, &[task as u64]));
+        let shape = self.shape(task);
+        let widths = |inputs: usize, hidden: &[usize], outputs: usize| -> Vec<usize> {
+            std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
+        };
+        let mut policy = Network::glorot_uniform(&widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
+        let (model, capacity) = if self.discrete(task) {
+            (Model::Dqn(DqnUpdate::new(policy, self.settings.dqn.update)), self.settings.memory)
+        } else {
+            let ddpg = &self.settings.ddpg;
+            project(&mut policy, self.range());
+            let critic = Network::glorot_uniform(
+                &widths(shape.outputs + shape.inputs, &ddpg.critic_hidden, 1),
+                &mut rng,
+            );
+            (Model::Ddpg(DdpgUpdate::new(policy, critic, ddpg.update)), self.settings.ddpg_memory)
+        };
+        TaskLearner {
+            model,
+            memory: ReplayMemory::new(capacity, shape.inputs, 1),
+            rng,
+            updates: 0,
+            snapshot: None,
+        }
+    }
+
+    /// The weight range as f32.
+    fn range(&self) -> (f32, f32) {
+        let (lo, hi) = self.core.evaluator.layout().weight_range;
+        (lo as f32, hi as f32)
+    }
+
+    /// The largest |weight| the layout decodes on both sides of zero; infinite (no rescaling,
+    /// clipping only) for a range that does not straddle zero.
+    fn bound(&self) -> f32 {
+        let (lo, hi) = self.core.evaluator.layout().weight_range;
+        if lo < 0.0 && hi > 0.0 { (-lo).min(hi) as f32 } else { f32::INFINITY }
+    }
+
+    /// `network` of task `task` written into a copy of `base`'s genes; returns the genes and how
+    /// many weights were clipped.
+    fn encode(&self, network: &Network, task: usize, base: &[f64]) -> (Vec<f64>, usize) {
+        let fitted = fit_to_range(network, self.bound(), self.discrete(task));
+        let mut genes = base.to_vec();
+        let clipped = self.core.evaluator.layout().encode_into(&fitted.to_mlp(self.shape(task)), task, &mut genes);
+        (genes, clipped)
+    }
+
+    /// Reports each made genome, evaluates them all (in parallel, each on its task with the
+    /// evaluation seeds of its id) and reports the evaluations.
+    fn evaluate_made(&self, generation: u32, made: &[&Made], observer: &mut dyn Observer) -> Result<Vec<Evaluation>> {
+        for m in made {
+            observer.genome(&GenomeEvent {
+                id: m.id,
+                generation,
+                operator: m.operator,
+                parents: m.parents.clone(),
+                skill_factor: m.task,
+                genes: &m.genes,
+                weights: &m.weights,
+            })?;
+        }
+        let (evaluator, seed) = (self.core.evaluator, self.core.run_seed);
+        let evaluations: Vec<Evaluation> = made
+            .par_iter()
+            .map(|m| evaluator.evaluate_network(seed, Purpose::TrainingEpisode, m.id, m.task, &m.network))
+            .collect();
+        for e in &evaluations {
+            observer.evaluation(generation, e)?;
+        }
+        Ok(evaluations)
+    }
+
+    /// The best `refine` children of each task (by fitness, ties to the lower id), refined, in
+    /// offspring order; ids from `next_id` on.
+    fn refine(
+        &self,
+        state: &HybridState,
+        generation: u32,
+        children: &[(usize, &Individual)],
+        next_id: u64,
+    ) -> Vec<Refinement> {
+        let s = &self.settings;
+        let mut chosen: Vec<usize> = (0..self.core.tasks)
+            .flat_map(|task| {
+                let mut own: Vec<usize> =
+                    (0..children.len()).filter(|&i| children[i].1.skill_factor == task).collect();
+                own.sort_by(|&a, &b| {
+                    let fitness = |i: usize| children[i].1.fitness[task].unwrap_or(f64::NEG_INFINITY);
+                    fitness(b).total_cmp(&fitness(a)).then(children[a].1.id.cmp(&children[b].1.id))
+                });
+                own.truncate(s.refine);
+                own
+            })
+            .filter(|&i| !state.learners[children[i].1.skill_factor].memory.is_empty())
+            .collect();
+        chosen.sort_unstable();
+        chosen
+            .par_iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let (index, child) = children[i];
+                let task = child.skill_factor;
+                let shape = self.shape(task);
+                let learner = &state.learners[task];
+                let mut rng = rng_for(derive_seed(
+                    self.core.run_seed,
+                    Purpose::Refinement,
+                    &[generation as u64, child.id],
+                ));
+                let start = Network::from_mlp(&self.core.evaluator.layout().decode(&child.genes, task));
+                let mut losses = Vec::with_capacity(s.refine_steps as usize);
+                let refined = match &learner.model {
+                    Model::Dqn(_) => {
+                        let mut update = DqnUpdate::new(start, s.dqn.update);
+                        for _ in 0..s.refine_steps {
+                            losses.push(update.update(&learner.memory.sample(s.batch, &mut rng)).loss);
+                        }
+                        update.online
+                    }
+                    Model::Ddpg(learned) => {
+                        let mut actor = start;
+                        let mut adam = Adam::new(&actor, s.ddpg.update.actor_adam);
+                        for _ in 0..s.refine_steps {
+                            let batch = learner.memory.sample(s.batch, &mut rng);
+                            let (mean_q, mut ascent) =
+                                actor_objective(&actor, &learned.critic, &batch.observations);
+                            ascent.scale(-1.0);
+                            adam.step(&mut actor, &ascent);
+                            project(&mut actor, self.range());
+                            losses.push(-mean_q);
+                        }
+                        actor
+                    }
+                };
+                let network = refined.to_mlp(shape);
+                let (genes, weights, clipped) = if s.lamarckian {
+                    let (genes, clipped) = self.encode(&refined, task, &child.genes);
+                    (genes, Vec::new(), clipped)
+                } else {
+                    (child.genes.clone(), network.parameters().to_vec(), 0)
+                };
+                // Lamarckian: the genes are the policy, so evaluate what they decode to.
+                let network =
+                    if s.lamarckian { self.core.evaluator.layout().decode(&genes, task) } else { network };
+                Refinement {
+                    index,
+                    made: Made {
+                        id: next_id + k as u64,
+                        task,
+                        operator: Operator::Refinement,
+                        parents: vec![child.id],
+                        genes,
+                        weights,
+                        network,
+                    },
+                    loss_before: losses.first().copied().unwrap_or(f32::NAN),
+                    loss_after: losses.last().copied().unwrap_or(f32::NAN),
+                    clipped,
+                }
+            })
+            .collect()
+    }
+
+    /// Every `migration_period` generations: each task's learner network, reported as a snapshot
+    /// (weights, operator gradient) and evaluated, then encoded over the genes of the worst
+    /// member of its task, which it replaces.
+    fn migrate(&self, state: &mut HybridState, generation: u32, observer: &mut dyn Observer) -> Result<()> {
+        let period = self.settings.migration_period;
+        if period == 0 || !generation.is_multiple_of(period) {
+            return Ok(());
+        }
+        let tasks = self.core.tasks;
+        let first = state.run.next_id;
+        let snapshots: Vec<Made> = (0..tasks)
+            .map(|task| {
+                let network = state.learners[task].policy().to_mlp(self.shape(task));
+                Made {
+                    id: first + task as u64,
+                    task,
+                    operator: Operator::Gradient,
+                    parents: state.learners[task].snapshot.into_iter().collect(),
+                    genes: Vec::new(),
+                    weights: network.parameters().to_vec(),
+                    network,
+                }
+            })
+            .collect();
+        let snapshot_fitness = self.evaluate_made(generation, &snapshots.iter().collect::<Vec<_>>(), observer)?;
+        let population = &state.run.population;
+        let worst: Vec<usize> = (0..tasks)
+            .map(|task| {
+                (0..population.len())
+                    .filter(|&i| population[i].skill_factor == task)
+                    .min_by(|&a, &b| {
+                        let fitness = |i: usize| population[i].fitness[task].unwrap_or(f64::NEG_INFINITY);
+                        fitness(a).total_cmp(&fitness(b)).then(population[b].id.cmp(&population[a].id))
+                    })
+                    .expect("every task keeps a member")
+            })
+            .collect();
+        let mut clipped = Vec::with_capacity(tasks);
+        let migrants: Vec<Made> = (0..tasks)
+            .map(|task| {
+                let replaced = &population[worst[task]];
+                let (genes, count) = self.encode(state.learners[task].policy(), task, &replaced.genes);
+                clipped.push(count);
+                Made {
+                    id: first + (tasks + task) as u64,
+                    task,
+                    operator: Operator::Migration,
+                    parents: vec![snapshots[task].id, replaced.id],
+                    network: self.core.evaluator.layout().decode(&genes, task),
+                    genes,
+                    weights: Vec::new(),
+                }
+            })
+            .collect();
+        let migrant_fitness = self.evaluate_made(generation, &migrants.iter().collect::<Vec<_>>(), observer)?;
+        for (task, migrant) in migrants.into_iter().enumerate() {
+            let replaced = state.run.population[worst[task]].id;
+            observer.injection(&InjectionEvent {
+                generation,
+                operator: Operator::Migration,
+                genome_id: migrant.id,
+                source_id: snapshots[task].id,
+                replaced_id: Some(replaced),
+                task,
+                steps: 0,
+                loss_before: f32::NAN,
+                loss_after: f32::NAN,
+                fitness_before: snapshot_fitness[task].mean,
+                fitness_after: migrant_fitness[task].mean,
+                clipped: clipped[task],
+            })?;
+            let mut fitness = vec![None; tasks];
+            fitness[task] = Some(migrant_fitness[task].mean);
+            state.run.population[worst[task]] = Individual {
+                id: migrant.id,
+                genes: migrant.genes,
+                fitness,
+                skill_factor: task,
+                ranks: Vec::new(),
+                scalar_fitness: 0.0,
+            };
+            state.learners[task].snapshot = Some(snapshots[task].id);
+        }
+        assign(&mut state.run.population, tasks);
+        let made = snapshot_fitness.iter().chain(&migrant_fitness);
+        state.run.next_id = first + 2 * tasks as u64;
+        state.run.evaluations += 2 * tasks as u64;
+        state.run.env_steps += made.map(|e| e.env_steps).sum::<u64>();
+        Ok(())
+    }
+
+    /// Offers the generation's evaluation episodes to their tasks' memories (see the module
+    /// docs for which are stored).
+    fn remember(&self, state: &mut HybridState, generation: u32, seen: &Capture) {
+        let (evaluator, s) = (self.core.evaluator, &self.settings);
+        // (genome, task, seed) of every stored episode, task by task, in evaluation order.
+        let mut stored: Vec<(u64, usize, u64)> = Vec::new();
+        for task in 0..self.core.tasks {
+            let episodes: Vec<(u64, u64, u32)> = seen
+                .evaluations
+                .iter()
+                .filter(|e| e.task == task)
+                .flat_map(|e| e.episodes.iter().map(move |ep| (e.genome_id, ep.seed, ep.length)))
+                .collect();
+            let mut picked: Vec<usize> = if s.memory_per_generation == 0 {
+                (0..episodes.len()).collect()
+            } else {
+                let key = [generation as u64, task as u64];
+                let mut rng = rng_for(derive_seed(self.core.run_seed, Purpose::HybridMemory, &key));
+                let mut total = 0;
+                permutation(episodes.len(), &mut rng)
+                    .into_iter()
+                    .take_while(|&i| {
+                        total += episodes[i].2 as u64;
+                        total <= s.memory_per_generation
+                    })
+                    .collect()
+            };
+            picked.sort_unstable();
+            stored.extend(picked.into_iter().map(|i| (episodes[i].0, task, episodes[i].1)));
+        }
+        let mut networks: HashMap<(u64, usize), Mlp> = HashMap::new();
+        for &(genome, task, _) in &stored {
+            networks.entry((genome, task)).or_insert_with(|| match &seen.genomes[&genome] {
+                Stored::Genes(genes) => evaluator.layout().decode(genes, task),
+                Stored::Weights(weights) => Mlp::from_parameters(self.shape(task), weights)
+                    .expect("a learned network fits its task"),
+            });
+        }
+        let experiences: Vec<Experience> = stored
+            .par_iter()
+            .map(|&(genome, task, seed)| evaluator.experience(&networks[&(genome, task)], task, seed))
+            .collect();
+        for (&(_, task, _), experience) in stored.iter().zip(&experiences) {
+            let memory = &mut state.learners[task].memory;
+            let width = self.shape(task).inputs;
+            let ends = experience.terminated || (experience.truncated && s.truncation_is_terminal);
+            for k in 0..experience.len() {
+                let obs = &experience.observations[k * width..(k + 1) * width];
+                let next = &experience.observations[(k + 1) * width..(k + 2) * width];
+                let terminal = ends && k + 1 == experience.len();
+                memory.push(obs, &[experience.actions[k]], experience.rewards[k] as f32, next, terminal);
+            }
+        }
+    }
+
+    /// Every learner's updates after `generation` (in parallel, each on its own stream),
+    /// reported in task order.
+    fn train(&self, state: &mut HybridState, generation: u32, observer: &mut dyn Observer) -> Result<()> {
+        let (s, range) = (&self.settings, self.range());
+        let step = state.run.env_steps;
+        let reports: Vec<Vec<UpdateEvent>> = state
+            .learners
+            .par_iter_mut()
+            .enumerate()
+            .map(|(task, l)| l.train(task, (s.updates_per_generation, s.batch, step, s.log_every), range))
+            .collect();
+        for update in reports.iter().flatten() {
+            observer.update(generation, update)?;
+        }
+        Ok(())
+    }
+}
+
+impl Learner for Hybrid<'_> {
+    type State = HybridState;
+
+    /// The initial population as MFEA's, its experience, the first updates.
+    fn init(&self, observer: &mut dyn Observer) -> Result<HybridState> {
+        let mut seen = Capture::new(observer);
+        let run = self.core.initialize(self.core.settings.population, None, &mut seen)?;
+        let mut state = HybridState { run, learners: (0..self.core.tasks).map(|t| self.fresh(t)).collect() };
+        self.remember(&mut state, 0, &seen);
+        self.train(&mut state, 0, &mut seen)?;
+        self.core.report(&state.run, &mut seen)?;
+        Ok(state)
+    }
+
+    /// MFEA's generation (its pairing and operators, see `mfea.rs`), then refinement,
+    /// selection, migration, memory and updates.
+    fn next_iter(&self, state: HybridState, observer: &mut dyn Observer) -> Result<HybridState> {
+        let (core, tasks) = (&self.core, self.core.tasks);
+        let generation = state.run.generation + 1;
+        let mut seen = Capture::new(observer);
+        let in_play: Vec<usize> = (0..state.run.population.len()).collect();
+        let bred = core.breed(&state.run, &in_play, &mut seen, &mut |pair, rng| {
+            if pair.same_task() || pair.rmp_draw < core.settings.rmp {
+                Children { offspring: core.crossover_children(pair, false, rng), crossover: true }
+            } else {
+                Children { offspring: core.mutation_children(pair, false, rng), crossover: false }
+            }
+        })?;
+        let first_id = bred.first_id;
+        let transfer = bred.transfer.clone();
+        let children: Vec<Individual> = core.children(bred.offspring, &bred.evaluations, first_id).collect();
+        let mut next_id = first_id + children.len() as u64;
+        let mut evaluations = state.run.evaluations + bred.evaluations.len() as u64;
+        let mut env_steps = state.run.env_steps + bred.evaluations.iter().map(|e| e.env_steps).sum::<u64>();
+        let mut refined_members = Vec::new();
+        if self.settings.refine > 0 {
+            let indexed: Vec<(usize, &Individual)> = children.iter().enumerate().collect();
+            let refined = self.refine(&state, generation, &indexed, next_id);
+            let made: Vec<&Made> = refined.iter().map(|r| &r.made).collect();
+            let results = self.evaluate_made(generation, &made, &mut seen)?;
+            for (r, e) in refined.into_iter().zip(&results) {
+                let child = &children[r.index];
+                seen.injection(&InjectionEvent {
+                    generation,
+                    operator: Operator::Refinement,
+                    genome_id: r.made.id,
+                    source_id: child.id,
+                    replaced_id: None,
+                    task: r.made.task,
+                    steps: self.settings.refine_steps,
+                    loss_before: r.loss_before,
+                    loss_after: r.loss_after,
+                    fitness_before: child.fitness[r.made.task].expect("a child is evaluated on its task"),
+                    fitness_after: e.mean,
+                    clipped: r.clipped,
+                })?;
+                let mut fitness = vec![None; tasks];
+                fitness[r.made.task] = Some(e.mean);
+                refined_members.push(Individual {
+                    id: r.made.id,
+                    genes: r.made.genes,
+                    fitness,
+                    skill_factor: r.made.task,
+                    ranks: Vec::new(),
+                    scalar_fitness: 0.0,
+                });
+            }
+            next_id += results.len() as u64;
+            evaluations += results.len() as u64;
+            env_steps += results.iter().map(|e| e.env_steps).sum::<u64>();
+        }
+        let HybridState { run, learners } = state;
+        let mut pool = run.population;
+        pool.extend(children);
+        pool.extend(refined_members);
+        assign(&mut pool, tasks);
+        let run = RunState {
+            generation,
+            population: core.select(pool, core.settings.population),
+            next_id,
+            evaluations,
+            env_steps,
+            transfer,
+            rmp: None,
+        };
+        let mut state = HybridState { run, learners };
+        self.migrate(&mut state, generation, &mut seen)?;
+        self.remember(&mut state, generation, &seen);
+        self.train(&mut state, generation, &mut seen)?;
+        core.report(&state.run, &mut seen)?;
+        Ok(state)
+    }
+
+    fn terminate(&self, state: &HybridState) -> bool {
+        self.core.budget_spent(&state.run)
+    }
+
+    fn summary(&self, state: &HybridState) -> FinishedEvent {
+        self.core.summary(&state.run)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::uniform;
+
+    #[test]
+    fn rescaling_a_relu_network_into_range_keeps_its_greedy_actions_and_its_continuous_output() {
+        let mut rng = rng_for(3);
+        let mut network = Network::glorot_uniform(&[4, 16, 16, 3], &mut rng);
+        for layer in &mut network.layers {
+            layer.weights.iter_mut().for_each(|w| *w *= 6.0);
+            layer.bias.iter_mut().for_each(|b| *b = uniform(&mut rng, -5.0, 5.0) as f32);
+        }
+        let fitted = fit_to_range(&network, 1.0, true);
+        let largest = |n: &Network| {
+            n.layers.iter().flat_map(|l| l.weights.iter().chain(l.bias.iter())).fold(0.0f32, |m, w| m.max(w.abs()))
+        };
+        assert!(largest(&network) > 5.0);
+        assert!(largest(&fitted) <= 1.0 + 1e-6, "{}", largest(&fitted));
+        let x = nalgebra::DMatrix::from_fn(4, 200, |_, _| uniform(&mut rng, -3.0, 3.0) as f32);
+        let (before, after) = (network.forward(&x), fitted.forward(&x));
+        let argmax = |m: &nalgebra::DMatrix<f32>, c: usize| crate::learn::gradient::argmax(m.column(c).as_slice());
+        assert!((0..200).all(|c| argmax(&before, c) == argmax(&after, c)), "greedy actions kept");
+        // Without scaling the output layer, the outputs themselves are kept, and balancing the
+        // layers brings this network (largest weights about 3.6 per layer, biases up to 5)
+        // nearly into range: only a few of its largest biases are left outside.
+        let kept = fit_to_range(&network, 1.0, false);
+        let (out, expected) = (kept.forward(&x), network.forward(&x));
+        assert!((&out - &expected).abs().max() <= 1e-3 * expected.abs().max());
+        let outside = kept.layers.iter().flat_map(|l| l.weights.iter().chain(l.bias.iter())).filter(|w| w.abs() > 1.0);
+        assert!(outside.count() < 8);
+    }
+}
