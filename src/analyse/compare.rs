@@ -142,7 +142,9 @@ pub fn convergence_figures(group: &Group) -> Vec<(String, String)> {
             (format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::LogEnvSteps)),
             (format!("algorithms-{label}-seconds.svg"), convergence_figure(group, super::Axis::Seconds)),
         ],
-        false => vec![(format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::Evaluations))],
+        false => {
+            vec![(format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::Evaluations))]
+        }
     }
 }
 
@@ -187,7 +189,17 @@ pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
     use std::collections::HashSet;
     let mut table = Table::new(
         "mfea-dql: migrated and refined genomes per task, summed over runs (survived: kept by selection; best: the task's best in some generation)",
-        &["experiment", "task", "operator", "genomes", "survived", "best", "fitness before", "fitness after", "clipped weights"],
+        &[
+            "experiment",
+            "task",
+            "operator",
+            "genomes",
+            "survived",
+            "best",
+            "fitness before",
+            "fitness after",
+            "clipped weights",
+        ],
     );
     for (name, runs) in experiments {
         if runs[0].log.header.settings.hybrid.is_none() {
@@ -204,14 +216,16 @@ pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
                         .iter()
                         .map(|g| g.survivors.iter().map(|s| s.genome_id).collect())
                         .collect();
-                    let bests: HashSet<u64> = log.generations.iter().map(|g| g.best[task].genome_id).collect();
+                    let bests: HashSet<u64> =
+                        log.generations.iter().map(|g| g.best[task].genome_id).collect();
                     for i in log.injections.iter().filter(|i| i.task == task && i.operator == operator) {
                         let checked = match operator {
                             Operator::Migration => i.generation as usize + 1,
                             _ => i.generation as usize,
                         };
                         count += 1;
-                        survived += usize::from(survivors.get(checked).is_some_and(|s| s.contains(&i.genome_id)));
+                        survived +=
+                            usize::from(survivors.get(checked).is_some_and(|s| s.contains(&i.genome_id)));
                         best += usize::from(bests.contains(&i.genome_id));
                         clipped += i.clipped;
                         before.push(i.fitness_before);

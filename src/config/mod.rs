@@ -32,7 +32,9 @@ use crate::env::{EnvKind, TaskSpec};
 use crate::eval::{EpisodeSettings, Evaluator};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings, TransferSettings};
-use crate::mfea::{Algorithm, HYBRID_NAME, Hybrid, HybridSettings, InitialEvaluation, MfeaSettings, Selection};
+use crate::mfea::{
+    Algorithm, HYBRID_NAME, Hybrid, HybridSettings, InitialEvaluation, MfeaSettings, Selection,
+};
 use crate::policy::{Activation, MAX_LAYER_WIDTH, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed};
 use crate::{Error, Result};
@@ -843,7 +845,12 @@ fn transfer_settings(
 /// DDPG go to the learner they fit (both take the shared ones), then its own keys. Keys of the
 /// learners' own acting and schedule (they never act: they learn from the population's
 /// episodes) are refused in the experiment's table.
-fn hybrid_settings(at: &Locator, defaults: Option<&RawDefaults>, e: &RawExperiment, name: &str) -> Result<HybridSettings> {
+fn hybrid_settings(
+    at: &Locator,
+    defaults: Option<&RawDefaults>,
+    e: &RawExperiment,
+    name: &str,
+) -> Result<HybridSettings> {
     let acting = present_keys!(
         e,
         steps,
@@ -885,7 +892,8 @@ fn hybrid_settings(at: &Locator, defaults: Option<&RawDefaults>, e: &RawExperime
     };
     let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
     // The learners' defaults differ from the hybrid's: take only what a table sets.
-    let set = |key: fn(&RawExperiment) -> bool, d: fn(&RawDefaults) -> bool| key(e) || defaults.is_some_and(d);
+    let set =
+        |key: fn(&RawExperiment) -> bool, d: fn(&RawDefaults) -> bool| key(e) || defaults.is_some_and(d);
     if set(|e| e.memory.is_some(), |d| d.memory.is_some()) {
         (h.memory, h.ddpg_memory) = (dqn.training.memory, ddpg.training.memory);
     }
@@ -978,10 +986,19 @@ impl Pipeline {
                             d.apply_gradient(&mut g, &at, false)?;
                         }
                         e.apply_gradient(&mut g, &at, true)?;
-                        if let Some(&(key, offset)) = e.transfer_keys().iter().chain(&e.hybrid_keys()).next() {
+                        if let Some(&(key, offset)) = e.transfer_keys().iter().chain(&e.hybrid_keys()).next()
+                        {
                             return Err(at.error(
                                 offset,
-                                format!("`{key}` applies to algorithm {} only; experiment `{name}` runs {}", if e.hybrid_keys().iter().any(|(k, _)| *k == key) { HYBRID_NAME } else { "dql-transfer" }, g.algorithm.name()),
+                                format!(
+                                    "`{key}` applies to algorithm {} only; experiment `{name}` runs {}",
+                                    if e.hybrid_keys().iter().any(|(k, _)| *k == key) {
+                                        HYBRID_NAME
+                                    } else {
+                                        "dql-transfer"
+                                    },
+                                    g.algorithm.name()
+                                ),
                             ));
                         }
                         g

@@ -194,7 +194,9 @@ impl RunHeader {
             (Some(learner), Some(options)) => (Some(learner_from_proto(learner, options)?), None),
             (None, Some(options)) if hybrid => (None, Some(hybrid_from_proto(options)?)),
             (Some(_), None) => return Err(format!("algorithm `{}` has no learner options", algorithm.name)),
-            (None, None) if hybrid => return Err(format!("algorithm `{}` has no learner options", algorithm.name)),
+            (None, None) if hybrid => {
+                return Err(format!("algorithm `{}` has no learner options", algorithm.name));
+            }
             (None, Some(_)) => return Err(format!("algorithm `{}` has learner options", algorithm.name)),
             (None, None) => (None, None),
         };
@@ -928,7 +930,12 @@ pub(super) fn injection_from_proto(i: proto::Injection) -> std::result::Result<I
     let operator = match proto::Operator::try_from(i.operator) {
         Ok(proto::Operator::Migration) => Operator::Migration,
         Ok(proto::Operator::Refinement) => Operator::Refinement,
-        _ => return Err(format!("injection of genome {} has operator {}, not migration or refinement", i.genome_id, i.operator)),
+        _ => {
+            return Err(format!(
+                "injection of genome {} has operator {}, not migration or refinement",
+                i.genome_id, i.operator
+            ));
+        }
     };
     Ok(InjectionEvent {
         generation: i.generation,

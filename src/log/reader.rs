@@ -457,7 +457,10 @@ impl LogReader {
                 let injection =
                     injection_from_proto(proto::Injection::decode(data).map_err(|e| bad("/injections", e))?)?;
                 if injection.task >= tasks {
-                    return Err(format!("injection of genome {} names task {} of {tasks}", injection.genome_id, injection.task));
+                    return Err(format!(
+                        "injection of genome {} names task {} of {tasks}",
+                        injection.genome_id, injection.task
+                    ));
                 }
                 LogEvent::Injection(injection)
             }

@@ -57,7 +57,7 @@ use super::engine::{Children, Core, RunState};
 use super::operators::permutation;
 use super::ranking::assign;
 use super::{
-    Algorithm, FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, Individual, MatingEvent,
+    Algorithm, FinishedEvent, GenerationEvent, GenomeEvent, Individual, InjectionEvent, MatingEvent,
     MfeaSettings, Operator, RmpMatrices,
 };
 use crate::engine::{Learner, Observer};
@@ -305,7 +305,9 @@ struct Refinement {
 /// with the product of every `r_l` being 1 leaves the outputs as they were.
 pub fn fit_to_range(network: &Network, bound: f32, argmax_output: bool) -> Network {
     let mut fitted = network.clone();
-    let inside = |n: &Network| n.layers.iter().all(|l| l.weights.iter().chain(l.bias.iter()).all(|w| w.abs() <= bound));
+    let inside = |n: &Network| {
+        n.layers.iter().all(|l| l.weights.iter().chain(l.bias.iter()).all(|w| w.abs() <= bound))
+    };
     if inside(&fitted) {
         return fitted;
     }
@@ -404,7 +406,8 @@ impl<'e> Hybrid<'e> {
         let widths = |inputs: usize, hidden: &[usize], outputs: usize| -> Vec<usize> {
             std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
         };
-        let mut policy = Network::glorot_uniform(&widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
+        let mut policy =
+            Network::glorot_uniform(&widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
         let (model, capacity) = if self.discrete(task) {
             (Model::Dqn(DqnUpdate::new(policy, self.settings.dqn.update)), self.settings.memory)
         } else {
@@ -443,13 +446,19 @@ impl<'e> Hybrid<'e> {
     fn encode(&self, network: &Network, task: usize, base: &[f64]) -> (Vec<f64>, usize) {
         let fitted = fit_to_range(network, self.bound(), self.discrete(task));
         let mut genes = base.to_vec();
-        let clipped = self.core.evaluator.layout().encode_into(&fitted.to_mlp(self.shape(task)), task, &mut genes);
+        let clipped =
+            self.core.evaluator.layout().encode_into(&fitted.to_mlp(self.shape(task)), task, &mut genes);
         (genes, clipped)
     }
 
     /// Reports each made genome, evaluates them all (in parallel, each on its task with the
     /// evaluation seeds of its id) and reports the evaluations.
-    fn evaluate_made(&self, generation: u32, made: &[&Made], observer: &mut dyn Observer) -> Result<Vec<Evaluation>> {
+    fn evaluate_made(
+        &self,
+        generation: u32,
+        made: &[&Made],
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Evaluation>> {
         for m in made {
             observer.genome(&GenomeEvent {
                 id: m.id,
@@ -587,7 +596,8 @@ impl<'e> Hybrid<'e> {
                 }
             })
             .collect();
-        let snapshot_fitness = self.evaluate_made(generation, &snapshots.iter().collect::<Vec<_>>(), observer)?;
+        let snapshot_fitness =
+            self.evaluate_made(generation, &snapshots.iter().collect::<Vec<_>>(), observer)?;
         let population = &state.run.population;
         let worst: Vec<usize> = (0..tasks)
             .map(|task| {
@@ -617,7 +627,8 @@ impl<'e> Hybrid<'e> {
                 }
             })
             .collect();
-        let migrant_fitness = self.evaluate_made(generation, &migrants.iter().collect::<Vec<_>>(), observer)?;
+        let migrant_fitness =
+            self.evaluate_made(generation, &migrants.iter().collect::<Vec<_>>(), observer)?;
         for (task, migrant) in migrants.into_iter().enumerate() {
             let replaced = state.run.population[worst[task]].id;
             observer.injection(&InjectionEvent {
@@ -688,8 +699,9 @@ impl<'e> Hybrid<'e> {
         for &(genome, task, _) in &stored {
             networks.entry((genome, task)).or_insert_with(|| match &seen.genomes[&genome] {
                 Stored::Genes(genes) => evaluator.layout().decode(genes, task),
-                Stored::Weights(weights) => Mlp::from_parameters(self.shape(task), weights)
-                    .expect("a learned network fits its task"),
+                Stored::Weights(weights) => {
+                    Mlp::from_parameters(self.shape(task), weights).expect("a learned network fits its task")
+                }
             });
         }
         let experiences: Vec<Experience> = stored
@@ -832,7 +844,183 @@ impl Learner for Hybrid<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::{Experiment, ExperimentSettings};
+    use crate::env::TaskSpec;
     use crate::rng::uniform;
+
+    /// What a run reports, kept.
+    #[derive(Default)]
+    struct Collect {
+        /// id -> (operator, parents, skill factor, genes, weights).
+        genomes: HashMap<u64, (Operator, Vec<u64>, usize, Vec<f64>, Vec<f32>)>,
+        /// (genome, task) -> mean.
+        fitness: HashMap<(u64, usize), f64>,
+        evaluations: Vec<Evaluation>,
+        injections: Vec<InjectionEvent>,
+        /// Per generation, the population's (id, skill factor).
+        populations: Vec<Vec<(u64, usize)>>,
+    }
+
+    impl Observer for Collect {
+        fn genome(&mut self, g: &GenomeEvent) -> Result<()> {
+            let record =
+                (g.operator, g.parents.clone(), g.skill_factor, g.genes.to_vec(), g.weights.to_vec());
+            self.genomes.insert(g.id, record);
+            Ok(())
+        }
+        fn evaluation(&mut self, _: u32, e: &Evaluation) -> Result<()> {
+            self.fitness.insert((e.genome_id, e.task), e.mean);
+            self.evaluations.push(e.clone());
+            Ok(())
+        }
+        fn injection(&mut self, i: &InjectionEvent) -> Result<()> {
+            self.injections.push(*i);
+            Ok(())
+        }
+        fn generation(&mut self, e: &GenerationEvent) -> Result<()> {
+            self.populations.push(e.population.iter().map(|p| (p.id, p.skill_factor)).collect());
+            Ok(())
+        }
+    }
+
+    fn evaluator(tasks: &[&str]) -> Evaluator {
+        let experiment = Experiment {
+            name: "test".into(),
+            tasks: tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect(),
+            settings: ExperimentSettings { episodes: 3, max_steps: 100, ..ExperimentSettings::default() },
+        };
+        experiment.evaluator().unwrap()
+    }
+
+    fn mfea() -> MfeaSettings {
+        MfeaSettings { population: 8, generations: 3, ..MfeaSettings::default() }
+    }
+
+    fn quiet() -> HybridSettings {
+        HybridSettings {
+            updates_per_generation: 0,
+            memory_per_generation: 0,
+            migration_period: 0,
+            refine: 0,
+            ..HybridSettings::default()
+        }
+    }
+
+    #[test]
+    fn every_evaluation_episode_goes_into_its_own_tasks_memory_and_no_other() {
+        let evaluator = evaluator(&["cartpole:A", "pendulum:A"]);
+        let hybrid = Hybrid::new(mfea(), quiet(), &evaluator, 7).unwrap();
+        let mut seen = Collect::default();
+        let state = hybrid.init(&mut seen).unwrap();
+        let steps = |task: usize| -> usize {
+            seen.evaluations.iter().filter(|e| e.task == task).map(|e| e.env_steps as usize).sum()
+        };
+        // Cartpole episodes end early, pendulum's last 100 steps: the counts tell them apart.
+        assert_ne!(steps(0), steps(1));
+        assert_eq!((state.memory_len(0), state.memory_len(1)), (steps(0), steps(1)));
+        // A generation's share: whole episodes drawn until they would pass the limit.
+        let thinned = HybridSettings { memory_per_generation: 250, ..quiet() };
+        let hybrid = Hybrid::new(mfea(), thinned, &evaluator, 7).unwrap();
+        let state = hybrid.init(&mut crate::engine::NoObserver).unwrap();
+        assert_eq!(state.memory_len(1), 200, "two of pendulum's 100-step episodes fit in 250");
+        assert!(state.memory_len(0) <= 250 && state.memory_len(0) > 0);
+    }
+
+    #[test]
+    fn migration_replaces_the_worst_member_of_its_task_with_the_learners_network() {
+        let evaluator = evaluator(&["cartpole:A", "pendulum:A"]);
+        let settings = HybridSettings { migration_period: 1, updates_per_generation: 20, ..quiet() };
+        let hybrid = Hybrid::new(mfea(), settings, &evaluator, 11).unwrap();
+        let mut seen = Collect::default();
+        let state = hybrid.init(&mut seen).unwrap();
+        let state = hybrid.next_iter(state, &mut seen).unwrap();
+        assert_eq!(seen.injections.len(), 2);
+        let population = &seen.populations[1];
+        for i in &seen.injections {
+            let replaced = i.replaced_id.unwrap();
+            let worst = seen.fitness[&(replaced, i.task)];
+            assert!(population.contains(&(i.genome_id, i.task)), "the migrant is a member of its task");
+            assert!(!population.iter().any(|&(id, _)| id == replaced), "the replaced member is gone");
+            for &(id, _) in population.iter().filter(|&&(id, t)| t == i.task && id != i.genome_id) {
+                assert!(seen.fitness[&(id, i.task)] >= worst, "member {id} is worse than the one replaced");
+            }
+            // The migrant's genes decode to the learner's network as it was (a ReLU Q-network
+            // rescaled, the actor exactly).
+            let (operator, parents, _, genes, _) = &seen.genomes[&i.genome_id];
+            assert_eq!((*operator, parents.clone()), (Operator::Migration, vec![i.source_id, replaced]));
+            let snapshot = &seen.genomes[&i.source_id].4;
+            let decoded = evaluator.layout().decode(genes, i.task);
+            if i.task == 1 {
+                assert_eq!(decoded.parameters(), &snapshot[..], "the actor migrates exactly");
+            }
+            assert_eq!(i.clipped, 0);
+        }
+        assert!(state.learner_network(0).layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
+    }
+
+    /// The genes of `task`'s own (unshared) layers.
+    fn own_genes(evaluator: &Evaluator, task: usize) -> Vec<usize> {
+        evaluator.layout().tasks[task]
+            .layers
+            .iter()
+            .filter(|l| !l.shared)
+            .flat_map(|l| l.weights.start..l.bias.end)
+            .collect()
+    }
+
+    #[test]
+    fn baldwinian_refinement_keeps_the_childs_genes_and_lamarckian_refinement_writes_them() {
+        let evaluator = evaluator(&["cartpole:A", "pendulum:A"]);
+        for lamarckian in [false, true] {
+            let settings = HybridSettings {
+                refine: 1,
+                refine_steps: 10,
+                updates_per_generation: 20,
+                lamarckian,
+                ..quiet()
+            };
+            let hybrid = Hybrid::new(mfea(), settings, &evaluator, 3).unwrap();
+            let mut seen = Collect::default();
+            let state = hybrid.init(&mut seen).unwrap();
+            hybrid.next_iter(state, &mut seen).unwrap();
+            assert_eq!(seen.injections.len(), 2, "one child per task");
+            for i in &seen.injections {
+                let child = &seen.genomes[&i.source_id];
+                let (operator, parents, task, genes, weights) = &seen.genomes[&i.genome_id];
+                assert_eq!(
+                    (*operator, parents.clone(), *task),
+                    (Operator::Refinement, vec![i.source_id], i.task)
+                );
+                let before = evaluator.layout().decode(&child.3, i.task);
+                let other = own_genes(&evaluator, 1 - i.task);
+                if lamarckian {
+                    assert!(weights.is_empty(), "the genes are the policy");
+                    assert_ne!(genes, &child.3, "the refined weights are written into the genes");
+                    assert!(other.iter().all(|&g| genes[g] == child.3[g]), "the other task's genes stay");
+                    assert_ne!(evaluator.layout().decode(genes, i.task).parameters(), before.parameters());
+                } else {
+                    assert_eq!(genes, &child.3, "Baldwinian: the genes are the child's, untouched");
+                    assert_eq!(weights.len(), before.parameters().len());
+                    assert_ne!(&weights[..], before.parameters(), "the evaluated network is the refined one");
+                    let refined =
+                        Mlp::from_parameters(&evaluator.layout().tasks[i.task].shape, weights).unwrap();
+                    let again = evaluator.evaluate_network(
+                        3,
+                        Purpose::TrainingEpisode,
+                        i.genome_id,
+                        i.task,
+                        &refined,
+                    );
+                    assert_eq!(
+                        again.mean.to_bits(),
+                        i.fitness_after.to_bits(),
+                        "its fitness is the weights'"
+                    );
+                }
+                assert_eq!(i.fitness_before, seen.fitness[&(i.source_id, i.task)]);
+            }
+        }
+    }
 
     #[test]
     fn rescaling_a_relu_network_into_range_keeps_its_greedy_actions_and_its_continuous_output() {
@@ -844,21 +1032,27 @@ mod tests {
         }
         let fitted = fit_to_range(&network, 1.0, true);
         let largest = |n: &Network| {
-            n.layers.iter().flat_map(|l| l.weights.iter().chain(l.bias.iter())).fold(0.0f32, |m, w| m.max(w.abs()))
+            n.layers
+                .iter()
+                .flat_map(|l| l.weights.iter().chain(l.bias.iter()))
+                .fold(0.0f32, |m, w| m.max(w.abs()))
         };
-        assert!(largest(&network) > 5.0);
+        assert!(largest(&network) > 4.0);
         assert!(largest(&fitted) <= 1.0 + 1e-6, "{}", largest(&fitted));
         let x = nalgebra::DMatrix::from_fn(4, 200, |_, _| uniform(&mut rng, -3.0, 3.0) as f32);
         let (before, after) = (network.forward(&x), fitted.forward(&x));
-        let argmax = |m: &nalgebra::DMatrix<f32>, c: usize| crate::learn::gradient::argmax(m.column(c).as_slice());
+        let argmax =
+            |m: &nalgebra::DMatrix<f32>, c: usize| crate::learn::gradient::argmax(m.column(c).as_slice());
         assert!((0..200).all(|c| argmax(&before, c) == argmax(&after, c)), "greedy actions kept");
-        // Without scaling the output layer, the outputs themselves are kept, and balancing the
-        // layers brings this network (largest weights about 3.6 per layer, biases up to 5)
-        // nearly into range: only a few of its largest biases are left outside.
+        // Without scaling the output layer, the outputs themselves are kept and every hidden
+        // layer is brought into range: only the output layer may be left outside (and clipped).
         let kept = fit_to_range(&network, 1.0, false);
         let (out, expected) = (kept.forward(&x), network.forward(&x));
         assert!((&out - &expected).abs().max() <= 1e-3 * expected.abs().max());
-        let outside = kept.layers.iter().flat_map(|l| l.weights.iter().chain(l.bias.iter())).filter(|w| w.abs() > 1.0);
-        assert!(outside.count() < 8);
+        let hidden = &kept.layers[..kept.layers.len() - 1];
+        assert!(hidden.iter().all(|l| l.weights.iter().chain(l.bias.iter()).all(|w| w.abs() <= 1.0 + 1e-6)));
+        // A network inside the range is left exactly as it is.
+        let small = Network::glorot_uniform(&[4, 16, 3], &mut rng);
+        assert_eq!(fit_to_range(&small, 1.0, false), small);
     }
 }

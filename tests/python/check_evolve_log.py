@@ -10,7 +10,8 @@ from mcap_protobuf.decoder import DecoderFactory
 counts = {}
 summary = {"counts": counts, "tasks": [], "best_fitness": None, "genes_per_genome": set(), "metadata": [],
            "attachments": [], "algorithm": None, "last_rmp": None, "donor_layers": 0, "operators": {},
-           "weights_per_genome": set(), "learner_options": None, "training_steps": 0, "last_update": None}
+           "weights_per_genome": set(), "learner_options": None, "training_steps": 0, "last_update": None,
+           "injections": []}
 with open(sys.argv[1], "rb") as f:
     reader = make_reader(f, decoder_factories=[DecoderFactory()])
     for schema, channel, message, decoded in reader.iter_decoded_messages():
@@ -35,6 +36,10 @@ with open(sys.argv[1], "rb") as f:
             summary["training_steps"] += decoded.length
         elif channel.topic == "/updates":
             summary["last_update"] = {"number": decoded.number, "step": decoded.step, "loss": decoded.loss}
+        elif channel.topic == "/injections":
+            summary["injections"].append({"operator": decoded.operator, "genome_id": decoded.genome_id,
+                                          "source_id": decoded.source_id, "replaced_id": decoded.replaced_id,
+                                          "task": decoded.task, "fitness_after": decoded.fitness_after})
         elif channel.topic == "/finished":
             summary["best_fitness"] = list(decoded.best_fitness)
     summary["metadata"] = sorted(m.name for m in reader.iter_metadata())
