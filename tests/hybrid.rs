@@ -179,6 +179,57 @@ fn the_pipeline_command_runs_a_hybrid_through_every_stage_and_then_has_nothing_t
     assert_eq!(std::fs::read(&log).unwrap(), before);
 }
 
+/// Three tasks trained at once by gradient on one trunk.
+const MULTITASK: &str = r#"
+name = "multitask"
+seed = 6
+[defaults]
+episodes = 3
+max_steps = 200
+test_episodes = 4
+runs = 1
+[[experiment]]
+name = "together"
+tasks = ["cartpole:A", "acrobot:A", "pendulum:A"]
+algorithm = "multitask-dql"
+steps = 3000
+eval_every = 1000
+log_every = 50
+"#;
+
+#[test]
+fn multitask_dql_trains_every_task_at_once_through_every_stage_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "multitask.toml", MULTITASK);
+    let out = dir.path().join("out");
+    let first = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");
+    assert!(first.status.success(), "{}", stderr(&first));
+    let path = out.join("together/run-0/evolve.mcap");
+    let log = read_log(&path).unwrap();
+    assert_eq!(log.header.settings.algorithm_name(), "multitask-dql");
+    assert_eq!(log.header.settings.shared_layers, 3, "the trunk is the shared layers in force");
+    // Every task's network at each of the 4 evaluations, each with its own training episodes.
+    assert_eq!(log.genomes.len(), 12);
+    assert!(log.genomes.iter().all(|g| g.genes.is_empty() && !g.weights.is_empty()));
+    for task in 0..3 {
+        let steps: u32 = log.training_episodes.iter().filter(|e| e.task == task).map(|e| e.length).sum();
+        assert_eq!(steps, 3000, "task {task}");
+    }
+    let verified = mfea_rl(&["replay", "--verify", "--force", path.to_str().unwrap()], "");
+    assert!(verified.status.success(), "{}", stderr(&verified));
+    assert!(out.join("together/run-0/episodes.parquet").exists());
+    // An interrupted run is run again from its start, to the same messages.
+    let reference = messages(&path);
+    let partial = out.join("together/run-0/evolve.mcap.partial");
+    std::fs::copy(&path, &partial).unwrap();
+    let bytes = std::fs::read(&partial).unwrap();
+    std::fs::write(&partial, &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let resumed = evolve(&pipeline, &out, &["--resume"]).output().unwrap();
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert_eq!(messages(&path), reference);
+}
+
 #[test]
 fn hybrid_keys_are_refused_where_they_do_not_apply() {
     let dir = tempfile::tempdir().unwrap();
@@ -206,10 +257,15 @@ fn hybrid_keys_are_refused_where_they_do_not_apply() {
             "algorithm = \"dqn\"\nmigration_period = 3",
             "`migration_period` applies to algorithm mfea-dql only",
         ),
+        (
+            "algorithm = \"dqn\"\nshared_trunk = true",
+            "`shared_trunk` applies to algorithms multitask-dql and mfea-dql only",
+        ),
+        ("algorithm = \"multitask-dql\"\nrefine = 1", "`refine` does not apply to algorithm multitask-dql"),
     ];
     for (keys, expected) in cases {
         let tasks =
-            if keys.contains("dqn") { "[\"cartpole:A\"]" } else { "[\"cartpole:A\", \"pendulum:A\"]" };
+            if keys.contains("\"dqn\"") { "[\"cartpole:A\"]" } else { "[\"cartpole:A\", \"pendulum:A\"]" };
         let text = format!("name = \"p\"\nseed = 1\n[[experiment]]\nname = \"x\"\ntasks = {tasks}\n{keys}\n");
         let pipeline = write_pipeline(dir.path(), "bad.toml", &text);
         let refused = mfea_rl(

@@ -268,6 +268,7 @@ macro_rules! settings_table {
             refine: Option<Spanned<i64>>,
             refine_steps: Option<Spanned<i64>>,
             refinement: Option<Spanned<String>>,
+            shared_trunk: Option<Spanned<bool>>,
         }
 
         impl $name {
@@ -444,8 +445,8 @@ macro_rules! settings_table {
                             misplaced(key, span, "algorithm dqn")?;
                         }
                     }
-                    // Its two learners take these keys one at a time (see `apply_transfer`).
-                    GradientAlgorithm::Transfer(_) => {}
+                    // Their two learners take these keys one at a time (see `both_learners`).
+                    GradientAlgorithm::Transfer(_) | GradientAlgorithm::Multitask(_) => {}
                 }
                 Ok(())
             }
@@ -467,6 +468,7 @@ macro_rules! settings_table {
                 if let Some(v) = &self.migration_period { h.migration_period = at.count(v, "migration_period", 0, MAX_GENERATIONS as i64)?; }
                 if let Some(v) = &self.refine { h.refine = at.count(v, "refine", 0, crate::mfea::MAX_POPULATION as i64)?; }
                 if let Some(v) = &self.refine_steps { h.refine_steps = at.count(v, "refine_steps", 1, 1_000_000_000)?; }
+                if let Some(v) = &self.shared_trunk { h.shared_trunk = *v.get_ref(); }
                 if let Some(v) = &self.refinement {
                     h.lamarckian = at.choice(v, "refinement", match v.get_ref().as_str() {
                         "lamarckian" => Some(true),
@@ -502,6 +504,11 @@ settings_table! {
 }
 
 impl RawExperiment {
+    /// `shared_trunk`, which mfea-dql and multitask-dql take, with its offset.
+    fn trunk_keys(&self) -> Vec<(&'static str, usize)> {
+        present_keys!(self, shared_trunk)
+    }
+
     /// mfea-dql's own keys present, with their offsets.
     fn hybrid_keys(&self) -> Vec<(&'static str, usize)> {
         present_keys!(
@@ -806,20 +813,7 @@ fn transfer_settings(
             "does not apply to dql-transfer: set `source_steps` and `target_steps`",
         ));
     }
-    let learner = |algorithm: &str| -> Result<GradientSettings> {
-        let mut g = GradientSettings::new(GradientAlgorithm::parse(algorithm).expect("a learner's name"));
-        if let Some(d) = defaults {
-            d.apply_gradient(&mut g, at, false)?;
-        }
-        e.apply_gradient(&mut g, at, false)?;
-        Ok(g)
-    };
-    let (dqn, ddpg) = (learner("dqn")?, learner("ddpg")?);
-    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
-        (dqn.algorithm, ddpg.algorithm)
-    else {
-        unreachable!("parsed by name")
-    };
+    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
     let mut t = TransferSettings {
         layers: shared_layers.min(layers),
         dqn: dqn_settings,
@@ -839,6 +833,52 @@ fn transfer_settings(
         })?;
     }
     Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Transfer(Box::new(t)) })
+}
+
+/// A DQN and a DDPG learner, each with the keys of `[defaults]` then of the experiment's table
+/// that fit it (both take the shared ones): the two learners of an experiment that trains tasks
+/// of both action spaces. Returns both settings whole and their own parts.
+fn both_learners(
+    at: &Locator,
+    defaults: Option<&RawDefaults>,
+    e: &RawExperiment,
+) -> Result<(GradientSettings, GradientSettings, crate::learn::DqnSettings, crate::learn::DdpgSettings)> {
+    let learner = |algorithm: &str| -> Result<GradientSettings> {
+        let mut g = GradientSettings::new(GradientAlgorithm::parse(algorithm).expect("a learner's name"));
+        if let Some(d) = defaults {
+            d.apply_gradient(&mut g, at, false)?;
+        }
+        e.apply_gradient(&mut g, at, false)?;
+        Ok(g)
+    };
+    let (dqn, ddpg) = (learner("dqn")?, learner("ddpg")?);
+    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
+        (dqn.algorithm.clone(), ddpg.algorithm.clone())
+    else {
+        unreachable!("parsed by name")
+    };
+    Ok((dqn, ddpg, dqn_settings, ddpg_settings))
+}
+
+/// multitask-dql's settings from `[defaults]` then the experiment's table: as dql-transfer's
+/// learners (the keys of DQN and DDPG to the learner they fit), `steps` per task, and
+/// `shared_trunk`.
+fn multitask_settings(
+    at: &Locator,
+    defaults: Option<&RawDefaults>,
+    e: &RawExperiment,
+) -> Result<GradientSettings> {
+    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
+    let mut m = crate::learn::MultitaskSettings {
+        dqn: dqn_settings,
+        ddpg: ddpg_settings,
+        ddpg_memory: ddpg.training.memory,
+        ..Default::default()
+    };
+    if let Some(v) = e.shared_trunk.as_ref().or(defaults.and_then(|d| d.shared_trunk.as_ref())) {
+        m.shared_trunk = *v.get_ref();
+    }
+    Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Multitask(Box::new(m)) })
 }
 
 /// mfea-dql's settings from `[defaults]` then the experiment's table: the keys of DQN and of
@@ -876,20 +916,7 @@ fn hybrid_settings(
             ),
         ));
     }
-    let learner = |algorithm: &str| -> Result<GradientSettings> {
-        let mut g = GradientSettings::new(GradientAlgorithm::parse(algorithm).expect("a learner's name"));
-        if let Some(d) = defaults {
-            d.apply_gradient(&mut g, at, false)?;
-        }
-        e.apply_gradient(&mut g, at, false)?;
-        Ok(g)
-    };
-    let (dqn, ddpg) = (learner("dqn")?, learner("ddpg")?);
-    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
-        (dqn.algorithm, ddpg.algorithm)
-    else {
-        unreachable!("parsed by name")
-    };
+    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
     let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
     // The learners' defaults differ from the hybrid's: take only what a table sets.
     let set =
@@ -971,6 +998,18 @@ impl Pipeline {
             if let Some(gradient) = &settings.gradient {
                 // The learner's options from `[defaults]` then this table, onto its defaults.
                 let g = match &gradient.algorithm {
+                    GradientAlgorithm::Multitask(_) => {
+                        if let Some(&(key, offset)) = e.transfer_keys().iter().chain(&e.hybrid_keys()).next()
+                        {
+                            return Err(at.error(
+                                offset,
+                                format!(
+                                    "`{key}` does not apply to algorithm multitask-dql (experiment `{name}`)"
+                                ),
+                            ));
+                        }
+                        multitask_settings(&at, raw.defaults.as_ref(), e)?
+                    }
                     GradientAlgorithm::Transfer(_) => transfer_settings(
                         &at,
                         raw.defaults.as_ref(),
@@ -1004,10 +1043,18 @@ impl Pipeline {
                         g
                     }
                 };
-                let own = |key: &str| {
-                    matches!(g.algorithm, GradientAlgorithm::Transfer(_))
-                        && (key == "source" || key == "freeze")
+                let own = |key: &str| match g.algorithm {
+                    GradientAlgorithm::Transfer(_) => key == "source" || key == "freeze",
+                    // The trunk is the layers the unified layout shares.
+                    GradientAlgorithm::Multitask(_) => key == "shared_layers",
+                    _ => false,
                 };
+                if let (false, Some(&(key, offset))) = (g.algorithm.concurrent(), e.trunk_keys().first()) {
+                    return Err(at.error(
+                        offset,
+                        format!("`{key}` applies to algorithms multitask-dql and {HYBRID_NAME} only; experiment `{name}` runs {}", g.algorithm.name()),
+                    ));
+                }
                 if let Some(&(key, offset)) = e.evolution_keys().iter().find(|(key, _)| !own(key)) {
                     return Err(at.error(
                         offset,
@@ -1017,11 +1064,14 @@ impl Pipeline {
                         ),
                     ));
                 }
+                // Evolution's settings mean nothing to a learner: keep them at their defaults so
+                // that the log's header says only what is in force (multitask-dql's trunk is the
+                // `shared_layers` in force).
+                if !g.algorithm.concurrent() {
+                    settings.shared_layers = 0;
+                }
                 settings.gradient = Some(g);
-                // Evolution's settings mean nothing to a learner of one task: keep them at
-                // their defaults so that the log's header says only what is in force.
                 settings.mfea = MfeaSettings::default();
-                settings.shared_layers = 0;
                 settings.weight_range = ExperimentSettings::default().weight_range;
             } else if settings.hybrid.is_some() {
                 settings.hybrid = Some(hybrid_settings(&at, raw.defaults.as_ref(), e, &name)?);
@@ -1033,7 +1083,7 @@ impl Pipeline {
                         settings.mfea.algorithm.name()
                     ),
                 ));
-            } else if let Some(&(key, offset)) = e.hybrid_keys().first() {
+            } else if let Some(&(key, offset)) = e.hybrid_keys().iter().chain(&e.trunk_keys()).next() {
                 return Err(at.error(
                     offset,
                     format!(

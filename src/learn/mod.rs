@@ -8,8 +8,11 @@
 
 pub mod gradient;
 mod train;
+mod trunk;
 
 pub use train::{
-    CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings, Phase,
-    TrainingEpisode, TrainingSettings, TrainingState, TransferSettings, UpdateEvent, copy_layers,
+    CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings,
+    MultitaskSettings, Phase, TrainingEpisode, TrainingSettings, TrainingState, TransferSettings,
+    UpdateEvent, copy_layers,
 };
+pub use trunk::SharedTrunk;

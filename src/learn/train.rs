@@ -25,6 +25,7 @@ use super::gradient::{
     Batch, DdpgOptions, DdpgSummary, DdpgUpdate, DiscreteExploration, DqnOptions, DqnUpdate, Network,
     OrnsteinUhlenbeck, ReplayMemory, UpdateSummary,
 };
+use super::trunk::SharedTrunk;
 use crate::engine::{Learner, Observer};
 use crate::env::{Action, Dynamics, Env, Episode, StepFlags, Transition};
 use crate::eval::{Evaluation, Evaluator};
@@ -134,6 +135,32 @@ pub enum GradientAlgorithm {
     /// The paper's traditional transfer learning: the source task trained alone, then each
     /// other task trained from a copy of the source's first layers.
     Transfer(Box<TransferSettings>),
+    /// Every task trained at once, a step of each in turn, their first `shared_layers` layers
+    /// one shared trunk (a multi-task DQN; DDPG for continuous tasks).
+    Multitask(Box<MultitaskSettings>),
+}
+
+/// `multitask-dql`'s options: each task is trained by the learner of its action space with the
+/// run's shared training settings (`steps` per task).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MultitaskSettings {
+    /// The first `shared_layers` layers are one trunk (see `trunk`); false: independent tasks.
+    pub shared_trunk: bool,
+    pub dqn: DqnSettings,
+    pub ddpg: DdpgSettings,
+    /// The replay memory of DDPG tasks (the shared `memory` is DQN's).
+    pub ddpg_memory: usize,
+}
+
+impl Default for MultitaskSettings {
+    fn default() -> Self {
+        Self {
+            shared_trunk: true,
+            dqn: DqnSettings::default(),
+            ddpg: DdpgSettings::default(),
+            ddpg_memory: 100_000,
+        }
+    }
 }
 
 /// `dql-transfer`'s options. Each task is trained by the learner of its action space (DQN for
@@ -172,14 +199,20 @@ impl Default for TransferSettings {
 }
 
 impl GradientAlgorithm {
-    pub const NAMES: [&str; 3] = ["dqn", "ddpg", "dql-transfer"];
+    pub const NAMES: [&str; 4] = ["dqn", "ddpg", "dql-transfer", "multitask-dql"];
 
     pub fn name(&self) -> &'static str {
         match self {
             GradientAlgorithm::Dqn(_) => "dqn",
             GradientAlgorithm::Ddpg(_) => "ddpg",
             GradientAlgorithm::Transfer(_) => "dql-transfer",
+            GradientAlgorithm::Multitask(_) => "multitask-dql",
         }
+    }
+
+    /// Whether every task trains at once (else one phase after another).
+    pub fn concurrent(&self) -> bool {
+        matches!(self, GradientAlgorithm::Multitask(_))
     }
 
     /// The learner of this name with its default options.
@@ -188,6 +221,7 @@ impl GradientAlgorithm {
             "dqn" => Some(GradientAlgorithm::Dqn(DqnSettings::default())),
             "ddpg" => Some(GradientAlgorithm::Ddpg(DdpgSettings::default())),
             "dql-transfer" => Some(GradientAlgorithm::Transfer(Box::default())),
+            "multitask-dql" => Some(GradientAlgorithm::Multitask(Box::default())),
             _ => None,
         }
     }
@@ -207,15 +241,19 @@ impl GradientSettings {
     pub fn new(algorithm: GradientAlgorithm) -> Self {
         let memory = match algorithm {
             GradientAlgorithm::Ddpg(_) => 100_000,
-            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Transfer(_) => 50_000,
+            _ => 50_000,
         };
         Self { training: TrainingSettings { memory, ..TrainingSettings::default() }, algorithm }
     }
 
     /// The phases of a run of `tasks` tasks: one for DQN and DDPG; the source's, then each
-    /// target's in task order for `dql-transfer`.
+    /// target's in task order for `dql-transfer`; one per task, all at once, for
+    /// `multitask-dql`.
     pub fn phases(&self, tasks: usize) -> Vec<Phase> {
         match &self.algorithm {
+            GradientAlgorithm::Multitask(_) => {
+                (0..tasks).map(|task| Phase { task, steps: self.training.steps, copy: None }).collect()
+            }
             GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => {
                 vec![Phase { task: 0, steps: self.training.steps, copy: None }]
             }
@@ -235,6 +273,9 @@ impl GradientSettings {
     /// makes: one per `eval_every` steps of each phase, and one per transfer.
     pub fn iteration_limit(&self, tasks: usize) -> u32 {
         let every = self.training.eval_every;
+        if self.algorithm.concurrent() {
+            return self.training.steps.div_ceil(every).min(u32::MAX as u64) as u32;
+        }
         let total: u64 =
             self.phases(tasks).iter().map(|p| p.steps.div_ceil(every) + u64::from(p.copy.is_some())).sum();
         total.min(u32::MAX as u64) as u32
@@ -420,6 +461,13 @@ impl Agent {
             Agent::Ddpg { update, .. } => &update.actor,
         }
     }
+
+    fn policy_mut(&mut self) -> &mut Network {
+        match self {
+            Agent::Dqn { update, .. } => &mut update.online,
+            Agent::Ddpg { update, .. } => &mut update.actor,
+        }
+    }
 }
 
 /// A training episode in progress.
@@ -454,8 +502,12 @@ struct PhaseRun<'e> {
 
 /// Everything a gradient learner carries from one iteration to the next.
 pub struct TrainingState<'e> {
+    /// The current phase (one after another); 0 when every task trains at once.
     phase: usize,
-    run: PhaseRun<'e>,
+    /// The current phase's run; when every task trains at once, every task's, in task order.
+    runs: Vec<PhaseRun<'e>>,
+    /// `multitask-dql`'s shared trunk.
+    trunk: Option<SharedTrunk>,
     /// Per task: its initial networks, until its phase starts.
     fresh: Vec<Option<Fresh>>,
     /// Per task: its policy network at the end of its phase.
@@ -471,15 +523,21 @@ pub struct TrainingState<'e> {
 }
 
 impl TrainingState<'_> {
-    /// The network that acts in the current (or last) phase, as it is now.
+    /// The network that acts in the current (or last) phase, as it is now (training every task
+    /// at once: the first task's).
     pub fn network(&self) -> &Network {
-        self.run.agent.policy()
+        self.runs[0].agent.policy()
+    }
+
+    /// The network of the `k`-th task trained at once (the current phase's for `k = 0`).
+    pub fn network_of(&self, k: usize) -> &Network {
+        self.runs[k].agent.policy()
     }
 
     /// Training episodes finished in the current (or last) phase, the one cut by the budget
-    /// included.
+    /// included (training every task at once: the first task's).
     pub fn episodes(&self) -> u64 {
-        self.run.episodes
+        self.runs[0].episodes
     }
 
     /// Updates of every phase.
@@ -535,6 +593,9 @@ impl<'e> GradientLearner<'e> {
                     format!("ddpg on {}", tasks[0]),
                     "a task with continuous actions (pendulum); cartpole and acrobot take dqn",
                 );
+            }
+            GradientAlgorithm::Multitask(m) if m.ddpg_memory == 0 => {
+                return invalid("memory", "0".into(), "at least 1");
             }
             GradientAlgorithm::Transfer(t) => {
                 if tasks.len() < 2 {
@@ -593,6 +654,8 @@ impl<'e> GradientLearner<'e> {
             GradientAlgorithm::Ddpg(ddpg) => TaskLearner::Ddpg(ddpg, self.settings.training.memory),
             GradientAlgorithm::Transfer(t) if discrete => TaskLearner::Dqn(&t.dqn),
             GradientAlgorithm::Transfer(t) => TaskLearner::Ddpg(&t.ddpg, t.ddpg_memory),
+            GradientAlgorithm::Multitask(m) if discrete => TaskLearner::Dqn(&m.dqn),
+            GradientAlgorithm::Multitask(m) => TaskLearner::Ddpg(&m.ddpg, m.ddpg_memory),
         }
     }
 
@@ -718,14 +781,21 @@ impl<'e> GradientLearner<'e> {
         })
     }
 
-    /// One env step of the current phase: act, store, update when due; reports the episode if
-    /// it ends.
-    fn train_step(&self, state: &mut TrainingState<'e>, observer: &mut dyn Observer) -> Result<()> {
+    /// One env step of run `which` (the current phase's, or when every task trains at once the
+    /// `which`-th task's): act, store, update when due (and then spread the shared trunk);
+    /// reports the episode if it ends.
+    fn train_step(
+        &self,
+        state: &mut TrainingState<'e>,
+        which: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<()> {
         let evaluator: &'e Evaluator = self.evaluator;
         let training = &self.settings.training;
-        let Phase { task, steps, .. } = self.phases[state.phase];
+        let phase = if self.settings.algorithm.concurrent() { which } else { state.phase };
+        let Phase { task, steps, .. } = self.phases[phase];
         let max_steps = evaluator.settings().max_steps;
-        let run = &mut state.run;
+        let run = &mut state.runs[which];
         let mut ongoing = match run.episode.take() {
             Some(ongoing) => ongoing,
             None => {
@@ -746,7 +816,8 @@ impl<'e> GradientLearner<'e> {
         ongoing.length += 1;
         ongoing.ret += transition.reward;
         ongoing.obs = next;
-        if run.step > training.warmup && run.step.is_multiple_of(training.train_interval) {
+        let updating = run.step > training.warmup && run.step.is_multiple_of(training.train_interval);
+        if updating {
             for _ in 0..training.gradient_steps {
                 let batch = run.memory.sample(training.batch, &mut run.rng);
                 let update = run.agent.update(task, &batch, run.step);
@@ -756,6 +827,7 @@ impl<'e> GradientLearner<'e> {
                 }
             }
         }
+        let run = &mut state.runs[which];
         if flags.terminated || flags.truncated || run.step == steps {
             observer.training_episode(
                 state.iteration,
@@ -774,6 +846,11 @@ impl<'e> GradientLearner<'e> {
         } else {
             run.episode = Some(ongoing);
         }
+        if updating && let Some(trunk) = &mut state.trunk {
+            let mut networks: Vec<&mut Network> =
+                state.runs.iter_mut().map(|r| r.agent.policy_mut()).collect();
+            trunk.spread(which, &mut networks);
+        }
         Ok(())
     }
 }
@@ -781,15 +858,45 @@ impl<'e> GradientLearner<'e> {
 impl<'e> Learner for GradientLearner<'e> {
     type State = TrainingState<'e>;
 
-    /// Iteration 0: every task's initial network, evaluated; then the first phase starts.
+    /// Iteration 0: every task's initial network, evaluated; then the first phase starts (or,
+    /// training every task at once, all of them, their trunk shared from the start).
     fn init(&self, observer: &mut dyn Observer) -> Result<TrainingState<'e>> {
         let tasks = self.evaluator.tasks().len();
+        if let GradientAlgorithm::Multitask(m) = &self.settings.algorithm {
+            let finals = vec![None; tasks];
+            let mut runs: Vec<PhaseRun<'e>> =
+                (0..tasks).map(|k| self.start(k, self.fresh(k), &finals)).collect();
+            let trunk = (m.shared_trunk && !self.evaluator.layout().slots.is_empty()).then(|| {
+                let mut networks: Vec<&mut Network> = runs.iter_mut().map(|r| r.agent.policy_mut()).collect();
+                SharedTrunk::new(self.evaluator.layout(), &mut networks)
+            });
+            let mut state = TrainingState {
+                phase: 0,
+                runs,
+                trunk,
+                fresh: Vec::new(),
+                finals,
+                step: 0,
+                iteration: 0,
+                next_id: 0,
+                updates: 0,
+                evaluations: 0,
+                latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
+            };
+            for task in 0..tasks {
+                let network = state.runs[task].agent.policy().clone();
+                self.snapshot(&mut state, task, &network, Operator::Initial, Vec::new(), observer)?;
+            }
+            self.report(&state, observer)?;
+            return Ok(state);
+        }
         let mut fresh: Vec<Option<Fresh>> = (0..tasks).map(|task| Some(self.fresh(task))).collect();
         let finals = vec![None; tasks];
         let first = fresh[self.phases[0].task].take().expect("a task's phase starts once");
         let mut state = TrainingState {
             phase: 0,
-            run: self.start(0, first, &finals),
+            runs: vec![self.start(0, first, &finals)],
+            trunk: None,
             fresh: Vec::new(),
             finals,
             step: 0,
@@ -802,7 +909,7 @@ impl<'e> Learner for GradientLearner<'e> {
         for (task, waiting) in fresh.iter().enumerate() {
             // The first phase's task has its networks in the learner already.
             let network =
-                waiting.as_ref().map_or_else(|| state.run.agent.policy().clone(), |f| f.policy.clone());
+                waiting.as_ref().map_or_else(|| state.runs[0].agent.policy().clone(), |f| f.policy.clone());
             self.snapshot(&mut state, task, &network, Operator::Initial, Vec::new(), observer)?;
         }
         state.fresh = fresh;
@@ -821,16 +928,34 @@ impl<'e> Learner for GradientLearner<'e> {
     ) -> Result<TrainingState<'e>> {
         let training = &self.settings.training;
         state.iteration += 1;
-        if state.run.step >= self.phases[state.phase].steps {
+        if self.settings.algorithm.concurrent() {
+            // A step of every task in turn, up to the next multiple of `eval_every`.
+            let steps = self.phases[0].steps;
+            let until = ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every))
+                .min(steps);
+            while state.runs[0].step < until {
+                for k in 0..state.runs.len() {
+                    self.train_step(&mut state, k, observer)?;
+                }
+            }
+            for task in 0..state.runs.len() {
+                let parents = vec![state.latest[task].genome_id];
+                let network = state.runs[task].agent.policy().clone();
+                self.snapshot(&mut state, task, &network, Operator::Gradient, parents, observer)?;
+            }
+            self.report(&state, observer)?;
+            return Ok(state);
+        }
+        if state.runs[0].step >= self.phases[state.phase].steps {
             let done = self.phases[state.phase].task;
-            state.finals[done] = Some(state.run.agent.policy().clone());
+            state.finals[done] = Some(state.runs[0].agent.policy().clone());
             state.phase += 1;
             let phase = self.phases[state.phase];
             let fresh = state.fresh[phase.task].take().expect("a task's phase starts once");
-            state.run = self.start(state.phase, fresh, &state.finals);
+            state.runs = vec![self.start(state.phase, fresh, &state.finals)];
             if let Some(copy) = phase.copy {
                 let parents = vec![state.latest[copy.source].genome_id, state.latest[phase.task].genome_id];
-                let network = state.run.agent.policy().clone();
+                let network = state.runs[0].agent.policy().clone();
                 self.snapshot(&mut state, phase.task, &network, Operator::Transfer, parents, observer)?;
                 self.report(&state, observer)?;
                 return Ok(state);
@@ -838,19 +963,22 @@ impl<'e> Learner for GradientLearner<'e> {
         }
         let Phase { task, steps, .. } = self.phases[state.phase];
         let until =
-            ((state.run.step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
-        while state.run.step < until {
-            self.train_step(&mut state, observer)?;
+            ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
+        while state.runs[0].step < until {
+            self.train_step(&mut state, 0, observer)?;
         }
         let parents = vec![state.latest[task].genome_id];
-        let network = state.run.agent.policy().clone();
+        let network = state.runs[0].agent.policy().clone();
         self.snapshot(&mut state, task, &network, Operator::Gradient, parents, observer)?;
         self.report(&state, observer)?;
         Ok(state)
     }
 
     fn terminate(&self, state: &TrainingState<'e>) -> bool {
-        state.phase + 1 == self.phases.len() && state.run.step >= self.phases[state.phase].steps
+        if self.settings.algorithm.concurrent() {
+            return state.runs[0].step >= self.phases[0].steps;
+        }
+        state.phase + 1 == self.phases.len() && state.runs[0].step >= self.phases[state.phase].steps
     }
 
     fn summary(&self, state: &TrainingState<'e>) -> FinishedEvent {
@@ -973,6 +1101,40 @@ mod tests {
         never.training.eval_every = 0;
         let error = GradientLearner::new(never, &evaluator, 1).err().unwrap();
         assert_eq!(error.to_string(), "setting `eval_every` must be at least 1, got 0");
+    }
+
+    #[test]
+    fn multitask_dql_trains_every_task_at_once_on_one_trunk_or_on_their_own() {
+        let experiment = |shared_layers| Experiment {
+            name: "multitask".into(),
+            tasks: vec![TaskSpec::parse("cartpole:A").unwrap(), TaskSpec::parse("cartpole:C").unwrap()],
+            settings: ExperimentSettings { episodes: 2, shared_layers, ..ExperimentSettings::default() },
+        };
+        let trained = |shared_trunk: bool| {
+            let mut settings = short("multitask-dql");
+            if let GradientAlgorithm::Multitask(m) = &mut settings.algorithm {
+                m.shared_trunk = shared_trunk;
+            }
+            let evaluator = experiment(2).evaluator().unwrap();
+            let mut seen = Collect::default();
+            let (state, finished) =
+                execute(&GradientLearner::new(settings, &evaluator, 5).unwrap(), None, &mut seen).unwrap();
+            (state.network_of(0).clone(), state.network_of(1).clone(), seen, finished)
+        };
+        let (a, b, seen, finished) = trained(true);
+        // Both tasks step in turn: 1,500 env steps each, 3,000 in all; four evaluations each.
+        assert_eq!((finished.generations, finished.evaluations, finished.env_steps), (3, 8, 3_000));
+        assert_eq!(seen.episodes.iter().map(|(_, e)| e.length as u64).sum::<u64>(), 3_000);
+        assert_eq!(seen.snapshots.len(), 8);
+        assert_eq!(
+            seen.snapshots[6].2,
+            vec![seen.snapshots[4].0],
+            "each snapshot's parent is its task's last"
+        );
+        assert_eq!(a.layers[..2], b.layers[..2], "the two shared layers are one trunk");
+        assert_ne!(a.layers[2], b.layers[2], "the output layers are each task's own");
+        let (a, b, _, _) = trained(false);
+        assert_ne!(a.layers[0], b.layers[0], "without the trunk each task trains its own layers");
     }
 
     #[test]

@@ -7,8 +7,8 @@ use crate::env::TaskSpec;
 use crate::eval::{EpisodeResult, Evaluation};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{
-    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, TrainingEpisode, TrainingSettings,
-    TransferSettings, UpdateEvent,
+    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, MultitaskSettings, TrainingEpisode,
+    TrainingSettings, TransferSettings, UpdateEvent,
 };
 use crate::mfea::{
     Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, HYBRID_NAME,
@@ -681,6 +681,19 @@ fn learner_to_proto(g: &GradientSettings) -> proto::Learner {
             };
             (u.adam.learning_rate, u.gamma, u.huber_delta, Options::Transfer(options))
         }
+        GradientAlgorithm::Multitask(m) => {
+            let (u, d) = (&m.dqn.update, &m.ddpg.update);
+            let options = proto::MultitaskOptions {
+                shared_trunk: m.shared_trunk,
+                dqn: Some(dqn_to_proto(&m.dqn)),
+                ddpg: Some(ddpg_to_proto(&m.ddpg)),
+                ddpg_memory: m.ddpg_memory as u64,
+                ddpg_learning_rate: d.critic_adam.learning_rate as f64,
+                ddpg_gamma: d.gamma as f64,
+                ddpg_huber_delta: d.huber_delta as f64,
+            };
+            (u.adam.learning_rate, u.gamma, u.huber_delta, Options::Multitask(options))
+        }
     };
     proto::Learner {
         steps: t.steps,
@@ -747,6 +760,7 @@ fn hybrid_to_proto(h: &HybridSettings) -> proto::Learner {
         refine: h.refine as u32,
         refine_steps: h.refine_steps,
         lamarckian: h.lamarckian,
+        shared_trunk: h.shared_trunk,
         dqn: Some(dqn_to_proto(&h.dqn)),
         ddpg: Some(ddpg_to_proto(&h.ddpg)),
         ddpg_memory: h.ddpg_memory as u64,
@@ -788,6 +802,7 @@ fn hybrid_from_proto(l: &proto::Learner) -> std::result::Result<HybridSettings, 
         refine: o.refine as usize,
         refine_steps: o.refine_steps,
         lamarckian: o.lamarckian,
+        shared_trunk: o.shared_trunk,
         dqn: dqn_from_proto(dqn, shared)?,
         ddpg: ddpg_from_proto(ddpg, ddpg_shared),
     };
@@ -831,6 +846,18 @@ fn learner_from_proto(
                 target_steps: o.target_steps,
                 layers: o.layers as usize,
                 freeze: o.freeze,
+                dqn: dqn_from_proto(dqn, shared)?,
+                ddpg: ddpg_from_proto(ddpg, ddpg_shared),
+                ddpg_memory: o.ddpg_memory as usize,
+            }))
+        }
+        (GradientAlgorithm::Multitask(_), Some(Options::Multitask(o))) => {
+            let (Some(dqn), Some(ddpg)) = (&o.dqn, &o.ddpg) else {
+                return Err("the multitask-dql options lack DQN's or DDPG's".into());
+            };
+            let ddpg_shared = (o.ddpg_learning_rate as f32, o.ddpg_gamma as f32, o.ddpg_huber_delta as f32);
+            GradientAlgorithm::Multitask(Box::new(MultitaskSettings {
+                shared_trunk: o.shared_trunk,
                 dqn: dqn_from_proto(dqn, shared)?,
                 ddpg: ddpg_from_proto(ddpg, ddpg_shared),
                 ddpg_memory: o.ddpg_memory as usize,

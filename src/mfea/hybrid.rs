@@ -41,6 +41,10 @@
 //! a positive scale). Anything still outside the range is clipped to its ends, counted as
 //! `clipped` in the injection record.
 //!
+//! With `shared_trunk` the learners' first `shared_layers` layers are one trunk (the gradient
+//! analogue of the unified search space, see `learn::SharedTrunk`): they then update one at a
+//! time, each task in turn, the trunk spread to every task after each update.
+//!
 //! Determinism: each learner's initialisation and replay sampling draw from
 //! `derive_seed(run_seed, LearnerStream, [task])`, each refinement's batches from
 //! `derive_seed(run_seed, Refinement, [generation, genome id])`, the memory's draws as above;
@@ -63,7 +67,7 @@ use super::{
 use crate::engine::{Learner, Observer};
 use crate::eval::{Evaluation, Evaluator, Experience};
 use crate::learn::gradient::{Adam, DdpgUpdate, DqnUpdate, Network, ReplayMemory, actor_objective};
-use crate::learn::{DdpgSettings, DqnSettings, TrainingEpisode, UpdateEvent};
+use crate::learn::{DdpgSettings, DqnSettings, SharedTrunk, TrainingEpisode, UpdateEvent};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -92,6 +96,8 @@ pub struct HybridSettings {
     pub refine: usize,
     pub refine_steps: u64,
     pub lamarckian: bool,
+    /// The learners' first `shared_layers` layers are one trunk (see `learn::SharedTrunk`).
+    pub shared_trunk: bool,
     pub dqn: DqnSettings,
     pub ddpg: DdpgSettings,
 }
@@ -110,6 +116,7 @@ impl Default for HybridSettings {
             refine: 2,
             refine_steps: 50,
             lamarckian: true,
+            shared_trunk: false,
             dqn: DqnSettings::default(),
             ddpg: DdpgSettings::default(),
         }
@@ -165,6 +172,13 @@ impl TaskLearner {
         }
     }
 
+    fn policy_mut(&mut self) -> &mut Network {
+        match &mut self.model {
+            Model::Dqn(u) => &mut u.online,
+            Model::Ddpg(u) => &mut u.actor,
+        }
+    }
+
     /// `count` updates on batches of `batch` from the memory (none while it is empty); the
     /// reported ones (every `log_every`-th) are returned.
     /// A DDPG actor is projected into `range` after each step.
@@ -204,6 +218,8 @@ impl TaskLearner {
 pub struct HybridState {
     pub run: RunState,
     learners: Vec<TaskLearner>,
+    /// `shared_trunk`: the learners' shared layers.
+    trunk: Option<SharedTrunk>,
 }
 
 impl HybridState {
@@ -726,12 +742,34 @@ impl<'e> Hybrid<'e> {
     fn train(&self, state: &mut HybridState, generation: u32, observer: &mut dyn Observer) -> Result<()> {
         let (s, range) = (&self.settings, self.range());
         let step = state.run.env_steps;
-        let reports: Vec<Vec<UpdateEvent>> = state
-            .learners
-            .par_iter_mut()
-            .enumerate()
-            .map(|(task, l)| l.train(task, (s.updates_per_generation, s.batch, step, s.log_every), range))
-            .collect();
+        let reports: Vec<Vec<UpdateEvent>> = match &mut state.trunk {
+            None => state
+                .learners
+                .par_iter_mut()
+                .enumerate()
+                .map(|(task, l)| l.train(task, (s.updates_per_generation, s.batch, step, s.log_every), range))
+                .collect(),
+            // One update of each task in turn, its trunk spread to the others after it.
+            Some(trunk) => {
+                let mut reports = vec![Vec::new(); state.learners.len()];
+                for _ in 0..s.updates_per_generation {
+                    for (task, report) in reports.iter_mut().enumerate() {
+                        if state.learners[task].memory.is_empty() {
+                            continue;
+                        }
+                        report.extend(state.learners[task].train(
+                            task,
+                            (1, s.batch, step, s.log_every),
+                            range,
+                        ));
+                        let mut networks: Vec<&mut Network> =
+                            state.learners.iter_mut().map(TaskLearner::policy_mut).collect();
+                        trunk.spread(task, &mut networks);
+                    }
+                }
+                reports
+            }
+        };
         for update in reports.iter().flatten() {
             observer.update(generation, update)?;
         }
@@ -746,7 +784,13 @@ impl Learner for Hybrid<'_> {
     fn init(&self, observer: &mut dyn Observer) -> Result<HybridState> {
         let mut seen = Capture::new(observer);
         let run = self.core.initialize(self.core.settings.population, None, &mut seen)?;
-        let mut state = HybridState { run, learners: (0..self.core.tasks).map(|t| self.fresh(t)).collect() };
+        let mut learners: Vec<TaskLearner> = (0..self.core.tasks).map(|t| self.fresh(t)).collect();
+        let layout = self.core.evaluator.layout();
+        let trunk = (self.settings.shared_trunk && !layout.slots.is_empty()).then(|| {
+            let mut networks: Vec<&mut Network> = learners.iter_mut().map(TaskLearner::policy_mut).collect();
+            SharedTrunk::new(layout, &mut networks)
+        });
+        let mut state = HybridState { run, learners, trunk };
         self.remember(&mut state, 0, &seen);
         self.train(&mut state, 0, &mut seen)?;
         self.core.report(&state.run, &mut seen)?;
@@ -810,7 +854,7 @@ impl Learner for Hybrid<'_> {
             evaluations += results.len() as u64;
             env_steps += results.iter().map(|e| e.env_steps).sum::<u64>();
         }
-        let HybridState { run, learners } = state;
+        let HybridState { run, learners, trunk } = state;
         let mut pool = run.population;
         pool.extend(children);
         pool.extend(refined_members);
@@ -824,7 +868,7 @@ impl Learner for Hybrid<'_> {
             transfer,
             rmp: None,
         };
-        let mut state = HybridState { run, learners };
+        let mut state = HybridState { run, learners, trunk };
         self.migrate(&mut state, generation, &mut seen)?;
         self.remember(&mut state, generation, &seen);
         self.train(&mut state, generation, &mut seen)?;
@@ -956,6 +1000,21 @@ mod tests {
             assert_eq!(i.clipped, 0);
         }
         assert!(state.learner_network(0).layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
+    }
+
+    #[test]
+    fn a_shared_trunk_keeps_the_learners_shared_layers_one() {
+        let evaluator = evaluator(&["cartpole:A", "cartpole:B"]);
+        for shared_trunk in [true, false] {
+            let settings = HybridSettings { updates_per_generation: 30, shared_trunk, ..quiet() };
+            let hybrid = Hybrid::new(mfea(), settings, &evaluator, 9).unwrap();
+            let state = hybrid.init(&mut crate::engine::NoObserver).unwrap();
+            let state = hybrid.next_iter(state, &mut crate::engine::NoObserver).unwrap();
+            let (a, b) = (state.learner_network(0), state.learner_network(1));
+            // The paper's layout shares every layer but the output.
+            assert_eq!(a.layers[..3] == b.layers[..3], shared_trunk);
+            assert_ne!(a.layers[3], b.layers[3]);
+        }
     }
 
     /// The genes of `task`'s own (unshared) layers.
