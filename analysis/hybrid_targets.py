@@ -7,8 +7,8 @@ Per environment (the mean over its tasks), for each experiment pair (MFEA, mfea-
 RQ3: the mean test return over runs and the spread of the per-run means (each run's mean over the
 environment's tasks of its policies' test means, from policies.json), and the env steps at which
 mfea-dql's mean training best first reaches MFEA's final one (from the analysis' convergence
-CSVs), as a share of MFEA's whole budget. With the dql outputs: DQN / DDPG trained alone on each
-task (their own budget), the same per-environment mean.
+CSVs), as a share of MFEA's whole budget; and multitask-dql (no evolution) where it ran. With the dql outputs: DQN / DDPG trained alone on each
+of the same tasks (their own budget), the same per-environment mean.
 """
 
 import csv
@@ -33,21 +33,35 @@ def per_run_env_means(out, experiment):
     return by_env
 
 
-def learner_env_means(dql_out):
-    """{env: [per-run mean over the env's four tasks]} of dql.toml's dqn-/ddpg- experiments."""
+def learner_runs(dql_out):
+    """{(task, run): test mean return} of dql.toml's dqn-/ddpg- experiments (50,000 steps)."""
     runs = {}
     for path in sorted(glob.glob(os.path.join(dql_out, "d*-*-?", "run-*", "policies.json"))):
-        experiment = path.split(os.sep)[-3]
+        experiment, run = path.split(os.sep)[-3], path.split(os.sep)[-2]
         if not (experiment.startswith("dqn-") or experiment.startswith("ddpg-")) or "100k" in experiment:
             continue
-        run = path.split(os.sep)[-2]
         with open(path) as f:
             for p in json.load(f)["policies"]:
-                runs.setdefault((p["env"], run), []).append(p["test_mean_return"])
-    by_env = {}
-    for (env, _), values in sorted(runs.items()):
-        by_env.setdefault(env, []).append(statistics.fmean(values))
-    return by_env
+                runs[(p["task"], run)] = p["test_mean_return"]
+    return runs
+
+
+def learner_env_means(runs, tasks):
+    """[per-run mean over `tasks`] of the learners trained on each task alone."""
+    by_run = {}
+    for (task, run), value in runs.items():
+        if task in tasks:
+            by_run.setdefault(run, []).append(value)
+    return [statistics.fmean(v) for _, v in sorted(by_run.items()) if len(v) == len(tasks)]
+
+
+def experiment_tasks(out, experiment):
+    """{env: [tasks]} of an experiment, from its first run's policies."""
+    with open(sorted(glob.glob(os.path.join(out, experiment, "run-*", "policies.json")))[0]) as f:
+        tasks = {}
+        for p in json.load(f)["policies"]:
+            tasks.setdefault(p["env"], []).append(p["task"])
+        return tasks
 
 
 def curve(out, experiment):
@@ -71,26 +85,26 @@ def cell(values):
 
 def main():
     out = sys.argv[1]
-    dql = learner_env_means(sys.argv[2]) if len(sys.argv) > 2 else {}
+    learners = learner_runs(sys.argv[2]) if len(sys.argv) > 2 else {}
     pairs = [
-        ("RQ2", [("rq2-cartpole", "rq2-cartpole-hybrid"), ("rq2-acrobot", "rq2-acrobot-hybrid"),
-                 ("rq2-pendulum", "rq2-pendulum-hybrid")]),
-        ("RQ3", [("rq3", "rq3-hybrid")]),
+        ("RQ2", [(f"rq2-{env}", f"rq2-{env}-hybrid", f"rq2-{env}-multitask") for env in ("cartpole", "acrobot", "pendulum")]),
+        ("RQ3", [("rq3", "rq3-hybrid", "rq3-multitask")]),
     ]
-    print("| study | environment | MFEA | mfea-dql | DQN / DDPG alone (50,000 steps) | mfea-dql >= MFEA | mfea-dql >= learner | env steps for mfea-dql to reach MFEA's final training best (share of MFEA's budget) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| study | environment | MFEA | mfea-dql | multitask-dql (50,000 steps per task) | DQN / DDPG alone (50,000 steps) | mfea-dql >= MFEA | mfea-dql >= DQN / DDPG alone | env steps for mfea-dql to reach MFEA's final training best (share of MFEA's budget) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for study, experiments in pairs:
-        for mfea, hybrid in experiments:
+        for mfea, hybrid, multitask in experiments:
             ours, theirs = per_run_env_means(out, hybrid), per_run_env_means(out, mfea)
+            together = per_run_env_means(out, multitask)
             mfea_curve, hybrid_curve = curve(out, mfea), curve(out, hybrid)
             for env in sorted(ours):
                 target = mfea_curve[-1][1][env]
                 budget = mfea_curve[-1][0]
                 reached = next((steps for steps, envs in hybrid_curve if envs[env] >= target), None)
                 reach = "not reached" if reached is None else f"{reached / 1e6:.1f} M ({reached / budget:.1%})"
-                learner = dql.get(env, [])
+                learner = learner_env_means(learners, experiment_tasks(out, hybrid)[env])
                 beats = lambda a, b: "–" if not b else ("yes" if statistics.fmean(a) >= statistics.fmean(b) else "no")
-                print(f"| {study} | {env} | {cell(theirs[env])} | {cell(ours[env])} | {cell(learner)} | "
+                print(f"| {study} | {env} | {cell(theirs[env])} | {cell(ours[env])} | {cell(together.get(env, []))} | {cell(learner)} | "
                       f"{beats(ours[env], theirs[env])} | {beats(ours[env], learner)} | {reach} |")
 
 

@@ -188,7 +188,7 @@ fn algorithm_keys_are_checked_against_the_algorithm_and_the_tasks() {
     let cases: Vec<(String, &str)> = vec![
         (
             two_task_experiment("algorithm = \"mfea3\""),
-            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, dqn, ddpg, dql-transfer, got `mfea3`",
+            "bad.toml line 6: `algorithm` must be one of mfea, mfea2, amfea, sequential-transfer, mfea-dql, dqn, ddpg, dql-transfer, multitask-dql, got `mfea3`",
         ),
         (
             two_task_experiment("freeze = false"),
@@ -329,7 +329,11 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
         ),
         (
             with_experiment_line("steps = 100"),
-            "bad.toml line 6: `steps` applies to algorithms dqn, ddpg and dql-transfer only; experiment `e` runs mfea",
+            "bad.toml line 6: `steps` applies to algorithms dqn, ddpg, dql-transfer and multitask-dql only; experiment `e` runs mfea",
+        ),
+        (
+            with_experiment_line("learning_rate = 0.01"),
+            "bad.toml line 6: `learning_rate` applies to algorithms dqn, ddpg, dql-transfer, multitask-dql and mfea-dql only; experiment `e` runs mfea",
         ),
         (
             dqn("epsilon = [1.0, 0.1]"),

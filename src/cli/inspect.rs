@@ -52,6 +52,16 @@ impl InspectCommand {
                 gradient.training.log_every,
             );
         }
+        if let Some(hybrid) = &h.settings.hybrid {
+            let count = |operator| log.injections.iter().filter(|i| i.operator == operator).count();
+            println!(
+                "learners: {} updates recorded (every {}); {} migrations, {} refinements",
+                log.updates.len(),
+                hybrid.log_every,
+                count(mfea_rl::mfea::Operator::Migration),
+                count(mfea_rl::mfea::Operator::Refinement),
+            );
+        }
         if let Some(last) = log.generations.last().filter(|_| h.settings.gradient.is_none()) {
             println!("effective crossovers / attempts (row = donor, column = receiver):");
             for (donor, name) in names.iter().enumerate() {

@@ -504,6 +504,28 @@ settings_table! {
 }
 
 impl RawExperiment {
+    /// The keys of a gradient learner's own acting and schedule, which mfea-dql's learners
+    /// (they never act) do not take, with their offsets.
+    fn acting_keys(&self) -> Vec<(&'static str, usize)> {
+        present_keys!(
+            self,
+            steps,
+            warmup,
+            train_interval,
+            gradient_steps,
+            eval_every,
+            exploration,
+            boltzmann_tau,
+            q_clip,
+            epsilon,
+            epsilon_steps,
+            actor_warmup,
+            ou_theta,
+            ou_sigma,
+            ou_dt,
+        )
+    }
+
     /// `shared_trunk`, which mfea-dql and multitask-dql take, with its offset.
     fn trunk_keys(&self) -> Vec<(&'static str, usize)> {
         present_keys!(self, shared_trunk)
@@ -891,23 +913,7 @@ fn hybrid_settings(
     e: &RawExperiment,
     name: &str,
 ) -> Result<HybridSettings> {
-    let acting = present_keys!(
-        e,
-        steps,
-        warmup,
-        train_interval,
-        gradient_steps,
-        eval_every,
-        exploration,
-        boltzmann_tau,
-        q_clip,
-        epsilon,
-        epsilon_steps,
-        actor_warmup,
-        ou_theta,
-        ou_sigma,
-        ou_dt,
-    );
+    let acting = e.acting_keys();
     if let Some(&(key, offset)) = acting.iter().chain(&e.transfer_keys()).min_by_key(|(_, at)| *at) {
         return Err(at.error(
             offset,
@@ -1079,7 +1085,8 @@ impl Pipeline {
                 return Err(at.error(
                     offset,
                     format!(
-                        "`{key}` applies to algorithms dqn, ddpg, dql-transfer and {HYBRID_NAME} only; experiment `{name}` runs {}",
+                        "`{key}` applies to algorithms dqn, ddpg, dql-transfer{} only; experiment `{name}` runs {}",
+                        if e.acting_keys().iter().any(|(k, _)| *k == key) { " and multitask-dql".to_string() } else { format!(", multitask-dql and {HYBRID_NAME}") },
                         settings.mfea.algorithm.name()
                     ),
                 ));
