@@ -914,7 +914,7 @@ fn hybrid_settings(
     name: &str,
 ) -> Result<HybridSettings> {
     let acting = e.acting_keys();
-    if let Some(&(key, offset)) = acting.iter().chain(&e.transfer_keys()).min_by_key(|(_, at)| *at) {
+    if let Some(&(key, offset)) = acting.iter().chain(&e.transfer_keys()).min_by_key(|(_, offset)| *offset) {
         return Err(at.error(
             offset,
             format!(

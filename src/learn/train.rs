@@ -522,7 +522,25 @@ pub struct TrainingState<'e> {
     latest: Vec<Best>,
 }
 
-impl TrainingState<'_> {
+impl<'e> TrainingState<'e> {
+    /// A run before iteration 0: `runs` started, nothing evaluated; `finals` has one slot per task.
+    fn start(runs: Vec<PhaseRun<'e>>, trunk: Option<SharedTrunk>, finals: Vec<Option<Network>>) -> Self {
+        let tasks = finals.len();
+        Self {
+            phase: 0,
+            runs,
+            trunk,
+            fresh: Vec::new(),
+            finals,
+            step: 0,
+            iteration: 0,
+            next_id: 0,
+            updates: 0,
+            evaluations: 0,
+            latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
+        }
+    }
+
     /// The network that acts in the current (or last) phase, as it is now (training every task
     /// at once: the first task's).
     pub fn network(&self) -> &Network {
@@ -870,19 +888,7 @@ impl<'e> Learner for GradientLearner<'e> {
                 let mut networks: Vec<&mut Network> = runs.iter_mut().map(|r| r.agent.policy_mut()).collect();
                 SharedTrunk::new(self.evaluator.layout(), &mut networks)
             });
-            let mut state = TrainingState {
-                phase: 0,
-                runs,
-                trunk,
-                fresh: Vec::new(),
-                finals,
-                step: 0,
-                iteration: 0,
-                next_id: 0,
-                updates: 0,
-                evaluations: 0,
-                latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
-            };
+            let mut state = TrainingState::start(runs, trunk, finals);
             for task in 0..tasks {
                 let network = state.runs[task].agent.policy().clone();
                 self.snapshot(&mut state, task, &network, Operator::Initial, Vec::new(), observer)?;
@@ -893,19 +899,7 @@ impl<'e> Learner for GradientLearner<'e> {
         let mut fresh: Vec<Option<Fresh>> = (0..tasks).map(|task| Some(self.fresh(task))).collect();
         let finals = vec![None; tasks];
         let first = fresh[self.phases[0].task].take().expect("a task's phase starts once");
-        let mut state = TrainingState {
-            phase: 0,
-            runs: vec![self.start(0, first, &finals)],
-            trunk: None,
-            fresh: Vec::new(),
-            finals,
-            step: 0,
-            iteration: 0,
-            next_id: 0,
-            updates: 0,
-            evaluations: 0,
-            latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
-        };
+        let mut state = TrainingState::start(vec![self.start(0, first, &finals)], None, finals);
         for (task, waiting) in fresh.iter().enumerate() {
             // The first phase's task has its networks in the learner already.
             let network =

@@ -35,11 +35,11 @@
 //! task's actor (its output is the action itself) is kept inside the range: the learner's and
 //! every refinement's weights are clamped into it after each step (projected gradient), so it
 //! always encodes exactly. A Q-network's weights grow with the returns and are left free;
-//! before encoding it is rescaled, which changes none of its greedy actions: dividing a hidden
-//! layer's weights and biases by c > 0 divides its ReLU outputs by c, which the next layer's
-//! weights absorb (times c), and the output layer is divided by its own c (argmax does not see
-//! a positive scale). Anything still outside the range is clipped to its ends, counted as
-//! `clipped` in the injection record.
+//! before encoding it is rescaled, which changes none of its greedy actions (up to f32
+//! rounding): dividing a hidden layer's weights and biases by c > 0 divides its ReLU outputs by
+//! c, which the next layer's weights absorb (times c), and the output layer is divided by its
+//! own c (argmax does not see a positive scale). Anything still outside the range is clipped
+//! to its ends, counted as `clipped` in the injection record.
 //!
 //! With `shared_trunk` the learners' first `shared_layers` layers are one trunk (the gradient
 //! analogue of the unified search space, see `learn::SharedTrunk`): they then update one at a
