@@ -892,11 +892,13 @@ mod tests {
     use crate::env::TaskSpec;
     use crate::rng::uniform;
 
+    /// A reported genome: (operator, parents, skill factor, genes, weights).
+    type Reported = (Operator, Vec<u64>, usize, Vec<f64>, Vec<f32>);
+
     /// What a run reports, kept.
     #[derive(Default)]
     struct Collect {
-        /// id -> (operator, parents, skill factor, genes, weights).
-        genomes: HashMap<u64, (Operator, Vec<u64>, usize, Vec<f64>, Vec<f32>)>,
+        genomes: HashMap<u64, Reported>,
         /// (genome, task) -> mean.
         fitness: HashMap<(u64, usize), f64>,
         evaluations: Vec<Evaluation>,
