@@ -876,8 +876,16 @@ impl Learner for Hybrid<'_> {
         Ok(state)
     }
 
+    /// MFEA's budget, counting the refinements and migrations the next generation may add.
     fn terminate(&self, state: &HybridState) -> bool {
+        let (s, tasks) = (&self.settings, self.core.tasks as u64);
+        let next = state.run.generation + 1;
+        let migrating = s.migration_period > 0 && next.is_multiple_of(s.migration_period);
+        let extra = s.refine as u64 * tasks + if migrating { 2 * tasks } else { 0 };
         self.core.budget_spent(&state.run)
+            || self.core.settings.max_evaluations.is_some_and(|budget| {
+                state.run.evaluations + self.core.settings.population as u64 + extra > budget
+            })
     }
 
     fn summary(&self, state: &HybridState) -> FinishedEvent {
@@ -1002,6 +1010,21 @@ mod tests {
             assert_eq!(i.clipped, 0);
         }
         assert!(state.learner_network(0).layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
+    }
+
+    #[test]
+    fn an_evaluation_budget_holds_with_the_refinements_and_migrations() {
+        let evaluator = evaluator(&["cartpole:A", "pendulum:A"]);
+        let settings =
+            HybridSettings { refine: 2, migration_period: 2, updates_per_generation: 5, ..quiet() };
+        for budget in [30, 37, 50, 61] {
+            let mfea = MfeaSettings { max_evaluations: Some(budget), generations: 1_000, ..mfea() };
+            let hybrid = Hybrid::new(mfea, settings.clone(), &evaluator, 2).unwrap();
+            let (state, _) = crate::engine::execute(&hybrid, None, &mut crate::engine::NoObserver).unwrap();
+            assert!(state.run.evaluations <= budget, "{} > {budget}", state.run.evaluations);
+            // Another generation would have passed it: 8 children, 4 refined, 4 migrating.
+            assert!(state.run.evaluations + 8 + 4 + 4 > budget, "budget {budget} left unused");
+        }
     }
 
     #[test]
