@@ -443,3 +443,31 @@ fn dql_transfer_takes_each_learners_keys_and_its_own() {
         "50 stretches, then per target a transfer and one"
     );
 }
+
+#[test]
+fn multitask_dql_and_mfea_dql_take_their_keys_and_multitask_memory_counts_every_task() {
+    use mfea_rl::learn::GradientAlgorithm;
+    let text = format!(
+        "{HEAD}[defaults]\nmemory = 1000\nlearning_rate = 0.002\nsteps = 777\n\
+         [[experiment]]\nname = \"one\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"dqn\"\n\
+         [[experiment]]\nname = \"three\"\ntasks = [\"cartpole:A\", \"cartpole:B\", \"cartpole:C\"]\n\
+         algorithm = \"multitask-dql\"\nshared_layers = 2\nshared_trunk = false\n\
+         [[experiment]]\nname = \"hybrid\"\ntasks = [\"cartpole:A\", \"pendulum:A\"]\nalgorithm = \"mfea-dql\"\n\
+         refinement = \"baldwinian\"\nrefine = 3\nmigration_period = 0\nshared_trunk = true\n"
+    );
+    let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
+    let [one, three, hybrid] = &pipeline.experiments[..] else { panic!("three experiments") };
+    let gradient = three.settings.gradient.as_ref().unwrap();
+    let GradientAlgorithm::Multitask(m) = &gradient.algorithm else { panic!("multitask-dql") };
+    assert_eq!((m.shared_trunk, gradient.training.steps, three.settings.shared_layers), (false, 777, 2));
+    assert_eq!(m.dqn.update.adam.learning_rate, 0.002);
+    // Three memories of 1,000 cartpole transitions (4 bytes x (two 4-float observations, an
+    // action, a reward, a flag)) where the single learner has one.
+    let memory = 1000 * 4 * (2 * 4 + 3);
+    assert_eq!(three.generation_bytes().unwrap() - one.generation_bytes().unwrap(), 2 * memory);
+    // `steps` in [defaults] is a learner's key the hybrid leaves; its own keys and the memory apply.
+    let h = hybrid.settings.hybrid.as_ref().unwrap();
+    assert_eq!((h.lamarckian, h.refine, h.migration_period, h.shared_trunk), (false, 3, 0, true));
+    assert_eq!((h.memory, h.ddpg_memory, h.dqn.update.adam.learning_rate), (1000, 1000, 0.002));
+    assert_eq!(hybrid.settings.algorithm_name(), "mfea-dql");
+}

@@ -149,8 +149,17 @@ impl Experiment {
             // The replay memory (two observations, an action, a reward and a flag per
             // transition) and one evaluation's episodes.
             let obs = self.tasks.iter().map(|t| t.kind().obs_dim() as u64).max().unwrap_or(0);
+            // multitask-dql keeps every task's memory at once.
             let transitions = match &gradient.algorithm {
                 GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
+                GradientAlgorithm::Multitask(m) => self
+                    .tasks
+                    .iter()
+                    .map(|t| match t.kind().discrete_actions() {
+                        Some(_) => gradient.training.memory,
+                        None => m.ddpg_memory,
+                    })
+                    .sum(),
                 _ => gradient.training.memory,
             };
             let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
