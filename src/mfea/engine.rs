@@ -363,6 +363,16 @@ impl<'e> Core<'e> {
         select(pool, size, self.tasks, self.settings.selection)
     }
 
+    /// The paper's MFEA's children of a pair: a pair of one task always crosses over, a pair
+    /// across tasks when its rmp draw is below `rmp`; otherwise each parent mutates a copy.
+    pub fn mfea_children(&self, pair: &Pair, rng: &mut Rng) -> Children {
+        if pair.same_task() || pair.rmp_draw < self.settings.rmp {
+            Children { offspring: self.crossover_children(pair, false, rng), crossover: true }
+        } else {
+            Children { offspring: self.mutation_children(pair, false, rng), crossover: false }
+        }
+    }
+
     /// The pair crossed over: SBX (one draw per gene), the mutation draws of child 1 then child
     /// 2, and one draw per child for the parent it imitates (below 0.5: a). With `frozen`, each
     /// child keeps the shared-slot genes of the parent it imitates.

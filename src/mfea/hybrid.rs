@@ -57,7 +57,7 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
-use super::engine::{Children, Core, RunState};
+use super::engine::{Core, RunState};
 use super::operators::permutation;
 use super::ranking::assign;
 use super::{
@@ -804,13 +804,8 @@ impl Learner for Hybrid<'_> {
         let generation = state.run.generation + 1;
         let mut seen = Capture::new(observer);
         let in_play: Vec<usize> = (0..state.run.population.len()).collect();
-        let bred = core.breed(&state.run, &in_play, &mut seen, &mut |pair, rng| {
-            if pair.same_task() || pair.rmp_draw < core.settings.rmp {
-                Children { offspring: core.crossover_children(pair, false, rng), crossover: true }
-            } else {
-                Children { offspring: core.mutation_children(pair, false, rng), crossover: false }
-            }
-        })?;
+        let bred =
+            core.breed(&state.run, &in_play, &mut seen, &mut |pair, rng| core.mfea_children(pair, rng))?;
         let first_id = bred.first_id;
         let transfer = bred.transfer.clone();
         let children: Vec<Individual> = core.children(bred.offspring, &bred.evaluations, first_id).collect();

@@ -5,7 +5,7 @@
 //! a plain generational GA (RQ1).
 
 use super::FinishedEvent;
-use super::engine::{Children, Core, RunState};
+use super::engine::{Core, RunState};
 use crate::Result;
 use crate::engine::{Learner, Observer};
 
@@ -33,13 +33,7 @@ impl Learner for Mfea<'_> {
     fn next_iter(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
         let core = &self.core;
         let in_play: Vec<usize> = (0..state.population.len()).collect();
-        let bred = core.breed(&state, &in_play, observer, &mut |pair, rng| {
-            if pair.same_task() || pair.rmp_draw < core.settings.rmp {
-                Children { offspring: core.crossover_children(pair, false, rng), crossover: true }
-            } else {
-                Children { offspring: core.mutation_children(pair, false, rng), crossover: false }
-            }
-        })?;
+        let bred = core.breed(&state, &in_play, observer, &mut |pair, rng| core.mfea_children(pair, rng))?;
         let state = core.next_state(state, bred, |pool| core.select(pool, core.settings.population));
         core.report(&state, observer)?;
         Ok(state)
