@@ -1,8 +1,8 @@
 //! Learning by gradient: the building blocks ([`gradient`]: dense networks with their backward
-//! pass, Adam, the replay memory, exploration, the DQN and DDPG updates) and the two learners
-//! made of them, DQN, DDPG and the traditional transfer learning that chains them
-//! (`dql-transfer`), as learners of the engine (`train`). Pure: no I/O, every random
-//! draw from an explicit [`Rng`](crate::rng::Rng).
+//! pass, Adam, the replay memory, exploration, the DQN and DDPG updates) and the learners made
+//! of them, DQN, DDPG, the traditional transfer learning that chains them (`dql-transfer`) and
+//! every task at once on a shared trunk (`multitask-dql`, `trunk`), as learners of the engine
+//! (`train`). Pure: no I/O, every random draw from an explicit [`Rng`](crate::rng::Rng).
 //!
 //! Not here: recording (the recorder observes these learners as it observes MFEA).
 

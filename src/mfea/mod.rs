@@ -12,7 +12,8 @@
 //! resumed from any completed generation's population without saved RNG state.
 //!
 //! Beyond the paper: MFEA-II's learned rmp matrix, A-MFEA-RL's per-layer adaptive rmp (their
-//! arithmetic in `transfer`), and the traditional sequential transfer.
+//! arithmetic in `transfer`), the traditional sequential transfer, and mfea-dql (`hybrid`):
+//! MFEA with a gradient learner per task, migrated and refined into the population.
 //!
 //! Pure: no I/O (the MCAP recorder is an observer in `log`). Not here: fitness (see `eval`).
 
