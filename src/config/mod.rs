@@ -934,12 +934,10 @@ fn hybrid_settings(
     let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
     let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
     // The learners' defaults differ from the hybrid's: take only what a table sets.
-    let set =
-        |key: fn(&RawExperiment) -> bool, d: fn(&RawDefaults) -> bool| key(e) || defaults.is_some_and(d);
-    if set(|e| e.memory.is_some(), |d| d.memory.is_some()) {
+    if e.memory.is_some() || defaults.is_some_and(|d| d.memory.is_some()) {
         (h.memory, h.ddpg_memory) = (dqn.training.memory, ddpg.training.memory);
     }
-    if set(|e| e.log_every.is_some(), |d| d.log_every.is_some()) {
+    if e.log_every.is_some() || defaults.is_some_and(|d| d.log_every.is_some()) {
         h.log_every = dqn.training.log_every;
     }
     (h.batch, h.truncation_is_terminal) = (dqn.training.batch, dqn.training.truncation_is_terminal);

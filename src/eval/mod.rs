@@ -291,36 +291,32 @@ impl Evaluator {
     /// transitions. The engines agree bit for bit, so an evaluation episode re-run from its seed
     /// gives exactly the transitions the evaluation saw.
     pub fn experience(&self, mlp: &Mlp, task: usize, seed: u64) -> Experience {
-        fn record<D: Actor>(d: &D, mlp: &Mlp, seed: u64, max_steps: u32) -> Experience
-        where
-            D::Action: Into<crate::env::Action>,
-        {
-            let mut episode = Episode::new(d, d.reset(&mut rng_for(seed)), Some(max_steps));
-            let mut scratch = Vec::new();
-            let mut observations = episode.observe().as_ref().to_vec();
-            let (mut actions, mut rewards) = (Vec::new(), Vec::new());
-            loop {
-                let obs = episode.observe();
-                let action = D::act(mlp.forward(obs.as_ref(), &mut scratch));
-                let (transition, flags) = episode.step(action);
-                observations.extend_from_slice(episode.observe().as_ref());
-                actions.push(match action.into() {
-                    crate::env::Action::Discrete(a) => a as f32,
-                    crate::env::Action::Continuous(u) => u as f32,
-                });
-                rewards.push(transition.reward);
-                if flags.terminated || flags.truncated {
-                    let (terminated, truncated) = (flags.terminated, flags.truncated);
-                    return Experience { observations, actions, rewards, terminated, truncated };
-                }
-            }
+        fn first_observation<D: Dynamics>(d: &D, seed: u64) -> Vec<f32> {
+            Episode::new(d, d.reset(&mut rng_for(seed)), None).observe().as_ref().to_vec()
         }
-        let max_steps = self.settings.max_steps;
-        match self.tasks[task].env() {
-            Env::CartPole(d) => record(d, mlp, seed, max_steps),
-            Env::Acrobot(d) => record(d, mlp, seed, max_steps),
-            Env::Pendulum(d) => record(d, mlp, seed, max_steps),
-        }
+        let env = self.tasks[task].env();
+        let mut experience = Experience {
+            observations: match env {
+                Env::CartPole(d) => first_observation(d, seed),
+                Env::Acrobot(d) => first_observation(d, seed),
+                Env::Pendulum(d) => first_observation(d, seed),
+            },
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            terminated: false,
+            truncated: false,
+        };
+        // The scalar reference itself, so the transitions are the evaluation's by construction.
+        run_env_episode(env, mlp, 0, seed, self.settings.max_steps, &mut |step| {
+            experience.observations.extend_from_slice(step.obs);
+            experience.actions.push(match step.action {
+                crate::env::Action::Discrete(a) => a as f32,
+                crate::env::Action::Continuous(u) => u as f32,
+            });
+            experience.rewards.push(step.reward);
+            (experience.terminated, experience.truncated) = (step.terminated, step.truncated);
+        });
+        experience
     }
 }
 

@@ -13,6 +13,6 @@ mod trunk;
 pub use train::{
     CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings,
     MultitaskSettings, Phase, TrainingEpisode, TrainingSettings, TrainingState, TransferSettings,
-    UpdateEvent, copy_layers,
+    UpdateEvent, copy_layers, initial_networks,
 };
 pub use trunk::SharedTrunk;

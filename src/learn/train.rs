@@ -325,6 +325,23 @@ pub fn copy_layers(source: &Network, target: &mut Network, layers: usize) {
     }
 }
 
+/// A task's networks as a gradient learner starts them, Glorot-uniform with zero biases
+/// (Keras' initialisation), drawn from `rng` in this order: the policy of `shape`, then (with
+/// `critic_hidden`, DDPG) the critic over [action, observation] with one output.
+pub fn initial_networks(
+    shape: &NetworkShape,
+    critic_hidden: Option<&[usize]>,
+    rng: &mut Rng,
+) -> (Network, Option<Network>) {
+    let widths = |inputs: usize, hidden: &[usize], outputs: usize| -> Vec<usize> {
+        std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
+    };
+    let policy = Network::glorot_uniform(&widths(shape.inputs, &shape.hidden, shape.outputs), rng);
+    let critic = critic_hidden
+        .map(|hidden| Network::glorot_uniform(&widths(shape.outputs + shape.inputs, hidden, 1), rng));
+    (policy, critic)
+}
+
 /// One finished training episode (or the last one, cut by the budget: neither flag set).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainingEpisode {
@@ -677,25 +694,16 @@ impl<'e> GradientLearner<'e> {
         }
     }
 
-    fn widths(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
-        std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
-    }
-
     /// Task `task`'s networks, Glorot-uniform with zero biases (Keras' initialisation), drawn
     /// from its stream `derive_seed(run_seed, LearnerStream, [task])`: the policy, then DDPG's
     /// critic.
     fn fresh(&self, task: usize) -> Fresh {
         let mut rng = rng_for(derive_seed(self.run_seed, Purpose::LearnerStream, &[task as u64]));
-        let shape = self.shape(task);
-        let policy =
-            Network::glorot_uniform(&Self::widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
-        let critic = match self.learner_of(task) {
+        let critic_hidden = match self.learner_of(task) {
             TaskLearner::Dqn(_) => None,
-            TaskLearner::Ddpg(ddpg, _) => Some(Network::glorot_uniform(
-                &Self::widths(shape.outputs + shape.inputs, &ddpg.critic_hidden, 1),
-                &mut rng,
-            )),
+            TaskLearner::Ddpg(ddpg, _) => Some(&ddpg.critic_hidden[..]),
         };
+        let (policy, critic) = initial_networks(self.shape(task), critic_hidden, &mut rng);
         Fresh { policy, critic, rng }
     }
 

@@ -67,7 +67,7 @@ use super::{
 use crate::engine::{Learner, Observer};
 use crate::eval::{Evaluation, Evaluator, Experience};
 use crate::learn::gradient::{Adam, DdpgUpdate, DqnUpdate, Network, ReplayMemory, actor_objective};
-use crate::learn::{DdpgSettings, DqnSettings, SharedTrunk, TrainingEpisode, UpdateEvent};
+use crate::learn::{DdpgSettings, DqnSettings, SharedTrunk, TrainingEpisode, UpdateEvent, initial_networks};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -418,22 +418,15 @@ impl<'e> Hybrid<'e> {
     /// critic) from its stream, an empty memory.
     fn fresh(&self, task: usize) -> TaskLearner {
         let mut rng = rng_for(derive_seed(self.core.run_seed, Purpose::LearnerStream, &[task as u64]));
-        let shape = self.shape(task);
-        let widths = |inputs: usize, hidden: &[usize], outputs: usize| -> Vec<usize> {
-            std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect()
-        };
-        let mut policy =
-            Network::glorot_uniform(&widths(shape.inputs, &shape.hidden, shape.outputs), &mut rng);
-        let (model, capacity) = if self.discrete(task) {
-            (Model::Dqn(DqnUpdate::new(policy, self.settings.dqn.update)), self.settings.memory)
-        } else {
-            let ddpg = &self.settings.ddpg;
-            project(&mut policy, self.range());
-            let critic = Network::glorot_uniform(
-                &widths(shape.outputs + shape.inputs, &ddpg.critic_hidden, 1),
-                &mut rng,
-            );
-            (Model::Ddpg(DdpgUpdate::new(policy, critic, ddpg.update)), self.settings.ddpg_memory)
+        let (shape, ddpg) = (self.shape(task), &self.settings.ddpg);
+        let critic_hidden = (!self.discrete(task)).then_some(&ddpg.critic_hidden[..]);
+        let (mut policy, critic) = initial_networks(shape, critic_hidden, &mut rng);
+        let (model, capacity) = match critic {
+            None => (Model::Dqn(DqnUpdate::new(policy, self.settings.dqn.update)), self.settings.memory),
+            Some(critic) => {
+                project(&mut policy, self.range());
+                (Model::Ddpg(DdpgUpdate::new(policy, critic, ddpg.update)), self.settings.ddpg_memory)
+            }
         };
         TaskLearner {
             model,
