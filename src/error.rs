@@ -9,11 +9,11 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("unknown environment `{name}` (known: cartpole, acrobot, pendulum)")]
-    UnknownEnv { name: String },
+    #[error("unknown environment `{name}` (known: {known})")]
+    UnknownEnv { name: String, known: String },
 
-    #[error("unknown preset `{preset}` for {env} (known: A, B, C, D)")]
-    UnknownPreset { env: &'static str, preset: String },
+    #[error("unknown preset `{preset}` for {env} (known: {known})")]
+    UnknownPreset { env: &'static str, preset: String, known: String },
 
     #[error("unknown {env} parameter `{name}` (known: {known})")]
     UnknownParameter { env: &'static str, name: String, known: String },
@@ -34,7 +34,7 @@ pub enum Error {
     NonFiniteState { env: &'static str, index: usize, value: f64 },
 
     #[error("{env} {reason}, got {action}")]
-    InvalidAction { env: &'static str, reason: &'static str, action: String },
+    InvalidAction { env: &'static str, reason: String, action: String },
 
     #[error("{task}: the state became non-finite ({value}) at step {step}")]
     Diverged { task: String, step: u32, value: f64 },

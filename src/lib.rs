@@ -13,12 +13,14 @@
 //! ([`learn`]: DQN, DDPG, traditional transfer learning). The pure modules (`env`, `policy`,
 //! `eval`, `engine`, `mfea`, `learn`) never touch files.
 
+// First, so that its `with_env!` dispatch over every built-in environment is in scope below.
+#[macro_use]
+pub mod env;
 pub mod analyse;
 pub mod bench;
 pub mod config;
 mod detmath;
 pub mod engine;
-pub mod env;
 mod error;
 pub mod eval;
 pub mod evolve;

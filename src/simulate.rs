@@ -16,9 +16,7 @@ use std::io::{BufRead, Write};
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{
-    Action, Dynamics, Env, EnvKind, Episode, TaskSpec, check_state, checked_action, checked_state,
-};
+use crate::env::{Action, Dynamics, EnvKind, Episode, TaskSpec, check_state, checked_action, checked_state};
 use crate::{Error, Result};
 
 /// One open-loop trajectory to simulate.
@@ -46,39 +44,23 @@ pub struct SimulatedStep {
 
 /// Steps the trajectory's environment until it terminates, truncates or runs out of actions.
 pub fn simulate(trajectory: &Trajectory) -> Result<Vec<SimulatedStep>> {
-    match trajectory.spec.env() {
-        Env::CartPole(d) => run(d, trajectory, discrete),
-        Env::Acrobot(d) => run(d, trajectory, discrete),
-        Env::Pendulum(d) => run(d, trajectory, continuous),
-    }
+    with_env!(trajectory.spec.env(), d => run(d, trajectory))
 }
 
-fn discrete(action: Action) -> u32 {
-    match action {
-        Action::Discrete(a) => a,
-        Action::Continuous(_) => unreachable!("checked_action admits only integers here"),
-    }
-}
-
-fn continuous(action: Action) -> f64 {
-    match action {
-        Action::Continuous(u) => u,
-        Action::Discrete(a) => a as f64,
-    }
-}
-
-fn run<D: Dynamics>(
-    dynamics: &D,
-    trajectory: &Trajectory,
-    convert: fn(Action) -> D::Action,
-) -> Result<Vec<SimulatedStep>> {
+fn run<D: Dynamics>(dynamics: &D, trajectory: &Trajectory) -> Result<Vec<SimulatedStep>>
+where
+    D::Action: TryFrom<Action>,
+{
     let kind = D::KIND;
     let actions = trajectory.actions.iter().map(|&a| checked_action(kind, a)).collect::<Result<Vec<_>>>()?;
     let initial = checked_state::<D::State>(kind, &trajectory.initial_state)?;
     let mut episode = Episode::new(dynamics, initial, trajectory.max_steps);
     let mut steps = Vec::new();
     for action in actions {
-        let (transition, flags) = episode.step(convert(action));
+        let Ok(action_of_env) = D::Action::try_from(action) else {
+            unreachable!("checked_action admits only this environment's actions")
+        };
+        let (transition, flags) = episode.step(action_of_env);
         let state = episode.state().as_ref().to_vec();
         if let Some(bad) = state.iter().chain([&transition.reward]).find(|v| !v.is_finite()) {
             return Err(Error::Diverged { task: trajectory.spec.name(), step: episode.steps(), value: *bad });

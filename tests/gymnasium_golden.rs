@@ -5,7 +5,7 @@
 mod common;
 
 use common::{Step, golden_lines, parse_output_line};
-use mfea_rl::env::Action;
+use mfea_rl::env::{Action, EnvKind};
 use mfea_rl::simulate::{parse_trajectory, simulate};
 
 fn ours(input_line: &str) -> (String, Vec<Step>) {
@@ -77,7 +77,7 @@ fn every_golden_step_matches_gymnasium_bit_for_bit() {
 }
 
 #[test]
-fn the_golden_set_exercises_every_trap_on_all_twelve_presets() {
+fn the_golden_set_exercises_every_trap_on_every_preset() {
     let coverage: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(common::golden_dir().join("coverage.json")).unwrap())
             .unwrap();
@@ -92,21 +92,37 @@ fn the_golden_set_exercises_every_trap_on_all_twelve_presets() {
         traps.dedup();
         traps
     };
-    for env in ["cartpole", "acrobot", "pendulum"] {
-        for preset in ["A", "B", "C", "D"] {
-            let traps = traps_of(&format!("{env}:{preset}/"));
-            let needed: &[&str] = match env {
-                "cartpole" => &["terminate on theta", "terminate on x", "truncate"],
-                "acrobot" => &["terminate", "truncate", "clamp"],
-                _ => &["truncate", "clip", "clamp", "unwrapped angle"],
+    for &kind in EnvKind::ALL {
+        for &(preset, _) in kind.spec().presets {
+            let traps = traps_of(&format!("{kind}:{preset}/"));
+            let needed: &[&str] = match kind {
+                EnvKind::CartPole => &["terminate on theta", "terminate on x", "truncate"],
+                EnvKind::Acrobot => &["terminate", "truncate", "clamp"],
+                EnvKind::Pendulum => &["truncate", "clip", "clamp", "unwrapped angle"],
+                EnvKind::MountainCar => &["terminate", "truncate", "left wall", "speed clip"],
+                EnvKind::MountainCarContinuous => {
+                    &["terminate", "truncate", "left wall", "speed clip", "action clip"]
+                }
             };
             for trap in needed {
-                assert!(traps.iter().any(|t| t == trap), "{env}:{preset} lacks `{trap}`: {traps:?}");
+                assert!(traps.iter().any(|t| t == trap), "{kind}:{preset} lacks `{trap}`: {traps:?}");
             }
         }
     }
     assert!(traps_of("acrobot").contains(&"wrap".to_string()));
-    for custom in ["cartpole-custom", "acrobot-custom", "pendulum-custom"] {
-        assert!(trajectories.contains_key(custom), "{custom} is missing");
+    for &kind in EnvKind::ALL {
+        let custom = format!("{kind}-custom");
+        assert!(trajectories.contains_key(&custom), "{custom} is missing");
     }
+    // Both time limits of the mountain cars, not just a cap.
+    let lengths = |id: &str| {
+        common::golden_lines("classic-control.expected.jsonl")
+            .iter()
+            .map(|line| parse_output_line(line))
+            .find(|(traj, _)| traj == id)
+            .map(|(_, steps)| steps.len())
+            .unwrap()
+    };
+    assert_eq!(lengths("mountaincar:A/random"), 200);
+    assert_eq!(lengths("mountaincar_continuous:A/random"), 999);
 }

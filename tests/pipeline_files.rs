@@ -93,7 +93,7 @@ fn malformed_pipelines_are_reported_with_file_line_and_key() {
         ),
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpol:A\"]\n"),
-            "bad.toml line 5: task: unknown environment `cartpol` (known: cartpole, acrobot, pendulum)",
+            "bad.toml line 5: task: unknown environment `cartpol` (known: cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous)",
         ),
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:Z\"]\n"),
@@ -311,7 +311,7 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
     let cases: Vec<(String, &str)> = vec![
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"pendulum:A\"]\nalgorithm = \"dqn\"\n"),
-            "`e`: setting `algorithm` must be a task with discrete actions (cartpole, acrobot); pendulum takes ddpg, got dqn on pendulum:A",
+            "`e`: setting `algorithm` must be a task with discrete actions; one with continuous actions takes ddpg, got dqn on pendulum:A",
         ),
         (two_task_experiment("algorithm = \"dqn\""), "one task per experiment with a gradient learner"),
         (

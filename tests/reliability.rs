@@ -544,13 +544,14 @@ fn a_replay_killed_at_random_points_never_passes_for_complete_and_is_repaired() 
 }
 
 /// Every corner of an environment's parameter ranges (each parameter at its lowest or highest).
-fn corners(kind: mfea_rl::env::EnvKind, ranges: &[(&str, f64, f64)]) -> Vec<mfea_rl::env::TaskSpec> {
-    (0..1u32 << ranges.len())
+fn corners(kind: mfea_rl::env::EnvKind) -> Vec<mfea_rl::env::TaskSpec> {
+    let params = kind.spec().params;
+    (0..1u32 << params.len())
         .map(|bits| {
-            let overrides = ranges
+            let overrides = params
                 .iter()
                 .enumerate()
-                .map(|(i, &(name, lo, hi))| (name.to_string(), if bits >> i & 1 == 1 { hi } else { lo }))
+                .map(|(i, p)| (p.name.to_string(), if bits >> i & 1 == 1 { p.hi } else { p.lo }))
                 .collect();
             mfea_rl::env::TaskSpec::new(kind, None, overrides).unwrap()
         })
@@ -559,17 +560,13 @@ fn corners(kind: mfea_rl::env::EnvKind, ranges: &[(&str, f64, f64)]) -> Vec<mfea
 
 #[test]
 fn every_corner_of_every_parameter_range_steps_in_bounded_time() {
-    use mfea_rl::env::{AcrobotParams, CartPoleParams, EnvKind, PendulumParams};
+    use mfea_rl::env::EnvKind;
     use mfea_rl::eval::{Candidate, EpisodeSettings, Evaluator};
     use mfea_rl::policy::{Activation, UnifiedLayout};
     use mfea_rl::rng::Purpose;
     let started = Instant::now();
-    for (kind, ranges) in [
-        (EnvKind::CartPole, CartPoleParams::RANGES),
-        (EnvKind::Acrobot, AcrobotParams::RANGES),
-        (EnvKind::Pendulum, PendulumParams::RANGES),
-    ] {
-        for task in corners(kind, ranges) {
+    for &kind in EnvKind::ALL {
+        for task in corners(kind) {
             let tasks = vec![task];
             let layout =
                 UnifiedLayout::for_tasks(&tasks, &[16, 16, 16], Activation::Relu, 3, (-1.0, 1.0)).unwrap();
@@ -587,25 +584,22 @@ fn every_corner_of_every_parameter_range_steps_in_bounded_time() {
             }
         }
     }
-    // 832 configurations, 6 episodes each: a spinning step would take for ever.
+    // 880 configurations, 6 episodes each: a spinning step would take for ever.
     assert!(started.elapsed() < Duration::from_secs(120), "{:?}", started.elapsed());
 }
 
 #[test]
 fn every_parameter_range_is_documented_where_users_read_it() {
-    use mfea_rl::env::{AcrobotParams, CartPoleParams, PendulumParams};
+    use mfea_rl::env::EnvKind;
     let doc =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/simulate-jsonl.md"))
             .unwrap();
     let shown = |x: f64| {
         if x == std::f64::consts::PI { "π".to_string() } else { format!("{x}") }
     };
-    for (env, ranges) in [
-        ("cartpole", CartPoleParams::RANGES),
-        ("acrobot", AcrobotParams::RANGES),
-        ("pendulum", PendulumParams::RANGES),
-    ] {
-        for &(name, lo, hi) in ranges {
+    for &kind in EnvKind::ALL {
+        let env = kind.name();
+        for &mfea_rl::env::ParamSpec { name, lo, hi, .. } in kind.spec().params {
             let row = doc
                 .lines()
                 .find(|l| l.starts_with(&format!("| {env} | `{name}`")))

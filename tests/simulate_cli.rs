@@ -78,7 +78,7 @@ fn malformed_lines_are_reported_with_their_line_number_and_field() {
         (r#"{"traj_id": "a", "initial_state": [0,0,0,0], "actions": []}"#, "missing field `env`"),
         (
             r#"{"traj_id": "a", "env": "cartpol", "initial_state": [0,0,0,0], "actions": []}"#,
-            "line 2: field `env`: unknown environment `cartpol` (known: cartpole, acrobot, pendulum)",
+            "line 2: field `env`: unknown environment `cartpol` (known: cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous)",
         ),
         (
             r#"{"traj_id": "a", "env": "cartpole:E", "initial_state": [0,0,0,0], "actions": []}"#,

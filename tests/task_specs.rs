@@ -42,7 +42,10 @@ fn the_default_configuration_equals_preset_a() {
 #[test]
 fn bad_specifications_get_errors_naming_what_is_wrong() {
     let cases = [
-        ("cartpol:A", "unknown environment `cartpol` (known: cartpole, acrobot, pendulum)"),
+        (
+            "cartpol:A",
+            "unknown environment `cartpol` (known: cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous)",
+        ),
         ("cartpole:E", "unknown preset `E` for cartpole (known: A, B, C, D)"),
         (
             "cartpole(lenght=0.5)",

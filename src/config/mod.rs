@@ -763,9 +763,8 @@ impl Locator<'_> {
                 let env = match table.get("env") {
                     Some(toml::Value::String(env)) => EnvKind::parse(env).map_err(|e| fail(e.to_string()))?,
                     _ => {
-                        return Err(fail(
-                            "a task table needs `env = \"cartpole\" | \"acrobot\" | \"pendulum\"`".into(),
-                        ));
+                        let known: Vec<String> = EnvKind::ALL.iter().map(|k| format!("\"{k}\"")).collect();
+                        return Err(fail(format!("a task table needs `env = {}`", known.join(" | "))));
                     }
                 };
                 let preset = match table.get("preset") {

@@ -12,7 +12,7 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::pymath::py_square;
-use super::{Dynamics, EnvKind, Transition};
+use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
 use crate::rng::{Rng, uniform};
 
 physical_params! {
@@ -177,6 +177,34 @@ fn wrap(mut x: f64) -> f64 {
 fn bound(x: f64, max: f64) -> f64 {
     let x = if -max > x { -max } else { x };
     if max < x { max } else { x }
+}
+
+impl Builtin for Acrobot {
+    type Params = AcrobotParams;
+    const SPEC: EnvSpec = EnvSpec {
+        name: "acrobot",
+        gym_id: "Acrobot-v1",
+        params: AcrobotParams::SPECS,
+        // Table I of the paper: both links' length.
+        presets: &[
+            ("A", &[("link_length", 1.0)]),
+            ("B", &[("link_length", 1.2)]),
+            ("C", &[("link_length", 1.4)]),
+            ("D", &[("link_length", 1.6)]),
+        ],
+        observation: &["cos_theta1", "sin_theta1", "cos_theta2", "sin_theta2", "dtheta1", "dtheta2"],
+        state: &["theta1", "theta2", "dtheta1", "dtheta2"],
+        actions: ActionSpace::Discrete(&["torque -1", "torque 0", "torque +1"]),
+        time_limit: 500,
+    };
+
+    fn from_params(params: AcrobotParams) -> Self {
+        Self::new(params)
+    }
+
+    fn physical_params(&self) -> &AcrobotParams {
+        &self.params
+    }
 }
 
 impl Dynamics for Acrobot {

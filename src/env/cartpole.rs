@@ -3,7 +3,7 @@
 //! Not here: the time limit (the episode runner applies it) and rendering.
 
 use super::params::physical_params;
-use super::{Dynamics, EnvKind, Transition};
+use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
 use crate::rng::{Rng, uniform};
 
 physical_params! {
@@ -52,6 +52,34 @@ impl CartPole {
     /// `masspole + masscart`.
     pub fn total_mass(&self) -> f64 {
         self.total_mass
+    }
+}
+
+impl Builtin for CartPole {
+    type Params = CartPoleParams;
+    const SPEC: EnvSpec = EnvSpec {
+        name: "cartpole",
+        gym_id: "CartPole-v1",
+        params: CartPoleParams::SPECS,
+        // Table I of the paper: the pole's half length.
+        presets: &[
+            ("A", &[("length", 0.5)]),
+            ("B", &[("length", 0.6)]),
+            ("C", &[("length", 0.7)]),
+            ("D", &[("length", 0.4)]),
+        ],
+        observation: &["x", "x_dot", "theta", "theta_dot"],
+        state: &["x", "x_dot", "theta", "theta_dot"],
+        actions: ActionSpace::Discrete(&["push left", "push right"]),
+        time_limit: 500,
+    };
+
+    fn from_params(params: CartPoleParams) -> Self {
+        Self::new(params)
+    }
+
+    fn physical_params(&self) -> &CartPoleParams {
+        &self.params
     }
 }
 

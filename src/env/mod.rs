@@ -1,13 +1,17 @@
-//! The environments: CartPole, Acrobot and Pendulum, re-implemented from Gymnasium 1.x
-//! (CartPole-v1, Acrobot-v1, Pendulum-v1) so that the same state and action give the same next
-//! state, reward and flags bit for bit; the task specifications (`cartpole:A`,
-//! `pendulum(max_torque=2.5)`) that name a configured environment; and the episode runner that
-//! applies time limits.
+//! The environments: CartPole, Acrobot, Pendulum, MountainCar and MountainCarContinuous,
+//! re-implemented from Gymnasium 1.x (CartPole-v1, Acrobot-v1, Pendulum-v1, MountainCar-v0,
+//! MountainCarContinuous-v0) so that the same state and action give the same next state, reward
+//! and flags bit for bit; the registry that lists them (`registry`); the task specifications
+//! (`cartpole:A`, `pendulum(max_torque=2.5)`) that name a configured environment; and the
+//! episode runner that applies time limits.
 //!
 //! Pure: nothing here reads or writes files. Not here: policies, fitness, seeds (see `rng`).
 
+#[macro_use]
+mod registry;
 mod acrobot;
 mod cartpole;
+mod mountain_car;
 mod params;
 mod pendulum;
 mod pymath;
@@ -15,78 +19,16 @@ mod spec;
 
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cartpole::{CartPole, CartPoleParams};
+pub use mountain_car::{
+    CarState, MountainCar, MountainCarContinuous, MountainCarContinuousParams, MountainCarParams,
+};
+pub use params::ParamSpec;
 pub use pendulum::{Pendulum, PendulumParams};
-pub use spec::{PRESETS, TaskSpec};
+pub use registry::{ActionSpace, Builtin, Env, EnvKind, EnvSpec, PhysicalParams};
+pub use spec::TaskSpec;
 
 use crate::rng::Rng;
 use crate::{Error, Result};
-
-/// The three environment families.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum EnvKind {
-    CartPole,
-    Acrobot,
-    Pendulum,
-}
-
-impl EnvKind {
-    pub const ALL: [EnvKind; 3] = [EnvKind::CartPole, EnvKind::Acrobot, EnvKind::Pendulum];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            EnvKind::CartPole => "cartpole",
-            EnvKind::Acrobot => "acrobot",
-            EnvKind::Pendulum => "pendulum",
-        }
-    }
-
-    pub fn parse(name: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|kind| kind.name() == name)
-            .ok_or_else(|| Error::UnknownEnv { name: name.to_string() })
-    }
-
-    /// Gymnasium's registered `max_episode_steps`.
-    pub fn time_limit(self) -> u32 {
-        match self {
-            EnvKind::CartPole | EnvKind::Acrobot => 500,
-            EnvKind::Pendulum => 200,
-        }
-    }
-
-    /// The internal state's components, in order.
-    pub fn state_names(self) -> &'static [&'static str] {
-        match self {
-            EnvKind::CartPole => &["x", "x_dot", "theta", "theta_dot"],
-            EnvKind::Acrobot => &["theta1", "theta2", "dtheta1", "dtheta2"],
-            EnvKind::Pendulum => &["theta", "theta_dot"],
-        }
-    }
-
-    pub fn obs_dim(self) -> usize {
-        match self {
-            EnvKind::CartPole => 4,
-            EnvKind::Acrobot => 6,
-            EnvKind::Pendulum => 3,
-        }
-    }
-
-    /// Discrete actions `0..n` (`Some(n)`), or one continuous torque (`None`).
-    pub fn discrete_actions(self) -> Option<u32> {
-        match self {
-            EnvKind::CartPole => Some(2),
-            EnvKind::Acrobot => Some(3),
-            EnvKind::Pendulum => None,
-        }
-    }
-}
-
-impl std::fmt::Display for EnvKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
 
 /// What one step returns besides the new state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,29 +93,24 @@ impl From<f64> for Action {
     }
 }
 
-/// A configured environment of any family, for code that is not on the hot path.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Env {
-    CartPole(CartPole),
-    Acrobot(Acrobot),
-    Pendulum(Pendulum),
-}
-
-impl Env {
-    pub fn kind(&self) -> EnvKind {
-        match self {
-            Env::CartPole(_) => EnvKind::CartPole,
-            Env::Acrobot(_) => EnvKind::Acrobot,
-            Env::Pendulum(_) => EnvKind::Pendulum,
+/// A discrete environment's own action; refuses a continuous one.
+impl TryFrom<Action> for u32 {
+    type Error = Action;
+    fn try_from(action: Action) -> std::result::Result<u32, Action> {
+        match action {
+            Action::Discrete(a) => Ok(a),
+            Action::Continuous(_) => Err(action),
         }
     }
+}
 
-    /// Every parameter with its value, in a fixed order.
-    pub fn params(&self) -> Vec<(&'static str, f64)> {
-        match self {
-            Env::CartPole(e) => e.params().values(),
-            Env::Acrobot(e) => e.params().values(),
-            Env::Pendulum(e) => e.params().values(),
+/// A continuous environment's own action; an integer is that number.
+impl TryFrom<Action> for f64 {
+    type Error = Action;
+    fn try_from(action: Action) -> std::result::Result<f64, Action> {
+        match action {
+            Action::Continuous(u) => Ok(u),
+            Action::Discrete(a) => Ok(a as f64),
         }
     }
 }
@@ -225,6 +162,27 @@ impl<'a, D: Dynamics> Episode<'a, D> {
     }
 }
 
+/// An episode of any environment behind one type, for code off the hot path that holds
+/// episodes of several environments at once.
+pub trait AnyEpisode {
+    fn observation(&self) -> Vec<f32>;
+    /// One step with an outside action; `Err` gives back an action of the wrong kind.
+    fn step_action(&mut self, action: Action) -> std::result::Result<(Transition, StepFlags), Action>;
+}
+
+impl<D: Dynamics> AnyEpisode for Episode<'_, D>
+where
+    D::Action: TryFrom<Action, Error = Action>,
+{
+    fn observation(&self) -> Vec<f32> {
+        self.observe().as_ref().to_vec()
+    }
+
+    fn step_action(&mut self, action: Action) -> std::result::Result<(Transition, StepFlags), Action> {
+        Ok(self.step(D::Action::try_from(action)?))
+    }
+}
+
 /// Checks a raw state from outside: the right number of finite components.
 pub fn check_state(kind: EnvKind, values: &[f64]) -> Result<()> {
     let names = kind.state_names();
@@ -255,11 +213,19 @@ pub fn checked_action(kind: EnvKind, action: Action) -> Result<Action> {
     let invalid = |reason, shown: String| Error::InvalidAction { env: kind.name(), reason, action: shown };
     match (kind.discrete_actions(), action) {
         (Some(n), Action::Discrete(a)) if a < n => Ok(action),
-        (Some(2), _) => Err(invalid("actions are the integers 0 and 1", show(action))),
-        (Some(_), _) => Err(invalid("actions are the integers 0, 1 and 2", show(action))),
+        (Some(n), _) => Err(invalid(format!("actions are the integers {}", listed(n)), show(action))),
         (None, Action::Continuous(u)) if u.is_finite() => Ok(action),
         (None, Action::Discrete(a)) => Ok(Action::Continuous(a as f64)),
-        (None, _) => Err(invalid("actions are finite torques", show(action))),
+        (None, _) => Err(invalid("actions are finite numbers".to_string(), show(action))),
+    }
+}
+
+/// `0 and 1`, `0, 1 and 2`.
+fn listed(n: u32) -> String {
+    let all: Vec<String> = (0..n).map(|a| a.to_string()).collect();
+    match all.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} and {last}", rest.join(", ")),
+        _ => all.join(""),
     }
 }
 

@@ -30,8 +30,10 @@ macro_rules! physical_params {
             /// The parameter names, in declaration order.
             pub const NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
 
-            /// Every parameter with its valid range `[lo, hi]`, in declaration order.
-            pub const RANGES: &'static [(&'static str, f64, f64)] = &[$( (stringify!($field), $lo, $hi) ),*];
+            /// Every parameter with its valid range and default, in declaration order.
+            pub const SPECS: &'static [$crate::env::ParamSpec] = &[$(
+                $crate::env::ParamSpec { name: stringify!($field), lo: $lo, hi: $hi, default: $default }
+            ),*];
 
             /// Every parameter with its value, in declaration order.
             pub fn values(&self) -> Vec<(&'static str, f64)> {
@@ -57,7 +59,26 @@ macro_rules! physical_params {
                 Ok(())
             }
         }
+
+        impl $crate::env::PhysicalParams for $name {
+            fn set_param(&mut self, name: &str, value: f64) -> $crate::Result<()> {
+                self.set(name, value)
+            }
+
+            fn param_values(&self) -> Vec<(&'static str, f64)> {
+                self.values()
+            }
+        }
     };
 }
 
 pub(crate) use physical_params;
+
+/// One physical parameter: its name, closed valid range and Gymnasium's default.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub lo: f64,
+    pub hi: f64,
+    pub default: f64,
+}

@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::pymath::{np_clip, py_mod, py_square};
-use super::{Dynamics, EnvKind, Transition};
+use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
 use crate::rng::{Rng, uniform};
 
 physical_params! {
@@ -54,6 +54,34 @@ fn angle_normalize(x: f64) -> f64 {
 pub struct PendulumTrig {
     cos: f64,
     sin: f64,
+}
+
+impl Builtin for Pendulum {
+    type Params = PendulumParams;
+    const SPEC: EnvSpec = EnvSpec {
+        name: "pendulum",
+        gym_id: "Pendulum-v1",
+        params: PendulumParams::SPECS,
+        // Table I of the paper: the speed limit and the largest torque.
+        presets: &[
+            ("A", &[("max_speed", 8.0), ("max_torque", 2.0)]),
+            ("B", &[("max_speed", 6.0), ("max_torque", 2.0)]),
+            ("C", &[("max_speed", 10.0), ("max_torque", 2.0)]),
+            ("D", &[("max_speed", 8.0), ("max_torque", 2.5)]),
+        ],
+        observation: &["cos_theta", "sin_theta", "theta_dot"],
+        state: &["theta", "theta_dot"],
+        actions: ActionSpace::Continuous("torque, clipped to [-max_torque, max_torque]"),
+        time_limit: 200,
+    };
+
+    fn from_params(params: PendulumParams) -> Self {
+        Self::new(params)
+    }
+
+    fn physical_params(&self) -> &PendulumParams {
+        &self.params
+    }
 }
 
 impl Dynamics for Pendulum {

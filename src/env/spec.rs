@@ -2,18 +2,16 @@
 //!
 //! A specification is `ENV`, `ENV:PRESET`, or either followed by parameter overrides in
 //! parentheses, e.g. `cartpole:A`, `pendulum:D`, `cartpole(length=0.55)`,
-//! `acrobot:B(link_mass_2=0.8, dt=0.1)`. The presets are Table I of the paper; a bare `ENV` is
-//! Gymnasium's default configuration (which equals preset A for all three). Pipeline tables
+//! `acrobot:B(link_mass_2=0.8, dt=0.1)`. The presets are each environment's own (see its
+//! `EnvSpec`): Table I of the paper for cartpole, acrobot and pendulum, ours for the mountain
+//! cars. A bare `ENV` is Gymnasium's default configuration, which equals every preset A. Pipeline tables
 //! (`{ env = "cartpole", length = 0.55 }`) and simulate's `params` go through [`TaskSpec::new`],
 //! so every form is validated by the same code.
 //!
 //! Not here: the dynamics (see the environment modules).
 
-use super::{Acrobot, AcrobotParams, CartPole, CartPoleParams, Env, EnvKind, Pendulum, PendulumParams};
+use super::{Env, EnvKind};
 use crate::{Error, Result};
-
-/// The preset letters of the paper's Table I.
-pub const PRESETS: [&str; 4] = ["A", "B", "C", "D"];
 
 /// A validated task specification: an environment family, an optional preset and overrides.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,34 +22,19 @@ pub struct TaskSpec {
     env: Env,
 }
 
-/// The parameters a preset sets; everything else keeps Gymnasium's default.
-fn preset_params(kind: EnvKind, preset: &str) -> &'static [(&'static str, f64)] {
-    match (kind, preset) {
-        (EnvKind::CartPole, "A") => &[("length", 0.5)],
-        (EnvKind::CartPole, "B") => &[("length", 0.6)],
-        (EnvKind::CartPole, "C") => &[("length", 0.7)],
-        (EnvKind::CartPole, "D") => &[("length", 0.4)],
-        (EnvKind::Acrobot, "A") => &[("link_length", 1.0)],
-        (EnvKind::Acrobot, "B") => &[("link_length", 1.2)],
-        (EnvKind::Acrobot, "C") => &[("link_length", 1.4)],
-        (EnvKind::Acrobot, "D") => &[("link_length", 1.6)],
-        (EnvKind::Pendulum, "A") => &[("max_speed", 8.0), ("max_torque", 2.0)],
-        (EnvKind::Pendulum, "B") => &[("max_speed", 6.0), ("max_torque", 2.0)],
-        (EnvKind::Pendulum, "C") => &[("max_speed", 10.0), ("max_torque", 2.0)],
-        (EnvKind::Pendulum, "D") => &[("max_speed", 8.0), ("max_torque", 2.5)],
-        _ => &[],
-    }
-}
-
 impl TaskSpec {
     /// Builds and validates a specification from its parts.
     pub fn new(kind: EnvKind, preset: Option<&str>, overrides: Vec<(String, f64)>) -> Result<Self> {
+        let spec = kind.spec();
         let preset = preset
             .map(|p| {
-                PRESETS
-                    .into_iter()
-                    .find(|known| *known == p)
-                    .ok_or_else(|| Error::UnknownPreset { env: kind.name(), preset: p.to_string() })
+                spec.presets.iter().map(|&(letter, _)| letter).find(|letter| *letter == p).ok_or_else(|| {
+                    Error::UnknownPreset {
+                        env: kind.name(),
+                        preset: p.to_string(),
+                        known: spec.preset_names(),
+                    }
+                })
             })
             .transpose()?;
         for (i, (name, _)) in overrides.iter().enumerate() {
@@ -63,21 +46,12 @@ impl TaskSpec {
             }
         }
         let settings = preset
-            .map_or(&[][..], |p| preset_params(kind, p))
+            .and_then(|p| spec.preset(p))
+            .unwrap_or(&[])
             .iter()
             .map(|&(name, value)| (name, value))
             .chain(overrides.iter().map(|(name, value)| (name.as_str(), *value)));
-        let env = match kind {
-            EnvKind::CartPole => {
-                Env::CartPole(CartPole::new(apply(CartPoleParams::default(), settings, CartPoleParams::set)?))
-            }
-            EnvKind::Acrobot => {
-                Env::Acrobot(Acrobot::new(apply(AcrobotParams::default(), settings, AcrobotParams::set)?))
-            }
-            EnvKind::Pendulum => {
-                Env::Pendulum(Pendulum::new(apply(PendulumParams::default(), settings, PendulumParams::set)?))
-            }
-        };
+        let env = Env::build(kind, settings)?;
         Ok(Self { kind, preset, overrides, env })
     }
 
@@ -106,6 +80,16 @@ impl TaskSpec {
 
     pub fn kind(&self) -> EnvKind {
         self.kind
+    }
+
+    /// Components of the task's observation (the network's inputs).
+    pub fn obs_dim(&self) -> usize {
+        self.kind.obs_dim()
+    }
+
+    /// Components of the task's internal state.
+    pub fn state_dim(&self) -> usize {
+        self.kind.state_names().len()
     }
 
     pub fn preset(&self) -> Option<&'static str> {
@@ -143,17 +127,6 @@ impl std::fmt::Display for TaskSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.name())
     }
-}
-
-fn apply<'a, P>(
-    mut params: P,
-    settings: impl Iterator<Item = (&'a str, f64)>,
-    set: fn(&mut P, &str, f64) -> Result<()>,
-) -> Result<P> {
-    for (name, value) in settings {
-        set(&mut params, name, value)?;
-    }
-    Ok(params)
 }
 
 fn parse_overrides(inner: &str) -> std::result::Result<Vec<(String, f64)>, String> {

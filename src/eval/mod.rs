@@ -16,7 +16,7 @@ mod lockstep;
 
 use rayon::prelude::*;
 
-use crate::env::{Acrobot, CartPole, Dynamics, Env, Episode, Pendulum, TaskSpec};
+use crate::env::{Dynamics, Env, Episode, TaskSpec};
 use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -243,11 +243,7 @@ impl Evaluator {
             }
         }
         let max_steps = self.settings.max_steps;
-        match self.tasks[task].env() {
-            Env::CartPole(d) => on(d, self.engine, mlp, seeds, max_steps),
-            Env::Acrobot(d) => on(d, self.engine, mlp, seeds, max_steps),
-            Env::Pendulum(d) => on(d, self.engine, mlp, seeds, max_steps),
-        }
+        with_env!(self.tasks[task].env(), d => on(d, self.engine, mlp, seeds, max_steps))
     }
 
     /// Re-runs one episode of `mlp` on `task` alone on the scalar path, calling `on_step` after
@@ -296,11 +292,7 @@ impl Evaluator {
         }
         let env = self.tasks[task].env();
         let mut experience = Experience {
-            observations: match env {
-                Env::CartPole(d) => first_observation(d, seed),
-                Env::Acrobot(d) => first_observation(d, seed),
-                Env::Pendulum(d) => first_observation(d, seed),
-            },
+            observations: with_env!(env, d => first_observation(d, seed)),
             actions: Vec::new(),
             rewards: Vec::new(),
             terminated: false,
@@ -329,11 +321,7 @@ pub fn run_env_episode(
     max_steps: u32,
     on_step: &mut dyn FnMut(&StepView),
 ) -> EpisodeResult {
-    match env {
-        Env::CartPole(d) => run_episode(d, mlp, index, seed, max_steps, on_step),
-        Env::Acrobot(d) => run_episode(d, mlp, index, seed, max_steps, on_step),
-        Env::Pendulum(d) => run_episode(d, mlp, index, seed, max_steps, on_step),
-    }
+    with_env!(env, d => run_episode(d, mlp, index, seed, max_steps, on_step))
 }
 
 fn summarise(genome_id: u64, task: usize, episodes: Vec<EpisodeResult>) -> Evaluation {
@@ -343,12 +331,51 @@ fn summarise(genome_id: u64, task: usize, episodes: Vec<EpisodeResult>) -> Evalu
     Evaluation { genome_id, task, episodes, mean, env_steps }
 }
 
-/// What a network's outputs mean for an environment.
+/// What a network's outputs mean for an environment: every environment whose action type
+/// says how to read outputs.
 pub trait Actor: Dynamics {
     /// The action for lane `lane` of batched outputs `y[o][lane]`.
     fn act_lane(y: &[Lanes], lane: usize) -> Self::Action;
     /// The action for one output vector.
     fn act(y: &[f32]) -> Self::Action;
+}
+
+/// How a network's outputs become an action of this type.
+pub trait FromOutputs: Sized {
+    fn from_lane(y: &[Lanes], lane: usize) -> Self;
+    fn from_outputs(y: &[f32]) -> Self;
+}
+
+/// A discrete action: the greedy choice over the outputs.
+impl FromOutputs for u32 {
+    fn from_lane(y: &[Lanes], lane: usize) -> u32 {
+        argmax(y.len(), |o| y[o][lane])
+    }
+    fn from_outputs(y: &[f32]) -> u32 {
+        argmax(y.len(), |o| y[o])
+    }
+}
+
+/// A continuous action: the first output, which the environment bounds.
+impl FromOutputs for f64 {
+    fn from_lane(y: &[Lanes], lane: usize) -> f64 {
+        y[0][lane] as f64
+    }
+    fn from_outputs(y: &[f32]) -> f64 {
+        y[0] as f64
+    }
+}
+
+impl<D: Dynamics> Actor for D
+where
+    D::Action: FromOutputs,
+{
+    fn act_lane(y: &[Lanes], lane: usize) -> D::Action {
+        D::Action::from_lane(y, lane)
+    }
+    fn act(y: &[f32]) -> D::Action {
+        D::Action::from_outputs(y)
+    }
 }
 
 /// Greedy choice; ties go to the lowest index (numpy's `argmax`).
@@ -360,33 +387,6 @@ pub(crate) fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
         }
     }
     best as u32
-}
-
-impl Actor for CartPole {
-    fn act_lane(y: &[Lanes], lane: usize) -> u32 {
-        argmax(y.len(), |o| y[o][lane])
-    }
-    fn act(y: &[f32]) -> u32 {
-        argmax(y.len(), |o| y[o])
-    }
-}
-
-impl Actor for Acrobot {
-    fn act_lane(y: &[Lanes], lane: usize) -> u32 {
-        argmax(y.len(), |o| y[o][lane])
-    }
-    fn act(y: &[f32]) -> u32 {
-        argmax(y.len(), |o| y[o])
-    }
-}
-
-impl Actor for Pendulum {
-    fn act_lane(y: &[Lanes], lane: usize) -> f64 {
-        y[0][lane] as f64
-    }
-    fn act(y: &[f32]) -> f64 {
-        y[0] as f64
-    }
 }
 
 /// One step as seen by [`run_episode`]'s callback.

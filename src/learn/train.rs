@@ -27,7 +27,7 @@ use super::gradient::{
 };
 use super::trunk::SharedTrunk;
 use crate::engine::{Learner, Observer};
-use crate::env::{Action, Dynamics, Env, Episode, StepFlags, Transition};
+use crate::env::{Action, AnyEpisode, Dynamics, Env, Episode, StepFlags, Transition};
 use crate::eval::{Evaluation, Evaluator};
 use crate::mfea::{Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Operator, TransferCounts};
 use crate::policy::{Activation, Mlp, NetworkShape};
@@ -378,39 +378,19 @@ pub enum UpdateEvent {
 }
 
 /// One running episode of any environment, with f32 observations and outside actions.
-enum Running<'a> {
-    CartPole(Episode<'a, crate::env::CartPole>),
-    Acrobot(Episode<'a, crate::env::Acrobot>),
-    Pendulum(Episode<'a, crate::env::Pendulum>),
-}
+struct Running<'a>(Box<dyn AnyEpisode + 'a>);
 
 impl<'a> Running<'a> {
     fn reset(env: &'a Env, seed: u64, max_steps: u32) -> Self {
-        fn start<D: Dynamics>(d: &D, seed: u64, max_steps: u32) -> Episode<'_, D> {
-            Episode::new(d, d.reset(&mut rng_for(seed)), Some(max_steps))
-        }
-        match env {
-            Env::CartPole(d) => Running::CartPole(start(d, seed, max_steps)),
-            Env::Acrobot(d) => Running::Acrobot(start(d, seed, max_steps)),
-            Env::Pendulum(d) => Running::Pendulum(start(d, seed, max_steps)),
-        }
+        Running(with_env!(env, d => Box::new(Episode::new(d, d.reset(&mut rng_for(seed)), Some(max_steps)))))
     }
 
     fn observe(&self) -> Vec<f32> {
-        match self {
-            Running::CartPole(e) => e.observe().as_ref().to_vec(),
-            Running::Acrobot(e) => e.observe().as_ref().to_vec(),
-            Running::Pendulum(e) => e.observe().as_ref().to_vec(),
-        }
+        self.0.observation()
     }
 
     fn step(&mut self, action: Action) -> (Transition, StepFlags) {
-        match (self, action) {
-            (Running::CartPole(e), Action::Discrete(a)) => e.step(a),
-            (Running::Acrobot(e), Action::Discrete(a)) => e.step(a),
-            (Running::Pendulum(e), Action::Continuous(u)) => e.step(u),
-            _ => unreachable!("the learner matches the action space"),
-        }
+        self.0.step_action(action).expect("the learner matches the action space")
     }
 }
 
@@ -619,14 +599,14 @@ impl<'e> GradientLearner<'e> {
                 return invalid(
                     "algorithm",
                     format!("dqn on {}", tasks[0]),
-                    "a task with discrete actions (cartpole, acrobot); pendulum takes ddpg",
+                    "a task with discrete actions; one with continuous actions takes ddpg",
                 );
             }
             GradientAlgorithm::Ddpg(_) if tasks[0].kind().discrete_actions().is_some() => {
                 return invalid(
                     "algorithm",
                     format!("ddpg on {}", tasks[0]),
-                    "a task with continuous actions (pendulum); cartpole and acrobot take dqn",
+                    "a task with continuous actions; one with discrete actions takes dqn",
                 );
             }
             GradientAlgorithm::Multitask(m) if m.ddpg_memory == 0 => {
@@ -1152,9 +1132,9 @@ mod tests {
         assert!(!last.terminated && !last.truncated, "the cut episode is neither terminated nor truncated");
         assert!(state.network().layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
         let wrong = GradientLearner::new(short("dqn"), &pendulum, 1).err().unwrap();
-        assert!(wrong.to_string().contains("pendulum takes ddpg"), "{wrong}");
+        assert!(wrong.to_string().contains("continuous actions takes ddpg"), "{wrong}");
         let wrong = GradientLearner::new(short("ddpg"), &evaluator("cartpole:A", 2), 1).err().unwrap();
-        assert!(wrong.to_string().contains("cartpole and acrobot take dqn"), "{wrong}");
+        assert!(wrong.to_string().contains("discrete actions takes dqn"), "{wrong}");
         let two = Experiment {
             name: "two".into(),
             tasks: vec![TaskSpec::parse("cartpole:A").unwrap(), TaskSpec::parse("cartpole:B").unwrap()],

@@ -452,7 +452,7 @@ mod tests {
     #[test]
     fn every_lane_of_every_kernel_equals_the_scalar_pass_bit_for_bit() {
         for activation in [Activation::Relu, Activation::Tanh] {
-            for kind in EnvKind::ALL {
+            for &kind in EnvKind::ALL {
                 let shape = NetworkShape::for_env(kind, &[16, 16, 16], activation).unwrap();
                 let mlp = filled(&shape, kind as u32 + 7);
                 let mut x = vec![[0.0f32; LANES]; shape.inputs];

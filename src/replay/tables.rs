@@ -1,8 +1,9 @@
 //! The Parquet tables of replay: `trajectories.parquet` (one row per step) and
-//! `episodes.parquet` (one row per test episode). Separate scalar columns (`obs_0` .. `obs_5`,
-//! `state_0` .. `state_3`, null where an environment has fewer) read most naturally in pandas
-//! and DuckDB, and every file has the same schema, so a glob over a pipeline's folders is one
-//! table. String keys are dictionary-encoded; chunks are zstd-compressed. Each column carries
+//! `episodes.parquet` (one row per test episode). Separate scalar columns (`obs_0`, `obs_1`, ...,
+//! `state_0`, ..., null where an environment has fewer) read most naturally in pandas and
+//! DuckDB. A file has as many as the widest of every built-in environment and of its own log's
+//! tasks ([`TableWidths`]), so no component is ever dropped, and the files of every pipeline of
+//! built-in tasks share one schema: a glob over a pipeline's folders is one table. String keys are dictionary-encoded; chunks are zstd-compressed. Each column carries
 //! its description as field metadata; `schemas/trajectories.md` and `schemas/episodes.md`
 //! document them.
 
@@ -22,14 +23,30 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
 use super::{PolicyTest, SelectedPolicy};
+use crate::env::{EnvKind, TaskSpec};
 use crate::eval::EpisodeResult;
 use crate::fsutil::{AtomicFile, Overwrite};
 use crate::log::RunLog;
 use crate::{Error, Result};
 
-/// Most observation and state components of any environment (acrobot's 6, cartpole's 4).
-pub const OBS_COLUMNS: usize = 6;
-pub const STATE_COLUMNS: usize = 4;
+/// How many `obs_*` and `state_*` columns a trajectory table has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TableWidths {
+    pub obs: usize,
+    pub state: usize,
+}
+
+impl TableWidths {
+    /// The widest of every built-in environment and of `tasks`.
+    pub fn for_tasks(tasks: &[TaskSpec]) -> Self {
+        let builtin = EnvKind::ALL.iter().map(|k| (k.obs_dim(), k.state_names().len()));
+        let own = tasks.iter().map(|t| (t.obs_dim(), t.state_dim()));
+        builtin.chain(own).fold(Self { obs: 0, state: 0 }, |w, (obs, state)| Self {
+            obs: w.obs.max(obs),
+            state: w.state.max(state),
+        })
+    }
+}
 
 /// How tables are written.
 #[derive(Debug, Clone)]
@@ -85,7 +102,12 @@ fn key_fields() -> Vec<Field> {
         field("experiment", dictionary(), false, "experiment name, as in the pipeline"),
         field("run", DataType::UInt32, false, "run index within the experiment"),
         field("task", dictionary(), false, "task specification, e.g. cartpole:A"),
-        field("env", dictionary(), false, "environment family: cartpole, acrobot or pendulum"),
+        field(
+            "env",
+            dictionary(),
+            false,
+            "environment family: cartpole, acrobot, pendulum, mountaincar, ...",
+        ),
         field("genome_id", DataType::UInt64, false, "the policy's genome id in the evolve log"),
         field("episode", DataType::UInt32, false, "test episode index, from 0"),
         field("episode_seed", DataType::UInt64, false, "seed of the episode's reset (see src/rng.rs)"),
@@ -93,10 +115,10 @@ fn key_fields() -> Vec<Field> {
 }
 
 /// The schema of `trajectories.parquet`.
-pub fn trajectory_schema() -> Schema {
+pub fn trajectory_schema(widths: TableWidths) -> Schema {
     let mut fields = key_fields();
     fields.push(field("step", DataType::UInt32, false, "1-based step number within the episode"));
-    for i in 0..OBS_COLUMNS {
+    for i in 0..widths.obs {
         fields.push(field(
             &format!("obs_{i}"),
             DataType::Float32,
@@ -104,7 +126,7 @@ pub fn trajectory_schema() -> Schema {
             "observation after the step (null past the env's size)",
         ));
     }
-    for i in 0..STATE_COLUMNS {
+    for i in 0..widths.state {
         fields.push(field(
             &format!("state_{i}"),
             DataType::Float64,
@@ -116,13 +138,13 @@ pub fn trajectory_schema() -> Schema {
         "action_discrete",
         DataType::Int32,
         true,
-        "discrete action (cartpole, acrobot); null for pendulum",
+        "discrete action; null for an environment with continuous actions",
     ));
     fields.push(field(
         "action_continuous",
         DataType::Float64,
         true,
-        "torque before clipping (pendulum); null otherwise",
+        "continuous action as the policy gave it, before the environment bounds it; null otherwise",
     ));
     fields.push(field("reward", DataType::Float64, false, "reward of the step"));
     fields.push(field("terminated", DataType::Boolean, false, "the environment's terminal condition"));
@@ -284,12 +306,12 @@ struct TrajectoryColumns {
 }
 
 impl TrajectoryColumns {
-    fn new() -> Self {
+    fn new(widths: TableWidths) -> Self {
         Self {
             keys: Keys::new(),
             step: UInt32Builder::new(),
-            obs: (0..OBS_COLUMNS).map(|_| Float32Builder::new()).collect(),
-            state: (0..STATE_COLUMNS).map(|_| Float64Builder::new()).collect(),
+            obs: (0..widths.obs).map(|_| Float32Builder::new()).collect(),
+            state: (0..widths.state).map(|_| Float64Builder::new()).collect(),
             action_discrete: Int32Builder::new(),
             action_continuous: Float64Builder::new(),
             reward: Float64Builder::new(),
@@ -421,15 +443,16 @@ impl<'a> ReplayTables<'a> {
         overwrite: Overwrite,
         options: &TableOptions,
     ) -> Result<Self> {
+        let widths = TableWidths::for_tasks(&log.header.tasks);
         Ok(Self {
             log,
             names: log.header.task_names(),
             trajectories: TableFile::create(
                 AtomicFile::create(trajectories, overwrite)?,
-                trajectory_schema(),
+                trajectory_schema(widths),
                 options,
             )?,
-            steps: TrajectoryColumns::new(),
+            steps: TrajectoryColumns::new(widths),
             episodes: TableFile::create(AtomicFile::create(episodes, overwrite)?, episode_schema(), options)?,
             episode_rows: EpisodeColumns::new(),
             rows: 0,
@@ -445,6 +468,17 @@ impl<'a> ReplayTables<'a> {
     ) -> Result<()> {
         let key = episode_key(self.log, &self.names, policy, episode);
         for row in steps {
+            if row.obs.len() > self.steps.obs.len() || row.state.len() > self.steps.state.len() {
+                return Err(Error::TableWrite {
+                    path: self.trajectories.path.clone(),
+                    message: format!(
+                        "a step of {} has {} observation and {} state components, wider than the table",
+                        key.task,
+                        row.obs.len(),
+                        row.state.len()
+                    ),
+                });
+            }
             self.steps.push(&key, row);
             self.rows += 1;
             self.trajectories.write_from(&mut self.steps, BATCH_ROWS)?;

@@ -18,8 +18,11 @@ import sys
 import gymnasium as gym
 import numpy as np
 
-GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "pendulum": "Pendulum-v1"}
-TIME_LIMITS = {"cartpole": 500, "acrobot": 500, "pendulum": 200}
+GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "pendulum": "Pendulum-v1",
+           "mountaincar": "MountainCar-v0", "mountaincar_continuous": "MountainCarContinuous-v0"}
+TIME_LIMITS = {"cartpole": 500, "acrobot": 500, "pendulum": 200, "mountaincar": 200,
+               "mountaincar_continuous": 999}
+CONTINUOUS = {"pendulum", "mountaincar_continuous"}
 
 # Table I of the paper.
 PRESETS = {
@@ -29,6 +32,14 @@ PRESETS = {
     "pendulum": {"A": {"max_speed": 8.0, "max_torque": 2.0}, "B": {"max_speed": 6.0, "max_torque": 2.0},
                  "C": {"max_speed": 10.0, "max_torque": 2.0}, "D": {"max_speed": 8.0, "max_torque": 2.5}},
 }
+# Ours (src/env/mountain_car.rs): one constant changed per preset.
+CAR_PRESETS = {
+    "mountaincar": {"A": {"force": 0.001}, "B": {"force": 0.0012}, "C": {"gravity": 0.0022},
+                    "D": {"max_speed": 0.06}},
+    "mountaincar_continuous": {"A": {"power": 0.0015}, "B": {"power": 0.0018}, "C": {"power": 0.0012},
+                               "D": {"max_speed": 0.06}},
+}
+ALL_PRESETS = {**PRESETS, **CAR_PRESETS}
 
 
 def apply_params(env_name, env, params):
@@ -68,6 +79,10 @@ def run(env_name, params, initial_state, policy, max_steps=None):
         action = policy(np.array(env.unwrapped.state), t)
         if env_name == "pendulum":
             obs, reward, terminated, truncated, _ = env.step(np.array([action], dtype=np.float64))
+            actions.append(float(action))
+        elif env_name == "mountaincar_continuous":
+            # The action space's own dtype; mfea-rl takes the float32 of the number it is given.
+            obs, reward, terminated, truncated, _ = env.step(np.array([action], dtype=np.float32))
             actions.append(float(action))
         else:
             obs, reward, terminated, truncated, _ = env.step(int(action))
@@ -113,6 +128,14 @@ def coverage(env_name, params, initial_state, steps):
                 seen.add("clip")
             if abs(s[0]) > math.pi:
                 seen.add("unwrapped angle")
+        if env_name.startswith("mountaincar"):
+            max_speed = params.get("max_speed", 0.07)
+            if abs(s[1]) in (max_speed, float(np.float32(max_speed))):
+                seen.add("speed clip")
+            if s[0] in (-1.2, float(np.float32(-1.2))) and s[1] == 0.0 and prev[1] < 0:
+                seen.add("left wall")
+            if env_name in CONTINUOUS and abs(step["action"]) > 1.0:
+                seen.add("action clip")
         prev = s
     return sorted(seen)
 
@@ -177,9 +200,44 @@ def main(out_dir):
                   {"max_speed": 7.0, "max_torque": 1.5, "g": 9.81, "m": 1.2, "l": 0.9, "dt": 0.04},
                   gym_reset_state("pendulum", 102), lambda s, t: 3.0 if s[1] >= 0 else -3.0, None))
 
+    # The mountain cars, after everything else so the earlier cases keep their random draws.
+    def along_velocity(push):
+        return lambda s, t: push(1.0 if s[1] >= 0 else -1.0)
+
+    for env_name, presets in CAR_PRESETS.items():
+        continuous = env_name in CONTINUOUS
+        for letter in presets:
+            spec = f"{env_name}:{letter}"
+            seed = len(cases)
+            if continuous:
+                random_policy = lambda s, t: float(rng.uniform(-1.5, 1.5))
+                pump = along_velocity(lambda d: 0.8 * d)  # in range: float32 arithmetic throughout
+                hard = along_velocity(lambda d: 1.7 * d)  # clipped: Python floats enter
+            else:
+                random_policy = random_discrete(3)
+                pump = along_velocity(lambda d: 2 if d > 0 else 0)
+                hard = pump
+            # Random pushes rarely climb the hill: the time limit (200 / 999).
+            cases.append((f"{spec}/random", env_name, spec, {}, gym_reset_state(env_name, seed),
+                          random_policy, None))
+            # Pushing along the velocity swings up, bouncing off the left wall on the way.
+            cases.append((f"{spec}/pump", env_name, spec, {}, gym_reset_state(env_name, seed + 1), pump, None))
+            cases.append((f"{spec}/hard", env_name, spec, {}, [-1.0, -0.05], hard, None))
+            # Close to the speed limit and still pushing: velocity clipping.
+            cases.append((f"{spec}/overspeed", env_name, spec, {}, [-1.1, 0.065], hard, 40))
+            cases.append((f"{spec}/capped", env_name, spec, {}, gym_reset_state(env_name, seed + 2),
+                          random_policy, 150))
+    cases.append(("mountaincar-custom", "mountaincar", "mountaincar",
+                  {"force": 0.0015, "gravity": 0.003, "max_speed": 0.05, "goal_position": 0.4,
+                   "goal_velocity": 0.01}, gym_reset_state("mountaincar", 103),
+                  along_velocity(lambda d: 2 if d > 0 else 0), None))
+    cases.append(("mountaincar_continuous-custom", "mountaincar_continuous", "mountaincar_continuous",
+                  {"power": 0.002, "max_speed": 0.05, "goal_position": 0.4, "goal_velocity": 0.01},
+                  gym_reset_state("mountaincar_continuous", 104), along_velocity(lambda d: 0.9 * d), None))
+
     inputs, outputs, cover = [], [], {}
     for traj_id, env_name, spec, params, initial_state, policy, max_steps in cases:
-        resolved = dict(PRESETS[env_name][spec.split(":")[1]]) if ":" in spec else {}
+        resolved = dict(ALL_PRESETS[env_name][spec.split(":")[1]]) if ":" in spec else {}
         resolved.update(params)
         actions, steps = run(env_name, resolved, initial_state, policy, max_steps)
         request = {"traj_id": traj_id, "env": spec, "params": params, "initial_state": initial_state,
