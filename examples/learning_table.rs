@@ -51,7 +51,7 @@ fn main() -> mfea_rl::Result<()> {
     println!("|---|---|---|---|---|---|");
     for (name, threshold) in [("cartpole:A", 295.0), ("acrobot:A", -100.0), ("pendulum:A", -200.0)] {
         let task = mfea_rl::env::TaskSpec::parse(name)?;
-        let gradient = settings(task.kind().discrete_actions().is_some(), steps);
+        let gradient = settings(task.discrete_actions().is_some(), steps);
         let experiment = Experiment {
             name: "learning-table".into(),
             tasks: vec![task.clone()],
@@ -71,7 +71,7 @@ fn main() -> mfea_rl::Result<()> {
             let test: f64 = (0..250u32)
                 .map(|e| {
                     let seed = episode_seed(seed, Purpose::TestEpisode, 0, 0, e);
-                    run_env_episode(task.env(), &mlp, e, seed, 300, &mut |_| {}).ret
+                    run_env_episode(task.env().expect("a built-in task"), &mlp, e, seed, 300, &mut |_| {}).ret
                 })
                 .sum::<f64>()
                 / 250.0;

@@ -99,8 +99,9 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
                 let mut result = Vec::new();
                 for _ in 0..settings.repeat {
                     let start = Instant::now();
-                    result = pool
-                        .install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates));
+                    result = pool.install(|| {
+                        evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates)
+                    })?;
                     best = best.min(start.elapsed().as_secs_f64());
                 }
                 match &reference {
@@ -274,6 +275,177 @@ pub fn training_throughput(
             settings: settings_name,
             env_steps: steps,
             updates,
+            seconds: best,
+        };
+        report(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// One network's forward throughput on the batched kernel, single-threaded.
+#[derive(Debug, Clone)]
+pub struct ForwardRow {
+    pub inputs: usize,
+    pub hidden: Vec<usize>,
+    pub outputs: usize,
+    pub kernel: String,
+    /// Network passes (one per lane) per second.
+    pub passes_per_second: f64,
+    /// Multiplies and adds per second, in billions: `2 * inputs * outputs + outputs` a layer.
+    pub gflops: f64,
+}
+
+/// Flops of one forward pass: a multiply and an add per weight, an add per bias.
+pub fn forward_flops(inputs: usize, hidden: &[usize], outputs: usize) -> u64 {
+    let widths: Vec<usize> = std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect();
+    widths.windows(2).map(|w| (2 * w[0] * w[1] + w[1]) as u64).sum()
+}
+
+/// Forward throughput of `inputs -> hidden -> outputs` ReLU networks with random weights, each
+/// run for about `seconds`, on the best kernel of this CPU.
+pub fn forward_throughput(
+    networks: &[(usize, Vec<usize>, usize)],
+    seconds: f64,
+    report: &mut dyn FnMut(&ForwardRow),
+) -> Result<Vec<ForwardRow>> {
+    use crate::policy::{LANES, LaneBuffers, Mlp, NetworkShape};
+    let kernel = Kernel::best();
+    let mut rows = Vec::new();
+    for (inputs, hidden, outputs) in networks {
+        let shape = NetworkShape {
+            inputs: *inputs,
+            hidden: hidden.clone(),
+            outputs: *outputs,
+            activation: Activation::Relu,
+        };
+        let count: usize = shape.layer_params().iter().sum();
+        let mut rng: Rng = rng_for(derive_seed(1, Purpose::Simulation, &[count as u64]));
+        let weights: Vec<f32> = (0..count).map(|_| (unit_f64(&mut rng) * 2.0 - 1.0) as f32 * 0.1).collect();
+        let mlp = Mlp::from_parameters(&shape, &weights).ok_or(Error::InvalidSetting {
+            name: "hidden",
+            value: format!("{hidden:?}"),
+            rule: "widths from 1 to 4096",
+        })?;
+        let x: Vec<crate::policy::Lanes> =
+            (0..*inputs).map(|i| std::array::from_fn(|l| ((i * LANES + l) % 7) as f32 * 0.1)).collect();
+        let mut buffers = LaneBuffers::default();
+        let (mut batches, started) = (0u64, Instant::now());
+        while started.elapsed().as_secs_f64() < seconds {
+            for _ in 0..64 {
+                std::hint::black_box(mlp.forward_lanes_on(kernel, std::hint::black_box(&x), &mut buffers));
+            }
+            batches += 64;
+        }
+        let elapsed = started.elapsed().as_secs_f64();
+        let passes = (batches * LANES as u64) as f64 / elapsed;
+        let row = ForwardRow {
+            inputs: *inputs,
+            hidden: hidden.clone(),
+            outputs: *outputs,
+            kernel: kernel.name().to_string(),
+            passes_per_second: passes,
+            gflops: passes * forward_flops(*inputs, hidden, *outputs) as f64 / 1e9,
+        };
+        report(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// The measured peak of separate multiplies and adds on the best kernel, one thread, in GFLOP/s.
+pub fn mul_add_peak(seconds: f64) -> f64 {
+    let kernel = Kernel::best();
+    let (mut flops, started) = (0u64, Instant::now());
+    while started.elapsed().as_secs_f64() < seconds {
+        let (done, keep) = kernel.peak_mul_add(std::hint::black_box(1 << 20));
+        std::hint::black_box(keep);
+        flops += done;
+    }
+    flops as f64 / started.elapsed().as_secs_f64() / 1e9
+}
+
+/// The Gymnasium bridge at one pool size: evaluation through the workers, network included.
+#[derive(Debug, Clone)]
+pub struct BridgeRow {
+    pub workers: usize,
+    pub env_steps: u64,
+    pub episodes: u64,
+    pub seconds: f64,
+}
+
+impl BridgeRow {
+    pub fn steps_per_second(&self) -> f64 {
+        self.env_steps as f64 / self.seconds
+    }
+
+    /// What one env step costs a worker: wall time times workers, per step.
+    pub fn worker_seconds_per_step(&self) -> f64 {
+        self.seconds * self.workers as f64 / self.env_steps as f64
+    }
+
+    /// The bridge's cost over Gymnasium's own for the same steps and resets, per worker:
+    /// `0.25` is 25 % more.
+    pub fn overhead(&self, plain: &crate::bridge::PlainCosts) -> f64 {
+        let own = self.env_steps as f64 * plain.step_seconds + self.episodes as f64 * plain.reset_seconds;
+        self.seconds * self.workers as f64 / own - 1.0
+    }
+}
+
+/// Evaluates random genomes on a Gymnasium task through `workers` workers (each count in turn,
+/// after a warm-up that starts them), the evaluation's rayon threads as many as the workers.
+pub fn bridge_throughput(
+    settings: &BenchSettings,
+    task: &TaskSpec,
+    workers: &[usize],
+    report: &mut dyn FnMut(&BridgeRow),
+) -> Result<Vec<BridgeRow>> {
+    let tasks = vec![task.clone()];
+    let layout = UnifiedLayout::for_tasks(&tasks, &settings.hidden, settings.activation, 0, (-1.0, 1.0))?;
+    let mut rng: Rng = rng_for(derive_seed(settings.seed, Purpose::Simulation, &[]));
+    let genomes: Vec<Vec<f64>> =
+        (0..settings.genomes).map(|_| (0..layout.dimension).map(|_| unit_f64(&mut rng)).collect()).collect();
+    let candidates: Vec<Candidate> = genomes
+        .iter()
+        .enumerate()
+        .map(|(i, genes)| Candidate { genome_id: i as u64, genes, task: 0 })
+        .collect();
+    let evaluator =
+        Evaluator::new(tasks, layout, EpisodeSettings::new(settings.episodes, settings.max_steps)?)?;
+    let mut rows = Vec::new();
+    let mut reference: Option<Vec<Evaluation>> = None;
+    for &count in workers {
+        crate::bridge::set_workers(count)?;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(count).build().expect("a thread pool");
+        pool.install(|| {
+            evaluator.evaluate(
+                settings.seed,
+                Purpose::TrainingEpisode,
+                &candidates[..count.min(candidates.len())],
+            )
+        })?;
+        let mut best = f64::INFINITY;
+        let mut result = Vec::new();
+        for _ in 0..settings.repeat {
+            let start = Instant::now();
+            result =
+                pool.install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates))?;
+            best = best.min(start.elapsed().as_secs_f64());
+        }
+        match &reference {
+            None => reference = Some(result.clone()),
+            Some(expected) => {
+                assert!(
+                    *expected == result,
+                    "the bridge on {count} workers differs from {} workers",
+                    workers[0]
+                )
+            }
+        }
+        let row = BridgeRow {
+            workers: count,
+            env_steps: result.iter().map(|e| e.env_steps).sum(),
+            episodes: result.iter().map(|e| e.episodes.len() as u64).sum(),
             seconds: best,
         };
         report(&row);

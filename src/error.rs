@@ -24,6 +24,9 @@ pub enum Error {
     #[error("setting `{name}` must be {rule}, got {value}")]
     InvalidSetting { name: &'static str, value: String, rule: &'static str },
 
+    #[error("Gymnasium task `{task}`: {message}")]
+    Gymnasium { task: String, message: String },
+
     #[error("invalid task `{spec}`: {reason}")]
     TaskSyntax { spec: String, reason: String },
 

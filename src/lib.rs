@@ -18,6 +18,7 @@
 pub mod env;
 pub mod analyse;
 pub mod bench;
+pub mod bridge;
 pub mod config;
 mod detmath;
 pub mod engine;

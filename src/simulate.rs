@@ -44,7 +44,12 @@ pub struct SimulatedStep {
 
 /// Steps the trajectory's environment until it terminates, truncates or runs out of actions.
 pub fn simulate(trajectory: &Trajectory) -> Result<Vec<SimulatedStep>> {
-    with_env!(trajectory.spec.env(), d => run(d, trajectory))
+    let Some(env) = trajectory.spec.env() else { return Err(builtin_only(&trajectory.spec)) };
+    with_env!(env, d => run(d, trajectory))
+}
+
+fn builtin_only(spec: &TaskSpec) -> Error {
+    Error::TaskSyntax { spec: spec.name(), reason: "simulate steps the built-in environments only".into() }
 }
 
 fn run<D: Dynamics>(dynamics: &D, trajectory: &Trajectory) -> Result<Vec<SimulatedStep>>
@@ -116,16 +121,17 @@ pub fn parse_trajectory(line: &str) -> std::result::Result<Trajectory, String> {
     let base = TaskSpec::parse(&request.env).map_err(field("env"))?;
     let mut overrides = base.overrides().to_vec();
     overrides.extend(request.params);
-    let spec = TaskSpec::new(base.kind(), base.preset(), overrides).map_err(field("params"))?;
+    let kind = base.kind().ok_or_else(|| field("env")(builtin_only(&base)))?;
+    let spec = TaskSpec::new(kind, base.preset(), overrides).map_err(field("params"))?;
     let actions = request
         .actions
         .iter()
         .enumerate()
         .map(|(i, number)| {
-            parse_action(spec.kind(), number).map_err(|reason| format!("field `actions[{i}]`: {reason}"))
+            parse_action(kind, number).map_err(|reason| format!("field `actions[{i}]`: {reason}"))
         })
         .collect::<std::result::Result<Vec<_>, _>>()?;
-    check_state(spec.kind(), &request.initial_state).map_err(field("initial_state"))?;
+    check_state(kind, &request.initial_state).map_err(field("initial_state"))?;
     if request.max_steps == Some(0) {
         return Err("field `max_steps`: must be at least 1".to_string());
     }

@@ -47,11 +47,11 @@ fn the_lockstep_engine_equals_the_scalar_episode_bit_for_bit() {
         let evaluator = evaluator(activation, 37, 300);
         let genomes = genomes(12, evaluator.layout().dimension, 5);
         let candidates = candidates(&genomes);
-        let evaluations = evaluator.evaluate(42, Purpose::TrainingEpisode, &candidates);
+        let evaluations = evaluator.evaluate(42, Purpose::TrainingEpisode, &candidates).unwrap();
         for (candidate, evaluation) in candidates.iter().zip(&evaluations) {
             for episode in &evaluation.episodes {
                 let mlp = evaluator.layout().decode(candidate.genes, candidate.task);
-                let alone = evaluator.run_episode(&mlp, candidate.task, episode.seed, &mut |_| {});
+                let alone = evaluator.run_episode(&mlp, candidate.task, episode.seed, &mut |_| {}).unwrap();
                 assert_eq!(
                     alone.ret.to_bits(),
                     episode.ret.to_bits(),
@@ -71,7 +71,7 @@ fn a_network_evaluated_by_its_weights_equals_its_genome_evaluated_by_its_genes()
     let evaluator = evaluator(Activation::Relu, 70, 300);
     let genomes = genomes(6, evaluator.layout().dimension, 9);
     let candidates = candidates(&genomes);
-    let by_genes = evaluator.evaluate(42, Purpose::TrainingEpisode, &candidates);
+    let by_genes = evaluator.evaluate(42, Purpose::TrainingEpisode, &candidates).unwrap();
     for (candidate, expected) in candidates.iter().zip(&by_genes) {
         let weights = evaluator.layout().decode(candidate.genes, candidate.task).parameters().to_vec();
         let mlp = evaluator.network(Parameters::Weights(&weights), candidate.task).unwrap();
@@ -82,7 +82,7 @@ fn a_network_evaluated_by_its_weights_equals_its_genome_evaluated_by_its_genes()
             candidate.task,
             &mlp,
         );
-        assert_eq!(bits(&[by_weights]), bits(std::slice::from_ref(expected)));
+        assert_eq!(bits(&[by_weights.unwrap()]), bits(std::slice::from_ref(expected)));
     }
     let too_few = vec![0.0f32; 3];
     assert!(
@@ -98,7 +98,7 @@ fn evaluations_are_identical_on_one_two_and_eight_threads() {
     let candidates = candidates(&genomes);
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| bits(&evaluator.evaluate(7, Purpose::TrainingEpisode, &candidates)))
+        pool.install(|| bits(&evaluator.evaluate(7, Purpose::TrainingEpisode, &candidates).unwrap()))
     };
     let one = run(1);
     assert_eq!(one, run(2));
@@ -110,7 +110,8 @@ fn an_evaluation_reports_its_seeds_mean_and_steps() {
     let evaluator = evaluator(Activation::Relu, 50, 300);
     let genomes = genomes(6, evaluator.layout().dimension, 3);
     let candidates = candidates(&genomes);
-    for (candidate, e) in candidates.iter().zip(evaluator.evaluate(11, Purpose::TrainingEpisode, &candidates))
+    for (candidate, e) in
+        candidates.iter().zip(evaluator.evaluate(11, Purpose::TrainingEpisode, &candidates).unwrap())
     {
         assert_eq!(e.episodes.len(), 50);
         for (i, episode) in e.episodes.iter().enumerate() {
@@ -140,7 +141,7 @@ fn an_evaluation_reports_its_seeds_mean_and_steps() {
 fn the_episode_cap_applies_on_top_of_the_time_limit() {
     let evaluator = evaluator(Activation::Relu, 20, 25);
     let genomes = genomes(6, evaluator.layout().dimension, 4);
-    for e in evaluator.evaluate(1, Purpose::TrainingEpisode, &candidates(&genomes)) {
+    for e in evaluator.evaluate(1, Purpose::TrainingEpisode, &candidates(&genomes)).unwrap() {
         assert!(e.episodes.iter().all(|p| p.length <= 25));
     }
 }

@@ -579,7 +579,7 @@ fn every_corner_of_every_parameter_range_steps_in_bounded_time() {
                 .enumerate()
                 .map(|(g, genes)| Candidate { genome_id: g as u64, genes, task: 0 })
                 .collect();
-            for evaluation in evaluator.evaluate(1, Purpose::TrainingEpisode, &candidates) {
+            for evaluation in evaluator.evaluate(1, Purpose::TrainingEpisode, &candidates).unwrap() {
                 assert!(evaluation.episodes.iter().all(|e| e.length >= 1 && e.length <= 500));
             }
         }

@@ -17,7 +17,7 @@ fn all_twelve_presets_parse_and_keep_their_names() {
             let name = format!("{env}:{preset}");
             let spec = TaskSpec::parse(&name).unwrap();
             assert_eq!(spec.name(), name);
-            assert_eq!(spec.kind(), EnvKind::parse(env).unwrap());
+            assert_eq!(spec.kind(), Some(EnvKind::parse(env).unwrap()));
         }
     }
 }

@@ -37,6 +37,10 @@ pub struct BenchCommand {
     /// Seed of the random genomes and their episodes.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Hidden layers of the networks whose forward throughput is measured after the episodes
+    /// (`64x64` is two layers of 64), each on cartpole's 4 and LunarLander's 8 inputs.
+    #[arg(long, value_delimiter = ',', default_values = ["16x16x16", "64x64", "256x256"])]
+    networks: Vec<String>,
 }
 
 /// A count of at least 1 (checked by clap, before anything is printed).
@@ -85,6 +89,42 @@ impl BenchCommand {
                 row.env_steps,
                 row.seconds,
                 row.steps_per_second() / 1e6
+            );
+        })?;
+        let networks = self
+            .networks
+            .iter()
+            .map(|text| {
+                let hidden: Option<Vec<usize>> = text.split('x').map(|w| w.trim().parse().ok()).collect();
+                match hidden {
+                    Some(hidden) if hidden.iter().all(|&w| (1..=4096).contains(&w)) => Ok(hidden),
+                    _ => {
+                        Err(anyhow::anyhow!("--networks: `{text}` is not widths like 64x64 (each 1 to 4096)"))
+                    }
+                }
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        // Outputs: cartpole's 2 actions, LunarLander's 4.
+        let shapes: Vec<(usize, Vec<usize>, usize)> =
+            networks.iter().flat_map(|h| [(4, h.clone(), 2), (8, h.clone(), 4)]).collect();
+        let peak = mfea_rl::bench::mul_add_peak(1.0);
+        println!();
+        println!("peak of separate f32 multiplies and adds (no FMA), one thread: {peak:.1} GFLOP/s");
+        println!(
+            "{:<8} {:<14} {:>8} {:<10} {:>14} {:>9} {:>8}",
+            "inputs", "hidden", "outputs", "kernel", "M passes/s", "GFLOP/s", "of peak"
+        );
+        mfea_rl::bench::forward_throughput(&shapes, 1.0, &mut |row| {
+            let hidden: Vec<String> = row.hidden.iter().map(|w| w.to_string()).collect();
+            println!(
+                "{:<8} {:<14} {:>8} {:<10} {:>14.2} {:>9.1} {:>7.0}%",
+                row.inputs,
+                hidden.join("x"),
+                row.outputs,
+                row.kernel,
+                row.passes_per_second / 1e6,
+                row.gflops,
+                100.0 * row.gflops / peak
             );
         })?;
         Ok(())

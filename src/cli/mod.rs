@@ -4,6 +4,7 @@
 
 mod analyse;
 mod bench;
+mod bench_bridge;
 mod bench_recording;
 mod bench_training;
 mod evolve;
@@ -33,6 +34,7 @@ enum Command {
     Simulate(simulate::SimulateCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
+    BenchBridge(bench_bridge::BenchBridgeCommand),
     BenchRecording(bench_recording::BenchRecordingCommand),
     BenchTraining(bench_training::BenchTrainingCommand),
 }
@@ -48,6 +50,7 @@ impl Cli {
             Command::Simulate(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),
+            Command::BenchBridge(command) => command.run(),
             Command::BenchRecording(command) => command.run(),
             Command::BenchTraining(command) => command.run(),
         }

@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::env::{EnvKind, TaskSpec};
+use crate::env::{EnvKind, GYMNASIUM, GymTask, KwValue, TaskSpec};
 use crate::eval::{EpisodeSettings, Evaluator};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings, TransferSettings};
@@ -148,14 +148,14 @@ impl Experiment {
         if let Some(gradient) = &s.gradient {
             // The replay memory (two observations, an action, a reward and a flag per
             // transition) and one evaluation's episodes.
-            let obs = self.tasks.iter().map(|t| t.kind().obs_dim() as u64).max().unwrap_or(0);
+            let obs = self.tasks.iter().map(|t| t.obs_dim() as u64).max().unwrap_or(0);
             // multitask-dql keeps every task's memory at once.
             let transitions = match &gradient.algorithm {
                 GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
                 GradientAlgorithm::Multitask(m) => self
                     .tasks
                     .iter()
-                    .map(|t| match t.kind().discrete_actions() {
+                    .map(|t| match t.discrete_actions() {
                         Some(_) => gradient.training.memory,
                         None => m.ddpg_memory,
                     })
@@ -172,7 +172,7 @@ impl Experiment {
         let episodes = candidates.saturating_mul(s.episodes as u64);
         // mfea-dql: every task's replay memory, and a generation's stored episodes re-run.
         let learners = s.hybrid.as_ref().map_or(0, |h| {
-            let per_transition = |t: &TaskSpec| 4 * (2 * t.kind().obs_dim() as u64 + 3);
+            let per_transition = |t: &TaskSpec| 4 * (2 * t.obs_dim() as u64 + 3);
             let generation = match h.memory_per_generation {
                 0 => episodes.saturating_mul(s.max_steps as u64),
                 stored => stored,
@@ -180,7 +180,7 @@ impl Experiment {
             self.tasks
                 .iter()
                 .map(|t| {
-                    let ring = if t.kind().discrete_actions().is_some() { h.memory } else { h.ddpg_memory };
+                    let ring = if t.discrete_actions().is_some() { h.memory } else { h.ddpg_memory };
                     (ring as u64).saturating_add(generation).saturating_mul(per_transition(t))
                 })
                 .fold(0u64, u64::saturating_add)
@@ -758,13 +758,25 @@ impl Locator<'_> {
     fn task(&self, value: &Spanned<toml::Value>) -> Result<TaskSpec> {
         let fail = |message: String| self.error(value.span().start, format!("task: {message}"));
         match value.get_ref() {
+            toml::Value::String(text) if text.trim().starts_with(GYMNASIUM) => {
+                let (id, kwargs) = GymTask::parse_name(text).map_err(|e| fail(e.to_string()))?;
+                gymnasium_task(&id, kwargs).map_err(|e| fail(e.to_string()))
+            }
             toml::Value::String(text) => TaskSpec::parse(text).map_err(|e| fail(e.to_string())),
+            toml::Value::Table(table)
+                if table.get("env").and_then(toml::Value::as_str) == Some(GYMNASIUM) =>
+            {
+                self.gymnasium_table(table).map_err(fail)
+            }
             toml::Value::Table(table) => {
                 let env = match table.get("env") {
                     Some(toml::Value::String(env)) => EnvKind::parse(env).map_err(|e| fail(e.to_string()))?,
                     _ => {
                         let known: Vec<String> = EnvKind::ALL.iter().map(|k| format!("\"{k}\"")).collect();
-                        return Err(fail(format!("a task table needs `env = {}`", known.join(" | "))));
+                        return Err(fail(format!(
+                            "a task table needs `env = {} | \"{GYMNASIUM}\"`",
+                            known.join(" | ")
+                        )));
                     }
                 };
                 let preset = match table.get("preset") {
@@ -792,6 +804,47 @@ impl Locator<'_> {
             }
         }
     }
+}
+
+impl Locator<'_> {
+    /// `{ env = "gymnasium", id = "...", kwargs = { ... } }`: its spaces asked of Python.
+    fn gymnasium_table(&self, table: &toml::Table) -> std::result::Result<TaskSpec, String> {
+        if let Some(key) = table.keys().find(|k| !["env", "id", "kwargs"].contains(&k.as_str())) {
+            return Err(format!("a Gymnasium task takes `id` and `kwargs`, not `{key}`"));
+        }
+        let id = match table.get("id") {
+            Some(toml::Value::String(id)) => id.clone(),
+            Some(other) => return Err(format!("`id` must be a string, got {}", kind_of(other))),
+            None => return Err("a Gymnasium task needs `id`, such as `id = \"LunarLander-v3\"`".to_string()),
+        };
+        let kwargs = match table.get("kwargs") {
+            None => Vec::new(),
+            Some(toml::Value::Table(kwargs)) => kwargs
+                .iter()
+                .map(|(key, value)| {
+                    let value = match value {
+                        toml::Value::Boolean(b) => KwValue::Bool(*b),
+                        toml::Value::Integer(n) => KwValue::Int(*n),
+                        toml::Value::Float(x) => KwValue::Float(*x),
+                        toml::Value::String(s) => KwValue::Str(s.clone()),
+                        other => {
+                            return Err(format!(
+                                "keyword `{key}` must be a boolean, number or string, got {}",
+                                kind_of(other)
+                            ));
+                        }
+                    };
+                    Ok((key.clone(), value))
+                })
+                .collect::<std::result::Result<_, String>>()?,
+            Some(other) => return Err(format!("`kwargs` must be a table, got {}", kind_of(other))),
+        };
+        gymnasium_task(&id, kwargs).map_err(|e| e.to_string())
+    }
+}
+
+fn gymnasium_task(id: &str, kwargs: Vec<(String, KwValue)>) -> Result<TaskSpec> {
+    crate::bridge::probe(id, kwargs).map(TaskSpec::gymnasium)
 }
 
 fn kind_of(value: &toml::Value) -> &'static str {

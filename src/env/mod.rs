@@ -11,6 +11,7 @@
 mod registry;
 mod acrobot;
 mod cartpole;
+mod gymnasium;
 mod mountain_car;
 mod params;
 mod pendulum;
@@ -19,6 +20,7 @@ mod spec;
 
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cartpole::{CartPole, CartPoleParams};
+pub use gymnasium::{GYMNASIUM, GymActions, GymSpaces, GymTask, KwValue};
 pub use mountain_car::{
     CarState, MountainCar, MountainCarContinuous, MountainCarContinuousParams, MountainCarParams,
 };

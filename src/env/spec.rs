@@ -10,16 +10,21 @@
 //!
 //! Not here: the dynamics (see the environment modules).
 
+use super::gymnasium::{GYMNASIUM, GymActions, GymTask};
 use super::{Env, EnvKind};
 use crate::{Error, Result};
 
-/// A validated task specification: an environment family, an optional preset and overrides.
+/// A validated task specification: a built-in environment family with an optional preset and
+/// overrides, or a Gymnasium environment run out of process.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskSpec {
-    kind: EnvKind,
-    preset: Option<&'static str>,
-    overrides: Vec<(String, f64)>,
-    env: Env,
+    source: Source,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Source {
+    Builtin { kind: EnvKind, preset: Option<&'static str>, overrides: Vec<(String, f64)>, env: Env },
+    Gymnasium(GymTask),
 }
 
 impl TaskSpec {
@@ -52,7 +57,12 @@ impl TaskSpec {
             .map(|&(name, value)| (name, value))
             .chain(overrides.iter().map(|(name, value)| (name.as_str(), *value)));
         let env = Env::build(kind, settings)?;
-        Ok(Self { kind, preset, overrides, env })
+        Ok(Self { source: Source::Builtin { kind, preset, overrides, env } })
+    }
+
+    /// A Gymnasium task whose spaces are known (asked of Python, or read from a log).
+    pub fn gymnasium(task: GymTask) -> Self {
+        Self { source: Source::Gymnasium(task) }
     }
 
     /// Parses `ENV[:PRESET][(NAME=VALUE, ...)]`.
@@ -75,46 +85,124 @@ impl TaskSpec {
         if env_name.is_empty() {
             return Err(syntax("no environment name".to_string()));
         }
+        if env_name == GYMNASIUM {
+            return Err(syntax(
+                "a Gymnasium task is made by Python: give it in a pipeline file, \
+                 where its spaces are asked of Gymnasium"
+                    .to_string(),
+            ));
+        }
         Self::new(EnvKind::parse(env_name)?, preset, overrides)
     }
 
-    pub fn kind(&self) -> EnvKind {
-        self.kind
+    /// The built-in environment family; `None` for a Gymnasium task.
+    pub fn kind(&self) -> Option<EnvKind> {
+        match &self.source {
+            Source::Builtin { kind, .. } => Some(*kind),
+            Source::Gymnasium(_) => None,
+        }
+    }
+
+    /// The configured built-in environment; `None` for a Gymnasium task.
+    pub fn env(&self) -> Option<&Env> {
+        match &self.source {
+            Source::Builtin { env, .. } => Some(env),
+            Source::Gymnasium(_) => None,
+        }
+    }
+
+    /// The Gymnasium task, if this is one.
+    pub fn gym(&self) -> Option<&GymTask> {
+        match &self.source {
+            Source::Builtin { .. } => None,
+            Source::Gymnasium(task) => Some(task),
+        }
+    }
+
+    /// The family as logs and tables name it: `cartpole`, ..., or `gymnasium`.
+    pub fn family(&self) -> &'static str {
+        self.kind().map_or(GYMNASIUM, EnvKind::name)
     }
 
     /// Components of the task's observation (the network's inputs).
     pub fn obs_dim(&self) -> usize {
-        self.kind.obs_dim()
+        match &self.source {
+            Source::Builtin { kind, .. } => kind.obs_dim(),
+            Source::Gymnasium(task) => task.spaces.obs_dim,
+        }
     }
 
-    /// Components of the task's internal state.
+    /// Components of the task's internal state (none that we can read for a Gymnasium task).
     pub fn state_dim(&self) -> usize {
-        self.kind.state_names().len()
+        self.kind().map_or(0, |kind| kind.state_names().len())
+    }
+
+    /// Discrete actions `0..n` (`Some(n)`), or continuous ones (`None`).
+    pub fn discrete_actions(&self) -> Option<u32> {
+        match &self.source {
+            Source::Builtin { kind, .. } => kind.discrete_actions(),
+            Source::Gymnasium(task) => match task.spaces.actions {
+                GymActions::Discrete(n) => Some(n),
+                GymActions::Box { .. } => None,
+            },
+        }
+    }
+
+    /// The network's outputs: one per discrete action, or per continuous component.
+    pub fn outputs(&self) -> usize {
+        match &self.source {
+            Source::Builtin { kind, .. } => kind.discrete_actions().map_or(1, |n| n as usize),
+            Source::Gymnasium(task) => task.outputs(),
+        }
+    }
+
+    /// The environment's own time limit, if it has one.
+    pub fn time_limit(&self) -> Option<u32> {
+        match &self.source {
+            Source::Builtin { kind, .. } => Some(kind.time_limit()),
+            Source::Gymnasium(task) => (task.spaces.time_limit > 0).then_some(task.spaces.time_limit),
+        }
+    }
+
+    /// The steps an episode can last under a cap of `max_steps`.
+    pub fn episode_limit(&self, max_steps: u32) -> u32 {
+        self.time_limit().map_or(max_steps, |limit| limit.min(max_steps))
+    }
+
+    /// Every physical parameter with its value (none for a Gymnasium task: see its kwargs).
+    pub fn params(&self) -> Vec<(&'static str, f64)> {
+        self.env().map_or_else(Vec::new, Env::params)
     }
 
     pub fn preset(&self) -> Option<&'static str> {
-        self.preset
+        match &self.source {
+            Source::Builtin { preset, .. } => *preset,
+            Source::Gymnasium(_) => None,
+        }
     }
 
     pub fn overrides(&self) -> &[(String, f64)] {
-        &self.overrides
-    }
-
-    /// The configured environment.
-    pub fn env(&self) -> &Env {
-        &self.env
+        match &self.source {
+            Source::Builtin { overrides, .. } => overrides,
+            Source::Gymnasium(_) => &[],
+        }
     }
 
     /// The canonical name, which parses back to the same specification: `cartpole:A`,
-    /// `cartpole(length=0.55)`. Floats are printed shortest round-trip.
+    /// `cartpole(length=0.55)`, `gymnasium:LunarLander-v3(continuous=true)`. Floats are printed
+    /// shortest round-trip.
     pub fn name(&self) -> String {
-        let mut name = self.kind.name().to_string();
-        if let Some(preset) = self.preset {
+        let (kind, preset, overrides) = match &self.source {
+            Source::Builtin { kind, preset, overrides, .. } => (kind, preset, overrides),
+            Source::Gymnasium(task) => return task.name(),
+        };
+        let mut name = kind.name().to_string();
+        if let Some(preset) = preset {
             name.push(':');
             name.push_str(preset);
         }
-        if !self.overrides.is_empty() {
-            let list: Vec<String> = self.overrides.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
+        if !overrides.is_empty() {
+            let list: Vec<String> = overrides.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
             name.push('(');
             name.push_str(&list.join(", "));
             name.push(')');
@@ -152,7 +240,7 @@ mod tests {
 
     #[test]
     fn presets_set_the_papers_table_one_values() {
-        let length = |spec: &str| match TaskSpec::parse(spec).unwrap().env() {
+        let length = |spec: &str| match TaskSpec::parse(spec).unwrap().env().unwrap() {
             Env::CartPole(c) => c.params().length,
             other => panic!("{other:?}"),
         };
@@ -160,11 +248,11 @@ mod tests {
             [length("cartpole:A"), length("cartpole:B"), length("cartpole:C"), length("cartpole:D")],
             [0.5, 0.6, 0.7, 0.4]
         );
-        match TaskSpec::parse("pendulum:D").unwrap().env() {
+        match TaskSpec::parse("pendulum:D").unwrap().env().unwrap() {
             Env::Pendulum(p) => assert_eq!((p.params().max_speed, p.params().max_torque), (8.0, 2.5)),
             other => panic!("{other:?}"),
         }
-        match TaskSpec::parse("acrobot:C").unwrap().env() {
+        match TaskSpec::parse("acrobot:C").unwrap().env().unwrap() {
             Env::Acrobot(a) => assert_eq!(a.params().link_length, 1.4),
             other => panic!("{other:?}"),
         }
@@ -173,7 +261,7 @@ mod tests {
     #[test]
     fn overrides_apply_on_top_of_a_preset() {
         let spec = TaskSpec::parse(" pendulum:B ( max_torque = 1.5 ) ").unwrap();
-        match spec.env() {
+        match spec.env().unwrap() {
             Env::Pendulum(p) => assert_eq!((p.params().max_speed, p.params().max_torque), (6.0, 1.5)),
             other => panic!("{other:?}"),
         }
@@ -185,7 +273,7 @@ mod tests {
     fn changing_length_updates_polemass_length() {
         let spec = TaskSpec::parse("cartpole(length=0.55, masspole=0.2)").unwrap();
         assert_eq!(spec.name(), "cartpole(length=0.55, masspole=0.2)");
-        let Env::CartPole(c) = spec.env() else { panic!() };
+        let Some(Env::CartPole(c)) = spec.env() else { panic!() };
         assert_eq!(c.polemass_length(), 0.2 * 0.55);
         assert_eq!(c.total_mass(), 0.2 + 1.0);
     }

@@ -119,7 +119,7 @@ pub struct Evaluator {
 impl Evaluator {
     pub fn new(tasks: Vec<TaskSpec>, layout: UnifiedLayout, settings: EpisodeSettings) -> Result<Self> {
         let fits = |task: &TaskSpec, shape: &NetworkShape| {
-            NetworkShape::for_env(task.kind(), &shape.hidden, shape.activation).is_ok_and(|s| s == *shape)
+            NetworkShape::for_task(task, &shape.hidden, shape.activation).is_ok_and(|s| s == *shape)
         };
         let shapes_fit = layout.tasks.len() == tasks.len()
             && tasks.iter().zip(&layout.tasks).all(|(task, l)| fits(task, &l.shape));
@@ -152,7 +152,13 @@ impl Evaluator {
     }
 
     /// Evaluates every candidate, in parallel, returning the evaluations in candidate order.
-    pub fn evaluate(&self, run_seed: u64, purpose: Purpose, candidates: &[Candidate]) -> Vec<Evaluation> {
+    /// Only a Gymnasium task can fail (its worker died or refused).
+    pub fn evaluate(
+        &self,
+        run_seed: u64,
+        purpose: Purpose,
+        candidates: &[Candidate],
+    ) -> Result<Vec<Evaluation>> {
         let chunks_per_candidate = self.chunks();
         let units: Vec<(usize, usize)> =
             (0..candidates.len()).flat_map(|c| (0..chunks_per_candidate).map(move |k| (c, k))).collect();
@@ -163,16 +169,16 @@ impl Evaluator {
                 let mlp = self.layout.decode(candidate.genes, candidate.task);
                 self.run_unit(run_seed, purpose, candidate.genome_id, candidate.task, &mlp, k)
             })
-            .collect();
+            .collect::<Result<_>>()?;
         let mut chunks = results.into_iter();
-        candidates
+        Ok(candidates
             .iter()
             .map(|candidate| {
                 let episodes: Vec<EpisodeResult> =
                     chunks.by_ref().take(chunks_per_candidate).flatten().collect();
                 summarise(candidate.genome_id, candidate.task, episodes)
             })
-            .collect()
+            .collect())
     }
 
     /// Evaluates one network as the policy `genome_id` of `task`, as [`Evaluator::evaluate`]
@@ -184,12 +190,12 @@ impl Evaluator {
         genome_id: u64,
         task: usize,
         mlp: &Mlp,
-    ) -> Evaluation {
+    ) -> Result<Evaluation> {
         let results: Vec<Vec<EpisodeResult>> = (0..self.chunks())
             .into_par_iter()
             .map(|k| self.run_unit(run_seed, purpose, genome_id, task, mlp, k))
-            .collect();
-        summarise(genome_id, task, results.into_iter().flatten().collect())
+            .collect::<Result<_>>()?;
+        Ok(summarise(genome_id, task, results.into_iter().flatten().collect()))
     }
 
     /// Units of work per candidate.
@@ -206,13 +212,18 @@ impl Evaluator {
         task: usize,
         mlp: &Mlp,
         k: usize,
-    ) -> Vec<EpisodeResult> {
+    ) -> Result<Vec<EpisodeResult>> {
         let first = k * EPISODE_CHUNK;
         let last = (first + EPISODE_CHUNK).min(self.settings.episodes as usize);
         let seeds: Vec<(u32, u64)> = (first as u32..last as u32)
             .map(|e| (e, episode_seed(run_seed, purpose, genome_id, task, e)))
             .collect();
-        self.run_chunk(task, mlp, &seeds)
+        self.run_chunk(task, mlp, &seeds).map_err(|e| match e {
+            Error::Gymnasium { task, message } => {
+                Error::Gymnasium { task, message: format!("genome {genome_id}, {message}") }
+            }
+            other => other,
+        })
     }
 
     /// The network of `parameters` on `task`; `None` if learned weights do not fit its shape.
@@ -223,7 +234,7 @@ impl Evaluator {
         }
     }
 
-    fn run_chunk(&self, task: usize, mlp: &Mlp, seeds: &[(u32, u64)]) -> Vec<EpisodeResult> {
+    fn run_chunk(&self, task: usize, mlp: &Mlp, seeds: &[(u32, u64)]) -> Result<Vec<EpisodeResult>> {
         fn on<D: Actor>(
             d: &D,
             engine: Engine,
@@ -243,7 +254,12 @@ impl Evaluator {
             }
         }
         let max_steps = self.settings.max_steps;
-        with_env!(self.tasks[task].env(), d => on(d, self.engine, mlp, seeds, max_steps))
+        let spec = &self.tasks[task];
+        match (spec.env(), spec.gym()) {
+            (Some(env), _) => Ok(with_env!(env, d => on(d, self.engine, mlp, seeds, max_steps))),
+            (None, Some(gym)) => crate::bridge::run_episodes(gym, mlp, seeds, max_steps, &mut |_, _| {}),
+            (None, None) => unreachable!("a task is built-in or Gymnasium"),
+        }
     }
 
     /// Re-runs one episode of `mlp` on `task` alone on the scalar path, calling `on_step` after
@@ -254,8 +270,20 @@ impl Evaluator {
         task: usize,
         seed: u64,
         on_step: &mut dyn FnMut(&StepView),
-    ) -> EpisodeResult {
-        run_env_episode(self.tasks[task].env(), mlp, 0, seed, self.settings.max_steps, on_step)
+    ) -> Result<EpisodeResult> {
+        let spec = &self.tasks[task];
+        let max_steps = self.settings.max_steps;
+        match (spec.env(), spec.gym()) {
+            (Some(env), _) => Ok(run_env_episode(env, mlp, 0, seed, max_steps, on_step)),
+            (None, Some(gym)) => {
+                let mut results =
+                    crate::bridge::run_episodes(gym, mlp, &[(0, seed)], max_steps, &mut |_, view| {
+                        on_step(view)
+                    })?;
+                Ok(results.remove(0))
+            }
+            (None, None) => unreachable!("a task is built-in or Gymnasium"),
+        }
     }
 }
 
@@ -286,11 +314,13 @@ impl Evaluator {
     /// Re-runs one episode of `mlp` on `task` from `seed` on the scalar path and keeps its
     /// transitions. The engines agree bit for bit, so an evaluation episode re-run from its seed
     /// gives exactly the transitions the evaluation saw.
-    pub fn experience(&self, mlp: &Mlp, task: usize, seed: u64) -> Experience {
+    /// Built-in environments only (mfea-dql refuses Gymnasium tasks).
+    pub fn experience(&self, mlp: &Mlp, task: usize, seed: u64) -> Result<Experience> {
         fn first_observation<D: Dynamics>(d: &D, seed: u64) -> Vec<f32> {
             Episode::new(d, d.reset(&mut rng_for(seed)), None).observe().as_ref().to_vec()
         }
-        let env = self.tasks[task].env();
+        let spec = &self.tasks[task];
+        let env = spec.env().ok_or_else(|| builtin_only(spec, "replay memories"))?;
         let mut experience = Experience {
             observations: with_env!(env, d => first_observation(d, seed)),
             actions: Vec::new(),
@@ -308,7 +338,17 @@ impl Evaluator {
             experience.rewards.push(step.reward);
             (experience.terminated, experience.truncated) = (step.terminated, step.truncated);
         });
-        experience
+        Ok(experience)
+    }
+}
+
+/// The error for a Gymnasium task where only built-in environments work.
+pub fn builtin_only(spec: &TaskSpec, what: &str) -> Error {
+    Error::Gymnasium {
+        task: spec.name(),
+        message: format!(
+            "{what} need a built-in environment; a Gymnasium task runs under the evolutionary algorithms"
+        ),
     }
 }
 
@@ -395,9 +435,12 @@ pub struct StepView<'a> {
     pub step: u32,
     /// The observation after the step.
     pub obs: &'a [f32],
-    /// The internal state after the step.
+    /// The internal state after the step (empty for a Gymnasium task).
     pub state: &'a [f64],
     pub action: crate::env::Action,
+    /// Every component of a continuous action (one for a built-in environment, one per
+    /// component of a Gymnasium Box); empty for a discrete one.
+    pub components: &'a [f64],
     pub reward: f64,
     pub terminated: bool,
     pub truncated: bool,
@@ -425,11 +468,17 @@ where
         let (transition, flags) = episode.step(action);
         ret += transition.reward;
         let obs = episode.observe();
+        let action: crate::env::Action = action.into();
+        let component = match action {
+            crate::env::Action::Continuous(u) => Some(u),
+            crate::env::Action::Discrete(_) => None,
+        };
         on_step(&StepView {
             step: episode.steps(),
             obs: obs.as_ref(),
             state: episode.state().as_ref(),
-            action: action.into(),
+            action,
+            components: component.as_slice(),
             reward: transition.reward,
             terminated: flags.terminated,
             truncated: flags.truncated,

@@ -28,7 +28,7 @@ use super::gradient::{
 use super::trunk::SharedTrunk;
 use crate::engine::{Learner, Observer};
 use crate::env::{Action, AnyEpisode, Dynamics, Env, Episode, StepFlags, Transition};
-use crate::eval::{Evaluation, Evaluator};
+use crate::eval::{Evaluation, Evaluator, builtin_only};
 use crate::mfea::{Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Operator, TransferCounts};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
@@ -586,6 +586,9 @@ impl<'e> GradientLearner<'e> {
         settings.training.validate()?;
         let name = settings.algorithm.name();
         let tasks = evaluator.tasks();
+        if let Some(gym) = tasks.iter().find(|t| t.env().is_none()) {
+            return Err(builtin_only(gym, "gradient learners"));
+        }
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
         match &settings.algorithm {
             GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) if tasks.len() != 1 => {
@@ -595,14 +598,14 @@ impl<'e> GradientLearner<'e> {
                     "one task per experiment with a gradient learner (train several tasks as several experiments)",
                 );
             }
-            GradientAlgorithm::Dqn(_) if tasks[0].kind().discrete_actions().is_none() => {
+            GradientAlgorithm::Dqn(_) if tasks[0].discrete_actions().is_none() => {
                 return invalid(
                     "algorithm",
                     format!("dqn on {}", tasks[0]),
                     "a task with discrete actions; one with continuous actions takes ddpg",
                 );
             }
-            GradientAlgorithm::Ddpg(_) if tasks[0].kind().discrete_actions().is_some() => {
+            GradientAlgorithm::Ddpg(_) if tasks[0].discrete_actions().is_some() => {
                 return invalid(
                     "algorithm",
                     format!("ddpg on {}", tasks[0]),
@@ -663,7 +666,7 @@ impl<'e> GradientLearner<'e> {
     }
 
     fn learner_of(&self, task: usize) -> TaskLearner<'_> {
-        let discrete = self.evaluator.tasks()[task].kind().discrete_actions().is_some();
+        let discrete = self.evaluator.tasks()[task].discrete_actions().is_some();
         match &self.settings.algorithm {
             GradientAlgorithm::Dqn(dqn) => TaskLearner::Dqn(dqn),
             GradientAlgorithm::Ddpg(ddpg) => TaskLearner::Ddpg(ddpg, self.settings.training.memory),
@@ -748,7 +751,7 @@ impl<'e> GradientLearner<'e> {
             weights: mlp.parameters(),
         })?;
         let evaluation: Evaluation =
-            self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, task, &mlp);
+            self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, task, &mlp)?;
         observer.evaluation(state.iteration, &evaluation)?;
         state.evaluations += 1;
         state.latest[task] = Best { fitness: evaluation.mean, genome_id: id };
@@ -807,7 +810,9 @@ impl<'e> GradientLearner<'e> {
             None => {
                 let index = run.episodes;
                 let seed = derive_seed(self.run_seed, Purpose::LearnerEpisode, &[task as u64, index]);
-                let running = Running::reset(evaluator.tasks()[task].env(), seed, max_steps);
+                let spec = &evaluator.tasks()[task];
+                let env = spec.env().ok_or_else(|| builtin_only(spec, "gradient learners"))?;
+                let running = Running::reset(env, seed, max_steps);
                 run.agent.new_episode();
                 Ongoing { obs: running.observe(), running, index, seed, ret: 0.0, length: 0 }
             }

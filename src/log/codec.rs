@@ -3,7 +3,7 @@
 use super::{FORMAT, proto};
 use crate::Result;
 use crate::config::{Experiment, ExperimentSettings};
-use crate::env::TaskSpec;
+use crate::env::{GymActions, GymSpaces, GymTask, TaskSpec};
 use crate::eval::{EpisodeResult, Evaluation};
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{
@@ -89,22 +89,21 @@ impl RunHeader {
                 .iter()
                 .enumerate()
                 .map(|(i, t)| {
-                    let kind = t.kind();
-                    let shape = NetworkShape::for_env(kind, &s.hidden, s.activation)?;
+                    let shape = NetworkShape::for_task(t, &s.hidden, s.activation)?;
                     Ok(proto::Task {
                         index: i as u32,
                         name: t.name(),
-                        env: kind.name().to_string(),
+                        env: t.family().to_string(),
                         params: t
-                            .env()
                             .params()
                             .into_iter()
                             .map(|(name, value)| proto::Param { name: name.to_string(), value })
                             .collect(),
-                        obs_dim: kind.obs_dim() as u32,
+                        obs_dim: t.obs_dim() as u32,
                         outputs: shape.outputs as u32,
-                        action_rule: ActionRule::for_env(kind).name().to_string(),
-                        time_limit: kind.time_limit(),
+                        action_rule: ActionRule::for_task(t).name().to_string(),
+                        time_limit: t.time_limit().unwrap_or(0),
+                        gymnasium: t.gym().map(gym_to_proto),
                     })
                 })
                 .collect::<Result<_>>()?,
@@ -187,7 +186,7 @@ impl RunHeader {
         let tasks = run
             .tasks
             .iter()
-            .map(|t| TaskSpec::parse(&t.name).map_err(|e| format!("task {}: {e}", t.index)))
+            .map(|t| task_from_proto(t).map_err(|e| format!("task {}: {e}", t.index)))
             .collect::<std::result::Result<Vec<_>, _>>()?;
         let hybrid = algorithm.name == HYBRID_NAME;
         let (gradient, hybrid) = match (GradientAlgorithm::parse(&algorithm.name), &run.learner) {
@@ -360,6 +359,53 @@ fn operator_to_proto(op: Operator) -> proto::Operator {
         Operator::Migration => proto::Operator::Migration,
         Operator::Refinement => proto::Operator::Refinement,
     }
+}
+
+fn gym_to_proto(task: &GymTask) -> proto::GymnasiumTask {
+    let (discrete, low, high) = match &task.spaces.actions {
+        GymActions::Discrete(n) => (*n, Vec::new(), Vec::new()),
+        GymActions::Box { low, high } => (0, low.clone(), high.clone()),
+    };
+    proto::GymnasiumTask {
+        id: task.id.clone(),
+        kwargs_json: GymTask::kwargs_json(&task.kwargs).to_string(),
+        discrete_actions: discrete,
+        action_low: low,
+        action_high: high,
+        gymnasium_version: task.spaces.gymnasium_version.clone(),
+    }
+}
+
+/// A task of a `/run` message: a built-in one from its name, a Gymnasium one from its recorded
+/// spaces (so that reading a log never needs Python).
+fn task_from_proto(t: &proto::Task) -> std::result::Result<TaskSpec, String> {
+    let Some(gym) = &t.gymnasium else { return TaskSpec::parse(&t.name).map_err(|e| e.to_string()) };
+    // The name holds the id and the keywords in their order (`kwargs_json` is for outside readers).
+    let (id, kwargs) = GymTask::parse_name(&t.name).map_err(|e| e.to_string())?;
+    if id != gym.id {
+        return Err(format!("Gymnasium task `{}` records the id `{}`", t.name, gym.id));
+    }
+    let actions = match gym.discrete_actions {
+        0 if !gym.action_low.is_empty() && gym.action_low.len() == gym.action_high.len() => {
+            GymActions::Box { low: gym.action_low.clone(), high: gym.action_high.clone() }
+        }
+        0 => return Err("a Gymnasium Box task without matching action bounds".to_string()),
+        n => GymActions::Discrete(n),
+    };
+    let task = GymTask {
+        id,
+        kwargs,
+        spaces: GymSpaces {
+            obs_dim: t.obs_dim as usize,
+            actions,
+            time_limit: t.time_limit,
+            gymnasium_version: gym.gymnasium_version.clone(),
+        },
+    };
+    if task.name() != t.name || t.obs_dim == 0 {
+        return Err(format!("Gymnasium task `{}` does not match its recorded fields", t.name));
+    }
+    Ok(TaskSpec::gymnasium(task))
 }
 
 #[cfg(test)]

@@ -221,7 +221,7 @@ impl<'e> Core<'e> {
                 })
                 .collect(),
         };
-        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates);
+        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates)?;
         let mut population: Vec<Individual> = genomes
             .into_iter()
             .enumerate()
@@ -482,7 +482,7 @@ impl<'e> Core<'e> {
                 task: child.skill_factor,
             })
             .collect();
-        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates);
+        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates)?;
         for (i, child) in offspring.iter().enumerate() {
             observer.genome(&GenomeEvent {
                 id: first_id + i as u64,

@@ -382,6 +382,9 @@ impl<'e> Hybrid<'e> {
         evaluator: &'e Evaluator,
         run_seed: u64,
     ) -> Result<Self> {
+        if let Some(gym) = evaluator.tasks().iter().find(|t| t.env().is_none()) {
+            return Err(crate::eval::builtin_only(gym, "mfea-dql's learners"));
+        }
         mfea.validate(evaluator.tasks().len(), evaluator.layout().slots.len())?;
         settings.validate()?;
         if mfea.algorithm != Algorithm::Mfea {
@@ -411,7 +414,7 @@ impl<'e> Hybrid<'e> {
     }
 
     fn discrete(&self, task: usize) -> bool {
-        self.core.evaluator.tasks()[task].kind().discrete_actions().is_some()
+        self.core.evaluator.tasks()[task].discrete_actions().is_some()
     }
 
     /// Task `task`'s learner as it starts: Glorot-uniform networks (the policy, then DDPG's
@@ -483,7 +486,7 @@ impl<'e> Hybrid<'e> {
         let evaluations: Vec<Evaluation> = made
             .par_iter()
             .map(|m| evaluator.evaluate_network(seed, Purpose::TrainingEpisode, m.id, m.task, &m.network))
-            .collect();
+            .collect::<Result<_>>()?;
         for e in &evaluations {
             observer.evaluation(generation, e)?;
         }
@@ -676,7 +679,7 @@ impl<'e> Hybrid<'e> {
 
     /// Offers the generation's evaluation episodes to their tasks' memories (see the module
     /// docs for which are stored).
-    fn remember(&self, state: &mut HybridState, generation: u32, seen: &Capture) {
+    fn remember(&self, state: &mut HybridState, generation: u32, seen: &Capture) -> Result<()> {
         let (evaluator, s) = (self.core.evaluator, &self.settings);
         // (genome, task, seed) of every stored episode, task by task, in evaluation order.
         let mut stored: Vec<(u64, usize, u64)> = Vec::new();
@@ -716,7 +719,7 @@ impl<'e> Hybrid<'e> {
         let experiences: Vec<Experience> = stored
             .par_iter()
             .map(|&(genome, task, seed)| evaluator.experience(&networks[&(genome, task)], task, seed))
-            .collect();
+            .collect::<Result<_>>()?;
         for (&(_, task, _), experience) in stored.iter().zip(&experiences) {
             let memory = &mut state.learners[task].memory;
             let width = self.shape(task).inputs;
@@ -728,6 +731,7 @@ impl<'e> Hybrid<'e> {
                 memory.push(obs, &[experience.actions[k]], experience.rewards[k] as f32, next, terminal);
             }
         }
+        Ok(())
     }
 
     /// Every learner's updates after `generation` (in parallel, each on its own stream),
@@ -784,7 +788,7 @@ impl Learner for Hybrid<'_> {
             SharedTrunk::new(layout, &mut networks)
         });
         let mut state = HybridState { run, learners, trunk };
-        self.remember(&mut state, 0, &seen);
+        self.remember(&mut state, 0, &seen)?;
         self.train(&mut state, 0, &mut seen)?;
         self.core.report(&state.run, &mut seen)?;
         Ok(state)
@@ -858,7 +862,7 @@ impl Learner for Hybrid<'_> {
         };
         let mut state = HybridState { run, learners, trunk };
         self.migrate(&mut state, generation, &mut seen)?;
-        self.remember(&mut state, generation, &seen);
+        self.remember(&mut state, generation, &seen)?;
         self.train(&mut state, generation, &mut seen)?;
         core.report(&state.run, &mut seen)?;
         Ok(state)
@@ -1076,13 +1080,9 @@ mod tests {
                     assert_ne!(&weights[..], before.parameters(), "the evaluated network is the refined one");
                     let refined =
                         Mlp::from_parameters(&evaluator.layout().tasks[i.task].shape, weights).unwrap();
-                    let again = evaluator.evaluate_network(
-                        3,
-                        Purpose::TrainingEpisode,
-                        i.genome_id,
-                        i.task,
-                        &refined,
-                    );
+                    let again = evaluator
+                        .evaluate_network(3, Purpose::TrainingEpisode, i.genome_id, i.task, &refined)
+                        .unwrap();
                     assert_eq!(
                         again.mean.to_bits(),
                         i.fitness_after.to_bits(),

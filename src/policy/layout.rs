@@ -166,7 +166,7 @@ impl UnifiedLayout {
         }
         let shapes = tasks
             .iter()
-            .map(|t| NetworkShape::for_env(t.kind(), hidden, activation))
+            .map(|t| NetworkShape::for_task(t, hidden, activation))
             .collect::<Result<Vec<_>>>()?;
         Self::new(&shapes, shared_layers, weight_range)
     }

@@ -392,6 +392,65 @@ unsafe fn layers_lanes_avx512(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bo
     unsafe { layers_lanes::<Avx512>(mlp, a, b) }
 }
 
+/// Independent multiply-then-add chains: enough of them that the vector units, not latency,
+/// bound the loop (12 and 16 were still latency-bound here; 24 fits AVX-512's 32 registers).
+const PEAK_CHAINS: usize = 24;
+
+/// The machine's peak for what the networks compute, separate IEEE multiplies and adds (no FMA,
+/// which rounds once and would change bits): `iterations` rounds of a multiply and an add on
+/// [`PEAK_CHAINS`] independent 16-lane values. Returns the flops done (2 per lane per chain per
+/// round) and a value that keeps the work from being optimised away.
+#[inline(always)]
+unsafe fn peak_rounds<V: Vec16>(iterations: u64) -> (u64, f32) {
+    // SAFETY: the caller runs on a CPU with V's instructions.
+    unsafe {
+        let (m, a) = (V::splat(0.999_999), V::splat(1e-7));
+        let mut acc = [V::splat(1.0); PEAK_CHAINS];
+        for _ in 0..iterations {
+            for chain in acc.iter_mut() {
+                *chain = chain.mul(m).add(a);
+            }
+        }
+        let mut sum = acc[0];
+        for chain in &acc[1..] {
+            sum = sum.add(*chain);
+        }
+        let mut out = [0.0; LANES];
+        sum.store(&mut out);
+        (iterations * (PEAK_CHAINS * LANES * 2) as u64, out.iter().sum())
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn peak_rounds_avx2(iterations: u64) -> (u64, f32) {
+    unsafe { peak_rounds::<Avx2>(iterations) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn peak_rounds_avx512(iterations: u64) -> (u64, f32) {
+    unsafe { peak_rounds::<Avx512>(iterations) }
+}
+
+impl Kernel {
+    /// Runs the peak loop of this kernel for `iterations` rounds (see [`peak_rounds`]).
+    pub fn peak_mul_add(self, iterations: u64) -> (u64, f32) {
+        match self.0 {
+            // SAFETY: the portable and SSE2 (x86_64 baseline) paths need nothing special.
+            KernelKind::Portable => unsafe { peak_rounds::<Portable>(iterations) },
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Sse2 => unsafe { peak_rounds::<Sse2>(iterations) },
+            // SAFETY: a `Kernel` exists only after its CPU feature was detected.
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx2 => unsafe { peak_rounds_avx2(iterations) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx512 => unsafe { peak_rounds_avx512(iterations) },
+        }
+    }
+}
+
 /// tanh in f32, deterministic on every machine: `(e - 1) / (e + 1)` with `e = exp(2x)` from
 /// `detmath` (only +, -, *, /), evaluated in f64 and rounded to f32; `x - x^3/3` below 1e-4,
 /// and ±1 beyond |x| = 10. Within one f32 ulp of the true tanh (tested), but not always libm's

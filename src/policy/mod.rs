@@ -25,7 +25,7 @@ mod simd;
 pub use layout::{GeneRange, LayerGenes, TaskLayout, UnifiedLayout};
 pub use mlp::{Kernel, LANES, LaneBuffers, Lanes, Mlp, tanh_f32};
 
-use crate::env::EnvKind;
+use crate::env::{EnvKind, TaskSpec};
 use crate::{Error, Result};
 
 /// The hidden layers' activation; the output layer is always linear.
@@ -68,8 +68,8 @@ pub enum ActionRule {
 }
 
 impl ActionRule {
-    pub fn for_env(kind: EnvKind) -> Self {
-        match kind.discrete_actions() {
+    pub fn for_task(task: &TaskSpec) -> Self {
+        match task.discrete_actions() {
             Some(_) => ActionRule::Argmax,
             None => ActionRule::Identity,
         }
@@ -100,6 +100,15 @@ impl NetworkShape {
     /// The network for an environment: its observation in, one output per discrete action (or
     /// one torque).
     pub fn for_env(kind: EnvKind, hidden: &[usize], activation: Activation) -> Result<Self> {
+        Self::with_ends(kind.obs_dim(), kind.discrete_actions().map_or(1, |n| n as usize), hidden, activation)
+    }
+
+    /// The network for a task of any environment, built-in or Gymnasium.
+    pub fn for_task(task: &TaskSpec, hidden: &[usize], activation: Activation) -> Result<Self> {
+        Self::with_ends(task.obs_dim(), task.outputs(), hidden, activation)
+    }
+
+    fn with_ends(inputs: usize, outputs: usize, hidden: &[usize], activation: Activation) -> Result<Self> {
         if let Some(&bad) = hidden.iter().find(|&&w| w == 0 || w > MAX_LAYER_WIDTH) {
             return Err(Error::InvalidSetting {
                 name: "hidden",
@@ -107,8 +116,7 @@ impl NetworkShape {
                 rule: "layer widths from 1 to 4096",
             });
         }
-        let outputs = kind.discrete_actions().map_or(1, |n| n as usize);
-        Ok(Self { inputs: kind.obs_dim(), hidden: hidden.to_vec(), outputs, activation })
+        Ok(Self { inputs, hidden: hidden.to_vec(), outputs, activation })
     }
 
     /// `(inputs, outputs)` of every layer, first to last.

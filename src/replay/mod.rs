@@ -203,7 +203,10 @@ pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[&Evaluation]) 
     let failure = checks.par_iter().find_map_first(|&(i, k)| {
         let e = evaluations[i];
         let logged = &e.episodes[k];
-        let replayed = evaluator.run_episode(&networks[i], e.task, logged.seed, &mut |_| {});
+        let replayed = match evaluator.run_episode(&networks[i], e.task, logged.seed, &mut |_| {}) {
+            Ok(replayed) => replayed,
+            Err(error) => return Some(error),
+        };
         (replayed.ret.to_bits() != logged.ret.to_bits() || replayed.length != logged.length).then(|| {
             Error::Mismatch {
                 path: log.path.clone(),
@@ -251,7 +254,7 @@ pub fn test_policies(
                 let (policy, e) = (&policies[unit / per_policy], (unit % per_policy) as u32);
                 let seed = episode_seed(run_seed, Purpose::TestEpisode, policy.genome_id, policy.task, e);
                 let mut steps = Vec::new();
-                let mut result = evaluator.run_episode(&policy.network, policy.task, seed, &mut |view| {
+                let result = evaluator.run_episode(&policy.network, policy.task, seed, &mut |view| {
                     let (discrete, continuous) = match view.action {
                         Action::Discrete(a) => (Some(a as i32), None),
                         Action::Continuous(u) => (None, Some(u)),
@@ -262,15 +265,17 @@ pub fn test_policies(
                         state: view.state.to_vec(),
                         action_discrete: discrete,
                         action_continuous: continuous,
+                        action_components: view.components.get(1..).unwrap_or(&[]).to_vec(),
                         reward: view.reward,
                         terminated: view.terminated,
                         truncated: view.truncated,
                     });
                 });
+                let mut result = result?;
                 result.index = e;
-                (result, steps)
+                Ok((result, steps))
             })
-            .collect();
+            .collect::<Result<_>>()?;
         for (unit, (result, steps)) in chunk.zip(results) {
             let test = &mut tests[unit / per_policy];
             sink(&test.policy, &result, steps)?;

@@ -31,7 +31,11 @@ struct PolicyJson<'a> {
     run: u32,
     task: String,
     env: &'static str,
+    /// A built-in environment's parameters, or a Gymnasium task's keyword arguments.
     params: serde_json::Map<String, serde_json::Value>,
+    /// The id to `gymnasium.make` (Gymnasium tasks only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gymnasium_id: Option<&'a str>,
     max_steps: u32,
     genome_id: u64,
     activation: &'static str,
@@ -86,17 +90,20 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 experiment: &header.experiment,
                 run: header.run_index,
                 task: task.name(),
-                env: task.kind().name(),
-                params: task
-                    .env()
-                    .params()
-                    .into_iter()
-                    .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-                    .collect(),
-                max_steps: header.settings.max_steps.min(task.kind().time_limit()),
+                env: task.family(),
+                params: match task.gym() {
+                    None => task
+                        .params()
+                        .into_iter()
+                        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+                        .collect(),
+                    Some(gym) => gym.kwargs.iter().map(|(k, v)| (k.clone(), v.to_json())).collect(),
+                },
+                gymnasium_id: task.gym().map(|gym| gym.id.as_str()),
+                max_steps: task.episode_limit(header.settings.max_steps),
                 genome_id: test.policy.genome_id,
                 activation: header.settings.activation.name(),
-                action: ActionRule::for_env(task.kind()).name(),
+                action: ActionRule::for_task(task).name(),
                 training_fitness: test.policy.training_fitness,
                 test_mean_return: test.mean_return(),
                 test_episodes: test.episodes.len(),

@@ -34,16 +34,22 @@ use crate::{Error, Result};
 pub struct TableWidths {
     pub obs: usize,
     pub state: usize,
+    /// Components of the widest continuous action: `action_continuous`, then
+    /// `action_continuous_1` ... for a Gymnasium Box of several.
+    pub action: usize,
 }
 
 impl TableWidths {
     /// The widest of every built-in environment and of `tasks`.
     pub fn for_tasks(tasks: &[TaskSpec]) -> Self {
-        let builtin = EnvKind::ALL.iter().map(|k| (k.obs_dim(), k.state_names().len()));
-        let own = tasks.iter().map(|t| (t.obs_dim(), t.state_dim()));
-        builtin.chain(own).fold(Self { obs: 0, state: 0 }, |w, (obs, state)| Self {
+        let builtin = EnvKind::ALL.iter().map(|k| (k.obs_dim(), k.state_names().len(), 1));
+        let own = tasks.iter().map(|t| {
+            (t.obs_dim(), t.state_dim(), if t.discrete_actions().is_some() { 1 } else { t.outputs() })
+        });
+        builtin.chain(own).fold(Self { obs: 0, state: 0, action: 0 }, |w, (obs, state, action)| Self {
             obs: w.obs.max(obs),
             state: w.state.max(state),
+            action: w.action.max(action),
         })
     }
 }
@@ -70,6 +76,8 @@ pub struct StepRow {
     pub state: Vec<f64>,
     pub action_discrete: Option<i32>,
     pub action_continuous: Option<f64>,
+    /// Components 1.. of a Gymnasium Box action (`action_continuous` is component 0).
+    pub action_components: Vec<f64>,
     pub reward: f64,
     pub terminated: bool,
     pub truncated: bool,
@@ -146,6 +154,14 @@ pub fn trajectory_schema(widths: TableWidths) -> Schema {
         true,
         "continuous action as the policy gave it, before the environment bounds it; null otherwise",
     ));
+    for i in 1..widths.action {
+        fields.push(field(
+            &format!("action_continuous_{i}"),
+            DataType::Float64,
+            true,
+            "component i of a Gymnasium Box action, as sent (clipped to the box); null otherwise",
+        ));
+    }
     fields.push(field("reward", DataType::Float64, false, "reward of the step"));
     fields.push(field("terminated", DataType::Boolean, false, "the environment's terminal condition"));
     fields.push(field("truncated", DataType::Boolean, false, "the step count reached the episode limit"));
@@ -281,7 +297,7 @@ fn episode_key<'a>(
         experiment: &log.header.experiment,
         run: log.header.run_index,
         task: &names[policy.task],
-        env: log.header.tasks[policy.task].kind().name(),
+        env: log.header.tasks[policy.task].family(),
         genome_id: policy.genome_id,
         episode: episode.index,
         episode_seed: episode.seed,
@@ -299,6 +315,7 @@ struct TrajectoryColumns {
     state: Vec<Float64Builder>,
     action_discrete: Int32Builder,
     action_continuous: Float64Builder,
+    action_components: Vec<Float64Builder>,
     reward: Float64Builder,
     terminated: BooleanBuilder,
     truncated: BooleanBuilder,
@@ -314,6 +331,7 @@ impl TrajectoryColumns {
             state: (0..widths.state).map(|_| Float64Builder::new()).collect(),
             action_discrete: Int32Builder::new(),
             action_continuous: Float64Builder::new(),
+            action_components: (1..widths.action).map(|_| Float64Builder::new()).collect(),
             reward: Float64Builder::new(),
             terminated: BooleanBuilder::new(),
             truncated: BooleanBuilder::new(),
@@ -332,6 +350,9 @@ impl TrajectoryColumns {
         }
         self.action_discrete.append_option(row.action_discrete);
         self.action_continuous.append_option(row.action_continuous);
+        for (i, b) in self.action_components.iter_mut().enumerate() {
+            b.append_option(row.action_components.get(i).copied());
+        }
         self.reward.append_value(row.reward);
         self.terminated.append_value(row.terminated);
         self.truncated.append_value(row.truncated);
@@ -352,6 +373,7 @@ impl Buffered for TrajectoryColumns {
         columns.extend(self.state.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
         columns.push(Arc::new(self.action_discrete.finish()));
         columns.push(Arc::new(self.action_continuous.finish()));
+        columns.extend(self.action_components.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
         columns.push(Arc::new(self.reward.finish()));
         columns.push(Arc::new(self.terminated.finish()));
         columns.push(Arc::new(self.truncated.finish()));
@@ -468,14 +490,18 @@ impl<'a> ReplayTables<'a> {
     ) -> Result<()> {
         let key = episode_key(self.log, &self.names, policy, episode);
         for row in steps {
-            if row.obs.len() > self.steps.obs.len() || row.state.len() > self.steps.state.len() {
+            if row.obs.len() > self.steps.obs.len()
+                || row.state.len() > self.steps.state.len()
+                || row.action_components.len() > self.steps.action_components.len()
+            {
                 return Err(Error::TableWrite {
                     path: self.trajectories.path.clone(),
                     message: format!(
-                        "a step of {} has {} observation and {} state components, wider than the table",
+                        "a step of {} has {} observation, {} state and {} action components, wider than the table",
                         key.task,
                         row.obs.len(),
-                        row.state.len()
+                        row.state.len(),
+                        row.action_components.len() + 1
                     ),
                 });
             }

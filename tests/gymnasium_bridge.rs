@@ -1,0 +1,232 @@
+//! Gymnasium environments through the worker bridge: a pipeline with a Gymnasium task through
+//! every stage (evolve, replay --verify, analyse, resume after a worker died), the same bits on
+//! any number of workers, clear errors before anything runs, a hung worker stopped by the
+//! timeout, and the worker script's own tests. The workers run the outside-tools venv's Python
+//! (Gymnasium, Box2D for LunarLander) and `tests/python/mfea_rl_test_envs.py`, environments
+//! that misbehave on purpose.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use common::{messages, outside_python, run_python, stderr, write_pipeline};
+
+/// `mfea-rl ARGS` with the bridge on the venv's Python and the test environments importable.
+fn bridged(args: &[&str], vars: &[(&str, &str)]) -> Output {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
+    command.args(args).env("MFEA_RL_PYTHON", outside_python()).env("PYTHONPATH", root.join("tests/python"));
+    for (name, value) in vars {
+        command.env(name, value);
+    }
+    command.output().unwrap()
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+const BRIDGE: &str = r#"
+name = "bridge"
+seed = 8
+[defaults]
+population = 12
+generations = 3
+episodes = 4
+test_episodes = 3
+runs = 1
+[[experiment]]
+name = "gym-and-ours"
+tasks = ["gymnasium:CartPole-v1", "cartpole:A"]
+[[experiment]]
+name = "lander"
+tasks = [{ env = "gymnasium", id = "LunarLander-v3", kwargs = { continuous = true } }, "gymnasium:LunarLander-v3"]
+max_steps = 60
+"#;
+
+#[test]
+fn a_gymnasium_task_runs_through_every_stage_and_replays_verified() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "bridge.toml", BRIDGE);
+    let out = dir.path().join("out");
+    let ran = bridged(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    for experiment in ["gym-and-ours", "lander"] {
+        let log = out.join(experiment).join("run-0/evolve.mcap");
+        let verified = bridged(&["replay", "--verify", "--force", s(&log)], &[]);
+        assert!(verified.status.success(), "{experiment}: {}", stderr(&verified));
+        assert!(stderr(&verified).contains("verified"), "{}", stderr(&verified));
+    }
+    let tables = std::fs::read_to_string(out.join("analysis/tables.md")).unwrap();
+    assert!(tables.contains("| gym-and-ours | gymnasium:CartPole-v1 | 2 |"), "{tables}");
+    assert!(tables.contains("| lander | gymnasium:LunarLander-v3(continuous=true) | 2 |"), "{tables}");
+
+    // Reading a log never needs Python: inspect works with none.
+    let log = out.join("lander/run-0/evolve.mcap");
+    let inspected = bridged(&["inspect", s(&log)], &[("MFEA_RL_PYTHON", "/nonexistent/python")]);
+    assert!(inspected.status.success(), "{}", stderr(&inspected));
+
+    // LunarLander's 8 observations and the continuous lander's 2 action components are columns.
+    let summary: serde_json::Value =
+        serde_json::from_str(&run_python("check_replay_tables.py", &[&out.join("lander/run-0")])).unwrap();
+    let columns: Vec<&str> =
+        summary["trajectory_columns"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    for column in ["obs_7", "action_discrete", "action_continuous", "action_continuous_1"] {
+        assert!(columns.contains(&column), "{column} missing: {columns:?}");
+    }
+    assert!(!columns.contains(&"obs_8"), "{columns:?}");
+    assert_eq!(summary["mismatched_episodes"], 0);
+    let policies: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("lander/run-0/policies.json")).unwrap())
+            .unwrap();
+    let first = &policies["policies"][0];
+    assert_eq!(
+        (first["env"].as_str(), first["gymnasium_id"].as_str()),
+        (Some("gymnasium"), Some("LunarLander-v3"))
+    );
+    assert_eq!(first["params"]["continuous"], true);
+}
+
+#[test]
+fn a_gymnasium_run_is_the_same_on_one_worker_and_on_three() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "bridge.toml", BRIDGE);
+    let logs: Vec<_> = ["1", "3"]
+        .iter()
+        .map(|workers| {
+            let out = dir.path().join(format!("out-{workers}"));
+            let args = ["evolve", s(&pipeline), "--out", s(&out), "--quiet", "--experiment", "gym-and-ours"];
+            let ran = bridged(&args, &[("MFEA_RL_GYM_WORKERS", workers)]);
+            assert!(ran.status.success(), "{}", stderr(&ran));
+            messages(&out.join("gym-and-ours/run-0/evolve.mcap"))
+        })
+        .collect();
+    assert!(logs[0] == logs[1], "the log depends on the number of workers");
+}
+
+/// CartPole until `trap` counts its resets down to zero; then the reset dies, hangs or raises.
+fn trapped(trap: &Path, mode: &str) -> String {
+    format!(
+        "name = \"trap\"\nseed = 3\n[defaults]\npopulation = 10\ngenerations = 6\nepisodes = 4\n\
+         test_episodes = 3\nruns = 1\n[[experiment]]\nname = \"t\"\ntasks = [{{ env = \"gymnasium\", \
+         id = \"mfea_rl_test_envs:Trapped-v0\", kwargs = {{ trap = \"{}\", mode = \"{mode}\" }} }}, \"cartpole:A\"]\n",
+        trap.display()
+    )
+}
+
+#[test]
+fn a_worker_that_dies_stops_the_run_naming_the_episode_and_resume_loses_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let trap = dir.path().join("trap.count");
+    let pipeline = write_pipeline(dir.path(), "trap.toml", &trapped(&trap, "die"));
+    let (reference, out) = (dir.path().join("reference"), dir.path().join("out"));
+    let evolve = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["evolve", s(&pipeline), "--out", s(out), "--quiet"];
+        args.extend_from_slice(extra);
+        bridged(&args, &[])
+    };
+    assert!(evolve(&reference, &[]).status.success());
+    // 100 resets in, during the second generation, a worker dies.
+    std::fs::write(&trap, "100").unwrap();
+    let died = evolve(&out, &[]);
+    assert_eq!(died.status.code(), Some(1), "{}", stderr(&died));
+    let text = stderr(&died);
+    assert!(
+        text.contains("Gymnasium task `gymnasium:mfea_rl_test_envs:Trapped-v0(mode=\"die\", trap=")
+            && text.contains(", episode ")
+            && text.contains("the worker exited (exit status: 3)"),
+        "{text}"
+    );
+    assert!(out.join("t/run-0/evolve.mcap.partial").exists());
+    let resumed = evolve(&out, &["--resume"]);
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert!(
+        messages(&out.join("t/run-0/evolve.mcap")) == messages(&reference.join("t/run-0/evolve.mcap")),
+        "the resumed run differs from the uninterrupted one"
+    );
+}
+
+#[test]
+fn a_worker_that_hangs_is_stopped_after_the_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    let trap = dir.path().join("trap.count");
+    std::fs::write(&trap, "30").unwrap();
+    let pipeline = write_pipeline(dir.path(), "trap.toml", &trapped(&trap, "hang"));
+    let out = dir.path().join("out");
+    let started = std::time::Instant::now();
+    let hung =
+        bridged(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], &[("MFEA_RL_GYM_TIMEOUT", "1.5")]);
+    assert_eq!(hung.status.code(), Some(1), "{}", stderr(&hung));
+    assert!(
+        stderr(&hung).contains("the worker did not answer within 1.5 s (MFEA_RL_GYM_TIMEOUT)"),
+        "{}",
+        stderr(&hung)
+    );
+    assert!(started.elapsed().as_secs() < 30, "{:?}", started.elapsed());
+}
+
+#[test]
+fn what_is_missing_is_named_before_anything_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let task = |task: &str| {
+        let text = format!("name = \"e\"\nseed = 1\n[[experiment]]\nname = \"x\"\ntasks = [{task}]\n");
+        write_pipeline(dir.path(), "e.toml", &text)
+    };
+    // A Python without site packages has no Gymnasium.
+    let no_gymnasium = dir.path().join("python-without-gymnasium");
+    std::fs::write(&no_gymnasium, format!("#!/bin/sh\nexec '{}' -S \"$@\"\n", outside_python().display()))
+        .unwrap();
+    std::process::Command::new("chmod").arg("+x").arg(&no_gymnasium).status().unwrap();
+    type Case<'a> = (&'a str, &'a [(&'a str, &'a str)], &'a str);
+    let cases: [Case; 6] = [
+        (
+            "\"gymnasium:CartPole-v1\"",
+            &[("MFEA_RL_PYTHON", "/nonexistent/python")],
+            "cannot start Python `/nonexistent/python`",
+        ),
+        (
+            "\"gymnasium:CartPole-v1\"",
+            &[("MFEA_RL_PYTHON", no_gymnasium.to_str().unwrap())],
+            "cannot import gymnasium",
+        ),
+        (
+            "\"gymnasium:NoSuchEnv-v9\"",
+            &[],
+            "Environment `NoSuchEnv` doesn't exist. (not a registered Gymnasium id",
+        ),
+        ("\"gymnasium:mfea_rl_test_envs:NeedsExtra-v0\"", &[], "pip install \"gymnasium[box2d]\""),
+        (
+            "{ env = \"gymnasium\", id = \"FrozenLake-v1\" }",
+            &[],
+            "observation space Discrete(16) is not a Box",
+        ),
+        (
+            "{ env = \"gymnasium\", id = \"CartPole-v1\", steps = 3 }",
+            &[],
+            "a Gymnasium task takes `id` and `kwargs`, not `steps`",
+        ),
+    ];
+    for (spec, vars, expected) in cases {
+        let pipeline = task(spec);
+        let failed = bridged(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], vars);
+        assert_eq!(failed.status.code(), Some(1), "{spec}: {}", stderr(&failed));
+        let text = stderr(&failed);
+        assert!(text.contains("e.toml line 5: task: ") && text.contains(expected), "{spec}: {text}");
+        assert!(!out.exists(), "{spec}: something ran");
+    }
+    let bad = bridged(
+        &["evolve", s(&task("\"gymnasium:CartPole-v1\"")), "--out", s(&out)],
+        &[("MFEA_RL_GYM_WORKERS", "0")],
+    );
+    assert!(stderr(&bad).contains("setting `MFEA_RL_GYM_WORKERS` must be"), "{}", stderr(&bad));
+}
+
+#[test]
+fn the_worker_scripts_own_tests_pass() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let output =
+        Command::new(outside_python()).arg(root.join("tests/python/test_gym_worker.py")).output().unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+}

@@ -1,0 +1,58 @@
+"""Gymnasium environments that misbehave on purpose, for the tests of mfea-rl's worker bridge.
+
+`gymnasium.make("mfea_rl_test_envs:Trapped-v0", trap=PATH, mode="die" | "hang" | "raise")` is
+CartPole-v1 until the file PATH holds a count that its resets (of every worker) bring to zero;
+that reset then removes the file and kills its process, hangs, or raises. Without the file it is
+plain CartPole, so a run resumed after the trap fired goes on normally.
+`NeedsExtra-v0` fails to make as an environment whose optional dependency is missing does.
+"""
+
+import fcntl
+import os
+import time
+
+import gymnasium as gym
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+
+class Trapped(CartPoleEnv):
+    def __init__(self, trap="", mode="die", **kwargs):
+        super().__init__(**kwargs)
+        self.trap, self.mode = trap, mode
+
+    def reset(self, *, seed=None, options=None):
+        if self.trap and self._spring():
+            if self.mode == "die":
+                os._exit(3)
+            if self.mode == "hang":
+                time.sleep(3600)
+            raise RuntimeError("the trapped environment refused this reset")
+        return super().reset(seed=seed, options=options)
+
+    def _spring(self):
+        try:
+            f = open(self.trap, "r+")
+        except FileNotFoundError:
+            return False
+        with f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            text = f.read().strip()
+            left = int(text) - 1 if text else 0
+            if left > 0:
+                f.seek(0)
+                f.truncate()
+                f.write(str(left))
+                return False
+            os.remove(self.trap)
+            return True
+
+
+class NeedsExtra(CartPoleEnv):
+    def __init__(self, **kwargs):
+        raise gym.error.DependencyNotInstalled(
+            'Box2D is not installed, you can install it by `pip install swig` followed by `pip install "gymnasium[box2d]"`'
+        )
+
+
+gym.register(id="Trapped-v0", entry_point=Trapped, max_episode_steps=500)
+gym.register(id="NeedsExtra-v0", entry_point=NeedsExtra)
