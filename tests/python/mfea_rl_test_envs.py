@@ -36,6 +36,8 @@ class Trapped(CartPoleEnv):
             return False
         with f:
             fcntl.flock(f, fcntl.LOCK_EX)
+            if not os.path.exists(self.trap):
+                return False  # another worker sprang it while this one waited for the lock
             text = f.read().strip()
             left = int(text) - 1 if text else 0
             if left > 0:
