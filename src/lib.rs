@@ -3,7 +3,8 @@
 //! with every decision recorded for offline audit and replay.
 //!
 //! Data flows one way: a pipeline file ([`config`]) drives the engine ([`mfea`]), which
-//! evaluates genomes ([`eval`], on [`policy`] networks in [`env`] physics) and reports to
+//! evaluates genomes ([`eval`], on [`policy`] networks in [`env`] physics, or in any Gymnasium
+//! environment through the worker processes of [`bridge`]) and reports to
 //! observers, one of which records the MCAP log ([`log`]); [`evolve`], [`replay`] and
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
 //! [`bench`] are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;

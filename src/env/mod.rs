@@ -27,7 +27,7 @@ pub use mountain_car::{
 pub use params::ParamSpec;
 pub use pendulum::{Pendulum, PendulumParams};
 pub use registry::{ActionSpace, Builtin, Env, EnvKind, EnvSpec, PhysicalParams};
-pub use spec::TaskSpec;
+pub use spec::{Runner, TaskSpec};
 
 use crate::rng::Rng;
 use crate::{Error, Result};

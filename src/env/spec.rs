@@ -21,6 +21,13 @@ pub struct TaskSpec {
     source: Source,
 }
 
+/// What runs a task's episodes: our own dynamics, or Gymnasium in worker processes.
+#[derive(Debug, Clone, Copy)]
+pub enum Runner<'a> {
+    Builtin(&'a Env),
+    Gymnasium(&'a GymTask),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 enum Source {
     Builtin { kind: EnvKind, preset: Option<&'static str>, overrides: Vec<(String, f64)>, env: Env },
@@ -108,6 +115,14 @@ impl TaskSpec {
         match &self.source {
             Source::Builtin { env, .. } => Some(env),
             Source::Gymnasium(_) => None,
+        }
+    }
+
+    /// What runs the task's episodes.
+    pub fn runner(&self) -> Runner<'_> {
+        match &self.source {
+            Source::Builtin { env, .. } => Runner::Builtin(env),
+            Source::Gymnasium(task) => Runner::Gymnasium(task),
         }
     }
 

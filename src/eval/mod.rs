@@ -16,7 +16,7 @@ mod lockstep;
 
 use rayon::prelude::*;
 
-use crate::env::{Dynamics, Env, Episode, TaskSpec};
+use crate::env::{Dynamics, Env, Episode, Runner, TaskSpec};
 use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -254,11 +254,9 @@ impl Evaluator {
             }
         }
         let max_steps = self.settings.max_steps;
-        let spec = &self.tasks[task];
-        match (spec.env(), spec.gym()) {
-            (Some(env), _) => Ok(with_env!(env, d => on(d, self.engine, mlp, seeds, max_steps))),
-            (None, Some(gym)) => crate::bridge::run_episodes(gym, mlp, seeds, max_steps, &mut |_, _| {}),
-            (None, None) => unreachable!("a task is built-in or Gymnasium"),
+        match self.tasks[task].runner() {
+            Runner::Builtin(env) => Ok(with_env!(env, d => on(d, self.engine, mlp, seeds, max_steps))),
+            Runner::Gymnasium(gym) => crate::bridge::run_episodes(gym, mlp, seeds, max_steps, &mut |_, _| {}),
         }
     }
 
@@ -271,18 +269,16 @@ impl Evaluator {
         seed: u64,
         on_step: &mut dyn FnMut(&StepView),
     ) -> Result<EpisodeResult> {
-        let spec = &self.tasks[task];
         let max_steps = self.settings.max_steps;
-        match (spec.env(), spec.gym()) {
-            (Some(env), _) => Ok(run_env_episode(env, mlp, 0, seed, max_steps, on_step)),
-            (None, Some(gym)) => {
+        match self.tasks[task].runner() {
+            Runner::Builtin(env) => Ok(run_env_episode(env, mlp, 0, seed, max_steps, on_step)),
+            Runner::Gymnasium(gym) => {
                 let mut results =
                     crate::bridge::run_episodes(gym, mlp, &[(0, seed)], max_steps, &mut |_, view| {
                         on_step(view)
                     })?;
                 Ok(results.remove(0))
             }
-            (None, None) => unreachable!("a task is built-in or Gymnasium"),
         }
     }
 }
