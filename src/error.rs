@@ -57,6 +57,12 @@ pub enum Error {
     #[error("`{}` is not a readable mfea-rl log: {message}", path.display())]
     Corrupt { path: PathBuf, message: String },
 
+    #[error("`{}` has no genome {genome_id} (its genomes are numbered from 0 in creation order)", path.display())]
+    UnknownGenome { path: PathBuf, genome_id: u64 },
+
+    #[error("`{}`: {message}", path.display())]
+    BadFile { path: PathBuf, message: String },
+
     #[error("`{}`: {what}", path.display())]
     NothingToDo { path: PathBuf, what: &'static str },
 

@@ -107,6 +107,17 @@ pub fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(removed)
 }
 
+/// Writes `bytes` to `path`, complete or not at all (see [`AtomicFile`]).
+pub fn write_whole(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<()> {
+    let mut file = AtomicFile::create(path, overwrite)?;
+    std::io::Write::write_all(&mut file, bytes).map_err(|cause| Error::Io {
+        what: "cannot write",
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    file.commit()
+}
+
 /// A file being written; call [`AtomicFile::commit`] to publish it. Dropping it uncommitted
 /// removes the temporary file and leaves any previous file at the target untouched.
 pub struct AtomicFile {

@@ -34,6 +34,7 @@ pub mod memory;
 pub mod mfea;
 pub mod pipeline;
 pub mod policy;
+pub mod render;
 pub mod replay;
 pub mod rng;
 pub mod simulate;

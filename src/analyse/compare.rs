@@ -29,7 +29,7 @@ pub struct Group<'a> {
 }
 
 /// Every task list evolved (or trained) by more than one experiment, with at least two
-/// algorithms; MFEA first, then the others in [`ExperimentSettings::algorithm_names`] order.
+/// algorithms or from at least two labelled folders; MFEA first, then the others in [`ExperimentSettings::algorithm_names`] order.
 pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
     let mut by_tasks: BTreeMap<Vec<String>, Group> = BTreeMap::new();
     for (name, runs) in experiments {
@@ -44,8 +44,9 @@ pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
     let mut groups: Vec<Group> = by_tasks
         .into_values()
         .filter(|g| {
-            let first = g.experiments[0].1;
-            g.experiments.iter().any(|e| e.1 != first)
+            // Algorithms side by side, or the same pipeline's folders (seeds, versions).
+            let (algorithm, label) = (g.experiments[0].1, &g.experiments[0].2[0].label);
+            g.experiments.iter().any(|e| e.1 != algorithm || e.2[0].label != *label)
         })
         .collect();
     for g in &mut groups {

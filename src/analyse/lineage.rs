@@ -1,7 +1,7 @@
 //! Lineage: every genome of every run as a Parquet table, and the ancestry of each best policy
 //! (its ancestors, counted by the task they were evaluated on).
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -10,7 +10,7 @@ use arrow_array::builder::{Float64Builder, StringDictionaryBuilder, UInt32Builde
 use arrow_array::types::Int32Type;
 use arrow_schema::{DataType, Field, Schema};
 
-use super::{Loaded, Table};
+use super::{Ancestry, Loaded, Table};
 use crate::Result;
 use crate::fsutil::{AtomicFile, Overwrite};
 use crate::replay::{TableFile, TableOptions, dictionary};
@@ -82,23 +82,9 @@ pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
             ];
             table.write(columns)?;
 
-            let parents: HashMap<u64, &[u64]> =
-                log.genomes.iter().map(|g| (g.id, g.parents.as_slice())).collect();
-            let skill_of: HashMap<u64, usize> = log.genomes.iter().map(|g| (g.id, g.skill_factor)).collect();
             if let Some(last) = log.generations.last() {
                 for (k, best) in last.best.iter().enumerate() {
-                    let mut seen = HashSet::new();
-                    let mut pending: Vec<u64> =
-                        parents.get(&best.genome_id).map_or(Vec::new(), |p| p.to_vec());
-                    while let Some(ancestor) = pending.pop() {
-                        if seen.insert(ancestor) {
-                            pending.extend(parents.get(&ancestor).map_or(&[][..], |p| p));
-                        }
-                    }
-                    let mut by_task = vec![0usize; tasks.len()];
-                    for a in &seen {
-                        by_task[skill_of[a]] += 1;
-                    }
+                    let by_task = Ancestry::trace(log, best.genome_id)?.count_by_task();
                     for (t, count) in by_task.iter().enumerate() {
                         ancestry.push(vec![
                             name.clone(),

@@ -20,23 +20,27 @@
 //! A file that cannot be read is named in `tables.md` and on standard error, and skipped; runs
 //! without replay outputs are analysed without test returns. Not here: running anything.
 
+mod ancestry;
 mod compare;
 mod learning;
 mod lineage;
+mod report;
 mod stats;
 mod svg;
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt64Type};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+pub use ancestry::{Ancestor, Ancestry, CrossTaskMating, final_bests};
 pub use stats::{Stats, Table};
 
-use crate::fsutil::{AtomicFile, Overwrite};
+use report::Report;
+
+use crate::fsutil::Overwrite;
 use crate::log::{RunLog, read_log};
 use crate::replay::{EPISODES, find_logs};
 use crate::{Error, Result};
@@ -45,6 +49,9 @@ use crate::{Error, Result};
 pub struct RunData {
     pub log: RunLog,
     pub test_returns: Option<Vec<(String, u64, f64)>>,
+    /// The input folder's label, where folders of the same pipeline are compared (their runs
+    /// overlap); `None` where every input holds other runs (the shards of one study).
+    pub label: Option<String>,
 }
 
 /// Runs grouped by experiment, in run order.
@@ -76,25 +83,58 @@ fn read_test_returns(path: &Path) -> std::result::Result<Vec<(String, u64, f64)>
     Ok(rows)
 }
 
-/// Reads every log below `inputs`, skipping (and reporting) what cannot be read.
+/// Labels for `inputs` where they hold the same runs (two seeds or two versions of a pipeline):
+/// each folder's name, made unique; `None` where no run is in two of them (shards of one study
+/// merge into one).
+fn labels(inputs: &[PathBuf], runs: &[(usize, String, u32)]) -> Option<Vec<String>> {
+    let mut seen: BTreeMap<(&str, u32), usize> = BTreeMap::new();
+    let overlap = runs.iter().any(|(input, experiment, run)| {
+        seen.insert((experiment, *run), *input).is_some_and(|other| other != *input)
+    });
+    if !overlap {
+        return None;
+    }
+    let mut labels: Vec<String> = Vec::new();
+    for (i, input) in inputs.iter().enumerate() {
+        let folder = if input.is_file() { input.parent().unwrap_or(input) } else { input };
+        let name = folder
+            .file_name()
+            .map_or_else(|| format!("input{i}"), |n| n.to_string_lossy().replace(['@', '/', ' '], "-"));
+        let name = if labels.contains(&name) { format!("{name}-{i}") } else { name };
+        labels.push(name);
+    }
+    Some(labels)
+}
+
+/// Reads every log below `inputs`, skipping (and reporting) what cannot be read. Folders whose
+/// runs overlap (the same pipeline twice) are told apart: their experiments are named
+/// `experiment@folder`.
 pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
     let mut problems = Vec::new();
     let mut experiments: BTreeMap<String, Vec<RunData>> = BTreeMap::new();
     let mut logs = Vec::new();
-    for input in inputs {
+    for (i, input) in inputs.iter().enumerate() {
         match find_logs(input) {
-            Ok(found) => logs.extend(found),
+            Ok(found) => logs.extend(found.into_iter().map(|path| (i, path))),
             Err(e) => problems.push(e.to_string()),
         }
     }
-    for path in logs {
-        let log = match read_log(&path) {
-            Ok(log) => log,
-            Err(e) => {
-                problems.push(format!("skipped: {e}"));
-                continue;
-            }
-        };
+    let mut read = Vec::new();
+    let mut paths_read = std::collections::HashSet::new();
+    for (input, path) in logs {
+        // The same folder given twice is read once.
+        if !paths_read.insert(std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone())) {
+            continue;
+        }
+        match read_log(&path) {
+            Ok(log) => read.push((input, path, log)),
+            Err(e) => problems.push(format!("skipped: {e}")),
+        }
+    }
+    let keys: Vec<(usize, String, u32)> =
+        read.iter().map(|(i, _, log)| (*i, log.header.experiment.clone(), log.header.run_index)).collect();
+    let labels = labels(inputs, &keys);
+    for (input, path, log) in read {
         if !log.is_complete() {
             problems.push(format!(
                 "`{}`: the run did not finish; its generations are analysed, it has no test returns",
@@ -114,17 +154,21 @@ pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
             problems.push(format!("`{}` has no replay outputs (run `mfea-rl replay`)", path.display()));
             None
         };
-        let runs = experiments.entry(log.header.experiment.clone()).or_default();
+        let label = labels.as_ref().map(|l| l[input].clone());
+        let name = match &label {
+            Some(label) => format!("{}@{label}", log.header.experiment),
+            None => log.header.experiment.clone(),
+        };
+        let runs = experiments.entry(name.clone()).or_default();
         if runs.iter().any(|r| r.log.header.run_index == log.header.run_index) {
             problems.push(format!(
-                "skipped `{}`: run {} of {} was already read from another folder",
+                "skipped `{}`: run {} of {name} was already read from another log in the same folder",
                 path.display(),
                 log.header.run_index,
-                log.header.experiment
             ));
             continue;
         }
-        runs.push(RunData { log, test_returns });
+        runs.push(RunData { log, test_returns, label });
     }
     if experiments.is_empty() {
         let listed: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
@@ -257,10 +301,9 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         }
         let task = &tasks[0];
         let alone = TestReturns::of(runs, task);
-        let together = loaded
-            .experiments
-            .iter()
-            .find(|(_, r)| single_env(r) && r[0].log.header.task_names().contains(task));
+        let together = loaded.experiments.iter().find(|(_, r)| {
+            single_env(r) && r[0].label == runs[0].label && r[0].log.header.task_names().contains(task)
+        });
         let (with_family, family) = match together {
             Some((n, r)) => (TestReturns::of(r, task), n.clone()),
             None => (TestReturns { pooled: None, run_means: None }, "–".to_string()),
@@ -406,18 +449,41 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
     (table, series)
 }
 
-/// Writes `text` to `dir/name` (complete or not at all) and notes the file.
-fn emit(dir: &Path, name: &str, text: &str, written: &mut Vec<PathBuf>) -> Result<()> {
-    let path = dir.join(name);
-    let mut file = AtomicFile::create(&path, Overwrite::Replace)?;
-    file.write_all(text.as_bytes()).map_err(|cause| Error::Io {
-        what: "cannot write",
-        path: path.clone(),
-        cause,
-    })?;
-    file.commit()?;
-    written.push(path);
-    Ok(())
+/// What the analysis writes, as it writes it: the files, `tables.md` and `report.html`.
+struct Outputs<'a> {
+    dir: &'a Path,
+    written: Vec<PathBuf>,
+    md: String,
+    report: Report,
+}
+
+impl Outputs<'_> {
+    /// Writes `text` to `dir/name` (complete or not at all) and notes the file.
+    fn file(&mut self, name: &str, text: &str) -> Result<()> {
+        let path = self.dir.join(name);
+        crate::fsutil::write_whole(&path, text.as_bytes(), Overwrite::Replace)?;
+        self.written.push(path);
+        Ok(())
+    }
+
+    /// A table into `tables.md` and the report, and as `csv` (and LaTeX as `tex`).
+    fn table(&mut self, table: &Table, csv: &str, tex: Option<&str>) -> Result<()> {
+        self.md.push('\n');
+        self.md.push_str(&table.markdown());
+        self.report.table(table);
+        self.file(csv, &table.csv())?;
+        if let Some(tex) = tex {
+            self.file(tex, &table.latex())?;
+        }
+        Ok(())
+    }
+
+    /// A figure as its own file and inline in the report.
+    fn figure(&mut self, name: &str, svg: &str) -> Result<()> {
+        self.file(name, svg)?;
+        self.report.figure(svg, name);
+        Ok(())
+    }
 }
 
 /// What an analysis wrote and what it found wrong.
@@ -428,56 +494,57 @@ pub struct Analysis {
     pub runs: usize,
 }
 
+/// The report's largest lineage graph (the newest generations of a larger ancestry).
+const REPORT_LINEAGE_NODES: usize = 250;
+
 /// Analyses every log below `inputs` into `out_dir` (replacing earlier analysis files there).
 pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let loaded = load(inputs)?;
     crate::fsutil::create_dir(out_dir)?;
     // What a killed analyse left: its temporaries (the analysis files themselves are replaced).
     crate::fsutil::remove_stale_temporaries(out_dir)?;
-    let mut written = Vec::new();
+    let pipelines: std::collections::BTreeSet<&str> =
+        loaded.experiments.values().map(|r| r[0].log.header.pipeline.as_str()).collect();
+    let title = format!("mfea-rl analysis: {}", pipelines.into_iter().collect::<Vec<_>>().join(", "));
+    let mut out = Outputs {
+        dir: out_dir,
+        written: Vec::new(),
+        md: String::from("# Analysis\n\n"),
+        report: Report::new(title),
+    };
+    let inputs_text = inputs.iter().map(|p| format!("`{}`", p.display())).collect::<Vec<_>>().join(", ");
+    out.md.push_str(&format!("Inputs: {inputs_text}.\n"));
+    out.report.heading(2, "Study");
+    out.report.paragraph(&format!("Inputs: {}.", inputs_text.replace('`', "")));
+    out.report.table(&settings_table(&loaded));
+
     let (all, table2, table3) = tables(&loaded);
-    let mut md = String::from("# Analysis\n\n");
-    md.push_str(&format!(
-        "Inputs: {}.\n\n",
-        inputs.iter().map(|p| format!("`{}`", p.display())).collect::<Vec<_>>().join(", ")
-    ));
-    md.push_str(&all.markdown());
-    emit(out_dir, "test-returns.csv", &all.csv(), &mut written)?;
+    out.report.heading(2, "Test returns");
+    out.table(&all, "test-returns.csv", None)?;
     if !table2.rows.is_empty() {
-        md.push('\n');
-        md.push_str(&table2.markdown());
-        emit(out_dir, "table2.csv", &table2.csv(), &mut written)?;
-        emit(out_dir, "table2.tex", &table2.latex(), &mut written)?;
+        out.table(&table2, "table2.csv", Some("table2.tex"))?;
     }
     for (name, table) in &table3 {
-        md.push('\n');
-        md.push_str(&table.markdown());
-        emit(out_dir, &format!("table3-{name}.csv"), &table.csv(), &mut written)?;
-        emit(out_dir, &format!("table3-{name}.tex"), &table.latex(), &mut written)?;
+        out.table(table, &format!("table3-{name}.csv"), Some(&format!("table3-{name}.tex")))?;
     }
     let groups = compare::groups(&loaded.experiments);
     if !groups.is_empty() {
+        out.report.heading(2, "Algorithms compared");
         let (algorithms, gap) = (compare::table(&groups), compare::gap_table(&groups, &loaded.experiments));
-        md.push('\n');
-        md.push_str(&algorithms.markdown());
-        emit(out_dir, "algorithms.csv", &algorithms.csv(), &mut written)?;
+        out.table(&algorithms, "algorithms.csv", None)?;
         for group in &groups {
             for (file, figure) in compare::convergence_figures(group) {
-                emit(out_dir, &file, &figure, &mut written)?;
+                out.figure(&file, &figure)?;
             }
         }
         if !gap.rows.is_empty() {
-            md.push('\n');
-            md.push_str(&gap.markdown());
-            emit(out_dir, "gap.csv", &gap.csv(), &mut written)?;
+            out.table(&gap, "gap.csv", None)?;
         }
     }
     let transfer_learning = learning::comparisons(&loaded.experiments);
     if !transfer_learning.is_empty() {
-        let table = learning::table(&transfer_learning);
-        md.push('\n');
-        md.push_str(&table.markdown());
-        emit(out_dir, "tl-metrics.csv", &table.csv(), &mut written)?;
+        out.report.heading(2, "Transfer learning by gradient");
+        out.table(&learning::table(&transfer_learning), "tl-metrics.csv", None)?;
         for (task, [by_steps, by_seconds]) in learning::figures(&transfer_learning, &loaded.experiments) {
             let panels = [
                 svg::Panel { label: "against env steps (log10)".into(), lines: &by_steps },
@@ -485,61 +552,140 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
             ];
             let figure = svg::compared_panels(
                 &format!("{task}: evolved, learned from scratch and from copied layers"),
-                "env steps or seconds into its training (evolution: into the whole run)",
-                "best fitness or greedy evaluation (mean return)",
+                "env steps (log10) or seconds",
+                "mean return",
                 &panels,
             );
-            emit(out_dir, &format!("tl-{}.svg", task.replace(':', "-")), &figure, &mut written)?;
+            out.figure(&format!("tl-{}.svg", task.replace(':', "-")), &figure)?;
         }
     }
     let injections = compare::injections(&loaded.experiments);
     if !injections.rows.is_empty() {
-        md.push('\n');
-        md.push_str(&injections.markdown());
-        emit(out_dir, "injections.csv", &injections.csv(), &mut written)?;
+        out.report.heading(2, "Evolution and gradient learning together");
+        out.table(&injections, "injections.csv", None)?;
     }
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
+        out.report.heading(2, &format!("Experiment {name}"));
         if let Some((table, series, finals)) = compare::rmp(runs) {
-            emit(out_dir, &format!("rmp-{name}.csv"), &table.csv(), &mut written)?;
+            out.file(&format!("rmp-{name}.csv"), &table.csv())?;
             for (file, figure) in compare::rmp_figures(name, &tasks, &series, &finals) {
-                emit(out_dir, &file, &figure, &mut written)?;
+                out.figure(&file, &figure)?;
             }
         }
         // Crossover transfer exists only between evolved genomes.
         if tasks.len() > 1 && runs[0].log.header.settings.gradient.is_none() {
             let (table, matrix) = transfer(runs);
-            emit(out_dir, &format!("transfer-{name}.csv"), &table.csv(), &mut written)?;
+            out.file(&format!("transfer-{name}.csv"), &table.csv())?;
             let title = format!("{name}: effective crossover % ({} runs)", runs.len());
-            emit(
-                out_dir,
-                &format!("transfer-{name}.svg"),
-                &svg::heat_map(&title, &tasks, &matrix, ("donor's task", "receiver's task"), "no crossover"),
-                &mut written,
-            )?;
+            let figure =
+                svg::heat_map(&title, &tasks, &matrix, ("donor's task", "receiver's task"), "no crossover");
+            out.figure(&format!("transfer-{name}.svg"), &figure)?;
         }
         let (table, series) = convergence(runs, Axis::Evaluations);
-        emit(out_dir, &format!("convergence-{name}.csv"), &table.csv(), &mut written)?;
+        out.file(&format!("convergence-{name}.csv"), &table.csv())?;
         let title = format!("{name}: best fitness per task ({} runs)", runs.len());
-        emit(
-            out_dir,
+        out.figure(
             &format!("convergence-{name}.svg"),
             &svg::line_panels(&title, "evaluations", "best fitness (mean return)", &series),
-            &mut written,
         )?;
+        best_policies(&mut out.report, &runs[0])?;
     }
     let ancestry = lineage::write(&loaded, &out_dir.join("lineage.parquet"))?;
-    written.push(out_dir.join("lineage.parquet"));
-    emit(out_dir, "ancestry.csv", &ancestry.csv(), &mut written)?;
-    md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all.\n");
-    md.push_str("\n## Problems\n\n");
+    out.written.push(out_dir.join("lineage.parquet"));
+    out.file("ancestry.csv", &ancestry.csv())?;
+    out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page.\n");
+    out.md.push_str("\n## Problems\n\n");
+    out.report.heading(2, "Problems");
     if loaded.problems.is_empty() {
-        md.push_str("None: every log was read and every run replayed.\n");
+        out.md.push_str("None: every log was read and every run replayed.\n");
+        out.report.paragraph("None: every log was read and every run replayed.");
     }
     for p in &loaded.problems {
-        md.push_str(&format!("- {p}\n"));
+        out.md.push_str(&format!("- {p}\n"));
     }
-    emit(out_dir, "tables.md", &md, &mut written)?;
+    out.report.list(&loaded.problems);
+    let md = std::mem::take(&mut out.md);
+    out.file("tables.md", &md)?;
+    let html = out.report.html();
+    out.file("report.html", &html)?;
     let runs = loaded.experiments.values().map(Vec::len).sum();
-    Ok(Analysis { written, problems: loaded.problems, runs })
+    Ok(Analysis { written: out.written, problems: loaded.problems, runs })
+}
+
+/// Each experiment's settings, one row each.
+fn settings_table(loaded: &Loaded) -> Table {
+    let mut table = Table::new(
+        "Experiments",
+        &[
+            "experiment",
+            "algorithm",
+            "tasks",
+            "runs read",
+            "population",
+            "generations",
+            "episodes",
+            "max steps",
+            "hidden",
+            "seed",
+        ],
+    );
+    for (name, runs) in &loaded.experiments {
+        let h = &runs[0].log.header;
+        let s = &h.settings;
+        table.push(vec![
+            name.clone(),
+            s.algorithm_name().to_string(),
+            h.task_names().join(", "),
+            format!("{} of {}", runs.len(), s.runs),
+            s.mfea.population.to_string(),
+            s.mfea.generations.to_string(),
+            s.episodes.to_string(),
+            s.max_steps.to_string(),
+            format!("{:?}", s.hidden),
+            h.root_seed.to_string(),
+        ]);
+    }
+    table
+}
+
+/// The final best policy of each task of `run`: its lineage graph and its first test episode.
+fn best_policies(report: &mut Report, run: &RunData) -> Result<()> {
+    let log = &run.log;
+    let bests = final_bests(log);
+    if bests.is_empty() {
+        return Ok(());
+    }
+    report.heading(3, &format!("Best policies of run {}", log.header.run_index));
+    let trajectories = log.path.with_file_name(crate::replay::TRAJECTORIES);
+    for (k, genome) in bests.into_iter().enumerate() {
+        let task = &log.header.tasks[k];
+        let name = task.name();
+        let ancestry = Ancestry::trace(log, genome)?;
+        let lineage = ancestry.svg(&format!("{name}: ancestry of genome {genome}"), REPORT_LINEAGE_NODES);
+        let mut figures = vec![(
+            lineage,
+            format!("lineage of genome {genome} (mfea-rl lineage {} --genome {genome})", log.path.display()),
+        )];
+        let episode = match (task.env(), trajectories.exists()) {
+            (None, _) => Err("a Gymnasium task: not drawn".to_string()),
+            (_, false) => Err("not replayed: no trajectories.parquet".to_string()),
+            (Some(env), true) => {
+                let choice = crate::replay::EpisodeChoice {
+                    task: Some(name.clone()),
+                    genome: Some(genome),
+                    episode: 0,
+                };
+                crate::replay::read_episode(&trajectories, &choice)
+                    .and_then(|e| crate::render::animate(env, &format!("{name}, genome {genome}"), &e.frames))
+                    .map_err(|e| e.to_string())
+            }
+        };
+        match episode {
+            Ok(svg) => figures.push((svg, format!("test episode 0 of genome {genome} on {name}"))),
+            Err(why) => report.paragraph(&format!("{name}: no animation ({why}).")),
+        }
+        report.row(&figures);
+    }
+    Ok(())
 }

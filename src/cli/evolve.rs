@@ -3,12 +3,11 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mfea_rl::config::Pipeline;
-use mfea_rl::engine::Observer;
 use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
 use mfea_rl::fsutil::Overwrite;
-use mfea_rl::mfea::GenerationEvent;
+
+use super::progress::{GenerationProgress, generation_bar};
 
 /// Evolve every (experiment, run) of a pipeline, each into
 /// DIR/<experiment>/run-<N>/evolve.mcap.
@@ -36,16 +35,6 @@ pub struct EvolveCommand {
     quiet: bool,
 }
 
-/// A progress bar over generations, drawn only on a terminal.
-struct Progress(ProgressBar);
-
-impl Observer for Progress {
-    fn generation(&mut self, event: &GenerationEvent) -> mfea_rl::Result<()> {
-        self.0.set_position(event.generation as u64);
-        Ok(())
-    }
-}
-
 impl EvolveCommand {
     pub fn run(self) -> anyhow::Result<()> {
         let pipeline = Pipeline::load(&self.pipeline)?;
@@ -61,21 +50,11 @@ impl EvolveCommand {
         let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
         for job in &jobs {
             let experiment = &pipeline.experiments[job.experiment];
-            let bar = if self.quiet {
-                ProgressBar::hidden()
-            } else {
-                ProgressBar::with_draw_target(
-                    Some(experiment.iteration_limit() as u64),
-                    ProgressDrawTarget::stderr(),
-                )
-            };
-            bar.set_style(
-                ProgressStyle::with_template("{prefix} [{bar:30}] generation {pos}/{len} {elapsed}")
-                    .expect("a valid template")
-                    .progress_chars("=> "),
-            );
+            let bar = generation_bar(experiment.iteration_limit() as u64, self.quiet);
             bar.set_prefix(format!("{} run {}", experiment.name, job.run));
-            let summary = evolve_run(&pipeline, job, &options, &mut Progress(bar.clone()))?;
+            let tasks: Vec<String> = experiment.tasks.iter().map(|t| t.name()).collect();
+            let mut progress = GenerationProgress { bar: &bar, offset: 0, tasks: &tasks };
+            let summary = evolve_run(&pipeline, job, &options, &mut progress)?;
             bar.finish_and_clear();
             if summary.already_complete {
                 if !self.quiet {

@@ -1,92 +1,249 @@
-//! `mfea-rl inspect`: a log's header and its best fitness per task, generation by generation.
+//! `mfea-rl inspect`: a log's header and its best fitness per task, generation by generation;
+//! of a finished run or of one in progress, once or as it grows.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
-use clap::Args;
-use mfea_rl::log::read_log;
+use clap::{Args, ValueEnum};
+use mfea_rl::log::{GenerationRecord, RunLog, read_log_in_progress};
+use serde_json::json;
 
-/// Print what an evolve log holds: its run, and per generation the best fitness of each task,
-/// evaluations and env steps spent, the effective-crossover counts and (MFEA-II, A-MFEA) the
-/// last learned rmp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Format {
+    Text,
+    Json,
+}
+
+/// Print what an evolve log holds: its run, and per generation the best fitness of each task
+/// (and the best genome's id), evaluations and env steps spent, the effective-crossover counts
+/// and (MFEA-II, A-MFEA) the last learned rmp. A run in progress (`evolve.mcap.partial`) shows
+/// its complete generations.
 #[derive(Debug, Args)]
 pub struct InspectCommand {
-    /// An evolve.mcap file.
+    /// An evolve.mcap or evolve.mcap.partial; for a run still in progress, either name works.
     log: PathBuf,
+    /// `text` for people; `json` for tools (with --follow: one JSON object per line, a
+    /// generation each, then the summary).
+    #[arg(long, value_enum, default_value = "text")]
+    format: Format,
+    /// Keep watching a run in progress and print each generation as it completes, until the run
+    /// finishes (Ctrl-C to stop watching; the run goes on).
+    #[arg(long)]
+    follow: bool,
+    /// Seconds between looks at the file with --follow.
+    #[arg(long, default_value_t = 1.0, value_parser = positive_seconds)]
+    interval: f64,
+}
+
+fn positive_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 3600.0 => Ok(v),
+        _ => Err(format!("expected seconds in (0, 3600], got `{text}`")),
+    }
+}
+
+/// The finished log's name, for either name of a run's log.
+fn finished_name(log: &Path) -> PathBuf {
+    if log.extension().is_some_and(|e| e == "partial") { log.with_extension("") } else { log.to_path_buf() }
+}
+
+/// The file to read: the log itself, or while its run is in progress, its `.partial`.
+fn existing(log: &Path) -> PathBuf {
+    let partial = mfea_rl::evolve::partial_path(log);
+    if !log.exists() && partial.exists() { partial } else { log.to_path_buf() }
 }
 
 impl InspectCommand {
     pub fn run(self) -> anyhow::Result<()> {
-        let log = read_log(&self.log)?;
-        let h = &log.header;
-        println!(
-            "{} / {} / run {} (run seed {}), {} tasks, algorithm {}",
-            h.pipeline,
-            h.experiment,
-            h.run_index,
-            h.run_seed,
-            h.tasks.len(),
-            h.settings.algorithm_name()
-        );
-        let names = h.task_names();
-        println!("{:>10} {:>11} {:>10}  {}", "generation", "evaluations", "M steps", names.join("  "));
-        for g in &log.generations {
-            let best: Vec<String> =
-                g.best.iter().zip(&names).map(|(b, n)| format!("{:>w$.2}", b.fitness, w = n.len())).collect();
-            println!(
-                "{:>10} {:>11} {:>10.3}  {}",
-                g.generation,
-                g.evaluations,
-                g.env_steps as f64 / 1e6,
-                best.join("  ")
-            );
-        }
-        if let Some(gradient) = &h.settings.gradient {
-            let steps: u64 = log.training_episodes.iter().map(|e| e.length as u64).sum();
-            let budget: u64 = gradient.phases(h.tasks.len()).iter().map(|p| p.steps).sum();
-            let last_loss = log.updates.last().map_or("none".to_string(), |u| format!("{}", u.loss));
-            println!(
-                "training: {} episodes, {steps} of {} env steps, {} updates recorded (every {}), last loss {last_loss}",
-                log.training_episodes.len(),
-                budget,
-                log.updates.len(),
-                gradient.training.log_every,
-            );
-        }
-        if let Some(hybrid) = &h.settings.hybrid {
-            let count = |operator| log.injections.iter().filter(|i| i.operator == operator).count();
-            println!(
-                "learners: {} updates recorded (every {}); {} migrations, {} refinements",
-                log.updates.len(),
-                hybrid.log_every,
-                count(mfea_rl::mfea::Operator::Migration),
-                count(mfea_rl::mfea::Operator::Refinement),
-            );
-        }
-        if let Some(last) = log.generations.last().filter(|_| h.settings.gradient.is_none()) {
-            println!("effective crossovers / attempts (row = donor, column = receiver):");
-            for (donor, name) in names.iter().enumerate() {
-                let cells: Vec<String> = (0..names.len())
-                    .map(|r| {
-                        format!("{}/{}", last.transfer.effective(donor, r), last.transfer.attempts(donor, r))
-                    })
-                    .collect();
-                println!("  {name:<28} {}", cells.join(" "));
-            }
-        }
-        if let Some((generation, rmp)) = log.rmp.last() {
-            println!(
-                "learned rmp after generation {generation} (row = donor, column = receiver, per shared layer):"
-            );
-            for layer in 0..rmp.layers {
-                for (donor, name) in names.iter().enumerate() {
-                    let cells: Vec<String> =
-                        (0..names.len()).map(|r| format!("{:.3}", rmp.get(layer, donor, r))).collect();
-                    let tag = if rmp.layers > 1 { format!("layer {layer} ") } else { String::new() };
-                    println!("  {tag}{name:<28} {}", cells.join(" "));
+        let target = finished_name(&self.log);
+        if !self.follow {
+            let log = read_log_in_progress(existing(&target))?;
+            match self.format {
+                Format::Text => {
+                    print_header(&log);
+                    log.generations.iter().for_each(|g| print_generation(&log, g));
+                    print_summary(&log);
                 }
+                Format::Json => println!("{}", serde_json::to_string_pretty(&document(&log))?),
             }
+            return Ok(());
         }
-        println!("{}", if log.is_complete() { "complete" } else { "incomplete: the run did not finish" });
+        let (mut printed, mut header_printed, mut waiting_said) = (0, false, false);
+        let log = loop {
+            let path = existing(&target);
+            let log = match read_log_in_progress(&path) {
+                Ok(log) => log,
+                Err(e) => {
+                    // A run that has just started, or a look between its rename and ours.
+                    if !waiting_said {
+                        eprintln!("waiting for a complete generation ({e})");
+                        waiting_said = true;
+                    }
+                    std::thread::sleep(Duration::from_secs_f64(self.interval));
+                    continue;
+                }
+            };
+            if !header_printed && self.format == Format::Text {
+                print_header(&log);
+                header_printed = true;
+            }
+            // A log started over (evolve --force) shows from the generation after the last one
+            // printed.
+            for g in &log.generations {
+                if (g.generation as usize) < printed {
+                    continue;
+                }
+                match self.format {
+                    Format::Text => print_generation(&log, g),
+                    Format::Json => println!("{}", generation_json(&log, g)),
+                }
+                printed = g.generation as usize + 1;
+            }
+            if log.is_complete() {
+                break log;
+            }
+            std::thread::sleep(Duration::from_secs_f64(self.interval));
+        };
+        match self.format {
+            Format::Text => print_summary(&log),
+            Format::Json => println!("{}", document(&log)),
+        }
         Ok(())
     }
+}
+
+fn print_header(log: &RunLog) {
+    let h = &log.header;
+    println!(
+        "{} / {} / run {} (run seed {}), {} tasks, algorithm {}",
+        h.pipeline,
+        h.experiment,
+        h.run_index,
+        h.run_seed,
+        h.tasks.len(),
+        h.settings.algorithm_name()
+    );
+    let names = h.task_names();
+    println!("{:>10} {:>11} {:>10}  {}", "generation", "evaluations", "M steps", names.join("  "));
+}
+
+fn print_generation(log: &RunLog, g: &GenerationRecord) {
+    let names = log.header.task_names();
+    let best: Vec<String> =
+        g.best.iter().zip(&names).map(|(b, n)| format!("{:>w$.2}", b.fitness, w = n.len())).collect();
+    println!(
+        "{:>10} {:>11} {:>10.3}  {}",
+        g.generation,
+        g.evaluations,
+        g.env_steps as f64 / 1e6,
+        best.join("  ")
+    );
+}
+
+fn print_summary(log: &RunLog) {
+    let h = &log.header;
+    let names = h.task_names();
+    if let Some(last) = log.generations.last() {
+        println!("best genome per task after generation {}:", last.generation);
+        for (b, name) in last.best.iter().zip(&names) {
+            println!("  {name:<28} genome {:>8}  fitness {:.2}", b.genome_id, b.fitness);
+        }
+    }
+    if let Some(gradient) = &h.settings.gradient {
+        let steps: u64 = log.training_episodes.iter().map(|e| e.length as u64).sum();
+        let budget: u64 = gradient.phases(h.tasks.len()).iter().map(|p| p.steps).sum();
+        let last_loss = log.updates.last().map_or("none".to_string(), |u| format!("{}", u.loss));
+        println!(
+            "training: {} episodes, {steps} of {} env steps, {} updates recorded (every {}), last loss {last_loss}",
+            log.training_episodes.len(),
+            budget,
+            log.updates.len(),
+            gradient.training.log_every,
+        );
+    }
+    if let Some(hybrid) = &h.settings.hybrid {
+        let count = |operator| log.injections.iter().filter(|i| i.operator == operator).count();
+        println!(
+            "learners: {} updates recorded (every {}); {} migrations, {} refinements",
+            log.updates.len(),
+            hybrid.log_every,
+            count(mfea_rl::mfea::Operator::Migration),
+            count(mfea_rl::mfea::Operator::Refinement),
+        );
+    }
+    if let Some(last) = log.generations.last().filter(|_| h.settings.gradient.is_none()) {
+        println!("effective crossovers / attempts (row = donor, column = receiver):");
+        for (donor, name) in names.iter().enumerate() {
+            let cells: Vec<String> = (0..names.len())
+                .map(|r| {
+                    format!("{}/{}", last.transfer.effective(donor, r), last.transfer.attempts(donor, r))
+                })
+                .collect();
+            println!("  {name:<28} {}", cells.join(" "));
+        }
+    }
+    if let Some((generation, rmp)) = log.rmp.last() {
+        println!(
+            "learned rmp after generation {generation} (row = donor, column = receiver, per shared layer):"
+        );
+        for layer in 0..rmp.layers {
+            for (donor, name) in names.iter().enumerate() {
+                let cells: Vec<String> =
+                    (0..names.len()).map(|r| format!("{:.3}", rmp.get(layer, donor, r))).collect();
+                let tag = if rmp.layers > 1 { format!("layer {layer} ") } else { String::new() };
+                println!("  {tag}{name:<28} {}", cells.join(" "));
+            }
+        }
+    }
+    match (&log.cut, log.is_complete()) {
+        (_, true) => println!("complete"),
+        (Some(cut), false) => println!("in progress or cut off ({cut}): its complete generations are shown"),
+        (None, false) => println!("incomplete: the run did not finish"),
+    }
+}
+
+fn generation_json(log: &RunLog, g: &GenerationRecord) -> serde_json::Value {
+    let names = log.header.task_names();
+    json!({
+        "generation": g.generation,
+        "evaluations": g.evaluations,
+        "env_steps": g.env_steps,
+        "best": g.best.iter().zip(&names).map(|(b, task)| json!({
+            "task": task, "fitness": b.fitness, "genome_id": b.genome_id,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn document(log: &RunLog) -> serde_json::Value {
+    let h = &log.header;
+    let names = h.task_names();
+    let k = names.len();
+    let transfer = log.generations.last().filter(|_| h.settings.gradient.is_none()).map(|last| {
+        json!({
+            "effective": (0..k).map(|d| (0..k).map(|r| last.transfer.effective(d, r)).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "attempts": (0..k).map(|d| (0..k).map(|r| last.transfer.attempts(d, r)).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        })
+    });
+    let rmp = log.rmp.last().map(|(generation, rmp)| {
+        json!({
+            "generation": generation,
+            "layers": (0..rmp.layers).map(|l| (0..k).map(|d| (0..k).map(|r| rmp.get(l, d, r)).collect::<Vec<_>>()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        })
+    });
+    json!({
+        "format": "mfea-rl/inspect/1",
+        "log": log.path,
+        "pipeline": h.pipeline,
+        "experiment": h.experiment,
+        "run": h.run_index,
+        "run_seed": h.run_seed,
+        "algorithm": h.settings.algorithm_name(),
+        "tasks": names,
+        "complete": log.is_complete(),
+        "cut": log.cut,
+        "wall_seconds": log.wall_seconds,
+        "generations": log.generations.iter().map(|g| generation_json(log, g)).collect::<Vec<_>>(),
+        "transfer": transfer,
+        "rmp": rmp,
+    })
 }

@@ -10,7 +10,10 @@ mod bench_training;
 mod evolve;
 mod inspect;
 mod layout;
+mod lineage;
 mod pipeline;
+mod progress;
+mod render;
 mod replay;
 mod simulate;
 
@@ -30,8 +33,10 @@ enum Command {
     Evolve(evolve::EvolveCommand),
     Inspect(inspect::InspectCommand),
     Replay(replay::ReplayCommand),
+    Render(render::RenderCommand),
     Analyse(analyse::AnalyseCommand),
     Simulate(simulate::SimulateCommand),
+    Lineage(lineage::LineageCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
     BenchBridge(bench_bridge::BenchBridgeCommand),
@@ -46,8 +51,10 @@ impl Cli {
             Command::Evolve(command) => command.run(),
             Command::Inspect(command) => command.run(),
             Command::Replay(command) => command.run(),
+            Command::Render(command) => command.run(),
             Command::Analyse(command) => command.run(),
             Command::Simulate(command) => command.run(),
+            Command::Lineage(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),
             Command::BenchBridge(command) => command.run(),

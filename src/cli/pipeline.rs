@@ -7,9 +7,10 @@ use mfea_rl::analyse::analyse;
 use mfea_rl::config::Pipeline;
 use mfea_rl::evolve::evolve_run;
 use mfea_rl::fsutil::Overwrite;
-use mfea_rl::mfea::NoObserver;
 use mfea_rl::pipeline::{Progress, Shard, jobs, progress, tidy};
 use mfea_rl::replay::{ReplayOptions, replay_log};
+
+use super::progress::{GenerationProgress, generation_bar};
 
 /// Run a whole pipeline: evolve every run, replay its best policies, analyse. Each stage is
 /// skipped where its outputs are complete, so running again resumes an interrupted pipeline.
@@ -23,7 +24,7 @@ pub struct PipelineCommand {
     /// Run only shard I of N (I from 0): the k-th (experiment, run) pair belongs to shard k mod N.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
-    /// No per-run summaries.
+    /// No progress bar and no per-run summaries.
     #[arg(long)]
     quiet: bool,
 }
@@ -36,18 +37,26 @@ impl PipelineCommand {
         let out = self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name));
         let (options, jobs) = jobs(&pipeline, out.clone(), shard)?;
         let replay_options = ReplayOptions { overwrite: Overwrite::Replace, ..ReplayOptions::default() };
+        let limits: Vec<u64> =
+            jobs.iter().map(|job| pipeline.experiments[job.experiment].iteration_limit() as u64).collect();
+        let bar = generation_bar(limits.iter().sum(), self.quiet);
         let say = |text: String| {
             if !self.quiet {
-                eprintln!("{text}");
+                bar.suspend(|| eprintln!("{text}"));
             }
         };
-        for job in &jobs {
+        let mut offset = 0;
+        for (i, job) in jobs.iter().enumerate() {
             let experiment = &pipeline.experiments[job.experiment];
             let name = &experiment.name;
+            bar.set_prefix(format!("run {}/{} ({name} run {})", i + 1, jobs.len(), job.run));
+            bar.set_position(offset);
             tidy(job)?;
             if progress(&pipeline, job)? == Progress::NeedsEvolve {
                 let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
-                let summary = evolve_run(&pipeline, job, &options, &mut NoObserver)?;
+                let tasks: Vec<String> = experiment.tasks.iter().map(|t| t.name()).collect();
+                let mut watch = GenerationProgress { bar: &bar, offset, tasks: &tasks };
+                let summary = evolve_run(&pipeline, job, &options, &mut watch)?;
                 let resumed = summary
                     .resumed_from
                     .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
@@ -65,7 +74,9 @@ impl PipelineCommand {
                     summary.tests.iter().map(|t| t.episodes.len()).sum::<usize>()
                 ));
             }
+            offset += limits[i];
         }
+        bar.finish_and_clear();
         let analysis = analyse(std::slice::from_ref(&out), &out.join("analysis"))?;
         for problem in &analysis.problems {
             say(format!("note: {problem}"));

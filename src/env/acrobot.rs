@@ -196,6 +196,7 @@ impl Builtin for Acrobot {
         state: &["theta1", "theta2", "dtheta1", "dtheta2"],
         actions: ActionSpace::Discrete(&["torque -1", "torque 0", "torque +1"]),
         time_limit: 500,
+        render_fps: 15,
     };
 
     fn from_params(params: AcrobotParams) -> Self {

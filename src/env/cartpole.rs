@@ -72,6 +72,7 @@ impl Builtin for CartPole {
         state: &["x", "x_dot", "theta", "theta_dot"],
         actions: ActionSpace::Discrete(&["push left", "push right"]),
         time_limit: 500,
+        render_fps: 50,
     };
 
     fn from_params(params: CartPoleParams) -> Self {

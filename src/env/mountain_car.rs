@@ -87,6 +87,7 @@ impl Builtin for MountainCar {
         state: &["position", "velocity"],
         actions: ActionSpace::Discrete(&["push left", "no push", "push right"]),
         time_limit: 200,
+        render_fps: 30,
     };
 
     fn from_params(params: MountainCarParams) -> Self {
@@ -259,6 +260,7 @@ impl Builtin for MountainCarContinuous {
         state: &["position", "velocity"],
         actions: ActionSpace::Continuous("force, taken as float32 and clipped to [-1, 1]"),
         time_limit: 999,
+        render_fps: 30,
     };
 
     fn from_params(params: MountainCarContinuousParams) -> Self {

@@ -73,6 +73,7 @@ impl Builtin for Pendulum {
         state: &["theta", "theta_dot"],
         actions: ActionSpace::Continuous("torque, clipped to [-max_torque, max_torque]"),
         time_limit: 200,
+        render_fps: 30,
     };
 
     fn from_params(params: PendulumParams) -> Self {

@@ -71,6 +71,8 @@ pub struct EnvSpec {
     pub actions: ActionSpace,
     /// Gymnasium's registered `max_episode_steps`.
     pub time_limit: u32,
+    /// Gymnasium's `metadata["render_fps"]`: the speed `render` plays an episode at.
+    pub render_fps: u32,
 }
 
 impl EnvSpec {

@@ -21,7 +21,9 @@ pub mod proto {
 }
 
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
-pub use reader::{LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log};
+pub use reader::{
+    LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log, read_log_in_progress,
+};
 pub use recorder::{Recorder, RecorderOptions};
 
 /// The name of the metadata record written after every generation: the wall clock then.

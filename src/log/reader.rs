@@ -500,6 +500,9 @@ pub struct RunLog {
     pub wall_seconds: Option<f64>,
     /// The generations each invocation completed and its seconds (see [`LogReader::invocations`]).
     pub invocations: Option<String>,
+    /// Read by [`read_log_in_progress`]: why reading stopped before a finished log's end (a run
+    /// still being written, or cut off). What followed the last complete generation is left out.
+    pub cut: Option<String>,
 }
 
 impl RunLog {
@@ -534,12 +537,33 @@ pub fn read_header(path: impl AsRef<Path>) -> Result<RunHeader> {
 /// Reads a whole log. A log without its `/run` message is refused; a truncated log is an error
 /// that says which generations were complete.
 pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
-    let mut reader = LogReader::open(&path)?;
+    read(path.as_ref(), false)
+}
+
+/// Reads a log that may still be written (`evolve.mcap.partial`) or was cut off: its complete
+/// generations, and in [`RunLog::cut`] what ended the reading. A log that is not ours, or
+/// damaged before its first complete generation, is still an error.
+pub fn read_log_in_progress(path: impl AsRef<Path>) -> Result<RunLog> {
+    read(path.as_ref(), true)
+}
+
+fn read(path: &Path, in_progress: bool) -> Result<RunLog> {
+    let mut reader = LogReader::open(path)?;
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
     let mut rmp = Vec::new();
     let (mut training_episodes, mut updates, mut injections) = (Vec::new(), Vec::new(), Vec::new());
-    while let Some(event) = reader.next_event()? {
+    let mut cut = None;
+    loop {
+        let event = match reader.next_event() {
+            Ok(Some(event)) => event,
+            Ok(None) => break,
+            Err(error) if in_progress && reader.last_generation().is_some() => {
+                cut = Some(error.to_string());
+                break;
+            }
+            Err(error) => return Err(error),
+        };
         match event {
             LogEvent::Run(h) => header = Some(*h),
             LogEvent::Genome(g) => log.0.push(g),
@@ -557,7 +581,18 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         path: reader.path().to_path_buf(),
         message: "it has no /run channel or message (is it an mfea-rl evolve log?)".into(),
     })?;
-    let (genomes, evaluations, matings, generations, finished) = log;
+    let (mut genomes, mut evaluations, mut matings, generations, finished) = log;
+    let mut clock = reader.clock().to_vec();
+    if in_progress && finished.is_none() {
+        // A generation's messages are complete only once its /generations message is written.
+        let last = generations.last().map_or(0, |g: &GenerationRecord| g.generation);
+        genomes.retain(|g| g.generation <= last);
+        evaluations.retain(|(g, _)| *g <= last);
+        matings.retain(|m| m.generation <= last);
+        rmp.retain(|(g, _)| *g <= last);
+        injections.retain(|i| i.generation <= last);
+        clock.retain(|c| c.generation <= last);
+    }
     Ok(RunLog {
         path: reader.path().to_path_buf(),
         header,
@@ -570,8 +605,9 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         training_episodes,
         updates,
         injections,
-        clock: reader.clock().to_vec(),
+        clock,
         wall_seconds: reader.wall_seconds(),
         invocations: reader.invocations().map(str::to_string),
+        cut,
     })
 }

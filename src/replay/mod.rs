@@ -16,6 +16,7 @@
 
 mod manifest;
 mod policies;
+mod read;
 mod tables;
 
 use std::path::{Path, PathBuf};
@@ -24,6 +25,7 @@ use rayon::prelude::*;
 
 pub use manifest::{MANIFEST, OutputsState, ReplaySettings, outputs_state};
 pub use policies::{POLICIES_FORMAT, write_policies};
+pub use read::{EpisodeChoice, StoredEpisode, StoredPolicy, read_episode, read_policies};
 pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
 pub(crate) use tables::{TableFile, dictionary};
 

@@ -1,0 +1,39 @@
+//! Progress bars for `evolve` and `pipeline`: generations done, ETA and the current best per
+//! task. Drawn on a terminal only; in a pipe or CI they stay silent.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mfea_rl::engine::Observer;
+use mfea_rl::mfea::GenerationEvent;
+
+/// A bar over `total` generations (of one run, or of every run of a pipeline).
+pub fn generation_bar(total: u64, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:25}] {pos}/{len} generations, {elapsed} elapsed, ETA {eta}\n  best: {wide_msg}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// Moves a bar as one run's generations complete; `offset` is where this run starts on it.
+pub struct GenerationProgress<'a> {
+    pub bar: &'a ProgressBar,
+    pub offset: u64,
+    pub tasks: &'a [String],
+}
+
+impl Observer for GenerationProgress<'_> {
+    fn generation(&mut self, event: &GenerationEvent) -> mfea_rl::Result<()> {
+        self.bar.set_position(self.offset + event.generation as u64);
+        let best: Vec<String> =
+            event.best.iter().zip(self.tasks).map(|(b, t)| format!("{t} {:.1}", b.fitness)).collect();
+        self.bar.set_message(best.join(", "));
+        Ok(())
+    }
+}

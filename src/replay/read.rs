@@ -1,0 +1,249 @@
+//! Reading replay outputs back: one episode of `trajectories.parquet` as frames to draw, and
+//! the networks of `policies.json`. The report and `render` read them; nothing here writes.
+
+use std::path::Path;
+
+use arrow_array::cast::{AsArray, as_dictionary_array};
+use arrow_array::types::{Float64Type, Int32Type, UInt32Type, UInt64Type};
+use arrow_array::{Array, RecordBatch};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use serde::Deserialize;
+
+use super::POLICIES_FORMAT;
+use crate::env::Action;
+use crate::policy::{Activation, Mlp, NetworkShape};
+use crate::render::Frame;
+use crate::{Error, Result};
+
+/// Which episode of a trajectories table to read: by default the first task's first genome's
+/// episode 0.
+#[derive(Debug, Clone, Default)]
+pub struct EpisodeChoice {
+    pub task: Option<String>,
+    pub genome: Option<u64>,
+    pub episode: u32,
+}
+
+/// One episode read back from `trajectories.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredEpisode {
+    pub experiment: String,
+    pub run: u32,
+    pub task: String,
+    pub genome_id: u64,
+    pub episode: u32,
+    pub episode_seed: u64,
+    pub frames: Vec<Frame>,
+}
+
+fn bad(path: &Path, message: impl Into<String>) -> Error {
+    Error::BadFile { path: path.to_path_buf(), message: message.into() }
+}
+
+/// The steps of one episode, in order, with their states, actions and running return.
+pub fn read_episode(path: &Path, choice: &EpisodeChoice) -> Result<StoredEpisode> {
+    let file = std::fs::File::open(path).map_err(|cause| Error::Io {
+        what: "cannot open the trajectories",
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    let parquet = |e: parquet::errors::ParquetError| bad(path, format!("not a readable Parquet file: {e}"));
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file).map_err(parquet)?.build().map_err(parquet)?;
+    let mut found: Option<StoredEpisode> = None;
+    let mut tasks_seen: Vec<String> = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(|e| bad(path, e.to_string()))?;
+        let columns = Columns::of(&batch).map_err(|e| bad(path, e))?;
+        for row in 0..batch.num_rows() {
+            let task = columns.text(columns.task, row);
+            if !tasks_seen.iter().any(|t| t == task) {
+                tasks_seen.push(task.to_string());
+            }
+            let wanted_task = choice.task.as_deref().unwrap_or(&tasks_seen[0]);
+            let genome = columns.genome.value(row);
+            let matches = task == wanted_task
+                && choice.genome.is_none_or(|g| g == genome)
+                && found.as_ref().is_none_or(|f| f.genome_id == genome)
+                && columns.episode.value(row) == choice.episode;
+            if !matches {
+                continue;
+            }
+            let episode = found.get_or_insert_with(|| StoredEpisode {
+                experiment: columns.text(columns.experiment, row).to_string(),
+                run: columns.run.value(row),
+                task: task.to_string(),
+                genome_id: genome,
+                episode: choice.episode,
+                episode_seed: columns.seed.value(row),
+                frames: Vec::new(),
+            });
+            let state = columns.state.iter().take_while(|c| c.is_valid(row)).map(|c| c.value(row)).collect();
+            let action = if columns.discrete.is_valid(row) {
+                Action::Discrete(columns.discrete.value(row) as u32)
+            } else {
+                Action::Continuous(columns.continuous.value(row))
+            };
+            let ret = episode.frames.last().map_or(0.0, |f| f.ret) + columns.reward.value(row);
+            episode.frames.push(Frame { step: columns.step.value(row), state, action, ret });
+        }
+    }
+    found.ok_or_else(|| {
+        let wanted = choice.task.clone().unwrap_or_else(|| "its first task".into());
+        let genome = choice.genome.map_or(String::new(), |g| format!(", genome {g}"));
+        bad(
+            path,
+            format!(
+                "no episode {} of {wanted}{genome} (tasks in the file: {})",
+                choice.episode,
+                if tasks_seen.is_empty() { "none".to_string() } else { tasks_seen.join(", ") }
+            ),
+        )
+    })
+}
+
+/// The columns of a trajectories batch that an episode needs.
+struct Columns<'a> {
+    experiment: &'a dyn Array,
+    task: &'a dyn Array,
+    run: &'a arrow_array::PrimitiveArray<UInt32Type>,
+    genome: &'a arrow_array::PrimitiveArray<UInt64Type>,
+    episode: &'a arrow_array::PrimitiveArray<UInt32Type>,
+    seed: &'a arrow_array::PrimitiveArray<UInt64Type>,
+    step: &'a arrow_array::PrimitiveArray<UInt32Type>,
+    state: Vec<&'a arrow_array::PrimitiveArray<Float64Type>>,
+    discrete: &'a arrow_array::PrimitiveArray<Int32Type>,
+    continuous: &'a arrow_array::PrimitiveArray<Float64Type>,
+    reward: &'a arrow_array::PrimitiveArray<Float64Type>,
+}
+
+impl<'a> Columns<'a> {
+    fn of(batch: &'a RecordBatch) -> std::result::Result<Self, String> {
+        let column = |name: &str| {
+            batch.column_by_name(name).map(|c| c.as_ref()).ok_or_else(|| format!("no column `{name}`"))
+        };
+        let typed = |name: &str| -> std::result::Result<&'a dyn Array, String> { column(name) };
+        let mut state = Vec::new();
+        while let Some(c) = batch.column_by_name(&format!("state_{}", state.len())) {
+            state.push(c.as_primitive_opt::<Float64Type>().ok_or("a state column is not float64")?);
+        }
+        let wrong = |name: &str| format!("column `{name}` has another type than trajectories/1 gives it");
+        Ok(Self {
+            experiment: typed("experiment")?,
+            task: typed("task")?,
+            run: column("run")?.as_primitive_opt().ok_or_else(|| wrong("run"))?,
+            genome: column("genome_id")?.as_primitive_opt().ok_or_else(|| wrong("genome_id"))?,
+            episode: column("episode")?.as_primitive_opt().ok_or_else(|| wrong("episode"))?,
+            seed: column("episode_seed")?.as_primitive_opt().ok_or_else(|| wrong("episode_seed"))?,
+            step: column("step")?.as_primitive_opt().ok_or_else(|| wrong("step"))?,
+            state,
+            discrete: column("action_discrete")?
+                .as_primitive_opt()
+                .ok_or_else(|| wrong("action_discrete"))?,
+            continuous: column("action_continuous")?
+                .as_primitive_opt()
+                .ok_or_else(|| wrong("action_continuous"))?,
+            reward: column("reward")?.as_primitive_opt().ok_or_else(|| wrong("reward"))?,
+        })
+    }
+
+    /// The string of a dictionary-encoded key column.
+    fn text(&self, column: &'a dyn Array, row: usize) -> &'a str {
+        let dictionary = as_dictionary_array::<Int32Type>(column);
+        dictionary.values().as_string::<i32>().value(dictionary.keys().value(row) as usize)
+    }
+}
+
+/// A policy of `policies.json`, ready to run.
+#[derive(Debug, Clone)]
+pub struct StoredPolicy {
+    pub experiment: String,
+    pub run: u32,
+    pub task: String,
+    pub env: String,
+    pub genome_id: u64,
+    pub max_steps: u32,
+    pub network: Mlp,
+}
+
+#[derive(Deserialize)]
+struct PoliciesJson {
+    format: String,
+    policies: Vec<PolicyJson>,
+}
+
+#[derive(Deserialize)]
+struct PolicyJson {
+    experiment: String,
+    run: u32,
+    task: String,
+    env: String,
+    genome_id: u64,
+    max_steps: u32,
+    activation: String,
+    layers: Vec<LayerJson>,
+}
+
+#[derive(Deserialize)]
+struct LayerJson {
+    weights: Vec<Vec<f32>>,
+    bias: Vec<f32>,
+}
+
+/// Every policy of a `policies.json`, its network rebuilt exactly (the file's f32 values
+/// round-trip).
+pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
+    let text = std::fs::read_to_string(path).map_err(|cause| Error::Io {
+        what: "cannot read the policies",
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    let file: PoliciesJson =
+        serde_json::from_str(&text).map_err(|e| bad(path, format!("not a policies file: {e}")))?;
+    if file.format != POLICIES_FORMAT {
+        return Err(bad(path, format!("format `{}`, expected `{POLICIES_FORMAT}`", file.format)));
+    }
+    file.policies
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let network = network(&p).map_err(|e| bad(path, format!("policy {i} ({}): {e}", p.task)))?;
+            Ok(StoredPolicy {
+                experiment: p.experiment,
+                run: p.run,
+                task: p.task,
+                env: p.env,
+                genome_id: p.genome_id,
+                max_steps: p.max_steps,
+                network,
+            })
+        })
+        .collect()
+}
+
+fn network(p: &PolicyJson) -> std::result::Result<Mlp, String> {
+    let activation = Activation::parse(&p.activation).map_err(|e| e.to_string())?;
+    let (Some(first), Some(last)) = (p.layers.first(), p.layers.last()) else {
+        return Err("no layers".into());
+    };
+    let inputs = first.weights.first().map_or(0, Vec::len);
+    let hidden = p.layers[..p.layers.len() - 1].iter().map(|l| l.bias.len()).collect();
+    let shape = NetworkShape { inputs, hidden, outputs: last.bias.len(), activation };
+    let mut parameters: Vec<f32> = Vec::new();
+    let mut width = inputs;
+    for (l, layer) in p.layers.iter().enumerate() {
+        if layer.weights.len() != layer.bias.len() || layer.weights.iter().any(|row| row.len() != width) {
+            return Err(format!(
+                "layer {l} has {} weight rows and {} biases, expected one row of {width} weights per bias",
+                layer.weights.len(),
+                layer.bias.len()
+            ));
+        }
+        parameters.extend(layer.weights.iter().flatten());
+        parameters.extend(&layer.bias);
+        width = layer.bias.len();
+    }
+    if parameters.iter().any(|w| !w.is_finite()) {
+        return Err("a weight is not finite".into());
+    }
+    Mlp::from_parameters(&shape, &parameters).ok_or_else(|| "its layers do not form a network".into())
+}
