@@ -282,7 +282,8 @@ fn action_text(actions: ActionSpace, action: Action) -> String {
     }
 }
 
-fn escape(text: &str) -> String {
+/// Text made safe inside XML (SVG, HTML) elements and attributes.
+pub(crate) fn escape(text: &str) -> String {
     text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 

@@ -388,3 +388,36 @@ fn the_quickstart_report_opens_in_a_browser_without_errors() {
     }
     assert!(std::fs::metadata(&screenshot).unwrap().len() > 10_000);
 }
+
+#[test]
+fn evolve_shows_a_progress_bar_with_eta_and_best_on_a_terminal_and_nothing_in_a_pipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "p.toml", EVERY_ENV);
+    let evolve = |out: &str| {
+        format!(
+            "{} evolve {} --out {}",
+            env!("CARGO_BIN_EXE_mfea-rl"),
+            pipeline.display(),
+            dir.path().join(out).display()
+        )
+    };
+    // `script` runs the command on a pseudo-terminal, as a user's shell would.
+    let typescript = dir.path().join("typescript");
+    let on_terminal = std::process::Command::new("script")
+        .args(["-qec", &evolve("tty"), typescript.to_str().unwrap()])
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("util-linux `script` runs");
+    assert!(on_terminal.status.success(), "{}", stderr(&on_terminal));
+    let screen = String::from_utf8_lossy(&std::fs::read(&typescript).unwrap()).into_owned();
+    assert!(screen.contains("generations,") && screen.contains("ETA"), "{screen}");
+    assert!(screen.contains("best: cartpole:A "), "{screen}");
+
+    let piped = mfea_rl(
+        &["evolve", pipeline.to_str().unwrap(), "--out", dir.path().join("pipe").to_str().unwrap()],
+        "",
+    );
+    assert!(piped.status.success());
+    assert!(!stderr(&piped).contains("ETA"), "{}", stderr(&piped));
+    assert!(stderr(&piped).contains("classic run 0: 3 generations"), "the summary stays: {}", stderr(&piped));
+}

@@ -256,32 +256,32 @@ impl Ancestry {
         }
         let crossing: std::collections::HashSet<u64> =
             self.cross_task_matings.iter().map(|m| m.child).collect();
+        // Edges as two paths (plain and across tasks), nodes grouped by task: a graph of hundreds
+        // of ancestors stays small enough to embed many in a report.
+        let (mut plain, mut across) = (String::new(), String::new());
         for a in self.ancestors.iter().filter(|a| at.contains_key(&a.genome_id)) {
             let (cx, cy) = at[&a.genome_id];
-            for p in &a.parents {
-                if let Some(&(px, py)) = at.get(p) {
-                    let style = if crossing.contains(&a.genome_id) {
-                        r##"stroke="#d62728" stroke-width="1.4""##
-                    } else {
-                        r##"stroke="#bbbbbb" stroke-width="0.7""##
-                    };
-                    let _ =
-                        writeln!(s, r#"<line x1="{px:.1}" y1="{py:.1}" x2="{cx:.1}" y2="{cy:.1}" {style}/>"#);
-                }
+            let path = if crossing.contains(&a.genome_id) { &mut across } else { &mut plain };
+            for &(px, py) in a.parents.iter().filter_map(|p| at.get(p)) {
+                let _ = write!(path, "M{px:.1} {py:.1}L{cx:.1} {cy:.1}");
             }
         }
-        for a in self.ancestors.iter().filter(|a| at.contains_key(&a.genome_id)) {
-            let (cx, cy) = at[&a.genome_id];
-            let colour = COLOURS[a.skill_factor % COLOURS.len()];
-            let _ = writeln!(
-                s,
-                r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="{radius:.1}" fill="{colour}"><title>genome {} ({}), generation {}, {}, fitness {}</title></circle>"#,
-                a.genome_id,
-                escape(&a.task),
-                a.generation,
-                a.operator,
-                fitness_text(a.fitness)
-            );
+        let _ = writeln!(s, r##"<path d="{plain}" stroke="#bbbbbb" stroke-width="0.7" fill="none"/>"##);
+        let _ = writeln!(s, r##"<path d="{across}" stroke="#d62728" stroke-width="1.4" fill="none"/>"##);
+        for t in 0..self.tasks.len() {
+            let _ = writeln!(s, r#"<g fill="{}">"#, COLOURS[t % COLOURS.len()]);
+            for a in self.ancestors.iter().filter(|a| a.skill_factor == t && at.contains_key(&a.genome_id)) {
+                let (cx, cy) = at[&a.genome_id];
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="{radius:.1}"><title>genome {}, generation {}, {}, fitness {}</title></circle>"#,
+                    a.genome_id,
+                    a.generation,
+                    a.operator,
+                    fitness_text(a.fitness)
+                );
+            }
+            s.push_str("</g>\n");
         }
         let (rx, ry) = at[&self.genome_id];
         let _ = writeln!(

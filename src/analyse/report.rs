@@ -7,6 +7,7 @@
 use std::fmt::Write;
 
 use super::Table;
+use crate::render::escape;
 
 /// The page being built.
 pub struct Report {
@@ -14,10 +15,6 @@ pub struct Report {
     /// (level, anchor, heading) for the table of contents.
     contents: Vec<(u8, String, String)>,
     body: String,
-}
-
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 const STYLE: &str = "

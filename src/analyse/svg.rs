@@ -4,9 +4,7 @@
 
 use std::fmt::Write;
 
-pub(super) fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
+pub(super) use crate::render::escape;
 
 /// White to dark blue.
 fn shade(t: f64) -> String {
