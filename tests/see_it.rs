@@ -421,3 +421,37 @@ fn evolve_shows_a_progress_bar_with_eta_and_best_on_a_terminal_and_nothing_in_a_
     assert!(!stderr(&piped).contains("ETA"), "{}", stderr(&piped));
     assert!(stderr(&piped).contains("classic run 0: 3 generations"), "the summary stays: {}", stderr(&piped));
 }
+
+#[test]
+fn a_logs_summary_keeps_every_genome_and_evaluation_without_genes_or_episodes() {
+    use mfea_rl::log::{read_log, read_log_summary};
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "p.toml", EVERY_ENV);
+    let out = dir.path().join("out");
+    ok(&["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let path = out.join("classic/run-0/evolve.mcap");
+    let (whole, summary) = (read_log(&path).unwrap(), read_log_summary(&path).unwrap());
+    assert_eq!(summary.genomes.len(), whole.genomes.len());
+    for (s, w) in summary.genomes.iter().zip(&whole.genomes) {
+        assert!(s.genes.is_empty() && !w.genes.is_empty());
+        assert_eq!(
+            (s.id, s.generation, s.operator, &s.parents, s.skill_factor),
+            (w.id, w.generation, w.operator, &w.parents, w.skill_factor)
+        );
+    }
+    assert_eq!(summary.evaluations.len(), whole.evaluations.len());
+    for ((sg, s), (wg, w)) in summary.evaluations.iter().zip(&whole.evaluations) {
+        assert!(s.episodes.is_empty() && !w.episodes.is_empty());
+        assert_eq!(
+            (sg, s.genome_id, s.task, s.mean.to_bits(), s.env_steps),
+            (wg, w.genome_id, w.task, w.mean.to_bits(), w.env_steps)
+        );
+    }
+    for (s, w) in summary.generations.iter().zip(&whole.generations) {
+        assert!(s.survivors.is_empty() && !w.survivors.is_empty());
+        assert_eq!(
+            (s.generation, &s.best, s.evaluations, s.env_steps),
+            (w.generation, &w.best, w.evaluations, w.env_steps)
+        );
+    }
+}

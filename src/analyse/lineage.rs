@@ -10,7 +10,7 @@ use arrow_array::builder::{Float64Builder, StringDictionaryBuilder, UInt32Builde
 use arrow_array::types::Int32Type;
 use arrow_schema::{DataType, Field, Schema};
 
-use super::{Ancestry, Loaded, Table};
+use super::{Ancestry, RunData, Table};
 use crate::Result;
 use crate::fsutil::{AtomicFile, Overwrite};
 use crate::replay::{TableFile, TableOptions, dictionary};
@@ -33,72 +33,89 @@ pub fn schema() -> Schema {
     .with_metadata(HashMap::from([("mfea-rl.table".into(), "lineage/2".into())]))
 }
 
-/// Writes `lineage.parquet` and returns the ancestry table.
-pub fn write(loaded: &Loaded, path: &Path) -> Result<Table> {
-    let mut table =
-        TableFile::create(AtomicFile::create(path, Overwrite::Replace)?, schema(), &TableOptions::default())?;
-    let mut ancestry = Table::new(
-        "Ancestors of each best policy, by the task they were evaluated on",
-        &["experiment", "run", "policy task", "genome_id", "ancestor task", "ancestors"],
-    );
-    for (name, runs) in &loaded.experiments {
-        for run in runs {
-            let log = &run.log;
-            let tasks = log.header.task_names();
-            let fitness: HashMap<(u64, usize), f64> =
-                log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect();
-            let mut experiment = StringDictionaryBuilder::<Int32Type>::new();
-            let (mut run_col, mut id, mut generation, mut skill) =
-                (UInt32Builder::new(), UInt64Builder::new(), UInt32Builder::new(), UInt32Builder::new());
-            let (mut operator, mut task) =
-                (StringDictionaryBuilder::<Int32Type>::new(), StringDictionaryBuilder::<Int32Type>::new());
-            let (mut parent_a, mut parent_b, mut parent_c, mut fit) =
-                (UInt64Builder::new(), UInt64Builder::new(), UInt64Builder::new(), Float64Builder::new());
-            for g in &log.genomes {
-                experiment.append_value(name);
-                run_col.append_value(log.header.run_index);
-                id.append_value(g.id);
-                generation.append_value(g.generation);
-                operator.append_value(g.operator.name());
-                parent_a.append_option(g.parents.first().copied());
-                parent_b.append_option(g.parents.get(1).copied());
-                parent_c.append_option(g.parents.get(2).copied());
-                skill.append_value(g.skill_factor as u32);
-                task.append_value(&tasks[g.skill_factor]);
-                fit.append_option(fitness.get(&(g.id, g.skill_factor)).copied());
-            }
-            let columns: Vec<ArrayRef> = vec![
-                Arc::new(experiment.finish()),
-                Arc::new(run_col.finish()),
-                Arc::new(id.finish()),
-                Arc::new(generation.finish()),
-                Arc::new(operator.finish()),
-                Arc::new(parent_a.finish()),
-                Arc::new(parent_b.finish()),
-                Arc::new(parent_c.finish()),
-                Arc::new(skill.finish()),
-                Arc::new(task.finish()),
-                Arc::new(fit.finish()),
-            ];
-            table.write(columns)?;
+/// `lineage.parquet` being written a run at a time, and the ancestry table of the runs so far.
+pub struct LineageWriter {
+    table: TableFile,
+    /// Rows with their order: (experiment, run, policy task, ancestor task).
+    ancestry: Vec<((String, u32, usize, usize), Vec<String>)>,
+}
 
-            if let Some(last) = log.generations.last() {
-                for (k, best) in last.best.iter().enumerate() {
-                    let by_task = Ancestry::trace(log, best.genome_id)?.count_by_task();
-                    for (t, count) in by_task.iter().enumerate() {
-                        ancestry.push(vec![
-                            name.clone(),
-                            log.header.run_index.to_string(),
-                            tasks[k].clone(),
-                            best.genome_id.to_string(),
-                            tasks[t].clone(),
-                            count.to_string(),
-                        ]);
-                    }
-                }
+impl LineageWriter {
+    pub fn create(path: &Path) -> Result<Self> {
+        let file = AtomicFile::create(path, Overwrite::Replace)?;
+        Ok(Self { table: TableFile::create(file, schema(), &TableOptions::default())?, ancestry: Vec::new() })
+    }
+
+    /// Every genome of one run, and the ancestry of its final best per task.
+    pub fn add(&mut self, name: &str, run: &RunData) -> Result<()> {
+        let log = &run.log;
+        let tasks = log.header.task_names();
+        let fitness: HashMap<(u64, usize), f64> =
+            log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect();
+        let mut experiment = StringDictionaryBuilder::<Int32Type>::new();
+        let (mut run_col, mut id, mut generation, mut skill) =
+            (UInt32Builder::new(), UInt64Builder::new(), UInt32Builder::new(), UInt32Builder::new());
+        let (mut operator, mut task) =
+            (StringDictionaryBuilder::<Int32Type>::new(), StringDictionaryBuilder::<Int32Type>::new());
+        let (mut parent_a, mut parent_b, mut parent_c, mut fit) =
+            (UInt64Builder::new(), UInt64Builder::new(), UInt64Builder::new(), Float64Builder::new());
+        for g in &log.genomes {
+            experiment.append_value(name);
+            run_col.append_value(log.header.run_index);
+            id.append_value(g.id);
+            generation.append_value(g.generation);
+            operator.append_value(g.operator.name());
+            parent_a.append_option(g.parents.first().copied());
+            parent_b.append_option(g.parents.get(1).copied());
+            parent_c.append_option(g.parents.get(2).copied());
+            skill.append_value(g.skill_factor as u32);
+            task.append_value(&tasks[g.skill_factor]);
+            fit.append_option(fitness.get(&(g.id, g.skill_factor)).copied());
+        }
+        let columns: Vec<ArrayRef> = vec![
+            Arc::new(experiment.finish()),
+            Arc::new(run_col.finish()),
+            Arc::new(id.finish()),
+            Arc::new(generation.finish()),
+            Arc::new(operator.finish()),
+            Arc::new(parent_a.finish()),
+            Arc::new(parent_b.finish()),
+            Arc::new(parent_c.finish()),
+            Arc::new(skill.finish()),
+            Arc::new(task.finish()),
+            Arc::new(fit.finish()),
+        ];
+        self.table.write(columns)?;
+        for (k, best) in super::final_bests(log).into_iter().enumerate() {
+            let by_task = Ancestry::trace(log, best)?.count_by_task();
+            for (t, count) in by_task.iter().enumerate() {
+                let key = (name.to_string(), log.header.run_index, k, t);
+                self.ancestry.push((
+                    key,
+                    vec![
+                        name.to_string(),
+                        log.header.run_index.to_string(),
+                        tasks[k].clone(),
+                        best.to_string(),
+                        tasks[t].clone(),
+                        count.to_string(),
+                    ],
+                ));
             }
         }
+        Ok(())
     }
-    table.close()?.commit()?;
-    Ok(ancestry)
+
+    /// Publishes `lineage.parquet`; the ancestry table by experiment, run and task.
+    pub fn finish(self) -> Result<Table> {
+        self.table.close()?.commit()?;
+        let mut rows = self.ancestry;
+        rows.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut ancestry = Table::new(
+            "Ancestors of each best policy, by the task they were evaluated on",
+            &["experiment", "run", "policy task", "genome_id", "ancestor task", "ancestors"],
+        );
+        rows.into_iter().for_each(|(_, row)| ancestry.push(row));
+        Ok(ancestry)
+    }
 }

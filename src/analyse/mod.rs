@@ -17,8 +17,12 @@
 //! - `lineage.parquet` (every genome with parents, operator, generation, skill factor and
 //!   fitness) and `ancestry.csv` (for each best policy, its ancestors counted by task).
 //!
-//! A file that cannot be read is named in `tables.md` and on standard error, and skipped; runs
-//! without replay outputs are analysed without test returns. Not here: running anything.
+//! - `report.html`: all of the above on one page, with each experiment's best policies (their
+//!   lineage graphs and an animated test episode), see `report`.
+//!
+//! Logs stream through one at a time (see [`load`]): memory holds each run's summary, not its
+//! log. A file that cannot be read is named in `tables.md` and on standard error, and skipped;
+//! runs without replay outputs are analysed without test returns. Not here: running anything.
 
 mod ancestry;
 mod compare;
@@ -41,7 +45,7 @@ pub use stats::{Stats, Table};
 use report::Report;
 
 use crate::fsutil::Overwrite;
-use crate::log::{RunLog, read_log};
+use crate::log::{RunLog, read_header, read_log_summary};
 use crate::replay::{EPISODES, find_logs};
 use crate::{Error, Result};
 
@@ -109,32 +113,67 @@ fn labels(inputs: &[PathBuf], runs: &[(usize, String, u32)]) -> Option<Vec<Strin
 /// Reads every log below `inputs`, skipping (and reporting) what cannot be read. Folders whose
 /// runs overlap (the same pipeline twice) are told apart: their experiments are named
 /// `experiment@folder`.
-pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
+///
+/// Runs stream through one at a time, in experiment and run order: `visit` sees each whole
+/// (every genome and evaluation, without genes or episodes), then an evolutionary run keeps only
+/// its summary (generations, test returns, clock, rmp), so memory grows by tens of kB per run,
+/// not by its log.
+pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<()>) -> Result<Loaded> {
     let mut problems = Vec::new();
     let mut experiments: BTreeMap<String, Vec<RunData>> = BTreeMap::new();
     let mut logs = Vec::new();
+    let mut paths_found = std::collections::HashSet::new();
     for (i, input) in inputs.iter().enumerate() {
         match find_logs(input) {
-            Ok(found) => logs.extend(found.into_iter().map(|path| (i, path))),
+            // The same folder given twice is read once.
+            Ok(found) => logs.extend(
+                found
+                    .into_iter()
+                    .filter(|path| {
+                        paths_found.insert(std::fs::canonicalize(path).unwrap_or_else(|_| path.clone()))
+                    })
+                    .map(|path| (i, path)),
+            ),
             Err(e) => problems.push(e.to_string()),
         }
     }
-    let mut read = Vec::new();
-    let mut paths_read = std::collections::HashSet::new();
+    // Which run each log holds, from its /run message alone.
+    let mut headers = Vec::new();
     for (input, path) in logs {
-        // The same folder given twice is read once.
-        if !paths_read.insert(std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone())) {
-            continue;
-        }
-        match read_log(&path) {
-            Ok(log) => read.push((input, path, log)),
+        match read_header(&path) {
+            Ok(header) => headers.push((input, path, header.experiment, header.run_index)),
             Err(e) => problems.push(format!("skipped: {e}")),
         }
     }
-    let keys: Vec<(usize, String, u32)> =
-        read.iter().map(|(i, _, log)| (*i, log.header.experiment.clone(), log.header.run_index)).collect();
+    let keys: Vec<(usize, String, u32)> = headers.iter().map(|(i, _, e, r)| (*i, e.clone(), *r)).collect();
     let labels = labels(inputs, &keys);
-    for (input, path, log) in read {
+    let mut order: Vec<(String, u32, usize, PathBuf)> = headers
+        .into_iter()
+        .map(|(input, path, experiment, run)| {
+            let name = match &labels {
+                Some(labels) => format!("{experiment}@{}", labels[input]),
+                None => experiment,
+            };
+            (name, run, input, path)
+        })
+        .collect();
+    order.sort();
+    for (name, run_index, input, path) in order {
+        let runs = experiments.entry(name.clone()).or_default();
+        if runs.iter().any(|r| r.log.header.run_index == run_index) {
+            problems.push(format!(
+                "skipped `{}`: run {run_index} of {name} was already read from another log in the same folder",
+                path.display(),
+            ));
+            continue;
+        }
+        let log = match read_log_summary(&path) {
+            Ok(log) => log,
+            Err(e) => {
+                problems.push(format!("skipped: {e}"));
+                continue;
+            }
+        };
         if !log.is_complete() {
             problems.push(format!(
                 "`{}`: the run did not finish; its generations are analysed, it has no test returns",
@@ -155,20 +194,16 @@ pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
             None
         };
         let label = labels.as_ref().map(|l| l[input].clone());
-        let name = match &label {
-            Some(label) => format!("{}@{label}", log.header.experiment),
-            None => log.header.experiment.clone(),
-        };
-        let runs = experiments.entry(name.clone()).or_default();
-        if runs.iter().any(|r| r.log.header.run_index == log.header.run_index) {
-            problems.push(format!(
-                "skipped `{}`: run {} of {name} was already read from another log in the same folder",
-                path.display(),
-                log.header.run_index,
-            ));
-            continue;
+        let mut run = RunData { log, test_returns, label };
+        visit(&name, &run)?;
+        // A learner's curves are drawn from its evaluations; an evolutionary run's summary is
+        // its generations.
+        if run.log.header.settings.gradient.is_none() {
+            run.log.genomes = Vec::new();
+            run.log.evaluations = Vec::new();
+            run.log.matings = Vec::new();
         }
-        runs.push(RunData { log, test_returns, label });
+        runs.push(run);
     }
     if experiments.is_empty() {
         let listed: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
@@ -179,7 +214,6 @@ pub fn load(inputs: &[PathBuf]) -> Result<Loaded> {
         .inspect_err(|_| problems.iter().for_each(|p| eprintln!("warning: {p}")));
     }
     for (name, runs) in experiments.iter_mut() {
-        runs.sort_by_key(|r| r.log.header.run_index);
         let expected = runs[0].log.header.settings.runs;
         let missing: Vec<String> = (0..expected)
             .filter(|i| !runs.iter().any(|r| r.log.header.run_index == *i))
@@ -499,10 +533,21 @@ const REPORT_LINEAGE_NODES: usize = 250;
 
 /// Analyses every log below `inputs` into `out_dir` (replacing earlier analysis files there).
 pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
-    let loaded = load(inputs)?;
     crate::fsutil::create_dir(out_dir)?;
     // What a killed analyse left: its temporaries (the analysis files themselves are replaced).
     crate::fsutil::remove_stale_temporaries(out_dir)?;
+    // What needs every genome is done as each run streams by: its lineage rows, and for the
+    // first run of each experiment the ancestry of its best policies, which the report draws.
+    let mut lineage = lineage::LineageWriter::create(&out_dir.join("lineage.parquet"))?;
+    let mut bests: BTreeMap<String, Vec<Ancestry>> = BTreeMap::new();
+    let loaded = load(inputs, &mut |name, run| {
+        lineage.add(name, run)?;
+        if !bests.contains_key(name) {
+            let traced = final_bests(&run.log).into_iter().map(|id| Ancestry::trace(&run.log, id));
+            bests.insert(name.to_string(), traced.collect::<Result<_>>()?);
+        }
+        Ok(())
+    })?;
     let pipelines: std::collections::BTreeSet<&str> =
         loaded.experiments.values().map(|r| r[0].log.header.pipeline.as_str()).collect();
     let title = format!("mfea-rl analysis: {}", pipelines.into_iter().collect::<Vec<_>>().join(", "));
@@ -589,9 +634,9 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
             &format!("convergence-{name}.svg"),
             &svg::line_panels(&title, "evaluations", "best fitness (mean return)", &series),
         )?;
-        best_policies(&mut out.report, &runs[0])?;
+        best_policies(&mut out.report, &runs[0], &bests[name]);
     }
-    let ancestry = lineage::write(&loaded, &out_dir.join("lineage.parquet"))?;
+    let ancestry = lineage.finish()?;
     out.written.push(out_dir.join("lineage.parquet"));
     out.file("ancestry.csv", &ancestry.csv())?;
     out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page.\n");
@@ -649,24 +694,21 @@ fn settings_table(loaded: &Loaded) -> Table {
     table
 }
 
-/// The final best policy of each task of `run`: its lineage graph and its first test episode.
-fn best_policies(report: &mut Report, run: &RunData) -> Result<()> {
+/// The final best policy of each task of `run` (whose ancestries are `bests`): its lineage graph
+/// and its first test episode.
+fn best_policies(report: &mut Report, run: &RunData, bests: &[Ancestry]) {
     let log = &run.log;
-    let bests = final_bests(log);
     if bests.is_empty() {
-        return Ok(());
+        return;
     }
     report.heading(3, &format!("Best policies of run {}", log.header.run_index));
     let trajectories = log.path.with_file_name(crate::replay::TRAJECTORIES);
-    for (k, genome) in bests.into_iter().enumerate() {
-        let task = &log.header.tasks[k];
-        let name = task.name();
-        let ancestry = Ancestry::trace(log, genome)?;
+    for (task, ancestry) in log.header.tasks.iter().zip(bests) {
+        let (name, genome) = (task.name(), ancestry.genome_id);
         let lineage = ancestry.svg(&format!("{name}: ancestry of genome {genome}"), REPORT_LINEAGE_NODES);
-        let mut figures = vec![(
-            lineage,
-            format!("lineage of genome {genome} (mfea-rl lineage {} --genome {genome})", log.path.display()),
-        )];
+        let caption =
+            format!("lineage of genome {genome} (mfea-rl lineage {} --genome {genome})", log.path.display());
+        let mut figures = vec![(lineage, caption)];
         let episode = match (task.env(), trajectories.exists()) {
             (None, _) => Err("a Gymnasium task: not drawn".to_string()),
             (_, false) => Err("not replayed: no trajectories.parquet".to_string()),
@@ -687,5 +729,4 @@ fn best_policies(report: &mut Report, run: &RunData) -> Result<()> {
         }
         report.row(&figures);
     }
-    Ok(())
 }

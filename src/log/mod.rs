@@ -23,6 +23,7 @@ pub mod proto {
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
 pub use reader::{
     LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log, read_log_in_progress,
+    read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};
 

@@ -537,17 +537,25 @@ pub fn read_header(path: impl AsRef<Path>) -> Result<RunHeader> {
 /// Reads a whole log. A log without its `/run` message is refused; a truncated log is an error
 /// that says which generations were complete.
 pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
-    read(path.as_ref(), false)
+    read(path.as_ref(), false, false)
+}
+
+/// Reads a whole log as [`read_log`] does, keeping only what a summary of the run needs: genomes
+/// without their genes or weights, evaluations without their episodes, generations without
+/// their survivors (except for mfea-dql, whose injections are checked against them). A run's
+/// log then takes a few MB in memory instead of tens (analyse holds every run of a study).
+pub fn read_log_summary(path: impl AsRef<Path>) -> Result<RunLog> {
+    read(path.as_ref(), false, true)
 }
 
 /// Reads a log that may still be written (`evolve.mcap.partial`) or was cut off: its complete
 /// generations, and in [`RunLog::cut`] what ended the reading. A log that is not ours, or
 /// damaged before its first complete generation, is still an error.
 pub fn read_log_in_progress(path: impl AsRef<Path>) -> Result<RunLog> {
-    read(path.as_ref(), true)
+    read(path.as_ref(), true, false)
 }
 
-fn read(path: &Path, in_progress: bool) -> Result<RunLog> {
+fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
     let mut reader = LogReader::open(path)?;
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
@@ -566,10 +574,25 @@ fn read(path: &Path, in_progress: bool) -> Result<RunLog> {
         };
         match event {
             LogEvent::Run(h) => header = Some(*h),
-            LogEvent::Genome(g) => log.0.push(g),
-            LogEvent::Evaluation { generation, evaluation } => log.1.push((generation, evaluation)),
+            LogEvent::Genome(mut g) => {
+                if summary {
+                    (g.genes, g.weights) = (Vec::new(), Vec::new());
+                }
+                log.0.push(g)
+            }
+            LogEvent::Evaluation { generation, mut evaluation } => {
+                if summary {
+                    evaluation.episodes = Vec::new();
+                }
+                log.1.push((generation, evaluation))
+            }
             LogEvent::Mating(m) => log.2.push(m),
-            LogEvent::Generation(g) => log.3.push(g),
+            LogEvent::Generation(mut g) => {
+                if summary && header.as_ref().is_some_and(|h: &RunHeader| h.settings.hybrid.is_none()) {
+                    g.survivors = Vec::new();
+                }
+                log.3.push(g)
+            }
             LogEvent::Finished(f) => log.4 = Some(f),
             LogEvent::Rmp { generation, rmp: matrices } => rmp.push((generation, matrices)),
             LogEvent::TrainingEpisode(e) => training_episodes.push(e),
