@@ -33,11 +33,13 @@ pub fn schema() -> Schema {
     .with_metadata(HashMap::from([("mfea-rl.table".into(), "lineage/2".into())]))
 }
 
+/// Where an ancestry row sorts: (experiment, run, policy task, ancestor task).
+type AncestryKey = (String, u32, usize, usize);
+
 /// `lineage.parquet` being written a run at a time, and the ancestry table of the runs so far.
 pub struct LineageWriter {
     table: TableFile,
-    /// Rows with their order: (experiment, run, policy task, ancestor task).
-    ancestry: Vec<((String, u32, usize, usize), Vec<String>)>,
+    ancestry: Vec<(AncestryKey, Vec<String>)>,
 }
 
 impl LineageWriter {
