@@ -401,6 +401,7 @@ pub fn evolve_run(
                 recorder.copy_raw(message)?;
             }
             recorder.continue_clock(&clock)?;
+            recorder.hold_population(&state.population);
             recorder.checkpoint()?;
             std::fs::rename(&next, &partial).map_err(|cause| Error::Io {
                 what: "cannot move the resumed log to",

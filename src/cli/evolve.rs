@@ -6,6 +6,7 @@ use clap::Args;
 use mfea_rl::config::Pipeline;
 use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
 use mfea_rl::fsutil::Overwrite;
+use mfea_rl::log::RecorderOptions;
 
 use super::progress::{GenerationProgress, generation_bar};
 
@@ -33,6 +34,10 @@ pub struct EvolveCommand {
     /// No progress bar and no summaries.
     #[arg(long)]
     quiet: bool,
+    /// Write genes compactly: as the few genes where a child differs from its parent or from
+    /// what its crossover sibling predicts (lossless; schemas/evolve-log.md).
+    #[arg(long)]
+    compact_genes: bool,
 }
 
 impl EvolveCommand {
@@ -44,7 +49,7 @@ impl EvolveCommand {
             runs: self.runs.clone(),
             overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
             resume: self.resume,
-            ..EvolveOptions::default()
+            recorder: RecorderOptions { compact_genes: self.compact_genes, ..RecorderOptions::default() },
         };
         let jobs = plan(&pipeline, &options)?;
         let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();

@@ -27,6 +27,9 @@ pub struct PipelineCommand {
     /// No progress bar and no per-run summaries.
     #[arg(long)]
     quiet: bool,
+    /// Write genes compactly (see `evolve --compact-genes`).
+    #[arg(long)]
+    compact_genes: bool,
 }
 
 impl PipelineCommand {
@@ -35,7 +38,8 @@ impl PipelineCommand {
         let pipeline = Pipeline::load(&self.pipeline)?;
         let shard = self.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
         let out = self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name));
-        let (options, jobs) = jobs(&pipeline, out.clone(), shard)?;
+        let (mut options, jobs) = jobs(&pipeline, out.clone(), shard)?;
+        options.recorder.compact_genes = self.compact_genes;
         let replay_options = ReplayOptions { overwrite: Overwrite::Replace, ..ReplayOptions::default() };
         let limits: Vec<u64> =
             jobs.iter().map(|job| pipeline.experiments[job.experiment].iteration_limit() as u64).collect();

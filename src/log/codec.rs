@@ -1,5 +1,6 @@
 //! Conversions between the engine's events and the log's protobuf messages, both ways.
 
+use super::genes::CompactGenes;
 use super::{FORMAT, proto};
 use crate::Result;
 use crate::config::{Experiment, ExperimentSettings};
@@ -409,22 +410,34 @@ fn task_from_proto(t: &proto::Task) -> std::result::Result<TaskSpec, String> {
 }
 
 #[cfg(test)]
-fn genome_to_proto(e: &GenomeEvent) -> proto::Genome {
+fn genome_to_proto(e: &GenomeEvent, compact: Option<&CompactGenes>) -> proto::Genome {
     proto::Genome {
         id: e.id,
         generation: e.generation,
         operator: operator_to_proto(e.operator) as i32,
         parents: e.parents.clone(),
         skill_factor: e.skill_factor as u32,
-        genes: e.genes.to_vec(),
+        genes: if compact.is_some() { Vec::new() } else { e.genes.to_vec() },
         weights: e.weights.to_vec(),
+        compact: compact.map(compact_to_proto),
     }
 }
 
-/// The bytes of `genome_to_proto(e).encode_to_vec()`, written straight from the borrowed genes
-/// (one copy instead of two: genomes are most of a log). Follows prost's proto3 rules: fields at
-/// their default are skipped, repeated numbers are packed.
-pub(super) fn encode_genome(e: &GenomeEvent, buf: &mut Vec<u8>) {
+fn compact_to_proto(c: &CompactGenes) -> proto::CompactGenes {
+    proto::CompactGenes {
+        base: c.base,
+        sibling: c.sibling,
+        positions: c.positions.clone(),
+        values: c.values.clone(),
+        residual: c.residual.clone(),
+    }
+}
+
+/// The bytes of `genome_to_proto(e, compact).encode_to_vec()`, written straight from the
+/// borrowed genes (one copy instead of two: genomes are most of a log). Follows prost's proto3
+/// rules: fields at their default are skipped, repeated numbers are packed. With `compact`, the
+/// genes are left out for it.
+pub(super) fn encode_genome(e: &GenomeEvent, compact: Option<&CompactGenes>, buf: &mut Vec<u8>) {
     use prost::encoding::{double, float, int32, uint32, uint64};
     let operator = operator_to_proto(e.operator) as i32;
     let skill_factor = e.skill_factor as u32;
@@ -442,11 +455,19 @@ pub(super) fn encode_genome(e: &GenomeEvent, buf: &mut Vec<u8>) {
     if skill_factor != 0 {
         uint32::encode(5, &skill_factor, buf);
     }
-    double::encode_packed(6, e.genes, buf);
+    if compact.is_none() {
+        double::encode_packed(6, e.genes, buf);
+    }
     float::encode_packed(7, e.weights, buf);
+    if let Some(compact) = compact {
+        prost::encoding::message::encode(8, &compact_to_proto(compact), buf);
+    }
 }
 
-pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeRecord, String> {
+/// A genome as stored, and its compact genes if it has them instead of `genes`.
+pub(super) fn genome_from_proto(
+    g: proto::Genome,
+) -> std::result::Result<(GenomeRecord, Option<CompactGenes>), String> {
     let operator = match proto::Operator::try_from(g.operator) {
         Ok(proto::Operator::Initial) => Operator::Initial,
         Ok(proto::Operator::Crossover) => Operator::Crossover,
@@ -457,7 +478,17 @@ pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeR
         Ok(proto::Operator::Refinement) => Operator::Refinement,
         _ => return Err(format!("genome {} has an unknown operator {}", g.id, g.operator)),
     };
-    Ok(GenomeRecord {
+    if g.compact.is_some() && !g.genes.is_empty() {
+        return Err(format!("genome {} has both genes and compact genes", g.id));
+    }
+    let compact = g.compact.map(|c| CompactGenes {
+        base: c.base,
+        sibling: c.sibling,
+        positions: c.positions,
+        values: c.values,
+        residual: c.residual,
+    });
+    let record = GenomeRecord {
         id: g.id,
         generation: g.generation,
         operator,
@@ -465,7 +496,8 @@ pub(super) fn genome_from_proto(g: proto::Genome) -> std::result::Result<GenomeR
         skill_factor: g.skill_factor as usize,
         genes: g.genes,
         weights: g.weights,
-    })
+    };
+    Ok((record, compact))
 }
 
 pub(super) fn evaluation_to_proto(generation: u32, e: &Evaluation) -> proto::Evaluation {
@@ -1054,8 +1086,18 @@ mod tests {
         ] {
             let event = GenomeEvent { id, generation, operator, parents, skill_factor, genes, weights: &[] };
             let mut ours = Vec::new();
-            encode_genome(&event, &mut ours);
-            assert_eq!(ours, genome_to_proto(&event).encode_to_vec());
+            encode_genome(&event, None, &mut ours);
+            assert_eq!(ours, genome_to_proto(&event, None).encode_to_vec());
+            let compact = CompactGenes {
+                base: 3,
+                sibling: true,
+                positions: vec![1, 700],
+                values: vec![0.5, 1.0],
+                residual: vec![0, 1 << 40, 3],
+            };
+            let mut ours = Vec::new();
+            encode_genome(&event, Some(&compact), &mut ours);
+            assert_eq!(ours, genome_to_proto(&event, Some(&compact)).encode_to_vec());
         }
         let weights = [0.5f32, -1.25, 3e-8];
         let learned = GenomeEvent {
@@ -1068,8 +1110,8 @@ mod tests {
             weights: &weights,
         };
         let mut ours = Vec::new();
-        encode_genome(&learned, &mut ours);
-        assert_eq!(ours, genome_to_proto(&learned).encode_to_vec());
+        encode_genome(&learned, None, &mut ours);
+        assert_eq!(ours, genome_to_proto(&learned, None).encode_to_vec());
     }
 
     #[test]

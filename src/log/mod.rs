@@ -11,6 +11,7 @@
 //! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end).
 
 mod codec;
+mod genes;
 mod reader;
 mod recorder;
 
@@ -21,6 +22,7 @@ pub mod proto {
 }
 
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
+pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
 pub use reader::{
     LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log, read_log_in_progress,
     read_log_summary,

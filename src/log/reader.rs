@@ -14,6 +14,7 @@ use super::codec::{
     generation_from_proto, genome_from_proto, injection_from_proto, mating_from_proto, rmp_from_proto,
     training_episode_from_proto, update_from_proto,
 };
+use super::genes::HeldGenes;
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, TOPICS, proto};
 use crate::eval::Evaluation;
 use crate::learn::TrainingEpisode;
@@ -167,6 +168,8 @@ pub struct LogReader {
     /// The `mfea-rl.timing` metadata's `invocations`, once read.
     invocations: Option<String>,
     clock: Vec<ClockRecord>,
+    /// Genes a compact genome may be written against (see `genes`).
+    held: HeldGenes,
     done: bool,
 }
 
@@ -195,6 +198,7 @@ impl LogReader {
             wall_seconds: None,
             invocations: None,
             clock: Vec::new(),
+            held: HeldGenes::default(),
             done: false,
         })
     }
@@ -372,7 +376,11 @@ impl LogReader {
             }
             Topic::Genomes => {
                 let tasks = needs_run()?;
-                let genome = genome_from_proto(proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?)?;
+                let (mut genome, compact) =
+                    genome_from_proto(proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?)?;
+                if let Some(compact) = &compact {
+                    genome.genes = self.held.decode(genome.id, &genome.parents, compact)?;
+                }
                 let genes_fit = genome.genes.len() == self.dimension
                     || (self.mixed && genome.genes.is_empty() && !genome.weights.is_empty());
                 if !genes_fit || genome.skill_factor >= tasks {
@@ -400,6 +408,7 @@ impl LogReader {
                 {
                     return Err(format!("genome {} has gene {i} = {gene}, outside [0, 1]", genome.id));
                 }
+                self.held.record(genome.id, &genome.parents, &genome.genes);
                 LogEvent::Genome(genome)
             }
             Topic::Evaluations => {
@@ -425,6 +434,7 @@ impl LogReader {
                 let tasks = needs_run()?;
                 let g = proto::Generation::decode(data).map_err(|e| bad("/generations", e))?;
                 let record = generation_from_proto(g, tasks)?;
+                self.held.keep_survivors(record.survivors.iter().map(|s| s.genome_id));
                 self.generations_seen = Some(record.generation);
                 LogEvent::Generation(record)
             }

@@ -13,6 +13,7 @@ use super::codec::{
     encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, injection_to_proto,
     mating_to_proto, rmp_to_proto, training_episode_to_proto, update_to_proto,
 };
+use super::genes::HeldGenes;
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
 use crate::engine::Observer;
 use crate::eval::Evaluation;
@@ -28,11 +29,15 @@ pub struct RecorderOptions {
     /// A chunk is closed when it reaches this many uncompressed bytes, and always at the end of
     /// every generation, so a killed run leaves every completed generation readable.
     pub chunk_size: u64,
+    /// Write each genome's genes as a change to genes written before where that is smaller (a
+    /// parent's, or the SBX prediction from its sibling; see `genes`). Off by default: a
+    /// reader of the default encoding finds every genome's genes in its own message.
+    pub compact_genes: bool,
 }
 
 impl Default for RecorderOptions {
     fn default() -> Self {
-        Self { compression_level: 1, chunk_size: 4 << 20 }
+        Self { compression_level: 1, chunk_size: 4 << 20, compact_genes: false }
     }
 }
 
@@ -73,6 +78,8 @@ pub struct Recorder {
     invocation: u32,
     /// The wall clock at the end of each generation, over every invocation.
     clock: Vec<ClockRecord>,
+    /// With compact genes: the genes a reader holds at this point of the log.
+    held: Option<HeldGenes>,
 }
 
 impl Recorder {
@@ -161,6 +168,7 @@ impl Recorder {
             prior_seconds: 0.0,
             invocation: 0,
             clock: Vec::new(),
+            held: options.compact_genes.then(HeldGenes::default),
         };
         recorder.write(recorder.channels[Topic::Run.index()], &run)?;
         Ok(recorder)
@@ -227,6 +235,14 @@ impl Recorder {
                 message: "the recorder thread stopped".into(),
             })
         })
+    }
+
+    /// Continues an earlier invocation's log (resume) whose last complete generation left
+    /// `population`: with compact genes, these are the genes a reader holds at this point.
+    pub fn hold_population(&mut self, population: &[crate::mfea::Individual]) {
+        if let Some(held) = &mut self.held {
+            held.hold_population(population.iter().map(|p| (p.id, p.genes.as_slice())));
+        }
     }
 
     /// Continues the wall clock of an earlier invocation of the same run (resume): `clock` is
@@ -358,8 +374,12 @@ impl Recorder {
 impl Observer for Recorder {
     fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
         self.at_generation(event.generation);
+        let compact = self.held.as_ref().and_then(|held| held.encode(&event.parents, event.genes));
         let mut data = Vec::new();
-        encode_genome(event, &mut data);
+        encode_genome(event, compact.as_ref(), &mut data);
+        if let Some(held) = &mut self.held {
+            held.record(event.id, &event.parents, event.genes);
+        }
         self.write_bytes(self.channels[Topic::Genomes.index()], data)
     }
 
@@ -391,6 +411,9 @@ impl Observer for Recorder {
 
     fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
         self.write(self.channels[Topic::Generations.index()], &generation_to_proto(event))?;
+        if let Some(held) = &mut self.held {
+            held.keep_survivors(event.population.iter().map(|p| p.id));
+        }
         let clock = ClockRecord {
             generation: event.generation,
             seconds: self.seconds(),

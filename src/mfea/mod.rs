@@ -23,7 +23,7 @@ mod hybrid;
 #[allow(clippy::module_inception)]
 mod mfea;
 mod mfea2;
-mod operators;
+pub(crate) mod operators;
 mod ranking;
 mod sequential;
 mod transfer;
