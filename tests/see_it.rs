@@ -258,9 +258,30 @@ fn inspect_follow_watches_a_run_as_it_grows() {
     let out = dir.path().join("out");
     let mut evolve = common::evolve(&pipeline, &out, &[]).spawn().unwrap();
     let log = out.join("classic/run-0/evolve.mcap");
-    let followed =
-        ok(&["inspect", log.to_str().unwrap(), "--follow", "--format", "json", "--interval", "0.05"]);
+    let mut follow = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["inspect", log.to_str().unwrap(), "--follow", "--format", "json", "--interval", "0.05"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdout = follow.stdout.take().unwrap();
+    let reading = std::thread::spawn(move || {
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut stdout, &mut text).unwrap();
+        text
+    });
+    // A run that never finished would keep --follow waiting: bound the wait, fail loudly.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while follow.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            follow.kill().unwrap();
+            panic!("inspect --follow did not end after the run finished");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
     assert!(evolve.wait().unwrap().success());
+    assert!(follow.wait().unwrap().success());
+    let followed = reading.join().unwrap();
     let lines: Vec<serde_json::Value> = followed.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 42, "41 generations and the summary");
     for (g, line) in lines[..41].iter().enumerate() {
