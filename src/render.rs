@@ -266,11 +266,9 @@ pub fn animate(env: &Env, title: &str, frames: &[Frame]) -> Result<String> {
     Ok(s)
 }
 
+/// An action as a number (a discrete one as its index), as the environments convert it.
 fn action_value(action: Action) -> f64 {
-    match action {
-        Action::Continuous(u) => u,
-        Action::Discrete(a) => a as f64,
-    }
+    f64::try_from(action).unwrap_or(f64::NAN)
 }
 
 fn action_text(actions: ActionSpace, action: Action) -> String {

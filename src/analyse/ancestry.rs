@@ -51,6 +51,11 @@ pub struct Ancestry {
     pub cross_task_matings: Vec<CrossTaskMating>,
 }
 
+/// Each evaluation's mean return by (genome, task): a genome's fitness on its own task.
+pub fn own_fitness(log: &RunLog) -> HashMap<(u64, usize), f64> {
+    log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect()
+}
+
 /// The genomes a trace starts from by default: each task's best of the last generation.
 pub fn final_bests(log: &RunLog) -> Vec<u64> {
     log.generations.last().map_or(Vec::new(), |g| g.best.iter().map(|b| b.genome_id).collect())
@@ -59,6 +64,11 @@ pub fn final_bests(log: &RunLog) -> Vec<u64> {
 impl Ancestry {
     /// Walks the parents of `genome_id` breadth first; an unknown id is an error naming the log.
     pub fn trace(log: &RunLog, genome_id: u64) -> Result<Self> {
+        Self::trace_with(log, genome_id, &own_fitness(log))
+    }
+
+    /// [`Ancestry::trace`] with the run's [`own_fitness`] computed once for several traces.
+    pub fn trace_with(log: &RunLog, genome_id: u64, fitness: &HashMap<(u64, usize), f64>) -> Result<Self> {
         let tasks = log.header.task_names();
         let unknown = |id: u64, what: &str| Error::Corrupt {
             path: log.path.clone(),
@@ -67,8 +77,6 @@ impl Ancestry {
         if log.genome(genome_id).is_none() {
             return Err(Error::UnknownGenome { path: log.path.clone(), genome_id });
         }
-        let fitness: HashMap<(u64, usize), f64> =
-            log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect();
         let mut depth: HashMap<u64, u32> = HashMap::from([(genome_id, 0)]);
         let mut queue = VecDeque::from([genome_id]);
         let mut ancestors = Vec::new();

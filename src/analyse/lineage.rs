@@ -10,6 +10,7 @@ use arrow_array::builder::{Float64Builder, StringDictionaryBuilder, UInt32Builde
 use arrow_array::types::Int32Type;
 use arrow_schema::{DataType, Field, Schema};
 
+use super::ancestry::own_fitness;
 use super::{Ancestry, RunData, Table};
 use crate::Result;
 use crate::fsutil::{AtomicFile, Overwrite};
@@ -48,12 +49,11 @@ impl LineageWriter {
         Ok(Self { table: TableFile::create(file, schema(), &TableOptions::default())?, ancestry: Vec::new() })
     }
 
-    /// Every genome of one run, and the ancestry of its final best per task.
-    pub fn add(&mut self, name: &str, run: &RunData) -> Result<()> {
+    /// Every genome of one run, and the ancestry of its final best per task, which it returns.
+    pub fn add(&mut self, name: &str, run: &RunData) -> Result<Vec<Ancestry>> {
         let log = &run.log;
         let tasks = log.header.task_names();
-        let fitness: HashMap<(u64, usize), f64> =
-            log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect();
+        let fitness = own_fitness(log);
         let mut experiment = StringDictionaryBuilder::<Int32Type>::new();
         let (mut run_col, mut id, mut generation, mut skill) =
             (UInt32Builder::new(), UInt64Builder::new(), UInt32Builder::new(), UInt32Builder::new());
@@ -88,9 +88,12 @@ impl LineageWriter {
             Arc::new(fit.finish()),
         ];
         self.table.write(columns)?;
-        for (k, best) in super::final_bests(log).into_iter().enumerate() {
-            let by_task = Ancestry::trace(log, best)?.count_by_task();
-            for (t, count) in by_task.iter().enumerate() {
+        let bests = super::final_bests(log)
+            .into_iter()
+            .map(|best| Ancestry::trace_with(log, best, &fitness))
+            .collect::<Result<Vec<_>>>()?;
+        for (k, ancestry) in bests.iter().enumerate() {
+            for (t, count) in ancestry.count_by_task().iter().enumerate() {
                 let key = (name.to_string(), log.header.run_index, k, t);
                 self.ancestry.push((
                     key,
@@ -98,14 +101,14 @@ impl LineageWriter {
                         name.to_string(),
                         log.header.run_index.to_string(),
                         tasks[k].clone(),
-                        best.to_string(),
+                        ancestry.genome_id.to_string(),
                         tasks[t].clone(),
                         count.to_string(),
                     ],
                 ));
             }
         }
-        Ok(())
+        Ok(bests)
     }
 
     /// Publishes `lineage.parquet`; the ancestry table by experiment, run and task.

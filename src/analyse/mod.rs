@@ -541,11 +541,8 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let mut lineage = lineage::LineageWriter::create(&out_dir.join("lineage.parquet"))?;
     let mut bests: BTreeMap<String, Vec<Ancestry>> = BTreeMap::new();
     let loaded = load(inputs, &mut |name, run| {
-        lineage.add(name, run)?;
-        if !bests.contains_key(name) {
-            let traced = final_bests(&run.log).into_iter().map(|id| Ancestry::trace(&run.log, id));
-            bests.insert(name.to_string(), traced.collect::<Result<_>>()?);
-        }
+        let traced = lineage.add(name, run)?;
+        bests.entry(name.to_string()).or_insert(traced);
         Ok(())
     })?;
     let pipelines: std::collections::BTreeSet<&str> =

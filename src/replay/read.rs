@@ -121,15 +121,14 @@ impl<'a> Columns<'a> {
         let column = |name: &str| {
             batch.column_by_name(name).map(|c| c.as_ref()).ok_or_else(|| format!("no column `{name}`"))
         };
-        let typed = |name: &str| -> std::result::Result<&'a dyn Array, String> { column(name) };
         let mut state = Vec::new();
         while let Some(c) = batch.column_by_name(&format!("state_{}", state.len())) {
             state.push(c.as_primitive_opt::<Float64Type>().ok_or("a state column is not float64")?);
         }
         let wrong = |name: &str| format!("column `{name}` has another type than trajectories/1 gives it");
         Ok(Self {
-            experiment: typed("experiment")?,
-            task: typed("task")?,
+            experiment: column("experiment")?,
+            task: column("task")?,
             run: column("run")?.as_primitive_opt().ok_or_else(|| wrong("run"))?,
             genome: column("genome_id")?.as_primitive_opt().ok_or_else(|| wrong("genome_id"))?,
             episode: column("episode")?.as_primitive_opt().ok_or_else(|| wrong("episode"))?,
