@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use crate::env::TaskSpec;
+use crate::env::{Physics, TaskSpec};
 use crate::eval::{Candidate, Engine, EpisodeSettings, Evaluation, Evaluator};
 use crate::policy::{Activation, Kernel, UnifiedLayout};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for, unit_f64};
@@ -49,7 +49,8 @@ impl BenchRow {
 fn engine_name(engine: Engine) -> String {
     match engine {
         Engine::Scalar => "scalar".to_string(),
-        Engine::Lockstep(kernel) => format!("lockstep-{}", kernel.name()),
+        Engine::Lockstep(kernel, Physics::Lanes(_)) => format!("lockstep-{}", kernel.name()),
+        Engine::Lockstep(kernel, Physics::Libm) => format!("lockstep-{}-libm", kernel.name()),
     }
 }
 
@@ -60,7 +61,13 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
     }
     let all_threads = rayon::current_num_threads();
     let mut engines = vec![Engine::Scalar];
-    engines.extend(Kernel::available().into_iter().map(Engine::Lockstep));
+    // Every kernel with the best physics, and the best kernel with libm one value at a time
+    // beside it, to show what the four-lane physics gains.
+    let physics = Physics::best();
+    engines.extend(Kernel::available().into_iter().map(|kernel| Engine::Lockstep(kernel, physics)));
+    if physics != Physics::Libm {
+        engines.push(Engine::Lockstep(Kernel::best(), Physics::Libm));
+    }
     let known: Vec<String> = engines.iter().map(|&e| engine_name(e)).collect();
     if let Some(unknown) = settings.engines.iter().find(|name| !known.contains(name)) {
         return Err(Error::InvalidSetting {

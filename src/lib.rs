@@ -38,5 +38,6 @@ pub mod render;
 pub mod replay;
 pub mod rng;
 pub mod simulate;
+pub mod vecmath;
 
 pub use error::{Error, Result};

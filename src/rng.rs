@@ -42,6 +42,8 @@ pub enum Purpose {
     HybridMemory = 10,
     /// mfea-dql: the replay batches of one refinement (key: generation, genome id).
     Refinement = 11,
+    /// The inputs of a comparison of the four-lane math with libm (key: first input's index).
+    MathCheck = 12,
 }
 
 /// SplitMix64's output function: a bijection on u64 with full avalanche.

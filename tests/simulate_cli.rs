@@ -136,3 +136,18 @@ fn a_missing_input_file_is_named_in_the_error() {
         stderr(&output)
     );
 }
+
+#[test]
+fn verify_math_finds_the_four_lane_functions_equal_to_libm_or_says_why_they_are_off() {
+    let out = mfea_rl(&["verify-math", "--inputs", "200000", "--seed", "3"], "");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        assert!(
+            stdout.contains("compared 200000 inputs") && stdout.contains(": 0 differ from libm"),
+            "{stdout}"
+        );
+    } else {
+        assert!(stderr.contains("the four-lane math is off on this machine"), "{stderr}");
+    }
+}

@@ -16,6 +16,7 @@ mod progress;
 mod render;
 mod replay;
 mod simulate;
+mod verify_math;
 
 use clap::{Parser, Subcommand};
 
@@ -42,6 +43,7 @@ enum Command {
     BenchBridge(bench_bridge::BenchBridgeCommand),
     BenchRecording(bench_recording::BenchRecordingCommand),
     BenchTraining(bench_training::BenchTrainingCommand),
+    VerifyMath(verify_math::VerifyMathCommand),
 }
 
 impl Cli {
@@ -60,6 +62,7 @@ impl Cli {
             Command::BenchBridge(command) => command.run(),
             Command::BenchRecording(command) => command.run(),
             Command::BenchTraining(command) => command.run(),
+            Command::VerifyMath(command) => command.run(),
         }
     }
 }

@@ -12,8 +12,9 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::pymath::py_square;
-use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
+use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
 use crate::rng::{Rng, uniform};
+use crate::vecmath::{Real, Wide};
 
 physical_params! {
     /// Acrobot's constants, named as Gymnasium's class attributes in lower case.
@@ -112,39 +113,75 @@ impl Acrobot {
         &self.params
     }
 
-    /// `_dsdt` of the state augmented with the torque `a`, given `(cos theta2, sin theta2)`.
-    fn derivatives(&self, s: &[f64; 4], a: f64, (cos_theta2, sin_theta2): (f64, f64)) -> [f64; 4] {
+    /// `_dsdt` of the state augmented with the torque `a`, given `(cos theta2, sin theta2)`;
+    /// over one lane or four, the same operations.
+    #[inline(always)]
+    fn derivatives<R: Real>(&self, s: &[R; 4], a: R, (cos_theta2, sin_theta2): (R, R)) -> [R; 4] {
         let c = &self.c;
-        let m2 = self.params.link_mass_2;
-        let (i1, i2) = (self.params.link_moi, self.params.link_moi);
+        let k = R::splat;
+        let m2 = k(self.params.link_mass_2);
+        let (i1, i2) = (k(self.params.link_moi), k(self.params.link_moi));
         let [theta1, theta2, dtheta1, dtheta2] = *s;
-        let d1 = c.m1_lc1_sq + m2 * (c.l1_sq_plus_lc2_sq + c.two_l1_lc2 * cos_theta2) + i1 + i2;
-        let d2 = m2 * (c.lc2_sq + c.l1_lc2 * cos_theta2) + i2;
-        let phi2 = c.m2_lc2_g * (theta1 + theta2 - PI / 2.0).cos();
-        let phi1 = c.neg_m2_l1_lc2 * py_square(dtheta2) * sin_theta2
-            - c.two_m2_l1_lc2 * dtheta2 * dtheta1 * sin_theta2
-            + c.link1_gravity * (theta1 - PI / 2.0).cos()
+        let d1 = k(c.m1_lc1_sq) + m2 * (k(c.l1_sq_plus_lc2_sq) + k(c.two_l1_lc2) * cos_theta2) + i1 + i2;
+        let d2 = m2 * (k(c.lc2_sq) + k(c.l1_lc2) * cos_theta2) + i2;
+        let phi2 = k(c.m2_lc2_g) * (theta1 + theta2 - k(PI / 2.0)).cos();
+        let phi1 = k(c.neg_m2_l1_lc2) * dtheta2.py_square() * sin_theta2
+            - k(c.two_m2_l1_lc2) * dtheta2 * dtheta1 * sin_theta2
+            + k(c.link1_gravity) * (theta1 - k(PI / 2.0)).cos()
             + phi2;
-        let ddtheta2 = (a + d2 / d1 * phi1 - c.m2_l1_lc2 * py_square(dtheta1) * sin_theta2 - phi2)
-            / (c.m2_lc2_sq_plus_i2 - py_square(d2) / d1);
+        let ddtheta2 = (a + d2 / d1 * phi1 - k(c.m2_l1_lc2) * dtheta1.py_square() * sin_theta2 - phi2)
+            / (k(c.m2_lc2_sq_plus_i2) - d2.py_square() / d1);
         let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
         [dtheta1, dtheta2, ddtheta1, ddtheta2]
     }
 
     /// Gymnasium's `rk4` over `t = [0, dt]`: one classical Runge-Kutta step. The torque is
     /// the augmented state's fifth component, whose derivative is zero, so it stays `a`.
-    fn rk4(&self, y0: [f64; 4], a: f64, trig: &AcrobotTrig) -> [f64; 4] {
+    /// `trig2` is `(cos, sin)` of `y0`'s second angle.
+    #[inline(always)]
+    fn rk4<R: Real>(&self, y0: [R; 4], a: R, trig2: (R, R)) -> [R; 4] {
         let dt = self.params.dt;
-        let dt2 = dt / 2.0;
-        let along = |k: &[f64; 4], h: f64| -> [f64; 4] { std::array::from_fn(|i| y0[i] + h * k[i]) };
-        let derivatives = |y: &[f64; 4]| self.derivatives(y, a, (y[1].cos(), y[1].sin()));
-        let k1 = self.derivatives(&y0, a, (trig.cos2, trig.sin2));
-        let k2 = derivatives(&along(&k1, dt2));
-        let k3 = derivatives(&along(&k2, dt2));
+        let along = |k: &[R; 4], h: f64| -> [R; 4] { std::array::from_fn(|i| y0[i] + R::splat(h) * k[i]) };
+        let derivatives = |y: &[R; 4]| self.derivatives(y, a, y[1].cos_sin());
+        let k1 = self.derivatives(&y0, a, trig2);
+        let k2 = derivatives(&along(&k1, dt / 2.0));
+        let k3 = derivatives(&along(&k2, dt / 2.0));
         let k4 = derivatives(&along(&k3, dt));
-        std::array::from_fn(|i| y0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+        let two = R::splat(2.0);
+        std::array::from_fn(|i| y0[i] + R::splat(dt / 6.0) * (k1[i] + two * k2[i] + two * k3[i] + k4[i]))
+    }
+
+    /// The state after `rk4`: angles wrapped, velocities bounded.
+    fn settle(&self, ns: [f64; 4]) -> [f64; 4] {
+        [wrap(ns[0]), wrap(ns[1]), bound(ns[2], self.params.max_vel_1), bound(ns[3], self.params.max_vel_2)]
+    }
+
+    /// Up to [`GROUP`] episodes stepped together (a shorter group repeats its last lane): the
+    /// operations of `step_shared` then `shared` on each, lane by lane.
+    fn step_lanes(&self, group: &mut [([f64; 4], AcrobotTrig)], actions: &[u32], out: &mut [Transition]) {
+        let lane = |i: usize| i.min(group.len() - 1);
+        let lanes = |f: &dyn Fn(usize) -> f64| Wide::<GROUP>(std::array::from_fn(|i| f(lane(i))));
+        let y0 = [0, 1, 2, 3].map(|j| lanes(&|i| group[i].0[j]));
+        let trig2 = (lanes(&|i| group[i].1.cos2), lanes(&|i| group[i].1.sin2));
+        let torque = lanes(&|i| AVAIL_TORQUE[actions[i] as usize]);
+        let ns = self.rk4(y0, torque, trig2);
+        let next: [[f64; 4]; GROUP] =
+            std::array::from_fn(|i| self.settle([ns[0].0[i], ns[1].0[i], ns[2].0[i], ns[3].0[i]]));
+        let (cos1, sin1) = Wide(next.map(|s| s[0])).cos_sin();
+        let (cos2, sin2) = Wide(next.map(|s| s[1])).cos_sin();
+        let cos12 = Wide(next.map(|s| s[1] + s[0])).cos();
+        for (i, ((state, trig), transition)) in group.iter_mut().zip(out.iter_mut()).enumerate() {
+            *state = next[i];
+            *trig = AcrobotTrig { cos1: cos1.0[i], sin1: sin1.0[i], cos2: cos2.0[i], sin2: sin2.0[i] };
+            let terminated = -cos1.0[i] - cos12.0[i] > 1.0;
+            *transition = Transition { reward: if terminated { 0.0 } else { -1.0 }, terminated };
+        }
     }
 }
+
+/// Episodes stepped together on the lane path: several groups of four, so that their
+/// independent chains of operations overlap in the CPU.
+const GROUP: usize = 16;
 
 /// The most shifts [`wrap`] makes. An angle needing more has left any physical meaning (one
 /// RK4 step moved it by over 6,000 radians); Gymnasium would spin on it for ever (a huge `x`
@@ -228,16 +265,28 @@ impl Dynamics for Acrobot {
     }
 
     fn step_shared(&self, state: &mut Self::State, trig: &AcrobotTrig, action: u32) -> Transition {
-        let ns = self.rk4(*state, AVAIL_TORQUE[action as usize], trig);
-        let next = [
-            wrap(ns[0]),
-            wrap(ns[1]),
-            bound(ns[2], self.params.max_vel_1),
-            bound(ns[3], self.params.max_vel_2),
-        ];
+        let next = self.settle(self.rk4(*state, AVAIL_TORQUE[action as usize], (trig.cos2, trig.sin2)));
         *state = next;
         let terminated = -next[0].cos() - (next[1] + next[0]).cos() > 1.0;
         Transition { reward: if terminated { 0.0 } else { -1.0 }, terminated }
+    }
+
+    fn step_group(
+        &self,
+        group: &mut [(Self::State, AcrobotTrig)],
+        actions: &[u32],
+        out: &mut [Transition],
+        physics: Physics,
+    ) {
+        match physics {
+            Physics::Lanes(_) => {
+                let chunks = group.chunks_mut(GROUP).zip(actions.chunks(GROUP)).zip(out.chunks_mut(GROUP));
+                for ((group, actions), out) in chunks {
+                    self.step_lanes(group, actions, out);
+                }
+            }
+            Physics::Libm => step_each(self, group, actions, out),
+        }
     }
 
     fn observe_shared(&self, s: &Self::State, t: &AcrobotTrig) -> Self::Obs {
@@ -248,6 +297,52 @@ impl Dynamics for Acrobot {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::{rng_for, uniform};
+
+    #[test]
+    fn lane_steps_give_the_bits_of_one_at_a_time_steps() {
+        let Physics::Lanes(lanes) = Physics::best() else {
+            eprintln!("no four-lane math on this machine: nothing to compare");
+            return;
+        };
+        let mut rng = rng_for(17);
+        for (variant, link_length) in [1.0, 1.6, 0.3].into_iter().enumerate() {
+            let acrobot = Acrobot::new(AcrobotParams { link_length, ..AcrobotParams::default() });
+            // Groups of every size up to two lane groups and a bit, from resets and from states
+            // spread over the whole range (fast spins, angles near +-pi).
+            for size in 1..=2 * GROUP + 3 {
+                let mut reference: Vec<([f64; 4], AcrobotTrig)> = (0..size)
+                    .map(|i| {
+                        let state = if i % 2 == 0 {
+                            acrobot.reset(&mut rng)
+                        } else {
+                            [
+                                uniform(&mut rng, -PI, PI),
+                                uniform(&mut rng, -PI, PI),
+                                uniform(&mut rng, -12.0, 12.0),
+                                uniform(&mut rng, -28.0, 28.0),
+                            ]
+                        };
+                        (state, acrobot.shared(&state))
+                    })
+                    .collect();
+                let mut group = reference.clone();
+                for step in 0..40 {
+                    let actions: Vec<u32> = (0..size).map(|i| ((i + step + variant) % 3) as u32).collect();
+                    let mut want = vec![Transition { reward: 0.0, terminated: false }; size];
+                    let mut got = want.clone();
+                    step_each(&acrobot, &mut reference, &actions, &mut want);
+                    acrobot.step_group(&mut group, &actions, &mut got, Physics::Lanes(lanes));
+                    assert_eq!(want, got, "size {size}, step {step}");
+                    for (r, g) in reference.iter().zip(&group) {
+                        assert_eq!(r.0.map(f64::to_bits), g.0.map(f64::to_bits), "size {size}, step {step}");
+                        let bits = |t: &AcrobotTrig| [t.cos1, t.sin1, t.cos2, t.sin2].map(f64::to_bits);
+                        assert_eq!(bits(&r.1), bits(&g.1), "size {size}, step {step}");
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn wrapping_shifts_by_two_pi_as_gymnasium_and_gives_up_on_angles_beyond_meaning() {

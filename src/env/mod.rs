@@ -15,7 +15,7 @@ mod gymnasium;
 mod mountain_car;
 mod params;
 mod pendulum;
-mod pymath;
+pub(crate) mod pymath;
 mod spec;
 
 pub use acrobot::{Acrobot, AcrobotParams};
@@ -30,6 +30,7 @@ pub use registry::{ActionSpace, Builtin, Env, EnvKind, EnvSpec, PhysicalParams};
 pub use spec::{Runner, TaskSpec};
 
 use crate::rng::Rng;
+use crate::vecmath::VectorLibm;
 use crate::{Error, Result};
 
 /// What one step returns besides the new state.
@@ -66,6 +67,21 @@ pub trait Dynamics {
     fn step_shared(&self, state: &mut Self::State, shared: &Self::Shared, action: Self::Action)
     -> Transition;
 
+    /// Steps every episode of `group` by its action and refreshes its shared values: the same
+    /// bits as [`Dynamics::step_shared`] then [`Dynamics::shared`] on each, which is what this
+    /// default does. Environments with a four-lane step override it and take it when `physics`
+    /// allows.
+    fn step_group(
+        &self,
+        group: &mut [(Self::State, Self::Shared)],
+        actions: &[Self::Action],
+        out: &mut [Transition],
+        physics: Physics,
+    ) {
+        let _ = physics;
+        step_each(self, group, actions, out);
+    }
+
     fn observe(&self, state: &Self::State) -> Self::Obs {
         self.observe_shared(state, &self.shared(state))
     }
@@ -73,6 +89,35 @@ pub trait Dynamics {
     fn step(&self, state: &mut Self::State, action: Self::Action) -> Transition {
         let shared = self.shared(state);
         self.step_shared(state, &shared, action)
+    }
+}
+
+/// [`Dynamics::step_group`] one episode at a time: the reference every lane step must equal.
+pub fn step_each<D: Dynamics + ?Sized>(
+    dynamics: &D,
+    group: &mut [(D::State, D::Shared)],
+    actions: &[D::Action],
+    out: &mut [Transition],
+) {
+    for (((state, shared), &action), transition) in group.iter_mut().zip(actions).zip(out) {
+        *transition = dynamics.step_shared(state, shared, action);
+        *shared = dynamics.shared(state);
+    }
+}
+
+/// How a group of episodes steps: through libm one value at a time (the reference), or, where
+/// an environment has a four-lane step, four at a time through the four-lane math (the same
+/// bits, proven by [`VectorLibm`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Physics {
+    Libm,
+    Lanes(VectorLibm),
+}
+
+impl Physics {
+    /// Four lanes where this machine allows them.
+    pub fn best() -> Self {
+        VectorLibm::detect().map_or(Physics::Libm, Physics::Lanes)
     }
 }
 

@@ -13,15 +13,27 @@
 
 use std::hint::black_box;
 
+/// How close (in units in the last place of `x * x`) the exact square must be to `x * x` for
+/// [`py_square`] to answer `x * x` without asking libm. See there for why 0.48 is safe.
+pub(crate) const SQUARE_EXACT_ULPS: f64 = 0.48;
+/// The biased exponents of `x * x` the shortcut serves: `2^-128 <= x * x < 2^128`.
+pub(crate) const SQUARE_MIN_EXPONENT: u64 = 1023 - 128;
+pub(crate) const SQUARE_MAX_EXPONENT: u64 = 1023 + 127;
+
 /// `x ** 2` as CPython and numpy compute it: libm `pow(x, 2.0)`, which for a small share of
 /// inputs is one ulp away from the correctly rounded `x * x`.
 ///
-/// `pow` is slow, so it is called only when its answer is in doubt. glibc documents its `pow` as
-/// within 0.54 ulp of the true value. Let `hi = x * x` (correctly rounded) and `lo = x^2 - hi`
-/// exactly (Dekker's product, plain operations). A neighbour of `hi` is at least `1 - |lo|` ulp
-/// from the true value, so while `|lo| < 0.46` ulp `pow` cannot return anything but `hi`. Below
-/// 0.4 ulp (with margin) we return `hi`; otherwise, at powers of two (where the ulp below is
-/// smaller) and for tiny or huge values, we call `pow` itself.
+/// `pow` is slow, so it is called only when its answer is in doubt. glibc's `pow` (2.28 and
+/// later) states its error as at most `0.509 + 1024 ln2 * relerr_log * 2^53` ulp with
+/// `relerr_log = 1.5 * 2^-68`: 0.509 ulp from its `exp` (final rounding included) plus the
+/// error of `log x` scaled by `|y log x|`, which for `y = 2` and `2^-128 <= x^2 < 2^128` is
+/// at most `2 * 44.4 * 1.5 * 2^-68 * 2^53 = 0.0041` ulp. So `pow(x, 2)` is within 0.52 ulp of
+/// the true `x^2`. Let `hi = x * x` (correctly rounded) and `lo = x^2 - hi` exactly (Dekker's
+/// product, plain operations). A neighbour of `hi` is `1 - |lo|` ulp from the true value, so
+/// while `|lo| < 0.48` ulp `pow` cannot return anything but `hi`: we return `hi`. Otherwise
+/// (about 4 % of inputs), at powers of two (where the ulp below is smaller) and outside that
+/// range, we call `pow` itself. `mfea-rl verify-math` compares this with `pow` on as many
+/// inputs as asked.
 #[inline]
 pub fn py_square(x: f64) -> f64 {
     const SPLIT: f64 = 134_217_729.0; // 2^27 + 1
@@ -29,14 +41,13 @@ pub fn py_square(x: f64) -> f64 {
     let hi = x * x;
     let bits = hi.to_bits();
     let exponent = (bits >> 52) & 0x7ff;
-    // 2^-900 < hi < 2^1000, and not a power of two.
-    if (124..2023).contains(&exponent) && bits & MANTISSA != 0 {
+    if (SQUARE_MIN_EXPONENT..=SQUARE_MAX_EXPONENT).contains(&exponent) && bits & MANTISSA != 0 {
         let c = SPLIT * x;
         let xh = c - (c - x);
         let xl = x - xh;
         let lo = ((xh * xh - hi) + 2.0 * xh * xl) + xl * xl;
         let ulp = f64::from_bits((exponent - 52) << 52);
-        if lo.abs() < 0.4 * ulp {
+        if lo.abs() < ulp * SQUARE_EXACT_ULPS {
             return hi;
         }
     }

@@ -16,7 +16,7 @@ mod lockstep;
 
 use rayon::prelude::*;
 
-use crate::env::{Dynamics, Env, Episode, Runner, TaskSpec};
+use crate::env::{Dynamics, Env, Episode, Physics, Runner, TaskSpec};
 use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout};
 use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -97,13 +97,14 @@ impl EpisodeSettings {
 pub enum Engine {
     /// One episode at a time, one network pass per step: the reference.
     Scalar,
-    /// A candidate's episodes in lockstep, the network batched over lanes on this kernel.
-    Lockstep(Kernel),
+    /// A candidate's episodes in lockstep, the network batched over lanes on this kernel, the
+    /// physics stepped as `Physics` says.
+    Lockstep(Kernel, Physics),
 }
 
 impl Default for Engine {
     fn default() -> Self {
-        Engine::Lockstep(Kernel::best())
+        Engine::Lockstep(Kernel::best(), Physics::best())
     }
 }
 
@@ -246,7 +247,7 @@ impl Evaluator {
             D::Action: Into<crate::env::Action>,
         {
             match engine {
-                Engine::Lockstep(kernel) => run_lockstep(d, kernel, mlp, seeds, max_steps),
+                Engine::Lockstep(kernel, physics) => run_lockstep(d, kernel, physics, mlp, seeds, max_steps),
                 Engine::Scalar => seeds
                     .iter()
                     .map(|&(index, seed)| run_episode(d, mlp, index, seed, max_steps, &mut |_| {}))
