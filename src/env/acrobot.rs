@@ -158,6 +158,7 @@ impl Acrobot {
 
     /// Up to [`GROUP`] episodes stepped together (a shorter group repeats its last lane): the
     /// operations of `step_shared` then `shared` on each, lane by lane.
+    #[inline(always)]
     fn step_lanes(&self, group: &mut [([f64; 4], AcrobotTrig)], actions: &[u32], out: &mut [Transition]) {
         let lane = |i: usize| i.min(group.len() - 1);
         let lanes = |f: &dyn Fn(usize) -> f64| Wide::<GROUP>(std::array::from_fn(|i| f(lane(i))));
@@ -279,12 +280,12 @@ impl Dynamics for Acrobot {
         physics: Physics,
     ) {
         match physics {
-            Physics::Lanes(_) => {
+            Physics::Lanes(lanes) => lanes.run(|| {
                 let chunks = group.chunks_mut(GROUP).zip(actions.chunks(GROUP)).zip(out.chunks_mut(GROUP));
                 for ((group, actions), out) in chunks {
                     self.step_lanes(group, actions, out);
                 }
-            }
+            }),
             Physics::Libm => step_each(self, group, actions, out),
         }
     }

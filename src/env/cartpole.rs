@@ -3,7 +3,9 @@
 //! Not here: the time limit (the episode runner applies it) and rendering.
 
 use super::params::physical_params;
-use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
+use super::{
+    ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each, step_then_trig,
+};
 use crate::rng::{Rng, uniform};
 
 physical_params! {
@@ -84,28 +86,36 @@ impl Builtin for CartPole {
     }
 }
 
+/// `cos` and `sin` of the pole's angle.
+#[derive(Debug, Clone, Copy)]
+pub struct CartPoleTrig {
+    cos: f64,
+    sin: f64,
+}
+
 impl Dynamics for CartPole {
     /// `[x, x_dot, theta, theta_dot]`.
     type State = [f64; 4];
     type Obs = [f32; 4];
     /// 0 pushes left, 1 pushes right.
     type Action = u32;
-    /// The observation needs no trigonometry: nothing to share.
-    type Shared = ();
+    /// `cos` and `sin` of the pole's angle, which the step needs.
+    type Shared = CartPoleTrig;
     const KIND: EnvKind = EnvKind::CartPole;
 
     fn reset(&self, rng: &mut Rng) -> Self::State {
         std::array::from_fn(|_| uniform(rng, -0.05, 0.05))
     }
 
-    fn shared(&self, _state: &Self::State) {}
+    fn shared(&self, state: &Self::State) -> CartPoleTrig {
+        CartPoleTrig { cos: state[2].cos(), sin: state[2].sin() }
+    }
 
-    fn step_shared(&self, state: &mut Self::State, _shared: &(), action: u32) -> Transition {
+    fn step_shared(&self, state: &mut Self::State, trig: &CartPoleTrig, action: u32) -> Transition {
         let p = &self.params;
         let [x, x_dot, theta, theta_dot] = *state;
         let force = if action == 1 { p.force_mag } else { -p.force_mag };
-        let costheta = theta.cos();
-        let sintheta = theta.sin();
+        let CartPoleTrig { cos: costheta, sin: sintheta } = *trig;
         // np.square is an exact multiply, unlike `**2`.
         let temp = (force + self.polemass_length * (theta_dot * theta_dot) * sintheta) / self.total_mass;
         let thetaacc = (p.gravity * sintheta - costheta * temp)
@@ -126,7 +136,28 @@ impl Dynamics for CartPole {
         Transition { reward: 1.0, terminated }
     }
 
-    fn observe_shared(&self, state: &Self::State, _shared: &()) -> Self::Obs {
+    fn step_group(
+        &self,
+        group: &mut [(Self::State, CartPoleTrig)],
+        actions: &[u32],
+        out: &mut [Transition],
+        physics: Physics,
+    ) {
+        match physics {
+            Physics::Lanes(lanes) => step_then_trig(
+                self,
+                group,
+                actions,
+                out,
+                lanes,
+                |s| s[2],
+                |cos, sin| CartPoleTrig { cos, sin },
+            ),
+            Physics::Libm => step_each(self, group, actions, out),
+        }
+    }
+
+    fn observe_shared(&self, state: &Self::State, _trig: &CartPoleTrig) -> Self::Obs {
         state.map(|v| v as f32)
     }
 }

@@ -105,6 +105,36 @@ pub fn step_each<D: Dynamics + ?Sized>(
     }
 }
 
+/// [`Dynamics::step_group`] on the lane path for environments whose shared values are `cos`
+/// and `sin` of one angle of the state: each episode steps alone (its own arithmetic is cheap),
+/// then the new angles' `cos` and `sin` come sixteen at a time.
+pub(crate) fn step_then_trig<D: Dynamics + ?Sized>(
+    dynamics: &D,
+    group: &mut [(D::State, D::Shared)],
+    actions: &[D::Action],
+    out: &mut [Transition],
+    lanes: VectorLibm,
+    angle: impl Fn(&D::State) -> f64,
+    trig: impl Fn(f64, f64) -> D::Shared,
+) {
+    for (((state, shared), &action), transition) in group.iter_mut().zip(actions).zip(out) {
+        *transition = dynamics.step_shared(state, shared, action);
+    }
+    lanes.run(|| {
+        for chunk in group.chunks_mut(16) {
+            // Lanes past the group's end take 0, whose cos and sin are as good as any.
+            let mut x = [0.0; 16];
+            for (x, (state, _)) in x.iter_mut().zip(chunk.iter()) {
+                *x = angle(state);
+            }
+            let (cos, sin) = lanes.cos_sin(x);
+            for (i, (_, shared)) in chunk.iter_mut().enumerate() {
+                *shared = trig(cos[i], sin[i]);
+            }
+        }
+    });
+}
+
 /// How a group of episodes steps: through libm one value at a time (the reference), or, where
 /// an environment has a four-lane step, four at a time through the four-lane math (the same
 /// bits, proven by [`VectorLibm`]).

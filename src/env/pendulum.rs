@@ -8,7 +8,9 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::pymath::{np_clip, py_mod, py_square};
-use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
+use super::{
+    ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each, step_then_trig,
+};
 use crate::rng::{Rng, uniform};
 
 physical_params! {
@@ -113,6 +115,27 @@ impl Dynamics for Pendulum {
         let newth = th + newthdot * p.dt;
         *state = [newth, newthdot];
         Transition { reward: -costs, terminated: false }
+    }
+
+    fn step_group(
+        &self,
+        group: &mut [(Self::State, PendulumTrig)],
+        actions: &[f64],
+        out: &mut [Transition],
+        physics: Physics,
+    ) {
+        match physics {
+            Physics::Lanes(lanes) => step_then_trig(
+                self,
+                group,
+                actions,
+                out,
+                lanes,
+                |s| s[0],
+                |cos, sin| PendulumTrig { cos, sin },
+            ),
+            Physics::Libm => step_each(self, group, actions, out),
+        }
     }
 
     fn observe_shared(&self, s: &Self::State, trig: &PendulumTrig) -> Self::Obs {

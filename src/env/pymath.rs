@@ -30,9 +30,10 @@ pub(crate) const SQUARE_MAX_EXPONENT: u64 = 1023 + 127;
 /// at most `2 * 44.4 * 1.5 * 2^-68 * 2^53 = 0.0041` ulp. So `pow(x, 2)` is within 0.52 ulp of
 /// the true `x^2`. Let `hi = x * x` (correctly rounded) and `lo = x^2 - hi` exactly (Dekker's
 /// product, plain operations). A neighbour of `hi` is `1 - |lo|` ulp from the true value, so
-/// while `|lo| < 0.48` ulp `pow` cannot return anything but `hi`: we return `hi`. Otherwise
-/// (about 4 % of inputs), at powers of two (where the ulp below is smaller) and outside that
-/// range, we call `pow` itself. `mfea-rl verify-math` compares this with `pow` on as many
+/// while `|lo| < 0.48` ulp `pow` cannot return anything but `hi`: we return `hi`. An exact
+/// square (`lo = 0`) is `hi` even at a power of two (a clipped torque of 2 squares to 4: both
+/// neighbours are a whole unit of the binade below away). Otherwise (about 4 % of inputs), at
+/// other powers of two (where the ulp below is smaller) and outside that range, we call `pow`. `mfea-rl verify-math` compares this with `pow` on as many
 /// inputs as asked.
 #[inline]
 pub fn py_square(x: f64) -> f64 {
@@ -41,13 +42,13 @@ pub fn py_square(x: f64) -> f64 {
     let hi = x * x;
     let bits = hi.to_bits();
     let exponent = (bits >> 52) & 0x7ff;
-    if (SQUARE_MIN_EXPONENT..=SQUARE_MAX_EXPONENT).contains(&exponent) && bits & MANTISSA != 0 {
+    if (SQUARE_MIN_EXPONENT..=SQUARE_MAX_EXPONENT).contains(&exponent) {
         let c = SPLIT * x;
         let xh = c - (c - x);
         let xl = x - xh;
         let lo = ((xh * xh - hi) + 2.0 * xh * xl) + xl * xl;
         let ulp = f64::from_bits((exponent - 52) << 52);
-        if lo.abs() < ulp * SQUARE_EXACT_ULPS {
+        if lo == 0.0 || (bits & MANTISSA != 0 && lo.abs() < ulp * SQUARE_EXACT_ULPS) {
             return hi;
         }
     }

@@ -50,7 +50,7 @@ pub fn run_lockstep<D: Actor>(
                     x[i][lane] = v;
                 }
             }
-            let y = mlp.forward_lanes_on(kernel, &x, &mut buffers);
+            let y = mlp.forward_first_lanes(kernel, &x, block.len(), &mut buffers);
             actions.clear();
             actions.extend((0..block.len()).map(|lane| D::act_lane(y, lane)));
             let block_transitions = &mut transitions[..block.len()];

@@ -2,7 +2,7 @@
 //! over [`LANES`] independent inputs, both in the order documented in the parent module.
 
 #[cfg(target_arch = "x86_64")]
-use super::simd::{Avx2, Avx512, Sse2};
+use super::simd::{Avx2, Avx2First8, Avx512, Sse2, Sse2First4};
 use super::simd::{Portable, Vec16};
 use super::{Activation, NetworkShape};
 
@@ -220,6 +220,19 @@ impl Mlp {
         x: &[Lanes],
         buffers: &'s mut LaneBuffers,
     ) -> &'s [Lanes] {
+        self.forward_first_lanes(kernel, x, LANES, buffers)
+    }
+
+    /// [`Mlp::forward_lanes_on`] when only lanes `0..used` matter: a pass over 4 or 8 lanes
+    /// where that covers them (on x86_64; the portable kernel always runs all 16). The other
+    /// lanes of the result hold nothing meaningful.
+    pub fn forward_first_lanes<'s>(
+        &self,
+        kernel: Kernel,
+        x: &[Lanes],
+        used: usize,
+        buffers: &'s mut LaneBuffers,
+    ) -> &'s [Lanes] {
         assert_eq!(x.len(), self.shape.inputs, "input width");
         buffers.a.resize(self.max_width, [0.0; LANES]);
         buffers.b.resize(self.max_width, [0.0; LANES]);
@@ -228,9 +241,14 @@ impl Mlp {
         let in_a = match kernel.0 {
             KernelKind::Portable => layers_lanes_portable(self, a, b),
             #[cfg(target_arch = "x86_64")]
+            _ if used <= 4 => layers_first_4_sse2(self, a, b),
+            #[cfg(target_arch = "x86_64")]
             KernelKind::Sse2 => layers_lanes_sse2(self, a, b),
             // SAFETY: a `Kernel` exists only as made by `Kernel::available`, after detecting the
             // CPU feature it needs (`KernelKind` is private, so no other code can make one).
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx2 if used <= 8 => unsafe { layers_first_8_avx2(self, a, b) },
+            // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
             KernelKind::Avx2 => unsafe { layers_lanes_avx2(self, a, b) },
             // SAFETY: as above.
@@ -305,17 +323,15 @@ unsafe fn dense_body<V: Vec16>(
     unsafe {
         let mut o = 0;
         while o + UNIT_BLOCK <= outputs {
-            let mut acc = [V::splat(0.0); UNIT_BLOCK];
             let block = weights.as_ptr().add(o * inputs);
-            for (i, x) in input.iter().enumerate() {
-                let x = V::load(x);
-                let w = block.add(i * UNIT_BLOCK);
-                for (k, acc) in acc.iter_mut().enumerate() {
-                    *acc = acc.add(V::splat(*w.add(k)).mul(x));
-                }
-            }
-            for (k, acc) in acc.into_iter().enumerate() {
-                finish_unit(acc, bias[o + k], &mut output[o + k], activation);
+            let (bias, output) = (&bias[o..o + UNIT_BLOCK], &mut output[o..o + UNIT_BLOCK]);
+            if V::REGISTERS > 1 {
+                // Eight accumulators of several registers each would not fit the register file.
+                let (first_output, second_output) = output.split_at_mut(UNIT_BLOCK / 2);
+                units::<V, { UNIT_BLOCK / 2 }>(block, 0, input, &bias[..4], first_output, activation);
+                units::<V, { UNIT_BLOCK / 2 }>(block, 4, input, &bias[4..], second_output, activation);
+            } else {
+                units::<V, UNIT_BLOCK>(block, 0, input, bias, output, activation);
             }
             o += UNIT_BLOCK;
         }
@@ -326,6 +342,32 @@ unsafe fn dense_body<V: Vec16>(
             }
             finish_unit(acc, bias[o], &mut output[o], activation);
             o += 1;
+        }
+    }
+}
+
+/// `U` units of a packed block of [`UNIT_BLOCK`], from its unit `first`: each sums its inputs
+/// in ascending order into its own accumulator.
+#[inline(always)]
+unsafe fn units<V: Vec16, const U: usize>(
+    block: *const f32,
+    first: usize,
+    input: &[Lanes],
+    bias: &[f32],
+    output: &mut [Lanes],
+    activation: Option<Activation>,
+) {
+    unsafe {
+        let mut acc = [V::splat(0.0); U];
+        for (i, x) in input.iter().enumerate() {
+            let x = V::load(x);
+            let w = block.add(i * UNIT_BLOCK + first);
+            for (k, acc) in acc.iter_mut().enumerate() {
+                *acc = acc.add(V::splat(*w.add(k)).mul(x));
+            }
+        }
+        for (k, acc) in acc.into_iter().enumerate() {
+            finish_unit(acc, bias[k], &mut output[k], activation);
         }
     }
 }
@@ -381,6 +423,18 @@ fn layers_lanes_sse2(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
 }
 
 #[cfg(target_arch = "x86_64")]
+fn layers_first_4_sse2(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    // SAFETY: SSE2 is part of the x86_64 baseline.
+    unsafe { layers_lanes::<Sse2First4>(mlp, a, b) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn layers_first_8_avx2(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
+    unsafe { layers_lanes::<Avx2First8>(mlp, a, b) }
+}
+
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn layers_lanes_avx2(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bool {
     unsafe { layers_lanes::<Avx2>(mlp, a, b) }
@@ -392,20 +446,22 @@ unsafe fn layers_lanes_avx512(mlp: &Mlp, a: &mut [Lanes], b: &mut [Lanes]) -> bo
     unsafe { layers_lanes::<Avx512>(mlp, a, b) }
 }
 
-/// Independent multiply-then-add chains: enough of them that the vector units, not latency,
-/// bound the loop (12 and 16 were still latency-bound here; 24 fits AVX-512's 32 registers).
-const PEAK_CHAINS: usize = 24;
+/// Independent multiply-then-add chains, counted in vector registers: enough that the vector
+/// units, not latency, bound the loop, and few enough to stay in registers (12 of AVX2's and
+/// SSE2's 16, 24 of AVX-512's 32; 12 and 16 were still latency-bound on AVX-512 here).
+const PEAK_REGISTERS: usize = 12;
+const PEAK_REGISTERS_AVX512: usize = 24;
 
 /// The machine's peak for what the networks compute, separate IEEE multiplies and adds (no FMA,
 /// which rounds once and would change bits): `iterations` rounds of a multiply and an add on
-/// [`PEAK_CHAINS`] independent 16-lane values. Returns the flops done (2 per lane per chain per
+/// `CHAINS` independent 16-lane values. Returns the flops done (2 per lane per chain per
 /// round) and a value that keeps the work from being optimised away.
 #[inline(always)]
-unsafe fn peak_rounds<V: Vec16>(iterations: u64) -> (u64, f32) {
+unsafe fn peak_rounds<V: Vec16, const CHAINS: usize>(iterations: u64) -> (u64, f32) {
     // SAFETY: the caller runs on a CPU with V's instructions.
     unsafe {
         let (m, a) = (V::splat(0.999_999), V::splat(1e-7));
-        let mut acc = [V::splat(1.0); PEAK_CHAINS];
+        let mut acc = [V::splat(1.0); CHAINS];
         for _ in 0..iterations {
             for chain in acc.iter_mut() {
                 *chain = chain.mul(m).add(a);
@@ -417,20 +473,20 @@ unsafe fn peak_rounds<V: Vec16>(iterations: u64) -> (u64, f32) {
         }
         let mut out = [0.0; LANES];
         sum.store(&mut out);
-        (iterations * (PEAK_CHAINS * LANES * 2) as u64, out.iter().sum())
+        (iterations * (CHAINS * LANES * 2) as u64, out.iter().sum())
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn peak_rounds_avx2(iterations: u64) -> (u64, f32) {
-    unsafe { peak_rounds::<Avx2>(iterations) }
+    unsafe { peak_rounds::<Avx2, { PEAK_REGISTERS / 2 }>(iterations) }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn peak_rounds_avx512(iterations: u64) -> (u64, f32) {
-    unsafe { peak_rounds::<Avx512>(iterations) }
+    unsafe { peak_rounds::<Avx512, PEAK_REGISTERS_AVX512>(iterations) }
 }
 
 impl Kernel {
@@ -438,9 +494,9 @@ impl Kernel {
     pub fn peak_mul_add(self, iterations: u64) -> (u64, f32) {
         match self.0 {
             // SAFETY: the portable and SSE2 (x86_64 baseline) paths need nothing special.
-            KernelKind::Portable => unsafe { peak_rounds::<Portable>(iterations) },
+            KernelKind::Portable => unsafe { peak_rounds::<Portable, { PEAK_REGISTERS / 4 }>(iterations) },
             #[cfg(target_arch = "x86_64")]
-            KernelKind::Sse2 => unsafe { peak_rounds::<Sse2>(iterations) },
+            KernelKind::Sse2 => unsafe { peak_rounds::<Sse2, { PEAK_REGISTERS / 4 }>(iterations) },
             // SAFETY: a `Kernel` exists only after its CPU feature was detected.
             #[cfg(target_arch = "x86_64")]
             KernelKind::Avx2 => unsafe { peak_rounds_avx2(iterations) },
@@ -528,11 +584,17 @@ mod tests {
                     })
                     .collect();
                 for kernel in Kernel::available() {
-                    let mut buffers = LaneBuffers::default();
-                    let y = mlp.forward_lanes_on(kernel, &x, &mut buffers);
-                    for lane in 0..LANES {
-                        let got: Vec<u32> = y.iter().map(|row| row[lane].to_bits()).collect();
-                        assert_eq!(got, expected[lane], "{kernel:?} {kind} {activation:?} lane {lane}");
+                    // Every width of pass: all 16 lanes, and the narrow ones for few lanes.
+                    for used in [LANES, 8, 5, 4, 1] {
+                        let mut buffers = LaneBuffers::default();
+                        let y = mlp.forward_first_lanes(kernel, &x, used, &mut buffers);
+                        for lane in 0..used {
+                            let got: Vec<u32> = y.iter().map(|row| row[lane].to_bits()).collect();
+                            assert_eq!(
+                                got, expected[lane],
+                                "{kernel:?} {kind} {activation:?} lane {lane} of {used}"
+                            );
+                        }
                     }
                 }
             }

@@ -9,6 +9,8 @@ use super::mlp::{LANES, Lanes};
 /// Lane-wise operations on 16 f32 values. Implementations are `unsafe` to call because the
 /// caller must run on a CPU with the instructions they use.
 pub(super) trait Vec16: Copy {
+    /// Vector registers one value takes.
+    const REGISTERS: usize;
     unsafe fn load(lanes: &Lanes) -> Self;
     unsafe fn store(self, lanes: &mut Lanes);
     unsafe fn splat(value: f32) -> Self;
@@ -22,6 +24,7 @@ pub(super) trait Vec16: Copy {
 pub(super) struct Portable(Lanes);
 
 impl Vec16 for Portable {
+    const REGISTERS: usize = 4;
     #[inline(always)]
     unsafe fn load(lanes: &Lanes) -> Self {
         Portable(*lanes)
@@ -49,7 +52,7 @@ impl Vec16 for Portable {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub(super) use x86::{Avx2, Avx512, Sse2};
+pub(super) use x86::{Avx2, Avx2First8, Avx512, Sse2, Sse2First4};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
@@ -66,6 +69,7 @@ mod x86 {
     pub struct Sse2([__m128; 4]);
 
     impl Vec16 for Sse2 {
+        const REGISTERS: usize = 4;
         #[inline(always)]
         unsafe fn load(lanes: &Lanes) -> Self {
             let p = lanes.as_ptr();
@@ -100,6 +104,7 @@ mod x86 {
     pub struct Avx2([__m256; 2]);
 
     impl Vec16 for Avx2 {
+        const REGISTERS: usize = 2;
         #[inline]
         #[target_feature(enable = "avx2")]
         unsafe fn load(lanes: &Lanes) -> Self {
@@ -136,10 +141,82 @@ mod x86 {
         }
     }
 
+    /// Lanes 0 to 3 only, for blocks with few episodes left: the others are neither read nor
+    /// written (a store leaves them as they were).
+    #[derive(Clone, Copy)]
+    pub struct Sse2First4(__m128);
+
+    impl Vec16 for Sse2First4 {
+        const REGISTERS: usize = 1;
+        #[inline(always)]
+        unsafe fn load(lanes: &Lanes) -> Self {
+            Sse2First4(_mm_loadu_ps(lanes.as_ptr()))
+        }
+        #[inline(always)]
+        unsafe fn store(self, lanes: &mut Lanes) {
+            _mm_storeu_ps(lanes.as_mut_ptr(), self.0);
+        }
+        #[inline(always)]
+        unsafe fn splat(value: f32) -> Self {
+            Sse2First4(_mm_set1_ps(value))
+        }
+        #[inline(always)]
+        unsafe fn add(self, o: Self) -> Self {
+            Sse2First4(_mm_add_ps(self.0, o.0))
+        }
+        #[inline(always)]
+        unsafe fn mul(self, o: Self) -> Self {
+            Sse2First4(_mm_mul_ps(self.0, o.0))
+        }
+        #[inline(always)]
+        unsafe fn relu(self) -> Self {
+            Sse2First4(_mm_max_ps(self.0, _mm_setzero_ps()))
+        }
+    }
+
+    /// Lanes 0 to 7 only (see [`Sse2First4`]).
+    #[derive(Clone, Copy)]
+    pub struct Avx2First8(__m256);
+
+    impl Vec16 for Avx2First8 {
+        const REGISTERS: usize = 1;
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn load(lanes: &Lanes) -> Self {
+            Avx2First8(_mm256_loadu_ps(lanes.as_ptr()))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn store(self, lanes: &mut Lanes) {
+            _mm256_storeu_ps(lanes.as_mut_ptr(), self.0);
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn splat(value: f32) -> Self {
+            Avx2First8(_mm256_set1_ps(value))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn add(self, o: Self) -> Self {
+            Avx2First8(_mm256_add_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn mul(self, o: Self) -> Self {
+            Avx2First8(_mm256_mul_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn relu(self) -> Self {
+            Avx2First8(_mm256_max_ps(self.0, _mm256_setzero_ps()))
+        }
+    }
+
     #[derive(Clone, Copy)]
     pub struct Avx512(__m512);
 
     impl Vec16 for Avx512 {
+        const REGISTERS: usize = 1;
         #[inline]
         #[target_feature(enable = "avx512f")]
         unsafe fn load(lanes: &Lanes) -> Self {

@@ -20,6 +20,16 @@ use std::arch::x86_64::*;
 use super::sincos_table::SINCOS_TABLE;
 use crate::env::pymath::{SQUARE_EXACT_ULPS, SQUARE_MAX_EXPONENT, SQUARE_MIN_EXPONENT, libm_pow_2};
 
+/// Runs `f` with AVX2 and FMA enabled for whatever of it is inlined here.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn with_features<T>(f: impl FnOnce() -> T) -> T {
+    f()
+}
+
 pub(super) fn cpu_has_features() -> bool {
     is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
 }
@@ -181,6 +191,55 @@ fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
     _mm256_blendv_pd(table, taylor, small)
 }
 
+/// glibc's `do_sin(a, da)` where `is_cos` is clear and `do_cos(a, da)` where it is set, in one
+/// evaluation: the two table methods differ only in which operands meet (and in sign
+/// conventions, exact), so each lane takes its own, and a lane that needs only one of the two
+/// costs one.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn sin_or_cos_kernel(a: __m256d, da: __m256d, is_cos: __m256d) -> __m256d {
+    let zero = _mm256_setzero_pd();
+    let aa = _mm256_mul_pd(a, a);
+    let poly = _mm256_fmadd_pd(
+        aa,
+        _mm256_fmadd_pd(aa, _mm256_fmadd_pd(aa, _mm256_fmadd_pd(aa, c(S5), c(S4)), c(S3)), c(S2)),
+        c(S1),
+    );
+    let t = _mm256_fmsub_pd(poly, a, _mm256_mul_pd(da, c(CS2)));
+    let taylor = _mm256_add_pd(a, _mm256_fmadd_pd(aa, t, da));
+
+    let big = c(BIG);
+    // do_sin negates da for a <= 0, do_cos for a < 0.
+    let flip =
+        _mm256_blendv_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(a, zero), _mm256_cmp_pd::<_CMP_LT_OQ>(a, zero), is_cos);
+    let dx = _mm256_blendv_pd(da, negate(da), flip);
+    let ax = abs(a);
+    let u = _mm256_add_pd(ax, big);
+    let x0 = _mm256_sub_pd(ax, _mm256_sub_pd(u, big));
+    let x = _mm256_blendv_pd(x0, _mm256_add_pd(x0, dx), is_cos);
+    let xx = _mm256_mul_pd(x, x);
+    let p = _mm256_fmadd_pd(xx, c(SN5), c(SN3));
+    let x3 = _mm256_mul_pd(x, xx);
+    let s = _mm256_blendv_pd(_mm256_add_pd(x, _mm256_fmadd_pd(x3, p, dx)), _mm256_fmadd_pd(x3, p, x), is_cos);
+    let q = _mm256_fmadd_pd(xx, _mm256_fmadd_pd(xx, c(CS6), c(CS4)), c(CS2));
+    let xxq = _mm256_mul_pd(xx, q);
+    let cc = _mm256_blendv_pd(_mm256_fmadd_pd(x, dx, xxq), xxq, is_cos);
+    let [sn, ssn, cs, ccs] = table_entry(u);
+    // sin: sn + ((ssn + s ccs - sn c) + cs s); cos: cs + ((ccs - s ssn - cs c) - sn s).
+    let lead = _mm256_blendv_pd(sn, cs, is_cos);
+    let lead_low = _mm256_blendv_pd(ssn, ccs, is_cos);
+    let other = _mm256_blendv_pd(cs, negate(sn), is_cos);
+    let other_low = _mm256_blendv_pd(ccs, negate(ssn), is_cos);
+    let r = _mm256_fmadd_pd(s, other_low, lead_low);
+    let r = _mm256_fnmadd_pd(cc, lead, r);
+    let cor = _mm256_fmadd_pd(s, other, r);
+    let sum = _mm256_add_pd(lead, cor);
+    let table = _mm256_blendv_pd(copysign(sum, a), sum, is_cos);
+
+    let small_sin = _mm256_andnot_pd(is_cos, _mm256_cmp_pd::<_CMP_LT_OQ>(ax, c(TAYLOR_LIMIT)));
+    _mm256_blendv_pd(table, taylor, small_sin)
+}
+
 /// glibc's `reduce_sincos`: `x = n * pi/2 + a + da`, with `n` modulo 4.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
@@ -245,11 +304,58 @@ fn cos_sin(x: __m256d) -> (__m256d, __m256d) {
     (cos, sin)
 }
 
+/// `cos x` per lane, as glibc's `cos` gives it: one kernel per lane.
+#[target_feature(enable = "avx2,fma")]
+fn cos(x: __m256d) -> __m256d {
+    let ax = abs(x);
+    let bits = _mm256_castpd_si256(ax);
+    let direct = below(bits, DIRECT_BELOW);
+    let from_half_pi = below(bits, FROM_HALF_PI_BELOW);
+    let (a, da, n) = reduce(x);
+    let y = _mm256_sub_pd(c(HP0), ax);
+    let y2 = _mm256_add_pd(y, c(HP1));
+    let dy2 = _mm256_add_pd(_mm256_sub_pd(y, y2), c(HP1));
+    // Reduced lanes: cos x = +-(n + 1 odd ? cos : sin)(a + da), the sign from (n + 1) & 2.
+    let n1 = _mm256_add_epi64(n, _mm256_set1_epi64x(1));
+    let arg = _mm256_blendv_pd(_mm256_blendv_pd(a, y2, from_half_pi), x, direct);
+    let arg_low = _mm256_blendv_pd(_mm256_blendv_pd(da, dy2, from_half_pi), _mm256_setzero_pd(), direct);
+    let is_cos = _mm256_or_pd(direct, _mm256_andnot_pd(from_half_pi, has_bit(n1, 1)));
+    let value = sin_or_cos_kernel(arg, arg_low, is_cos);
+    let negative = _mm256_andnot_pd(from_half_pi, has_bit(n1, 2));
+    let value = _mm256_xor_pd(value, _mm256_and_pd(negative, _mm256_set1_pd(-0.0)));
+    _mm256_blendv_pd(value, _mm256_set1_pd(1.0), below(bits, COS_ONE_BELOW))
+}
+
+/// [`cos`] over slices (of a length that is a multiple of four), with libm for the lanes
+/// beyond the reduced range (and NaN, infinities).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
+    assert!(x.len().is_multiple_of(4) && out.len() == x.len());
+    for (x, out) in x.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
+        // SAFETY: the loads and stores are of four-element chunks.
+        let v = unsafe { _mm256_loadu_pd(x.as_ptr()) };
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), cos(v)) };
+        let slow = !_mm256_movemask_pd(below(_mm256_castpd_si256(abs(v)), REDUCED_BELOW)) & 0xf;
+        if slow != 0 {
+            for lane in 0..4 {
+                if slow & (1 << lane) != 0 {
+                    out[lane] = x[lane].cos();
+                }
+            }
+        }
+    }
+}
+
 /// [`cos_sin`] over slices (of a length that is a multiple of four), with libm for the lanes
 /// beyond the reduced range (and NaN, infinities).
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && cos_out.len() == x.len() && sin_out.len() == x.len());
@@ -280,6 +386,7 @@ pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mu
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn py_square_slice(x: &[f64], out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && out.len() == x.len());
@@ -308,7 +415,11 @@ fn py_square_four(x: &[f64], out: &mut [f64]) {
     let not_power_of_two =
         _mm256_xor_si256(_mm256_cmpeq_epi64(mantissa, _mm256_setzero_si256()), _mm256_set1_epi64x(-1));
     let close = _mm256_cmp_pd::<_CMP_LT_OQ>(abs(lo), _mm256_mul_pd(ulp, _mm256_set1_pd(SQUARE_EXACT_ULPS)));
-    let sure = _mm256_and_pd(_mm256_castsi256_pd(_mm256_and_si256(in_range, not_power_of_two)), close);
+    let exact = _mm256_cmp_pd::<_CMP_EQ_OQ>(lo, _mm256_setzero_pd());
+    let sure = _mm256_and_pd(
+        _mm256_castsi256_pd(in_range),
+        _mm256_or_pd(_mm256_and_pd(_mm256_castsi256_pd(not_power_of_two), close), exact),
+    );
     unsafe { _mm256_storeu_pd(out.as_mut_ptr(), hi) };
     let unsure = !_mm256_movemask_pd(sure) & 0xf;
     if unsure != 0 {

@@ -78,7 +78,25 @@ impl VectorLibm {
         })
     }
 
+    /// Runs `f` compiled for AVX2 and FMA, so that what it inlines (the lane arithmetic of
+    /// [`Wide`], these functions) is four lanes per instruction. The bits are those of any
+    /// other instruction set: Rust never fuses a multiply and an add on its own.
+    #[inline(always)]
+    pub fn run<T>(self, f: impl FnOnce() -> T) -> T {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: a `VectorLibm` exists only once AVX2 and FMA were detected.
+            unsafe { avx2::with_features(f) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = f;
+            unreachable!("no VectorLibm is made on this architecture")
+        }
+    }
+
     /// `(cos x, sin x)` of `N` values (a multiple of four).
+    #[inline(always)]
     pub fn cos_sin<const N: usize>(self, x: [f64; N]) -> ([f64; N], [f64; N]) {
         let (mut cos, mut sin) = ([0.0; N], [0.0; N]);
         #[cfg(target_arch = "x86_64")]
@@ -91,7 +109,23 @@ impl VectorLibm {
         (cos, sin)
     }
 
+    /// `cos x` of `N` values (a multiple of four): cheaper than [`VectorLibm::cos_sin`] when
+    /// the sine is not needed.
+    #[inline(always)]
+    pub fn cos<const N: usize>(self, x: [f64; N]) -> [f64; N] {
+        let mut out = [0.0; N];
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as in `cos_sin`.
+        unsafe {
+            avx2::cos_slice(&x, &mut out)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("no VectorLibm is made on this architecture");
+        out
+    }
+
     /// `pow(x, 2)` of `N` values (a multiple of four).
+    #[inline(always)]
     pub fn py_square<const N: usize>(self, x: [f64; N]) -> [f64; N] {
         let mut out = [0.0; N];
         #[cfg(target_arch = "x86_64")]
@@ -142,7 +176,10 @@ impl<const N: usize> Real for Wide<N> {
     }
     #[inline(always)]
     fn cos(self) -> Wide<N> {
-        self.cos_sin().0
+        match VectorLibm::detect() {
+            Some(lanes) => Wide(lanes.cos(self.0)),
+            None => Wide(self.0.map(f64::cos)),
+        }
     }
     #[inline(always)]
     fn cos_sin(self) -> (Wide<N>, Wide<N>) {
@@ -230,9 +267,11 @@ pub fn compare(proof: VectorLibm, seed: u64, first: u64, count: u64, keep: usize
             *v = sample_input(first + done + i as u64, rng.next_u64(), rng.next_u64());
         }
         let (cos, sin) = proof.cos_sin(x);
+        let cos_alone = proof.cos(x);
         let square = proof.py_square(x);
         for i in 0..n as usize {
             note(&mut out, "cos", x[i], x[i].cos(), cos[i]);
+            note(&mut out, "cos alone", x[i], x[i].cos(), cos_alone[i]);
             note(&mut out, "sin", x[i], x[i].sin(), sin[i]);
             note(&mut out, "pow(x, 2)", x[i], crate::env::pymath::libm_pow_2(x[i]), square[i]);
         }
