@@ -141,12 +141,13 @@ impl Acrobot {
     #[inline(always)]
     fn rk4<R: Real>(&self, y0: [R; 4], a: R, trig2: (R, R)) -> [R; 4] {
         let dt = self.params.dt;
-        let along = |k: &[R; 4], h: f64| -> [R; 4] { std::array::from_fn(|i| y0[i] + R::splat(h) * k[i]) };
-        let derivatives = |y: &[R; 4]| self.derivatives(y, a, y[1].cos_sin());
         let k1 = self.derivatives(&y0, a, trig2);
-        let k2 = derivatives(&along(&k1, dt / 2.0));
-        let k3 = derivatives(&along(&k2, dt / 2.0));
-        let k4 = derivatives(&along(&k3, dt));
+        let y = along(&y0, &k1, dt / 2.0);
+        let k2 = self.derivatives(&y, a, y[1].cos_sin());
+        let y = along(&y0, &k2, dt / 2.0);
+        let k3 = self.derivatives(&y, a, y[1].cos_sin());
+        let y = along(&y0, &k3, dt);
+        let k4 = self.derivatives(&y, a, y[1].cos_sin());
         let two = R::splat(2.0);
         std::array::from_fn(|i| y0[i] + R::splat(dt / 6.0) * (k1[i] + two * k2[i] + two * k3[i] + k4[i]))
     }
@@ -160,12 +161,18 @@ impl Acrobot {
     /// operations of `step_shared` then `shared` on each, lane by lane.
     #[inline(always)]
     fn step_lanes(&self, group: &mut [([f64; 4], AcrobotTrig)], actions: &[u32], out: &mut [Transition]) {
-        let lane = |i: usize| i.min(group.len() - 1);
-        let lanes = |f: &dyn Fn(usize) -> f64| Wide::<GROUP>(std::array::from_fn(|i| f(lane(i))));
-        let y0 = [0, 1, 2, 3].map(|j| lanes(&|i| group[i].0[j]));
-        let trig2 = (lanes(&|i| group[i].1.cos2), lanes(&|i| group[i].1.sin2));
-        let torque = lanes(&|i| AVAIL_TORQUE[actions[i] as usize]);
-        let ns = self.rk4(y0, torque, trig2);
+        let last = group.len() - 1;
+        let mut y0 = [Wide([0.0; GROUP]); 4];
+        let (mut cos2, mut sin2, mut torque) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
+        for i in 0..GROUP {
+            let (state, trig) = &group[i.min(last)];
+            for (j, y) in y0.iter_mut().enumerate() {
+                y.0[i] = state[j];
+            }
+            (cos2[i], sin2[i]) = (trig.cos2, trig.sin2);
+            torque[i] = AVAIL_TORQUE[actions[i.min(last)] as usize];
+        }
+        let ns = self.rk4(y0, Wide(torque), (Wide(cos2), Wide(sin2)));
         let next: [[f64; 4]; GROUP] =
             std::array::from_fn(|i| self.settle([ns[0].0[i], ns[1].0[i], ns[2].0[i], ns[3].0[i]]));
         let (cos1, sin1) = Wide(next.map(|s| s[0])).cos_sin();
@@ -178,6 +185,29 @@ impl Acrobot {
             *transition = Transition { reward: if terminated { 0.0 } else { -1.0 }, terminated };
         }
     }
+
+    /// [`Acrobot::step_lanes`] over a whole group, compiled for AVX2 and FMA so that the lane
+    /// arithmetic is four lanes an instruction (Rust fuses no multiply and add on its own, so
+    /// the bits are those of any instruction set).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn step_lanes_avx2(
+        &self,
+        group: &mut [([f64; 4], AcrobotTrig)],
+        actions: &[u32],
+        out: &mut [Transition],
+    ) {
+        let chunks = group.chunks_mut(GROUP).zip(actions.chunks(GROUP)).zip(out.chunks_mut(GROUP));
+        for ((group, actions), out) in chunks {
+            self.step_lanes(group, actions, out);
+        }
+    }
+}
+
+/// `y0 + h k`, component by component: the state at which RK4 takes its next slope.
+#[inline(always)]
+fn along<R: Real>(y0: &[R; 4], k: &[R; 4], h: f64) -> [R; 4] {
+    std::array::from_fn(|i| y0[i] + R::splat(h) * k[i])
 }
 
 /// Episodes stepped together on the lane path: several groups of four, so that their
@@ -280,12 +310,12 @@ impl Dynamics for Acrobot {
         physics: Physics,
     ) {
         match physics {
-            Physics::Lanes(lanes) => lanes.run(|| {
-                let chunks = group.chunks_mut(GROUP).zip(actions.chunks(GROUP)).zip(out.chunks_mut(GROUP));
-                for ((group, actions), out) in chunks {
-                    self.step_lanes(group, actions, out);
-                }
-            }),
+            // SAFETY: a `VectorLibm` (which `Physics::Lanes` holds) exists only once AVX2 and
+            // FMA were detected.
+            #[cfg(target_arch = "x86_64")]
+            Physics::Lanes(_) => unsafe { self.step_lanes_avx2(group, actions, out) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Physics::Lanes(_) => step_each(self, group, actions, out),
             Physics::Libm => step_each(self, group, actions, out),
         }
     }

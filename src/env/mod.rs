@@ -120,19 +120,17 @@ pub(crate) fn step_then_trig<D: Dynamics + ?Sized>(
     for (((state, shared), &action), transition) in group.iter_mut().zip(actions).zip(out) {
         *transition = dynamics.step_shared(state, shared, action);
     }
-    lanes.run(|| {
-        for chunk in group.chunks_mut(16) {
-            // Lanes past the group's end take 0, whose cos and sin are as good as any.
-            let mut x = [0.0; 16];
-            for (x, (state, _)) in x.iter_mut().zip(chunk.iter()) {
-                *x = angle(state);
-            }
-            let (cos, sin) = lanes.cos_sin(x);
-            for (i, (_, shared)) in chunk.iter_mut().enumerate() {
-                *shared = trig(cos[i], sin[i]);
-            }
+    for chunk in group.chunks_mut(16) {
+        // Lanes past the group's end take 0, whose cos and sin are as good as any.
+        let mut x = [0.0; 16];
+        for (x, (state, _)) in x.iter_mut().zip(chunk.iter()) {
+            *x = angle(state);
         }
-    });
+        let (cos, sin) = lanes.cos_sin(x);
+        for (i, (_, shared)) in chunk.iter_mut().enumerate() {
+            *shared = trig(cos[i], sin[i]);
+        }
+    }
 }
 
 /// How a group of episodes steps: through libm one value at a time (the reference), or, where

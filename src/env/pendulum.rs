@@ -8,10 +8,9 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::pymath::{np_clip, py_mod, py_square};
-use super::{
-    ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each, step_then_trig,
-};
+use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
 use crate::rng::{Rng, uniform};
+use crate::vecmath::{Real, Wide};
 
 physical_params! {
     /// Pendulum's constants, named as Gymnasium's attributes.
@@ -36,6 +35,57 @@ pub struct Pendulum {
 }
 
 impl Pendulum {
+    /// One step's `(costs, new theta, new theta_dot)` from theta, theta_dot, the torque before
+    /// clipping and `sin theta`; over one lane or several, the same operations.
+    #[inline(always)]
+    fn advance<R: Real>(&self, th: R, thdot: R, torque: R, sin: R) -> (R, R, R) {
+        let p = &self.params;
+        let k = R::splat;
+        let u = torque.each(|v| np_clip(v, -p.max_torque, p.max_torque));
+        let costs =
+            th.each(angle_normalize).py_square() + k(0.1) * thdot.py_square() + k(0.001) * u.py_square();
+        let newthdot = thdot + (k(self.gravity_gain) * sin + k(self.torque_gain) * u) * k(p.dt);
+        let newthdot = newthdot.each(|v| np_clip(v, -p.max_speed, p.max_speed));
+        let newth = th + newthdot * k(p.dt);
+        (costs, newth, newthdot)
+    }
+
+    /// Up to [`GROUP`] episodes stepped together (a shorter group repeats its last lane), then
+    /// the new angles' `cos` and `sin`: the operations of `step_shared` then `shared`.
+    #[inline(always)]
+    fn step_lanes(&self, group: &mut [([f64; 2], PendulumTrig)], actions: &[f64], out: &mut [Transition]) {
+        let last = group.len() - 1;
+        let (mut th, mut thdot, mut sin, mut torque) =
+            ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
+        for i in 0..GROUP {
+            let ([t, tdot], trig) = &group[i.min(last)];
+            (th[i], thdot[i], sin[i], torque[i]) = (*t, *tdot, trig.sin, actions[i.min(last)]);
+        }
+        let (costs, newth, newthdot) = self.advance(Wide(th), Wide(thdot), Wide(torque), Wide(sin));
+        let (cos, sin) = newth.cos_sin();
+        for (i, ((state, trig), transition)) in group.iter_mut().zip(out.iter_mut()).enumerate() {
+            *state = [newth.0[i], newthdot.0[i]];
+            *trig = PendulumTrig { cos: cos.0[i], sin: sin.0[i] };
+            *transition = Transition { reward: -costs.0[i], terminated: false };
+        }
+    }
+
+    /// [`Pendulum::step_lanes`] over a whole group, compiled for AVX2 and FMA (see
+    /// `Acrobot::step_lanes_avx2`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn step_lanes_avx2(
+        &self,
+        group: &mut [([f64; 2], PendulumTrig)],
+        actions: &[f64],
+        out: &mut [Transition],
+    ) {
+        let chunks = group.chunks_mut(GROUP).zip(actions.chunks(GROUP)).zip(out.chunks_mut(GROUP));
+        for ((group, actions), out) in chunks {
+            self.step_lanes(group, actions, out);
+        }
+    }
+
     pub fn new(params: PendulumParams) -> Self {
         let p = params;
         Self { params, gravity_gain: 3.0 * p.g / (2.0 * p.l), torque_gain: 3.0 / (p.m * py_square(p.l)) }
@@ -45,6 +95,9 @@ impl Pendulum {
         &self.params
     }
 }
+
+/// Episodes stepped together on the lane path.
+const GROUP: usize = 16;
 
 /// Gymnasium's `angle_normalize`: into `[-pi, pi)` by a floored modulo.
 fn angle_normalize(x: f64) -> f64 {
@@ -106,13 +159,8 @@ impl Dynamics for Pendulum {
     }
 
     fn step_shared(&self, state: &mut Self::State, trig: &PendulumTrig, torque: f64) -> Transition {
-        let p = &self.params;
         let [th, thdot] = *state;
-        let u = np_clip(torque, -p.max_torque, p.max_torque);
-        let costs = py_square(angle_normalize(th)) + 0.1 * py_square(thdot) + 0.001 * py_square(u);
-        let newthdot = thdot + (self.gravity_gain * trig.sin + self.torque_gain * u) * p.dt;
-        let newthdot = np_clip(newthdot, -p.max_speed, p.max_speed);
-        let newth = th + newthdot * p.dt;
+        let (costs, newth, newthdot) = self.advance(th, thdot, torque, trig.sin);
         *state = [newth, newthdot];
         Transition { reward: -costs, terminated: false }
     }
@@ -125,15 +173,12 @@ impl Dynamics for Pendulum {
         physics: Physics,
     ) {
         match physics {
-            Physics::Lanes(lanes) => step_then_trig(
-                self,
-                group,
-                actions,
-                out,
-                lanes,
-                |s| s[0],
-                |cos, sin| PendulumTrig { cos, sin },
-            ),
+            // SAFETY: a `VectorLibm` (which `Physics::Lanes` holds) exists only once AVX2 and
+            // FMA were detected.
+            #[cfg(target_arch = "x86_64")]
+            Physics::Lanes(_) => unsafe { self.step_lanes_avx2(group, actions, out) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Physics::Lanes(_) => step_each(self, group, actions, out),
             Physics::Libm => step_each(self, group, actions, out),
         }
     }

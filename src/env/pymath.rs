@@ -65,8 +65,21 @@ pub fn libm_pow_2(x: f64) -> f64 {
 /// `a % b` for Python floats and numpy float64 (`npy_divmod`): the result takes b's sign.
 #[inline]
 pub fn py_mod(a: f64, b: f64) -> f64 {
-    let m = a % b;
+    let m = fmod(a, b);
     if m != 0.0 { if (b < 0.0) != (m < 0.0) { m + b } else { m } } else { 0.0_f64.copysign(b) }
+}
+
+/// C's `fmod` (Rust's `%`), without the call where the answer is plain: `a` itself when
+/// `|a| < |b|`, and `a - b` (exact, by Sterbenz's lemma) when `b < a < 2b` for positive `b`.
+#[inline]
+fn fmod(a: f64, b: f64) -> f64 {
+    if a.abs() < b.abs() {
+        a
+    } else if b > 0.0 && a > b && a < 2.0 * b {
+        a - b
+    } else {
+        a % b
+    }
 }
 
 /// `np.clip(x, lo, hi)` for non-NaN input.
@@ -79,6 +92,7 @@ pub fn np_clip(x: f64, lo: f64, hi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     #[test]
     fn floored_modulo_takes_the_sign_of_the_divisor() {
@@ -87,6 +101,31 @@ mod tests {
         assert_eq!(py_mod(7.5, 2.0), 1.5);
         assert!(py_mod(-6.0, 3.0).to_bits() == 0.0_f64.to_bits());
         assert!(py_mod(6.0, -3.0).to_bits() == (-0.0_f64).to_bits());
+    }
+
+    #[test]
+    fn the_modulo_shortcuts_give_fmod_itself() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let special = [0.0, -0.0, 1.0, -1.0, 2.0 * PI, PI, 4.0 * PI, -2.0 * PI, f64::INFINITY, f64::NAN];
+        for _ in 0..1_000_000 {
+            let a = (next() >> 11) as f64 / (1u64 << 53) as f64 * 60.0 - 30.0;
+            let b = [2.0 * PI, -2.0 * PI, 3.0, (next() >> 11) as f64 / (1u64 << 50) as f64]
+                [(next() % 4) as usize];
+            let want = a % b;
+            assert_eq!(fmod(a, b).to_bits(), want.to_bits(), "{a} % {b}");
+        }
+        for a in special {
+            for b in special {
+                let (got, want) = (fmod(a, b), a % b);
+                assert!(got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()), "{a} % {b}");
+            }
+        }
     }
 
     #[test]

@@ -20,16 +20,6 @@ use std::arch::x86_64::*;
 use super::sincos_table::SINCOS_TABLE;
 use crate::env::pymath::{SQUARE_EXACT_ULPS, SQUARE_MAX_EXPONENT, SQUARE_MIN_EXPONENT, libm_pow_2};
 
-/// Runs `f` with AVX2 and FMA enabled for whatever of it is inlined here.
-///
-/// # Safety
-/// The CPU must have AVX2 and FMA.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn with_features<T>(f: impl FnOnce() -> T) -> T {
-    f()
-}
-
 pub(super) fn cpu_has_features() -> bool {
     is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
 }
@@ -265,6 +255,7 @@ fn has_bit(n: __m256i, bit: i64) -> __m256d {
 }
 
 /// `(cos x, sin x)` per lane, as glibc's `cos` and `sin` give them.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 fn cos_sin(x: __m256d) -> (__m256d, __m256d) {
     let zero = _mm256_setzero_pd();
@@ -305,6 +296,7 @@ fn cos_sin(x: __m256d) -> (__m256d, __m256d) {
 }
 
 /// `cos x` per lane, as glibc's `cos` gives it: one kernel per lane.
+#[inline]
 #[target_feature(enable = "avx2,fma")]
 fn cos(x: __m256d) -> __m256d {
     let ax = abs(x);
@@ -335,17 +327,25 @@ fn cos(x: __m256d) -> __m256d {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && out.len() == x.len());
-    for (x, out) in x.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
-        // SAFETY: the loads and stores are of four-element chunks.
-        let v = unsafe { _mm256_loadu_pd(x.as_ptr()) };
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), cos(v)) };
-        let slow = !_mm256_movemask_pd(below(_mm256_castpd_si256(abs(v)), REDUCED_BELOW)) & 0xf;
-        if slow != 0 {
-            for lane in 0..4 {
-                if slow & (1 << lane) != 0 {
-                    out[lane] = x[lane].cos();
-                }
-            }
+    // Two groups of four per round: their independent chains overlap in the CPU.
+    let mut pairs = x.chunks_exact(8).zip(out.chunks_exact_mut(8));
+    for (x, out) in &mut pairs {
+        // SAFETY: the loads and stores are of four-element halves of eight-element chunks.
+        let (v0, v1) = unsafe { (_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(x.as_ptr().add(4))) };
+        let (c0, c1) = (cos(v0), cos(v1));
+        unsafe {
+            _mm256_storeu_pd(out.as_mut_ptr(), c0);
+            _mm256_storeu_pd(out.as_mut_ptr().add(4), c1);
+        }
+    }
+    let done = x.len() / 8 * 8;
+    if done < x.len() {
+        // SAFETY: the last four elements.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr().add(done), cos(_mm256_loadu_pd(x.as_ptr().add(done)))) };
+    }
+    for (x, out) in x.iter().zip(out.iter_mut()) {
+        if x.abs().to_bits() >= REDUCED_BELOW as u64 {
+            *out = x.cos();
         }
     }
 }
@@ -359,24 +359,33 @@ pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && cos_out.len() == x.len() && sin_out.len() == x.len());
-    for ((x, cos_out), sin_out) in
-        x.chunks_exact(4).zip(cos_out.chunks_exact_mut(4)).zip(sin_out.chunks_exact_mut(4))
-    {
-        // SAFETY: the loads and stores are of four-element chunks.
-        let v = unsafe { _mm256_loadu_pd(x.as_ptr()) };
-        let (cos, sin) = cos_sin(v);
+    let mut start = 0;
+    // Two groups of four per round, as in `cos_slice`.
+    while start + 8 <= x.len() {
+        // SAFETY: the loads and stores are of elements `start..start + 8`.
+        let (v0, v1) =
+            unsafe { (_mm256_loadu_pd(x.as_ptr().add(start)), _mm256_loadu_pd(x.as_ptr().add(start + 4))) };
+        let ((c0, s0), (c1, s1)) = (cos_sin(v0), cos_sin(v1));
         unsafe {
-            _mm256_storeu_pd(cos_out.as_mut_ptr(), cos);
-            _mm256_storeu_pd(sin_out.as_mut_ptr(), sin);
+            _mm256_storeu_pd(cos_out.as_mut_ptr().add(start), c0);
+            _mm256_storeu_pd(cos_out.as_mut_ptr().add(start + 4), c1);
+            _mm256_storeu_pd(sin_out.as_mut_ptr().add(start), s0);
+            _mm256_storeu_pd(sin_out.as_mut_ptr().add(start + 4), s1);
         }
-        let slow = !_mm256_movemask_pd(below(_mm256_castpd_si256(abs(v)), REDUCED_BELOW)) & 0xf;
-        if slow != 0 {
-            for lane in 0..4 {
-                if slow & (1 << lane) != 0 {
-                    cos_out[lane] = x[lane].cos();
-                    sin_out[lane] = x[lane].sin();
-                }
-            }
+        start += 8;
+    }
+    if start < x.len() {
+        // SAFETY: the last four elements.
+        let (c, s) = cos_sin(unsafe { _mm256_loadu_pd(x.as_ptr().add(start)) });
+        unsafe {
+            _mm256_storeu_pd(cos_out.as_mut_ptr().add(start), c);
+            _mm256_storeu_pd(sin_out.as_mut_ptr().add(start), s);
+        }
+    }
+    for (i, x) in x.iter().enumerate() {
+        if x.abs().to_bits() >= REDUCED_BELOW as u64 {
+            cos_out[i] = x.cos();
+            sin_out[i] = x.sin();
         }
     }
 }

@@ -39,6 +39,8 @@ pub trait Real:
     fn cos_sin(self) -> (Self, Self);
     /// libm's `pow(x, 2.0)`, as Python's `x**2`.
     fn py_square(self) -> Self;
+    /// `f` of every lane (for what is cheaper one lane at a time: comparisons, a modulo).
+    fn each(self, f: impl Fn(f64) -> f64) -> Self;
 }
 
 impl Real for f64 {
@@ -58,6 +60,10 @@ impl Real for f64 {
     fn py_square(self) -> f64 {
         py_square(self)
     }
+    #[inline(always)]
+    fn each(self, f: impl Fn(f64) -> f64) -> f64 {
+        f(self)
+    }
 }
 
 /// Proof that the four-lane functions agree with this process's libm: made only by
@@ -76,23 +82,6 @@ impl VectorLibm {
             }
             None
         })
-    }
-
-    /// Runs `f` compiled for AVX2 and FMA, so that what it inlines (the lane arithmetic of
-    /// [`Wide`], these functions) is four lanes per instruction. The bits are those of any
-    /// other instruction set: Rust never fuses a multiply and an add on its own.
-    #[inline(always)]
-    pub fn run<T>(self, f: impl FnOnce() -> T) -> T {
-        #[cfg(target_arch = "x86_64")]
-        {
-            // SAFETY: a `VectorLibm` exists only once AVX2 and FMA were detected.
-            unsafe { avx2::with_features(f) }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = f;
-            unreachable!("no VectorLibm is made on this architecture")
-        }
     }
 
     /// `(cos x, sin x)` of `N` values (a multiple of four).
@@ -197,6 +186,13 @@ impl<const N: usize> Real for Wide<N> {
             Some(lanes) => Wide(lanes.py_square(self.0)),
             None => Wide(self.0.map(py_square)),
         }
+    }
+    #[inline(always)]
+    fn each(mut self, f: impl Fn(f64) -> f64) -> Wide<N> {
+        for v in &mut self.0 {
+            *v = f(*v);
+        }
+        self
     }
 }
 
