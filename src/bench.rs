@@ -13,6 +13,10 @@ use crate::policy::{Activation, Kernel, UnifiedLayout};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for, unit_f64};
 use crate::{Error, Result};
 
+/// The least time one timed repetition of a configuration takes (its evaluation repeated as
+/// often as that needs; the per-evaluation time is reported).
+const MIN_TIMED_SECONDS: f64 = 0.1;
+
 /// What to measure.
 #[derive(Debug, Clone)]
 pub struct BenchSettings {
@@ -102,14 +106,23 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
             for threads in threads {
                 let pool =
                     rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+                let evaluate = || {
+                    pool.install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates))
+                };
+                // A short task (random cartpole genomes fall within a few milliseconds) is timed
+                // over enough back-to-back evaluations to fill MIN_TIMED_SECONDS, so that thread
+                // wake-ups and timer resolution do not decide its figure.
+                let start = Instant::now();
+                let mut result = evaluate()?;
+                let once = start.elapsed().as_secs_f64();
+                let passes = (MIN_TIMED_SECONDS / once.max(1e-9)).ceil().clamp(1.0, 1000.0) as usize;
                 let mut best = f64::INFINITY;
-                let mut result = Vec::new();
                 for _ in 0..settings.repeat {
                     let start = Instant::now();
-                    result = pool.install(|| {
-                        evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates)
-                    })?;
-                    best = best.min(start.elapsed().as_secs_f64());
+                    for _ in 0..passes {
+                        result = evaluate()?;
+                    }
+                    best = best.min(start.elapsed().as_secs_f64() / passes as f64);
                 }
                 match &reference {
                     None => reference = Some(result.clone()),

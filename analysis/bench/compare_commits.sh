@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # `mfea-rl bench` of two commits side by side in one run, alternately (the machine's speed
-# drifts, so each is measured twice, interleaved): what a change did to evaluation speed.
+# drifts, so each is measured in ROUNDS interleaved rounds, 2 unless set): what a change did to
+# evaluation speed. It ends with the best figure of each commit per task, engine and thread count.
 #
 #   analysis/bench/compare_commits.sh OLD [NEW] [bench options...]
-#   analysis/bench/compare_commits.sh c0aabdb HEAD --tasks acrobot:A --engines lockstep-avx2
+#   ROUNDS=4 analysis/bench/compare_commits.sh c0aabdb HEAD --tasks acrobot:A --engines lockstep-avx2
 #
 # Each commit is checked out in a temporary worktree and built into target/compare (one
 # target directory for both, apart from the main build's).
@@ -25,9 +26,15 @@ for rev in "$old" "$new"; do
     (cd "$work/tree-$rev" && CARGO_TARGET_DIR="$root/target/compare" cargo build -q --release)
     cp "$root/target/compare/release/mfea-rl" "$work/mfea-rl-$rev"
 done
-for round in 1 2; do
+for round in $(seq "${ROUNDS:-2}"); do
     for rev in "$old" "$new"; do
         echo "== $rev ($(git -C "$root" rev-parse --short "$rev")), round $round"
-        "$work/mfea-rl-$rev" bench "${options[@]}"
+        "$work/mfea-rl-$rev" bench "${options[@]}" | tee -a "$work/rows-$rev"
     done
 done
+echo "== best of each (M env steps/s)"
+printf '%-12s %-22s %8s %12s %12s\n' task engine threads "$old" "$new"
+# Rows of the episode table: task, engine, threads, env steps, seconds, M steps/s.
+best() { awk 'NF == 6 && $3 ~ /^[0-9]+$/ { k = $1 " " $2 " " $3; if ($6 > b[k]) b[k] = $6 } END { for (k in b) print k, b[k] }' "$1" | sort; }
+join -j1 <(best "$work/rows-$old" | sed "s/ /|/; s/ /|/" | sort) <(best "$work/rows-$new" | sed "s/ /|/; s/ /|/" | sort) |
+    tr '|' ' ' | awk '{ printf "%-12s %-22s %8s %12.2f %12.2f\n", $1, $2, $3, $4, $5 }'

@@ -27,7 +27,8 @@ pub struct BenchCommand {
     /// Hidden activation: relu or tanh.
     #[arg(long, default_value = "relu")]
     activation: String,
-    /// Timed repetitions per configuration; the fastest is reported.
+    /// Timed repetitions per configuration (each at least 0.1 s: a short evaluation is run
+    /// back to back); the fastest is reported, as seconds per evaluation.
     #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeat: usize,
     /// Engines to measure (scalar, lockstep-portable, lockstep-sse2, lockstep-avx2,
