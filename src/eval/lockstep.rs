@@ -43,6 +43,7 @@ pub fn run_lockstep<D: Actor>(
     let mut actions = Vec::with_capacity(LANES);
     let mut transitions = [Transition { reward: 0.0, terminated: false }; LANES];
     while !lanes.is_empty() {
+        let finished_before = finished.len();
         for (block, block_progress) in lanes.chunks_mut(LANES).zip(progress.chunks_mut(LANES)) {
             for (lane, (state, shared)) in block.iter().enumerate() {
                 let obs = dynamics.observe_shared(state, shared);
@@ -72,9 +73,12 @@ pub fn run_lockstep<D: Actor>(
                 }
             }
         }
-        let mut done = progress.iter().map(|episode| episode.done);
-        lanes.retain(|_| !done.next().unwrap_or(true));
-        progress.retain(|episode| !episode.done);
+        // Compact only after a sweep in which some episode ended (long episodes mostly do not).
+        if finished.len() > finished_before {
+            let mut done = progress.iter().map(|episode| episode.done);
+            lanes.retain(|_| !done.next().unwrap_or(true));
+            progress.retain(|episode| !episode.done);
+        }
     }
     finished.sort_by_key(|e| e.index);
     finished

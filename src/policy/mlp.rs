@@ -327,9 +327,10 @@ unsafe fn dense_body<V: Vec16>(
             let (bias, output) = (&bias[o..o + UNIT_BLOCK], &mut output[o..o + UNIT_BLOCK]);
             if V::REGISTERS > 1 {
                 // Eight accumulators of several registers each would not fit the register file.
-                let (first_output, second_output) = output.split_at_mut(UNIT_BLOCK / 2);
-                units::<V, { UNIT_BLOCK / 2 }>(block, 0, input, &bias[..4], first_output, activation);
-                units::<V, { UNIT_BLOCK / 2 }>(block, 4, input, &bias[4..], second_output, activation);
+                const HALF: usize = UNIT_BLOCK / 2;
+                let (first_output, second_output) = output.split_at_mut(HALF);
+                units::<V, HALF>(block, 0, input, &bias[..HALF], first_output, activation);
+                units::<V, HALF>(block, HALF, input, &bias[HALF..], second_output, activation);
             } else {
                 units::<V, UNIT_BLOCK>(block, 0, input, bias, output, activation);
             }

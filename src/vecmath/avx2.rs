@@ -147,10 +147,10 @@ fn cos_kernel(a: __m256d, da: __m256d) -> __m256d {
     _mm256_add_pd(cs, cor)
 }
 
-/// glibc's `do_sin(a, da)`: the Taylor polynomial below 0.126, the table above.
+/// `do_sin`'s Taylor polynomial of `a + da`, which it takes for |a| below 0.126.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
+fn taylor_sin(a: __m256d, da: __m256d) -> __m256d {
     let aa = _mm256_mul_pd(a, a);
     let poly = _mm256_fmadd_pd(
         aa,
@@ -158,7 +158,14 @@ fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
         c(S1),
     );
     let t = _mm256_fmsub_pd(poly, a, _mm256_mul_pd(da, c(CS2)));
-    let taylor = _mm256_add_pd(a, _mm256_fmadd_pd(aa, t, da));
+    _mm256_add_pd(a, _mm256_fmadd_pd(aa, t, da))
+}
+
+/// glibc's `do_sin(a, da)`: the Taylor polynomial below 0.126, the table above.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
+    let taylor = taylor_sin(a, da);
 
     let big = c(BIG);
     let non_positive = _mm256_cmp_pd::<_CMP_LE_OQ>(a, _mm256_setzero_pd());
@@ -189,14 +196,7 @@ fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
 #[target_feature(enable = "avx2,fma")]
 fn sin_or_cos_kernel(a: __m256d, da: __m256d, is_cos: __m256d) -> __m256d {
     let zero = _mm256_setzero_pd();
-    let aa = _mm256_mul_pd(a, a);
-    let poly = _mm256_fmadd_pd(
-        aa,
-        _mm256_fmadd_pd(aa, _mm256_fmadd_pd(aa, _mm256_fmadd_pd(aa, c(S5), c(S4)), c(S3)), c(S2)),
-        c(S1),
-    );
-    let t = _mm256_fmsub_pd(poly, a, _mm256_mul_pd(da, c(CS2)));
-    let taylor = _mm256_add_pd(a, _mm256_fmadd_pd(aa, t, da));
+    let taylor = taylor_sin(a, da);
 
     let big = c(BIG);
     // do_sin negates da for a <= 0, do_cos for a < 0.
@@ -359,27 +359,26 @@ pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && cos_out.len() == x.len() && sin_out.len() == x.len());
-    let mut start = 0;
     // Two groups of four per round, as in `cos_slice`.
-    while start + 8 <= x.len() {
-        // SAFETY: the loads and stores are of elements `start..start + 8`.
-        let (v0, v1) =
-            unsafe { (_mm256_loadu_pd(x.as_ptr().add(start)), _mm256_loadu_pd(x.as_ptr().add(start + 4))) };
+    let mut rounds = x.chunks_exact(8).zip(cos_out.chunks_exact_mut(8).zip(sin_out.chunks_exact_mut(8)));
+    for (x, (cos_out, sin_out)) in &mut rounds {
+        // SAFETY: the loads and stores are of four-element halves of eight-element chunks.
+        let (v0, v1) = unsafe { (_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(x.as_ptr().add(4))) };
         let ((c0, s0), (c1, s1)) = (cos_sin(v0), cos_sin(v1));
         unsafe {
-            _mm256_storeu_pd(cos_out.as_mut_ptr().add(start), c0);
-            _mm256_storeu_pd(cos_out.as_mut_ptr().add(start + 4), c1);
-            _mm256_storeu_pd(sin_out.as_mut_ptr().add(start), s0);
-            _mm256_storeu_pd(sin_out.as_mut_ptr().add(start + 4), s1);
+            _mm256_storeu_pd(cos_out.as_mut_ptr(), c0);
+            _mm256_storeu_pd(cos_out.as_mut_ptr().add(4), c1);
+            _mm256_storeu_pd(sin_out.as_mut_ptr(), s0);
+            _mm256_storeu_pd(sin_out.as_mut_ptr().add(4), s1);
         }
-        start += 8;
     }
-    if start < x.len() {
+    let done = x.len() / 8 * 8;
+    if done < x.len() {
         // SAFETY: the last four elements.
-        let (c, s) = cos_sin(unsafe { _mm256_loadu_pd(x.as_ptr().add(start)) });
+        let (c, s) = cos_sin(unsafe { _mm256_loadu_pd(x.as_ptr().add(done)) });
         unsafe {
-            _mm256_storeu_pd(cos_out.as_mut_ptr().add(start), c);
-            _mm256_storeu_pd(sin_out.as_mut_ptr().add(start), s);
+            _mm256_storeu_pd(cos_out.as_mut_ptr().add(done), c);
+            _mm256_storeu_pd(sin_out.as_mut_ptr().add(done), s);
         }
     }
     for (i, x) in x.iter().enumerate() {
