@@ -5,38 +5,50 @@
 //!
 //! Not here: what stopping means (the evolve stage checks [`requested`] after each generation).
 
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
+
+/// How many [`CatchInterrupts`] are alive (runs evolving at the same time share the handler).
+static CATCHERS: Mutex<usize> = Mutex::new(0);
 
 /// Whether Ctrl-C was pressed while a [`CatchInterrupts`] was alive.
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::SeqCst)
 }
 
-/// While alive, the first SIGINT sets [`requested`] instead of ending the process; dropping it
-/// restores the default.
+/// While any is alive, the first SIGINT sets [`requested`] instead of ending the process;
+/// dropping the last restores the default.
 #[derive(Debug)]
 pub struct CatchInterrupts(());
 
 impl CatchInterrupts {
     pub fn install() -> Self {
+        let mut alive = CATCHERS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         #[cfg(unix)]
-        // SAFETY: the handler only stores to an atomic, writes to stderr and resets the
-        // disposition, all async-signal-safe.
-        unsafe {
-            libc::signal(libc::SIGINT, on_interrupt as *const () as libc::sighandler_t);
+        if *alive == 0 {
+            // SAFETY: the handler only stores to an atomic, writes to stderr and resets the
+            // disposition, all async-signal-safe.
+            unsafe {
+                libc::signal(libc::SIGINT, on_interrupt as *const () as libc::sighandler_t);
+            }
         }
+        *alive += 1;
         Self(())
     }
 }
 
 impl Drop for CatchInterrupts {
     fn drop(&mut self) {
+        let mut alive = CATCHERS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        *alive -= 1;
         #[cfg(unix)]
-        // SAFETY: SIG_DFL is always a valid disposition.
-        unsafe {
-            libc::signal(libc::SIGINT, libc::SIG_DFL);
+        if *alive == 0 {
+            // SAFETY: SIG_DFL is always a valid disposition.
+            unsafe {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+            }
         }
     }
 }

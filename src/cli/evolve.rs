@@ -58,7 +58,7 @@ impl EvolveCommand {
             let bar = generation_bar(experiment.iteration_limit() as u64, self.quiet);
             bar.set_prefix(format!("{} run {}", experiment.name, job.run));
             let tasks: Vec<String> = experiment.tasks.iter().map(|t| t.name()).collect();
-            let mut progress = GenerationProgress { bar: &bar, offset: 0, tasks: &tasks };
+            let mut progress = GenerationProgress::new(&bar, tasks);
             let summary = evolve_run(&pipeline, job, &options, &mut progress)?;
             bar.finish_and_clear();
             if summary.already_complete {

@@ -1,6 +1,8 @@
 //! `mfea-rl pipeline`: evolve, replay and analyse in sequence, resuming where outputs exist.
 
 use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Args;
 use mfea_rl::analyse::analyse;
@@ -11,6 +13,9 @@ use mfea_rl::pipeline::{Progress, Shard, jobs, progress, tidy};
 use mfea_rl::replay::{ReplayOptions, replay_log};
 
 use super::progress::{GenerationProgress, generation_bar};
+
+/// Runs evolved (and replayed) at the same time.
+const CONCURRENT_RUNS: usize = 2;
 
 /// Run a whole pipeline: evolve every run, replay its best policies, analyse. Each stage is
 /// skipped where its outputs are complete, so running again resumes an interrupted pipeline.
@@ -49,23 +54,23 @@ impl PipelineCommand {
                 bar.suspend(|| eprintln!("{text}"));
             }
         };
-        let mut offset = 0;
-        for (i, job) in jobs.iter().enumerate() {
+        let run_job = |i: usize| -> anyhow::Result<()> {
+            let job = &jobs[i];
             let experiment = &pipeline.experiments[job.experiment];
             let name = &experiment.name;
             bar.set_prefix(format!("run {}/{} ({name} run {})", i + 1, jobs.len(), job.run));
-            bar.set_position(offset);
             tidy(job)?;
+            let mut watch =
+                GenerationProgress::new(&bar, experiment.tasks.iter().map(|t| t.name()).collect());
             if progress(&pipeline, job)? == Progress::NeedsEvolve {
                 let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
-                let tasks: Vec<String> = experiment.tasks.iter().map(|t| t.name()).collect();
-                let mut watch = GenerationProgress { bar: &bar, offset, tasks: &tasks };
                 let summary = evolve_run(&pipeline, job, &options, &mut watch)?;
                 let resumed = summary
                     .resumed_from
                     .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
                 say(format!("evolved {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
             }
+            watch.complete(limits[i]);
             if progress(&pipeline, job)? == Progress::NeedsReplay {
                 let options = ReplayOptions {
                     episodes: Some(experiment.settings.test_episodes),
@@ -78,7 +83,33 @@ impl PipelineCommand {
                     summary.tests.iter().map(|t| t.episodes.len()).sum::<usize>()
                 ));
             }
-            offset += limits[i];
+            Ok(())
+        };
+        // Runs side by side: one run's serial stretches (its operators, the end of each
+        // generation) leave the cores to the other's evaluations. Each run's results depend on
+        // its seeds alone, not on what runs beside it.
+        let next = AtomicUsize::new(0);
+        let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+        std::thread::scope(|scope| {
+            for _ in 0..CONCURRENT_RUNS.min(jobs.len()) {
+                scope.spawn(|| {
+                    loop {
+                        let stopped = failure.lock().unwrap_or_else(|p| p.into_inner()).is_some();
+                        let i = next.fetch_add(1, Ordering::SeqCst);
+                        if stopped || mfea_rl::interrupt::requested() || i >= jobs.len() {
+                            break;
+                        }
+                        if let Err(error) = run_job(i) {
+                            failure.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(error);
+                            break;
+                        }
+                    }
+                });
+            }
+        });
+        if let Some(error) = failure.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            bar.finish_and_clear();
+            return Err(error);
         }
         bar.finish_and_clear();
         let analysis = analyse(std::slice::from_ref(&out), &out.join("analysis"))?;

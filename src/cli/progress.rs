@@ -21,18 +21,38 @@ pub fn generation_bar(total: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
-/// Moves a bar as one run's generations complete; `offset` is where this run starts on it.
+/// Moves a bar as one run's generations complete; runs side by side each move it by their own
+/// progress.
 pub struct GenerationProgress<'a> {
-    pub bar: &'a ProgressBar,
-    pub offset: u64,
-    pub tasks: &'a [String],
+    bar: &'a ProgressBar,
+    tasks: Vec<String>,
+    /// Generations of this run already counted on the bar.
+    counted: u64,
+}
+
+impl<'a> GenerationProgress<'a> {
+    pub fn new(bar: &'a ProgressBar, tasks: Vec<String>) -> Self {
+        Self { bar, tasks, counted: 0 }
+    }
+
+    /// Counts the rest of the run's `limit` generations as done (it ended early, or had run before).
+    pub fn complete(&mut self, limit: u64) {
+        self.advance_to(limit);
+    }
+
+    fn advance_to(&mut self, generations: u64) {
+        if generations > self.counted {
+            self.bar.inc(generations - self.counted);
+            self.counted = generations;
+        }
+    }
 }
 
 impl Observer for GenerationProgress<'_> {
     fn generation(&mut self, event: &GenerationEvent) -> mfea_rl::Result<()> {
-        self.bar.set_position(self.offset + event.generation as u64);
+        self.advance_to(event.generation as u64);
         let best: Vec<String> =
-            event.best.iter().zip(self.tasks).map(|(b, t)| format!("{t} {:.1}", b.fitness)).collect();
+            event.best.iter().zip(&self.tasks).map(|(b, t)| format!("{t} {:.1}", b.fitness)).collect();
         self.bar.set_message(best.join(", "));
         Ok(())
     }

@@ -10,7 +10,8 @@ use rayon::prelude::*;
 
 /// Compare the four-lane sin, cos and pow(x, 2) that the physics uses with this machine's libm,
 /// bit for bit, on random inputs (physics-sized angles, every exponent the fast paths serve,
-/// values next to multiples of pi/2 and to the method's range boundaries, and raw bit patterns).
+/// values next to multiples of pi/2 and to the method's range boundaries, raw bit patterns,
+/// and vectors whose four lanes all lie in one path's range).
 /// Fails on any difference. Build with --release.
 #[derive(Debug, Args)]
 pub struct VerifyMathCommand {

@@ -70,13 +70,25 @@ pub fn py_mod(a: f64, b: f64) -> f64 {
 }
 
 /// C's `fmod` (Rust's `%`), without the call where the answer is plain: `a` itself when
-/// `|a| < |b|`, and `a - b` (exact, by Sterbenz's lemma) when `b < a < 2b` for positive `b`.
+/// `|a| < |b|`, `a - b` (exact, by Sterbenz's lemma) when `b < a < 2b` for positive `b`, and
+/// for quotients below 2^30 `|a| - q |b|` in one fused multiply-add with `q` the truncated
+/// quotient. An fmod is always representable, so with the right `q` the fused operation is
+/// exact. The rounded division can only make `q` one too large (rounding is monotonic and the
+/// integer part representable, so it never falls below it), and then the remainder comes out
+/// negative: `q - 1` is the right one. The sign is `a`'s, as fmod's (a zero remainder included).
 #[inline]
 fn fmod(a: f64, b: f64) -> f64 {
-    if a.abs() < b.abs() {
+    const MAX_QUOTIENT: f64 = (1u64 << 30) as f64;
+    let (m, d) = (a.abs(), b.abs());
+    if m < d {
         a
     } else if b > 0.0 && a > b && a < 2.0 * b {
         a - b
+    } else if d.is_normal() && m < d * MAX_QUOTIENT {
+        let q = (m / d).trunc();
+        let r = (-q).mul_add(d, m);
+        let r = if r < 0.0 { (1.0 - q).mul_add(d, m) } else { r };
+        r.copysign(a)
     } else {
         a % b
     }
@@ -114,11 +126,19 @@ mod tests {
         };
         let special = [0.0, -0.0, 1.0, -1.0, 2.0 * PI, PI, 4.0 * PI, -2.0 * PI, f64::INFINITY, f64::NAN];
         for _ in 0..1_000_000 {
-            let a = (next() >> 11) as f64 / (1u64 << 53) as f64 * 60.0 - 30.0;
+            // Dividends up to 30 and up to 3 x 10^9 (quotients past the fused path's 2^30).
+            let scale = [60.0, 6e9][(next() % 2) as usize];
+            let a = ((next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * scale;
             let b = [2.0 * PI, -2.0 * PI, 3.0, (next() >> 11) as f64 / (1u64 << 50) as f64]
                 [(next() % 4) as usize];
-            let want = a % b;
-            assert_eq!(fmod(a, b).to_bits(), want.to_bits(), "{a} % {b}");
+            // And dividends a few ulps from a multiple of the divisor, where the rounded
+            // quotient is off by one.
+            let near = (next() % 1000) as f64 * b;
+            let near = f64::from_bits((near.to_bits() as i64 + (next() % 7) as i64 - 3) as u64);
+            for a in [a, near, -near] {
+                let want = a % b;
+                assert_eq!(fmod(a, b).to_bits(), want.to_bits(), "{a} % {b}");
+            }
         }
         for a in special {
             for b in special {

@@ -6,6 +6,9 @@ use super::simd::{Avx2, Avx2First8, Avx512, Sse2, Sse2First4};
 use super::simd::{Portable, Vec16};
 use super::{Activation, NetworkShape};
 
+#[cfg(target_arch = "x86_64")]
+mod few_lanes;
+
 /// Inputs evaluated together by [`Mlp::forward_lanes`]: one episode per lane.
 pub const LANES: usize = 16;
 /// One value per lane.
@@ -41,6 +44,8 @@ pub struct Mlp {
 pub struct LaneBuffers {
     a: Vec<Lanes>,
     b: Vec<Lanes>,
+    /// Each lane's activations as a row, for the unit-major pass over few lanes.
+    rows: Vec<f32>,
 }
 
 /// A vector kernel a batched forward pass can run on; all give identical results. A `Kernel`
@@ -88,7 +93,8 @@ impl Kernel {
             if std::arch::is_x86_feature_detected!("avx2") {
                 kernels.push(KernelKind::Avx2);
             }
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            // The AVX-512 kernel serves blocks of few episodes with the AVX2 pass.
+            if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx2") {
                 kernels.push(KernelKind::Avx512);
             }
         }
@@ -223,9 +229,10 @@ impl Mlp {
         self.forward_first_lanes(kernel, x, LANES, buffers)
     }
 
-    /// [`Mlp::forward_lanes_on`] when only lanes `0..used` matter: a pass over 4 or 8 lanes
-    /// where that covers them (on x86_64; the portable kernel always runs all 16). The other
-    /// lanes of the result hold nothing meaningful.
+    /// [`Mlp::forward_lanes_on`] when only lanes `0..used` matter: a narrower pass where that
+    /// covers them (on x86_64; the portable kernel always runs all 16): unit-major on AVX2 for
+    /// up to 4 lanes, otherwise 4 or 8 lanes a register. The other lanes of the result hold
+    /// nothing meaningful.
     pub fn forward_first_lanes<'s>(
         &self,
         kernel: Kernel,
@@ -236,6 +243,14 @@ impl Mlp {
         assert_eq!(x.len(), self.shape.inputs, "input width");
         buffers.a.resize(self.max_width, [0.0; LANES]);
         buffers.b.resize(self.max_width, [0.0; LANES]);
+        #[cfg(target_arch = "x86_64")]
+        if matches!(kernel.0, KernelKind::Avx2 | KernelKind::Avx512)
+            && (1..=few_lanes::FEW_LANES).contains(&used)
+        {
+            // SAFETY: both kernels exist only where AVX2 was detected (`Kernel::available`).
+            unsafe { few_lanes::forward_few(self, x, used, &mut buffers.rows, &mut buffers.a) };
+            return &buffers.a[..self.shape.outputs];
+        }
         buffers.a[..x.len()].copy_from_slice(x);
         let (a, b) = (&mut buffers.a[..], &mut buffers.b[..]);
         let in_a = match kernel.0 {
@@ -567,9 +582,13 @@ mod tests {
 
     #[test]
     fn every_lane_of_every_kernel_equals_the_scalar_pass_bit_for_bit() {
-        for activation in [Activation::Relu, Activation::Tanh] {
+        // The paper's widths, and widths with units past the last whole block of eight.
+        let hidden: [&[usize]; 2] = [&[16, 16, 16], &[20, 8, 5]];
+        for (activation, hidden) in
+            [Activation::Relu, Activation::Tanh].into_iter().flat_map(|a| hidden.map(|h| (a, h)))
+        {
             for &kind in EnvKind::ALL {
-                let shape = NetworkShape::for_env(kind, &[16, 16, 16], activation).unwrap();
+                let shape = NetworkShape::for_env(kind, hidden, activation).unwrap();
                 let mlp = filled(&shape, kind as u32 + 7);
                 let mut x = vec![[0.0f32; LANES]; shape.inputs];
                 for (i, row) in x.iter_mut().enumerate() {
@@ -586,14 +605,14 @@ mod tests {
                     .collect();
                 for kernel in Kernel::available() {
                     // Every width of pass: all 16 lanes, and the narrow ones for few lanes.
-                    for used in [LANES, 8, 5, 4, 1] {
+                    for used in [LANES, 8, 5, 4, 3, 2, 1] {
                         let mut buffers = LaneBuffers::default();
                         let y = mlp.forward_first_lanes(kernel, &x, used, &mut buffers);
                         for lane in 0..used {
                             let got: Vec<u32> = y.iter().map(|row| row[lane].to_bits()).collect();
                             assert_eq!(
                                 got, expected[lane],
-                                "{kernel:?} {kind} {activation:?} lane {lane} of {used}"
+                                "{kernel:?} {kind} {activation:?} {hidden:?} lane {lane} of {used}"
                             );
                         }
                     }

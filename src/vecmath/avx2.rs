@@ -12,8 +12,8 @@
 //! `sin(a + da)` is a Taylor polynomial when `|a| < 0.126`, otherwise (like `cos(a + da)`)
 //! `sin`/`cos` of the nearest multiple of 1/128 from glibc's table corrected by short
 //! polynomials. Every `mul_add` below is a fused multiply-add where glibc's build has one; every
-//! other operation rounds on its own. Each lane computes both kernels and keeps the one its
-//! path takes.
+//! other operation rounds on its own. A vector whose four lanes take one path computes that
+//! path alone; a mixed one computes every path some lane takes and each lane keeps its own.
 
 use std::arch::x86_64::*;
 
@@ -67,6 +67,9 @@ const SIN_SELF_BELOW: i64 = 0x3e50_0000 << 32;
 const DIRECT_BELOW: i64 = 0x3feb_6000 << 32;
 const FROM_HALF_PI_BELOW: i64 = 0x4003_68fd << 32;
 const REDUCED_BELOW: i64 = 0x4199_21fb << 32;
+
+/// `movemask` of a vector whose four lanes are all set.
+const ALL_LANES: i32 = 0xf;
 
 #[inline]
 #[target_feature(enable = "avx2,fma")]
@@ -161,12 +164,10 @@ fn taylor_sin(a: __m256d, da: __m256d) -> __m256d {
     _mm256_add_pd(a, _mm256_fmadd_pd(aa, t, da))
 }
 
-/// glibc's `do_sin(a, da)`: the Taylor polynomial below 0.126, the table above.
+/// `do_sin`'s table method for `a + da`, which it takes for |a| from 0.126.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
-    let taylor = taylor_sin(a, da);
-
+fn sin_table(a: __m256d, da: __m256d) -> __m256d {
     let big = c(BIG);
     let non_positive = _mm256_cmp_pd::<_CMP_LE_OQ>(a, _mm256_setzero_pd());
     let dx = _mm256_blendv_pd(da, negate(da), non_positive);
@@ -182,10 +183,20 @@ fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
     let r = _mm256_fmadd_pd(s, ccs, ssn);
     let r = _mm256_fnmadd_pd(cc, sn, r);
     let cor = _mm256_fmadd_pd(s, cs, r);
-    let table = copysign(_mm256_add_pd(sn, cor), a);
+    copysign(_mm256_add_pd(sn, cor), a)
+}
 
-    let small = _mm256_cmp_pd::<_CMP_LT_OQ>(ax, c(TAYLOR_LIMIT));
-    _mm256_blendv_pd(table, taylor, small)
+/// glibc's `do_sin(a, da)`: the Taylor polynomial below 0.126, the table above; only the
+/// method some lane takes is computed.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
+    let small = _mm256_cmp_pd::<_CMP_LT_OQ>(abs(a), c(TAYLOR_LIMIT));
+    match _mm256_movemask_pd(small) {
+        0 => sin_table(a, da),
+        ALL_LANES => taylor_sin(a, da),
+        _ => _mm256_blendv_pd(sin_table(a, da), taylor_sin(a, da), small),
+    }
 }
 
 /// glibc's `do_sin(a, da)` where `is_cos` is clear and `do_cos(a, da)` where it is set, in one
@@ -196,7 +207,6 @@ fn sin_kernel(a: __m256d, da: __m256d) -> __m256d {
 #[target_feature(enable = "avx2,fma")]
 fn sin_or_cos_kernel(a: __m256d, da: __m256d, is_cos: __m256d) -> __m256d {
     let zero = _mm256_setzero_pd();
-    let taylor = taylor_sin(a, da);
 
     let big = c(BIG);
     // do_sin negates da for a <= 0, do_cos for a < 0.
@@ -227,7 +237,11 @@ fn sin_or_cos_kernel(a: __m256d, da: __m256d, is_cos: __m256d) -> __m256d {
     let table = _mm256_blendv_pd(copysign(sum, a), sum, is_cos);
 
     let small_sin = _mm256_andnot_pd(is_cos, _mm256_cmp_pd::<_CMP_LT_OQ>(ax, c(TAYLOR_LIMIT)));
-    _mm256_blendv_pd(table, taylor, small_sin)
+    if _mm256_movemask_pd(small_sin) == 0 {
+        table
+    } else {
+        _mm256_blendv_pd(table, taylor_sin(a, da), small_sin)
+    }
 }
 
 /// glibc's `reduce_sincos`: `x = n * pi/2 + a + da`, with `n` modulo 4.
@@ -263,11 +277,21 @@ fn cos_sin(x: __m256d) -> (__m256d, __m256d) {
     let bits = _mm256_castpd_si256(ax);
     let direct = below(bits, DIRECT_BELOW);
     let from_half_pi = below(bits, FROM_HALF_PI_BELOW);
-    let (a, da, n) = reduce(x);
     // |x| < 2.426265: pi/2 - |x| as `y` (and as `y2 + dy2` for the sine kernel).
     let y = _mm256_sub_pd(c(HP0), ax);
     let y2 = _mm256_add_pd(y, c(HP1));
     let dy2 = _mm256_add_pd(_mm256_sub_pd(y, y2), c(HP1));
+    // Four lanes on one path (most vectors of a physics step): that path alone.
+    let (direct_lanes, near_lanes) = (_mm256_movemask_pd(direct), _mm256_movemask_pd(from_half_pi));
+    if direct_lanes == ALL_LANES {
+        let sin = _mm256_blendv_pd(sin_kernel(x, zero), x, below(bits, SIN_SELF_BELOW));
+        let cos = _mm256_blendv_pd(cos_kernel(x, zero), _mm256_set1_pd(1.0), below(bits, COS_ONE_BELOW));
+        return (cos, sin);
+    }
+    if direct_lanes == 0 && near_lanes == ALL_LANES {
+        return (sin_kernel(y2, dy2), copysign(cos_kernel(y, c(HP1)), x));
+    }
+    let (a, da, n) = reduce(x);
 
     // The sine kernel's argument: x, pi/2 - |x|, or the reduced value.
     let sin_a = _mm256_blendv_pd(_mm256_blendv_pd(a, y2, from_half_pi), x, direct);
@@ -303,10 +327,19 @@ fn cos(x: __m256d) -> __m256d {
     let bits = _mm256_castpd_si256(ax);
     let direct = below(bits, DIRECT_BELOW);
     let from_half_pi = below(bits, FROM_HALF_PI_BELOW);
-    let (a, da, n) = reduce(x);
     let y = _mm256_sub_pd(c(HP0), ax);
     let y2 = _mm256_add_pd(y, c(HP1));
     let dy2 = _mm256_add_pd(_mm256_sub_pd(y, y2), c(HP1));
+    // Four lanes on one path: that path alone, as in `cos_sin`.
+    let (direct_lanes, near_lanes) = (_mm256_movemask_pd(direct), _mm256_movemask_pd(from_half_pi));
+    if direct_lanes == ALL_LANES {
+        let one = below(bits, COS_ONE_BELOW);
+        return _mm256_blendv_pd(cos_kernel(x, _mm256_setzero_pd()), _mm256_set1_pd(1.0), one);
+    }
+    if direct_lanes == 0 && near_lanes == ALL_LANES {
+        return sin_kernel(y2, dy2);
+    }
+    let (a, da, n) = reduce(x);
     // Reduced lanes: cos x = +-(n + 1 odd ? cos : sin)(a + da), the sign from (n + 1) & 2.
     let n1 = _mm256_add_epi64(n, _mm256_set1_epi64x(1));
     let arg = _mm256_blendv_pd(_mm256_blendv_pd(a, y2, from_half_pi), x, direct);
@@ -327,21 +360,9 @@ fn cos(x: __m256d) -> __m256d {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && out.len() == x.len());
-    // Two groups of four per round: their independent chains overlap in the CPU.
-    let mut pairs = x.chunks_exact(8).zip(out.chunks_exact_mut(8));
-    for (x, out) in &mut pairs {
-        // SAFETY: the loads and stores are of four-element halves of eight-element chunks.
-        let (v0, v1) = unsafe { (_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(x.as_ptr().add(4))) };
-        let (c0, c1) = (cos(v0), cos(v1));
-        unsafe {
-            _mm256_storeu_pd(out.as_mut_ptr(), c0);
-            _mm256_storeu_pd(out.as_mut_ptr().add(4), c1);
-        }
-    }
-    let done = x.len() / 8 * 8;
-    if done < x.len() {
-        // SAFETY: the last four elements.
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr().add(done), cos(_mm256_loadu_pd(x.as_ptr().add(done)))) };
+    for (x, out) in x.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
+        // SAFETY: the loads and stores are of four-element chunks.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), cos(_mm256_loadu_pd(x.as_ptr()))) };
     }
     for (x, out) in x.iter().zip(out.iter_mut()) {
         if x.abs().to_bits() >= REDUCED_BELOW as u64 {
@@ -359,26 +380,13 @@ pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && cos_out.len() == x.len() && sin_out.len() == x.len());
-    // Two groups of four per round, as in `cos_slice`.
-    let mut rounds = x.chunks_exact(8).zip(cos_out.chunks_exact_mut(8).zip(sin_out.chunks_exact_mut(8)));
-    for (x, (cos_out, sin_out)) in &mut rounds {
-        // SAFETY: the loads and stores are of four-element halves of eight-element chunks.
-        let (v0, v1) = unsafe { (_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(x.as_ptr().add(4))) };
-        let ((c0, s0), (c1, s1)) = (cos_sin(v0), cos_sin(v1));
+    let outs = cos_out.chunks_exact_mut(4).zip(sin_out.chunks_exact_mut(4));
+    for (x, (cos_out, sin_out)) in x.chunks_exact(4).zip(outs) {
+        // SAFETY: the loads and stores are of four-element chunks.
         unsafe {
-            _mm256_storeu_pd(cos_out.as_mut_ptr(), c0);
-            _mm256_storeu_pd(cos_out.as_mut_ptr().add(4), c1);
-            _mm256_storeu_pd(sin_out.as_mut_ptr(), s0);
-            _mm256_storeu_pd(sin_out.as_mut_ptr().add(4), s1);
-        }
-    }
-    let done = x.len() / 8 * 8;
-    if done < x.len() {
-        // SAFETY: the last four elements.
-        let (c, s) = cos_sin(unsafe { _mm256_loadu_pd(x.as_ptr().add(done)) });
-        unsafe {
-            _mm256_storeu_pd(cos_out.as_mut_ptr().add(done), c);
-            _mm256_storeu_pd(sin_out.as_mut_ptr().add(done), s);
+            let (c, s) = cos_sin(_mm256_loadu_pd(x.as_ptr()));
+            _mm256_storeu_pd(cos_out.as_mut_ptr(), c);
+            _mm256_storeu_pd(sin_out.as_mut_ptr(), s);
         }
     }
     for (i, x) in x.iter().enumerate() {

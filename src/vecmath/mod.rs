@@ -213,14 +213,25 @@ pub struct Comparison {
     pub mismatch_count: u64,
 }
 
-/// The inputs of a comparison: a quarter each of physics-sized angles (|x| < 8), values spread
-/// over every exponent the fast paths take (2^-30 to 2^27) with random mantissas, values near
-/// multiples of pi/2 and near the method's range boundaries, and raw random bit patterns (NaN,
-/// infinities, subnormals and huge values included).
+/// The inputs of a comparison, by groups of four (one vector): in even groups each lane takes
+/// one of four kinds, in odd groups all four lanes take the same kind, one of eight. The kinds:
+/// physics-sized angles (|x| < 8); values spread over every exponent the fast paths take
+/// (2^-30 to 2^27) with random mantissas; values near multiples of pi/2 and near the method's
+/// range boundaries; raw random bit patterns (NaN, infinities, subnormals and huge values
+/// included); and, so that vectors whose lanes all take one path are common, values inside one
+/// path's range: |x| < 0.126, 0.126 to 0.855469, 0.855469 to 2.426265, and pi/2 +- 0.126.
 pub fn sample_input(draw: u64, random: u64, second: u64) -> f64 {
+    const ONE_PATH: [(f64, f64); 4] = [
+        (0.0, 0.126),
+        (0.126, 0.855_469),
+        (0.855_469, 2.426_265),
+        (std::f64::consts::FRAC_PI_2 - 0.126, std::f64::consts::FRAC_PI_2 + 0.126),
+    ];
     let unit = (random >> 11) as f64 / (1u64 << 53) as f64;
     let sign = if second & 1 == 0 { 1.0 } else { -1.0 };
-    match draw % 4 {
+    let group = draw / 4;
+    let kind = if group.is_multiple_of(2) { draw % 4 } else { (group / 2) % 8 };
+    match kind {
         0 => (unit * 2.0 - 1.0) * 8.0,
         1 => {
             let exponent = (second >> 1) % 58;
@@ -236,7 +247,11 @@ pub fn sample_input(draw: u64, random: u64, second: u64) -> f64 {
             let nudge = f64::from_bits(((1023 - 60 + (random % 62)) << 52) | (random >> 12));
             sign * (base + if second & 4 == 0 { nudge } else { -nudge })
         }
-        _ => f64::from_bits(random),
+        3 => f64::from_bits(random),
+        _ => {
+            let (low, high) = ONE_PATH[(kind - 4) as usize];
+            sign * (low + unit * (high - low))
+        }
     }
 }
 
