@@ -133,8 +133,8 @@ mod tests {
                 [(next() % 4) as usize];
             // And dividends a few ulps from a multiple of the divisor, where the rounded
             // quotient is off by one.
-            let near = (next() % 1000) as f64 * b;
-            let near = f64::from_bits((near.to_bits() as i64 + (next() % 7) as i64 - 3) as u64);
+            let near = (next() % 1000 + 1) as f64 * b;
+            let near = f64::from_bits(near.to_bits().wrapping_add(next() % 7).wrapping_sub(3));
             for a in [a, near, -near] {
                 let want = a % b;
                 assert_eq!(fmod(a, b).to_bits(), want.to_bits(), "{a} % {b}");

@@ -351,15 +351,45 @@ unsafe fn dense_body<V: Vec16>(
             }
             o += UNIT_BLOCK;
         }
+        // The units past the last block, up to four together: one unit's sum is a chain of
+        // dependent adds, so several side by side keep the adder busy.
         while o < outputs {
-            let mut acc = V::splat(0.0);
-            for (i, x) in input.iter().enumerate() {
-                acc = acc.add(V::splat(*weights.get_unchecked(o * inputs + i)).mul(V::load(x)));
-            }
-            finish_unit(acc, bias[o], &mut output[o], activation);
-            o += 1;
+            let (bias, output) = (&bias[o..], &mut output[o..]);
+            let rows = weights.as_ptr().add(o * inputs);
+            o += match outputs - o {
+                1 => unit_rows::<V, 1>(rows, input, bias, output, activation),
+                2 => unit_rows::<V, 2>(rows, input, bias, output, activation),
+                3 => unit_rows::<V, 3>(rows, input, bias, output, activation),
+                _ => unit_rows::<V, 4>(rows, input, bias, output, activation),
+            };
         }
     }
+}
+
+/// `U` units whose weights are rows (`rows[k * inputs + i]`), each summing its inputs in
+/// ascending order into its own accumulator. Returns `U`.
+#[inline(always)]
+unsafe fn unit_rows<V: Vec16, const U: usize>(
+    rows: *const f32,
+    input: &[Lanes],
+    bias: &[f32],
+    output: &mut [Lanes],
+    activation: Option<Activation>,
+) -> usize {
+    let inputs = input.len();
+    unsafe {
+        let mut acc = [V::splat(0.0); U];
+        for (i, x) in input.iter().enumerate() {
+            let x = V::load(x);
+            for (k, acc) in acc.iter_mut().enumerate() {
+                *acc = acc.add(V::splat(*rows.add(k * inputs + i)).mul(x));
+            }
+        }
+        for (k, acc) in acc.into_iter().enumerate() {
+            finish_unit(acc, bias[k], &mut output[k], activation);
+        }
+    }
+    U
 }
 
 /// `U` units of a packed block of [`UNIT_BLOCK`], from its unit `first`: each sums its inputs
