@@ -20,8 +20,8 @@
 //! - `report.html`: all of the above on one page, with each experiment's best policies (their
 //!   lineage graphs and an animated test episode), see `report`.
 //!
-//! Logs stream through one at a time (see [`load`]): memory holds each run's summary, not its
-//! log. A file that cannot be read is named in `tables.md` and on standard error, and skipped;
+//! Logs stream through a few at a time, one per thread (see [`load`]): memory holds each run's
+//! summary, not its log. A file that cannot be read is named in `tables.md` and on standard error, and skipped;
 //! runs without replay outputs are analysed without test returns. Not here: running anything.
 
 mod ancestry;
@@ -38,6 +38,7 @@ use std::path::{Path, PathBuf};
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt64Type};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use rayon::prelude::*;
 
 pub use ancestry::{Ancestor, Ancestry, CrossTaskMating, final_bests};
 pub use stats::{Stats, Table};
@@ -48,6 +49,22 @@ use crate::fsutil::Overwrite;
 use crate::log::{RunLog, read_header, read_log_summary};
 use crate::replay::{EPISODES, find_logs};
 use crate::{Error, Result};
+
+/// What reading one run's files gave: its log's summary and, where replayed, its test returns.
+struct ReadRun {
+    log: Result<RunLog>,
+    test_returns: Option<std::result::Result<Vec<(String, u64, f64)>, String>>,
+}
+
+impl ReadRun {
+    fn of(log: &Path) -> Self {
+        let episodes = log.with_file_name(EPISODES);
+        Self {
+            log: read_log_summary(log),
+            test_returns: episodes.exists().then(|| read_test_returns(&episodes)),
+        }
+    }
+}
 
 /// One run's log with its test episodes (if replayed): (task, genome, return).
 pub struct RunData {
@@ -114,10 +131,10 @@ fn labels(inputs: &[PathBuf], runs: &[(usize, String, u32)]) -> Option<Vec<Strin
 /// runs overlap (the same pipeline twice) are told apart: their experiments are named
 /// `experiment@folder`.
 ///
-/// Runs stream through one at a time, in experiment and run order: `visit` sees each whole
-/// (every genome and evaluation, without genes or episodes), then an evolutionary run keeps only
-/// its summary (generations, test returns, clock, rmp), so memory grows by tens of kB per run,
-/// not by its log.
+/// Runs stream through in experiment and run order, read a few at a time (one per thread):
+/// `visit` sees each whole (every genome and evaluation, without genes or episodes), then an
+/// evolutionary run keeps only its summary (generations, test returns, clock, rmp), so memory
+/// grows by tens of kB per run, not by its log.
 pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<()>) -> Result<Loaded> {
     let mut problems = Vec::new();
     let mut experiments: BTreeMap<String, Vec<RunData>> = BTreeMap::new();
@@ -158,52 +175,58 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
         })
         .collect();
     order.sort();
-    for (name, run_index, input, path) in order {
-        let runs = experiments.entry(name.clone()).or_default();
-        if runs.iter().any(|r| r.log.header.run_index == run_index) {
-            problems.push(format!(
-                "skipped `{}`: run {run_index} of {name} was already read from another log in the same folder",
-                path.display(),
-            ));
-            continue;
-        }
-        let log = match read_log_summary(&path) {
-            Ok(log) => log,
-            Err(e) => {
-                problems.push(format!("skipped: {e}"));
+    // Logs are read a few at a time in parallel (reading is most of the work), then taken in
+    // order one by one, so what is kept and every message are those of a reading in order.
+    let window = rayon::current_num_threads().max(1);
+    for chunk in order.chunks(window) {
+        let read: Vec<ReadRun> = chunk.par_iter().map(|(_, _, _, path)| ReadRun::of(path)).collect();
+        for ((name, run_index, input, path), read) in chunk.iter().zip(read) {
+            let runs = experiments.entry(name.clone()).or_default();
+            if runs.iter().any(|r| r.log.header.run_index == *run_index) {
+                problems.push(format!(
+                    "skipped `{}`: run {run_index} of {name} was already read from another log in the same folder",
+                    path.display(),
+                ));
                 continue;
             }
-        };
-        if !log.is_complete() {
-            problems.push(format!(
-                "`{}`: the run did not finish; its generations are analysed, it has no test returns",
-                path.display()
-            ));
-        }
-        let episodes = path.with_file_name(EPISODES);
-        let test_returns = if episodes.exists() {
-            match read_test_returns(&episodes) {
-                Ok(rows) => Some(rows),
+            let log = match read.log {
+                Ok(log) => log,
                 Err(e) => {
+                    problems.push(format!("skipped: {e}"));
+                    continue;
+                }
+            };
+            if !log.is_complete() {
+                problems.push(format!(
+                    "`{}`: the run did not finish; its generations are analysed, it has no test returns",
+                    path.display()
+                ));
+            }
+            let episodes = path.with_file_name(EPISODES);
+            let test_returns = match read.test_returns {
+                Some(Ok(rows)) => Some(rows),
+                Some(Err(e)) => {
                     problems.push(format!("skipped `{}`: {e}", episodes.display()));
                     None
                 }
+                None => {
+                    problems
+                        .push(format!("`{}` has no replay outputs (run `mfea-rl replay`)", path.display()));
+                    None
+                }
+            };
+            let label = labels.as_ref().map(|l| l[*input].clone());
+            let mut run = RunData { log, test_returns, label };
+            visit(name, &run)?;
+            // A learner's curves are drawn from its evaluations; an evolutionary run's summary
+            // is its generations.
+            if run.log.header.settings.gradient.is_none() {
+                run.log.genomes = Vec::new();
+                run.log.evaluations = Vec::new();
+                run.log.matings = Vec::new();
             }
-        } else {
-            problems.push(format!("`{}` has no replay outputs (run `mfea-rl replay`)", path.display()));
-            None
-        };
-        let label = labels.as_ref().map(|l| l[input].clone());
-        let mut run = RunData { log, test_returns, label };
-        visit(&name, &run)?;
-        // A learner's curves are drawn from its evaluations; an evolutionary run's summary is
-        // its generations.
-        if run.log.header.settings.gradient.is_none() {
-            run.log.genomes = Vec::new();
-            run.log.evaluations = Vec::new();
-            run.log.matings = Vec::new();
+            runs.push(run);
         }
-        runs.push(run);
     }
     if experiments.is_empty() {
         let listed: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
