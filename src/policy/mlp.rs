@@ -197,16 +197,36 @@ impl Mlp {
         let (mut input, mut output) = (a, b);
         let last = self.layers.len() - 1;
         for (l, layer) in self.layers.iter().enumerate() {
-            let weights = &self.params[layer.weights..layer.bias];
-            let bias = &self.params[layer.bias..layer.bias + layer.outputs];
-            for o in 0..layer.outputs {
-                let row = &weights[o * layer.inputs..(o + 1) * layer.inputs];
-                let mut acc = 0.0f32;
-                for i in 0..layer.inputs {
-                    acc += row[i] * input[i];
-                }
+            let (inputs, outputs) = (layer.inputs, layer.outputs);
+            let weights = &self.packed[layer.packed..layer.packed + inputs * outputs];
+            let bias = &self.params[layer.bias..layer.bias + outputs];
+            let finish = |acc: f32, o: usize| {
                 let y = acc + bias[o];
-                output[o] = if l == last { y } else { activate(self.shape.activation, y) };
+                if l == last { y } else { activate(self.shape.activation, y) }
+            };
+            // A block of eight units side by side (independent sums, which the compiler puts in
+            // vector lanes), each over its inputs in ascending order.
+            let blocks = outputs / UNIT_BLOCK;
+            for block in 0..blocks {
+                let block_weights = &weights[block * inputs * UNIT_BLOCK..(block + 1) * inputs * UNIT_BLOCK];
+                let mut acc = [0.0f32; UNIT_BLOCK];
+                for (w, &x) in block_weights.chunks_exact(UNIT_BLOCK).zip(input.iter()) {
+                    for (acc, &w) in acc.iter_mut().zip(w) {
+                        *acc += w * x;
+                    }
+                }
+                for (k, acc) in acc.into_iter().enumerate() {
+                    output[block * UNIT_BLOCK + k] = finish(acc, block * UNIT_BLOCK + k);
+                }
+            }
+            // The units past the last block keep their rows.
+            for o in blocks * UNIT_BLOCK..outputs {
+                let row = &weights[o * inputs..(o + 1) * inputs];
+                let mut acc = 0.0f32;
+                for (w, x) in row.iter().zip(input.iter()) {
+                    acc += w * x;
+                }
+                output[o] = finish(acc, o);
             }
             std::mem::swap(&mut input, &mut output);
         }
@@ -589,6 +609,26 @@ mod tests {
         mlp
     }
 
+    /// The documented order, from the row-major parameters: each unit sums `w * x` over its
+    /// inputs in ascending order from 0, adds its bias, then the activation (not on the last layer).
+    fn row_by_row(mlp: &Mlp, x: &[f32]) -> Vec<f32> {
+        let mut input = x.to_vec();
+        for l in 0..mlp.layer_count() {
+            let (weights, bias) = (mlp.weights(l), mlp.bias(l));
+            input = (0..bias.len())
+                .map(|o| {
+                    let mut acc = 0.0f32;
+                    for (i, x) in input.iter().enumerate() {
+                        acc += weights[o * input.len() + i] * x;
+                    }
+                    let y = acc + bias[o];
+                    if l + 1 == mlp.layer_count() { y } else { activate(mlp.shape.activation, y) }
+                })
+                .collect();
+        }
+        input
+    }
+
     #[test]
     fn a_hand_computed_network_gives_the_hand_computed_output() {
         // 2 inputs -> 2 relu -> 1 linear.
@@ -630,7 +670,11 @@ mod tests {
                 let expected: Vec<Vec<u32>> = (0..LANES)
                     .map(|lane| {
                         let input: Vec<f32> = x.iter().map(|row| row[lane]).collect();
-                        mlp.forward(&input, &mut scratch).iter().map(|v| v.to_bits()).collect()
+                        let want: Vec<u32> = row_by_row(&mlp, &input).iter().map(|v| v.to_bits()).collect();
+                        let got: Vec<u32> =
+                            mlp.forward(&input, &mut scratch).iter().map(|v| v.to_bits()).collect();
+                        assert_eq!(got, want, "scalar pass, {kind} {activation:?} {hidden:?} lane {lane}");
+                        want
                     })
                     .collect();
                 for kernel in Kernel::available() {
