@@ -7,7 +7,7 @@
 use std::f64::consts::PI;
 
 use super::params::physical_params;
-use super::pymath::{np_clip, py_mod, py_square};
+use super::pymath::{np_clip, py_square};
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
 use crate::rng::{Rng, uniform};
 use crate::vecmath::{Real, Wide};
@@ -42,8 +42,9 @@ impl Pendulum {
         let p = &self.params;
         let k = R::splat;
         let u = torque.each(|v| np_clip(v, -p.max_torque, p.max_torque));
-        let costs =
-            th.each(angle_normalize).py_square() + k(0.1) * thdot.py_square() + k(0.001) * u.py_square();
+        // Gymnasium's `angle_normalize`: into [-pi, pi) by a floored modulo.
+        let normalized = (th + k(PI)).py_mod(2.0 * PI) - k(PI);
+        let costs = normalized.py_square() + k(0.1) * thdot.py_square() + k(0.001) * u.py_square();
         let newthdot = thdot + (k(self.gravity_gain) * sin + k(self.torque_gain) * u) * k(p.dt);
         let newthdot = newthdot.each(|v| np_clip(v, -p.max_speed, p.max_speed));
         let newth = th + newthdot * k(p.dt);
@@ -98,11 +99,6 @@ impl Pendulum {
 
 /// Episodes stepped together on the lane path.
 const GROUP: usize = 16;
-
-/// Gymnasium's `angle_normalize`: into `[-pi, pi)` by a floored modulo.
-fn angle_normalize(x: f64) -> f64 {
-    py_mod(x + PI, 2.0 * PI) - PI
-}
 
 /// `(cos theta, sin theta)` of the state.
 #[derive(Debug, Clone, Copy)]

@@ -78,13 +78,12 @@ pub fn py_mod(a: f64, b: f64) -> f64 {
 /// negative: `q - 1` is the right one. The sign is `a`'s, as fmod's (a zero remainder included).
 #[inline]
 fn fmod(a: f64, b: f64) -> f64 {
-    const MAX_QUOTIENT: f64 = (1u64 << 30) as f64;
     let (m, d) = (a.abs(), b.abs());
     if m < d {
         a
     } else if b > 0.0 && a > b && a < 2.0 * b {
         a - b
-    } else if d.is_normal() && m < d * MAX_QUOTIENT {
+    } else if d.is_normal() && m < d * FUSED_MAX_QUOTIENT {
         let q = (m / d).trunc();
         let r = (-q).mul_add(d, m);
         let r = if r < 0.0 { (1.0 - q).mul_add(d, m) } else { r };
@@ -93,6 +92,41 @@ fn fmod(a: f64, b: f64) -> f64 {
         a % b
     }
 }
+
+/// [`py_mod`] of every lane, for a positive normal `b`: the fused path of [`fmod`] written
+/// without branches, so that the compiler computes the lanes side by side; a lane beyond its
+/// reach (a quotient from 2^30, NaN, infinities) goes through [`py_mod`] itself.
+#[inline(always)]
+pub fn py_mod_lanes<const N: usize>(a: [f64; N], b: f64) -> [f64; N] {
+    if !(b > 0.0 && b.is_normal()) {
+        return a.map(|a| py_mod(a, b));
+    }
+    let limit = b * FUSED_MAX_QUOTIENT;
+    let mut out = [0.0; N];
+    let mut all_reached = true;
+    for (out, &a) in out.iter_mut().zip(&a) {
+        let m = a.abs();
+        let q = (m / b).trunc();
+        let r = (-q).mul_add(b, m);
+        let r = if r < 0.0 { (1.0 - q).mul_add(b, m) } else { r };
+        // C's fmod takes a's sign; Python's result takes b's: a negative one moves up by b,
+        // a zero one is +0.
+        let c = r.copysign(a);
+        *out = if c < 0.0 { c + b } else { c.abs() };
+        all_reached &= m < limit;
+    }
+    if !all_reached {
+        for (out, &a) in out.iter_mut().zip(&a) {
+            if !(a.abs() < limit) {
+                *out = py_mod(a, b);
+            }
+        }
+    }
+    out
+}
+
+/// The largest quotient (exclusive) [`fmod`] computes in one fused multiply-add.
+const FUSED_MAX_QUOTIENT: f64 = (1u64 << 30) as f64;
 
 /// `np.clip(x, lo, hi)` for non-NaN input.
 #[inline]
@@ -144,6 +178,41 @@ mod tests {
             for b in special {
                 let (got, want) = (fmod(a, b), a % b);
                 assert!(got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()), "{a} % {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_modulo_over_lanes_gives_the_modulo_of_each() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for b in [2.0 * PI, 3.0, 0.7, -2.0 * PI, 0.0, f64::NAN] {
+            for _ in 0..20_000 {
+                let a: [f64; 8] = std::array::from_fn(|_| {
+                    let unit = (next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    match next() % 4 {
+                        0 => unit * 40.0,
+                        // Past the fused path's reach, and near multiples of b.
+                        1 => unit * 1e10,
+                        2 => f64::from_bits(
+                            ((next() % 2000) as f64 * b).to_bits().wrapping_add(next() % 5).wrapping_sub(2),
+                        ),
+                        _ => [0.0, -0.0, f64::INFINITY, f64::NAN, PI, -PI][(next() % 6) as usize],
+                    }
+                });
+                let got = py_mod_lanes(a, b);
+                for (a, got) in a.iter().zip(got) {
+                    let want = py_mod(*a, b);
+                    assert!(
+                        got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                        "{a} % {b}: {got} vs {want}"
+                    );
+                }
             }
         }
     }

@@ -24,7 +24,7 @@ mod sincos_table;
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use crate::env::pymath::py_square;
+use crate::env::pymath::{py_mod, py_mod_lanes, py_square};
 
 /// The number type of a lane step: `f64` (one lane, libm) or four lanes at once.
 /// Operations are IEEE binary64 lane by lane, never fused, so the same expression gives the same
@@ -39,7 +39,9 @@ pub trait Real:
     fn cos_sin(self) -> (Self, Self);
     /// libm's `pow(x, 2.0)`, as Python's `x**2`.
     fn py_square(self) -> Self;
-    /// `f` of every lane (for what is cheaper one lane at a time: comparisons, a modulo).
+    /// Python's `x % b` (a floored modulo).
+    fn py_mod(self, b: f64) -> Self;
+    /// `f` of every lane (for what is cheaper one lane at a time: comparisons).
     fn each(self, f: impl Fn(f64) -> f64) -> Self;
 }
 
@@ -59,6 +61,10 @@ impl Real for f64 {
     #[inline(always)]
     fn py_square(self) -> f64 {
         py_square(self)
+    }
+    #[inline(always)]
+    fn py_mod(self, b: f64) -> f64 {
+        py_mod(self, b)
     }
     #[inline(always)]
     fn each(self, f: impl Fn(f64) -> f64) -> f64 {
@@ -186,6 +192,10 @@ impl<const N: usize> Real for Wide<N> {
             Some(lanes) => Wide(lanes.py_square(self.0)),
             None => Wide(self.0.map(py_square)),
         }
+    }
+    #[inline(always)]
+    fn py_mod(self, b: f64) -> Wide<N> {
+        Wide(py_mod_lanes(self.0, b))
     }
     #[inline(always)]
     fn each(mut self, f: impl Fn(f64) -> f64) -> Wide<N> {
