@@ -53,8 +53,11 @@ use crate::{Error, Result};
 /// What reading one run's files gave: its log's summary and, where replayed, its test returns.
 struct ReadRun {
     log: Result<RunLog>,
-    test_returns: Option<std::result::Result<Vec<(String, u64, f64)>, String>>,
+    test_returns: Option<std::result::Result<TestRows, String>>,
 }
+
+/// A run's test episodes: (task, genome, return).
+type TestRows = Vec<(String, u64, f64)>;
 
 impl ReadRun {
     fn of(log: &Path) -> Self {
@@ -82,7 +85,7 @@ pub struct Loaded {
     pub problems: Vec<String>,
 }
 
-fn read_test_returns(path: &Path) -> std::result::Result<Vec<(String, u64, f64)>, String> {
+fn read_test_returns(path: &Path) -> std::result::Result<TestRows, String> {
     let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
     let reader = ParquetRecordBatchReaderBuilder::try_new(file)
         .map_err(|e| e.to_string())?

@@ -117,7 +117,9 @@ pub fn py_mod_lanes<const N: usize>(a: [f64; N], b: f64) -> [f64; N] {
     }
     if !all_reached {
         for (out, &a) in out.iter_mut().zip(&a) {
-            if !(a.abs() < limit) {
+            // NaN compares false, so it goes to `py_mod` too.
+            let reached = a.abs() < limit;
+            if !reached {
                 *out = py_mod(a, b);
             }
         }
