@@ -385,6 +385,7 @@ pub trait FromOutputs: Sized {
 
 /// A discrete action: the greedy choice over the outputs.
 impl FromOutputs for u32 {
+    #[inline]
     fn from_lane(y: &[Lanes], lane: usize) -> u32 {
         argmax(y.len(), |o| y[o][lane])
     }
@@ -395,6 +396,7 @@ impl FromOutputs for u32 {
 
 /// A continuous action: the first output, which the environment bounds.
 impl FromOutputs for f64 {
+    #[inline]
     fn from_lane(y: &[Lanes], lane: usize) -> f64 {
         y[0][lane] as f64
     }
@@ -407,6 +409,7 @@ impl<D: Dynamics> Actor for D
 where
     D::Action: FromOutputs,
 {
+    #[inline]
     fn act_lane(y: &[Lanes], lane: usize) -> D::Action {
         D::Action::from_lane(y, lane)
     }
@@ -416,6 +419,7 @@ where
 }
 
 /// Greedy choice; ties go to the lowest index (numpy's `argmax`).
+#[inline]
 pub(crate) fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
     let mut best = 0;
     for o in 1..n {
