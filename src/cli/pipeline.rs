@@ -88,7 +88,7 @@ impl PipelineCommand {
         // Runs side by side: one run's serial stretches (its operators, the end of each
         // generation) leave the cores to the other's evaluations. Each run's results depend on
         // its seeds alone, not on what runs beside it.
-        let next = AtomicUsize::new(0);
+        let (next, finished) = (AtomicUsize::new(0), AtomicUsize::new(0));
         let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
         std::thread::scope(|scope| {
             for _ in 0..CONCURRENT_RUNS.min(jobs.len()) {
@@ -103,6 +103,7 @@ impl PipelineCommand {
                             failure.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(error);
                             break;
                         }
+                        finished.fetch_add(1, Ordering::SeqCst);
                     }
                 });
             }
@@ -110,6 +111,16 @@ impl PipelineCommand {
         if let Some(error) = failure.into_inner().unwrap_or_else(|p| p.into_inner()) {
             bar.finish_and_clear();
             return Err(error);
+        }
+        // Ctrl-C between two runs' generations (every run in progress had just finished): the
+        // runs not started are left for the next invocation, not analysed as if complete.
+        if finished.load(Ordering::SeqCst) < jobs.len() {
+            bar.finish_and_clear();
+            return Err(mfea_rl::Error::Interrupted {
+                path: out.clone(),
+                kept: format!("{} of its {} runs", finished.load(Ordering::SeqCst), jobs.len()),
+            }
+            .into());
         }
         bar.finish_and_clear();
         let analysis = analyse(std::slice::from_ref(&out), &out.join("analysis"))?;
