@@ -360,6 +360,8 @@ fn cos(x: __m256d) -> __m256d {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && out.len() == x.len());
+    // One vector an iteration: with two, LLVM stopped inlining the kernels (their one-path
+    // branches made them too large), which cost more than the overlap of two chains gained.
     for (x, out) in x.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
         // SAFETY: the loads and stores are of four-element chunks.
         unsafe { _mm256_storeu_pd(out.as_mut_ptr(), cos(_mm256_loadu_pd(x.as_ptr()))) };
@@ -380,6 +382,7 @@ pub(super) unsafe fn cos_slice(x: &[f64], out: &mut [f64]) {
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mut [f64]) {
     assert!(x.len().is_multiple_of(4) && cos_out.len() == x.len() && sin_out.len() == x.len());
+    // One vector an iteration, as in `cos_slice`.
     let outs = cos_out.chunks_exact_mut(4).zip(sin_out.chunks_exact_mut(4));
     for (x, (cos_out, sin_out)) in x.chunks_exact(4).zip(outs) {
         // SAFETY: the loads and stores are of four-element chunks.
