@@ -84,13 +84,20 @@ fn fmod(a: f64, b: f64) -> f64 {
     } else if b > 0.0 && a > b && a < 2.0 * b {
         a - b
     } else if d.is_normal() && m < d * FUSED_MAX_QUOTIENT {
-        let q = (m / d).trunc();
-        let r = (-q).mul_add(d, m);
-        let r = if r < 0.0 { (1.0 - q).mul_add(d, m) } else { r };
-        r.copysign(a)
+        fused_remainder(m, d).copysign(a)
     } else {
         a % b
     }
+}
+
+/// `fmod(m, d)` for `0 <= m < d * 2^30` and a positive normal `d`, without branches: the
+/// truncated quotient's remainder in one fused multiply-add, once more with `q - 1` where
+/// the rounded division made `q` one too large (see [`fmod`]).
+#[inline(always)]
+fn fused_remainder(m: f64, d: f64) -> f64 {
+    let q = (m / d).trunc();
+    let r = (-q).mul_add(d, m);
+    if r < 0.0 { (1.0 - q).mul_add(d, m) } else { r }
 }
 
 /// [`py_mod`] of every lane, for a positive normal `b`: the fused path of [`fmod`] written
@@ -106,12 +113,9 @@ pub fn py_mod_lanes<const N: usize>(a: [f64; N], b: f64) -> [f64; N] {
     let mut all_reached = true;
     for (out, &a) in out.iter_mut().zip(&a) {
         let m = a.abs();
-        let q = (m / b).trunc();
-        let r = (-q).mul_add(b, m);
-        let r = if r < 0.0 { (1.0 - q).mul_add(b, m) } else { r };
         // C's fmod takes a's sign; Python's result takes b's: a negative one moves up by b,
         // a zero one is +0.
-        let c = r.copysign(a);
+        let c = fused_remainder(m, b).copysign(a);
         *out = if c < 0.0 { c + b } else { c.abs() };
         all_reached &= m < limit;
     }
@@ -142,6 +146,16 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
+    /// A small reproducible stream of 64-bit values for sweeping inputs.
+    fn xorshift(mut state: u64) -> impl FnMut() -> u64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        }
+    }
+
     #[test]
     fn floored_modulo_takes_the_sign_of_the_divisor() {
         assert_eq!(py_mod(-1.0, 3.0), 2.0);
@@ -153,13 +167,7 @@ mod tests {
 
     #[test]
     fn the_modulo_shortcuts_give_fmod_itself() {
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15);
         let special = [0.0, -0.0, 1.0, -1.0, 2.0 * PI, PI, 4.0 * PI, -2.0 * PI, f64::INFINITY, f64::NAN];
         for _ in 0..1_000_000 {
             // Dividends up to 30 and up to 3 x 10^9 (quotients past the fused path's 2^30).
@@ -186,13 +194,7 @@ mod tests {
 
     #[test]
     fn the_modulo_over_lanes_gives_the_modulo_of_each() {
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x2545_f491_4f6c_dd1d);
         for b in [2.0 * PI, 3.0, 0.7, -2.0 * PI, 0.0, f64::NAN] {
             for _ in 0..20_000 {
                 let a: [f64; 8] = std::array::from_fn(|_| {
@@ -230,13 +232,7 @@ mod tests {
     fn python_square_is_libm_pow_on_millions_of_inputs() {
         // Random magnitudes over the whole range the fast path serves, plus inputs whose square
         // sits near a rounding midpoint, where pow and x * x part ways.
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x2545_f491_4f6c_dd1d);
         let mut checked = 0u64;
         let mut differ_from_product = 0u64;
         for _ in 0..2_000_000 {

@@ -314,6 +314,10 @@ fn activate(activation: Activation, y: f32) -> f32 {
 /// still sums its inputs in ascending order, so blocking changes no result.
 const UNIT_BLOCK: usize = 8;
 
+/// The weight steps of a packed block for [`units`]: the next input is a block row further,
+/// the next unit one float.
+const PACKED: (usize, usize) = (UNIT_BLOCK, 1);
+
 /// Orders row-major `weights` for [`dense`] (see [`Mlp::packed`]).
 fn pack(weights: &[f32], inputs: usize, outputs: usize, packed: &mut [f32]) {
     let blocks = outputs / UNIT_BLOCK;
@@ -364,10 +368,10 @@ unsafe fn dense_body<V: Vec16>(
                 // Eight accumulators of several registers each would not fit the register file.
                 const HALF: usize = UNIT_BLOCK / 2;
                 let (first_output, second_output) = output.split_at_mut(HALF);
-                units::<V, HALF>(block, 0, input, &bias[..HALF], first_output, activation);
-                units::<V, HALF>(block, HALF, input, &bias[HALF..], second_output, activation);
+                units::<V, HALF>(block, PACKED, input, &bias[..HALF], first_output, activation);
+                units::<V, HALF>(block.add(HALF), PACKED, input, &bias[HALF..], second_output, activation);
             } else {
-                units::<V, UNIT_BLOCK>(block, 0, input, bias, output, activation);
+                units::<V, UNIT_BLOCK>(block, PACKED, input, bias, output, activation);
             }
             o += UNIT_BLOCK;
         }
@@ -375,49 +379,26 @@ unsafe fn dense_body<V: Vec16>(
         // dependent adds, so several side by side keep the adder busy.
         while o < outputs {
             let (bias, output) = (&bias[o..], &mut output[o..]);
-            let rows = weights.as_ptr().add(o * inputs);
-            o += match outputs - o {
-                1 => unit_rows::<V, 1>(rows, input, bias, output, activation),
-                2 => unit_rows::<V, 2>(rows, input, bias, output, activation),
-                3 => unit_rows::<V, 3>(rows, input, bias, output, activation),
-                _ => unit_rows::<V, 4>(rows, input, bias, output, activation),
-            };
-        }
-    }
-}
-
-/// `U` units whose weights are rows (`rows[k * inputs + i]`), each summing its inputs in
-/// ascending order into its own accumulator. Returns `U`.
-#[inline(always)]
-unsafe fn unit_rows<V: Vec16, const U: usize>(
-    rows: *const f32,
-    input: &[Lanes],
-    bias: &[f32],
-    output: &mut [Lanes],
-    activation: Option<Activation>,
-) -> usize {
-    let inputs = input.len();
-    unsafe {
-        let mut acc = [V::splat(0.0); U];
-        for (i, x) in input.iter().enumerate() {
-            let x = V::load(x);
-            for (k, acc) in acc.iter_mut().enumerate() {
-                *acc = acc.add(V::splat(*rows.add(k * inputs + i)).mul(x));
+            let (rows, steps) = (weights.as_ptr().add(o * inputs), (1, inputs));
+            let together = (outputs - o).min(4);
+            match together {
+                1 => units::<V, 1>(rows, steps, input, bias, output, activation),
+                2 => units::<V, 2>(rows, steps, input, bias, output, activation),
+                3 => units::<V, 3>(rows, steps, input, bias, output, activation),
+                _ => units::<V, 4>(rows, steps, input, bias, output, activation),
             }
-        }
-        for (k, acc) in acc.into_iter().enumerate() {
-            finish_unit(acc, bias[k], &mut output[k], activation);
+            o += together;
         }
     }
-    U
 }
 
-/// `U` units of a packed block of [`UNIT_BLOCK`], from its unit `first`: each sums its inputs
-/// in ascending order into its own accumulator.
+/// `U` units, each summing its inputs in ascending order into its own accumulator; unit `k`'s
+/// weight of input `i` is at `weights + i * per_input + k * per_unit` (a packed block of
+/// [`UNIT_BLOCK`]: 8 and 1; rows: 1 and the input count).
 #[inline(always)]
 unsafe fn units<V: Vec16, const U: usize>(
-    block: *const f32,
-    first: usize,
+    weights: *const f32,
+    (per_input, per_unit): (usize, usize),
     input: &[Lanes],
     bias: &[f32],
     output: &mut [Lanes],
@@ -427,9 +408,9 @@ unsafe fn units<V: Vec16, const U: usize>(
         let mut acc = [V::splat(0.0); U];
         for (i, x) in input.iter().enumerate() {
             let x = V::load(x);
-            let w = block.add(i * UNIT_BLOCK + first);
+            let w = weights.add(i * per_input);
             for (k, acc) in acc.iter_mut().enumerate() {
-                *acc = acc.add(V::splat(*w.add(k)).mul(x));
+                *acc = acc.add(V::splat(*w.add(k * per_unit)).mul(x));
             }
         }
         for (k, acc) in acc.into_iter().enumerate() {
