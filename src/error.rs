@@ -87,8 +87,16 @@ pub enum Error {
     #[error("`{}` holds an interrupted run; continue it with --resume, or pass --force to discard it and start over", path.display())]
     InterruptedRunExists { path: PathBuf },
 
+    #[error("`{}` cannot be resumed: {message}; move it away, or pass --force to discard it and start over", path.display())]
+    DamagedPartial { path: PathBuf, message: String },
+
     #[error("interrupted: `{}` keeps {kept}; run the same command with --resume to continue", path.display())]
     Interrupted { path: PathBuf, kept: String },
+
+    #[error(
+        "interrupted: {runs}; run the same command again to continue (it resumes every partial run and starts the others)"
+    )]
+    PipelineInterrupted { runs: String },
 
     #[error("{what} would need about {needed}, more than the {limit} allowed ({why}); {hint}")]
     TooLarge { what: String, needed: String, limit: String, why: &'static str, hint: &'static str },

@@ -30,7 +30,7 @@ use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stal
 use crate::learn::GradientLearner;
 use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
-    Topic, read_log,
+    Stop, Topic, read_log,
 };
 use crate::mfea::{Evolution, FinishedEvent, GenerationEvent, Hybrid, Individual, RmpMatrices, RunState};
 use crate::{Error, Result};
@@ -143,6 +143,9 @@ pub struct RunSummary {
     pub already_complete: bool,
     /// A gradient learner's interrupted run that ran again from its start (resume).
     pub restarted: bool,
+    /// What the user should know of how the run was resumed (a damaged partial log, a replaced
+    /// one), each a sentence.
+    pub notes: Vec<String>,
 }
 
 /// The partial log of a run, beside its final name.
@@ -157,6 +160,17 @@ pub struct Salvage {
     pub messages: Vec<RawMessage>,
     /// The wall clock of the kept generations.
     pub clock: Vec<ClockRecord>,
+    /// Where the partial log was damaged (not merely cut off), if it was: what followed the
+    /// last complete generation before the damage is written again.
+    pub damage: Option<String>,
+}
+
+/// What resuming can do with a partial log.
+pub enum Salvaged {
+    /// Continue after its last complete generation.
+    Continue(Salvage),
+    /// Nothing in it can be kept: start over (`note` says why, when the user should know).
+    StartOver { note: Option<String> },
 }
 
 /// Refuses a log whose `/run` message is not this run's (another pipeline, seed or settings).
@@ -185,39 +199,117 @@ pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> R
     Ok(())
 }
 
-/// Refuses a partial log whose `/run` message is another run's; one cut before its `/run`
-/// message holds nothing to keep.
-fn refuse_foreign_partial(path: &Path, expected: &RunHeader) -> Result<()> {
+/// Refuses a partial log whose `/run` message is another run's, or whose `/run` message cannot
+/// be read because the file is damaged there (whose run it is cannot be told: the user
+/// decides). One cut before its `/run` message holds nothing to keep, and neither does another
+/// run's with no complete generation (a run that failed at its start): `Some(note)` says it is
+/// replaced.
+fn refuse_foreign_partial(path: &Path, expected: &RunHeader) -> Result<Option<String>> {
     let mut reader = LogReader::open(path)?;
-    while let Ok(Some(raw)) = reader.next_raw() {
-        if raw.topic == Topic::Run {
-            let LogEvent::Run(found) = reader.decode_raw(&raw)? else { unreachable!("a /run message") };
-            return check_same_run(path, &found, expected);
+    loop {
+        match reader.next_raw() {
+            Ok(Some(raw)) if raw.topic == Topic::Run => {
+                let found = match reader.decode_raw(&raw) {
+                    Ok(LogEvent::Run(found)) => found,
+                    Ok(_) => unreachable!("a /run message"),
+                    Err(error) => return Err(damaged_header(path, &error)),
+                };
+                return match check_same_run(path, &found, expected) {
+                    Err(foreign) if !has_complete_generation(&mut reader) => {
+                        Ok(Some(replaced_note(path, &foreign)))
+                    }
+                    other => other.map(|()| None),
+                };
+            }
+            Ok(Some(_)) => {}
+            Ok(None) => return Ok(None),
+            Err(error) => {
+                return match reader.stop() {
+                    Some(Stop::Truncated(_)) => Ok(None),
+                    Some(Stop::Damaged(_)) => Err(damaged_header(path, &error)),
+                    None => Err(error),
+                };
+            }
         }
     }
-    Ok(())
+}
+
+/// Whether the rest of a log holds a `/generations` message.
+fn has_complete_generation(reader: &mut LogReader) -> bool {
+    while let Ok(Some(raw)) = reader.next_raw() {
+        if raw.topic == Topic::Generations {
+            return true;
+        }
+    }
+    false
+}
+
+/// Says that a partial log of other settings with no complete generation is replaced.
+fn replaced_note(path: &Path, foreign: &Error) -> String {
+    let why = match foreign {
+        Error::ForeignLog { found, .. } => format!("it held {found}"),
+        other => other.to_string(),
+    };
+    format!(
+        "`{}` had no complete generation of another run ({why}): nothing in it was worth keeping, it is replaced",
+        path.display()
+    )
+}
+
+/// A partial log damaged before its `/run` message could be read.
+fn damaged_header(path: &Path, error: &Error) -> Error {
+    Error::DamagedPartial {
+        path: path.to_path_buf(),
+        message: format!("its run cannot be told, it is damaged before its /run message ({error})"),
+    }
 }
 
 /// Reads a partial log up to its damage or end and rebuilds the run after its last complete
-/// generation; `None` if no generation is complete.
-pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
+/// generation; `None` if no generation is complete. A generation is complete only if every
+/// message of it was read from chunks whose CRC holds (the reader hands on no record of a
+/// damaged chunk), so what is kept is exactly what an uninterrupted run wrote. Damage (not a
+/// plain cut, which is what a kill leaves) is reported in [`Salvage::damage`]; damage before the
+/// `/run` message is refused, since whose run it is cannot be told.
+pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
     let mut reader = LogReader::open(path)?;
     let mut messages = Vec::new();
     let mut genes: HashMap<u64, (u32, Vec<f64>)> = HashMap::new();
     let mut last: Option<GenerationRecord> = None;
     let mut rmp: HashMap<u32, RmpMatrices> = HashMap::new();
     let mut header_seen = false;
-    // A damaged tail is what a killed run leaves: keep what precedes it.
-    while let Ok(Some(raw)) = reader.next_raw() {
+    let mut damage = None;
+    loop {
+        let raw = match reader.next_raw() {
+            Ok(Some(raw)) => raw,
+            Ok(None) => break,
+            Err(error) => match reader.stop() {
+                // An I/O error is not damage: nothing is decided on it.
+                None => return Err(error),
+                Some(Stop::Damaged(_)) if !header_seen => return Err(damaged_header(path, &error)),
+                Some(Stop::Damaged(_)) => {
+                    damage = Some(error.to_string());
+                    break;
+                }
+                Some(Stop::Truncated(_)) => break,
+            },
+        };
         let event = match reader.decode_raw(&raw) {
             Ok(event) => event,
             // A header we cannot read is not ours to overwrite.
-            Err(error) if !header_seen => return Err(error),
-            Err(_) => break,
+            Err(error) if !header_seen => return Err(damaged_header(path, &error)),
+            Err(error) => {
+                damage = Some(error.to_string());
+                break;
+            }
         };
         match event {
             LogEvent::Run(found) => {
-                check_same_run(path, &found, expected)?;
+                if let Err(error) = check_same_run(path, &found, expected) {
+                    return match has_complete_generation(&mut reader) {
+                        true => Err(error),
+                        false => Ok(Salvaged::StartOver { note: Some(replaced_note(path, &error)) }),
+                    };
+                }
                 header_seen = true;
                 continue;
             }
@@ -232,7 +324,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
         }
         messages.push(raw);
     }
-    let Some(last) = last.filter(|_| header_seen) else { return Ok(None) };
+    let Some(last) = last.filter(|_| header_seen) else { return Ok(Salvaged::StartOver { note: None }) };
     let complete = last.generation as u64;
     let clock: Vec<ClockRecord> =
         reader.clock().iter().filter(|c| c.generation as u64 <= complete).copied().collect();
@@ -283,7 +375,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Option<Salvage>> {
         transfer: last.transfer,
         rmp,
     };
-    Ok(Some(Salvage { state, messages, clock }))
+    Ok(Salvaged::Continue(Salvage { state, messages, clock, damage }))
 }
 
 /// Ends a run with [`Error::Interrupted`] after the first generation completed (and recorded:
@@ -348,6 +440,7 @@ pub fn evolve_run(
                 resumed_from: None,
                 already_complete: true,
                 restarted: false,
+                notes: Vec::new(),
             });
         }
         if log.is_complete() {
@@ -362,9 +455,11 @@ pub fn evolve_run(
     if s.gradient.is_some() || s.hybrid.is_some() {
         // A learner's run is re-run from its start rather than continued (see the module docs).
         let restarted = options.resume && occupied(&partial);
-        if restarted {
-            refuse_foreign_partial(&partial, &header)?;
-        }
+        let notes: Vec<String> = if restarted {
+            refuse_foreign_partial(&partial, &header)?.into_iter().collect()
+        } else {
+            Vec::new()
+        };
         remove_if_present(&partial)?;
         let mut recorder = Recorder::create(&partial, &header, &pipeline.source, &options.recorder)?;
         let mut stop = StopOnInterrupt { partial: partial.clone(), first: 0 };
@@ -382,9 +477,28 @@ pub fn evolve_run(
         };
         drop(observers);
         let summary = finish_run(recorder, &partial, job, finished, started, None)?;
-        return Ok(RunSummary { restarted, ..summary });
+        return Ok(RunSummary { restarted, notes, ..summary });
     }
-    let salvaged = if options.resume && occupied(&partial) { salvage(&partial, &header)? } else { None };
+    let mut notes = Vec::new();
+    let salvaged = match options.resume && occupied(&partial) {
+        true => match salvage(&partial, &header)? {
+            Salvaged::Continue(salvage) => {
+                if let Some(damage) = &salvage.damage {
+                    notes.push(format!(
+                        "`{}` is damaged after generation {} ({damage}); resumed from there, the rest is evolved again",
+                        partial.display(),
+                        salvage.state.generation
+                    ));
+                }
+                Some(salvage)
+            }
+            Salvaged::StartOver { note } => {
+                notes.extend(note);
+                None
+            }
+        },
+        false => None,
+    };
     if salvaged.is_none() {
         // Nothing of it can be kept (no complete generation): start over.
         remove_if_present(&partial)?;
@@ -396,7 +510,7 @@ pub fn evolve_run(
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let (_, finished) = match salvaged {
         None => execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
-        Some(Salvage { state, messages, clock }) => {
+        Some(Salvage { state, messages, clock, .. }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
             }
@@ -412,7 +526,8 @@ pub fn evolve_run(
             execute(&evolution, Some(state), &mut Observers(vec![&mut recorder, extra, &mut stop]))?
         }
     };
-    finish_run(recorder, &partial, job, finished, started, resumed_from)
+    let summary = finish_run(recorder, &partial, job, finished, started, resumed_from)?;
+    Ok(RunSummary { notes, ..summary })
 }
 
 /// Closes a run's log and moves it to its final name.
@@ -437,5 +552,6 @@ fn finish_run(
         resumed_from,
         already_complete: false,
         restarted: false,
+        notes: Vec::new(),
     })
 }

@@ -15,7 +15,9 @@ fn main() -> ExitCode {
             eprintln!("error: {error:#}");
             // As a shell reports a process ended by SIGINT.
             match error.downcast_ref::<mfea_rl::Error>() {
-                Some(mfea_rl::Error::Interrupted { .. }) => ExitCode::from(130),
+                Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {
+                    ExitCode::from(130)
+                }
                 _ => ExitCode::FAILURE,
             }
         }

@@ -125,6 +125,7 @@ fn hand_made_run(
             evaluations: 0,
             env_steps: 0,
             best: last,
+            diverged: None,
         })
         .unwrap();
     recorder.finish().unwrap();

@@ -298,3 +298,141 @@ fn a_crafted_log_with_wrong_gene_counts_is_refused_not_a_panic() {
         Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(["replay", log.to_str().unwrap()]).output().unwrap();
     assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
 }
+
+const TWO_EXPERIMENTS: &str = r#"
+name = "damaged"
+seed = 2
+[defaults]
+population = 10
+generations = 4
+episodes = 3
+max_steps = 60
+test_episodes = 4
+runs = 1
+[[experiment]]
+name = "mixed"
+tasks = ["cartpole:A", "pendulum:B"]
+[[experiment]]
+name = "alone"
+tasks = ["acrobot:A"]
+"#;
+
+/// Copies a folder tree.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_tree(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn every_stage_that_reads_a_log_refuses_a_damaged_one_clearly_and_analyse_goes_on_with_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "p.toml", TWO_EXPERIMENTS);
+    let whole = dir.path().join("whole");
+    let made = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["pipeline", pipeline.to_str().unwrap(), "--out", whole.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", stderr(&made));
+    let bytes = std::fs::read(whole.join("mixed/run-0/evolve.mcap")).unwrap();
+    let original = common::messages(&whole.join("mixed/run-0/evolve.mcap"));
+    let n = bytes.len();
+    let flipped = |at: &[usize]| {
+        let mut b = bytes.clone();
+        at.iter().for_each(|&i| b[i] ^= 0x5a);
+        b
+    };
+    let mut random = vec![0u8; 4096];
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    for b in random.iter_mut() {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        *b = x as u8;
+    }
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("cut at 50 %", bytes[..n / 2].to_vec()),
+        ("cut at 75 %", bytes[..n * 3 / 4].to_vec()),
+        ("cut at 99 %", bytes[..n * 99 / 100].to_vec()),
+        ("flipped in the middle", flipped(&[n / 2])),
+        ("flipped at three places", flipped(&[n / 3, n / 2, 2 * n / 3])),
+        ("empty", Vec::new()),
+        ("random bytes", random),
+        ("text", b"name = \"not a log\"\n".to_vec()),
+    ];
+    let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(args).output().unwrap();
+    for (k, (case, damaged)) in cases.iter().enumerate() {
+        let out = dir.path().join(format!("case-{k}"));
+        copy_tree(&whole, &out);
+        std::fs::remove_dir_all(out.join("analysis")).unwrap();
+        let log = out.join("mixed/run-0/evolve.mcap");
+        std::fs::write(&log, damaged).unwrap();
+        let s = |p: &Path| p.to_str().unwrap().to_string();
+        let never_a_panic = |stage: &str, output: &std::process::Output| {
+            let said = stderr(output);
+            assert!(
+                output.status.code() != Some(101) && !said.contains("panicked"),
+                "{case}: {stage} panicked\n{said}"
+            );
+            said
+        };
+
+        // analyse: the damaged log is skipped, by name; the other experiment is analysed.
+        let analysed = run(&["analyse", &s(&out), "--out", &s(&out.join("analysis"))]);
+        let said = never_a_panic("analyse", &analysed);
+        assert!(analysed.status.success(), "{case}: analyse stopped on one damaged log\n{said}");
+        assert!(said.contains("mixed/run-0/evolve.mcap"), "{case}: the damaged log is not named\n{said}");
+        let returns = std::fs::read_to_string(out.join("analysis/test-returns.csv")).unwrap();
+        assert!(returns.contains("alone,acrobot:A"), "{case}: {returns}");
+
+        // replay, inspect, lineage, render: a clear error or a reading of what is whole.
+        let replayed = run(&["replay", &s(&log), "--force"]);
+        let said = never_a_panic("replay", &replayed);
+        assert_eq!(replayed.status.code(), Some(1), "{case}: replay of a damaged log\n{said}");
+        assert!(said.contains(&s(&log)), "{case}: {said}");
+        for stage in [
+            vec!["inspect".to_string(), s(&log)],
+            vec!["inspect".to_string(), s(&log), "--format".into(), "json".into()],
+            vec!["lineage".to_string(), s(&log)],
+            vec![
+                "render".to_string(),
+                s(&out.join("mixed/run-0")),
+                "--out".into(),
+                s(&out.join("episode.svg")),
+            ],
+        ] {
+            let args: Vec<&str> = stage.iter().map(String::as_str).collect();
+            let output = run(&args);
+            let said = never_a_panic(args[0], &output);
+            if !output.status.success() {
+                assert!(said.contains("error: "), "{case}: {} fails without saying why\n{said}", args[0]);
+            }
+        }
+
+        // evolve --resume over the damaged log as a partial one: the uninterrupted log, or a refusal.
+        std::fs::rename(&log, out.join("mixed/run-0/evolve.mcap.partial")).unwrap();
+        let resumed = run(&[
+            "evolve",
+            &s(&pipeline),
+            "--out",
+            &s(&out),
+            "--resume",
+            "--experiment",
+            "mixed",
+            "--quiet",
+        ]);
+        let said = never_a_panic("evolve --resume", &resumed);
+        if resumed.status.success() {
+            assert_eq!(common::messages(&log), original, "{case}: resume gave another log\n{said}");
+        } else {
+            assert!(said.contains("evolve.mcap.partial"), "{case}: {said}");
+        }
+    }
+}

@@ -161,3 +161,56 @@ fn every_algorithm_resumes_from_a_log_cut_after_any_chunk_to_the_uninterrupted_r
         assert!(resumptions >= 7, "{experiment}: {resumptions} cuts resumed mid-run");
     }
 }
+
+#[test]
+fn a_partial_log_damaged_in_any_chunk_resumes_to_the_uninterrupted_log_or_is_refused() {
+    // One bit flipped inside each chunk of a log cut after its last generation's chunk: resume
+    // must give exactly the uninterrupted run's messages (continuing before the damage, and
+    // saying so) or refuse naming the damage; never exit 0 with another log.
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        SLOW.replace("generations = 24", "generations = 6").replace("max_steps = 500", "max_steps = 80");
+    let pipeline = write_pipeline(dir.path(), "damaged.toml", &text);
+    for compact in [false, true] {
+        let flags: &[&str] = if compact { &["--compact-genes"] } else { &[] };
+        let reference_out = dir.path().join(format!("reference-{compact}"));
+        assert!(evolve(&pipeline, &reference_out, flags).status().unwrap().success());
+        let log = reference_out.join("pair/run-0/evolve.mcap");
+        let (reference, bytes) = (messages(&log), std::fs::read(&log).unwrap());
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+        let chunks = &summary.chunk_indexes;
+        let last = chunks.last().unwrap();
+        // A partial log as a kill leaves it, every chunk whole.
+        let cut = (last.chunk_start_offset + last.chunk_length) as usize;
+        let (mut continued, mut refused) = (0, 0);
+        for (k, chunk) in chunks.iter().enumerate() {
+            let out = dir.path().join(format!("damaged-{compact}-{k}"));
+            let run = out.join("pair/run-0");
+            std::fs::create_dir_all(&run).unwrap();
+            let mut damaged = bytes[..cut].to_vec();
+            // Inside the chunk's records, past its header.
+            let at = (chunk.chunk_start_offset + chunk.chunk_length * 3 / 4) as usize;
+            damaged[at] ^= 0x10;
+            std::fs::write(run.join("evolve.mcap.partial"), &damaged).unwrap();
+            let resumed = evolve(&pipeline, &out, &[flags, &["--resume"]].concat()).output().unwrap();
+            let said = stderr(&resumed);
+            if resumed.status.success() {
+                assert_eq!(
+                    messages(&run.join("evolve.mcap")),
+                    reference,
+                    "compact {compact}, chunk {k} damaged: exit 0 with another log\n{said}"
+                );
+                assert!(
+                    said.contains("is damaged after generation"),
+                    "chunk {k}: the damage is not said\n{said}"
+                );
+                continued += 1;
+            } else {
+                assert!(said.contains("cannot be resumed") && said.contains("damaged"), "chunk {k}: {said}");
+                assert!(!said.contains("panicked"), "{said}");
+                refused += 1;
+            }
+        }
+        assert!(continued >= chunks.len() - 2, "compact {compact}: {continued} continued, {refused} refused");
+    }
+}

@@ -96,17 +96,19 @@ pub fn table(groups: &[Group]) -> Table {
                 .fold(f64::NEG_INFINITY, f64::max);
             for (name, algorithm, runs) in &group.experiments {
                 let returns = TestReturns::of(runs, task);
+                // Diverged runs are counted apart (in `runs`), not in the budgets.
+                let healthy: Vec<&RunData> = runs.iter().filter(|r| r.diverged().is_none()).collect();
                 // The budget to a level, in evaluations or (`in_steps`) env steps.
                 let reach = |share: f64, in_steps: bool| {
                     let level = start + share * (best - start);
-                    let reached: Vec<f64> = runs
+                    let reached: Vec<f64> = healthy
                         .iter()
                         .filter_map(|r| budget_to(r, k, level))
                         .map(|(evaluations, steps)| if in_steps { steps } else { evaluations } as f64)
                         .collect();
-                    stats::reach_cell(&reached, runs.len())
+                    stats::reach_cell(&reached, healthy.len())
                 };
-                let wall: Vec<f64> = runs.iter().filter_map(|r| r.log.wall_seconds).collect();
+                let wall: Vec<f64> = healthy.iter().filter_map(|r| r.log.wall_seconds).collect();
                 table.push(vec![
                     label.clone(),
                     task.clone(),

@@ -80,7 +80,9 @@ pub fn task_curve(log: &RunLog, task: usize) -> Option<Curve> {
     let (origin, clock_origin) = (steps_at(start.generation)?, seconds_at(log, start.generation));
     let mut curve = Curve { points: Vec::new(), seconds: Vec::new() };
     for (generation, e) in &log.evaluations {
+        // A non-finite return (a diverging learner's) is never drawn.
         let ours = e.task == task
+            && e.mean.is_finite()
             && *generation >= start.generation
             && log.genome(e.genome_id).is_some_and(|g| g.operator != Operator::Initial || g.id == start.id);
         if let (true, Some(steps)) = (ours, steps_at(*generation)) {

@@ -78,6 +78,13 @@ pub struct RunData {
     pub label: Option<String>,
 }
 
+impl RunData {
+    /// Whether the run's learner diverged (it ended early; its results are counted apart).
+    pub fn diverged(&self) -> Option<&crate::mfea::Divergence> {
+        self.log.finished.as_ref().and_then(|f| f.diverged.as_ref())
+    }
+}
+
 /// Runs grouped by experiment, in run order.
 pub struct Loaded {
     pub experiments: BTreeMap<String, Vec<RunData>>,
@@ -184,8 +191,11 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
     for chunk in order.chunks(window) {
         let read: Vec<ReadRun> = chunk.par_iter().map(|(_, _, _, path)| ReadRun::of(path)).collect();
         for ((name, run_index, input, path), read) in chunk.iter().zip(read) {
-            let runs = experiments.entry(name.clone()).or_default();
-            if runs.iter().any(|r| r.log.header.run_index == *run_index) {
+            // An experiment gets its entry with its first readable run only: every entry has one.
+            let already = experiments
+                .get(name)
+                .is_some_and(|runs: &Vec<RunData>| runs.iter().any(|r| r.log.header.run_index == *run_index));
+            if already {
                 problems.push(format!(
                     "skipped `{}`: run {run_index} of {name} was already read from another log in the same folder",
                     path.display(),
@@ -199,6 +209,13 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
                     continue;
                 }
             };
+            if let Some(divergence) = log.finished.as_ref().and_then(|f| f.diverged.as_ref()) {
+                problems.push(format!(
+                    "`{}`: the learner of {} {divergence}; the run is counted apart (as diverged) in every table",
+                    path.display(),
+                    log.header.task_names().get(divergence.task).map_or("?", String::as_str),
+                ));
+            }
             if !log.is_complete() {
                 problems.push(format!(
                     "`{}`: the run did not finish; its generations are analysed, it has no test returns",
@@ -228,7 +245,7 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
                 run.log.evaluations = Vec::new();
                 run.log.matings = Vec::new();
             }
-            runs.push(run);
+            experiments.entry(name.clone()).or_default().push(run);
         }
     }
     if experiments.is_empty() {
@@ -259,13 +276,17 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
 struct TestReturns {
     pooled: Option<Stats>,
     run_means: Option<Stats>,
+    /// Runs left out because their learner diverged.
+    diverged: usize,
 }
 
 impl TestReturns {
+    /// Over the runs that did not diverge; the others are counted in `diverged`.
     fn of(runs: &[RunData], task: &str) -> Self {
         let mut pooled = Vec::new();
         let mut means = Vec::new();
-        for run in runs {
+        let diverged = runs.iter().filter(|r| r.diverged().is_some()).count();
+        for run in runs.iter().filter(|r| r.diverged().is_none()) {
             if let Some(rows) = &run.test_returns {
                 let values: Vec<f64> =
                     rows.iter().filter(|(t, _, _)| t == task).map(|(_, _, r)| *r).collect();
@@ -275,11 +296,16 @@ impl TestReturns {
                 pooled.extend(values);
             }
         }
-        Self { pooled: Stats::of(&pooled), run_means: Stats::of(&means) }
+        Self { pooled: Stats::of(&pooled), run_means: Stats::of(&means), diverged }
     }
 
+    /// The runs counted, and apart from them those that diverged.
     fn runs(&self) -> String {
-        self.run_means.map_or(0, |s| s.n).to_string()
+        let counted = self.run_means.map_or(0, |s| s.n);
+        match self.diverged {
+            0 => counted.to_string(),
+            d => format!("{counted} (+{d} diverged)"),
+        }
     }
 
     fn episodes(&self) -> String {
@@ -320,8 +346,11 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         let tasks = runs[0].log.header.task_names();
         for (k, task) in tasks.iter().enumerate() {
             let returns = TestReturns::of(runs, task);
-            let training: Vec<f64> =
-                runs.iter().filter_map(|r| r.log.generations.last().map(|g| g.best[k].fitness)).collect();
+            let training: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.diverged().is_none())
+                .filter_map(|r| r.log.generations.last().map(|g| g.best[k].fitness))
+                .collect();
             all.push(vec![
                 name.clone(),
                 task.clone(),
@@ -366,7 +395,7 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         });
         let (with_family, family) = match together {
             Some((n, r)) => (TestReturns::of(r, task), n.clone()),
-            None => (TestReturns { pooled: None, run_means: None }, "–".to_string()),
+            None => (TestReturns { pooled: None, run_means: None, diverged: 0 }, "–".to_string()),
         };
         table2.push(vec![
             task.clone(),

@@ -22,6 +22,7 @@ Observations are flattened and cast to float32, as the network reads them.
 """
 
 import json
+import signal
 import struct
 import sys
 import traceback
@@ -166,6 +167,9 @@ def describe(error):
 
 
 def main():
+    # mfea-rl starts us in a process group of our own; should a Ctrl-C reach us all the same, it
+    # is mfea-rl's to handle (it stops after the current generation and tells us to quit).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     stdin, out = sys.stdin.buffer, sys.stdout.buffer
     # Anything a library prints must not corrupt the frames: stdout is ours alone.
     sys.stdout = sys.stderr
@@ -174,7 +178,8 @@ def main():
         import numpy as np
     except ImportError as error:
         send(out, "E", f"{sys.executable} cannot import gymnasium ({error}); install it with "
-                       f"`{sys.executable} -m pip install gymnasium`".encode())
+                       f"`{sys.executable} -m pip install gymnasium`, or set MFEA_RL_PYTHON to a Python "
+                       f"that has it".encode())
         return
     send(out, "O", json.dumps({"gymnasium": gym.__version__, "python": sys.version.split()[0]}).encode())
     worker = Worker(gym, np)

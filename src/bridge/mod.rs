@@ -60,8 +60,19 @@ impl BridgeConfig {
                 });
             }
         };
-        let timeout = number("MFEA_RL_GYM_TIMEOUT", "a positive number of seconds")?.unwrap_or(60.0);
-        Ok(Self { python, workers, timeout: Duration::from_secs_f64(timeout.min(1e6)) })
+        const TIMEOUT_RULE: &str = "seconds from 0.001 to 1000000";
+        let timeout = match number("MFEA_RL_GYM_TIMEOUT", TIMEOUT_RULE)? {
+            None => 60.0,
+            Some(t) if (1e-3..=1e6).contains(&t) => t,
+            Some(t) => {
+                return Err(Error::InvalidSetting {
+                    name: "MFEA_RL_GYM_TIMEOUT",
+                    value: t.to_string(),
+                    rule: TIMEOUT_RULE,
+                });
+            }
+        };
+        Ok(Self { python, workers, timeout: Duration::from_secs_f64(timeout) })
     }
 }
 

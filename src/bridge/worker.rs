@@ -60,7 +60,11 @@ impl Worker {
         }
         // The command (holding the child's ends) is dropped at once, so that our side sees the
         // end of the stream when the worker exits.
-        let mut child = Command::new(python)
+        let mut command = Command::new(python);
+        // A process group of its own: the terminal's Ctrl-C goes to our group only, and we stop
+        // after the current generation, then tell the workers to quit.
+        std::os::unix::process::CommandExt::process_group(&mut command, 0);
+        let mut child = command
             .args(["-u", "-c", SCRIPT])
             .stdin(Stdio::from(OwnedFd::from(child_stdin)))
             .stdout(Stdio::from(OwnedFd::from(child_stdout)))

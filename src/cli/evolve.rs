@@ -61,6 +61,10 @@ impl EvolveCommand {
             let mut progress = GenerationProgress::new(&bar, tasks);
             let summary = evolve_run(&pipeline, job, &options, &mut progress)?;
             bar.finish_and_clear();
+            // Even quiet: these say the run was not simply continued.
+            for note in &summary.notes {
+                eprintln!("warning: {} run {}: {note}", experiment.name, job.run);
+            }
             if summary.already_complete {
                 if !self.quiet {
                     eprintln!(

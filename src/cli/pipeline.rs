@@ -65,6 +65,9 @@ impl PipelineCommand {
             if progress(&pipeline, job)? == Progress::NeedsEvolve {
                 let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
                 let summary = evolve_run(&pipeline, job, &options, &mut watch)?;
+                for note in &summary.notes {
+                    bar.suspend(|| eprintln!("warning: {name} run {}: {note}", job.run));
+                }
                 let resumed = summary
                     .resumed_from
                     .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
@@ -89,18 +92,19 @@ impl PipelineCommand {
         // generation) leave the cores to the other's evaluations. Each run's results depend on
         // its seeds alone, not on what runs beside it.
         let (next, finished) = (AtomicUsize::new(0), AtomicUsize::new(0));
-        let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+        // Every run's failure: a Ctrl-C interrupts each run in progress, and each is named.
+        let failures: Mutex<Vec<anyhow::Error>> = Mutex::new(Vec::new());
         std::thread::scope(|scope| {
             for _ in 0..CONCURRENT_RUNS.min(jobs.len()) {
                 scope.spawn(|| {
                     loop {
-                        let stopped = failure.lock().unwrap_or_else(|p| p.into_inner()).is_some();
+                        let stopped = !failures.lock().unwrap_or_else(|p| p.into_inner()).is_empty();
                         let i = next.fetch_add(1, Ordering::SeqCst);
                         if stopped || mfea_rl::interrupt::requested() || i >= jobs.len() {
                             break;
                         }
                         if let Err(error) = run_job(i) {
-                            failure.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(error);
+                            failures.lock().unwrap_or_else(|p| p.into_inner()).push(error);
                             break;
                         }
                         finished.fetch_add(1, Ordering::SeqCst);
@@ -108,19 +112,35 @@ impl PipelineCommand {
                 });
             }
         });
-        if let Some(error) = failure.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
+        let interrupted = |e: &anyhow::Error| {
+            matches!(e.downcast_ref::<mfea_rl::Error>(), Some(mfea_rl::Error::Interrupted { .. }))
+        };
+        if let Some(error) = failures.iter().position(|e| !interrupted(e)) {
             bar.finish_and_clear();
-            return Err(error);
+            return Err(failures.into_iter().nth(error).expect("a failure at that position"));
         }
-        // Ctrl-C between two runs' generations (every run in progress had just finished): the
-        // runs not started are left for the next invocation, not analysed as if complete.
-        if finished.load(Ordering::SeqCst) < jobs.len() {
+        // Ctrl-C: the runs in progress are left partial, those not started for the next
+        // invocation; nothing is analysed as if complete.
+        let done = finished.load(Ordering::SeqCst);
+        if done < jobs.len() {
             bar.finish_and_clear();
-            return Err(mfea_rl::Error::Interrupted {
-                path: out.clone(),
-                kept: format!("{} of its {} runs", finished.load(Ordering::SeqCst), jobs.len()),
-            }
-            .into());
+            let mut runs: Vec<String> = failures
+                .iter()
+                .filter_map(|e| match e.downcast_ref::<mfea_rl::Error>() {
+                    Some(mfea_rl::Error::Interrupted { path, kept }) => {
+                        Some(format!("`{}` keeps {kept}", path.display()))
+                    }
+                    _ => None,
+                })
+                .collect();
+            let left = jobs.len() - done - failures.len();
+            runs.push(format!(
+                "{done} of the {} runs are complete, {left} not started (in `{}`)",
+                jobs.len(),
+                out.display()
+            ));
+            return Err(mfea_rl::Error::PipelineInterrupted { runs: runs.join("; ") }.into());
         }
         bar.finish_and_clear();
         let analysis = analyse(std::slice::from_ref(&out), &out.join("analysis"))?;

@@ -909,13 +909,27 @@ fn transfer_settings(
     }
     e.apply_transfer(&mut t, layers, at)?;
     if let Some(v) = e.source.as_ref().or(defaults.and_then(|d| d.source.as_ref())) {
-        let wanted = TaskSpec::parse(v.get_ref()).map_err(|err| at.at(v, "source", err))?;
-        t.source = tasks.iter().position(|task| task.name() == wanted.name()).ok_or_else(|| {
-            let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
-            at.at(v, "source", format!("`{wanted}` is not a task of `{name}` ({})", names.join(", ")))
-        })?;
+        t.source = source_task(v, tasks, name, at)?;
     }
     Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Transfer(Box::new(t)) })
+}
+
+/// The position among `tasks` of the task a `source` key names: a built-in task in any of its
+/// spellings, or a Gymnasium task by its name (`gymnasium:ID`, with its keyword arguments as
+/// the experiment's task list writes them).
+fn source_task(v: &Spanned<String>, tasks: &[TaskSpec], experiment: &str, at: &Locator) -> Result<usize> {
+    let text = v.get_ref().trim();
+    let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
+    let wanted = if text.starts_with(GYMNASIUM) {
+        let (id, kwargs) = GymTask::parse_name(text).map_err(|err| at.at(v, "source", err))?;
+        tasks.iter().position(|t| t.gym().is_some_and(|g| g.id == id && g.kwargs == kwargs))
+    } else {
+        let spec = TaskSpec::parse(text).map_err(|err| at.at(v, "source", err))?;
+        tasks.iter().position(|t| t.name() == spec.name())
+    };
+    wanted.ok_or_else(|| {
+        at.at(v, "source", format!("`{text}` is not a task of `{experiment}` ({})", names.join(", ")))
+    })
 }
 
 /// A DQN and a DDPG learner, each with the keys of `[defaults]` then of the experiment's table
@@ -1211,11 +1225,7 @@ impl Pipeline {
             let source = e.source.as_ref().or(raw.defaults.as_ref().and_then(|d| d.source.as_ref()));
             if let (Some(v), Algorithm::SequentialTransfer(options)) = (source, &mut settings.mfea.algorithm)
             {
-                let wanted = TaskSpec::parse(v.get_ref()).map_err(|err| at.at(v, "source", err))?;
-                options.source = tasks.iter().position(|t| t.name() == wanted.name()).ok_or_else(|| {
-                    let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
-                    at.at(v, "source", format!("`{wanted}` is not a task of `{name}` ({})", names.join(", ")))
-                })?;
+                options.source = source_task(v, &tasks, &name, &at)?;
             }
             let experiment = Experiment { name, tasks, settings };
             let checked = experiment.layout().and_then(|layout| {

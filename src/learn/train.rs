@@ -29,7 +29,9 @@ use super::trunk::SharedTrunk;
 use crate::engine::{Learner, Observer};
 use crate::env::{Action, AnyEpisode, Dynamics, Env, Episode, StepFlags, Transition};
 use crate::eval::{Evaluation, Evaluator, builtin_only};
-use crate::mfea::{Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Operator, TransferCounts};
+use crate::mfea::{
+    Best, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Operator, TransferCounts,
+};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -377,6 +379,37 @@ pub enum UpdateEvent {
     },
 }
 
+impl UpdateEvent {
+    /// The first quantity of the update that is not finite, with its value: a learner whose
+    /// loss, Q-values or gradient is NaN or infinite has diverged (its next weights would be).
+    pub fn non_finite(&self) -> Option<(&'static str, f64)> {
+        let quantities: Vec<(&'static str, f32)> = match self {
+            UpdateEvent::Dqn { summary, .. } => vec![
+                ("td loss", summary.loss),
+                ("mean q", summary.mean_q),
+                ("gradient norm", summary.gradient_norm),
+            ],
+            UpdateEvent::Ddpg { summary, .. } => {
+                let mut q = vec![
+                    ("critic loss", summary.critic_loss),
+                    ("mean q", summary.mean_q),
+                    ("critic gradient norm", summary.critic_gradient_norm),
+                ];
+                q.extend(summary.actor_gradient_norm.map(|n| ("actor gradient norm", n)));
+                q
+            }
+        };
+        quantities.into_iter().find(|(_, v)| !v.is_finite()).map(|(name, v)| (name, v as f64))
+    }
+
+    /// The learner's update number (from 1).
+    pub fn number(&self) -> u64 {
+        match self {
+            UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. } => *number,
+        }
+    }
+}
+
 /// One running episode of any environment, with f32 observations and outside actions.
 struct Running<'a>(Box<dyn AnyEpisode + 'a>);
 
@@ -517,6 +550,8 @@ pub struct TrainingState<'e> {
     evaluations: u64,
     /// Per task: the latest policy and its evaluation's mean.
     latest: Vec<Best>,
+    /// Set when training diverged: the run ends with this iteration.
+    diverged: Option<Divergence>,
 }
 
 impl<'e> TrainingState<'e> {
@@ -535,6 +570,7 @@ impl<'e> TrainingState<'e> {
             updates: 0,
             evaluations: 0,
             latest: vec![Best { fitness: f64::NAN, genome_id: 0 }; tasks],
+            diverged: None,
         }
     }
 
@@ -738,6 +774,19 @@ impl<'e> GradientLearner<'e> {
         parents: Vec<u64>,
         observer: &mut dyn Observer,
     ) -> Result<()> {
+        // A network that is not finite is not evaluated: the run has diverged.
+        if let Some(value) =
+            network.layers.iter().flat_map(|l| l.weights.iter().chain(l.bias.iter())).find(|w| !w.is_finite())
+        {
+            state.diverged.get_or_insert(Divergence {
+                iteration: state.iteration,
+                task,
+                update: 0,
+                quantity: "policy weights".into(),
+                value: *value as f64,
+            });
+            return Ok(());
+        }
         let id = state.next_id;
         state.next_id += 1;
         let mlp: Mlp = network.to_mlp(self.shape(task));
@@ -754,6 +803,16 @@ impl<'e> GradientLearner<'e> {
             self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, task, &mlp)?;
         observer.evaluation(state.iteration, &evaluation)?;
         state.evaluations += 1;
+        if !evaluation.mean.is_finite() {
+            state.diverged.get_or_insert(Divergence {
+                iteration: state.iteration,
+                task,
+                update: 0,
+                quantity: "evaluation return".into(),
+                value: evaluation.mean,
+            });
+            return Ok(());
+        }
         state.latest[task] = Best { fitness: evaluation.mean, genome_id: id };
         Ok(())
     }
@@ -833,8 +892,20 @@ impl<'e> GradientLearner<'e> {
                 let batch = run.memory.sample(training.batch, &mut run.rng);
                 let update = run.agent.update(task, &batch, run.step);
                 state.updates += 1;
-                if state.updates.is_multiple_of(training.log_every) {
+                let non_finite = update.non_finite();
+                // The update that diverged is recorded whatever `log_every` says.
+                if state.updates.is_multiple_of(training.log_every) || non_finite.is_some() {
                     observer.update(state.iteration, &update)?;
+                }
+                if let Some((quantity, value)) = non_finite {
+                    state.diverged = Some(Divergence {
+                        iteration: state.iteration,
+                        task,
+                        update: update.number(),
+                        quantity: quantity.into(),
+                        value,
+                    });
+                    break;
                 }
             }
         }
@@ -920,10 +991,17 @@ impl<'e> Learner for GradientLearner<'e> {
             let steps = self.phases[0].steps;
             let until = ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every))
                 .min(steps);
-            while state.runs[0].step < until {
+            'steps: while state.runs[0].step < until {
                 for k in 0..state.runs.len() {
                     self.train_step(&mut state, k, observer)?;
+                    if state.diverged.is_some() {
+                        break 'steps;
+                    }
                 }
+            }
+            if state.diverged.is_some() {
+                self.report(&state, observer)?;
+                return Ok(state);
             }
             for task in 0..state.runs.len() {
                 let parents = vec![state.latest[task].genome_id];
@@ -951,8 +1029,12 @@ impl<'e> Learner for GradientLearner<'e> {
         let Phase { task, steps, .. } = self.phases[state.phase];
         let until =
             ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
-        while state.runs[0].step < until {
+        while state.runs[0].step < until && state.diverged.is_none() {
             self.train_step(&mut state, 0, observer)?;
+        }
+        if state.diverged.is_some() {
+            self.report(&state, observer)?;
+            return Ok(state);
         }
         let parents = vec![state.latest[task].genome_id];
         let network = state.runs[0].agent.policy().clone();
@@ -962,6 +1044,9 @@ impl<'e> Learner for GradientLearner<'e> {
     }
 
     fn terminate(&self, state: &TrainingState<'e>) -> bool {
+        if state.diverged.is_some() {
+            return true;
+        }
         if self.settings.algorithm.concurrent() {
             return state.runs[0].step >= self.phases[0].steps;
         }
@@ -974,6 +1059,7 @@ impl<'e> Learner for GradientLearner<'e> {
             evaluations: state.evaluations,
             env_steps: state.step,
             best: state.latest.clone(),
+            diverged: state.diverged.clone(),
         }
     }
 }

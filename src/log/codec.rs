@@ -12,9 +12,9 @@ use crate::learn::{
     TrainingSettings, TransferSettings, UpdateEvent,
 };
 use crate::mfea::{
-    Algorithm, AmfeaOptions, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, HYBRID_NAME,
-    HybridSettings, InitialEvaluation, InjectionEvent, MatingEvent, MfeaSettings, Operator, RmpMatrices,
-    Schedule, Selection, SequentialOptions, TransferCounts,
+    Algorithm, AmfeaOptions, Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, GenomeEvent,
+    HYBRID_NAME, HybridSettings, InitialEvaluation, InjectionEvent, MatingEvent, MfeaSettings, Operator,
+    RmpMatrices, Schedule, Selection, SequentialOptions, TransferCounts,
 };
 use crate::policy::{ActionRule, Activation, NetworkShape};
 
@@ -684,6 +684,13 @@ pub(super) fn finished_to_proto(f: &FinishedEvent) -> proto::Finished {
         env_steps: f.env_steps,
         best_genome: f.best.iter().map(|b| b.genome_id).collect(),
         best_fitness: f.best.iter().map(|b| b.fitness).collect(),
+        diverged: f.diverged.as_ref().map(|d| proto::Divergence {
+            iteration: d.iteration,
+            task: d.task as u32,
+            update: d.update,
+            quantity: d.quantity.to_string(),
+            value: d.value,
+        }),
     }
 }
 
@@ -693,6 +700,13 @@ pub(super) fn finished_from_proto(f: proto::Finished) -> FinishedEvent {
         evaluations: f.evaluations,
         env_steps: f.env_steps,
         best: bests(&f.best_fitness, &f.best_genome),
+        diverged: f.diverged.map(|d| Divergence {
+            iteration: d.iteration,
+            task: d.task as usize,
+            update: d.update,
+            quantity: d.quantity,
+            value: d.value,
+        }),
     }
 }
 

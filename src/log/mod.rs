@@ -24,7 +24,7 @@ pub mod proto {
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
 pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
 pub use reader::{
-    LogEvent, LogReader, RawMessage, RunLog, Topic, read_header, read_log, read_log_in_progress,
+    LogEvent, LogReader, RawMessage, RunLog, Stop, Topic, read_header, read_log, read_log_in_progress,
     read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};

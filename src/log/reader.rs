@@ -171,6 +171,26 @@ pub struct LogReader {
     /// Genes a compact genome may be written against (see `genes`).
     held: HeldGenes,
     done: bool,
+    /// Why reading stopped early, if it did: the file ended inside a record (what a killed
+    /// writer leaves) or its bytes are damaged.
+    stop: Option<Stop>,
+}
+
+/// Why a log's reading stopped before its end.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Stop {
+    /// The file ends inside a record: a run killed while writing, or a copy cut short.
+    Truncated(String),
+    /// A chunk whose CRC fails, a record that does not parse, a message that does not decode.
+    Damaged(String),
+}
+
+impl Stop {
+    pub fn message(&self) -> &str {
+        match self {
+            Stop::Truncated(m) | Stop::Damaged(m) => m,
+        }
+    }
 }
 
 impl LogReader {
@@ -181,9 +201,12 @@ impl LogReader {
             path: path.clone(),
             cause: source,
         })?;
+        // A chunk's records are handed on only once its CRC holds: a generation counts as
+        // complete only if every message of it came from undamaged chunks.
         let options = LinearReaderOptions::default()
             .with_record_length_limit(RECORD_LIMIT)
-            .with_validate_chunk_crcs(true);
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true);
         Ok(Self {
             path,
             file,
@@ -200,6 +223,7 @@ impl LogReader {
             clock: Vec::new(),
             held: HeldGenes::default(),
             done: false,
+            stop: None,
         })
     }
 
@@ -228,6 +252,11 @@ impl LogReader {
         self.generations_seen
     }
 
+    /// Why reading stopped before the end of the file, once it has (an error was returned).
+    pub fn stop(&self) -> Option<&Stop> {
+        self.stop.as_ref()
+    }
+
     fn corrupt(&self, what: impl std::fmt::Display) -> Error {
         let complete = match self.generations_seen {
             None => "no generation is complete before that point".to_string(),
@@ -248,6 +277,7 @@ impl LogReader {
     pub fn decode_raw(&mut self, raw: &RawMessage) -> Result<LogEvent> {
         self.decode(raw.topic, &raw.data).map_err(|message| {
             self.done = true;
+            self.stop = Some(Stop::Damaged(message.clone()));
             self.corrupt(message)
         })
     }
@@ -265,7 +295,18 @@ impl LogReader {
                 }
                 Some(Err(e)) => {
                     self.done = true;
-                    return Err(self.corrupt(format!("truncated or damaged MCAP data: {e}")));
+                    let truncated = matches!(e, mcap::McapError::UnexpectedEof);
+                    let message = if truncated {
+                        format!("the file ends inside a record: {e}")
+                    } else {
+                        format!("damaged MCAP data: {e}")
+                    };
+                    self.stop = Some(if truncated {
+                        Stop::Truncated(message.clone())
+                    } else {
+                        Stop::Damaged(message.clone())
+                    });
+                    return Err(self.corrupt(message));
                 }
                 Some(Ok(event)) => event,
             };
@@ -292,7 +333,9 @@ impl LogReader {
                 Ok(record) => record,
                 Err(e) => {
                     self.done = true;
-                    return Err(self.corrupt(format!("a damaged record: {e}")));
+                    let message = format!("a damaged record: {e}");
+                    self.stop = Some(Stop::Damaged(message.clone()));
+                    return Err(self.corrupt(message));
                 }
             };
             match record {
@@ -304,7 +347,9 @@ impl LogReader {
                     };
                     if channel.message_encoding != "protobuf" {
                         self.done = true;
-                        return Err(self.corrupt(format!("channel {} is not protobuf", channel.topic)));
+                        let message = format!("channel {} is not protobuf", channel.topic);
+                        self.stop = Some(Stop::Damaged(message.clone()));
+                        return Err(self.corrupt(message));
                     }
                     let message = TOPICS[topic.index()].1;
                     let fits = match self.schemas.get(&channel.schema_id) {
@@ -313,7 +358,9 @@ impl LogReader {
                     };
                     if let Err(why) = fits {
                         self.done = true;
-                        return Err(self.corrupt(format!("channel {}: {why}", channel.topic)));
+                        let message = format!("channel {}: {why}", channel.topic);
+                        self.stop = Some(Stop::Damaged(message.clone()));
+                        return Err(self.corrupt(message));
                     }
                     self.topics.insert(channel.id, topic);
                 }

@@ -191,6 +191,7 @@ impl<'e> Core<'e> {
             evaluations: state.evaluations,
             env_steps: state.env_steps,
             best: best_per_task(&state.population, self.tasks),
+            diverged: None,
         }
     }
 

@@ -61,8 +61,8 @@ use super::engine::{Core, RunState};
 use super::operators::permutation;
 use super::ranking::assign;
 use super::{
-    Algorithm, FinishedEvent, GenerationEvent, GenomeEvent, Individual, InjectionEvent, MatingEvent,
-    MfeaSettings, Operator, RmpMatrices,
+    Algorithm, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, Individual, InjectionEvent,
+    MatingEvent, MfeaSettings, Operator, RmpMatrices,
 };
 use crate::engine::{Learner, Observer};
 use crate::eval::{Evaluation, Evaluator, Experience};
@@ -161,6 +161,8 @@ struct TaskLearner {
     updates: u64,
     /// The id of its last snapshot in the log.
     snapshot: Option<u64>,
+    /// An update of it was not finite: it trains no more (the run ends this generation).
+    diverged: bool,
 }
 
 impl TaskLearner {
@@ -189,7 +191,7 @@ impl TaskLearner {
         range: (f32, f32),
     ) -> Vec<UpdateEvent> {
         let mut reported = Vec::new();
-        if self.memory.is_empty() {
+        if self.memory.is_empty() || self.diverged {
             return reported;
         }
         for _ in 0..count {
@@ -206,8 +208,14 @@ impl TaskLearner {
                     UpdateEvent::Ddpg { task, number, step, summary, exploration: 0.0 }
                 }
             };
-            if number.is_multiple_of(log_every) {
+            // The update that diverged is reported whatever `log_every` says, and ends training.
+            let diverged = event.non_finite().is_some();
+            if number.is_multiple_of(log_every) || diverged {
                 reported.push(event);
+            }
+            if diverged {
+                self.diverged = true;
+                break;
             }
         }
         reported
@@ -220,6 +228,9 @@ pub struct HybridState {
     learners: Vec<TaskLearner>,
     /// `shared_trunk`: the learners' shared layers.
     trunk: Option<SharedTrunk>,
+    /// Set when a learner's update diverged: the run ends with that generation, before any of
+    /// its non-finite weights could migrate or refine.
+    diverged: Option<Divergence>,
 }
 
 impl HybridState {
@@ -437,6 +448,7 @@ impl<'e> Hybrid<'e> {
             rng,
             updates: 0,
             snapshot: None,
+            diverged: false,
         }
     }
 
@@ -769,6 +781,18 @@ impl<'e> Hybrid<'e> {
         };
         for update in reports.iter().flatten() {
             observer.update(generation, update)?;
+            if let (None, Some((quantity, value))) = (&state.diverged, update.non_finite()) {
+                let task = match update {
+                    UpdateEvent::Dqn { task, .. } | UpdateEvent::Ddpg { task, .. } => *task,
+                };
+                state.diverged = Some(Divergence {
+                    iteration: generation,
+                    task,
+                    update: update.number(),
+                    quantity: quantity.into(),
+                    value,
+                });
+            }
         }
         Ok(())
     }
@@ -787,7 +811,7 @@ impl Learner for Hybrid<'_> {
             let mut networks: Vec<&mut Network> = learners.iter_mut().map(TaskLearner::policy_mut).collect();
             SharedTrunk::new(layout, &mut networks)
         });
-        let mut state = HybridState { run, learners, trunk };
+        let mut state = HybridState { run, learners, trunk, diverged: None };
         self.remember(&mut state, 0, &seen)?;
         self.train(&mut state, 0, &mut seen)?;
         self.core.report(&state.run, &mut seen)?;
@@ -846,7 +870,7 @@ impl Learner for Hybrid<'_> {
             evaluations += results.len() as u64;
             env_steps += results.iter().map(|e| e.env_steps).sum::<u64>();
         }
-        let HybridState { run, learners, trunk } = state;
+        let HybridState { run, learners, trunk, diverged } = state;
         let mut pool = run.population;
         pool.extend(children);
         pool.extend(refined_members);
@@ -860,7 +884,7 @@ impl Learner for Hybrid<'_> {
             transfer,
             rmp: None,
         };
-        let mut state = HybridState { run, learners, trunk };
+        let mut state = HybridState { run, learners, trunk, diverged };
         self.migrate(&mut state, generation, &mut seen)?;
         self.remember(&mut state, generation, &seen)?;
         self.train(&mut state, generation, &mut seen)?;
@@ -874,14 +898,15 @@ impl Learner for Hybrid<'_> {
         let next = state.run.generation + 1;
         let migrating = s.migration_period > 0 && next.is_multiple_of(s.migration_period);
         let extra = s.refine as u64 * tasks + if migrating { 2 * tasks } else { 0 };
-        self.core.budget_spent(&state.run)
+        state.diverged.is_some()
+            || self.core.budget_spent(&state.run)
             || self.core.settings.max_evaluations.is_some_and(|budget| {
                 state.run.evaluations + self.core.settings.population as u64 + extra > budget
             })
     }
 
     fn summary(&self, state: &HybridState) -> FinishedEvent {
-        self.core.summary(&state.run)
+        FinishedEvent { diverged: state.diverged.clone(), ..self.core.summary(&state.run) }
     }
 }
 

@@ -420,4 +420,29 @@ pub struct FinishedEvent {
     pub evaluations: u64,
     pub env_steps: u64,
     pub best: Vec<Best>,
+    /// A learner's run that diverged ended there: what became non-finite, and where.
+    pub diverged: Option<Divergence>,
+}
+
+/// A quantity of a learner's training that became non-finite, which ends its run: divergence
+/// is a normal outcome of gradient learning, recorded and counted apart, never a NaN result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Divergence {
+    pub iteration: u32,
+    pub task: usize,
+    /// The learner's update that gave it (from 1); 0 outside an update.
+    pub update: u64,
+    /// What became non-finite: `td loss`, `critic loss`, `policy weights`, ...
+    pub quantity: String,
+    pub value: f64,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "diverged in iteration {}: {} = {}", self.iteration, self.quantity, self.value)?;
+        if self.update > 0 {
+            write!(f, " at update {}", self.update)?;
+        }
+        Ok(())
+    }
 }
