@@ -409,3 +409,88 @@ fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     assert!(rows.iter().any(|r| r[0] == "acrobot:A" && r[5] == "–"), "no scratch run of acrobot:A: {table}");
     assert!(out.join("analysis/tl-cartpole-B.svg").exists());
 }
+
+/// A DQN whose TD targets feed back on themselves (gamma 1, the target network the online one,
+/// a learning rate of 1, wide layers): its gradient overflows within its first iteration. Beside it, a
+/// healthy learner.
+const DIVERGING: &str = r#"
+name = "diverging"
+seed = 4
+[defaults]
+episodes = 2
+test_episodes = 5
+runs = 1
+[[experiment]]
+name = "wild"
+tasks = ["acrobot:A"]
+algorithm = "dqn"
+learning_rate = 1.0
+gamma = 1.0
+target_update = 1
+double_dqn = false
+truncation_is_terminal = false
+hidden = [64, 64, 64]
+steps = 4000
+eval_every = 500
+log_every = 100
+[[experiment]]
+name = "calm"
+tasks = ["cartpole:A"]
+algorithm = "dqn"
+steps = 600
+eval_every = 300
+"#;
+
+#[test]
+fn a_diverging_learner_ends_as_diverged_is_counted_apart_and_the_pipeline_finishes_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "diverging.toml", DIVERGING);
+    let out = dir.path().join("out");
+    let run_pipeline =
+        || mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");
+    let first = run_pipeline();
+    let said = stderr(&first);
+    assert!(first.status.success(), "{said}");
+    assert!(said.contains("warning: wild run 0: the learner of acrobot:A diverged in iteration"), "{said}");
+
+    // The log says where and what; nothing non-finite was recorded as a policy or a result.
+    let log = read_log(out.join("wild/run-0/evolve.mcap")).unwrap();
+    let finished = log.finished.as_ref().expect("a diverged run still finishes its log");
+    let divergence = finished.diverged.as_ref().expect("recorded as diverged");
+    assert!(divergence.update > 0 && !divergence.value.is_finite(), "{divergence:?}");
+    assert!(["td loss", "mean q", "gradient norm"].contains(&divergence.quantity.as_str()), "{divergence:?}");
+    assert!(finished.env_steps < 4000, "the run ended at the divergence: {}", finished.env_steps);
+    assert!(log.genomes.iter().all(|g| g.weights.iter().all(|w| w.is_finite())));
+    assert!(log.evaluations.iter().all(|(_, e)| e.mean.is_finite()));
+    assert!(finished.best.iter().all(|b| b.fitness.is_finite()));
+    // The update that diverged is on the log whatever `log_every` says.
+    assert!(log.updates.iter().any(|u| u.number == divergence.update), "{:?}", log.updates.last());
+
+    // Replay tests its last finite policies and says it diverged; inspect says so too.
+    let replayed =
+        mfea_rl(&["replay", out.join("wild/run-0/evolve.mcap").to_str().unwrap(), "--force", "--verify"], "");
+    assert!(replayed.status.success(), "{}", stderr(&replayed));
+    assert!(stderr(&replayed).contains("diverged in iteration"), "{}", stderr(&replayed));
+    let inspected = mfea_rl(&["inspect", out.join("wild/run-0/evolve.mcap").to_str().unwrap()], "");
+    assert!(
+        String::from_utf8_lossy(&inspected.stdout).contains("complete, diverged: the learner of acrobot:A")
+    );
+
+    // Counted apart in every table, drawn nowhere as NaN; the healthy experiment is analysed.
+    let analysis = out.join("analysis");
+    let returns = std::fs::read_to_string(analysis.join("test-returns.csv")).unwrap();
+    assert!(returns.contains("wild,acrobot:A,1,0 (+1 diverged),0,"), "{returns}");
+    assert!(returns.lines().any(|l| l.starts_with("calm,cartpole:A,1,1,5,")), "{returns}");
+    for entry in std::fs::read_dir(&analysis).unwrap() {
+        let path = entry.unwrap().path();
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            assert!(!text.contains("NaN"), "{} holds NaN", path.display());
+        }
+    }
+    let tables = std::fs::read_to_string(analysis.join("tables.md")).unwrap();
+    assert!(tables.contains("0 (+1 diverged)"), "{tables}");
+
+    // Running the pipeline again has nothing to do and does not stop at the diverged run.
+    let again = run_pipeline();
+    assert!(again.status.success(), "{}", stderr(&again));
+}

@@ -105,6 +105,14 @@ impl EvolveCommand {
                     best.join(", ")
                 );
             }
+            // Even quiet: the run ended early, and every table will count it apart.
+            if let Some(d) = &summary.finished.diverged {
+                let task = experiment.tasks.get(d.task).map(|t| t.name()).unwrap_or_default();
+                eprintln!(
+                    "warning: {} run {}: the learner of {task} {d}; the run ended there (recorded as diverged)",
+                    experiment.name, job.run
+                );
+            }
         }
         Ok(())
     }

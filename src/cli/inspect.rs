@@ -196,7 +196,13 @@ fn print_summary(log: &RunLog) {
         }
     }
     match (&log.cut, log.is_complete()) {
-        (_, true) => println!("complete"),
+        (_, true) => match log.finished.as_ref().and_then(|f| f.diverged.as_ref()) {
+            Some(d) => println!(
+                "complete, diverged: the learner of {} {d}; its best are the last finite policies",
+                names.get(d.task).map_or("?", String::as_str)
+            ),
+            None => println!("complete"),
+        },
         (Some(cut), false) => println!("in progress or cut off ({cut}): its complete generations are shown"),
         (None, false) => println!("incomplete: the run did not finish"),
     }
@@ -240,6 +246,13 @@ fn document(log: &RunLog) -> serde_json::Value {
         "algorithm": h.settings.algorithm_name(),
         "tasks": names,
         "complete": log.is_complete(),
+        "diverged": log.finished.as_ref().and_then(|f| f.diverged.as_ref()).map(|d| json!({
+            "iteration": d.iteration,
+            "task": d.task,
+            "update": d.update,
+            "quantity": d.quantity,
+            "value": d.value.to_string(),
+        })),
         "cut": log.cut,
         "wall_seconds": log.wall_seconds,
         "generations": log.generations.iter().map(|g| generation_json(log, g)).collect::<Vec<_>>(),

@@ -72,6 +72,10 @@ impl PipelineCommand {
                     .resumed_from
                     .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
                 say(format!("evolved {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
+                if let Some(d) = &summary.finished.diverged {
+                    let task = experiment.tasks.get(d.task).map(|t| t.name()).unwrap_or_default();
+                    bar.suspend(|| eprintln!("warning: {name} run {}: the learner of {task} {d}", job.run));
+                }
             }
             watch.complete(limits[i]);
             if progress(&pipeline, job)? == Progress::NeedsReplay {

@@ -50,9 +50,33 @@ impl ReplayCommand {
         } else {
             ProgressBar::with_draw_target(Some(logs.len() as u64), ProgressDrawTarget::stderr())
         };
+        let folder = self.path.is_dir();
         for log in &logs {
-            let summary = replay_log(log, &options)?;
+            let summary = match replay_log(log, &options) {
+                Ok(summary) => summary,
+                // A folder's finished sets are skipped (as `pipeline` skips them), the others
+                // replayed.
+                Err(mfea_rl::Error::WouldOverwrite { path }) if folder => {
+                    bar.inc(1);
+                    if !self.quiet {
+                        bar.suspend(|| {
+                            eprintln!(
+                                "{}: skipped, its replay outputs are complete (`{}`; --force replays it again)",
+                                log.display(),
+                                path.display()
+                            )
+                        });
+                    }
+                    continue;
+                }
+                Err(error) => return Err(error.into()),
+            };
             bar.inc(1);
+            if let Some(diverged) = &summary.diverged {
+                bar.suspend(|| {
+                    eprintln!("note: {}: {diverged}; its last finite policies are replayed", log.display())
+                });
+            }
             if !self.quiet {
                 bar.suspend(|| {
                     eprintln!(

@@ -98,6 +98,8 @@ pub struct ReplaySummary {
     pub trajectory_rows: u64,
     /// Seconds spent testing the policies and writing the tables (they stream together).
     pub write_seconds: f64,
+    /// The run's learner diverged (its policies are the last finite ones): where and how.
+    pub diverged: Option<String>,
 }
 
 /// Every `evolve.mcap` at `path` (a log, or a folder searched recursively), sorted.
@@ -363,5 +365,9 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         verified_episodes,
         trajectory_rows,
         write_seconds: started.elapsed().as_secs_f64(),
+        diverged: log.finished.as_ref().and_then(|f| f.diverged.as_ref()).map(|d| {
+            let task = log.header.task_names().get(d.task).cloned().unwrap_or_default();
+            format!("the learner of {task} {d}")
+        }),
     })
 }
