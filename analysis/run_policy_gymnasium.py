@@ -16,7 +16,13 @@ import sys
 import gymnasium as gym
 import numpy as np
 
-GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "pendulum": "Pendulum-v1"}
+GYM_IDS = {
+    "cartpole": "CartPole-v1",
+    "acrobot": "Acrobot-v1",
+    "pendulum": "Pendulum-v1",
+    "mountaincar": "MountainCar-v0",
+    "mountaincar_continuous": "MountainCarContinuous-v0",
+}
 
 
 def apply_params(env_name, env, params):
@@ -35,8 +41,8 @@ def apply_params(env_name, env, params):
         u.polemass_length = u.masspole * u.length
 
 
-def act(policy, obs):
-    x = np.asarray(obs, dtype=np.float32)
+def act(policy, obs, space):
+    x = np.asarray(obs, dtype=np.float32).reshape(-1)  # observations flattened, as mfea-rl reads them
     layers = policy["layers"]
     for i, layer in enumerate(layers):
         w = np.asarray(layer["weights"], dtype=np.float32)
@@ -46,18 +52,30 @@ def act(policy, obs):
             x = np.maximum(x, 0.0) if policy["activation"] == "relu" else np.tanh(x)
     if policy["action"] == "argmax":
         return int(np.argmax(x))  # ties go to the lowest index, as in mfea-rl
-    return np.array([float(x[0])], dtype=np.float64)  # the torque; Gymnasium clips it
+    if policy["env"] == "gymnasium":
+        # One output per component of the Box, clipped to its bounds as mfea-rl clips them.
+        box = np.clip(x.astype(np.float64), space.low.reshape(-1), space.high.reshape(-1))
+        return box.astype(space.dtype).reshape(space.shape)
+    return x.astype(np.float64)  # pendulum's torque, the mountain car's force: the env clips it
+
+
+def make(policy):
+    if policy["env"] == "gymnasium":
+        # `params` are the keyword arguments of `gymnasium.make`.
+        return gym.make(policy["gymnasium_id"], max_episode_steps=policy["max_steps"], **policy["params"])
+    return gym.make(GYM_IDS[policy["env"]], max_episode_steps=policy["max_steps"])
 
 
 def evaluate(policy, episodes, seed):
-    env = gym.make(GYM_IDS[policy["env"]], max_episode_steps=policy["max_steps"])
+    env = make(policy)
     returns = []
     for e in range(episodes):
         obs, _ = env.reset(seed=seed + e)
-        apply_params(policy["env"], env, policy["params"])
+        if policy["env"] != "gymnasium":
+            apply_params(policy["env"], env, policy["params"])
         total, done = 0.0, False
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(act(policy, obs))
+            obs, reward, terminated, truncated, _ = env.step(act(policy, obs, env.action_space))
             total += float(reward)
             done = terminated or truncated
         returns.append(total)

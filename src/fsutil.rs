@@ -245,6 +245,40 @@ impl Drop for RunLock {
     }
 }
 
+/// Who writes in a run folder, as far as its lock file tells without taking the lock (which
+/// would refuse a writer starting at that moment).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Writer {
+    /// The lock file names a process that is alive.
+    Alive(u32),
+    /// The lock file names a process that no longer exists: it was killed while writing.
+    Gone(u32),
+    /// No lock file (or none with a pid): nobody writes there now.
+    Nobody,
+}
+
+/// The writer of run folder `dir` (see [`Writer`]).
+pub fn writer(dir: &Path) -> Writer {
+    let Ok(text) = std::fs::read_to_string(dir.join(LOCK_NAME)) else { return Writer::Nobody };
+    let Ok(pid) = text.trim().parse::<u32>() else { return Writer::Nobody };
+    if process_exists(pid) { Writer::Alive(pid) } else { Writer::Gone(pid) }
+}
+
+fn process_exists(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
+        // SAFETY: signal 0 only checks that the process exists and may be signalled.
+        let alive = unsafe { libc::kill(pid, 0) } == 0;
+        alive || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
 /// Who holds a lock file: the pid its holder writes right after locking (waited for briefly,
 /// since a holder that has just locked may not have written it yet).
 fn holder(path: &Path) -> String {

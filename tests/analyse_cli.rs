@@ -554,3 +554,148 @@ fn the_lineage_and_ancestry_documents_name_every_column_written() {
         assert!(doc.contains(&format!("| `{column}` |")), "ancestry column `{column}` is not documented");
     }
 }
+
+/// One experiment of every algorithm, each as short as it can be.
+const EVERY_ALGORITHM: &str = r#"
+name = "every"
+seed = 6
+[defaults]
+population = 10
+generations = 3
+episodes = 2
+max_steps = 50
+test_episodes = 3
+runs = 1
+[[experiment]]
+name = "mfea"
+tasks = ["cartpole:A", "acrobot:A"]
+[[experiment]]
+name = "mfea2"
+tasks = ["cartpole:A", "acrobot:A"]
+algorithm = "mfea2"
+[[experiment]]
+name = "amfea"
+tasks = ["cartpole:A", "acrobot:A"]
+algorithm = "amfea"
+[[experiment]]
+name = "sequential"
+tasks = ["cartpole:A", "cartpole:B"]
+algorithm = "sequential-transfer"
+[[experiment]]
+name = "hybrid"
+tasks = ["cartpole:A", "pendulum:A"]
+algorithm = "mfea-dql"
+updates_per_generation = 20
+migration_period = 2
+[[experiment]]
+name = "dqn"
+tasks = ["cartpole:A"]
+algorithm = "dqn"
+steps = 200
+eval_every = 100
+[[experiment]]
+name = "ddpg"
+tasks = ["pendulum:A"]
+algorithm = "ddpg"
+steps = 200
+eval_every = 100
+[[experiment]]
+name = "multitask"
+tasks = ["cartpole:A", "pendulum:A"]
+algorithm = "multitask-dql"
+steps = 200
+eval_every = 100
+[[experiment]]
+name = "transfer"
+tasks = ["cartpole:A", "cartpole:B"]
+algorithm = "dql-transfer"
+source_steps = 200
+target_steps = 200
+eval_every = 100
+"#;
+
+/// The rows a DuckDB query printed under its `== name` heading, as their fields.
+fn printed_rows<'a>(printed: &'a str, name: &str) -> Vec<Vec<&'a str>> {
+    let section =
+        printed.split(&format!("== {name}\n")).nth(1).unwrap_or_else(|| panic!("{name} did not run"));
+    section
+        .lines()
+        .take_while(|l| !l.starts_with("== "))
+        .map(|l| l.trim_matches(|c| c == '(' || c == ')').split(", ").map(|f| f.trim_matches('\'')).collect())
+        .collect()
+}
+
+#[test]
+fn every_shipped_query_and_script_answers_right_on_every_algorithms_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "every.toml", EVERY_ALGORITHM);
+    let out = dir.path().join("out");
+    let ran = pipeline(&[file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis");
+    let printed = run_python("run_examples.py", &[&root, &out]);
+    let experiments =
+        ["mfea", "mfea2", "amfea", "sequential", "hybrid", "dqn", "ddpg", "multitask", "transfer"];
+
+    // How offspring were made, counted from the logs themselves.
+    let mut expected: BTreeMap<(String, String), u64> = BTreeMap::new();
+    for experiment in experiments {
+        let log = read_log(out.join(experiment).join("run-0/evolve.mcap")).unwrap();
+        let task_of = |id: u64| log.genome(id).map(|g| g.skill_factor);
+        for genome in log.genomes.iter().filter(|g| g.operator != Operator::Initial) {
+            if genome.parents.first().and_then(|&p| task_of(p)).is_none() {
+                continue; // the query joins on the first parent
+            }
+            let kind = match genome.operator {
+                Operator::Mutation => "mutation alone",
+                Operator::Crossover if task_of(genome.parents[0]) == task_of(genome.parents[1]) => {
+                    "crossover within a task"
+                }
+                Operator::Crossover => "crossover across tasks",
+                other => other.name(),
+            };
+            *expected.entry((experiment.to_string(), kind.to_string())).or_default() += 1;
+        }
+    }
+    let mut found: BTreeMap<(String, String), u64> = BTreeMap::new();
+    for row in printed_rows(&printed, "offspring_by_operator.sql") {
+        found.insert((row[0].to_string(), row[1].to_string()), row[2].parse().unwrap());
+    }
+    assert_eq!(found, expected, "offspring_by_operator.sql");
+    for learner in ["dqn", "ddpg", "multitask", "transfer"] {
+        assert!(
+            !found.keys().any(|(e, kind)| e == learner && kind.starts_with("crossover")),
+            "{learner} has no crossover"
+        );
+    }
+
+    // Test returns: DuckDB's counts and means are ours.
+    let ours = csv_rows(&out.join("analysis/test-returns.csv"));
+    let returns = printed_rows(&printed, "test_returns.sql");
+    assert_eq!(returns.len(), ours.len(), "{printed}");
+    for row in &returns {
+        let mine = ours.iter().find(|o| o[0] == row[0] && o[1] == row[1]).expect("a row of ours");
+        assert_eq!(row[3], mine[4], "{row:?} against {mine:?}: episodes");
+        let mean: f64 = row[4].parse().unwrap();
+        let our_mean: f64 = mine[5].split(" ± ").next().unwrap().parse().unwrap();
+        assert!((mean - our_mean).abs() <= 0.006, "{row:?} against {mine:?}");
+    }
+    // Every cartpole test episode ends one way or another, once.
+    let endings = printed_rows(&printed, "how_cartpole_episodes_end.sql");
+    for mine in ours.iter().filter(|o| o[1].starts_with("cartpole")) {
+        let counted: u64 = endings
+            .iter()
+            .filter(|r| r[0] == mine[0] && r[1] == mine[1])
+            .map(|r| r[3].parse::<u64>().unwrap())
+            .sum();
+        assert_eq!(counted.to_string(), mine[4], "{} {}", mine[0], mine[1]);
+    }
+    // The pandas script covers every experiment.
+    let pandas = printed.split("== returns_by_task_pandas.py").nth(1).unwrap();
+    for experiment in experiments {
+        assert!(
+            pandas.contains(experiment),
+            "{experiment} missing from the pandas script's output\n{pandas}"
+        );
+    }
+}

@@ -230,3 +230,57 @@ fn the_worker_scripts_own_tests_pass() {
         Command::new(outside_python()).arg(root.join("tests/python/test_gym_worker.py")).output().unwrap();
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
 }
+
+const EVERY_KIND: &str = r#"
+name = "kinds"
+seed = 4
+[defaults]
+population = 12
+generations = 2
+episodes = 2
+max_steps = 80
+test_episodes = 2
+runs = 1
+[[experiment]]
+name = "builtin"
+tasks = ["mountaincar:A", "mountaincar_continuous:B", "acrobot:A", "pendulum:D", "cartpole:C"]
+[[experiment]]
+name = "bridged"
+tasks = ["gymnasium:CartPole-v1", "gymnasium:MountainCarContinuous-v0", { env = "gymnasium", id = "Pendulum-v1", kwargs = { g = 9.81 } }]
+[[experiment]]
+name = "learned"
+tasks = ["cartpole:A"]
+algorithm = "dqn"
+steps = 300
+eval_every = 150
+"#;
+
+#[test]
+fn the_gymnasium_script_runs_every_kind_of_policy_a_policies_file_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "kinds.toml", EVERY_KIND);
+    let out = dir.path().join("out");
+    let ran = bridged(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis/run_policy_gymnasium.py");
+    for experiment in ["builtin", "bridged", "learned"] {
+        let policies = out.join(experiment).join("run-0/policies.json");
+        let document: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&policies).unwrap()).unwrap();
+        let tasks: Vec<&str> =
+            document["policies"].as_array().unwrap().iter().map(|p| p["task"].as_str().unwrap()).collect();
+        let output = Command::new(outside_python()).arg(&script).arg(&policies).arg("3").output().unwrap();
+        assert!(output.status.success(), "{experiment}: {}", String::from_utf8_lossy(&output.stderr));
+        let lines: Vec<serde_json::Value> = String::from_utf8(output.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let ran: Vec<&str> = lines.iter().map(|l| l["task"].as_str().unwrap()).collect();
+        assert_eq!(ran, tasks, "{experiment}: one line per policy, in order");
+        for line in &lines {
+            assert!(line["gymnasium_mean"].as_f64().is_some_and(f64::is_finite), "{experiment}: {line}");
+            assert_eq!(line["episodes"], 3, "{line}");
+        }
+    }
+}

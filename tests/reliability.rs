@@ -634,3 +634,115 @@ fn bench_refuses_zero_counts_before_printing_anything() {
         );
     }
 }
+
+// 7. Ctrl-C and killed writers.
+
+/// Sends `signal` to the process group `group` (as a terminal's Ctrl-C reaches every process
+/// of its foreground group).
+fn signal_group(group: u32, signal: libc::c_int) {
+    // SAFETY: signals a process group this test made (its leader is our child).
+    assert_eq!(unsafe { libc::kill(-(group as libc::pid_t), signal) }, 0);
+}
+
+/// Spawns the binary as the leader of a process group of its own, as a shell runs a job.
+fn spawn_in_group(args: &[&str], vars: &[(&str, &std::ffi::OsStr)]) -> Child {
+    use std::os::unix::process::CommandExt;
+    let mut command = mfea_rl();
+    command.args(args).stdout(Stdio::null()).stderr(Stdio::piped()).process_group(0);
+    for (name, value) in vars {
+        command.env(name, value);
+    }
+    command.spawn().unwrap()
+}
+
+#[test]
+fn a_pipeline_interrupted_with_two_runs_in_progress_names_both_and_says_to_run_it_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "slow.toml", &SLOW.replace("runs = 1", "runs = 3"));
+    let out = dir.path().join("out");
+    let partials: Vec<PathBuf> =
+        (0..2).map(|r| out.join(format!("pair/run-{r}/evolve.mcap.partial"))).collect();
+    let mut child = spawn_in_group(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    wait_for(&mut child, "both runs under way", || partials.iter().all(|p| complete_generations(p) >= 2));
+    signal_group(child.id(), libc::SIGINT);
+    let interrupted = child.wait_with_output().unwrap();
+    let text = stderr(&interrupted);
+    assert_eq!(interrupted.status.code(), Some(130), "{text}");
+    for partial in &partials {
+        assert!(text.contains(&format!("`{}` keeps generations 0 to", partial.display())), "{text}");
+    }
+    assert!(text.contains("1 not started"), "{text}");
+    assert!(text.contains("run the same command again to continue"), "{text}");
+    assert!(!text.contains("--resume"), "pipeline has no --resume: {text}");
+    // What it says resumes it.
+    let again = run(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(out.join("analysis/test-returns.csv").exists());
+}
+
+#[test]
+fn ctrl_c_on_a_gymnasium_run_stops_after_the_generation_and_spares_the_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = SLOW.replace(
+        r#"tasks = ["acrobot:A", "cartpole:B"]"#,
+        r#"tasks = ["gymnasium:CartPole-v1", "acrobot:A"]"#,
+    );
+    let pipeline = write_pipeline(dir.path(), "bridge.toml", &text);
+    let out = dir.path().join("out");
+    let partial = out.join("pair/run-0/evolve.mcap.partial");
+    let python = common::outside_python();
+    let mut child = spawn_in_group(
+        &["evolve", s(&pipeline), "--out", s(&out), "--quiet"],
+        &[("MFEA_RL_PYTHON", python.as_os_str()), ("MFEA_RL_GYM_WORKERS", std::ffi::OsStr::new("2"))],
+    );
+    wait_for(&mut child, "two generations", || complete_generations(&partial) >= 2);
+    // The terminal's Ctrl-C: the whole foreground group.
+    signal_group(child.id(), libc::SIGINT);
+    let interrupted = child.wait_with_output().unwrap();
+    let said = stderr(&interrupted);
+    assert_eq!(interrupted.status.code(), Some(130), "{said}");
+    assert!(said.contains("stopping after the current generation"), "{said}");
+    assert!(said.contains("evolve.mcap.partial` keeps generations 0 to"), "{said}");
+    assert!(!said.contains("KeyboardInterrupt") && !said.contains("worker"), "{said}");
+}
+
+#[test]
+fn inspect_follow_stops_and_says_how_to_resume_when_the_writer_was_killed() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "slow.toml", SLOW);
+    let out = dir.path().join("out");
+    let partial = out.join("pair/run-0/evolve.mcap.partial");
+    let mut child = spawn(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], Stdio::null());
+    wait_for(&mut child, "two generations", || complete_generations(&partial) >= 2);
+    child.kill().unwrap(); // SIGKILL: the lock file stays, naming a dead process
+    child.wait().unwrap();
+    assert!(out.join("pair/run-0/.mfea-rl.lock").exists());
+    let mut follow = mfea_rl();
+    follow.args(["inspect", s(&out.join("pair/run-0/evolve.mcap")), "--follow", "--interval", "0.05"]);
+    let followed =
+        output_within(&mut follow, Duration::from_secs(30)).expect("inspect --follow stops by itself");
+    let said = stderr(&followed);
+    assert_eq!(followed.status.code(), Some(1), "{said}");
+    assert!(said.contains(&format!("its writer, process {}, is gone", child.id())), "{said}");
+    assert!(said.contains("--resume"), "{said}");
+}
+
+#[test]
+fn inspect_follow_in_json_names_the_finished_log_not_its_vanished_partial() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline =
+        write_pipeline(dir.path(), "slow.toml", &SLOW.replace("generations = 60", "generations = 12"));
+    let out = dir.path().join("out");
+    let log = out.join("pair/run-0/evolve.mcap");
+    let mut child = spawn(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], Stdio::null());
+    wait_for(&mut child, "a generation", || complete_generations(&mfea_rl::evolve::partial_path(&log)) >= 1);
+    let mut follow = mfea_rl();
+    follow.args(["inspect", s(&log), "--follow", "--format", "json", "--interval", "0.01"]);
+    let followed =
+        output_within(&mut follow, Duration::from_secs(60)).expect("inspect --follow ends with the run");
+    assert!(child.wait().unwrap().success());
+    assert!(followed.status.success(), "{}", stderr(&followed));
+    let stdout = String::from_utf8(followed.stdout).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["log"].as_str(), Some(s(&log)), "{stdout}");
+}

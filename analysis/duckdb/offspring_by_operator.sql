@@ -1,5 +1,6 @@
 -- Lineage: per experiment, how offspring were made (crossover within a task, crossover across
--- tasks, mutation alone) and how often each kind beat the parent whose task it inherited.
+-- tasks, mutation alone, or by a learner: gradient, transfer, migration, refinement) and how
+-- often each kind beat the parent whose task it inherited.
 WITH lineage AS (SELECT * FROM read_parquet('{root}/analysis/lineage.parquet')),
 offspring AS (
     SELECT c.experiment, c.run, c.genome_id, c.operator, c.task, c.fitness,
@@ -13,8 +14,10 @@ offspring AS (
 )
 SELECT experiment,
        CASE WHEN operator = 'mutation' THEN 'mutation alone'
-            WHEN task_a = task_b THEN 'crossover within a task'
-            ELSE 'crossover across tasks' END AS kind,
+            WHEN operator = 'crossover' AND task_a = task_b THEN 'crossover within a task'
+            WHEN operator = 'crossover' THEN 'crossover across tasks'
+            -- gradient, transfer, migration, refinement: made by a learner, not by mating
+            ELSE operator END AS kind,
        count(*) AS offspring,
        round(100.0 * avg(CASE WHEN fitness > imitated_fitness THEN 1 ELSE 0 END), 1) AS pct_better_than_parent
 FROM offspring

@@ -69,11 +69,27 @@ impl InspectCommand {
             return Ok(());
         }
         let (mut printed, mut header_printed, mut waiting_said) = (0, false, false);
-        let log = loop {
+        let dir =
+            target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+        // Twice in a row, so that a writer between its rename and its exit is not taken for gone.
+        let mut gone_looks = 0;
+        let mut log = loop {
             let path = existing(&target);
+            let writer = mfea_rl::fsutil::writer(&dir);
             let log = match read_log_in_progress(&path) {
                 Ok(log) => log,
                 Err(e) => {
+                    if let (true, mfea_rl::fsutil::Writer::Gone(pid)) = (path.exists(), writer) {
+                        gone_looks += 1;
+                        if gone_looks > 1 {
+                            anyhow::bail!(
+                                "`{}` stopped growing before its first complete generation: its writer, \
+                                 process {pid}, is gone ({e}). Run its `evolve` again (with --resume, \
+                                 which starts it over)",
+                                path.display()
+                            );
+                        }
+                    }
                     // A run that has just started, or a look between its rename and ours.
                     if !waiting_said {
                         eprintln!("waiting for a complete generation ({e})");
@@ -102,8 +118,32 @@ impl InspectCommand {
             if log.is_complete() {
                 break log;
             }
+            // A partial log nobody writes any more: the run was killed (or interrupted).
+            let stopped = match writer {
+                mfea_rl::fsutil::Writer::Alive(_) => None,
+                mfea_rl::fsutil::Writer::Gone(pid) => Some(format!("its writer, process {pid}, is gone")),
+                mfea_rl::fsutil::Writer::Nobody => Some("no process writes it".to_string()),
+            };
+            match stopped {
+                Some(why) if gone_looks >= 1 => {
+                    let complete = log.generations.last().map_or("no generation".to_string(), |g| {
+                        format!("generations 0 to {}", g.generation)
+                    });
+                    anyhow::bail!(
+                        "`{}` stopped growing: {why}; it keeps {complete}. Continue the run with \
+                         `mfea-rl evolve PIPELINE --resume` (or run its `pipeline` again)",
+                        path.display()
+                    );
+                }
+                Some(_) => gone_looks += 1,
+                None => gone_looks = 0,
+            }
             std::thread::sleep(Duration::from_secs_f64(self.interval));
         };
+        // The run finished while we watched: its log now has its final name.
+        if target.exists() {
+            log.path = target.clone();
+        }
         match self.format {
             Format::Text => print_summary(&log),
             Format::Json => println!("{}", document(&log)),
