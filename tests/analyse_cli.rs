@@ -258,7 +258,10 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
     // Table II: cartpole:A alone (300 ± 0) against family (100, 200, 100, 200: 150 ± 50, both
     // runs' means 150, so no spread between runs).
     let table2 = std::fs::read_to_string(out.join("table2.csv")).unwrap();
-    assert!(table2.contains("cartpole:A,300.00 ± 0.00,0.00,2,150.00 ± 50.00,0.00,2,family"), "{table2}");
+    assert!(
+        table2.contains("cartpole:A,alone,mfea,300.00 ± 0.00,0.00,2,150.00 ± 50.00,0.00,2,family,mfea"),
+        "{table2}"
+    );
     // Table III: only the experiment spanning two environments.
     assert!(out.join("table3-mixed.tex").exists() && !out.join("table3-family.csv").exists());
     assert!(std::fs::read_to_string(out.join("table2.tex")).unwrap().contains("300.00 $\\pm$ 0.00"));

@@ -407,6 +407,10 @@ fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     let area = trapezoid(start, mean_of(&frozen, 7), last);
     assert_eq!(row[12], format!("{area:.2}"));
     assert!(rows.iter().any(|r| r[0] == "acrobot:A" && r[5] == "–"), "no scratch run of acrobot:A: {table}");
+    // Each side's budget is in the table: here the target's 600 steps, and its scratch's.
+    assert_eq!(row[row.len() - 2..], ["600", "600"], "{table}");
+    let acrobot = rows.iter().find(|r| r[0] == "acrobot:A").unwrap();
+    assert_eq!(acrobot[acrobot.len() - 1], "–", "{table}");
     assert!(out.join("analysis/tl-cartpole-B.svg").exists());
 }
 

@@ -284,3 +284,39 @@ fn the_gymnasium_script_runs_every_kind_of_policy_a_policies_file_holds() {
         }
     }
 }
+
+#[test]
+fn sequential_transfer_takes_a_gymnasium_task_as_its_source() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = r#"
+name = "source"
+seed = 2
+[defaults]
+population = 10
+generations = 4
+episodes = 2
+max_steps = 60
+runs = 1
+[[experiment]]
+name = "from-gym"
+tasks = ["cartpole:A", { env = "gymnasium", id = "CartPole-v1", kwargs = { sutton_barto_reward = true } }]
+algorithm = "sequential-transfer"
+source = "gymnasium:CartPole-v1(sutton_barto_reward=true)"
+"#;
+    let pipeline = write_pipeline(dir.path(), "source.toml", text);
+    let out = dir.path().join("out");
+    let ran = bridged(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let log = mfea_rl::log::read_log(out.join("from-gym/run-0/evolve.mcap")).unwrap();
+    match &log.header.settings.mfea.algorithm {
+        mfea_rl::mfea::Algorithm::SequentialTransfer(o) => assert_eq!(o.source, 1, "the Gymnasium task"),
+        other => panic!("{other:?}"),
+    }
+    // A Gymnasium source that is not a task of the experiment is named with the tasks it could be.
+    let wrong = write_pipeline(dir.path(), "wrong.toml", &text.replace("(sutton_barto_reward=true)\"", "\""));
+    let refused = bridged(&["evolve", s(&wrong), "--out", s(&dir.path().join("w")), "--quiet"], &[]);
+    assert_eq!(refused.status.code(), Some(1));
+    let said = stderr(&refused);
+    assert!(said.contains("line 14: `source` `gymnasium:CartPole-v1` is not a task of `from-gym`"), "{said}");
+    assert!(!said.contains("give it in a pipeline file"), "{said}");
+}

@@ -240,6 +240,10 @@ fn hybrid_keys_are_refused_where_they_do_not_apply() {
             "`exploration` does not apply to algorithm mfea-dql",
         ),
         (
+            "algorithm = \"mfea-dql\"\ntransfer_layers = 2",
+            "`transfer_layers` does not apply to algorithm mfea-dql (experiment `x`): it is a key of dql-transfer",
+        ),
+        (
             "algorithm = \"mfea-dql\"\nrefinement = \"darwinian\"",
             "`refinement` must be one of lamarckian, baldwinian, got `darwinian`",
         ),

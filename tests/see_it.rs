@@ -191,6 +191,28 @@ fn lineage_follows_each_best_policy_back_to_the_initial_population() {
     assert!(std::fs::read_to_string(&svg).unwrap().contains("ancestry of genome"));
     let kept = mfea_rl(&["lineage", log.to_str().unwrap(), "--svg", svg.to_str().unwrap()], "");
     assert!(stderr(&kept).contains("already exists; pass --force"), "{}", stderr(&kept));
+    // Refused before the work: nothing of the report is printed.
+    assert!(kept.stdout.is_empty(), "{}", String::from_utf8_lossy(&kept.stdout));
+    // The caption counts ancestors without the genome itself: with room for the genome's own
+    // generation only, none of its ancestors is drawn and all of them are left out.
+    let deepest = traced.iter().max_by_key(|t| t["ancestors"].as_array().map_or(0, Vec::len)).unwrap();
+    let ancestors = deepest["ancestors"].as_array().unwrap().len();
+    assert!(ancestors > 1, "{deepest}");
+    let small = dir.path().join("small.svg");
+    let id = deepest["genome_id"].as_u64().unwrap().to_string();
+    ok(&[
+        "lineage",
+        log.to_str().unwrap(),
+        "--genome",
+        &id,
+        "--svg",
+        small.to_str().unwrap(),
+        "--max-nodes",
+        "1",
+    ]);
+    let caption = std::fs::read_to_string(&small).unwrap();
+    let drawn = format!("{n} ancestors, the newest 0 drawn ({n} older left out)", n = ancestors - 1);
+    assert!(caption.contains(&drawn), "{drawn}\n{caption}");
     let unknown = mfea_rl(&["lineage", log.to_str().unwrap(), "--genome", "999999"], "");
     assert!(stderr(&unknown).contains("has no genome 999999"), "{}", stderr(&unknown));
 }

@@ -241,10 +241,12 @@ impl Ancestry {
         let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
         let _ =
             writeln!(s, r#"<text x="10" y="20" font-size="14" font-weight="bold">{}</text>"#, escape(title));
+        // `count` includes the genome itself, which is not one of its ancestors.
         let caption = if left_out > 0 {
             format!(
-                "{} ancestors, the newest {count} drawn ({left_out} older left out); red: a mating across tasks; ringed: the genome",
-                self.ancestors.len() - 1
+                "{} ancestors, the newest {} drawn ({left_out} older left out); red: a mating across tasks; ringed: the genome",
+                self.ancestors.len() - 1,
+                count - 1
             )
         } else {
             format!("{} ancestors; red: a mating across tasks; ringed: the genome", self.ancestors.len() - 1)

@@ -194,6 +194,8 @@ pub fn table(comparisons: &[Comparison]) -> Table {
             "transfer ratio",
             "env steps to 90 %: transfer",
             "env steps to 90 %: scratch",
+            "env steps trained: transfer",
+            "env steps trained: scratch",
         ],
     );
     for c in comparisons {
@@ -228,9 +230,24 @@ pub fn table(comparisons: &[Comparison]) -> Table {
             ratio.map_or("–".to_string(), |r| format!("{:+.1} %", 100.0 * r)),
             reach_cell(&c.transfer, level),
             if scratch.is_empty() { "–".to_string() } else { reach_cell(scratch, level) },
+            budget(&c.transfer),
+            budget(scratch),
         ]);
     }
     table
+}
+
+/// The env steps the curves' runs trained for (their last points): one number where they
+/// agree, else their range. A scratch baseline with another budget than its target's shows it.
+fn budget(curves: &[Curve]) -> String {
+    let steps: Vec<f64> = curves.iter().filter_map(|c| c.points.last().map(|p| p.0)).collect();
+    let (low, high) =
+        steps.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &s| (l.min(s), h.max(s)));
+    match steps.len() {
+        0 => "–".to_string(),
+        _ if low == high => format!("{low:.0}"),
+        _ => format!("{low:.0} to {high:.0}"),
+    }
 }
 
 /// Per target task, every analysed experiment that learned it (evolved, from scratch, from

@@ -370,6 +370,8 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
          (test return: mean ± pooled std; std of run means; every std divides by n)",
         &[
             "task",
+            "experiment alone",
+            "algorithm alone",
             "alone (K = 1)",
             "std of run means",
             "runs",
@@ -377,13 +379,15 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
             "std of run means",
             "runs",
             "experiment together",
+            "algorithm together",
         ],
     );
     let single_env = |runs: &[RunData]| {
         let tasks = runs[0].log.header.task_names();
         tasks.len() > 1 && tasks.iter().all(|t| env_of(t) == env_of(&tasks[0]))
     };
-    for runs in loaded.experiments.values() {
+    let algorithm = |runs: &[RunData]| runs[0].log.header.settings.algorithm_name().to_string();
+    for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
         if tasks.len() != 1 {
             continue;
@@ -393,12 +397,16 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         let together = loaded.experiments.iter().find(|(_, r)| {
             single_env(r) && r[0].label == runs[0].label && r[0].log.header.task_names().contains(task)
         });
-        let (with_family, family) = match together {
-            Some((n, r)) => (TestReturns::of(r, task), n.clone()),
-            None => (TestReturns { pooled: None, run_means: None, diverged: 0 }, "–".to_string()),
+        let (with_family, family, family_algorithm) = match together {
+            Some((n, r)) => (TestReturns::of(r, task), n.clone(), algorithm(r)),
+            None => {
+                (TestReturns { pooled: None, run_means: None, diverged: 0 }, "–".to_string(), "–".to_string())
+            }
         };
         table2.push(vec![
             task.clone(),
+            name.clone(),
+            algorithm(runs),
             alone.cell(),
             alone.spread(),
             alone.runs(),
@@ -406,6 +414,7 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
             with_family.spread(),
             with_family.runs(),
             family,
+            family_algorithm,
         ]);
     }
     // Table III: experiments spanning several environments.
@@ -416,11 +425,19 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         if envs.len() < 2 {
             continue;
         }
+        let settings = &runs[0].log.header.settings;
+        // Only the evolutionary algorithms evolve; the learners train, mfea-dql does both.
+        let how = match (&settings.gradient, &settings.hybrid) {
+            (Some(_), _) => "trained together",
+            (None, Some(_)) => "evolved and trained together",
+            (None, None) => "evolved together",
+        };
         let mut table = Table::new(
             format!(
-                "Table III: {name}, {} tasks of {} environments evolved together (test return: mean ± pooled std; std of run means; every std divides by n)",
+                "Table III: {name}, {} tasks of {} environments {how} by {} (test return: mean ± pooled std; std of run means; every std divides by n)",
                 tasks.len(),
-                envs.len()
+                envs.len(),
+                settings.algorithm_name()
             ),
             &["task", "test return", "std of run means", "runs"],
         );

@@ -43,6 +43,13 @@ pub struct LineageCommand {
 
 impl LineageCommand {
     pub fn run(self) -> anyhow::Result<()> {
+        // Refused before any work or output: an existing file is not replaced without --force.
+        if let (Some(path), false) = (&self.svg, self.force)
+            && mfea_rl::fsutil::occupied(path)
+        {
+            return Err(mfea_rl::Error::WouldOverwrite { path: path.clone() })
+                .with_context(|| format!("--svg {}", path.display()));
+        }
         let log = read_log_in_progress(&self.log)?;
         if let Some(cut) = &log.cut {
             eprintln!("note: {}: {cut}; reading its complete generations", self.log.display());

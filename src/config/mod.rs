@@ -989,12 +989,17 @@ fn hybrid_settings(
     name: &str,
 ) -> Result<HybridSettings> {
     let acting = e.acting_keys();
-    if let Some(&(key, offset)) = acting.iter().chain(&e.transfer_keys()).min_by_key(|(_, offset)| *offset) {
+    let transfer = e.transfer_keys();
+    if let Some(&(key, offset)) = acting.iter().chain(&transfer).min_by_key(|(_, offset)| *offset) {
+        // Each refused key with its own reason.
+        let why = if transfer.iter().any(|(k, _)| *k == key) {
+            "it is a key of dql-transfer, whose phases train one task after another; here every task's learner learns at once beside the evolution (the knowledge between tasks moves through the population)"
+        } else {
+            "its learners never act, they learn from the population's evaluation episodes between generations"
+        };
         return Err(at.error(
             offset,
-            format!(
-                "`{key}` does not apply to algorithm {HYBRID_NAME} (experiment `{name}`): its learners never act, they learn from the population's evaluation episodes between generations"
-            ),
+            format!("`{key}` does not apply to algorithm {HYBRID_NAME} (experiment `{name}`): {why}"),
         ));
     }
     let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
