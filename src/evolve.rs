@@ -163,6 +163,8 @@ pub struct Salvage {
     /// Where the partial log was damaged (not merely cut off), if it was: what followed the
     /// last complete generation before the damage is written again.
     pub damage: Option<String>,
+    /// The partial log's gene encoding, which the resumed log keeps.
+    pub compact_genes: bool,
 }
 
 /// What resuming can do with a partial log.
@@ -278,6 +280,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
     let mut rmp: HashMap<u32, RmpMatrices> = HashMap::new();
     let mut header_seen = false;
     let mut damage = None;
+    let mut compact_genes = false;
     loop {
         let raw = match reader.next_raw() {
             Ok(Some(raw)) => raw,
@@ -311,6 +314,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
                     };
                 }
                 header_seen = true;
+                compact_genes = found.compact_genes;
                 continue;
             }
             LogEvent::Genome(g) => {
@@ -375,7 +379,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         transfer: last.transfer,
         rmp,
     };
-    Ok(Salvaged::Continue(Salvage { state, messages, clock, damage }))
+    Ok(Salvaged::Continue(Salvage { state, messages, clock, damage, compact_genes }))
 }
 
 /// Ends a run with [`Error::Interrupted`] after the first generation completed (and recorded:
@@ -405,6 +409,27 @@ impl Observer for StopOnInterrupt {
 /// `options.resume`, a complete log of the same run is left as it is, and a partial one is
 /// continued from its last complete generation.
 pub fn evolve_run(
+    pipeline: &Pipeline,
+    job: &RunJob,
+    options: &EvolveOptions,
+    extra: &mut dyn Observer,
+) -> Result<RunSummary> {
+    // A worker's failure says which of the pipeline's runs it stopped, and where its files are.
+    evolve_one(pipeline, job, options, extra).map_err(|error| match error {
+        Error::Gymnasium { task, message } => Error::Gymnasium {
+            task,
+            message: format!(
+                "{message} (experiment `{}` run {}, in `{}`)",
+                pipeline.experiments[job.experiment].name,
+                job.run,
+                job.log.parent().unwrap_or(Path::new(".")).display()
+            ),
+        },
+        other => other,
+    })
+}
+
+fn evolve_one(
     pipeline: &Pipeline,
     job: &RunJob,
     options: &EvolveOptions,
@@ -505,7 +530,19 @@ pub fn evolve_run(
     }
     let evolution = Evolution::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
     let writing = if salvaged.is_some() { &next } else { &partial };
-    let mut recorder = Recorder::create(writing, &header, &pipeline.source, &options.recorder)?;
+    // A resumed log keeps the encoding it started with, whatever this invocation's flag says.
+    let mut recorder_options = options.recorder.clone();
+    if let Some(salvage) = &salvaged {
+        if salvage.compact_genes != recorder_options.compact_genes {
+            notes.push(format!(
+                "`{}` was started {} compact genes; resumed the same way",
+                partial.display(),
+                if salvage.compact_genes { "with" } else { "without" }
+            ));
+        }
+        recorder_options.compact_genes = salvage.compact_genes;
+    }
+    let mut recorder = Recorder::create(writing, &header, &pipeline.source, &recorder_options)?;
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let (_, finished) = match salvaged {

@@ -118,6 +118,31 @@ fn a_compact_run_cut_off_resumes_to_the_uninterrupted_runs_messages() {
 }
 
 #[test]
+fn a_run_resumed_without_or_with_the_flag_keeps_the_encoding_its_log_started_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let compact = evolved(dir.path(), "compact", &["--compact-genes"]);
+    let full = evolved(dir.path(), "full", &[]);
+    let pipeline = dir.path().join("p.toml");
+    for (reference, flags, started) in
+        [(&compact, &["--resume"][..], "with"), (&full, &["--resume", "--compact-genes"][..], "without")]
+    {
+        let whole = std::fs::read(log(reference, "mfea")).unwrap();
+        let out = dir.path().join(format!("cut-{started}"));
+        let partial = out.join("mfea/run-0/evolve.mcap.partial");
+        std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
+        std::fs::write(&partial, &whole[..whole.len() / 2]).unwrap();
+        let resumed = evolve(&pipeline, &out, &[flags, &["--experiment", "mfea"]].concat()).output().unwrap();
+        let said = stderr(&resumed);
+        assert!(resumed.status.success(), "{said}");
+        assert!(
+            said.contains(&format!("was started {started} compact genes; resumed the same way")),
+            "{said}"
+        );
+        assert_eq!(messages(&log(&out, "mfea")), messages(&log(reference, "mfea")), "started {started}");
+    }
+}
+
+#[test]
 fn a_compact_genome_that_refers_to_genes_not_held_is_a_clear_error() {
     use mfea_rl::log::{CompactGenes, HeldGenes};
     let mut held = HeldGenes::default();

@@ -138,6 +138,8 @@ fn a_worker_that_dies_stops_the_run_naming_the_episode_and_resume_loses_nothing(
             && text.contains("the worker exited (exit status: 3)"),
         "{text}"
     );
+    // Which run of the pipeline it stopped, and where its files are.
+    assert!(text.contains(&format!("(experiment `t` run 0, in `{}`)", s(&out.join("t/run-0")))), "{text}");
     assert!(out.join("t/run-0/evolve.mcap.partial").exists());
     let resumed = evolve(&out, &["--resume"]);
     assert!(resumed.status.success(), "{}", stderr(&resumed));
@@ -221,6 +223,50 @@ fn what_is_missing_is_named_before_anything_runs() {
         &[("MFEA_RL_GYM_WORKERS", "0")],
     );
     assert!(stderr(&bad).contains("setting `MFEA_RL_GYM_WORKERS` must be"), "{}", stderr(&bad));
+    for timeout in ["1e-300", "0", "-1", "1e7", "inf", "soon"] {
+        let bad = bridged(
+            &["evolve", s(&task("\"gymnasium:CartPole-v1\"")), "--out", s(&out)],
+            &[("MFEA_RL_GYM_TIMEOUT", timeout)],
+        );
+        let said = stderr(&bad);
+        assert_eq!(bad.status.code(), Some(1), "{timeout}: {said}");
+        assert!(
+            said.contains(&format!(
+                "setting `MFEA_RL_GYM_TIMEOUT` must be seconds from 0.001 to 1000000, got {timeout}"
+            )),
+            "{timeout}: {said}"
+        );
+    }
+}
+
+#[test]
+fn a_run_that_failed_before_its_first_generation_is_replaced_by_the_corrected_pipeline() {
+    let dir = tempfile::tempdir().unwrap();
+    let trap = dir.path().join("trap.count");
+    std::fs::write(&trap, "2").unwrap();
+    let pipeline = write_pipeline(dir.path(), "trap.toml", &trapped(&trap, "die"));
+    let out = dir.path().join("out");
+    let died = bridged(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    assert_eq!(died.status.code(), Some(1), "{}", stderr(&died));
+    let partial = out.join("t/run-0/evolve.mcap.partial");
+    assert!(partial.exists());
+    assert_eq!(common::complete_generations(&partial), 0);
+    // The user corrects the pipeline (another setting, so another run): its partial log holds no
+    // complete generation, so it is replaced, and the user is told.
+    let corrected = write_pipeline(
+        dir.path(),
+        "trap.toml",
+        &trapped(&trap, "die").replace("generations = 6", "generations = 2"),
+    );
+    std::fs::write(&trap, "1000000").unwrap();
+    let ran = bridged(&["pipeline", s(&corrected), "--out", s(&out)], &[]);
+    let said = stderr(&ran);
+    assert!(ran.status.success(), "{said}");
+    assert!(
+        said.contains("had no complete generation of another run") && said.contains("it is replaced"),
+        "{said}"
+    );
+    assert!(out.join("t/run-0/evolve.mcap").exists());
 }
 
 #[test]

@@ -64,10 +64,10 @@ impl BridgeConfig {
         let timeout = match number("MFEA_RL_GYM_TIMEOUT", TIMEOUT_RULE)? {
             None => 60.0,
             Some(t) if (1e-3..=1e6).contains(&t) => t,
-            Some(t) => {
+            Some(_) => {
                 return Err(Error::InvalidSetting {
                     name: "MFEA_RL_GYM_TIMEOUT",
-                    value: t.to_string(),
+                    value: std::env::var("MFEA_RL_GYM_TIMEOUT").unwrap_or_default(),
                     rule: TIMEOUT_RULE,
                 });
             }

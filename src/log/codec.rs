@@ -29,6 +29,8 @@ pub struct RunHeader {
     pub tasks: Vec<TaskSpec>,
     pub settings: ExperimentSettings,
     pub crate_version: String,
+    /// The log writes its genes compactly (see `genes`); a resumed run keeps its log's encoding.
+    pub compact_genes: bool,
 }
 
 impl RunHeader {
@@ -42,6 +44,7 @@ impl RunHeader {
             tasks: experiment.tasks.clone(),
             settings: experiment.settings.clone(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            compact_genes: false,
         }
     }
 
@@ -172,6 +175,7 @@ impl RunHeader {
             runs: s.runs,
             learner: s.gradient.as_ref().map(learner_to_proto).or(s.hybrid.as_ref().map(hybrid_to_proto)),
             fingerprint: String::new(),
+            compact_genes: self.compact_genes,
         };
         run.fingerprint = fingerprint(&run);
         Ok(run)
@@ -262,6 +266,7 @@ impl RunHeader {
             tasks,
             settings,
             crate_version: run.crate_version.clone(),
+            compact_genes: run.compact_genes,
         };
         // The recorded pm_prob is 1/D when the pipeline left it unset; keep the settings as the
         // pipeline would give them so that fingerprints compare equal.
@@ -299,6 +304,7 @@ fn fingerprint(run: &proto::Run) -> String {
     let mut content = run.clone();
     content.crate_version.clear();
     content.fingerprint.clear();
+    content.compact_genes = false;
     format!("{:016x}", crate::config::fnv1a64(&prost::Message::encode_to_vec(&content)))
 }
 

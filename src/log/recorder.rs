@@ -120,7 +120,8 @@ impl Recorder {
             ids.push(writer.add_channel(schema, topic, "protobuf", &BTreeMap::new()).map_err(fail)?);
         }
         let channels: [u16; TOPICS.len()] = ids.try_into().expect("one channel per topic");
-        let run = header.to_proto()?;
+        // The header says how this log encodes genes, so that a resumed run keeps it.
+        let run = RunHeader { compact_genes: options.compact_genes, ..header.clone() }.to_proto()?;
         let metadata: BTreeMap<String, String> = [
             ("pipeline", run.pipeline.clone()),
             ("experiment", run.experiment.clone()),
