@@ -336,3 +336,31 @@ fn policies_json_runs_in_real_gymnasium_with_the_same_mean_return() {
         );
     }
 }
+
+#[test]
+fn replaying_a_folder_skips_the_finished_sets_says_so_and_replays_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "p.toml", &PIPELINE.replace("runs = 1", "runs = 3"));
+    let out = dir.path().join("out");
+    let evolved =
+        binary(&["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "2");
+    assert!(evolved.status.success(), "{}", stderr(&evolved));
+    // Run 1 is replayed already; runs 0 and 2 are not.
+    let first = out.join("mixed/run-1/evolve.mcap");
+    assert!(replay(&first, &[], "2").status.success());
+    let before = std::fs::read(out.join("mixed/run-1/episodes.parquet")).unwrap();
+    let all = binary(&["replay", out.to_str().unwrap()], "2");
+    let said = stderr(&all);
+    assert!(all.status.success(), "{said}");
+    assert!(
+        said.contains(&format!("{}: skipped, its replay outputs are complete", first.display())),
+        "{said}"
+    );
+    for run in [0, 2] {
+        assert!(out.join(format!("mixed/run-{run}/policies.json")).exists(), "run {run}: {said}");
+    }
+    assert_eq!(std::fs::read(out.join("mixed/run-1/episodes.parquet")).unwrap(), before, "left as it was");
+    // A single log with outputs is still refused without --force.
+    let again = replay(&first, &[], "2");
+    assert_eq!(again.status.code(), Some(1), "{}", stderr(&again));
+}

@@ -430,6 +430,18 @@ fn the_quickstart_report_opens_in_a_browser_without_errors() {
         assert!(contents.contains(&heading), "{heading} in {contents:?}");
     }
     assert!(std::fs::metadata(&screenshot).unwrap().len() > 10_000);
+    // Nothing cut off on a 1,300-pixel-wide window: wide tables scroll within the page.
+    let tables = seen["tables"].as_array().unwrap();
+    assert!(!tables.is_empty());
+    assert!(
+        tables.iter().any(|t| t["table_width"].as_f64() > t["box_width"].as_f64()),
+        "a table wider than the page"
+    );
+    for table in tables {
+        let f = |k: &str| table[k].as_f64().unwrap();
+        assert!(f("box_right") <= f("window") && f("caption_right") <= f("window"), "{table}");
+        assert!(table["scrolls"] == true && f("box_height") <= f("screen"), "{table}");
+    }
 }
 
 #[test]

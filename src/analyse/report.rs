@@ -24,13 +24,17 @@ nav { position: fixed; top: 0; bottom: 0; left: 0; width: 16rem; overflow-y: aut
 nav a { color: #333; text-decoration: none; display: block; padding: 0.1rem 0; }
 nav a:hover { text-decoration: underline; }
 nav .l3 { padding-left: 1rem; }
-main { margin-left: 17rem; padding: 1rem 2rem 4rem; max-width: 75rem; }
+main { margin-left: 17rem; padding: 1rem 2rem 4rem; max-width: 75rem; min-width: 0; box-sizing: border-box; }
 h1 { font-size: 1.6rem; } h2 { margin-top: 2.5rem; border-bottom: 1px solid #ddd; } h3 { margin-top: 1.8rem; }
 table { border-collapse: collapse; font-size: 0.85rem; margin: 0.5rem 0 1rem; }
 th, td { border: 1px solid #ddd; padding: 0.2rem 0.5rem; text-align: left; white-space: nowrap; }
 th { background: #f0f0f0; }
-caption { text-align: left; font-weight: 600; padding: 0.3rem 0; }
-.wide { overflow-x: auto; max-width: 100%; }
+/* A table wider or longer than the page scrolls in its own box, at most a screen tall, so its
+   scroll bars are in view; its caption stays outside the box, wrapped to the page. */
+.wide { overflow: auto; max-width: 100%; max-height: 85vh; margin: 0 0 1rem; }
+.wide table { margin: 0; }
+.wide thead th { position: sticky; top: 0; }
+.caption { font-weight: 600; padding: 0.3rem 0; margin: 0.5rem 0 0; }
 figure { margin: 1rem 0 2rem; }
 figure svg { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: 0.8rem; color: #666; }
@@ -66,7 +70,7 @@ impl Report {
     pub fn table(&mut self, table: &Table) {
         let _ = writeln!(
             self.body,
-            r#"<div class="wide"><table><caption>{}</caption><thead><tr>"#,
+            r#"<p class="caption">{}</p><div class="wide"><table><thead><tr>"#,
             escape(&table.title)
         );
         for cell in &table.header {

@@ -42,6 +42,19 @@ def main():
         after = page.evaluate(clock)
         headings = page.eval_on_selector_all("nav a", "els => els.map(e => e.textContent)")
         page.screenshot(path=screenshot)
+        # On a 1,300-pixel-wide window: every table's box and caption within the window, and a
+        # table too wide for the page scrolls in a box at most a screen tall (its bar in view).
+        page.set_viewport_size({"width": 1300, "height": 800})
+        tables = page.evaluate(
+            """() => Array.from(document.querySelectorAll('table')).map(t => {
+                const box = t.parentElement, caption = box.previousElementSibling;
+                const b = box.getBoundingClientRect(), c = caption.getBoundingClientRect();
+                return {box_right: b.right, caption_right: c.right, window: document.documentElement.clientWidth,
+                        table_width: t.scrollWidth, box_width: box.clientWidth,
+                        scrolls: getComputedStyle(box).overflowX === 'auto', box_height: b.height,
+                        screen: window.innerHeight};
+            })"""
+        )
         browser.close()
     outside = [u for u in requests if not u.startswith("file:")]
     print(json.dumps({
@@ -50,6 +63,7 @@ def main():
         "figures": figures,
         "clock_runs": bool(before) and all(b < a for b, a in zip(before, after)),
         "contents": headings,
+        "tables": tables,
     }))
 
 
