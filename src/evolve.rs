@@ -227,7 +227,7 @@ fn refuse_foreign_partial(path: &Path, expected: &RunHeader) -> Result<Option<St
             Ok(None) => return Ok(None),
             Err(error) => {
                 return match reader.stop() {
-                    Some(Stop::Truncated(_)) => Ok(None),
+                    Some(Stop::Truncated(_) | Stop::NotMcap(_)) => Ok(None),
                     Some(Stop::Damaged(_)) => Err(damaged_header(path, &error)),
                     None => Err(error),
                 };
@@ -267,7 +267,7 @@ fn damaged_header(path: &Path, error: &Error) -> Error {
 }
 
 /// Reads a partial log up to its damage or end and rebuilds the run after its last complete
-/// generation; `None` if no generation is complete. A generation is complete only if every
+/// generation ([`Salvaged::StartOver`] if none is complete). A generation is complete only if every
 /// message of it was read from chunks whose CRC holds (the reader hands on no record of a
 /// damaged chunk), so what is kept is exactly what an uninterrupted run wrote. Damage (not a
 /// plain cut, which is what a kill leaves) is reported in [`Salvage::damage`]; damage before the
@@ -293,7 +293,8 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
                     damage = Some(error.to_string());
                     break;
                 }
-                Some(Stop::Truncated(_)) => break,
+                // A cut (what a kill leaves) or no log at all: nothing whole is lost.
+                Some(Stop::Truncated(_) | Stop::NotMcap(_)) => break,
             },
         };
         let event = match reader.decode_raw(&raw) {
@@ -308,10 +309,10 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         match event {
             LogEvent::Run(found) => {
                 if let Err(error) = check_same_run(path, &found, expected) {
-                    return match has_complete_generation(&mut reader) {
-                        true => Err(error),
-                        false => Ok(Salvaged::StartOver { note: Some(replaced_note(path, &error)) }),
-                    };
+                    if has_complete_generation(&mut reader) {
+                        return Err(error);
+                    }
+                    return Ok(Salvaged::StartOver { note: Some(replaced_note(path, &error)) });
                 }
                 header_seen = true;
                 compact_genes = found.compact_genes;
@@ -505,8 +506,10 @@ fn evolve_one(
         return Ok(RunSummary { restarted, notes, ..summary });
     }
     let mut notes = Vec::new();
-    let salvaged = match options.resume && occupied(&partial) {
-        true => match salvage(&partial, &header)? {
+    let salvaged = if !(options.resume && occupied(&partial)) {
+        None
+    } else {
+        match salvage(&partial, &header)? {
             Salvaged::Continue(salvage) => {
                 if let Some(damage) = &salvage.damage {
                     notes.push(format!(
@@ -521,8 +524,7 @@ fn evolve_one(
                 notes.extend(note);
                 None
             }
-        },
-        false => None,
+        }
     };
     if salvaged.is_none() {
         // Nothing of it can be kept (no complete generation): start over.

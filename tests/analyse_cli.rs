@@ -693,6 +693,18 @@ fn every_shipped_query_and_script_answers_right_on_every_algorithms_outputs() {
             .sum();
         assert_eq!(counted.to_string(), mine[4], "{} {}", mine[0], mine[1]);
     }
+    // Table III says how each experiment's tasks were learned together, by which algorithm.
+    let tables = std::fs::read_to_string(out.join("analysis/tables.md")).unwrap();
+    for heading in [
+        "Table III: multitask, 2 tasks of 2 environments trained together by multitask-dql",
+        "Table III: hybrid, 2 tasks of 2 environments evolved and trained together by mfea-dql",
+    ] {
+        assert!(tables.contains(heading), "{heading}\n{tables}");
+    }
+    // Table II names the algorithm of every row: two learners of cartpole:A beside MFEA's.
+    let table2 = csv_rows(&out.join("analysis/table2.csv"));
+    let alone: Vec<(&str, &str)> = table2.iter().map(|r| (r[1].as_str(), r[2].as_str())).collect();
+    assert!(alone.contains(&("dqn", "dqn")) && alone.contains(&("ddpg", "ddpg")), "{table2:?}");
     // The pandas script covers every experiment.
     let pandas = printed.split("== returns_by_task_pandas.py").nth(1).unwrap();
     for experiment in experiments {

@@ -299,23 +299,8 @@ fn a_crafted_log_with_wrong_gene_counts_is_refused_not_a_panic() {
     assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
 }
 
-const TWO_EXPERIMENTS: &str = r#"
-name = "damaged"
-seed = 2
-[defaults]
-population = 10
-generations = 4
-episodes = 3
-max_steps = 60
-test_episodes = 4
-runs = 1
-[[experiment]]
-name = "mixed"
-tasks = ["cartpole:A", "pendulum:B"]
-[[experiment]]
-name = "alone"
-tasks = ["acrobot:A"]
-"#;
+/// `PIPELINE` and a second experiment, which a damaged log of the first must not stop.
+const SECOND_EXPERIMENT: &str = "[[experiment]]\nname = \"alone\"\ntasks = [\"acrobot:A\"]\n";
 
 /// Copies a folder tree.
 fn copy_tree(from: &Path, to: &Path) {
@@ -334,7 +319,7 @@ fn copy_tree(from: &Path, to: &Path) {
 #[test]
 fn every_stage_that_reads_a_log_refuses_a_damaged_one_clearly_and_analyse_goes_on_with_the_rest() {
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = write_pipeline(dir.path(), "p.toml", TWO_EXPERIMENTS);
+    let pipeline = write_pipeline(dir.path(), "p.toml", &format!("{PIPELINE}{SECOND_EXPERIMENT}"));
     let whole = dir.path().join("whole");
     let made = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
         .args(["pipeline", pipeline.to_str().unwrap(), "--out", whole.to_str().unwrap(), "--quiet"])

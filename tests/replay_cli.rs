@@ -174,9 +174,13 @@ fn replay_never_overwrites_outputs_without_force() {
     let run = evolved(dir.path());
     assert!(replay(&run, &[], "2").status.success(), "a folder is searched for logs");
     let before = std::fs::read(run.join("episodes.parquet")).unwrap();
-    let again = replay(&run, &["--episodes", "3"], "2");
+    let again = replay(&run.join("evolve.mcap"), &["--episodes", "3"], "2");
     assert_eq!(again.status.code(), Some(1));
     assert!(stderr(&again).contains("already exists; pass --force to overwrite it"), "{}", stderr(&again));
+    assert_eq!(std::fs::read(run.join("episodes.parquet")).unwrap(), before);
+    // A folder's finished sets are skipped, not overwritten (see the folder test below).
+    let folder = binary(&["replay", run.to_str().unwrap(), "--episodes", "3"], "2");
+    assert!(stderr(&folder).contains("skipped, its replay outputs are complete"), "{}", stderr(&folder));
     assert_eq!(std::fs::read(run.join("episodes.parquet")).unwrap(), before);
 }
 

@@ -322,6 +322,11 @@ mod tests {
         assert_eq!(row[6..9], ["10.00", "0.00", "10.00"]);
         assert_eq!(row[9..12], ["50.00", "30.00", "20.00"]);
         assert_eq!(row[12..15], ["30.00", "12.50", "+140.0 %"]);
-        assert_eq!(row[15..], ["200 ± 0 (1/1)", "not reached (0/1)"]);
+        assert_eq!(row[15..17], ["200 ± 0 (1/1)", "not reached (0/1)"]);
+        // Both sides trained 200 env steps; runs of other budgets show as a range.
+        assert_eq!(row[17..], ["200", "200"]);
+        let short = curve(&[(0.0, 0.0), (100.0, 10.0)]);
+        assert_eq!(budget(&[short, curve(&[(0.0, 0.0), (200.0, 1.0)])]), "100 to 200");
+        assert_eq!(budget(&[]), "–");
     }
 }

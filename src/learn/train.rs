@@ -383,23 +383,22 @@ impl UpdateEvent {
     /// The first quantity of the update that is not finite, with its value: a learner whose
     /// loss, Q-values or gradient is NaN or infinite has diverged (its next weights would be).
     pub fn non_finite(&self) -> Option<(&'static str, f64)> {
-        let quantities: Vec<(&'static str, f32)> = match self {
-            UpdateEvent::Dqn { summary, .. } => vec![
-                ("td loss", summary.loss),
-                ("mean q", summary.mean_q),
-                ("gradient norm", summary.gradient_norm),
+        // Checked after every update: no allocation.
+        let quantities: [(&'static str, Option<f32>); 4] = match self {
+            UpdateEvent::Dqn { summary, .. } => [
+                ("td loss", Some(summary.loss)),
+                ("mean q", Some(summary.mean_q)),
+                ("gradient norm", Some(summary.gradient_norm)),
+                ("", None),
             ],
-            UpdateEvent::Ddpg { summary, .. } => {
-                let mut q = vec![
-                    ("critic loss", summary.critic_loss),
-                    ("mean q", summary.mean_q),
-                    ("critic gradient norm", summary.critic_gradient_norm),
-                ];
-                q.extend(summary.actor_gradient_norm.map(|n| ("actor gradient norm", n)));
-                q
-            }
+            UpdateEvent::Ddpg { summary, .. } => [
+                ("critic loss", Some(summary.critic_loss)),
+                ("mean q", Some(summary.mean_q)),
+                ("critic gradient norm", Some(summary.critic_gradient_norm)),
+                ("actor gradient norm", summary.actor_gradient_norm),
+            ],
         };
-        quantities.into_iter().find(|(_, v)| !v.is_finite()).map(|(name, v)| (name, v as f64))
+        quantities.into_iter().find_map(|(name, v)| v.filter(|v| !v.is_finite()).map(|v| (name, v as f64)))
     }
 
     /// The learner's update number (from 1).

@@ -181,6 +181,8 @@ pub struct LogReader {
 pub enum Stop {
     /// The file ends inside a record: a run killed while writing, or a copy cut short.
     Truncated(String),
+    /// The file does not start as an MCAP file: nothing in it is a log of ours.
+    NotMcap(String),
     /// A chunk whose CRC fails, a record that does not parse, a message that does not decode.
     Damaged(String),
 }
@@ -188,7 +190,7 @@ pub enum Stop {
 impl Stop {
     pub fn message(&self) -> &str {
         match self {
-            Stop::Truncated(m) | Stop::Damaged(m) => m,
+            Stop::Truncated(m) | Stop::NotMcap(m) | Stop::Damaged(m) => m,
         }
     }
 }
@@ -295,16 +297,16 @@ impl LogReader {
                 }
                 Some(Err(e)) => {
                     self.done = true;
-                    let truncated = matches!(e, mcap::McapError::UnexpectedEof);
-                    let message = if truncated {
-                        format!("the file ends inside a record: {e}")
-                    } else {
-                        format!("damaged MCAP data: {e}")
-                    };
-                    self.stop = Some(if truncated {
-                        Stop::Truncated(message.clone())
-                    } else {
-                        Stop::Damaged(message.clone())
+                    let message = format!("truncated or damaged MCAP data: {e}");
+                    self.stop = Some(match e {
+                        // What a killed writer leaves: the file ends inside a record, or inside a
+                        // chunk whose header is still the writer's placeholder (lengths !0).
+                        mcap::McapError::UnexpectedEof
+                        | mcap::McapError::UnexpectedEoc
+                        | mcap::McapError::ChunkTooLarge(_)
+                        | mcap::McapError::RecordTooLarge { .. } => Stop::Truncated(message.clone()),
+                        mcap::McapError::BadMagic => Stop::NotMcap(message.clone()),
+                        _ => Stop::Damaged(message.clone()),
                     });
                     return Err(self.corrupt(message));
                 }
