@@ -170,7 +170,7 @@ pub struct Salvage {
 /// What resuming can do with a partial log.
 pub enum Salvaged {
     /// Continue after its last complete generation.
-    Continue(Salvage),
+    Continue(Box<Salvage>),
     /// Nothing in it can be kept: start over (`note` says why, when the user should know).
     StartOver { note: Option<String> },
 }
@@ -380,7 +380,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         transfer: last.transfer,
         rmp,
     };
-    Ok(Salvaged::Continue(Salvage { state, messages, clock, damage, compact_genes }))
+    Ok(Salvaged::Continue(Box::new(Salvage { state, messages, clock, damage, compact_genes })))
 }
 
 /// Ends a run with [`Error::Interrupted`] after the first generation completed (and recorded:
@@ -518,7 +518,7 @@ fn evolve_one(
                         salvage.state.generation
                     ));
                 }
-                Some(salvage)
+                Some(*salvage)
             }
             Salvaged::StartOver { note } => {
                 notes.extend(note);
