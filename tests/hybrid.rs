@@ -281,3 +281,49 @@ fn hybrid_keys_are_refused_where_they_do_not_apply() {
         assert!(stderr(&refused).contains("bad.toml"), "{keys}: {}", stderr(&refused));
     }
 }
+
+#[test]
+fn a_hybrid_whose_learner_diverges_ends_with_that_generation_before_anything_migrates() {
+    let dir = tempfile::tempdir().unwrap();
+    // DQN targets that feed back on themselves (gamma 1, the target the online network, a
+    // learning rate of 1, wide layers): acrobot's learner overflows in its first updates.
+    let text = r#"
+name = "diverging"
+seed = 4
+[defaults]
+population = 10
+generations = 4
+episodes = 2
+test_episodes = 3
+runs = 1
+[[experiment]]
+name = "hyb"
+tasks = ["acrobot:A", "cartpole:A"]
+algorithm = "mfea-dql"
+learning_rate = 1.0
+gamma = 1.0
+target_update = 1
+double_dqn = false
+truncation_is_terminal = false
+hidden = [64, 64, 64]
+updates_per_generation = 600
+migration_period = 1
+"#;
+    let pipeline = write_pipeline(dir.path(), "diverging.toml", text);
+    let out = dir.path().join("out");
+    let ran = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");
+    let said = stderr(&ran);
+    assert!(ran.status.success(), "{said}");
+    assert!(said.contains("warning: hyb run 0: the learner of acrobot:A diverged in iteration 0"), "{said}");
+    let log = read_log(out.join("hyb/run-0/evolve.mcap")).unwrap();
+    let finished = log.finished.as_ref().unwrap();
+    let divergence = finished.diverged.as_ref().expect("recorded as diverged");
+    assert_eq!((divergence.iteration, divergence.task), (0, 0), "{divergence:?}");
+    assert_eq!(finished.generations, 0, "the run ended with the generation it diverged in");
+    // Nothing of the diverged learner entered the population.
+    assert!(log.genomes.iter().all(|g| g.operator != Operator::Migration));
+    assert!(log.genomes.iter().all(|g| g.genes.iter().all(|x| x.is_finite())));
+    assert!(finished.best.iter().all(|b| b.fitness.is_finite()));
+    let returns = std::fs::read_to_string(out.join("analysis/test-returns.csv")).unwrap();
+    assert!(returns.contains("hyb,acrobot:A,2,0 (+1 diverged),0,"), "{returns}");
+}
