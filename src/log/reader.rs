@@ -171,8 +171,7 @@ pub struct LogReader {
     /// Genes a compact genome may be written against (see `genes`).
     held: HeldGenes,
     done: bool,
-    /// Why reading stopped early, if it did: the file ended inside a record (what a killed
-    /// writer leaves) or its bytes are damaged.
+    /// Why reading stopped early, if it did (see [`Stop`]).
     stop: Option<Stop>,
 }
 
@@ -185,14 +184,6 @@ pub enum Stop {
     NotMcap(String),
     /// A chunk whose CRC fails, a record that does not parse, a message that does not decode.
     Damaged(String),
-}
-
-impl Stop {
-    pub fn message(&self) -> &str {
-        match self {
-            Stop::Truncated(m) | Stop::NotMcap(m) | Stop::Damaged(m) => m,
-        }
-    }
 }
 
 impl LogReader {
