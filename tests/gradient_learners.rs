@@ -414,9 +414,7 @@ fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     assert!(out.join("analysis/tl-cartpole-B.svg").exists());
 }
 
-/// A DQN whose TD targets feed back on themselves (gamma 1, the target network the online one,
-/// a learning rate of 1, wide layers): its gradient overflows within its first iteration. Beside it, a
-/// healthy learner.
+/// A DQN that diverges in its first iteration (`common::DIVERGING_DQN`), beside a healthy learner.
 const DIVERGING: &str = r#"
 name = "diverging"
 seed = 4
@@ -428,13 +426,7 @@ runs = 1
 name = "wild"
 tasks = ["acrobot:A"]
 algorithm = "dqn"
-learning_rate = 1.0
-gamma = 1.0
-target_update = 1
-double_dqn = false
-truncation_is_terminal = false
-hidden = [64, 64, 64]
-steps = 4000
+{DIVERGING_DQN}steps = 4000
 eval_every = 500
 log_every = 100
 [[experiment]]
@@ -448,7 +440,8 @@ eval_every = 300
 #[test]
 fn a_diverging_learner_ends_as_diverged_is_counted_apart_and_the_pipeline_finishes_the_rest() {
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = write_pipeline(dir.path(), "diverging.toml", DIVERGING);
+    let text = DIVERGING.replace("{DIVERGING_DQN}", common::DIVERGING_DQN);
+    let pipeline = write_pipeline(dir.path(), "diverging.toml", &text);
     let out = dir.path().join("out");
     let run_pipeline =
         || mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");

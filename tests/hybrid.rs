@@ -285,8 +285,7 @@ fn hybrid_keys_are_refused_where_they_do_not_apply() {
 #[test]
 fn a_hybrid_whose_learner_diverges_ends_with_that_generation_before_anything_migrates() {
     let dir = tempfile::tempdir().unwrap();
-    // DQN targets that feed back on themselves (gamma 1, the target the online network, a
-    // learning rate of 1, wide layers): acrobot's learner overflows in its first updates.
+    // Learners that diverge (`common::DIVERGING_DQN`): acrobot's overflows in its first updates.
     let text = r#"
 name = "diverging"
 seed = 4
@@ -300,16 +299,11 @@ runs = 1
 name = "hyb"
 tasks = ["acrobot:A", "cartpole:A"]
 algorithm = "mfea-dql"
-learning_rate = 1.0
-gamma = 1.0
-target_update = 1
-double_dqn = false
-truncation_is_terminal = false
-hidden = [64, 64, 64]
-updates_per_generation = 600
+{DIVERGING_DQN}updates_per_generation = 600
 migration_period = 1
 "#;
-    let pipeline = write_pipeline(dir.path(), "diverging.toml", text);
+    let text = text.replace("{DIVERGING_DQN}", common::DIVERGING_DQN);
+    let pipeline = write_pipeline(dir.path(), "diverging.toml", &text);
     let out = dir.path().join("out");
     let ran = mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap()], "");
     let said = stderr(&ran);

@@ -216,3 +216,9 @@ pub fn log_of_one_genome(path: &Path, pipeline: &str, genes: &[f64]) {
     recorder.genome(&event).unwrap();
     recorder.finish().unwrap();
 }
+
+/// Keys under which a DQN learner diverges within its first updates: TD targets that feed back on
+/// themselves (gamma 1, the target network the online one, no double DQN, no terminal at the
+/// cap), a learning rate of 1 and wide layers. Seeded, so where it diverges is fixed.
+pub const DIVERGING_DQN: &str = "learning_rate = 1.0\ngamma = 1.0\ntarget_update = 1\ndouble_dqn = false\n\
+                                 truncation_is_terminal = false\nhidden = [64, 64, 64]\n";
