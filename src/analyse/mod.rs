@@ -81,7 +81,7 @@ pub struct RunData {
 impl RunData {
     /// Whether the run's learner diverged (it ended early; its results are counted apart).
     pub fn diverged(&self) -> Option<&crate::mfea::Divergence> {
-        self.log.finished.as_ref().and_then(|f| f.diverged.as_ref())
+        self.log.divergence()
     }
 }
 
@@ -209,7 +209,7 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
                     continue;
                 }
             };
-            if let Some(divergence) = log.finished.as_ref().and_then(|f| f.diverged.as_ref()) {
+            if let Some(divergence) = log.divergence() {
                 problems.push(format!(
                     "`{}`: the learner of {} {divergence}; the run is counted apart (as diverged) in every table",
                     path.display(),

@@ -236,7 +236,7 @@ fn print_summary(log: &RunLog) {
         }
     }
     match (&log.cut, log.is_complete()) {
-        (_, true) => match log.finished.as_ref().and_then(|f| f.diverged.as_ref()) {
+        (_, true) => match log.divergence() {
             Some(d) => println!(
                 "complete, diverged: the learner of {} {d}; its best are the last finite policies",
                 names.get(d.task).map_or("?", String::as_str)
@@ -286,7 +286,7 @@ fn document(log: &RunLog) -> serde_json::Value {
         "algorithm": h.settings.algorithm_name(),
         "tasks": names,
         "complete": log.is_complete(),
-        "diverged": log.finished.as_ref().and_then(|f| f.diverged.as_ref()).map(|d| json!({
+        "diverged": log.divergence().map(|d| json!({
             "iteration": d.iteration,
             "task": d.task,
             "update": d.update,

@@ -407,6 +407,15 @@ impl UpdateEvent {
             UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. } => *number,
         }
     }
+
+    /// The divergence this update shows, if one of its quantities is not finite.
+    pub fn divergence(&self, iteration: u32) -> Option<Divergence> {
+        let (quantity, value) = self.non_finite()?;
+        let task = match self {
+            UpdateEvent::Dqn { task, .. } | UpdateEvent::Ddpg { task, .. } => *task,
+        };
+        Some(Divergence { iteration, task, update: self.number(), quantity: quantity.into(), value })
+    }
 }
 
 /// One running episode of any environment, with f32 observations and outside actions.
@@ -891,19 +900,13 @@ impl<'e> GradientLearner<'e> {
                 let batch = run.memory.sample(training.batch, &mut run.rng);
                 let update = run.agent.update(task, &batch, run.step);
                 state.updates += 1;
-                let non_finite = update.non_finite();
+                let diverged = update.divergence(state.iteration);
                 // The update that diverged is recorded whatever `log_every` says.
-                if state.updates.is_multiple_of(training.log_every) || non_finite.is_some() {
+                if state.updates.is_multiple_of(training.log_every) || diverged.is_some() {
                     observer.update(state.iteration, &update)?;
                 }
-                if let Some((quantity, value)) = non_finite {
-                    state.diverged = Some(Divergence {
-                        iteration: state.iteration,
-                        task,
-                        update: update.number(),
-                        quantity: quantity.into(),
-                        value,
-                    });
+                if diverged.is_some() {
+                    state.diverged = diverged;
                     break;
                 }
             }

@@ -560,6 +560,11 @@ impl RunLog {
         self.finished.is_some()
     }
 
+    /// Where and how the run's learner diverged, if it did (its `/finished` says).
+    pub fn divergence(&self) -> Option<&crate::mfea::Divergence> {
+        self.finished.as_ref().and_then(|f| f.diverged.as_ref())
+    }
+
     pub fn genome(&self, id: u64) -> Option<&GenomeRecord> {
         self.genomes
             .get(id as usize)

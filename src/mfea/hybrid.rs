@@ -781,17 +781,8 @@ impl<'e> Hybrid<'e> {
         };
         for update in reports.iter().flatten() {
             observer.update(generation, update)?;
-            if let (None, Some((quantity, value))) = (&state.diverged, update.non_finite()) {
-                let task = match update {
-                    UpdateEvent::Dqn { task, .. } | UpdateEvent::Ddpg { task, .. } => *task,
-                };
-                state.diverged = Some(Divergence {
-                    iteration: generation,
-                    task,
-                    update: update.number(),
-                    quantity: quantity.into(),
-                    value,
-                });
+            if state.diverged.is_none() {
+                state.diverged = update.divergence(generation);
             }
         }
         Ok(())

@@ -365,7 +365,7 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         verified_episodes,
         trajectory_rows,
         write_seconds: started.elapsed().as_secs_f64(),
-        diverged: log.finished.as_ref().and_then(|f| f.diverged.as_ref()).map(|d| {
+        diverged: log.divergence().map(|d| {
             let task = log.header.task_names().get(d.task).cloned().unwrap_or_default();
             format!("the learner of {task} {d}")
         }),
