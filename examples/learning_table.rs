@@ -9,10 +9,9 @@
 //!     cargo run --release --example learning_table [STEPS]
 
 use mfea_rl::config::{Experiment, ExperimentSettings};
-use mfea_rl::engine::{Observer, execute};
+use mfea_rl::engine::{Event, Observer, execute};
 use mfea_rl::eval::{episode_seed, run_env_episode};
 use mfea_rl::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
-use mfea_rl::mfea::GenerationEvent;
 use mfea_rl::rng::Purpose;
 
 /// The first evaluation at or above the threshold.
@@ -22,7 +21,8 @@ struct FirstReach {
 }
 
 impl Observer for FirstReach {
-    fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {
+    fn observe(&mut self, event: Event<'_>) -> mfea_rl::Result<()> {
+        let Event::Generation(e) = event else { return Ok(()) };
         if self.reached.is_none() && e.best[0].fitness >= self.threshold {
             self.reached = Some(e.env_steps);
         }

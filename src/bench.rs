@@ -169,8 +169,9 @@ pub fn recording_cost(
     repeat: usize,
     scratch_dir: &std::path::Path,
 ) -> Result<RecordingCost> {
+    use crate::engine::NoObserver;
     use crate::log::{Recorder, RecorderOptions, RunHeader};
-    use crate::mfea::{Evolution, NoObserver};
+    use crate::mfea::Evolution;
     if repeat == 0 {
         return Err(Error::InvalidSetting { name: "--repeat", value: "0".into(), rule: "at least 1" });
     }

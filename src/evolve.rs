@@ -25,6 +25,7 @@ use std::time::Instant;
 use std::collections::HashMap;
 
 use crate::config::Pipeline;
+use crate::engine::{Event, EventKind, FinishedEvent, Individual, RmpMatrices};
 use crate::engine::{Observer, Observers, execute};
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::learn::GradientLearner;
@@ -32,7 +33,7 @@ use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
     Stop, Topic, read_log,
 };
-use crate::mfea::{Evolution, FinishedEvent, GenerationEvent, Hybrid, Individual, RmpMatrices, RunState};
+use crate::mfea::{Evolution, Hybrid, RunState};
 use crate::{Error, Result};
 
 /// The log's file name inside a run folder.
@@ -239,7 +240,7 @@ fn refuse_foreign_partial(path: &Path, expected: &RunHeader) -> Result<Option<St
 /// Whether the rest of a log holds a `/generations` message.
 fn has_complete_generation(reader: &mut LogReader) -> bool {
     while let Ok(Some(raw)) = reader.next_raw() {
-        if raw.topic == Topic::Generations {
+        if raw.topic == Topic::Event(EventKind::Generation) {
             return true;
         }
     }
@@ -333,7 +334,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
     let complete = last.generation as u64;
     let clock: Vec<ClockRecord> =
         reader.clock().iter().filter(|c| c.generation as u64 <= complete).copied().collect();
-    messages.retain(|m| m.generation() <= complete && m.topic != Topic::Finished);
+    messages.retain(|m| m.generation() <= complete && m.topic != Topic::Event(EventKind::Finished));
     let tasks = expected.tasks.len();
     let population = last
         .survivors
@@ -392,7 +393,8 @@ struct StopOnInterrupt {
 }
 
 impl Observer for StopOnInterrupt {
-    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
+    fn observe(&mut self, event: Event<'_>) -> Result<()> {
+        let Event::Generation(event) = event else { return Ok(()) };
         if !crate::interrupt::requested() {
             return Ok(());
         }

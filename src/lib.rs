@@ -3,11 +3,11 @@
 //! with every decision recorded for offline audit and replay.
 //!
 //! Data flows one way: a pipeline file ([`config`]) drives the engine ([`mfea`]), which
-//! evaluates genomes ([`eval`], on [`policy`] networks in [`env`] physics, or in any Gymnasium
+//! evaluates genomes ([`eval`], on [`policy`] networks in [`env`](mod@env) physics, or in any Gymnasium
 //! environment through the worker processes of [`bridge`]) and reports to
 //! observers, one of which records the MCAP log ([`log`]); [`evolve`], [`replay`] and
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
-//! [`bench`] are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
+//! [`bench`](mod@bench) are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
 //! [`fsutil`] writes output files atomically and locks run folders; [`memory`] estimates what a
 //! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is
 //! the seam every learner plugs into: the evolutionary ones ([`mfea`]) and the gradient ones

@@ -9,8 +9,9 @@
 
 use std::fmt::Write;
 
+use crate::env::StepView;
 use crate::env::{Action, ActionSpace, Env, EnvKind};
-use crate::eval::{StepView, run_env_episode};
+use crate::eval::run_env_episode;
 use crate::policy::Mlp;
 use crate::{Error, Result};
 

@@ -2,7 +2,7 @@
 //! against hand-made logs with known numbers; damaged and missing inputs reported, not fatal;
 //! a sharded pipeline merges to the same results as an unsharded one.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -10,14 +10,16 @@ use std::path::Path;
 use common::{run_python, stderr, write_pipeline};
 use mfea_rl::analyse::analyse;
 use mfea_rl::config::{Experiment, ExperimentSettings};
-use mfea_rl::env::TaskSpec;
-use mfea_rl::eval::{EpisodeResult, Evaluation};
-use mfea_rl::fsutil::{AtomicFile, Overwrite};
-use mfea_rl::log::{Recorder, RecorderOptions, RunHeader, read_log};
-use mfea_rl::mfea::{
-    Algorithm, Best, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator,
+use mfea_rl::engine::{
+    Best, Event, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator, Population,
     RmpMatrices, TransferCounts,
 };
+use mfea_rl::env::EpisodeResult;
+use mfea_rl::env::TaskSpec;
+use mfea_rl::eval::Evaluation;
+use mfea_rl::fsutil::{AtomicFile, Overwrite};
+use mfea_rl::log::{Recorder, RecorderOptions, RunHeader, read_log};
+use mfea_rl::mfea::Algorithm;
 use mfea_rl::replay::{PolicyTest, SelectedPolicy, TableOptions, write_episodes};
 
 fn experiment(name: &str, tasks: &[&str], runs: u32) -> Experiment {
@@ -51,7 +53,7 @@ fn hand_made_run(
     let genes = vec![0.5; dimension];
     for (task, &fitness) in bests[0].iter().enumerate() {
         recorder
-            .genome(&GenomeEvent {
+            .observe(Event::Genome(&GenomeEvent {
                 id: task as u64,
                 generation: 0,
                 operator: Operator::Initial,
@@ -59,20 +61,20 @@ fn hand_made_run(
                 skill_factor: task,
                 genes: &genes,
                 weights: &[],
-            })
+            }))
             .unwrap();
         let episode = EpisodeResult { index: 0, seed: 0, ret: fitness, length: 1, terminated: true };
         recorder
-            .evaluation(
-                0,
-                &Evaluation {
+            .observe(Event::Evaluation {
+                generation: 0,
+                evaluation: &Evaluation {
                     genome_id: task as u64,
                     task,
                     episodes: vec![episode],
                     mean: fitness,
                     env_steps: 1,
                 },
-            )
+            })
             .unwrap();
     }
     for (g, best) in bests.iter().enumerate() {
@@ -99,17 +101,16 @@ fn hand_made_run(
             .map(|(task, &fitness)| Best { fitness, genome_id: task as u64 })
             .collect();
         if let Some(matrices) = rmp.get(g) {
-            recorder.rmp(g as u32, matrices).unwrap();
+            recorder.observe(Event::Rmp { generation: g as u32, rmp: matrices }).unwrap();
         }
         recorder
-            .generation(&GenerationEvent {
+            .observe(Event::Generation(&GenerationEvent {
                 generation: g as u32,
-                population: &population,
                 best,
                 evaluations: 100 * (g as u64 + 1),
                 env_steps: 3_000 * (g as u64 + 1),
-                transfer: &counts,
-            })
+                population: Some(Population { members: &population, transfer: &counts }),
+            }))
             .unwrap();
     }
     let last: Vec<Best> = bests
@@ -120,13 +121,13 @@ fn hand_made_run(
         .map(|(t, &fitness)| Best { fitness, genome_id: t as u64 })
         .collect();
     recorder
-        .finished(&FinishedEvent {
+        .observe(Event::Finished(&FinishedEvent {
             generations: bests.len() as u32 - 1,
             evaluations: 0,
             env_steps: 0,
             best: last,
             diverged: None,
-        })
+        }))
         .unwrap();
     recorder.finish().unwrap();
 

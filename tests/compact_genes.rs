@@ -3,7 +3,7 @@
 //! every evolutionary algorithm), replay and verify as they do, resume to the same bytes, and
 //! are smaller.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -3,7 +3,7 @@
 //! channels and absurd record lengths give clear errors (never a panic, never a silently
 //! different result); a full disk leaves earlier outputs intact.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

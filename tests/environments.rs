@@ -2,7 +2,7 @@
 //! (evolve, replay --verify, analyse), their Parquet columns read by pyarrow, and task
 //! specifications and errors that come from the registry.
 
-mod common;
+use crate::common;
 
 use common::{mfea_rl, run_python, stderr, write_pipeline};
 use mfea_rl::env::{EnvKind, TaskSpec};

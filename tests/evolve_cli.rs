@@ -1,14 +1,15 @@
 //! `mfea-rl evolve` through the real binary: the log it writes reads back into exactly the
 //! events the engine emits, identically for any thread count, and outside tools read it too.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 
 use common::{EventCollector, run_python, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
+use mfea_rl::engine::Operator;
 use mfea_rl::log::read_log;
-use mfea_rl::mfea::{Algorithm, Evolution, Operator};
+use mfea_rl::mfea::{Algorithm, Evolution};
 
 const TINY: &str = r#"
 name = "tiny"

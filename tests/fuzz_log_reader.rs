@@ -2,9 +2,9 @@
 //! overwrites, inserted and deleted bytes, spliced chunks, pure noise) read with panics caught.
 //! Bounded in time; not part of the test suite (ignored), run it like a benchmark:
 //!
-//! `FUZZ_SECONDS=120 cargo test --release --test fuzz_log_reader -- --ignored --nocapture`
+//! `FUZZ_SECONDS=120 cargo test --release --test tests fuzz_log_reader -- --ignored --nocapture`
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};

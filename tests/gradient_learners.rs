@@ -2,14 +2,14 @@
 //! `pipeline` and `--resume` like the evolutionary algorithms, recorded so that outside tools
 //! read them, and the same on any thread count.
 
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use common::{complete_generations, evolve, messages, mfea_rl, run_python, stderr, write_pipeline};
+use mfea_rl::engine::Operator;
 use mfea_rl::log::read_log;
-use mfea_rl::mfea::Operator;
 
 /// A short DQN run and a short DDPG run.
 const LEARNERS: &str = r#"

@@ -5,7 +5,7 @@
 //! (Gymnasium, Box2D for LunarLander) and `tests/python/mfea_rl_test_envs.py`, environments
 //! that misbehave on purpose.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -2,7 +2,7 @@
 //! reward and flag of every step of the golden trajectories (regenerate them with
 //! `tests/golden/generate.sh`).
 
-mod common;
+use crate::common;
 
 use common::{Step, golden_lines, parse_output_line};
 use mfea_rl::env::{Action, EnvKind};

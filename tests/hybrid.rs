@@ -2,14 +2,14 @@
 //! --verify`, `analyse`, `pipeline` and `--resume`, read by outside tools, the same on any
 //! thread count; and its pipeline keys refused where they do not apply.
 
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use common::{complete_generations, evolve, messages, mfea_rl, run_python, stderr, write_pipeline};
+use mfea_rl::engine::Operator;
 use mfea_rl::log::read_log;
-use mfea_rl::mfea::Operator;
 
 /// Three environments together, with migration every 2 generations and one refined child per
 /// task and generation.

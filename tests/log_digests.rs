@@ -4,7 +4,7 @@
 //! engine that is meant to keep behaviour (such as splitting the algorithms into their own
 //! types) keeps these digests; one that changes a log must say so by regenerating the file:
 //!
-//!     MFEA_RL_UPDATE_DIGESTS=1 cargo test --test log_digests
+//!     MFEA_RL_UPDATE_DIGESTS=1 cargo test --test tests log_digests
 //!
 //! and explaining the change in its commit.
 
@@ -117,7 +117,7 @@ fn every_algorithm_writes_the_pinned_messages_for_the_pinned_runs() {
     if std::env::var_os("MFEA_RL_UPDATE_DIGESTS").is_some() {
         let text = format!(
             "# Digests of every message of pinned runs (tests/log_digests.rs; regenerate with\n\
-             # MFEA_RL_UPDATE_DIGESTS=1 cargo test --test log_digests).\n\
+             # MFEA_RL_UPDATE_DIGESTS=1 cargo test --test tests log_digests).\n\
              # pipeline experiment run budget messages fnv1a64\n{}\n",
             lines.join("\n")
         );

@@ -2,15 +2,14 @@
 //! the paper's rules (assortative mating, vertical cultural transmission, effective-crossover
 //! accounting) and be identical for any thread count.
 
-mod common;
+use crate::common;
 
 use common::EventCollector as Collector;
 
+use mfea_rl::engine::{MatingEvent, Operator, TransferCounts};
 use mfea_rl::env::TaskSpec;
 use mfea_rl::eval::{EpisodeSettings, Evaluator};
-use mfea_rl::mfea::{
-    Evolution, InitialEvaluation, MatingEvent, MfeaSettings, Operator, Selection, TransferCounts,
-};
+use mfea_rl::mfea::{Evolution, InitialEvaluation, MfeaSettings, Selection};
 use mfea_rl::policy::{Activation, UnifiedLayout};
 
 fn evaluator(tasks: &[&str], episodes: u32, max_steps: u32) -> Evaluator {

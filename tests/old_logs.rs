@@ -2,7 +2,7 @@
 //! (commit 3f2af16; `tests/golden/old-logs/generate.sh` rewrites them) still read, replay
 //! verified, and are what today's code writes for the same pipeline, message for message.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -2,7 +2,7 @@
 //! changed under an existing output, runaway parameters, symbolic links where outputs go, a
 //! full disk, and replays killed between their renames. Every test runs the real binary.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};

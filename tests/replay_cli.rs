@@ -2,7 +2,7 @@
 //! test episodes, are identical on any thread count, open in pyarrow and DuckDB, and mean the
 //! same in real Gymnasium; bad logs give clear errors and no outputs.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

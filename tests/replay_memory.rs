@@ -2,7 +2,7 @@
 //! episodes. Alone in its own test binary, so that the peak resident size of this process's
 //! children (`getrusage(RUSAGE_CHILDREN)`) is the replay's and no other test's.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -2,7 +2,7 @@
 //! messages of a run never interrupted; complete logs are left alone; logs of other settings
 //! are refused.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

@@ -4,7 +4,7 @@
 //! in progress and speaks JSON, `analyse` tells two folders of the same pipeline apart and
 //! writes `report.html`, which opens in headless Chromium without errors.
 
-mod common;
+use crate::common;
 
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
 //! `mfea-rl simulate` through the real binary: Gymnasium's trajectories reproduced end to end,
 //! safe output files, and errors that name the line and field.
 
-mod common;
+use crate::common;
 
 use common::{golden_dir, golden_lines, mfea_rl, parse_output_line, stderr};
 

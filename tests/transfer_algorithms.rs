@@ -3,15 +3,15 @@
 //! recorded rmp follows its rule, MFEA-II mates at its learned rmp; all are identical for any
 //! thread count.
 
-mod common;
+use crate::common;
 
 use common::EventCollector as Collector;
 
+use mfea_rl::engine::{Operator, RmpMatrices};
 use mfea_rl::env::TaskSpec;
 use mfea_rl::eval::{EpisodeSettings, Evaluator};
 use mfea_rl::mfea::{
-    Algorithm, AmfeaOptions, Evolution, LayerTransfer, MfeaSettings, Operator, RmpMatrices, Schedule,
-    SequentialOptions,
+    Algorithm, AmfeaOptions, Evolution, LayerTransfer, MfeaSettings, Schedule, SequentialOptions,
 };
 use mfea_rl::policy::{Activation, UnifiedLayout};
 

@@ -67,7 +67,7 @@ impl Ancestry {
         Self::trace_with(log, genome_id, &own_fitness(log))
     }
 
-    /// [`Ancestry::trace`] with the run's [`own_fitness`] computed once for several traces.
+    /// [`Ancestry::trace`] with the run's `own_fitness` computed once for several traces.
     pub fn trace_with(log: &RunLog, genome_id: u64, fitness: &HashMap<(u64, usize), f64>) -> Result<Self> {
         let tasks = log.header.task_names();
         let unknown = |id: u64, what: &str| Error::Corrupt {

@@ -188,7 +188,7 @@ fn convergence_figure(group: &Group, axis: super::Axis) -> String {
 /// in some generation, and the mean fitness before and after (migration: the learner's
 /// snapshot and the migrant; refinement: the child and the refined genome).
 pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
-    use crate::mfea::Operator;
+    use crate::engine::Operator;
     use std::collections::HashSet;
     let mut table = Table::new(
         "mfea-dql: migrated and refined genomes per task, summed over runs (survived: kept by selection; best: the task's best in some generation)",
@@ -366,7 +366,7 @@ pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Matrix>)> {
         }
     }
     let generations = runs.iter().map(|r| r.log.rmp.len()).min().unwrap_or(0);
-    let incoming = |matrices: &crate::mfea::RmpMatrices, receiver: usize| {
+    let incoming = |matrices: &crate::engine::RmpMatrices, receiver: usize| {
         let values: Vec<f64> = (0..matrices.layers)
             .flat_map(|l| (0..k).filter(move |&d| d != receiver).map(move |d| matrices.get(l, d, receiver)))
             .collect();

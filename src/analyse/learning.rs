@@ -21,9 +21,9 @@ use std::collections::BTreeMap;
 use super::RunData;
 use super::stats::{Stats, Table};
 use super::svg::Series;
+use crate::engine::Operator;
 use crate::learn::GradientAlgorithm;
 use crate::log::RunLog;
-use crate::mfea::Operator;
 
 /// Greedy evaluations of one task over its training: (env steps into it, mean return), and the
 /// wall seconds into it at each point (NaN where the log has no clock record).

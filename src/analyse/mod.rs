@@ -80,7 +80,7 @@ pub struct RunData {
 
 impl RunData {
     /// Whether the run's learner diverged (it ended early; its results are counted apart).
-    pub fn diverged(&self) -> Option<&crate::mfea::Divergence> {
+    pub fn diverged(&self) -> Option<&crate::engine::Divergence> {
         self.log.divergence()
     }
 }

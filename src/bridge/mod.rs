@@ -23,9 +23,8 @@ use std::time::Duration;
 
 use worker::{Failure, Worker};
 
-use crate::env::{Action, GymActions, GymSpaces, GymTask, KwValue};
-use crate::eval::{EpisodeResult, StepView, argmax};
-use crate::policy::Mlp;
+use crate::env::{Action, EpisodeResult, GymActions, GymSpaces, GymTask, KwValue, StepView};
+use crate::policy::{Mlp, argmax};
 use crate::{Error, Result};
 
 /// How the workers are started, from the environment variables above.

@@ -207,8 +207,8 @@ fn print_summary(log: &RunLog) {
             "learners: {} updates recorded (every {}); {} migrations, {} refinements",
             log.updates.len(),
             hybrid.log_every,
-            count(mfea_rl::mfea::Operator::Migration),
-            count(mfea_rl::mfea::Operator::Refinement),
+            count(mfea_rl::engine::Operator::Migration),
+            count(mfea_rl::engine::Operator::Refinement),
         );
     }
     if let Some(last) = log.generations.last().filter(|_| h.settings.gradient.is_none()) {

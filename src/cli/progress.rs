@@ -2,8 +2,7 @@
 //! task. Drawn on a terminal only; in a pipe or CI they stay silent.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mfea_rl::engine::Observer;
-use mfea_rl::mfea::GenerationEvent;
+use mfea_rl::engine::{Event, Observer};
 
 /// A bar over `total` generations (of one run, or of every run of a pipeline).
 pub fn generation_bar(total: u64, quiet: bool) -> ProgressBar {
@@ -49,7 +48,8 @@ impl<'a> GenerationProgress<'a> {
 }
 
 impl Observer for GenerationProgress<'_> {
-    fn generation(&mut self, event: &GenerationEvent) -> mfea_rl::Result<()> {
+    fn observe(&mut self, event: Event<'_>) -> mfea_rl::Result<()> {
+        let Event::Generation(event) = event else { return Ok(()) };
         self.advance_to(event.generation as u64);
         let best: Vec<String> =
             event.best.iter().zip(&self.tasks).map(|(b, t)| format!("{t} {:.1}", b.fitness)).collect();

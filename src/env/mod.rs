@@ -15,7 +15,6 @@ mod gymnasium;
 mod mountain_car;
 mod params;
 mod pendulum;
-pub(crate) mod pymath;
 mod spec;
 
 pub use acrobot::{Acrobot, AcrobotParams};
@@ -309,6 +308,34 @@ fn show(action: Action) -> String {
         Action::Discrete(a) => a.to_string(),
         Action::Continuous(u) => u.to_string(),
     }
+}
+
+/// One finished episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeResult {
+    pub index: u32,
+    pub seed: u64,
+    /// The sum of rewards in step order.
+    pub ret: f64,
+    pub length: u32,
+    pub terminated: bool,
+}
+
+/// One step as an episode's observer sees it (`eval::run_episode`'s callback, the bridge's).
+#[derive(Debug, Clone)]
+pub struct StepView<'a> {
+    pub step: u32,
+    /// The observation after the step.
+    pub obs: &'a [f32],
+    /// The internal state after the step (empty for a Gymnasium task).
+    pub state: &'a [f64],
+    pub action: Action,
+    /// Every component of a continuous action (one for a built-in environment, one per
+    /// component of a Gymnasium Box); empty for a discrete one.
+    pub components: &'a [f64],
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
 }
 
 #[cfg(test)]

@@ -15,9 +15,9 @@
 //! Gymnasium's does. Not here: the time limit (the episode runner applies it) and rendering.
 
 use super::params::physical_params;
-use super::pymath::{np_clip, py_square};
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
 use crate::rng::{Rng, uniform};
+use crate::vecmath::pymath::{np_clip, py_square};
 
 const MIN_POSITION: f64 = -1.2;
 const MAX_POSITION: f64 = 0.6;

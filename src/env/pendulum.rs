@@ -7,9 +7,9 @@
 use std::f64::consts::PI;
 
 use super::params::physical_params;
-use super::pymath::{np_clip, py_square};
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
 use crate::rng::{Rng, uniform};
+use crate::vecmath::pymath::{np_clip, py_square};
 use crate::vecmath::{Real, Wide};
 
 physical_params! {

@@ -3,7 +3,8 @@
 //! the environment has a lane step), finished episodes compacted out so no lane is wasted on
 //! them.
 
-use super::{Actor, EpisodeResult};
+use super::Actor;
+use crate::env::EpisodeResult;
 use crate::env::{Physics, Transition};
 use crate::policy::{Kernel, LANES, LaneBuffers, Lanes, Mlp};
 use crate::rng::rng_for;

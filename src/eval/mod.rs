@@ -16,8 +16,8 @@ mod lockstep;
 
 use rayon::prelude::*;
 
-use crate::env::{Dynamics, Env, Episode, Physics, Runner, TaskSpec};
-use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout};
+use crate::env::{Dynamics, Env, Episode, EpisodeResult, Physics, Runner, StepView, TaskSpec};
+use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout, argmax};
 use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
 
@@ -30,17 +30,6 @@ pub const EPISODE_CHUNK: usize = 64;
 /// `derive_seed(run_seed, purpose, [genome_id, task, episode])`.
 pub fn episode_seed(run_seed: u64, purpose: Purpose, genome_id: u64, task: usize, episode: u32) -> u64 {
     derive_seed(run_seed, purpose, &[genome_id, task as u64, episode as u64])
-}
-
-/// One finished episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EpisodeResult {
-    pub index: u32,
-    pub seed: u64,
-    /// The sum of rewards in step order.
-    pub ret: f64,
-    pub length: u32,
-    pub terminated: bool,
 }
 
 /// One genome evaluated on one task.
@@ -416,35 +405,6 @@ where
     fn act(y: &[f32]) -> D::Action {
         D::Action::from_outputs(y)
     }
-}
-
-/// Greedy choice; ties go to the lowest index (numpy's `argmax`).
-#[inline]
-pub(crate) fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
-    let mut best = 0;
-    for o in 1..n {
-        if y(o) > y(best) {
-            best = o;
-        }
-    }
-    best as u32
-}
-
-/// One step as seen by [`run_episode`]'s callback.
-#[derive(Debug, Clone)]
-pub struct StepView<'a> {
-    pub step: u32,
-    /// The observation after the step.
-    pub obs: &'a [f32],
-    /// The internal state after the step (empty for a Gymnasium task).
-    pub state: &'a [f64],
-    pub action: crate::env::Action,
-    /// Every component of a continuous action (one for a built-in environment, one per
-    /// component of a Gymnasium Box); empty for a discrete one.
-    pub components: &'a [f64],
-    pub reward: f64,
-    pub terminated: bool,
-    pub truncated: bool,
 }
 
 /// The scalar reference: one episode from `seed`, one network pass per step.

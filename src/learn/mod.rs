@@ -12,7 +12,7 @@ mod trunk;
 
 pub use train::{
     CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings,
-    MultitaskSettings, Phase, TrainingEpisode, TrainingSettings, TrainingState, TransferSettings,
-    UpdateEvent, copy_layers, initial_networks,
+    MultitaskSettings, Phase, TrainingSettings, TrainingState, TransferSettings, copy_layers,
+    initial_networks,
 };
 pub use trunk::SharedTrunk;

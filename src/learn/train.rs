@@ -22,16 +22,17 @@
 use nalgebra::DMatrix;
 
 use super::gradient::{
-    Batch, DdpgOptions, DdpgSummary, DdpgUpdate, DiscreteExploration, DqnOptions, DqnUpdate, Network,
-    OrnsteinUhlenbeck, ReplayMemory, UpdateSummary,
+    Batch, DdpgOptions, DdpgUpdate, DiscreteExploration, DqnOptions, DqnUpdate, Network, OrnsteinUhlenbeck,
+    ReplayMemory,
 };
 use super::trunk::SharedTrunk;
+use crate::engine::{
+    Best, Divergence, Event, FinishedEvent, GenerationEvent, GenomeEvent, Operator, TrainingEpisode,
+    UpdateEvent,
+};
 use crate::engine::{Learner, Observer};
 use crate::env::{Action, AnyEpisode, Dynamics, Env, Episode, StepFlags, Transition};
 use crate::eval::{Evaluation, Evaluator, builtin_only};
-use crate::mfea::{
-    Best, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Operator, TransferCounts,
-};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -344,80 +345,6 @@ pub fn initial_networks(
     (policy, critic)
 }
 
-/// One finished training episode (or the last one, cut by the budget: neither flag set).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrainingEpisode {
-    pub task: usize,
-    /// The task's episode number, from 0.
-    pub index: u64,
-    pub seed: u64,
-    pub ret: f64,
-    pub length: u32,
-    /// Env steps of training taken so far in the run (every task's), this episode's included.
-    pub steps: u64,
-    pub terminated: bool,
-    pub truncated: bool,
-}
-
-/// One update of a learner; `task` is the task it learns.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum UpdateEvent {
-    Dqn {
-        task: usize,
-        number: u64,
-        step: u64,
-        summary: UpdateSummary,
-        exploration: f64,
-    },
-    /// `exploration`: the noise's sigma.
-    Ddpg {
-        task: usize,
-        number: u64,
-        step: u64,
-        summary: DdpgSummary,
-        exploration: f64,
-    },
-}
-
-impl UpdateEvent {
-    /// The first quantity of the update that is not finite, with its value: a learner whose
-    /// loss, Q-values or gradient is NaN or infinite has diverged (its next weights would be).
-    pub fn non_finite(&self) -> Option<(&'static str, f64)> {
-        // Checked after every update: no allocation.
-        let quantities: [(&'static str, Option<f32>); 4] = match self {
-            UpdateEvent::Dqn { summary, .. } => [
-                ("td loss", Some(summary.loss)),
-                ("mean q", Some(summary.mean_q)),
-                ("gradient norm", Some(summary.gradient_norm)),
-                ("", None),
-            ],
-            UpdateEvent::Ddpg { summary, .. } => [
-                ("critic loss", Some(summary.critic_loss)),
-                ("mean q", Some(summary.mean_q)),
-                ("critic gradient norm", Some(summary.critic_gradient_norm)),
-                ("actor gradient norm", summary.actor_gradient_norm),
-            ],
-        };
-        quantities.into_iter().find_map(|(name, v)| v.filter(|v| !v.is_finite()).map(|v| (name, v as f64)))
-    }
-
-    /// The learner's update number (from 1).
-    pub fn number(&self) -> u64 {
-        match self {
-            UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. } => *number,
-        }
-    }
-
-    /// The divergence this update shows, if one of its quantities is not finite.
-    pub fn divergence(&self, iteration: u32) -> Option<Divergence> {
-        let (quantity, value) = self.non_finite()?;
-        let task = match self {
-            UpdateEvent::Dqn { task, .. } | UpdateEvent::Ddpg { task, .. } => *task,
-        };
-        Some(Divergence { iteration, task, update: self.number(), quantity: quantity.into(), value })
-    }
-}
-
 /// One running episode of any environment, with f32 observations and outside actions.
 struct Running<'a>(Box<dyn AnyEpisode + 'a>);
 
@@ -612,8 +539,6 @@ pub struct GradientLearner<'e> {
     evaluator: &'e Evaluator,
     run_seed: u64,
     phases: Vec<Phase>,
-    /// No crossover ever: the generation reports' empty accounting.
-    transfer: TransferCounts,
 }
 
 /// Which learner trains a task, with its options.
@@ -698,7 +623,7 @@ impl<'e> GradientLearner<'e> {
             );
         }
         let phases = settings.phases(tasks.len());
-        Ok(Self { phases, settings, evaluator, run_seed, transfer: TransferCounts::new(tasks.len()) })
+        Ok(Self { phases, settings, evaluator, run_seed })
     }
 
     pub fn settings(&self) -> &GradientSettings {
@@ -798,7 +723,7 @@ impl<'e> GradientLearner<'e> {
         let id = state.next_id;
         state.next_id += 1;
         let mlp: Mlp = network.to_mlp(self.shape(task));
-        observer.genome(&GenomeEvent {
+        observer.observe(Event::Genome(&GenomeEvent {
             id,
             generation: state.iteration,
             operator,
@@ -806,10 +731,10 @@ impl<'e> GradientLearner<'e> {
             skill_factor: task,
             genes: &[],
             weights: mlp.parameters(),
-        })?;
+        }))?;
         let evaluation: Evaluation =
             self.evaluator.evaluate_network(self.run_seed, Purpose::LearnerEvaluation, id, task, &mlp)?;
-        observer.evaluation(state.iteration, &evaluation)?;
+        observer.observe(Event::Evaluation { generation: state.iteration, evaluation: &evaluation })?;
         state.evaluations += 1;
         if !evaluation.mean.is_finite() {
             state.diverged.get_or_insert(Divergence {
@@ -825,36 +750,15 @@ impl<'e> GradientLearner<'e> {
         Ok(())
     }
 
-    /// Ends the iteration: every task's latest policy is the population.
+    /// Ends the iteration: every task's latest policy is its best (a learner has no population).
     fn report(&self, state: &TrainingState, observer: &mut dyn Observer) -> Result<()> {
-        let tasks = state.latest.len();
-        let members: Vec<Individual> = state
-            .latest
-            .iter()
-            .enumerate()
-            .map(|(task, best)| {
-                let mut fitness = vec![None; tasks];
-                fitness[task] = Some(best.fitness);
-                let mut ranks = vec![None; tasks];
-                ranks[task] = Some(1);
-                Individual {
-                    id: best.genome_id,
-                    genes: Vec::new(),
-                    fitness,
-                    skill_factor: task,
-                    ranks,
-                    scalar_fitness: 1.0,
-                }
-            })
-            .collect();
-        observer.generation(&GenerationEvent {
+        observer.observe(Event::Generation(&GenerationEvent {
             generation: state.iteration,
-            population: &members,
             best: state.latest.clone(),
             evaluations: state.evaluations,
             env_steps: state.step,
-            transfer: &self.transfer,
-        })
+            population: None,
+        }))
     }
 
     /// One env step of run `which` (the current phase's, or when every task trains at once the
@@ -903,7 +807,7 @@ impl<'e> GradientLearner<'e> {
                 let diverged = update.divergence(state.iteration);
                 // The update that diverged is recorded whatever `log_every` says.
                 if state.updates.is_multiple_of(training.log_every) || diverged.is_some() {
-                    observer.update(state.iteration, &update)?;
+                    observer.observe(Event::Update { iteration: state.iteration, update: &update })?;
                 }
                 if diverged.is_some() {
                     state.diverged = diverged;
@@ -913,9 +817,9 @@ impl<'e> GradientLearner<'e> {
         }
         let run = &mut state.runs[which];
         if flags.terminated || flags.truncated || run.step == steps {
-            observer.training_episode(
-                state.iteration,
-                &TrainingEpisode {
+            observer.observe(Event::TrainingEpisode {
+                iteration: state.iteration,
+                episode: &TrainingEpisode {
                     task,
                     index: ongoing.index,
                     seed: ongoing.seed,
@@ -925,7 +829,7 @@ impl<'e> GradientLearner<'e> {
                     terminated: flags.terminated,
                     truncated: flags.truncated,
                 },
-            )?;
+            })?;
             run.episodes += 1;
         } else {
             run.episode = Some(ongoing);
@@ -1069,9 +973,10 @@ impl<'e> Learner for GradientLearner<'e> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{Experiment, ExperimentSettings};
     use crate::engine::{NoObserver, execute};
     use crate::env::TaskSpec;
+    use crate::eval::EpisodeSettings;
+    use crate::policy::UnifiedLayout;
 
     /// Records what a training run reports.
     #[derive(Default)]
@@ -1084,32 +989,36 @@ mod tests {
     }
 
     impl Observer for Collect {
-        fn training_episode(&mut self, iteration: u32, e: &TrainingEpisode) -> Result<()> {
-            self.episodes.push((iteration, *e));
-            Ok(())
-        }
-        fn update(&mut self, _: u32, u: &UpdateEvent) -> Result<()> {
-            let (UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. }) = *u;
-            self.updates.push(number);
-            Ok(())
-        }
-        fn genome(&mut self, g: &GenomeEvent) -> Result<()> {
-            self.snapshots.push((g.id, g.operator, g.parents.clone(), g.weights.len()));
-            Ok(())
-        }
-        fn generation(&mut self, e: &GenerationEvent) -> Result<()> {
-            self.evaluations.push((e.generation, e.env_steps, e.best[0].fitness));
+        fn observe(&mut self, event: Event<'_>) -> Result<()> {
+            match event {
+                Event::TrainingEpisode { iteration, episode: e } => self.episodes.push((iteration, *e)),
+                Event::Update { update: u, .. } => {
+                    let (UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. }) = *u;
+                    self.updates.push(number);
+                }
+                Event::Genome(g) => {
+                    self.snapshots.push((g.id, g.operator, g.parents.clone(), g.weights.len()))
+                }
+                Event::Generation(e) => self.evaluations.push((e.generation, e.env_steps, e.best[0].fitness)),
+                _ => {}
+            }
             Ok(())
         }
     }
 
+    /// The paper's network (16-16-16 relu, every hidden layer shared, weights in [-1, 1]) and
+    /// `episodes` episodes of at most 300 steps.
     fn evaluator(task: &str, episodes: u32) -> Evaluator {
-        let experiment = Experiment {
-            name: "test".into(),
-            tasks: vec![TaskSpec::parse(task).unwrap()],
-            settings: ExperimentSettings { episodes, ..ExperimentSettings::default() },
-        };
-        experiment.evaluator().unwrap()
+        evaluator_sharing(&[task], 3, episodes)
+    }
+
+    /// The paper's network on `tasks`, its first `shared_layers` layers shared.
+    fn evaluator_sharing(tasks: &[&str], shared_layers: usize, episodes: u32) -> Evaluator {
+        let tasks: Vec<TaskSpec> = tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect();
+        let layout =
+            UnifiedLayout::for_tasks(&tasks, &[16, 16, 16], Activation::Relu, shared_layers, (-1.0, 1.0))
+                .unwrap();
+        Evaluator::new(tasks, layout, EpisodeSettings::new(episodes, 300).unwrap()).unwrap()
     }
 
     fn short(algorithm: &str) -> GradientSettings {
@@ -1180,17 +1089,12 @@ mod tests {
 
     #[test]
     fn multitask_dql_trains_every_task_at_once_on_one_trunk_or_on_their_own() {
-        let experiment = |shared_layers| Experiment {
-            name: "multitask".into(),
-            tasks: vec![TaskSpec::parse("cartpole:A").unwrap(), TaskSpec::parse("cartpole:C").unwrap()],
-            settings: ExperimentSettings { episodes: 2, shared_layers, ..ExperimentSettings::default() },
-        };
         let trained = |shared_trunk: bool| {
             let mut settings = short("multitask-dql");
             if let GradientAlgorithm::Multitask(m) = &mut settings.algorithm {
                 m.shared_trunk = shared_trunk;
             }
-            let evaluator = experiment(2).evaluator().unwrap();
+            let evaluator = evaluator_sharing(&["cartpole:A", "cartpole:C"], 2, 2);
             let mut seen = Collect::default();
             let (state, finished) =
                 execute(&GradientLearner::new(settings, &evaluator, 5).unwrap(), None, &mut seen).unwrap();
@@ -1228,13 +1132,7 @@ mod tests {
         assert!(wrong.to_string().contains("continuous actions takes ddpg"), "{wrong}");
         let wrong = GradientLearner::new(short("ddpg"), &evaluator("cartpole:A", 2), 1).err().unwrap();
         assert!(wrong.to_string().contains("discrete actions takes dqn"), "{wrong}");
-        let two = Experiment {
-            name: "two".into(),
-            tasks: vec![TaskSpec::parse("cartpole:A").unwrap(), TaskSpec::parse("cartpole:B").unwrap()],
-            settings: ExperimentSettings::default(),
-        }
-        .evaluator()
-        .unwrap();
+        let two = evaluator_sharing(&["cartpole:A", "cartpole:B"], 3, 50);
         let wrong = GradientLearner::new(short("dqn"), &two, 1).err().unwrap();
         assert!(wrong.to_string().contains("one task per experiment"), "{wrong}");
     }

@@ -4,17 +4,22 @@ use super::genes::CompactGenes;
 use super::{FORMAT, proto};
 use crate::Result;
 use crate::config::{Experiment, ExperimentSettings};
+use crate::engine::{
+    Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, MatingEvent,
+    Operator, RmpMatrices, TransferCounts,
+};
+use crate::engine::{TrainingEpisode, UpdateEvent};
+use crate::env::EpisodeResult;
 use crate::env::{GymActions, GymSpaces, GymTask, TaskSpec};
-use crate::eval::{EpisodeResult, Evaluation};
+use crate::eval::Evaluation;
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{
-    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, MultitaskSettings, TrainingEpisode,
-    TrainingSettings, TransferSettings, UpdateEvent,
+    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, MultitaskSettings, TrainingSettings,
+    TransferSettings,
 };
 use crate::mfea::{
-    Algorithm, AmfeaOptions, Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, GenomeEvent,
-    HYBRID_NAME, HybridSettings, InitialEvaluation, InjectionEvent, MatingEvent, MfeaSettings, Operator,
-    RmpMatrices, Schedule, Selection, SequentialOptions, TransferCounts,
+    Algorithm, AmfeaOptions, HYBRID_NAME, HybridSettings, InitialEvaluation, MfeaSettings, Schedule,
+    Selection, SequentialOptions,
 };
 use crate::policy::{ActionRule, Activation, NetworkShape};
 
@@ -614,26 +619,54 @@ pub(super) fn rmp_from_proto(r: proto::Rmp, tasks: usize) -> std::result::Result
     Ok((r.generation, RmpMatrices { tasks, layers, values: r.values }))
 }
 
+/// A learner without a population (the gradient learners) is written as the format has always
+/// written it: each task's latest policy as a survivor of that task, evaluated on it alone, rank
+/// 1 and scalar fitness 1, and no crossover.
 pub(super) fn generation_to_proto(e: &GenerationEvent) -> proto::Generation {
+    let tasks = e.best.len();
+    let (survivors, crossover_attempts, crossover_effective) = match &e.population {
+        Some(population) => (
+            population
+                .members
+                .iter()
+                .map(|p| proto::Survivor {
+                    genome_id: p.id,
+                    skill_factor: p.skill_factor as u32,
+                    scalar_fitness: p.scalar_fitness,
+                    factorial_costs: p.fitness.iter().map(|f| f.map_or(f64::NAN, |f| -f)).collect(),
+                    factorial_ranks: p.ranks.iter().map(|r| r.unwrap_or(0)).collect(),
+                })
+                .collect(),
+            population.transfer.attempts.clone(),
+            population.transfer.effective.clone(),
+        ),
+        None => (
+            e.best
+                .iter()
+                .enumerate()
+                .map(|(task, best)| proto::Survivor {
+                    genome_id: best.genome_id,
+                    skill_factor: task as u32,
+                    scalar_fitness: 1.0,
+                    factorial_costs: (0..tasks)
+                        .map(|t| if t == task { -best.fitness } else { f64::NAN })
+                        .collect(),
+                    factorial_ranks: (0..tasks).map(|t| u32::from(t == task)).collect(),
+                })
+                .collect(),
+            vec![0; tasks * tasks],
+            vec![0; tasks * tasks],
+        ),
+    };
     proto::Generation {
         generation: e.generation,
-        survivors: e
-            .population
-            .iter()
-            .map(|p| proto::Survivor {
-                genome_id: p.id,
-                skill_factor: p.skill_factor as u32,
-                scalar_fitness: p.scalar_fitness,
-                factorial_costs: p.fitness.iter().map(|f| f.map_or(f64::NAN, |f| -f)).collect(),
-                factorial_ranks: p.ranks.iter().map(|r| r.unwrap_or(0)).collect(),
-            })
-            .collect(),
+        survivors,
         best_fitness: e.best.iter().map(|b| b.fitness).collect(),
         best_genome: e.best.iter().map(|b| b.genome_id).collect(),
         evaluations: e.evaluations,
         env_steps: e.env_steps,
-        crossover_attempts: e.transfer.attempts.clone(),
-        crossover_effective: e.transfer.effective.clone(),
+        crossover_attempts,
+        crossover_effective,
     }
 }
 

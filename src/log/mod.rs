@@ -24,10 +24,12 @@ pub mod proto {
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
 pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
 pub use reader::{
-    LogEvent, LogReader, RawMessage, RunLog, Stop, Topic, read_header, read_log, read_log_in_progress,
+    LogEvent, LogReader, RawMessage, RunLog, Stop, read_header, read_log, read_log_in_progress,
     read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};
+
+use crate::engine::EventKind;
 
 /// The name of the metadata record written after every generation: the wall clock then.
 pub const CLOCK_METADATA: &str = "mfea-rl.clock";
@@ -47,16 +49,66 @@ pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_
 /// The `format` field of every log's `/run` message.
 pub const FORMAT: &str = "mfea-rl/evolve/1";
 
-/// Channel topics and their message types.
-pub const TOPICS: [(&str, &str); 10] = [
-    ("/run", "mfea_rl.v1.Run"),
-    ("/genomes", "mfea_rl.v1.Genome"),
-    ("/evaluations", "mfea_rl.v1.Evaluation"),
-    ("/matings", "mfea_rl.v1.Mating"),
-    ("/generations", "mfea_rl.v1.Generation"),
-    ("/finished", "mfea_rl.v1.Finished"),
-    ("/rmp", "mfea_rl.v1.Rmp"),
-    ("/training_episodes", "mfea_rl.v1.TrainingEpisode"),
-    ("/updates", "mfea_rl.v1.Update"),
-    ("/injections", "mfea_rl.v1.Injection"),
-];
+/// One channel of a log: the run's header, or one kind of the engine's events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    Run,
+    Event(EventKind),
+}
+
+impl Topic {
+    /// Every channel, in the order a log creates them (which fixes their ids).
+    pub const ALL: [Topic; 1 + EventKind::ALL.len()] = {
+        let mut all = [Topic::Run; 1 + EventKind::ALL.len()];
+        let mut i = 0;
+        while i < EventKind::ALL.len() {
+            all[i + 1] = Topic::Event(EventKind::ALL[i]);
+            i += 1;
+        }
+        all
+    };
+
+    /// The position in [`Topic::ALL`].
+    pub fn index(self) -> usize {
+        match self {
+            Topic::Run => 0,
+            Topic::Event(kind) => 1 + kind as usize,
+        }
+    }
+
+    /// The channel's topic.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Run => "/run",
+            Topic::Event(kind) => match kind {
+                EventKind::Genome => "/genomes",
+                EventKind::Evaluation => "/evaluations",
+                EventKind::Mating => "/matings",
+                EventKind::Generation => "/generations",
+                EventKind::Finished => "/finished",
+                EventKind::Rmp => "/rmp",
+                EventKind::TrainingEpisode => "/training_episodes",
+                EventKind::Update => "/updates",
+                EventKind::Injection => "/injections",
+            },
+        }
+    }
+
+    /// The protobuf message type of its messages.
+    pub fn message(self) -> &'static str {
+        match self {
+            Topic::Run => "mfea_rl.v1.Run",
+            Topic::Event(kind) => match kind {
+                EventKind::Genome => "mfea_rl.v1.Genome",
+                EventKind::Evaluation => "mfea_rl.v1.Evaluation",
+                EventKind::Mating => "mfea_rl.v1.Mating",
+                EventKind::Generation => "mfea_rl.v1.Generation",
+                EventKind::Finished => "mfea_rl.v1.Finished",
+                EventKind::Rmp => "mfea_rl.v1.Rmp",
+                EventKind::TrainingEpisode => "mfea_rl.v1.TrainingEpisode",
+                EventKind::Update => "mfea_rl.v1.Update",
+                EventKind::Injection => "mfea_rl.v1.Injection",
+            },
+        }
+    }
+}

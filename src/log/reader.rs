@@ -15,10 +15,11 @@ use super::codec::{
     training_episode_from_proto, update_from_proto,
 };
 use super::genes::HeldGenes;
-use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, TOPICS, proto};
+use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, Topic, proto};
+use crate::engine::EventKind;
+use crate::engine::TrainingEpisode;
+use crate::engine::{FinishedEvent, InjectionEvent, MatingEvent, RmpMatrices};
 use crate::eval::Evaluation;
-use crate::learn::TrainingEpisode;
-use crate::mfea::{FinishedEvent, InjectionEvent, MatingEvent, RmpMatrices};
 use crate::{Error, Result};
 
 /// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
@@ -62,42 +63,6 @@ impl RawMessage {
     /// The generation of the logical clock (`log_time / 1e9`).
     pub fn generation(&self) -> u64 {
         self.log_time / 1_000_000_000
-    }
-}
-
-/// Our channels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Topic {
-    Run,
-    Genomes,
-    Evaluations,
-    Matings,
-    Generations,
-    Finished,
-    Rmp,
-    TrainingEpisodes,
-    Updates,
-    Injections,
-}
-
-impl Topic {
-    /// Every topic, in the order of [`TOPICS`].
-    pub const ALL: [Topic; 10] = [
-        Topic::Run,
-        Topic::Genomes,
-        Topic::Evaluations,
-        Topic::Matings,
-        Topic::Generations,
-        Topic::Finished,
-        Topic::Rmp,
-        Topic::TrainingEpisodes,
-        Topic::Updates,
-        Topic::Injections,
-    ];
-
-    /// The position in [`TOPICS`].
-    pub fn index(self) -> usize {
-        self as usize
     }
 }
 
@@ -333,9 +298,7 @@ impl LogReader {
             };
             match record {
                 mcap::records::Record::Channel(channel) => {
-                    let Some(topic) =
-                        TOPICS.iter().position(|(t, _)| *t == channel.topic).map(|i| Topic::ALL[i])
-                    else {
+                    let Some(topic) = Topic::ALL.into_iter().find(|t| t.name() == channel.topic) else {
                         continue;
                     };
                     if channel.message_encoding != "protobuf" {
@@ -344,7 +307,7 @@ impl LogReader {
                         self.stop = Some(Stop::Damaged(message.clone()));
                         return Err(self.corrupt(message));
                     }
-                    let message = TOPICS[topic.index()].1;
+                    let message = topic.message();
                     let fits = match self.schemas.get(&channel.schema_id) {
                         None => Err(format!("it has no schema record ({})", channel.schema_id)),
                         Some((header, data)) => schema_fits(header, data, message),
@@ -414,7 +377,7 @@ impl LogReader {
                 self.tasks = Some(header.tasks.len());
                 LogEvent::Run(Box::new(header))
             }
-            Topic::Genomes => {
+            Topic::Event(EventKind::Genome) => {
                 let tasks = needs_run()?;
                 let (mut genome, compact) =
                     genome_from_proto(proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?)?;
@@ -451,7 +414,7 @@ impl LogReader {
                 self.held.record(genome.id, &genome.parents, &genome.genes);
                 LogEvent::Genome(genome)
             }
-            Topic::Evaluations => {
+            Topic::Event(EventKind::Evaluation) => {
                 let tasks = needs_run()?;
                 let (generation, evaluation) = evaluation_from_proto(
                     proto::Evaluation::decode(data).map_err(|e| bad("/evaluations", e))?,
@@ -464,13 +427,13 @@ impl LogReader {
                 }
                 LogEvent::Evaluation { generation, evaluation }
             }
-            Topic::Matings => {
+            Topic::Event(EventKind::Mating) => {
                 needs_run()?;
                 LogEvent::Mating(mating_from_proto(
                     proto::Mating::decode(data).map_err(|e| bad("/matings", e))?,
                 ))
             }
-            Topic::Generations => {
+            Topic::Event(EventKind::Generation) => {
                 let tasks = needs_run()?;
                 let g = proto::Generation::decode(data).map_err(|e| bad("/generations", e))?;
                 let record = generation_from_proto(g, tasks)?;
@@ -478,31 +441,31 @@ impl LogReader {
                 self.generations_seen = Some(record.generation);
                 LogEvent::Generation(record)
             }
-            Topic::Finished => {
+            Topic::Event(EventKind::Finished) => {
                 needs_run()?;
                 LogEvent::Finished(finished_from_proto(
                     proto::Finished::decode(data).map_err(|e| bad("/finished", e))?,
                 ))
             }
-            Topic::Rmp => {
+            Topic::Event(EventKind::Rmp) => {
                 let tasks = needs_run()?;
                 let (generation, rmp) =
                     rmp_from_proto(proto::Rmp::decode(data).map_err(|e| bad("/rmp", e))?, tasks)?;
                 LogEvent::Rmp { generation, rmp }
             }
-            Topic::TrainingEpisodes => {
+            Topic::Event(EventKind::TrainingEpisode) => {
                 needs_run()?;
                 LogEvent::TrainingEpisode(training_episode_from_proto(
                     proto::TrainingEpisode::decode(data).map_err(|e| bad("/training_episodes", e))?,
                 ))
             }
-            Topic::Updates => {
+            Topic::Event(EventKind::Update) => {
                 needs_run()?;
                 LogEvent::Update(update_from_proto(
                     proto::Update::decode(data).map_err(|e| bad("/updates", e))?,
                 ))
             }
-            Topic::Injections => {
+            Topic::Event(EventKind::Injection) => {
                 let tasks = needs_run()?;
                 let injection =
                     injection_from_proto(proto::Injection::decode(data).map_err(|e| bad("/injections", e))?)?;
@@ -561,7 +524,7 @@ impl RunLog {
     }
 
     /// Where and how the run's learner diverged, if it did (its `/finished` says).
-    pub fn divergence(&self) -> Option<&crate::mfea::Divergence> {
+    pub fn divergence(&self) -> Option<&crate::engine::Divergence> {
         self.finished.as_ref().and_then(|f| f.diverged.as_ref())
     }
 

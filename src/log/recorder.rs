@@ -14,11 +14,8 @@ use super::codec::{
     mating_to_proto, rmp_to_proto, training_episode_to_proto, update_to_proto,
 };
 use super::genes::HeldGenes;
-use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, TOPICS, Topic};
-use crate::engine::Observer;
-use crate::eval::Evaluation;
-use crate::learn::{TrainingEpisode, UpdateEvent};
-use crate::mfea::{FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, MatingEvent, RmpMatrices};
+use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic};
+use crate::engine::{Event, Observer};
 use crate::{Error, Result};
 
 /// How logs are written.
@@ -65,7 +62,7 @@ const QUEUE: usize = 4096;
 pub struct Recorder {
     path: PathBuf,
     /// Channel ids, indexed by [`Topic::index`].
-    channels: [u16; TOPICS.len()],
+    channels: [u16; Topic::ALL.len()],
     queue: Option<SyncSender<Job>>,
     writer: Option<JoinHandle<Result<()>>>,
     /// Logical clock: the current generation and the message's number within it.
@@ -115,11 +112,11 @@ impl Recorder {
             .create(out)
             .map_err(fail)?;
         let mut ids = Vec::new();
-        for (topic, message) in TOPICS {
-            let schema = writer.add_schema(message, "protobuf", DESCRIPTOR_SET).map_err(fail)?;
-            ids.push(writer.add_channel(schema, topic, "protobuf", &BTreeMap::new()).map_err(fail)?);
+        for topic in Topic::ALL {
+            let schema = writer.add_schema(topic.message(), "protobuf", DESCRIPTOR_SET).map_err(fail)?;
+            ids.push(writer.add_channel(schema, topic.name(), "protobuf", &BTreeMap::new()).map_err(fail)?);
         }
-        let channels: [u16; TOPICS.len()] = ids.try_into().expect("one channel per topic");
+        let channels: [u16; Topic::ALL.len()] = ids.try_into().expect("one channel per topic");
         // The header says how this log encodes genes, so that a resumed run keeps it.
         let run = RunHeader { compact_genes: options.compact_genes, ..header.clone() }.to_proto()?;
         let metadata: BTreeMap<String, String> = [
@@ -240,7 +237,7 @@ impl Recorder {
 
     /// Continues an earlier invocation's log (resume) whose last complete generation left
     /// `population`: with compact genes, these are the genes a reader holds at this point.
-    pub fn hold_population(&mut self, population: &[crate::mfea::Individual]) {
+    pub fn hold_population(&mut self, population: &[crate::engine::Individual]) {
         if let Some(held) = &mut self.held {
             held.hold_population(population.iter().map(|p| (p.id, p.genes.as_slice())));
         }
@@ -373,59 +370,54 @@ impl Recorder {
 }
 
 impl Observer for Recorder {
-    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
-        self.at_generation(event.generation);
-        let compact = self.held.as_ref().and_then(|held| held.encode(&event.parents, event.genes));
-        let mut data = Vec::new();
-        encode_genome(event, compact.as_ref(), &mut data);
-        if let Some(held) = &mut self.held {
-            held.record(event.id, &event.parents, event.genes);
+    fn observe(&mut self, event: Event<'_>) -> Result<()> {
+        let channel = self.channels[Topic::Event(event.kind()).index()];
+        match event {
+            Event::Genome(genome) => {
+                self.at_generation(genome.generation);
+                let compact = self.held.as_ref().and_then(|held| held.encode(&genome.parents, genome.genes));
+                let mut data = Vec::new();
+                encode_genome(genome, compact.as_ref(), &mut data);
+                if let Some(held) = &mut self.held {
+                    held.record(genome.id, &genome.parents, genome.genes);
+                }
+                self.write_bytes(channel, data)
+            }
+            Event::Evaluation { generation, evaluation } => {
+                self.write(channel, &evaluation_to_proto(generation, evaluation))
+            }
+            Event::Mating(mating) => self.write(channel, &mating_to_proto(mating)),
+            Event::Rmp { generation, rmp } => self.write(channel, &rmp_to_proto(generation, rmp)),
+            Event::TrainingEpisode { iteration, episode } => {
+                self.at_generation(iteration);
+                self.write(channel, &training_episode_to_proto(episode))
+            }
+            Event::Update { iteration, update } => {
+                self.at_generation(iteration);
+                self.write(channel, &update_to_proto(update))
+            }
+            Event::Injection(injection) => self.write(channel, &injection_to_proto(injection)),
+            Event::Generation(generation) => {
+                self.write(channel, &generation_to_proto(generation))?;
+                if let Some(held) = &mut self.held {
+                    // A learner's survivors, as written, are its tasks' latest policies.
+                    match &generation.population {
+                        Some(population) => held.keep_survivors(population.members.iter().map(|p| p.id)),
+                        None => held.keep_survivors(generation.best.iter().map(|b| b.genome_id)),
+                    }
+                }
+                let clock = ClockRecord {
+                    generation: generation.generation,
+                    seconds: self.seconds(),
+                    invocation: self.invocation,
+                };
+                self.clock.push(clock);
+                self.send(Job::Flush(Some(clock)))
+            }
+            Event::Finished(finished) => {
+                self.write(channel, &finished_to_proto(finished))?;
+                self.send(Job::Flush(None))
+            }
         }
-        self.write_bytes(self.channels[Topic::Genomes.index()], data)
-    }
-
-    fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
-        self.write(self.channels[Topic::Evaluations.index()], &evaluation_to_proto(generation, evaluation))
-    }
-
-    fn mating(&mut self, event: &MatingEvent) -> Result<()> {
-        self.write(self.channels[Topic::Matings.index()], &mating_to_proto(event))
-    }
-
-    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
-        self.write(self.channels[Topic::Rmp.index()], &rmp_to_proto(generation, rmp))
-    }
-
-    fn training_episode(&mut self, iteration: u32, episode: &TrainingEpisode) -> Result<()> {
-        self.at_generation(iteration);
-        self.write(self.channels[Topic::TrainingEpisodes.index()], &training_episode_to_proto(episode))
-    }
-
-    fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
-        self.at_generation(iteration);
-        self.write(self.channels[Topic::Updates.index()], &update_to_proto(update))
-    }
-
-    fn injection(&mut self, event: &InjectionEvent) -> Result<()> {
-        self.write(self.channels[Topic::Injections.index()], &injection_to_proto(event))
-    }
-
-    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
-        self.write(self.channels[Topic::Generations.index()], &generation_to_proto(event))?;
-        if let Some(held) = &mut self.held {
-            held.keep_survivors(event.population.iter().map(|p| p.id));
-        }
-        let clock = ClockRecord {
-            generation: event.generation,
-            seconds: self.seconds(),
-            invocation: self.invocation,
-        };
-        self.clock.push(clock);
-        self.send(Job::Flush(Some(clock)))
-    }
-
-    fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
-        self.write(self.channels[Topic::Finished.index()], &finished_to_proto(event))?;
-        self.send(Job::Flush(None))
     }
 }

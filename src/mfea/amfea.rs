@@ -5,9 +5,10 @@
 
 use super::engine::{Children, Core, Offspring, Pair, RunState, own_task_partner};
 use super::operators::{polynomial_mutation, sbx};
-use super::transfer::{AmfeaOptions, RmpMatrices};
-use super::{FinishedEvent, Operator};
+use super::transfer::AmfeaOptions;
 use crate::Result;
+use crate::engine::RmpMatrices;
+use crate::engine::{FinishedEvent, Operator};
 use crate::engine::{Learner, Observer};
 use crate::rng::{Rng, unit_f64};
 

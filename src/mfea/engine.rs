@@ -14,11 +14,12 @@
 
 use super::operators::{below, permutation, polynomial_mutation, sbx};
 use super::ranking::{assign, select};
-use super::{
-    Algorithm, Best, ChildOutcome, FinishedEvent, GenerationEvent, GenomeEvent, Individual,
-    InitialEvaluation, LayerTransfer, MatingEvent, MfeaSettings, Operator, RmpMatrices, TransferCounts,
-};
+use super::{Algorithm, InitialEvaluation, LayerTransfer, MfeaSettings};
 use crate::Result;
+use crate::engine::{
+    Best, ChildOutcome, Event, FinishedEvent, GenerationEvent, GenomeEvent, Individual, MatingEvent,
+    Operator, Population, RmpMatrices, TransferCounts,
+};
 use crate::engine::{Learner, Observer, execute};
 use crate::eval::{Candidate, Evaluation, Evaluator};
 use crate::policy::GeneRange;
@@ -240,7 +241,7 @@ impl<'e> Core<'e> {
         }
         assign(&mut population, self.tasks);
         for individual in &population {
-            observer.genome(&GenomeEvent {
+            observer.observe(Event::Genome(&GenomeEvent {
                 id: individual.id,
                 generation: 0,
                 operator: Operator::Initial,
@@ -248,10 +249,10 @@ impl<'e> Core<'e> {
                 skill_factor: individual.skill_factor,
                 genes: &individual.genes,
                 weights: &[],
-            })?;
+            }))?;
         }
         for e in &evaluations {
-            observer.evaluation(0, e)?;
+            observer.observe(Event::Evaluation { generation: 0, evaluation: e })?;
         }
         Ok(RunState {
             generation: 0,
@@ -323,7 +324,7 @@ impl<'e> Core<'e> {
                     }
                 })
                 .collect();
-            observer.mating(&MatingEvent {
+            observer.observe(Event::Mating(&MatingEvent {
                 generation,
                 index: m as u32,
                 parents: [parents[ia].id, parents[ib].id],
@@ -331,7 +332,7 @@ impl<'e> Core<'e> {
                 rmp_draw,
                 crossover,
                 children,
-            })?;
+            }))?;
         }
         Ok(Bred { offspring, evaluations, first_id, transfer, layer_events })
     }
@@ -485,7 +486,7 @@ impl<'e> Core<'e> {
             .collect();
         let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates)?;
         for (i, child) in offspring.iter().enumerate() {
-            observer.genome(&GenomeEvent {
+            observer.observe(Event::Genome(&GenomeEvent {
                 id: first_id + i as u64,
                 generation,
                 operator: child.operator,
@@ -493,10 +494,10 @@ impl<'e> Core<'e> {
                 skill_factor: child.skill_factor,
                 genes: &child.genes,
                 weights: &[],
-            })?;
+            }))?;
         }
         for e in &evaluations {
-            observer.evaluation(generation, e)?;
+            observer.observe(Event::Evaluation { generation, evaluation: e })?;
         }
         Ok(evaluations)
     }
@@ -526,16 +527,15 @@ impl<'e> Core<'e> {
     /// The reports that end a generation: the rmp in force (if any), then the generation.
     pub fn report(&self, state: &RunState, observer: &mut dyn Observer) -> Result<()> {
         if let Some(rmp) = &state.rmp {
-            observer.rmp(state.generation, rmp)?;
+            observer.observe(Event::Rmp { generation: state.generation, rmp })?;
         }
-        observer.generation(&GenerationEvent {
+        observer.observe(Event::Generation(&GenerationEvent {
             generation: state.generation,
-            population: &state.population,
             best: best_per_task(&state.population, self.tasks),
             evaluations: state.evaluations,
             env_steps: state.env_steps,
-            transfer: &state.transfer,
-        })
+            population: Some(Population { members: &state.population, transfer: &state.transfer }),
+        }))
     }
 }
 

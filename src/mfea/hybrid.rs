@@ -60,14 +60,13 @@ use rayon::prelude::*;
 use super::engine::{Core, RunState};
 use super::operators::permutation;
 use super::ranking::assign;
-use super::{
-    Algorithm, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, Individual, InjectionEvent,
-    MatingEvent, MfeaSettings, Operator, RmpMatrices,
-};
+use super::{Algorithm, MfeaSettings};
+use crate::engine::UpdateEvent;
+use crate::engine::{Divergence, Event, FinishedEvent, GenomeEvent, Individual, InjectionEvent, Operator};
 use crate::engine::{Learner, Observer};
 use crate::eval::{Evaluation, Evaluator, Experience};
 use crate::learn::gradient::{Adam, DdpgUpdate, DqnUpdate, Network, ReplayMemory, actor_objective};
-use crate::learn::{DdpgSettings, DqnSettings, SharedTrunk, TrainingEpisode, UpdateEvent, initial_networks};
+use crate::learn::{DdpgSettings, DqnSettings, SharedTrunk, initial_networks};
 use crate::policy::{Activation, Mlp, NetworkShape};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -266,39 +265,20 @@ impl<'o> Capture<'o> {
 }
 
 impl Observer for Capture<'_> {
-    fn genome(&mut self, event: &GenomeEvent) -> Result<()> {
-        let stored = if event.weights.is_empty() {
-            Stored::Genes(event.genes.to_vec())
-        } else {
-            Stored::Weights(event.weights.to_vec())
-        };
-        self.genomes.insert(event.id, stored);
-        self.inner.genome(event)
-    }
-    fn evaluation(&mut self, generation: u32, evaluation: &Evaluation) -> Result<()> {
-        self.evaluations.push(evaluation.clone());
-        self.inner.evaluation(generation, evaluation)
-    }
-    fn mating(&mut self, event: &MatingEvent) -> Result<()> {
-        self.inner.mating(event)
-    }
-    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> Result<()> {
-        self.inner.rmp(generation, rmp)
-    }
-    fn training_episode(&mut self, iteration: u32, episode: &TrainingEpisode) -> Result<()> {
-        self.inner.training_episode(iteration, episode)
-    }
-    fn update(&mut self, iteration: u32, update: &UpdateEvent) -> Result<()> {
-        self.inner.update(iteration, update)
-    }
-    fn injection(&mut self, event: &InjectionEvent) -> Result<()> {
-        self.inner.injection(event)
-    }
-    fn generation(&mut self, event: &GenerationEvent) -> Result<()> {
-        self.inner.generation(event)
-    }
-    fn finished(&mut self, event: &FinishedEvent) -> Result<()> {
-        self.inner.finished(event)
+    fn observe(&mut self, event: Event<'_>) -> Result<()> {
+        match event {
+            Event::Genome(genome) => {
+                let stored = if genome.weights.is_empty() {
+                    Stored::Genes(genome.genes.to_vec())
+                } else {
+                    Stored::Weights(genome.weights.to_vec())
+                };
+                self.genomes.insert(genome.id, stored);
+            }
+            Event::Evaluation { evaluation, .. } => self.evaluations.push(evaluation.clone()),
+            _ => {}
+        }
+        self.inner.observe(event)
     }
 }
 
@@ -484,7 +464,7 @@ impl<'e> Hybrid<'e> {
         observer: &mut dyn Observer,
     ) -> Result<Vec<Evaluation>> {
         for m in made {
-            observer.genome(&GenomeEvent {
+            observer.observe(Event::Genome(&GenomeEvent {
                 id: m.id,
                 generation,
                 operator: m.operator,
@@ -492,7 +472,7 @@ impl<'e> Hybrid<'e> {
                 skill_factor: m.task,
                 genes: &m.genes,
                 weights: &m.weights,
-            })?;
+            }))?;
         }
         let (evaluator, seed) = (self.core.evaluator, self.core.run_seed);
         let evaluations: Vec<Evaluation> = made
@@ -500,7 +480,7 @@ impl<'e> Hybrid<'e> {
             .map(|m| evaluator.evaluate_network(seed, Purpose::TrainingEpisode, m.id, m.task, &m.network))
             .collect::<Result<_>>()?;
         for e in &evaluations {
-            observer.evaluation(generation, e)?;
+            observer.observe(Event::Evaluation { generation, evaluation: e })?;
         }
         Ok(evaluations)
     }
@@ -655,7 +635,7 @@ impl<'e> Hybrid<'e> {
             self.evaluate_made(generation, &migrants.iter().collect::<Vec<_>>(), observer)?;
         for (task, migrant) in migrants.into_iter().enumerate() {
             let replaced = state.run.population[worst[task]].id;
-            observer.injection(&InjectionEvent {
+            observer.observe(Event::Injection(&InjectionEvent {
                 generation,
                 operator: Operator::Migration,
                 genome_id: migrant.id,
@@ -668,7 +648,7 @@ impl<'e> Hybrid<'e> {
                 fitness_before: snapshot_fitness[task].mean,
                 fitness_after: migrant_fitness[task].mean,
                 clipped: clipped[task],
-            })?;
+            }))?;
             let mut fitness = vec![None; tasks];
             fitness[task] = Some(migrant_fitness[task].mean);
             state.run.population[worst[task]] = Individual {
@@ -780,7 +760,7 @@ impl<'e> Hybrid<'e> {
             }
         };
         for update in reports.iter().flatten() {
-            observer.update(generation, update)?;
+            observer.observe(Event::Update { iteration: generation, update })?;
             if state.diverged.is_none() {
                 state.diverged = update.divergence(generation);
             }
@@ -832,7 +812,7 @@ impl Learner for Hybrid<'_> {
             let results = self.evaluate_made(generation, &made, &mut seen)?;
             for (r, e) in refined.into_iter().zip(&results) {
                 let child = &children[r.index];
-                seen.injection(&InjectionEvent {
+                seen.observe(Event::Injection(&InjectionEvent {
                     generation,
                     operator: Operator::Refinement,
                     genome_id: r.made.id,
@@ -845,7 +825,7 @@ impl Learner for Hybrid<'_> {
                     fitness_before: child.fitness[r.made.task].expect("a child is evaluated on its task"),
                     fitness_after: e.mean,
                     clipped: r.clipped,
-                })?;
+                }))?;
                 let mut fitness = vec![None; tasks];
                 fitness[r.made.task] = Some(e.mean);
                 refined_members.push(Individual {
@@ -904,8 +884,9 @@ impl Learner for Hybrid<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{Experiment, ExperimentSettings};
     use crate::env::TaskSpec;
+    use crate::eval::EpisodeSettings;
+    use crate::policy::{Activation, UnifiedLayout};
     use crate::rng::uniform;
 
     /// A reported genome: (operator, parents, skill factor, genes, weights).
@@ -924,34 +905,35 @@ mod tests {
     }
 
     impl Observer for Collect {
-        fn genome(&mut self, g: &GenomeEvent) -> Result<()> {
-            let record =
-                (g.operator, g.parents.clone(), g.skill_factor, g.genes.to_vec(), g.weights.to_vec());
-            self.genomes.insert(g.id, record);
-            Ok(())
-        }
-        fn evaluation(&mut self, _: u32, e: &Evaluation) -> Result<()> {
-            self.fitness.insert((e.genome_id, e.task), e.mean);
-            self.evaluations.push(e.clone());
-            Ok(())
-        }
-        fn injection(&mut self, i: &InjectionEvent) -> Result<()> {
-            self.injections.push(*i);
-            Ok(())
-        }
-        fn generation(&mut self, e: &GenerationEvent) -> Result<()> {
-            self.populations.push(e.population.iter().map(|p| (p.id, p.skill_factor)).collect());
+        fn observe(&mut self, event: Event<'_>) -> Result<()> {
+            match event {
+                Event::Genome(g) => {
+                    let record =
+                        (g.operator, g.parents.clone(), g.skill_factor, g.genes.to_vec(), g.weights.to_vec());
+                    self.genomes.insert(g.id, record);
+                }
+                Event::Evaluation { evaluation: e, .. } => {
+                    self.fitness.insert((e.genome_id, e.task), e.mean);
+                    self.evaluations.push(e.clone());
+                }
+                Event::Injection(i) => self.injections.push(*i),
+                Event::Generation(e) => {
+                    let members = e.population.map_or(&[][..], |p| p.members);
+                    self.populations.push(members.iter().map(|p| (p.id, p.skill_factor)).collect());
+                }
+                _ => {}
+            }
             Ok(())
         }
     }
 
+    /// The paper's network (16-16-16 relu, every hidden layer shared, weights in [-1, 1]) and
+    /// 3 episodes of at most 100 steps.
     fn evaluator(tasks: &[&str]) -> Evaluator {
-        let experiment = Experiment {
-            name: "test".into(),
-            tasks: tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect(),
-            settings: ExperimentSettings { episodes: 3, max_steps: 100, ..ExperimentSettings::default() },
-        };
-        experiment.evaluator().unwrap()
+        let tasks: Vec<TaskSpec> = tasks.iter().map(|t| TaskSpec::parse(t).unwrap()).collect();
+        let layout =
+            UnifiedLayout::for_tasks(&tasks, &[16, 16, 16], Activation::Relu, 3, (-1.0, 1.0)).unwrap();
+        Evaluator::new(tasks, layout, EpisodeSettings::new(3, 100).unwrap()).unwrap()
     }
 
     fn mfea() -> MfeaSettings {

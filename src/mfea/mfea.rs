@@ -4,9 +4,9 @@
 //! `population` from parents and children by scalar fitness (or per task). With one task it is
 //! a plain generational GA (RQ1).
 
-use super::FinishedEvent;
 use super::engine::{Core, RunState};
 use crate::Result;
+use crate::engine::FinishedEvent;
 use crate::engine::{Learner, Observer};
 
 pub(super) struct Mfea<'e> {

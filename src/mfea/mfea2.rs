@@ -2,10 +2,11 @@
 //! from the population (see `transfer::learn_rmp`), and a pair across tasks that does not cross
 //! over crosses each parent within its own task instead of mutating it alone.
 
-use super::FinishedEvent;
 use super::engine::{Children, Core, Pair, RunState, own_task_partner};
-use super::transfer::{RmpMatrices, TaskSample, learn_rmp};
+use super::transfer::{TaskSample, learn_rmp};
 use crate::Result;
+use crate::engine::FinishedEvent;
+use crate::engine::RmpMatrices;
 use crate::engine::{Learner, Observer};
 use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 

@@ -5,7 +5,8 @@
 //! there, so they are never credited with a task they did not attempt. Scalar fitness is
 //! `1 / min rank`, the skill factor the task of that minimum (ties to the lower task index).
 
-use super::{Individual, Selection};
+use super::Selection;
+use crate::engine::Individual;
 
 /// Ranks of every individual on every task (`None` where not evaluated), in pool order.
 pub fn factorial_ranks(pool: &[Individual], tasks: usize) -> Vec<Vec<Option<u32>>> {

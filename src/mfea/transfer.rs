@@ -16,44 +16,9 @@
 //! Pure arithmetic on given populations and events; not here: when the engine calls them.
 
 use crate::detmath::{exp, ln};
+use crate::engine::RmpMatrices;
 use crate::rng::{Rng, standard_normal, unit_f64};
 use crate::{Error, Result};
-
-/// rmp values per shared layer and ordered task pair: `layers x K x K`, row = the donor's task,
-/// column = the receiver's. MFEA-II has one layer (the whole genome) and a symmetric matrix;
-/// the diagonal is 1 (a task always crosses with itself).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RmpMatrices {
-    pub tasks: usize,
-    pub layers: usize,
-    pub values: Vec<f64>,
-}
-
-impl RmpMatrices {
-    /// Every off-diagonal entry `rmp`, the diagonal 1.
-    pub fn uniform(tasks: usize, layers: usize, rmp: f64) -> Self {
-        let mut values = vec![rmp; layers * tasks * tasks];
-        for layer in 0..layers {
-            for task in 0..tasks {
-                values[(layer * tasks + task) * tasks + task] = 1.0;
-            }
-        }
-        Self { tasks, layers, values }
-    }
-
-    fn index(&self, layer: usize, donor: usize, receiver: usize) -> usize {
-        (layer * self.tasks + donor) * self.tasks + receiver
-    }
-
-    pub fn get(&self, layer: usize, donor: usize, receiver: usize) -> f64 {
-        self.values[self.index(layer, donor, receiver)]
-    }
-
-    pub fn set(&mut self, layer: usize, donor: usize, receiver: usize, value: f64) {
-        let i = self.index(layer, donor, receiver);
-        self.values[i] = value;
-    }
-}
 
 /// One shared layer a crossover child took from its other parent, and how the child did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -537,7 +537,7 @@ unsafe fn peak_rounds_avx512(iterations: u64) -> (u64, f32) {
 }
 
 impl Kernel {
-    /// Runs the peak loop of this kernel for `iterations` rounds (see [`peak_rounds`]).
+    /// Runs the peak loop of this kernel for `iterations` rounds (see `peak_rounds`).
     pub fn peak_mul_add(self, iterations: u64) -> (u64, f32) {
         match self.0 {
             // SAFETY: the portable and SSE2 (x86_64 baseline) paths need nothing special.

@@ -131,3 +131,14 @@ impl NetworkShape {
         self.layers().iter().map(|&(i, o)| i * o + o).collect()
     }
 }
+/// Greedy choice; ties go to the lowest index (numpy's `argmax`).
+#[inline]
+pub fn argmax(n: usize, y: impl Fn(usize) -> f32) -> u32 {
+    let mut best = 0;
+    for o in 1..n {
+        if y(o) > y(best) {
+            best = o;
+        }
+    }
+    best as u32
+}

@@ -30,7 +30,8 @@ pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
 pub(crate) use tables::{TableFile, dictionary};
 
 use crate::env::Action;
-use crate::eval::{EpisodeResult, Evaluation, Evaluator, episode_seed};
+use crate::env::EpisodeResult;
+use crate::eval::{Evaluation, Evaluator, episode_seed};
 use crate::fsutil::{Overwrite, RunLock, remove_if_present, remove_stale_temporaries};
 use crate::log::{RunLog, read_log};
 use crate::policy::Mlp;

@@ -23,8 +23,8 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
 use super::{PolicyTest, SelectedPolicy};
+use crate::env::EpisodeResult;
 use crate::env::{EnvKind, TaskSpec};
-use crate::eval::EpisodeResult;
 use crate::fsutil::{AtomicFile, Overwrite};
 use crate::log::RunLog;
 use crate::{Error, Result};

@@ -18,7 +18,7 @@
 use std::arch::x86_64::*;
 
 use super::sincos_table::SINCOS_TABLE;
-use crate::env::pymath::{SQUARE_EXACT_ULPS, SQUARE_MAX_EXPONENT, SQUARE_MIN_EXPONENT, libm_pow_2};
+use crate::vecmath::pymath::{SQUARE_EXACT_ULPS, SQUARE_MAX_EXPONENT, SQUARE_MIN_EXPONENT, libm_pow_2};
 
 pub(super) fn cpu_has_features() -> bool {
     is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
@@ -400,7 +400,7 @@ pub(super) unsafe fn cos_sin_slices(x: &[f64], cos_out: &mut [f64], sin_out: &mu
     }
 }
 
-/// `pow(x, 2)` per lane: the square where [`crate::env::pymath::py_square`]'s bound proves
+/// `pow(x, 2)` per lane: the square where [`crate::vecmath::pymath::py_square`]'s bound proves
 /// libm gives it, libm's `pow` for the other lanes.
 ///
 /// # Safety

@@ -7,7 +7,7 @@
 //! on CPUs with AVX2 and FMA: the fused multiply-adds are where that build's compiler fused them,
 //! read off its machine code. Their few slow cases (|x| beyond 105414350, NaN, infinities) go to
 //! libm itself. `pow(x, 2)` is the square when a proven bound says libm's `pow` cannot answer
-//! anything else (see [`crate::env::pymath::py_square`]), libm otherwise.
+//! anything else (see [`pymath::py_square`]), libm otherwise.
 //!
 //! They are used only through a [`VectorLibm`], which exists only once the CPU has AVX2 and FMA
 //! and a self-check against this process's libm has passed (another libm, another glibc, or a
@@ -15,16 +15,20 @@
 //! one value at a time). `mfea-rl verify-math` compares them with libm over as many random
 //! inputs as asked.
 //!
+//! `pymath` holds the scalar side: Python's and numpy's float semantics (`x**2`, `%`,
+//! `np.clip`) where they differ from the obvious Rust expression.
+//!
 //! Not here: the environments' equations (in `env`), which call these through [`Real`].
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+pub(crate) mod pymath;
 #[cfg(target_arch = "x86_64")]
 mod sincos_table;
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use crate::env::pymath::{py_mod, py_mod_lanes, py_square};
+use pymath::{py_mod, py_mod_lanes, py_square};
 
 /// The number type of a lane step: `f64` (one lane, libm) or four lanes at once.
 /// Operations are IEEE binary64 lane by lane, never fused, so the same expression gives the same
@@ -294,7 +298,7 @@ pub fn compare(proof: VectorLibm, seed: u64, first: u64, count: u64, keep: usize
             note(&mut out, "cos", x[i], x[i].cos(), cos[i]);
             note(&mut out, "cos alone", x[i], x[i].cos(), cos_alone[i]);
             note(&mut out, "sin", x[i], x[i].sin(), sin[i]);
-            note(&mut out, "pow(x, 2)", x[i], crate::env::pymath::libm_pow_2(x[i]), square[i]);
+            note(&mut out, "pow(x, 2)", x[i], crate::vecmath::pymath::libm_pow_2(x[i]), square[i]);
         }
         done += n;
     }
@@ -326,7 +330,7 @@ mod tests {
             for i in 0..4 {
                 assert_eq!(cos[i].to_bits(), x[i].cos().to_bits(), "cos {}", x[i]);
                 assert_eq!(sin[i].to_bits(), x[i].sin().to_bits(), "sin {}", x[i]);
-                assert_eq!(square[i].to_bits(), crate::env::pymath::libm_pow_2(x[i]).to_bits());
+                assert_eq!(square[i].to_bits(), crate::vecmath::pymath::libm_pow_2(x[i]).to_bits());
             }
         }
         let sample = compare(lanes, 7, 0, 200_000, 3);

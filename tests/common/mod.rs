@@ -5,10 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use mfea_rl::engine::{Event, MatingEvent, Observer, Operator, RmpMatrices, TransferCounts};
 use mfea_rl::eval::Evaluation;
-use mfea_rl::mfea::{
-    GenerationEvent, GenomeEvent, MatingEvent, Observer, Operator, RmpMatrices, TransferCounts,
-};
 
 pub fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
@@ -151,28 +149,30 @@ pub struct EventCollector {
 }
 
 impl Observer for EventCollector {
-    fn genome(&mut self, e: &GenomeEvent) -> mfea_rl::Result<()> {
-        let genes = e.genes.iter().map(|g| g.to_bits()).collect();
-        self.genomes.push((e.id, e.generation, e.operator, e.parents.clone(), e.skill_factor, genes));
-        Ok(())
-    }
-    fn evaluation(&mut self, generation: u32, e: &Evaluation) -> mfea_rl::Result<()> {
-        self.evaluations.push((generation, e.clone()));
-        Ok(())
-    }
-    fn mating(&mut self, e: &MatingEvent) -> mfea_rl::Result<()> {
-        self.matings.push(e.clone());
-        Ok(())
-    }
-    fn rmp(&mut self, generation: u32, rmp: &RmpMatrices) -> mfea_rl::Result<()> {
-        self.rmp.push((generation, rmp.clone()));
-        Ok(())
-    }
-    fn generation(&mut self, e: &GenerationEvent) -> mfea_rl::Result<()> {
-        let members =
-            e.population.iter().map(|p| (p.id, p.skill_factor, p.scalar_fitness.to_bits())).collect();
-        self.generations.push((e.generation, members, e.evaluations, e.env_steps, e.transfer.clone()));
-        self.best.push(e.best.iter().map(|b| (b.fitness.to_bits(), b.genome_id)).collect());
+    fn observe(&mut self, event: Event<'_>) -> mfea_rl::Result<()> {
+        match event {
+            Event::Genome(e) => {
+                let genes = e.genes.iter().map(|g| g.to_bits()).collect();
+                self.genomes.push((e.id, e.generation, e.operator, e.parents.clone(), e.skill_factor, genes));
+            }
+            Event::Evaluation { generation, evaluation } => {
+                self.evaluations.push((generation, evaluation.clone()))
+            }
+            Event::Mating(e) => self.matings.push(e.clone()),
+            Event::Rmp { generation, rmp } => self.rmp.push((generation, rmp.clone())),
+            Event::Generation(e) => {
+                let population = e.population.expect("an evolutionary run reports its population");
+                let members = population
+                    .members
+                    .iter()
+                    .map(|p| (p.id, p.skill_factor, p.scalar_fitness.to_bits()))
+                    .collect();
+                let transfer = population.transfer.clone();
+                self.generations.push((e.generation, members, e.evaluations, e.env_steps, transfer));
+                self.best.push(e.best.iter().map(|b| (b.fitness.to_bits(), b.genome_id)).collect());
+            }
+            _ => {}
+        }
         Ok(())
     }
 }
@@ -198,8 +198,8 @@ pub fn complete_generations(path: &Path) -> usize {
 /// text) holding one initial genome with `genes`, finished: a crafted log for readers to refuse.
 pub fn log_of_one_genome(path: &Path, pipeline: &str, genes: &[f64]) {
     use mfea_rl::config::Pipeline;
+    use mfea_rl::engine::GenomeEvent;
     use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
-    use mfea_rl::mfea::GenomeEvent;
     let pipeline = Pipeline::parse(Path::new("p.toml"), pipeline.to_string()).unwrap();
     let header = RunHeader::new(&pipeline.name, pipeline.seed, &pipeline.experiments[0], 0);
     let mut recorder =
@@ -213,7 +213,7 @@ pub fn log_of_one_genome(path: &Path, pipeline: &str, genes: &[f64]) {
         genes,
         weights: &[],
     };
-    recorder.genome(&event).unwrap();
+    recorder.observe(Event::Genome(&event)).unwrap();
     recorder.finish().unwrap();
 }
 

@@ -12,6 +12,8 @@
 
 use nalgebra::DMatrix;
 
+use crate::engine::DdpgSummary;
+
 use super::adam::{Adam, AdamOptions};
 use super::dqn::huber;
 use super::memory::Batch;
@@ -34,18 +36,6 @@ impl Default for DdpgOptions {
         let adam = AdamOptions { clipnorm: Some(1.0), ..AdamOptions::default() };
         Self { gamma: 0.99, tau: 1e-3, huber_delta: f32::INFINITY, actor_adam: adam, critic_adam: adam }
     }
-}
-
-/// What one update did.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DdpgSummary {
-    /// The critic's mean loss before its step.
-    pub critic_loss: f32,
-    /// `mean Q(mu(s), s)` under the updated critic, before the actor's step (if it moved).
-    pub mean_q: f32,
-    pub critic_gradient_norm: f32,
-    /// `None` when the actor did not move (still warming up).
-    pub actor_gradient_norm: Option<f32>,
 }
 
 /// The networks and optimiser states of a DDPG learner.

@@ -10,6 +10,8 @@
 
 use nalgebra::DMatrix;
 
+use crate::engine::UpdateSummary;
+
 use super::adam::{Adam, AdamOptions};
 use super::exploration::argmax;
 use super::memory::Batch;
@@ -47,17 +49,6 @@ impl Default for DqnOptions {
             adam: AdamOptions::default(),
         }
     }
-}
-
-/// What one update did: keras-rl's metrics and the gradient's norm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateSummary {
-    /// The batch's mean loss before the step.
-    pub loss: f32,
-    /// The mean over the batch of the largest Q-value (keras-rl's `mean_q`), before the step.
-    pub mean_q: f32,
-    /// The gradient's norm before any clipping.
-    pub gradient_norm: f32,
 }
 
 /// The networks and optimiser state of a DQN learner.

@@ -30,7 +30,7 @@ impl Default for DiscreteExploration {
 /// The first index of the largest value: the greedy action, chosen as the crate's policies
 /// choose it.
 pub fn argmax(values: &[f32]) -> usize {
-    crate::eval::argmax(values.len(), |i| values[i]) as usize
+    crate::policy::argmax(values.len(), |i| values[i]) as usize
 }
 
 impl DiscreteExploration {

@@ -13,8 +13,8 @@ mod memory;
 mod nets;
 
 pub use adam::{Adam, AdamOptions};
-pub use ddpg::{DdpgOptions, DdpgSummary, DdpgUpdate, actor_objective, critic_input};
-pub use dqn::{DqnOptions, DqnUpdate, TargetUpdate, UpdateSummary};
+pub use ddpg::{DdpgOptions, DdpgUpdate, actor_objective, critic_input};
+pub use dqn::{DqnOptions, DqnUpdate, TargetUpdate};
 pub use exploration::{DiscreteExploration, OrnsteinUhlenbeck, argmax};
 pub use memory::{Batch, ReplayMemory};
 pub use nets::{Dense, Gradients, Network, Tape};

@@ -1,0 +1,30 @@
+//! The integration tests, linked once: every area of the tool is a module here, so that arrow,
+//! parquet and mcap are linked into one test binary instead of one per file. Run one area with
+//! `cargo test --test tests <module>::`, for example `cargo test --test tests resume::`.
+
+mod common;
+
+mod analyse_cli;
+mod compact_genes;
+mod damaged_inputs;
+mod environments;
+mod evaluation;
+mod evolve_cli;
+mod fuzz_log_reader;
+mod gradient_learners;
+mod gymnasium_bridge;
+mod gymnasium_golden;
+mod hybrid;
+mod log_digests;
+mod mfea_engine;
+mod old_logs;
+mod pipeline_files;
+mod reliability;
+mod replay_cli;
+mod replay_memory;
+mod resume;
+mod see_it;
+mod simulate_cli;
+mod task_specs;
+mod transfer_algorithms;
+mod unified_layout;
