@@ -34,10 +34,8 @@ use crate::log::{
     Stop, Topic, read_log,
 };
 use crate::mfea::{Evolution, Hybrid, RunState};
+use crate::run_folder::{LOG, RESUMING_EXTENSION, partial_log, run_dir};
 use crate::{Error, Result};
-
-/// The log's file name inside a run folder.
-pub const LOG_NAME: &str = "evolve.mcap";
 
 /// What to run and how.
 #[derive(Debug, Clone, Default)]
@@ -62,11 +60,6 @@ pub struct RunJob {
     pub log: PathBuf,
 }
 
-/// The folder of one run.
-pub fn run_dir(out_dir: &Path, experiment: &str, run: u32) -> PathBuf {
-    out_dir.join(experiment).join(format!("run-{run}"))
-}
-
 /// The jobs the options select, in pipeline order; refuses unknown names and existing logs
 /// (unless overwriting) before anything runs.
 pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>> {
@@ -86,7 +79,7 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
                 jobs.push(RunJob {
                     experiment: index,
                     run,
-                    log: run_dir(&options.out_dir, &experiment.name, run).join(LOG_NAME),
+                    log: run_dir(&options.out_dir, &experiment.name, run).join(LOG),
                 });
             }
         }
@@ -151,7 +144,7 @@ pub struct RunSummary {
 
 /// The partial log of a run, beside its final name.
 pub fn partial_path(log: &Path) -> PathBuf {
-    log.with_extension("mcap.partial")
+    partial_log(log)
 }
 
 /// What can be kept of an interrupted run: its state after the last complete generation and
@@ -448,7 +441,7 @@ fn evolve_one(
     remove_stale_temporaries(dir)?;
     // A resumed run is rewritten beside the partial log, which stays until the copy is safe;
     // a leftover of an earlier resume is only ever a copy.
-    let next = job.log.with_extension("mcap.partial-next");
+    let next = job.log.with_extension(RESUMING_EXTENSION);
     remove_if_present(&next)?;
     match (options.resume, options.overwrite) {
         // Checked again under the lock: another process may have written since `plan`.

@@ -200,7 +200,7 @@ impl Drop for AtomicFile {
 }
 
 /// The lock file of a run folder.
-pub const LOCK_NAME: &str = ".mfea-rl.lock";
+pub const LOCK_NAME: &str = crate::run_folder::LOCK;
 
 /// An exclusive lock on a run folder, held by one process for as long as it writes there. It is
 /// an advisory lock (`File::try_lock`, `flock` on Unix) on `.mfea-rl.lock` in the folder, so a killed process leaves no lock

@@ -37,6 +37,7 @@ pub mod policy;
 pub mod render;
 pub mod replay;
 pub mod rng;
+pub mod run_folder;
 pub mod simulate;
 pub mod vecmath;
 

@@ -5,6 +5,7 @@
 mod common;
 
 mod analyse_cli;
+mod architecture;
 mod compact_genes;
 mod damaged_inputs;
 mod environments;

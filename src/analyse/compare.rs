@@ -18,6 +18,7 @@ use super::stats::{self, Stats, Table};
 use super::svg::{self, Series};
 use super::{RunData, TestReturns};
 use crate::config::ExperimentSettings;
+use crate::run_folder::analysis as files;
 
 /// Percentages per (donor, receiver), as the heat maps take them.
 pub type Matrix = Vec<Vec<f64>>;
@@ -142,11 +143,11 @@ pub fn convergence_figures(group: &Group) -> Vec<(String, String)> {
     let label = group_label(group);
     match learner {
         true => vec![
-            (format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::LogEnvSteps)),
-            (format!("algorithms-{label}-seconds.svg"), convergence_figure(group, super::Axis::Seconds)),
+            (files::algorithms_svg(&label), convergence_figure(group, super::Axis::LogEnvSteps)),
+            (files::algorithms_seconds_svg(&label), convergence_figure(group, super::Axis::Seconds)),
         ],
         false => {
-            vec![(format!("algorithms-{label}.svg"), convergence_figure(group, super::Axis::Evaluations))]
+            vec![(files::algorithms_svg(&label), convergence_figure(group, super::Axis::Evaluations))]
         }
     }
 }
@@ -421,7 +422,7 @@ pub fn rmp_figures(
     finals: &[Matrix],
 ) -> Vec<(String, String)> {
     let mut figures = vec![(
-        format!("rmp-{name}.svg"),
+        files::rmp_svg(name),
         svg::line_panels(
             &format!("{name}: learned rmp into each task (mean over donors and layers)"),
             "generation",
@@ -436,7 +437,7 @@ pub fn rmp_figures(
             format!("{name}: final learned rmp of shared layer {layer}, % (mean over runs)")
         };
         figures.push((
-            format!("rmp-final-{name}-layer{layer}.svg"),
+            files::rmp_final_svg(name, layer),
             svg::heat_map(&title, tasks, matrix, ("donor's task", "receiver's task"), "a task with itself"),
         ));
     }

@@ -47,7 +47,9 @@ use report::Report;
 
 use crate::fsutil::Overwrite;
 use crate::log::{RunLog, read_header, read_log_summary};
-use crate::replay::{EPISODES, find_logs};
+use crate::replay::find_logs;
+use crate::run_folder::EPISODES;
+use crate::run_folder::analysis as files;
 use crate::{Error, Result};
 
 /// What reading one run's files gave: its log's summary and, where replayed, its test returns.
@@ -480,7 +482,7 @@ pub fn transfer(runs: &[RunData]) -> (Table, Vec<Vec<f64>>) {
         if let Some(last) = run.log.generations.last() {
             push(
                 &mut table,
-                &format!("run-{}", run.log.header.run_index),
+                &crate::run_folder::run_dir_name(run.log.header.run_index),
                 &last.transfer.attempts,
                 &last.transfer.effective,
             );
@@ -610,7 +612,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     crate::fsutil::remove_stale_temporaries(out_dir)?;
     // What needs every genome is done as each run streams by: its lineage rows, and for the
     // first run of each experiment the ancestry of its best policies, which the report draws.
-    let mut lineage = lineage::LineageWriter::create(&out_dir.join("lineage.parquet"))?;
+    let mut lineage = lineage::LineageWriter::create(&out_dir.join(files::LINEAGE))?;
     let mut bests: BTreeMap<String, Vec<Ancestry>> = BTreeMap::new();
     let loaded = load(inputs, &mut |name, run| {
         let traced = lineage.add(name, run)?;
@@ -634,31 +636,32 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
 
     let (all, table2, table3) = tables(&loaded);
     out.report.heading(2, "Test returns");
-    out.table(&all, "test-returns.csv", None)?;
+    out.table(&all, files::TEST_RETURNS, None)?;
     if !table2.rows.is_empty() {
-        out.table(&table2, "table2.csv", Some("table2.tex"))?;
+        out.table(&table2, files::TABLE2.0, Some(files::TABLE2.1))?;
     }
     for (name, table) in &table3 {
-        out.table(table, &format!("table3-{name}.csv"), Some(&format!("table3-{name}.tex")))?;
+        let (csv, tex) = files::table3(name);
+        out.table(table, &csv, Some(&tex))?;
     }
     let groups = compare::groups(&loaded.experiments);
     if !groups.is_empty() {
         out.report.heading(2, "Algorithms compared");
         let (algorithms, gap) = (compare::table(&groups), compare::gap_table(&groups, &loaded.experiments));
-        out.table(&algorithms, "algorithms.csv", None)?;
+        out.table(&algorithms, files::ALGORITHMS, None)?;
         for group in &groups {
             for (file, figure) in compare::convergence_figures(group) {
                 out.figure(&file, &figure)?;
             }
         }
         if !gap.rows.is_empty() {
-            out.table(&gap, "gap.csv", None)?;
+            out.table(&gap, files::GAP, None)?;
         }
     }
     let transfer_learning = learning::comparisons(&loaded.experiments);
     if !transfer_learning.is_empty() {
         out.report.heading(2, "Transfer learning by gradient");
-        out.table(&learning::table(&transfer_learning), "tl-metrics.csv", None)?;
+        out.table(&learning::table(&transfer_learning), files::TL_METRICS, None)?;
         for (task, [by_steps, by_seconds]) in learning::figures(&transfer_learning, &loaded.experiments) {
             let panels = [
                 svg::Panel { label: "against env steps (log10)".into(), lines: &by_steps },
@@ -670,19 +673,19 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
                 "mean return",
                 &panels,
             );
-            out.figure(&format!("tl-{}.svg", task.replace(':', "-")), &figure)?;
+            out.figure(&files::tl_figure(&task), &figure)?;
         }
     }
     let injections = compare::injections(&loaded.experiments);
     if !injections.rows.is_empty() {
         out.report.heading(2, "Evolution and gradient learning together");
-        out.table(&injections, "injections.csv", None)?;
+        out.table(&injections, files::INJECTIONS, None)?;
     }
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
         out.report.heading(2, &format!("Experiment {name}"));
         if let Some((table, series, finals)) = compare::rmp(runs) {
-            out.file(&format!("rmp-{name}.csv"), &table.csv())?;
+            out.file(&files::rmp_csv(name), &table.csv())?;
             for (file, figure) in compare::rmp_figures(name, &tasks, &series, &finals) {
                 out.figure(&file, &figure)?;
             }
@@ -690,24 +693,24 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
         // Crossover transfer exists only between evolved genomes.
         if tasks.len() > 1 && runs[0].log.header.settings.gradient.is_none() {
             let (table, matrix) = transfer(runs);
-            out.file(&format!("transfer-{name}.csv"), &table.csv())?;
+            out.file(&files::transfer_csv(name), &table.csv())?;
             let title = format!("{name}: effective crossover % ({} runs)", runs.len());
             let figure =
                 svg::heat_map(&title, &tasks, &matrix, ("donor's task", "receiver's task"), "no crossover");
-            out.figure(&format!("transfer-{name}.svg"), &figure)?;
+            out.figure(&files::transfer_svg(name), &figure)?;
         }
         let (table, series) = convergence(runs, Axis::Evaluations);
-        out.file(&format!("convergence-{name}.csv"), &table.csv())?;
+        out.file(&files::convergence_csv(name), &table.csv())?;
         let title = format!("{name}: best fitness per task ({} runs)", runs.len());
         out.figure(
-            &format!("convergence-{name}.svg"),
+            &files::convergence_svg(name),
             &svg::line_panels(&title, "evaluations", "best fitness (mean return)", &series),
         )?;
         best_policies(&mut out.report, &runs[0], &bests[name]);
     }
     let ancestry = lineage.finish()?;
-    out.written.push(out_dir.join("lineage.parquet"));
-    out.file("ancestry.csv", &ancestry.csv())?;
+    out.written.push(out_dir.join(files::LINEAGE));
+    out.file(files::ANCESTRY, &ancestry.csv())?;
     out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page.\n");
     out.md.push_str("\n## Problems\n\n");
     out.report.heading(2, "Problems");
@@ -720,9 +723,9 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     }
     out.report.list(&loaded.problems);
     let md = std::mem::take(&mut out.md);
-    out.file("tables.md", &md)?;
+    out.file(files::TABLES, &md)?;
     let html = out.report.html();
-    out.file("report.html", &html)?;
+    out.file(files::REPORT, &html)?;
     let runs = loaded.experiments.values().map(Vec::len).sum();
     Ok(Analysis { written: out.written, problems: loaded.problems, runs })
 }
@@ -771,7 +774,7 @@ fn best_policies(report: &mut Report, run: &RunData, bests: &[Ancestry]) {
         return;
     }
     report.heading(3, &format!("Best policies of run {}", log.header.run_index));
-    let trajectories = log.path.with_file_name(crate::replay::TRAJECTORIES);
+    let trajectories = log.path.with_file_name(crate::run_folder::TRAJECTORIES);
     for (task, ancestry) in log.header.tasks.iter().zip(bests) {
         let (name, genome) = (task.name(), ancestry.genome_id);
         let lineage = ancestry.svg(&format!("{name}: ancestry of genome {genome}"), REPORT_LINEAGE_NODES);

@@ -19,7 +19,7 @@ pub struct AnalyseCommand {
 
 impl AnalyseCommand {
     pub fn run(self) -> anyhow::Result<()> {
-        let out = self.out.clone().unwrap_or_else(|| self.paths[0].join("analysis"));
+        let out = self.out.clone().unwrap_or_else(|| mfea_rl::run_folder::analysis_dir(&self.paths[0]));
         let analysis = analyse(&self.paths, &out)?;
         for problem in &analysis.problems {
             eprintln!("warning: {problem}");

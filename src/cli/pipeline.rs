@@ -147,7 +147,7 @@ impl PipelineCommand {
             return Err(mfea_rl::Error::PipelineInterrupted { runs: runs.join("; ") }.into());
         }
         bar.finish_and_clear();
-        let analysis = analyse(std::slice::from_ref(&out), &out.join("analysis"))?;
+        let analysis = analyse(std::slice::from_ref(&out), &mfea_rl::run_folder::analysis_dir(&out))?;
         for problem in &analysis.problems {
             say(format!("note: {problem}"));
         }
@@ -157,7 +157,7 @@ impl PipelineCommand {
             shard.index,
             shard.count,
             analysis.runs,
-            out.join("analysis").display(),
+            mfea_rl::run_folder::analysis_dir(&out).display(),
             started.elapsed().as_secs_f64()
         ));
         Ok(())

@@ -7,7 +7,8 @@ use clap::Args;
 use mfea_rl::env::TaskSpec;
 use mfea_rl::fsutil::{Overwrite, write_whole};
 use mfea_rl::render::{animate, episode_frames};
-use mfea_rl::replay::{EpisodeChoice, POLICIES, TRAJECTORIES, read_episode, read_policies};
+use mfea_rl::replay::{EpisodeChoice, read_episode, read_policies};
+use mfea_rl::run_folder::{POLICIES, TRAJECTORIES};
 
 /// Draw an episode as Gymnasium's renderer does, into an animated SVG that plays in a browser:
 /// a replayed test episode (from trajectories.parquet, or the run folder holding it), or a

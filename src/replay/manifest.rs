@@ -14,12 +14,11 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{EPISODES, POLICIES, TRAJECTORIES};
 use crate::fsutil::{AtomicFile, Overwrite, occupied};
 use crate::log::RunHeader;
+use crate::run_folder::{EPISODES, MANIFEST, POLICIES, TRAJECTORIES};
 use crate::{Error, Result};
 
-pub const MANIFEST: &str = "replay.json";
 pub const MANIFEST_FORMAT: &str = "mfea-rl/replay/1";
 
 /// What a set of replay outputs was made from.

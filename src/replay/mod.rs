@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-pub use manifest::{MANIFEST, OutputsState, ReplaySettings, outputs_state};
+pub use manifest::{OutputsState, ReplaySettings, outputs_state};
 pub use policies::{POLICIES_FORMAT, write_policies};
 pub use read::{EpisodeChoice, StoredEpisode, StoredPolicy, read_episode, read_policies};
 pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
@@ -36,12 +36,8 @@ use crate::fsutil::{Overwrite, RunLock, remove_if_present, remove_stale_temporar
 use crate::log::{RunLog, read_log};
 use crate::policy::Mlp;
 use crate::rng::Purpose;
+use crate::run_folder::{EPISODES, LOG, MANIFEST, POLICIES, TRAJECTORIES};
 use crate::{Error, Result};
-
-/// Output file names, beside the log.
-pub const TRAJECTORIES: &str = "trajectories.parquet";
-pub const EPISODES: &str = "episodes.parquet";
-pub const POLICIES: &str = "policies.json";
 
 /// Which policies to replay and how.
 #[derive(Debug, Clone, Default)]
@@ -126,7 +122,7 @@ pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
             let p = entry.path();
             if p.is_dir() {
                 pending.push(p);
-            } else if p.file_name().is_some_and(|n| n == crate::evolve::LOG_NAME) {
+            } else if p.file_name().is_some_and(|n| n == LOG) {
                 found.push(p);
             }
         }

@@ -1,0 +1,105 @@
+//! Where every file of a study lives, named once: a pipeline's output folder holds a folder per
+//! experiment with a folder per run (`<experiment>/run-<n>/`: the log, the replay outputs, the
+//! lock), and the analysis (`analysis/`). The stages, the tests and the documents in `schemas/`
+//! use these names; changing one changes the format.
+//!
+//! Not here: writing the files (see `fsutil` and the stages) or what is in them (see `schemas/`).
+
+use std::path::{Path, PathBuf};
+
+/// The run's log.
+pub const LOG: &str = "evolve.mcap";
+/// The extension of a log while it is written: `evolve.mcap.partial`.
+pub const PARTIAL_EXTENSION: &str = "mcap.partial";
+/// Where a resume writes a partial log's salvaged copy before it replaces the partial.
+pub const RESUMING_EXTENSION: &str = "mcap.partial-next";
+/// Replay's outputs, beside the log.
+pub const TRAJECTORIES: &str = "trajectories.parquet";
+pub const EPISODES: &str = "episodes.parquet";
+pub const POLICIES: &str = "policies.json";
+/// Replay's manifest: what was replayed, and how; written last.
+pub const MANIFEST: &str = "replay.json";
+/// The lock of a folder some process writes into.
+pub const LOCK: &str = ".mfea-rl.lock";
+
+/// The folder of run `run` of `experiment` under a pipeline's output folder.
+pub fn run_dir(out_dir: &Path, experiment: &str, run: u32) -> PathBuf {
+    out_dir.join(experiment).join(run_dir_name(run))
+}
+
+/// A run folder's own name.
+pub fn run_dir_name(run: u32) -> String {
+    format!("run-{run}")
+}
+
+/// The partial log of a run, beside its final name.
+pub fn partial_log(log: &Path) -> PathBuf {
+    log.with_extension(PARTIAL_EXTENSION)
+}
+
+/// Where `analyse` writes by default, and `pipeline` always: `analysis/` in the output folder.
+pub fn analysis_dir(out_dir: &Path) -> PathBuf {
+    out_dir.join("analysis")
+}
+
+/// The files of an analysis folder.
+pub mod analysis {
+    pub const TABLES: &str = "tables.md";
+    pub const REPORT: &str = "report.html";
+    pub const LINEAGE: &str = "lineage.parquet";
+    pub const ANCESTRY: &str = "ancestry.csv";
+    pub const TEST_RETURNS: &str = "test-returns.csv";
+    pub const TABLE2: (&str, &str) = ("table2.csv", "table2.tex");
+    pub const ALGORITHMS: &str = "algorithms.csv";
+    pub const GAP: &str = "gap.csv";
+    pub const TL_METRICS: &str = "tl-metrics.csv";
+    pub const INJECTIONS: &str = "injections.csv";
+
+    /// Table III of `name` (an experiment, or an algorithm's), as CSV and LaTeX.
+    pub fn table3(name: &str) -> (String, String) {
+        (format!("table3-{name}.csv"), format!("table3-{name}.tex"))
+    }
+
+    /// A task's transfer-learning curves (`:` is not a file-name character everywhere).
+    pub fn tl_figure(task: &str) -> String {
+        format!("tl-{}.svg", task.replace(':', "-"))
+    }
+
+    pub fn rmp_csv(experiment: &str) -> String {
+        format!("rmp-{experiment}.csv")
+    }
+
+    pub fn rmp_svg(experiment: &str) -> String {
+        format!("rmp-{experiment}.svg")
+    }
+
+    pub fn rmp_final_svg(experiment: &str, layer: usize) -> String {
+        format!("rmp-final-{experiment}-layer{layer}.svg")
+    }
+
+    pub fn transfer_csv(experiment: &str) -> String {
+        format!("transfer-{experiment}.csv")
+    }
+
+    pub fn transfer_svg(experiment: &str) -> String {
+        format!("transfer-{experiment}.svg")
+    }
+
+    pub fn convergence_csv(experiment: &str) -> String {
+        format!("convergence-{experiment}.csv")
+    }
+
+    pub fn convergence_svg(experiment: &str) -> String {
+        format!("convergence-{experiment}.svg")
+    }
+
+    /// The comparison of algorithms on one group of tasks, against evaluations or env steps.
+    pub fn algorithms_svg(label: &str) -> String {
+        format!("algorithms-{label}.svg")
+    }
+
+    /// The same, against wall seconds.
+    pub fn algorithms_seconds_svg(label: &str) -> String {
+        format!("algorithms-{label}-seconds.svg")
+    }
+}

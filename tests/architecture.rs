@@ -1,0 +1,248 @@
+//! The architecture document's promises, checked against the code: the layers of `src/` as
+//! `docs/architecture.md` declares them, and no `crate::` path that points up that order. A new
+//! top-level module must take its place in the document before this passes.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The line before the layer list in the architecture document.
+const MARKER: &str = "<!-- layers, highest first: checked by tests/architecture.rs -->";
+
+/// The declared layers, highest first: each line of the fenced block after [`MARKER`], its
+/// module names before any `#` comment.
+fn declared_layers(doc: &str) -> Vec<Vec<String>> {
+    let after = doc.split_once(MARKER).expect("docs/architecture.md has the layer list's marker").1;
+    let block = after.trim_start().strip_prefix("```text\n").expect("a ```text block follows the marker");
+    let block = &block[..block.find("```").expect("the layer block ends")];
+    block
+        .lines()
+        .map(|line| line.split('#').next().unwrap().split_whitespace().map(str::to_string).collect())
+        .filter(|names: &Vec<String>| !names.is_empty())
+        .collect()
+}
+
+/// The source with comments, string literals and char literals blanked out, so that only code
+/// is searched for paths.
+fn code_only(source: &str) -> String {
+    let chars: Vec<char> = source.chars().collect();
+    let mut out = String::with_capacity(source.len());
+    let mut i = 0;
+    while i < chars.len() {
+        match chars[i] {
+            '/' if chars.get(i + 1).copied() == Some('/') => {
+                while i < chars.len() && chars[i] != '\n' {
+                    i += 1;
+                }
+            }
+            '/' if chars.get(i + 1).copied() == Some('*') => {
+                let mut depth = 0;
+                loop {
+                    if chars[i] == '/' && chars.get(i + 1).copied() == Some('*') {
+                        depth += 1;
+                        i += 2;
+                    } else if chars[i] == '*' && chars.get(i + 1).copied() == Some('/') {
+                        depth -= 1;
+                        i += 2;
+                        if depth == 0 {
+                            break;
+                        }
+                    } else {
+                        i += 1;
+                    }
+                }
+                out.push(' ');
+            }
+            'r' if (chars.get(i + 1).copied() == Some('"') || chars.get(i + 1).copied() == Some('#'))
+                && !chars[..i].last().is_some_and(|c| c.is_alphanumeric() || *c == '_') =>
+            {
+                // A raw string: r"..." or r#"..."#.
+                let mut hashes = 0;
+                i += 1;
+                while chars[i] == '#' {
+                    hashes += 1;
+                    i += 1;
+                }
+                if chars[i] != '"' {
+                    out.push('r');
+                    continue;
+                }
+                i += 1;
+                loop {
+                    if chars[i] == '"' && (0..hashes).all(|k| chars.get(i + 1 + k) == Some(&'#')) {
+                        i += 1 + hashes;
+                        break;
+                    }
+                    i += 1;
+                }
+                out.push_str("\"\"");
+            }
+            '"' => {
+                i += 1;
+                while chars[i] != '"' {
+                    i += if chars[i] == '\\' { 2 } else { 1 };
+                }
+                i += 1;
+                out.push_str("\"\"");
+            }
+            '\'' => {
+                // A char literal ('x', '\n', '\u{..}') or a lifetime ('a): only the former closes.
+                let close = if chars.get(i + 1).copied() == Some('\\') {
+                    (i + 2..chars.len()).find(|&k| chars[k] == '\'')
+                } else if chars.get(i + 2).copied() == Some('\'') {
+                    Some(i + 2)
+                } else {
+                    None
+                };
+                match close {
+                    Some(end) => {
+                        i = end + 1;
+                        out.push_str("' '");
+                    }
+                    None => {
+                        out.push('\'');
+                        i += 1;
+                    }
+                }
+            }
+            c => {
+                out.push(c);
+                i += 1;
+            }
+        }
+    }
+    out
+}
+
+/// The top-level modules a file's code names through `crate::`, including inside groups
+/// (`crate::{a::X, b}`).
+fn imported_modules(code: &str) -> Vec<String> {
+    let ident = |s: &str| -> String { s.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect() };
+    let mut found = Vec::new();
+    for (at, _) in code.match_indices("crate::") {
+        if at > 0 && code[..at].ends_with(|c: char| c.is_alphanumeric() || c == '_') {
+            continue; // `mfea_rl::` or another crate's path
+        }
+        let after = &code[at + "crate::".len()..];
+        if let Some(group) = after.strip_prefix('{') {
+            // The top-level items of the group: split at commas outside nested braces.
+            let mut depth = 0;
+            let mut item_start = true;
+            for (k, c) in group.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => break,
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => item_start = true,
+                    c if item_start && !c.is_whitespace() => {
+                        item_start = false;
+                        found.push(ident(&group[k..]));
+                    }
+                    _ => {}
+                }
+            }
+        } else {
+            found.push(ident(after));
+        }
+    }
+    found.retain(|m| m.starts_with(|c: char| c.is_lowercase()));
+    found
+}
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            rust_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+/// The library's top-level module a file of `src/` belongs to; `None` for the crate roots and
+/// the binary (`main.rs`, `cli/`), which sit above every layer.
+fn top_module(src: &Path, file: &Path) -> Option<String> {
+    let relative = file.strip_prefix(src).unwrap();
+    let first = relative.components().next().unwrap().as_os_str().to_str().unwrap();
+    let name = first.strip_suffix(".rs").unwrap_or(first);
+    (!matches!(name, "lib" | "main" | "cli")).then(|| name.to_string())
+}
+
+#[test]
+fn no_module_imports_a_module_of_a_higher_layer_than_its_own() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("docs/architecture.md")).unwrap();
+    let layers = declared_layers(&doc);
+    let mut level: BTreeMap<String, usize> = BTreeMap::new();
+    for (height, names) in layers.iter().enumerate() {
+        for name in names {
+            // Lower in the list is lower in the order: a bigger number.
+            assert!(level.insert(name.clone(), height).is_none(), "{name} is declared twice");
+        }
+    }
+    let src = root.join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    files.sort();
+    let mut modules: Vec<String> = files.iter().filter_map(|f| top_module(&src, f)).collect();
+    modules.dedup();
+    let undeclared: Vec<&String> = modules.iter().filter(|m| !level.contains_key(*m)).collect();
+    assert!(undeclared.is_empty(), "modules of src/ missing from the layer list: {undeclared:?}");
+    let gone: Vec<&String> = level.keys().filter(|m| !modules.contains(m)).collect();
+    assert!(gone.is_empty(), "the layer list names modules src/ does not have: {gone:?}");
+
+    let mut violations = Vec::new();
+    for file in &files {
+        let Some(module) = top_module(&src, file) else { continue };
+        let code = code_only(&std::fs::read_to_string(file).unwrap());
+        for imported in imported_modules(&code) {
+            if imported == module {
+                continue;
+            }
+            let Some(&to) = level.get(&imported) else { continue };
+            if to <= level[&module] {
+                let relative = file.strip_prefix(root).unwrap().display();
+                violations.push(format!("{relative}: {module} uses crate::{imported}"));
+            }
+        }
+    }
+    violations.sort();
+    violations.dedup();
+    assert!(
+        violations.is_empty(),
+        "imports that point up (or across) the layers of docs/architecture.md:\n{}",
+        violations.join("\n")
+    );
+}
+
+#[test]
+fn the_import_scanner_sees_groups_and_ignores_comments_and_strings() {
+    let code = code_only(
+        "use crate::{env::Env, policy::{Mlp, Kernel}, Result};\n\
+         // use crate::analyse;\n\
+         let s = \"crate::replay\"; let c = '\"'; let r = r#\"crate::log\"#;\n\
+         fn f<'a>(x: &'a str) -> crate::eval::Evaluation { crate::rng::rng_for(1) }\n\
+         /* crate::bench */ mfea_rl::evolve::run();",
+    );
+    assert_eq!(imported_modules(&code), ["env", "policy", "eval", "rng"]);
+}
+
+#[test]
+fn the_pure_layers_touch_no_file_process_or_socket() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("src");
+    // The layers docs/architecture.md calls pure: their results depend on their inputs alone.
+    let pure = ["detmath", "rng", "vecmath", "env", "policy", "eval", "engine", "learn", "mfea"];
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let mut found = Vec::new();
+    for file in files.iter().filter(|f| top_module(&src, f).is_some_and(|m| pure.contains(&m.as_str()))) {
+        let code = code_only(&std::fs::read_to_string(file).unwrap());
+        for io in ["std::fs", "std::process", "std::net", "File::", "OpenOptions"] {
+            if code.contains(io) {
+                found.push(format!("{}: {io}", file.strip_prefix(root).unwrap().display()));
+            }
+        }
+    }
+    assert!(found.is_empty(), "I/O in a pure layer:\n{}", found.join("\n"));
+}
