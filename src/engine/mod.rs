@@ -26,6 +26,73 @@ use crate::Result;
 /// An algorithm that learns policies for a run's tasks, an iteration at a time. The executor
 /// calls `init` once (or starts from a state rebuilt elsewhere, to resume), then `next_iter`
 /// until `terminate` holds, then reports the `summary`.
+///
+/// A learner that keeps a single number and halves its distance to a target every iteration
+/// (its "fitness" is the negated distance), reporting each iteration as every learner does:
+///
+/// ```
+/// use mfea_rl::engine::{Best, Event, FinishedEvent, GenerationEvent, Learner, Observer, execute};
+///
+/// struct Halving {
+///     target: f64,
+///     iterations: u32,
+/// }
+///
+/// /// The state passes through each step: the iteration and the current guess.
+/// struct Guess {
+///     iteration: u32,
+///     value: f64,
+/// }
+///
+/// impl Halving {
+///     fn report(&self, state: &Guess, observer: &mut dyn Observer) -> mfea_rl::Result<()> {
+///         let best = vec![Best { fitness: -(self.target - state.value).abs(), genome_id: state.iteration as u64 }];
+///         let event = GenerationEvent {
+///             generation: state.iteration,
+///             best,
+///             evaluations: state.iteration as u64 + 1,
+///             env_steps: 0,
+///             population: None,
+///         };
+///         observer.observe(Event::Generation(&event))
+///     }
+/// }
+///
+/// impl Learner for Halving {
+///     type State = Guess;
+///
+///     fn init(&self, observer: &mut dyn Observer) -> mfea_rl::Result<Guess> {
+///         let state = Guess { iteration: 0, value: 0.0 };
+///         self.report(&state, observer)?;
+///         Ok(state)
+///     }
+///
+///     fn next_iter(&self, state: Guess, observer: &mut dyn Observer) -> mfea_rl::Result<Guess> {
+///         let next = Guess { iteration: state.iteration + 1, value: (state.value + self.target) / 2.0 };
+///         self.report(&next, observer)?;
+///         Ok(next)
+///     }
+///
+///     fn terminate(&self, state: &Guess) -> bool {
+///         state.iteration >= self.iterations
+///     }
+///
+///     fn summary(&self, state: &Guess) -> FinishedEvent {
+///         FinishedEvent {
+///             generations: state.iteration,
+///             evaluations: state.iteration as u64 + 1,
+///             env_steps: 0,
+///             best: vec![Best { fitness: -(self.target - state.value).abs(), genome_id: state.iteration as u64 }],
+///             diverged: None,
+///         }
+///     }
+/// }
+///
+/// let (state, finished) = execute(&Halving { target: 8.0, iterations: 3 }, None, &mut mfea_rl::engine::NoObserver)?;
+/// assert_eq!(state.value, 7.0); // 4, 6, 7
+/// assert_eq!(finished.best[0].fitness, -1.0);
+/// # Ok::<(), mfea_rl::Error>(())
+/// ```
 pub trait Learner {
     /// Everything the next iteration needs, passed through each step explicitly.
     type State;
