@@ -1,15 +1,16 @@
 //! The seam every learner plugs into: the [`Learner`] trait (in the style of argmin's `Solver`:
-//! `init`, `next_iter`, `terminate`), the executor that owns the loop ([`execute`]), and the
-//! [`Observer`] that watches any learner, the MCAP recorder among others.
+//! `init`, `next_iter`, `terminate`), the executor that owns the loop ([`execute`]), and what a
+//! learner says as it runs: the vocabulary of [`Event`]s (`events`: what each carries) and the
+//! [`Observer`] that receives them, the MCAP recorder among others.
 //!
 //! A learner's iteration is what it completes between two reports of progress: a generation of
 //! the evolutionary algorithms, a stretch of `eval_every` env steps and the greedy evaluation
 //! after it for the gradient learners. Every learner reports what all of them share (policies
-//! created as [`GenomeEvent`]s, their [`Evaluation`]s, the end of each iteration as a
-//! [`GenerationEvent`], the end of the run) and what is its own (matings and rmp for MFEA and
-//! its variants; training episodes and updates for the gradient learners).
+//! created as [`GenomeEvent`]s, their evaluations, the end of each iteration as a
+//! [`GenerationEvent`], the end of the run) and what is its own (matings, rmp and a population
+//! for MFEA and its variants; training episodes and updates for the gradient learners).
 //!
-//! Pure: no I/O. Not here: any algorithm (see `mfea` and `learn`).
+//! Pure: no I/O. Not here: any algorithm (see `mfea` and `learn`) or any encoding (see `log`).
 
 mod events;
 mod observer;

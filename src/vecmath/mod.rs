@@ -7,7 +7,7 @@
 //! on CPUs with AVX2 and FMA: the fused multiply-adds are where that build's compiler fused them,
 //! read off its machine code. Their few slow cases (|x| beyond 105414350, NaN, infinities) go to
 //! libm itself. `pow(x, 2)` is the square when a proven bound says libm's `pow` cannot answer
-//! anything else (see [`pymath::py_square`]), libm otherwise.
+//! anything else (see `pymath::py_square`), libm otherwise.
 //!
 //! They are used only through a [`VectorLibm`], which exists only once the CPU has AVX2 and FMA
 //! and a self-check against this process's libm has passed (another libm, another glibc, or a
