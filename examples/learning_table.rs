@@ -8,7 +8,7 @@
 //!
 //!     cargo run --release --example learning_table [STEPS]
 
-use mfea_rl::config::{Experiment, ExperimentSettings};
+use mfea_rl::config::{AlgorithmSettings, Experiment, ExperimentSettings};
 use mfea_rl::engine::{Event, Observer, execute};
 use mfea_rl::eval::{episode_seed, run_env_episode};
 use mfea_rl::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
@@ -56,7 +56,7 @@ fn main() -> mfea_rl::Result<()> {
             name: "learning-table".into(),
             tasks: vec![task.clone()],
             settings: ExperimentSettings {
-                gradient: Some(gradient.clone()),
+                algorithm: AlgorithmSettings::Gradient(gradient.clone()),
                 ..ExperimentSettings::default()
             },
         };

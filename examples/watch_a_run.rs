@@ -5,7 +5,7 @@
 //!
 //!     cargo run --release --example watch_a_run
 
-use mfea_rl::config::{Experiment, ExperimentSettings};
+use mfea_rl::config::{AlgorithmSettings, Experiment, ExperimentSettings};
 use mfea_rl::engine::{Event, Observer, execute};
 use mfea_rl::env::TaskSpec;
 use mfea_rl::mfea::{Evolution, MfeaSettings};
@@ -45,13 +45,20 @@ fn main() -> mfea_rl::Result<()> {
         name: "watched".into(),
         tasks: vec![TaskSpec::parse("cartpole:A")?, TaskSpec::parse("cartpole:C")?],
         settings: ExperimentSettings {
-            mfea: MfeaSettings { population: 30, generations: 8, ..MfeaSettings::default() },
+            algorithm: AlgorithmSettings::Evolution(MfeaSettings {
+                population: 30,
+                generations: 8,
+                ..MfeaSettings::default()
+            }),
             episodes: 10,
             ..ExperimentSettings::default()
         },
     };
     let evaluator = experiment.evaluator()?;
-    let evolution = Evolution::new(experiment.settings.mfea.clone(), &evaluator, experiment.run_seed(1, 0))?;
+    let AlgorithmSettings::Evolution(mfea) = &experiment.settings.algorithm else {
+        unreachable!("built above")
+    };
+    let evolution = Evolution::new(mfea.clone(), &evaluator, experiment.run_seed(1, 0))?;
     let mut watcher = Watcher::default();
     let (_, finished) = execute(&evolution, None, &mut watcher)?;
     println!(

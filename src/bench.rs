@@ -178,7 +178,14 @@ pub fn recording_cost(
     let e = &pipeline.experiments[experiment];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator()?;
-    let mfea = Evolution::new(e.settings.mfea.clone(), &evaluator, header.run_seed)?;
+    let Some(settings) = e.settings.mfea() else {
+        return Err(Error::InvalidSetting {
+            name: "--experiment",
+            value: format!("{} (algorithm {})", e.name, e.settings.algorithm_name()),
+            rule: "an experiment that evolves: bench-recording times an evolution with and without its recorder",
+        });
+    };
+    let mfea = Evolution::new(settings.clone(), &evaluator, header.run_seed)?;
     let path = scratch_dir.join(format!(".bench-recording-{}.mcap", std::process::id()));
     let (mut without, mut with, mut log_bytes) = (f64::INFINITY, f64::INFINITY, 0);
     for _ in 0..repeat {
@@ -228,7 +235,7 @@ pub fn training_throughput(
     repeat: usize,
     report: &mut dyn FnMut(&TrainingRow),
 ) -> Result<Vec<TrainingRow>> {
-    use crate::config::{Experiment, ExperimentSettings};
+    use crate::config::{AlgorithmSettings, Experiment, ExperimentSettings};
     use crate::engine::{NoObserver, execute};
     use crate::learn::gradient::{AdamOptions, DiscreteExploration, DqnOptions, TargetUpdate};
     use crate::learn::{DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings};
@@ -276,7 +283,7 @@ pub fn training_throughput(
             name: format!("bench-{name}"),
             tasks: vec![TaskSpec::parse(task)?],
             settings: ExperimentSettings {
-                gradient: Some(gradient.clone()),
+                algorithm: AlgorithmSettings::Gradient(gradient.clone()),
                 ..ExperimentSettings::default()
             },
         };

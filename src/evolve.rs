@@ -24,9 +24,9 @@ use std::time::Instant;
 
 use std::collections::HashMap;
 
-use crate::config::Pipeline;
+use crate::config::{AlgorithmSettings, Pipeline};
 use crate::engine::{Event, EventKind, FinishedEvent, Individual, RmpMatrices};
-use crate::engine::{Observer, Observers, execute};
+use crate::engine::{Learner, Observer, Observers, execute};
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::learn::GradientLearner;
 use crate::log::{
@@ -355,7 +355,8 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
     if let Some(task) = (0..tasks).find(|&t| !population.iter().any(|p| p.skill_factor == t)) {
         return Err(invalid(format!("no survivor of generation {complete} has task {task}")));
     }
-    let uses_rmp = expected.settings.mfea.algorithm.uses_rmp();
+    // Only an evolutionary run's partial log is salvaged (a learner's starts over).
+    let uses_rmp = expected.settings.mfea().is_some_and(|mfea| mfea.algorithm.uses_rmp());
     let rmp = match rmp.remove(&last.generation) {
         Some(matrices) if uses_rmp => Some(matrices),
         None if uses_rmp => {
@@ -472,34 +473,18 @@ fn evolve_one(
         }
     }
     let evaluator = experiment.evaluator()?;
-    let s = &experiment.settings;
-    if s.gradient.is_some() || s.hybrid.is_some() {
-        // A learner's run is re-run from its start rather than continued (see the module docs).
-        let restarted = options.resume && occupied(&partial);
-        let notes: Vec<String> = if restarted {
-            refuse_foreign_partial(&partial, &header)?.into_iter().collect()
-        } else {
-            Vec::new()
-        };
-        remove_if_present(&partial)?;
-        let mut recorder = Recorder::create(&partial, &header, &pipeline.source, &options.recorder)?;
-        let mut stop = StopOnInterrupt { partial: partial.clone(), first: 0 };
-        let mut observers = Observers(vec![&mut recorder, extra, &mut stop]);
-        let finished = match (&s.gradient, &s.hybrid) {
-            (Some(gradient), _) => {
-                let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed)?;
-                execute(&learner, None, &mut observers)?.1
-            }
-            (None, Some(hybrid)) => {
-                let learner = Hybrid::new(s.mfea.clone(), hybrid.clone(), &evaluator, header.run_seed)?;
-                execute(&learner, None, &mut observers)?.1
-            }
-            (None, None) => unreachable!("checked above"),
-        };
-        drop(observers);
-        let summary = finish_run(recorder, &partial, job, finished, started, None)?;
-        return Ok(RunSummary { restarted, notes, ..summary });
-    }
+    let learner_run = LearnerRun { pipeline, job, options, header: &header, partial: &partial, started };
+    let mfea = match &experiment.settings.algorithm {
+        AlgorithmSettings::Evolution(mfea) => mfea,
+        AlgorithmSettings::Gradient(gradient) => {
+            let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed)?;
+            return learner_run.run(&learner, extra);
+        }
+        AlgorithmSettings::Hybrid { mfea, hybrid } => {
+            let learner = Hybrid::new(mfea.clone(), hybrid.clone(), &evaluator, header.run_seed)?;
+            return learner_run.run(&learner, extra);
+        }
+    };
     let mut notes = Vec::new();
     let salvaged = if !(options.resume && occupied(&partial)) {
         None
@@ -525,7 +510,7 @@ fn evolve_one(
         // Nothing of it can be kept (no complete generation): start over.
         remove_if_present(&partial)?;
     }
-    let evolution = Evolution::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed)?;
+    let evolution = Evolution::new(mfea.clone(), &evaluator, header.run_seed)?;
     let writing = if salvaged.is_some() { &next } else { &partial };
     // A resumed log keeps the encoding it started with, whatever this invocation's flag says.
     let mut recorder_options = options.recorder.clone();
@@ -562,6 +547,35 @@ fn evolve_one(
     };
     let summary = finish_run(recorder, &partial, job, finished, started, resumed_from)?;
     Ok(RunSummary { notes, ..summary })
+}
+
+/// A learner's run (a gradient learner's, mfea-dql's), which is re-run from its start rather
+/// than continued (see the module docs).
+struct LearnerRun<'a> {
+    pipeline: &'a Pipeline,
+    job: &'a RunJob,
+    options: &'a EvolveOptions,
+    header: &'a RunHeader,
+    partial: &'a Path,
+    started: Instant,
+}
+
+impl LearnerRun<'_> {
+    fn run<L: Learner>(&self, learner: &L, extra: &mut dyn Observer) -> Result<RunSummary> {
+        let (partial, header) = (self.partial, self.header);
+        let restarted = self.options.resume && occupied(partial);
+        let notes: Vec<String> = if restarted {
+            refuse_foreign_partial(partial, header)?.into_iter().collect()
+        } else {
+            Vec::new()
+        };
+        remove_if_present(partial)?;
+        let mut recorder = Recorder::create(partial, header, &self.pipeline.source, &self.options.recorder)?;
+        let mut stop = StopOnInterrupt { partial: partial.to_path_buf(), first: 0 };
+        let finished = execute(learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?.1;
+        let summary = finish_run(recorder, partial, self.job, finished, self.started, None)?;
+        Ok(RunSummary { restarted, notes, ..summary })
+    }
 }
 
 /// Closes a run's log and moves it to its final name.

@@ -281,7 +281,7 @@ fn algorithms_on_the_same_tasks_are_compared_with_hand_computed_numbers() {
     let alone = experiment("alone", &["cartpole:A"], 1);
     let family = experiment("family", &["cartpole:A", "cartpole:B"], 1);
     let mut adaptive = experiment("family-amfea", &["cartpole:A", "cartpole:B"], 1);
-    adaptive.settings.mfea.algorithm = Algorithm::parse("amfea").unwrap();
+    adaptive.settings.algorithm.mfea_mut().unwrap().algorithm = Algorithm::parse("amfea").unwrap();
     hand_made_run(&root, &alone, 0, (&[vec![100.0]], &[]), TransferCounts::new(1), &[vec![300.0]]);
     hand_made_run(
         &root,

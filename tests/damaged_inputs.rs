@@ -197,7 +197,8 @@ fn an_unfinished_log_is_replayed_only_at_a_completed_generation() {
     let experiment = &pipeline.experiments[0];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, 0);
     let evaluator = experiment.evaluator().unwrap();
-    let mfea = Evolution::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let mfea =
+        Evolution::new(experiment.settings.mfea().unwrap().clone(), &evaluator, header.run_seed).unwrap();
     let log = dir.path().join("evolve.mcap");
     let mut recorder =
         Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap();

@@ -58,7 +58,7 @@ fn evolve_writes_logs_that_read_back_into_the_engines_events() {
 
         let evaluator = e.evaluator().unwrap();
         let mut expected = EventCollector::default();
-        Evolution::new(e.settings.mfea.clone(), &evaluator, e.run_seed(7, run))
+        Evolution::new(e.settings.mfea().unwrap().clone(), &evaluator, e.run_seed(7, run))
             .unwrap()
             .run(&mut expected)
             .unwrap();
@@ -225,7 +225,7 @@ fn the_python_mcap_reader_decodes_every_algorithms_new_records() {
             serde_json::from_str(&run_python("check_evolve_log.py", &[&path])).unwrap();
         let log = read_log(&path).unwrap();
         assert_eq!(summary["algorithm"], algorithm);
-        assert_eq!(log.header.settings.mfea.algorithm.name(), algorithm);
+        assert_eq!(log.header.settings.mfea().unwrap().algorithm.name(), algorithm);
         assert_eq!(summary["counts"]["/genomes"], log.genomes.len());
         match log.rmp.last() {
             Some((generation, rmp)) => {
@@ -246,9 +246,13 @@ fn the_python_mcap_reader_decodes_every_algorithms_new_records() {
         assert_eq!(transfers > 0, algorithm == "sequential-transfer");
     }
     let sequential = read_log(dir.path().join("out/sequential/run-0/evolve.mcap")).unwrap();
-    let Algorithm::SequentialTransfer(options) = sequential.header.settings.mfea.algorithm else { panic!() };
+    let Algorithm::SequentialTransfer(options) = sequential.header.settings.mfea().unwrap().algorithm else {
+        panic!()
+    };
     assert_eq!(options.source, 1);
     let adaptive = read_log(dir.path().join("out/adaptive/run-0/evolve.mcap")).unwrap();
-    let Algorithm::Amfea(options) = adaptive.header.settings.mfea.algorithm else { panic!("amfea") };
+    let Algorithm::Amfea(options) = adaptive.header.settings.mfea().unwrap().algorithm else {
+        panic!("amfea")
+    };
     assert_eq!((options.rmp_min, options.rmp_max), (0.1, 0.9));
 }

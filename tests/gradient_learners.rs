@@ -44,7 +44,7 @@ fn a_learners_log_records_its_training_and_replays_verified_like_an_evolved_one(
     assert!(evolved.status.success(), "{}", stderr(&evolved));
 
     let log = read_log(out.join("dqn-cartpole/run-0/evolve.mcap")).unwrap();
-    let gradient = log.header.settings.gradient.as_ref().expect("the header names the learner");
+    let gradient = log.header.settings.gradient().expect("the header names the learner");
     assert_eq!((gradient.algorithm.name(), gradient.training.steps), ("dqn", 1200));
     // The initial network and one per 400 steps, each with 4-16-16-16-2 = 658 raw weights.
     let ids: Vec<(u64, Operator, Vec<u64>)> =

@@ -354,7 +354,7 @@ source = "gymnasium:CartPole-v1(sutton_barto_reward=true)"
     let ran = bridged(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
     assert!(ran.status.success(), "{}", stderr(&ran));
     let log = mfea_rl::log::read_log(out.join("from-gym/run-0/evolve.mcap")).unwrap();
-    match &log.header.settings.mfea.algorithm {
+    match &log.header.settings.mfea().unwrap().algorithm {
         mfea_rl::mfea::Algorithm::SequentialTransfer(o) => assert_eq!(o.source, 1, "the Gymnasium task"),
         other => panic!("{other:?}"),
     }

@@ -70,12 +70,12 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
     let mut pipeline = Pipeline::load(&path).unwrap();
     let e = pipeline.experiments.iter_mut().find(|e| e.name == experiment).unwrap();
     if let Some(g) = generations {
-        e.settings.mfea.generations = g;
+        e.settings.algorithm.mfea_mut().unwrap().generations = g;
     }
     let e = &*e;
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator().unwrap();
-    let mfea = Evolution::new(e.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let mfea = Evolution::new(e.settings.mfea().unwrap().clone(), &evaluator, header.run_seed).unwrap();
     let out = std::sync::Arc::new(std::sync::Mutex::new(Cursor::new(Vec::new())));
     let mut recorder = Recorder::new(
         Shared(out.clone()),

@@ -155,8 +155,14 @@ fn defaults_apply_and_experiments_override_them() {
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let (a, b) = (&pipeline.experiments[0], &pipeline.experiments[1]);
-    assert_eq!((a.settings.mfea.population, a.settings.mfea.rmp, a.settings.runs), (20, 0.1, 5));
-    assert_eq!((b.settings.mfea.population, b.settings.mfea.rmp, b.settings.runs), (20, 0.9, 2));
+    assert_eq!(
+        (a.settings.mfea().unwrap().population, a.settings.mfea().unwrap().rmp, a.settings.runs),
+        (20, 0.1, 5)
+    );
+    assert_eq!(
+        (b.settings.mfea().unwrap().population, b.settings.mfea().unwrap().rmp, b.settings.runs),
+        (20, 0.9, 2)
+    );
     assert_eq!(a.settings.hidden, [8, 8]);
     assert_eq!(a.tasks[1].name(), "acrobot:B(dt=0.1)");
     assert_eq!(a.layout().unwrap().dimension, 56 + 72 + (18 + 27));
@@ -257,14 +263,14 @@ fn algorithm_options_in_defaults_reach_the_experiments_that_use_them() {
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let [adaptive, sequential, plain] = &pipeline.experiments[..] else { panic!("three experiments") };
-    let Algorithm::Amfea(amfea) = adaptive.settings.mfea.algorithm else { panic!("amfea") };
+    let Algorithm::Amfea(amfea) = adaptive.settings.mfea().unwrap().algorithm else { panic!("amfea") };
     assert_eq!(amfea.lower, 0.02);
-    let Algorithm::SequentialTransfer(options) = sequential.settings.mfea.algorithm else {
+    let Algorithm::SequentialTransfer(options) = sequential.settings.mfea().unwrap().algorithm else {
         panic!("sequential")
     };
     assert_eq!((options.source, options.freeze), (1, false));
     // `source` names a task `plain` does not have, but `plain` does not use it.
-    assert_eq!(plain.settings.mfea.algorithm.name(), "mfea");
+    assert_eq!(plain.settings.mfea().unwrap().algorithm.name(), "mfea");
 }
 
 #[test]
@@ -300,9 +306,16 @@ fn the_budget_is_generations_or_max_evaluations_and_at_least_one_generation() {
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let (e, f) = (&pipeline.experiments[0], &pipeline.experiments[1]);
-    assert_eq!(e.settings.mfea.max_evaluations, Some(1000));
-    assert_eq!(e.settings.mfea.generation_limit(1), 9, "(1000 - 100 initial) / 100 per generation");
-    assert_eq!((f.settings.mfea.max_evaluations, f.settings.mfea.generation_limit(1)), (None, 15));
+    assert_eq!(e.settings.mfea().unwrap().max_evaluations, Some(1000));
+    assert_eq!(
+        e.settings.mfea().unwrap().generation_limit(1),
+        9,
+        "(1000 - 100 initial) / 100 per generation"
+    );
+    assert_eq!(
+        (f.settings.mfea().unwrap().max_evaluations, f.settings.mfea().unwrap().generation_limit(1)),
+        (None, 15)
+    );
 }
 
 #[test]
@@ -398,7 +411,7 @@ fn learner_options_in_defaults_reach_the_learners_that_use_them() {
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let [dqn, ddpg, evolved] = &pipeline.experiments[..] else { panic!("three experiments") };
-    let dqn = dqn.settings.gradient.as_ref().unwrap();
+    let dqn = dqn.settings.gradient().unwrap();
     assert_eq!((dqn.training.steps, dqn.training.memory), (20_000, 50_000));
     let GradientAlgorithm::Dqn(options) = &dqn.algorithm else { panic!("dqn") };
     assert_eq!((options.update.adam.learning_rate, options.update.double), (0.0005, false));
@@ -409,14 +422,14 @@ fn learner_options_in_defaults_reach_the_learners_that_use_them() {
     );
     // DDPG keeps its own memory default and takes the shared keys, and `double_dqn` (DQN's) is
     // left to the experiments it fits.
-    let ddpg = ddpg.settings.gradient.as_ref().unwrap();
+    let ddpg = ddpg.settings.gradient().unwrap();
     assert_eq!((ddpg.training.steps, ddpg.training.memory), (20_000, 100_000));
     let GradientAlgorithm::Ddpg(options) = &ddpg.algorithm else { panic!("ddpg") };
     assert_eq!(
         (options.update.actor_adam.learning_rate, options.update.critic_adam.clipnorm),
         (0.0005, None)
     );
-    assert_eq!((evolved.settings.gradient.as_ref(), evolved.settings.mfea.population), (None, 10));
+    assert_eq!((evolved.settings.gradient(), evolved.settings.mfea().unwrap().population), (None, 10));
 }
 
 #[test]
@@ -429,7 +442,7 @@ fn dql_transfer_takes_each_learners_keys_and_its_own() {
          freeze = false\ntarget_steps = 777\ntarget_update = 100\nclipnorm = 2.0\nmemory = 999\n"
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
-    let gradient = pipeline.experiments[0].settings.gradient.as_ref().unwrap();
+    let gradient = pipeline.experiments[0].settings.gradient().unwrap();
     let GradientAlgorithm::Transfer(t) = &gradient.algorithm else { panic!("dql-transfer") };
     assert_eq!((t.source, t.freeze, t.source_steps, t.target_steps, t.layers), (2, false, 50_000, 777, 2));
     // The hard target copies are DQN's; DDPG keeps its soft rate, and takes its clipnorm.
@@ -457,7 +470,7 @@ fn multitask_dql_and_mfea_dql_take_their_keys_and_multitask_memory_counts_every_
     );
     let pipeline = Pipeline::parse(Path::new("ok.toml"), text).unwrap();
     let [one, three, hybrid] = &pipeline.experiments[..] else { panic!("three experiments") };
-    let gradient = three.settings.gradient.as_ref().unwrap();
+    let gradient = three.settings.gradient().unwrap();
     let GradientAlgorithm::Multitask(m) = &gradient.algorithm else { panic!("multitask-dql") };
     assert_eq!((m.shared_trunk, gradient.training.steps, three.settings.shared_layers), (false, 777, 2));
     assert_eq!(m.dqn.update.adam.learning_rate, 0.002);
@@ -466,7 +479,7 @@ fn multitask_dql_and_mfea_dql_take_their_keys_and_multitask_memory_counts_every_
     let memory = 1000 * 4 * (2 * 4 + 3);
     assert_eq!(three.generation_bytes().unwrap() - one.generation_bytes().unwrap(), 2 * memory);
     // `steps` in [defaults] is a learner's key the hybrid leaves; its own keys and the memory apply.
-    let h = hybrid.settings.hybrid.as_ref().unwrap();
+    let h = hybrid.settings.hybrid().unwrap();
     assert_eq!((h.lamarckian, h.refine, h.migration_period, h.shared_trunk), (false, 3, 0, true));
     assert_eq!((h.memory, h.ddpg_memory, h.dqn.update.adam.learning_rate), (1000, 1000, 0.002));
     assert_eq!(hybrid.settings.algorithm_name(), "mfea-dql");

@@ -435,7 +435,8 @@ fn a_full_disk_under_the_recorder_names_no_space_left_on_device() {
     let disk = FullDisk { room: 60_000, written: std::io::Cursor::new(Vec::new()) };
     let path = PathBuf::from("out/alone/run-0/evolve.mcap.partial");
     let evaluator = experiment.evaluator().unwrap();
-    let mfea = Evolution::new(experiment.settings.mfea.clone(), &evaluator, header.run_seed).unwrap();
+    let mfea =
+        Evolution::new(experiment.settings.mfea().unwrap().clone(), &evaluator, header.run_seed).unwrap();
     let result = Recorder::new(disk, &path, &header, &pipeline.source, &RecorderOptions::default())
         .and_then(|mut recorder| mfea.run(&mut recorder).and_then(|_| recorder.finish()));
     let error = result.expect_err("the disk is full").to_string();

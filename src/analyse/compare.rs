@@ -138,7 +138,7 @@ pub fn table(groups: &[Group]) -> Table {
 pub fn convergence_figures(group: &Group) -> Vec<(String, String)> {
     let learner = group.experiments.iter().any(|(_, _, runs)| {
         let s = &runs[0].log.header.settings;
-        s.gradient.is_some() || s.hybrid.is_some()
+        s.algorithm.learns_by_gradient()
     });
     let label = group_label(group);
     match learner {
@@ -206,7 +206,7 @@ pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
         ],
     );
     for (name, runs) in experiments {
-        if runs[0].log.header.settings.hybrid.is_none() {
+        if runs[0].log.header.settings.hybrid().is_none() {
             continue;
         }
         for (task, task_name) in runs[0].log.header.task_names().iter().enumerate() {

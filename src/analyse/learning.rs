@@ -122,21 +122,19 @@ pub fn comparisons(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Comparis
             .filter(|(_, runs)| {
                 let h = &runs[0].log.header;
                 let single = matches!(
-                    h.settings.gradient.as_ref().map(|g| &g.algorithm),
+                    h.settings.gradient().map(|g| &g.algorithm),
                     Some(GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_))
                 );
                 single && h.task_names() == [task]
             })
             .collect();
-        let budget =
-            |runs: &Vec<RunData>| runs[0].log.header.settings.gradient.as_ref().map(|g| g.training.steps);
+        let budget = |runs: &Vec<RunData>| runs[0].log.header.settings.gradient().map(|g| g.training.steps);
         alone.iter().find(|(_, runs)| budget(runs) == Some(steps)).or(alone.first()).copied()
     };
     let mut out = Vec::new();
     for (name, runs) in experiments {
         let header = &runs[0].log.header;
-        let Some(GradientAlgorithm::Transfer(t)) = header.settings.gradient.as_ref().map(|g| &g.algorithm)
-        else {
+        let Some(GradientAlgorithm::Transfer(t)) = header.settings.gradient().map(|g| &g.algorithm) else {
             continue;
         };
         let names = header.task_names();
@@ -266,7 +264,7 @@ pub fn figures(
         for (name, runs) in experiments {
             let header = &runs[0].log.header;
             let Some(k) = header.task_names().iter().position(|t| *t == task) else { continue };
-            let curves: Vec<Curve> = match header.settings.gradient {
+            let curves: Vec<Curve> = match header.settings.gradient() {
                 None => runs.iter().map(|r| evolved_curve(&r.log, k)).collect(),
                 Some(_) => runs.iter().filter_map(|r| task_curve(&r.log, k)).collect(),
             };

@@ -45,8 +45,10 @@ pub use stats::{Stats, Table};
 
 use report::Report;
 
+use crate::config::AlgorithmSettings;
 use crate::fsutil::Overwrite;
 use crate::log::{RunLog, read_header, read_log_summary};
+use crate::mfea::MfeaSettings;
 use crate::replay::find_logs;
 use crate::run_folder::EPISODES;
 use crate::run_folder::analysis as files;
@@ -242,7 +244,7 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
             visit(name, &run)?;
             // A learner's curves are drawn from its evaluations; an evolutionary run's summary
             // is its generations.
-            if run.log.header.settings.gradient.is_none() {
+            if run.log.header.settings.gradient().is_none() {
                 run.log.genomes = Vec::new();
                 run.log.evaluations = Vec::new();
                 run.log.matings = Vec::new();
@@ -429,10 +431,10 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         }
         let settings = &runs[0].log.header.settings;
         // Only the evolutionary algorithms evolve; the learners train, mfea-dql does both.
-        let how = match (&settings.gradient, &settings.hybrid) {
-            (Some(_), _) => "trained together",
-            (None, Some(_)) => "evolved and trained together",
-            (None, None) => "evolved together",
+        let how = match &settings.algorithm {
+            AlgorithmSettings::Gradient(_) => "trained together",
+            AlgorithmSettings::Hybrid { .. } => "evolved and trained together",
+            AlgorithmSettings::Evolution(_) => "evolved together",
         };
         let mut table = Table::new(
             format!(
@@ -691,7 +693,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
             }
         }
         // Crossover transfer exists only between evolved genomes.
-        if tasks.len() > 1 && runs[0].log.header.settings.gradient.is_none() {
+        if tasks.len() > 1 && runs[0].log.header.settings.gradient().is_none() {
             let (table, matrix) = transfer(runs);
             out.file(&files::transfer_csv(name), &table.csv())?;
             let title = format!("{name}: effective crossover % ({} runs)", runs.len());
@@ -750,13 +752,17 @@ fn settings_table(loaded: &Loaded) -> Table {
     for (name, runs) in &loaded.experiments {
         let h = &runs[0].log.header;
         let s = &h.settings;
+        // A learner's row has always shown the evolution's defaults here (kept so that
+        // analyses compare across versions).
+        let unused = MfeaSettings::default();
+        let mfea = s.mfea().unwrap_or(&unused);
         table.push(vec![
             name.clone(),
             s.algorithm_name().to_string(),
             h.task_names().join(", "),
             format!("{} of {}", runs.len(), s.runs),
-            s.mfea.population.to_string(),
-            s.mfea.generations.to_string(),
+            mfea.population.to_string(),
+            mfea.generations.to_string(),
             s.episodes.to_string(),
             s.max_steps.to_string(),
             format!("{:?}", s.hidden),

@@ -189,7 +189,7 @@ fn print_summary(log: &RunLog) {
             println!("  {name:<28} genome {:>8}  fitness {:.2}", b.genome_id, b.fitness);
         }
     }
-    if let Some(gradient) = &h.settings.gradient {
+    if let Some(gradient) = h.settings.gradient() {
         let steps: u64 = log.training_episodes.iter().map(|e| e.length as u64).sum();
         let budget: u64 = gradient.phases(h.tasks.len()).iter().map(|p| p.steps).sum();
         let last_loss = log.updates.last().map_or("none".to_string(), |u| format!("{}", u.loss));
@@ -201,7 +201,7 @@ fn print_summary(log: &RunLog) {
             gradient.training.log_every,
         );
     }
-    if let Some(hybrid) = &h.settings.hybrid {
+    if let Some(hybrid) = h.settings.hybrid() {
         let count = |operator| log.injections.iter().filter(|i| i.operator == operator).count();
         println!(
             "learners: {} updates recorded (every {}); {} migrations, {} refinements",
@@ -211,7 +211,7 @@ fn print_summary(log: &RunLog) {
             count(mfea_rl::engine::Operator::Refinement),
         );
     }
-    if let Some(last) = log.generations.last().filter(|_| h.settings.gradient.is_none()) {
+    if let Some(last) = log.generations.last().filter(|_| h.settings.gradient().is_none()) {
         println!("effective crossovers / attempts (row = donor, column = receiver):");
         for (donor, name) in names.iter().enumerate() {
             let cells: Vec<String> = (0..names.len())
@@ -264,7 +264,7 @@ fn document(log: &RunLog) -> serde_json::Value {
     let h = &log.header;
     let names = h.task_names();
     let k = names.len();
-    let transfer = log.generations.last().filter(|_| h.settings.gradient.is_none()).map(|last| {
+    let transfer = log.generations.last().filter(|_| h.settings.gradient().is_none()).map(|last| {
         json!({
             "effective": (0..k).map(|d| (0..k).map(|r| last.transfer.effective(d, r)).collect::<Vec<_>>()).collect::<Vec<_>>(),
             "attempts": (0..k).map(|d| (0..k).map(|r| last.transfer.attempts(d, r)).collect::<Vec<_>>()).collect::<Vec<_>>(),

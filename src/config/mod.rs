@@ -15,7 +15,7 @@
 //! `algorithm` picks `mfea` (the default), `mfea2`, `amfea` (with `rmp_bounds`, `rmp_raise`,
 //! `rmp_lower`, `within_task`) or `sequential-transfer` (with `source`, a task of the experiment,
 //! `source_share` and `freeze`), or a gradient learner, `dqn` or `ddpg`, with its own keys
-//! (`steps`, `memory`, `learning_rate`, ...; see the README's table). An experiment that sets
+//! (`steps`, `memory`, `learning_rate`, ...; see the user guide's table). An experiment that sets
 //! another algorithm's option is refused; `[defaults]` may hold options of several, each
 //! reaching the experiments it fits.
 //!
@@ -61,13 +61,8 @@ pub struct Experiment {
 /// Every setting of an experiment, defaults applied.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExperimentSettings {
-    /// The evolutionary algorithm's settings; at their defaults (and unused) when `gradient`
-    /// is set.
-    pub mfea: MfeaSettings,
-    /// A gradient learner (DQN, DDPG) instead of evolution.
-    pub gradient: Option<GradientSettings>,
-    /// mfea-dql: `mfea` (the paper's MFEA) with a gradient learner per task beside it.
-    pub hybrid: Option<HybridSettings>,
+    /// The learner the experiment runs, with its own settings only.
+    pub algorithm: AlgorithmSettings,
     pub hidden: Vec<usize>,
     pub activation: Activation,
     pub shared_layers: usize,
@@ -78,25 +73,126 @@ pub struct ExperimentSettings {
     pub runs: u32,
 }
 
-impl ExperimentSettings {
-    /// Every algorithm's name, evolutionary, the hybrid, then gradient, in the order comparisons
-    /// list them.
-    pub fn algorithm_names() -> impl Iterator<Item = &'static str> {
+/// Which learner an experiment runs, carrying that learner's settings and no other's.
+// One per experiment, read far more than moved: boxing the hybrid's would only add a deref.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum AlgorithmSettings {
+    /// MFEA or one of its variants (`mfea`, `mfea2`, `amfea`, `sequential-transfer`: see
+    /// [`MfeaSettings::algorithm`]).
+    Evolution(MfeaSettings),
+    /// `mfea-dql`: the paper's MFEA with a gradient learner per task beside it.
+    Hybrid { mfea: MfeaSettings, hybrid: HybridSettings },
+    /// A gradient learner (`dqn`, `ddpg`, `dql-transfer`, `multitask-dql`) instead of evolution.
+    Gradient(GradientSettings),
+}
+
+impl AlgorithmSettings {
+    /// Every algorithm's name (the registry of the `algorithm` key): evolutionary, the hybrid,
+    /// then gradient, in the order comparisons list them.
+    pub fn names() -> impl Iterator<Item = &'static str> {
         Algorithm::NAMES.into_iter().chain([HYBRID_NAME]).chain(GradientAlgorithm::NAMES)
     }
 
-    /// The name of the algorithm in force: the gradient learner's, the hybrid's, else the
-    /// evolutionary one's.
-    pub fn algorithm_name(&self) -> &'static str {
-        match (&self.gradient, &self.hybrid) {
-            (Some(gradient), _) => gradient.algorithm.name(),
-            (None, Some(_)) => HYBRID_NAME,
-            (None, None) => self.mfea.algorithm.name(),
+    /// The name of the algorithm, as the `algorithm` key writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            AlgorithmSettings::Evolution(mfea) => mfea.algorithm.name(),
+            AlgorithmSettings::Hybrid { .. } => HYBRID_NAME,
+            AlgorithmSettings::Gradient(gradient) => gradient.algorithm.name(),
         }
+    }
+
+    /// The evolution's settings: an evolutionary algorithm's, or the hybrid's MFEA.
+    pub fn mfea(&self) -> Option<&MfeaSettings> {
+        match self {
+            AlgorithmSettings::Evolution(mfea) | AlgorithmSettings::Hybrid { mfea, .. } => Some(mfea),
+            AlgorithmSettings::Gradient(_) => None,
+        }
+    }
+
+    pub fn mfea_mut(&mut self) -> Option<&mut MfeaSettings> {
+        match self {
+            AlgorithmSettings::Evolution(mfea) | AlgorithmSettings::Hybrid { mfea, .. } => Some(mfea),
+            AlgorithmSettings::Gradient(_) => None,
+        }
+    }
+
+    /// A gradient learner's settings.
+    pub fn gradient(&self) -> Option<&GradientSettings> {
+        match self {
+            AlgorithmSettings::Gradient(gradient) => Some(gradient),
+            _ => None,
+        }
+    }
+
+    /// mfea-dql's own settings.
+    pub fn hybrid(&self) -> Option<&HybridSettings> {
+        match self {
+            AlgorithmSettings::Hybrid { hybrid, .. } => Some(hybrid),
+            _ => None,
+        }
+    }
+
+    /// Whether a gradient learner trains, alone (`Gradient`) or beside the evolution (`Hybrid`).
+    pub fn learns_by_gradient(&self) -> bool {
+        !matches!(self, AlgorithmSettings::Evolution(_))
     }
 }
 
 impl Default for ExperimentSettings {
+    /// The paper's settings.
+    fn default() -> Self {
+        Draft::default().finish()
+    }
+}
+
+impl ExperimentSettings {
+    /// Every algorithm's name; see [`AlgorithmSettings::names`].
+    pub fn algorithm_names() -> impl Iterator<Item = &'static str> {
+        AlgorithmSettings::names()
+    }
+
+    /// The name of the algorithm in force.
+    pub fn algorithm_name(&self) -> &'static str {
+        self.algorithm.name()
+    }
+
+    /// The evolution's settings, if the experiment evolves (see [`AlgorithmSettings::mfea`]).
+    pub fn mfea(&self) -> Option<&MfeaSettings> {
+        self.algorithm.mfea()
+    }
+
+    /// The gradient learner's settings, if a gradient learner runs alone.
+    pub fn gradient(&self) -> Option<&GradientSettings> {
+        self.algorithm.gradient()
+    }
+
+    /// mfea-dql's settings, if it runs.
+    pub fn hybrid(&self) -> Option<&HybridSettings> {
+        self.algorithm.hybrid()
+    }
+}
+
+/// An experiment's settings while its tables are applied: `[defaults]` may hold keys of
+/// several algorithms, each kept until the experiment's own table says which one runs
+/// ([`Draft::finish`] keeps only that one's).
+#[derive(Debug, Clone, PartialEq)]
+struct Draft {
+    mfea: MfeaSettings,
+    gradient: Option<GradientSettings>,
+    hybrid: Option<HybridSettings>,
+    hidden: Vec<usize>,
+    activation: Activation,
+    shared_layers: usize,
+    weight_range: (f64, f64),
+    episodes: u32,
+    max_steps: u32,
+    test_episodes: u32,
+    runs: u32,
+}
+
+impl Default for Draft {
     /// The paper's settings.
     fn default() -> Self {
         Self {
@@ -111,6 +207,36 @@ impl Default for ExperimentSettings {
             max_steps: 300,
             test_episodes: 250,
             runs: 5,
+        }
+    }
+}
+
+impl Draft {
+    fn algorithm_name(&self) -> &'static str {
+        match (&self.gradient, &self.hybrid) {
+            (Some(gradient), _) => gradient.algorithm.name(),
+            (None, Some(_)) => HYBRID_NAME,
+            (None, None) => self.mfea.algorithm.name(),
+        }
+    }
+
+    /// The settings of the algorithm the tables chose, the others' dropped.
+    fn finish(self) -> ExperimentSettings {
+        let algorithm = match (self.gradient, self.hybrid) {
+            (Some(gradient), _) => AlgorithmSettings::Gradient(gradient),
+            (None, Some(hybrid)) => AlgorithmSettings::Hybrid { mfea: self.mfea, hybrid },
+            (None, None) => AlgorithmSettings::Evolution(self.mfea),
+        };
+        ExperimentSettings {
+            algorithm,
+            hidden: self.hidden,
+            activation: self.activation,
+            shared_layers: self.shared_layers,
+            weight_range: self.weight_range,
+            episodes: self.episodes,
+            max_steps: self.max_steps,
+            test_episodes: self.test_episodes,
+            runs: self.runs,
         }
     }
 }
@@ -134,9 +260,11 @@ impl Experiment {
     /// The most iterations a run makes: generations, or a learner's evaluations after the
     /// initial one.
     pub fn iteration_limit(&self) -> u32 {
-        match &self.settings.gradient {
-            Some(gradient) => gradient.iteration_limit(self.tasks.len()),
-            None => self.settings.mfea.generation_limit(self.tasks.len()),
+        match &self.settings.algorithm {
+            AlgorithmSettings::Gradient(gradient) => gradient.iteration_limit(self.tasks.len()),
+            AlgorithmSettings::Evolution(mfea) | AlgorithmSettings::Hybrid { mfea, .. } => {
+                mfea.generation_limit(self.tasks.len())
+            }
         }
     }
 
@@ -145,33 +273,37 @@ impl Experiment {
     /// offspring and their queued log messages.
     pub fn generation_bytes(&self) -> Result<u64> {
         let s = &self.settings;
-        if let Some(gradient) = &s.gradient {
-            // The replay memory (two observations, an action, a reward and a flag per
-            // transition) and one evaluation's episodes.
-            let obs = self.tasks.iter().map(|t| t.obs_dim() as u64).max().unwrap_or(0);
-            // multitask-dql keeps every task's memory at once.
-            let transitions = match &gradient.algorithm {
-                GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
-                GradientAlgorithm::Multitask(m) => self
-                    .tasks
-                    .iter()
-                    .map(|t| match t.discrete_actions() {
-                        Some(_) => gradient.training.memory,
-                        None => m.ddpg_memory,
-                    })
-                    .sum(),
-                _ => gradient.training.memory,
-            };
-            let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
-            let episodes = (s.episodes as u64).saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES);
-            return Ok(memory.saturating_add(episodes));
-        }
+        let (mfea, hybrid) = match &s.algorithm {
+            AlgorithmSettings::Evolution(mfea) => (mfea, None),
+            AlgorithmSettings::Hybrid { mfea, hybrid } => (mfea, Some(hybrid)),
+            AlgorithmSettings::Gradient(gradient) => {
+                // The replay memory (two observations, an action, a reward and a flag per
+                // transition) and one evaluation's episodes.
+                let obs = self.tasks.iter().map(|t| t.obs_dim() as u64).max().unwrap_or(0);
+                // multitask-dql keeps every task's memory at once.
+                let transitions = match &gradient.algorithm {
+                    GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
+                    GradientAlgorithm::Multitask(m) => self
+                        .tasks
+                        .iter()
+                        .map(|t| match t.discrete_actions() {
+                            Some(_) => gradient.training.memory,
+                            None => m.ddpg_memory,
+                        })
+                        .sum(),
+                    _ => gradient.training.memory,
+                };
+                let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
+                let episodes = (s.episodes as u64).saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES);
+                return Ok(memory.saturating_add(episodes));
+            }
+        };
         let dimension = self.layout()?.dimension as u64;
-        let population = s.mfea.population as u64;
-        let candidates = s.mfea.initial_evaluations(self.tasks.len()).max(population);
+        let population = mfea.population as u64;
+        let candidates = mfea.initial_evaluations(self.tasks.len()).max(population);
         let episodes = candidates.saturating_mul(s.episodes as u64);
         // mfea-dql: every task's replay memory, and a generation's stored episodes re-run.
-        let learners = s.hybrid.as_ref().map_or(0, |h| {
+        let learners = hybrid.map_or(0, |h| {
             let per_transition = |t: &TaskSpec| 4 * (2 * t.obs_dim() as u64 + 3);
             let generation = match h.memory_per_generation {
                 0 => episodes.saturating_mul(s.max_steps as u64),
@@ -282,7 +414,7 @@ macro_rules! settings_table {
 
         impl $name {
             /// Applies the keys present to `s`.
-            fn apply(&self, s: &mut ExperimentSettings, at: &Locator) -> Result<()> {
+            fn apply(&self, s: &mut Draft, at: &Locator) -> Result<()> {
                 if let Some(v) = &self.population { s.mfea.population = at.count(v, "population", 2, crate::mfea::MAX_POPULATION as i64)?; }
                 // Two ways to give the budget: a table sets one, replacing what it inherits.
                 match (&self.generations, &self.max_evaluations) {
@@ -320,7 +452,7 @@ macro_rules! settings_table {
                 }
                 if let Some(v) = &self.weight_range { s.weight_range = at.weight_range(v)?; }
                 if let Some(v) = &self.algorithm {
-                    let known: Vec<&str> = ExperimentSettings::algorithm_names().collect();
+                    let known: Vec<&str> = AlgorithmSettings::names().collect();
                     let name = v.get_ref();
                     match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
                         (Some(algorithm), _) => {
@@ -1048,7 +1180,7 @@ impl Pipeline {
         let seed = u64::try_from(*raw.seed.get_ref()).map_err(|_| {
             at.at(&raw.seed, "seed", format!("must be a non-negative integer, got {}", raw.seed.get_ref()))
         })?;
-        let mut defaults = ExperimentSettings::default();
+        let mut defaults = Draft::default();
         if let Some(d) = &raw.defaults {
             d.apply(&mut defaults, &at)?;
         }
@@ -1156,7 +1288,7 @@ impl Pipeline {
                 }
                 settings.gradient = Some(g);
                 settings.mfea = MfeaSettings::default();
-                settings.weight_range = ExperimentSettings::default().weight_range;
+                settings.weight_range = Draft::default().weight_range;
             } else if settings.hybrid.is_some() {
                 settings.hybrid = Some(hybrid_settings(&at, raw.defaults.as_ref(), e, &name)?);
             } else if let Some(&(key, offset)) = e.gradient_keys().first() {
@@ -1232,24 +1364,24 @@ impl Pipeline {
             {
                 options.source = source_task(v, &tasks, &name, &at)?;
             }
-            let experiment = Experiment { name, tasks, settings };
+            let experiment = Experiment { name, tasks, settings: settings.finish() };
             let checked = experiment.layout().and_then(|layout| {
-                if let Some(gradient) = &experiment.settings.gradient {
-                    return GradientLearner::new(gradient.clone(), &experiment.evaluator()?, 0).map(drop);
-                }
-                if let Some(hybrid) = &experiment.settings.hybrid {
-                    let (mfea, evaluator) = (experiment.settings.mfea.clone(), experiment.evaluator()?);
-                    Hybrid::new(mfea, hybrid.clone(), &evaluator, 0)?;
-                }
-                experiment.settings.mfea.validate(experiment.tasks.len(), layout.slots.len())?;
-                let bytes = 16 * layout.dimension as u128 * experiment.settings.mfea.population as u128;
+                let mfea = match &experiment.settings.algorithm {
+                    AlgorithmSettings::Gradient(gradient) => {
+                        return GradientLearner::new(gradient.clone(), &experiment.evaluator()?, 0).map(drop);
+                    }
+                    AlgorithmSettings::Hybrid { mfea, hybrid } => {
+                        Hybrid::new(mfea.clone(), hybrid.clone(), &experiment.evaluator()?, 0)?;
+                        mfea
+                    }
+                    AlgorithmSettings::Evolution(mfea) => mfea,
+                };
+                mfea.validate(experiment.tasks.len(), layout.slots.len())?;
+                let bytes = 16 * layout.dimension as u128 * mfea.population as u128;
                 if bytes > 4 << 30 {
                     return Err(Error::InvalidSetting {
                         name: "population",
-                        value: format!(
-                            "{} genomes of {} genes",
-                            experiment.settings.mfea.population, layout.dimension
-                        ),
+                        value: format!("{} genomes of {} genes", mfea.population, layout.dimension),
                         rule: "small enough for parents and offspring to fit in 4 GiB",
                     });
                 }

@@ -6,7 +6,7 @@
 /// Declares a parameter struct whose every field is an f64 with a default and a valid range
 /// (closed, positive): `name in [lo, hi] = default`. The ranges keep every step finite and
 /// quick (an acrobot with `dt = 100` would otherwise wrap its angles for ever); they are
-/// documented in the README and named in every error.
+/// documented in the user guide and named in every error.
 macro_rules! physical_params {
     (
         $(#[$meta:meta])*

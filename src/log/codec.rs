@@ -3,7 +3,7 @@
 use super::genes::CompactGenes;
 use super::{FORMAT, proto};
 use crate::Result;
-use crate::config::{Experiment, ExperimentSettings};
+use crate::config::{AlgorithmSettings, Experiment, ExperimentSettings};
 use crate::engine::{
     Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, MatingEvent,
     Operator, RmpMatrices, TransferCounts,
@@ -73,13 +73,13 @@ impl RunHeader {
         // (and fingerprint) is what it was before there were other algorithms.
         // The flat fields of the protobuf `Algorithm` are the variants' options, as they were
         // written before the options moved into the variants.
-        let amfea = match s.mfea.algorithm {
-            Algorithm::Amfea(options) => Some(options),
+        let amfea = match s.mfea().map(|mfea| mfea.algorithm) {
+            Some(Algorithm::Amfea(options)) => Some(options),
             _ => None,
         };
-        let sequential = match s.mfea.algorithm {
-            Algorithm::SequentialTransfer(options) => {
-                Some((options, Schedule::new(&s.mfea, &options, self.tasks.len())?))
+        let sequential = match s.mfea() {
+            Some(mfea @ MfeaSettings { algorithm: Algorithm::SequentialTransfer(options), .. }) => {
+                Some((*options, Schedule::new(mfea, options, self.tasks.len())?))
             }
             _ => None,
         };
@@ -116,21 +116,19 @@ impl RunHeader {
                     })
                 })
                 .collect::<Result<_>>()?,
-            algorithm: Some(match &s.gradient {
-                Some(gradient) => {
-                    proto::Algorithm { name: gradient.algorithm.name().to_string(), ..Default::default() }
-                }
-                None => proto::Algorithm {
+            algorithm: Some(match s.mfea() {
+                None => proto::Algorithm { name: s.algorithm_name().to_string(), ..Default::default() },
+                Some(mfea) => proto::Algorithm {
                     name: s.algorithm_name().to_string(),
-                    population: s.mfea.population as u32,
-                    generations: s.mfea.generations,
-                    max_evaluations: s.mfea.max_evaluations.unwrap_or(0),
-                    rmp: s.mfea.rmp,
-                    sbx_eta: s.mfea.sbx_eta,
-                    pm_eta: s.mfea.pm_eta,
-                    pm_prob: s.mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
-                    initial_evaluation: s.mfea.initial_evaluation.name().to_string(),
-                    selection: s.mfea.selection.name().to_string(),
+                    population: mfea.population as u32,
+                    generations: mfea.generations,
+                    max_evaluations: mfea.max_evaluations.unwrap_or(0),
+                    rmp: mfea.rmp,
+                    sbx_eta: mfea.sbx_eta,
+                    pm_eta: mfea.pm_eta,
+                    pm_prob: mfea.pm_prob.unwrap_or(1.0 / layout.dimension as f64),
+                    initial_evaluation: mfea.initial_evaluation.name().to_string(),
+                    selection: mfea.selection.name().to_string(),
                     rmp_min: amfea.map_or(0.0, |a| a.rmp_min),
                     rmp_max: amfea.map_or(0.0, |a| a.rmp_max),
                     rmp_raise: amfea.map_or(0.0, |a| a.raise),
@@ -178,7 +176,11 @@ impl RunHeader {
             max_steps: s.max_steps,
             test_episodes: s.test_episodes,
             runs: s.runs,
-            learner: s.gradient.as_ref().map(learner_to_proto).or(s.hybrid.as_ref().map(hybrid_to_proto)),
+            learner: match &s.algorithm {
+                AlgorithmSettings::Evolution(_) => None,
+                AlgorithmSettings::Hybrid { hybrid, .. } => Some(hybrid_to_proto(hybrid)),
+                AlgorithmSettings::Gradient(gradient) => Some(learner_to_proto(gradient)),
+            },
             fingerprint: String::new(),
             compact_genes: self.compact_genes,
         };
@@ -231,9 +233,8 @@ impl RunHeader {
             }),
             other => other,
         };
-        let mfea = match gradient {
-            Some(_) => MfeaSettings::default(),
-            None => MfeaSettings {
+        let mfea = || -> std::result::Result<MfeaSettings, String> {
+            Ok(MfeaSettings {
                 population: algorithm.population as usize,
                 generations: algorithm.generations,
                 max_evaluations: (algorithm.max_evaluations > 0).then_some(algorithm.max_evaluations),
@@ -247,12 +248,15 @@ impl RunHeader {
                 selection: Selection::parse(&algorithm.selection)
                     .ok_or_else(|| format!("unknown selection `{}`", algorithm.selection))?,
                 algorithm: kind,
-            },
+            })
+        };
+        let algorithm_settings = match (gradient, hybrid) {
+            (Some(gradient), _) => AlgorithmSettings::Gradient(gradient),
+            (None, Some(hybrid)) => AlgorithmSettings::Hybrid { mfea: mfea()?, hybrid },
+            (None, None) => AlgorithmSettings::Evolution(mfea()?),
         };
         let settings = ExperimentSettings {
-            mfea,
-            gradient,
-            hybrid,
+            algorithm: algorithm_settings,
             hidden: network.hidden.iter().map(|&h| h as usize).collect(),
             activation: Activation::parse(&network.activation).map_err(|e| e.to_string())?,
             shared_layers: network.shared_layers as usize,
@@ -276,21 +280,17 @@ impl RunHeader {
         // The recorded pm_prob is 1/D when the pipeline left it unset; keep the settings as the
         // pipeline would give them so that fingerprints compare equal.
         let layout = header.experiment().layout().map_err(|e| e.to_string())?;
-        if recorded_pm_prob == 1.0 / layout.dimension as f64 || header.settings.gradient.is_some() {
-            header.settings.mfea.pm_prob = None;
-        }
-        // Likewise the recorded source share is 1/K when the pipeline left it unset.
-        if let Algorithm::SequentialTransfer(options) = &mut header.settings.mfea.algorithm
-            && algorithm.source_share == 1.0 / run.tasks.len() as f64
-        {
-            options.source_share = None;
-        }
-        if header.settings.gradient.is_none() {
-            header
-                .settings
-                .mfea
-                .validate(header.tasks.len(), layout.slots.len())
-                .map_err(|e| e.to_string())?;
+        if let Some(mfea) = header.settings.algorithm.mfea_mut() {
+            if recorded_pm_prob == 1.0 / layout.dimension as f64 {
+                mfea.pm_prob = None;
+            }
+            // Likewise the recorded source share is 1/K when the pipeline left it unset.
+            if let Algorithm::SequentialTransfer(options) = &mut mfea.algorithm
+                && algorithm.source_share == 1.0 / run.tasks.len() as f64
+            {
+                options.source_share = None;
+            }
+            mfea.validate(header.tasks.len(), layout.slots.len()).map_err(|e| e.to_string())?;
         }
         let rebuilt = header.to_proto().map_err(|e| e.to_string())?;
         if rebuilt.fingerprint != run.fingerprint {

@@ -16,6 +16,7 @@ use super::codec::{
 };
 use super::genes::HeldGenes;
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, Topic, proto};
+use crate::config::AlgorithmSettings;
 use crate::engine::EventKind;
 use crate::engine::TrainingEpisode;
 use crate::engine::{FinishedEvent, InjectionEvent, MatingEvent, RmpMatrices};
@@ -368,12 +369,11 @@ impl LogReader {
                 let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
                 // A learner's genomes are its task network's weights instead of genes.
                 let learned = || layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect();
-                (self.dimension, self.weights) = match (&header.settings.gradient, &header.settings.hybrid) {
-                    (Some(_), _) => (0, learned()),
-                    (None, Some(_)) => (layout.dimension, learned()),
-                    (None, None) => (layout.dimension, Vec::new()),
+                (self.dimension, self.weights, self.mixed) = match &header.settings.algorithm {
+                    AlgorithmSettings::Gradient(_) => (0, learned(), false),
+                    AlgorithmSettings::Hybrid { .. } => (layout.dimension, learned(), true),
+                    AlgorithmSettings::Evolution(_) => (layout.dimension, Vec::new(), false),
                 };
-                self.mixed = header.settings.hybrid.is_some();
                 self.tasks = Some(header.tasks.len());
                 LogEvent::Run(Box::new(header))
             }
@@ -606,7 +606,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
             }
             LogEvent::Mating(m) => log.2.push(m),
             LogEvent::Generation(mut g) => {
-                if summary && header.as_ref().is_some_and(|h: &RunHeader| h.settings.hybrid.is_none()) {
+                if summary && header.as_ref().is_some_and(|h: &RunHeader| h.settings.hybrid().is_none()) {
                     g.survivors = Vec::new();
                 }
                 log.3.push(g)

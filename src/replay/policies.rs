@@ -70,7 +70,7 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                     message: format!(
                         "genome {} has a non-finite weight in layer {l} ({})",
                         test.policy.genome_id,
-                        match header.settings.gradient {
+                        match header.settings.gradient() {
                             Some(_) => "its training diverged".to_string(),
                             None => format!("weight_range {:?}", header.settings.weight_range),
                         }
