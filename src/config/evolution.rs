@@ -1,0 +1,175 @@
+//! The keys of the evolutionary algorithms: the MFEA's (population, budget, rmp, operators,
+//! initial evaluation, selection), `algorithm` itself, and the options of A-MFEA
+//! (`rmp_bounds`, `rmp_raise`, `rmp_lower`, `within_task`) and of sequential transfer
+//! (`source`, `source_share`, `freeze`; dql-transfer shares `source` and `freeze`).
+//!
+//! Not here: whether an experiment may set them (see `load`).
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::locator::Locator;
+use super::{AlgorithmSettings, Draft, MAX_GENERATIONS};
+use crate::Result;
+use crate::learn::{GradientAlgorithm, GradientSettings};
+use crate::mfea::{Algorithm, HYBRID_NAME, HybridSettings, InitialEvaluation, MAX_POPULATION, Selection};
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct EvolutionKeys {
+    pub population: Option<Spanned<i64>>,
+    pub generations: Option<Spanned<i64>>,
+    pub max_evaluations: Option<Spanned<i64>>,
+    pub rmp: Option<Spanned<f64>>,
+    pub sbx_eta: Option<Spanned<f64>>,
+    pub pm_eta: Option<Spanned<f64>>,
+    pub pm_prob: Option<Spanned<f64>>,
+    pub initial_evaluation: Option<Spanned<String>>,
+    pub selection: Option<Spanned<String>>,
+    pub algorithm: Option<Spanned<String>>,
+    pub rmp_bounds: Option<Spanned<Vec<f64>>>,
+    pub rmp_raise: Option<Spanned<f64>>,
+    pub rmp_lower: Option<Spanned<f64>>,
+    pub within_task: Option<Spanned<bool>>,
+    pub source: Option<Spanned<String>>,
+    pub source_share: Option<Spanned<f64>>,
+    pub freeze: Option<Spanned<bool>>,
+}
+
+impl EvolutionKeys {
+    /// Applies the keys present to `s`; `algorithm` also picks the learner, whose own options
+    /// are applied once the experiment's learner is known.
+    pub fn apply(&self, s: &mut Draft, at: &Locator) -> Result<()> {
+        if let Some(v) = &self.population {
+            s.mfea.population = at.count(v, "population", 2, MAX_POPULATION as i64)?;
+        }
+        // Two ways to give the budget: a table sets one, replacing what it inherits.
+        match (&self.generations, &self.max_evaluations) {
+            (Some(_), Some(v)) => {
+                return Err(at.at(
+                    v,
+                    "max_evaluations",
+                    "and `generations` are two ways to set the budget: set one of them",
+                ));
+            }
+            (Some(v), None) => {
+                s.mfea.generations = at.count(v, "generations", 0, MAX_GENERATIONS as i64)?;
+                s.mfea.max_evaluations = None;
+            }
+            (None, Some(v)) => {
+                s.mfea.max_evaluations = Some(at.count(v, "max_evaluations", 1, i64::MAX)?);
+                s.mfea.generations = MAX_GENERATIONS;
+            }
+            (None, None) => {}
+        }
+        if let Some(v) = &self.rmp {
+            s.mfea.rmp = at.unit(v, "rmp")?;
+        }
+        if let Some(v) = &self.sbx_eta {
+            s.mfea.sbx_eta = at.range(v, "sbx_eta", 0.0, 1000.0)?;
+        }
+        if let Some(v) = &self.pm_eta {
+            s.mfea.pm_eta = at.range(v, "pm_eta", 0.0, 1000.0)?;
+        }
+        if let Some(v) = &self.pm_prob {
+            s.mfea.pm_prob = Some(at.unit(v, "pm_prob")?);
+        }
+        if let Some(v) = &self.initial_evaluation {
+            let parsed = InitialEvaluation::parse(v.get_ref());
+            s.mfea.initial_evaluation = at.choice(v, "initial_evaluation", parsed, "paper, all")?;
+        }
+        if let Some(v) = &self.selection {
+            s.mfea.selection =
+                at.choice(v, "selection", Selection::parse(v.get_ref()), "global, per_task")?;
+        }
+        if let Some(v) = &self.algorithm {
+            let known: Vec<&str> = AlgorithmSettings::names().collect();
+            let name = v.get_ref();
+            match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
+                (Some(algorithm), _) => {
+                    s.mfea.algorithm = algorithm;
+                    (s.gradient, s.hybrid) = (None, None);
+                }
+                // Its options are applied once the experiment's learner is known.
+                (None, Some(learner)) => {
+                    (s.gradient, s.hybrid) = (Some(GradientSettings::new(learner)), None);
+                }
+                (None, None) if name == HYBRID_NAME => {
+                    s.mfea.algorithm = Algorithm::Mfea;
+                    (s.gradient, s.hybrid) = (None, Some(HybridSettings::default()));
+                }
+                (None, None) => return Err(at.unknown(v, "algorithm", &known.join(", "))),
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies the keys of `algorithm`'s own options present (A-MFEA's, sequential transfer's
+    /// but `source`, which names a task); keys of other algorithms are left (the caller refuses
+    /// them in an experiment's own table).
+    pub fn apply_algorithm_options(&self, algorithm: &mut Algorithm, at: &Locator) -> Result<()> {
+        match algorithm {
+            Algorithm::Amfea(o) => {
+                if let Some(v) = &self.rmp_bounds {
+                    (o.rmp_min, o.rmp_max) = at.rmp_bounds(v)?;
+                }
+                if let Some(v) = &self.rmp_raise {
+                    o.raise = at.unit(v, "rmp_raise")?;
+                }
+                if let Some(v) = &self.rmp_lower {
+                    o.lower = at.unit(v, "rmp_lower")?;
+                }
+                if let Some(v) = &self.within_task {
+                    o.within_task = *v.get_ref();
+                }
+            }
+            Algorithm::SequentialTransfer(o) => {
+                if let Some(v) = &self.source_share {
+                    let share = *v.get_ref();
+                    if !(share > 0.0 && share < 1.0) {
+                        let message = format!("must be a number strictly between 0 and 1, got {share}");
+                        return Err(at.at(v, "source_share", message));
+                    }
+                    o.source_share = Some(share);
+                }
+                if let Some(v) = &self.freeze {
+                    o.freeze = *v.get_ref();
+                }
+            }
+            Algorithm::Mfea | Algorithm::Mfea2 => {}
+        }
+        Ok(())
+    }
+
+    /// The MFEA's own keys present (not `algorithm` and its options), with their offsets.
+    pub fn mfea_keys(&self) -> Vec<(&'static str, usize)> {
+        present_keys!(
+            self,
+            population,
+            generations,
+            max_evaluations,
+            rmp,
+            sbx_eta,
+            pm_eta,
+            pm_prob,
+            initial_evaluation,
+            selection,
+        )
+    }
+
+    /// The options of A-MFEA and sequential transfer this table sets, with their offsets and
+    /// the algorithm each belongs to.
+    pub fn algorithm_options(&self) -> Vec<(&'static str, usize, &'static str)> {
+        let owned =
+            |keys: Vec<(&'static str, usize)>, owner| keys.into_iter().map(move |(k, at)| (k, at, owner));
+        owned(present_keys!(self, rmp_bounds, rmp_raise, rmp_lower, within_task), "amfea")
+            .chain(owned(present_keys!(self, source, source_share, freeze), "sequential-transfer"))
+            .collect()
+    }
+
+    /// The first option this table sets that `algorithm` does not use, with its offset and
+    /// the algorithm it belongs to.
+    pub fn foreign_option(&self, algorithm: &Algorithm) -> Option<(&'static str, usize, &'static str)> {
+        self.algorithm_options().into_iter().find(|(_, _, owner)| *owner != algorithm.name())
+    }
+}

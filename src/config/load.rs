@@ -1,0 +1,532 @@
+//! Loading a pipeline file: the text into TOML, each table's keys handed to the family that
+//! owns them (`evolution`, `network`, `gradient`, `hybrid`, each a serde struct that keeps
+//! every value's position), then the families' settings applied in order (`[defaults]`, then
+//! the experiment's own table) and checked together: a key the experiment's algorithm does
+//! not take, a `source` that is not one of its tasks, more shared layers than layers.
+//!
+//! serde's `flatten` cannot combine the families, as it drops `deny_unknown_fields` and the
+//! positions `Spanned` keeps; instead each table is split by key first (see [`split`]), with
+//! positions intact, and a key no family owns is refused as serde refuses one.
+//!
+//! Not here: the checks of single values (see `locator`).
+
+use std::ops::Range;
+use std::path::Path;
+
+use serde::Deserialize;
+use serde::de::{DeserializeOwned, IntoDeserializer};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use super::evolution::EvolutionKeys;
+use super::gradient::{GradientKeys, multitask_settings, transfer_settings};
+use super::hybrid::{HybridKeys, hybrid_settings};
+use super::locator::Locator;
+use super::network::NetworkKeys;
+use super::{AlgorithmSettings, Draft, Experiment, Pipeline};
+use crate::env::{GYMNASIUM, GymTask, TaskSpec};
+use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
+use crate::mfea::{Algorithm, HYBRID_NAME, Hybrid, MfeaSettings};
+use crate::{Error, Result};
+
+/// The keys of one settings table (`[defaults]`, or an experiment's), each family's apart.
+#[derive(Debug, Default)]
+pub(super) struct SettingsTable {
+    pub evolution: EvolutionKeys,
+    pub network: NetworkKeys,
+    pub gradient: GradientKeys,
+    pub hybrid: HybridKeys,
+}
+
+/// What an experiment's table has beside its settings.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExperimentKeys {
+    name: Spanned<String>,
+    tasks: Spanned<Vec<Spanned<toml::Value>>>,
+}
+
+/// The top level of a pipeline file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PipelineKeys {
+    name: Spanned<String>,
+    seed: Spanned<i64>,
+}
+
+/// An experiment's table, read.
+struct ExperimentTable {
+    name: Spanned<String>,
+    tasks: Spanned<Vec<Spanned<toml::Value>>>,
+    keys: SettingsTable,
+}
+
+impl SettingsTable {
+    /// Reads a table of settings keys only (`[defaults]`).
+    fn read(table: Spanned<DeTable<'_>>, at: &Locator) -> Result<Self> {
+        static KEYS: TableKeys<4> = TableKeys::new(SettingsTable::families);
+        let [evolution, network, gradient, hybrid] = split(table, &KEYS, at)?;
+        Self::from_parts([evolution, network, gradient, hybrid], at)
+    }
+
+    fn families() -> [&'static [&'static str]; 4] {
+        [
+            fields_of::<EvolutionKeys>(),
+            fields_of::<NetworkKeys>(),
+            fields_of::<GradientKeys>(),
+            fields_of::<HybridKeys>(),
+        ]
+    }
+
+    fn from_parts(
+        [evolution, network, gradient, hybrid]: [Spanned<DeTable<'_>>; 4],
+        at: &Locator,
+    ) -> Result<Self> {
+        Ok(SettingsTable {
+            evolution: family(evolution, at)?,
+            network: family(network, at)?,
+            gradient: family(gradient, at)?,
+            hybrid: family(hybrid, at)?,
+        })
+    }
+
+    /// Applies the keys present to `s`, the algorithm's own options aside.
+    fn apply(&self, s: &mut Draft, at: &Locator) -> Result<()> {
+        self.evolution.apply(s, at)?;
+        self.network.apply(s, at)
+    }
+
+    /// The evolutionary algorithms' keys present, with their offsets.
+    fn evolution_keys(&self) -> Vec<(&'static str, usize)> {
+        let network = present_keys!(self.network, weight_range, shared_layers);
+        let options = self.evolution.algorithm_options().into_iter().map(|(key, at, _)| (key, at));
+        self.evolution.mfea_keys().into_iter().chain(network).chain(options).collect()
+    }
+
+    /// The keys of the gradient learners present, with their offsets.
+    fn gradient_keys(&self) -> Vec<(&'static str, usize)> {
+        let g = &self.gradient;
+        [g.shared_keys(), g.transfer_keys(), g.dqn_keys(), g.ddpg_keys()].concat()
+    }
+}
+
+impl ExperimentTable {
+    /// Reads an `[[experiment]]`: its name and tasks, and its settings keys.
+    fn read(table: Spanned<DeTable<'_>>, at: &Locator) -> Result<Self> {
+        static KEYS: TableKeys<5> = TableKeys::new(|| {
+            let [evolution, network, gradient, hybrid] = SettingsTable::families();
+            [fields_of::<ExperimentKeys>(), evolution, network, gradient, hybrid]
+        });
+        let [own, evolution, network, gradient, hybrid] = split(table, &KEYS, at)?;
+        let ExperimentKeys { name, tasks } = family(own, at)?;
+        let keys = SettingsTable::from_parts([evolution, network, gradient, hybrid], at)?;
+        Ok(Self { name, tasks, keys })
+    }
+}
+
+/// The keys of a kind of table, by family, and all of them in that order (what an unknown key's
+/// error lists), worked out once.
+struct TableKeys<const N: usize> {
+    families: fn() -> [&'static [&'static str]; N],
+    all: std::sync::OnceLock<(Vec<&'static [&'static str]>, Vec<&'static str>)>,
+}
+
+impl<const N: usize> TableKeys<N> {
+    const fn new(families: fn() -> [&'static [&'static str]; N]) -> Self {
+        Self { families, all: std::sync::OnceLock::new() }
+    }
+
+    fn get(&'static self) -> (&'static [&'static [&'static str]], &'static [&'static str]) {
+        let (families, all) = self.all.get_or_init(|| {
+            let families = (self.families)();
+            (families.to_vec(), families.concat())
+        });
+        (families, all)
+    }
+}
+
+/// Splits `table` by key into one table per family, in order, every value keeping its position;
+/// a key no family owns is refused with serde's own message for an unknown field.
+fn split<'i, const N: usize>(
+    table: Spanned<DeTable<'i>>,
+    keys: &'static TableKeys<N>,
+    at: &Locator,
+) -> Result<[Spanned<DeTable<'i>>; N]> {
+    let (families, all) = keys.get();
+    let span: Range<usize> = table.span();
+    let mut parts: [DeTable<'i>; N] = std::array::from_fn(|_| DeTable::new());
+    for (key, value) in table.into_inner() {
+        let Some(part) = families.iter().position(|keys| keys.contains(&key.get_ref().as_ref())) else {
+            let error = <serde::de::value::Error as serde::de::Error>::unknown_field(key.get_ref(), all);
+            return Err(at.serde_error(key.span().start, &error.to_string()));
+        };
+        parts[part].insert(key, value);
+    }
+    Ok(parts.map(|part| Spanned::new(span.clone(), part)))
+}
+
+/// Deserializes one family's part of a table, every error at the position of its value.
+fn family<T: DeserializeOwned>(part: Spanned<DeTable<'_>>, at: &Locator) -> Result<T> {
+    T::deserialize(part.into_deserializer()).map_err(|e| at.toml_error(&e))
+}
+
+/// The field names serde's derive gives `T`, read off the `deserialize_struct` call it makes.
+fn fields_of<T: DeserializeOwned>() -> &'static [&'static str] {
+    struct Probe<'a>(&'a mut &'static [&'static str]);
+
+    impl<'de> serde::Deserializer<'de> for Probe<'_> {
+        type Error = serde::de::value::Error;
+
+        fn deserialize_any<V: serde::de::Visitor<'de>>(
+            self,
+            _: V,
+        ) -> std::result::Result<V::Value, Self::Error> {
+            Err(serde::de::Error::custom("not a struct"))
+        }
+
+        fn deserialize_struct<V: serde::de::Visitor<'de>>(
+            self,
+            _: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> std::result::Result<V::Value, Self::Error> {
+            *self.0 = fields;
+            Err(serde::de::Error::custom("probed"))
+        }
+
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+            option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+            ignored_any
+        }
+    }
+
+    let mut fields: &'static [&'static str] = &[];
+    let _ = T::deserialize(Probe(&mut fields));
+    fields
+}
+/// Names become folder names: keep them portable.
+fn check_name(at: &Locator, v: &Spanned<String>, key: &str) -> Result<String> {
+    let name = v.get_ref();
+    let portable = !name.is_empty()
+        && name.len() <= 100
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+        && !name.starts_with('.');
+    if !portable {
+        return Err(at.at(
+            v,
+            key,
+            format!("must be 1 to 100 letters, digits, `-`, `_` or `.` (not first), got `{name}`"),
+        ));
+    }
+    Ok(name.clone())
+}
+
+/// The position among `tasks` of the task a `source` key names: a built-in task in any of its
+/// spellings, or a Gymnasium task by its name (`gymnasium:ID`, with its keyword arguments as
+/// the experiment's task list writes them).
+pub(super) fn source_task(
+    v: &Spanned<String>,
+    tasks: &[TaskSpec],
+    experiment: &str,
+    at: &Locator,
+) -> Result<usize> {
+    let text = v.get_ref().trim();
+    let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
+    let wanted = if text.starts_with(GYMNASIUM) {
+        let (id, kwargs) = GymTask::parse_name(text).map_err(|err| at.at(v, "source", err))?;
+        tasks.iter().position(|t| t.gym().is_some_and(|g| g.id == id && g.kwargs == kwargs))
+    } else {
+        let spec = TaskSpec::parse(text).map_err(|err| at.at(v, "source", err))?;
+        tasks.iter().position(|t| t.name() == spec.name())
+    };
+    wanted.ok_or_else(|| {
+        at.at(v, "source", format!("`{text}` is not a task of `{experiment}` ({})", names.join(", ")))
+    })
+}
+
+impl Pipeline {
+    /// Reads and validates a pipeline file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            what: "cannot read the pipeline",
+            path: path.to_path_buf(),
+            cause: source,
+        })?;
+        Self::parse(path, source)
+    }
+
+    /// Validates a pipeline's text; `path` names it in errors.
+    pub fn parse(path: &Path, source: String) -> Result<Self> {
+        let at = Locator { path, source: &source };
+        let document = DeTable::parse(&source).map_err(|e| at.toml_error(&e))?;
+        static KEYS: TableKeys<2> =
+            TableKeys::new(|| [fields_of::<PipelineKeys>(), &["defaults", "experiment"]]);
+        let [top, mut sections] = split(document, &KEYS, &at)?;
+        let sections_span = sections.span();
+        let PipelineKeys { name, seed } = family(top, &at)?;
+        let name = check_name(&at, &name, "name")?;
+        let seed = u64::try_from(*seed.get_ref()).map_err(|_| {
+            at.at(&seed, "seed", format!("must be a non-negative integer, got {}", seed.get_ref()))
+        })?;
+        let defaults_table = match sections.get_mut().remove("defaults") {
+            None => None,
+            Some(value) => Some(SettingsTable::read(table_of(value, "defaults", &at)?, &at)?),
+        };
+        let raw_experiments = match sections.get_mut().remove("experiment") {
+            None => Vec::new(),
+            Some(value) => {
+                let span = value.span();
+                let DeValue::Array(items) = value.into_inner() else {
+                    return Err(at.error(
+                        span.start,
+                        "`experiment` must be an array of tables (`[[experiment]]`)".into(),
+                    ));
+                };
+                items
+                    .iter()
+                    .map(|item| ExperimentTable::read(table_of(item.clone(), "experiment", &at)?, &at))
+                    .collect::<Result<Vec<_>>>()?
+            }
+        };
+        let _ = sections_span;
+        let mut defaults = Draft::default();
+        if let Some(d) = &defaults_table {
+            d.apply(&mut defaults, &at)?;
+        }
+        if raw_experiments.is_empty() {
+            return Err(Error::Pipeline {
+                path: path.to_path_buf(),
+                line: 1,
+                message: "no `[[experiment]]`".into(),
+            });
+        }
+        let mut experiments: Vec<Experiment> = Vec::new();
+        for e in &raw_experiments {
+            let name = check_name(&at, &e.name, "name")?;
+            if experiments.iter().any(|other| other.name == name) {
+                return Err(at.at(&e.name, "name", format!("`{name}` is used by an earlier experiment")));
+            }
+            if e.tasks.get_ref().is_empty() {
+                return Err(at.at(&e.tasks, "tasks", "must list at least one task"));
+            }
+            let tasks = e.tasks.get_ref().iter().map(|t| at.task(t)).collect::<Result<Vec<_>>>()?;
+            for (i, task) in tasks.iter().enumerate() {
+                if tasks[..i].iter().any(|t| t.name() == task.name()) {
+                    return Err(
+                        at.error(e.tasks.get_ref()[i].span().start, format!("task `{task}` is listed twice"))
+                    );
+                }
+            }
+            let mut settings = defaults.clone();
+            e.keys.apply(&mut settings, &at)?;
+            if let Some(gradient) = &settings.gradient {
+                // The learner's options from `[defaults]` then this table, onto its defaults.
+                let g = match &gradient.algorithm {
+                    GradientAlgorithm::Multitask(_) => {
+                        if let Some(&(key, offset)) =
+                            e.keys.gradient.transfer_keys().iter().chain(&e.keys.hybrid.hybrid_keys()).next()
+                        {
+                            return Err(at.error(
+                                offset,
+                                format!(
+                                    "`{key}` does not apply to algorithm multitask-dql (experiment `{name}`)"
+                                ),
+                            ));
+                        }
+                        multitask_settings(&at, defaults_table.as_ref(), &e.keys)?
+                    }
+                    GradientAlgorithm::Transfer(_) => transfer_settings(
+                        &at,
+                        defaults_table.as_ref(),
+                        &e.keys,
+                        &tasks,
+                        &name,
+                        settings.shared_layers,
+                        settings.hidden.len() + 1,
+                    )?,
+                    other => {
+                        let mut g = GradientSettings::new(other.clone());
+                        if let Some(d) = &defaults_table {
+                            d.gradient.apply(&mut g, &at, false)?;
+                        }
+                        e.keys.gradient.apply(&mut g, &at, true)?;
+                        if let Some(&(key, offset)) =
+                            e.keys.gradient.transfer_keys().iter().chain(&e.keys.hybrid.hybrid_keys()).next()
+                        {
+                            return Err(at.error(
+                                offset,
+                                format!(
+                                    "`{key}` applies to algorithm {} only; experiment `{name}` runs {}",
+                                    if e.keys.hybrid.hybrid_keys().iter().any(|(k, _)| *k == key) {
+                                        HYBRID_NAME
+                                    } else {
+                                        "dql-transfer"
+                                    },
+                                    g.algorithm.name()
+                                ),
+                            ));
+                        }
+                        g
+                    }
+                };
+                let own = |key: &str| match g.algorithm {
+                    GradientAlgorithm::Transfer(_) => key == "source" || key == "freeze",
+                    // The trunk is the layers the unified layout shares.
+                    GradientAlgorithm::Multitask(_) => key == "shared_layers",
+                    _ => false,
+                };
+                if let (false, Some(&(key, offset))) =
+                    (g.algorithm.concurrent(), e.keys.hybrid.trunk_keys().first())
+                {
+                    return Err(at.error(
+                        offset,
+                        format!("`{key}` applies to algorithms multitask-dql and {HYBRID_NAME} only; experiment `{name}` runs {}", g.algorithm.name()),
+                    ));
+                }
+                if let Some(&(key, offset)) = e.keys.evolution_keys().iter().find(|(key, _)| !own(key)) {
+                    return Err(at.error(
+                        offset,
+                        format!(
+                            "`{key}` applies to the evolutionary algorithms only; experiment `{name}` runs {}",
+                            g.algorithm.name()
+                        ),
+                    ));
+                }
+                // Evolution's settings mean nothing to a learner: keep them at their defaults so
+                // that the log's header says only what is in force (multitask-dql's trunk is the
+                // `shared_layers` in force).
+                if !g.algorithm.concurrent() {
+                    settings.shared_layers = 0;
+                }
+                settings.gradient = Some(g);
+                settings.mfea = MfeaSettings::default();
+                settings.weight_range = Draft::default().weight_range;
+            } else if settings.hybrid.is_some() {
+                settings.hybrid = Some(hybrid_settings(&at, defaults_table.as_ref(), &e.keys, &name)?);
+            } else if let Some(&(key, offset)) = e.keys.gradient_keys().first() {
+                return Err(at.error(
+                    offset,
+                    format!(
+                        "`{key}` applies to algorithms dqn, ddpg, dql-transfer{} only; experiment `{name}` runs {}",
+                        if e.keys.gradient.acting_keys().iter().any(|(k, _)| *k == key) { " and multitask-dql".to_string() } else { format!(", multitask-dql and {HYBRID_NAME}") },
+                        settings.mfea.algorithm.name()
+                    ),
+                ));
+            } else if let Some(&(key, offset)) =
+                e.keys.hybrid.hybrid_keys().iter().chain(&e.keys.hybrid.trunk_keys()).next()
+            {
+                return Err(at.error(
+                    offset,
+                    format!(
+                        "`{key}` applies to algorithm {HYBRID_NAME} only; experiment `{name}` runs {}",
+                        settings.mfea.algorithm.name()
+                    ),
+                ));
+            }
+            let layers = settings.hidden.len() + 1;
+            if settings.shared_layers > layers {
+                // Point at the key the user wrote: this experiment's, else the defaults'.
+                let defaults_table = defaults_table.as_ref();
+                let hidden =
+                    e.keys.network.hidden.as_ref().or(defaults_table.and_then(|d| d.network.hidden.as_ref()));
+                let shared = e
+                    .keys
+                    .network
+                    .shared_layers
+                    .as_ref()
+                    .or(defaults_table.and_then(|d| d.network.shared_layers.as_ref()));
+                let message = match (hidden, shared) {
+                    (Some(v), _) => (
+                        v.span().start,
+                        format!(
+                            "`hidden` = {:?} makes {layers} layer(s) (the hidden ones and the output), fewer than {}; set `shared_layers` to at most {layers}",
+                            settings.hidden,
+                            match shared {
+                                Some(_) => format!("`shared_layers` = {}", settings.shared_layers),
+                                None => format!("the default `shared_layers` = {}", settings.shared_layers),
+                            }
+                        ),
+                    ),
+                    (None, shared) => (
+                        shared.map_or(e.name.span().start, |v| v.span().start),
+                        format!(
+                            "`shared_layers` must be at most the number of layers ({layers}: {} hidden and the output), got {}",
+                            settings.hidden.len(),
+                            settings.shared_layers
+                        ),
+                    ),
+                };
+                return Err(at.error(message.0, message.1));
+            }
+            if settings.gradient.is_none() {
+                // The algorithm's own options: its defaults, then `[defaults]`' keys that fit
+                // it, then this table's, which must all fit it.
+                let mut algorithm =
+                    Algorithm::parse(settings.mfea.algorithm.name()).expect("a known algorithm's name");
+                if let Some(d) = &defaults_table {
+                    d.evolution.apply_algorithm_options(&mut algorithm, &at)?;
+                }
+                if let Some((key, offset, owner)) = e.keys.evolution.foreign_option(&algorithm) {
+                    return Err(at.error(
+                        offset,
+                        format!(
+                            "`{key}` applies to algorithm {owner} only; experiment `{name}` runs {}",
+                            settings.algorithm_name()
+                        ),
+                    ));
+                }
+                e.keys.evolution.apply_algorithm_options(&mut algorithm, &at)?;
+                settings.mfea.algorithm = algorithm;
+            }
+            let source = e
+                .keys
+                .evolution
+                .source
+                .as_ref()
+                .or(defaults_table.as_ref().and_then(|d| d.evolution.source.as_ref()));
+            if let (Some(v), Algorithm::SequentialTransfer(options)) = (source, &mut settings.mfea.algorithm)
+            {
+                options.source = source_task(v, &tasks, &name, &at)?;
+            }
+            let experiment = Experiment { name, tasks, settings: settings.finish() };
+            let checked = experiment.layout().and_then(|layout| {
+                let mfea = match &experiment.settings.algorithm {
+                    AlgorithmSettings::Gradient(gradient) => {
+                        return GradientLearner::new(gradient.clone(), &experiment.evaluator()?, 0).map(drop);
+                    }
+                    AlgorithmSettings::Hybrid { mfea, hybrid } => {
+                        Hybrid::new(mfea.clone(), hybrid.clone(), &experiment.evaluator()?, 0)?;
+                        mfea
+                    }
+                    AlgorithmSettings::Evolution(mfea) => mfea,
+                };
+                mfea.validate(experiment.tasks.len(), layout.slots.len())?;
+                let bytes = 16 * layout.dimension as u128 * mfea.population as u128;
+                if bytes > 4 << 30 {
+                    return Err(Error::InvalidSetting {
+                        name: "population",
+                        value: format!("{} genomes of {} genes", mfea.population, layout.dimension),
+                        rule: "small enough for parents and offspring to fit in 4 GiB",
+                    });
+                }
+                Ok(())
+            });
+            if let Err(error) = checked {
+                return Err(at.at(&e.name, "experiment", format!("`{}`: {error}", experiment.name)));
+            }
+            experiments.push(experiment);
+        }
+        Ok(Self { path: path.to_path_buf(), source: source.clone(), name, seed, experiments })
+    }
+}
+
+/// A section of the file that must be a table (`[defaults]`, each `[[experiment]]`).
+fn table_of<'i>(value: Spanned<DeValue<'i>>, key: &str, at: &Locator) -> Result<Spanned<DeTable<'i>>> {
+    let span = value.span();
+    match value.into_inner() {
+        DeValue::Table(table) => Ok(Spanned::new(span, table)),
+        _ => Err(at.error(span.start, format!("`{key}` must be a table"))),
+    }
+}

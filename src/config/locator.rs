@@ -1,0 +1,262 @@
+//! Where in a pipeline file a value is, and what is wrong with it: byte offsets become
+//! `file line N` errors, and each kind of value (counts, ranges, choices, layer widths, tasks)
+//! has one checker that says the rule it breaks.
+//!
+//! Not here: which keys exist (see the families: `evolution`, `network`, `gradient`, `hybrid`).
+
+use std::path::Path;
+
+use toml::Spanned;
+
+use crate::env::{EnvKind, GYMNASIUM, GymTask, KwValue, TaskSpec};
+use crate::learn::gradient::TargetUpdate;
+use crate::policy::MAX_LAYER_WIDTH;
+use crate::{Error, Result};
+
+/// Turns byte offsets into `file line N` messages.
+pub(super) struct Locator<'a> {
+    pub path: &'a Path,
+    pub source: &'a str,
+}
+
+impl Locator<'_> {
+    pub fn line_of(&self, offset: usize) -> usize {
+        self.source[..offset.min(self.source.len())].matches('\n').count() + 1
+    }
+
+    /// A TOML or serde error at `offset`, with the line's text as the parser saw it.
+    pub fn serde_error(&self, offset: usize, message: &str) -> Error {
+        let line = self.line_of(offset);
+        let text = self.source.lines().nth(line - 1).unwrap_or("").trim();
+        Error::Pipeline {
+            path: self.path.to_path_buf(),
+            line,
+            message: format!("{} (at `{text}`)", message.trim()),
+        }
+    }
+
+    /// A TOML parse error, or a value of the wrong type, at its position.
+    pub fn toml_error(&self, error: &toml::de::Error) -> Error {
+        self.serde_error(error.span().map_or(0, |s| s.start), error.message())
+    }
+
+    pub fn error(&self, offset: usize, message: String) -> Error {
+        Error::Pipeline { path: self.path.to_path_buf(), line: self.line_of(offset), message }
+    }
+
+    pub fn at<T>(&self, value: &Spanned<T>, key: &str, message: impl std::fmt::Display) -> Error {
+        self.error(value.span().start, format!("`{key}` {message}"))
+    }
+
+    pub fn count<T: TryFrom<i64>>(&self, v: &Spanned<i64>, key: &str, min: i64, max: i64) -> Result<T> {
+        let n = *v.get_ref();
+        if n < min || n > max {
+            return Err(self.at(v, key, format!("must be an integer from {min} to {max}, got {n}")));
+        }
+        T::try_from(n).map_err(|_| self.at(v, key, format!("is out of range: {n}")))
+    }
+
+    pub fn range(&self, v: &Spanned<f64>, key: &str, min: f64, max: f64) -> Result<f64> {
+        let x = *v.get_ref();
+        if !(x >= min && x <= max) {
+            return Err(self.at(v, key, format!("must be a number in [{min}, {max}], got {x}")));
+        }
+        Ok(x)
+    }
+
+    pub fn unit(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
+        self.range(v, key, 0.0, 1.0)
+    }
+
+    /// A number in (0, max].
+    pub fn positive(&self, v: &Spanned<f64>, key: &str, max: f64) -> Result<f64> {
+        let x = *v.get_ref();
+        if !(x > 0.0 && x <= max) {
+            return Err(self.at(v, key, format!("must be a number in (0, {max}], got {x}")));
+        }
+        Ok(x)
+    }
+
+    /// keras-rl's `target_model_update`: below 1 a soft update rate, from 1 up a whole number
+    /// of updates between hard copies.
+    pub fn target_update(&self, v: &Spanned<f64>) -> Result<TargetUpdate> {
+        let x = *v.get_ref();
+        if x > 0.0 && x < 1.0 {
+            Ok(TargetUpdate::Soft(x as f32))
+        } else if x >= 1.0 && x.fract() == 0.0 && x <= 1e9 {
+            Ok(TargetUpdate::Hard(x as u64))
+        } else {
+            Err(self.at(
+                v,
+                "target_update",
+                format!("must be a soft rate in (0, 1) or a whole number of updates from 1 to 1e9, got {x}"),
+            ))
+        }
+    }
+
+    pub fn epsilon(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
+        match v.get_ref()[..] {
+            [start, end] if (0.0..=1.0).contains(&start) && (0.0..=1.0).contains(&end) => Ok((start, end)),
+            _ => Err(self.at(
+                v,
+                "epsilon",
+                format!("must be [start, end], both in [0, 1], got {:?}", v.get_ref()),
+            )),
+        }
+    }
+
+    pub fn choice<T>(&self, v: &Spanned<String>, key: &str, parsed: Option<T>, known: &str) -> Result<T> {
+        parsed.ok_or_else(|| self.unknown(v, key, known))
+    }
+
+    /// `key`'s value names none of `known`.
+    pub fn unknown(&self, v: &Spanned<String>, key: &str, known: &str) -> Error {
+        self.at(v, key, format!("must be one of {known}, got `{}`", v.get_ref()))
+    }
+
+    pub fn hidden(&self, v: &Spanned<Vec<i64>>) -> Result<Vec<usize>> {
+        let widths = v.get_ref();
+        if widths.len() > 16 {
+            return Err(self.at(v, "hidden", format!("allows at most 16 layers, got {}", widths.len())));
+        }
+        widths
+            .iter()
+            .map(|&w| {
+                if (1..=MAX_LAYER_WIDTH as i64).contains(&w) {
+                    Ok(w as usize)
+                } else {
+                    Err(self.at(
+                        v,
+                        "hidden",
+                        format!("layer widths must be from 1 to {MAX_LAYER_WIDTH}, got {w}"),
+                    ))
+                }
+            })
+            .collect()
+    }
+
+    pub fn rmp_bounds(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
+        match v.get_ref()[..] {
+            [lo, hi] if 0.0 <= lo && lo <= hi && hi <= 1.0 => Ok((lo, hi)),
+            _ => Err(self.at(
+                v,
+                "rmp_bounds",
+                format!("must be [min, max] with 0 <= min <= max <= 1, got {:?}", v.get_ref()),
+            )),
+        }
+    }
+
+    pub fn weight_range(&self, v: &Spanned<Vec<f64>>) -> Result<(f64, f64)> {
+        match v.get_ref()[..] {
+            [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi && lo.abs() <= f32::MAX as f64 && hi.abs() <= f32::MAX as f64 => Ok((lo, hi)),
+            _ => Err(self.at(
+                v,
+                "weight_range",
+                format!("must be [lo, hi] with lo < hi, both finite and within f32's range (|x| <= 3.4028235e38: weights are f32), got {:?}", v.get_ref()),
+            )),
+        }
+    }
+
+    pub fn task(&self, value: &Spanned<toml::Value>) -> Result<TaskSpec> {
+        let fail = |message: String| self.error(value.span().start, format!("task: {message}"));
+        match value.get_ref() {
+            toml::Value::String(text) if text.trim().starts_with(GYMNASIUM) => {
+                let (id, kwargs) = GymTask::parse_name(text).map_err(|e| fail(e.to_string()))?;
+                gymnasium_task(&id, kwargs).map_err(|e| fail(e.to_string()))
+            }
+            toml::Value::String(text) => TaskSpec::parse(text).map_err(|e| fail(e.to_string())),
+            toml::Value::Table(table)
+                if table.get("env").and_then(toml::Value::as_str) == Some(GYMNASIUM) =>
+            {
+                self.gymnasium_table(table).map_err(fail)
+            }
+            toml::Value::Table(table) => {
+                let env = match table.get("env") {
+                    Some(toml::Value::String(env)) => EnvKind::parse(env).map_err(|e| fail(e.to_string()))?,
+                    _ => {
+                        let known: Vec<String> = EnvKind::ALL.iter().map(|k| format!("\"{k}\"")).collect();
+                        return Err(fail(format!(
+                            "a task table needs `env = {} | \"{GYMNASIUM}\"`",
+                            known.join(" | ")
+                        )));
+                    }
+                };
+                let preset = match table.get("preset") {
+                    None => None,
+                    Some(toml::Value::String(p)) => Some(p.as_str()),
+                    Some(other) => {
+                        return Err(fail(format!("`preset` must be a string, got {}", kind_of(other))));
+                    }
+                };
+                let overrides = table
+                    .iter()
+                    .filter(|(key, _)| *key != "env" && *key != "preset")
+                    .map(|(key, v)| match v {
+                        toml::Value::Float(x) => Ok((key.clone(), *x)),
+                        toml::Value::Integer(n) => Ok((key.clone(), *n as f64)),
+                        other => {
+                            Err(fail(format!("parameter `{key}` must be a number, got {}", kind_of(other))))
+                        }
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                TaskSpec::new(env, preset, overrides).map_err(|e| fail(e.to_string()))
+            }
+            other => {
+                Err(fail(format!("must be a string like \"cartpole:A\" or a table, got {}", kind_of(other))))
+            }
+        }
+    }
+}
+
+impl Locator<'_> {
+    /// `{ env = "gymnasium", id = "...", kwargs = { ... } }`: its spaces asked of Python.
+    pub fn gymnasium_table(&self, table: &toml::Table) -> std::result::Result<TaskSpec, String> {
+        if let Some(key) = table.keys().find(|k| !["env", "id", "kwargs"].contains(&k.as_str())) {
+            return Err(format!("a Gymnasium task takes `id` and `kwargs`, not `{key}`"));
+        }
+        let id = match table.get("id") {
+            Some(toml::Value::String(id)) => id.clone(),
+            Some(other) => return Err(format!("`id` must be a string, got {}", kind_of(other))),
+            None => return Err("a Gymnasium task needs `id`, such as `id = \"LunarLander-v3\"`".to_string()),
+        };
+        let kwargs = match table.get("kwargs") {
+            None => Vec::new(),
+            Some(toml::Value::Table(kwargs)) => kwargs
+                .iter()
+                .map(|(key, value)| {
+                    let value = match value {
+                        toml::Value::Boolean(b) => KwValue::Bool(*b),
+                        toml::Value::Integer(n) => KwValue::Int(*n),
+                        toml::Value::Float(x) => KwValue::Float(*x),
+                        toml::Value::String(s) => KwValue::Str(s.clone()),
+                        other => {
+                            return Err(format!(
+                                "keyword `{key}` must be a boolean, number or string, got {}",
+                                kind_of(other)
+                            ));
+                        }
+                    };
+                    Ok((key.clone(), value))
+                })
+                .collect::<std::result::Result<_, String>>()?,
+            Some(other) => return Err(format!("`kwargs` must be a table, got {}", kind_of(other))),
+        };
+        gymnasium_task(&id, kwargs).map_err(|e| e.to_string())
+    }
+}
+
+fn gymnasium_task(id: &str, kwargs: Vec<(String, KwValue)>) -> Result<TaskSpec> {
+    crate::bridge::probe(id, kwargs).map(TaskSpec::gymnasium)
+}
+
+fn kind_of(value: &toml::Value) -> &'static str {
+    match value {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a float",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
