@@ -96,12 +96,12 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
             refuse_existing(job, false)?;
         }
     }
-    let limit = crate::memory::limit();
+    let limit = crate::footprint::limit();
     for (index, experiment) in pipeline.experiments.iter().enumerate() {
         if jobs.iter().any(|j| j.experiment == index) {
             let what = format!("a generation of `{}`", experiment.name);
             let bytes = experiment.generation_bytes()?;
-            crate::memory::check(&what, bytes, limit, "lower `population` or `episodes`")?;
+            crate::footprint::check(&what, bytes, limit, "lower `population` or `episodes`")?;
         }
     }
     Ok(jobs)

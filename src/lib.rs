@@ -8,7 +8,7 @@
 //! observers, one of which records the MCAP log ([`log`]); [`evolve`], [`replay`] and
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
 //! [`bench`](mod@bench) are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
-//! [`fsutil`] writes output files atomically and locks run folders; [`memory`] estimates what a
+//! [`fsutil`] writes output files atomically and locks run folders; [`footprint`] estimates what a
 //! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is
 //! the seam every learner plugs into: the evolutionary ones ([`mfea`]) and the gradient ones
 //! ([`learn`]: DQN, DDPG, traditional transfer learning). The pure modules (`env`, `policy`,
@@ -26,11 +26,11 @@ pub mod engine;
 mod error;
 pub mod eval;
 pub mod evolve;
+pub mod footprint;
 pub mod fsutil;
 pub mod interrupt;
 pub mod learn;
 pub mod log;
-pub mod memory;
 pub mod mfea;
 pub mod pipeline;
 pub mod policy;

@@ -113,6 +113,11 @@ pub fn uniform(rng: &mut Rng, low: f64, high: f64) -> f64 {
     low + (high - low) * unit_f64(rng)
 }
 
+/// FNV-1a, 64 bits: a stable hash of a name for seed keys.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -31,7 +31,7 @@ use crate::eval::{EpisodeSettings, Evaluator};
 use crate::learn::{GradientAlgorithm, GradientSettings};
 use crate::mfea::{Algorithm, HYBRID_NAME, HybridSettings, MfeaSettings};
 use crate::policy::{Activation, UnifiedLayout};
-use crate::rng::{Purpose, derive_seed};
+use crate::rng::{Purpose, derive_seed, fnv1a64};
 
 /// The keys among `$key`s a table sets, each with the offset of its value.
 macro_rules! present_keys {
@@ -43,6 +43,7 @@ macro_rules! present_keys {
     };
 }
 
+mod estimate;
 mod evolution;
 mod gradient;
 mod hybrid;
@@ -278,67 +279,7 @@ impl Experiment {
             }
         }
     }
-
-    /// About how many bytes one generation holds at once: the evaluations of its candidates
-    /// (every episode's result, in memory and encoded for the log) and the genes of parents,
-    /// offspring and their queued log messages.
-    pub fn generation_bytes(&self) -> Result<u64> {
-        let s = &self.settings;
-        let (mfea, hybrid) = match &s.algorithm {
-            AlgorithmSettings::Evolution(mfea) => (mfea, None),
-            AlgorithmSettings::Hybrid { mfea, hybrid } => (mfea, Some(hybrid)),
-            AlgorithmSettings::Gradient(gradient) => {
-                // The replay memory (two observations, an action, a reward and a flag per
-                // transition) and one evaluation's episodes.
-                let obs = self.tasks.iter().map(|t| t.obs_dim() as u64).max().unwrap_or(0);
-                // multitask-dql keeps every task's memory at once.
-                let transitions = match &gradient.algorithm {
-                    GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
-                    GradientAlgorithm::Multitask(m) => self
-                        .tasks
-                        .iter()
-                        .map(|t| match t.discrete_actions() {
-                            Some(_) => gradient.training.memory,
-                            None => m.ddpg_memory,
-                        })
-                        .sum(),
-                    _ => gradient.training.memory,
-                };
-                let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
-                let episodes = (s.episodes as u64).saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES);
-                return Ok(memory.saturating_add(episodes));
-            }
-        };
-        let dimension = self.layout()?.dimension as u64;
-        let population = mfea.population as u64;
-        let candidates = mfea.initial_evaluations(self.tasks.len()).max(population);
-        let episodes = candidates.saturating_mul(s.episodes as u64);
-        // mfea-dql: every task's replay memory, and a generation's stored episodes re-run.
-        let learners = hybrid.map_or(0, |h| {
-            let per_transition = |t: &TaskSpec| 4 * (2 * t.obs_dim() as u64 + 3);
-            let generation = match h.memory_per_generation {
-                0 => episodes.saturating_mul(s.max_steps as u64),
-                stored => stored,
-            };
-            self.tasks
-                .iter()
-                .map(|t| {
-                    let ring = if t.discrete_actions().is_some() { h.memory } else { h.ddpg_memory };
-                    (ring as u64).saturating_add(generation).saturating_mul(per_transition(t))
-                })
-                .fold(0u64, u64::saturating_add)
-        });
-        Ok(episodes
-            .saturating_mul(crate::memory::EVALUATION_EPISODE_BYTES)
-            .saturating_add(3 * population * dimension * 8)
-            .saturating_add(learners))
-    }
 }
 
 /// The most generations a run may have; also the limit a `max_evaluations` budget runs under.
 pub const MAX_GENERATIONS: u32 = 1_000_000;
-
-/// FNV-1a, 64 bits: a stable hash of a name for seed keys.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
-}

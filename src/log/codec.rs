@@ -310,7 +310,7 @@ fn fingerprint(run: &proto::Run) -> String {
     content.crate_version.clear();
     content.fingerprint.clear();
     content.compact_genes = false;
-    format!("{:016x}", crate::config::fnv1a64(&prost::Message::encode_to_vec(&content)))
+    format!("{:016x}", crate::rng::fnv1a64(&prost::Message::encode_to_vec(&content)))
 }
 
 /// A genome as stored in the log.

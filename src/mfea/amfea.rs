@@ -3,7 +3,7 @@
 //! `transfer::AmfeaOptions::update`); a child's other layers come from a crossover within its
 //! own task (`within_task`) or are its parent's.
 
-use super::engine::{Children, Core, Offspring, Pair, RunState, own_task_partner};
+use super::generation::{Children, Core, Offspring, Pair, RunState, own_task_partner};
 use super::operators::{polynomial_mutation, sbx};
 use super::transfer::AmfeaOptions;
 use crate::Result;

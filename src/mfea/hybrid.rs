@@ -57,7 +57,7 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
-use super::engine::{Core, RunState};
+use super::generation::{Core, RunState};
 use super::operators::permutation;
 use super::ranking::assign;
 use super::{Algorithm, MfeaSettings};

@@ -4,7 +4,7 @@
 //! `population` from parents and children by scalar fitness (or per task). With one task it is
 //! a plain generational GA (RQ1).
 
-use super::engine::{Core, RunState};
+use super::generation::{Core, RunState};
 use crate::Result;
 use crate::engine::FinishedEvent;
 use crate::engine::{Learner, Observer};

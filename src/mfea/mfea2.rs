@@ -2,7 +2,7 @@
 //! from the population (see `transfer::learn_rmp`), and a pair across tasks that does not cross
 //! over crosses each parent within its own task instead of mutating it alone.
 
-use super::engine::{Children, Core, Pair, RunState, own_task_partner};
+use super::generation::{Children, Core, Pair, RunState, own_task_partner};
 use super::transfer::{TaskSample, learn_rmp};
 use crate::Result;
 use crate::engine::FinishedEvent;

@@ -4,7 +4,7 @@
 //! transmission and elitist selection. With one task it is a plain generational GA (RQ1).
 //!
 //! Every algorithm is its own [`Learner`](crate::engine::Learner) (`mfea.rs`, `mfea2.rs`,
-//! `amfea.rs`, `sequential.rs`), made of the machinery they share (`engine`); [`Evolution`]
+//! `amfea.rs`, `sequential.rs`), made of the machinery they share (`generation`: one generation's pairing, offspring, evaluation and selection); [`Evolution`]
 //! builds the one [`MfeaSettings::algorithm`] names. Each reports every decision to an
 //! [`Observer`]: every genome created, every evaluation, every mating (with the effectiveness of
 //! its crossover children) and every generation. Generation `g`'s random stream is
@@ -18,7 +18,7 @@
 //! Pure: no I/O (the MCAP recorder is an observer in `log`). Not here: fitness (see `eval`).
 
 mod amfea;
-mod engine;
+mod generation;
 mod hybrid;
 #[allow(clippy::module_inception)]
 mod mfea;
@@ -28,7 +28,7 @@ mod ranking;
 mod sequential;
 mod transfer;
 
-pub use engine::{Evolution, RunState, best_per_task};
+pub use generation::{Evolution, RunState, best_per_task};
 pub use hybrid::{HYBRID_NAME, Hybrid, HybridSettings, HybridState, fit_to_range};
 pub use operators::{below, permutation, polynomial_mutation, sbx};
 pub use ranking::{assign as assign_ranks, factorial_ranks, select};

@@ -16,7 +16,7 @@
 //! A phase is a single-task GA on the unified genome, with MFEA's operators. Pure: no I/O.
 
 use super::MfeaSettings;
-use super::engine::{Children, Core, Offspring, RunState, best_per_task, keep_slots};
+use super::generation::{Children, Core, Offspring, RunState, best_per_task, keep_slots};
 use super::ranking::assign;
 use crate::engine::{FinishedEvent, Operator};
 use crate::engine::{Learner, Observer};

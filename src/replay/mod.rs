@@ -320,10 +320,10 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
     let evaluator = experiment.evaluator()?;
     let policies = select_policies(&log, &evaluator, options)?;
     let episodes = options.episodes.unwrap_or(log.header.settings.test_episodes);
-    crate::memory::check(
+    crate::footprint::check(
         &format!("replaying {} policies on {episodes} test episodes each", policies.len()),
         replay_bytes(path, policies.len(), episodes),
-        crate::memory::limit(),
+        crate::footprint::limit(),
         "lower --episodes (or the pipeline's `test_episodes`)",
     )?;
     let to_verify: Vec<&Evaluation> = if options.verify_all {
