@@ -1,7 +1,10 @@
 //! The library's one error type. Every message names the thing that is wrong (file, line, field,
 //! parameter, value) so that a user can fix the input without reading our code.
 //!
-//! Not here: the CLI's reporting, which prints these with their chain (`main.rs`).
+//! Messages say what is wrong, not which flag of the command line fixes it: the binary adds
+//! that hint (`cli::hint`), since a library user has no flags.
+//!
+//! Not here: the CLI's reporting, which prints these with their chain and hint (`main.rs`).
 
 use std::path::PathBuf;
 
@@ -48,7 +51,7 @@ pub enum Error {
     #[error("no experiment `{name}` in the pipeline (known: {known})")]
     UnknownExperiment { name: String, known: String },
 
-    #[error("`{}` belongs to another run: it holds {found}, this pipeline makes {expected}; move it away or use another --out", path.display())]
+    #[error("`{}` belongs to another run: it holds {found}, this pipeline makes {expected}", path.display())]
     ForeignLog { path: PathBuf, found: String, expected: String },
 
     #[error("cannot write the log `{}`: {message}", path.display())]
@@ -78,19 +81,19 @@ pub enum Error {
     #[error("{what} `{}`: {cause}", path.display())]
     Io { what: &'static str, path: PathBuf, cause: std::io::Error },
 
-    #[error("{} already exists; pass --force to overwrite it", path.display())]
+    #[error("{} already exists", path.display())]
     WouldOverwrite { path: PathBuf },
 
-    #[error("`{}` is in use by {holder} (it holds `.mfea-rl.lock`); wait for it to finish, or use another --out", path.display())]
+    #[error("`{}` is in use by {holder} (it holds `.mfea-rl.lock`)", path.display())]
     RunInUse { path: PathBuf, holder: String },
 
-    #[error("`{}` holds an interrupted run; continue it with --resume, or pass --force to discard it and start over", path.display())]
+    #[error("`{}` holds an interrupted run", path.display())]
     InterruptedRunExists { path: PathBuf },
 
-    #[error("`{}` cannot be resumed: {message}; move it away, or pass --force to discard it and start over", path.display())]
+    #[error("`{}` cannot be resumed: {message}", path.display())]
     DamagedPartial { path: PathBuf, message: String },
 
-    #[error("interrupted: `{}` keeps {kept}; run the same command with --resume to continue", path.display())]
+    #[error("interrupted: `{}` keeps {kept}", path.display())]
     Interrupted { path: PathBuf, kept: String },
 
     #[error(
@@ -101,7 +104,7 @@ pub enum Error {
     #[error("{what} would need about {needed}, more than the {limit} allowed ({why}); {hint}")]
     TooLarge { what: String, needed: String, limit: String, why: &'static str, hint: &'static str },
 
-    #[error("the replay outputs in `{}` are {state}; pass --force to write them again", path.display())]
+    #[error("the replay outputs in `{}` are {state}", path.display())]
     ReplayOutputs { path: PathBuf, state: String },
 }
 

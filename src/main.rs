@@ -12,7 +12,8 @@ fn main() -> ExitCode {
     match cli::Cli::parse().run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("error: {error:#}");
+            let hint = error.downcast_ref::<mfea_rl::Error>().and_then(cli::hint).unwrap_or("");
+            eprintln!("error: {error:#}{hint}");
             // As a shell reports a process ended by SIGINT.
             match error.downcast_ref::<mfea_rl::Error>() {
                 Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {

@@ -46,6 +46,24 @@ enum Command {
     VerifyMath(verify_math::VerifyMathCommand),
 }
 
+/// What to do about an error, in the command line's terms: the flag that resolves it. The
+/// library's messages stop before it (a library user has no flags).
+pub fn hint(error: &mfea_rl::Error) -> Option<&'static str> {
+    use mfea_rl::Error;
+    Some(match error {
+        Error::ForeignLog { .. } => "; move it away or use another --out",
+        Error::WouldOverwrite { .. } => "; pass --force to overwrite it",
+        Error::RunInUse { .. } => "; wait for it to finish, or use another --out",
+        Error::InterruptedRunExists { .. } => {
+            "; continue it with --resume, or pass --force to discard it and start over"
+        }
+        Error::DamagedPartial { .. } => "; move it away, or pass --force to discard it and start over",
+        Error::Interrupted { .. } => "; run the same command with --resume to continue",
+        Error::ReplayOutputs { .. } => "; pass --force to write them again",
+        _ => return None,
+    })
+}
+
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {

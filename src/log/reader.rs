@@ -9,11 +9,7 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use prost::Message as _;
 
-use super::codec::{
-    GenerationRecord, GenomeRecord, RunHeader, UpdateRecord, evaluation_from_proto, finished_from_proto,
-    generation_from_proto, genome_from_proto, injection_from_proto, mating_from_proto, rmp_from_proto,
-    training_episode_from_proto, update_from_proto,
-};
+use super::codec::{GenerationRecord, GenomeRecord, OfTasks, RunHeader, UpdateRecord};
 use super::genes::HeldGenes;
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, Topic, proto};
 use crate::config::AlgorithmSettings;
@@ -379,8 +375,9 @@ impl LogReader {
             }
             Topic::Event(EventKind::Genome) => {
                 let tasks = needs_run()?;
-                let (mut genome, compact) =
-                    genome_from_proto(proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?)?;
+                let (mut genome, compact) = <(GenomeRecord, _)>::try_from(
+                    proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?,
+                )?;
                 if let Some(compact) = &compact {
                     genome.genes = self.held.decode(genome.id, &genome.parents, compact)?;
                 }
@@ -416,7 +413,7 @@ impl LogReader {
             }
             Topic::Event(EventKind::Evaluation) => {
                 let tasks = needs_run()?;
-                let (generation, evaluation) = evaluation_from_proto(
+                let (generation, evaluation) = <(u32, Evaluation)>::try_from(
                     proto::Evaluation::decode(data).map_err(|e| bad("/evaluations", e))?,
                 )?;
                 if evaluation.task >= tasks {
@@ -429,46 +426,49 @@ impl LogReader {
             }
             Topic::Event(EventKind::Mating) => {
                 needs_run()?;
-                LogEvent::Mating(mating_from_proto(
+                LogEvent::Mating(MatingEvent::from(
                     proto::Mating::decode(data).map_err(|e| bad("/matings", e))?,
                 ))
             }
             Topic::Event(EventKind::Generation) => {
                 let tasks = needs_run()?;
                 let g = proto::Generation::decode(data).map_err(|e| bad("/generations", e))?;
-                let record = generation_from_proto(g, tasks)?;
+                let record = GenerationRecord::try_from(OfTasks(g, tasks))?;
                 self.held.keep_survivors(record.survivors.iter().map(|s| s.genome_id));
                 self.generations_seen = Some(record.generation);
                 LogEvent::Generation(record)
             }
             Topic::Event(EventKind::Finished) => {
                 needs_run()?;
-                LogEvent::Finished(finished_from_proto(
+                LogEvent::Finished(FinishedEvent::from(
                     proto::Finished::decode(data).map_err(|e| bad("/finished", e))?,
                 ))
             }
             Topic::Event(EventKind::Rmp) => {
                 let tasks = needs_run()?;
-                let (generation, rmp) =
-                    rmp_from_proto(proto::Rmp::decode(data).map_err(|e| bad("/rmp", e))?, tasks)?;
+                let (generation, rmp) = <(u32, RmpMatrices)>::try_from(OfTasks(
+                    proto::Rmp::decode(data).map_err(|e| bad("/rmp", e))?,
+                    tasks,
+                ))?;
                 LogEvent::Rmp { generation, rmp }
             }
             Topic::Event(EventKind::TrainingEpisode) => {
                 needs_run()?;
-                LogEvent::TrainingEpisode(training_episode_from_proto(
+                LogEvent::TrainingEpisode(TrainingEpisode::from(
                     proto::TrainingEpisode::decode(data).map_err(|e| bad("/training_episodes", e))?,
                 ))
             }
             Topic::Event(EventKind::Update) => {
                 needs_run()?;
-                LogEvent::Update(update_from_proto(
+                LogEvent::Update(UpdateRecord::from(
                     proto::Update::decode(data).map_err(|e| bad("/updates", e))?,
                 ))
             }
             Topic::Event(EventKind::Injection) => {
                 let tasks = needs_run()?;
-                let injection =
-                    injection_from_proto(proto::Injection::decode(data).map_err(|e| bad("/injections", e))?)?;
+                let injection = InjectionEvent::try_from(
+                    proto::Injection::decode(data).map_err(|e| bad("/injections", e))?,
+                )?;
                 if injection.task >= tasks {
                     return Err(format!(
                         "injection of genome {} names task {} of {tasks}",

@@ -9,12 +9,9 @@ use std::time::Instant;
 
 use mcap::records::MessageHeader;
 
-use super::codec::{
-    encode_genome, evaluation_to_proto, finished_to_proto, generation_to_proto, injection_to_proto,
-    mating_to_proto, rmp_to_proto, training_episode_to_proto, update_to_proto,
-};
+use super::codec::encode_genome;
 use super::genes::HeldGenes;
-use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic};
+use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic, proto};
 use crate::engine::{Event, Observer};
 use crate::{Error, Result};
 
@@ -384,21 +381,21 @@ impl Observer for Recorder {
                 self.write_bytes(channel, data)
             }
             Event::Evaluation { generation, evaluation } => {
-                self.write(channel, &evaluation_to_proto(generation, evaluation))
+                self.write(channel, &proto::Evaluation::from((generation, evaluation)))
             }
-            Event::Mating(mating) => self.write(channel, &mating_to_proto(mating)),
-            Event::Rmp { generation, rmp } => self.write(channel, &rmp_to_proto(generation, rmp)),
+            Event::Mating(mating) => self.write(channel, &proto::Mating::from(mating)),
+            Event::Rmp { generation, rmp } => self.write(channel, &proto::Rmp::from((generation, rmp))),
             Event::TrainingEpisode { iteration, episode } => {
                 self.at_generation(iteration);
-                self.write(channel, &training_episode_to_proto(episode))
+                self.write(channel, &proto::TrainingEpisode::from(episode))
             }
             Event::Update { iteration, update } => {
                 self.at_generation(iteration);
-                self.write(channel, &update_to_proto(update))
+                self.write(channel, &proto::Update::from(update))
             }
-            Event::Injection(injection) => self.write(channel, &injection_to_proto(injection)),
+            Event::Injection(injection) => self.write(channel, &proto::Injection::from(injection)),
             Event::Generation(generation) => {
-                self.write(channel, &generation_to_proto(generation))?;
+                self.write(channel, &proto::Generation::from(generation))?;
                 if let Some(held) = &mut self.held {
                     // A learner's survivors, as written, are its tasks' latest policies.
                     match &generation.population {
@@ -415,7 +412,7 @@ impl Observer for Recorder {
                 self.send(Job::Flush(Some(clock)))
             }
             Event::Finished(finished) => {
-                self.write(channel, &finished_to_proto(finished))?;
+                self.write(channel, &proto::Finished::from(finished))?;
                 self.send(Job::Flush(None))
             }
         }
