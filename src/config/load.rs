@@ -202,6 +202,7 @@ fn fields_of<T: DeserializeOwned>() -> &'static [&'static str] {
     }
 
     let mut fields: &'static [&'static str] = &[];
+    // The probe always fails, once it has the names.
     let _ = T::deserialize(Probe(&mut fields));
     fields
 }
@@ -264,7 +265,6 @@ impl Pipeline {
         static KEYS: TableKeys<2> =
             TableKeys::new(|| [fields_of::<PipelineKeys>(), &["defaults", "experiment"]]);
         let [top, mut sections] = split(document, &KEYS, &at)?;
-        let sections_span = sections.span();
         let PipelineKeys { name, seed } = family(top, &at)?;
         let name = check_name(&at, &name, "name")?;
         let seed = u64::try_from(*seed.get_ref()).map_err(|_| {
@@ -290,7 +290,6 @@ impl Pipeline {
                     .collect::<Result<Vec<_>>>()?
             }
         };
-        let _ = sections_span;
         let mut defaults = Draft::default();
         if let Some(d) = &defaults_table {
             d.apply(&mut defaults, &at)?;
@@ -528,5 +527,29 @@ fn table_of<'i>(value: Spanned<DeValue<'i>>, key: &str, at: &Locator) -> Result<
     match value.into_inner() {
         DeValue::Table(table) => Ok(Spanned::new(span, table)),
         _ => Err(at.error(span.start, format!("`{key}` must be a table"))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_belongs_to_exactly_one_family_and_every_family_is_read() {
+        let families = [
+            fields_of::<PipelineKeys>(),
+            fields_of::<ExperimentKeys>(),
+            fields_of::<EvolutionKeys>(),
+            fields_of::<NetworkKeys>(),
+            fields_of::<GradientKeys>(),
+            fields_of::<HybridKeys>(),
+        ];
+        assert!(families.iter().all(|keys| !keys.is_empty()), "the probe reads each struct's fields");
+        let settings: Vec<&str> = families[2..].concat();
+        let mut sorted = settings.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), settings.len(), "a key in two families would reach only the first");
+        assert!(families[1].iter().all(|key| !settings.contains(key)));
     }
 }
