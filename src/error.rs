@@ -78,8 +78,14 @@ pub enum Error {
     #[error("{source_name} line {line}: {message}")]
     InputLine { source_name: String, line: usize, message: String },
 
+    /// The operating system's error stays the `source()`, an `io::Error` a caller can inspect.
     #[error("{what} `{}`: {cause}", path.display())]
-    Io { what: &'static str, path: PathBuf, cause: std::io::Error },
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        cause: std::io::Error,
+    },
 
     #[error("{} already exists", path.display())]
     WouldOverwrite { path: PathBuf },
@@ -122,4 +128,19 @@ pub(crate) fn chain(error: &dyn std::error::Error) -> String {
         source = cause.source();
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_io_error_keeps_the_operating_systems_error_as_its_source_and_says_it_once() {
+        let cause = std::io::Error::from(std::io::ErrorKind::NotFound);
+        let error = Error::Io { what: "cannot open", path: "x.toml".into(), cause };
+        let source = std::error::Error::source(&error).expect("the cause is the source");
+        let io = source.downcast_ref::<std::io::Error>().expect("an io::Error");
+        assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+        assert_eq!(chain(&error), error.to_string(), "the chain does not repeat the cause");
+    }
 }

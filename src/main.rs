@@ -13,7 +13,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             let hint = error.downcast_ref::<mfea_rl::Error>().and_then(cli::hint).unwrap_or("");
-            eprintln!("error: {error:#}{hint}");
+            eprintln!("error: {}{hint}", chain(&error));
             // As a shell reports a process ended by SIGINT.
             match error.downcast_ref::<mfea_rl::Error>() {
                 Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {
@@ -23,6 +23,23 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// The error and each of its causes, `a: b: c`, leaving out a cause its message already says (an
+/// I/O error's message quotes the operating system's, which is also its source).
+fn chain(error: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in error.chain() {
+        let said = cause.to_string();
+        if text.contains(&said) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&said);
+    }
+    text
 }
 
 /// Rust ignores SIGPIPE, so writing to a closed pipe (`mfea-rl inspect ... | head`) would panic;
