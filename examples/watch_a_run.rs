@@ -41,24 +41,18 @@ impl Observer for Watcher {
 }
 
 fn main() -> mfea_rl::Result<()> {
+    let mfea = MfeaSettings { population: 30, generations: 8, ..MfeaSettings::default() };
     let experiment = Experiment {
         name: "watched".into(),
         tasks: vec![TaskSpec::parse("cartpole:A")?, TaskSpec::parse("cartpole:C")?],
         settings: ExperimentSettings {
-            algorithm: AlgorithmSettings::Evolution(MfeaSettings {
-                population: 30,
-                generations: 8,
-                ..MfeaSettings::default()
-            }),
+            algorithm: AlgorithmSettings::Evolution(mfea.clone()),
             episodes: 10,
             ..ExperimentSettings::default()
         },
     };
     let evaluator = experiment.evaluator()?;
-    let AlgorithmSettings::Evolution(mfea) = &experiment.settings.algorithm else {
-        unreachable!("built above")
-    };
-    let evolution = Evolution::new(mfea.clone(), &evaluator, experiment.run_seed(1, 0))?;
+    let evolution = Evolution::new(mfea, &evaluator, experiment.run_seed(1, 0))?;
     let mut watcher = Watcher::default();
     let (_, finished) = execute(&evolution, None, &mut watcher)?;
     println!(

@@ -114,7 +114,7 @@ fn refuse_existing(job: &RunJob, locked: bool) -> Result<()> {
     if occupied(&job.log) {
         return Err(Error::WouldOverwrite { path: job.log.clone() });
     }
-    let partial = partial_path(&job.log);
+    let partial = partial_log(&job.log);
     if occupied(&partial) {
         if !locked {
             drop(RunLock::acquire(job.log.parent().expect("a run log lives in a run folder"))?);
@@ -140,11 +140,6 @@ pub struct RunSummary {
     /// What the user should know of how the run was resumed (a damaged partial log, a replaced
     /// one), each a sentence.
     pub notes: Vec<String>,
-}
-
-/// The partial log of a run, beside its final name.
-pub fn partial_path(log: &Path) -> PathBuf {
-    partial_log(log)
 }
 
 /// What can be kept of an interrupted run: its state after the last complete generation and
@@ -435,7 +430,7 @@ fn evolve_one(
     let started = Instant::now();
     let experiment = &pipeline.experiments[job.experiment];
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, job.run);
-    let partial = partial_path(&job.log);
+    let partial = partial_log(&job.log);
     let dir = job.log.parent().expect("a run log lives in a run folder");
     // Held until this function returns: no other process writes this run meanwhile.
     let _lock = RunLock::acquire(dir)?;

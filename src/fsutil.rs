@@ -199,9 +199,6 @@ impl Drop for AtomicFile {
     }
 }
 
-/// The lock file of a run folder.
-pub const LOCK_NAME: &str = crate::run_folder::LOCK;
-
 /// An exclusive lock on a run folder, held by one process for as long as it writes there. It is
 /// an advisory lock (`File::try_lock`, `flock` on Unix) on `.mfea-rl.lock` in the folder, so a killed process leaves no lock
 /// behind (the kernel drops it), and the holder removes the file when it is done. The file holds
@@ -216,7 +213,7 @@ impl RunLock {
     /// Locks `dir` (creating it), or fails at once with [`Error::RunInUse`].
     pub fn acquire(dir: &Path) -> Result<Self> {
         create_dir(dir)?;
-        let path = dir.join(LOCK_NAME);
+        let path = dir.join(crate::run_folder::LOCK);
         // A holder removes the file before it lets go, so a file we lock may already be gone
         // from the folder: then lock the new one.
         for _ in 0..100 {
@@ -259,7 +256,7 @@ pub enum Writer {
 
 /// The writer of run folder `dir` (see [`Writer`]).
 pub fn writer(dir: &Path) -> Writer {
-    let Ok(text) = std::fs::read_to_string(dir.join(LOCK_NAME)) else { return Writer::Nobody };
+    let Ok(text) = std::fs::read_to_string(dir.join(crate::run_folder::LOCK)) else { return Writer::Nobody };
     let Ok(pid) = text.trim().parse::<u32>() else { return Writer::Nobody };
     if process_exists(pid) { Writer::Alive(pid) } else { Writer::Gone(pid) }
 }

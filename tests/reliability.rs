@@ -736,7 +736,9 @@ fn inspect_follow_in_json_names_the_finished_log_not_its_vanished_partial() {
     let out = dir.path().join("out");
     let log = out.join("pair/run-0/evolve.mcap");
     let mut child = spawn(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], Stdio::null());
-    wait_for(&mut child, "a generation", || complete_generations(&mfea_rl::evolve::partial_path(&log)) >= 1);
+    wait_for(&mut child, "a generation", || {
+        complete_generations(&mfea_rl::run_folder::partial_log(&log)) >= 1
+    });
     let mut follow = mfea_rl();
     follow.args(["inspect", s(&log), "--follow", "--format", "json", "--interval", "0.01"]);
     let followed =

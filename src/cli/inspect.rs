@@ -49,7 +49,7 @@ fn finished_name(log: &Path) -> PathBuf {
 
 /// The file to read: the log itself, or while its run is in progress, its `.partial`.
 fn existing(log: &Path) -> PathBuf {
-    let partial = mfea_rl::evolve::partial_path(log);
+    let partial = mfea_rl::run_folder::partial_log(log);
     if !log.exists() && partial.exists() { partial } else { log.to_path_buf() }
 }
 

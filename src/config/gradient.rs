@@ -143,7 +143,6 @@ impl GradientKeys {
                 _ => return Err(at.unknown(v, "exploration", "boltzmann, epsilon_greedy")),
             };
         }
-        let span = |v: Option<&Spanned<_>>| v.map(|v: &Spanned<f64>| v.span().start);
         match &mut dqn.exploration {
             DiscreteExploration::Boltzmann { tau, clip } => {
                 if let Some(v) = &self.boltzmann_tau {
@@ -152,12 +151,8 @@ impl GradientKeys {
                 if let Some(v) = &self.q_clip {
                     *clip = at.positive(v, "q_clip", 1e6)?;
                 }
-                let epsilon = self.epsilon.as_ref().map(|v| v.span().start);
-                let epsilon_steps = self.epsilon_steps.as_ref().map(|v| v.span().start);
-                for (key, span) in [("epsilon", epsilon), ("epsilon_steps", epsilon_steps)] {
-                    if let Some(span) = span {
-                        misplaced(key, span, "exploration epsilon_greedy")?;
-                    }
+                for (key, span) in present_keys!(self, epsilon, epsilon_steps) {
+                    misplaced(key, span, "exploration epsilon_greedy")?;
                 }
             }
             DiscreteExploration::EpsilonGreedy { start, end, steps } => {
@@ -167,14 +162,8 @@ impl GradientKeys {
                 if let Some(v) = &self.epsilon_steps {
                     *steps = at.count(v, "epsilon_steps", 1, 1_000_000_000)?;
                 }
-                let keys = [
-                    ("boltzmann_tau", span(self.boltzmann_tau.as_ref())),
-                    ("q_clip", span(self.q_clip.as_ref())),
-                ];
-                for (key, span) in keys {
-                    if let Some(span) = span {
-                        misplaced(key, span, "exploration boltzmann")?;
-                    }
+                for (key, span) in present_keys!(self, boltzmann_tau, q_clip) {
+                    misplaced(key, span, "exploration boltzmann")?;
                 }
             }
         }
