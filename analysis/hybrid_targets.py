@@ -72,7 +72,7 @@ def curve(out, experiment):
             g = int(r["generation"])
             env = r["task"].split(":")[0]
             steps, envs = rows.setdefault(g, (float(r["env_steps"]), {}))
-            envs.setdefault(env, []).append(float(r["mean"]))
+            envs.setdefault(env, []).append(float(r["best_fitness_mean"]))
     return [(steps, {e: statistics.fmean(v) for e, v in envs.items()}) for _, (steps, envs) in sorted(rows.items())]
 
 

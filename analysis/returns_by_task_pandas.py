@@ -33,7 +33,7 @@ for path in sorted(glob.glob(f"{root}/analysis/convergence-*.csv")):
     curve = pd.read_csv(path)
     experiment = path.rsplit("convergence-", 1)[1][:-4]
     for task, rows in curve.groupby("task"):
-        first, last = rows["mean"].iloc[0], rows["mean"].iloc[-1]
+        first, last = rows["best_fitness_mean"].iloc[0], rows["best_fitness_mean"].iloc[-1]
         target = first + 0.9 * (last - first)
-        reached = rows[rows["mean"] >= target]["evaluations"].min()
+        reached = rows[rows["best_fitness_mean"] >= target]["evaluations"].min()
         print(f"  {experiment:<24} {task:<28} {reached:>8}")

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use mfea_rl::analyse::analyse;
+use mfea_rl::analyse::{AnalyseOptions, analyse};
 use mfea_rl::config::Pipeline;
 use mfea_rl::engine::NoObserver;
 use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
@@ -52,7 +52,7 @@ fn main() -> mfea_rl::Result<()> {
             println!("  genome {} on {task}: test return {:.1}", test.policy.genome_id, test.mean_return());
         }
     }
-    let analysis = analyse(std::slice::from_ref(&out), &analysis_dir(&out))?;
+    let analysis = analyse(std::slice::from_ref(&out), &analysis_dir(&out), &AnalyseOptions::default())?;
     println!("analysed {} runs into {}", analysis.runs, analysis_dir(&out).display());
     Ok(())
 }

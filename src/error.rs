@@ -51,8 +51,8 @@ pub enum Error {
     #[error("no experiment `{name}` in the pipeline (known: {known})")]
     UnknownExperiment { name: String, known: String },
 
-    #[error("`{}` belongs to another run: it holds {found}, this pipeline makes {expected}", path.display())]
-    ForeignLog { path: PathBuf, found: String, expected: String },
+    #[error("`{}` belongs to another run: it holds {found}, made under other settings than this pipeline's {expected} ({changed})", path.display())]
+    ForeignLog { path: PathBuf, found: String, expected: String, changed: String },
 
     #[error("cannot write the log `{}`: {message}", path.display())]
     LogWrite { path: PathBuf, message: String },
@@ -90,8 +90,14 @@ pub enum Error {
     #[error("{} already exists", path.display())]
     WouldOverwrite { path: PathBuf },
 
+    #[error("`{}` is not an analysis folder: it holds {found}", path.display())]
+    NotAnAnalysisFolder { path: PathBuf, found: String },
+
     #[error("`{}` is in use by {holder} (it holds `.mfea-rl.lock`)", path.display())]
     RunInUse { path: PathBuf, holder: String },
+
+    #[error("`{}` is a symbolic link to `{}`, which does not exist", path.display(), target.display())]
+    DanglingLink { path: PathBuf, target: PathBuf },
 
     #[error("`{}` holds an interrupted run", path.display())]
     InterruptedRunExists { path: PathBuf },

@@ -115,6 +115,7 @@ fn refuse_existing(job: &RunJob, locked: bool) -> Result<()> {
         return Err(Error::WouldOverwrite { path: job.log.clone() });
     }
     let partial = partial_log(&job.log);
+    crate::fsutil::refuse_dangling_link(&partial)?;
     if occupied(&partial) {
         if !locked {
             drop(RunLock::acquire(job.log.parent().expect("a run log lives in a run folder"))?);
@@ -175,19 +176,102 @@ pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> R
         (comparable.to_proto()?.fingerprint, expected.to_proto()?.fingerprint);
     // The fingerprint covers every other setting and both seeds.
     if found_print != expected_print {
+        let changed = differences(&comparable, expected);
+        let changed = match changed.is_empty() {
+            true => format!("fingerprint {found_print} against {expected_print}"),
+            false => changed.join("; "),
+        };
         return Err(Error::ForeignLog {
             path: path.to_path_buf(),
-            found: format!(
-                "{} / {} run {} (fingerprint {found_print})",
-                found.pipeline, found.experiment, found.run_index
-            ),
-            expected: format!(
-                "{} / {} run {} (fingerprint {expected_print})",
-                expected.pipeline, expected.experiment, expected.run_index
-            ),
+            found: format!("{} / {} run {}", found.pipeline, found.experiment, found.run_index),
+            expected: format!("{} / {} run {}", expected.pipeline, expected.experiment, expected.run_index),
+            changed,
         });
     }
     Ok(())
+}
+
+/// The settings in which two run headers differ, as `path: in the log, in the pipeline`, from
+/// their field-by-field listing (at most a few; the rest counted).
+fn differences(found: &RunHeader, expected: &RunHeader) -> Vec<String> {
+    /// What identifies a run, with names for the listing.
+    #[derive(Debug)]
+    #[allow(dead_code)] // read through Debug
+    struct Identity<'a> {
+        pipeline: &'a str,
+        experiment: &'a str,
+        run: u32,
+        seed: u64,
+        run_seed: u64,
+        tasks: &'a [crate::env::TaskSpec],
+        settings: &'a crate::config::ExperimentSettings,
+    }
+    let listing = |h: &'_ RunHeader| {
+        let identity = Identity {
+            pipeline: &h.pipeline,
+            experiment: &h.experiment,
+            run: h.run_index,
+            seed: h.root_seed,
+            run_seed: h.run_seed,
+            tasks: &h.tasks,
+            settings: &h.settings,
+        };
+        fields(&format!("{identity:#?}"))
+    };
+    let (found, expected) = (listing(found), listing(expected));
+    let mut changed: Vec<String> = found
+        .iter()
+        .zip(&expected)
+        .filter(|(a, b)| a != b)
+        .map(|((path, a), (_, b))| format!("{path}: {a} in the log, {b} in the pipeline"))
+        .collect();
+    if found.len() != expected.len() {
+        changed.push(format!("{} settings in the log, {} in the pipeline", found.len(), expected.len()));
+    }
+    const SHOWN: usize = 4;
+    if changed.len() > SHOWN {
+        let more = changed.len() - SHOWN;
+        changed.truncate(SHOWN);
+        changed.push(format!("and {more} more"));
+    }
+    changed
+}
+
+/// Each leaf of a `{:#?}` listing as (its path: field names, and `[i]` for list items; its value).
+fn fields(listing: &str) -> Vec<(String, String)> {
+    // Per open level: its name, and for a list or tuple the count of its items so far.
+    let mut open: Vec<(String, Option<usize>)> = Vec::new();
+    let mut leaves = Vec::new();
+    for line in listing.lines().skip(1) {
+        let line = line.trim().trim_end_matches(',');
+        if line.is_empty() {
+            continue;
+        }
+        if matches!(line, "}" | "]" | ")") {
+            open.pop();
+            continue;
+        }
+        let (name, value) = match line.split_once(": ") {
+            Some((name, value)) if !name.contains([' ', '"']) => (name.to_string(), value),
+            _ => match open.last_mut() {
+                Some((_, Some(items))) => {
+                    *items += 1;
+                    (format!("[{}]", *items - 1), line)
+                }
+                _ => (String::new(), line),
+            },
+        };
+        // A list or tuple numbers its items; a struct or variant (`Name {`, `Name(`) names them.
+        let list = value == "[" || value == "(";
+        if list || value.ends_with(['{', '(', '[']) {
+            open.push((name, list.then_some(0)));
+        } else {
+            let mut path: Vec<&str> = open.iter().map(|(n, _)| n.as_str()).chain([name.as_str()]).collect();
+            path.retain(|p| !p.is_empty());
+            leaves.push((path.join(".").replace(".[", "["), value.to_string()));
+        }
+    }
+    leaves
 }
 
 /// Refuses a partial log whose `/run` message is another run's, or whose `/run` message cannot
@@ -481,6 +565,9 @@ fn evolve_one(
         }
     };
     let mut notes = Vec::new();
+    if options.resume {
+        crate::fsutil::refuse_dangling_link(&partial)?;
+    }
     let salvaged = if !(options.resume && occupied(&partial)) {
         None
     } else {
@@ -597,4 +684,33 @@ fn finish_run(
         restarted: false,
         notes: Vec::new(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_listing_names_each_leaf_by_its_path() {
+        #[derive(Debug)]
+        #[allow(dead_code)]
+        struct Inner {
+            rmp: f64,
+            hidden: Vec<usize>,
+        }
+        #[derive(Debug)]
+        #[allow(dead_code)]
+        struct Outer {
+            episodes: u32,
+            mfea: Inner,
+            pair: (u8, u8),
+            learner: Option<Inner>,
+        }
+        let inner = || Inner { rmp: 0.3, hidden: vec![16, 8] };
+        let value = Outer { episodes: 3, mfea: inner(), pair: (1, 2), learner: Some(inner()) };
+        let leaves = super::fields(&format!("{value:#?}"));
+        let paths: Vec<&str> = leaves.iter().map(|(p, _)| p.as_str()).collect();
+        let expected = ["episodes", "mfea.rmp", "mfea.hidden[0]", "mfea.hidden[1]", "pair[0]", "pair[1]"];
+        assert_eq!(paths[..6], expected);
+        assert_eq!(paths[6..], ["learner.rmp", "learner.hidden[0]", "learner.hidden[1]"]);
+        assert_eq!(leaves[2].1, "16");
+    }
 }

@@ -49,6 +49,20 @@ pub fn occupied(path: &Path) -> bool {
     std::fs::symlink_metadata(path).is_ok()
 }
 
+/// Where the symbolic link at `path` points, when it points at nothing.
+pub fn dangling_link(path: &Path) -> Option<PathBuf> {
+    let target = std::fs::read_link(path).ok()?;
+    (!path.exists()).then_some(target)
+}
+
+/// Refuses a dangling symbolic link at `path`: it is not a file of ours to read or keep.
+pub fn refuse_dangling_link(path: &Path) -> Result<()> {
+    match dangling_link(path) {
+        Some(target) => Err(Error::DanglingLink { path: path.to_path_buf(), target }),
+        None => Ok(()),
+    }
+}
+
 /// Removes whatever file or link is at `path` (a link itself, never its target); fine if none.
 pub fn remove_if_present(path: &Path) -> Result<()> {
     match std::fs::remove_file(path) {
@@ -68,6 +82,11 @@ fn temp_name(target: &Path) -> PathBuf {
     let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     target.with_file_name(format!(".{name}{TEMP_MARK}{}-{n}", std::process::id()))
+}
+
+/// Whether `name` is one of our temporary files' names.
+pub fn is_temporary(name: &str) -> bool {
+    name.strip_prefix('.').is_some_and(|n| n.contains(TEMP_MARK))
 }
 
 /// Whether a process with this id is running (on other systems: assume it is).

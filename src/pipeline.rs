@@ -91,9 +91,22 @@ pub fn tidy(job: &RunJob) -> Result<()> {
     Ok(())
 }
 
-/// The jobs of a shard of a pipeline, with every existing log kept (stages skip finished work).
-pub fn jobs(pipeline: &Pipeline, out_dir: PathBuf, shard: Shard) -> Result<(EvolveOptions, Vec<RunJob>)> {
-    let options = EvolveOptions { out_dir, resume: true, ..EvolveOptions::default() };
+/// The jobs of a shard of a pipeline (of the named experiments and runs, or all where none are
+/// named), with every existing log kept (stages skip finished work).
+pub fn jobs(
+    pipeline: &Pipeline,
+    out_dir: PathBuf,
+    experiments: &[String],
+    runs: &[u32],
+    shard: Shard,
+) -> Result<(EvolveOptions, Vec<RunJob>)> {
+    let options = EvolveOptions {
+        out_dir,
+        resume: true,
+        experiments: experiments.to_vec(),
+        runs: runs.to_vec(),
+        ..EvolveOptions::default()
+    };
     let jobs = shard.select(plan(pipeline, &options)?);
     Ok((options, jobs))
 }

@@ -256,11 +256,11 @@ pub fn animate(env: &Env, title: &str, frames: &[Frame]) -> Result<String> {
     for (i, f) in frames.iter().enumerate() {
         let _ = writeln!(
             s,
-            r#"<text x="8" y="{:.0}">step {}/{limit} · {} · return {:.2}</text>"#,
+            r#"<text x="8" y="{:.0}">step {}/{limit} · {} · return {}</text>"#,
             18.0 + i as f64 * line,
             f.step,
             escape(&action_text(spec.actions, f.action)),
-            f.ret
+            crate::vecmath::fixed(f.ret, 2)
         );
     }
     s.push_str("</g></svg>\n</svg>\n");

@@ -44,6 +44,8 @@ pub fn analysis_dir(out_dir: &Path) -> PathBuf {
 
 /// The files of an analysis folder.
 pub mod analysis {
+    /// The list of the files the folder's analysis wrote.
+    pub const MANIFEST: &str = "analysis.json";
     pub const TABLES: &str = "tables.md";
     pub const REPORT: &str = "report.html";
     pub const LINEAGE: &str = "lineage.parquet";

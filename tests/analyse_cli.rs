@@ -7,8 +7,8 @@ use crate::common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use common::{run_python, stderr, write_pipeline};
-use mfea_rl::analyse::analyse;
+use common::{CsvTable, run_python, stderr, write_pipeline};
+use mfea_rl::analyse::{AnalyseOptions, analyse};
 use mfea_rl::config::{Experiment, ExperimentSettings};
 use mfea_rl::engine::{
     Best, Event, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator, Population,
@@ -164,15 +164,6 @@ fn counts(k: usize, attempts: &[u64], effective: &[u64]) -> TransferCounts {
     TransferCounts { tasks: k, attempts: attempts.to_vec(), effective: effective.to_vec() }
 }
 
-fn csv_rows(path: &Path) -> Vec<Vec<String>> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect()
-}
-
 #[test]
 fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
     let dir = tempfile::tempdir().unwrap();
@@ -219,59 +210,70 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
     );
 
     let out = root.join("analysis");
-    let analysis = analyse(std::slice::from_ref(&root), &out).unwrap();
+    let analysis = analyse(std::slice::from_ref(&root), &out, &AnalyseOptions::default()).unwrap();
     assert_eq!(analysis.runs, 6);
 
-    let all: Vec<Vec<String>> =
-        csv_rows(&out.join("transfer-mixed.csv")).into_iter().filter(|r| r[0] == "all").collect();
-    let cells: Vec<(&str, &str, &str)> =
-        all.iter().map(|r| (r[3].as_str(), r[4].as_str(), r[5].as_str())).collect();
-    assert_eq!(cells, [("2", "1", "50.00"), ("6", "3", "50.00"), ("6", "1", "16.67"), ("4", "1", "25.00")]);
+    let transfer = CsvTable::read(&out.join("transfer-mixed.csv"));
+    let all: Vec<usize> = (0..transfer.rows.len()).filter(|&r| transfer.get(r, "scope") == "all").collect();
+    let cells: Vec<(&str, &str, f64)> = all
+        .iter()
+        .map(|&r| {
+            (
+                transfer.get(r, "attempts"),
+                transfer.get(r, "effective"),
+                transfer.number(r, "effective_percent"),
+            )
+        })
+        .collect();
+    assert_eq!(cells, [("2", "1", 50.0), ("6", "3", 50.0), ("6", "1", 100.0 / 6.0), ("4", "1", 25.0)]);
     assert_eq!(
-        all[1][1..3],
-        ["cartpole:A".to_string(), "acrobot:A".to_string()],
+        (transfer.get(all[1], "donor"), transfer.get(all[1], "receiver")),
+        ("cartpole:A", "acrobot:A"),
         "row = donor, column = receiver"
     );
-    let run1: Vec<Vec<String>> =
-        csv_rows(&out.join("transfer-mixed.csv")).into_iter().filter(|r| r[0] == "run-1").collect();
-    assert_eq!(run1[0][5], "", "no attempts: no percentage");
+    let run1 = transfer.find(&[("scope", "run-1")]);
+    assert_eq!(transfer.get(run1, "effective_percent"), "", "no attempts: no percentage");
     assert!(std::fs::read_to_string(out.join("transfer-mixed.svg")).unwrap().contains(">16.7<"));
 
     // Convergence: cartpole:A at generation 1 is 20 and 40 over the two runs.
-    let convergence = csv_rows(&out.join("convergence-mixed.csv"));
-    let row = convergence.iter().find(|r| r[0] == "1" && r[2] == "cartpole:A").unwrap();
+    let convergence = CsvTable::read(&out.join("convergence-mixed.csv"));
+    let row = convergence.find(&[("generation", "1"), ("task", "cartpole:A")]);
     assert_eq!(
-        row[1..],
-        [
-            "200".to_string(),
-            "cartpole:A".into(),
-            "30.0000".into(),
-            "10.0000".into(),
-            "2".into(),
-            "6000".into()
-        ]
+        convergence.header,
+        ["generation", "evaluations", "task", "best_fitness_mean", "best_fitness_std", "runs", "env_steps"]
     );
+    assert_eq!(convergence.rows[row][1..], ["200", "cartpole:A", "30", "10", "2", "6000"]);
 
     // Test returns pooled over runs: cartpole:A in mixed = {1, 3, 5, 7}: mean 4, std sqrt(5).
-    let returns = std::fs::read_to_string(out.join("test-returns.csv")).unwrap();
-    // The per-run means are 2 and 6: their std is 2.
-    assert!(returns.contains("mixed,cartpole:A,2,2,4,4.00 ± 2.24,2.00,30.00 ± 10.00"), "{returns}");
+    // The per-run means are 2 and 6: their std is 2. Machines read one number per cell.
+    let returns = CsvTable::read(&out.join("test-returns.csv"));
+    let row = returns.find(&[("experiment", "mixed"), ("task", "cartpole:A")]);
+    assert_eq!(returns.rows[row][2..6], ["2", "2", "0", "4"], "K, runs, diverged runs, test episodes");
+    assert_eq!(returns.number(row, "test_return_mean"), 4.0);
+    assert!((returns.number(row, "test_return_std") - 5f64.sqrt()).abs() < 1e-12);
+    assert_eq!(returns.number(row, "test_return_std_of_run_means"), 2.0);
+    assert_eq!(
+        (returns.number(row, "final_training_best_mean"), returns.number(row, "final_training_best_std")),
+        (30.0, 10.0)
+    );
+    // People read them formatted.
+    let tables = std::fs::read_to_string(out.join("tables.md")).unwrap();
+    assert!(
+        tables.contains("| mixed | cartpole:A | 2 | 2 | 4 | 4.00 ± 2.24 | 2.00 | 30.00 ± 10.00 |"),
+        "{tables}"
+    );
     // Table II: cartpole:A alone (300 ± 0) against family (100, 200, 100, 200: 150 ± 50, both
     // runs' means 150, so no spread between runs).
     let table2 = std::fs::read_to_string(out.join("table2.csv")).unwrap();
-    assert!(
-        table2.contains("cartpole:A,alone,mfea,300.00 ± 0.00,0.00,2,150.00 ± 50.00,0.00,2,family,mfea"),
-        "{table2}"
-    );
+    assert!(table2.contains("cartpole:A,alone,mfea,300,0,0,2,0,150,50,0,2,0,family,mfea"), "{table2}");
     // Table III: only the experiment spanning two environments.
     assert!(out.join("table3-mixed.tex").exists() && !out.join("table3-family.csv").exists());
     assert!(std::fs::read_to_string(out.join("table2.tex")).unwrap().contains("300.00 $\\pm$ 0.00"));
     // What is missing is said.
-    let tables = std::fs::read_to_string(out.join("tables.md")).unwrap();
-    assert!(tables.contains("experiment mixed: runs 2 of 3 are missing"), "{tables}");
+    assert!(tables.contains("experiment mixed: run 2 of the 3 is missing"), "{tables}");
     // Lineage and ancestry exist for every run.
     assert!(out.join("lineage.parquet").exists());
-    assert_eq!(csv_rows(&out.join("ancestry.csv")).len(), 2 + 2 * 4 + 2 * 4);
+    assert_eq!(CsvTable::read(&out.join("ancestry.csv")).rows.len(), 2 + 2 * 4 + 2 * 4);
 }
 
 #[test]
@@ -305,50 +307,57 @@ fn algorithms_on_the_same_tasks_are_compared_with_hand_computed_numbers() {
         &[vec![250.0, 250.0], vec![30.0, 30.0]],
     );
     let out = dir.path().join("analysis");
-    analyse(std::slice::from_ref(&root), &out).unwrap();
-    let rows = csv_rows(&out.join("algorithms.csv"));
-    let row = |task: &str, experiment: &str| {
-        rows.iter()
-            .find(|r| r[1] == task && r[3] == experiment)
-            .unwrap_or_else(|| panic!("{task} {experiment}: {rows:?}"))
-    };
+    analyse(std::slice::from_ref(&root), &out, &AnalyseOptions::default()).unwrap();
+    let table = CsvTable::read(&out.join("algorithms.csv"));
+    let row = |task: &str, experiment: &str| table.find(&[("task", task), ("experiment", experiment)]);
     // cartpole:A: from the worst initial best, 40, to the best seen, 260: 90 % is 238, reached
     // by the A-MFEA run at its generation 1 (200 evaluations); 99 % is 257.8, at generation 2.
     let (mfea, amfea) = (row("cartpole:A", "family"), row("cartpole:A", "family-amfea"));
-    assert_eq!((mfea[0].as_str(), mfea[2].as_str(), amfea[2].as_str()), ("family", "mfea", "amfea"));
-    assert_eq!((mfea[7].as_str(), mfea[8].as_str()), ("not reached (0/1)", "not reached (0/1)"));
-    assert_eq!((amfea[7].as_str(), amfea[8].as_str()), ("200 ± 0 (1/1)", "300 ± 0 (1/1)"));
+    let cells =
+        |r: usize, names: &[&str]| names.iter().map(|n| table.get(r, n).to_string()).collect::<Vec<_>>();
+    assert_eq!(cells(mfea, &["tasks", "algorithm"]), ["family", "mfea"]);
+    assert_eq!(table.get(amfea, "algorithm"), "amfea");
+    let reach = ["evaluations_to_90_percent", "evaluations_to_99_percent"]
+        .map(|n| [format!("{n}_mean"), format!("{n}_std"), format!("{n}_reached")]);
+    let reach: Vec<&str> = reach.iter().flatten().map(String::as_str).collect();
+    assert_eq!(cells(mfea, &reach), ["", "", "0", "", "", "0"], "not reached");
+    assert_eq!(cells(amfea, &reach), ["200", "0", "1", "300", "0", "1"]);
     assert_eq!(
-        (amfea[10].as_str(), amfea[11].as_str()),
-        ("6000 ± 0 (1/1)", "9000 ± 0 (1/1)"),
+        cells(amfea, &["env_steps_to_90_percent_mean", "env_steps_to_99_percent_mean"]),
+        ["6000", "9000"],
         "and in env steps"
     );
-    assert_eq!((mfea[5].as_str(), amfea[5].as_str()), ("150.00 ± 50.00", "250.00 ± 0.00"));
+    assert_eq!(cells(mfea, &["test_return_mean", "test_return_std"]), ["150", "50"]);
+    assert_eq!(cells(amfea, &["test_return_mean", "test_return_std"]), ["250", "0"]);
     // cartpole:B: from 60 to 160: the MFEA run reaches both levels at generation 1.
-    assert_eq!(row("cartpole:B", "family")[7], "200 ± 0 (1/1)");
-    assert_eq!(row("cartpole:B", "family-amfea")[7], "not reached (0/1)");
+    assert_eq!(table.get(row("cartpole:B", "family"), "evaluations_to_90_percent_mean"), "200");
+    assert_eq!(table.get(row("cartpole:B", "family-amfea"), "evaluations_to_90_percent_reached"), "0");
+    // People read the same cells formatted.
+    let tables = std::fs::read_to_string(out.join("tables.md")).unwrap();
+    assert!(tables.contains("| 250.00 ± 0.00 | 0.00 | 200 ± 0 (1/1) | 300 ± 0 (1/1) |"), "{tables}");
+    assert!(tables.contains("not reached (0/1)"), "{tables}");
     // The gap: alone 300, MFEA 150, A-MFEA 250: two thirds recovered, +66.7 % against MFEA;
     // cartpole:B was never evolved alone: only its change against MFEA (15 to 30).
-    let gap = csv_rows(&out.join("gap.csv"));
-    assert_eq!(
-        gap[0][1..],
-        ["cartpole:A", "300.00", "150.00", "amfea", "family-amfea", "250.00", "67 %", "+66.7 %"]
-    );
-    assert_eq!(gap[1][1..], ["cartpole:B", "–", "15.00", "amfea", "family-amfea", "30.00", "–", "+100.0 %"]);
+    let gap = CsvTable::read(&out.join("gap.csv"));
+    assert_eq!(gap.header[7..], ["recovered_percent", "change_against_mfea_percent"]);
+    assert_eq!(gap.rows[0][1..7], ["cartpole:A", "300", "150", "amfea", "family-amfea", "250"]);
+    assert!((gap.number(0, "recovered_percent") - 200.0 / 3.0).abs() < 1e-9);
+    assert!((gap.number(0, "change_against_mfea_percent") - 200.0 / 3.0).abs() < 1e-9);
+    assert_eq!(gap.rows[1][1..], ["cartpole:B", "", "15", "amfea", "family-amfea", "30", "", "100"]);
     // Over the environment: MFEA 82.5, A-MFEA 140; no "alone" for every task, so no share.
-    assert_eq!(
-        gap[2][1..],
-        ["cartpole (mean of 2 tasks)", "–", "82.50", "amfea", "family-amfea", "140.00", "–", "+69.7 %"]
-    );
-    assert_eq!(gap.len(), 3);
+    assert_eq!(gap.rows[2][1..7], ["cartpole (mean of 2 tasks)", "", "82.5", "amfea", "family-amfea", "140"]);
+    assert_eq!(gap.get(2, "recovered_percent"), "");
+    assert_eq!(gap.rows.len(), 3);
+    assert!(tables.contains("| 67 % | +66.7 % |") && tables.contains("| – | +69.7 % |"), "{tables}");
     // The learned rmp, long form: 3 generations x 3 layers x 2 ordered pairs.
-    let rmp = csv_rows(&out.join("rmp-family-amfea.csv"));
-    assert_eq!(rmp.len(), 18);
-    assert!(rmp.iter().any(|r| r[1..] == ["2", "1", "cartpole:A", "cartpole:B", "0.500000"]));
+    let rmp = CsvTable::read(&out.join("rmp-family-amfea.csv"));
+    assert_eq!(rmp.rows.len(), 18);
+    assert!(rmp.rows.iter().any(|r| r[1..] == ["2", "1", "cartpole:A", "cartpole:B", "0.5"]));
     for file in ["algorithms-family.svg", "rmp-family-amfea.svg", "rmp-final-family-amfea-layer2.svg"] {
         assert!(std::fs::read_to_string(out.join(file)).unwrap().starts_with("<svg"), "{file}");
     }
     assert!(!out.join("rmp-family.csv").exists(), "MFEA learns no rmp");
+    common::assert_analysis_tables_documented(&out);
 }
 
 #[test]
@@ -371,7 +380,7 @@ fn a_damaged_log_is_named_and_skipped_and_the_rest_is_analysed() {
         stderr(&output)
     );
     let tables = std::fs::read_to_string(root.join("analysis/tables.md")).unwrap();
-    assert!(tables.contains("skipped: `") && tables.contains("runs 1 of 2 are missing"), "{tables}");
+    assert!(tables.contains("skipped: `") && tables.contains("run 1 of the 2 is missing"), "{tables}");
     // Nothing readable at all is an error, not an empty report.
     let empty = dir.path().join("nothing");
     std::fs::create_dir_all(&empty).unwrap();
@@ -524,12 +533,12 @@ fn the_shipped_duckdb_and_pandas_examples_run_on_a_pipelines_output() {
         };
         theirs.insert((task.clone(), experiment.to_string()), std.parse::<f64>().unwrap());
     }
-    let ours = csv_rows(&out.join("analysis/test-returns.csv"));
-    assert_eq!(theirs.len(), ours.len(), "{pandas}");
-    for row in &ours {
-        let (experiment, task, cell) = (&row[0], &row[1], &row[5]);
-        let std: f64 = cell.split(" ± ").nth(1).unwrap().parse().unwrap();
-        let pandas_std = theirs[&(task.clone(), experiment.clone())];
+    let ours = CsvTable::read(&out.join("analysis/test-returns.csv"));
+    assert_eq!(theirs.len(), ours.rows.len(), "{pandas}");
+    for r in 0..ours.rows.len() {
+        let (experiment, task) = (ours.get(r, "experiment"), ours.get(r, "task"));
+        let std = ours.number(r, "test_return_std");
+        let pandas_std = theirs[&(task.to_string(), experiment.to_string())];
         assert!((pandas_std - std).abs() <= 0.011, "{task} {experiment}: pandas {pandas_std}, ours {std}");
     }
 }
@@ -557,6 +566,7 @@ fn the_lineage_and_ancestry_documents_name_every_column_written() {
     for column in ancestry.lines().next().unwrap().split(',') {
         assert!(doc.contains(&format!("| `{column}` |")), "ancestry column `{column}` is not documented");
     }
+    common::assert_analysis_tables_documented(&out.join("analysis"));
 }
 
 /// One experiment of every algorithm, each as short as it can be.
@@ -674,25 +684,25 @@ fn every_shipped_query_and_script_answers_right_on_every_algorithms_outputs() {
     }
 
     // Test returns: DuckDB's counts and means are ours.
-    let ours = csv_rows(&out.join("analysis/test-returns.csv"));
+    let ours = CsvTable::read(&out.join("analysis/test-returns.csv"));
     let returns = printed_rows(&printed, "test_returns.sql");
-    assert_eq!(returns.len(), ours.len(), "{printed}");
+    assert_eq!(returns.len(), ours.rows.len(), "{printed}");
     for row in &returns {
-        let mine = ours.iter().find(|o| o[0] == row[0] && o[1] == row[1]).expect("a row of ours");
-        assert_eq!(row[3], mine[4], "{row:?} against {mine:?}: episodes");
+        let mine = ours.find(&[("experiment", row[0]), ("task", row[1])]);
+        assert_eq!(row[3], ours.get(mine, "test_episodes"), "{row:?}: episodes");
         let mean: f64 = row[4].parse().unwrap();
-        let our_mean: f64 = mine[5].split(" ± ").next().unwrap().parse().unwrap();
-        assert!((mean - our_mean).abs() <= 0.006, "{row:?} against {mine:?}");
+        assert!((mean - ours.number(mine, "test_return_mean")).abs() <= 0.006, "{row:?}");
     }
     // Every cartpole test episode ends one way or another, once.
     let endings = printed_rows(&printed, "how_cartpole_episodes_end.sql");
-    for mine in ours.iter().filter(|o| o[1].starts_with("cartpole")) {
+    for mine in (0..ours.rows.len()).filter(|&r| ours.get(r, "task").starts_with("cartpole")) {
+        let (experiment, task) = (ours.get(mine, "experiment"), ours.get(mine, "task"));
         let counted: u64 = endings
             .iter()
-            .filter(|r| r[0] == mine[0] && r[1] == mine[1])
+            .filter(|r| r[0] == experiment && r[1] == task)
             .map(|r| r[3].parse::<u64>().unwrap())
             .sum();
-        assert_eq!(counted.to_string(), mine[4], "{} {}", mine[0], mine[1]);
+        assert_eq!(counted.to_string(), ours.get(mine, "test_episodes"), "{experiment} {task}");
     }
     // Table III says how each experiment's tasks were learned together, by which algorithm.
     let tables = std::fs::read_to_string(out.join("analysis/tables.md")).unwrap();
@@ -703,9 +713,11 @@ fn every_shipped_query_and_script_answers_right_on_every_algorithms_outputs() {
         assert!(tables.contains(heading), "{heading}\n{tables}");
     }
     // Table II names the algorithm of every row: two learners of cartpole:A beside MFEA's.
-    let table2 = csv_rows(&out.join("analysis/table2.csv"));
-    let alone: Vec<(&str, &str)> = table2.iter().map(|r| (r[1].as_str(), r[2].as_str())).collect();
-    assert!(alone.contains(&("dqn", "dqn")) && alone.contains(&("ddpg", "ddpg")), "{table2:?}");
+    let table2 = CsvTable::read(&out.join("analysis/table2.csv"));
+    let alone: Vec<(&str, &str)> = (0..table2.rows.len())
+        .map(|r| (table2.get(r, "experiment_alone"), table2.get(r, "algorithm_alone")))
+        .collect();
+    assert!(alone.contains(&("dqn", "dqn")) && alone.contains(&("ddpg", "ddpg")), "{alone:?}");
     // The pandas script covers every experiment.
     let pandas = printed.split("== returns_by_task_pandas.py").nth(1).unwrap();
     for experiment in experiments {

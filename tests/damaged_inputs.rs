@@ -387,12 +387,7 @@ fn every_stage_that_reads_a_log_refuses_a_damaged_one_clearly_and_analyse_goes_o
             vec!["inspect".to_string(), s(&log)],
             vec!["inspect".to_string(), s(&log), "--format".into(), "json".into()],
             vec!["lineage".to_string(), s(&log)],
-            vec![
-                "render".to_string(),
-                s(&out.join("mixed/run-0")),
-                "--out".into(),
-                s(&out.join("episode.svg")),
-            ],
+            vec!["render".to_string(), s(&out.join("mixed/run-0")), "--out".into(), s(&out.join("drawings"))],
         ] {
             let args: Vec<&str> = stage.iter().map(String::as_str).collect();
             let output = run(&args);

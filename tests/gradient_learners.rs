@@ -7,7 +7,7 @@ use crate::common;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::{complete_generations, evolve, messages, mfea_rl, run_python, stderr, write_pipeline};
+use common::{CsvTable, complete_generations, evolve, messages, mfea_rl, run_python, stderr, write_pipeline};
 use mfea_rl::engine::Operator;
 use mfea_rl::log::read_log;
 
@@ -218,16 +218,17 @@ fn analyse_sets_a_learner_beside_evolution_on_the_same_task_by_its_own_name() {
     let ran =
         mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
     assert!(ran.status.success(), "{}", stderr(&ran));
-    let table = std::fs::read_to_string(out.join("analysis/algorithms.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = table.lines().skip(1).map(|l| l.split(',').collect()).collect();
-    let algorithms: Vec<(&str, &str)> = rows.iter().map(|r| (r[2], r[3])).collect();
-    assert_eq!(algorithms, [("mfea", "mfea-cartpole"), ("dqn", "dqn-cartpole")], "{table}");
+    let table = CsvTable::read(&out.join("analysis/algorithms.csv"));
+    let algorithms: Vec<(&str, &str)> =
+        (0..table.rows.len()).map(|r| (table.get(r, "algorithm"), table.get(r, "experiment"))).collect();
+    assert_eq!(algorithms, [("mfea", "mfea-cartpole"), ("dqn", "dqn-cartpole")]);
     // The learner's budget to 90 % in env steps is its training steps at an evaluation.
-    let dqn_steps = rows[1][10];
+    let (dqn_steps, reached) =
+        (table.get(1, "env_steps_to_90_percent_mean"), table.get(1, "env_steps_to_90_percent_reached"));
     assert!(
-        dqn_steps.starts_with("not reached")
-            || ["0 ", "400 ", "800 ", "1200 "].iter().any(|s| dqn_steps.starts_with(s)),
-        "{dqn_steps}"
+        (reached == "0" && dqn_steps.is_empty())
+            || (reached == "1" && ["0", "400", "800", "1200"].contains(&dqn_steps)),
+        "{dqn_steps} ({reached})"
     );
 }
 
@@ -376,12 +377,10 @@ fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     let ran =
         mfea_rl(&["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"], "");
     assert!(ran.status.success(), "{}", stderr(&ran));
-    let table = std::fs::read_to_string(out.join("analysis/tl-metrics.csv")).unwrap();
-    let rows: Vec<Vec<String>> =
-        table.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
-    let row = rows.iter().find(|r| r[0] == "cartpole:B" && r[1] == "frozen").expect("a row per target");
+    let table = CsvTable::read(&out.join("analysis/tl-metrics.csv"));
+    let row = table.find(&[("task", "cartpole:B"), ("experiment", "frozen")]);
     // The scratch baseline is the one with the target's budget (600 steps), not the first by name.
-    assert_eq!(row[2..6], ["cartpole:A", "true", "1", "scratch-cartpole-B"]);
+    assert_eq!(table.rows[row][2..6], ["cartpole:A", "true", "1", "scratch-cartpole-B"]);
     // From the logs: the transfer's first point is its network as the target phase starts, the
     // scratch's is its initial network; the last, each one's final network.
     let frozen = read_log(out.join("frozen/run-0/evolve.mcap")).unwrap();
@@ -391,27 +390,39 @@ fn analyse_measures_each_transfer_against_the_same_task_learned_from_scratch() {
     };
     let (start, scratch_start) = (mean_of(&frozen, 6), mean_of(&scratch, 0));
     let (last, scratch_last) = (mean_of(&frozen, 8), mean_of(&scratch, 2));
-    assert_eq!(
-        row[6..12],
-        [
-            format!("{start:.2}"),
-            format!("{scratch_start:.2}"),
-            format!("{:.2}", start - scratch_start),
-            format!("{last:.2}"),
-            format!("{scratch_last:.2}"),
-            format!("{:.2}", last - scratch_last),
-        ]
-    );
+    let names = [
+        "start_transfer",
+        "start_scratch",
+        "jumpstart",
+        "final_transfer",
+        "final_scratch",
+        "asymptotic_gain",
+    ];
+    let expected = [start, scratch_start, start - scratch_start, last, scratch_last, last - scratch_last];
+    for (name, expected) in names.iter().zip(expected) {
+        assert!(
+            (table.number(row, name) - expected).abs() < 1e-9,
+            "{name}: {} against {expected}",
+            table.get(row, name)
+        );
+    }
     // Three points 300 steps apart: the mean return over training is their trapezoid mean.
     let trapezoid = |a: f64, b: f64, c: f64| (a + 2.0 * b + c) / 4.0;
     let area = trapezoid(start, mean_of(&frozen, 7), last);
-    assert_eq!(row[12], format!("{area:.2}"));
-    assert!(rows.iter().any(|r| r[0] == "acrobot:A" && r[5] == "–"), "no scratch run of acrobot:A: {table}");
+    assert!((table.number(row, "mean_return_transfer") - area).abs() < 1e-9);
+    let acrobot = table.find(&[("task", "acrobot:A")]);
+    assert_eq!(table.get(acrobot, "scratch_experiment"), "", "no scratch run of acrobot:A");
     // Each side's budget is in the table: here the target's 600 steps, and its scratch's.
-    assert_eq!(row[row.len() - 2..], ["600", "600"], "{table}");
-    let acrobot = rows.iter().find(|r| r[0] == "acrobot:A").unwrap();
-    assert_eq!(acrobot[acrobot.len() - 1], "–", "{table}");
+    let budget = [
+        "env_steps_trained_transfer_min",
+        "env_steps_trained_transfer_max",
+        "env_steps_trained_scratch_min",
+        "env_steps_trained_scratch_max",
+    ];
+    assert_eq!(budget.map(|n| table.get(row, n)), ["600", "600", "600", "600"]);
+    assert_eq!(table.get(acrobot, "env_steps_trained_scratch_max"), "");
     assert!(out.join("analysis/tl-cartpole-B.svg").exists());
+    common::assert_analysis_tables_documented(&out.join("analysis"));
 }
 
 /// A DQN that diverges in its first iteration (`common::DIVERGING_DQN`), beside a healthy learner.
@@ -476,8 +487,11 @@ fn a_diverging_learner_ends_as_diverged_is_counted_apart_and_the_pipeline_finish
     // Counted apart in every table, drawn nowhere as NaN; the healthy experiment is analysed.
     let analysis = out.join("analysis");
     let returns = std::fs::read_to_string(analysis.join("test-returns.csv")).unwrap();
-    assert!(returns.contains("wild,acrobot:A,1,0 (+1 diverged),0,"), "{returns}");
-    assert!(returns.lines().any(|l| l.starts_with("calm,cartpole:A,1,1,5,")), "{returns}");
+    // experiment, task, K, runs counted, runs diverged, test episodes.
+    assert!(returns.contains("wild,acrobot:A,1,0,1,0,"), "{returns}");
+    assert!(returns.lines().any(|l| l.starts_with("calm,cartpole:A,1,1,0,5,")), "{returns}");
+    let tables = std::fs::read_to_string(analysis.join("tables.md")).unwrap();
+    assert!(tables.contains("| wild | acrobot:A | 1 | 0 (+1 diverged) | 0 |"), "{tables}");
     for entry in std::fs::read_dir(&analysis).unwrap() {
         let path = entry.unwrap().path();
         if let Ok(text) = std::fs::read_to_string(&path) {

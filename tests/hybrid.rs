@@ -83,6 +83,7 @@ fn a_hybrid_log_records_its_learners_and_injections_and_replays_verified() {
     let tables = std::fs::read_to_string(out.join("analysis/tables.md")).unwrap();
     assert!(tables.contains("| three-mfea | cartpole:A | mfea-dql | three | 1 |"), "{tables}");
     assert!(out.join("analysis/algorithms-three-mfea-seconds.svg").exists());
+    crate::common::assert_analysis_tables_documented(&out.join("analysis"));
 }
 
 #[test]
@@ -319,5 +320,6 @@ migration_period = 1
     assert!(log.genomes.iter().all(|g| g.genes.iter().all(|x| x.is_finite())));
     assert!(finished.best.iter().all(|b| b.fitness.is_finite()));
     let returns = std::fs::read_to_string(out.join("analysis/test-returns.csv")).unwrap();
-    assert!(returns.contains("hyb,acrobot:A,2,0 (+1 diverged),0,"), "{returns}");
+    // experiment, task, K, runs counted, runs diverged, test episodes.
+    assert!(returns.contains("hyb,acrobot:A,2,0,1,0,"), "{returns}");
 }

@@ -64,10 +64,6 @@ fn malformed_pipelines_are_reported_with_file_line_and_key() {
             "bad.toml line 6: `hidden` layer widths must be from 1 to 4096, got 0",
         ),
         (
-            with_experiment_line("hidden = [4096, 4096, 4096, 4096]\npopulation = 100000"),
-            "setting `population` must be small enough for parents and offspring to fit in 4 GiB",
-        ),
-        (
             with_experiment_line("shared_layers = 9"),
             "bad.toml line 6: `shared_layers` must be at most the number of layers (4: 3 hidden and the output), got 9",
         ),

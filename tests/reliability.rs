@@ -360,6 +360,22 @@ fn a_generation_too_large_for_memory_is_refused_with_its_estimate_and_the_limit(
     assert!(!dir.path().join("out/alone/run-0").join("evolve.mcap.partial").exists());
 }
 
+#[test]
+fn a_population_whose_genes_do_not_fit_is_refused_by_the_same_memory_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = SMALL.replace("population = 8", "population = 100000\nhidden = [4096, 4096, 4096, 4096]");
+    let file = write_pipeline(dir.path(), "genes.toml", &text);
+    let output = output_within(
+        mfea_rl().args(["evolve", s(&file), "--out", s(&dir.path().join("out"))]),
+        Duration::from_secs(30),
+    )
+    .expect("refused at once");
+    assert_eq!(output.status.code(), Some(1));
+    let text = stderr(&output);
+    assert!(text.contains("a generation of `alone` would need about"), "{text}");
+    assert!(text.contains("four fifths of this machine's memory") && !text.contains("4 GiB"), "{text}");
+}
+
 // 7. Symbolic links where outputs go.
 
 #[test]

@@ -85,7 +85,7 @@ fn render_draws_one_frame_per_step_of_a_replayed_episode_on_every_environment() 
         for episode in [0u32, 1] {
             let ((_, genome, _), (length, seed)) =
                 episodes.iter().find(|((t, _, e), _)| t == task && *e == episode).unwrap();
-            let svg_path = dir.path().join(format!("{}-{episode}.svg", task.replace(':', "-")));
+            let folder = dir.path().join(format!("{}-{episode}", task.replace(':', "-")));
             ok(&[
                 "render",
                 run.to_str().unwrap(),
@@ -93,9 +93,11 @@ fn render_draws_one_frame_per_step_of_a_replayed_episode_on_every_environment() 
                 task,
                 "--episode",
                 &episode.to_string(),
-                "-o",
-                svg_path.to_str().unwrap(),
+                "--out",
+                folder.to_str().unwrap(),
             ]);
+            let svg_path =
+                folder.join(format!("{}-genome{genome}-episode{episode}.svg", task.replace(':', "-")));
             let svg = std::fs::read_to_string(&svg_path).unwrap();
             assert!(svg.contains(&format!(r#"data-frames="{length}""#)), "{task} episode {episode}");
             let lists = value_lists(&svg);
@@ -104,7 +106,7 @@ fn render_draws_one_frame_per_step_of_a_replayed_episode_on_every_environment() 
             assert!(svg.contains(&format!("step {length}/{length}")), "{task}");
 
             // The same episode from the exported network and its reset seed.
-            let again = dir.path().join("again.svg");
+            let again = dir.path().join("again");
             ok(&[
                 "render",
                 run.join("policies.json").to_str().unwrap(),
@@ -114,18 +116,19 @@ fn render_draws_one_frame_per_step_of_a_replayed_episode_on_every_environment() 
                 &genome.to_string(),
                 "--seed",
                 &seed.to_string(),
-                "-o",
+                "--out",
                 again.to_str().unwrap(),
                 "--force",
             ]);
+            let again = again.join(format!("{}-genome{genome}-seed{seed}.svg", task.replace(':', "-")));
             assert_eq!(std::fs::read_to_string(&again).unwrap(), svg, "{task} episode {episode}");
         }
     }
     // An existing file is kept; bad choices are named.
-    let svg_path = dir.path().join("cartpole-A-0.svg");
-    let refused = mfea_rl(&["render", run.to_str().unwrap(), "-o", svg_path.to_str().unwrap()], "");
+    let folder = dir.path().join("cartpole-A-0");
+    let refused = mfea_rl(&["render", run.to_str().unwrap(), "--out", folder.to_str().unwrap()], "");
     assert!(stderr(&refused).contains("already exists; pass --force"), "{}", stderr(&refused));
-    let unknown = mfea_rl(&["render", run.to_str().unwrap(), "--task", "cartpole:D", "-o", "x.svg"], "");
+    let unknown = mfea_rl(&["render", run.to_str().unwrap(), "--task", "cartpole:D"], "");
     assert!(
         stderr(&unknown).contains("no episode 0 of cartpole:D") && stderr(&unknown).contains("acrobot:A")
     );
@@ -184,12 +187,32 @@ fn lineage_follows_each_best_policy_back_to_the_initial_population() {
     }
     // Text for people, an SVG for the report; a file in the way is kept.
     let genome = traced[0]["genome_id"].as_u64().unwrap().to_string();
-    let svg = dir.path().join("lineage.svg");
-    let text = ok(&["lineage", log.to_str().unwrap(), "--genome", &genome, "--svg", svg.to_str().unwrap()]);
+    let drawings = dir.path().join("drawings");
+    let svg = drawings.join(format!("lineage-genome{genome}.svg"));
+    let text = ok(&[
+        "lineage",
+        log.to_str().unwrap(),
+        "--genome",
+        &genome,
+        "--svg",
+        "--out",
+        drawings.to_str().unwrap(),
+    ]);
     assert!(text.contains(&format!("genome {genome} (cartpole:A, generation")), "{text}");
     assert!(text.contains("cross-task matings (oldest first):"), "{text}");
     assert!(std::fs::read_to_string(&svg).unwrap().contains("ancestry of genome"));
-    let kept = mfea_rl(&["lineage", log.to_str().unwrap(), "--svg", svg.to_str().unwrap()], "");
+    let kept = mfea_rl(
+        &[
+            "lineage",
+            log.to_str().unwrap(),
+            "--genome",
+            &genome,
+            "--svg",
+            "--out",
+            drawings.to_str().unwrap(),
+        ],
+        "",
+    );
     assert!(stderr(&kept).contains("already exists; pass --force"), "{}", stderr(&kept));
     // Refused before the work: nothing of the report is printed.
     assert!(kept.stdout.is_empty(), "{}", String::from_utf8_lossy(&kept.stdout));
@@ -198,18 +221,20 @@ fn lineage_follows_each_best_policy_back_to_the_initial_population() {
     let deepest = traced.iter().max_by_key(|t| t["ancestors"].as_array().map_or(0, Vec::len)).unwrap();
     let ancestors = deepest["ancestors"].as_array().unwrap().len();
     assert!(ancestors > 1, "{deepest}");
-    let small = dir.path().join("small.svg");
     let id = deepest["genome_id"].as_u64().unwrap().to_string();
+    let small = dir.path().join("small");
     ok(&[
         "lineage",
         log.to_str().unwrap(),
         "--genome",
         &id,
         "--svg",
+        "--out",
         small.to_str().unwrap(),
         "--max-nodes",
         "1",
     ]);
+    let small = small.join(format!("lineage-genome{id}.svg"));
     let caption = std::fs::read_to_string(&small).unwrap();
     let drawn = format!("{n} ancestors, the newest 0 drawn ({n} older left out)", n = ancestors - 1);
     assert!(caption.contains(&drawn), "{drawn}\n{caption}");

@@ -35,34 +35,43 @@ fn simulate_reads_standard_input_and_stops_at_the_episode_cap() {
 #[test]
 fn simulate_writes_its_out_file_and_never_overwrites_it_without_force() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("nested/result.jsonl");
+    // Into a folder (created), named after the input: standard input here.
+    let folder = dir.path().join("nested");
+    let out = folder.join("simulated.jsonl");
     let line = r#"{"traj_id": "p", "env": "pendulum:D", "params": {}, "initial_state": [3.0, 0.5], "actions": [9.5, -1.25]}"#;
-    let first = mfea_rl(&["simulate", "-", "--out", out.to_str().unwrap()], line);
+    let first = mfea_rl(&["simulate", "-", "--out", folder.to_str().unwrap()], line);
     assert!(first.status.success(), "{}", stderr(&first));
     let written = std::fs::read_to_string(&out).unwrap();
     assert_eq!(parse_output_line(written.trim()).1.len(), 2);
 
-    let again = mfea_rl(&["simulate", "--out", out.to_str().unwrap()], line);
+    let again = mfea_rl(&["simulate", "--out", folder.to_str().unwrap()], line);
     assert_eq!(again.status.code(), Some(1));
     assert!(
-        stderr(&again).contains("result.jsonl already exists; pass --force to overwrite it"),
+        stderr(&again).contains("simulated.jsonl already exists; pass --force to overwrite it"),
         "{}",
         stderr(&again)
     );
     assert_eq!(std::fs::read_to_string(&out).unwrap(), written);
 
-    let forced = mfea_rl(&["simulate", "--out", out.to_str().unwrap(), "--force"], line);
+    let forced = mfea_rl(&["simulate", "--out", folder.to_str().unwrap(), "--force"], line);
     assert!(forced.status.success(), "{}", stderr(&forced));
+    // A file's output is named after it.
+    let input = dir.path().join("pendulum-check.jsonl");
+    std::fs::write(&input, line).unwrap();
+    let named =
+        mfea_rl(&["simulate", input.to_str().unwrap(), "--out", folder.to_str().unwrap(), "--quiet"], "");
+    assert!(named.status.success() && stderr(&named).is_empty(), "{}", stderr(&named));
+    assert!(folder.join("pendulum-check.simulated.jsonl").exists());
 }
 
 #[test]
 fn a_failed_simulation_leaves_no_out_file_behind() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("result.jsonl");
     let good = r#"{"traj_id": "ok", "env": "acrobot", "initial_state": [0, 0, 0, 0], "actions": [0]}"#;
-    let output = mfea_rl(&["simulate", "--out", out.to_str().unwrap()], &format!("{good}\nnot json\n"));
+    let output =
+        mfea_rl(&["simulate", "--out", dir.path().to_str().unwrap()], &format!("{good}\nnot json\n"));
     assert_eq!(output.status.code(), Some(1));
-    assert!(!out.exists());
+    assert!(!dir.path().join("simulated.jsonl").exists());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a temporary file was left behind");
 }
 

@@ -14,7 +14,7 @@
 
 use std::collections::BTreeMap;
 
-use super::stats::{self, Stats, Table};
+use super::stats::{Cell, Stats, Table};
 use super::svg::{self, Series};
 use super::{RunData, TestReturns};
 use crate::config::ExperimentSettings;
@@ -70,18 +70,18 @@ pub fn table(groups: &[Group]) -> Table {
          of the way from the worst initial best to the best seen, and env steps to them: mean ± std over the runs that reach it; \
          every std divides by n; a gradient learner's evaluations are its greedy ones, its env steps its training steps)",
         &[
-            "tasks",
-            "task",
-            "algorithm",
-            "experiment",
-            "runs",
-            "test return",
-            "std of run means",
-            "evaluations to 90 %",
-            "evaluations to 99 %",
-            "wall seconds per run",
-            "env steps to 90 %",
-            "env steps to 99 %",
+            ("tasks", "tasks"),
+            ("task", "task"),
+            ("algorithm", "algorithm"),
+            ("experiment", "experiment"),
+            ("runs", "runs"),
+            ("test return", "test_return"),
+            ("std of run means", "test_return_std_of_run_means"),
+            ("evaluations to 90 %", "evaluations_to_90_percent"),
+            ("evaluations to 99 %", "evaluations_to_99_percent"),
+            ("wall seconds per run", "wall_seconds_per_run"),
+            ("env steps to 90 %", "env_steps_to_90_percent"),
+            ("env steps to 99 %", "env_steps_to_99_percent"),
         ],
     );
     for group in groups {
@@ -107,20 +107,20 @@ pub fn table(groups: &[Group]) -> Table {
                         .filter_map(|r| budget_to(r, k, level))
                         .map(|(evaluations, steps)| if in_steps { steps } else { evaluations } as f64)
                         .collect();
-                    stats::reach_cell(&reached, healthy.len())
+                    Cell::reach(&reached, healthy.len())
                 };
                 let wall: Vec<f64> = healthy.iter().filter_map(|r| r.log.wall_seconds).collect();
                 table.push(vec![
-                    label.clone(),
-                    task.clone(),
-                    algorithm.to_string(),
-                    name.to_string(),
+                    Cell::text(&label),
+                    Cell::text(task),
+                    Cell::text(*algorithm),
+                    Cell::text(*name),
                     returns.runs(),
                     returns.cell(),
                     returns.spread(),
                     reach(0.9, false),
                     reach(0.99, false),
-                    stats::mean_std(Stats::of(&wall)),
+                    Cell::MeanStd(Stats::of(&wall)),
                     reach(0.9, true),
                     reach(0.99, true),
                 ]);
@@ -194,15 +194,15 @@ pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
     let mut table = Table::new(
         "mfea-dql: migrated and refined genomes per task, summed over runs (survived: kept by selection; best: the task's best in some generation)",
         &[
-            "experiment",
-            "task",
-            "operator",
-            "genomes",
-            "survived",
-            "best",
-            "fitness before",
-            "fitness after",
-            "clipped weights",
+            ("experiment", "experiment"),
+            ("task", "task"),
+            ("operator", "operator"),
+            ("genomes", "genomes"),
+            ("survived", "survived"),
+            ("best", "best"),
+            ("fitness before", "fitness_before_mean"),
+            ("fitness after", "fitness_after_mean"),
+            ("clipped weights", "clipped_weights"),
         ],
     );
     for (name, runs) in experiments {
@@ -239,17 +239,17 @@ pub fn injections(experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
                 if count == 0 {
                     continue;
                 }
-                let mean = |v: &[f64]| Stats::of(v).map_or(f64::NAN, |s| s.mean);
+                let mean = |v: &[f64]| Cell::maybe_number(Stats::of(v).map(|s| s.mean), 2);
                 table.push(vec![
-                    name.clone(),
-                    task_name.clone(),
-                    operator.name().to_string(),
-                    count.to_string(),
-                    survived.to_string(),
-                    best.to_string(),
-                    format!("{:.2}", mean(&before)),
-                    format!("{:.2}", mean(&after)),
-                    clipped.to_string(),
+                    Cell::text(name),
+                    Cell::text(task_name),
+                    Cell::text(operator.name()),
+                    Cell::count(count),
+                    Cell::count(survived),
+                    Cell::count(best),
+                    mean(&before),
+                    mean(&after),
+                    Cell::count(clipped),
                 ]);
             }
         }
@@ -270,15 +270,15 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
         "The gap to evolving alone: test return alone (K = 1, MFEA), together under MFEA, and under each \
          other algorithm; recovered = (algorithm - MFEA) / (alone - MFEA); change = (algorithm - MFEA) / |MFEA|",
         &[
-            "tasks",
-            "task",
-            "alone",
-            "MFEA together",
-            "algorithm",
-            "experiment",
-            "together",
-            "recovered",
-            "change against MFEA",
+            ("tasks", "tasks"),
+            ("task", "task"),
+            ("alone", "alone"),
+            ("MFEA together", "mfea_together"),
+            ("algorithm", "algorithm"),
+            ("experiment", "experiment"),
+            ("together", "together"),
+            ("recovered", "recovered_percent"),
+            ("change against MFEA", "change_against_mfea_percent"),
         ],
     );
     let mean = |runs: &[RunData], task: &str| TestReturns::of(runs, task).pooled.map(|s| s.mean);
@@ -314,20 +314,19 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
                     rows.push((format!("{env} (mean of {n} tasks)"), alone, mfea, together));
                 }
                 for (task, alone, mfea, together) in rows {
-                    let recovered =
-                        alone.filter(|a| (a - mfea).abs() > 1e-9).map_or("–".to_string(), |a| {
-                            format!("{:.0} %", 100.0 * (together - mfea) / (a - mfea))
-                        });
+                    let recovered = alone
+                        .filter(|a| (a - mfea).abs() > 1e-9)
+                        .map(|a| 100.0 * (together - mfea) / (a - mfea));
                     table.push(vec![
-                        label.clone(),
-                        task,
-                        alone.map_or("–".to_string(), |a| format!("{a:.2}")),
-                        format!("{mfea:.2}"),
-                        algorithm.to_string(),
-                        name.to_string(),
-                        format!("{together:.2}"),
-                        recovered,
-                        format!("{:+.1} %", 100.0 * (together - mfea) / mfea.abs().max(1e-9)),
+                        Cell::text(&label),
+                        Cell::text(task),
+                        Cell::maybe_number(alone, 2),
+                        Cell::number(mfea, 2),
+                        Cell::text(*algorithm),
+                        Cell::text(*name),
+                        Cell::number(together, 2),
+                        Cell::percent(recovered, 0, false),
+                        Cell::percent(Some(100.0 * (together - mfea) / mfea.abs().max(1e-9)), 1, true),
                     ]);
                 }
             }
@@ -346,7 +345,14 @@ pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Matrix>)> {
     let (k, layers) = (tasks.len(), first.log.rmp[0].1.layers);
     let mut table = Table::new(
         "Learned rmp after each generation (row = donor's task, column = receiver's)",
-        &["run", "generation", "layer", "donor", "receiver", "rmp"],
+        &[
+            ("run", "run"),
+            ("generation", "generation"),
+            ("layer", "layer"),
+            ("donor", "donor"),
+            ("receiver", "receiver"),
+            ("rmp", "rmp"),
+        ],
     );
     for run in runs {
         for (generation, matrices) in &run.log.rmp {
@@ -354,12 +360,12 @@ pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Matrix>)> {
                 for donor in 0..k {
                     for receiver in (0..k).filter(|&r| r != donor) {
                         table.push(vec![
-                            run.log.header.run_index.to_string(),
-                            generation.to_string(),
-                            layer.to_string(),
-                            tasks[donor].clone(),
-                            tasks[receiver].clone(),
-                            format!("{:.6}", matrices.get(layer, donor, receiver)),
+                            Cell::count(run.log.header.run_index),
+                            Cell::count(*generation),
+                            Cell::count(layer),
+                            Cell::text(&tasks[donor]),
+                            Cell::text(&tasks[receiver]),
+                            Cell::number(matrices.get(layer, donor, receiver), 6),
                         ]);
                     }
                 }

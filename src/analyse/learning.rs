@@ -19,7 +19,7 @@
 use std::collections::BTreeMap;
 
 use super::RunData;
-use super::stats::{Stats, Table};
+use super::stats::{Cell, Stats, Table};
 use super::svg::Series;
 use crate::engine::Operator;
 use crate::learn::GradientAlgorithm;
@@ -160,13 +160,13 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     Stats::of(&values.collect::<Vec<_>>()).map(|s| s.mean)
 }
 
-fn cell(value: Option<f64>) -> String {
-    value.map_or("–".to_string(), |v| format!("{v:.2}"))
+fn cell(value: Option<f64>) -> Cell {
+    Cell::maybe_number(value, 2)
 }
 
-fn reach_cell(curves: &[Curve], level: f64) -> String {
+fn reach_cell(curves: &[Curve], level: f64) -> Cell {
     let reached: Vec<f64> = curves.iter().filter_map(|c| c.steps_to(level)).collect();
-    super::stats::reach_cell(&reached, curves.len())
+    Cell::reach(&reached, curves.len())
 }
 
 /// The measures of every comparison, one row per target task and experiment.
@@ -175,25 +175,25 @@ pub fn table(comparisons: &[Comparison]) -> Table {
         "Transfer learning against learning from scratch (Taylor and Stone 2009; means over runs; \
          env steps counted from the start of each task's training; 90 % of the way from the worst first point to the best point seen)",
         &[
-            "task",
-            "experiment",
-            "source",
-            "frozen",
-            "runs",
-            "scratch experiment",
-            "start: transfer",
-            "start: scratch",
-            "jumpstart",
-            "final: transfer",
-            "final: scratch",
-            "asymptotic gain",
-            "mean return over training: transfer",
-            "mean return over training: scratch",
-            "transfer ratio",
-            "env steps to 90 %: transfer",
-            "env steps to 90 %: scratch",
-            "env steps trained: transfer",
-            "env steps trained: scratch",
+            ("task", "task"),
+            ("experiment", "experiment"),
+            ("source", "source"),
+            ("frozen", "frozen"),
+            ("runs", "runs"),
+            ("scratch experiment", "scratch_experiment"),
+            ("start: transfer", "start_transfer"),
+            ("start: scratch", "start_scratch"),
+            ("jumpstart", "jumpstart"),
+            ("final: transfer", "final_transfer"),
+            ("final: scratch", "final_scratch"),
+            ("asymptotic gain", "asymptotic_gain"),
+            ("mean return over training: transfer", "mean_return_transfer"),
+            ("mean return over training: scratch", "mean_return_scratch"),
+            ("transfer ratio", "transfer_ratio_percent"),
+            ("env steps to 90 %: transfer", "env_steps_to_90_percent_transfer"),
+            ("env steps to 90 %: scratch", "env_steps_to_90_percent_scratch"),
+            ("env steps trained: transfer", "env_steps_trained_transfer"),
+            ("env steps trained: scratch", "env_steps_trained_scratch"),
         ],
     );
     for c in comparisons {
@@ -211,12 +211,12 @@ pub fn table(comparisons: &[Comparison]) -> Table {
         let difference = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| a - b);
         let ratio = area_t.zip(area_s).filter(|(_, s)| s.abs() > 1e-12).map(|(t, s)| (t - s) / s.abs());
         table.push(vec![
-            c.task.clone(),
-            c.experiment.to_string(),
-            c.source.clone(),
-            c.freeze.to_string(),
-            c.transfer.len().to_string(),
-            c.scratch.as_ref().map_or("–".to_string(), |(name, _)| name.to_string()),
+            Cell::text(&c.task),
+            Cell::text(c.experiment),
+            Cell::text(&c.source),
+            Cell::text(c.freeze.to_string()),
+            Cell::count(c.transfer.len()),
+            Cell::Text(c.scratch.as_ref().map(|(name, _)| name.to_string())),
             cell(start_t),
             cell(start_s),
             cell(difference(start_t, start_s)),
@@ -225,9 +225,14 @@ pub fn table(comparisons: &[Comparison]) -> Table {
             cell(difference(final_t, final_s)),
             cell(area_t),
             cell(area_s),
-            ratio.map_or("–".to_string(), |r| format!("{:+.1} %", 100.0 * r)),
+            Cell::percent(ratio.map(|r| 100.0 * r), 1, true),
             reach_cell(&c.transfer, level),
-            if scratch.is_empty() { "–".to_string() } else { reach_cell(scratch, level) },
+            // No baseline: nothing to reach, not "not reached".
+            if scratch.is_empty() {
+                Cell::Reach { reached: None, runs: 0 }
+            } else {
+                reach_cell(scratch, level)
+            },
             budget(&c.transfer),
             budget(scratch),
         ]);
@@ -237,15 +242,9 @@ pub fn table(comparisons: &[Comparison]) -> Table {
 
 /// The env steps the curves' runs trained for (their last points): one number where they
 /// agree, else their range. A scratch baseline with another budget than its target's shows it.
-fn budget(curves: &[Curve]) -> String {
-    let steps: Vec<f64> = curves.iter().filter_map(|c| c.points.last().map(|p| p.0)).collect();
-    let (low, high) =
-        steps.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &s| (l.min(s), h.max(s)));
-    match steps.len() {
-        0 => "–".to_string(),
-        _ if low == high => format!("{low:.0}"),
-        _ => format!("{low:.0} to {high:.0}"),
-    }
+fn budget(curves: &[Curve]) -> Cell {
+    let steps: Vec<u64> = curves.iter().filter_map(|c| c.points.last().map(|p| p.0 as u64)).collect();
+    Cell::Span(steps.iter().min().zip(steps.iter().max()).map(|(low, high)| (*low, *high)))
 }
 
 /// Per target task, every analysed experiment that learned it (evolved, from scratch, from
@@ -314,7 +313,7 @@ mod tests {
             transfer: vec![transfer],
             scratch: Some(("scratch", vec![scratch])),
         };
-        let row = &table(&[c]).rows[0];
+        let row = &table(&[c]).display_row(0);
         // Jumpstart 10 - 0; final 50 against 30; ratio (30 - 12.5) / 12.5 = +140 %; 90 % of the
         // way from 0 to 50 is 45: the transfer reaches it at 200 steps, scratch never.
         assert_eq!(row[6..9], ["10.00", "0.00", "10.00"]);
@@ -324,7 +323,7 @@ mod tests {
         // Both sides trained 200 env steps; runs of other budgets show as a range.
         assert_eq!(row[17..], ["200", "200"]);
         let short = curve(&[(0.0, 0.0), (100.0, 10.0)]);
-        assert_eq!(budget(&[short, curve(&[(0.0, 0.0), (200.0, 1.0)])]), "100 to 200");
-        assert_eq!(budget(&[]), "–");
+        assert_eq!(budget(&[short, curve(&[(0.0, 0.0), (200.0, 1.0)])]).display(), "100 to 200");
+        assert_eq!(budget(&[]).display(), "–");
     }
 }

@@ -11,7 +11,7 @@ use arrow_array::types::Int32Type;
 use arrow_schema::{DataType, Field, Schema};
 
 use super::ancestry::own_fitness;
-use super::{Ancestry, RunData, Table};
+use super::{Ancestry, Cell, RunData, Table};
 use crate::Result;
 use crate::fsutil::{AtomicFile, Overwrite};
 use crate::replay::{TableFile, TableOptions, dictionary};
@@ -40,7 +40,7 @@ type AncestryKey = (String, u32, usize, usize);
 /// `lineage.parquet` being written a run at a time, and the ancestry table of the runs so far.
 pub struct LineageWriter {
     table: TableFile,
-    ancestry: Vec<(AncestryKey, Vec<String>)>,
+    ancestry: Vec<(AncestryKey, Vec<Cell>)>,
 }
 
 impl LineageWriter {
@@ -98,12 +98,12 @@ impl LineageWriter {
                 self.ancestry.push((
                     key,
                     vec![
-                        name.to_string(),
-                        log.header.run_index.to_string(),
-                        tasks[k].clone(),
-                        ancestry.genome_id.to_string(),
-                        tasks[t].clone(),
-                        count.to_string(),
+                        Cell::text(name),
+                        Cell::count(log.header.run_index),
+                        Cell::text(&tasks[k]),
+                        Cell::count(ancestry.genome_id),
+                        Cell::text(&tasks[t]),
+                        Cell::count(*count),
                     ],
                 ));
             }
@@ -118,7 +118,14 @@ impl LineageWriter {
         rows.sort_by(|a, b| a.0.cmp(&b.0));
         let mut ancestry = Table::new(
             "Ancestors of each best policy, by the task they were evaluated on",
-            &["experiment", "run", "policy task", "genome_id", "ancestor task", "ancestors"],
+            &[
+                ("experiment", "experiment"),
+                ("run", "run"),
+                ("policy task", "policy_task"),
+                ("genome_id", "genome_id"),
+                ("ancestor task", "ancestor_task"),
+                ("ancestors", "ancestors"),
+            ],
         );
         rows.into_iter().for_each(|(_, row)| ancestry.push(row));
         Ok(ancestry)

@@ -26,8 +26,10 @@
 
 mod ancestry;
 mod compare;
+mod folder;
 mod learning;
 mod lineage;
+mod machine;
 mod report;
 mod stats;
 mod svg;
@@ -41,7 +43,8 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use rayon::prelude::*;
 
 pub use ancestry::{Ancestor, Ancestry, CrossTaskMating, final_bests};
-pub use stats::{Stats, Table};
+pub use folder::MANIFEST_FORMAT;
+pub use stats::{Cell, Kind, MachineColumn, Stats, Table, Value};
 
 use report::Report;
 
@@ -266,10 +269,12 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
             .filter(|i| !runs.iter().any(|r| r.log.header.run_index == *i))
             .map(|i| i.to_string())
             .collect();
-        if !missing.is_empty() {
-            problems
-                .push(format!("experiment {name}: runs {} of {expected} are missing", missing.join(", ")));
-        }
+        let what = match missing.len() {
+            0 => continue,
+            1 => format!("run {} of the {expected} is missing", missing[0]),
+            _ => format!("runs {} of the {expected} are missing", missing.join(", ")),
+        };
+        problems.push(format!("experiment {name}: {what}"));
     }
     Ok(Loaded { experiments, problems })
 }
@@ -304,26 +309,22 @@ impl TestReturns {
     }
 
     /// The runs counted, and apart from them those that diverged.
-    fn runs(&self) -> String {
-        let counted = self.run_means.map_or(0, |s| s.n);
-        match self.diverged {
-            0 => counted.to_string(),
-            d => format!("{counted} (+{d} diverged)"),
-        }
+    fn runs(&self) -> Cell {
+        Cell::Runs { counted: self.run_means.map_or(0, |s| s.n), diverged: self.diverged }
     }
 
-    fn episodes(&self) -> String {
-        self.pooled.map_or(0, |s| s.n).to_string()
+    fn episodes(&self) -> Cell {
+        Cell::count(self.pooled.map_or(0, |s| s.n))
     }
 
     /// `mean ± pooled std`.
-    fn cell(&self) -> String {
-        stats::mean_std(self.pooled)
+    fn cell(&self) -> Cell {
+        Cell::MeanStd(self.pooled)
     }
 
     /// The std of the run means.
-    fn spread(&self) -> String {
-        self.run_means.map_or("–".to_string(), |s| format!("{:.2}", s.std))
+    fn spread(&self) -> Cell {
+        Cell::maybe_number(self.run_means.map(|s| s.std), 2)
     }
 }
 
@@ -336,14 +337,14 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
     let mut all = Table::new(
         "Test return per experiment and task (mean ± std over all runs' test episodes; std of the per-run means; every std divides by n)",
         &[
-            "experiment",
-            "task",
-            "K",
-            "runs",
-            "test episodes",
-            "test return",
-            "std of run means",
-            "final training best",
+            ("experiment", "experiment"),
+            ("task", "task"),
+            ("K", "k"),
+            ("runs", "runs"),
+            ("test episodes", "test_episodes"),
+            ("test return", "test_return"),
+            ("std of run means", "test_return_std_of_run_means"),
+            ("final training best", "final_training_best"),
         ],
     );
     for (name, runs) in &loaded.experiments {
@@ -356,14 +357,14 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
                 .filter_map(|r| r.log.generations.last().map(|g| g.best[k].fitness))
                 .collect();
             all.push(vec![
-                name.clone(),
-                task.clone(),
-                tasks.len().to_string(),
+                Cell::text(name),
+                Cell::text(task),
+                Cell::count(tasks.len()),
                 returns.runs(),
                 returns.episodes(),
                 returns.cell(),
                 returns.spread(),
-                stats::mean_std(Stats::of(&training)),
+                Cell::MeanStd(Stats::of(&training)),
             ]);
         }
     }
@@ -373,24 +374,24 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
         "Table II: each task alone (K = 1) and with the other configurations of its environment \
          (test return: mean ± pooled std; std of run means; every std divides by n)",
         &[
-            "task",
-            "experiment alone",
-            "algorithm alone",
-            "alone (K = 1)",
-            "std of run means",
-            "runs",
-            "together",
-            "std of run means",
-            "runs",
-            "experiment together",
-            "algorithm together",
+            ("task", "task"),
+            ("experiment alone", "experiment_alone"),
+            ("algorithm alone", "algorithm_alone"),
+            ("alone (K = 1)", "alone"),
+            ("std of run means", "alone_std_of_run_means"),
+            ("runs", "alone_runs"),
+            ("together", "together"),
+            ("std of run means", "together_std_of_run_means"),
+            ("runs", "together_runs"),
+            ("experiment together", "experiment_together"),
+            ("algorithm together", "algorithm_together"),
         ],
     );
     let single_env = |runs: &[RunData]| {
         let tasks = runs[0].log.header.task_names();
         tasks.len() > 1 && tasks.iter().all(|t| env_of(t) == env_of(&tasks[0]))
     };
-    let algorithm = |runs: &[RunData]| runs[0].log.header.settings.algorithm_name().to_string();
+    let algorithm = |runs: &[RunData]| Cell::text(runs[0].log.header.settings.algorithm_name());
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
         if tasks.len() != 1 {
@@ -402,14 +403,16 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
             single_env(r) && r[0].label == runs[0].label && r[0].log.header.task_names().contains(task)
         });
         let (with_family, family, family_algorithm) = match together {
-            Some((n, r)) => (TestReturns::of(r, task), n.clone(), algorithm(r)),
-            None => {
-                (TestReturns { pooled: None, run_means: None, diverged: 0 }, "–".to_string(), "–".to_string())
-            }
+            Some((n, r)) => (TestReturns::of(r, task), Cell::text(n), algorithm(r)),
+            None => (
+                TestReturns { pooled: None, run_means: None, diverged: 0 },
+                Cell::Text(None),
+                Cell::Text(None),
+            ),
         };
         table2.push(vec![
-            task.clone(),
-            name.clone(),
+            Cell::text(task),
+            Cell::text(name),
             algorithm(runs),
             alone.cell(),
             alone.spread(),
@@ -443,11 +446,16 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
                 envs.len(),
                 settings.algorithm_name()
             ),
-            &["task", "test return", "std of run means", "runs"],
+            &[
+                ("task", "task"),
+                ("test return", "test_return"),
+                ("std of run means", "test_return_std_of_run_means"),
+                ("runs", "runs"),
+            ],
         );
         for task in &tasks {
             let returns = TestReturns::of(runs, task);
-            table.push(vec![task.clone(), returns.cell(), returns.spread(), returns.runs()]);
+            table.push(vec![Cell::text(task), returns.cell(), returns.spread(), returns.runs()]);
         }
         table3.push((name.clone(), table));
     }
@@ -460,22 +468,28 @@ pub fn transfer(runs: &[RunData]) -> (Table, Vec<Vec<f64>>) {
     let k = tasks.len();
     let mut table = Table::new(
         "Effective crossovers (row = donor's task, column = receiver's task)",
-        &["scope", "donor", "receiver", "attempts", "effective", "percent"],
+        &[
+            ("scope", "scope"),
+            ("donor", "donor"),
+            ("receiver", "receiver"),
+            ("attempts", "attempts"),
+            ("effective", "effective"),
+            ("percent", "effective_percent"),
+        ],
     );
     let (mut attempts, mut effective) = (vec![0u64; k * k], vec![0u64; k * k]);
     let percent = |e: u64, a: u64| if a == 0 { f64::NAN } else { 100.0 * e as f64 / a as f64 };
-    let format = |p: f64| if p.is_nan() { String::new() } else { format!("{p:.2}") };
     let push = |table: &mut Table, scope: &str, a: &[u64], e: &[u64]| {
         for donor in 0..k {
             for receiver in 0..k {
                 let i = donor * k + receiver;
                 table.push(vec![
-                    scope.to_string(),
-                    tasks[donor].clone(),
-                    tasks[receiver].clone(),
-                    a[i].to_string(),
-                    e[i].to_string(),
-                    format(percent(e[i], a[i])),
+                    Cell::text(scope),
+                    Cell::text(&tasks[donor]),
+                    Cell::text(&tasks[receiver]),
+                    Cell::count(a[i]),
+                    Cell::count(e[i]),
+                    Cell::percent(Some(percent(e[i], a[i])), 2, false),
                 ]);
             }
         }
@@ -519,7 +533,15 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
     let generations = runs.iter().map(|r| r.log.generations.len()).min().unwrap_or(0);
     let mut table = Table::new(
         "Best fitness per task against evaluations and env steps (mean and std over runs; std divides by n)",
-        &["generation", "evaluations", "task", "mean", "std", "runs", "env_steps"],
+        &[
+            ("generation", "generation"),
+            ("evaluations", "evaluations"),
+            ("task", "task"),
+            ("mean", "best_fitness_mean"),
+            ("std", "best_fitness_std"),
+            ("runs", "runs"),
+            ("env steps", "env_steps"),
+        ],
     );
     let mut series: Vec<svg::Series> = tasks
         .iter()
@@ -535,13 +557,13 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
             let values: Vec<f64> = runs.iter().map(|r| r.log.generations[g].best[k].fitness).collect();
             let s = Stats::of(&values).expect("at least one run");
             table.push(vec![
-                g.to_string(),
-                format!("{evaluations:.0}"),
-                task.clone(),
-                format!("{:.4}", s.mean),
-                format!("{:.4}", s.std),
-                s.n.to_string(),
-                format!("{env_steps:.0}"),
+                Cell::count(g),
+                Cell::number(evaluations, 0),
+                Cell::text(task),
+                Cell::number(s.mean, 4),
+                Cell::number(s.std, 4),
+                Cell::count(s.n),
+                Cell::number(env_steps, 0),
             ]);
             series[k].x.push(match axis {
                 Axis::Evaluations => evaluations,
@@ -576,12 +598,23 @@ impl Outputs<'_> {
         Ok(())
     }
 
-    /// A table into `tables.md` and the report, and as `csv` (and LaTeX as `tex`).
-    fn table(&mut self, table: &Table, csv: &str, tex: Option<&str>) -> Result<()> {
+    /// A table's machine columns as `csv` and as Parquet beside it (`.parquet` for `.csv`).
+    /// `kind` names the table in the Parquet schema's tag (`schemas/analysis-tables.md`).
+    fn data(&mut self, csv: &str, kind: &str, table: &Table) -> Result<()> {
+        self.file(csv, &table.csv())?;
+        let stem = csv.strip_suffix(".csv").expect("a table's file name ends in .csv");
+        let path = self.dir.join(format!("{stem}.parquet"));
+        machine::write_parquet(&path, table, &machine::tag(kind))?;
+        self.written.push(path);
+        Ok(())
+    }
+
+    /// A table into `tables.md` and the report, as data (CSV and Parquet), and LaTeX as `tex`.
+    fn table(&mut self, table: &Table, (csv, kind): (&str, &str), tex: Option<&str>) -> Result<()> {
         self.md.push('\n');
         self.md.push_str(&table.markdown());
         self.report.table(table);
-        self.file(csv, &table.csv())?;
+        self.data(csv, kind, table)?;
         if let Some(tex) = tex {
             self.file(tex, &table.latex())?;
         }
@@ -607,8 +640,19 @@ pub struct Analysis {
 /// The report's largest lineage graph (the newest generations of a larger ancestry).
 const REPORT_LINEAGE_NODES: usize = 250;
 
-/// Analyses every log below `inputs` into `out_dir` (replacing earlier analysis files there).
-pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
+/// How `analyse` treats its output folder.
+#[derive(Debug, Clone, Default)]
+pub struct AnalyseOptions {
+    /// Write into a folder that holds other files than an earlier analysis (leaving them as
+    /// they are) instead of refusing it.
+    pub force: bool,
+}
+
+/// Analyses every log below `inputs` into `out_dir`. The folder then holds this analysis alone:
+/// an earlier analysis's files are replaced, or removed where this one does not write them
+/// (`analysis.json` lists them); a folder holding anything else is refused unless forced.
+pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> Result<Analysis> {
+    let earlier = folder::prepare(out_dir, options.force)?;
     crate::fsutil::create_dir(out_dir)?;
     // What a killed analyse left: its temporaries (the analysis files themselves are replaced).
     crate::fsutil::remove_stale_temporaries(out_dir)?;
@@ -638,32 +682,32 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
 
     let (all, table2, table3) = tables(&loaded);
     out.report.heading(2, "Test returns");
-    out.table(&all, files::TEST_RETURNS, None)?;
+    out.table(&all, (files::TEST_RETURNS, "test-returns"), None)?;
     if !table2.rows.is_empty() {
-        out.table(&table2, files::TABLE2.0, Some(files::TABLE2.1))?;
+        out.table(&table2, (files::TABLE2.0, "table2"), Some(files::TABLE2.1))?;
     }
     for (name, table) in &table3 {
         let (csv, tex) = files::table3(name);
-        out.table(table, &csv, Some(&tex))?;
+        out.table(table, (&csv, "table3"), Some(&tex))?;
     }
     let groups = compare::groups(&loaded.experiments);
     if !groups.is_empty() {
         out.report.heading(2, "Algorithms compared");
         let (algorithms, gap) = (compare::table(&groups), compare::gap_table(&groups, &loaded.experiments));
-        out.table(&algorithms, files::ALGORITHMS, None)?;
+        out.table(&algorithms, (files::ALGORITHMS, "algorithms"), None)?;
         for group in &groups {
             for (file, figure) in compare::convergence_figures(group) {
                 out.figure(&file, &figure)?;
             }
         }
         if !gap.rows.is_empty() {
-            out.table(&gap, files::GAP, None)?;
+            out.table(&gap, (files::GAP, "gap"), None)?;
         }
     }
     let transfer_learning = learning::comparisons(&loaded.experiments);
     if !transfer_learning.is_empty() {
         out.report.heading(2, "Transfer learning by gradient");
-        out.table(&learning::table(&transfer_learning), files::TL_METRICS, None)?;
+        out.table(&learning::table(&transfer_learning), (files::TL_METRICS, "tl-metrics"), None)?;
         for (task, [by_steps, by_seconds]) in learning::figures(&transfer_learning, &loaded.experiments) {
             let panels = [
                 svg::Panel { label: "against env steps (log10)".into(), lines: &by_steps },
@@ -681,13 +725,13 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let injections = compare::injections(&loaded.experiments);
     if !injections.rows.is_empty() {
         out.report.heading(2, "Evolution and gradient learning together");
-        out.table(&injections, files::INJECTIONS, None)?;
+        out.table(&injections, (files::INJECTIONS, "injections"), None)?;
     }
     for (name, runs) in &loaded.experiments {
         let tasks = runs[0].log.header.task_names();
         out.report.heading(2, &format!("Experiment {name}"));
         if let Some((table, series, finals)) = compare::rmp(runs) {
-            out.file(&files::rmp_csv(name), &table.csv())?;
+            out.data(&files::rmp_csv(name), "rmp", &table)?;
             for (file, figure) in compare::rmp_figures(name, &tasks, &series, &finals) {
                 out.figure(&file, &figure)?;
             }
@@ -695,14 +739,14 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
         // Crossover transfer exists only between evolved genomes.
         if tasks.len() > 1 && runs[0].log.header.settings.gradient().is_none() {
             let (table, matrix) = transfer(runs);
-            out.file(&files::transfer_csv(name), &table.csv())?;
+            out.data(&files::transfer_csv(name), "transfer", &table)?;
             let title = format!("{name}: effective crossover % ({} runs)", runs.len());
             let figure =
                 svg::heat_map(&title, &tasks, &matrix, ("donor's task", "receiver's task"), "no crossover");
             out.figure(&files::transfer_svg(name), &figure)?;
         }
         let (table, series) = convergence(runs, Axis::Evaluations);
-        out.file(&files::convergence_csv(name), &table.csv())?;
+        out.data(&files::convergence_csv(name), "convergence", &table)?;
         let title = format!("{name}: best fitness per task ({} runs)", runs.len());
         out.figure(
             &files::convergence_svg(name),
@@ -712,8 +756,8 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     }
     let ancestry = lineage.finish()?;
     out.written.push(out_dir.join(files::LINEAGE));
-    out.file(files::ANCESTRY, &ancestry.csv())?;
-    out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page.\n");
+    out.data(files::ANCESTRY, "ancestry", &ancestry)?;
+    out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page. Every CSV has a Parquet twin with the same columns, one plain number per cell (`schemas/analysis-tables.md`); `analysis.json` lists every file.\n");
     out.md.push_str("\n## Problems\n\n");
     out.report.heading(2, "Problems");
     if loaded.problems.is_empty() {
@@ -729,6 +773,8 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path) -> Result<Analysis> {
     let html = out.report.html();
     out.file(files::REPORT, &html)?;
     let runs = loaded.experiments.values().map(Vec::len).sum();
+    folder::finish(out_dir, earlier, inputs, runs, &loaded.problems, &out.written)?;
+    out.written.push(out_dir.join(files::MANIFEST));
     Ok(Analysis { written: out.written, problems: loaded.problems, runs })
 }
 
@@ -737,16 +783,16 @@ fn settings_table(loaded: &Loaded) -> Table {
     let mut table = Table::new(
         "Experiments",
         &[
-            "experiment",
-            "algorithm",
-            "tasks",
-            "runs read",
-            "population",
-            "generations",
-            "episodes",
-            "max steps",
-            "hidden",
-            "seed",
+            ("experiment", "experiment"),
+            ("algorithm", "algorithm"),
+            ("tasks", "tasks"),
+            ("runs read", "runs_read"),
+            ("population", "population"),
+            ("generations", "generations"),
+            ("episodes", "episodes"),
+            ("max steps", "max_steps"),
+            ("hidden", "hidden"),
+            ("seed", "seed"),
         ],
     );
     for (name, runs) in &loaded.experiments {
@@ -757,16 +803,16 @@ fn settings_table(loaded: &Loaded) -> Table {
         let unused = MfeaSettings::default();
         let mfea = s.mfea().unwrap_or(&unused);
         table.push(vec![
-            name.clone(),
-            s.algorithm_name().to_string(),
-            h.task_names().join(", "),
-            format!("{} of {}", runs.len(), s.runs),
-            mfea.population.to_string(),
-            mfea.generations.to_string(),
-            s.episodes.to_string(),
-            s.max_steps.to_string(),
-            format!("{:?}", s.hidden),
-            h.root_seed.to_string(),
+            Cell::text(name),
+            Cell::text(s.algorithm_name()),
+            Cell::text(h.task_names().join(", ")),
+            Cell::text(format!("{} of {}", runs.len(), s.runs)),
+            Cell::count(mfea.population),
+            Cell::count(mfea.generations),
+            Cell::count(s.episodes),
+            Cell::count(s.max_steps),
+            Cell::text(format!("{:?}", s.hidden)),
+            Cell::count(h.root_seed),
         ]);
     }
     table

@@ -77,10 +77,10 @@ impl Report {
             let _ = write!(self.body, "<th>{}</th>", escape(cell));
         }
         self.body.push_str("</tr></thead><tbody>\n");
-        for row in &table.rows {
+        for i in 0..table.rows.len() {
             self.body.push_str("<tr>");
-            for cell in row {
-                let _ = write!(self.body, "<td>{}</td>", escape(cell));
+            for cell in table.display_row(i) {
+                let _ = write!(self.body, "<td>{}</td>", escape(&cell));
             }
             self.body.push_str("</tr>\n");
         }
@@ -138,8 +138,8 @@ mod tests {
     fn the_page_lists_every_heading_and_escapes_text() {
         let mut report = Report::new("a <study>");
         report.heading(2, "Tables");
-        let mut table = Table::new("t", &["a", "b"]);
-        table.push(vec!["1 & 2".into(), "x".into()]);
+        let mut table = Table::new("t", &[("a", "a"), ("b", "b")]);
+        table.push(vec![super::super::Cell::text("1 & 2"), super::super::Cell::text("x")]);
         report.table(&table);
         report.heading(3, "Figures");
         report.figure("<?xml version=\"1.0\"?>\n<svg></svg>\n", "convergence-x.svg");

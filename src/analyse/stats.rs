@@ -1,5 +1,7 @@
-//! Summary statistics and the tables they fill, with one writer per format (Markdown, CSV,
-//! LaTeX), so every table is produced the same way in each.
+//! Summary statistics and the tables they fill. A table holds typed cells ([`Cell`]); it is
+//! read two ways from the same cells: formatted for people (Markdown, LaTeX, the report: "300.00
+//! ± 0.00", "24 %") and as plain columns for machines ([`Table::machine`]: one number per cell,
+//! snake_case names), which the analysis writes as CSV and Parquet. No file is written here.
 
 /// Mean and (population) standard deviation of pooled values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,30 +23,196 @@ impl Stats {
     }
 }
 
-/// How much of a budget (evaluations, env steps) the runs that reached a level spent:
-/// "mean ± std (reached/runs)", or "not reached (0/runs)".
-pub fn reach_cell(values: &[f64], runs: usize) -> String {
-    match Stats::of(values) {
-        None => format!("not reached (0/{runs})"),
-        Some(s) => format!("{:.0} ± {:.0} ({}/{runs})", s.mean, s.std, s.n),
+use crate::vecmath::fixed;
+
+/// What a missing value reads as.
+const DASH: &str = "–";
+
+/// One value of a table. The variant fixes how it reads and which machine columns it fills;
+/// every cell of a column has the same variant.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    /// Text; `None` reads as a dash and is null for machines.
+    Text(Option<String>),
+    /// A whole number.
+    Count(Option<u64>),
+    /// A number shown with `decimals` digits; machines get it unrounded.
+    Number { value: Option<f64>, decimals: usize },
+    /// A percentage, "24 %" (or "+11.4 %" when `signed`); machines get the number of percent.
+    Percent { value: Option<f64>, decimals: usize, signed: bool },
+    /// "mean ± std" with two decimals; machines: `<name>_mean`, `<name>_std`.
+    MeanStd(Option<Stats>),
+    /// What the runs that reached a level spent: "mean ± std (reached/runs)", or "not reached
+    /// (0/runs)" (a dash for no runs); machines: `<name>_mean`, `<name>_std`, `<name>_reached`
+    /// (runs that reached).
+    Reach { reached: Option<Stats>, runs: usize },
+    /// Runs counted, and apart from them those left out because they diverged: "2", or "2 (+1
+    /// diverged)"; machines: `<name>`, `<name>_diverged`.
+    Runs { counted: usize, diverged: usize },
+    /// A whole-number span: "200" where both ends agree, else "100 to 200"; machines:
+    /// `<name>_min`, `<name>_max`.
+    Span(Option<(u64, u64)>),
+}
+
+impl Cell {
+    pub fn text(text: impl Into<String>) -> Self {
+        Self::Text(Some(text.into()))
+    }
+
+    pub fn count(n: impl TryInto<u64>) -> Self {
+        Self::Count(n.try_into().ok())
+    }
+
+    pub fn number(value: f64, decimals: usize) -> Self {
+        Self::Number { value: Some(value).filter(|v| v.is_finite()), decimals }
+    }
+
+    pub fn maybe_number(value: Option<f64>, decimals: usize) -> Self {
+        Self::Number { value: value.filter(|v| v.is_finite()), decimals }
+    }
+
+    pub fn percent(value: Option<f64>, decimals: usize, signed: bool) -> Self {
+        Self::Percent { value: value.filter(|v| v.is_finite()), decimals, signed }
+    }
+
+    /// How much of a budget the runs that reached a level spent (`values`, one per such run).
+    pub fn reach(values: &[f64], runs: usize) -> Self {
+        Self::Reach { reached: Stats::of(values), runs }
+    }
+
+    /// How it reads in Markdown, LaTeX and the report.
+    pub fn display(&self) -> String {
+        match self {
+            Self::Text(text) => text.clone().unwrap_or_else(|| DASH.to_string()),
+            Self::Count(n) => n.map_or(DASH.to_string(), |n| n.to_string()),
+            Self::Number { value, decimals } => value.map_or(DASH.to_string(), |v| fixed(v, *decimals)),
+            Self::Percent { value: None, .. } => DASH.to_string(),
+            Self::Percent { value: Some(v), decimals, signed: true } => format!("{v:+.decimals$} %"),
+            Self::Percent { value: Some(v), decimals, signed: false } => {
+                format!("{} %", fixed(*v, *decimals))
+            }
+            Self::MeanStd(stats) => {
+                stats.map_or(DASH.to_string(), |s| format!("{} ± {:.2}", fixed(s.mean, 2), s.std))
+            }
+            Self::Reach { runs: 0, .. } => DASH.to_string(),
+            Self::Reach { reached: None, runs } => format!("not reached (0/{runs})"),
+            Self::Reach { reached: Some(s), runs } => {
+                format!("{:.0} ± {:.0} ({}/{runs})", s.mean, s.std, s.n)
+            }
+            Self::Runs { counted, diverged: 0 } => counted.to_string(),
+            Self::Runs { counted, diverged } => format!("{counted} (+{diverged} diverged)"),
+            Self::Span(None) => DASH.to_string(),
+            Self::Span(Some((low, high))) if low == high => low.to_string(),
+            Self::Span(Some((low, high))) => format!("{low} to {high}"),
+        }
+    }
+
+    /// Its machine columns: (suffix to the column's name, type) in order.
+    fn parts(&self) -> &'static [(&'static str, Kind)] {
+        match self {
+            Self::Text(_) => &[("", Kind::Text)],
+            Self::Count(_) => &[("", Kind::Integer)],
+            Self::Number { .. } | Self::Percent { .. } => &[("", Kind::Real)],
+            Self::MeanStd(_) => &[("_mean", Kind::Real), ("_std", Kind::Real)],
+            Self::Reach { .. } => &[("_mean", Kind::Real), ("_std", Kind::Real), ("_reached", Kind::Integer)],
+            Self::Runs { .. } => &[("", Kind::Integer), ("_diverged", Kind::Integer)],
+            Self::Span(_) => &[("_min", Kind::Integer), ("_max", Kind::Integer)],
+        }
+    }
+
+    /// Its machine values, one per part.
+    fn values(&self) -> Vec<Value> {
+        let real = |v: Option<f64>| v.map_or(Value::Null, Value::Real);
+        match self {
+            Self::Text(text) => vec![text.clone().map_or(Value::Null, Value::Text)],
+            Self::Count(n) => vec![n.map_or(Value::Null, Value::Integer)],
+            Self::Number { value, .. } | Self::Percent { value, .. } => vec![real(*value)],
+            Self::MeanStd(s) => vec![real(s.map(|s| s.mean)), real(s.map(|s| s.std))],
+            // No runs: nothing was tried, so no count of runs that reached either.
+            Self::Reach { runs: 0, .. } => vec![Value::Null; 3],
+            Self::Reach { reached, .. } => vec![
+                real(reached.map(|s| s.mean)),
+                real(reached.map(|s| s.std)),
+                Value::Integer(reached.map_or(0, |s| s.n as u64)),
+            ],
+            Self::Runs { counted, diverged } => {
+                vec![Value::Integer(*counted as u64), Value::Integer(*diverged as u64)]
+            }
+            Self::Span(span) => vec![
+                span.map_or(Value::Null, |s| Value::Integer(s.0)),
+                span.map_or(Value::Null, |s| Value::Integer(s.1)),
+            ],
+        }
     }
 }
 
-/// A table: a title, a header row and rows of cells (already formatted).
+/// A machine column's type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Text,
+    Integer,
+    Real,
+}
+
+/// A machine value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    Null,
+    Text(String),
+    Integer(u64),
+    Real(f64),
+}
+
+/// One machine column: its name, type and a value per row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MachineColumn {
+    pub name: String,
+    pub kind: Kind,
+    pub values: Vec<Value>,
+}
+
+/// A table: a title, its columns (a heading for people, a snake_case name for machines) and
+/// rows of typed cells.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
     pub title: String,
     pub header: Vec<String>,
-    pub rows: Vec<Vec<String>>,
+    pub names: Vec<String>,
+    pub rows: Vec<Vec<Cell>>,
 }
 
 impl Table {
-    pub fn new(title: impl Into<String>, header: &[&str]) -> Self {
-        Self { title: title.into(), header: header.iter().map(|h| h.to_string()).collect(), rows: Vec::new() }
+    /// `columns`: (heading, machine name) pairs.
+    pub fn new(title: impl Into<String>, columns: &[(&str, &str)]) -> Self {
+        Self {
+            title: title.into(),
+            header: columns.iter().map(|c| c.0.to_string()).collect(),
+            names: columns.iter().map(|c| c.1.to_string()).collect(),
+            rows: Vec::new(),
+        }
     }
 
-    pub fn push(&mut self, row: Vec<String>) {
+    /// Adds a row. A row of the wrong width, or a cell of another variant than its column's
+    /// first, is a bug in the table's code.
+    pub fn push(&mut self, row: Vec<Cell>) {
+        assert_eq!(row.len(), self.header.len(), "a row of table {:?} has the wrong width", self.title);
+        if let Some(first) = self.rows.first() {
+            for (k, (a, b)) in first.iter().zip(&row).enumerate() {
+                assert_eq!(
+                    std::mem::discriminant(a),
+                    std::mem::discriminant(b),
+                    "column {} of table {:?} mixes kinds of cell",
+                    self.names[k],
+                    self.title
+                );
+            }
+        }
         self.rows.push(row);
+    }
+
+    /// Row `i` as it reads.
+    pub fn display_row(&self, i: usize) -> Vec<String> {
+        self.rows[i].iter().map(Cell::display).collect()
     }
 
     pub fn markdown(&self) -> String {
@@ -54,22 +222,61 @@ impl Table {
             self.header.join(" | "),
             "---|".repeat(self.header.len())
         );
-        for row in &self.rows {
-            out.push_str(&format!("| {} |\n", row.join(" | ")));
+        for i in 0..self.rows.len() {
+            out.push_str(&format!("| {} |\n", self.display_row(i).join(" | ")));
         }
         out
     }
 
+    /// The machine columns. A table without rows has none to type its columns by: each
+    /// column is then one text column of its name.
+    pub fn machine(&self) -> Vec<MachineColumn> {
+        let Some(first) = self.rows.first() else {
+            return self
+                .names
+                .iter()
+                .map(|name| MachineColumn { name: name.clone(), kind: Kind::Text, values: Vec::new() })
+                .collect();
+        };
+        let mut columns = Vec::new();
+        for (k, cell) in first.iter().enumerate() {
+            for (part, (suffix, kind)) in cell.parts().iter().enumerate() {
+                let values = self.rows.iter().map(|row| row[k].values().swap_remove(part)).collect();
+                columns.push(MachineColumn {
+                    name: format!("{}{suffix}", self.names[k]),
+                    kind: *kind,
+                    values,
+                });
+            }
+        }
+        columns
+    }
+
+    /// The machine columns as CSV: nulls empty, reals in full (the shortest form that reads
+    /// back to the same f64).
     pub fn csv(&self) -> String {
-        let quote = |cell: &String| {
+        let quote = |cell: &str| {
             if cell.contains([',', '"', '\n']) {
                 format!("\"{}\"", cell.replace('"', "\"\""))
             } else {
-                cell.clone()
+                cell.to_string()
             }
         };
-        let line = |cells: &[String]| cells.iter().map(quote).collect::<Vec<_>>().join(",") + "\n";
-        std::iter::once(line(&self.header)).chain(self.rows.iter().map(|r| line(r))).collect()
+        let columns = self.machine();
+        let mut out = columns.iter().map(|c| quote(&c.name)).collect::<Vec<_>>().join(",") + "\n";
+        for i in 0..self.rows.len() {
+            let cells: Vec<String> = columns
+                .iter()
+                .map(|c| match &c.values[i] {
+                    Value::Null => String::new(),
+                    Value::Text(t) => quote(t),
+                    Value::Integer(n) => n.to_string(),
+                    Value::Real(v) => v.to_string(),
+                })
+                .collect();
+            out.push_str(&(cells.join(",") + "\n"));
+        }
+        out
     }
 
     pub fn latex(&self) -> String {
@@ -80,17 +287,15 @@ impl Table {
             "r".repeat(self.header.len().saturating_sub(1)),
             self.header.iter().map(escape).collect::<Vec<_>>().join(" & ")
         );
-        for row in &self.rows {
-            out.push_str(&format!("{} \\\\\n", row.iter().map(escape).collect::<Vec<_>>().join(" & ")));
+        for i in 0..self.rows.len() {
+            out.push_str(&format!(
+                "{} \\\\\n",
+                self.display_row(i).iter().map(escape).collect::<Vec<_>>().join(" & ")
+            ));
         }
         out.push_str("\\hline\n\\end{tabular}\n");
         out
     }
-}
-
-/// `mean ± std` with two decimals, or a dash.
-pub fn mean_std(stats: Option<Stats>) -> String {
-    stats.map_or("–".to_string(), |s| format!("{:.2} ± {:.2}", s.mean, s.std))
 }
 
 #[cfg(test)]
@@ -106,12 +311,68 @@ mod tests {
     }
 
     #[test]
-    fn every_format_writes_every_cell() {
-        let mut t = Table::new("Returns", &["task", "mean"]);
-        t.push(vec!["cartpole:A".into(), "1.00 ± 0.50".into()]);
-        t.push(vec!["a,b".into(), "x".into()]);
-        assert!(t.markdown().contains("| cartpole:A | 1.00 ± 0.50 |"));
-        assert_eq!(t.csv(), "task,mean\ncartpole:A,1.00 ± 0.50\n\"a,b\",x\n");
-        assert!(t.latex().contains("cartpole:A & 1.00 $\\pm$ 0.50 \\\\"));
+    fn people_read_formatted_cells_and_machines_read_one_number_per_column() {
+        let mut t = Table::new(
+            "Returns",
+            &[
+                ("task", "task"),
+                ("test return", "test_return"),
+                ("to 90 %", "to_90_percent"),
+                ("runs", "runs"),
+            ],
+        );
+        let stats = Stats { n: 4, mean: 1.0, std: 0.5 };
+        t.push(vec![
+            Cell::text("cartpole:A"),
+            Cell::MeanStd(Some(stats)),
+            Cell::reach(&[840.0], 2),
+            Cell::Runs { counted: 2, diverged: 1 },
+        ]);
+        t.push(vec![
+            Cell::text("a,b"),
+            Cell::MeanStd(None),
+            Cell::reach(&[], 2),
+            Cell::Runs { counted: 3, diverged: 0 },
+        ]);
+        assert!(t.markdown().contains("| cartpole:A | 1.00 ± 0.50 | 840 ± 0 (1/2) | 2 (+1 diverged) |"));
+        assert!(t.markdown().contains("| a,b | – | not reached (0/2) | 3 |"));
+        assert_eq!(
+            t.csv(),
+            "task,test_return_mean,test_return_std,to_90_percent_mean,to_90_percent_std,to_90_percent_reached,runs,runs_diverged\n\
+             cartpole:A,1,0.5,840,0,1,2,1\n\"a,b\",,,,,0,3,0\n"
+        );
+        assert!(t.latex().contains("cartpole:A & 1.00 $\\pm$ 0.50 & 840 $\\pm$ 0 (1/2)"));
+    }
+
+    #[test]
+    fn percentages_and_spans_read_with_their_units_and_give_plain_numbers() {
+        let mut t = Table::new(
+            "t",
+            &[("recovered", "recovered_percent"), ("change", "change_percent"), ("steps", "steps")],
+        );
+        t.push(vec![
+            Cell::percent(Some(24.4), 0, false),
+            Cell::percent(Some(11.44), 1, true),
+            Cell::Span(Some((100, 200))),
+        ]);
+        t.push(vec![
+            Cell::percent(Some(f64::NAN), 0, false),
+            Cell::percent(Some(-3.0), 1, true),
+            Cell::Span(Some((200, 200))),
+        ]);
+        assert_eq!(t.display_row(0), ["24 %", "+11.4 %", "100 to 200"]);
+        assert_eq!(t.display_row(1), ["–", "-3.0 %", "200"]);
+        assert_eq!(
+            t.csv(),
+            "recovered_percent,change_percent,steps_min,steps_max\n24.4,11.44,100,200\n,-3,200,200\n"
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "mixes kinds of cell")]
+    fn a_column_holds_one_kind_of_cell() {
+        let mut t = Table::new("t", &[("a", "a")]);
+        t.push(vec![Cell::count(1u64)]);
+        t.push(vec![Cell::text("x")]);
     }
 }

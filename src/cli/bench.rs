@@ -32,15 +32,16 @@ pub struct BenchCommand {
     #[arg(long, default_value_t = 3, value_parser = at_least_one)]
     repeat: usize,
     /// Engines to measure (scalar, lockstep-portable, lockstep-sse2, lockstep-avx2,
-    /// lockstep-avx512); all that this CPU has by default.
-    #[arg(long, value_delimiter = ',')]
+    /// lockstep-avx512, and the best of them with libm's physics one value at a time, such as
+    /// lockstep-avx2-libm); all that this CPU has by default.
+    #[arg(long, num_args = 1.., value_delimiter = ',')]
     engines: Vec<String>,
     /// Seed of the random genomes and their episodes.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Hidden layers of the networks whose forward throughput is measured after the episodes
     /// (`64x64` is two layers of 64), each on cartpole's 4 and LunarLander's 8 inputs.
-    #[arg(long, value_delimiter = ',', default_values = ["16x16x16", "64x64", "256x256"])]
+    #[arg(long, num_args = 1.., value_delimiter = ',', default_values = ["16x16x16", "64x64", "256x256"])]
     networks: Vec<String>,
 }
 
@@ -64,7 +65,10 @@ fn at_least_one_u32(text: &str) -> Result<u32, String> {
 impl BenchCommand {
     pub fn run(self) -> anyhow::Result<()> {
         let settings = BenchSettings {
-            tasks: self.tasks.iter().map(|t| TaskSpec::parse(t)).collect::<Result<_, _>>()?,
+            tasks: super::args::split_list(&self.tasks)
+                .iter()
+                .map(|t| TaskSpec::parse(t))
+                .collect::<Result<_, _>>()?,
             genomes: self.genomes,
             episodes: self.episodes,
             max_steps: self.max_steps,

@@ -18,9 +18,9 @@ pub struct BenchRecordingCommand {
     /// Runs of each kind; the fastest is reported.
     #[arg(long, default_value_t = 3, value_parser = super::bench::at_least_one)]
     repeat: usize,
-    /// Where the scratch log is written (and removed).
-    #[arg(long, default_value = "out")]
-    scratch: PathBuf,
+    /// The folder the scratch log is written into (and removed from).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
 }
 
 impl BenchRecordingCommand {
@@ -40,8 +40,8 @@ impl BenchRecordingCommand {
                 }
             })?,
         };
-        mfea_rl::fsutil::create_dir(&self.scratch)?;
-        let cost = recording_cost(&pipeline, index, self.repeat, &self.scratch)?;
+        mfea_rl::fsutil::create_dir(&self.out)?;
+        let cost = recording_cost(&pipeline, index, self.repeat, &self.out)?;
         println!("experiment {} (run 0), best of {}:", pipeline.experiments[index].name, self.repeat);
         println!("  without recording {:8.3} s", cost.seconds_without);
         println!("  with recording    {:8.3} s", cost.seconds_with);

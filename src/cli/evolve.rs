@@ -8,6 +8,7 @@ use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
 use mfea_rl::fsutil::Overwrite;
 use mfea_rl::log::RecorderOptions;
 
+use super::args::{Quiet, Selection};
 use super::progress::{GenerationProgress, generation_bar};
 
 /// Evolve every (experiment, run) of a pipeline, each into
@@ -19,21 +20,16 @@ pub struct EvolveCommand {
     /// Output folder [default: out/<pipeline name>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Only this experiment (repeatable).
-    #[arg(long = "experiment", value_name = "NAME")]
-    experiments: Vec<String>,
-    /// Only this run index (repeatable).
-    #[arg(long = "run", value_name = "N")]
-    runs: Vec<u32>,
+    #[command(flatten)]
+    selection: Selection,
     /// Replace existing logs.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
     /// Continue interrupted runs from their last complete generation; leave complete ones.
     #[arg(long)]
     resume: bool,
-    /// No progress bar and no summaries.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    quiet: Quiet,
     /// Write genes compactly: as the few genes where a child differs from its parent or from
     /// what its crossover sibling predicts (lossless; schemas/evolve-log.md).
     #[arg(long)]
@@ -42,11 +38,11 @@ pub struct EvolveCommand {
 
 impl EvolveCommand {
     pub fn run(self) -> anyhow::Result<()> {
-        let pipeline = Pipeline::load(&self.pipeline)?;
+        let pipeline = Pipeline::load_only(&self.pipeline, &self.selection.experiments)?;
         let options = EvolveOptions {
             out_dir: self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name)),
-            experiments: self.experiments.clone(),
-            runs: self.runs.clone(),
+            experiments: self.selection.experiments.clone(),
+            runs: self.selection.runs.clone(),
             overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
             resume: self.resume,
             recorder: RecorderOptions { compact_genes: self.compact_genes, ..RecorderOptions::default() },
@@ -55,7 +51,7 @@ impl EvolveCommand {
         let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
         for job in &jobs {
             let experiment = &pipeline.experiments[job.experiment];
-            let bar = generation_bar(experiment.iteration_limit() as u64, self.quiet);
+            let bar = generation_bar(experiment.iteration_limit() as u64, self.quiet.quiet);
             bar.set_prefix(format!("{} run {}", experiment.name, job.run));
             let tasks: Vec<String> = experiment.tasks.iter().map(|t| t.name()).collect();
             let mut progress = GenerationProgress::new(&bar, tasks);
@@ -66,7 +62,7 @@ impl EvolveCommand {
                 eprintln!("warning: {} run {}: {note}", experiment.name, job.run);
             }
             if summary.already_complete {
-                if !self.quiet {
+                if !self.quiet.quiet {
                     eprintln!(
                         "{} run {}: already complete in {}",
                         experiment.name,
@@ -76,16 +72,16 @@ impl EvolveCommand {
                 }
                 continue;
             }
-            if let (Some(generation), false) = (summary.resumed_from, self.quiet) {
+            if let (Some(generation), false) = (summary.resumed_from, self.quiet.quiet) {
                 eprintln!("{} run {}: resumed after generation {generation}", experiment.name, job.run);
             }
-            if summary.restarted && !self.quiet {
+            if summary.restarted && !self.quiet.quiet {
                 eprintln!(
                     "{} run {}: the interrupted run ran again from its start (a learner's run repeats exactly)",
                     experiment.name, job.run
                 );
             }
-            if !self.quiet {
+            if !self.quiet.quiet {
                 let best: Vec<String> = summary
                     .finished
                     .best

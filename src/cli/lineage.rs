@@ -2,11 +2,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::{Args, ValueEnum};
 use mfea_rl::analyse::{Ancestry, final_bests};
 use mfea_rl::fsutil::{Overwrite, write_whole};
 use mfea_rl::log::read_log_in_progress;
+
+use super::args::Quiet;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Format {
@@ -29,13 +30,17 @@ pub struct LineageCommand {
     /// List ancestors only up to this many parent steps (text; json has them all).
     #[arg(long)]
     depth: Option<u32>,
-    /// Also draw the ancestry graph into this SVG file (of the first genome traced); an
-    /// existing file is kept unless --force.
+    /// Also draw the ancestry graph of the first genome traced, as lineage-genome<id>.svg.
     #[arg(long)]
-    svg: Option<PathBuf>,
-    /// Replace an existing --svg file.
+    svg: bool,
+    /// The folder the drawing goes into [default: the log's folder].
+    #[arg(long, value_name = "DIR", requires = "svg")]
+    out: Option<PathBuf>,
+    /// Replace an existing drawing.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    quiet: Quiet,
     /// The largest number of ancestors the graph draws (the newest generations first).
     #[arg(long, default_value_t = 600)]
     max_nodes: usize,
@@ -43,18 +48,22 @@ pub struct LineageCommand {
 
 impl LineageCommand {
     pub fn run(self) -> anyhow::Result<()> {
-        // Refused before any work or output: an existing file is not replaced without --force.
-        if let (Some(path), false) = (&self.svg, self.force)
-            && mfea_rl::fsutil::occupied(path)
-        {
-            return Err(mfea_rl::Error::WouldOverwrite { path: path.clone() })
-                .with_context(|| format!("--svg {}", path.display()));
-        }
         let log = read_log_in_progress(&self.log)?;
-        if let Some(cut) = &log.cut {
+        if let (Some(cut), false) = (&log.cut, self.quiet.quiet) {
             eprintln!("note: {}: {cut}; reading its complete generations", self.log.display());
         }
         let genomes = if self.genome.is_empty() { final_bests(&log) } else { self.genome.clone() };
+        let folder = match &self.out {
+            Some(dir) => dir.clone(),
+            None => self.log.parent().map_or_else(|| PathBuf::from("."), std::path::Path::to_path_buf),
+        };
+        let drawing = genomes.first().map(|id| folder.join(format!("lineage-genome{id}.svg")));
+        // Refused before any work or output: an existing file is not replaced without --force.
+        if let (true, Some(path), false) = (self.svg, &drawing, self.force)
+            && mfea_rl::fsutil::occupied(path)
+        {
+            return Err(mfea_rl::Error::WouldOverwrite { path: path.clone() }.into());
+        }
         if genomes.is_empty() {
             anyhow::bail!("`{}` has no complete generation yet: no final best to trace", self.log.display());
         }
@@ -81,7 +90,7 @@ impl LineageCommand {
                 println!("{}", serde_json::to_string_pretty(&document)?);
             }
         }
-        if let Some(path) = &self.svg {
+        if let (true, Some(path)) = (self.svg, &drawing) {
             let first = &traced[0];
             let title = format!(
                 "{} run {}: ancestry of genome {} ({})",
@@ -91,8 +100,11 @@ impl LineageCommand {
                 first.root().task
             );
             let overwrite = if self.force { Overwrite::Replace } else { Overwrite::Refuse };
-            write_whole(path, first.svg(&title, self.max_nodes).as_bytes(), overwrite)
-                .with_context(|| format!("--svg {}", path.display()))?;
+            mfea_rl::fsutil::create_dir(&folder)?;
+            write_whole(path, first.svg(&title, self.max_nodes).as_bytes(), overwrite)?;
+            if !self.quiet.quiet {
+                eprintln!("drew the ancestry of genome {} into {}", first.genome_id, path.display());
+            }
         }
         Ok(())
     }

@@ -3,6 +3,7 @@
 //! Not here: logic. Subcommands turn raw arguments into library calls and nothing more.
 
 mod analyse;
+mod args;
 mod bench;
 mod bench_bridge;
 mod bench_recording;
@@ -51,15 +52,19 @@ enum Command {
 pub fn hint(error: &mfea_rl::Error) -> Option<&'static str> {
     use mfea_rl::Error;
     Some(match error {
-        Error::ForeignLog { .. } => "; move it away or use another --out",
+        Error::ForeignLog { .. } => "; move it away, use another --out, or pass --force to evolve it again",
         Error::WouldOverwrite { .. } => "; pass --force to overwrite it",
         Error::RunInUse { .. } => "; wait for it to finish, or use another --out",
         Error::InterruptedRunExists { .. } => {
             "; continue it with --resume, or pass --force to discard it and start over"
         }
+        Error::DanglingLink { .. } => "; remove the link, or pass --force to replace it",
         Error::DamagedPartial { .. } => "; move it away, or pass --force to discard it and start over",
         Error::Interrupted { .. } => "; run the same command with --resume to continue",
         Error::ReplayOutputs { .. } => "; pass --force to write them again",
+        Error::NotAnAnalysisFolder { .. } => {
+            "; choose another --out, or pass --force to write beside what it holds"
+        }
         _ => return None,
     })
 }
@@ -82,5 +87,14 @@ impl Cli {
             Command::BenchTraining(command) => command.run(),
             Command::VerifyMath(command) => command.run(),
         }
+    }
+}
+
+/// "1 run", "2 runs" (`nouns` where the plural is not the noun and an s).
+pub fn plural(n: u64, noun: &str, nouns: Option<&str>) -> String {
+    match (n, nouns) {
+        (1, _) => format!("1 {noun}"),
+        (_, Some(nouns)) => format!("{n} {nouns}"),
+        (_, None) => format!("{n} {noun}s"),
     }
 }

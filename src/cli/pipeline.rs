@@ -5,13 +5,14 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Args;
-use mfea_rl::analyse::analyse;
+use mfea_rl::analyse::{AnalyseOptions, analyse};
 use mfea_rl::config::Pipeline;
-use mfea_rl::evolve::evolve_run;
+use mfea_rl::evolve::{EvolveOptions, evolve_run};
 use mfea_rl::fsutil::Overwrite;
 use mfea_rl::pipeline::{Progress, Shard, jobs, progress, tidy};
 use mfea_rl::replay::{ReplayOptions, replay_log};
 
+use super::args::{Quiet, Selection};
 use super::progress::{GenerationProgress, generation_bar};
 
 /// Runs evolved (and replayed) at the same time.
@@ -26,12 +27,17 @@ pub struct PipelineCommand {
     /// Output folder [default: out/<pipeline name>].
     #[arg(long)]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    selection: Selection,
     /// Run only shard I of N (I from 0): the k-th (experiment, run) pair belongs to shard k mod N.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
-    /// No progress bar and no per-run summaries.
+    /// Evolve again the runs whose logs were made under other settings (replacing them)
+    /// instead of refusing them.
     #[arg(long)]
-    quiet: bool,
+    force: bool,
+    #[command(flatten)]
+    quiet: Quiet,
     /// Write genes compactly (see `evolve --compact-genes`).
     #[arg(long)]
     compact_genes: bool,
@@ -40,17 +46,18 @@ pub struct PipelineCommand {
 impl PipelineCommand {
     pub fn run(self) -> anyhow::Result<()> {
         let started = std::time::Instant::now();
-        let pipeline = Pipeline::load(&self.pipeline)?;
+        let pipeline = Pipeline::load_only(&self.pipeline, &self.selection.experiments)?;
         let shard = self.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
         let out = self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name));
-        let (mut options, jobs) = jobs(&pipeline, out.clone(), shard)?;
+        let (mut options, jobs) =
+            jobs(&pipeline, out.clone(), &self.selection.experiments, &self.selection.runs, shard)?;
         options.recorder.compact_genes = self.compact_genes;
         let replay_options = ReplayOptions { overwrite: Overwrite::Replace, ..ReplayOptions::default() };
         let limits: Vec<u64> =
             jobs.iter().map(|job| pipeline.experiments[job.experiment].iteration_limit() as u64).collect();
-        let bar = generation_bar(limits.iter().sum(), self.quiet);
+        let bar = generation_bar(limits.iter().sum(), self.quiet.quiet);
         let say = |text: String| {
-            if !self.quiet {
+            if !self.quiet.quiet {
                 bar.suspend(|| eprintln!("{text}"));
             }
         };
@@ -62,9 +69,19 @@ impl PipelineCommand {
             tidy(job)?;
             let mut watch =
                 GenerationProgress::new(&bar, experiment.tasks.iter().map(|t| t.name()).collect());
-            if progress(&pipeline, job)? == Progress::NeedsEvolve {
+            // A run of other settings is replaced only when asked to.
+            let replace = EvolveOptions { resume: false, overwrite: Overwrite::Replace, ..options.clone() };
+            let foreign = |e: &mfea_rl::Error| matches!(e, mfea_rl::Error::ForeignLog { .. });
+            let (needed, options) = match progress(&pipeline, job) {
+                Err(e) if self.force && foreign(&e) => (Progress::NeedsEvolve, &replace),
+                other => (other?, &options),
+            };
+            if needed == Progress::NeedsEvolve {
                 let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
-                let summary = evolve_run(&pipeline, job, &options, &mut watch)?;
+                let summary = match evolve_run(&pipeline, job, options, &mut watch) {
+                    Err(e) if self.force && foreign(&e) => evolve_run(&pipeline, job, &replace, &mut watch),
+                    other => other,
+                }?;
                 for note in &summary.notes {
                     bar.suspend(|| eprintln!("warning: {name} run {}: {note}", job.run));
                 }
@@ -147,18 +164,26 @@ impl PipelineCommand {
             return Err(mfea_rl::Error::PipelineInterrupted { runs: runs.join("; ") }.into());
         }
         bar.finish_and_clear();
-        let analysis = analyse(std::slice::from_ref(&out), &mfea_rl::run_folder::analysis_dir(&out))?;
+        // The pipeline's own analysis folder: whatever an earlier version left there is replaced.
+        let options = AnalyseOptions { force: true };
+        let analysis =
+            analyse(std::slice::from_ref(&out), &mfea_rl::run_folder::analysis_dir(&out), &options)?;
         for problem in &analysis.problems {
             say(format!("note: {problem}"));
         }
+        let shard_text = if shard == Shard::ALL {
+            String::new()
+        } else {
+            format!(" (shard {}/{})", shard.index, shard.count)
+        };
+        let dir = mfea_rl::run_folder::analysis_dir(&out);
         say(format!(
-            "pipeline {} (shard {}/{}): {} runs analysed into {} in {:.1} s",
+            "pipeline {}{shard_text}: {} analysed into {} in {:.1} s; open {}",
             pipeline.name,
-            shard.index,
-            shard.count,
-            analysis.runs,
-            mfea_rl::run_folder::analysis_dir(&out).display(),
-            started.elapsed().as_secs_f64()
+            super::plural(analysis.runs as u64, "run", None),
+            dir.display(),
+            started.elapsed().as_secs_f64(),
+            dir.join(mfea_rl::run_folder::analysis::REPORT).display(),
         ));
         Ok(())
     }

@@ -1,6 +1,6 @@
 //! `mfea-rl render`: an episode as an animated SVG.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -9,6 +9,8 @@ use mfea_rl::fsutil::{Overwrite, write_whole};
 use mfea_rl::render::{animate, episode_frames};
 use mfea_rl::replay::{EpisodeChoice, read_episode, read_policies};
 use mfea_rl::run_folder::{POLICIES, TRAJECTORIES};
+
+use super::args::Quiet;
 
 /// Draw an episode as Gymnasium's renderer does, into an animated SVG that plays in a browser:
 /// a replayed test episode (from trajectories.parquet, or the run folder holding it), or a
@@ -31,12 +33,15 @@ pub struct RenderCommand {
     /// episode).
     #[arg(long)]
     seed: Option<u64>,
-    /// The SVG file to write [default: <task>-genome<id>-episode<n>.svg in the current folder].
-    #[arg(short, long)]
+    /// The folder to write <task>-genome<id>-episode<n>.svg into [default: the folder of the
+    /// run drawn].
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Replace an existing output file.
+    /// Replace an existing drawing.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    quiet: Quiet,
 }
 
 impl RenderCommand {
@@ -89,20 +94,25 @@ impl RenderCommand {
         let Some(env) = task.env() else { bail!("{task_name}: not a built-in environment") };
         let title = format!("{task_name}, genome {genome}");
         let svg = animate(env, &title, &frames)?;
-        let out = self.out.clone().unwrap_or_else(|| {
-            PathBuf::from(format!(
-                "{}-genome{genome}-{label}.svg",
-                task_name.replace([':', '(', ')', ',', '=', ' '], "-")
-            ))
-        });
+        let name =
+            format!("{}-genome{genome}-{label}.svg", task_name.replace([':', '(', ')', ',', '=', ' '], "-"));
+        // The run's folder: where its trajectories or policies are.
+        let folder = match &self.out {
+            Some(dir) => dir.clone(),
+            None => source.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+        };
+        mfea_rl::fsutil::create_dir(&folder)?;
+        let out = folder.join(name);
         let overwrite = if self.force { Overwrite::Replace } else { Overwrite::Refuse };
         write_whole(&out, svg.as_bytes(), overwrite)?;
-        eprintln!(
-            "{}: {} steps, return {:.2}",
-            out.display(),
-            frames.len(),
-            frames.last().map_or(0.0, |f| f.ret)
-        );
+        if !self.quiet.quiet {
+            eprintln!(
+                "{}: {} steps, return {}",
+                out.display(),
+                frames.len(),
+                mfea_rl::vecmath::fixed(frames.last().map_or(0.0, |f| f.ret), 2)
+            );
+        }
         Ok(())
     }
 }

@@ -7,9 +7,12 @@ use indicatif::{ProgressBar, ProgressDrawTarget};
 use mfea_rl::fsutil::Overwrite;
 use mfea_rl::replay::{ReplayOptions, find_logs, replay_log};
 
+use super::args::Quiet;
+
 /// Re-run the best policies of evolve logs deterministically: verify recorded episodes, test
-/// each policy on fresh episodes, and write trajectories.parquet, episodes.parquet and
-/// policies.json next to each log.
+/// each policy on fresh episodes, and write trajectories.parquet, episodes.parquet,
+/// policies.json and replay.json (what was replayed, and how) next to each log. A folder's logs
+/// whose replay outputs are complete are skipped.
 #[derive(Debug, Args)]
 pub struct ReplayCommand {
     /// An evolve.mcap, or a folder searched for them (a pipeline's output).
@@ -29,9 +32,8 @@ pub struct ReplayCommand {
     /// Replace existing outputs.
     #[arg(long)]
     force: bool,
-    /// No progress bar and no summaries.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    quiet: Quiet,
 }
 
 impl ReplayCommand {
@@ -45,7 +47,7 @@ impl ReplayCommand {
             overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
             ..ReplayOptions::default()
         };
-        let bar = if self.quiet {
+        let bar = if self.quiet.quiet {
             ProgressBar::hidden()
         } else {
             ProgressBar::with_draw_target(Some(logs.len() as u64), ProgressDrawTarget::stderr())
@@ -58,7 +60,7 @@ impl ReplayCommand {
                 // replayed.
                 Err(mfea_rl::Error::WouldOverwrite { path }) if folder => {
                     bar.inc(1);
-                    if !self.quiet {
+                    if !self.quiet.quiet {
                         bar.suspend(|| {
                             eprintln!(
                                 "{}: skipped, its replay outputs are complete (`{}`; --force replays it again)",
@@ -77,7 +79,7 @@ impl ReplayCommand {
                     eprintln!("note: {}: {diverged}; its last finite policies are replayed", log.display())
                 });
             }
-            if !self.quiet {
+            if !self.quiet.quiet {
                 bar.suspend(|| {
                     eprintln!(
                         "{}: verified {} recorded episodes; {} trajectory rows in {:.2} s ({:.2} M rows/s)",

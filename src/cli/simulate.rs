@@ -8,18 +8,23 @@ use clap::Args;
 use mfea_rl::fsutil::{AtomicFile, Overwrite};
 use mfea_rl::simulate::simulate_lines;
 
+use super::args::Quiet;
+
 /// Step environments from given states through given actions (one trajectory per JSON line)
 /// and print every step: an audit tool to compare against Gymnasium.
 #[derive(Debug, Args)]
 pub struct SimulateCommand {
     /// Input JSON Lines file; `-` or nothing reads standard input.
     input: Option<PathBuf>,
-    /// Write the output here instead of standard output (atomically: complete or not at all).
-    #[arg(long)]
+    /// Write the output into this folder, as <input name>.simulated.jsonl (simulated.jsonl
+    /// for standard input), instead of to standard output; complete or not at all.
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Replace `--out` if it already exists.
+    /// Replace an existing output file.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    quiet: Quiet,
 }
 
 impl SimulateCommand {
@@ -36,7 +41,20 @@ impl SimulateCommand {
             }
         };
         let summary = match &self.out {
-            Some(path) => {
+            Some(dir) => {
+                let stem = match &self.input {
+                    Some(path) if path.as_os_str() != "-" => {
+                        path.file_stem().map_or("simulated".into(), |s| s.to_string_lossy().into_owned())
+                    }
+                    _ => String::new(),
+                };
+                let name = if stem.is_empty() {
+                    "simulated.jsonl".to_string()
+                } else {
+                    format!("{stem}.simulated.jsonl")
+                };
+                mfea_rl::fsutil::create_dir(dir)?;
+                let path = &dir.join(name);
                 let overwrite = if self.force { Overwrite::Replace } else { Overwrite::Refuse };
                 let mut out = AtomicFile::create(path, overwrite)?;
                 let summary = simulate_lines(reader, &source_name, &mut out)?;
@@ -50,7 +68,13 @@ impl SimulateCommand {
                 summary
             }
         };
-        eprintln!("simulated {} trajectories, {} steps", summary.trajectories, summary.steps);
+        if !self.quiet.quiet {
+            eprintln!(
+                "simulated {}, {}",
+                super::plural(summary.trajectories as u64, "trajectory", Some("trajectories")),
+                super::plural(summary.steps, "step", None)
+            );
+        }
         Ok(())
     }
 }

@@ -258,8 +258,25 @@ impl Pipeline {
         Self::parse(path, source)
     }
 
+    /// Loads only the experiments named in `only` (all where it is empty): the others are not
+    /// read further than their names, so a Gymnasium task of theirs is never started.
+    pub fn load_only(path: impl AsRef<Path>, only: &[String]) -> Result<Self> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            what: "cannot read the pipeline",
+            path: path.to_path_buf(),
+            cause: source,
+        })?;
+        Self::parse_only(path, source, only)
+    }
+
     /// Validates a pipeline's text; `path` names it in errors.
     pub fn parse(path: &Path, source: String) -> Result<Self> {
+        Self::parse_only(path, source, &[])
+    }
+
+    /// Validates a pipeline's text, of the experiments named in `only` (all where it is empty).
+    pub fn parse_only(path: &Path, source: String, only: &[String]) -> Result<Self> {
         let at = Locator { path, source: &source };
         let document = DeTable::parse(&source).map_err(|e| at.toml_error(&e))?;
         static KEYS: TableKeys<2> =
@@ -302,10 +319,15 @@ impl Pipeline {
             });
         }
         let mut experiments: Vec<Experiment> = Vec::new();
+        let mut names: Vec<String> = Vec::new();
         for e in &raw_experiments {
             let name = check_name(&at, &e.name, "name")?;
-            if experiments.iter().any(|other| other.name == name) {
+            if names.contains(&name) {
                 return Err(at.at(&e.name, "name", format!("`{name}` is used by an earlier experiment")));
+            }
+            names.push(name.clone());
+            if !only.is_empty() && !only.contains(&name) {
+                continue;
             }
             if e.tasks.get_ref().is_empty() {
                 return Err(at.at(&e.tasks, "tasks", "must list at least one task"));
@@ -501,21 +523,17 @@ impl Pipeline {
                     }
                     AlgorithmSettings::Evolution(mfea) => mfea,
                 };
-                mfea.validate(experiment.tasks.len(), layout.slots.len())?;
-                let bytes = 16 * layout.dimension as u128 * mfea.population as u128;
-                if bytes > 4 << 30 {
-                    return Err(Error::InvalidSetting {
-                        name: "population",
-                        value: format!("{} genomes of {} genes", mfea.population, layout.dimension),
-                        rule: "small enough for parents and offspring to fit in 4 GiB",
-                    });
-                }
-                Ok(())
+                // How large a population may be is the memory rule's to say (`footprint`), checked
+                // against this machine before anything runs.
+                mfea.validate(experiment.tasks.len(), layout.slots.len())
             });
             if let Err(error) = checked {
                 return Err(at.at(&e.name, "experiment", format!("`{}`: {error}", experiment.name)));
             }
             experiments.push(experiment);
+        }
+        if let Some(unknown) = only.iter().find(|n| !names.contains(n)) {
+            return Err(Error::UnknownExperiment { name: unknown.clone(), known: names.join(", ") });
         }
         Ok(Self { path: path.to_path_buf(), source: source.clone(), name, seed, experiments })
     }

@@ -227,6 +227,16 @@ pub struct Comparison {
     pub mismatch_count: u64,
 }
 
+/// `value` with `decimals` digits for people to read, never "-0.00": a negative that rounds to
+/// zero reads as plain zero.
+pub fn fixed(value: f64, decimals: usize) -> String {
+    let text = format!("{value:.decimals$}");
+    match text.strip_prefix('-') {
+        Some(rest) if rest.bytes().all(|b| b == b'0' || b == b'.') => rest.to_string(),
+        _ => text,
+    }
+}
+
 /// The inputs of a comparison, by groups of four (one vector): in even groups each lane takes
 /// one of four kinds, in odd groups all four lanes take the same kind, one of eight. The kinds:
 /// physics-sized angles (|x| < 8); values spread over every exponent the fast paths take
@@ -316,6 +326,15 @@ fn self_check() -> bool {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_negative_that_rounds_to_zero_reads_as_zero() {
+        assert_eq!(
+            (super::fixed(-0.001, 2), super::fixed(-0.0, 1), super::fixed(-0.5, 0)),
+            ("0.00".into(), "0.0".into(), "0".into())
+        );
+        assert_eq!(super::fixed(-1.25, 1), "-1.2");
+    }
+
     use super::*;
 
     #[test]

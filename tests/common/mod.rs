@@ -222,3 +222,110 @@ pub fn log_of_one_genome(path: &Path, pipeline: &str, genes: &[f64]) {
 /// cap), a learning rate of 1 and wide layers. Seeded, so where it diverges is fixed.
 pub const DIVERGING_DQN: &str = "learning_rate = 1.0\ngamma = 1.0\ntarget_update = 1\ndouble_dqn = false\n\
                                  truncation_is_terminal = false\nhidden = [64, 64, 64]\n";
+
+/// An analysis CSV read by its column names (the machine columns of `schemas/analysis-tables.md`).
+pub struct CsvTable {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl CsvTable {
+    /// Reads `path` (our CSVs quote only cells holding a comma or a quote).
+    pub fn read(path: &Path) -> Self {
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut lines = text.lines().map(split_csv_line);
+        let header = lines.next().unwrap_or_default();
+        Self { header, rows: lines.collect() }
+    }
+
+    /// The cell of row `row` in column `name`.
+    pub fn get(&self, row: usize, name: &str) -> &str {
+        let k = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header));
+        &self.rows[row][k]
+    }
+
+    /// The first row whose cells in the named columns are the given ones.
+    pub fn find(&self, key: &[(&str, &str)]) -> usize {
+        (0..self.rows.len())
+            .find(|&r| key.iter().all(|(name, value)| self.get(r, name) == *value))
+            .unwrap_or_else(|| panic!("no row {key:?}"))
+    }
+
+    /// The cell in column `name` as a number.
+    pub fn number(&self, row: usize, name: &str) -> f64 {
+        let cell = self.get(row, name);
+        cell.parse().unwrap_or_else(|_| panic!("{name} = {cell:?} is not a number"))
+    }
+}
+
+fn split_csv_line(line: &str) -> Vec<String> {
+    let (mut cells, mut cell, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cell.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => cells.push(std::mem::take(&mut cell)),
+            _ => cell.push(c),
+        }
+    }
+    cells.push(cell);
+    cells
+}
+
+/// Every analysis CSV in `dir` holds plain cells, every column is documented in
+/// `schemas/analysis-tables.md`, and its Parquet twin has the same columns and a documented tag.
+pub fn assert_analysis_tables_documented(dir: &Path) {
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/analysis-tables.md"))
+            .unwrap();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "csv") {
+            continue;
+        }
+        let table = CsvTable::read(&path);
+        for column in &table.header {
+            assert!(
+                doc.contains(&format!("| `{column}` |")),
+                "{}: column `{column}` is not documented",
+                path.display()
+            );
+        }
+        for row in &table.rows {
+            for cell in row {
+                let formatted =
+                    ["NaN", "–", "±", " %", "not reached", "diverged)"].iter().any(|bad| cell.contains(bad));
+                assert!(!formatted, "{}: a formatted cell {cell:?}", path.display());
+            }
+        }
+        let parquet = path.with_extension("parquet");
+        let file = std::fs::File::open(&parquet).unwrap_or_else(|e| panic!("{}: {e}", parquet.display()));
+        let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+        let schema = reader.schema().clone();
+        let names: Vec<&String> = schema.fields().iter().map(|f| f.name()).collect();
+        assert_eq!(names, table.header.iter().collect::<Vec<_>>(), "{}", parquet.display());
+        let tag = &schema.metadata()["mfea-rl.table"];
+        let kind = tag
+            .strip_prefix("analysis/")
+            .and_then(|t| t.strip_suffix("/1"))
+            .unwrap_or_else(|| panic!("tag {tag}"));
+        assert!(
+            doc.contains(&format!("## `{kind}`")),
+            "{}: table `{kind}` is not documented",
+            parquet.display()
+        );
+        let rows: usize = reader.build().unwrap().map(|b| b.unwrap().num_rows()).sum();
+        assert_eq!(rows, table.rows.len(), "{}", parquet.display());
+        checked += 1;
+    }
+    assert!(checked > 0, "no analysis table in {}", dir.display());
+}
