@@ -227,3 +227,69 @@ fn no_table_in_the_documents_is_cut_in_two_by_a_blank_line() {
         }
     }
 }
+
+#[test]
+fn the_readmes_first_screen_says_how_to_get_the_mfea_rl_command_and_what_the_tests_need() {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let first = &readme[..readme.find("\n## What a run produces").expect("the README's sections")];
+    for needed in
+        ["cargo install --locked --path .", "~/.cargo/bin", "python3", "minutes", "analysis/requirements.txt"]
+    {
+        assert!(first.contains(needed), "the README's first screen does not say `{needed}`");
+    }
+    // The guide writes `mfea-rl`; it says where that comes from before its first command.
+    let guide = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/guide.md")).unwrap();
+    let install = guide.find("cargo install --locked --path .").expect("the guide says how to install");
+    assert!(guide.find("\nmfea-rl ").is_none_or(|first_command| install < first_command));
+}
+
+#[test]
+fn the_guides_usage_lines_list_exactly_the_flags_of_each_commands_help() {
+    let guide = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/guide.md")).unwrap();
+    // Usage lines: `text` blocks whose lines start with `mfea-rl COMMAND` (continuations indented).
+    let mut usage: std::collections::BTreeMap<String, String> = std::collections::BTreeMap::new();
+    let mut in_text = false;
+    let mut current: Option<String> = None;
+    for line in guide.lines() {
+        match (line.starts_with("```"), in_text) {
+            (true, _) => {
+                in_text = line == "```text";
+                current = None;
+                continue;
+            }
+            (false, false) => continue,
+            _ => {}
+        }
+        if let Some(rest) = line.strip_prefix("mfea-rl ") {
+            let command = rest.split_whitespace().next().unwrap().to_string();
+            usage.entry(command.clone()).or_default().push_str(rest);
+            current = Some(command);
+        } else if let (Some(command), true) = (&current, line.starts_with(' ')) {
+            usage.get_mut(command).unwrap().push_str(line);
+        }
+    }
+    assert!(usage.len() >= 6, "{usage:?}");
+    let flags = |text: &str| -> std::collections::BTreeSet<String> {
+        text.split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+            .filter(|w| w.starts_with("--") && w.len() > 2)
+            .map(str::to_string)
+            .collect()
+    };
+    for (command, line) in &usage {
+        let help = Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args([command, "--help"]).output().unwrap();
+        let help = String::from_utf8_lossy(&help.stdout).into_owned();
+        let options: std::collections::BTreeSet<String> = help
+            .lines()
+            .map(str::trim_start)
+            .filter_map(|l| {
+                l.split_once(", ")
+                    .filter(|(short, _)| short.len() == 2)
+                    .map_or(Some(l), |(_, long)| Some(long))
+            })
+            .filter(|l| l.starts_with("--"))
+            .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+            .filter(|f| f != "--help" && f != "--version")
+            .collect();
+        assert_eq!(flags(line), options, "the guide's usage of `{command}` against its --help");
+    }
+}
