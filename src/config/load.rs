@@ -249,13 +249,7 @@ pub(super) fn source_task(
 impl Pipeline {
     /// Reads and validates a pipeline file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            what: "cannot read the pipeline",
-            path: path.to_path_buf(),
-            cause: source,
-        })?;
-        Self::parse(path, source)
+        Self::load_only(path, &[])
     }
 
     /// Loads only the experiments named in `only` (all where it is empty): the others are not
