@@ -99,7 +99,10 @@ impl RenderCommand {
         // The run's folder: where its trajectories or policies are.
         let folder = match &self.out {
             Some(dir) => dir.clone(),
-            None => source.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            None => source
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
         };
         mfea_rl::fsutil::create_dir(&folder)?;
         let out = folder.join(name);
