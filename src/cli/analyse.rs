@@ -28,7 +28,7 @@ pub struct AnalyseCommand {
 /// Where an analysis of `path` goes by default: `analysis/` in a folder, or in a log's folder.
 fn default_out(path: &Path) -> PathBuf {
     match path.is_file() {
-        true => mfea_rl::run_folder::analysis_dir(path.parent().unwrap_or(Path::new("."))),
+        true => mfea_rl::run_folder::analysis_dir(&super::folder_of(path)),
         false => mfea_rl::run_folder::analysis_dir(path),
     }
 }

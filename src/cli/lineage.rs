@@ -55,11 +55,7 @@ impl LineageCommand {
         let genomes = if self.genome.is_empty() { final_bests(&log) } else { self.genome.clone() };
         let folder = match &self.out {
             Some(dir) => dir.clone(),
-            None => self
-                .log
-                .parent()
-                .filter(|p| !p.as_os_str().is_empty())
-                .map_or_else(|| PathBuf::from("."), std::path::Path::to_path_buf),
+            None => super::folder_of(&self.log),
         };
         let drawing = genomes.first().map(|id| folder.join(format!("lineage-genome{id}.svg")));
         // Refused before any work or output: an existing file is not replaced without --force.

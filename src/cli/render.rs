@@ -1,6 +1,6 @@
 //! `mfea-rl render`: an episode as an animated SVG.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -99,10 +99,7 @@ impl RenderCommand {
         // The run's folder: where its trajectories or policies are.
         let folder = match &self.out {
             Some(dir) => dir.clone(),
-            None => source
-                .parent()
-                .filter(|p| !p.as_os_str().is_empty())
-                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            None => super::folder_of(&source),
         };
         mfea_rl::fsutil::create_dir(&folder)?;
         let out = folder.join(name);
