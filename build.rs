@@ -1,6 +1,8 @@
 //! Compiles the log's protobuf schemas (schemas/*.proto) without a `protoc` binary: protox
 //! parses them in pure Rust, prost generates the Rust types, and the FileDescriptorSet (with
 //! every imported file) is written beside them so that each MCAP file can embed its schemas.
+//! The same way it compiles the outside formats mfea-rl writes: ONNX's official schema and the
+//! scalar part of TensorBoard's event files (schemas/third_party).
 
 use std::path::PathBuf;
 
@@ -15,5 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     embedded.file.iter_mut().for_each(|file| file.source_code_info = None);
     std::fs::write(out.join("log_descriptor_set.bin"), prost::Message::encode_to_vec(&embedded))?;
     prost_build::Config::new().compile_fds(descriptors)?;
+    let outside = ["schemas/third_party/onnx/onnx.proto", "schemas/third_party/tensorboard/event.proto"];
+    for proto in outside {
+        println!("cargo:rerun-if-changed={proto}");
+    }
+    prost_build::Config::new().compile_fds(protox::compile(outside, ["schemas/third_party"])?)?;
     Ok(())
 }

@@ -90,6 +90,9 @@ pub enum Error {
     #[error("{} already exists", path.display())]
     WouldOverwrite { path: PathBuf },
 
+    #[error("`{}` has no policy of task `{task}`; its policies are of: {known}", path.display())]
+    NoSuchPolicy { path: PathBuf, task: String, known: String },
+
     #[error("`{}` is not an analysis folder: it holds {found}", path.display())]
     NotAnAnalysisFolder { path: PathBuf, found: String },
 

@@ -7,7 +7,8 @@
 //! environment through the worker processes of [`bridge`]) and reports to
 //! observers, one of which records the MCAP log ([`log`]); [`evolve`], [`replay`] and
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
-//! [`bench`](mod@bench) are audit and measurement tools; [`rng`] holds the one RNG and seed derivation;
+//! [`bench`](mod@bench) are audit and measurement tools; [`export`] writes policies as ONNX models or
+//! safetensors for other tools; [`rng`] holds the one RNG and seed derivation;
 //! [`fsutil`] writes output files atomically and locks run folders; [`footprint`] estimates what a
 //! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is
 //! the seam every learner plugs into: the evolutionary ones ([`mfea`]) and the gradient ones
@@ -26,6 +27,7 @@ pub mod engine;
 mod error;
 pub mod eval;
 pub mod evolve;
+pub mod export;
 pub mod footprint;
 pub mod fsutil;
 pub mod interrupt;

@@ -12,6 +12,7 @@ mod documents;
 mod environments;
 mod evaluation;
 mod evolve_cli;
+mod export;
 mod fuzz_log_reader;
 mod gradient_learners;
 mod gymnasium_bridge;

@@ -9,6 +9,7 @@ mod bench_bridge;
 mod bench_recording;
 mod bench_training;
 mod evolve;
+mod export;
 mod inspect;
 mod layout;
 mod lineage;
@@ -37,6 +38,7 @@ enum Command {
     Replay(replay::ReplayCommand),
     Render(render::RenderCommand),
     Analyse(analyse::AnalyseCommand),
+    Export(export::ExportCommand),
     Simulate(simulate::SimulateCommand),
     Lineage(lineage::LineageCommand),
     Layout(layout::LayoutCommand),
@@ -78,6 +80,7 @@ impl Cli {
             Command::Replay(command) => command.run(),
             Command::Render(command) => command.run(),
             Command::Analyse(command) => command.run(),
+            Command::Export(command) => command.run(),
             Command::Simulate(command) => command.run(),
             Command::Lineage(command) => command.run(),
             Command::Layout(command) => command.run(),

@@ -11,7 +11,7 @@
 //! Not here: the dynamics (see the environment modules).
 
 use super::gymnasium::{GYMNASIUM, GymActions, GymTask};
-use super::{Env, EnvKind};
+use super::{ActionSpace, Env, EnvKind};
 use crate::{Error, Result};
 
 /// A validated task specification: a built-in environment family with an optional preset and
@@ -160,6 +160,55 @@ impl TaskSpec {
                 GymActions::Discrete(n) => Some(n),
                 GymActions::Box { .. } => None,
             },
+        }
+    }
+
+    /// The bounds a continuous action is clipped to, per component, before it acts: by the
+    /// environment for a built-in one (pendulum's `max_torque`, the mountain car's unit force),
+    /// by mfea-rl for a Gymnasium Box. `None` for discrete actions.
+    pub fn action_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        match &self.source {
+            Source::Builtin { env: Env::Pendulum(p), .. } => {
+                let limit = p.params().max_torque;
+                Some((vec![-limit], vec![limit]))
+            }
+            Source::Builtin { env: Env::MountainCarContinuous(_), .. } => Some((vec![-1.0], vec![1.0])),
+            Source::Builtin { .. } => None,
+            Source::Gymnasium(task) => match &task.spaces.actions {
+                GymActions::Discrete(_) => None,
+                GymActions::Box { low, high } => Some((low.clone(), high.clone())),
+            },
+        }
+    }
+
+    /// Where a built-in task's episode from reset seed `seed` starts: its observation and
+    /// internal state (the same draw every episode runner makes). `None` for a Gymnasium task,
+    /// which Gymnasium itself resets from the seed.
+    pub fn start(&self, seed: u64) -> Option<(Vec<f32>, Vec<f64>)> {
+        use super::Dynamics;
+        self.env().map(|env| {
+            with_env!(env, d => {
+                let state = d.reset(&mut crate::rng::rng_for(seed));
+                (d.observe(&state).as_ref().to_vec(), state.as_ref().to_vec())
+            })
+        })
+    }
+
+    /// The observation's components by name (`obs_0`, ... for a Gymnasium task, flattened).
+    pub fn observation_names(&self) -> Vec<String> {
+        match self.kind() {
+            Some(kind) => kind.spec().observation.iter().map(|n| n.to_string()).collect(),
+            None => (0..self.obs_dim()).map(|i| format!("obs_{i}")).collect(),
+        }
+    }
+
+    /// The discrete actions by name (`0`, `1`, ... for a Gymnasium task); empty for continuous
+    /// actions.
+    pub fn action_names(&self) -> Vec<String> {
+        match self.kind().map(|kind| kind.spec().actions) {
+            Some(ActionSpace::Discrete(names)) => names.iter().map(|n| n.to_string()).collect(),
+            Some(ActionSpace::Continuous(_)) => Vec::new(),
+            None => (0..self.discrete_actions().unwrap_or(0)).map(|a| a.to_string()).collect(),
         }
     }
 

@@ -63,7 +63,8 @@ impl Activation {
 pub enum ActionRule {
     /// Greedy over Q-values: the index of the largest output, ties to the lowest index.
     Argmax,
-    /// The single output is the action itself (pendulum's torque; the environment clips it).
+    /// The outputs are the action itself (pendulum's torque, which the environment clips; a
+    /// Gymnasium Box's components, which mfea-rl clips to the box).
     Identity,
 }
 
@@ -79,6 +80,14 @@ impl ActionRule {
         match self {
             ActionRule::Argmax => "argmax",
             ActionRule::Identity => "identity",
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "argmax" => Ok(ActionRule::Argmax),
+            "identity" => Ok(ActionRule::Identity),
+            _ => Err(Error::InvalidSetting { name: "action", value: name.to_string(), rule: "argmax or identity" }),
         }
     }
 }

@@ -4,8 +4,8 @@
 //! "max_steps", "genome_id", "activation", "action", "layers": [{"weights": [[...]], "bias":
 //! [...]}]}]}`: `weights` is outputs x inputs (row i feeds unit i: y = W x + b), hidden layers
 //! apply `activation`, the last layer is linear; `action` is `argmax` (ties to the lowest index)
-//! or `identity` (the single output is the torque; the environment clips it). Weights are f32,
-//! printed shortest round-trip.
+//! or `identity` (the outputs are the action, clipped to `action_low`..`action_high`). Weights
+//! are f32, printed shortest round-trip.
 
 use std::io::Write;
 
@@ -40,6 +40,11 @@ struct PolicyJson<'a> {
     genome_id: u64,
     activation: &'static str,
     action: &'static str,
+    /// A continuous action's clipping bounds, per component.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    action_low: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    action_high: Option<Vec<f64>>,
     /// The mean training return recorded in the log, and the replayed test return.
     training_fitness: f64,
     test_mean_return: f64,
@@ -104,6 +109,8 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 genome_id: test.policy.genome_id,
                 activation: header.settings.activation.name(),
                 action: ActionRule::for_task(task).name(),
+                action_low: task.action_bounds().map(|(low, _)| low),
+                action_high: task.action_bounds().map(|(_, high)| high),
                 training_fitness: test.policy.training_fitness,
                 test_mean_return: test.mean_return(),
                 test_episodes: test.episodes.len(),

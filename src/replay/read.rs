@@ -11,7 +11,7 @@ use serde::Deserialize;
 
 use super::POLICIES_FORMAT;
 use crate::env::Action;
-use crate::policy::{Activation, Mlp, NetworkShape};
+use crate::policy::{ActionRule, Activation, Mlp, NetworkShape};
 use crate::render::Frame;
 use crate::{Error, Result};
 
@@ -162,6 +162,9 @@ pub struct StoredPolicy {
     pub genome_id: u64,
     pub max_steps: u32,
     pub network: Mlp,
+    pub action: ActionRule,
+    /// A continuous action's clipping bounds per component (`action_low`, `action_high`).
+    pub action_bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 #[derive(Deserialize)]
@@ -179,6 +182,11 @@ struct PolicyJson {
     genome_id: u64,
     max_steps: u32,
     activation: String,
+    action: String,
+    #[serde(default)]
+    action_low: Option<Vec<f64>>,
+    #[serde(default)]
+    action_high: Option<Vec<f64>>,
     layers: Vec<LayerJson>,
 }
 
@@ -205,7 +213,16 @@ pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
         .into_iter()
         .enumerate()
         .map(|(i, p)| {
-            let network = network(&p).map_err(|e| bad(path, format!("policy {i} ({}): {e}", p.task)))?;
+            let fault = |e: String| bad(path, format!("policy {i} ({}): {e}", p.task));
+            let network = network(&p).map_err(fault)?;
+            let action = ActionRule::parse(&p.action).map_err(|e| fault(e.to_string()))?;
+            let action_bounds = match (p.action_low, p.action_high) {
+                (Some(low), Some(high)) if low.len() == high.len() && low.len() == network.shape().outputs => {
+                    Some((low, high))
+                }
+                (None, None) => None,
+                _ => return Err(fault("`action_low` and `action_high` must both be given, one per output".into())),
+            };
             Ok(StoredPolicy {
                 experiment: p.experiment,
                 run: p.run,
@@ -214,6 +231,8 @@ pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
                 genome_id: p.genome_id,
                 max_steps: p.max_steps,
                 network,
+                action,
+                action_bounds,
             })
         })
         .collect()

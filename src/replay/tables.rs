@@ -169,7 +169,7 @@ pub fn trajectory_schema(widths: TableWidths) -> Schema {
 }
 
 /// The schema of `episodes.parquet`.
-pub fn episode_schema() -> Schema {
+pub fn episode_schema(widths: TableWidths) -> Schema {
     let mut fields = key_fields();
     fields.push(field("return", DataType::Float64, false, "sum of the episode's rewards"));
     fields.push(field("length", DataType::UInt32, false, "steps in the episode"));
@@ -179,6 +179,22 @@ pub fn episode_schema() -> Schema {
         false,
         "whether it ended by termination (else truncation)",
     ));
+    for i in 0..widths.obs {
+        fields.push(field(
+            &format!("initial_obs_{i}"),
+            DataType::Float32,
+            true,
+            &format!("component {i} of the observation after reset; null past the environment's size or for a Gymnasium task"),
+        ));
+    }
+    for i in 0..widths.state {
+        fields.push(field(
+            &format!("initial_state_{i}"),
+            DataType::Float64,
+            true,
+            &format!("component {i} of the internal state after reset; null past its size or for a Gymnasium task"),
+        ));
+    }
     Schema::new(fields).with_metadata(HashMap::from([("mfea-rl.table".into(), "episodes/1".into())]))
 }
 
@@ -387,25 +403,37 @@ struct EpisodeColumns {
     ret: Float64Builder,
     length: UInt32Builder,
     terminated: BooleanBuilder,
+    initial_obs: Vec<Float32Builder>,
+    initial_state: Vec<Float64Builder>,
     rows: usize,
 }
 
 impl EpisodeColumns {
-    fn new() -> Self {
+    fn new(widths: TableWidths) -> Self {
         Self {
             keys: Keys::new(),
             ret: Float64Builder::new(),
             length: UInt32Builder::new(),
             terminated: BooleanBuilder::new(),
+            initial_obs: (0..widths.obs).map(|_| Float32Builder::new()).collect(),
+            initial_state: (0..widths.state).map(|_| Float64Builder::new()).collect(),
             rows: 0,
         }
     }
 
-    fn push(&mut self, key: &EpisodeKey, episode: &EpisodeResult) {
+    /// One episode of `task`; its start is the reset its seed gives.
+    fn push(&mut self, key: &EpisodeKey, task: &TaskSpec, episode: &EpisodeResult) {
         self.keys.push(key);
         self.ret.append_value(episode.ret);
         self.length.append_value(episode.length);
         self.terminated.append_value(episode.terminated);
+        let (obs, state) = task.start(episode.seed).unwrap_or_default();
+        for (i, b) in self.initial_obs.iter_mut().enumerate() {
+            b.append_option(obs.get(i).copied());
+        }
+        for (i, b) in self.initial_state.iter_mut().enumerate() {
+            b.append_option(state.get(i).copied());
+        }
         self.rows += 1;
     }
 }
@@ -421,6 +449,8 @@ impl Buffered for EpisodeColumns {
         columns.push(Arc::new(self.ret.finish()));
         columns.push(Arc::new(self.length.finish()));
         columns.push(Arc::new(self.terminated.finish()));
+        columns.extend(self.initial_obs.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
+        columns.extend(self.initial_state.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
         columns
     }
 }
@@ -432,12 +462,14 @@ pub fn write_episodes(
     tests: &[PolicyTest],
     options: &TableOptions,
 ) -> Result<AtomicFile> {
-    let mut table = TableFile::create(file, episode_schema(), options)?;
-    let mut columns = EpisodeColumns::new();
+    let widths = TableWidths::for_tasks(&log.header.tasks);
+    let mut table = TableFile::create(file, episode_schema(widths), options)?;
+    let mut columns = EpisodeColumns::new(widths);
     let names = log.header.task_names();
     for test in tests {
         for episode in &test.episodes {
-            columns.push(&episode_key(log, &names, &test.policy, episode), episode);
+            let task = &log.header.tasks[test.policy.task];
+            columns.push(&episode_key(log, &names, &test.policy, episode), task, episode);
         }
     }
     table.write(columns.finish())?;
@@ -475,8 +507,12 @@ impl<'a> ReplayTables<'a> {
                 options,
             )?,
             steps: TrajectoryColumns::new(widths),
-            episodes: TableFile::create(AtomicFile::create(episodes, overwrite)?, episode_schema(), options)?,
-            episode_rows: EpisodeColumns::new(),
+            episodes: TableFile::create(
+                AtomicFile::create(episodes, overwrite)?,
+                episode_schema(widths),
+                options,
+            )?,
+            episode_rows: EpisodeColumns::new(widths),
             rows: 0,
         })
     }
@@ -509,7 +545,7 @@ impl<'a> ReplayTables<'a> {
             self.rows += 1;
             self.trajectories.write_from(&mut self.steps, BATCH_ROWS)?;
         }
-        self.episode_rows.push(&key, episode);
+        self.episode_rows.push(&key, &self.log.header.tasks[policy.task], episode);
         self.episodes.write_from(&mut self.episode_rows, BATCH_ROWS)
     }
 
