@@ -50,6 +50,9 @@ pub struct EvolveOptions {
     /// checking both belong to this pipeline's settings).
     pub resume: bool,
     pub recorder: RecorderOptions,
+    /// Mirror every run's scalars live into TensorBoard event files below this folder (one
+    /// per run, in `<experiment>/run-<N>/`).
+    pub tensorboard: Option<PathBuf>,
 }
 
 /// One (experiment, run) to evolve.
@@ -595,7 +598,7 @@ fn evolve_one(
     let evolution = Evolution::new(mfea.clone(), &evaluator, header.run_seed)?;
     let writing = if salvaged.is_some() { &next } else { &partial };
     // A resumed log keeps the encoding it started with, whatever this invocation's flag says.
-    let mut recorder_options = options.recorder.clone();
+    let mut recorder_options = run_recorder_options(options, &header);
     if let Some(salvage) = &salvaged {
         if salvage.compact_genes != recorder_options.compact_genes {
             notes.push(format!(
@@ -628,7 +631,19 @@ fn evolve_one(
         }
     };
     let summary = finish_run(recorder, &partial, job, finished, started, resumed_from)?;
+    if let (Some(root), Some(_)) = (&options.tensorboard, resumed_from) {
+        // The live mirror saw only this invocation's generations: the whole run from its log.
+        crate::log::mirror_log(&job.log, root, Overwrite::Replace)?;
+    }
     Ok(RunSummary { notes, ..summary })
+}
+
+/// The recorder's options for one run: the run's own TensorBoard folder, if mirrored.
+fn run_recorder_options(options: &EvolveOptions, header: &RunHeader) -> RecorderOptions {
+    RecorderOptions {
+        tensorboard: options.tensorboard.as_ref().map(|root| crate::log::run_dir(root, header)),
+        ..options.recorder.clone()
+    }
 }
 
 /// A learner's run (a gradient learner's, mfea-dql's), which is re-run from its start rather
@@ -652,7 +667,8 @@ impl LearnerRun<'_> {
             Vec::new()
         };
         remove_if_present(partial)?;
-        let mut recorder = Recorder::create(partial, header, &self.pipeline.source, &self.options.recorder)?;
+        let options = run_recorder_options(self.options, header);
+        let mut recorder = Recorder::create(partial, header, &self.pipeline.source, &options)?;
         let mut stop = StopOnInterrupt { partial: partial.to_path_buf(), first: 0 };
         let finished = execute(learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?.1;
         let summary = finish_run(recorder, partial, self.job, finished, self.started, None)?;

@@ -30,5 +30,6 @@ mod resume;
 mod see_it;
 mod simulate_cli;
 mod task_specs;
+mod tensorboard;
 mod transfer_algorithms;
 mod unified_layout;

@@ -34,6 +34,10 @@ pub struct EvolveCommand {
     /// what its crossover sibling predicts (lossless; schemas/evolve-log.md).
     #[arg(long)]
     compact_genes: bool,
+    /// Mirror every run's scalars live into TensorBoard event files below DIR
+    /// (DIR/<experiment>/run-<N>/; `tensorboard --logdir DIR` shows them as they grow).
+    #[arg(long, value_name = "DIR")]
+    tensorboard: Option<PathBuf>,
 }
 
 impl EvolveCommand {
@@ -46,6 +50,7 @@ impl EvolveCommand {
             overwrite: if self.force { Overwrite::Replace } else { Overwrite::Refuse },
             resume: self.resume,
             recorder: RecorderOptions { compact_genes: self.compact_genes, ..RecorderOptions::default() },
+            tensorboard: self.tensorboard.clone(),
         };
         let jobs = plan(&pipeline, &options)?;
         let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();

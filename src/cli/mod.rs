@@ -18,6 +18,7 @@ mod progress;
 mod render;
 mod replay;
 mod simulate;
+mod tensorboard;
 mod verify_math;
 
 use clap::{Parser, Subcommand};
@@ -40,6 +41,7 @@ enum Command {
     Analyse(analyse::AnalyseCommand),
     Export(export::ExportCommand),
     Simulate(simulate::SimulateCommand),
+    Tensorboard(tensorboard::TensorboardCommand),
     Lineage(lineage::LineageCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
@@ -82,6 +84,7 @@ impl Cli {
             Command::Analyse(command) => command.run(),
             Command::Export(command) => command.run(),
             Command::Simulate(command) => command.run(),
+            Command::Tensorboard(command) => command.run(),
             Command::Lineage(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),

@@ -41,6 +41,10 @@ pub struct PipelineCommand {
     /// Write genes compactly (see `evolve --compact-genes`).
     #[arg(long)]
     compact_genes: bool,
+    /// Mirror every run's scalars into TensorBoard event files below DIR, live while it evolves
+    /// (a run already evolved gets its file from its log).
+    #[arg(long, value_name = "DIR")]
+    tensorboard: Option<PathBuf>,
 }
 
 impl PipelineCommand {
@@ -52,6 +56,7 @@ impl PipelineCommand {
         let (mut options, jobs) =
             jobs(&pipeline, out.clone(), &self.selection.experiments, &self.selection.runs, shard)?;
         options.recorder.compact_genes = self.compact_genes;
+        options.tensorboard = self.tensorboard.clone();
         let replay_options = ReplayOptions { overwrite: Overwrite::Replace, ..ReplayOptions::default() };
         let limits: Vec<u64> =
             jobs.iter().map(|job| pipeline.experiments[job.experiment].iteration_limit() as u64).collect();
@@ -92,6 +97,11 @@ impl PipelineCommand {
                 if let Some(d) = &summary.finished.diverged {
                     let task = experiment.tasks.get(d.task).map(|t| t.name()).unwrap_or_default();
                     bar.suspend(|| eprintln!("warning: {name} run {}: the learner of {task} {d}", job.run));
+                }
+            } else if let Some(root) = &self.tensorboard {
+                let header = mfea_rl::log::read_header(&job.log)?;
+                if !mfea_rl::fsutil::occupied(&mfea_rl::log::run_dir(root, &header).join(mfea_rl::log::EVENT_FILE)) {
+                    mfea_rl::log::mirror_log(&job.log, root, Overwrite::Refuse)?;
                 }
             }
             watch.complete(limits[i]);

@@ -14,6 +14,7 @@ mod codec;
 mod genes;
 mod reader;
 mod recorder;
+mod tensorboard;
 
 /// The protobuf types generated from `schemas/mfea_rl/v1/log.proto`.
 #[allow(clippy::all, missing_docs)]
@@ -28,6 +29,7 @@ pub use reader::{
     read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};
+pub use tensorboard::{EVENT_FILE, EventFile, Scalar, Scalars, mirror_log, recorded_seconds, run_dir};
 
 use crate::engine::EventKind;
 

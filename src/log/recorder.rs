@@ -11,6 +11,7 @@ use mcap::records::MessageHeader;
 
 use super::codec::encode_genome;
 use super::genes::HeldGenes;
+use super::tensorboard::{EventFile, recorded_seconds};
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic, proto};
 use crate::engine::{Event, Observer};
 use crate::{Error, Result};
@@ -27,11 +28,14 @@ pub struct RecorderOptions {
     /// parent's, or the SBX prediction from its sibling; see `genes`). Off by default: a
     /// reader of the default encoding finds every genome's genes in its own message.
     pub compact_genes: bool,
+    /// Also mirror the run's scalars live into a TensorBoard event file in this folder (see
+    /// `tensorboard`); an event file already there is replaced.
+    pub tensorboard: Option<PathBuf>,
 }
 
 impl Default for RecorderOptions {
     fn default() -> Self {
-        Self { compression_level: 1, chunk_size: 4 << 20, compact_genes: false }
+        Self { compression_level: 1, chunk_size: 4 << 20, compact_genes: false, tensorboard: None }
     }
 }
 
@@ -74,6 +78,7 @@ pub struct Recorder {
     clock: Vec<ClockRecord>,
     /// With compact genes: the genes a reader holds at this point of the log.
     held: Option<HeldGenes>,
+    tensorboard: Option<EventFile>,
 }
 
 impl Recorder {
@@ -164,6 +169,10 @@ impl Recorder {
             invocation: 0,
             clock: Vec::new(),
             held: options.compact_genes.then(HeldGenes::default),
+            tensorboard: match &options.tensorboard {
+                Some(dir) => Some(EventFile::create(dir, header, crate::fsutil::Overwrite::Replace)?),
+                None => None,
+            },
         };
         recorder.write(recorder.channels[Topic::Run.index()], &run)?;
         Ok(recorder)
@@ -263,6 +272,9 @@ impl Recorder {
 
     /// Writes the timing metadata and the summary section, and waits for the file to be written.
     pub fn finish(mut self) -> Result<()> {
+        if let Some(mirror) = self.tensorboard.take() {
+            mirror.finish()?;
+        }
         let timing: BTreeMap<String, String> = [
             ("wall_seconds".to_string(), format!("{:.3}", self.seconds())),
             (
@@ -368,6 +380,24 @@ impl Recorder {
 
 impl Observer for Recorder {
     fn observe(&mut self, event: Event<'_>) -> Result<()> {
+        self.record(event)?;
+        if let Some(mirror) = &mut self.tensorboard {
+            let seconds = match event {
+                Event::Generation(_) => self.clock.last().map_or(0.0, |c| recorded_seconds(c.seconds)),
+                _ => 0.0,
+            };
+            mirror.event(&event, seconds)?;
+            if matches!(event, Event::Generation(_) | Event::Finished(_)) {
+                mirror.flush()?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Recorder {
+    /// Writes one event into the log.
+    fn record(&mut self, event: Event<'_>) -> Result<()> {
         let channel = self.channels[Topic::Event(event.kind()).index()];
         match event {
             Event::Genome(genome) => {

@@ -1,0 +1,93 @@
+//! TensorBoard event files: written live by `--tensorboard` and from logs by `mfea-rl
+//! tensorboard`, byte-identical, and read back by TensorBoard's own reader with every scalar
+//! equal to the log's.
+
+use crate::common;
+
+use std::path::Path;
+
+use common::{mfea_rl, run_python, stderr, write_pipeline};
+
+/// An MFEA, an A-MFEA (its rmp), a DQN, a DDPG and the hybrid.
+const LEARNERS: &str = r#"
+name = "watched"
+seed = 6
+[defaults]
+population = 12
+generations = 4
+episodes = 3
+max_steps = 120
+runs = 1
+test_episodes = 2
+[[experiment]]
+name = "mfea"
+tasks = ["cartpole:A", "acrobot:A"]
+[[experiment]]
+name = "amfea"
+tasks = ["cartpole:A", "cartpole:B"]
+algorithm = "amfea"
+[[experiment]]
+name = "dqn"
+tasks = ["cartpole:A"]
+algorithm = "dqn"
+steps = 400
+eval_every = 200
+log_every = 5
+[[experiment]]
+name = "ddpg"
+tasks = ["pendulum:A"]
+algorithm = "ddpg"
+steps = 400
+eval_every = 200
+log_every = 5
+[[experiment]]
+name = "hybrid"
+tasks = ["cartpole:A", "pendulum:A"]
+algorithm = "mfea-dql"
+updates_per_generation = 20
+memory_per_generation = 300
+migration_period = 2
+"#;
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn live_and_offline_event_files_are_identical_and_tensorboard_reads_the_logs_values_from_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "watched.toml", LEARNERS);
+    let (out, live, offline) = (dir.path().join("out"), dir.path().join("live"), dir.path().join("offline"));
+    let ran = mfea_rl(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet", "--tensorboard", s(&live)], "");
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let made = mfea_rl(&["tensorboard", s(&out), "--out", s(&offline), "--quiet"], "");
+    assert!(made.status.success(), "{}", stderr(&made));
+    for (experiment, tag) in [
+        ("mfea", "fitness/mean/acrobot:A"),
+        ("amfea", "rmp/layer0/cartpole:A -> cartpole:B"),
+        ("dqn", "losses/td_loss"),
+        ("ddpg", "losses/actor_gradient_norm"),
+        ("hybrid", "losses/critic_loss/pendulum:A"),
+    ] {
+        let file = Path::new(experiment).join("run-0").join(mfea_rl::log::EVENT_FILE);
+        let bytes = std::fs::read(live.join(&file)).unwrap();
+        assert_eq!(bytes, std::fs::read(offline.join(&file)).unwrap(), "{experiment}: live and offline differ");
+        let log = out.join(experiment).join("run-0/evolve.mcap");
+        let checked: serde_json::Value =
+            serde_json::from_str(&run_python("check_tensorboard.py", &[&log, &live.join(&file)])).unwrap();
+        let tags = &checked["tags"];
+        assert!(tags[tag].as_u64().is_some_and(|n| n > 0), "{experiment}: no {tag} in {checked}");
+        assert!(tags["charts/SPS"].as_u64().is_some(), "{experiment}: {checked}");
+    }
+    // An event file is replaced only when asked.
+    let again = mfea_rl(&["tensorboard", s(&out.join("dqn")), "--out", s(&offline)], "");
+    assert!(!again.status.success());
+    let existing = offline.join("dqn/run-0").join(mfea_rl::log::EVENT_FILE);
+    assert!(
+        stderr(&again).contains(&format!("{} already exists; pass --force to overwrite it", existing.display())),
+        "{}",
+        stderr(&again)
+    );
+    let forced = mfea_rl(&["tensorboard", s(&out.join("dqn")), "--out", s(&offline), "--force", "--quiet"], "");
+    assert!(forced.status.success(), "{}", stderr(&forced));
+}
