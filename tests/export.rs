@@ -80,16 +80,20 @@ fn exported_models_give_the_recorded_actions_under_onnx_runtime_and_drive_gymnas
             let ran = export(&[s(&run), "--arithmetic", arithmetic, "--out", s(&models)]);
             assert!(ran.status.success(), "{experiment}: {}", stderr(&ran));
             let checked = run_python("check_onnx_export.py", &[&run, &models]);
-            assert_eq!(checked.lines().count(), run_policies(&run), "{experiment}: one model per policy: {checked}");
+            assert_eq!(
+                checked.lines().count(),
+                run_policies(&run),
+                "{experiment}: one model per policy: {checked}"
+            );
         }
         // The JSON weights in the documented order, and the sequential models, reproduce every
         // return exactly; the Gemm models every discrete task's (their actions are the same).
         let policies = run.join("policies.json");
-        for (line, mode) in gymnasium_script(&policies, &[])
-            .into_iter()
-            .map(|l| (l, "policies.json"))
-            .chain(gymnasium_script(&policies, &["--onnx", s(&run.join("sequential"))]).into_iter().map(|l| (l, "sequential")))
-        {
+        for (line, mode) in gymnasium_script(&policies, &[]).into_iter().map(|l| (l, "policies.json")).chain(
+            gymnasium_script(&policies, &["--onnx", s(&run.join("sequential"))])
+                .into_iter()
+                .map(|l| (l, "sequential")),
+        ) {
             assert_eq!(line["reproduced"], line["episodes"], "{experiment} through {mode}: {line}");
         }
         for line in gymnasium_script(&policies, &["--onnx", s(&run.join("gemm"))]) {
@@ -123,19 +127,26 @@ fn safetensors_hold_the_weights_of_policies_json_and_a_genome_of_the_log_exports
     let one = dir.path().join("one");
     let ran = export(&[s(&run.join("evolve.mcap")), "--genome", &genome.to_string(), "--out", s(&one)]);
     assert!(ran.status.success(), "{}", stderr(&ran));
-    let names: Vec<String> =
-        std::fs::read_dir(&one).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> = std::fs::read_dir(&one)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     assert_eq!(names, [format!("pendulum_B.genome-{genome}.onnx")]);
 }
 
 #[test]
-fn export_refuses_to_overwrite_names_the_tasks_when_one_is_missing_and_rejects_a_genome_for_a_policies_file() {
+fn export_refuses_to_overwrite_names_the_tasks_when_one_is_missing_and_rejects_a_genome_for_a_policies_file()
+{
     let dir = tempfile::tempdir().unwrap();
     let out = study(dir.path());
     let run = out.join("ddpg/run-0");
     assert!(export(&[s(&run)]).status.success());
     let model = std::fs::read_dir(run.join("export")).unwrap().next().unwrap().unwrap().path();
-    assert!(model.file_name().unwrap().to_str().unwrap().starts_with("pendulum_A.genome-"), "{}", model.display());
+    assert!(
+        model.file_name().unwrap().to_str().unwrap().starts_with("pendulum_A.genome-"),
+        "{}",
+        model.display()
+    );
     let before = std::fs::read(&model).unwrap();
     let again = export(&[s(&run)]);
     assert!(!again.status.success());
@@ -158,5 +169,9 @@ fn export_refuses_to_overwrite_names_the_tasks_when_one_is_missing_and_rejects_a
     assert!(stderr(&genome).contains("--genome"), "{}", stderr(&genome));
     let nothing = export(&[s(dir.path())]);
     assert!(!nothing.status.success());
-    assert!(stderr(&nothing).contains("neither a replayed policies.json nor an evolve.mcap in it"), "{}", stderr(&nothing));
+    assert!(
+        stderr(&nothing).contains("neither a replayed policies.json nor an evolve.mcap in it"),
+        "{}",
+        stderr(&nothing)
+    );
 }

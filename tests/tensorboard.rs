@@ -1,6 +1,7 @@
 //! TensorBoard event files: written live by `--tensorboard` and from logs by `mfea-rl
 //! tensorboard`, byte-identical, and read back by TensorBoard's own reader with every scalar
-//! equal to the log's.
+//! equal to the log's; and the logs themselves open in MCAP viewers (each channel's schema alone
+//! decodes its messages).
 
 use crate::common;
 
@@ -58,7 +59,8 @@ fn live_and_offline_event_files_are_identical_and_tensorboard_reads_the_logs_val
     let dir = tempfile::tempdir().unwrap();
     let pipeline = write_pipeline(dir.path(), "watched.toml", LEARNERS);
     let (out, live, offline) = (dir.path().join("out"), dir.path().join("live"), dir.path().join("offline"));
-    let ran = mfea_rl(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet", "--tensorboard", s(&live)], "");
+    let ran =
+        mfea_rl(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet", "--tensorboard", s(&live)], "");
     assert!(ran.status.success(), "{}", stderr(&ran));
     let made = mfea_rl(&["tensorboard", s(&out), "--out", s(&offline), "--quiet"], "");
     assert!(made.status.success(), "{}", stderr(&made));
@@ -71,23 +73,37 @@ fn live_and_offline_event_files_are_identical_and_tensorboard_reads_the_logs_val
     ] {
         let file = Path::new(experiment).join("run-0").join(mfea_rl::log::EVENT_FILE);
         let bytes = std::fs::read(live.join(&file)).unwrap();
-        assert_eq!(bytes, std::fs::read(offline.join(&file)).unwrap(), "{experiment}: live and offline differ");
+        assert_eq!(
+            bytes,
+            std::fs::read(offline.join(&file)).unwrap(),
+            "{experiment}: live and offline differ"
+        );
         let log = out.join(experiment).join("run-0/evolve.mcap");
         let checked: serde_json::Value =
             serde_json::from_str(&run_python("check_tensorboard.py", &[&log, &live.join(&file)])).unwrap();
         let tags = &checked["tags"];
         assert!(tags[tag].as_u64().is_some_and(|n| n > 0), "{experiment}: no {tag} in {checked}");
         assert!(tags["charts/SPS"].as_u64().is_some(), "{experiment}: {checked}");
+        // What an MCAP viewer needs: each channel's schema alone decodes all its messages.
+        let decoded: std::collections::BTreeMap<String, usize> =
+            serde_json::from_str(&run_python("check_schemas_alone.py", &[&log])).unwrap();
+        let mut written = std::collections::BTreeMap::new();
+        for (topic, _, _) in common::messages(&log) {
+            *written.entry(topic).or_insert(0) += 1;
+        }
+        assert_eq!(decoded, written, "{experiment}: messages decoded by their own schema");
     }
     // An event file is replaced only when asked.
     let again = mfea_rl(&["tensorboard", s(&out.join("dqn")), "--out", s(&offline)], "");
     assert!(!again.status.success());
     let existing = offline.join("dqn/run-0").join(mfea_rl::log::EVENT_FILE);
     assert!(
-        stderr(&again).contains(&format!("{} already exists; pass --force to overwrite it", existing.display())),
+        stderr(&again)
+            .contains(&format!("{} already exists; pass --force to overwrite it", existing.display())),
         "{}",
         stderr(&again)
     );
-    let forced = mfea_rl(&["tensorboard", s(&out.join("dqn")), "--out", s(&offline), "--force", "--quiet"], "");
+    let forced =
+        mfea_rl(&["tensorboard", s(&out.join("dqn")), "--out", s(&offline), "--force", "--quiet"], "");
     assert!(forced.status.success(), "{}", stderr(&forced));
 }

@@ -66,8 +66,13 @@ impl ExportCommand {
             Sums::Gemm => Arithmetic::Gemm,
             Sums::Sequential => Arithmetic::Sequential,
         };
-        let options =
-            ExportOptions { format, genome: self.genome, tasks: split_list(&self.tasks), arithmetic, overwrite };
+        let options = ExportOptions {
+            format,
+            genome: self.genome,
+            tasks: split_list(&self.tasks),
+            arithmetic,
+            overwrite,
+        };
         let policies = policies_at(&self.path, &options)?;
         let out = match self.out {
             Some(dir) => dir,

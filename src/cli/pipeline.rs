@@ -100,7 +100,9 @@ impl PipelineCommand {
                 }
             } else if let Some(root) = &self.tensorboard {
                 let header = mfea_rl::log::read_header(&job.log)?;
-                if !mfea_rl::fsutil::occupied(&mfea_rl::log::run_dir(root, &header).join(mfea_rl::log::EVENT_FILE)) {
+                if !mfea_rl::fsutil::occupied(
+                    &mfea_rl::log::run_dir(root, &header).join(mfea_rl::log::EVENT_FILE),
+                ) {
                     mfea_rl::log::mirror_log(&job.log, root, Overwrite::Refuse)?;
                 }
             }

@@ -20,7 +20,9 @@ use std::path::{Path, PathBuf};
 use crate::fsutil::{AtomicFile, Overwrite, create_dir};
 use crate::log::read_log;
 use crate::policy::{ActionRule, Mlp};
-use crate::replay::{OutputsState, ReplayOptions, StoredPolicy, outputs_state, read_policies, select_policies};
+use crate::replay::{
+    OutputsState, ReplayOptions, StoredPolicy, outputs_state, read_policies, select_policies,
+};
 use crate::run_folder::{LOG, POLICIES};
 use crate::{Error, Result};
 
@@ -289,7 +291,11 @@ pub fn write_all(policies: &[ExportedPolicy], dir: &Path, options: &ExportOption
     for (policy, target) in policies.iter().zip(&targets) {
         let bytes = encode(policy, options)?;
         let mut file = AtomicFile::create(target, overwrite)?;
-        file.write_all(&bytes).map_err(|cause| Error::Io { what: "cannot write", path: target.clone(), cause })?;
+        file.write_all(&bytes).map_err(|cause| Error::Io {
+            what: "cannot write",
+            path: target.clone(),
+            cause,
+        })?;
         file.commit()?;
     }
     Ok(targets)

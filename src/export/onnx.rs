@@ -13,7 +13,7 @@
 use prost::Message;
 
 use super::ExportedPolicy;
-use crate::policy::{Activation, ActionRule};
+use crate::policy::{ActionRule, Activation};
 
 #[allow(clippy::all, missing_docs)]
 mod proto {
@@ -23,8 +23,8 @@ mod proto {
 use proto::tensor_proto::DataType;
 use proto::tensor_shape_proto::{Dimension, dimension};
 use proto::{
-    AttributeProto, GraphProto, ModelProto, NodeProto, OperatorSetIdProto, StringStringEntryProto, TensorProto,
-    TensorShapeProto, TypeProto, ValueInfoProto, attribute_proto, type_proto,
+    AttributeProto, GraphProto, ModelProto, NodeProto, OperatorSetIdProto, StringStringEntryProto,
+    TensorProto, TensorShapeProto, TypeProto, ValueInfoProto, attribute_proto, type_proto,
 };
 
 const IR_VERSION: i64 = 8;
@@ -60,7 +60,11 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
         let sum = if l == last { "output".to_string() } else { format!("layer{l}.sum") };
         match arithmetic {
             Arithmetic::Gemm => {
-                initializer.push(float_tensor(&weight_name, &[outputs as i64, inputs as i64], network.weights(l)));
+                initializer.push(float_tensor(
+                    &weight_name,
+                    &[outputs as i64, inputs as i64],
+                    network.weights(l),
+                ));
                 node.push(NodeProto {
                     input: vec![current.clone(), weight_name, bias_name],
                     output: vec![sum.clone()],
@@ -70,9 +74,15 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
                     ..NodeProto::default()
                 });
             }
-            Arithmetic::Sequential => {
-                sequential_layer(l, network.weights(l), (inputs, outputs), &current, &sum, &mut initializer, &mut node)
-            }
+            Arithmetic::Sequential => sequential_layer(
+                l,
+                network.weights(l),
+                (inputs, outputs),
+                &current,
+                &sum,
+                &mut initializer,
+                &mut node,
+            ),
         }
         current = sum;
         if l < last {
@@ -105,7 +115,8 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
         }
         (ActionRule::Identity, bounds) => {
             let width = shape.outputs;
-            let (low, high) = bounds.clone().unwrap_or((vec![f64::NEG_INFINITY; width], vec![f64::INFINITY; width]));
+            let (low, high) =
+                bounds.clone().unwrap_or((vec![f64::NEG_INFINITY; width], vec![f64::INFINITY; width]));
             let as_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
             initializer.push(float_tensor("action_high", &[width as i64], &as_f32(&high)));
             initializer.push(float_tensor("action_low", &[width as i64], &as_f32(&low)));
@@ -132,7 +143,10 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
         initializer,
         doc_string: Some(doc(policy)),
         input: vec![value_info("obs", DataType::Float, &[None, Some(shape.inputs as i64)])],
-        output: vec![value_info("output", DataType::Float, &[None, Some(shape.outputs as i64)]), action_output],
+        output: vec![
+            value_info("output", DataType::Float, &[None, Some(shape.outputs as i64)]),
+            action_output,
+        ],
         ..GraphProto::default()
     };
     let model = ModelProto {
@@ -282,7 +296,8 @@ mod tests {
 
     fn policy(action: ActionRule) -> ExportedPolicy {
         let shape = NetworkShape { inputs: 3, hidden: vec![4], outputs: 2, activation: Activation::Relu };
-        let parameters: Vec<f32> = (0..shape.layer_params().iter().sum::<usize>()).map(|i| i as f32 * 0.25).collect();
+        let parameters: Vec<f32> =
+            (0..shape.layer_params().iter().sum::<usize>()).map(|i| i as f32 * 0.25).collect();
         ExportedPolicy {
             experiment: "e".into(),
             run: 0,
@@ -300,20 +315,23 @@ mod tests {
 
     #[test]
     fn a_model_holds_every_weight_once_and_its_metadata() {
-        let model = ModelProto::decode(model(&policy(ActionRule::Argmax), Arithmetic::Gemm).as_slice()).unwrap();
+        let model =
+            ModelProto::decode(model(&policy(ActionRule::Argmax), Arithmetic::Gemm).as_slice()).unwrap();
         let graph = model.graph.unwrap();
         let stored: usize = graph.initializer.iter().map(|t| t.raw_data().len() / 4).sum();
         assert_eq!(stored, 3 * 4 + 4 + 4 * 2 + 2);
         let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type()).collect();
         assert_eq!(ops, ["Gemm", "Relu", "Gemm", "ArgMax"]);
-        let meta = |key: &str| model.metadata_props.iter().find(|p| p.key() == key).map(|p| p.value().to_string());
+        let meta =
+            |key: &str| model.metadata_props.iter().find(|p| p.key() == key).map(|p| p.value().to_string());
         assert_eq!(meta("mfea-rl.genome_id").as_deref(), Some("7"));
         assert_eq!(meta("mfea-rl.log_fingerprint").as_deref(), Some("abc"));
     }
 
     #[test]
     fn a_continuous_policy_clips_its_output_to_the_bounds() {
-        let model = ModelProto::decode(model(&policy(ActionRule::Identity), Arithmetic::Gemm).as_slice()).unwrap();
+        let model =
+            ModelProto::decode(model(&policy(ActionRule::Identity), Arithmetic::Gemm).as_slice()).unwrap();
         let graph = model.graph.unwrap();
         let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type()).collect();
         assert_eq!(ops, ["Gemm", "Relu", "Gemm", "Min", "Max"]);
@@ -323,8 +341,10 @@ mod tests {
 
     #[test]
     fn the_sequential_form_has_a_product_and_a_sum_per_input_then_the_bias() {
-        let model = ModelProto::decode(model(&policy(ActionRule::Argmax), Arithmetic::Sequential).as_slice()).unwrap();
-        let ops: Vec<&str> = model.graph.unwrap().node.iter().map(|n| n.op_type()).collect();
+        let model = ModelProto::decode(model(&policy(ActionRule::Argmax), Arithmetic::Sequential).as_slice())
+            .unwrap();
+        let graph = model.graph.unwrap();
+        let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type()).collect();
         let layer = |inputs: usize| {
             let mut ops = vec!["Split"];
             ops.extend(std::iter::repeat_n(["Mul", "Add"], inputs).flatten());

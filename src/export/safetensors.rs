@@ -33,7 +33,9 @@ pub fn tensors(policy: &ExportedPolicy) -> Result<Vec<u8>> {
     };
     let views = layers
         .iter()
-        .map(|(name, shape, data)| Ok((name.as_str(), TensorView::new(Dtype::F32, shape.clone(), data).map_err(fault)?)))
+        .map(|(name, shape, data)| {
+            Ok((name.as_str(), TensorView::new(Dtype::F32, shape.clone(), data).map_err(fault)?))
+        })
         .collect::<Result<Vec<_>>>()?;
     let metadata: HashMap<String, String> = policy.metadata().into_iter().collect();
     safetensors::serialize(views, Some(metadata)).map_err(fault)
@@ -47,7 +49,8 @@ mod tests {
     #[test]
     fn the_weights_read_back_bit_for_bit_with_their_shapes() {
         let shape = NetworkShape { inputs: 2, hidden: vec![3], outputs: 2, activation: Activation::Tanh };
-        let parameters: Vec<f32> = (0..shape.layer_params().iter().sum::<usize>()).map(|i| 0.1 * i as f32 - 0.7).collect();
+        let parameters: Vec<f32> =
+            (0..shape.layer_params().iter().sum::<usize>()).map(|i| 0.1 * i as f32 - 0.7).collect();
         let network = Mlp::from_parameters(&shape, &parameters).unwrap();
         let policy = ExportedPolicy {
             experiment: "e".into(),
@@ -66,7 +69,8 @@ mod tests {
         let read = safetensors::SafeTensors::deserialize(&bytes).unwrap();
         let weight = read.tensor("layer0.weight").unwrap();
         assert_eq!(weight.shape(), [3, 2]);
-        let values: Vec<f32> = weight.data().chunks(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        let values: Vec<f32> =
+            weight.data().chunks(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
         assert_eq!(values, network.weights(0));
         let (_, metadata) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
         assert_eq!(metadata.metadata().as_ref().unwrap()["mfea-rl.task"], "cartpole:B");

@@ -104,7 +104,11 @@ impl Scalars {
     fn episode(&self, episode: &TrainingEpisode) -> Vec<Scalar> {
         vec![
             self.point(self.tag("charts/episodic_return", episode.task), episode.steps, episode.ret),
-            self.point(self.tag("charts/episodic_length", episode.task), episode.steps, episode.length as f64),
+            self.point(
+                self.tag("charts/episodic_length", episode.task),
+                episode.steps,
+                episode.length as f64,
+            ),
         ]
     }
 
@@ -176,7 +180,9 @@ impl From<&GenerationRecord> for Generation {
         let tasks = g.best.len();
         // The log stores -fitness as the factorial cost (NaN where not evaluated).
         let fitness = |t: usize| {
-            g.survivors.iter().filter_map(move |s| s.factorial_costs.get(t).filter(|c| !c.is_nan()).map(|c| -c))
+            g.survivors
+                .iter()
+                .filter_map(move |s| s.factorial_costs.get(t).filter(|c| !c.is_nan()).map(|c| -c))
         };
         Self {
             generation: g.generation,
@@ -205,7 +211,9 @@ impl EventFile {
         let path = dir.join(EVENT_FILE);
         match overwrite {
             Overwrite::Replace => crate::fsutil::remove_if_present(&path)?,
-            Overwrite::Refuse if crate::fsutil::occupied(&path) => return Err(Error::WouldOverwrite { path }),
+            Overwrite::Refuse if crate::fsutil::occupied(&path) => {
+                return Err(Error::WouldOverwrite { path });
+            }
             Overwrite::Refuse => {}
         }
         let file = BufWriter::new(crate::fsutil::create_new(&path)?);
@@ -318,7 +326,9 @@ pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathB
     let mut file: Option<EventFile> = None;
     while let Some(event) = reader.next_event()? {
         match (&mut file, &event) {
-            (None, LogEvent::Run(header)) => file = Some(EventFile::create(&run_dir(root, header), header, overwrite)?),
+            (None, LogEvent::Run(header)) => {
+                file = Some(EventFile::create(&run_dir(root, header), header, overwrite)?)
+            }
             (Some(file), LogEvent::Generation(g)) => {
                 let seconds = clock.get(&g.generation).copied().unwrap_or(0.0);
                 file.log_event(&event, seconds)?;
@@ -328,6 +338,9 @@ pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathB
             (None, _) => {}
         }
     }
-    let file = file.ok_or_else(|| Error::Corrupt { path: log.to_path_buf(), message: "it has no /run message".into() })?;
+    let file = file.ok_or_else(|| Error::Corrupt {
+        path: log.to_path_buf(),
+        message: "it has no /run message".into(),
+    })?;
     file.finish()
 }

@@ -87,7 +87,11 @@ impl ActionRule {
         match name {
             "argmax" => Ok(ActionRule::Argmax),
             "identity" => Ok(ActionRule::Identity),
-            _ => Err(Error::InvalidSetting { name: "action", value: name.to_string(), rule: "argmax or identity" }),
+            _ => Err(Error::InvalidSetting {
+                name: "action",
+                value: name.to_string(),
+                rule: "argmax or identity",
+            }),
         }
     }
 }

@@ -217,11 +217,17 @@ pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
             let network = network(&p).map_err(fault)?;
             let action = ActionRule::parse(&p.action).map_err(|e| fault(e.to_string()))?;
             let action_bounds = match (p.action_low, p.action_high) {
-                (Some(low), Some(high)) if low.len() == high.len() && low.len() == network.shape().outputs => {
+                (Some(low), Some(high))
+                    if low.len() == high.len() && low.len() == network.shape().outputs =>
+                {
                     Some((low, high))
                 }
                 (None, None) => None,
-                _ => return Err(fault("`action_low` and `action_high` must both be given, one per output".into())),
+                _ => {
+                    return Err(fault(
+                        "`action_low` and `action_high` must both be given, one per output".into(),
+                    ));
+                }
             };
             Ok(StoredPolicy {
                 experiment: p.experiment,

@@ -192,7 +192,9 @@ pub fn episode_schema(widths: TableWidths) -> Schema {
             &format!("initial_state_{i}"),
             DataType::Float64,
             true,
-            &format!("component {i} of the internal state after reset; null past its size or for a Gymnasium task"),
+            &format!(
+                "component {i} of the internal state after reset; null past its size or for a Gymnasium task"
+            ),
         ));
     }
     Schema::new(fields).with_metadata(HashMap::from([("mfea-rl.table".into(), "episodes/1".into())]))
