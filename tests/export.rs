@@ -175,3 +175,47 @@ fn export_refuses_to_overwrite_names_the_tasks_when_one_is_missing_and_rejects_a
         stderr(&nothing)
     );
 }
+
+/// HalfCheetah (MuJoCo, through the Gymnasium bridge): chaotic enough that the last bit of an
+/// action changes the return.
+const CHEETAH: &str = r#"
+name = "mujoco"
+seed = 3
+[defaults]
+population = 8
+generations = 2
+episodes = 1
+max_steps = 200
+test_episodes = 4
+runs = 1
+[[experiment]]
+name = "cheetah"
+tasks = ["gymnasium:HalfCheetah-v5"]
+"#;
+
+#[test]
+fn a_mujoco_policy_reproduces_its_returns_in_gymnasium_in_mfea_rls_order_and_through_sequential_onnx() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "mujoco.toml", CHEETAH);
+    let out = dir.path().join("out");
+    let ran = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["pipeline", s(&pipeline), "--out", s(&out), "--quiet"])
+        .env("MFEA_RL_PYTHON", outside_python())
+        .output()
+        .unwrap();
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let run = out.join("cheetah/run-0");
+    let sequential = run.join("sequential");
+    assert!(export(&[s(&run), "--arithmetic", "sequential", "--out", s(&sequential)]).status.success());
+    let policies = run.join("policies.json");
+    for (line, how) in
+        gymnasium_script(&policies, &[]).into_iter().map(|l| (l, "policies.json in mfea-rl's order")).chain(
+            gymnasium_script(&policies, &["--onnx", s(&sequential)])
+                .into_iter()
+                .map(|l| (l, "sequential ONNX")),
+        )
+    {
+        assert_eq!(line["episodes"], 4, "{line}");
+        assert_eq!(line["reproduced"], 4, "{how}: {line}");
+    }
+}

@@ -94,10 +94,36 @@ fn replay_writes_tables_that_round_trip_and_equal_the_engines_test_episodes() {
             "episode_seed",
             "return",
             "length",
-            "terminated"
+            "terminated",
+            "initial_obs_0",
+            "initial_obs_1",
+            "initial_obs_2",
+            "initial_obs_3",
+            "initial_obs_4",
+            "initial_obs_5",
+            "initial_state_0",
+            "initial_state_1",
+            "initial_state_2",
+            "initial_state_3"
         ]
     );
     let batch = &episodes[0];
+    // Each episode's start: cartpole:B's observation is its state in float32, drawn from
+    // Gymnasium's reset range; the columns past cartpole's four are null.
+    let column = |name: &str| batch.column_by_name(name).unwrap().clone();
+    for row in 0..12 {
+        for i in 0..4 {
+            let state = column(&format!("initial_state_{i}")).as_primitive::<Float64Type>().value(row);
+            let obs = column(&format!("initial_obs_{i}"))
+                .as_primitive::<arrow_array::types::Float32Type>()
+                .value(row);
+            assert!(
+                state.abs() <= 0.05 && obs == state as f32,
+                "episode {row}: state {state}, observation {obs}"
+            );
+        }
+        assert!(column("initial_obs_4").is_null(row) && column("initial_obs_5").is_null(row));
+    }
     assert_eq!(batch.num_rows(), 3 * 12);
     let returns = batch.column_by_name("return").unwrap().as_primitive::<Float64Type>();
     let lengths = batch.column_by_name("length").unwrap().as_primitive::<UInt32Type>();

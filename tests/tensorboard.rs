@@ -107,3 +107,50 @@ fn live_and_offline_event_files_are_identical_and_tensorboard_reads_the_logs_val
         mfea_rl(&["tensorboard", s(&out.join("dqn")), "--out", s(&offline), "--force", "--quiet"], "");
     assert!(forced.status.success(), "{}", stderr(&forced));
 }
+
+#[test]
+fn a_resumed_runs_event_file_holds_the_whole_run_not_only_what_followed_the_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "watched.toml", LEARNERS);
+    let reference = dir.path().join("reference");
+    let ran =
+        mfea_rl(&["evolve", s(&pipeline), "--out", s(&reference), "--quiet", "--experiment", "amfea"], "");
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let bytes = std::fs::read(reference.join("amfea/run-0/evolve.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    // Cut after the third chunk (a chunk closes every generation): generations 0..2 survive.
+    let chunk = &summary.chunk_indexes[2];
+    let out = dir.path().join("out");
+    let run = out.join("amfea/run-0");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(
+        run.join("evolve.mcap.partial"),
+        &bytes[..(chunk.chunk_start_offset + chunk.chunk_length) as usize],
+    )
+    .unwrap();
+    let board = dir.path().join("board");
+    let resumed = mfea_rl(
+        &[
+            "evolve",
+            s(&pipeline),
+            "--out",
+            s(&out),
+            "--resume",
+            "--experiment",
+            "amfea",
+            "--tensorboard",
+            s(&board),
+        ],
+        "",
+    );
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert!(stderr(&resumed).contains("resumed after generation"), "{}", stderr(&resumed));
+    let file = board.join("amfea/run-0").join(mfea_rl::log::EVENT_FILE);
+    let checked: serde_json::Value =
+        serde_json::from_str(&run_python("check_tensorboard.py", &[&run.join("evolve.mcap"), &file]))
+            .unwrap();
+    assert_eq!(
+        checked["tags"]["charts/iteration"], 5,
+        "generations 0 to 4, those before the resume included: {checked}"
+    );
+}
