@@ -65,14 +65,12 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
                     &[outputs as i64, inputs as i64],
                     network.weights(l),
                 ));
-                node.push(NodeProto {
-                    input: vec![current.clone(), weight_name, bias_name],
-                    output: vec![sum.clone()],
-                    name: Some(format!("layer{l}")),
-                    op_type: Some("Gemm".into()),
-                    attribute: vec![int_attribute("transB", 1)],
-                    ..NodeProto::default()
-                });
+                node.push(op(
+                    "Gemm",
+                    &[&current, &weight_name, &bias_name],
+                    &sum,
+                    vec![int_attribute("transB", 1)],
+                ));
             }
             Arithmetic::Sequential => sequential_layer(
                 l,
@@ -87,30 +85,22 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
         current = sum;
         if l < last {
             let activated = format!("layer{l}.out");
-            let op = match shape.activation {
+            let activation = match shape.activation {
                 Activation::Relu => "Relu",
                 Activation::Tanh => "Tanh",
             };
-            node.push(NodeProto {
-                input: vec![current.clone()],
-                output: vec![activated.clone()],
-                name: Some(format!("layer{l}.activation")),
-                op_type: Some(op.into()),
-                ..NodeProto::default()
-            });
+            node.push(op(activation, &[&current], &activated, Vec::new()));
             current = activated;
         }
     }
     let action_output = match (policy.action, &policy.action_bounds) {
         (ActionRule::Argmax, _) => {
-            node.push(NodeProto {
-                input: vec!["output".into()],
-                output: vec!["action".into()],
-                name: Some("greedy".into()),
-                op_type: Some("ArgMax".into()),
-                attribute: vec![int_attribute("axis", 1), int_attribute("keepdims", 0)],
-                ..NodeProto::default()
-            });
+            node.push(op(
+                "ArgMax",
+                &["output"],
+                "action",
+                vec![int_attribute("axis", 1), int_attribute("keepdims", 0)],
+            ));
             value_info("action", DataType::Int64, &[None])
         }
         (ActionRule::Identity, bounds) => {
@@ -120,20 +110,8 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
             let as_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
             initializer.push(float_tensor("action_high", &[width as i64], &as_f32(&high)));
             initializer.push(float_tensor("action_low", &[width as i64], &as_f32(&low)));
-            node.push(NodeProto {
-                input: vec!["output".into(), "action_high".into()],
-                output: vec!["action.upper".into()],
-                name: Some("clip_high".into()),
-                op_type: Some("Min".into()),
-                ..NodeProto::default()
-            });
-            node.push(NodeProto {
-                input: vec!["action.upper".into(), "action_low".into()],
-                output: vec!["action".into()],
-                name: Some("clip_low".into()),
-                op_type: Some("Max".into()),
-                ..NodeProto::default()
-            });
+            node.push(op("Min", &["output", "action_high"], "action.upper", Vec::new()));
+            node.push(op("Max", &["action.upper", "action_low"], "action", Vec::new()));
             value_info("action", DataType::Float, &[None, Some(width as i64)])
         }
     };
@@ -178,46 +156,26 @@ fn sequential_layer(
     initializer: &mut Vec<TensorProto>,
     node: &mut Vec<NodeProto>,
 ) {
-    let name = |what: String| format!("layer{l}.{what}");
-    let columns: Vec<String> = (0..inputs).map(|i| name(format!("x{i}"))).collect();
-    initializer.push(int_tensor(&name("split".into()), &[inputs as i64], &vec![1; inputs]));
+    let name = |what: &str| format!("layer{l}.{what}");
+    let columns: Vec<String> = (0..inputs).map(|i| name(&format!("x{i}"))).collect();
+    let split = name("split");
+    initializer.push(int_tensor(&split, &[inputs as i64], &vec![1; inputs]));
     node.push(NodeProto {
-        input: vec![input.to_string(), name("split".into())],
         output: columns.clone(),
-        name: Some(name("split".into())),
-        op_type: Some("Split".into()),
-        attribute: vec![int_attribute("axis", 1)],
-        ..NodeProto::default()
+        ..op("Split", &[input, &split], &split, vec![int_attribute("axis", 1)])
     });
-    initializer.push(float_tensor(&name("zero".into()), &[outputs as i64], &vec![0.0; outputs]));
-    let mut acc = name("zero".into());
+    let mut acc = name("zero");
+    initializer.push(float_tensor(&acc, &[outputs as i64], &vec![0.0; outputs]));
     for (i, column) in columns.iter().enumerate() {
         let w: Vec<f32> = (0..outputs).map(|o| weights[o * inputs + i]).collect();
-        initializer.push(float_tensor(&name(format!("weight.col{i}")), &[outputs as i64], &w));
-        let (product, next) = (name(format!("product{i}")), name(format!("acc{i}")));
-        node.push(NodeProto {
-            input: vec![column.clone(), name(format!("weight.col{i}"))],
-            output: vec![product.clone()],
-            name: Some(product.clone()),
-            op_type: Some("Mul".into()),
-            ..NodeProto::default()
-        });
-        node.push(NodeProto {
-            input: vec![acc, product],
-            output: vec![next.clone()],
-            name: Some(next.clone()),
-            op_type: Some("Add".into()),
-            ..NodeProto::default()
-        });
+        let (weight, product, next) =
+            (name(&format!("weight.col{i}")), name(&format!("product{i}")), name(&format!("acc{i}")));
+        initializer.push(float_tensor(&weight, &[outputs as i64], &w));
+        node.push(op("Mul", &[column, &weight], &product, Vec::new()));
+        node.push(op("Add", &[&acc, &product], &next, Vec::new()));
         acc = next;
     }
-    node.push(NodeProto {
-        input: vec![acc, name("bias".into())],
-        output: vec![sum.to_string()],
-        name: Some(name("plus_bias".into())),
-        op_type: Some("Add".into()),
-        ..NodeProto::default()
-    });
+    node.push(op("Add", &[&acc, &name("bias")], sum, Vec::new()));
 }
 
 fn int_tensor(name: &str, dims: &[i64], values: &[i64]) -> TensorProto {
@@ -286,6 +244,18 @@ fn value_info(name: &str, element: DataType, dims: &[Option<i64>]) -> ValueInfoP
             ..TypeProto::default()
         }),
         ..ValueInfoProto::default()
+    }
+}
+
+/// Node `op` of `inputs` into `output`, named after its output (unique in the graph).
+fn op(op: &str, inputs: &[&str], output: &str, attribute: Vec<AttributeProto>) -> NodeProto {
+    NodeProto {
+        input: inputs.iter().map(|i| i.to_string()).collect(),
+        output: vec![output.to_string()],
+        name: Some(output.to_string()),
+        op_type: Some(op.to_string()),
+        attribute,
+        ..NodeProto::default()
     }
 }
 
