@@ -181,6 +181,9 @@ def main():
         line = {"task": policy["task"], "genome_id": policy["genome_id"], "replay_test_mean": policy["test_mean_return"]}
         if args.episodes is None:
             starts = recorded_starts(episodes_path, policy)
+            if policy["env"] != "gymnasium" and any(start[1] is None for start in starts):
+                parser.error(f"{episodes_path} has no initial states (a replay of an older mfea-rl): "
+                             "replay the run again with --force, or give EPISODES to run fresh episodes")
             returns = [run_episode(policy, actor, env, start[:3]) for start in starts]
             line["reproduced"] = sum(r == start[3] for r, start in zip(returns, starts))
         else:
