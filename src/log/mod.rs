@@ -8,7 +8,9 @@
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
 //! codec between them lives in one place (`codec`). Content is deterministic: log times are a
 //! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into metadata records
-//! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end).
+//! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end). A run's
+//! scalars can also be mirrored into a TensorBoard event file (`tensorboard`), live by the
+//! recorder or from a finished log, byte-identical either way.
 
 mod codec;
 mod genes;
