@@ -6,7 +6,7 @@ use crate::common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{mfea_rl, outside_python, run_python, stderr, write_pipeline};
+use common::{mfea_rl, outside_python, run_python, s, stderr, write_pipeline};
 
 /// Every built-in environment under the MFEA, a DQN and a DDPG learner, and the hybrid.
 const EVERY_LEARNER: &str = r#"
@@ -44,10 +44,6 @@ migration_period = 2
 "#;
 
 const EXPERIMENTS: [&str; 4] = ["five-envs", "dqn", "ddpg", "hybrid"];
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 /// The pipeline above, evolved and replayed into `dir/out`.
 fn study(dir: &Path) -> PathBuf {

@@ -10,7 +10,7 @@ use crate::common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{messages, outside_python, run_python, stderr, write_pipeline};
+use common::{messages, outside_python, run_python, s, stderr, write_pipeline};
 
 /// `mfea-rl ARGS` with the bridge on the venv's Python and the test environments importable.
 fn bridged(args: &[&str], vars: &[(&str, &str)]) -> Output {
@@ -21,10 +21,6 @@ fn bridged(args: &[&str], vars: &[(&str, &str)]) -> Output {
         command.env(name, value);
     }
     command.output().unwrap()
-}
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
 }
 
 const BRIDGE: &str = r#"

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use crate::common::{self, stderr, write_pipeline};
+use crate::common::{self, s, stderr, write_pipeline};
 
 const SMALL: &str = r#"
 name = "small"
@@ -24,10 +24,6 @@ tasks = ["cartpole:A"]
 name = "pair"
 tasks = ["cartpole:A", "acrobot:A"]
 "#;
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 fn mfea_rl() -> Command {
     Command::new(env!("CARGO_BIN_EXE_mfea-rl"))

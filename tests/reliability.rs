@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{complete_generations, log_of_one_genome, messages, stderr, write_pipeline};
+use common::{complete_generations, log_of_one_genome, messages, s, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
 use mfea_rl::log::{LogReader, read_log};
 use mfea_rl::replay::{OutputsState, outputs_state};
@@ -54,10 +54,6 @@ fn spawn(args: &[&str], stderr: Stdio) -> Child {
 
 fn run(args: &[&str]) -> Output {
     mfea_rl().args(args).output().unwrap()
-}
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
 }
 
 /// Every file name in a folder, sorted.

@@ -7,7 +7,7 @@ use crate::common;
 
 use std::path::Path;
 
-use common::{mfea_rl, run_python, stderr, write_pipeline};
+use common::{mfea_rl, run_python, s, stderr, write_pipeline};
 
 /// An MFEA, an A-MFEA (its rmp), a DQN, a DDPG and the hybrid.
 const LEARNERS: &str = r#"
@@ -49,10 +49,6 @@ updates_per_generation = 20
 memory_per_generation = 300
 migration_period = 2
 "#;
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 #[test]
 fn live_and_offline_event_files_are_identical_and_tensorboard_reads_the_logs_values_from_them() {

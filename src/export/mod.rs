@@ -262,9 +262,7 @@ fn from_log(path: &Path, genome: Option<u64>) -> Result<Vec<ExportedPolicy>> {
 
 /// The bytes of `policy` in the format of `options`.
 pub fn encode(policy: &ExportedPolicy, options: &ExportOptions) -> Result<Vec<u8>> {
-    if let Some(l) = (0..policy.network.layer_count())
-        .find(|&l| policy.network.weights(l).iter().chain(policy.network.bias(l)).any(|w| !w.is_finite()))
-    {
+    if let Some(l) = policy.network.non_finite_layer() {
         return Err(Error::InvalidSetting {
             name: "policy",
             value: format!("{} genome {} (layer {l} has a non-finite weight)", policy.task, policy.genome_id),

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use prost::Message;
 
-use super::{GenerationRecord, LogEvent, LogReader, RunHeader, UpdateRecord, read_log};
+use super::{GenerationRecord, LogEvent, LogReader, RunHeader, UpdateRecord};
 use crate::engine::{Event, GenerationEvent, RmpMatrices, TrainingEpisode, UpdateEvent};
 use crate::fsutil::Overwrite;
 use crate::{Error, Result};
@@ -318,29 +318,34 @@ fn masked_crc(data: &[u8]) -> u32 {
 
 /// Writes the event file of the finished log at `log` into its run folder below `root`: the same
 /// bytes as the live mirror of that run. The clock of each iteration is the one the log records
-/// (the live mirror rounds its own the same way, see [`recorded_seconds`]).
+/// (the live mirror rounds its own the same way, see [`recorded_seconds`]). The log is read once;
+/// the events the mirror shows are kept until its clock, recorded after them, is known.
 pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathBuf> {
-    let clock: std::collections::HashMap<u32, f64> =
-        read_log(log)?.clock.iter().map(|c| (c.generation, c.seconds)).collect();
     let mut reader = LogReader::open(log)?;
-    let mut file: Option<EventFile> = None;
+    let (mut header, mut mirrored) = (None, Vec::new());
     while let Some(event) = reader.next_event()? {
-        match (&mut file, &event) {
-            (None, LogEvent::Run(header)) => {
-                file = Some(EventFile::create(&run_dir(root, header), header, overwrite)?)
-            }
-            (Some(file), LogEvent::Generation(g)) => {
-                let seconds = clock.get(&g.generation).copied().unwrap_or(0.0);
-                file.log_event(&event, seconds)?;
-                file.flush()?;
-            }
-            (Some(file), event) => file.log_event(event, 0.0)?,
-            (None, _) => {}
+        match event {
+            LogEvent::Run(found) => header = Some(found),
+            LogEvent::Generation(_)
+            | LogEvent::TrainingEpisode(_)
+            | LogEvent::Update(_)
+            | LogEvent::Rmp { .. } => mirrored.push(event),
+            _ => {}
         }
     }
-    let file = file.ok_or_else(|| Error::Corrupt {
+    let header = header.ok_or_else(|| Error::Corrupt {
         path: log.to_path_buf(),
         message: "it has no /run message".into(),
     })?;
+    let clock: std::collections::HashMap<u32, f64> =
+        reader.clock().iter().map(|c| (c.generation, c.seconds)).collect();
+    let mut file = EventFile::create(&run_dir(root, &header), &header, overwrite)?;
+    for event in &mirrored {
+        let seconds = match event {
+            LogEvent::Generation(g) => clock.get(&g.generation).copied().unwrap_or(0.0),
+            _ => 0.0,
+        };
+        file.log_event(event, seconds)?;
+    }
     file.finish()
 }

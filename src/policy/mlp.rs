@@ -178,6 +178,11 @@ impl Mlp {
         &self.params[layer.bias..layer.bias + layer.outputs]
     }
 
+    /// The first layer with a weight or bias that is not finite (a diverged learner's).
+    pub fn non_finite_layer(&self) -> Option<usize> {
+        (0..self.layer_count()).find(|&l| self.weights(l).iter().chain(self.bias(l)).any(|w| !w.is_finite()))
+    }
+
     /// Changes layer `l`'s weights (`outputs x inputs` row-major) and biases in place.
     pub fn update_layer(&mut self, l: usize, update: impl FnOnce(&mut [f32], &mut [f32])) {
         let layer = &self.layers[l];

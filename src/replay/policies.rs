@@ -67,9 +67,7 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
             let task = &header.tasks[test.policy.task];
             let mlp = &test.policy.network;
             // JSON has no infinity or NaN (serde would write null): refuse rather than mislead.
-            if let Some(l) = (0..mlp.layer_count())
-                .find(|&l| mlp.weights(l).iter().chain(mlp.bias(l)).any(|w| !w.is_finite()))
-            {
+            if let Some(l) = mlp.non_finite_layer() {
                 return Err(Error::Corrupt {
                     path: log.path.clone(),
                     message: format!(

@@ -123,6 +123,11 @@ pub fn evolve(pipeline: &Path, out: &Path, extra: &[&str]) -> Command {
     command
 }
 
+/// A temporary path as an argument (the tests' paths are UTF-8).
+pub fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
 /// Writes a pipeline file into `dir` and returns its path.
 pub fn write_pipeline(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(name);
