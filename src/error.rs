@@ -99,6 +99,21 @@ pub enum Error {
     #[error("`{}` is in use by {holder} (it holds `.mfea-rl.lock`)", path.display())]
     RunInUse { path: PathBuf, holder: String },
 
+    #[error("`--shard auto`: {problem}; read {read}")]
+    ShardFromScheduler { problem: String, read: String },
+
+    #[error(
+        "shard {shard} of `{}` is already running in {holder}; this process stops and leaves it alone (a requeued task racing one still running?)",
+        out.display()
+    )]
+    ShardInUse { out: PathBuf, shard: String, holder: String },
+
+    #[error(
+        "cannot merge `{}`: {missing} of the {total} runs of pipeline `{pipeline}` are not done: {runs}; run their shards again (they resume), then merge again",
+        out.display()
+    )]
+    RunsMissing { out: PathBuf, pipeline: String, missing: usize, total: usize, runs: String },
+
     #[error("`{}` is a symbolic link to `{}`, which does not exist", path.display(), target.display())]
     DanglingLink { path: PathBuf, target: PathBuf },
 

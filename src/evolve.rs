@@ -30,11 +30,12 @@ use crate::engine::{Learner, Observer, Observers, execute};
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::learn::GradientLearner;
 use crate::log::{
-    ClockRecord, GenerationRecord, LogEvent, LogReader, RawMessage, Recorder, RecorderOptions, RunHeader,
-    Stop, Topic, read_log,
+    ClockRecord, GenerationRecord, LogEvent, LogReader, PlacementRecord, RawMessage, Recorder,
+    RecorderOptions, RunHeader, Stop, Topic, read_log,
 };
 use crate::mfea::{Evolution, Hybrid, RunState};
 use crate::run_folder::{LOG, RESUMING_EXTENSION, partial_log, run_dir};
+use crate::shard::{Placement, Shard};
 use crate::{Error, Result};
 
 /// What to run and how.
@@ -53,6 +54,15 @@ pub struct EvolveOptions {
     /// Mirror every run's scalars live into TensorBoard event files below this folder (one
     /// per run, in `<experiment>/run-<N>/`).
     pub tensorboard: Option<PathBuf>,
+    /// Where this process runs, for each log's placement record [default: the whole study, on
+    /// this host].
+    pub placement: Option<Placement>,
+}
+
+impl EvolveOptions {
+    fn placement(&self) -> Placement {
+        self.placement.clone().unwrap_or_else(|| Placement::given(Shard::ALL))
+    }
 }
 
 /// One (experiment, run) to evolve.
@@ -153,6 +163,8 @@ pub struct Salvage {
     pub messages: Vec<RawMessage>,
     /// The wall clock of the kept generations.
     pub clock: Vec<ClockRecord>,
+    /// Where the earlier invocations ran.
+    pub placements: Vec<PlacementRecord>,
     /// Where the partial log was damaged (not merely cut off), if it was: what followed the
     /// last complete generation before the damage is written again.
     pub damage: Option<String>,
@@ -457,7 +469,8 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         transfer: last.transfer,
         rmp,
     };
-    Ok(Salvaged::Continue(Box::new(Salvage { state, messages, clock, damage, compact_genes })))
+    let placements = reader.placements().to_vec();
+    Ok(Salvaged::Continue(Box::new(Salvage { state, messages, clock, placements, damage, compact_genes })))
 }
 
 /// Ends a run with [`Error::Interrupted`] after the first generation completed (and recorded:
@@ -613,12 +626,16 @@ fn evolve_one(
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let (_, finished) = match salvaged {
-        None => execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
-        Some(Salvage { state, messages, clock, .. }) => {
+        None => {
+            recorder.record_placement(&[], &options.placement())?;
+            execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?
+        }
+        Some(Salvage { state, messages, clock, placements, .. }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
             }
             recorder.continue_clock(&clock)?;
+            recorder.record_placement(&placements, &options.placement())?;
             recorder.hold_population(&state.population);
             recorder.checkpoint()?;
             std::fs::rename(&next, &partial).map_err(|cause| Error::Io {
@@ -669,6 +686,7 @@ impl LearnerRun<'_> {
         remove_if_present(partial)?;
         let options = run_recorder_options(self.options, header);
         let mut recorder = Recorder::create(partial, header, &self.pipeline.source, &options)?;
+        recorder.record_placement(&[], &self.options.placement())?;
         let mut stop = StopOnInterrupt { partial: partial.to_path_buf(), first: 0 };
         let finished = execute(learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?.1;
         let summary = finish_run(recorder, partial, self.job, finished, self.started, None)?;

@@ -221,7 +221,9 @@ impl Drop for AtomicFile {
 /// An exclusive lock on a run folder, held by one process for as long as it writes there. It is
 /// an advisory lock (`File::try_lock`, `flock` on Unix) on `.mfea-rl.lock` in the folder, so a killed process leaves no lock
 /// behind (the kernel drops it), and the holder removes the file when it is done. The file holds
-/// the holder's process id, for the next one's error.
+/// the holder's process id and host name, for the next one's error. On a shared file system the
+/// lock holds across machines where the file system's locks do (NFSv4, Lustre mounted with
+/// `flock`).
 #[derive(Debug)]
 pub struct RunLock {
     file: File,
@@ -231,8 +233,15 @@ pub struct RunLock {
 impl RunLock {
     /// Locks `dir` (creating it), or fails at once with [`Error::RunInUse`].
     pub fn acquire(dir: &Path) -> Result<Self> {
+        Self::acquire_named(dir, crate::run_folder::LOCK)
+    }
+
+    /// Locks `dir` by the lock file `name` in it (creating the folder): another lock of the
+    /// same folder, such as a shard's in a pipeline's output folder. Fails at once with
+    /// [`Error::RunInUse`].
+    pub fn acquire_named(dir: &Path, name: &str) -> Result<Self> {
         create_dir(dir)?;
-        let path = dir.join(crate::run_folder::LOCK);
+        let path = dir.join(name);
         // A holder removes the file before it lets go, so a file we lock may already be gone
         // from the folder: then lock the new one.
         for _ in 0..100 {
@@ -244,7 +253,7 @@ impl RunLock {
                 continue;
             }
             file.set_len(0)
-                .and_then(|()| file.write_all(std::process::id().to_string().as_bytes()))
+                .and_then(|()| file.write_all(format!("{} {}", std::process::id(), host_name()).as_bytes()))
                 .map_err(|cause| Error::Io { what: "cannot write", path: path.clone(), cause })?;
             return Ok(Self { file, path });
         }
@@ -276,23 +285,31 @@ pub enum Writer {
 /// The writer of run folder `dir` (see [`Writer`]).
 pub fn writer(dir: &Path) -> Writer {
     let Ok(text) = std::fs::read_to_string(dir.join(crate::run_folder::LOCK)) else { return Writer::Nobody };
-    let Ok(pid) = text.trim().parse::<u32>() else { return Writer::Nobody };
-    if process_exists(pid) { Writer::Alive(pid) } else { Writer::Gone(pid) }
+    let Some((pid, host)) = lock_holder(&text) else { return Writer::Nobody };
+    // A process on another machine cannot be looked for from here: take it as alive.
+    let elsewhere = host.is_some_and(|host| host != host_name());
+    if elsewhere || process_alive(pid) { Writer::Alive(pid) } else { Writer::Gone(pid) }
 }
 
-fn process_exists(pid: u32) -> bool {
+/// A lock file's process id and host (files of earlier versions hold the id alone).
+fn lock_holder(text: &str) -> Option<(u32, Option<&str>)> {
+    let mut words = text.split_whitespace();
+    let pid = words.next()?.parse().ok()?;
+    Some((pid, words.next()))
+}
+
+/// This machine's name (empty where the system will not say).
+pub fn host_name() -> String {
     #[cfg(unix)]
     {
-        let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
-        // SAFETY: signal 0 only checks that the process exists and may be signalled.
-        let alive = unsafe { libc::kill(pid, 0) } == 0;
-        alive || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+        let mut buffer = [0u8; 256];
+        // SAFETY: the buffer is valid for its length; gethostname writes at most that much.
+        if unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) } == 0 {
+            let end = buffer.iter().position(|&b| b == 0).unwrap_or(buffer.len());
+            return String::from_utf8_lossy(&buffer[..end]).into_owned();
+        }
     }
-    #[cfg(not(unix))]
-    {
-        let _ = pid;
-        true
-    }
+    std::env::var("HOSTNAME").unwrap_or_default()
 }
 
 /// Who holds a lock file: the pid its holder writes right after locking (waited for briefly,
@@ -300,8 +317,10 @@ fn process_exists(pid: u32) -> bool {
 fn holder(path: &Path) -> String {
     for _ in 0..20 {
         let text = std::fs::read_to_string(path).unwrap_or_default();
-        if let Ok(pid) = text.trim().parse::<u32>() {
-            return format!("process {pid}");
+        match lock_holder(&text) {
+            Some((pid, Some(host))) => return format!("process {pid} on {host}"),
+            Some((pid, None)) => return format!("process {pid}"),
+            None => {}
         }
         std::thread::sleep(std::time::Duration::from_millis(5));
     }

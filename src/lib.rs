@@ -40,6 +40,7 @@ pub mod render;
 pub mod replay;
 pub mod rng;
 pub mod run_folder;
+pub mod shard;
 pub mod simulate;
 pub mod vecmath;
 

@@ -14,10 +14,10 @@ fn main() -> ExitCode {
         Err(error) => {
             let hint = error.downcast_ref::<mfea_rl::Error>().and_then(cli::hint).unwrap_or("");
             eprintln!("error: {}{hint}", chain(&error));
-            // As a shell reports a process ended by SIGINT.
+            // As a shell reports a process ended by the signal that stopped it.
             match error.downcast_ref::<mfea_rl::Error>() {
                 Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {
-                    ExitCode::from(130)
+                    ExitCode::from(mfea_rl::interrupt::exit_status())
                 }
                 _ => ExitCode::FAILURE,
             }

@@ -1,55 +1,24 @@
 //! The whole pipeline: evolve, replay, analyse, each stage skipped where its outputs are
 //! already complete, so an interrupted pipeline resumes where it stopped. `--shard I/N` runs a
 //! deterministic share of the (experiment, run) pairs: the k-th pair in pipeline order belongs
-//! to shard k mod N, so N machines (a Slurm job array, a Kubernetes indexed Job) each run one
-//! shard into their own folder, and `mfea-rl analyse` merges the folders.
+//! to shard k mod N, so N machines (the tasks of a Slurm job array, a Kubernetes Indexed Job,
+//! an AWS Batch array job) each run one shard, into one shared output folder or each into its
+//! own, writing only their own runs' folders. A shard holds a lock in the output folder while
+//! it runs, so the same shard started twice stops at once; the merge ([`unfinished`]) refuses
+//! until every run of the pipeline is done.
 //!
 //! Not here: any stage's work (see `evolve`, `replay`, `analyse`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::config::Pipeline;
 use crate::evolve::{EvolveOptions, RunJob, check_same_run, plan};
-use crate::fsutil::{RunLock, occupied, remove_stale_temporaries};
+use crate::fsutil::{RunLock, Writer, occupied, remove_stale_temporaries, writer};
 use crate::log::{RunHeader, read_header};
 use crate::replay::{OutputsState, ReplaySettings, outputs_state};
+use crate::run_folder::{partial_log, shard_lock};
+use crate::shard::Shard;
 use crate::{Error, Result};
-
-/// A share of the runs: this machine runs the pairs whose position is `index` mod `count`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl Shard {
-    pub const ALL: Shard = Shard { index: 0, count: 1 };
-
-    /// Parses `I/N` with `0 <= I < N`.
-    pub fn parse(text: &str) -> Result<Self> {
-        let bad = || Error::InvalidSetting {
-            name: "--shard",
-            value: text.to_string(),
-            rule: "I/N with 0 <= I < N, e.g. 0/4",
-        };
-        let (i, n) = text.split_once('/').ok_or_else(bad)?;
-        let (index, count): (usize, usize) =
-            (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Self { index, count })
-    }
-
-    /// The jobs of this shard, of all the pipeline's jobs in pipeline order.
-    pub fn select(self, jobs: Vec<RunJob>) -> Vec<RunJob> {
-        jobs.into_iter()
-            .enumerate()
-            .filter(|(k, _)| k % self.count == self.index)
-            .map(|(_, job)| job)
-            .collect()
-    }
-}
 
 /// What is left to do for a job.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,6 +58,41 @@ pub fn tidy(job: &RunJob) -> Result<()> {
         remove_stale_temporaries(dir)?;
     }
     Ok(())
+}
+
+/// Locks shard `shard` of the pipeline whose output folder is `out` for as long as the lock
+/// lives; a second process running the same shard is refused at once, naming the holder.
+pub fn lock_shard(out: &Path, shard: Shard) -> Result<RunLock> {
+    RunLock::acquire_named(out, &shard_lock(shard.index, shard.count)).map_err(|error| match error {
+        Error::RunInUse { holder, .. } => {
+            Error::ShardInUse { out: out.to_path_buf(), shard: shard.to_string(), holder }
+        }
+        other => other,
+    })
+}
+
+/// The runs among `jobs` that are not done (evolved to the end and replayed as the pipeline
+/// says), each named with what is left: what a merge waits for.
+pub fn unfinished(pipeline: &Pipeline, jobs: &[RunJob]) -> Vec<String> {
+    jobs.iter()
+        .filter_map(|job| {
+            let name = format!("{} run {}", pipeline.experiments[job.experiment].name, job.run);
+            let dir = job.log.parent().expect("a run log lives in a run folder");
+            let state = match progress(pipeline, job) {
+                Ok(Progress::Done) => return None,
+                Ok(Progress::NeedsReplay) => "evolved, not replayed".to_string(),
+                Ok(Progress::NeedsEvolve) => match (writer(dir), occupied(&partial_log(&job.log))) {
+                    (Writer::Alive(pid), _) => format!("being evolved now by process {pid}"),
+                    (_, true) => {
+                        format!("interrupted, `{}` waits to be resumed", partial_log(&job.log).display())
+                    }
+                    (_, false) => "not started".to_string(),
+                },
+                Err(error) => error.to_string(),
+            };
+            Some(format!("{name} ({state})"))
+        })
+        .collect()
 }
 
 /// The jobs of a shard of a pipeline (of the named experiments and runs, or all where none are

@@ -22,6 +22,12 @@ pub const MANIFEST: &str = "replay.json";
 /// The lock of a folder some process writes into.
 pub const LOCK: &str = ".mfea-rl.lock";
 
+/// The lock a shard of a pipeline holds in the pipeline's output folder while it runs (`0/1`
+/// for the whole pipeline), so that the same shard started twice stops at once.
+pub fn shard_lock(index: usize, count: usize) -> String {
+    format!(".mfea-rl-shard-{index}-of-{count}.lock")
+}
+
 /// The folder of run `run` of `experiment` under a pipeline's output folder.
 pub fn run_dir(out_dir: &Path, experiment: &str, run: u32) -> PathBuf {
     out_dir.join(experiment).join(run_dir_name(run))

@@ -2,6 +2,7 @@
 //! everywhere (the user guide's table of flags lists which command takes which).
 
 use clap::Args;
+use mfea_rl::shard::{Placement, ShardRequest, process_env};
 
 /// `--quiet`.
 #[derive(Debug, Clone, Copy, Args)]
@@ -20,6 +21,26 @@ pub struct Selection {
     /// Only this run index (repeatable).
     #[arg(long = "run", value_name = "N")]
     pub runs: Vec<u32>,
+}
+
+/// `--shard` and `--shards`: a share of the work, given or read from the scheduler.
+#[derive(Debug, Clone, Args)]
+pub struct Sharding {
+    /// Run only shard I of N (I from 0; the k-th item belongs to shard k mod N), or `auto`: the
+    /// shard from the scheduler's array variables (Slurm, Kubernetes Indexed Job, AWS Batch).
+    #[arg(long, value_name = "I/N|auto")]
+    pub shard: Option<String>,
+    /// The shard count with `--shard auto` where the scheduler gives none (a Kubernetes Indexed
+    /// Job; or set MFEA_RL_SHARDS), checked against the scheduler's where it gives one.
+    #[arg(long, value_name = "N", requires = "shard", value_parser = clap::value_parser!(u32).range(1..))]
+    pub shards: Option<u32>,
+}
+
+impl Sharding {
+    /// Where this process runs: the shard given, or the scheduler's.
+    pub fn placement(&self) -> mfea_rl::Result<Placement> {
+        ShardRequest::parse(self.shard.as_deref(), self.shards.map(|n| n as usize))?.resolve(&process_env)
+    }
 }
 
 /// Lists given as repeated values, as comma-separated ones, or both (`--tasks a,b --tasks c`).

@@ -7,8 +7,10 @@ use mfea_rl::config::Pipeline;
 use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
 use mfea_rl::fsutil::Overwrite;
 use mfea_rl::log::RecorderOptions;
+use mfea_rl::pipeline::lock_shard;
+use mfea_rl::shard::Shard;
 
-use super::args::{Quiet, Selection};
+use super::args::{Quiet, Selection, Sharding};
 use super::progress::{GenerationProgress, generation_bar};
 
 /// Evolve every (experiment, run) of a pipeline, each into
@@ -22,6 +24,8 @@ pub struct EvolveCommand {
     out: Option<PathBuf>,
     #[command(flatten)]
     selection: Selection,
+    #[command(flatten)]
+    sharding: Sharding,
     /// Replace existing logs.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
@@ -51,8 +55,15 @@ impl EvolveCommand {
             resume: self.resume,
             recorder: RecorderOptions { compact_genes: self.compact_genes, ..RecorderOptions::default() },
             tensorboard: self.tensorboard.clone(),
+            placement: Some(self.sharding.placement()?),
         };
-        let jobs = plan(&pipeline, &options)?;
+        let shard = options.placement.as_ref().map_or(Shard::ALL, |p| p.shard);
+        let jobs = shard.select(plan(&pipeline, &options)?);
+        // Held to the end: the same shard started again meanwhile stops at once.
+        let _shard_lock = match shard == Shard::ALL {
+            true => None,
+            false => Some(lock_shard(&options.out_dir, shard)?),
+        };
         let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();
         for job in &jobs {
             let experiment = &pipeline.experiments[job.experiment];

@@ -211,6 +211,20 @@ fn print_summary(log: &RunLog) {
             count(mfea_rl::engine::Operator::Refinement),
         );
     }
+    for placement in &log.placements {
+        let field = |name: &str| placement.get(name).map_or("", String::as_str);
+        let scheduler = match (field("scheduler"), field("job_id")) {
+            ("", _) => String::new(),
+            (scheduler, "") => format!(", {scheduler} array task {}", field("array_index")),
+            (scheduler, job) => format!(", {scheduler} job {job}"),
+        };
+        println!(
+            "invocation {} ran shard {}{scheduler} on {}",
+            field("invocation"),
+            field("shard"),
+            field("host")
+        );
+    }
     if let Some(last) = log.generations.last().filter(|_| h.settings.gradient().is_none()) {
         println!("effective crossovers / attempts (row = donor, column = receiver):");
         for (donor, name) in names.iter().enumerate() {
@@ -295,6 +309,7 @@ fn document(log: &RunLog) -> serde_json::Value {
         })),
         "cut": log.cut,
         "wall_seconds": log.wall_seconds,
+        "placements": log.placements,
         "generations": log.generations.iter().map(|g| generation_json(log, g)).collect::<Vec<_>>(),
         "transfer": transfer,
         "rmp": rmp,

@@ -14,6 +14,7 @@ mod inspect;
 mod layout;
 mod lineage;
 mod pipeline;
+mod plan;
 mod progress;
 mod render;
 mod replay;
@@ -34,6 +35,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Pipeline(pipeline::PipelineCommand),
+    Plan(plan::PlanCommand),
     Evolve(evolve::EvolveCommand),
     Inspect(inspect::InspectCommand),
     Replay(replay::ReplayCommand),
@@ -59,6 +61,7 @@ pub fn hint(error: &mfea_rl::Error) -> Option<&'static str> {
         Error::ForeignLog { .. } => "; move it away, use another --out, or pass --force to evolve it again",
         Error::WouldOverwrite { .. } => "; pass --force to overwrite it",
         Error::RunInUse { .. } => "; wait for it to finish, or use another --out",
+        Error::ShardFromScheduler { .. } => "; give the shard as --shard I/N, or the count with --shards N",
         Error::InterruptedRunExists { .. } => {
             "; continue it with --resume, or pass --force to discard it and start over"
         }
@@ -77,6 +80,7 @@ impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
             Command::Pipeline(command) => command.run(),
+            Command::Plan(command) => command.run(),
             Command::Evolve(command) => command.run(),
             Command::Inspect(command) => command.run(),
             Command::Replay(command) => command.run(),

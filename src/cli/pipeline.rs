@@ -1,6 +1,6 @@
 //! `mfea-rl pipeline`: evolve, replay and analyse in sequence, resuming where outputs exist.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -9,10 +9,11 @@ use mfea_rl::analyse::{AnalyseOptions, analyse};
 use mfea_rl::config::Pipeline;
 use mfea_rl::evolve::{EvolveOptions, evolve_run};
 use mfea_rl::fsutil::Overwrite;
-use mfea_rl::pipeline::{Progress, Shard, jobs, progress, tidy};
+use mfea_rl::pipeline::{Progress, jobs, lock_shard, progress, tidy, unfinished};
 use mfea_rl::replay::{ReplayOptions, replay_log};
+use mfea_rl::shard::Shard;
 
-use super::args::{Quiet, Selection};
+use super::args::{Quiet, Selection, Sharding};
 use super::progress::{GenerationProgress, generation_bar};
 
 /// Runs evolved (and replayed) at the same time.
@@ -29,9 +30,12 @@ pub struct PipelineCommand {
     out: Option<PathBuf>,
     #[command(flatten)]
     selection: Selection,
-    /// Run only shard I of N (I from 0): the k-th (experiment, run) pair belongs to shard k mod N.
-    #[arg(long, value_name = "I/N")]
-    shard: Option<String>,
+    #[command(flatten)]
+    sharding: Sharding,
+    /// Merge the shards: analyse the output folder once every run of the pipeline is evolved
+    /// and replayed (by its shards), running nothing; refuses, naming each run not done yet.
+    #[arg(long, conflicts_with_all = ["shard", "force", "tensorboard", "compact_genes"])]
+    merge: bool,
     /// Evolve again the runs whose logs were made under other settings (replacing them)
     /// instead of refusing them.
     #[arg(long)]
@@ -51,12 +55,22 @@ impl PipelineCommand {
     pub fn run(self) -> anyhow::Result<()> {
         let started = std::time::Instant::now();
         let pipeline = Pipeline::load_only(&self.pipeline, &self.selection.experiments)?;
-        let shard = self.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
         let out = self.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&pipeline.name));
+        if self.merge {
+            return self.merge(&pipeline, &out, started);
+        }
+        let placement = self.sharding.placement()?;
+        let shard = placement.shard;
         let (mut options, jobs) =
             jobs(&pipeline, out.clone(), &self.selection.experiments, &self.selection.runs, shard)?;
+        // Held to the end: the same shard started again meanwhile stops at once.
+        let _shard_lock = match shard == Shard::ALL {
+            true => None,
+            false => Some(lock_shard(&out, shard)?),
+        };
         options.recorder.compact_genes = self.compact_genes;
         options.tensorboard = self.tensorboard.clone();
+        options.placement = Some(placement);
         let replay_options = ReplayOptions { overwrite: Overwrite::Replace, ..ReplayOptions::default() };
         let limits: Vec<u64> =
             jobs.iter().map(|job| pipeline.experiments[job.experiment].iteration_limit() as u64).collect();
@@ -176,27 +190,60 @@ impl PipelineCommand {
             return Err(mfea_rl::Error::PipelineInterrupted { runs: runs.join("; ") }.into());
         }
         bar.finish_and_clear();
+        if shard != Shard::ALL {
+            // Other shards may still write beside this one: the analysis waits for the merge.
+            say(format!(
+                "pipeline {} shard {shard}: {} done in {} in {:.1} s; once every shard is done, merge them: \
+                 mfea-rl pipeline {} --merge --out {}",
+                pipeline.name,
+                super::plural(jobs.len() as u64, "run", None),
+                out.display(),
+                started.elapsed().as_secs_f64(),
+                self.pipeline.display(),
+                out.display(),
+            ));
+            return Ok(());
+        }
+        self.analyse(&pipeline, &out, started)
+    }
+
+    /// `--merge`: the analysis of every run of the pipeline, once all are done.
+    fn merge(&self, pipeline: &Pipeline, out: &Path, started: std::time::Instant) -> anyhow::Result<()> {
+        let (_, jobs) =
+            jobs(pipeline, out.to_path_buf(), &self.selection.experiments, &self.selection.runs, Shard::ALL)?;
+        let missing = unfinished(pipeline, &jobs);
+        if !missing.is_empty() {
+            return Err(mfea_rl::Error::RunsMissing {
+                out: out.to_path_buf(),
+                pipeline: pipeline.name.clone(),
+                missing: missing.len(),
+                total: jobs.len(),
+                runs: missing.join(", "),
+            }
+            .into());
+        }
+        self.analyse(pipeline, out, started)
+    }
+
+    /// The pipeline's own analysis, of every run in its output folder.
+    fn analyse(&self, pipeline: &Pipeline, out: &Path, started: std::time::Instant) -> anyhow::Result<()> {
         // The pipeline's own analysis folder: whatever an earlier version left there is replaced.
         let options = AnalyseOptions { force: true };
-        let analysis =
-            analyse(std::slice::from_ref(&out), &mfea_rl::run_folder::analysis_dir(&out), &options)?;
-        for problem in &analysis.problems {
-            say(format!("note: {problem}"));
+        let dir = mfea_rl::run_folder::analysis_dir(out);
+        let analysis = analyse(&[out.to_path_buf()], &dir, &options)?;
+        if !self.quiet.quiet {
+            for problem in &analysis.problems {
+                eprintln!("note: {problem}");
+            }
+            eprintln!(
+                "pipeline {}: {} analysed into {} in {:.1} s; open {}",
+                pipeline.name,
+                super::plural(analysis.runs as u64, "run", None),
+                dir.display(),
+                started.elapsed().as_secs_f64(),
+                dir.join(mfea_rl::run_folder::analysis::REPORT).display(),
+            );
         }
-        let shard_text = if shard == Shard::ALL {
-            String::new()
-        } else {
-            format!(" (shard {}/{})", shard.index, shard.count)
-        };
-        let dir = mfea_rl::run_folder::analysis_dir(&out);
-        say(format!(
-            "pipeline {}{shard_text}: {} analysed into {} in {:.1} s; open {}",
-            pipeline.name,
-            super::plural(analysis.runs as u64, "run", None),
-            dir.display(),
-            started.elapsed().as_secs_f64(),
-            dir.join(mfea_rl::run_folder::analysis::REPORT).display(),
-        ));
         Ok(())
     }
 }

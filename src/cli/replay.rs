@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget};
 use mfea_rl::fsutil::Overwrite;
 use mfea_rl::replay::{ReplayOptions, find_logs, replay_log};
 
-use super::args::Quiet;
+use super::args::{Quiet, Sharding};
 
 /// Re-run the best policies of evolve logs deterministically: verify recorded episodes, test
 /// each policy on fresh episodes, and write trajectories.parquet, episodes.parquet,
@@ -32,13 +32,16 @@ pub struct ReplayCommand {
     /// Replace existing outputs.
     #[arg(long)]
     force: bool,
+    // Of a folder's logs (in path order), only this shard's: the k-th belongs to shard k mod N.
+    #[command(flatten)]
+    sharding: Sharding,
     #[command(flatten)]
     quiet: Quiet,
 }
 
 impl ReplayCommand {
     pub fn run(self) -> anyhow::Result<()> {
-        let logs = find_logs(&self.path)?;
+        let logs = self.sharding.placement()?.shard.select(find_logs(&self.path)?);
         let options = ReplayOptions {
             episodes: self.episodes,
             genome: self.genome,

@@ -8,7 +8,8 @@
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
 //! codec between them lives in one place (`codec`). Content is deterministic: log times are a
 //! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into metadata records
-//! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end). A run's
+//! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end), and so does
+//! where each invocation ran (`mfea-rl.placement`: shard, scheduler, job, host). A run's
 //! scalars can also be mirrored into a TensorBoard event file (`tensorboard`), live by the
 //! recorder or from a finished log, byte-identical either way.
 
@@ -37,6 +38,28 @@ use crate::engine::EventKind;
 
 /// The name of the metadata record written after every generation: the wall clock then.
 pub const CLOCK_METADATA: &str = "mfea-rl.clock";
+
+/// The name of the metadata record written when an invocation of a run starts: where it runs
+/// (shard, scheduler, job, array index, host; see [`Placement`](crate::shard::Placement)).
+/// A resumed log keeps every earlier invocation's record before its own.
+pub const PLACEMENT_METADATA: &str = "mfea-rl.placement";
+
+/// Where one invocation of a run ran, as its log records it: `invocation` (0 first) and the
+/// fields `shard`, `scheduler`, `job_id`, `array_index`, `host` (empty where unknown).
+pub type PlacementRecord = std::collections::BTreeMap<String, String>;
+
+/// A placement as its log record, for invocation `invocation`.
+pub fn placement_record(placement: &crate::shard::Placement, invocation: u32) -> PlacementRecord {
+    let fields = [
+        ("invocation", invocation.to_string()),
+        ("shard", placement.shard.to_string()),
+        ("scheduler", placement.scheduler.map_or("", crate::shard::Scheduler::name).to_string()),
+        ("job_id", placement.job_id.clone().unwrap_or_default()),
+        ("array_index", placement.array_index.clone().unwrap_or_default()),
+        ("host", placement.host.clone()),
+    ];
+    fields.into_iter().map(|(k, v)| (k.to_string(), v)).collect()
+}
 
 /// The wall clock at the end of a generation: seconds since the run first started, summed over
 /// every invocation of a resumed run, and which invocation (0 first) completed it.

@@ -11,7 +11,7 @@ use prost::Message as _;
 
 use super::codec::{GenerationRecord, GenomeRecord, OfTasks, RunHeader, UpdateRecord};
 use super::genes::HeldGenes;
-use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, Topic, proto};
+use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, Topic, proto};
 use crate::config::AlgorithmSettings;
 use crate::engine::EventKind;
 use crate::engine::TrainingEpisode;
@@ -130,6 +130,7 @@ pub struct LogReader {
     /// The `mfea-rl.timing` metadata's `invocations`, once read.
     invocations: Option<String>,
     clock: Vec<ClockRecord>,
+    placements: Vec<PlacementRecord>,
     /// Genes a compact genome may be written against (see `genes`).
     held: HeldGenes,
     done: bool,
@@ -176,6 +177,7 @@ impl LogReader {
             wall_seconds: None,
             invocations: None,
             clock: Vec::new(),
+            placements: Vec::new(),
             held: HeldGenes::default(),
             done: false,
             stop: None,
@@ -200,6 +202,11 @@ impl LogReader {
     /// The wall clock at the end of each generation read so far.
     pub fn clock(&self) -> &[ClockRecord] {
         &self.clock
+    }
+
+    /// Where each invocation of the run ran, as far as read.
+    pub fn placements(&self) -> &[PlacementRecord] {
+        &self.placements
     }
 
     /// The last complete generation read so far.
@@ -320,6 +327,9 @@ impl LogReader {
                 mcap::records::Record::Metadata(m) if m.name == "mfea-rl.timing" => {
                     self.wall_seconds = m.metadata.get("wall_seconds").and_then(|s| s.parse().ok());
                     self.invocations = m.metadata.get("invocations").cloned();
+                }
+                mcap::records::Record::Metadata(m) if m.name == PLACEMENT_METADATA => {
+                    self.placements.push(m.metadata);
                 }
                 mcap::records::Record::Metadata(m) if m.name == CLOCK_METADATA => {
                     let field = |name: &str| m.metadata.get(name).and_then(|v| v.parse::<f64>().ok());
@@ -508,6 +518,8 @@ pub struct RunLog {
     pub injections: Vec<InjectionEvent>,
     /// The wall clock at the end of each generation (metadata, not messages).
     pub clock: Vec<ClockRecord>,
+    /// Where each invocation of the run ran (metadata): shard, scheduler, job, host.
+    pub placements: Vec<PlacementRecord>,
     /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
     /// finished.
     pub wall_seconds: Option<f64>,
@@ -647,6 +659,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
         updates,
         injections,
         clock,
+        placements: reader.placements().to_vec(),
         wall_seconds: reader.wall_seconds(),
         invocations: reader.invocations().map(str::to_string),
         cut,

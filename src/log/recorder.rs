@@ -12,8 +12,12 @@ use mcap::records::MessageHeader;
 use super::codec::encode_genome;
 use super::genes::HeldGenes;
 use super::tensorboard::{EventFile, recorded_seconds};
-use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic, proto};
+use super::{
+    CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, RawMessage, RunHeader,
+    Topic, placement_record, proto,
+};
 use crate::engine::{Event, Observer};
+use crate::shard::Placement;
 use crate::{Error, Result};
 
 /// How logs are written.
@@ -49,6 +53,8 @@ enum Job {
     Flush(Option<ClockRecord>),
     /// Close the current chunk, push it to the file and answer.
     Checkpoint(SyncSender<()>),
+    /// Write a metadata record (where an invocation runs).
+    Metadata(mcap::records::Metadata),
     /// Write the timing metadata and the summary; the last job.
     Finish(BTreeMap<String, String>),
 }
@@ -265,6 +271,22 @@ impl Recorder {
         Ok(())
     }
 
+    /// Records where this invocation runs, after the earlier invocations' records of a resumed
+    /// run (`earlier`, as its partial log held them): call after [`Self::continue_clock`].
+    pub fn record_placement(&mut self, earlier: &[PlacementRecord], placement: &Placement) -> Result<()> {
+        let this = placement_record(placement, self.invocation);
+        // Only the invocations the kept generations came from (a later one may have completed none).
+        let invocation = |r: &PlacementRecord| r.get("invocation").and_then(|i| i.parse::<u32>().ok());
+        let now = self.invocation;
+        let kept = earlier.iter().filter(|r| invocation(r).is_some_and(|i| i < now));
+        for record in kept.chain([&this]) {
+            let metadata =
+                mcap::records::Metadata { name: PLACEMENT_METADATA.into(), metadata: record.clone() };
+            self.send(Job::Metadata(metadata))?;
+        }
+        Ok(())
+    }
+
     /// The file was renamed: name the new path in errors.
     pub fn renamed(&mut self, path: &Path) {
         self.path = path.to_path_buf();
@@ -349,6 +371,7 @@ fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>,
                         .map_err(fail)?;
                 }
             }
+            Job::Metadata(record) => writer.write_metadata(&record).map_err(fail)?,
             Job::Checkpoint(done) => {
                 writer.flush().map_err(fail)?;
                 let _ = done.send(());
