@@ -488,7 +488,7 @@ fn shards_merge_to_the_same_analysis_as_one_run() {
     }
     let bad = pipeline(&[file.to_str().unwrap(), "--shard", "2/2"]);
     assert!(
-        stderr(&bad).contains("setting `--shard` must be I/N with 0 <= I < N, e.g. 0/4, got 2/2"),
+        stderr(&bad).contains("setting `--shard` must be I/N with 0 <= I < N, e.g. 0/4, or `auto`, got 2/2"),
         "{}",
         stderr(&bad)
     );

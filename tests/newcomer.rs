@@ -262,7 +262,8 @@ fn the_pipelines_closing_line_counts_runs_in_words_and_points_to_the_report() {
         dir.path(),
         &["pipeline", s(&file), "--out", s(&dir.path().join("s")), "--shard", "0/2"],
     )));
-    assert!(sharded.contains("pipeline small (shard 0/2): 1 run analysed"), "{sharded}");
+    assert!(sharded.contains("pipeline small shard 0/2: 1 run done in"), "{sharded}");
+    assert!(sharded.contains("once every shard is done, merge them: mfea-rl pipeline"), "{sharded}");
 }
 
 #[test]

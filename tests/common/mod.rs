@@ -229,6 +229,7 @@ pub const DIVERGING_DQN: &str = "learning_rate = 1.0\ngamma = 1.0\ntarget_update
                                  truncation_is_terminal = false\nhidden = [64, 64, 64]\n";
 
 /// An analysis CSV read by its column names (the machine columns of `schemas/analysis-tables.md`).
+#[derive(Debug, PartialEq)]
 pub struct CsvTable {
     pub header: Vec<String>,
     pub rows: Vec<Vec<String>>,
@@ -333,4 +334,54 @@ pub fn assert_analysis_tables_documented(dir: &Path) {
         checked += 1;
     }
     assert!(checked > 0, "no analysis table in {}", dir.display());
+}
+
+/// Every CSV of an analysis folder, by file name, without its wall-time columns (any whose name
+/// says `seconds`): what two analyses of the same runs must agree on, wherever they ran.
+pub fn analysis_without_wall_time(dir: &Path) -> std::collections::BTreeMap<String, CsvTable> {
+    let mut tables = std::collections::BTreeMap::new();
+    for entry in std::fs::read_dir(dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "csv") {
+            continue;
+        }
+        let table = CsvTable::read(&path);
+        let keep: Vec<usize> =
+            (0..table.header.len()).filter(|&k| !table.header[k].contains("seconds")).collect();
+        let pick = |row: &Vec<String>| keep.iter().map(|&k| row[k].clone()).collect::<Vec<_>>();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        tables.insert(
+            name,
+            CsvTable { header: pick(&table.header), rows: table.rows.iter().map(pick).collect() },
+        );
+    }
+    tables
+}
+
+/// The variables of every scheduler `--shard auto` reads: removed from a child's environment
+/// before a test sets its own, so that a test run inside a real job array is not confused.
+pub const SCHEDULER_VARIABLES: [&str; 12] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_MAX",
+    "SLURM_ARRAY_TASK_STEP",
+    "SLURM_ARRAY_JOB_ID",
+    "SLURM_JOB_ID",
+    "JOB_COMPLETION_INDEX",
+    "AWS_BATCH_JOB_ARRAY_INDEX",
+    "AWS_BATCH_JOB_ARRAY_SIZE",
+    "AWS_BATCH_JOB_ID",
+    "MFEA_RL_SHARDS",
+];
+
+/// The binary with `args`, in an environment whose scheduler variables are `vars` alone.
+pub fn as_scheduled(args: &[&str], vars: &[(&str, &str)]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
+    command.args(args);
+    for name in SCHEDULER_VARIABLES {
+        command.env_remove(name);
+    }
+    command.envs(vars.iter().copied());
+    command
 }
