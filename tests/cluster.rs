@@ -162,7 +162,7 @@ fn the_same_shard_started_twice_at_once_stops_the_second_and_spares_the_first() 
     let file = write_pipeline(dir.path(), "slow.toml", SLOW);
     let out = dir.path().join("out");
     let args = ["pipeline", s(&file), "--out", s(&out), "--shard", "0/2", "--quiet"];
-    let mut first = as_scheduled(&args, &[]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let first = as_scheduled(&args, &[]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let partial = out.join("pair/run-0/evolve.mcap.partial");
     wait_for("the first shard's first generation", || complete_generations(&partial) >= 1);
     let second = output(&args, &[]);
@@ -197,7 +197,7 @@ fn a_terminated_task_stops_after_its_generation_and_its_rerun_resumes_recording_
     let task =
         [("AWS_BATCH_JOB_ARRAY_INDEX", "0"), ("AWS_BATCH_JOB_ARRAY_SIZE", "1"), ("AWS_BATCH_JOB_ID", "j1:0")];
     let args = ["pipeline", s(&file), "--out", s(&out), "--shard", "auto", "--quiet"];
-    let mut child = as_scheduled(&args, &task).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let child = as_scheduled(&args, &task).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let partial = out.join("pair/run-0/evolve.mcap.partial");
     wait_for("three generations", || complete_generations(&partial) >= 3);
     // What a scheduler sends before it kills a task (scancel, preemption, a pod's deletion).

@@ -30,6 +30,7 @@ mod replay_memory;
 mod resume;
 mod see_it;
 mod simulate_cli;
+mod slurm;
 mod task_specs;
 mod tensorboard;
 mod transfer_algorithms;
