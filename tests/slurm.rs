@@ -1,8 +1,9 @@
 //! The quickstart on a real Slurm: a one-node cluster on this machine (Debian's `slurm-wlm` and
 //! `munge`), started and stopped by the test, runs the shipped templates of
 //! `pipelines/cluster/slurm/`: an array of 3 shards with `--shard auto` and the merge job after
-//! it. Without Slurm installed the tests say so and fail under CI (`.ci/run` installs it), and
-//! are skipped elsewhere.
+//! it. Without Slurm installed the tests say so and fail under CI (`CI` or
+//! `MFEA_RL_REQUIRE_SLURM` set; `.ci/run` installs Slurm and sets the latter), and are skipped
+//! elsewhere.
 
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
@@ -36,10 +37,8 @@ fn slurm_available() -> Option<()> {
         (false, _) => format!("{} missing (Debian: apt-get install slurm-wlm munge)", missing.join(", ")),
         (true, false) => "slurmd needs root to start jobs".to_string(),
     };
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "the Slurm tests cannot run: {problem}; .ci/run installs Slurm"
-    );
+    let required = std::env::var_os("CI").is_some() || std::env::var_os("MFEA_RL_REQUIRE_SLURM").is_some();
+    assert!(!required, "the Slurm tests cannot run: {problem}; .ci/run installs Slurm");
     eprintln!("skipped: a real Slurm cannot run here: {problem}");
     None
 }
