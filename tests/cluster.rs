@@ -277,3 +277,64 @@ fn shard_auto_outside_a_job_array_is_refused_naming_the_variables_it_read() {
     assert!(outside.contains("shard index 2 is outside the count 2"), "{outside}");
     assert!(!out.exists(), "nothing is written before the shard is known");
 }
+
+#[test]
+fn the_kubernetes_and_aws_batch_templates_run_every_shard_of_the_quickstart_and_then_merge() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let read = crate::common::run_python("check_cluster_templates.py", &[&root.join("pipelines/cluster")]);
+    let templates: Vec<serde_json::Value> = serde_json::from_str(&read).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink(root.join("pipelines"), dir.path().join("pipelines")).unwrap();
+    for (engine, index_variable) in
+        [("kubernetes", "JOB_COMPLETION_INDEX"), ("aws-batch", "AWS_BATCH_JOB_ARRAY_INDEX")]
+    {
+        let of = |role: &str| {
+            templates
+                .iter()
+                .find(|t| t["role"] == role && t["template"].as_str().unwrap().starts_with(engine))
+                .unwrap_or_else(|| panic!("no {engine} {role} template"))
+        };
+        let (shards, merge) = (of("shards"), of("merge"));
+        // The templates' shared volume is mounted at /data: here, a folder of the test's.
+        let data = dir.path().join(engine);
+        let args = |template: &serde_json::Value| -> Vec<String> {
+            let command = template["command"].as_array().unwrap();
+            assert_eq!(command[0], "mfea-rl");
+            let local = |a: &serde_json::Value| a.as_str().unwrap().replace("/data", s(&data));
+            command[1..].iter().map(local).collect()
+        };
+        let run = |template: &serde_json::Value, vars: &[(&str, &str)]| {
+            let args = args(template);
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            as_scheduled(&args, vars).current_dir(dir.path()).output().unwrap()
+        };
+        let count = shards["shards"].as_u64().unwrap_or(3).to_string();
+        let env: Vec<(String, String)> = shards["env"]
+            .as_object()
+            .unwrap()
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_str().unwrap().to_string()))
+            .collect();
+        for index in 0..3 {
+            if index == 2 {
+                let early = run(merge, &[]);
+                assert_eq!(early.status.code(), Some(1), "{engine}: {}", stderr(&early));
+                assert!(stderr(&early).contains("of the 8 runs of pipeline `quickstart` are not done"));
+            }
+            let index = index.to_string();
+            let mut vars: Vec<(&str, &str)> = env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+            vars.push((index_variable, &index));
+            if engine == "aws-batch" {
+                vars.push(("AWS_BATCH_JOB_ARRAY_SIZE", &count));
+            }
+            let done = run(shards, &vars);
+            assert!(done.status.success(), "{engine} shard {index}: {}", stderr(&done));
+        }
+        let merged = run(merge, &[]);
+        assert!(merged.status.success(), "{engine}: {}", stderr(&merged));
+        assert!(data.join("quickstart/analysis/report.html").exists());
+        let log = mfea_rl::log::read_log(data.join("quickstart/three-envs/run-1/evolve.mcap")).unwrap();
+        assert_eq!(log.placements[0]["scheduler"], engine);
+        assert_eq!(log.placements[0]["shard"], "2/3");
+    }
+}
