@@ -225,31 +225,29 @@ fn number(env: &dyn Fn(&str) -> Option<String>, name: &str) -> Result<Option<usi
     }
 }
 
-/// The shard `index` of `count` (from the scheduler, or else `--shards`); refuses counts that
-/// disagree and indexes outside the count.
-fn checked(
+/// The shard count: the scheduler's (`count`, from the variable `count_name`) or else the one
+/// given; refuses counts that disagree, and no count at all.
+fn count_of(
     scheduler: Scheduler,
-    index: usize,
     count: Option<usize>,
     given: Option<usize>,
     count_name: &str,
     env: &dyn Fn(&str) -> Option<String>,
-) -> Result<Shard> {
-    let count = match (count, given) {
+) -> Result<usize> {
+    match (count, given) {
         (Some(a), Some(b)) if a != b => {
-            return Err(refusal(env, &format!("{count_name} says {a} shards but {b} were given")));
+            Err(refusal(env, &format!("{count_name} says {a} shards but {b} were given")))
         }
-        (Some(n), _) | (None, Some(n)) => n,
-        (None, None) => {
-            return Err(refusal(
-                env,
-                &format!(
-                    "{} gives no shard count: pass --shards N (or set {SHARDS_VARIABLE})",
-                    scheduler.name()
-                ),
-            ));
-        }
-    };
+        (Some(n), _) | (None, Some(n)) => Ok(n),
+        (None, None) => Err(refusal(
+            env,
+            &format!("{} gives no shard count: pass --shards N (or set {SHARDS_VARIABLE})", scheduler.name()),
+        )),
+    }
+}
+
+/// Shard `index` of `count`; refuses an index outside the count.
+fn shard_of(index: usize, count: usize, env: &dyn Fn(&str) -> Option<String>) -> Result<Shard> {
     if count == 0 || index >= count {
         return Err(refusal(env, &format!("shard index {index} is outside the count {count}")));
     }
@@ -271,20 +269,19 @@ fn slurm(given: Option<usize>, env: &dyn Fn(&str) -> Option<String>) -> Result<O
     if id < min || (id - min) % step != 0 {
         return Err(refusal(env, &format!("task {id} is not in the array from {min} by {step}")));
     }
-    let count = number(env, "SLURM_ARRAY_TASK_COUNT")?;
-    let shard = checked(Scheduler::Slurm, (id - min) / step, count, given, "SLURM_ARRAY_TASK_COUNT", env)?;
-    if let Some(max) = number(env, "SLURM_ARRAY_TASK_MAX")? {
-        if min + (shard.count - 1) * step != max {
-            return Err(refusal(
-                env,
-                &format!(
-                    "the array is not one range of {} tasks from {min} to {max} (a list or gaps?): submit --array=0-{}",
-                    shard.count,
-                    shard.count - 1
-                ),
-            ));
-        }
+    let counted = number(env, "SLURM_ARRAY_TASK_COUNT")?;
+    let count = count_of(Scheduler::Slurm, counted, given, "SLURM_ARRAY_TASK_COUNT", env)?;
+    let max = number(env, "SLURM_ARRAY_TASK_MAX")?;
+    if let Some(max) = max.filter(|&max| count == 0 || min + (count - 1) * step != max) {
+        return Err(refusal(
+            env,
+            &format!(
+                "the array is not one range of {count} tasks from {min} to {max} (a list or gaps?): submit --array=0-{}",
+                count.saturating_sub(1)
+            ),
+        ));
     }
+    let shard = shard_of((id - min) / step, count, env)?;
     let job_id = match env("SLURM_ARRAY_JOB_ID") {
         Some(array) => Some(format!("{array}_{id}")),
         None => env("SLURM_JOB_ID"),
@@ -301,7 +298,7 @@ fn slurm(given: Option<usize>, env: &dyn Fn(&str) -> Option<String>) -> Result<O
 /// A Kubernetes Indexed Job's pod: index `JOB_COMPLETION_INDEX`; Kubernetes exposes no count.
 fn kubernetes(given: Option<usize>, env: &dyn Fn(&str) -> Option<String>) -> Result<Option<Placement>> {
     let Some(index) = number(env, "JOB_COMPLETION_INDEX")? else { return Ok(None) };
-    let shard = checked(Scheduler::Kubernetes, index, None, given, "", env)?;
+    let shard = shard_of(index, count_of(Scheduler::Kubernetes, None, given, "", env)?, env)?;
     Ok(Some(Placement {
         shard,
         scheduler: Some(Scheduler::Kubernetes),
@@ -324,7 +321,8 @@ fn aws_batch(given: Option<usize>, env: &dyn Fn(&str) -> Option<String>) -> Resu
         };
     };
     let size = number(env, "AWS_BATCH_JOB_ARRAY_SIZE")?;
-    let shard = checked(Scheduler::AwsBatch, index, size, given, "AWS_BATCH_JOB_ARRAY_SIZE", env)?;
+    let count = count_of(Scheduler::AwsBatch, size, given, "AWS_BATCH_JOB_ARRAY_SIZE", env)?;
+    let shard = shard_of(index, count, env)?;
     Ok(Some(Placement {
         shard,
         scheduler: Some(Scheduler::AwsBatch),
