@@ -146,8 +146,9 @@ pub fn process_env(name: &str) -> Option<String> {
     std::env::var(name).ok()
 }
 
-/// The variables `--shard auto` reads, by scheduler.
-const SLURM: [&str; 7] = [
+/// Every variable `--shard auto` reads (Slurm's, Kubernetes', AWS Batch's, ours), in the order
+/// a refusal lists them.
+pub const VARIABLES: [&str; 12] = [
     "SLURM_ARRAY_TASK_ID",
     "SLURM_ARRAY_TASK_COUNT",
     "SLURM_ARRAY_TASK_MIN",
@@ -155,9 +156,12 @@ const SLURM: [&str; 7] = [
     "SLURM_ARRAY_TASK_STEP",
     "SLURM_ARRAY_JOB_ID",
     "SLURM_JOB_ID",
+    "JOB_COMPLETION_INDEX",
+    "AWS_BATCH_JOB_ARRAY_INDEX",
+    "AWS_BATCH_JOB_ARRAY_SIZE",
+    "AWS_BATCH_JOB_ID",
+    SHARDS_VARIABLE,
 ];
-const KUBERNETES: [&str; 1] = ["JOB_COMPLETION_INDEX"];
-const AWS_BATCH: [&str; 3] = ["AWS_BATCH_JOB_ARRAY_INDEX", "AWS_BATCH_JOB_ARRAY_SIZE", "AWS_BATCH_JOB_ID"];
 
 /// The shard from whichever scheduler's variables are set; a refusal names every variable read.
 fn from_scheduler(shards: Option<usize>, env: &dyn Fn(&str) -> Option<String>) -> Result<Placement> {
@@ -203,8 +207,8 @@ fn scheduler_name(placement: &Placement) -> &'static str {
 
 /// The error of `--shard auto`: what is wrong, and every variable it read, with its value.
 fn refusal(env: &dyn Fn(&str) -> Option<String>, problem: &str) -> Error {
-    let names = SLURM.iter().chain(&KUBERNETES).chain(&AWS_BATCH).chain(std::iter::once(&SHARDS_VARIABLE));
-    let read: Vec<String> = names
+    let read: Vec<String> = VARIABLES
+        .iter()
         .map(|name| match env(name) {
             Some(value) => format!("{name}={value}"),
             None => format!("{name} unset"),

@@ -7,7 +7,7 @@ use crate::common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use common::{CsvTable, run_python, stderr, write_pipeline};
+use common::{CsvTable, TINY, run_python, stderr, write_pipeline};
 use mfea_rl::analyse::{AnalyseOptions, analyse};
 use mfea_rl::config::{Experiment, ExperimentSettings};
 use mfea_rl::engine::{
@@ -391,27 +391,6 @@ fn a_damaged_log_is_named_and_skipped_and_the_rest_is_analysed() {
     assert_eq!(output.status.code(), Some(1));
     assert!(stderr(&output).contains("no readable evolve log"), "{}", stderr(&output));
 }
-
-const TINY: &str = r#"
-name = "tiny"
-seed = 5
-[defaults]
-population = 8
-generations = 2
-episodes = 3
-max_steps = 50
-test_episodes = 5
-runs = 2
-[[experiment]]
-name = "alone"
-tasks = ["cartpole:A"]
-[[experiment]]
-name = "family"
-tasks = ["cartpole:A", "cartpole:B"]
-[[experiment]]
-name = "mixed"
-tasks = ["cartpole:C", "acrobot:A", "pendulum:A"]
-"#;
 
 fn pipeline(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))

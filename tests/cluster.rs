@@ -7,44 +7,9 @@ use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common::{
-    analysis_without_wall_time, as_scheduled, complete_generations, messages, s, stderr, write_pipeline,
+    SLOW, TINY, analysis_without_wall_time, as_scheduled, complete_generations, messages, s, stderr,
+    write_pipeline,
 };
-
-const TINY: &str = r#"
-name = "tiny"
-seed = 5
-[defaults]
-population = 8
-generations = 2
-episodes = 3
-max_steps = 50
-test_episodes = 5
-runs = 2
-[[experiment]]
-name = "alone"
-tasks = ["cartpole:A"]
-[[experiment]]
-name = "family"
-tasks = ["cartpole:A", "cartpole:B"]
-[[experiment]]
-name = "mixed"
-tasks = ["cartpole:C", "acrobot:A", "pendulum:A"]
-"#;
-
-/// Long enough to be stopped in the middle (a few seconds).
-const SLOW: &str = r#"
-name = "slow"
-seed = 11
-[defaults]
-population = 16
-generations = 60
-episodes = 6
-max_steps = 500
-runs = 2
-[[experiment]]
-name = "pair"
-tasks = ["acrobot:A", "cartpole:B"]
-"#;
 
 fn output(args: &[&str], vars: &[(&str, &str)]) -> Output {
     as_scheduled(args, vars).output().unwrap()
@@ -159,7 +124,7 @@ fn shards_read_from_slurm_variables_merge_into_the_unsharded_analysis_once_all_a
 #[test]
 fn the_same_shard_started_twice_at_once_stops_the_second_and_spares_the_first() {
     let dir = tempfile::tempdir().unwrap();
-    let file = write_pipeline(dir.path(), "slow.toml", SLOW);
+    let file = write_pipeline(dir.path(), "slow.toml", &SLOW.replace("runs = 1", "runs = 2"));
     let out = dir.path().join("out");
     let args = ["pipeline", s(&file), "--out", s(&out), "--shard", "0/2", "--quiet"];
     let first = as_scheduled(&args, &[]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
@@ -189,7 +154,7 @@ fn the_same_shard_started_twice_at_once_stops_the_second_and_spares_the_first() 
 #[test]
 fn a_terminated_task_stops_after_its_generation_and_its_rerun_resumes_recording_both_placements() {
     let dir = tempfile::tempdir().unwrap();
-    let file = write_pipeline(dir.path(), "slow.toml", &SLOW.replace("runs = 2", "runs = 1"));
+    let file = write_pipeline(dir.path(), "slow.toml", SLOW);
     let reference = dir.path().join("reference");
     ok(&["evolve", s(&file), "--out", s(&reference), "--quiet"], &[]);
 

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{complete_generations, log_of_one_genome, messages, s, stderr, write_pipeline};
+use common::{SLOW, complete_generations, log_of_one_genome, messages, s, stderr, write_pipeline};
 use mfea_rl::config::Pipeline;
 use mfea_rl::log::{LogReader, read_log};
 use mfea_rl::replay::{OutputsState, outputs_state};
@@ -26,21 +26,6 @@ runs = 1
 [[experiment]]
 name = "alone"
 tasks = ["cartpole:A"]
-"#;
-
-/// Long enough (a second or more) to be running while other processes start or signals arrive.
-const SLOW: &str = r#"
-name = "slow"
-seed = 11
-[defaults]
-population = 16
-generations = 60
-episodes = 6
-max_steps = 500
-runs = 1
-[[experiment]]
-name = "pair"
-tasks = ["acrobot:A", "cartpole:B"]
 "#;
 
 fn mfea_rl() -> Command {

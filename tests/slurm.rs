@@ -11,7 +11,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use crate::common::{SCHEDULER_VARIABLES, analysis_without_wall_time, complete_generations, stderr};
+use crate::common::{analysis_without_wall_time, complete_generations, stderr};
 
 /// One cluster at a time: each has the machine's two cores to itself.
 static ONE_CLUSTER: Mutex<()> = Mutex::new(());
@@ -235,7 +235,7 @@ impl Study {
     /// Submits the quickstart as 3 shards with the shipped script: the array's and the merge's job ids.
     fn submit(&self, cluster: &Cluster) -> (String, String) {
         let mut submit = cluster.slurm("sh");
-        for name in SCHEDULER_VARIABLES {
+        for name in mfea_rl::shard::VARIABLES {
             submit.env_remove(name);
         }
         // One core per task: two tasks run at once on two cores.

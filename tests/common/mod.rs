@@ -358,30 +358,51 @@ pub fn analysis_without_wall_time(dir: &Path) -> std::collections::BTreeMap<Stri
     tables
 }
 
-/// The variables of every scheduler `--shard auto` reads: removed from a child's environment
-/// before a test sets its own, so that a test run inside a real job array is not confused.
-pub const SCHEDULER_VARIABLES: [&str; 12] = [
-    "SLURM_ARRAY_TASK_ID",
-    "SLURM_ARRAY_TASK_COUNT",
-    "SLURM_ARRAY_TASK_MIN",
-    "SLURM_ARRAY_TASK_MAX",
-    "SLURM_ARRAY_TASK_STEP",
-    "SLURM_ARRAY_JOB_ID",
-    "SLURM_JOB_ID",
-    "JOB_COMPLETION_INDEX",
-    "AWS_BATCH_JOB_ARRAY_INDEX",
-    "AWS_BATCH_JOB_ARRAY_SIZE",
-    "AWS_BATCH_JOB_ID",
-    "MFEA_RL_SHARDS",
-];
-
 /// The binary with `args`, in an environment whose scheduler variables are `vars` alone.
 pub fn as_scheduled(args: &[&str], vars: &[(&str, &str)]) -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_mfea-rl"));
     command.args(args);
-    for name in SCHEDULER_VARIABLES {
+    // Removed first, so that a test run inside a real job array is not taken for a task of it.
+    for name in mfea_rl::shard::VARIABLES {
         command.env_remove(name);
     }
     command.envs(vars.iter().copied());
     command
 }
+
+/// Long enough (a second or more) to be running while other processes start or signals arrive.
+pub const SLOW: &str = r#"
+name = "slow"
+seed = 11
+[defaults]
+population = 16
+generations = 60
+episodes = 6
+max_steps = 500
+runs = 1
+[[experiment]]
+name = "pair"
+tasks = ["acrobot:A", "cartpole:B"]
+"#;
+
+/// Three experiments of two runs each, over every built-in family: seconds for a whole pipeline.
+pub const TINY: &str = r#"
+name = "tiny"
+seed = 5
+[defaults]
+population = 8
+generations = 2
+episodes = 3
+max_steps = 50
+test_episodes = 5
+runs = 2
+[[experiment]]
+name = "alone"
+tasks = ["cartpole:A"]
+[[experiment]]
+name = "family"
+tasks = ["cartpole:A", "cartpole:B"]
+[[experiment]]
+name = "mixed"
+tasks = ["cartpole:C", "acrobot:A", "pendulum:A"]
+"#;
