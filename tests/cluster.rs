@@ -303,3 +303,23 @@ fn the_kubernetes_and_aws_batch_templates_run_every_shard_of_the_quickstart_and_
         assert_eq!(log.placements[0]["shard"], "2/3");
     }
 }
+
+#[test]
+fn evolve_and_replay_take_their_shard_of_the_runs_and_of_the_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "tiny.toml", TINY);
+    let out = dir.path().join("out");
+    ok(&["evolve", s(&file), "--out", s(&out), "--shard", "1/3", "--quiet"], &[]);
+    // Pairs 1 and 4 of the pipeline's six.
+    assert_eq!(run_folders(&out), ["alone/run-1", "mixed/run-0"]);
+    ok(&["evolve", s(&file), "--out", s(&out), "--resume", "--quiet"], &[]);
+    assert_eq!(run_folders(&out).len(), 6);
+    // Logs in path order: alone 0, alone 1, family 0, family 1, mixed 0, mixed 1.
+    ok(
+        &["replay", s(&out), "--shard", "auto", "--quiet"],
+        &[("JOB_COMPLETION_INDEX", "0"), ("MFEA_RL_SHARDS", "2")],
+    );
+    let replayed: Vec<String> =
+        run_folders(&out).into_iter().filter(|run| out.join(run).join("replay.json").exists()).collect();
+    assert_eq!(replayed, ["alone/run-0", "family/run-0", "mixed/run-0"]);
+}
