@@ -31,7 +31,7 @@ use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stal
 use crate::learn::GradientLearner;
 use crate::log::{
     ClockRecord, GenerationRecord, LogEvent, LogReader, PlacementRecord, RawMessage, Recorder,
-    RecorderOptions, RunHeader, Stop, Topic, read_log,
+    RecorderOptions, RunHeader, Stop, Topic, placements, read_log,
 };
 use crate::mfea::{Evolution, Hybrid, RunState};
 use crate::run_folder::{LOG, RESUMING_EXTENSION, partial_log, run_dir};
@@ -622,20 +622,20 @@ fn evolve_one(
         }
         recorder_options.compact_genes = salvage.compact_genes;
     }
+    recorder_options.placements = match &salvaged {
+        Some(salvage) => placements(&options.placement(), &salvage.placements, &salvage.clock),
+        None => placements(&options.placement(), &[], &[]),
+    };
     let mut recorder = Recorder::create(writing, &header, &pipeline.source, &recorder_options)?;
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let (_, finished) = match salvaged {
-        None => {
-            recorder.record_placement(&[], &options.placement())?;
-            execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?
-        }
-        Some(Salvage { state, messages, clock, placements, .. }) => {
+        None => execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
+        Some(Salvage { state, messages, clock, .. }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
             }
             recorder.continue_clock(&clock)?;
-            recorder.record_placement(&placements, &options.placement())?;
             recorder.hold_population(&state.population);
             recorder.checkpoint()?;
             std::fs::rename(&next, &partial).map_err(|cause| Error::Io {
@@ -685,8 +685,9 @@ impl LearnerRun<'_> {
         };
         remove_if_present(partial)?;
         let options = run_recorder_options(self.options, header);
+        let options =
+            RecorderOptions { placements: placements(&self.options.placement(), &[], &[]), ..options };
         let mut recorder = Recorder::create(partial, header, &self.pipeline.source, &options)?;
-        recorder.record_placement(&[], &self.options.placement())?;
         let mut stop = StopOnInterrupt { partial: partial.to_path_buf(), first: 0 };
         let finished = execute(learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?.1;
         let summary = finish_run(recorder, partial, self.job, finished, self.started, None)?;

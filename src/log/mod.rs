@@ -31,7 +31,7 @@ pub use reader::{
     LogEvent, LogReader, RawMessage, RunLog, Stop, read_header, read_log, read_log_in_progress,
     read_log_summary,
 };
-pub use recorder::{Recorder, RecorderOptions};
+pub use recorder::{Recorder, RecorderOptions, placements};
 pub use tensorboard::{EVENT_FILE, EventFile, Scalar, Scalars, mirror_log, recorded_seconds, run_dir};
 
 use crate::engine::EventKind;

@@ -35,12 +35,35 @@ pub struct RecorderOptions {
     /// Also mirror the run's scalars live into a TensorBoard event file in this folder (see
     /// `tensorboard`); an event file already there is replaced.
     pub tensorboard: Option<PathBuf>,
+    /// Where each invocation of the run ran, this one last (see [`placements`]): written as
+    /// metadata before the first message.
+    pub placements: Vec<PlacementRecord>,
 }
 
 impl Default for RecorderOptions {
     fn default() -> Self {
-        Self { compression_level: 1, chunk_size: 4 << 20, compact_genes: false, tensorboard: None }
+        Self {
+            compression_level: 1,
+            chunk_size: 4 << 20,
+            compact_genes: false,
+            tensorboard: None,
+            placements: Vec::new(),
+        }
     }
+}
+
+/// The placement records of a run's log: the earlier invocations' (as its partial log held
+/// them, `earlier`) that its kept generations came from (`clock`, the kept generations' wall
+/// clock), then this invocation's, `placement`.
+pub fn placements(
+    placement: &Placement,
+    earlier: &[PlacementRecord],
+    clock: &[ClockRecord],
+) -> Vec<PlacementRecord> {
+    let now = clock.last().map_or(0, |c| c.invocation + 1);
+    let invocation = |r: &PlacementRecord| r.get("invocation").and_then(|i| i.parse::<u32>().ok());
+    let kept = earlier.iter().filter(|r| invocation(r).is_some_and(|i| i < now)).cloned();
+    kept.chain([placement_record(placement, now)]).collect()
 }
 
 /// Work for the writer thread, in log order.
@@ -53,8 +76,6 @@ enum Job {
     Flush(Option<ClockRecord>),
     /// Close the current chunk, push it to the file and answer.
     Checkpoint(SyncSender<()>),
-    /// Write a metadata record (where an invocation runs).
-    Metadata(mcap::records::Metadata),
     /// Write the timing metadata and the summary; the last job.
     Finish(BTreeMap<String, String>),
 }
@@ -144,6 +165,11 @@ impl Recorder {
         writer
             .write_metadata(&mcap::records::Metadata { name: "mfea-rl.run".into(), metadata })
             .map_err(fail)?;
+        for record in &options.placements {
+            let metadata =
+                mcap::records::Metadata { name: PLACEMENT_METADATA.into(), metadata: record.clone() };
+            writer.write_metadata(&metadata).map_err(fail)?;
+        }
         writer
             .attach(&mcap::Attachment {
                 log_time: 0,
@@ -271,22 +297,6 @@ impl Recorder {
         Ok(())
     }
 
-    /// Records where this invocation runs, after the earlier invocations' records of a resumed
-    /// run (`earlier`, as its partial log held them): call after [`Self::continue_clock`].
-    pub fn record_placement(&mut self, earlier: &[PlacementRecord], placement: &Placement) -> Result<()> {
-        let this = placement_record(placement, self.invocation);
-        // Only the invocations the kept generations came from (a later one may have completed none).
-        let invocation = |r: &PlacementRecord| r.get("invocation").and_then(|i| i.parse::<u32>().ok());
-        let now = self.invocation;
-        let kept = earlier.iter().filter(|r| invocation(r).is_some_and(|i| i < now));
-        for record in kept.chain([&this]) {
-            let metadata =
-                mcap::records::Metadata { name: PLACEMENT_METADATA.into(), metadata: record.clone() };
-            self.send(Job::Metadata(metadata))?;
-        }
-        Ok(())
-    }
-
     /// The file was renamed: name the new path in errors.
     pub fn renamed(&mut self, path: &Path) {
         self.path = path.to_path_buf();
@@ -371,7 +381,6 @@ fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>,
                         .map_err(fail)?;
                 }
             }
-            Job::Metadata(record) => writer.write_metadata(&record).map_err(fail)?,
             Job::Checkpoint(done) => {
                 writer.flush().map_err(fail)?;
                 let _ = done.send(());
