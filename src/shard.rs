@@ -111,8 +111,8 @@ pub enum ShardRequest {
 }
 
 impl ShardRequest {
-    /// From the flags: `shard` is `I/N`, `auto` or absent; `shards` is only taken with `auto`
-    /// (the CLI refuses it otherwise).
+    /// From the flags: `shard` is `I/N`, `auto` or absent; `shards` is the count for `auto`,
+    /// and with `I/N` must be N.
     pub fn parse(shard: Option<&str>, shards: Option<usize>) -> Result<Self> {
         match shard.map(str::trim) {
             None => Ok(Self::Given(Shard::ALL)),
@@ -132,7 +132,7 @@ impl ShardRequest {
     }
 
     /// This process's placement: the shard given, or read from `env` (a variable's value by
-    /// name; the process's own is [`std::env::var`]).
+    /// name; the process's own is [`process_env`]).
     pub fn resolve(self, env: &dyn Fn(&str) -> Option<String>) -> Result<Placement> {
         match self {
             Self::Given(shard) => Ok(Placement::given(shard)),
