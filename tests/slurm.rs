@@ -220,16 +220,14 @@ impl Study {
         self.dir.path().join(name)
     }
 
-    /// The unsharded quickstart, run directly; its wall time.
-    fn unsharded(&self) -> Duration {
-        let start = Instant::now();
+    /// The unsharded quickstart, run directly.
+    fn unsharded(&self) {
         let done = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
             .current_dir(self.dir.path())
             .args(["pipeline", "pipelines/quickstart.toml", "--out", "unsharded", "--quiet"])
             .output()
             .unwrap();
         assert!(done.status.success(), "{}", stderr(&done));
-        start.elapsed()
     }
 
     /// Submits the quickstart as 3 shards with the shipped script: the array's and the merge's job ids.
@@ -276,12 +274,10 @@ fn the_quickstart_as_a_slurm_array_of_three_shards_merges_into_the_unsharded_ana
         return;
     }
     let study = Study::new();
-    let unsharded = study.unsharded();
+    study.unsharded();
     let cluster = Cluster::start();
-    let start = Instant::now();
     let (array, merge) = study.submit(&cluster);
     let merged = cluster.wait_for_end(&merge);
-    let wall = start.elapsed();
     assert_eq!(
         merged,
         ("COMPLETED".to_string(), "0:0".to_string()),
@@ -299,11 +295,6 @@ fn the_quickstart_as_a_slurm_array_of_three_shards_merges_into_the_unsharded_ana
     assert_eq!(placement["scheduler"], "slurm");
     assert_eq!(placement["shard"], "2/3");
     assert_eq!(placement["job_id"], format!("{array}_2"));
-    eprintln!(
-        "quickstart unsharded {:.1} s; as a 3-shard Slurm array with its merge {:.1} s",
-        unsharded.as_secs_f64(),
-        wall.as_secs_f64()
-    );
 }
 
 #[test]
@@ -333,7 +324,6 @@ fn a_cancelled_and_requeued_array_task_resumes_and_the_merge_waits_for_it() {
         shard_runs.iter().copied().filter(|&r| !folder(r).join("replay.json").exists()).collect();
     assert!(!undone.is_empty(), "shard 1 finished before it was cancelled");
     let stopped = undone.iter().copied().find(|&r| folder(r).join("evolve.mcap.partial").exists());
-    eprintln!("the cancel left {undone:?} undone, {stopped:?} partial");
     let shard_said = study.scheduler_output(&format!("shard-{array}_1.out"));
     if stopped.is_some() {
         assert!(shard_said.contains("terminated: stopping after the current generation"), "{shard_said}");
