@@ -60,7 +60,10 @@ fn export(args: &[&str]) -> std::process::Output {
 
 fn gymnasium_script(policies: &Path, extra: &[&str]) -> Vec<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis/run_policy_gymnasium.py");
-    let output = Command::new(outside_python()).arg(script).arg(policies).args(extra).output().unwrap();
+    // In the run's folder: MuJoCo writes MUJOCO_LOG.TXT wherever the script runs.
+    let mut command = Command::new(outside_python());
+    command.current_dir(policies.parent().unwrap()).arg(script).arg(policies).args(extra);
+    let output = command.output().unwrap();
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     String::from_utf8(output.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
 }
@@ -195,11 +198,18 @@ fn a_mujoco_policy_reproduces_its_returns_in_gymnasium_in_mfea_rls_order_and_thr
     let pipeline = write_pipeline(dir.path(), "mujoco.toml", CHEETAH);
     let out = dir.path().join("out");
     let ran = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .current_dir(dir.path())
         .args(["pipeline", s(&pipeline), "--out", s(&out), "--quiet"])
         .env("MFEA_RL_PYTHON", outside_python())
         .output()
         .unwrap();
     assert!(ran.status.success(), "{}", stderr(&ran));
+    // MuJoCo's warnings (a deprecated attribute of the model) go to the worker's stderr, not
+    // into a MUJOCO_LOG.TXT in the user's folder.
+    assert!(
+        !dir.path().join("MUJOCO_LOG.TXT").exists(),
+        "the workers wrote MUJOCO_LOG.TXT where mfea-rl ran"
+    );
     let run = out.join("cheetah/run-0");
     let sequential = run.join("sequential");
     assert!(export(&[s(&run), "--arithmetic", "sequential", "--out", s(&sequential)]).status.success());

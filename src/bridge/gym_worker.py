@@ -54,9 +54,28 @@ class Worker:
         self.gym, self.np = gym, np
         self.factories = {}  # task -> (id, kwargs, spaces)
         self.envs = {}  # task -> [env, ...]
+        self.mujoco_warnings_redirected = False
 
     def make(self, env_id, kwargs):
+        self.redirect_mujoco_warnings(env_id)
         return self.gym.make(env_id, **kwargs)
+
+    def redirect_mujoco_warnings(self, env_id):
+        """MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working folder, which is the
+        user's: before a MuJoCo environment is made, send them to stderr instead (whose last
+        lines go into the error of a worker that fails)."""
+        if self.mujoco_warnings_redirected:
+            return
+        try:
+            entry_point = str(self.gym.spec(env_id).entry_point)
+        except Exception:
+            return  # an unknown id: make says so
+        if "mujoco" not in entry_point:
+            return
+        import mujoco
+
+        mujoco.set_mju_user_warning(lambda text: print(f"MuJoCo warning: {text}", file=sys.stderr, flush=True))
+        self.mujoco_warnings_redirected = True
 
     def spaces(self, env):
         gym, np = self.gym, self.np
