@@ -267,16 +267,33 @@ impl Study {
     }
 }
 
+/// The quickstart run unsharded, and submitted as 3 shards to a cluster of its own.
+struct Submitted {
+    cluster: Cluster,
+    study: Study,
+    array: String,
+    merge: String,
+    /// Held until the cluster is stopped.
+    _one: std::sync::MutexGuard<'static, ()>,
+}
+
+impl Submitted {
+    /// `None` where Slurm cannot run here (see [`slurm_available`]).
+    fn quickstart() -> Option<Self> {
+        let one = ONE_CLUSTER.lock().unwrap_or_else(|p| p.into_inner());
+        slurm_available()?;
+        let study = Study::new();
+        study.unsharded();
+        let cluster = Cluster::start();
+        let (array, merge) = study.submit(&cluster);
+        Some(Self { cluster, study, array, merge, _one: one })
+    }
+}
+
 #[test]
 fn the_quickstart_as_a_slurm_array_of_three_shards_merges_into_the_unsharded_analysis() {
-    let _one = ONE_CLUSTER.lock().unwrap_or_else(|p| p.into_inner());
-    if slurm_available().is_none() {
-        return;
-    }
-    let study = Study::new();
-    study.unsharded();
-    let cluster = Cluster::start();
-    let (array, merge) = study.submit(&cluster);
+    // Bindings drop last first: the cluster, then the study's folder, then the guard.
+    let Some(Submitted { _one, study, cluster, array, merge }) = Submitted::quickstart() else { return };
     let merged = cluster.wait_for_end(&merge);
     assert_eq!(
         merged,
@@ -299,14 +316,8 @@ fn the_quickstart_as_a_slurm_array_of_three_shards_merges_into_the_unsharded_ana
 
 #[test]
 fn a_cancelled_and_requeued_array_task_resumes_and_the_merge_waits_for_it() {
-    let _one = ONE_CLUSTER.lock().unwrap_or_else(|p| p.into_inner());
-    if slurm_available().is_none() {
-        return;
-    }
-    let study = Study::new();
-    study.unsharded();
-    let cluster = Cluster::start();
-    let (array, merge) = study.submit(&cluster);
+    // Bindings drop last first: the cluster, then the study's folder, then the guard.
+    let Some(Submitted { _one, study, cluster, array, merge }) = Submitted::quickstart() else { return };
     // Shard 1 gets the quickstart's pairs 1, 4 and 7: cartpole-alone run 1 first.
     let first = study.path("sharded/cartpole-alone/run-1/evolve.mcap.partial");
     wait_until("shard 1's first generation", Duration::from_secs(120), || {
