@@ -61,14 +61,21 @@ pub fn tidy(job: &RunJob) -> Result<()> {
 }
 
 /// Locks shard `shard` of the pipeline whose output folder is `out` for as long as the lock
-/// lives; a second process running the same shard is refused at once, naming the holder.
-pub fn lock_shard(out: &Path, shard: Shard) -> Result<RunLock> {
-    RunLock::acquire_named(out, &shard_lock(shard.index, shard.count)).map_err(|error| match error {
-        Error::RunInUse { holder, .. } => {
-            Error::ShardInUse { out: out.to_path_buf(), shard: shard.to_string(), holder }
-        }
-        other => other,
-    })
+/// lives; a second process running the same shard is refused at once, naming the holder. The
+/// whole study takes no such lock (`None`): runs of different `--experiment`s may share a folder,
+/// and each run folder has its own lock.
+pub fn lock_shard(out: &Path, shard: Shard) -> Result<Option<RunLock>> {
+    if shard == Shard::ALL {
+        return Ok(None);
+    }
+    let lock =
+        RunLock::acquire_named(out, &shard_lock(shard.index, shard.count)).map_err(|error| match error {
+            Error::RunInUse { holder, .. } => {
+                Error::ShardInUse { out: out.to_path_buf(), shard: shard.to_string(), holder }
+            }
+            other => other,
+        })?;
+    Ok(Some(lock))
 }
 
 /// The runs among `jobs` that are not done (evolved to the end and replayed as the pipeline

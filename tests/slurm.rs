@@ -13,6 +13,11 @@ use std::time::{Duration, Instant};
 
 use crate::common::{analysis_without_wall_time, complete_generations, stderr};
 
+/// The state and exit code of a job that ended well.
+fn completed() -> (String, String) {
+    ("COMPLETED".to_string(), "0:0".to_string())
+}
+
 /// One cluster at a time: each has the machine's two cores to itself.
 static ONE_CLUSTER: Mutex<()> = Mutex::new(());
 
@@ -295,15 +300,10 @@ fn the_quickstart_as_a_slurm_array_of_three_shards_merges_into_the_unsharded_ana
     // Bindings drop last first: the cluster, then the study's folder, then the guard.
     let Some(Submitted { _one, study, cluster, array, merge }) = Submitted::quickstart() else { return };
     let merged = cluster.wait_for_end(&merge);
-    assert_eq!(
-        merged,
-        ("COMPLETED".to_string(), "0:0".to_string()),
-        "{}",
-        study.scheduler_output(&format!("merge-{merge}.out"))
-    );
+    assert_eq!(merged, completed(), "{}", study.scheduler_output(&format!("merge-{merge}.out")));
     for task in 0..3 {
         let id = format!("{array}_{task}");
-        assert_eq!(cluster.job(&id).unwrap(), ("COMPLETED".to_string(), "0:0".to_string()), "task {id}");
+        assert_eq!(cluster.job(&id).unwrap(), completed(), "task {id}");
     }
     study.assert_merged_equals_unsharded();
     // Every log says which task ran it.
@@ -367,7 +367,7 @@ fn a_cancelled_and_requeued_array_task_resumes_and_the_merge_waits_for_it() {
     assert!(cluster.slurm("scontrol").args(["update", &now, "StartTime=now"]).status().unwrap().success());
     let rerun = cluster.wait_for_end(&task);
     let shard_said = study.scheduler_output(&format!("shard-{array}_1.out"));
-    assert_eq!(rerun, ("COMPLETED".to_string(), "0:0".to_string()), "{shard_said}");
+    assert_eq!(rerun, completed(), "{shard_said}");
     let again = cluster
         .slurm("sbatch")
         .current_dir(study.dir.path())
@@ -380,12 +380,7 @@ fn a_cancelled_and_requeued_array_task_resumes_and_the_merge_waits_for_it() {
     assert!(again.status.success(), "{}", stderr(&again));
     let second = String::from_utf8_lossy(&again.stdout).trim().to_string();
     let merged = cluster.wait_for_end(&second);
-    assert_eq!(
-        merged,
-        ("COMPLETED".to_string(), "0:0".to_string()),
-        "{}",
-        study.scheduler_output(&format!("merge-{second}.out"))
-    );
+    assert_eq!(merged, completed(), "{}", study.scheduler_output(&format!("merge-{second}.out")));
     study.assert_merged_equals_unsharded();
     // The interrupted run's log names both invocations' task: the same array task, run twice.
     if let Some(run) = stopped {

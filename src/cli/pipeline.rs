@@ -64,10 +64,7 @@ impl PipelineCommand {
         let (mut options, jobs) =
             jobs(&pipeline, out.clone(), &self.selection.experiments, &self.selection.runs, shard)?;
         // Held to the end: the same shard started again meanwhile stops at once.
-        let _shard_lock = match shard == Shard::ALL {
-            true => None,
-            false => Some(lock_shard(&out, shard)?),
-        };
+        let _shard_lock = lock_shard(&out, shard)?;
         options.recorder.compact_genes = self.compact_genes;
         options.tensorboard = self.tensorboard.clone();
         options.placement = Some(placement);
