@@ -73,6 +73,13 @@ class JsonActor:
         self.policy = policy
 
     def outputs(self, x):
+        normaliser = self.policy.get("observation_normaliser")
+        if normaliser is not None:
+            # float32, one rounding per operation, as mfea-rl and the ONNX model normalise.
+            mean = np.asarray(normaliser["mean"], dtype=np.float32)
+            std = np.asarray(normaliser["std"], dtype=np.float32)
+            clip = np.float32(normaliser["clip"])
+            x = np.clip((x - mean) / std, -clip, clip)
         return forward(self.policy, x)
 
 
@@ -164,7 +171,7 @@ def main():
     args = parser.parse_args()
     path = Path(args.policies)
     document = json.loads(path.read_text())
-    assert document["format"] == "mfea-rl/policies/1", document["format"]
+    assert document["format"] in ("mfea-rl/policies/1", "mfea-rl/policies/2"), document["format"]
     episodes_path = path.parent / "episodes.parquet"
     if args.episodes is None and not episodes_path.exists():
         parser.error(f"{episodes_path} is missing: give EPISODES to run fresh episodes instead")

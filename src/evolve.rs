@@ -27,6 +27,7 @@ use std::collections::HashMap;
 use crate::config::{AlgorithmSettings, Pipeline};
 use crate::engine::{Event, EventKind, FinishedEvent, Individual, RmpMatrices};
 use crate::engine::{Learner, Observer, Observers, execute};
+use crate::eval::ObservationStats;
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::learn::GradientLearner;
 use crate::log::{
@@ -366,6 +367,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
     let mut genes: HashMap<u64, (u32, Vec<f64>)> = HashMap::new();
     let mut last: Option<GenerationRecord> = None;
     let mut rmp: HashMap<u32, RmpMatrices> = HashMap::new();
+    let mut observations: HashMap<u32, Vec<ObservationStats>> = HashMap::new();
     let mut header_seen = false;
     let mut damage = None;
     let mut compact_genes = false;
@@ -413,6 +415,9 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
             LogEvent::Rmp { generation, rmp: matrices } => {
                 rmp.insert(generation, matrices);
             }
+            LogEvent::Observations { generation, stats } => {
+                observations.insert(generation, stats);
+            }
             _ => {}
         }
         messages.push(raw);
@@ -458,6 +463,14 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         }
         _ => None,
     };
+    let normalises = expected.settings.mfea().is_some_and(|mfea| mfea.observations.clip().is_some());
+    let observations = match observations.remove(&last.generation) {
+        Some(stats) if normalises => Some(stats),
+        None if normalises => {
+            return Err(invalid(format!("generation {complete} has no /observations message")));
+        }
+        _ => None,
+    };
     let next_id =
         genes.iter().filter(|(_, (g, _))| *g as u64 <= complete).map(|(id, _)| id + 1).max().unwrap_or(0);
     let state = RunState {
@@ -468,6 +481,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         env_steps: last.env_steps,
         transfer: last.transfer,
         rmp,
+        observations,
     };
     let placements = reader.placements().to_vec();
     Ok(Salvaged::Continue(Box::new(Salvage { state, messages, clock, placements, damage, compact_genes })))

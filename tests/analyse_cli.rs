@@ -141,6 +141,7 @@ fn hand_made_run(
                 genome_id: task as u64,
                 generation: 0,
                 network: e.layout().unwrap().decode(&genes, task),
+                normaliser: None,
                 training_fitness: 0.0,
             },
             episodes: rets

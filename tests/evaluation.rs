@@ -51,7 +51,8 @@ fn the_lockstep_engine_equals_the_scalar_episode_bit_for_bit() {
         for (candidate, evaluation) in candidates.iter().zip(&evaluations) {
             for episode in &evaluation.episodes {
                 let mlp = evaluator.layout().decode(candidate.genes, candidate.task);
-                let alone = evaluator.run_episode(&mlp, candidate.task, episode.seed, &mut |_| {}).unwrap();
+                let alone =
+                    evaluator.run_episode(&mlp, None, candidate.task, episode.seed, &mut |_| {}).unwrap();
                 assert_eq!(
                     alone.ret.to_bits(),
                     episode.ret.to_bits(),

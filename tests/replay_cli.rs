@@ -216,11 +216,14 @@ fn verification_names_the_genome_task_episode_and_both_values_on_a_mismatch() {
     let run = evolved(dir.path());
     let mut log = read_log(run.join("evolve.mcap")).unwrap();
     let evaluator = log.header.experiment().evaluator().unwrap();
-    let all: Vec<_> = log.evaluations.iter().map(|(_, e)| e.clone()).collect();
-    assert_eq!(verify(&log, &evaluator, &all.iter().collect::<Vec<_>>()).unwrap(), 40 * 4);
+    let all: Vec<_> = log.evaluations.clone();
+    assert_eq!(
+        verify(&log, &evaluator, &all.iter().map(|(g, e)| (*g, e)).collect::<Vec<_>>()).unwrap(),
+        40 * 4
+    );
     log.evaluations[5].1.episodes[2].ret += 1.0;
-    let tampered = log.evaluations[5].1.clone();
-    let error = verify(&log, &evaluator, &[&tampered]).unwrap_err().to_string();
+    let (generation, tampered) = log.evaluations[5].clone();
+    let error = verify(&log, &evaluator, &[(generation, &tampered)]).unwrap_err().to_string();
     let task = log.header.tasks[tampered.task].name();
     assert!(
         error.contains(&format!("genome {} on {task}, episode 2: the log says return", tampered.genome_id)),

@@ -24,6 +24,7 @@ mod learners_on_gymnasium;
 mod log_digests;
 mod mfea_engine;
 mod newcomer;
+mod observation_normalisation;
 mod old_logs;
 mod pipeline_files;
 mod reliability;

@@ -26,7 +26,7 @@ use std::time::Duration;
 use worker::{Failure, Worker};
 
 use crate::env::{Action, EpisodeResult, GymActions, GymSpaces, GymTask, KwValue, StepView};
-use crate::policy::{Mlp, argmax};
+use crate::policy::{InputNormaliser, Mlp, argmax};
 use crate::{Error, Result};
 
 /// How the workers are started, from the environment variables above.
@@ -299,12 +299,14 @@ fn explain(message: &str) -> String {
 }
 
 /// Runs one episode per `(index, seed)` of `mlp` on a Gymnasium task, all in flight on one
-/// worker; `on_reset(i, observation)` sees the first observation of episode `seeds[i]`, then
+/// worker, each observation through `normaliser` (if any) before the network;
+/// `on_reset(i, observation)` sees the first observation of episode `seeds[i]`, then
 /// `on_step(i, view)` sees it step by step. Results are in `seeds` order. An episode ends when
 /// Gymnasium terminates or truncates it, or after `max_steps`.
 pub fn run_episodes(
     task: &GymTask,
     mlp: &Mlp,
+    normaliser: Option<&InputNormaliser>,
     seeds: &[(u32, u64)],
     max_steps: u32,
     on_reset: &mut dyn FnMut(usize, &[f32]),
@@ -323,12 +325,11 @@ pub fn run_episodes(
     let pool = pool()?;
     let mut worker = pool.checkout().map_err(|m| episode_error(0, m))?;
     let mut failed_at = 0;
-    let result = step_all(&mut worker, pool, task, mlp, seeds, max_steps, on_reset, on_step).map_err(
-        |(i, failure)| {
+    let result = step_all(&mut worker, pool, task, (mlp, normaliser), seeds, max_steps, on_reset, on_step)
+        .map_err(|(i, failure)| {
             failed_at = i;
             failure
-        },
-    );
+        });
     pool.settle(worker, result).map_err(|message| episode_error(failed_at, message))
 }
 
@@ -342,7 +343,7 @@ fn step_all(
     worker: &mut Worker,
     pool: &Pool,
     task: &GymTask,
-    mlp: &Mlp,
+    (mlp, normaliser): (&Mlp, Option<&InputNormaliser>),
     seeds: &[(u32, u64)],
     max_steps: u32,
     on_reset: &mut dyn FnMut(usize, &[f32]),
@@ -372,6 +373,7 @@ fn step_all(
         task,
         seeds,
         mlp,
+        normaliser,
         key,
         obs_dim,
         max_steps,
@@ -379,6 +381,7 @@ fn step_all(
         results: vec![None; n],
         actions: vec![Vec::new(); n],
         scratch: Vec::new(),
+        normalised: Vec::new(),
     };
     // Two groups of episodes in flight: while the worker steps one, the reply to the other is
     // read and its next actions computed, so neither side waits for the other to wake up.
@@ -407,6 +410,7 @@ struct Episodes<'a> {
     task: &'a GymTask,
     seeds: &'a [(u32, u64)],
     mlp: &'a Mlp,
+    normaliser: Option<&'a InputNormaliser>,
     key: u32,
     obs_dim: usize,
     max_steps: u32,
@@ -415,6 +419,7 @@ struct Episodes<'a> {
     /// The last action of each slot, as sent (every component of a Box).
     actions: Vec<Vec<f64>>,
     scratch: Vec<f32>,
+    normalised: Vec<f32>,
 }
 
 impl Episodes<'_> {
@@ -428,7 +433,12 @@ impl Episodes<'_> {
             payload.extend_from_slice(&(slot as u32).to_le_bytes());
         }
         for &slot in slots {
-            let y = self.mlp.forward(&obs[slot * d..(slot + 1) * d], &mut self.scratch);
+            let mut x = &obs[slot * d..(slot + 1) * d];
+            if let Some(normaliser) = self.normaliser {
+                normaliser.apply_into(x, &mut self.normalised);
+                x = &self.normalised;
+            }
+            let y = self.mlp.forward(x, &mut self.scratch);
             let action = &mut self.actions[slot];
             action.clear();
             match &self.task.spaces.actions {

@@ -163,6 +163,11 @@ fn print_header(log: &RunLog) {
         h.tasks.len(),
         h.settings.algorithm_name()
     );
+    if let Some(clip) = h.settings.mfea().and_then(|m| m.observations.clip()) {
+        let counted =
+            log.observations.last().map_or(0, |(_, stats)| stats.iter().map(|s| s.count).sum::<u64>());
+        println!("observations normalised (clip {clip}), from {counted} observations read so far");
+    }
     let names = h.task_names();
     println!("{:>10} {:>11} {:>10}  {}", "generation", "evaluations", "M steps", names.join("  "));
 }

@@ -1,5 +1,5 @@
 //! The keys of the evolutionary algorithms: the MFEA's (population, budget, rmp, operators,
-//! initial evaluation, selection), `algorithm` itself, and the options of A-MFEA
+//! initial evaluation, selection, observation normalisation), `algorithm` itself, and the options of A-MFEA
 //! (`rmp_bounds`, `rmp_raise`, `rmp_lower`, `within_task`) and of sequential transfer
 //! (`source`, `source_share`, `freeze`; dql-transfer shares `source` and `freeze`).
 //!
@@ -13,7 +13,8 @@ use super::{AlgorithmSettings, Draft, MAX_GENERATIONS};
 use crate::Result;
 use crate::learn::{GradientAlgorithm, GradientSettings};
 use crate::mfea::{
-    Algorithm, HYBRID_NAME, HybridSettings, InitialEvaluation, MAX_POPULATION, Operators, Selection,
+    Algorithm, HYBRID_NAME, HybridSettings, InitialEvaluation, MAX_POPULATION, Observations, Operators,
+    Selection,
 };
 
 #[derive(Debug, Default, Deserialize)]
@@ -29,6 +30,8 @@ pub(super) struct EvolutionKeys {
     pub initial_evaluation: Option<Spanned<String>>,
     pub selection: Option<Spanned<String>>,
     pub operators: Option<Spanned<String>>,
+    pub normalise_observations: Option<Spanned<bool>>,
+    pub observation_clip: Option<Spanned<f64>>,
     pub algorithm: Option<Spanned<String>>,
     pub rmp_bounds: Option<Spanned<Vec<f64>>>,
     pub rmp_raise: Option<Spanned<f64>>,
@@ -87,6 +90,18 @@ impl EvolutionKeys {
         }
         if let Some(v) = &self.operators {
             s.mfea.operators = at.choice(v, "operators", Operators::parse(v.get_ref()), "mfea, ddmtolab")?;
+        }
+        if let Some(v) = &self.normalise_observations {
+            s.mfea.observations = match v.get_ref() {
+                true => Observations::Normalised { clip: s.observation_clip },
+                false => Observations::Raw,
+            };
+        }
+        if let Some(v) = &self.observation_clip {
+            s.observation_clip = at.range(v, "observation_clip", 1e-6, 1e6)? as f32;
+            if let Observations::Normalised { clip } = &mut s.mfea.observations {
+                *clip = s.observation_clip;
+            }
         }
         if let Some(v) = &self.algorithm {
             let known: Vec<&str> = AlgorithmSettings::names().collect();
@@ -161,6 +176,8 @@ impl EvolutionKeys {
             initial_evaluation,
             selection,
             operators,
+            normalise_observations,
+            observation_clip,
         )
     }
 

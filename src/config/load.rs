@@ -520,7 +520,8 @@ impl Pipeline {
                 };
                 // How large a population may be is the memory rule's to say (`footprint`), checked
                 // against this machine before anything runs.
-                mfea.validate(experiment.tasks.len(), layout.slots.len())
+                mfea.validate(experiment.tasks.len(), layout.slots.len())?;
+                mfea.validate_observations(&experiment.tasks)
             });
             if let Err(error) = checked {
                 return Err(at.at(&e.name, "experiment", format!("`{}`: {error}", experiment.name)));

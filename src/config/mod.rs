@@ -202,6 +202,9 @@ struct Draft {
     max_steps: u32,
     test_episodes: u32,
     runs: u32,
+    /// `observation_clip`, kept apart so that `normalise_observations` may come in a later
+    /// table.
+    observation_clip: f32,
 }
 
 impl Default for Draft {
@@ -219,6 +222,7 @@ impl Default for Draft {
             max_steps: 300,
             test_episodes: 250,
             runs: 5,
+            observation_clip: crate::mfea::Observations::DEFAULT_CLIP,
         }
     }
 }

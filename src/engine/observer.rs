@@ -10,7 +10,7 @@ use super::events::{
     UpdateEvent,
 };
 use crate::Result;
-use crate::eval::Evaluation;
+use crate::eval::{Evaluation, ObservationStats};
 
 /// One report of a learner, borrowed from it for the length of the call.
 #[derive(Debug, Clone, Copy)]
@@ -23,6 +23,9 @@ pub enum Event<'a> {
     Mating(&'a MatingEvent),
     /// MFEA-II and A-MFEA: the rmp in force after `generation`, used by the next one's matings.
     Rmp { generation: u32, rmp: &'a RmpMatrices },
+    /// With observation normalisation: per task, the statistics of every observation read up
+    /// to and including `generation`, which the next generation normalises with.
+    Observations { generation: u32, stats: &'a [ObservationStats] },
     /// Gradient learners: a training episode ended during iteration `iteration`.
     TrainingEpisode { iteration: u32, episode: &'a TrainingEpisode },
     /// Gradient learners: an update during iteration `iteration` (every `log_every`-th).
@@ -47,11 +50,12 @@ pub enum EventKind {
     TrainingEpisode,
     Update,
     Injection,
+    Observations,
 }
 
 impl EventKind {
     /// Every kind, in order.
-    pub const ALL: [EventKind; 9] = [
+    pub const ALL: [EventKind; 10] = [
         EventKind::Genome,
         EventKind::Evaluation,
         EventKind::Mating,
@@ -61,6 +65,7 @@ impl EventKind {
         EventKind::TrainingEpisode,
         EventKind::Update,
         EventKind::Injection,
+        EventKind::Observations,
     ];
 }
 
@@ -71,6 +76,7 @@ impl Event<'_> {
             Event::Evaluation { .. } => EventKind::Evaluation,
             Event::Mating(_) => EventKind::Mating,
             Event::Rmp { .. } => EventKind::Rmp,
+            Event::Observations { .. } => EventKind::Observations,
             Event::TrainingEpisode { .. } => EventKind::TrainingEpisode,
             Event::Update { .. } => EventKind::Update,
             Event::Injection(_) => EventKind::Injection,

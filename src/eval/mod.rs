@@ -17,15 +17,17 @@
 //! Pure: no I/O. Not here: choosing candidates (see `mfea`).
 
 mod lockstep;
+mod observations;
 
 use rayon::prelude::*;
 
 use crate::env::{Dynamics, Env, Episode, EpisodeResult, Physics, Runner, StepView, TaskSpec};
-use crate::policy::{Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout, argmax};
+use crate::policy::{InputNormaliser, Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout, argmax};
 use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
 
 pub use lockstep::run_lockstep;
+pub use observations::{ObservationStats, VARIANCE_FLOOR};
 
 /// Episodes per unit of parallel work.
 pub const EPISODE_CHUNK: usize = 64;
@@ -175,18 +177,59 @@ impl Evaluator {
             .map(|&(c, k)| {
                 let candidate = &candidates[c];
                 let mlp = self.layout.decode(candidate.genes, candidate.task);
-                self.run_unit(run_seed, purpose, candidate.genome_id, candidate.task, &mlp, k)
+                self.run_unit(run_seed, purpose, candidate.genome_id, candidate.task, (&mlp, None), k, None)
             })
             .collect::<Result<_>>()?;
-        let mut chunks = results.into_iter();
-        Ok(candidates
+        Ok(self.gather(candidates, results))
+    }
+
+    /// [`Evaluator::evaluate`] with observation normalisation: each candidate's policy reads
+    /// its observations through the normaliser of its task's `stats` (raw before any), and the
+    /// observations its policies read are counted per task, in unit order: the statistics of
+    /// this evaluation alone. Gymnasium tasks only.
+    pub fn evaluate_normalised(
+        &self,
+        run_seed: u64,
+        purpose: Purpose,
+        candidates: &[Candidate],
+        stats: &[ObservationStats],
+        clip: f32,
+    ) -> Result<(Vec<Evaluation>, Vec<ObservationStats>)> {
+        let normalisers: Vec<Option<InputNormaliser>> = stats.iter().map(|s| s.normaliser(clip)).collect();
+        let chunks_per_candidate = self.chunks();
+        let units: Vec<(usize, usize)> =
+            (0..candidates.len()).flat_map(|c| (0..chunks_per_candidate).map(move |k| (c, k))).collect();
+        let observed: Vec<(Vec<EpisodeResult>, ObservationStats)> = units
+            .par_iter()
+            .map(|&(c, k)| {
+                let Candidate { genome_id, genes, task } = candidates[c];
+                let mlp = self.layout.decode(genes, task);
+                let mut seen = ObservationStats::new(self.tasks[task].obs_dim());
+                let policy = (&mlp, normalisers[task].as_ref());
+                let results =
+                    self.run_unit(run_seed, purpose, genome_id, task, policy, k, Some(&mut seen))?;
+                Ok((results, seen))
+            })
+            .collect::<Result<_>>()?;
+        let mut this_evaluation: Vec<ObservationStats> =
+            self.tasks.iter().map(|t| ObservationStats::new(t.obs_dim())).collect();
+        for (&(c, _), (_, seen)) in units.iter().zip(&observed) {
+            this_evaluation[candidates[c].task].merge(seen);
+        }
+        let results = observed.into_iter().map(|(results, _)| results).collect();
+        Ok((self.gather(candidates, results), this_evaluation))
+    }
+
+    /// Each candidate's evaluation from its units' episodes, in candidate order.
+    fn gather(&self, candidates: &[Candidate], units: Vec<Vec<EpisodeResult>>) -> Vec<Evaluation> {
+        let mut chunks = units.into_iter();
+        candidates
             .iter()
             .map(|candidate| {
-                let episodes: Vec<EpisodeResult> =
-                    chunks.by_ref().take(chunks_per_candidate).flatten().collect();
+                let episodes: Vec<EpisodeResult> = chunks.by_ref().take(self.chunks()).flatten().collect();
                 summarise(candidate.genome_id, candidate.task, episodes)
             })
-            .collect())
+            .collect()
     }
 
     /// Evaluates one network as the policy `genome_id` of `task`, as [`Evaluator::evaluate`]
@@ -201,7 +244,7 @@ impl Evaluator {
     ) -> Result<Evaluation> {
         let results: Vec<Vec<EpisodeResult>> = (0..self.chunks())
             .into_par_iter()
-            .map(|k| self.run_unit(run_seed, purpose, genome_id, task, mlp, k))
+            .map(|k| self.run_unit(run_seed, purpose, genome_id, task, (mlp, None), k, None))
             .collect::<Result<_>>()?;
         Ok(summarise(genome_id, task, results.into_iter().flatten().collect()))
     }
@@ -235,22 +278,25 @@ impl Evaluator {
         (self.settings.episodes as usize).div_ceil(EPISODE_CHUNK)
     }
 
-    /// Unit `k` of a candidate: its episodes `k * EPISODE_CHUNK` onwards, up to a chunk.
+    /// Unit `k` of a candidate: its episodes `k * EPISODE_CHUNK` onwards, up to a chunk, the
+    /// observations its policy reads added to `seen` (if given).
+    #[allow(clippy::too_many_arguments)]
     fn run_unit(
         &self,
         run_seed: u64,
         purpose: Purpose,
         genome_id: u64,
         task: usize,
-        mlp: &Mlp,
+        policy: (&Mlp, Option<&InputNormaliser>),
         k: usize,
+        seen: Option<&mut ObservationStats>,
     ) -> Result<Vec<EpisodeResult>> {
         let first = k * EPISODE_CHUNK;
         let last = (first + EPISODE_CHUNK).min(self.settings.episodes as usize);
         let seeds: Vec<(u32, u64)> = (first as u32..last as u32)
             .map(|e| (e, episode_seed(run_seed, purpose, genome_id, task, e)))
             .collect();
-        self.run_chunk(task, mlp, &seeds).map_err(|e| match e {
+        self.run_chunk(task, policy, &seeds, seen).map_err(|e| match e {
             Error::Gymnasium { task, message } => {
                 Error::Gymnasium { task, message: format!("genome {genome_id}, {message}") }
             }
@@ -266,7 +312,13 @@ impl Evaluator {
         }
     }
 
-    fn run_chunk(&self, task: usize, mlp: &Mlp, seeds: &[(u32, u64)]) -> Result<Vec<EpisodeResult>> {
+    fn run_chunk(
+        &self,
+        task: usize,
+        (mlp, normaliser): (&Mlp, Option<&InputNormaliser>),
+        seeds: &[(u32, u64)],
+        seen: Option<&mut ObservationStats>,
+    ) -> Result<Vec<EpisodeResult>> {
         fn on<D: Actor>(
             d: &D,
             engine: Engine,
@@ -286,31 +338,69 @@ impl Evaluator {
             }
         }
         let max_steps = self.settings.max_steps;
+        let observing = normaliser.is_some() || seen.is_some();
         match self.tasks[task].runner() {
+            Runner::Builtin(_) if observing => Err(builtin_normalised(&self.tasks[task])),
             Runner::Builtin(env) => Ok(with_env!(env, d => on(d, self.engine, mlp, seeds, max_steps))),
             Runner::Gymnasium(gym) => {
-                crate::bridge::run_episodes(gym, mlp, seeds, max_steps, &mut |_, _| {}, &mut |_, _| {})
+                let Some(seen) = seen else {
+                    return crate::bridge::run_episodes(
+                        gym,
+                        mlp,
+                        normaliser,
+                        seeds,
+                        max_steps,
+                        &mut |_, _| {},
+                        &mut |_, _| {},
+                    );
+                };
+                // Per episode, then in episode order: the sums do not depend on how the
+                // worker's replies interleave.
+                let mut episodes = vec![ObservationStats::new(gym.spaces.obs_dim); seeds.len()];
+                let mut steps = episodes.clone();
+                let results = crate::bridge::run_episodes(
+                    gym,
+                    mlp,
+                    normaliser,
+                    seeds,
+                    max_steps,
+                    &mut |i, obs| episodes[i].add(obs),
+                    // The last observation of an episode is never read by its policy.
+                    &mut |i, step| {
+                        if !(step.terminated || step.truncated) {
+                            steps[i].add(step.obs)
+                        }
+                    },
+                )?;
+                for (episode, steps) in episodes.iter_mut().zip(&steps) {
+                    episode.merge(steps);
+                    seen.merge(episode);
+                }
+                Ok(results)
             }
             Runner::Function(_) => Err(no_episodes(&self.tasks[task])),
         }
     }
 
-    /// Re-runs one episode of `mlp` on `task` alone on the scalar path, calling `on_step` after
-    /// every step.
+    /// Re-runs one episode of `mlp` on `task` alone on the scalar path, its observations
+    /// through `normaliser` (Gymnasium tasks only), calling `on_step` after every step.
     pub fn run_episode(
         &self,
         mlp: &Mlp,
+        normaliser: Option<&InputNormaliser>,
         task: usize,
         seed: u64,
         on_step: &mut dyn FnMut(&StepView),
     ) -> Result<EpisodeResult> {
         let max_steps = self.settings.max_steps;
         match self.tasks[task].runner() {
+            Runner::Builtin(_) if normaliser.is_some() => Err(builtin_normalised(&self.tasks[task])),
             Runner::Builtin(env) => Ok(run_env_episode(env, mlp, 0, seed, max_steps, on_step)),
             Runner::Gymnasium(gym) => {
                 let mut results = crate::bridge::run_episodes(
                     gym,
                     mlp,
+                    normaliser,
                     &[(0, seed)],
                     max_steps,
                     &mut |_, _| {},
@@ -392,6 +482,7 @@ impl Evaluator {
                 crate::bridge::run_episodes(
                     gym,
                     mlp,
+                    None,
                     &[(0, seed)],
                     max_steps,
                     &mut |_, obs| first.extend_from_slice(obs),
@@ -409,6 +500,15 @@ impl Evaluator {
 /// The error for a function task asked for episodes.
 fn no_episodes(spec: &TaskSpec) -> Error {
     Error::FunctionTask { task: spec.name(), message: "a function has no episodes to run".to_string() }
+}
+
+/// The error for observation normalisation on a built-in environment.
+pub fn builtin_normalised(spec: &TaskSpec) -> Error {
+    Error::InvalidSetting {
+        name: "normalise_observations",
+        value: format!("true with task {}", spec.name()),
+        rule: "Gymnasium tasks only (the built-in environments' observations are already of unit scale)",
+    }
 }
 
 /// The error for a function task given to `what`, which needs episodes.

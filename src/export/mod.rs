@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use crate::fsutil::{AtomicFile, Overwrite, create_dir};
 use crate::log::read_log;
-use crate::policy::{ActionRule, Mlp};
+use crate::policy::{ActionRule, InputNormaliser, Mlp};
 use crate::replay::{
     OutputsState, ReplayOptions, StoredPolicy, outputs_state, read_policies, select_policies,
 };
@@ -80,6 +80,8 @@ pub struct ExportedPolicy {
     pub env: String,
     pub genome_id: u64,
     pub network: Mlp,
+    /// What the network's inputs are made from the observation (observation normalisation).
+    pub normaliser: Option<InputNormaliser>,
     pub action: ActionRule,
     /// A continuous action's clipping bounds per component.
     pub action_bounds: Option<(Vec<f64>, Vec<f64>)>,
@@ -112,6 +114,11 @@ impl ExportedPolicy {
         if let Some((low, high)) = &self.action_bounds {
             pairs.push(("mfea-rl.action_low", json(low)));
             pairs.push(("mfea-rl.action_high", json(high)));
+        }
+        if let Some(n) = &self.normaliser {
+            pairs.push(("mfea-rl.observation_mean", json(&n.mean)));
+            pairs.push(("mfea-rl.observation_std", json(&n.std)));
+            pairs.push(("mfea-rl.observation_clip", json(&n.clip)));
         }
         if let Some(fingerprint) = &self.log_fingerprint {
             pairs.push(("mfea-rl.log_fingerprint", fingerprint.clone()));
@@ -223,6 +230,7 @@ fn from_policies_file(path: &Path) -> Result<Vec<ExportedPolicy>> {
                 env: p.env,
                 genome_id: p.genome_id,
                 network: p.network,
+                normaliser: p.normaliser,
                 action: p.action,
                 action_bounds: bounds,
                 observation,
@@ -259,6 +267,7 @@ fn from_log(path: &Path, genome: Option<u64>) -> Result<Vec<ExportedPolicy>> {
                 env: task.family().to_string(),
                 genome_id: policy.genome_id,
                 network: policy.network,
+                normaliser: policy.normaliser,
                 action: ActionRule::for_task(task),
                 action_bounds: task.action_bounds(),
                 observation: task.observation_names(),

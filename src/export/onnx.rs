@@ -1,7 +1,8 @@
 //! A policy as an ONNX model (IR 8, opset 17), built from the types prost generates from the
 //! official `onnx.proto`.
 //!
-//! The graph: input `obs` (float32, `[batch, inputs]`); per layer a `Gemm` with the weights as
+//! The graph: input `obs` (float32, `[batch, inputs]`); for a policy that normalises its
+//! observations, `Clip(Div(Sub(obs, mean), std), -clip, clip)`; per layer a `Gemm` with the weights as
 //! stored (outputs x inputs, `transB = 1`) and its bias, then `Relu` or `Tanh` after every hidden
 //! layer; output `output`, the last layer's values (a discrete task's Q-values); output `action`,
 //! `ArgMax` over them (int64, ties to the first) for a discrete task, or for a continuous one the
@@ -50,6 +51,22 @@ pub fn model(policy: &ExportedPolicy, arithmetic: Arithmetic) -> Vec<u8> {
     let mut initializer = Vec::new();
     let mut node = Vec::new();
     let mut current = "obs".to_string();
+    if let Some(n) = &policy.normaliser {
+        let width = n.mean.len() as i64;
+        initializer.push(float_tensor("observation.mean", &[width], &n.mean));
+        initializer.push(float_tensor("observation.std", &[width], &n.std));
+        initializer.push(float_tensor("observation.clip_low", &[], &[-n.clip]));
+        initializer.push(float_tensor("observation.clip_high", &[], &[n.clip]));
+        node.push(op("Sub", &["obs", "observation.mean"], "observation.centred", Vec::new()));
+        node.push(op("Div", &["observation.centred", "observation.std"], "observation.scaled", Vec::new()));
+        node.push(op(
+            "Clip",
+            &["observation.scaled", "observation.clip_low", "observation.clip_high"],
+            "observation.normalised",
+            Vec::new(),
+        ));
+        current = "observation.normalised".to_string();
+    }
     let last = network.layer_count() - 1;
     for l in 0..network.layer_count() {
         let bias = network.bias(l);
@@ -262,7 +279,7 @@ fn op(op: &str, inputs: &[&str], output: &str, attribute: Vec<AttributeProto>) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{Mlp, NetworkShape};
+    use crate::policy::{InputNormaliser, Mlp, NetworkShape};
 
     fn policy(action: ActionRule) -> ExportedPolicy {
         let shape = NetworkShape { inputs: 3, hidden: vec![4], outputs: 2, activation: Activation::Relu };
@@ -275,6 +292,7 @@ mod tests {
             env: "pendulum".into(),
             genome_id: 7,
             network: Mlp::from_parameters(&shape, &parameters).unwrap(),
+            normaliser: None,
             action,
             action_bounds: (action == ActionRule::Identity).then(|| (vec![-2.0, -1.0], vec![2.0, 1.0])),
             observation: vec!["a".into(), "b".into(), "c".into()],
@@ -307,6 +325,25 @@ mod tests {
         assert_eq!(ops, ["Gemm", "Relu", "Gemm", "Min", "Max"]);
         let high = graph.initializer.iter().find(|t| t.name() == "action_high").unwrap();
         assert_eq!(high.raw_data(), [2.0f32, 1.0].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_normalising_policy_centres_scales_and_clips_its_observation_first() {
+        let normaliser = InputNormaliser { mean: vec![0.5, 0.0, -1.0], std: vec![2.0, 1.0, 0.25], clip: 5.0 };
+        let normalising = ExportedPolicy { normaliser: Some(normaliser), ..policy(ActionRule::Argmax) };
+        let model = ModelProto::decode(model(&normalising, Arithmetic::Gemm).as_slice()).unwrap();
+        let graph = model.graph.unwrap();
+        let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type()).collect();
+        assert_eq!(ops, ["Sub", "Div", "Clip", "Gemm", "Relu", "Gemm", "ArgMax"]);
+        assert_eq!(graph.node[3].input[0], "observation.normalised");
+        let std = graph.initializer.iter().find(|t| t.name() == "observation.std").unwrap();
+        assert_eq!(
+            std.raw_data(),
+            [2.0f32, 1.0, 0.25].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>()
+        );
+        let meta =
+            |key: &str| model.metadata_props.iter().find(|p| p.key() == key).map(|p| p.value().to_string());
+        assert_eq!(meta("mfea-rl.observation_clip").as_deref(), Some("5.0"));
     }
 
     #[test]

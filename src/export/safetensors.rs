@@ -1,6 +1,7 @@
 //! A policy's weights as safetensors: `layer{l}.weight` (float32, outputs x inputs, as
 //! `policies.json` and PyTorch's `nn.Linear` store it) and `layer{l}.bias` per layer, with the
-//! exported policy's metadata in `__metadata__`.
+//! exported policy's metadata in `__metadata__`; a policy that normalises its observations also
+//! has `observation.mean` and `observation.std` (and its clip in the metadata).
 //!
 //! Not here: the activation and action rule as code (they are in the metadata; ONNX carries
 //! them as operators).
@@ -25,6 +26,13 @@ pub fn tensors(policy: &ExportedPolicy) -> Result<Vec<u8>> {
                 (format!("layer{l}.bias"), vec![outputs], bytes(network.bias(l))),
             ]
         })
+        .chain(policy.normaliser.iter().flat_map(|n| {
+            let width = vec![n.mean.len()];
+            [
+                ("observation.mean".to_string(), width.clone(), bytes(&n.mean)),
+                ("observation.std".to_string(), width, bytes(&n.std)),
+            ]
+        }))
         .collect();
     let fault = |e: safetensors::SafeTensorError| Error::InvalidSetting {
         name: "policy",
@@ -59,6 +67,7 @@ mod tests {
             env: "cartpole".into(),
             genome_id: 3,
             network: network.clone(),
+            normaliser: None,
             action: ActionRule::Argmax,
             action_bounds: None,
             observation: vec!["x".into(), "y".into()],

@@ -117,6 +117,7 @@ impl Topic {
                 EventKind::TrainingEpisode => "/training_episodes",
                 EventKind::Update => "/updates",
                 EventKind::Injection => "/injections",
+                EventKind::Observations => "/observations",
             },
         }
     }
@@ -135,6 +136,7 @@ impl Topic {
                 EventKind::TrainingEpisode => "mfea_rl.v1.TrainingEpisode",
                 EventKind::Update => "mfea_rl.v1.Update",
                 EventKind::Injection => "mfea_rl.v1.Injection",
+                EventKind::Observations => "mfea_rl.v1.Observations",
             },
         }
     }

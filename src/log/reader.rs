@@ -9,14 +9,15 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use prost::Message as _;
 
-use super::codec::{GenerationRecord, GenomeRecord, OfTasks, RunHeader, UpdateRecord};
+use super::codec::{GenerationRecord, GenomeRecord, OfTasks, OfWidths, RunHeader, UpdateRecord};
 use super::genes::HeldGenes;
 use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, Topic, proto};
 use crate::config::AlgorithmSettings;
 use crate::engine::EventKind;
 use crate::engine::TrainingEpisode;
 use crate::engine::{FinishedEvent, InjectionEvent, MatingEvent, RmpMatrices};
-use crate::eval::Evaluation;
+use crate::eval::{Evaluation, ObservationStats};
+use crate::policy::InputNormaliser;
 use crate::{Error, Result};
 
 /// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
@@ -38,6 +39,12 @@ pub enum LogEvent {
     Rmp {
         generation: u32,
         rmp: RmpMatrices,
+    },
+    /// With observation normalisation: per task, the statistics of the observations read up
+    /// to and including `generation`.
+    Observations {
+        generation: u32,
+        stats: Vec<ObservationStats>,
     },
     /// Gradient learners: a training episode ended.
     TrainingEpisode(TrainingEpisode),
@@ -124,6 +131,8 @@ pub struct LogReader {
     weights: Vec<usize>,
     /// mfea-dql: a genome has genes, the weights of its task's network, or both.
     mixed: bool,
+    /// Per task, its observation's width (what `/observations` must match).
+    obs_widths: Vec<usize>,
     generations_seen: Option<u32>,
     /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
     wall_seconds: Option<f64>,
@@ -173,6 +182,7 @@ impl LogReader {
             dimension: 0,
             weights: Vec::new(),
             mixed: false,
+            obs_widths: Vec::new(),
             generations_seen: None,
             wall_seconds: None,
             invocations: None,
@@ -381,6 +391,7 @@ impl LogReader {
                     AlgorithmSettings::Evolution(_) => (layout.dimension, Vec::new(), false),
                 };
                 self.tasks = Some(header.tasks.len());
+                self.obs_widths = header.tasks.iter().map(|t| t.obs_dim()).collect();
                 LogEvent::Run(Box::new(header))
             }
             Topic::Event(EventKind::Genome) => {
@@ -462,6 +473,13 @@ impl LogReader {
                 ))?;
                 LogEvent::Rmp { generation, rmp }
             }
+            Topic::Event(EventKind::Observations) => {
+                needs_run()?;
+                let message = proto::Observations::decode(data).map_err(|e| bad("/observations", e))?;
+                let (generation, stats) =
+                    <(u32, Vec<ObservationStats>)>::try_from(OfWidths(message, &self.obs_widths))?;
+                LogEvent::Observations { generation, stats }
+            }
             Topic::Event(EventKind::TrainingEpisode) => {
                 needs_run()?;
                 LogEvent::TrainingEpisode(TrainingEpisode::from(
@@ -511,6 +529,9 @@ pub struct RunLog {
     pub finished: Option<FinishedEvent>,
     /// MFEA-II and A-MFEA: the rmp in force after each generation, in order.
     pub rmp: Vec<(u32, RmpMatrices)>,
+    /// With observation normalisation: per task, the statistics of the observations read up to
+    /// and including each generation, in order.
+    pub observations: Vec<(u32, Vec<ObservationStats>)>,
     /// Gradient learners: every training episode and every recorded update, in order.
     pub training_episodes: Vec<TrainingEpisode>,
     pub updates: Vec<UpdateRecord>,
@@ -538,6 +559,29 @@ impl RunLog {
     /// Where and how the run's learner diverged, if it did (its `/finished` says).
     pub fn divergence(&self) -> Option<&crate::engine::Divergence> {
         self.finished.as_ref().and_then(|f| f.diverged.as_ref())
+    }
+
+    /// What a policy evaluated in `generation` on `task` read its observations through: the
+    /// normaliser of the statistics up to the generation before (see `/observations`), or
+    /// nothing (the run does not normalise, or `generation` is 0). An error if the log lacks the
+    /// statistics it needs.
+    pub fn normaliser(&self, generation: u32, task: usize) -> Result<Option<InputNormaliser>> {
+        let Some(clip) = self.header.settings.mfea().and_then(|m| m.observations.clip()) else {
+            return Ok(None);
+        };
+        if generation == 0 {
+            return Ok(None);
+        }
+        match self.observations.iter().find(|(g, _)| *g == generation - 1) {
+            Some((_, stats)) => Ok(stats.get(task).and_then(|s| s.normaliser(clip))),
+            None => Err(Error::Corrupt {
+                path: self.path.clone(),
+                message: format!(
+                    "it normalises observations but has no /observations message of generation {}, which generation {generation}'s policies read through",
+                    generation - 1
+                ),
+            }),
+        }
     }
 
     pub fn genome(&self, id: u64) -> Option<&GenomeRecord> {
@@ -590,6 +634,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
     let mut rmp = Vec::new();
+    let mut observations = Vec::new();
     let (mut training_episodes, mut updates, mut injections) = (Vec::new(), Vec::new(), Vec::new());
     let mut cut = None;
     loop {
@@ -625,6 +670,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
             }
             LogEvent::Finished(f) => log.4 = Some(f),
             LogEvent::Rmp { generation, rmp: matrices } => rmp.push((generation, matrices)),
+            LogEvent::Observations { generation, stats } => observations.push((generation, stats)),
             LogEvent::TrainingEpisode(e) => training_episodes.push(e),
             LogEvent::Update(u) => updates.push(u),
             LogEvent::Injection(i) => injections.push(i),
@@ -643,6 +689,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
         evaluations.retain(|(g, _)| *g <= last);
         matings.retain(|m| m.generation <= last);
         rmp.retain(|(g, _)| *g <= last);
+        observations.retain(|(g, _)| *g <= last);
         injections.retain(|i| i.generation <= last);
         clock.retain(|c| c.generation <= last);
     }
@@ -655,6 +702,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
         generations,
         finished,
         rmp,
+        observations,
         training_episodes,
         updates,
         injections,

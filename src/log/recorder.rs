@@ -447,6 +447,9 @@ impl Recorder {
             }
             Event::Mating(mating) => self.write(channel, &proto::Mating::from(mating)),
             Event::Rmp { generation, rmp } => self.write(channel, &proto::Rmp::from((generation, rmp))),
+            Event::Observations { generation, stats } => {
+                self.write(channel, &proto::Observations::from((generation, stats)))
+            }
             Event::TrainingEpisode { iteration, episode } => {
                 self.at_generation(iteration);
                 self.write(channel, &proto::TrainingEpisode::from(episode))

@@ -12,6 +12,7 @@
 //! on their skill factor. Nothing random is kept between generations, so a run resumes from any
 //! completed generation's population.
 
+use super::Observations;
 use super::operators::{
     below, bounded_polynomial_mutation, permutation, polynomial_mutation, sbx, sbx_swapping,
 };
@@ -23,7 +24,7 @@ use crate::engine::{
     Operator, Population, RmpMatrices, TransferCounts,
 };
 use crate::engine::{Learner, Observer, execute};
-use crate::eval::{Candidate, Evaluation, Evaluator};
+use crate::eval::{Candidate, Evaluation, Evaluator, ObservationStats};
 use crate::policy::GeneRange;
 use crate::rng::{Purpose, Rng, derive_seed, rng_for, unit_f64};
 
@@ -39,6 +40,9 @@ pub struct RunState {
     pub transfer: TransferCounts,
     /// MFEA-II and A-MFEA: the rmp the next generation's matings use.
     pub rmp: Option<RmpMatrices>,
+    /// With observation normalisation: per task, the statistics of every observation read so
+    /// far, which the next generation normalises with.
+    pub observations: Option<Vec<ObservationStats>>,
 }
 
 /// Any evolutionary algorithm, chosen by `settings.algorithm`: the entry point for running one.
@@ -50,6 +54,7 @@ impl<'e> Evolution<'e> {
     /// Checks the settings against the evaluator's tasks and layout and builds the algorithm.
     pub fn new(settings: MfeaSettings, evaluator: &'e Evaluator, run_seed: u64) -> Result<Self> {
         settings.validate(evaluator.tasks().len(), evaluator.layout().slots.len())?;
+        settings.validate_observations(evaluator.tasks())?;
         let algorithm = settings.algorithm;
         let core = Core::new(settings, evaluator, run_seed);
         let learner: Box<dyn Learner<State = RunState> + 'e> = match algorithm {
@@ -146,6 +151,8 @@ pub(super) struct Children {
 pub(super) struct Bred {
     pub offspring: Vec<Offspring>,
     pub evaluations: Vec<Evaluation>,
+    /// The statistics of the observations read so far, this generation's included.
+    pub observations: Option<Vec<ObservationStats>>,
     pub first_id: u64,
     pub transfer: TransferCounts,
     pub layer_events: Vec<LayerTransfer>,
@@ -225,7 +232,9 @@ impl<'e> Core<'e> {
                 })
                 .collect(),
         };
-        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates)?;
+        let none_yet = matches!(self.settings.observations, Observations::Normalised { .. })
+            .then(|| self.evaluator.tasks().iter().map(|t| ObservationStats::new(t.obs_dim())).collect());
+        let (evaluations, observations) = self.evaluate(&candidates, none_yet)?;
         let mut population: Vec<Individual> = genomes
             .into_iter()
             .enumerate()
@@ -264,6 +273,7 @@ impl<'e> Core<'e> {
             transfer: TransferCounts::new(self.tasks),
             population: select(population, size, self.tasks, self.settings.selection),
             rmp,
+            observations,
         })
     }
 
@@ -292,7 +302,8 @@ impl<'e> Core<'e> {
             offspring.extend(made.offspring);
         }
         let first_id = state.next_id;
-        let evaluations = self.evaluate_and_report(generation, first_id, &offspring, observer)?;
+        let (evaluations, observations) =
+            self.evaluate_and_report(generation, first_id, &offspring, state.observations.clone(), observer)?;
         let mut transfer = state.transfer.clone();
         let mut layer_events = Vec::new();
         for (m, &(ia, ib, rmp_draw, crossover)) in draws.iter().enumerate() {
@@ -336,7 +347,7 @@ impl<'e> Core<'e> {
                 children,
             }))?;
         }
-        Ok(Bred { offspring, evaluations, first_id, transfer, layer_events })
+        Ok(Bred { offspring, evaluations, observations, first_id, transfer, layer_events })
     }
 
     /// The state after a bred generation: parents and children ranked, then `survivors` picks
@@ -347,7 +358,7 @@ impl<'e> Core<'e> {
         bred: Bred,
         survivors: impl FnOnce(Vec<Individual>) -> Vec<Individual>,
     ) -> RunState {
-        let Bred { offspring, evaluations, first_id, transfer, .. } = bred;
+        let Bred { offspring, evaluations, observations, first_id, transfer, .. } = bred;
         let mut pool = state.population;
         pool.extend(self.children(offspring, &evaluations, first_id));
         assign(&mut pool, self.tasks);
@@ -359,6 +370,7 @@ impl<'e> Core<'e> {
             transfer,
             population: survivors(pool),
             rmp: state.rmp,
+            observations,
         }
     }
 
@@ -488,14 +500,36 @@ impl<'e> Core<'e> {
         genes
     }
 
-    /// Evaluates children on their skill factors, reporting each genome then each evaluation.
+    /// Evaluates `candidates`; with observation normalisation, through the normalisers of
+    /// `observations` (the statistics so far), returned with this evaluation's added.
+    fn evaluate(
+        &self,
+        candidates: &[Candidate],
+        observations: Option<Vec<ObservationStats>>,
+    ) -> Result<(Vec<Evaluation>, Option<Vec<ObservationStats>>)> {
+        let (seed, purpose) = (self.run_seed, Purpose::TrainingEpisode);
+        match (self.settings.observations, observations) {
+            (Observations::Normalised { clip }, Some(mut so_far)) => {
+                let (evaluations, seen) =
+                    self.evaluator.evaluate_normalised(seed, purpose, candidates, &so_far, clip)?;
+                so_far.iter_mut().zip(&seen).for_each(|(total, new)| total.merge(new));
+                Ok((evaluations, Some(so_far)))
+            }
+            _ => Ok((self.evaluator.evaluate(seed, purpose, candidates)?, None)),
+        }
+    }
+
+    /// Evaluates children on their skill factors (through the normalisers of `observations`,
+    /// if normalising), reporting each genome then each evaluation; the statistics of the
+    /// observations so far, this evaluation's added.
     pub fn evaluate_and_report(
         &self,
         generation: u32,
         first_id: u64,
         offspring: &[Offspring],
+        observations: Option<Vec<ObservationStats>>,
         observer: &mut dyn Observer,
-    ) -> Result<Vec<Evaluation>> {
+    ) -> Result<(Vec<Evaluation>, Option<Vec<ObservationStats>>)> {
         let candidates: Vec<Candidate> = offspring
             .iter()
             .enumerate()
@@ -505,7 +539,7 @@ impl<'e> Core<'e> {
                 task: child.skill_factor,
             })
             .collect();
-        let evaluations = self.evaluator.evaluate(self.run_seed, Purpose::TrainingEpisode, &candidates)?;
+        let (evaluations, observations) = self.evaluate(&candidates, observations)?;
         for (i, child) in offspring.iter().enumerate() {
             observer.observe(Event::Genome(&GenomeEvent {
                 id: first_id + i as u64,
@@ -520,7 +554,7 @@ impl<'e> Core<'e> {
         for e in &evaluations {
             observer.observe(Event::Evaluation { generation, evaluation: e })?;
         }
-        Ok(evaluations)
+        Ok((evaluations, observations))
     }
 
     /// Evaluated children as members (ranks still to assign).
@@ -545,10 +579,14 @@ impl<'e> Core<'e> {
         })
     }
 
-    /// The reports that end a generation: the rmp in force (if any), then the generation.
+    /// The reports that end a generation: the rmp in force (if any), the statistics of the
+    /// observations (if normalising), then the generation.
     pub fn report(&self, state: &RunState, observer: &mut dyn Observer) -> Result<()> {
         if let Some(rmp) = &state.rmp {
             observer.observe(Event::Rmp { generation: state.generation, rmp })?;
+        }
+        if let Some(stats) = &state.observations {
+            observer.observe(Event::Observations { generation: state.generation, stats })?;
         }
         observer.observe(Event::Generation(&GenerationEvent {
             generation: state.generation,

@@ -378,6 +378,13 @@ impl<'e> Hybrid<'e> {
         }
         mfea.validate(evaluator.tasks().len(), evaluator.layout().slots.len())?;
         settings.validate()?;
+        if mfea.observations != super::Observations::Raw {
+            return Err(Error::InvalidSetting {
+                name: "normalise_observations",
+                value: "true".into(),
+                rule: "false under mfea-dql (its learners train on the environment's observations)",
+            });
+        }
         if mfea.algorithm != Algorithm::Mfea {
             return Err(Error::InvalidSetting {
                 name: "algorithm",
@@ -865,6 +872,7 @@ impl Learner for Hybrid<'_> {
             env_steps,
             transfer,
             rmp: None,
+            observations: None,
         };
         let mut state = HybridState { run, learners, trunk, diverged };
         self.migrate(&mut state, generation, &mut seen)?;

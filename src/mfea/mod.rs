@@ -161,6 +161,31 @@ impl Algorithm {
     }
 }
 
+/// What the evaluations' policies read.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Observations {
+    /// The environment's observations as they are (the paper).
+    #[default]
+    Raw,
+    /// Normalised by the running statistics of the observations every policy of the run read
+    /// in the generations before (OpenAI ES's normalisation; generation 0 reads them raw), then
+    /// clipped to `[-clip, clip]`. Gymnasium tasks only.
+    Normalised { clip: f32 },
+}
+
+impl Observations {
+    /// The clip OpenAI ES uses.
+    pub const DEFAULT_CLIP: f32 = 5.0;
+
+    /// The clip in force, if normalising.
+    pub fn clip(self) -> Option<f32> {
+        match self {
+            Observations::Raw => None,
+            Observations::Normalised { clip } => Some(clip),
+        }
+    }
+}
+
 /// The algorithm's settings; [`MfeaSettings::default`] is the paper's.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MfeaSettings {
@@ -178,6 +203,7 @@ pub struct MfeaSettings {
     pub selection: Selection,
     pub operators: Operators,
     pub algorithm: Algorithm,
+    pub observations: Observations,
 }
 
 impl MfeaSettings {
@@ -217,6 +243,7 @@ impl Default for MfeaSettings {
             selection: Selection::Global,
             operators: Operators::Mfea,
             algorithm: Algorithm::Mfea,
+            observations: Observations::Raw,
         }
     }
 }
@@ -226,6 +253,15 @@ impl Default for MfeaSettings {
 pub const MAX_POPULATION: usize = 100_000;
 
 impl MfeaSettings {
+    /// Checks that the tasks can be evaluated as `observations` says: normalisation needs
+    /// Gymnasium tasks.
+    pub fn validate_observations(&self, tasks: &[crate::env::TaskSpec]) -> Result<()> {
+        match (self.observations, tasks.iter().find(|t| t.gym().is_none())) {
+            (Observations::Normalised { .. }, Some(task)) => Err(crate::eval::builtin_normalised(task)),
+            _ => Ok(()),
+        }
+    }
+
     /// Checks every value; `tasks` is K, `shared_layers` the layers in shared slots.
     pub fn validate(&self, tasks: usize, shared_layers: usize) -> Result<()> {
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
@@ -257,6 +293,11 @@ impl MfeaSettings {
                     rule: "at least one generation after the initial population: the initial evaluations plus `population`",
                 });
             }
+        }
+        if let Some(clip) = self.observations.clip()
+            && !(clip.is_finite() && clip > 0.0 && clip <= 1e6)
+        {
+            return invalid("observation_clip", clip.to_string(), "a number in (0, 1000000]");
         }
         if self.operators != Operators::Mfea && self.algorithm != Algorithm::Mfea {
             return Err(Error::InvalidSetting {

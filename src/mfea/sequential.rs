@@ -159,7 +159,8 @@ impl<'e> SequentialTransfer<'e> {
             })
             .collect();
         let first_id = state.next_id;
-        let evaluations = core.evaluate_and_report(generation, first_id, &offspring, observer)?;
+        let (evaluations, observations) =
+            core.evaluate_and_report(generation, first_id, &offspring, state.observations.clone(), observer)?;
         let mut population: Vec<_> =
             state.population.into_iter().filter(|p| p.skill_factor != target).collect();
         population.extend(core.children(offspring, &evaluations, first_id));
@@ -172,6 +173,7 @@ impl<'e> SequentialTransfer<'e> {
             transfer: state.transfer,
             population,
             rmp: state.rmp,
+            observations,
         };
         core.report(&next, observer)?;
         Ok(next)

@@ -20,10 +20,12 @@
 
 mod layout;
 mod mlp;
+mod normaliser;
 mod simd;
 
 pub use layout::{GeneRange, LayerGenes, TaskLayout, UnifiedLayout};
 pub use mlp::{Kernel, LANES, LaneBuffers, Lanes, Mlp, tanh_f32};
+pub use normaliser::InputNormaliser;
 
 use crate::env::{EnvKind, TaskSpec};
 use crate::{Error, Result};

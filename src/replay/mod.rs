@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 pub use manifest::{OutputsState, ReplaySettings, outputs_state};
-pub use policies::{POLICIES_FORMAT, write_policies};
+pub use policies::{POLICIES_FORMAT, POLICIES_FORMAT_NORMALISED, write_policies};
 pub use read::{EpisodeChoice, StoredEpisode, StoredPolicy, read_episode, read_policies};
 pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
 pub(crate) use tables::{TableFile, dictionary};
@@ -34,7 +34,7 @@ use crate::env::EpisodeResult;
 use crate::eval::{Evaluation, Evaluator, episode_seed};
 use crate::fsutil::{Overwrite, RunLock, remove_if_present, remove_stale_temporaries};
 use crate::log::{RunLog, read_log};
-use crate::policy::Mlp;
+use crate::policy::{InputNormaliser, Mlp};
 use crate::rng::Purpose;
 use crate::run_folder::{EPISODES, LOG, MANIFEST, POLICIES, TRAJECTORIES};
 use crate::{Error, Result};
@@ -62,6 +62,9 @@ pub struct SelectedPolicy {
     pub generation: u32,
     /// Its network on `task` (decoded from its genes, or its learned weights).
     pub network: Mlp,
+    /// What it reads its observations through, as its evaluation did (runs with observation
+    /// normalisation).
+    pub normaliser: Option<InputNormaliser>,
     /// Its recorded training fitness on `task`.
     pub training_fitness: f64,
 }
@@ -141,18 +144,29 @@ pub fn select_policies(
     options: &ReplayOptions,
 ) -> Result<Vec<SelectedPolicy>> {
     let corrupt = |message: String| Error::Corrupt { path: log.path.clone(), message };
-    let fitness_of = |genome: u64, task: usize| {
-        log.evaluations.iter().find(|(_, e)| e.genome_id == genome && e.task == task).map(|(_, e)| e.mean)
+    let evaluation_of = |genome: u64, task: usize| {
+        log.evaluations
+            .iter()
+            .find(|(_, e)| e.genome_id == genome && e.task == task)
+            .map(|(g, e)| (*g, e.mean))
     };
     let policy = |task: usize, genome_id: u64| -> Result<SelectedPolicy> {
         let genome =
             log.genome(genome_id).ok_or_else(|| corrupt(format!("genome {genome_id} is not in the log")))?;
-        let training_fitness = fitness_of(genome_id, task)
+        let (evaluated_in, training_fitness) = evaluation_of(genome_id, task)
             .ok_or_else(|| corrupt(format!("genome {genome_id} has no evaluation on task {task}")))?;
+        let normaliser = log.normaliser(evaluated_in, task)?;
         let network = evaluator.network(genome.parameters(), task).ok_or_else(|| {
             corrupt(format!("genome {genome_id}'s weights do not fit the network of task {task}"))
         })?;
-        Ok(SelectedPolicy { task, genome_id, generation: genome.generation, network, training_fitness })
+        Ok(SelectedPolicy {
+            task,
+            genome_id,
+            generation: genome.generation,
+            network,
+            normaliser,
+            training_fitness,
+        })
     };
     if let Some(id) = options.genome {
         let genome = log.genome(id).ok_or(Error::InvalidSetting {
@@ -181,33 +195,37 @@ pub fn select_policies(
     generation.best.iter().enumerate().map(|(task, best)| policy(task, best.genome_id)).collect()
 }
 
-/// Re-runs every recorded episode of `evaluations` on the scalar path and checks its return and
-/// length against the log, exactly. Returns how many episodes were checked.
-pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[&Evaluation]) -> Result<u64> {
+/// Re-runs every recorded episode of `evaluations` (each with its generation) on the scalar
+/// path and checks its return and length against the log, exactly. Returns how many episodes
+/// were checked.
+pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[(u32, &Evaluation)]) -> Result<u64> {
     let checks: Vec<(usize, usize)> = evaluations
         .iter()
         .enumerate()
-        .flat_map(|(i, e)| (0..e.episodes.len()).map(move |k| (i, k)))
+        .flat_map(|(i, (_, e))| (0..e.episodes.len()).map(move |k| (i, k)))
         .collect();
     let corrupt = |message: String| Error::Corrupt { path: log.path.clone(), message };
-    let networks: Vec<Mlp> = evaluations
+    let policies: Vec<(Mlp, Option<InputNormaliser>)> = evaluations
         .iter()
-        .map(|e| {
+        .map(|&(generation, e)| {
             let genome = log
                 .genome(e.genome_id)
                 .ok_or_else(|| corrupt(format!("genome {} is evaluated but not recorded", e.genome_id)))?;
-            evaluator.network(genome.parameters(), e.task).ok_or_else(|| {
+            let network = evaluator.network(genome.parameters(), e.task).ok_or_else(|| {
                 corrupt(format!("genome {}'s weights do not fit the network of task {}", e.genome_id, e.task))
-            })
+            })?;
+            Ok((network, log.normaliser(generation, e.task)?))
         })
         .collect::<Result<_>>()?;
     let failure = checks.par_iter().find_map_first(|&(i, k)| {
-        let e = evaluations[i];
+        let e = evaluations[i].1;
         let logged = &e.episodes[k];
-        let replayed = match evaluator.run_episode(&networks[i], e.task, logged.seed, &mut |_| {}) {
-            Ok(replayed) => replayed,
-            Err(error) => return Some(error),
-        };
+        let (network, normaliser) = &policies[i];
+        let replayed =
+            match evaluator.run_episode(network, normaliser.as_ref(), e.task, logged.seed, &mut |_| {}) {
+                Ok(replayed) => replayed,
+                Err(error) => return Some(error),
+            };
         (replayed.ret.to_bits() != logged.ret.to_bits() || replayed.length != logged.length).then(|| {
             Error::Mismatch {
                 path: log.path.clone(),
@@ -255,23 +273,25 @@ pub fn test_policies(
                 let (policy, e) = (&policies[unit / per_policy], (unit % per_policy) as u32);
                 let seed = episode_seed(run_seed, Purpose::TestEpisode, policy.genome_id, policy.task, e);
                 let mut steps = Vec::new();
-                let result = evaluator.run_episode(&policy.network, policy.task, seed, &mut |view| {
-                    let (discrete, continuous) = match view.action {
-                        Action::Discrete(a) => (Some(a as i32), None),
-                        Action::Continuous(u) => (None, Some(u)),
-                    };
-                    steps.push(StepRow {
-                        step: view.step,
-                        obs: view.obs.to_vec(),
-                        state: view.state.to_vec(),
-                        action_discrete: discrete,
-                        action_continuous: continuous,
-                        action_components: view.components.get(1..).unwrap_or(&[]).to_vec(),
-                        reward: view.reward,
-                        terminated: view.terminated,
-                        truncated: view.truncated,
+                let normaliser = policy.normaliser.as_ref();
+                let result =
+                    evaluator.run_episode(&policy.network, normaliser, policy.task, seed, &mut |view| {
+                        let (discrete, continuous) = match view.action {
+                            Action::Discrete(a) => (Some(a as i32), None),
+                            Action::Continuous(u) => (None, Some(u)),
+                        };
+                        steps.push(StepRow {
+                            step: view.step,
+                            obs: view.obs.to_vec(),
+                            state: view.state.to_vec(),
+                            action_discrete: discrete,
+                            action_continuous: continuous,
+                            action_components: view.components.get(1..).unwrap_or(&[]).to_vec(),
+                            reward: view.reward,
+                            terminated: view.terminated,
+                            truncated: view.truncated,
+                        });
                     });
-                });
                 let mut result = result?;
                 result.index = e;
                 Ok((result, steps))
@@ -329,15 +349,14 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         crate::footprint::limit(),
         "lower --episodes (or the pipeline's `test_episodes`)",
     )?;
-    let to_verify: Vec<&Evaluation> = if options.verify_all {
-        log.evaluations.iter().map(|(_, e)| e).collect()
-    } else {
-        log.evaluations
-            .iter()
-            .map(|(_, e)| e)
-            .filter(|e| policies.iter().any(|p| p.genome_id == e.genome_id && p.task == e.task))
-            .collect()
-    };
+    let to_verify: Vec<(u32, &Evaluation)> = log
+        .evaluations
+        .iter()
+        .map(|(g, e)| (*g, e))
+        .filter(|(_, e)| {
+            options.verify_all || policies.iter().any(|p| p.genome_id == e.genome_id && p.task == e.task)
+        })
+        .collect();
     let verified_episodes = verify(&log, &evaluator, &to_verify)?;
     let settings = ReplaySettings::new(&log.header, episodes, options.genome, options.generation)?;
     let started = std::time::Instant::now();

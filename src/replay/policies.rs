@@ -5,7 +5,10 @@
 //! [...]}]}]}`: `weights` is outputs x inputs (row i feeds unit i: y = W x + b), hidden layers
 //! apply `activation`, the last layer is linear; `action` is `argmax` (ties to the lowest index)
 //! or `identity` (the outputs are the action, clipped to `action_low`..`action_high`). Weights
-//! are f32, printed shortest round-trip.
+//! are f32, printed shortest round-trip. A policy that normalises its observations has
+//! `"observation_normaliser": {"mean", "std", "clip"}`: the network reads
+//! `clamp((obs - mean) / std, -clip, clip)` (f32); a file with such a policy is format 2, so that
+//! a reader of format 1 refuses it rather than feed raw observations to its networks.
 
 use std::io::Write;
 
@@ -18,6 +21,9 @@ use crate::policy::ActionRule;
 use crate::{Error, Result};
 
 pub const POLICIES_FORMAT: &str = "mfea-rl/policies/1";
+
+/// The format of a file with a policy that normalises its observations.
+pub const POLICIES_FORMAT_NORMALISED: &str = "mfea-rl/policies/2";
 
 #[derive(Serialize)]
 struct PoliciesFile<'a> {
@@ -49,7 +55,16 @@ struct PolicyJson<'a> {
     training_fitness: f64,
     test_mean_return: f64,
     test_episodes: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    observation_normaliser: Option<NormaliserJson<'a>>,
     layers: Vec<LayerJson>,
+}
+
+#[derive(Serialize)]
+struct NormaliserJson<'a> {
+    mean: &'a [f32],
+    std: &'a [f32],
+    clip: f32,
 }
 
 #[derive(Serialize)]
@@ -112,11 +127,20 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 training_fitness: test.policy.training_fitness,
                 test_mean_return: test.mean_return(),
                 test_episodes: test.episodes.len(),
+                observation_normaliser: test.policy.normaliser.as_ref().map(|n| NormaliserJson {
+                    mean: &n.mean,
+                    std: &n.std,
+                    clip: n.clip,
+                }),
                 layers,
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    let text = serde_json::to_string_pretty(&PoliciesFile { format: POLICIES_FORMAT, policies })
+    let format = match tests.iter().any(|t| t.policy.normaliser.is_some()) {
+        true => POLICIES_FORMAT_NORMALISED,
+        false => POLICIES_FORMAT,
+    };
+    let text = serde_json::to_string_pretty(&PoliciesFile { format, policies })
         .expect("policies hold finite numbers");
     let path = file.target().to_path_buf();
     file.write_all(text.as_bytes()).map_err(|cause| Error::Io { what: "cannot write", path, cause })?;

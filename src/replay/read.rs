@@ -9,9 +9,9 @@ use arrow_array::{Array, RecordBatch};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use serde::Deserialize;
 
-use super::POLICIES_FORMAT;
+use super::{POLICIES_FORMAT, POLICIES_FORMAT_NORMALISED};
 use crate::env::Action;
-use crate::policy::{ActionRule, Activation, Mlp, NetworkShape};
+use crate::policy::{ActionRule, Activation, InputNormaliser, Mlp, NetworkShape};
 use crate::render::Frame;
 use crate::{Error, Result};
 
@@ -165,6 +165,8 @@ pub struct StoredPolicy {
     pub action: ActionRule,
     /// A continuous action's clipping bounds per component (`action_low`, `action_high`).
     pub action_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// `observation_normaliser`, if the policy normalises its observations.
+    pub normaliser: Option<InputNormaliser>,
 }
 
 #[derive(Deserialize)]
@@ -187,7 +189,16 @@ struct PolicyJson {
     action_low: Option<Vec<f64>>,
     #[serde(default)]
     action_high: Option<Vec<f64>>,
+    #[serde(default)]
+    observation_normaliser: Option<NormaliserJson>,
     layers: Vec<LayerJson>,
+}
+
+#[derive(Deserialize)]
+struct NormaliserJson {
+    mean: Vec<f32>,
+    std: Vec<f32>,
+    clip: f32,
 }
 
 #[derive(Deserialize)]
@@ -206,8 +217,14 @@ pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
     })?;
     let file: PoliciesJson =
         serde_json::from_str(&text).map_err(|e| bad(path, format!("not a policies file: {e}")))?;
-    if file.format != POLICIES_FORMAT {
-        return Err(bad(path, format!("format `{}`, expected `{POLICIES_FORMAT}`", file.format)));
+    if file.format != POLICIES_FORMAT && file.format != POLICIES_FORMAT_NORMALISED {
+        return Err(bad(
+            path,
+            format!(
+                "format `{}`, expected `{POLICIES_FORMAT}` or `{POLICIES_FORMAT_NORMALISED}`",
+                file.format
+            ),
+        ));
     }
     file.policies
         .into_iter()
@@ -229,7 +246,18 @@ pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
                     ));
                 }
             };
+            let normaliser = match p.observation_normaliser {
+                None => None,
+                Some(NormaliserJson { mean, std, clip }) => {
+                    let normaliser = InputNormaliser { mean, std, clip };
+                    if let Some(problem) = normaliser.fault(network.shape().inputs) {
+                        return Err(fault(format!("`observation_normaliser`: {problem}")));
+                    }
+                    Some(normaliser)
+                }
+            };
             Ok(StoredPolicy {
+                normaliser,
                 experiment: p.experiment,
                 run: p.run,
                 task: p.task,

@@ -11,7 +11,7 @@ counts = {}
 summary = {"counts": counts, "tasks": [], "best_fitness": None, "genes_per_genome": set(), "metadata": [],
            "attachments": [], "algorithm": None, "last_rmp": None, "donor_layers": 0, "operators": {},
            "weights_per_genome": set(), "learner_options": None, "training_steps": 0, "last_update": None,
-           "injections": []}
+           "injections": [], "last_observations": None}
 with open(sys.argv[1], "rb") as f:
     reader = make_reader(f, decoder_factories=[DecoderFactory()])
     for schema, channel, message, decoded in reader.iter_decoded_messages():
@@ -32,6 +32,11 @@ with open(sys.argv[1], "rb") as f:
         elif channel.topic == "/rmp":
             summary["last_rmp"] = {"generation": decoded.generation, "layers": decoded.layers,
                                    "values": list(decoded.values)}
+        elif channel.topic == "/observations":
+            summary["last_observations"] = {"generation": decoded.generation,
+                                            "count": [t.count for t in decoded.tasks],
+                                            "mean": [list(t.mean) for t in decoded.tasks],
+                                            "std": [list(t.std) for t in decoded.tasks]}
         elif channel.topic == "/training_episodes":
             summary["training_steps"] += decoded.length
         elif channel.topic == "/updates":

@@ -9,7 +9,7 @@ use crate::engine::{
     RmpMatrices, TrainingEpisode, TransferCounts, UpdateEvent,
 };
 use crate::env::EpisodeResult;
-use crate::eval::Evaluation;
+use crate::eval::{Evaluation, ObservationStats};
 
 /// A message to decode with the number of tasks of its run, which its sizes must match.
 pub struct OfTasks<M>(pub M, pub usize);
@@ -137,6 +137,60 @@ impl From<proto::Mating> for MatingEvent {
                 })
                 .collect(),
         }
+    }
+}
+
+impl From<(u32, &[ObservationStats])> for proto::Observations {
+    fn from((generation, stats): (u32, &[ObservationStats])) -> Self {
+        let tasks = stats
+            .iter()
+            .map(|s| {
+                // The clip is the run's; mean and std do not depend on it.
+                let (mean, std) = s.normaliser(1.0).map_or((Vec::new(), Vec::new()), |n| (n.mean, n.std));
+                proto::TaskObservations {
+                    count: s.count,
+                    sum: s.sum.clone(),
+                    sum_squares: s.sum_squares.clone(),
+                    mean,
+                    std,
+                }
+            })
+            .collect();
+        proto::Observations { generation, tasks }
+    }
+}
+
+/// A `/observations` message checked against the observation widths of the run's tasks.
+pub struct OfWidths<'w, T>(pub T, pub &'w [usize]);
+
+impl TryFrom<OfWidths<'_, proto::Observations>> for (u32, Vec<ObservationStats>) {
+    type Error = String;
+
+    fn try_from(OfWidths(o, widths): OfWidths<proto::Observations>) -> std::result::Result<Self, String> {
+        if o.tasks.len() != widths.len() {
+            return Err(format!(
+                "observations of generation {} have {} tasks, the run {}",
+                o.generation,
+                o.tasks.len(),
+                widths.len()
+            ));
+        }
+        let stats = o
+            .tasks
+            .into_iter()
+            .zip(widths)
+            .enumerate()
+            .map(|(task, (t, &width))| {
+                let stats = ObservationStats { count: t.count, sum: t.sum, sum_squares: t.sum_squares };
+                match stats.fault(width) {
+                    Some(fault) => {
+                        Err(format!("observations of generation {}, task {task}: {fault}", o.generation))
+                    }
+                    None => Ok(stats),
+                }
+            })
+            .collect::<std::result::Result<_, _>>()?;
+        Ok((o.generation, stats))
     }
 }
 

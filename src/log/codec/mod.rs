@@ -10,7 +10,7 @@ mod events;
 mod genome;
 mod run;
 
-pub use events::{GenerationRecord, OfTasks, SurvivorRecord, UpdateRecord};
+pub use events::{GenerationRecord, OfTasks, OfWidths, SurvivorRecord, UpdateRecord};
 pub use genome::GenomeRecord;
 pub(super) use genome::encode_genome;
 pub use run::RunHeader;

@@ -12,8 +12,8 @@ use crate::learn::{
     TransferSettings,
 };
 use crate::mfea::{
-    Algorithm, AmfeaOptions, HYBRID_NAME, HybridSettings, InitialEvaluation, MfeaSettings, Operators,
-    Schedule, Selection, SequentialOptions,
+    Algorithm, AmfeaOptions, HYBRID_NAME, HybridSettings, InitialEvaluation, MfeaSettings, Observations,
+    Operators, Schedule, Selection, SequentialOptions,
 };
 use crate::policy::{ActionRule, Activation, NetworkShape};
 
@@ -143,6 +143,7 @@ impl RunHeader {
                         .map_or(0.0, |(o, _)| o.source_share.unwrap_or(1.0 / self.tasks.len() as f64)),
                     freeze: sequential.as_ref().is_some_and(|(o, _)| o.freeze),
                     phase_population: sequential.as_ref().map_or(0, |(_, s)| s.phase_population as u32),
+                    observation_clip: mfea.observations.clip().unwrap_or(0.0),
                 },
             }),
             network: Some(proto::Network {
@@ -255,6 +256,11 @@ impl RunHeader {
                     other => Operators::parse(other).ok_or_else(|| format!("unknown operators `{other}`"))?,
                 },
                 algorithm: kind,
+                observations: match algorithm.observation_clip {
+                    0.0 => Observations::Raw,
+                    clip if clip.is_finite() && clip > 0.0 => Observations::Normalised { clip },
+                    clip => return Err(format!("observation_clip {clip} is not a positive number")),
+                },
             })
         };
         let algorithm_settings = match (gradient, hybrid) {
