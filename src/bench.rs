@@ -400,6 +400,8 @@ pub struct BridgeRow {
     pub env_steps: u64,
     pub episodes: u64,
     pub seconds: f64,
+    /// The workers' own account of the same seconds, summed over them.
+    pub clock: crate::bridge::WorkerClock,
 }
 
 impl BridgeRow {
@@ -416,6 +418,13 @@ impl BridgeRow {
     /// `0.25` is 25 % more.
     pub fn overhead(&self, plain: &crate::bridge::PlainCosts) -> f64 {
         let own = self.env_steps as f64 * plain.step_seconds + self.episodes as f64 * plain.reset_seconds;
+        self.seconds * self.workers as f64 / own - 1.0
+    }
+
+    /// The bridge's cost over the time Gymnasium's own `step` and `reset` took in this very run,
+    /// per worker (the same steps, actions and moment, so no drift of the machine's speed).
+    pub fn overhead_in_run(&self) -> f64 {
+        let own = self.clock.step_seconds + self.clock.reset_seconds;
         self.seconds * self.workers as f64 / own - 1.0
     }
 }
@@ -440,6 +449,7 @@ pub fn session_throughput(task: &crate::env::GymTask, steps: u64, seed: u64) -> 
             break;
         }
     }
+    session.clock()?;
     let start = Instant::now();
     let mut episodes = 1;
     session.reset(seed + 1, limit)?;
@@ -450,7 +460,8 @@ pub fn session_throughput(task: &crate::env::GymTask, steps: u64, seed: u64) -> 
             episodes += 1;
         }
     }
-    Ok(BridgeRow { workers: 1, env_steps: steps, episodes, seconds: start.elapsed().as_secs_f64() })
+    let seconds = start.elapsed().as_secs_f64();
+    Ok(BridgeRow { workers: 1, env_steps: steps, episodes, seconds, clock: session.clock()? })
 }
 
 /// Evaluates random genomes on a Gymnasium task through `workers` workers (each count in turn,
@@ -484,13 +495,18 @@ pub fn bridge_throughput(
                 &candidates[..count.min(candidates.len())],
             )
         })?;
-        let mut best = f64::INFINITY;
+        let (mut best, mut clock) = (f64::INFINITY, crate::bridge::WorkerClock::default());
         let mut result = Vec::new();
         for _ in 0..settings.repeat {
+            crate::bridge::pool_clock()?;
             let start = Instant::now();
             result =
                 pool.install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates))?;
-            best = best.min(start.elapsed().as_secs_f64());
+            let seconds = start.elapsed().as_secs_f64();
+            let clocked = crate::bridge::pool_clock()?;
+            if seconds < best {
+                (best, clock) = (seconds, clocked);
+            }
         }
         match &reference {
             None => reference = Some(result.clone()),
@@ -507,6 +523,7 @@ pub fn bridge_throughput(
             env_steps: result.iter().map(|e| e.env_steps).sum(),
             episodes: result.iter().map(|e| e.episodes.len() as u64).sum(),
             seconds: best,
+            clock,
         };
         rows.push(row);
     }

@@ -345,3 +345,37 @@ source = "gymnasium:CartPole-v1(sutton_barto_reward=true)"
     assert!(said.contains("line 14: `source` `gymnasium:CartPole-v1` is not a task of `from-gym`"), "{said}");
     assert!(!said.contains("give it in a pipeline file"), "{said}");
 }
+
+#[test]
+fn bench_bridge_accounts_for_a_workers_time_beside_the_plain_loop() {
+    let args = [
+        "bench-bridge",
+        "--genomes",
+        "2",
+        "--episodes",
+        "4",
+        "--max-steps",
+        "40",
+        "--python-steps",
+        "400",
+        "--repeat",
+        "1",
+        "--workers",
+        "1",
+    ];
+    let ran = bridged(&args, &[]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let text = String::from_utf8_lossy(&ran.stdout).into_owned();
+    let accounts: Vec<Vec<f64>> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("where a worker's time goes"))
+        .skip(2)
+        .map(|l| l.split_whitespace().take(7).map(|v| v.trim_end_matches('%').parse().unwrap()).collect())
+        .collect();
+    // The evaluation on one worker and the learner's session, each with Gymnasium's own step
+    // time measured inside the worker and a finite overhead over it.
+    assert_eq!(accounts.len(), 2, "{text}");
+    for row in &accounts {
+        assert!(row[1] > 0.0 && row[6].is_finite() && row[6] > -100.0, "{text}");
+    }
+}

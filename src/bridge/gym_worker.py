@@ -14,6 +14,9 @@ Requests (code):
   B  bench   JSON {"id", "kwargs", "steps", "resets", "seed"}: step it and reset it in plain
              Python loops, reply JSON {"steps", "step_seconds", "resets", "reset_seconds"}
              (Gymnasium's own costs, the baseline of the bridge's overhead)
+  C  clock   reply JSON {"step_seconds", "reset_seconds", "busy_seconds", "idle_seconds"}: since
+             the last C, the time inside Gymnasium's step and reset, handling requests (those
+             calls included) and waiting for the next request; then start again from zero
   Q  quit
 Replies: code O with the payload below, or E with a UTF-8 message.
   hello  (sent once, unasked) JSON {"gymnasium": version, "python": version}
@@ -28,6 +31,7 @@ import json
 import signal
 import struct
 import sys
+import time
 import traceback
 
 HEADER = struct.Struct("<BI")
@@ -58,6 +62,7 @@ class Worker:
         self.factories = {}  # task -> (id, kwargs, spaces)
         self.envs = {}  # task -> [env, ...]
         self.mujoco_warnings_redirected = False
+        self.clock = {"step_seconds": 0.0, "reset_seconds": 0.0, "busy_seconds": 0.0, "idle_seconds": 0.0}
 
     def make(self, env_id, kwargs):
         self.redirect_mujoco_warnings(env_id)
@@ -155,32 +160,42 @@ class Worker:
         seeds = struct.unpack_from(f"<{n}Q", payload, 8)
         obs_dim = self.factories[task][2]["obs_dim"]
         obs = np.empty((n, obs_dim), dtype=np.float32)
-        for i, (env, seed) in enumerate(zip(self.slots(task, n), seeds)):
+        envs = self.slots(task, n)
+        started = time.perf_counter()
+        for i, (env, seed) in enumerate(zip(envs, seeds)):
             o, _ = env.reset(seed=int(seed))
             obs[i] = np.asarray(o, dtype=np.float32).reshape(-1)
+        self.clock["reset_seconds"] += time.perf_counter() - started
         return obs.tobytes()
 
     def step(self, payload):
         np = self.np
         task, n = struct.unpack_from("<II", payload)
-        slots = np.frombuffer(payload, dtype="<u4", count=n, offset=8)
+        slots = struct.unpack_from(f"<{n}I", payload, 8)
         spaces = self.factories[task][2]
         offset = 8 + 4 * n
         if "discrete" in spaces["action"]:
-            actions = np.frombuffer(payload, dtype="<i8", count=n, offset=offset).tolist()
+            actions = struct.unpack_from(f"<{n}q", payload, offset)
         else:
             k = len(spaces["action"]["low"])
             actions = np.frombuffer(payload, dtype="<f4", count=n * k, offset=offset).reshape(n, k)
         envs = self.envs[task]
-        obs = np.empty((n, spaces["obs_dim"]), dtype=np.float32)
-        rewards, flags = [], bytearray(n)
-        for i, slot in enumerate(slots.tolist()):
-            o, r, terminated, truncated, _ = envs[slot].step(actions[i])
-            # Assignment casts to float32 (as astype does); only a non-flat one needs reshaping.
-            obs[i] = o if spaces["flat"] else np.asarray(o).reshape(-1)
-            rewards.append(r)
-            flags[i] = (1 if terminated else 0) | (2 if truncated else 0)
-        return obs.tobytes() + np.array(rewards, dtype="<f8").tobytes() + bytes(flags)
+        # The least Python per step (it is the bridge's cost over Gymnasium's own): the steps
+        # first, then every observation cast to float32 at once (as assigning them one by one
+        # would: the same rounding), rewards and flags.
+        clock, in_step, stepped = time.perf_counter, 0.0, []
+        for slot, action in zip(slots, actions):
+            started = clock()
+            stepped.append(envs[slot].step(action))
+            in_step += clock() - started
+        self.clock["step_seconds"] += in_step
+        if spaces["flat"]:
+            obs = np.array([s[0] for s in stepped], dtype=np.float32)
+        else:
+            obs = np.array([np.asarray(s[0]).reshape(-1) for s in stepped], dtype=np.float32)
+        rewards = np.array([s[1] for s in stepped], dtype="<f8")
+        flags = bytes((1 if s[2] else 0) | (2 if s[3] else 0) for s in stepped)
+        return obs.tobytes() + rewards.tobytes() + flags
 
 
     def step_one(self, payload):
@@ -190,7 +205,9 @@ class Worker:
             (action,) = struct.unpack_from("<q", payload, 4)
         else:
             action = self.np.frombuffer(payload, dtype="<f4", offset=4)
+        started = time.perf_counter()
         o, r, terminated, truncated, _ = self.envs[task][0].step(action)
+        self.clock["step_seconds"] += time.perf_counter() - started
         flags = (1 if terminated else 0) | (2 if truncated else 0)
         return self.np.asarray(o, dtype=self.np.float32).tobytes() + struct.pack("<dB", r, flags)
 
@@ -217,6 +234,7 @@ def main():
         return
     send(out, "O", json.dumps({"gymnasium": gym.__version__, "python": sys.version.split()[0]}).encode())
     worker = Worker(gym, np)
+    replied = time.perf_counter()
     while True:
         try:
             code, length = HEADER.unpack(read_exactly(stdin, HEADER.size))
@@ -224,9 +242,17 @@ def main():
         except EOFError:
             return
         code = chr(code)
+        received = time.perf_counter()
         try:
             if code == "Q":
                 return
+            elif code == "C":
+                # The wait for this request is not the bridge's: it is the caller's pause.
+                reply = json.dumps(worker.clock).encode()
+                worker.clock = dict.fromkeys(worker.clock, 0.0)
+                send(out, "O", reply)
+                replied = time.perf_counter()
+                continue
             elif code == "B":
                 reply = json.dumps(worker.bench(json.loads(payload))).encode()
             elif code == "P":
@@ -247,6 +273,10 @@ def main():
             send(out, "E", describe(error).encode())
             continue
         send(out, "O", reply)
+        now = time.perf_counter()
+        worker.clock["idle_seconds"] += received - replied
+        worker.clock["busy_seconds"] += now - received
+        replied = now
 
 
 if __name__ == "__main__":

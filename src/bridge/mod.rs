@@ -233,6 +233,53 @@ pub fn plain_loop(task: &GymTask, steps: u64, resets: u64, seed: u64) -> Result<
     })
 }
 
+/// Where a worker's time went since it was last asked (see [`pool_clock`], [`Session::clock`]):
+/// inside Gymnasium's `step` and `reset`, handling requests (those calls included: the rest is
+/// the protocol's work in Python), and waiting for our next request.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WorkerClock {
+    pub step_seconds: f64,
+    pub reset_seconds: f64,
+    pub busy_seconds: f64,
+    pub idle_seconds: f64,
+}
+
+impl WorkerClock {
+    fn from_reply(reply: &[u8]) -> std::result::Result<Self, String> {
+        let value: serde_json::Value =
+            serde_json::from_slice(reply).map_err(|e| format!("the worker's clock is not JSON ({e})"))?;
+        let seconds =
+            |key: &str| value[key].as_f64().ok_or_else(|| format!("the worker's clock has no {key}"));
+        Ok(Self {
+            step_seconds: seconds("step_seconds")?,
+            reset_seconds: seconds("reset_seconds")?,
+            busy_seconds: seconds("busy_seconds")?,
+            idle_seconds: seconds("idle_seconds")?,
+        })
+    }
+
+    fn add(&mut self, other: WorkerClock) {
+        self.step_seconds += other.step_seconds;
+        self.reset_seconds += other.reset_seconds;
+        self.busy_seconds += other.busy_seconds;
+        self.idle_seconds += other.idle_seconds;
+    }
+}
+
+/// The clocks of every idle worker of the pool, summed, each started again from zero (for
+/// benchmarks: call it before and after the work it times, with no evaluation running).
+pub fn pool_clock() -> Result<WorkerClock> {
+    let fail = |message: String| Error::Gymnasium { task: "gymnasium".into(), message };
+    let pool = pool()?;
+    let mut state = pool.lock();
+    let mut total = WorkerClock::default();
+    for worker in &mut state.idle {
+        let reply = worker.request(b'C', &[]).map_err(|f| fail(failure_text(f)))?;
+        total.add(WorkerClock::from_reply(&reply).map_err(fail)?);
+    }
+    Ok(total)
+}
+
 /// Asks Python for the spaces of `gymnasium.make(id, **kwargs)`. The message of a failure says
 /// what to install: Python, Gymnasium, or the extra the environment needs.
 pub fn probe(id: &str, kwargs: Vec<(String, KwValue)>) -> Result<GymTask> {
@@ -550,6 +597,12 @@ impl Session {
             task: self.task.name(),
             message: format!("the training episode from seed {} (step {}): {message}", self.seed, self.steps),
         }
+    }
+
+    /// Where this session's worker spent its time since the last call (or its start).
+    pub fn clock(&mut self) -> Result<WorkerClock> {
+        let reply = self.worker.request(b'C', &[]).map_err(|f| self.fail(failure_text(f)))?;
+        WorkerClock::from_reply(&reply).map_err(|m| self.fail(m))
     }
 
     /// Resets the environment from `seed` for an episode of at most `max_steps` steps; its

@@ -10,8 +10,11 @@ use super::bench::{at_least_one, at_least_one_u64};
 /// Measure what the Gymnasium worker bridge costs per env step, side by side in one run: the
 /// environment stepped in a plain Python loop (Gymnasium's own cost), then evaluated through the
 /// workers with the network on our side, for each worker count, then stepped one step per
-/// request as a gradient learner trains. Needs MFEA_RL_PYTHON (or python3) with gymnasium.
-/// Build with --release.
+/// request as a gradient learner trains. Each row is also accounted for by the workers
+/// themselves (time inside Gymnasium's step and reset, their protocol, their waiting for us), and
+/// its overhead over Gymnasium's own calls of the same run given, which the machine's drift
+/// between rows cannot bias. Needs MFEA_RL_PYTHON (or python3) with gymnasium. Build with
+/// --release.
 #[derive(Debug, Args)]
 pub struct BenchBridgeCommand {
     /// The Gymnasium id to measure.
@@ -97,7 +100,9 @@ impl BenchBridgeCommand {
                 rows = these;
             } else {
                 for (kept, row) in rows.iter_mut().zip(these) {
-                    kept.seconds = kept.seconds.min(row.seconds);
+                    if row.seconds < kept.seconds {
+                        *kept = row;
+                    }
                 }
             }
         }
@@ -122,6 +127,35 @@ impl BenchBridgeCommand {
                 row.worker_seconds_per_step() * 1e6,
                 100.0 * row.overhead(&plain),
                 if k == last { "  (a learner's session: one step per request)" } else { "" }
+            );
+        }
+        // The same seconds as the workers account for them: the overhead over Gymnasium's own
+        // step and reset in this very run (same actions, same moment: no drift between rows).
+        println!("where a worker's time goes, µs per env step:");
+        println!(
+            "{:>7} {:>15} {:>16} {:>15} {:>15} {:>11} {:>15}",
+            "workers",
+            "Gymnasium step",
+            "Gymnasium reset",
+            "worker protocol",
+            "waiting for us",
+            "elsewhere",
+            "overhead in run"
+        );
+        for (k, row) in rows.iter().enumerate() {
+            let per_step = |seconds: f64| seconds * 1e6 / row.env_steps as f64;
+            let c = &row.clock;
+            let elsewhere = row.seconds * row.workers as f64 - c.busy_seconds - c.idle_seconds;
+            println!(
+                "{:>7} {:>15.2} {:>16.2} {:>15.2} {:>15.2} {:>11.2} {:>14.1}%{}",
+                row.workers,
+                per_step(c.step_seconds),
+                per_step(c.reset_seconds),
+                per_step(c.busy_seconds - c.step_seconds - c.reset_seconds),
+                per_step(c.idle_seconds),
+                per_step(elsewhere),
+                100.0 * row.overhead_in_run(),
+                if k == last { "  (session)" } else { "" }
             );
         }
         Ok(())

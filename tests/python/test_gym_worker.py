@@ -65,6 +65,20 @@ class WorkerTest(unittest.TestCase):
         self.assertIn(b"NoSuchEnv", message)
         self.test_probe_reports_spaces_and_the_time_limit()
 
+    def test_the_clock_accounts_for_steps_resets_and_requests_then_starts_again(self):
+        self.worker.ask("M", make(0, "CartPole-v1"))
+        self.worker.ask("C", b"")
+        self.worker.ask("R", struct.pack("<II2Q", 0, 2, 1, 2))
+        for _ in range(5):
+            self.worker.ask("S", struct.pack("<II2I2q", 0, 2, 0, 1, 1, 0))
+        clock = json.loads(self.worker.ask("C", b""))
+        self.assertGreater(clock["step_seconds"], 0)
+        self.assertGreater(clock["reset_seconds"], 0)
+        self.assertGreaterEqual(clock["busy_seconds"], clock["step_seconds"] + clock["reset_seconds"])
+        self.assertGreater(clock["idle_seconds"], 0)
+        again = json.loads(self.worker.ask("C", b""))
+        self.assertEqual(again, dict.fromkeys(clock, 0.0))
+
     def test_steps_are_those_of_gymnasium_itself(self):
         self.worker.ask("M", make(0, "CartPole-v1"))
         seeds = [11, 12, 13]
