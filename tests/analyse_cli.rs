@@ -19,7 +19,7 @@ use mfea_rl::env::TaskSpec;
 use mfea_rl::eval::Evaluation;
 use mfea_rl::fsutil::{AtomicFile, Overwrite};
 use mfea_rl::log::{Recorder, RecorderOptions, RunHeader, read_log};
-use mfea_rl::mfea::Algorithm;
+use mfea_rl::mfea::{Algorithm, Observations};
 use mfea_rl::replay::{PolicyTest, SelectedPolicy, TableOptions, write_episodes};
 
 fn experiment(name: &str, tasks: &[&str], runs: u32) -> Experiment {
@@ -307,9 +307,24 @@ fn algorithms_on_the_same_tasks_are_compared_with_hand_computed_numbers() {
         TransferCounts::new(2),
         &[vec![250.0, 250.0], vec![30.0, 30.0]],
     );
+    // The same algorithm on normalised observations is another problem: it is compared with
+    // nothing here, never with the raw runs.
+    let mut normalised = experiment("family-amfea-normalised", &["cartpole:A", "cartpole:B"], 1);
+    normalised.settings = adaptive.settings.clone();
+    normalised.settings.algorithm.mfea_mut().unwrap().observations = Observations::Normalised { clip: 5.0 };
+    let start = RmpMatrices::uniform(2, 3, 0.3);
+    hand_made_run(
+        &root,
+        &normalised,
+        0,
+        (&[vec![900.0, 900.0]], &[start]),
+        TransferCounts::new(2),
+        &[vec![900.0, 900.0], vec![900.0, 900.0]],
+    );
     let out = dir.path().join("analysis");
     analyse(std::slice::from_ref(&root), &out, &AnalyseOptions::default()).unwrap();
     let table = CsvTable::read(&out.join("algorithms.csv"));
+    assert!(table.rows.iter().all(|r| !r.contains(&"family-amfea-normalised".to_string())));
     let row = |task: &str, experiment: &str| table.find(&[("task", task), ("experiment", experiment)]);
     // cartpole:A: from the worst initial best, 40, to the best seen, 260: 90 % is 238, reached
     // by the A-MFEA run at its generation 1 (200 evaluations); 99 % is 257.8, at generation 2.

@@ -1,12 +1,14 @@
 //! Algorithms side by side: experiments that evolve the same tasks (in the same order) under
-//! different algorithms form a comparison group. For each group and task:
+//! different algorithms, and read the same observations (normalised or not), form a comparison
+//! group. For each group and task:
 //!
 //! - test return (mean ± pooled std, std of run means, runs), wall time per run;
 //! - evaluations to reach 90 % and 99 % of the way from the worst generation-0 best of the
 //!   group's runs to the best training fitness any of its runs reached (returns may be
 //!   negative, so "90 % of the best" is measured from where the search starts), averaged over
 //!   the runs that reach it, with how many did;
-//! - where the task was also evolved alone (a K = 1 MFEA experiment), how much of the gap
+//! - where the task was also evolved alone (a K = 1 MFEA experiment reading the same
+//!   observations), how much of the gap
 //!   between MFEA together and alone each algorithm recovers, and its change against MFEA.
 //!
 //! And for MFEA-II and A-MFEA experiments, the learned rmp over generations (CSV, per-receiver
@@ -26,19 +28,27 @@ pub type Matrix = Vec<Vec<f64>>;
 /// Experiments over the same task list, each with its algorithm's name.
 pub struct Group<'a> {
     pub tasks: Vec<String>,
+    /// The observation normalisation's clip (its bits) all of them evaluate with, if any.
+    pub observations: Option<u32>,
     pub experiments: Vec<(&'a str, &'static str, &'a [RunData])>,
+}
+
+/// How a run's policies read their observations, as a key: normalisation's clip, if any.
+fn observations_of(runs: &[RunData]) -> Option<u32> {
+    runs[0].log.header.settings.mfea().and_then(|m| m.observations.clip()).map(f32::to_bits)
 }
 
 /// Every task list evolved (or trained) by more than one experiment, with at least two
 /// algorithms or from at least two labelled folders; MFEA first, then the others in [`ExperimentSettings::algorithm_names`] order.
 pub fn groups(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Group<'_>> {
-    let mut by_tasks: BTreeMap<Vec<String>, Group> = BTreeMap::new();
+    // Normalised and raw observations are different problems for a policy: never one group.
+    let mut by_tasks: BTreeMap<(Vec<String>, Option<u32>), Group> = BTreeMap::new();
     for (name, runs) in experiments {
         let header = &runs[0].log.header;
-        let tasks = header.task_names();
+        let (tasks, observations) = (header.task_names(), observations_of(runs));
         by_tasks
-            .entry(tasks.clone())
-            .or_insert_with(|| Group { tasks, experiments: Vec::new() })
+            .entry((tasks.clone(), observations))
+            .or_insert_with(|| Group { tasks, observations, experiments: Vec::new() })
             .experiments
             .push((name, header.settings.algorithm_name(), runs));
     }
@@ -282,10 +292,12 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
         ],
     );
     let mean = |runs: &[RunData], task: &str| TestReturns::of(runs, task).pooled.map(|s| s.mean);
-    let alone_of = |task: &String| {
+    let alone_of = |task: &String, observations: Option<u32>| {
         let alone = experiments.values().find(|runs| {
             let h = &runs[0].log.header;
-            h.settings.algorithm_name() == "mfea" && h.task_names() == [task.clone()]
+            h.settings.algorithm_name() == "mfea"
+                && h.task_names() == [task.clone()]
+                && observations_of(runs) == observations
         });
         alone.and_then(|runs| mean(runs, task))
     };
@@ -303,7 +315,7 @@ pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>)
                 let mut rows = Vec::new();
                 for &task in &tasks {
                     if let (Some(mfea), Some(together)) = (mean(mfea_runs, task), mean(runs, task)) {
-                        rows.push((task.clone(), alone_of(task), mfea, together));
+                        rows.push((task.clone(), alone_of(task, group.observations), mfea, together));
                     }
                 }
                 if rows.len() > 1 && rows.len() == tasks.len() {
