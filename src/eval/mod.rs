@@ -14,6 +14,10 @@
 //! objective of its genes, with no episodes and no env steps, computed in fixed units of
 //! [`FUNCTION_CHUNK`] candidates and gathered in order.
 //!
+//! With observation normalisation ([`Evaluator::evaluate_normalised`], Gymnasium tasks only),
+//! each policy reads its observations through a normaliser fixed before the evaluation starts,
+//! and the observations read are counted per episode and summed in unit order.
+//!
 //! Pure: no I/O. Not here: choosing candidates (see `mfea`).
 
 mod lockstep;

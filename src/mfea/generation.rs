@@ -10,7 +10,8 @@
 //! for each consecutive pair of it (parents a, b) the rmp draw and the draws of the pair's
 //! children (see each algorithm). Children get consecutive ids in that order and are evaluated
 //! on their skill factor. Nothing random is kept between generations, so a run resumes from any
-//! completed generation's population.
+//! completed generation's population (and, with observation normalisation, the statistics of
+//! the observations read so far, which the log records with every generation).
 
 use super::Observations;
 use super::operators::{
