@@ -32,6 +32,20 @@ pub struct BenchSettings {
     /// measured engine is checked against the first one measured.
     pub engines: Vec<String>,
     pub seed: u64,
+    /// Evolved genomes to measure instead of random ones (`tasks`, `genomes`, `hidden` and
+    /// `activation` then come from their run).
+    pub population: Option<Population>,
+}
+
+/// An evolved population, on the tasks and unified layout of the run it comes from: the steady
+/// state of an evolution, whose episodes mostly run to the cap, where random genomes' mostly
+/// end within a few steps (cartpole's after about 15) and measure resets more than steps.
+#[derive(Debug, Clone)]
+pub struct Population {
+    pub tasks: Vec<TaskSpec>,
+    pub layout: UnifiedLayout,
+    /// Each member's genes and the task it is evaluated on (its skill factor).
+    pub members: Vec<(Vec<f64>, usize)>,
 }
 
 /// One measured configuration.
@@ -63,7 +77,6 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
     if settings.genomes == 0 || settings.repeat == 0 {
         return Err(Error::InvalidSetting { name: "genomes/repeat", value: "0".into(), rule: "at least 1" });
     }
-    let all_threads = rayon::current_num_threads();
     let mut engines = vec![Engine::Scalar];
     // Every kernel with the best physics, and the best kernel with libm one value at a time
     // beside it, to show what the four-lane physics gains.
@@ -82,6 +95,24 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
     }
     engines.retain(|&e| settings.engines.is_empty() || settings.engines.contains(&engine_name(e)));
     let mut rows = Vec::new();
+    let episodes = EpisodeSettings::new(settings.episodes, settings.max_steps)?;
+    if let Some(population) = &settings.population {
+        let base = Evaluator::new(population.tasks.clone(), population.layout.clone(), episodes)?;
+        for (t, task) in population.tasks.iter().enumerate() {
+            let candidates: Vec<Candidate> = population
+                .members
+                .iter()
+                .enumerate()
+                .filter(|(_, (_, on))| *on == t)
+                .map(|(i, (genes, _))| Candidate { genome_id: i as u64, genes, task: t })
+                .collect();
+            if !candidates.is_empty() {
+                let label = format!("{}/evolved", task.name());
+                measure(settings, &engines, &base, &candidates, &label, report, &mut rows)?;
+            }
+        }
+        return Ok(rows);
+    }
     for task in &settings.tasks {
         let tasks = vec![task.clone()];
         let layout = UnifiedLayout::for_tasks(&tasks, &settings.hidden, settings.activation, 0, (-1.0, 1.0))?;
@@ -94,57 +125,69 @@ pub fn run(settings: &BenchSettings, report: &mut dyn FnMut(&BenchRow)) -> Resul
             .enumerate()
             .map(|(i, genes)| Candidate { genome_id: i as u64, genes, task: 0 })
             .collect();
-        let base =
-            Evaluator::new(tasks, layout, EpisodeSettings::new(settings.episodes, settings.max_steps)?)?;
-        let mut reference: Option<Vec<Evaluation>> = None;
-        for &engine in &engines {
-            let evaluator = base.clone().with_engine(engine);
-            let mut threads = vec![1];
-            if all_threads > 1 && engine != Engine::Scalar {
-                threads.push(all_threads);
-            }
-            for threads in threads {
-                let pool =
-                    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
-                let evaluate = || {
-                    pool.install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, &candidates))
-                };
-                // A short task (random cartpole genomes fall within a few milliseconds) is timed
-                // over enough back-to-back evaluations to fill MIN_TIMED_SECONDS, so that thread
-                // wake-ups and timer resolution do not decide its figure.
-                let start = Instant::now();
-                let mut result = evaluate()?;
-                let once = start.elapsed().as_secs_f64();
-                let passes = (MIN_TIMED_SECONDS / once.max(1e-9)).ceil().clamp(1.0, 1000.0) as usize;
-                let mut best = f64::INFINITY;
-                for _ in 0..settings.repeat {
-                    let start = Instant::now();
-                    for _ in 0..passes {
-                        result = evaluate()?;
-                    }
-                    best = best.min(start.elapsed().as_secs_f64() / passes as f64);
-                }
-                match &reference {
-                    None => reference = Some(result.clone()),
-                    Some(expected) => assert!(
-                        *expected == result,
-                        "engine {} on {threads} threads differs from the first engine measured",
-                        engine_name(engine)
-                    ),
-                }
-                let row = BenchRow {
-                    task: task.name(),
-                    engine: engine_name(engine),
-                    threads,
-                    env_steps: result.iter().map(|e| e.env_steps).sum(),
-                    seconds: best,
-                };
-                report(&row);
-                rows.push(row);
-            }
-        }
+        let base = Evaluator::new(tasks, layout, episodes)?;
+        measure(settings, &engines, &base, &candidates, &task.name(), report, &mut rows)?;
     }
     Ok(rows)
+}
+
+/// Every engine on `candidates`, on one thread and on all, each checked against the first.
+fn measure(
+    settings: &BenchSettings,
+    engines: &[Engine],
+    base: &Evaluator,
+    candidates: &[Candidate],
+    label: &str,
+    report: &mut dyn FnMut(&BenchRow),
+    rows: &mut Vec<BenchRow>,
+) -> Result<()> {
+    let all_threads = rayon::current_num_threads();
+    let mut reference: Option<Vec<Evaluation>> = None;
+    for &engine in engines {
+        let evaluator = base.clone().with_engine(engine);
+        let mut threads = vec![1];
+        if all_threads > 1 && engine != Engine::Scalar {
+            threads.push(all_threads);
+        }
+        for threads in threads {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+            let evaluate =
+                || pool.install(|| evaluator.evaluate(settings.seed, Purpose::TrainingEpisode, candidates));
+            // A short task (random cartpole genomes fall within a few milliseconds) is timed
+            // over enough back-to-back evaluations to fill MIN_TIMED_SECONDS, so that thread
+            // wake-ups and timer resolution do not decide its figure.
+            let start = Instant::now();
+            let mut result = evaluate()?;
+            let once = start.elapsed().as_secs_f64();
+            let passes = (MIN_TIMED_SECONDS / once.max(1e-9)).ceil().clamp(1.0, 1000.0) as usize;
+            let mut best = f64::INFINITY;
+            for _ in 0..settings.repeat {
+                let start = Instant::now();
+                for _ in 0..passes {
+                    result = evaluate()?;
+                }
+                best = best.min(start.elapsed().as_secs_f64() / passes as f64);
+            }
+            match &reference {
+                None => reference = Some(result.clone()),
+                Some(expected) => assert!(
+                    *expected == result,
+                    "engine {} on {threads} threads differs from the first engine measured",
+                    engine_name(engine)
+                ),
+            }
+            let row = BenchRow {
+                task: label.to_string(),
+                engine: engine_name(engine),
+                threads,
+                env_steps: result.iter().map(|e| e.env_steps).sum(),
+                seconds: best,
+            };
+            report(&row);
+            rows.push(row);
+        }
+    }
+    Ok(())
 }
 
 /// The cost of recording: the same run evolved with no observer and with the MCAP recorder

@@ -153,3 +153,38 @@ fn training_and_test_episodes_use_different_seeds() {
     let test = episode_seed(5, Purpose::TestEpisode, 3, 1, 0);
     assert_ne!(train, test);
 }
+
+#[test]
+fn bench_measures_an_evolved_population_on_each_of_its_tasks_and_refuses_a_learners_log() {
+    use crate::common::{TINY, evolve, stderr, write_pipeline};
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "tiny.toml", TINY);
+    let out = dir.path().join("out");
+    assert!(evolve(&pipeline, &out, &["--experiment", "mixed"]).status().unwrap().success());
+    let log = out.join("mixed/run-0/evolve.mcap");
+    let bench = |log: &std::path::Path, extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+            .args(["bench", "--population-from", log.to_str().unwrap(), "--episodes", "2"])
+            .args(["--max-steps", "20", "--repeat", "1", "--engines", "scalar", "--networks", "4x4"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let ran = bench(&log, &[]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    let text = String::from_utf8_lossy(&ran.stdout).into_owned();
+    // One row per task of the run, its members evaluated on their own tasks with its network.
+    for task in ["cartpole:C/evolved", "acrobot:A/evolved", "pendulum:A/evolved"] {
+        assert!(text.lines().any(|l| l.starts_with(task) && l.contains("scalar")), "{task}: {text}");
+    }
+    let refused = bench(&log, &["--tasks", "cartpole:A"]);
+    assert!(!refused.status.success() && stderr(&refused).contains("--tasks"), "{}", stderr(&refused));
+
+    let learner = "name = \"l\"\nseed = 1\n[[experiment]]\nname = \"dqn\"\nalgorithm = \"dqn\"\n\
+                   tasks = [\"cartpole:A\"]\nsteps = 200\neval_every = 100\nepisodes = 1\n";
+    let pipeline = write_pipeline(dir.path(), "learner.toml", learner);
+    assert!(evolve(&pipeline, &out, &[]).status().unwrap().success());
+    let refused = bench(&out.join("dqn/run-0/evolve.mcap"), &[]);
+    assert!(!refused.status.success());
+    assert!(stderr(&refused).contains("a dqn run has no evolved population"), "{}", stderr(&refused));
+}

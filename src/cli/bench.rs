@@ -1,7 +1,7 @@
 //! `mfea-rl bench`: the evaluation benchmark (see `mfea_rl::bench`).
 
 use clap::Args;
-use mfea_rl::bench::{BenchSettings, run};
+use mfea_rl::bench::{BenchSettings, Population, run};
 use mfea_rl::env::TaskSpec;
 use mfea_rl::policy::Activation;
 
@@ -39,6 +39,11 @@ pub struct BenchCommand {
     /// Seed of the random genomes and their episodes.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Measure the final population of this evolve log instead of random genomes, each member
+    /// on its own task with its run's network: the steady state, where episodes run to the cap.
+    /// Its tasks, network and population replace --tasks, --genomes, --hidden and --activation.
+    #[arg(long, value_name = "LOG", conflicts_with_all = ["tasks", "genomes", "hidden", "activation"])]
+    population_from: Option<std::path::PathBuf>,
     /// Hidden layers of the networks whose forward throughput is measured after the episodes
     /// (`64x64` is two layers of 64), each on cartpole's 4 and LunarLander's 8 inputs.
     #[arg(long, num_args = 1.., value_delimiter = ',', default_values = ["16x16x16", "64x64", "256x256"])]
@@ -62,6 +67,44 @@ fn at_least_one_u32(text: &str) -> Result<u32, String> {
         .and_then(|n| u32::try_from(n).map_err(|_| format!("must be at most {}, got `{text}`", u32::MAX)))
 }
 
+/// The final population of the evolve log at `path`, members on their skill factors.
+fn final_population(path: &std::path::Path) -> anyhow::Result<Population> {
+    let log = mfea_rl::log::read_log(path)?;
+    let header = &log.header;
+    if let Some(task) = header.tasks.iter().find(|t| t.gym().is_some() || !t.has_episodes()) {
+        anyhow::bail!(
+            "--population-from {}: task {} is not a built-in environment (bench measures those; bench-bridge measures Gymnasium tasks)",
+            path.display(),
+            task.name()
+        );
+    }
+    if header.settings.mfea().is_none() || header.settings.hybrid().is_some() {
+        anyhow::bail!(
+            "--population-from {}: a {} run has no evolved population of genes (its policies are learned weights)",
+            path.display(),
+            header.settings.algorithm_name()
+        );
+    }
+    let last = log.generations.last().ok_or_else(|| {
+        anyhow::anyhow!("--population-from {}: the log has no complete generation", path.display())
+    })?;
+    let members = last
+        .survivors
+        .iter()
+        .map(|s| {
+            let genome = log.genome(s.genome_id).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--population-from {}: survivor {} has no genome record",
+                    path.display(),
+                    s.genome_id
+                )
+            })?;
+            Ok((genome.genes.clone(), s.skill_factor))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(Population { tasks: header.tasks.clone(), layout: header.experiment().layout()?, members })
+}
+
 impl BenchCommand {
     pub fn run(self) -> anyhow::Result<()> {
         let settings = BenchSettings {
@@ -77,17 +120,18 @@ impl BenchCommand {
             repeat: self.repeat,
             seed: self.seed,
             engines: self.engines,
+            population: self.population_from.as_deref().map(final_population).transpose()?,
         };
         if cfg!(debug_assertions) {
             eprintln!("warning: a debug build; measure with `cargo run --release -- bench`");
         }
         println!(
-            "{:<12} {:<18} {:>7} {:>12} {:>9} {:>12}",
+            "{:<22} {:<18} {:>7} {:>12} {:>9} {:>12}",
             "task", "engine", "threads", "env steps", "seconds", "M steps/s"
         );
         run(&settings, &mut |row| {
             println!(
-                "{:<12} {:<18} {:>7} {:>12} {:>9.4} {:>12.2}",
+                "{:<22} {:<18} {:>7} {:>12} {:>9.4} {:>12.2}",
                 row.task,
                 row.engine,
                 row.threads,

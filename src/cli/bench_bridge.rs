@@ -81,6 +81,7 @@ impl BenchBridgeCommand {
             repeat: 1,
             engines: Vec::new(),
             seed: 1,
+            population: None,
         };
         let mut plain: Option<mfea_rl::bridge::PlainCosts> = None;
         let mut rows: Vec<mfea_rl::bench::BridgeRow> = Vec::new();
