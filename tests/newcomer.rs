@@ -338,6 +338,7 @@ fn the_analysis_requirements_name_every_package_the_shipped_scripts_import() {
         "csv",
         "glob",
         "hashlib",
+        "importlib",
         "itertools",
         "json",
         "math",
