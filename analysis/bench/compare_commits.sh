@@ -6,6 +6,13 @@
 #   analysis/bench/compare_commits.sh OLD [NEW] [bench options...]
 #   ROUNDS=4 analysis/bench/compare_commits.sh c0aabdb HEAD --tasks acrobot:A --engines lockstep-avx2
 #
+# With `--pipeline FILE [pipeline options...]` instead of bench options, it times whole
+# pipelines (`mfea-rl pipeline FILE --out <fresh folder> --quiet`, evolve to analysis), the two
+# commits alternately, and ends with each one's fastest and slowest wall time and the ratio of
+# the fastest:
+#
+#   ROUNDS=3 analysis/bench/compare_commits.sh main~1 main --pipeline pipelines/dql.toml
+#
 # Each commit is checked out in a temporary worktree and built into target/compare (one
 # target directory for both, apart from the main build's).
 set -euo pipefail
@@ -26,6 +33,27 @@ for rev in "$old" "$new"; do
     (cd "$work/tree-$rev" && CARGO_TARGET_DIR="$root/target/compare" cargo build -q --release)
     cp "$root/target/compare/release/mfea-rl" "$work/mfea-rl-$rev"
 done
+if [ "${options[0]}" = "--pipeline" ]; then
+    pipeline=$(realpath "${options[1]:?--pipeline needs a pipeline file}")
+    for round in $(seq "${ROUNDS:-2}"); do
+        for rev in "$old" "$new"; do
+            out="$work/out-$rev-$round"
+            started=$(date +%s.%N)
+            (cd "$root" && "$work/mfea-rl-$rev" pipeline "$pipeline" --out "$out" --quiet "${options[@]:2}")
+            seconds=$(awk -v a="$started" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
+            echo "== $rev ($(git -C "$root" rev-parse --short "$rev")), round $round: $seconds s"
+            echo "$seconds" >> "$work/seconds-$rev"
+            rm -rf "$out"
+        done
+    done
+    echo "== wall time of $(basename "$pipeline") (s): fastest, slowest"
+    for rev in "$old" "$new"; do
+        printf '%-12s %10s %10s\n' "$rev" "$(sort -g "$work/seconds-$rev" | head -1)" "$(sort -g "$work/seconds-$rev" | tail -1)"
+    done
+    awk -v a="$(sort -g "$work/seconds-$old" | head -1)" -v b="$(sort -g "$work/seconds-$new" | head -1)" \
+        -v old="$old" -v new="$new" 'BEGIN { printf "ratio of the fastest, %s / %s: %.2fx\n", old, new, a / b }'
+    exit 0
+fi
 for round in $(seq "${ROUNDS:-2}"); do
     for rev in "$old" "$new"; do
         echo "== $rev ($(git -C "$root" rev-parse --short "$rev")), round $round"
