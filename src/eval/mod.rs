@@ -173,9 +173,7 @@ impl Evaluator {
         if self.tasks.first().is_some_and(|t| !t.has_episodes()) {
             return Ok(self.evaluate_functions(candidates));
         }
-        let chunks_per_candidate = self.chunks();
-        let units: Vec<(usize, usize)> =
-            (0..candidates.len()).flat_map(|c| (0..chunks_per_candidate).map(move |k| (c, k))).collect();
+        let units = self.units(candidates);
         let results: Vec<Vec<EpisodeResult>> = units
             .par_iter()
             .map(|&(c, k)| {
@@ -200,9 +198,7 @@ impl Evaluator {
         clip: f32,
     ) -> Result<(Vec<Evaluation>, Vec<ObservationStats>)> {
         let normalisers: Vec<Option<InputNormaliser>> = stats.iter().map(|s| s.normaliser(clip)).collect();
-        let chunks_per_candidate = self.chunks();
-        let units: Vec<(usize, usize)> =
-            (0..candidates.len()).flat_map(|c| (0..chunks_per_candidate).map(move |k| (c, k))).collect();
+        let units = self.units(candidates);
         let observed: Vec<(Vec<EpisodeResult>, ObservationStats)> = units
             .par_iter()
             .map(|&(c, k)| {
@@ -222,6 +218,12 @@ impl Evaluator {
         }
         let results = observed.into_iter().map(|(results, _)| results).collect();
         Ok((self.gather(candidates, results), this_evaluation))
+    }
+
+    /// The units of work of `candidates`, as (candidate, unit of it), in order.
+    fn units(&self, candidates: &[Candidate]) -> Vec<(usize, usize)> {
+        let chunks = self.chunks();
+        (0..candidates.len()).flat_map(|c| (0..chunks).map(move |k| (c, k))).collect()
     }
 
     /// Each candidate's evaluation from its units' episodes, in candidate order.

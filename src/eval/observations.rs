@@ -53,25 +53,31 @@ impl ObservationStats {
         }
     }
 
-    /// The normaliser these observations give: mean `sum / count` and standard deviation
-    /// `sqrt(max(sum_squares / count - mean², VARIANCE_FLOOR))`, computed in f64 and rounded
-    /// to f32; `None` before any observation (policies then read raw observations).
-    pub fn normaliser(&self, clip: f32) -> Option<InputNormaliser> {
+    /// Mean `sum / count` and standard deviation `sqrt(max(sum_squares / count - mean²,
+    /// VARIANCE_FLOOR))` per component, computed in f64 and rounded to f32; `None` before any
+    /// observation.
+    pub fn mean_std(&self) -> Option<(Vec<f32>, Vec<f32>)> {
         if self.count == 0 {
             return None;
         }
         let n = self.count as f64;
-        let (mean, std) = self
-            .sum
-            .iter()
-            .zip(&self.sum_squares)
-            .map(|(&s, &q)| {
-                let mean = s / n;
-                let variance = (q / n - mean * mean).max(VARIANCE_FLOOR);
-                (mean as f32, variance.sqrt() as f32)
-            })
-            .unzip();
-        Some(InputNormaliser { mean, std, clip })
+        Some(
+            self.sum
+                .iter()
+                .zip(&self.sum_squares)
+                .map(|(&s, &q)| {
+                    let mean = s / n;
+                    let variance = (q / n - mean * mean).max(VARIANCE_FLOOR);
+                    (mean as f32, variance.sqrt() as f32)
+                })
+                .unzip(),
+        )
+    }
+
+    /// The normaliser these observations give ([`ObservationStats::mean_std`], clipped to
+    /// `±clip`); `None` before any observation (policies then read raw observations).
+    pub fn normaliser(&self, clip: f32) -> Option<InputNormaliser> {
+        self.mean_std().map(|(mean, std)| InputNormaliser { mean, std, clip })
     }
 
     /// Why these cannot be a task's statistics of `width` components, if they cannot.

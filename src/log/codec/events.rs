@@ -145,8 +145,7 @@ impl From<(u32, &[ObservationStats])> for proto::Observations {
         let tasks = stats
             .iter()
             .map(|s| {
-                // The clip is the run's; mean and std do not depend on it.
-                let (mean, std) = s.normaliser(1.0).map_or((Vec::new(), Vec::new()), |n| (n.mean, n.std));
+                let (mean, std) = s.mean_std().unwrap_or_default();
                 proto::TaskObservations {
                     count: s.count,
                     sum: s.sum.clone(),
