@@ -142,6 +142,33 @@ fn a_learners_log_is_the_same_on_one_and_two_threads() {
 }
 
 #[test]
+fn a_learners_log_is_the_same_on_every_kernel_level_of_this_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "learners.toml", LEARNERS);
+    let levels: Vec<&str> =
+        mfea_rl::learn::gradient::KernelLevel::available().iter().map(|level| level.name()).collect();
+    assert!(levels.len() >= 2, "the portable level and at least SSE2 on x86-64: {levels:?}");
+    let logs: Vec<_> = levels
+        .iter()
+        .map(|level| {
+            let out = dir.path().join(level);
+            let run = evolve(&pipeline, &out, &[]).env("MFEA_RL_LEARNER_KERNELS", level).output().unwrap();
+            assert!(run.status.success(), "{level}: {}", stderr(&run));
+            ["dqn-cartpole", "ddpg-pendulum"].map(|e| messages(&out.join(e).join("run-0/evolve.mcap")))
+        })
+        .collect();
+    for (level, log) in levels.iter().zip(&logs).skip(1) {
+        assert!(log == &logs[0], "the logs on {level} differ from the portable level's");
+    }
+    let refused = evolve(&pipeline, &dir.path().join("refused"), &[])
+        .env("MFEA_RL_LEARNER_KERNELS", "avx9")
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(stderr(&refused).contains("`MFEA_RL_LEARNER_KERNELS` must be one of"), "{}", stderr(&refused));
+}
+
+#[test]
 fn a_learner_killed_at_any_point_resumes_to_the_uninterrupted_runs_messages() {
     let dir = tempfile::tempdir().unwrap();
     let slow = LEARNERS.replace("steps = 1200\neval_every = 400", "steps = 40000\neval_every = 1000");

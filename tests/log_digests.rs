@@ -1,6 +1,8 @@
 //! The logs of today's algorithms, pinned: a digest of every message (topic, log time,
-//! sequence, bytes; the `/run` header without the crate version) of the quickstart's runs and of shortened runs of the paper's experiments
-//! under every algorithm must stay what `tests/golden/log-digests.txt` says. A change to the
+//! sequence, bytes; the `/run` header without the crate version) of the quickstart's runs and
+//! of shortened runs of the paper's experiments under every algorithm, the gradient learners and
+//! mfea-dql included, must stay what `tests/golden/log-digests.txt` says. The learners' lines
+//! are the same on every x86-64 CPU (their kernels fix the order of operations). A change to the
 //! engine that is meant to keep behaviour (such as splitting the algorithms into their own
 //! types) keeps these digests; one that changes a log must say so by regenerating the file:
 //!
@@ -11,11 +13,14 @@
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
-use mfea_rl::config::Pipeline;
+use mfea_rl::config::{AlgorithmSettings, Pipeline};
+use mfea_rl::engine::execute;
+use mfea_rl::learn::{GradientAlgorithm, GradientLearner};
 use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
-use mfea_rl::mfea::Evolution;
+use mfea_rl::mfea::{Evolution, Hybrid};
 
-/// Which runs are pinned: (pipeline file, experiment, its generations if shortened).
+/// Which runs are pinned: (pipeline file, experiment, its budget if shortened: generations of an
+/// evolution, env steps of a gradient learner's each phase).
 const PINNED: &[(&str, &str, Option<u32>)] = &[
     ("quickstart.toml", "cartpole-alone", None),
     ("quickstart.toml", "cartpole-family", None),
@@ -29,6 +34,13 @@ const PINNED: &[(&str, &str, Option<u32>)] = &[
     ("beyond.toml", "rq2-pendulum-sequential", Some(8)),
     ("beyond.toml", "rq2-pendulum-sequential-unfrozen", Some(8)),
     ("beyond.toml", "rq3", Some(2)),
+    ("dql.toml", "dqn-cartpole-A", Some(1_500)),
+    ("dql.toml", "dqn-acrobot-A", Some(1_000)),
+    ("dql.toml", "ddpg-pendulum-A", Some(1_000)),
+    ("traditional.toml", "within-cartpole", Some(600)),
+    ("traditional.toml", "pair-pendulum-C-to-pendulum-B", Some(600)),
+    ("hybrid.toml", "rq2-cartpole-hybrid", Some(2)),
+    ("hybrid.toml", "rq2-cartpole-multitask", Some(600)),
 ];
 
 fn golden() -> PathBuf {
@@ -69,13 +81,21 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines").join(file);
     let mut pipeline = Pipeline::load(&path).unwrap();
     let e = pipeline.experiments.iter_mut().find(|e| e.name == experiment).unwrap();
-    if let Some(g) = generations {
-        e.settings.algorithm.mfea_mut().unwrap().generations = g;
+    match (&mut e.settings.algorithm, generations) {
+        (AlgorithmSettings::Gradient(gradient), Some(steps)) => {
+            let steps = steps as u64;
+            gradient.training.steps = steps;
+            gradient.training.eval_every = steps / 2;
+            if let GradientAlgorithm::Transfer(transfer) = &mut gradient.algorithm {
+                (transfer.source_steps, transfer.target_steps) = (steps, steps);
+            }
+        }
+        (algorithm, Some(g)) => algorithm.mfea_mut().unwrap().generations = g,
+        (_, None) => {}
     }
     let e = &*e;
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator().unwrap();
-    let mfea = Evolution::new(e.settings.mfea().unwrap().clone(), &evaluator, header.run_seed).unwrap();
     let out = std::sync::Arc::new(std::sync::Mutex::new(Cursor::new(Vec::new())));
     let mut recorder = Recorder::new(
         Shared(out.clone()),
@@ -85,11 +105,24 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
         &RecorderOptions::default(),
     )
     .unwrap();
-    mfea.run(&mut recorder).unwrap();
+    match &e.settings.algorithm {
+        AlgorithmSettings::Evolution(mfea) => {
+            Evolution::new(mfea.clone(), &evaluator, header.run_seed).unwrap().run(&mut recorder).unwrap();
+        }
+        AlgorithmSettings::Gradient(gradient) => {
+            let learner = GradientLearner::new(gradient.clone(), &evaluator, header.run_seed).unwrap();
+            execute(&learner, None, &mut recorder).unwrap();
+        }
+        AlgorithmSettings::Hybrid { mfea, hybrid } => {
+            let learner = Hybrid::new(mfea.clone(), hybrid.clone(), &evaluator, header.run_seed).unwrap();
+            execute(&learner, None, &mut recorder).unwrap();
+        }
+    }
     recorder.finish().unwrap();
     let bytes = out.lock().unwrap().get_ref().clone();
     let (hash, count) = digest(&bytes);
-    let shortened = generations.map_or("full".to_string(), |g| format!("generations={g}"));
+    let unit = if e.settings.algorithm.gradient().is_some() { "steps" } else { "generations" };
+    let shortened = generations.map_or("full".to_string(), |g| format!("{unit}={g}"));
     format!("{file} {experiment} run-0 {shortened} {count} {hash:016x}")
 }
 

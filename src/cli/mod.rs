@@ -78,6 +78,7 @@ pub fn hint(error: &mfea_rl::Error) -> Option<&'static str> {
 
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
+        mfea_rl::learn::gradient::KernelLevel::from_env()?;
         match self.command {
             Command::Pipeline(command) => command.run(),
             Command::Plan(command) => command.run(),

@@ -1126,6 +1126,37 @@ mod tests {
     }
 
     #[test]
+    fn dqn_and_ddpg_train_the_same_bits_on_every_kernel_level_of_this_cpu() {
+        use crate::learn::gradient::{KernelLevel, kernels_at};
+        for (task, algorithm) in [("cartpole:A", "dqn"), ("pendulum:A", "ddpg")] {
+            let evaluator = evaluator(task, 1);
+            let mut settings = short(algorithm);
+            settings.training.steps = 400;
+            settings.training.eval_every = 400;
+            let learner = GradientLearner::new(settings, &evaluator, 11).unwrap();
+            let trained: Vec<(KernelLevel, Network)> = KernelLevel::available()
+                .into_iter()
+                .map(|level| {
+                    let network = kernels_at(level, || {
+                        execute(&learner, None, &mut NoObserver).unwrap().0.network().clone()
+                    });
+                    (level, network)
+                })
+                .collect();
+            let bits = |n: &Network| -> Vec<u32> {
+                n.layers
+                    .iter()
+                    .flat_map(|l| l.weights.iter().chain(l.bias.iter()))
+                    .map(|w| w.to_bits())
+                    .collect()
+            };
+            for (level, network) in &trained[1..] {
+                assert_eq!(bits(network), bits(&trained[0].1), "{algorithm} on {}", level.name());
+            }
+        }
+    }
+
+    #[test]
     fn log_every_thins_the_reported_updates_but_not_the_training() {
         let evaluator = evaluator("cartpole:A", 2);
         let mut thinned = short("dqn");

@@ -9,6 +9,7 @@ mod adam;
 mod ddpg;
 mod dqn;
 mod exploration;
+mod kernels;
 mod memory;
 mod nets;
 
@@ -16,5 +17,8 @@ pub use adam::{Adam, AdamOptions};
 pub use ddpg::{ActionBounds, DdpgOptions, DdpgUpdate, act, actor_objective, critic_input};
 pub use dqn::{DqnOptions, DqnUpdate, TargetUpdate};
 pub use exploration::{DiscreteExploration, OrnsteinUhlenbeck, argmax};
+pub use kernels::Level as KernelLevel;
+#[cfg(test)]
+pub(crate) use kernels::with_level as kernels_at;
 pub use memory::{Batch, ReplayMemory};
 pub use nets::{Dense, Gradients, Network, Tape};

@@ -7,11 +7,13 @@
 //! gradient and the gradient with respect to the inputs (which DDPG's actor update takes from
 //! its critic).
 //!
-//! Deterministic: nalgebra's products run on one thread in a fixed order. Not here: losses and
-//! optimisers (see `dqn` and `adam`).
+//! Deterministic on every CPU: the products are `kernels`', in an order of operations fixed and
+//! stated there; nalgebra only holds the numbers. Not here: losses and optimisers (see `dqn`
+//! and `adam`).
 
 use nalgebra::{DMatrix, DVector};
 
+use super::kernels::{self, Shape};
 use crate::rng::{Rng, uniform};
 
 /// One dense layer: `y = W x + b`.
@@ -44,8 +46,25 @@ pub struct Gradients {
     pub bias: Vec<DVector<f32>>,
 }
 
+/// The sum of `values`' squares in eight interleaved partial sums (value `k` into sum `k mod
+/// 8`, each in ascending order), then the eight added in order: a fixed order that the vector
+/// unit computes eight at a time rather than one long chain.
+fn sum_of_squares(values: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let mut chunks = values.chunks_exact(8);
+    for chunk in &mut chunks {
+        for (lane, &x) in lanes.iter_mut().zip(chunk) {
+            *lane += x * x;
+        }
+    }
+    for (lane, &x) in lanes.iter_mut().zip(chunks.remainder()) {
+        *lane += x * x;
+    }
+    lanes.iter().sum()
+}
+
 impl Gradients {
-    /// The Euclidean norm over every parameter, summed layer by layer in order.
+    /// The Euclidean norm over every parameter: each array's `sum_of_squares`, added layer by layer.
     pub fn norm(&self) -> f32 {
         self.norm_from(0)
     }
@@ -57,7 +76,7 @@ impl Gradients {
             .iter()
             .zip(&self.bias)
             .skip(first)
-            .map(|(w, b)| w.iter().map(|x| x * x).sum::<f32>() + b.iter().map(|x| x * x).sum::<f32>())
+            .map(|(w, b)| sum_of_squares(w.as_slice()) + sum_of_squares(b.as_slice()))
             .sum();
         squares.sqrt()
     }
@@ -125,14 +144,22 @@ impl Network {
 
     fn pass(&self, x: &DMatrix<f32>, mut tape: Option<&mut Tape>) -> DMatrix<f32> {
         assert_eq!(x.nrows(), self.inputs(), "input width");
+        let (level, batch) = (kernels::current(), x.ncols());
         let last = self.layers.len() - 1;
         let mut a = x.clone();
         for (l, layer) in self.layers.iter().enumerate() {
+            let (outputs, inputs) = layer.weights.shape();
             // z (outputs x batch) = W (outputs x inputs) * a (inputs x batch) + b per column.
-            let mut z = &layer.weights * &a;
-            for mut column in z.column_iter_mut() {
-                column += &layer.bias;
-            }
+            let mut z = DMatrix::zeros(outputs, batch);
+            let shape = Shape { inputs, outputs, batch };
+            kernels::dense(
+                level,
+                shape,
+                layer.weights.as_slice(),
+                layer.bias.as_slice(),
+                a.as_slice(),
+                z.as_mut_slice(),
+            );
             if let Some(tape) = tape.as_deref_mut() {
                 tape.inputs.push(a);
                 tape.pre_activations.push(z.clone());
@@ -162,31 +189,54 @@ impl Network {
         d_output: &DMatrix<f32>,
         parameters: bool,
     ) -> (Option<Gradients>, DMatrix<f32>) {
+        let (level, batch) = (kernels::current(), d_output.ncols());
         let depth = self.layers.len();
         let mut weights = vec![DMatrix::zeros(0, 0); depth];
         let mut bias = vec![DVector::zeros(0); depth];
         let mut delta = d_output.clone();
+        let mut scratch = Vec::new();
         for l in (0..depth).rev() {
+            let (outputs, inputs) = self.layers[l].weights.shape();
+            let shape = Shape { inputs, outputs, batch };
             if l != depth - 1 {
                 // Through the ReLU: no gradient where the unit was off (TensorFlow's choice at 0).
-                delta.zip_apply(&tape.pre_activations[l], |d, z| {
+                for (d, &z) in delta.as_mut_slice().iter_mut().zip(tape.pre_activations[l].as_slice()) {
                     if z <= 0.0 {
                         *d = 0.0;
                     }
-                });
+                }
             }
             if parameters {
                 // dW (outputs x inputs) = delta (outputs x batch) * a^T (batch x inputs).
-                weights[l] = &delta * tape.inputs[l].transpose();
+                let mut dw = DMatrix::zeros(outputs, inputs);
+                kernels::weight_gradient(
+                    level,
+                    shape,
+                    delta.as_slice(),
+                    tape.inputs[l].as_slice(),
+                    dw.as_mut_slice(),
+                );
+                weights[l] = dw;
                 // db (outputs) = the sum of delta's columns, added column by column (contiguous).
-                let mut sums = DVector::zeros(delta.nrows());
-                for column in delta.column_iter() {
-                    sums += column;
+                let mut sums = DVector::zeros(outputs);
+                for column in delta.as_slice().chunks_exact(outputs) {
+                    for (sum, &d) in sums.as_mut_slice().iter_mut().zip(column) {
+                        *sum += d;
+                    }
                 }
                 bias[l] = sums;
             }
             // d a (inputs x batch) = W^T (inputs x outputs) * delta (outputs x batch).
-            delta = self.layers[l].weights.transpose() * &delta;
+            let mut da = DMatrix::zeros(inputs, batch);
+            kernels::input_gradient(
+                level,
+                shape,
+                self.layers[l].weights.as_slice(),
+                delta.as_slice(),
+                &mut scratch,
+                da.as_mut_slice(),
+            );
+            delta = da;
         }
         (parameters.then_some(Gradients { weights, bias }), delta)
     }

@@ -1,0 +1,554 @@
+//! The learners' three matrix products, written out so that their order of operations is fixed
+//! and stated, and so the same on every x86-64 CPU:
+//!
+//! - the dense layer `z = W x + b`: each `z[o, c] = (((0 + w[o, 0] x[0, c]) + w[o, 1] x[1, c])
+//!   + ...) + b[o]`, the inputs in ascending order;
+//! - the weight gradient `dW = delta a^T`: each `dW[o, i] = ((0 + delta[o, 0] a[i, 0]) + delta[o,
+//!   1] a[i, 1]) + ...`, the samples in ascending order;
+//! - the input gradient `d a = W^T delta`: each `da[i, c] = ((0 + w[0, i] delta[0, c]) + w[1, i]
+//!   delta[1, c]) + ...`, the outputs in ascending order.
+//!
+//! Every product is rounded, then added: never fused (Rust does not contract `a * b + c`, and
+//! nothing here calls `mul_add`). The loops are vectorised along a dimension that is never
+//! summed over, so the width of the vector unit changes how many results are computed at once,
+//! never how any of them is computed. The wider variants ([`Level`]) are the same code compiled
+//! for AVX2 with FMA available, and for AVX-512: a test runs each this CPU has and compares the
+//! bits. A matrix library would instead pick its kernel (FMA or not, blocked or not) on the CPU
+//! at run time, which is why the learners do not call one.
+//!
+//! Matrices are nalgebra's column-major storage: `W` (`outputs x inputs`) at `w[i * outputs +
+//! o]`, a batch (`features x batch`) one sample after another.
+//!
+//! Not here: the networks that call these (`nets`), the ReLU and the bias gradient (elementwise
+//! and column sums, fixed by construction).
+
+use std::sync::OnceLock;
+
+/// The environment variable that picks the learners' [`Level`].
+pub const KERNELS_VARIABLE: &str = "MFEA_RL_LEARNER_KERNELS";
+
+/// A build of the kernels for a level of the vector instructions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// Plain Rust arrays: whatever the compiler makes of them.
+    Portable,
+    /// The x86-64 baseline, SSE2: four lanes.
+    #[cfg(target_arch = "x86_64")]
+    Sse2,
+    /// AVX2, eight lanes, on a CPU that also has FMA (which is not used).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Level {
+    /// Every level this CPU runs, the portable one first.
+    pub fn available() -> Vec<Level> {
+        #[allow(unused_mut)]
+        let mut levels = vec![Level::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            levels.push(Level::Sse2);
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                levels.push(Level::Avx2);
+            }
+        }
+        levels
+    }
+
+    /// The level the learners use: the one `MFEA_RL_LEARNER_KERNELS` names, else the widest
+    /// this CPU runs (decided once). Every level gives the same bits, so the variable only
+    /// shows that they do (or measures them); [`Level::from_env`] refuses a wrong value.
+    pub fn best() -> Level {
+        static BEST: OnceLock<Level> = OnceLock::new();
+        *BEST.get_or_init(|| {
+            let widest = *Self::available().last().expect("the portable level is always available");
+            Self::from_env().ok().flatten().unwrap_or(widest)
+        })
+    }
+
+    /// The level `MFEA_RL_LEARNER_KERNELS` asks for, if set: one of [`Level::available`]'s
+    /// names, or an error naming the variable, its value and the choices.
+    pub fn from_env() -> crate::Result<Option<Level>> {
+        let Some(value) = std::env::var_os(KERNELS_VARIABLE) else { return Ok(None) };
+        let value = value.to_string_lossy();
+        let available = Self::available();
+        available.iter().copied().find(|l| l.name() == value).map(Some).ok_or_else(|| {
+            let names: Vec<&str> = available.iter().map(|l| l.name()).collect();
+            crate::Error::InvalidSetting {
+                name: KERNELS_VARIABLE,
+                value: value.into_owned(),
+                rule: if names.contains(&"avx2") {
+                    "one of portable, sse2, avx2"
+                } else {
+                    "one of the levels this CPU runs (portable, sse2; avx2 needs AVX2 and FMA)"
+                },
+            }
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Portable => "portable",
+            #[cfg(target_arch = "x86_64")]
+            Level::Sse2 => "sse2",
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => "avx2",
+        }
+    }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests train on each level in turn; each test thread has its own.
+    static FORCED: std::cell::Cell<Option<Level>> = const { std::cell::Cell::new(None) };
+}
+
+/// The level the networks use: the best, or in tests the one forced on this thread.
+pub(super) fn current() -> Level {
+    #[cfg(test)]
+    if let Some(level) = FORCED.with(|f| f.get()) {
+        return level;
+    }
+    Level::best()
+}
+
+/// Runs `f` with the networks of this thread on `level`.
+#[cfg(test)]
+pub(crate) fn with_level<T>(level: Level, f: impl FnOnce() -> T) -> T {
+    FORCED.with(|forced| forced.set(Some(level)));
+    let result = f();
+    FORCED.with(|forced| forced.set(None));
+    result
+}
+
+/// The shapes of one product, checked against its slices once, before any arithmetic.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Shape {
+    pub inputs: usize,
+    pub outputs: usize,
+    pub batch: usize,
+}
+
+/// Generates a function that runs a kernel body on a [`Level`]'s lane type.
+macro_rules! dispatch {
+    ($(#[$doc:meta])* $name:ident, $body:ident, ($($arg:ident: $ty:ty),*)) => {
+        $(#[$doc])*
+        pub(super) fn $name(level: Level, $($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2($($arg: $ty),*) {
+                // SAFETY: this function runs only where AVX2 was detected.
+                unsafe { $body::<lanes::Avx2>($($arg),*) }
+            }
+            match level {
+                // SAFETY: the portable lanes need nothing of the CPU.
+                Level::Portable => unsafe { $body::<lanes::Portable>($($arg),*) },
+                // SAFETY: SSE2 is part of the x86-64 baseline.
+                #[cfg(target_arch = "x86_64")]
+                Level::Sse2 => unsafe { $body::<lanes::Sse2>($($arg),*) },
+                // SAFETY: a level is only ever chosen from `Level::available`, after its
+                // features were detected on this CPU.
+                #[cfg(target_arch = "x86_64")]
+                Level::Avx2 => unsafe { avx2($($arg),*) },
+            }
+        }
+    };
+}
+
+dispatch!(
+    /// `z = W x + b` for a batch `x` (`inputs x batch`) into `z` (`outputs x batch`).
+    dense, dense_body, (shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32])
+);
+dispatch!(
+    /// `dW = delta a^T` (`outputs x inputs`) from `delta` (`outputs x batch`) and the layer's
+    /// input `a` (`inputs x batch`).
+    weight_gradient, weight_gradient_body, (shape: Shape, delta: &[f32], a: &[f32], dw: &mut [f32])
+);
+dispatch!(
+    /// `da = W^T delta` (`inputs x batch`); `wt` is scratch for `W` row-major.
+    input_gradient, input_gradient_body,
+    (shape: Shape, w: &[f32], delta: &[f32], wt: &mut Vec<f32>, da: &mut [f32])
+);
+
+#[inline(always)]
+unsafe fn dense_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32]) {
+    let Shape { inputs, outputs, batch } = shape;
+    let (w, b, x, z) =
+        (&w[..inputs * outputs], &b[..outputs], &x[..inputs * batch], &mut z[..outputs * batch]);
+    // Sample c's outputs: the rows of W's transpose (one per input) times x[i, c].
+    // SAFETY: the caller's (the CPU has V's instructions).
+    unsafe { sweep::<V>(z, outputs, |c| &x[c * inputs..], w, outputs, 1, inputs) };
+    for zc in z.chunks_exact_mut(outputs) {
+        for (zo, &bo) in zc.iter_mut().zip(b) {
+            *zo += bo;
+        }
+    }
+}
+
+#[inline(always)]
+unsafe fn weight_gradient_body<V: Lanes8>(shape: Shape, delta: &[f32], a: &[f32], dw: &mut [f32]) {
+    let Shape { inputs, outputs, batch } = shape;
+    let (delta, a, dw) = (&delta[..outputs * batch], &a[..inputs * batch], &mut dw[..inputs * outputs]);
+    // Input i's column of dW: the rows of delta's transpose (one per sample) times a[i, c].
+    // SAFETY: the caller's (the CPU has V's instructions).
+    unsafe { sweep::<V>(dw, outputs, |i| &a[i..], delta, outputs, inputs, batch) };
+}
+
+#[inline(always)]
+unsafe fn input_gradient_body<V: Lanes8>(
+    shape: Shape,
+    w: &[f32],
+    delta: &[f32],
+    wt: &mut Vec<f32>,
+    da: &mut [f32],
+) {
+    let Shape { inputs, outputs, batch } = shape;
+    let (w, delta, da) = (&w[..inputs * outputs], &delta[..outputs * batch], &mut da[..inputs * batch]);
+    // W row-major (`wt[o * inputs + i]`), so that the sums below run along the inputs.
+    wt.resize(inputs * outputs, 0.0);
+    for (i, column) in w.chunks_exact(outputs).enumerate() {
+        for (o, &value) in column.iter().enumerate() {
+            wt[o * inputs + i] = value;
+        }
+    }
+    // Sample c's input gradient: W's rows (one per output) times delta[o, c].
+    // SAFETY: the caller's (the CPU has V's instructions).
+    unsafe { sweep::<V>(da, inputs, |c| &delta[c * outputs..], wt, inputs, 1, outputs) };
+}
+
+/// [`combine`] over each `width`-long piece `n` of `out`, with the scalars `scalars(n)`: in
+/// groups that share the rows' loads, of two pieces when they are wide enough to fill
+/// registers, of four when narrow (more independent chains for the adder).
+#[inline(always)]
+unsafe fn sweep<'s, V: Lanes8>(
+    out: &mut [f32],
+    width: usize,
+    scalars: impl Fn(usize) -> &'s [f32],
+    rows: &[f32],
+    stride: usize,
+    step: usize,
+    terms: usize,
+) {
+    if width == 0 {
+        return;
+    }
+    let mut pieces = out.chunks_exact_mut(width).enumerate();
+    if width < 16 {
+        while pieces.len() >= 4 {
+            let mut next = || pieces.next().expect("four left");
+            let ((n, a), (_, b), (_, c), (_, d)) = (next(), next(), next(), next());
+            let s = [scalars(n), scalars(n + 1), scalars(n + 2), scalars(n + 3)];
+            // SAFETY: the caller's.
+            unsafe { combine::<V, _>([a, b, c, d], rows, stride, s, step, terms) };
+        }
+    }
+    while pieces.len() >= 2 {
+        let ((n, a), (_, b)) = (pieces.next().expect("two left"), pieces.next().expect("two left"));
+        // SAFETY: the caller's.
+        unsafe { combine::<V, _>([a, b], rows, stride, [scalars(n), scalars(n + 1)], step, terms) };
+    }
+    if let Some((n, a)) = pieces.next() {
+        // SAFETY: the caller's.
+        unsafe { combine::<V, _>([a], rows, stride, [scalars(n)], step, terms) };
+    }
+}
+
+/// The one loop of every product: for each of the `P` outputs `outs[p]`, `outs[p][j] = (((0 +
+/// rows[0][j] s[0]) + rows[1][j] s[1]) + ...)` over `terms` terms, with `rows[k][j] = rows[k *
+/// stride + j]` and `s[k] = scalars[p][k * step]`. The `P` outputs share the rows' loads and give
+/// the adder independent chains; the accumulators are blocks of eight lanes along `j`.
+///
+/// # Safety
+/// The CPU must have `V`'s instructions.
+#[inline(always)]
+unsafe fn combine<V: Lanes8, const P: usize>(
+    mut outs: [&mut [f32]; P],
+    rows: &[f32],
+    stride: usize,
+    scalars: [&[f32]; P],
+    step: usize,
+    terms: usize,
+) {
+    let width = outs[0].len();
+    for p in 0..P {
+        assert_eq!(outs[p].len(), width, "outputs of one width");
+        assert!(terms == 0 || scalars[p].len() > (terms - 1) * step, "scalars cover every term");
+    }
+    assert!(terms == 0 || rows.len() >= (terms - 1) * stride + width, "rows cover every term");
+    let mut j = 0;
+    // SAFETY: the caller's; the bounds were checked above.
+    unsafe {
+        while j + 32 <= width {
+            block::<V, P, 4>(&mut outs, j, rows, stride, &scalars, step, terms);
+            j += 32;
+        }
+        if j + 16 <= width {
+            block::<V, P, 2>(&mut outs, j, rows, stride, &scalars, step, terms);
+            j += 16;
+        }
+        if j + 8 <= width {
+            block::<V, P, 1>(&mut outs, j, rows, stride, &scalars, step, terms);
+            j += 8;
+        }
+    }
+    // The last few: one chain per output, in the same order.
+    while j < width {
+        let mut acc = [0.0f32; P];
+        for k in 0..terms {
+            let row = rows[k * stride + j];
+            for p in 0..P {
+                acc[p] += row * scalars[p][k * step];
+            }
+        }
+        for p in 0..P {
+            outs[p][j] = acc[p];
+        }
+        j += 1;
+    }
+}
+
+/// `R` vectors of eight lanes from `j` on, for each of the `P` outputs.
+///
+/// # Safety
+/// The CPU must have `V`'s instructions, and the caller has checked every index in bounds.
+#[inline(always)]
+unsafe fn block<V: Lanes8, const P: usize, const R: usize>(
+    outs: &mut [&mut [f32]; P],
+    j: usize,
+    rows: &[f32],
+    stride: usize,
+    scalars: &[&[f32]; P],
+    step: usize,
+    terms: usize,
+) {
+    // SAFETY: the caller's.
+    unsafe {
+        let mut acc = [[V::zero(); R]; P];
+        for k in 0..terms {
+            let row = rows.as_ptr().add(k * stride + j);
+            let r: [V; R] = std::array::from_fn(|q| V::load(row.add(8 * q)));
+            for p in 0..P {
+                let s = V::splat(*scalars[p].get_unchecked(k * step));
+                for q in 0..R {
+                    acc[p][q] = acc[p][q].add(r[q].mul(s));
+                }
+            }
+        }
+        for (out, lanes) in outs.iter_mut().zip(&acc) {
+            for (q, lane) in lanes.iter().enumerate() {
+                lane.store(out.as_mut_ptr().add(j + 8 * q));
+            }
+        }
+    }
+}
+
+use lanes::Lanes8;
+
+/// Eight f32 lanes on each level's vector unit; every operation rounds once, lane by lane.
+mod lanes {
+    #![allow(unsafe_op_in_unsafe_fn)]
+
+    /// Lane-wise IEEE operations on eight f32. `unsafe` to call: the CPU must have the
+    /// implementation's instructions, and pointers must cover eight values.
+    pub(super) trait Lanes8: Copy {
+        unsafe fn zero() -> Self;
+        unsafe fn splat(value: f32) -> Self;
+        unsafe fn load(from: *const f32) -> Self;
+        unsafe fn store(self, to: *mut f32);
+        unsafe fn add(self, other: Self) -> Self;
+        unsafe fn mul(self, other: Self) -> Self;
+    }
+
+    #[derive(Clone, Copy)]
+    pub(super) struct Portable([f32; 8]);
+
+    impl Lanes8 for Portable {
+        #[inline(always)]
+        unsafe fn zero() -> Self {
+            Portable([0.0; 8])
+        }
+        #[inline(always)]
+        unsafe fn splat(value: f32) -> Self {
+            Portable([value; 8])
+        }
+        #[inline(always)]
+        unsafe fn load(from: *const f32) -> Self {
+            Portable(std::ptr::read_unaligned(from as *const [f32; 8]))
+        }
+        #[inline(always)]
+        unsafe fn store(self, to: *mut f32) {
+            std::ptr::write_unaligned(to as *mut [f32; 8], self.0)
+        }
+        #[inline(always)]
+        unsafe fn add(self, other: Self) -> Self {
+            Portable(std::array::from_fn(|l| self.0[l] + other.0[l]))
+        }
+        #[inline(always)]
+        unsafe fn mul(self, other: Self) -> Self {
+            Portable(std::array::from_fn(|l| self.0[l] * other.0[l]))
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    pub(super) use x86::{Avx2, Sse2};
+
+    #[cfg(target_arch = "x86_64")]
+    mod x86 {
+        #![allow(unsafe_op_in_unsafe_fn)]
+
+        use std::arch::x86_64::*;
+
+        use super::Lanes8;
+
+        #[derive(Clone, Copy)]
+        pub struct Sse2([__m128; 2]);
+
+        impl Lanes8 for Sse2 {
+            #[inline(always)]
+            unsafe fn zero() -> Self {
+                Sse2([_mm_setzero_ps(); 2])
+            }
+            #[inline(always)]
+            unsafe fn splat(value: f32) -> Self {
+                Sse2([_mm_set1_ps(value); 2])
+            }
+            #[inline(always)]
+            unsafe fn load(from: *const f32) -> Self {
+                Sse2([_mm_loadu_ps(from), _mm_loadu_ps(from.add(4))])
+            }
+            #[inline(always)]
+            unsafe fn store(self, to: *mut f32) {
+                _mm_storeu_ps(to, self.0[0]);
+                _mm_storeu_ps(to.add(4), self.0[1]);
+            }
+            #[inline(always)]
+            unsafe fn add(self, o: Self) -> Self {
+                Sse2([_mm_add_ps(self.0[0], o.0[0]), _mm_add_ps(self.0[1], o.0[1])])
+            }
+            #[inline(always)]
+            unsafe fn mul(self, o: Self) -> Self {
+                Sse2([_mm_mul_ps(self.0[0], o.0[0]), _mm_mul_ps(self.0[1], o.0[1])])
+            }
+        }
+
+        #[derive(Clone, Copy)]
+        pub struct Avx2(__m256);
+
+        impl Lanes8 for Avx2 {
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn zero() -> Self {
+                Avx2(_mm256_setzero_ps())
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn splat(value: f32) -> Self {
+                Avx2(_mm256_set1_ps(value))
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn load(from: *const f32) -> Self {
+                Avx2(_mm256_loadu_ps(from))
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn store(self, to: *mut f32) {
+                _mm256_storeu_ps(to, self.0)
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn add(self, o: Self) -> Self {
+                Avx2(_mm256_add_ps(self.0, o.0))
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn mul(self, o: Self) -> Self {
+                Avx2(_mm256_mul_ps(self.0, o.0))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{rng_for, uniform};
+
+    /// Each result by the definition in the module's documentation, one scalar at a time.
+    fn by_definition(shape: Shape, w: &[f32], b: &[f32], x: &[f32], delta: &[f32]) -> [Vec<f32>; 3] {
+        let Shape { inputs, outputs, batch } = shape;
+        let mut z = vec![0.0f32; outputs * batch];
+        let mut dw = vec![0.0f32; outputs * inputs];
+        let mut da = vec![0.0f32; inputs * batch];
+        for c in 0..batch {
+            for o in 0..outputs {
+                let mut s = 0.0f32;
+                for i in 0..inputs {
+                    s += w[i * outputs + o] * x[c * inputs + i];
+                }
+                z[c * outputs + o] = s + b[o];
+            }
+            for i in 0..inputs {
+                let mut s = 0.0f32;
+                for o in 0..outputs {
+                    s += w[i * outputs + o] * delta[c * outputs + o];
+                }
+                da[c * inputs + i] = s;
+            }
+        }
+        for i in 0..inputs {
+            for o in 0..outputs {
+                let mut s = 0.0f32;
+                for c in 0..batch {
+                    s += delta[c * outputs + o] * x[c * inputs + i];
+                }
+                dw[i * outputs + o] = s;
+            }
+        }
+        [z, dw, da]
+    }
+
+    fn bits(values: &[f32]) -> Vec<u32> {
+        values.iter().map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn every_level_of_this_cpu_computes_the_stated_order_bit_for_bit() {
+        let mut rng = rng_for(17);
+        let mut random =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| uniform(&mut rng, -3.0, 3.0) as f32).collect() };
+        // The paper's layers (4-16, 16-16, 16-2, DDPG's critic 4-32, 32-32, 32-1), odd shapes,
+        // batches of one (acting), the paper's 32 and an odd one.
+        let shapes = [(4, 16), (16, 16), (16, 2), (4, 32), (32, 32), (32, 1), (7, 5), (3, 9)];
+        let levels = Level::available();
+        eprintln!("levels: {:?}", levels.iter().map(|l| l.name()).collect::<Vec<_>>());
+        for (inputs, outputs) in shapes {
+            for batch in [1, 32, 13] {
+                let shape = Shape { inputs, outputs, batch };
+                let (w, b, x) = (random(inputs * outputs), random(outputs), random(inputs * batch));
+                let mut delta = random(outputs * batch);
+                // Some exact zeros, as the ReLU's backward pass leaves.
+                delta.iter_mut().step_by(3).for_each(|d| *d = 0.0);
+                let expected = by_definition(shape, &w, &b, &x, &delta);
+                for &level in &levels {
+                    let mut z = vec![f32::NAN; outputs * batch];
+                    let mut dw = vec![f32::NAN; outputs * inputs];
+                    let mut da = vec![f32::NAN; inputs * batch];
+                    dense(level, shape, &w, &b, &x, &mut z);
+                    weight_gradient(level, shape, &delta, &x, &mut dw);
+                    input_gradient(level, shape, &w, &delta, &mut Vec::new(), &mut da);
+                    for (what, got, want) in
+                        [("z", &z, &expected[0]), ("dW", &dw, &expected[1]), ("da", &da, &expected[2])]
+                    {
+                        assert_eq!(
+                            bits(got),
+                            bits(want),
+                            "{what} on {} for {inputs} -> {outputs}, batch {batch}",
+                            level.name()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
