@@ -13,6 +13,9 @@
 #
 #   ROUNDS=3 analysis/bench/compare_commits.sh main~1 main --pipeline pipelines/dql.toml
 #
+# With KEEP=DIR, NEW's output of the last round is moved to DIR (which must not exist) instead
+# of removed: the results of the timed run, for the reports.
+#
 # Each commit is checked out in a temporary worktree and built into target/compare (one
 # target directory for both, apart from the main build's).
 set -euo pipefail
@@ -34,6 +37,7 @@ for rev in "$old" "$new"; do
     cp "$root/target/compare/release/mfea-rl" "$work/mfea-rl-$rev"
 done
 if [ "${options[0]}" = "--pipeline" ]; then
+    if [ -n "${KEEP:-}" ] && [ -e "$KEEP" ]; then echo "KEEP=$KEEP exists; not overwriting it" >&2; exit 1; fi
     pipeline=$(realpath "${options[1]:?--pipeline needs a pipeline file}")
     for round in $(seq "${ROUNDS:-2}"); do
         for rev in "$old" "$new"; do
@@ -43,6 +47,9 @@ if [ "${options[0]}" = "--pipeline" ]; then
             seconds=$(awk -v a="$started" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
             echo "== $rev ($(git -C "$root" rev-parse --short "$rev")), round $round: $seconds s"
             echo "$seconds" >> "$work/seconds-$rev"
+            if [ -n "${KEEP:-}" ] && [ "$rev" = "$new" ] && [ "$round" = "${ROUNDS:-2}" ]; then
+                mv -n "$out" "$KEEP"
+            fi
             rm -rf "$out"
         done
     done
