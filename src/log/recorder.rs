@@ -68,10 +68,9 @@ pub fn placements(
 
 /// Work for the writer thread, in log order.
 enum Job {
-    Message {
-        header: MessageHeader,
-        data: Vec<u8>,
-    },
+    /// Messages in order, sent together: one hand-over to the writer thread per batch rather
+    /// than per message (a learner reports tens of thousands of updates a run).
+    Messages(Vec<(MessageHeader, Vec<u8>)>),
     /// Close the current chunk (end of a generation) and write the wall clock after it.
     Flush(Option<ClockRecord>),
     /// Close the current chunk, push it to the file and answer.
@@ -80,8 +79,10 @@ enum Job {
     Finish(BTreeMap<String, String>),
 }
 
-/// How many encoded messages may wait for the writer thread (a few generations' worth).
-const QUEUE: usize = 4096;
+/// How many batches may wait for the writer thread.
+const QUEUE: usize = 64;
+/// Messages per batch: a batch also goes at every flush, checkpoint, finish and drop.
+const BATCH: usize = 256;
 
 /// Writes one run's log. The engine's thread encodes each event and queues it; a writer thread
 /// compresses and writes, so recording overlaps the engine's single-threaded phases. Content
@@ -92,6 +93,8 @@ pub struct Recorder {
     /// Channel ids, indexed by [`Topic::index`].
     channels: [u16; Topic::ALL.len()],
     queue: Option<SyncSender<Job>>,
+    /// Encoded messages not yet handed to the writer thread, in order.
+    pending: Vec<(MessageHeader, Vec<u8>)>,
     writer: Option<JoinHandle<Result<()>>>,
     /// Logical clock: the current generation and the message's number within it.
     generation: u32,
@@ -193,6 +196,7 @@ impl Recorder {
             path: path.into(),
             channels,
             queue: Some(queue),
+            pending: Vec::with_capacity(BATCH),
             writer: Some(handle),
             generation: 0,
             sequence: 0,
@@ -210,7 +214,21 @@ impl Recorder {
         Ok(recorder)
     }
 
+    /// Hands `job` to the writer thread, after the messages still pending.
     fn send(&mut self, job: Job) -> Result<()> {
+        self.send_pending()?;
+        self.hand_over(job)
+    }
+
+    fn send_pending(&mut self) -> Result<()> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH));
+        self.hand_over(Job::Messages(batch))
+    }
+
+    fn hand_over(&mut self, job: Job) -> Result<()> {
         let queue = self.queue.as_ref().expect("the queue is open until finish");
         if queue.send(job).is_err() {
             // The writer stopped: it has an error to tell.
@@ -243,7 +261,12 @@ impl Recorder {
         let header =
             MessageHeader { channel_id: channel, sequence: self.sequence, log_time, publish_time: log_time };
         self.sequence += 1;
-        self.send(Job::Message { header, data })
+        self.queue_message(header, data)
+    }
+
+    fn queue_message(&mut self, header: MessageHeader, data: Vec<u8>) -> Result<()> {
+        self.pending.push((header, data));
+        if self.pending.len() >= BATCH { self.send_pending() } else { Ok(()) }
     }
 
     /// Copies a message of an earlier log of the same run as it was (resume), and moves the
@@ -258,7 +281,7 @@ impl Recorder {
             log_time: raw.log_time,
             publish_time: raw.log_time,
         };
-        self.send(Job::Message { header, data: raw.data.clone() })
+        self.queue_message(header, raw.data.clone())
     }
 
     /// Closes the current chunk and waits until it is in the file.
@@ -354,7 +377,11 @@ impl Recorder {
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        // Closing the queue ends the writer thread, whose mcap writer then closes the file.
+        // Closing the queue ends the writer thread, whose mcap writer then closes the file; what
+        // was still pending goes first, as it would have without batches.
+        if self.queue.is_some() {
+            let _ = self.send_pending();
+        }
         let _ = self.join();
     }
 }
@@ -364,7 +391,11 @@ fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>,
     let fail = |e: mcap::McapError| Error::LogWrite { path: path.into(), message: crate::error::chain(&e) };
     for job in jobs {
         match job {
-            Job::Message { header, data } => writer.write_to_known_channel(&header, &data).map_err(fail)?,
+            Job::Messages(batch) => {
+                for (header, data) in batch {
+                    writer.write_to_known_channel(&header, &data).map_err(fail)?;
+                }
+            }
             Job::Flush(clock) => {
                 writer.flush().map_err(fail)?;
                 if let Some(c) = clock {

@@ -124,7 +124,7 @@ pub fn actor_objective(
     if let Some(b) = bounds {
         b.mask(&raw, &mut d_actions);
     }
-    let (gradients, _) = actor.backward(&actor_tape, &d_actions);
+    let gradients = actor.gradients(&actor_tape, &d_actions);
     (q.sum() / size as f32, gradients)
 }
 
@@ -172,7 +172,7 @@ impl DdpgUpdate {
             loss += l;
             d_q[(0, c)] = slope / size as f32;
         }
-        let (gradients, _) = self.critic.backward(&tape, &d_q);
+        let gradients = self.critic.gradients(&tape, &d_q);
         let critic_gradient_norm = self.critic_adam.step(&mut self.critic, &gradients);
         self.target_critic.blend_towards(&self.critic, o.tau);
         let (mean_q, mut ascent) = self.actor_objective(&batch.observations);

@@ -104,7 +104,7 @@ impl DqnUpdate {
             d_q[(action, c)] = slope / size as f32;
         }
         let mean_q = q.column_iter().map(|c| c.max()).sum::<f32>() / size as f32;
-        let (gradients, _) = self.online.backward(&tape, &d_q);
+        let gradients = self.online.gradients(&tape, &d_q);
         let gradient_norm = self.adam.step(&mut self.online, &gradients);
         self.updates += 1;
         match o.target {

@@ -164,7 +164,10 @@ impl Network {
                 tape.inputs.push(a);
                 tape.pre_activations.push(z.clone());
             }
-            a = if l == last { z } else { z.map(|v| v.max(0.0)) };
+            if l != last {
+                z.apply(|v| *v = v.max(0.0));
+            }
+            a = z;
         }
         a
     }
@@ -173,14 +176,20 @@ impl Network {
     /// output of each sample) through the pass recorded in `tape`; returns every parameter's
     /// gradient and the gradient with respect to the inputs (`inputs x batch`).
     pub fn backward(&self, tape: &Tape, d_output: &DMatrix<f32>) -> (Gradients, DMatrix<f32>) {
-        let (gradients, d_input) = self.propagate(tape, d_output, true);
-        (gradients.expect("asked for"), d_input)
+        let (gradients, d_input) = self.propagate(tape, d_output, true, true);
+        (gradients.expect("asked for"), d_input.expect("asked for"))
+    }
+
+    /// Only the parameters' gradients of [`Network::backward`] (what a learner's own update
+    /// needs): the gradient with respect to the inputs is not computed.
+    pub fn gradients(&self, tape: &Tape, d_output: &DMatrix<f32>) -> Gradients {
+        self.propagate(tape, d_output, true, false).0.expect("asked for")
     }
 
     /// Only the gradient with respect to the inputs (DDPG's actor takes it from the critic,
     /// whose own parameters it does not move): the parameters' gradients are not computed.
     pub fn input_gradient(&self, tape: &Tape, d_output: &DMatrix<f32>) -> DMatrix<f32> {
-        self.propagate(tape, d_output, false).1
+        self.propagate(tape, d_output, false, true).1.expect("asked for")
     }
 
     fn propagate(
@@ -188,7 +197,8 @@ impl Network {
         tape: &Tape,
         d_output: &DMatrix<f32>,
         parameters: bool,
-    ) -> (Option<Gradients>, DMatrix<f32>) {
+        input_gradient: bool,
+    ) -> (Option<Gradients>, Option<DMatrix<f32>>) {
         let (level, batch) = (kernels::current(), d_output.ncols());
         let depth = self.layers.len();
         let mut weights = vec![DMatrix::zeros(0, 0); depth];
@@ -226,6 +236,9 @@ impl Network {
                 }
                 bias[l] = sums;
             }
+            if l == 0 && !input_gradient {
+                return (parameters.then_some(Gradients { weights, bias }), None);
+            }
             // d a (inputs x batch) = W^T (inputs x outputs) * delta (outputs x batch).
             let mut da = DMatrix::zeros(inputs, batch);
             kernels::input_gradient(
@@ -238,7 +251,7 @@ impl Network {
             );
             delta = da;
         }
-        (parameters.then_some(Gradients { weights, bias }), delta)
+        (parameters.then_some(Gradients { weights, bias }), Some(delta))
     }
 
     /// Moves every parameter towards `online`'s: `self = (1 - tau) self + tau online` (a soft
