@@ -217,8 +217,8 @@ unsafe fn input_gradient_body<V: Lanes8>(
 }
 
 /// [`combine`] over each `width`-long piece `n` of `out`, with the scalars `scalars(n)`: in
-/// groups that share the rows' loads, of two pieces when they are wide enough to fill
-/// registers, of four when narrow (more independent chains for the adder).
+/// groups that share the rows' loads, of four pieces up to 16 wide (eight or more independent
+/// chains for the adders), of two when wider (the accumulators fill the registers).
 #[inline(always)]
 unsafe fn sweep<'s, V: Lanes8>(
     out: &mut [f32],
@@ -233,7 +233,7 @@ unsafe fn sweep<'s, V: Lanes8>(
         return;
     }
     let mut pieces = out.chunks_exact_mut(width).enumerate();
-    if width < 16 {
+    if width <= 16 {
         while pieces.len() >= 4 {
             let mut next = || pieces.next().expect("four left");
             let ((n, a), (_, b), (_, c), (_, d)) = (next(), next(), next(), next());

@@ -103,8 +103,14 @@ impl ReplayMemory {
         let (o, a) = (self.observation_width, self.action_width);
         let start = if self.len < self.capacity { 0 } else { self.next };
         let slot = |k: usize| (start + k) % self.capacity;
+        // Each transition's values are contiguous, as a column of the batch is.
         let columns = |data: &[f32], width: usize| {
-            DMatrix::from_fn(width, picked.len(), |r, c| data[slot(picked[c]) * width + r])
+            let mut values = Vec::with_capacity(width * picked.len());
+            for &k in picked {
+                let from = slot(k) * width;
+                values.extend_from_slice(&data[from..from + width]);
+            }
+            DMatrix::from_vec(width, picked.len(), values)
         };
         Batch {
             observations: columns(&self.observations, o),

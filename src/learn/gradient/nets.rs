@@ -31,12 +31,11 @@ pub struct Network {
     pub layers: Vec<Dense>,
 }
 
-/// What a forward pass keeps for the backward pass: each layer's input (`inputs x batch`) and
-/// pre-activation (`outputs x batch`).
+/// What a forward pass keeps for the backward pass: each layer's input (`inputs x batch`). A
+/// hidden layer's ReLU passes gradient where its output, the next layer's input, is positive.
 #[derive(Debug, Clone)]
 pub struct Tape {
     inputs: Vec<DMatrix<f32>>,
-    pre_activations: Vec<DMatrix<f32>>,
 }
 
 /// A gradient (or any per-parameter quantity: Adam's moments) shaped like a network.
@@ -137,7 +136,7 @@ impl Network {
 
     /// [`Network::forward`], keeping what [`Network::backward`] needs.
     pub fn forward_tape(&self, x: &DMatrix<f32>) -> (DMatrix<f32>, Tape) {
-        let mut tape = Tape { inputs: Vec::new(), pre_activations: Vec::new() };
+        let mut tape = Tape { inputs: Vec::new() };
         let y = self.pass(x, Some(&mut tape));
         (y, tape)
     }
@@ -160,14 +159,14 @@ impl Network {
                 a.as_slice(),
                 z.as_mut_slice(),
             );
-            if let Some(tape) = tape.as_deref_mut() {
-                tape.inputs.push(a);
-                tape.pre_activations.push(z.clone());
-            }
             if l != last {
                 z.apply(|v| *v = v.max(0.0));
             }
-            a = z;
+            if let Some(tape) = tape.as_deref_mut() {
+                tape.inputs.push(std::mem::replace(&mut a, z));
+            } else {
+                a = z;
+            }
         }
         a
     }
@@ -209,11 +208,10 @@ impl Network {
             let (outputs, inputs) = self.layers[l].weights.shape();
             let shape = Shape { inputs, outputs, batch };
             if l != depth - 1 {
-                // Through the ReLU: no gradient where the unit was off (TensorFlow's choice at 0).
-                for (d, &z) in delta.as_mut_slice().iter_mut().zip(tape.pre_activations[l].as_slice()) {
-                    if z <= 0.0 {
-                        *d = 0.0;
-                    }
+                // Through the ReLU: no gradient where the unit was off, its output max(z, 0) not
+                // positive (z <= 0: TensorFlow's choice at 0; and a NaN z, whose output is 0).
+                for (d, &a) in delta.as_mut_slice().iter_mut().zip(tape.inputs[l + 1].as_slice()) {
+                    *d = if a > 0.0 { *d } else { 0.0 };
                 }
             }
             if parameters {
