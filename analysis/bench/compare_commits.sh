@@ -13,6 +13,12 @@
 #
 #   ROUNDS=3 analysis/bench/compare_commits.sh main~1 main --pipeline pipelines/dql.toml
 #
+# With `--training [bench-training options...]` it runs `mfea-rl bench-training` instead (the
+# gradient learners' env steps per second), the two commits alternately, and ends with each
+# one's best per learner and settings:
+#
+#   analysis/bench/compare_commits.sh main~1 main --training --steps 10000
+#
 # With KEEP=DIR, NEW's output of the last round is moved to DIR (which must not exist) instead
 # of removed: the results of the timed run, for the reports.
 #
@@ -59,6 +65,21 @@ if [ "${options[0]}" = "--pipeline" ]; then
     done
     awk -v a="$(sort -g "$work/seconds-$old" | head -1)" -v b="$(sort -g "$work/seconds-$new" | head -1)" \
         -v old="$old" -v new="$new" 'BEGIN { printf "ratio of the fastest, %s / %s: %.2fx\n", old, new, a / b }'
+    exit 0
+fi
+if [ "${options[0]}" = "--training" ]; then
+    for round in $(seq "${ROUNDS:-2}"); do
+        for rev in "$old" "$new"; do
+            echo "== $rev ($(git -C "$root" rev-parse --short "$rev")), round $round"
+            "$work/mfea-rl-$rev" bench-training "${options[@]:1}" | tee -a "$work/training-$rev"
+        done
+    done
+    echo "== best of each (env steps/s)"
+    printf '%-8s %-12s %-8s %12s %12s %8s\n' learner task settings "$old" "$new" ratio
+    # Rows: learner, task, settings, env steps, updates, seconds, steps/s.
+    best() { awk 'NF == 7 && $7 ~ /^[0-9]+$/ { k = $1 "|" $2 "|" $3; if ($7 > b[k]) b[k] = $7 } END { for (k in b) print k, b[k] }' "$1" | sort; }
+    join -j1 <(best "$work/training-$old") <(best "$work/training-$new") | tr '|' ' ' |
+        awk '{ printf "%-8s %-12s %-8s %12d %12d %7.2fx\n", $1, $2, $3, $4, $5, $5 / $4 }'
     exit 0
 fi
 for round in $(seq "${ROUNDS:-2}"); do
