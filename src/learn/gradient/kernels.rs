@@ -11,9 +11,9 @@
 //! Every product is rounded, then added: never fused (Rust does not contract `a * b + c`, and
 //! nothing here calls `mul_add`). The loops are vectorised along a dimension that is never
 //! summed over, so the width of the vector unit changes how many results are computed at once,
-//! never how any of them is computed. The wider variants ([`Level`]) are the same code compiled
-//! for AVX2 with FMA available, and for AVX-512: a test runs each this CPU has and compares the
-//! bits. A matrix library would instead pick its kernel (FMA or not, blocked or not) on the CPU
+//! never how any of them is computed. Each [`Level`] (plain arrays, SSE2, AVX2 in a function
+//! built with FMA available) runs the same loops on its own eight-lane type: a test runs each
+//! this CPU has and compares the bits. A matrix library would instead pick its kernel (FMA or not, blocked or not) on the CPU
 //! at run time, which is why the learners do not call one.
 //!
 //! Matrices are nalgebra's column-major storage: `W` (`outputs x inputs`) at `w[i * outputs +
