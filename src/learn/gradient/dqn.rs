@@ -9,13 +9,16 @@
 //! Not here: acting, exploration and when to update (the training loop decides).
 
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 
 use crate::engine::UpdateSummary;
 
 use super::adam::{Adam, AdamOptions};
 use super::exploration::argmax;
+use super::kernels::PACK;
 use super::memory::Batch;
-use super::nets::Network;
+use super::nets::{Gradients, Network};
+use super::pack::{Pack, interleave, lane_matrix, shape_of};
 
 /// How the target network follows the online one.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,15 +88,26 @@ impl DqnUpdate {
 
     /// One update on `batch` (its actions: one row of action indices).
     pub fn update(&mut self, batch: &Batch) -> UpdateSummary {
+        let next_target = self.target.forward(&batch.next_observations);
+        let next_online = self.options.double.then(|| self.online.forward(&batch.next_observations));
+        let (q, tape) = self.online.forward_tape(&batch.observations);
+        let loss = self.loss(batch, &q, &next_target, next_online.as_ref());
+        let gradients = self.online.gradients(&tape, &loss.d_q);
+        self.step(&loss, &gradients)
+    }
+
+    /// The loss of `batch` given the online network's `q` on its observations, the target
+    /// network's values of its next observations and (double DQN) the online network's.
+    fn loss(
+        &self,
+        batch: &Batch,
+        q: &DMatrix<f32>,
+        next_target: &DMatrix<f32>,
+        next_online: Option<&DMatrix<f32>>,
+    ) -> Loss {
         let o = self.options;
         let size = batch.rewards.len();
-        let next_target = self.target.forward(&batch.next_observations);
-        let next_actions = if o.double {
-            argmax_columns(&self.online.forward(&batch.next_observations))
-        } else {
-            argmax_columns(&next_target)
-        };
-        let (q, tape) = self.online.forward_tape(&batch.observations);
+        let next_actions = argmax_columns(next_online.unwrap_or(next_target));
         let mut d_q = DMatrix::zeros(q.nrows(), size);
         let mut loss = 0.0;
         for c in 0..size {
@@ -104,25 +118,105 @@ impl DqnUpdate {
             d_q[(action, c)] = slope / size as f32;
         }
         let mean_q = q.column_iter().map(|c| c.max()).sum::<f32>() / size as f32;
-        let gradients = self.online.gradients(&tape, &d_q);
-        let gradient_norm = self.adam.step(&mut self.online, &gradients);
+        Loss { value: loss / size as f32, mean_q, d_q }
+    }
+
+    /// The Adam step with the online network's `gradients` of `loss`, then the target network's.
+    fn step(&mut self, loss: &Loss, gradients: &Gradients) -> UpdateSummary {
+        let gradient_norm = self.adam.step(&mut self.online, gradients);
         self.updates += 1;
-        match o.target {
+        match self.options.target {
             TargetUpdate::Soft(tau) => self.target.blend_towards(&self.online, tau),
             TargetUpdate::Hard(every) if self.updates.is_multiple_of(every) => {
                 self.target = self.online.clone()
             }
             TargetUpdate::Hard(_) => {}
         }
-        UpdateSummary { loss: loss / size as f32, mean_q, gradient_norm }
+        UpdateSummary { loss: loss.value, mean_q: loss.mean_q, gradient_norm }
     }
+}
+
+/// An update's loss, its mean greedy value and its gradient with respect to the online
+/// network's outputs.
+struct Loss {
+    value: f32,
+    mean_q: f32,
+    d_q: DMatrix<f32>,
+}
+
+/// [`DqnUpdate::update`] of each learner on its batch (`batches[k]` for `learners[k]`), the
+/// networks' passes computed eight learners at a time: learners of one network shape and batch
+/// size share packs, in order. Each learner ends as its own `update` leaves it, bit for bit,
+/// whatever the others are and on any thread count (the packs run in parallel on rayon's pool);
+/// returns each learner's summary, in order.
+pub fn update_together(learners: &mut [&mut DqnUpdate], batches: &[&Batch]) -> Vec<UpdateSummary> {
+    assert_eq!(learners.len(), batches.len(), "one batch per learner");
+    // Packs: learners of one shape and batch size, in order, eight at most.
+    let key = |k: usize| (shape_of(&learners[k].online), batches[k].rewards.len());
+    let mut packs: Vec<Vec<usize>> = Vec::new();
+    for k in 0..learners.len() {
+        match packs.iter_mut().find(|members| members.len() < PACK && key(members[0]) == key(k)) {
+            Some(members) => members.push(k),
+            None => packs.push(vec![k]),
+        }
+    }
+    let count = learners.len();
+    let mut slots: Vec<Option<&mut DqnUpdate>> = learners.iter_mut().map(|l| Some(&mut **l)).collect();
+    let work: Vec<Vec<(usize, &mut DqnUpdate)>> = packs
+        .iter()
+        .map(|members| members.iter().map(|&k| (k, slots[k].take().expect("in one pack"))).collect())
+        .collect();
+    let mut summaries: Vec<Option<UpdateSummary>> = vec![None; count];
+    let done: Vec<Vec<(usize, UpdateSummary)>> = work
+        .into_par_iter()
+        .map(|mut members| {
+            let indices: Vec<usize> = members.iter().map(|(k, _)| *k).collect();
+            let mut pack: Vec<&mut DqnUpdate> = members.iter_mut().map(|(_, l)| &mut **l).collect();
+            let pack_batches: Vec<&Batch> = indices.iter().map(|&k| batches[k]).collect();
+            indices.into_iter().zip(update_pack(&mut pack, &pack_batches)).collect()
+        })
+        .collect();
+    for (k, summary) in done.into_iter().flatten() {
+        summaries[k] = Some(summary);
+    }
+    summaries.into_iter().map(|s| s.expect("every learner updated")).collect()
+}
+
+/// [`DqnUpdate::update`] of one to eight learners of one shape and batch size, their passes
+/// in packs.
+fn update_pack(learners: &mut [&mut DqnUpdate], batches: &[&Batch]) -> Vec<UpdateSummary> {
+    let size = batches[0].rewards.len();
+    let (inputs, lanes) = (learners[0].online.inputs(), learners.len());
+    let online = Pack::new(&learners.iter().map(|l| &l.online).collect::<Vec<_>>());
+    let target = Pack::new(&learners.iter().map(|l| &l.target).collect::<Vec<_>>());
+    let packed =
+        |of: fn(&Batch) -> &DMatrix<f32>| interleave(batches.iter().map(|b| of(b).as_slice()), inputs * size);
+    let next = packed(|b| &b.next_observations);
+    let outputs = online.outputs();
+    let next_target = target.forward(next.clone(), size);
+    let next_online = learners[0].options.double.then(|| online.forward(next, size));
+    let (q, tape) = online.forward_tape(packed(|b| &b.observations), size);
+    let lane = |values: &[f32], n| lane_matrix(values, outputs, size, n);
+    let losses: Vec<Loss> = (0..lanes)
+        .map(|n| {
+            // A learner's own options decide (learners of one pack may differ in them).
+            let own_next_online = learners[n].options.double.then(|| match &next_online {
+                Some(values) => lane(values, n),
+                None => learners[n].online.forward(&batches[n].next_observations),
+            });
+            learners[n].loss(batches[n], &lane(&q, n), &lane(&next_target, n), own_next_online.as_ref())
+        })
+        .collect();
+    let d_q = interleave(losses.iter().map(|l| l.d_q.as_slice()), outputs * size);
+    let gradients = online.gradients(&tape, d_q, size);
+    learners.iter_mut().zip(&losses).zip(&gradients).map(|((l, loss), g)| l.step(loss, g)).collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::learn::gradient::ReplayMemory;
-    use crate::rng::rng_for;
+    use crate::rng::{below, rng_for, uniform};
 
     /// Two states, two actions, gamma 0.9, Q* by hand:
     /// s0: a0 -> s1 (r 0), a1 -> end (r 1); s1: a0 -> end (r 2), a1 -> s0 (r 0).
@@ -154,6 +248,69 @@ mod tests {
             dqn.update(&memory.sample(32, &mut rng));
         }
         dqn.online.forward(&DMatrix::identity(2, 2))
+    }
+
+    /// Learner `k` of a mixed group: cartpole's, acrobot's or a smaller network, double DQN or
+    /// not, soft or hard target updates, with its memory of random transitions.
+    fn mixed_learner(k: usize) -> (DqnUpdate, ReplayMemory) {
+        let mut rng = rng_for(100 + k as u64);
+        let widths: &[usize] = [&[4, 16, 16, 16, 2][..], &[6, 16, 16, 16, 3], &[3, 8, 5]][k % 3];
+        let options = DqnOptions {
+            double: k % 4 != 3,
+            target: if k % 5 == 4 { TargetUpdate::Hard(3) } else { TargetUpdate::Soft(0.01) },
+            ..DqnOptions::default()
+        };
+        let (inputs, actions) = (widths[0], widths[widths.len() - 1]);
+        let mut memory = ReplayMemory::new(500, inputs, 1);
+        for _ in 0..200 {
+            let mut state = || (0..inputs).map(|_| uniform(&mut rng, -1.0, 1.0) as f32).collect::<Vec<_>>();
+            let (s, next) = (state(), state());
+            let action = below(actions, &mut rng) as f32;
+            memory.push(&s, &[action], uniform(&mut rng, -1.0, 1.0) as f32, &next, below(10, &mut rng) == 0);
+        }
+        (DqnUpdate::new(Network::glorot_uniform(widths, &mut rng), options), memory)
+    }
+
+    fn summary_bits(s: &UpdateSummary) -> [u32; 3] {
+        [s.loss.to_bits(), s.mean_q.to_bits(), s.gradient_norm.to_bits()]
+    }
+
+    #[test]
+    fn learners_updated_together_end_bit_for_bit_as_each_alone_on_any_thread_count() {
+        for group in [1, 2, 5, 13] {
+            // Alone: each learner's own updates, one after another.
+            let alone: Vec<(DqnUpdate, Vec<[u32; 3]>)> = (0..group)
+                .map(|k| {
+                    let (mut dqn, memory) = mixed_learner(k);
+                    let mut rng = rng_for(k as u64);
+                    let summaries =
+                        (0..12).map(|_| summary_bits(&dqn.update(&memory.sample(32, &mut rng)))).collect();
+                    (dqn, summaries)
+                })
+                .collect();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a pool");
+                let (mut learners, memories): (Vec<DqnUpdate>, Vec<ReplayMemory>) =
+                    (0..group).map(mixed_learner).unzip();
+                let mut rngs: Vec<_> = (0..group).map(|k| rng_for(k as u64)).collect();
+                let mut summaries = vec![Vec::new(); group];
+                for _ in 0..12 {
+                    let batches: Vec<Batch> =
+                        memories.iter().zip(&mut rngs).map(|(m, r)| m.sample(32, r)).collect();
+                    let mut refs: Vec<&mut DqnUpdate> = learners.iter_mut().collect();
+                    let done =
+                        pool.install(|| update_together(&mut refs, &batches.iter().collect::<Vec<_>>()));
+                    for (k, s) in done.iter().enumerate() {
+                        summaries[k].push(summary_bits(s));
+                    }
+                }
+                for k in 0..group {
+                    let what = format!("learner {k} of {group} on {threads} threads");
+                    assert_eq!(summaries[k], alone[k].1, "{what}: summaries");
+                    assert_eq!(learners[k], alone[k].0, "{what}: networks, moments, counts");
+                }
+            }
+        }
     }
 
     #[test]

@@ -16,6 +16,11 @@
 //! this CPU has and compares the bits. A matrix library would instead pick its kernel (FMA or not, blocked or not) on the CPU
 //! at run time, which is why the learners do not call one.
 //!
+//! The packed kernels compute the same three products for eight networks of one shape at once,
+//! each value eight lanes wide (lane `l` network `l`'s): vectorised along the networks, each
+//! lane in the order above. So a network's results are the same bits whether it is computed
+//! alone or in a pack, whatever the other lanes hold.
+//!
 //! Matrices are nalgebra's column-major storage: `W` (`outputs x inputs`) at `w[i * outputs +
 //! o]`, a batch (`features x batch`) one sample after another.
 //!
@@ -214,6 +219,140 @@ unsafe fn input_gradient_body<V: Lanes8>(
     // Sample c's input gradient: W's rows (one per output) times delta[o, c].
     // SAFETY: the caller's (the CPU has V's instructions).
     unsafe { sweep::<V>(da, inputs, |c| &delta[c * outputs..], wt, inputs, 1, outputs) };
+}
+
+dispatch!(
+    /// [`dense`] for a pack of eight networks of one shape: every value is eight lanes (`[f32;
+    /// 8]`, lane `l` network `l`'s), laid out as [`dense`]'s scalars are (`w[(i * outputs + o) *
+    /// 8 + l]`, `x[(c * inputs + i) * 8 + l]`). Each lane is computed in [`dense`]'s order.
+    dense_packed, dense_packed_body, (shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32])
+);
+dispatch!(
+    /// [`weight_gradient`] for a pack of eight networks (see [`dense_packed`]).
+    weight_gradient_packed, weight_gradient_packed_body,
+    (shape: Shape, delta: &[f32], a: &[f32], dw: &mut [f32])
+);
+dispatch!(
+    /// [`input_gradient`] for a pack of eight networks (see [`dense_packed`]).
+    input_gradient_packed, input_gradient_packed_body,
+    (shape: Shape, w: &[f32], delta: &[f32], da: &mut [f32])
+);
+
+/// Eight f32 lanes per value: the packed kernels' unit.
+pub(super) const PACK: usize = 8;
+
+/// Results in blocks of this many independent chains, which share one of their operands' loads.
+const CHAINS: usize = 4;
+
+/// `P` sums of `terms` lane-wise products, sum `q` = `(((0 + x(0, q) y(0, q)) + x(1, q) y(1,
+/// q)) + ...)`, with `x(k, q)` and `y(k, q)` the offsets (in f32) of eight lanes.
+///
+/// # Safety
+/// The CPU must have `V`'s instructions and every offset must leave eight values in bounds.
+#[inline(always)]
+unsafe fn chains<V: Lanes8, const P: usize>(
+    terms: usize,
+    xs: &[f32],
+    x: impl Fn(usize, usize) -> usize,
+    ys: &[f32],
+    y: impl Fn(usize, usize) -> usize,
+) -> [V; P] {
+    // SAFETY: the caller's.
+    unsafe {
+        let mut acc = [V::zero(); P];
+        for k in 0..terms {
+            for (q, sum) in acc.iter_mut().enumerate() {
+                let product = V::load(xs.as_ptr().add(x(k, q))).mul(V::load(ys.as_ptr().add(y(k, q))));
+                *sum = sum.add(product);
+            }
+        }
+        acc
+    }
+}
+
+/// Splits `0..n` into the starts of blocks of [`CHAINS`] and then of one.
+fn blocks(n: usize) -> impl Iterator<Item = (usize, bool)> {
+    let full = n / CHAINS * CHAINS;
+    (0..full).step_by(CHAINS).map(|s| (s, true)).chain((full..n).map(|s| (s, false)))
+}
+
+#[inline(always)]
+unsafe fn dense_packed_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32]) {
+    let Shape { inputs, outputs, batch } = shape;
+    let (w, b, x, z) = (
+        &w[..inputs * outputs * PACK],
+        &b[..outputs * PACK],
+        &x[..inputs * batch * PACK],
+        &mut z[..outputs * batch * PACK],
+    );
+    let weight = |o: usize| move |i: usize, _: usize| (i * outputs + o) * PACK;
+    let sample = |c: usize| move |i: usize, q: usize| ((c + q) * inputs + i) * PACK;
+    // SAFETY: the caller's (the CPU has V's instructions); the offsets stay below the lengths
+    // the slices were cut to.
+    unsafe {
+        for (c, full) in blocks(batch) {
+            for o in 0..outputs {
+                let bias = V::load(b.as_ptr().add(o * PACK));
+                let mut store = |q: usize, sum: V| {
+                    sum.add(bias).store(z.as_mut_ptr().add(((c + q) * outputs + o) * PACK))
+                };
+                if full {
+                    let sums = chains::<V, CHAINS>(inputs, w, weight(o), x, sample(c));
+                    sums.into_iter().enumerate().for_each(|(q, s)| store(q, s));
+                } else {
+                    store(0, chains::<V, 1>(inputs, w, weight(o), x, sample(c))[0]);
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+unsafe fn weight_gradient_packed_body<V: Lanes8>(shape: Shape, delta: &[f32], a: &[f32], dw: &mut [f32]) {
+    let Shape { inputs, outputs, batch } = shape;
+    let (delta, a, dw) =
+        (&delta[..outputs * batch * PACK], &a[..inputs * batch * PACK], &mut dw[..inputs * outputs * PACK]);
+    let error = |o: usize| move |c: usize, q: usize| (c * outputs + o + q) * PACK;
+    let input = |i: usize| move |c: usize, _: usize| (c * inputs + i) * PACK;
+    // SAFETY: as in `dense_packed_body`.
+    unsafe {
+        for i in 0..inputs {
+            for (o, full) in blocks(outputs) {
+                let mut store =
+                    |q: usize, sum: V| sum.store(dw.as_mut_ptr().add((i * outputs + o + q) * PACK));
+                if full {
+                    let sums = chains::<V, CHAINS>(batch, delta, error(o), a, input(i));
+                    sums.into_iter().enumerate().for_each(|(q, s)| store(q, s));
+                } else {
+                    store(0, chains::<V, 1>(batch, delta, error(o), a, input(i))[0]);
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+unsafe fn input_gradient_packed_body<V: Lanes8>(shape: Shape, w: &[f32], delta: &[f32], da: &mut [f32]) {
+    let Shape { inputs, outputs, batch } = shape;
+    let (w, delta, da) =
+        (&w[..inputs * outputs * PACK], &delta[..outputs * batch * PACK], &mut da[..inputs * batch * PACK]);
+    let weight = |i: usize| move |o: usize, _: usize| (i * outputs + o) * PACK;
+    let error = |c: usize| move |o: usize, q: usize| ((c + q) * outputs + o) * PACK;
+    // SAFETY: as in `dense_packed_body`.
+    unsafe {
+        for (c, full) in blocks(batch) {
+            for i in 0..inputs {
+                let mut store =
+                    |q: usize, sum: V| sum.store(da.as_mut_ptr().add(((c + q) * inputs + i) * PACK));
+                if full {
+                    let sums = chains::<V, CHAINS>(outputs, w, weight(i), delta, error(c));
+                    sums.into_iter().enumerate().for_each(|(q, s)| store(q, s));
+                } else {
+                    store(0, chains::<V, 1>(outputs, w, weight(i), delta, error(c))[0]);
+                }
+            }
+        }
+    }
 }
 
 /// [`combine`] over each `width`-long piece `n` of `out`, with the scalars `scalars(n)`: in
@@ -510,6 +649,49 @@ mod tests {
 
     fn bits(values: &[f32]) -> Vec<u32> {
         values.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// Lane `l` of `packed` (eight lanes per value).
+    fn lane(packed: &[f32], l: usize) -> Vec<f32> {
+        packed.chunks_exact(PACK).map(|lanes| lanes[l]).collect()
+    }
+
+    #[test]
+    fn every_lane_of_the_packed_kernels_computes_the_stated_order_on_every_level() {
+        let mut rng = rng_for(23);
+        let mut random =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| uniform(&mut rng, -3.0, 3.0) as f32).collect() };
+        for (inputs, outputs) in [(4, 16), (16, 16), (16, 2), (6, 3), (32, 1), (7, 5)] {
+            for batch in [1, 32, 13] {
+                let shape = Shape { inputs, outputs, batch };
+                let (w, b, x) =
+                    (random(inputs * outputs * PACK), random(outputs * PACK), random(inputs * batch * PACK));
+                let mut delta = random(outputs * batch * PACK);
+                delta.iter_mut().step_by(5).for_each(|d| *d = 0.0);
+                for level in Level::available() {
+                    let mut z = vec![f32::NAN; outputs * batch * PACK];
+                    let mut dw = vec![f32::NAN; outputs * inputs * PACK];
+                    let mut da = vec![f32::NAN; inputs * batch * PACK];
+                    dense_packed(level, shape, &w, &b, &x, &mut z);
+                    weight_gradient_packed(level, shape, &delta, &x, &mut dw);
+                    input_gradient_packed(level, shape, &w, &delta, &mut da);
+                    for l in 0..PACK {
+                        let expected =
+                            by_definition(shape, &lane(&w, l), &lane(&b, l), &lane(&x, l), &lane(&delta, l));
+                        for (what, got, want) in
+                            [("z", &z, &expected[0]), ("dW", &dw, &expected[1]), ("da", &da, &expected[2])]
+                        {
+                            assert_eq!(
+                                bits(&lane(got, l)),
+                                bits(want),
+                                "{what}, lane {l} on {} for {inputs} -> {outputs}, batch {batch}",
+                                level.name()
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
