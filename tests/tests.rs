@@ -21,6 +21,7 @@ mod gymnasium_bridge;
 mod gymnasium_golden;
 mod hybrid;
 mod learners_on_gymnasium;
+mod learners_together;
 mod log_digests;
 mod mfea_engine;
 mod newcomer;

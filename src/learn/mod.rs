@@ -2,14 +2,16 @@
 //! pass, Adam, the replay memory, exploration, the DQN and DDPG updates) and the learners made
 //! of them, DQN, DDPG, the traditional transfer learning that chains them (`dql-transfer`) and
 //! every task at once on a shared trunk (`multitask-dql`, `trunk`), as learners of the engine
-//! (`train`). Pure: no I/O, every random draw from an explicit [`Rng`](crate::rng::Rng).
+//! (`train`), also many runs at once in lockstep (`together`). Pure: no I/O, every random draw from an explicit [`Rng`](crate::rng::Rng).
 //!
 //! Not here: recording (the recorder observes these learners as it observes MFEA).
 
 pub mod gradient;
+mod together;
 mod train;
 mod trunk;
 
+pub use together::{TogetherRun, execute_together};
 pub use train::{
     CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings,
     MultitaskSettings, Phase, TrainingSettings, TrainingState, TransferSettings, action_bounds, copy_layers,

@@ -30,7 +30,7 @@ use super::trunk::SharedTrunk;
 use crate::bridge::Session;
 use crate::engine::{
     Best, Divergence, Event, FinishedEvent, GenerationEvent, GenomeEvent, Operator, TrainingEpisode,
-    UpdateEvent,
+    UpdateEvent, UpdateSummary,
 };
 use crate::engine::{Learner, Observer};
 use crate::env::{
@@ -460,6 +460,18 @@ impl Agent {
         }
     }
 
+    /// A DQN update's event, once made (by [`DqnUpdate::update`] or with others).
+    fn dqn_updated(&self, task: usize, step: u64, summary: UpdateSummary) -> UpdateEvent {
+        let Agent::Dqn { update, exploration } = self else { unreachable!("a DQN agent") };
+        UpdateEvent::Dqn {
+            task,
+            number: update.updates,
+            step,
+            summary,
+            exploration: exploration.parameter(step),
+        }
+    }
+
     fn new_episode(&mut self) {
         if let Agent::Ddpg { noise, .. } = self {
             noise.reset();
@@ -468,15 +480,9 @@ impl Agent {
 
     fn update(&mut self, task: usize, batch: &Batch, step: u64) -> UpdateEvent {
         match self {
-            Agent::Dqn { update, exploration } => {
+            Agent::Dqn { update, .. } => {
                 let summary = update.update(batch);
-                UpdateEvent::Dqn {
-                    task,
-                    number: update.updates,
-                    step,
-                    summary,
-                    exploration: exploration.parameter(step),
-                }
+                self.dqn_updated(task, step, summary)
             }
             Agent::Ddpg { update, noise, updates, actor_warmup } => {
                 let summary = update.update(batch, step > *actor_warmup);
@@ -596,6 +602,26 @@ impl<'e> TrainingState<'e> {
     /// Updates of every phase.
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// Run `which`'s DQN update, if its learner is DQN.
+    pub(super) fn dqn_mut(&mut self, which: usize) -> Option<&mut DqnUpdate> {
+        match &mut self.runs[which].agent {
+            Agent::Dqn { update, .. } => Some(update),
+            Agent::Ddpg { .. } => None,
+        }
+    }
+
+    /// The event of run `which`'s DQN update made with others, at its current env step.
+    pub(super) fn dqn_updated(&self, which: usize, task: usize, summary: UpdateSummary) -> UpdateEvent {
+        let run = &self.runs[which];
+        run.agent.dqn_updated(task, run.step, summary)
+    }
+
+    /// Run `which`'s update of its own (the ones not made with others).
+    pub(super) fn update_alone(&mut self, which: usize, task: usize, batch: &Batch) -> UpdateEvent {
+        let run = &mut self.runs[which];
+        run.agent.update(task, batch, run.step)
     }
 }
 
@@ -839,11 +865,26 @@ impl<'e> GradientLearner<'e> {
         which: usize,
         observer: &mut dyn Observer,
     ) -> Result<()> {
-        let evaluator: &'e Evaluator = self.evaluator;
+        let stepped = self.take_step(state, which)?;
+        if stepped.updating {
+            for _ in 0..self.settings.training.gradient_steps {
+                let batch = self.sample(state, which);
+                let update = state.update_alone(which, stepped.task, &batch);
+                if self.record_update(state, update, observer)? {
+                    break;
+                }
+            }
+        }
+        self.finish_step(state, which, stepped, observer)
+    }
+
+    /// The first part of [`GradientLearner::train_step`]: act, step the environment, store the
+    /// transition; says whether updates are due.
+    pub(super) fn take_step(&self, state: &mut TrainingState<'e>, which: usize) -> Result<Stepped> {
         let training = &self.settings.training;
         let phase = if self.settings.algorithm.concurrent() { which } else { state.phase };
-        let Phase { task, steps, .. } = self.phases[phase];
-        let max_steps = evaluator.settings().max_steps;
+        let Phase { task, .. } = self.phases[phase];
+        let max_steps = self.evaluator.settings().max_steps;
         let run = &mut state.runs[which];
         let mut ongoing = match run.episode.take() {
             Some(ongoing) => ongoing,
@@ -865,24 +906,48 @@ impl<'e> GradientLearner<'e> {
         ongoing.ret += reward;
         ongoing.obs = next;
         let updating = run.step > training.warmup && run.step.is_multiple_of(training.train_interval);
-        if updating {
-            for _ in 0..training.gradient_steps {
-                let batch = run.memory.sample(training.batch, &mut run.rng);
-                let update = run.agent.update(task, &batch, run.step);
-                state.updates += 1;
-                let diverged = update.divergence(state.iteration);
-                // The update that diverged is recorded whatever `log_every` says.
-                if state.updates.is_multiple_of(training.log_every) || diverged.is_some() {
-                    observer.observe(Event::Update { iteration: state.iteration, update: &update })?;
-                }
-                if diverged.is_some() {
-                    state.diverged = diverged;
-                    break;
-                }
-            }
-        }
+        Ok(Stepped { task, phase, ongoing, flags, updating })
+    }
+
+    /// A batch for run `which`'s next update, from its memory and stream.
+    pub(super) fn sample(&self, state: &mut TrainingState<'e>, which: usize) -> Batch {
         let run = &mut state.runs[which];
-        if flags.terminated || flags.truncated || run.step == steps {
+        run.memory.sample(self.settings.training.batch, &mut run.rng)
+    }
+
+    /// Counts and reports an update (every `log_every`-th, and the one that diverged); says
+    /// whether it diverged, which ends the run.
+    pub(super) fn record_update(
+        &self,
+        state: &mut TrainingState<'e>,
+        update: UpdateEvent,
+        observer: &mut dyn Observer,
+    ) -> Result<bool> {
+        state.updates += 1;
+        let diverged = update.divergence(state.iteration);
+        // The update that diverged is recorded whatever `log_every` says.
+        if state.updates.is_multiple_of(self.settings.training.log_every) || diverged.is_some() {
+            observer.observe(Event::Update { iteration: state.iteration, update: &update })?;
+        }
+        let stop = diverged.is_some();
+        if stop {
+            state.diverged = diverged;
+        }
+        Ok(stop)
+    }
+
+    /// The last part of [`GradientLearner::train_step`], after the updates: reports the episode
+    /// if it ended, spreads the shared trunk after an update.
+    pub(super) fn finish_step(
+        &self,
+        state: &mut TrainingState<'e>,
+        which: usize,
+        stepped: Stepped,
+        observer: &mut dyn Observer,
+    ) -> Result<()> {
+        let Stepped { task, phase, ongoing, flags, updating } = stepped;
+        let run = &mut state.runs[which];
+        if flags.terminated || flags.truncated || run.step == self.phases[phase].steps {
             observer.observe(Event::TrainingEpisode {
                 iteration: state.iteration,
                 episode: &TrainingEpisode {
@@ -907,6 +972,68 @@ impl<'e> GradientLearner<'e> {
         }
         Ok(())
     }
+
+    /// Begins an iteration of a learner that trains one phase at a time: starts the next phase
+    /// if the current one is done (with copied layers, its start evaluated is the whole
+    /// iteration: `None`); else the env step the iteration trains up to.
+    pub(super) fn begin_iteration(
+        &self,
+        state: &mut TrainingState<'e>,
+        observer: &mut dyn Observer,
+    ) -> Result<Option<u64>> {
+        let training = &self.settings.training;
+        state.iteration += 1;
+        if state.runs[0].step >= self.phases[state.phase].steps {
+            let done = self.phases[state.phase].task;
+            state.finals[done] = Some(state.runs[0].agent.policy().clone());
+            state.phase += 1;
+            let phase = self.phases[state.phase];
+            let fresh = state.fresh[phase.task].take().expect("a task's phase starts once");
+            state.runs = vec![self.start(state.phase, fresh, &state.finals)?];
+            if let Some(copy) = phase.copy {
+                let parents = vec![state.latest[copy.source].genome_id, state.latest[phase.task].genome_id];
+                let network = state.runs[0].agent.policy().clone();
+                self.snapshot(state, phase.task, &network, Operator::Transfer, parents, observer)?;
+                self.report(state, observer)?;
+                return Ok(None);
+            }
+        }
+        let steps = self.phases[state.phase].steps;
+        Ok(Some(
+            ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps),
+        ))
+    }
+
+    /// Whether an iteration begun with [`GradientLearner::begin_iteration`] trains on: its phase
+    /// below `until` env steps and nothing diverged.
+    pub(super) fn trains_on(&self, state: &TrainingState<'e>, until: u64) -> bool {
+        state.runs[0].step < until && state.diverged.is_none()
+    }
+
+    /// Ends an iteration begun with [`GradientLearner::begin_iteration`]: the network as
+    /// trained, evaluated (unless training diverged), and the iteration's report.
+    pub(super) fn end_iteration(
+        &self,
+        state: &mut TrainingState<'e>,
+        observer: &mut dyn Observer,
+    ) -> Result<()> {
+        if state.diverged.is_none() {
+            let task = self.phases[state.phase].task;
+            let parents = vec![state.latest[task].genome_id];
+            let network = state.runs[0].agent.policy().clone();
+            self.snapshot(state, task, &network, Operator::Gradient, parents, observer)?;
+        }
+        self.report(state, observer)
+    }
+}
+
+/// An env step taken by [`GradientLearner::take_step`], its updates not made yet.
+pub(super) struct Stepped {
+    pub(super) task: usize,
+    phase: usize,
+    ongoing: Ongoing,
+    flags: StepFlags,
+    pub(super) updating: bool,
 }
 
 impl<'e> Learner for GradientLearner<'e> {
@@ -956,9 +1083,9 @@ impl<'e> Learner for GradientLearner<'e> {
         mut state: TrainingState<'e>,
         observer: &mut dyn Observer,
     ) -> Result<TrainingState<'e>> {
-        let training = &self.settings.training;
-        state.iteration += 1;
         if self.settings.algorithm.concurrent() {
+            let training = &self.settings.training;
+            state.iteration += 1;
             // A step of every task in turn, up to the next multiple of `eval_every`.
             let steps = self.phases[0].steps;
             let until = ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every))
@@ -983,35 +1110,11 @@ impl<'e> Learner for GradientLearner<'e> {
             self.report(&state, observer)?;
             return Ok(state);
         }
-        if state.runs[0].step >= self.phases[state.phase].steps {
-            let done = self.phases[state.phase].task;
-            state.finals[done] = Some(state.runs[0].agent.policy().clone());
-            state.phase += 1;
-            let phase = self.phases[state.phase];
-            let fresh = state.fresh[phase.task].take().expect("a task's phase starts once");
-            state.runs = vec![self.start(state.phase, fresh, &state.finals)?];
-            if let Some(copy) = phase.copy {
-                let parents = vec![state.latest[copy.source].genome_id, state.latest[phase.task].genome_id];
-                let network = state.runs[0].agent.policy().clone();
-                self.snapshot(&mut state, phase.task, &network, Operator::Transfer, parents, observer)?;
-                self.report(&state, observer)?;
-                return Ok(state);
-            }
-        }
-        let Phase { task, steps, .. } = self.phases[state.phase];
-        let until =
-            ((state.runs[0].step / training.eval_every + 1).saturating_mul(training.eval_every)).min(steps);
-        while state.runs[0].step < until && state.diverged.is_none() {
+        let Some(until) = self.begin_iteration(&mut state, observer)? else { return Ok(state) };
+        while self.trains_on(&state, until) {
             self.train_step(&mut state, 0, observer)?;
         }
-        if state.diverged.is_some() {
-            self.report(&state, observer)?;
-            return Ok(state);
-        }
-        let parents = vec![state.latest[task].genome_id];
-        let network = state.runs[0].agent.policy().clone();
-        self.snapshot(&mut state, task, &network, Operator::Gradient, parents, observer)?;
-        self.report(&state, observer)?;
+        self.end_iteration(&mut state, observer)?;
         Ok(state)
     }
 
