@@ -250,6 +250,100 @@ pub fn recording_cost(
     Ok(RecordingCost { seconds_without: without, seconds_with: with, log_bytes, messages: messages? })
 }
 
+/// One measured group of gradient learners trained together in lockstep.
+#[derive(Debug, Clone)]
+pub struct LockstepRow {
+    pub learner: &'static str,
+    pub task: String,
+    /// Learners in the group, each its own run (run seeds 1, 2, ...).
+    pub learners: usize,
+    /// Env steps of every learner together.
+    pub env_steps: u64,
+    pub seconds: f64,
+}
+
+impl LockstepRow {
+    /// Env steps per second of the whole group.
+    pub fn steps_per_second(&self) -> f64 {
+        self.env_steps as f64 / self.seconds
+    }
+
+    pub fn steps_per_second_per_learner(&self) -> f64 {
+        self.steps_per_second() / self.learners as f64
+    }
+}
+
+/// Training throughput of groups of `counts` learners trained together in lockstep
+/// (`execute_together`): DQN on `cartpole:A` and `acrobot:A`, DDPG on `pendulum:A`, the paper's
+/// settings, each learner `steps` env steps with a greedy evaluation of one episode at the
+/// start and one at the end; the fastest of `repeat` runs of each group, everything on a pool of `threads`.
+pub fn lockstep_throughput(
+    steps: u64,
+    repeat: usize,
+    counts: &[usize],
+    threads: usize,
+    report: &mut dyn FnMut(&LockstepRow),
+) -> Result<Vec<LockstepRow>> {
+    use crate::config::{AlgorithmSettings, Experiment, ExperimentSettings};
+    use crate::engine::NoObserver;
+    use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings, TogetherRun, execute_together};
+    if steps == 0 || repeat == 0 || threads == 0 || counts.contains(&0) {
+        return Err(Error::InvalidSetting {
+            name: "--steps/--repeat/--threads/--learners",
+            value: "0".into(),
+            rule: "at least 1",
+        });
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+    let mut rows = Vec::new();
+    for (learner, task) in [("dqn", "cartpole:A"), ("dqn", "acrobot:A"), ("ddpg", "pendulum:A")] {
+        let mut settings = GradientSettings::new(GradientAlgorithm::parse(learner).expect("a learner"));
+        settings.training.steps = steps;
+        settings.training.eval_every = steps;
+        let experiment = Experiment {
+            name: format!("bench-{learner}"),
+            tasks: vec![TaskSpec::parse(task)?],
+            // One greedy episode per evaluation: the training is what is measured.
+            settings: ExperimentSettings {
+                algorithm: AlgorithmSettings::Gradient(settings.clone()),
+                episodes: 1,
+                ..ExperimentSettings::default()
+            },
+        };
+        for &count in counts {
+            let mut best = f64::INFINITY;
+            for _ in 0..repeat {
+                let seconds = pool.install(|| -> Result<f64> {
+                    let evaluator = experiment.evaluator()?;
+                    let learners: Vec<GradientLearner> = (1..=count as u64)
+                        .map(|seed| GradientLearner::new(settings.clone(), &evaluator, seed))
+                        .collect::<Result<_>>()?;
+                    let mut observers: Vec<NoObserver> = (0..count).map(|_| NoObserver).collect();
+                    let mut group: Vec<TogetherRun> = learners
+                        .iter()
+                        .zip(observers.iter_mut())
+                        .map(|(learner, observer)| TogetherRun { learner, observer })
+                        .collect();
+                    let started = Instant::now();
+                    execute_together(&mut group)?;
+                    Ok(started.elapsed().as_secs_f64())
+                })?;
+                best = best.min(seconds);
+            }
+            let row = LockstepRow {
+                learner,
+                task: task.to_string(),
+                learners: count,
+                env_steps: steps * count as u64,
+                seconds: best,
+            };
+            report(&row);
+            rows.push(row);
+        }
+    }
+    Ok(rows)
+}
+
 /// One measured training configuration of a gradient learner.
 #[derive(Debug, Clone)]
 pub struct TrainingRow {

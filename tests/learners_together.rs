@@ -3,6 +3,8 @@
 //! learners (DQN on cartpole and acrobot, DDPG on pendulum, `dql-transfer`, `multitask-dql`).
 //! (The packs' thread-count independence: `dqn::update_together`'s unit test.)
 
+use crate::common;
+
 use std::io::Cursor;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -171,4 +173,40 @@ fn every_run_trained_in_a_group_writes_the_log_it_writes_alone() {
             }
         }
     }
+}
+
+#[test]
+fn bench_training_measures_groups_of_learners_in_lockstep_beside_one_alone() {
+    let output =
+        common::mfea_rl(&["bench-training", "--steps", "150", "--repeat", "1", "--learners", "1,3"], "");
+    assert!(output.status.success(), "{}", common::stderr(&output));
+    let text = String::from_utf8_lossy(&output.stdout);
+    let table: Vec<Vec<&str>> = text
+        .lines()
+        .skip_while(|l| !l.contains("per learner"))
+        .skip(1)
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    let groups: Vec<(&str, &str, &str, &str)> = table.iter().map(|r| (r[0], r[1], r[2], r[3])).collect();
+    assert_eq!(
+        groups,
+        [
+            ("dqn", "cartpole:A", "1", "150"),
+            ("dqn", "cartpole:A", "3", "450"),
+            ("dqn", "acrobot:A", "1", "150"),
+            ("dqn", "acrobot:A", "3", "450"),
+            ("ddpg", "pendulum:A", "1", "150"),
+            ("ddpg", "pendulum:A", "3", "450"),
+        ],
+        "{text}"
+    );
+    assert!(table.iter().step_by(2).all(|r| r[7] == "1.00x"), "each group against one learner alone: {text}");
+}
+
+#[test]
+fn bench_training_refuses_a_group_of_no_learners() {
+    let output = common::mfea_rl(&["bench-training", "--learners", "4,0"], "");
+    assert!(!output.status.success());
+    let message = common::stderr(&output);
+    assert!(message.contains("--learners") && message.contains("`0`"), "{message}");
 }

@@ -185,6 +185,10 @@ pub fn update_together(learners: &mut [&mut DqnUpdate], batches: &[&Batch]) -> V
 /// [`DqnUpdate::update`] of one to eight learners of one shape and batch size, their passes
 /// in packs.
 fn update_pack(learners: &mut [&mut DqnUpdate], batches: &[&Batch]) -> Vec<UpdateSummary> {
+    if let ([learner], [batch]) = (&mut *learners, batches) {
+        // A pack of one would compute seven empty lanes: its own update is the same, faster.
+        return vec![learner.update(batch)];
+    }
     let size = batches[0].rewards.len();
     let (inputs, lanes) = (learners[0].online.inputs(), learners.len());
     let online = Pack::new(&learners.iter().map(|l| &l.online).collect::<Vec<_>>());

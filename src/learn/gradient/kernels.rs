@@ -241,9 +241,6 @@ dispatch!(
 /// Eight f32 lanes per value: the packed kernels' unit.
 pub(super) const PACK: usize = 8;
 
-/// Results in blocks of this many independent chains, which share one of their operands' loads.
-const CHAINS: usize = 4;
-
 /// `P` sums of `terms` lane-wise products, sum `q` = `(((0 + x(0, q) y(0, q)) + x(1, q) y(1,
 /// q)) + ...)`, with `x(k, q)` and `y(k, q)` the offsets (in f32) of eight lanes.
 ///
@@ -270,10 +267,38 @@ unsafe fn chains<V: Lanes8, const P: usize>(
     }
 }
 
-/// Splits `0..n` into the starts of blocks of [`CHAINS`] and then of one.
-fn blocks(n: usize) -> impl Iterator<Item = (usize, bool)> {
-    let full = n / CHAINS * CHAINS;
-    (0..full).step_by(CHAINS).map(|s| (s, true)).chain((full..n).map(|s| (s, false)))
+/// For each block of `0..n` (eight results, then four, then one at a time: independent
+/// chains that keep the adders busy and share one operand's loads), `store(first, sums)` with
+/// the block's [`chains`] of `terms` terms.
+///
+/// # Safety
+/// As [`chains`], for every offset of every block.
+#[inline(always)]
+unsafe fn in_blocks<V: Lanes8>(
+    n: usize,
+    terms: usize,
+    xs: &[f32],
+    x: impl Fn(usize, usize, usize) -> usize,
+    ys: &[f32],
+    y: impl Fn(usize, usize, usize) -> usize,
+    mut store: impl FnMut(usize, &[V]),
+) {
+    let mut first = 0;
+    // SAFETY: the caller's.
+    unsafe {
+        while first + 8 <= n {
+            store(first, &chains::<V, 8>(terms, xs, |k, q| x(first, k, q), ys, |k, q| y(first, k, q)));
+            first += 8;
+        }
+        if first + 4 <= n {
+            store(first, &chains::<V, 4>(terms, xs, |k, q| x(first, k, q), ys, |k, q| y(first, k, q)));
+            first += 4;
+        }
+        while first < n {
+            store(first, &chains::<V, 1>(terms, xs, |k, q| x(first, k, q), ys, |k, q| y(first, k, q)));
+            first += 1;
+        }
+    }
 }
 
 #[inline(always)]
@@ -285,24 +310,25 @@ unsafe fn dense_packed_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[
         &x[..inputs * batch * PACK],
         &mut z[..outputs * batch * PACK],
     );
-    let weight = |o: usize| move |i: usize, _: usize| (i * outputs + o) * PACK;
-    let sample = |c: usize| move |i: usize, q: usize| ((c + q) * inputs + i) * PACK;
     // SAFETY: the caller's (the CPU has V's instructions); the offsets stay below the lengths
     // the slices were cut to.
     unsafe {
-        for (c, full) in blocks(batch) {
-            for o in 0..outputs {
-                let bias = V::load(b.as_ptr().add(o * PACK));
-                let mut store = |q: usize, sum: V| {
-                    sum.add(bias).store(z.as_mut_ptr().add(((c + q) * outputs + o) * PACK))
-                };
-                if full {
-                    let sums = chains::<V, CHAINS>(inputs, w, weight(o), x, sample(c));
-                    sums.into_iter().enumerate().for_each(|(q, s)| store(q, s));
-                } else {
-                    store(0, chains::<V, 1>(inputs, w, weight(o), x, sample(c))[0]);
-                }
-            }
+        for o in 0..outputs {
+            let bias = V::load(b.as_ptr().add(o * PACK));
+            // Blocks of samples, which share W's loads.
+            in_blocks::<V>(
+                batch,
+                inputs,
+                w,
+                |_, i, _| (i * outputs + o) * PACK,
+                x,
+                |c, i, q| ((c + q) * inputs + i) * PACK,
+                |c, sums| {
+                    for (q, sum) in sums.iter().enumerate() {
+                        sum.add(bias).store(z.as_mut_ptr().add(((c + q) * outputs + o) * PACK));
+                    }
+                },
+            );
         }
     }
 }
@@ -312,21 +338,23 @@ unsafe fn weight_gradient_packed_body<V: Lanes8>(shape: Shape, delta: &[f32], a:
     let Shape { inputs, outputs, batch } = shape;
     let (delta, a, dw) =
         (&delta[..outputs * batch * PACK], &a[..inputs * batch * PACK], &mut dw[..inputs * outputs * PACK]);
-    let error = |o: usize| move |c: usize, q: usize| (c * outputs + o + q) * PACK;
-    let input = |i: usize| move |c: usize, _: usize| (c * inputs + i) * PACK;
     // SAFETY: as in `dense_packed_body`.
     unsafe {
-        for i in 0..inputs {
-            for (o, full) in blocks(outputs) {
-                let mut store =
-                    |q: usize, sum: V| sum.store(dw.as_mut_ptr().add((i * outputs + o + q) * PACK));
-                if full {
-                    let sums = chains::<V, CHAINS>(batch, delta, error(o), a, input(i));
-                    sums.into_iter().enumerate().for_each(|(q, s)| store(q, s));
-                } else {
-                    store(0, chains::<V, 1>(batch, delta, error(o), a, input(i))[0]);
-                }
-            }
+        for o in 0..outputs {
+            // Blocks of inputs, which share delta's loads.
+            in_blocks::<V>(
+                inputs,
+                batch,
+                delta,
+                |_, c, _| (c * outputs + o) * PACK,
+                a,
+                |i, c, q| (c * inputs + i + q) * PACK,
+                |i, sums| {
+                    for (q, sum) in sums.iter().enumerate() {
+                        sum.store(dw.as_mut_ptr().add(((i + q) * outputs + o) * PACK));
+                    }
+                },
+            );
         }
     }
 }
@@ -336,21 +364,23 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(shape: Shape, w: &[f32], delta: 
     let Shape { inputs, outputs, batch } = shape;
     let (w, delta, da) =
         (&w[..inputs * outputs * PACK], &delta[..outputs * batch * PACK], &mut da[..inputs * batch * PACK]);
-    let weight = |i: usize| move |o: usize, _: usize| (i * outputs + o) * PACK;
-    let error = |c: usize| move |o: usize, q: usize| ((c + q) * outputs + o) * PACK;
     // SAFETY: as in `dense_packed_body`.
     unsafe {
-        for (c, full) in blocks(batch) {
-            for i in 0..inputs {
-                let mut store =
-                    |q: usize, sum: V| sum.store(da.as_mut_ptr().add(((c + q) * inputs + i) * PACK));
-                if full {
-                    let sums = chains::<V, CHAINS>(outputs, w, weight(i), delta, error(c));
-                    sums.into_iter().enumerate().for_each(|(q, s)| store(q, s));
-                } else {
-                    store(0, chains::<V, 1>(outputs, w, weight(i), delta, error(c))[0]);
-                }
-            }
+        for i in 0..inputs {
+            // Blocks of samples, which share W's loads.
+            in_blocks::<V>(
+                batch,
+                outputs,
+                w,
+                |_, o, _| (i * outputs + o) * PACK,
+                delta,
+                |c, o, q| ((c + q) * outputs + o) * PACK,
+                |c, sums| {
+                    for (q, sum) in sums.iter().enumerate() {
+                        sum.store(da.as_mut_ptr().add(((c + q) * inputs + i) * PACK));
+                    }
+                },
+            );
         }
     }
 }
