@@ -233,34 +233,48 @@ dispatch!(
     (shape: Shape, delta: &[f32], a: &[f32], dw: &mut [f32])
 );
 dispatch!(
-    /// [`input_gradient`] for a pack of eight networks (see [`dense_packed`]).
+    /// [`input_gradient`] for a pack of eight networks (see [`dense_packed`]); `wt` is scratch
+    /// for `W` row-major.
     input_gradient_packed, input_gradient_packed_body,
-    (shape: Shape, w: &[f32], delta: &[f32], da: &mut [f32])
+    (shape: Shape, w: &[f32], delta: &[f32], wt: &mut Vec<f32>, da: &mut [f32])
 );
 
 /// Eight f32 lanes per value: the packed kernels' unit.
 pub(super) const PACK: usize = 8;
 
+/// Where one operand of [`chains`] is: chain `q`'s term `k` at offset `first + k * term + q *
+/// chain` (in f32, eight lanes from there).
+#[derive(Clone, Copy)]
+struct Strides {
+    term: usize,
+    chain: usize,
+}
+
 /// `P` sums of `terms` lane-wise products, sum `q` = `(((0 + x(0, q) y(0, q)) + x(1, q) y(1,
-/// q)) + ...)`, with `x(k, q)` and `y(k, q)` the offsets (in f32) of eight lanes.
+/// q)) + ...)`, the operands at `x + k * xs.term + q * xs.chain` and likewise for `y`.
 ///
 /// # Safety
 /// The CPU must have `V`'s instructions and every offset must leave eight values in bounds.
 #[inline(always)]
 unsafe fn chains<V: Lanes8, const P: usize>(
     terms: usize,
-    xs: &[f32],
-    x: impl Fn(usize, usize) -> usize,
-    ys: &[f32],
-    y: impl Fn(usize, usize) -> usize,
+    x: *const f32,
+    xs: Strides,
+    y: *const f32,
+    ys: Strides,
 ) -> [V; P] {
     // SAFETY: the caller's.
     unsafe {
+        // One pointer per chain and operand, each stepped on its own: no chain of address
+        // arithmetic between the loads.
+        let mut xp: [*const f32; P] = std::array::from_fn(|q| x.add(q * xs.chain));
+        let mut yp: [*const f32; P] = std::array::from_fn(|q| y.add(q * ys.chain));
         let mut acc = [V::zero(); P];
-        for k in 0..terms {
-            for (q, sum) in acc.iter_mut().enumerate() {
-                let product = V::load(xs.as_ptr().add(x(k, q))).mul(V::load(ys.as_ptr().add(y(k, q))));
-                *sum = sum.add(product);
+        for _ in 0..terms {
+            for q in 0..P {
+                acc[q] = acc[q].add(V::load(xp[q]).mul(V::load(yp[q])));
+                xp[q] = xp[q].wrapping_add(xs.term);
+                yp[q] = yp[q].wrapping_add(ys.term);
             }
         }
         acc
@@ -268,8 +282,9 @@ unsafe fn chains<V: Lanes8, const P: usize>(
 }
 
 /// For each block of `0..n` (eight results, then four, then one at a time: independent
-/// chains that keep the adders busy and share one operand's loads), `store(first, sums)` with
-/// the block's [`chains`] of `terms` terms.
+/// chains that keep the adders busy and share one operand's loads where its chain stride is
+/// 0), `store(first, sums)` with the block's [`chains`] of `terms` terms, the operands of
+/// result `r` starting at `x + r * xs.chain` and `y + r * ys.chain`.
 ///
 /// # Safety
 /// As [`chains`], for every offset of every block.
@@ -277,25 +292,29 @@ unsafe fn chains<V: Lanes8, const P: usize>(
 unsafe fn in_blocks<V: Lanes8>(
     n: usize,
     terms: usize,
-    xs: &[f32],
-    x: impl Fn(usize, usize, usize) -> usize,
-    ys: &[f32],
-    y: impl Fn(usize, usize, usize) -> usize,
+    x: *const f32,
+    xs: Strides,
+    y: *const f32,
+    ys: Strides,
     mut store: impl FnMut(usize, &[V]),
 ) {
     let mut first = 0;
     // SAFETY: the caller's.
     unsafe {
+        let at = |first: usize| (x.add(first * xs.chain), y.add(first * ys.chain));
         while first + 8 <= n {
-            store(first, &chains::<V, 8>(terms, xs, |k, q| x(first, k, q), ys, |k, q| y(first, k, q)));
+            let (x, y) = at(first);
+            store(first, &chains::<V, 8>(terms, x, xs, y, ys));
             first += 8;
         }
         if first + 4 <= n {
-            store(first, &chains::<V, 4>(terms, xs, |k, q| x(first, k, q), ys, |k, q| y(first, k, q)));
+            let (x, y) = at(first);
+            store(first, &chains::<V, 4>(terms, x, xs, y, ys));
             first += 4;
         }
         while first < n {
-            store(first, &chains::<V, 1>(terms, xs, |k, q| x(first, k, q), ys, |k, q| y(first, k, q)));
+            let (x, y) = at(first);
+            store(first, &chains::<V, 1>(terms, x, xs, y, ys));
             first += 1;
         }
     }
@@ -313,22 +332,43 @@ unsafe fn dense_packed_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[
     // SAFETY: the caller's (the CPU has V's instructions); the offsets stay below the lengths
     // the slices were cut to.
     unsafe {
-        for o in 0..outputs {
-            let bias = V::load(b.as_ptr().add(o * PACK));
-            // Blocks of samples, which share W's loads.
-            in_blocks::<V>(
-                batch,
-                inputs,
-                w,
-                |_, i, _| (i * outputs + o) * PACK,
-                x,
-                |c, i, q| ((c + q) * inputs + i) * PACK,
-                |c, sums| {
-                    for (q, sum) in sums.iter().enumerate() {
-                        sum.add(bias).store(z.as_mut_ptr().add(((c + q) * outputs + o) * PACK));
-                    }
-                },
-            );
+        let mut store = |c: usize, o: usize, sums: &[V]| {
+            for (q, sum) in sums.iter().enumerate() {
+                let bias = V::load(b.as_ptr().add((o + q) * PACK));
+                sum.add(bias).store(z.as_mut_ptr().add((c * outputs + o + q) * PACK));
+            }
+        };
+        if outputs >= 4 {
+            // Blocks of adjacent outputs (constant strides between the chains), which share
+            // the sample's loads.
+            for c in 0..batch {
+                in_blocks::<V>(
+                    outputs,
+                    inputs,
+                    x.as_ptr().add(c * inputs * PACK),
+                    Strides { term: PACK, chain: 0 },
+                    w.as_ptr(),
+                    Strides { term: outputs * PACK, chain: PACK },
+                    |o, sums| store(c, o, sums),
+                );
+            }
+        } else {
+            // A narrow layer: blocks of samples, which share W's loads.
+            for o in 0..outputs {
+                in_blocks::<V>(
+                    batch,
+                    inputs,
+                    w.as_ptr().add(o * PACK),
+                    Strides { term: outputs * PACK, chain: 0 },
+                    x.as_ptr(),
+                    Strides { term: PACK, chain: inputs * PACK },
+                    |c, sums| {
+                        for (q, sum) in sums.iter().enumerate() {
+                            store(c + q, o, std::slice::from_ref(sum));
+                        }
+                    },
+                );
+            }
         }
     }
 }
@@ -345,10 +385,10 @@ unsafe fn weight_gradient_packed_body<V: Lanes8>(shape: Shape, delta: &[f32], a:
             in_blocks::<V>(
                 inputs,
                 batch,
-                delta,
-                |_, c, _| (c * outputs + o) * PACK,
-                a,
-                |i, c, q| (c * inputs + i + q) * PACK,
+                delta.as_ptr().add(o * PACK),
+                Strides { term: outputs * PACK, chain: 0 },
+                a.as_ptr(),
+                Strides { term: inputs * PACK, chain: PACK },
                 |i, sums| {
                     for (q, sum) in sums.iter().enumerate() {
                         sum.store(dw.as_mut_ptr().add(((i + q) * outputs + o) * PACK));
@@ -360,24 +400,37 @@ unsafe fn weight_gradient_packed_body<V: Lanes8>(shape: Shape, delta: &[f32], a:
 }
 
 #[inline(always)]
-unsafe fn input_gradient_packed_body<V: Lanes8>(shape: Shape, w: &[f32], delta: &[f32], da: &mut [f32]) {
+unsafe fn input_gradient_packed_body<V: Lanes8>(
+    shape: Shape,
+    w: &[f32],
+    delta: &[f32],
+    wt: &mut Vec<f32>,
+    da: &mut [f32],
+) {
     let Shape { inputs, outputs, batch } = shape;
     let (w, delta, da) =
         (&w[..inputs * outputs * PACK], &delta[..outputs * batch * PACK], &mut da[..inputs * batch * PACK]);
+    // W row-major (`wt[(o * inputs + i) * PACK + l]`), so that adjacent inputs are adjacent.
+    wt.resize(inputs * outputs * PACK, 0.0);
+    for (i, column) in w.chunks_exact(outputs * PACK).enumerate() {
+        for (o, lanes) in column.chunks_exact(PACK).enumerate() {
+            wt[(o * inputs + i) * PACK..][..PACK].copy_from_slice(lanes);
+        }
+    }
     // SAFETY: as in `dense_packed_body`.
     unsafe {
-        for i in 0..inputs {
-            // Blocks of samples, which share W's loads.
+        for c in 0..batch {
+            // Blocks of adjacent inputs, which share the sample's loads of delta.
             in_blocks::<V>(
-                batch,
+                inputs,
                 outputs,
-                w,
-                |_, o, _| (i * outputs + o) * PACK,
-                delta,
-                |c, o, q| ((c + q) * outputs + o) * PACK,
-                |c, sums| {
+                delta.as_ptr().add(c * outputs * PACK),
+                Strides { term: PACK, chain: 0 },
+                wt.as_ptr(),
+                Strides { term: inputs * PACK, chain: PACK },
+                |i, sums| {
                     for (q, sum) in sums.iter().enumerate() {
-                        sum.store(da.as_mut_ptr().add(((c + q) * inputs + i) * PACK));
+                        sum.store(da.as_mut_ptr().add((c * inputs + i + q) * PACK));
                     }
                 },
             );
@@ -704,7 +757,7 @@ mod tests {
                     let mut da = vec![f32::NAN; inputs * batch * PACK];
                     dense_packed(level, shape, &w, &b, &x, &mut z);
                     weight_gradient_packed(level, shape, &delta, &x, &mut dw);
-                    input_gradient_packed(level, shape, &w, &delta, &mut da);
+                    input_gradient_packed(level, shape, &w, &delta, &mut Vec::new(), &mut da);
                     for l in 0..PACK {
                         let expected =
                             by_definition(shape, &lane(&w, l), &lane(&b, l), &lane(&x, l), &lane(&delta, l));

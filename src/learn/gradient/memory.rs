@@ -8,17 +8,16 @@
 use crate::rng::{Rng, below};
 use nalgebra::DMatrix;
 
-/// A ring of transitions `(observation, action, reward, next observation, terminal)`.
+/// A ring of transitions `(observation, action, reward, next observation, terminal)`, each one
+/// record of consecutive f32 (`observation, next observation, action, reward, terminal as 0 or
+/// 1`): a sampled transition is one or two cache lines, not one per field, which matters once
+/// the memory outgrows the cache (and with many learners at once).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayMemory {
     capacity: usize,
     observation_width: usize,
     action_width: usize,
-    observations: Vec<f32>,
-    actions: Vec<f32>,
-    rewards: Vec<f32>,
-    next_observations: Vec<f32>,
-    terminal: Vec<bool>,
+    records: Vec<f32>,
     /// Where the next transition goes.
     next: usize,
     /// Transitions stored, at most `capacity`.
@@ -42,18 +41,20 @@ pub struct Batch {
 impl ReplayMemory {
     pub fn new(capacity: usize, observation_width: usize, action_width: usize) -> Self {
         assert!(capacity > 0, "a memory holds at least one transition");
+        let record = 2 * observation_width + action_width + 2;
         Self {
             capacity,
             observation_width,
             action_width,
-            observations: vec![0.0; capacity * observation_width],
-            actions: vec![0.0; capacity * action_width],
-            rewards: vec![0.0; capacity],
-            next_observations: vec![0.0; capacity * observation_width],
-            terminal: vec![false; capacity],
+            records: vec![0.0; capacity * record],
             next: 0,
             len: 0,
         }
+    }
+
+    /// The f32 of one stored transition.
+    fn record_width(&self) -> usize {
+        2 * self.observation_width + self.action_width + 2
     }
 
     pub fn len(&self) -> usize {
@@ -75,11 +76,13 @@ impl ReplayMemory {
     ) {
         let (o, a, i) = (self.observation_width, self.action_width, self.next);
         assert_eq!((observation.len(), action.len(), next_observation.len()), (o, a, o), "transition widths");
-        self.observations[i * o..(i + 1) * o].copy_from_slice(observation);
-        self.actions[i * a..(i + 1) * a].copy_from_slice(action);
-        self.rewards[i] = reward;
-        self.next_observations[i * o..(i + 1) * o].copy_from_slice(next_observation);
-        self.terminal[i] = terminal;
+        let width = self.record_width();
+        let record = &mut self.records[i * width..(i + 1) * width];
+        record[..o].copy_from_slice(observation);
+        record[o..2 * o].copy_from_slice(next_observation);
+        record[2 * o..2 * o + a].copy_from_slice(action);
+        record[2 * o + a] = reward;
+        record[2 * o + a + 1] = if terminal { 1.0 } else { 0.0 };
         self.next = (i + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
     }
@@ -100,24 +103,28 @@ impl ReplayMemory {
 
     /// The stored transitions at `slots` (0 = oldest kept), as a batch.
     fn batch(&self, picked: &[usize]) -> Batch {
-        let (o, a) = (self.observation_width, self.action_width);
+        let (o, a, width) = (self.observation_width, self.action_width, self.record_width());
         let start = if self.len < self.capacity { 0 } else { self.next };
-        let slot = |k: usize| (start + k) % self.capacity;
-        // Each transition's values are contiguous, as a column of the batch is.
-        let columns = |data: &[f32], width: usize| {
-            let mut values = Vec::with_capacity(width * picked.len());
-            for &k in picked {
-                let from = slot(k) * width;
-                values.extend_from_slice(&data[from..from + width]);
-            }
-            DMatrix::from_vec(width, picked.len(), values)
-        };
+        let size = picked.len();
+        let (mut observations, mut next_observations) =
+            (Vec::with_capacity(o * size), Vec::with_capacity(o * size));
+        let mut actions = Vec::with_capacity(a * size);
+        let (mut rewards, mut terminal) = (Vec::with_capacity(size), Vec::with_capacity(size));
+        for &k in picked {
+            let slot = (start + k) % self.capacity;
+            let record = &self.records[slot * width..(slot + 1) * width];
+            observations.extend_from_slice(&record[..o]);
+            next_observations.extend_from_slice(&record[o..2 * o]);
+            actions.extend_from_slice(&record[2 * o..2 * o + a]);
+            rewards.push(record[2 * o + a]);
+            terminal.push(record[2 * o + a + 1] != 0.0);
+        }
         Batch {
-            observations: columns(&self.observations, o),
-            actions: columns(&self.actions, a),
-            rewards: picked.iter().map(|&k| self.rewards[slot(k)]).collect(),
-            next_observations: columns(&self.next_observations, o),
-            terminal: picked.iter().map(|&k| self.terminal[slot(k)]).collect(),
+            observations: DMatrix::from_vec(o, size, observations),
+            actions: DMatrix::from_vec(a, size, actions),
+            rewards,
+            next_observations: DMatrix::from_vec(o, size, next_observations),
+            terminal,
         }
     }
 }

@@ -126,6 +126,7 @@ impl Pack {
         let mut weights = vec![Vec::new(); depth];
         let mut bias = vec![Vec::new(); depth];
         let mut delta = d_output;
+        let mut scratch = Vec::new();
         for l in (0..depth).rev() {
             let layer = &self.layers[l];
             let (inputs, outputs) = (layer.inputs, layer.outputs);
@@ -149,7 +150,7 @@ impl Pack {
                 break;
             }
             let mut da = vec![0.0; inputs * batch * PACK];
-            kernels::input_gradient_packed(level, shape, &layer.weights, &delta, &mut da);
+            kernels::input_gradient_packed(level, shape, &layer.weights, &delta, &mut scratch, &mut da);
             delta = da;
         }
         (0..self.lanes)
