@@ -4,10 +4,9 @@
 //! (The packs' thread-count independence: `dqn::update_together`'s unit test.)
 
 use crate::common;
+use crate::common::MemoryLog;
 
-use std::io::Cursor;
 use std::path::Path;
-use std::sync::{Arc, Mutex};
 
 use mfea_rl::config::{AlgorithmSettings, Experiment, Pipeline};
 use mfea_rl::engine::execute;
@@ -64,33 +63,14 @@ algorithm = "multitask-dql"
 steps = 200
 "#;
 
-/// A writer the test keeps a handle on while the recorder owns it.
-#[derive(Clone, Default)]
-struct Memory(Arc<Mutex<Cursor<Vec<u8>>>>);
-
-impl std::io::Write for Memory {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.lock().unwrap().write(buf)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
-impl std::io::Seek for Memory {
-    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
-        self.0.lock().unwrap().seek(to)
-    }
-}
-
 /// The runs of the mixed pipeline, interleaved across experiments (run 0 of each, then run 1...).
 fn runs(pipeline: &Pipeline) -> Vec<(&Experiment, u32)> {
     (0..3).flat_map(|run| pipeline.experiments.iter().map(move |e| (e, run))).collect()
 }
 
-fn recorder(pipeline: &Pipeline, experiment: &Experiment, run: u32) -> (Recorder, Memory) {
+fn recorder(pipeline: &Pipeline, experiment: &Experiment, run: u32) -> (Recorder, MemoryLog) {
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, run);
-    let out = Memory::default();
+    let out = MemoryLog::default();
     let recorder = Recorder::new(
         out.clone(),
         Path::new("memory"),
@@ -111,10 +91,6 @@ fn learner<'e>(
     let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, run);
     let AlgorithmSettings::Gradient(gradient) = &experiment.settings.algorithm else { panic!("a learner") };
     GradientLearner::new(gradient.clone(), evaluator, header.run_seed).unwrap()
-}
-
-fn bytes(out: &Memory) -> Vec<u8> {
-    out.0.lock().unwrap().get_ref().clone()
 }
 
 /// Every message of a log, in file order: channel, times, sequence and bytes. (Only the log's
@@ -144,7 +120,7 @@ fn every_run_trained_in_a_group_writes_the_log_it_writes_alone() {
             let (mut recorder, out) = recorder(&pipeline, e, run);
             execute(&learner(&pipeline, e, run, evaluator), None, &mut recorder).unwrap();
             recorder.finish().unwrap();
-            bytes(&out)
+            out.bytes()
         })
         .collect();
     {
@@ -153,7 +129,7 @@ fn every_run_trained_in_a_group_writes_the_log_it_writes_alone() {
             let members: Vec<usize> = (first..first + size).map(|k| k % all.len()).collect();
             let learners: Vec<GradientLearner> =
                 members.iter().map(|&k| learner(&pipeline, all[k].0, all[k].1, &evaluators[k])).collect();
-            let (mut recorders, outs): (Vec<Recorder>, Vec<Memory>) =
+            let (mut recorders, outs): (Vec<Recorder>, Vec<MemoryLog>) =
                 members.iter().map(|&k| recorder(&pipeline, all[k].0, all[k].1)).unzip();
             let mut group: Vec<TogetherRun> = learners
                 .iter()
@@ -166,7 +142,7 @@ fn every_run_trained_in_a_group_writes_the_log_it_writes_alone() {
                 recorder.finish().unwrap();
                 let (e, run) = all[k];
                 assert!(
-                    messages(&bytes(out)) == messages(&alone[k]),
+                    messages(&out.bytes()) == messages(&alone[k]),
                     "{} run {run} in a group of {size}: its log's messages differ from alone",
                     e.name
                 );

@@ -10,8 +10,9 @@
 //!
 //! and explaining the change in its commit.
 
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
+
+use crate::common::MemoryLog;
 
 use mfea_rl::config::{AlgorithmSettings, Pipeline};
 use mfea_rl::engine::execute;
@@ -96,9 +97,9 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
     let e = &*e;
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator().unwrap();
-    let out = std::sync::Arc::new(std::sync::Mutex::new(Cursor::new(Vec::new())));
+    let out = MemoryLog::default();
     let mut recorder = Recorder::new(
-        Shared(out.clone()),
+        out.clone(),
         Path::new("memory"),
         &header,
         &pipeline.source,
@@ -119,29 +120,11 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
         }
     }
     recorder.finish().unwrap();
-    let bytes = out.lock().unwrap().get_ref().clone();
+    let bytes = out.bytes();
     let (hash, count) = digest(&bytes);
     let unit = if e.settings.algorithm.gradient().is_some() { "steps" } else { "generations" };
     let shortened = generations.map_or("full".to_string(), |g| format!("{unit}={g}"));
     format!("{file} {experiment} run-0 {shortened} {count} {hash:016x}")
-}
-
-/// A writer the test keeps a handle on while the recorder owns it.
-struct Shared(std::sync::Arc<std::sync::Mutex<Cursor<Vec<u8>>>>);
-
-impl std::io::Write for Shared {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.lock().unwrap().write(buf)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
-impl std::io::Seek for Shared {
-    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
-        self.0.lock().unwrap().seek(to)
-    }
 }
 
 #[test]

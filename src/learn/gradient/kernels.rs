@@ -210,12 +210,7 @@ unsafe fn input_gradient_body<V: Lanes8>(
     let Shape { inputs, outputs, batch } = shape;
     let (w, delta, da) = (&w[..inputs * outputs], &delta[..outputs * batch], &mut da[..inputs * batch]);
     // W row-major (`wt[o * inputs + i]`), so that the sums below run along the inputs.
-    wt.resize(inputs * outputs, 0.0);
-    for (i, column) in w.chunks_exact(outputs).enumerate() {
-        for (o, &value) in column.iter().enumerate() {
-            wt[o * inputs + i] = value;
-        }
-    }
+    transpose(w, inputs, outputs, 1, wt);
     // Sample c's input gradient: W's rows (one per output) times delta[o, c].
     // SAFETY: the caller's (the CPU has V's instructions).
     unsafe { sweep::<V>(da, inputs, |c| &delta[c * outputs..], wt, inputs, 1, outputs) };
@@ -411,12 +406,7 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(
     let (w, delta, da) =
         (&w[..inputs * outputs * PACK], &delta[..outputs * batch * PACK], &mut da[..inputs * batch * PACK]);
     // W row-major (`wt[(o * inputs + i) * PACK + l]`), so that adjacent inputs are adjacent.
-    wt.resize(inputs * outputs * PACK, 0.0);
-    for (i, column) in w.chunks_exact(outputs * PACK).enumerate() {
-        for (o, lanes) in column.chunks_exact(PACK).enumerate() {
-            wt[(o * inputs + i) * PACK..][..PACK].copy_from_slice(lanes);
-        }
-    }
+    transpose(w, inputs, outputs, PACK, wt);
     // SAFETY: as in `dense_packed_body`.
     unsafe {
         for c in 0..batch {
@@ -434,6 +424,17 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(
                     }
                 },
             );
+        }
+    }
+}
+
+/// `W` (`outputs x inputs`, column-major, `lanes` values per entry) into `wt` row-major.
+#[inline]
+fn transpose(w: &[f32], inputs: usize, outputs: usize, lanes: usize, wt: &mut Vec<f32>) {
+    wt.resize(inputs * outputs * lanes, 0.0);
+    for (i, column) in w.chunks_exact(outputs * lanes).enumerate() {
+        for (o, values) in column.chunks_exact(lanes).enumerate() {
+            wt[(o * inputs + i) * lanes..][..lanes].copy_from_slice(values);
         }
     }
 }
