@@ -12,7 +12,9 @@
 //! takes its iterations whole, alone, between the rounds; DDPG's updates are made one learner at
 //! a time.
 //!
-//! Not here: which runs make a group and their logs (the pipeline and `evolve` decide).
+//! Not here: which runs make a group, and their logs (the caller's: `bench-training --learners`
+//! and the tests; the pipeline trains runs one at a time, as grouping measured no faster on this
+//! machine, `analysis/performance.md`).
 
 use super::gradient::{Batch, DqnUpdate, update_together};
 use super::train::{GradientLearner, Stepped, TrainingState};
