@@ -16,7 +16,8 @@ pub struct BenchTrainingCommand {
     #[arg(long, default_value_t = 3, value_parser = super::bench::at_least_one)]
     repeat: usize,
     /// Also train groups of this many learners together in lockstep (comma-separated, such as
-    /// 1,5,20,80), each learner its own run: DQN on cartpole and acrobot, DDPG on pendulum.
+    /// 1,5,20,80), each learner its own run: DQN on cartpole and acrobot, DDPG on pendulum. The
+    /// last column sets each group's total against the first count's, so list 1 first.
     #[arg(long, value_delimiter = ',', value_parser = super::bench::at_least_one)]
     learners: Vec<usize>,
     /// Threads of the lockstep groups (their packs of eight learners run in parallel).

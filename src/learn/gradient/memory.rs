@@ -41,15 +41,10 @@ pub struct Batch {
 impl ReplayMemory {
     pub fn new(capacity: usize, observation_width: usize, action_width: usize) -> Self {
         assert!(capacity > 0, "a memory holds at least one transition");
-        let record = 2 * observation_width + action_width + 2;
-        Self {
-            capacity,
-            observation_width,
-            action_width,
-            records: vec![0.0; capacity * record],
-            next: 0,
-            len: 0,
-        }
+        let mut memory =
+            Self { capacity, observation_width, action_width, records: Vec::new(), next: 0, len: 0 };
+        memory.records = vec![0.0; capacity * memory.record_width()];
+        memory
     }
 
     /// The f32 of one stored transition.
