@@ -4,15 +4,13 @@
 //! (The packs' thread-count independence: `dqn::update_together`'s unit test.)
 
 use crate::common;
-use crate::common::MemoryLog;
-
-use std::path::Path;
+use crate::common::{MemoryLog, memory_recorder};
 
 use mfea_rl::config::{AlgorithmSettings, Experiment, Pipeline};
 use mfea_rl::engine::execute;
 use mfea_rl::eval::Evaluator;
 use mfea_rl::learn::{GradientLearner, TogetherRun, execute_together};
-use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+use mfea_rl::log::{Recorder, RunHeader};
 
 const MIXED: &str = r#"
 name = "together"
@@ -68,20 +66,6 @@ fn runs(pipeline: &Pipeline) -> Vec<(&Experiment, u32)> {
     (0..3).flat_map(|run| pipeline.experiments.iter().map(move |e| (e, run))).collect()
 }
 
-fn recorder(pipeline: &Pipeline, experiment: &Experiment, run: u32) -> (Recorder, MemoryLog) {
-    let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, run);
-    let out = MemoryLog::default();
-    let recorder = Recorder::new(
-        out.clone(),
-        Path::new("memory"),
-        &header,
-        &pipeline.source,
-        &RecorderOptions::default(),
-    )
-    .unwrap();
-    (recorder, out)
-}
-
 fn learner<'e>(
     pipeline: &Pipeline,
     experiment: &Experiment,
@@ -117,7 +101,7 @@ fn every_run_trained_in_a_group_writes_the_log_it_writes_alone() {
         .iter()
         .zip(&evaluators)
         .map(|(&(e, run), evaluator)| {
-            let (mut recorder, out) = recorder(&pipeline, e, run);
+            let (mut recorder, out) = memory_recorder(&pipeline, e, run);
             execute(&learner(&pipeline, e, run, evaluator), None, &mut recorder).unwrap();
             recorder.finish().unwrap();
             out.bytes()
@@ -130,7 +114,7 @@ fn every_run_trained_in_a_group_writes_the_log_it_writes_alone() {
             let learners: Vec<GradientLearner> =
                 members.iter().map(|&k| learner(&pipeline, all[k].0, all[k].1, &evaluators[k])).collect();
             let (mut recorders, outs): (Vec<Recorder>, Vec<MemoryLog>) =
-                members.iter().map(|&k| recorder(&pipeline, all[k].0, all[k].1)).unzip();
+                members.iter().map(|&k| memory_recorder(&pipeline, all[k].0, all[k].1)).unzip();
             let mut group: Vec<TogetherRun> = learners
                 .iter()
                 .zip(recorders.iter_mut())

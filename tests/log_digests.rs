@@ -12,12 +12,12 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::MemoryLog;
+use crate::common::memory_recorder;
 
 use mfea_rl::config::{AlgorithmSettings, Pipeline};
 use mfea_rl::engine::execute;
 use mfea_rl::learn::{GradientAlgorithm, GradientLearner};
-use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+use mfea_rl::log::RunHeader;
 use mfea_rl::mfea::{Evolution, Hybrid};
 
 /// Which runs are pinned: (pipeline file, experiment, its budget if shortened: generations of an
@@ -94,18 +94,10 @@ fn pinned_line(file: &str, experiment: &str, generations: Option<u32>) -> String
         (algorithm, Some(g)) => algorithm.mfea_mut().unwrap().generations = g,
         (_, None) => {}
     }
-    let e = &*e;
+    let e = &e.clone();
     let header = RunHeader::new(&pipeline.name, pipeline.seed, e, 0);
     let evaluator = e.evaluator().unwrap();
-    let out = MemoryLog::default();
-    let mut recorder = Recorder::new(
-        out.clone(),
-        Path::new("memory"),
-        &header,
-        &pipeline.source,
-        &RecorderOptions::default(),
-    )
-    .unwrap();
+    let (mut recorder, out) = memory_recorder(&pipeline, e, 0);
     match &e.settings.algorithm {
         AlgorithmSettings::Evolution(mfea) => {
             Evolution::new(mfea.clone(), &evaluator, header.run_seed).unwrap().run(&mut recorder).unwrap();

@@ -440,6 +440,21 @@ pub fn gymnasium_script(policies: &Path, extra: &[&str]) -> Vec<serde_json::Valu
     String::from_utf8(output.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
 }
 
+/// A recorder of run `run` of `experiment` writing into memory, and the handle on its bytes.
+pub fn memory_recorder(
+    pipeline: &mfea_rl::config::Pipeline,
+    experiment: &mfea_rl::config::Experiment,
+    run: u32,
+) -> (mfea_rl::log::Recorder, MemoryLog) {
+    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+    let header = RunHeader::new(&pipeline.name, pipeline.seed, experiment, run);
+    let out = MemoryLog::default();
+    let options = RecorderOptions::default();
+    let recorder =
+        Recorder::new(out.clone(), Path::new("memory"), &header, &pipeline.source, &options).unwrap();
+    (recorder, out)
+}
+
 /// A log written into memory: the writer a recorder owns, the test keeping a handle on its bytes.
 #[derive(Clone, Default)]
 pub struct MemoryLog(std::sync::Arc<std::sync::Mutex<std::io::Cursor<Vec<u8>>>>);
