@@ -210,7 +210,7 @@ unsafe fn input_gradient_body<V: Lanes8>(
     let Shape { inputs, outputs, batch } = shape;
     let (w, delta, da) = (&w[..inputs * outputs], &delta[..outputs * batch], &mut da[..inputs * batch]);
     // W row-major (`wt[o * inputs + i]`), so that the sums below run along the inputs.
-    transpose(w, inputs, outputs, 1, wt);
+    transpose::<1>(w, inputs, outputs, wt);
     // Sample c's input gradient: W's rows (one per output) times delta[o, c].
     // SAFETY: the caller's (the CPU has V's instructions).
     unsafe { sweep::<V>(da, inputs, |c| &delta[c * outputs..], wt, inputs, 1, outputs) };
@@ -406,7 +406,7 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(
     let (w, delta, da) =
         (&w[..inputs * outputs * PACK], &delta[..outputs * batch * PACK], &mut da[..inputs * batch * PACK]);
     // W row-major (`wt[(o * inputs + i) * PACK + l]`), so that adjacent inputs are adjacent.
-    transpose(w, inputs, outputs, PACK, wt);
+    transpose::<PACK>(w, inputs, outputs, wt);
     // SAFETY: as in `dense_packed_body`.
     unsafe {
         for c in 0..batch {
@@ -428,13 +428,16 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(
     }
 }
 
-/// `W` (`outputs x inputs`, column-major, `lanes` values per entry) into `wt` row-major.
+/// `W` (`outputs x inputs`, column-major, `L` values per entry) into `wt` row-major. `L` is a
+/// constant so that an entry's copy is a move, not a call to `memcpy` (a third of DDPG's time
+/// when it was a run-time length).
 #[inline]
-fn transpose(w: &[f32], inputs: usize, outputs: usize, lanes: usize, wt: &mut Vec<f32>) {
-    wt.resize(inputs * outputs * lanes, 0.0);
-    for (i, column) in w.chunks_exact(outputs * lanes).enumerate() {
-        for (o, values) in column.chunks_exact(lanes).enumerate() {
-            wt[(o * inputs + i) * lanes..][..lanes].copy_from_slice(values);
+fn transpose<const L: usize>(w: &[f32], inputs: usize, outputs: usize, wt: &mut Vec<f32>) {
+    wt.resize(inputs * outputs * L, 0.0);
+    for (i, column) in w.chunks_exact(outputs * L).enumerate() {
+        for (o, values) in column.chunks_exact(L).enumerate() {
+            let entry: &[f32; L] = values.try_into().expect("chunks of L");
+            wt[(o * inputs + i) * L..][..L].copy_from_slice(entry);
         }
     }
 }
