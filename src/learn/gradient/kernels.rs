@@ -2,7 +2,8 @@
 //! and stated, and so the same on every x86-64 CPU:
 //!
 //! - the dense layer `z = W x + b`: each `z[o, c] = (((0 + w[o, 0] x[0, c]) + w[o, 1] x[1, c])
-//!   + ...) + b[o]`, the inputs in ascending order;
+//!   + ...) + b[o]`, the inputs in ascending order, and for a hidden layer the ReLU of that
+//!   (`z` where `z > 0`, else `+0`);
 //! - the weight gradient `dW = delta a^T`: each `dW[o, i] = ((0 + delta[o, 0] a[i, 0]) + delta[o,
 //!   1] a[i, 1]) + ...`, the samples in ascending order;
 //! - the input gradient `d a = W^T delta`: each `da[i, c] = ((0 + w[0, i] delta[0, c]) + w[1, i]
@@ -24,8 +25,8 @@
 //! Matrices are nalgebra's column-major storage: `W` (`outputs x inputs`) at `w[i * outputs +
 //! o]`, a batch (`features x batch`) one sample after another.
 //!
-//! Not here: the networks that call these (`nets`), the ReLU and the bias gradient (elementwise
-//! and column sums, fixed by construction).
+//! Not here: the networks that call these (`nets`), the ReLU's backward pass and the bias
+//! gradient (elementwise and column sums, fixed by construction).
 
 use std::sync::OnceLock;
 
@@ -161,8 +162,9 @@ macro_rules! dispatch {
 }
 
 dispatch!(
-    /// `z = W x + b` for a batch `x` (`inputs x batch`) into `z` (`outputs x batch`).
-    dense, dense_body, (shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32])
+    /// `z = W x + b` for a batch `x` (`inputs x batch`) into `z` (`outputs x batch`); with
+    /// `relu` (a hidden layer), each entry's [`relu`] of that.
+    dense, dense_body, (shape: Shape, w: &[f32], b: &[f32], x: &[f32], relu: bool, z: &mut [f32])
 );
 dispatch!(
     /// `dW = delta a^T` (`outputs x inputs`) from `delta` (`outputs x batch`) and the layer's
@@ -176,18 +178,14 @@ dispatch!(
 );
 
 #[inline(always)]
-unsafe fn dense_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32]) {
+unsafe fn dense_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[f32], relu: bool, z: &mut [f32]) {
     let Shape { inputs, outputs, batch } = shape;
     let (w, b, x, z) =
         (&w[..inputs * outputs], &b[..outputs], &x[..inputs * batch], &mut z[..outputs * batch]);
     // Sample c's outputs: the rows of W's transpose (one per input) times x[i, c].
     // SAFETY: the caller's (the CPU has V's instructions).
-    unsafe { sweep::<V>(z, outputs, |c| &x[c * inputs..], w, outputs, 1, inputs) };
-    for zc in z.chunks_exact_mut(outputs) {
-        for (zo, &bo) in zc.iter_mut().zip(b) {
-            *zo += bo;
-        }
-    }
+    let t = Terms { rows: w, stride: outputs, step: 1, terms: inputs, bias: Some(b), relu };
+    unsafe { sweep::<V>(z, outputs, |c| &x[c * inputs..], t) };
 }
 
 #[inline(always)]
@@ -196,7 +194,8 @@ unsafe fn weight_gradient_body<V: Lanes8>(shape: Shape, delta: &[f32], a: &[f32]
     let (delta, a, dw) = (&delta[..outputs * batch], &a[..inputs * batch], &mut dw[..inputs * outputs]);
     // Input i's column of dW: the rows of delta's transpose (one per sample) times a[i, c].
     // SAFETY: the caller's (the CPU has V's instructions).
-    unsafe { sweep::<V>(dw, outputs, |i| &a[i..], delta, outputs, inputs, batch) };
+    let t = Terms { rows: delta, stride: outputs, step: inputs, terms: batch, bias: None, relu: false };
+    unsafe { sweep::<V>(dw, outputs, |i| &a[i..], t) };
 }
 
 #[inline(always)]
@@ -213,7 +212,8 @@ unsafe fn input_gradient_body<V: Lanes8>(
     transpose::<1>(w, inputs, outputs, wt);
     // Sample c's input gradient: W's rows (one per output) times delta[o, c].
     // SAFETY: the caller's (the CPU has V's instructions).
-    unsafe { sweep::<V>(da, inputs, |c| &delta[c * outputs..], wt, inputs, 1, outputs) };
+    let t = Terms { rows: wt, stride: inputs, step: 1, terms: outputs, bias: None, relu: false };
+    unsafe { sweep::<V>(da, inputs, |c| &delta[c * outputs..], t) };
 }
 
 dispatch!(
@@ -442,98 +442,106 @@ fn transpose<const L: usize>(w: &[f32], inputs: usize, outputs: usize, wt: &mut 
     }
 }
 
+/// What [`combine`] sums: term `k` of output `j` is `rows[k * stride + j]` times the output's
+/// scalar `k * step`, over `terms` terms; `bias[j]`, if any, is added to the finished sum, and
+/// with `relu` the result is its positive part ([`relu`]).
+#[derive(Clone, Copy)]
+struct Terms<'a> {
+    rows: &'a [f32],
+    stride: usize,
+    step: usize,
+    terms: usize,
+    bias: Option<&'a [f32]>,
+    relu: bool,
+}
+
+/// A hidden unit's output: `z` where `z > 0`, else `+0` (a NaN `z` too). The networks' one
+/// definition of the ReLU, lane by lane the same on every level.
+#[inline(always)]
+pub(super) fn relu(z: f32) -> f32 {
+    if z > 0.0 { z } else { 0.0 }
+}
+
 /// [`combine`] over each `width`-long piece `n` of `out`, with the scalars `scalars(n)`: in
-/// groups that share the rows' loads, of four pieces up to 16 wide (eight or more independent
-/// chains for the adders), of two when wider (the accumulators fill the registers).
+/// groups that share the rows' loads, of eight pieces narrower than eight (one partial vector
+/// each: eight independent chains for the adders), of four up to 16 wide, of two when wider
+/// (the accumulators fill the registers).
 #[inline(always)]
 unsafe fn sweep<'s, V: Lanes8>(
     out: &mut [f32],
     width: usize,
     scalars: impl Fn(usize) -> &'s [f32],
-    rows: &[f32],
-    stride: usize,
-    step: usize,
-    terms: usize,
+    t: Terms,
 ) {
     if width == 0 {
         return;
     }
     let mut pieces = out.chunks_exact_mut(width).enumerate();
+    // `P` pieces at once, from piece `n`.
+    macro_rules! groups_of {
+        ($p:literal) => {
+            while pieces.len() >= $p {
+                let group: [(usize, &mut [f32]); $p] = std::array::from_fn(|_| pieces.next().expect("left"));
+                let n = group[0].0;
+                // SAFETY: the caller's.
+                unsafe {
+                    combine::<V, $p>(group.map(|(_, o)| o), std::array::from_fn(|p| scalars(n + p)), t)
+                };
+            }
+        };
+    }
+    if width < 8 {
+        groups_of!(8);
+    }
     if width <= 16 {
-        while pieces.len() >= 4 {
-            let mut next = || pieces.next().expect("four left");
-            let ((n, a), (_, b), (_, c), (_, d)) = (next(), next(), next(), next());
-            let s = [scalars(n), scalars(n + 1), scalars(n + 2), scalars(n + 3)];
-            // SAFETY: the caller's.
-            unsafe { combine::<V, _>([a, b, c, d], rows, stride, s, step, terms) };
-        }
+        groups_of!(4);
     }
-    while pieces.len() >= 2 {
-        let ((n, a), (_, b)) = (pieces.next().expect("two left"), pieces.next().expect("two left"));
-        // SAFETY: the caller's.
-        unsafe { combine::<V, _>([a, b], rows, stride, [scalars(n), scalars(n + 1)], step, terms) };
-    }
-    if let Some((n, a)) = pieces.next() {
-        // SAFETY: the caller's.
-        unsafe { combine::<V, _>([a], rows, stride, [scalars(n)], step, terms) };
-    }
+    groups_of!(2);
+    groups_of!(1);
 }
 
-/// The one loop of every product: for each of the `P` outputs `outs[p]`, `outs[p][j] = (((0 +
-/// rows[0][j] s[0]) + rows[1][j] s[1]) + ...)` over `terms` terms, with `rows[k][j] = rows[k *
-/// stride + j]` and `s[k] = scalars[p][k * step]`. The `P` outputs share the rows' loads and give
-/// the adder independent chains; the accumulators are blocks of eight lanes along `j`.
+/// The one loop of every product: for each of the `P` outputs `outs[p]`, `outs[p][j] = ((((0 +
+/// rows[0][j] s[0]) + rows[1][j] s[1]) + ...) + bias[j])` over `t.terms` terms, with
+/// `rows[k][j] = t.rows[k * t.stride + j]` and `s[k] = scalars[p][k * t.step]`. The `P` outputs
+/// share the rows' loads and give the adder independent chains; the accumulators are blocks of
+/// eight lanes along `j`, the last one partial (its lanes past the end read nothing and are
+/// not stored).
 ///
 /// # Safety
 /// The CPU must have `V`'s instructions.
 #[inline(always)]
-unsafe fn combine<V: Lanes8, const P: usize>(
-    mut outs: [&mut [f32]; P],
-    rows: &[f32],
-    stride: usize,
-    scalars: [&[f32]; P],
-    step: usize,
-    terms: usize,
-) {
+unsafe fn combine<V: Lanes8, const P: usize>(mut outs: [&mut [f32]; P], scalars: [&[f32]; P], t: Terms) {
     let width = outs[0].len();
+    let Terms { rows, stride, step, terms, bias, .. } = t;
     for p in 0..P {
         assert_eq!(outs[p].len(), width, "outputs of one width");
         assert!(terms == 0 || scalars[p].len() > (terms - 1) * step, "scalars cover every term");
     }
     assert!(terms == 0 || rows.len() >= (terms - 1) * stride + width, "rows cover every term");
+    assert!(bias.is_none_or(|b| b.len() >= width), "a bias for every output");
     let mut j = 0;
     // SAFETY: the caller's; the bounds were checked above.
     unsafe {
         while j + 32 <= width {
-            block::<V, P, 4>(&mut outs, j, rows, stride, &scalars, step, terms);
+            block::<V, P, 4>(&mut outs, j, 8, &scalars, t);
             j += 32;
         }
         if j + 16 <= width {
-            block::<V, P, 2>(&mut outs, j, rows, stride, &scalars, step, terms);
+            block::<V, P, 2>(&mut outs, j, 8, &scalars, t);
             j += 16;
         }
         if j + 8 <= width {
-            block::<V, P, 1>(&mut outs, j, rows, stride, &scalars, step, terms);
+            block::<V, P, 1>(&mut outs, j, 8, &scalars, t);
             j += 8;
         }
-    }
-    // The last few: one chain per output, in the same order.
-    while j < width {
-        let mut acc = [0.0f32; P];
-        for k in 0..terms {
-            let row = rows[k * stride + j];
-            for p in 0..P {
-                acc[p] += row * scalars[p][k * step];
-            }
+        if j < width {
+            block::<V, P, 1>(&mut outs, j, width - j, &scalars, t);
         }
-        for p in 0..P {
-            outs[p][j] = acc[p];
-        }
-        j += 1;
     }
 }
 
-/// `R` vectors of eight lanes from `j` on, for each of the `P` outputs.
+/// `R` vectors of eight lanes from `j` on, for each of the `P` outputs; with `R = 1`, only the
+/// first `lanes` of them.
 ///
 /// # Safety
 /// The CPU must have `V`'s instructions, and the caller has checked every index in bounds.
@@ -541,28 +549,46 @@ unsafe fn combine<V: Lanes8, const P: usize>(
 unsafe fn block<V: Lanes8, const P: usize, const R: usize>(
     outs: &mut [&mut [f32]; P],
     j: usize,
-    rows: &[f32],
-    stride: usize,
+    lanes: usize,
     scalars: &[&[f32]; P],
-    step: usize,
-    terms: usize,
+    t: Terms,
 ) {
+    let load = |from: *const f32| {
+        // SAFETY: the caller's; a partial vector reads only its first `lanes` values.
+        unsafe { if lanes == 8 { V::load(from) } else { V::load_first(from, lanes) } }
+    };
     // SAFETY: the caller's.
     unsafe {
         let mut acc = [[V::zero(); R]; P];
-        for k in 0..terms {
-            let row = rows.as_ptr().add(k * stride + j);
-            let r: [V; R] = std::array::from_fn(|q| V::load(row.add(8 * q)));
+        for k in 0..t.terms {
+            let row = t.rows.as_ptr().add(k * t.stride + j);
+            let r: [V; R] = std::array::from_fn(|q| load(row.add(8 * q)));
             for p in 0..P {
-                let s = V::splat(*scalars[p].get_unchecked(k * step));
+                let s = V::splat(*scalars[p].get_unchecked(k * t.step));
                 for q in 0..R {
                     acc[p][q] = acc[p][q].add(r[q].mul(s));
                 }
             }
         }
-        for (out, lanes) in outs.iter_mut().zip(&acc) {
-            for (q, lane) in lanes.iter().enumerate() {
-                lane.store(out.as_mut_ptr().add(j + 8 * q));
+        if let Some(bias) = t.bias {
+            let b: [V; R] = std::array::from_fn(|q| load(bias.as_ptr().add(j + 8 * q)));
+            for lanes in &mut acc {
+                for q in 0..R {
+                    lanes[q] = lanes[q].add(b[q]);
+                }
+            }
+        }
+        if t.relu {
+            for lanes in &mut acc {
+                for lane in lanes {
+                    *lane = lane.relu();
+                }
+            }
+        }
+        for (out, sums) in outs.iter_mut().zip(&acc) {
+            for (q, sum) in sums.iter().enumerate() {
+                let to = out.as_mut_ptr().add(j + 8 * q);
+                if lanes == 8 { sum.store(to) } else { sum.store_first(to, lanes) }
             }
         }
     }
@@ -583,6 +609,25 @@ mod lanes {
         unsafe fn store(self, to: *mut f32);
         unsafe fn add(self, other: Self) -> Self;
         unsafe fn mul(self, other: Self) -> Self;
+        /// [`super::relu`] of each lane.
+        unsafe fn relu(self) -> Self;
+
+        /// The first `n` (below eight) values from `from`, the other lanes zero; reads only
+        /// those `n`.
+        #[inline(always)]
+        unsafe fn load_first(from: *const f32, n: usize) -> Self {
+            let mut values = [0.0f32; 8];
+            std::ptr::copy_nonoverlapping(from, values.as_mut_ptr(), n);
+            Self::load(values.as_ptr())
+        }
+
+        /// Stores the first `n` (below eight) lanes at `to`; writes only those `n`.
+        #[inline(always)]
+        unsafe fn store_first(self, to: *mut f32, n: usize) {
+            let mut values = [0.0f32; 8];
+            self.store(values.as_mut_ptr());
+            std::ptr::copy_nonoverlapping(values.as_ptr(), to, n);
+        }
     }
 
     #[derive(Clone, Copy)]
@@ -612,6 +657,10 @@ mod lanes {
         #[inline(always)]
         unsafe fn mul(self, other: Self) -> Self {
             Portable(std::array::from_fn(|l| self.0[l] * other.0[l]))
+        }
+        #[inline(always)]
+        unsafe fn relu(self) -> Self {
+            Portable(self.0.map(super::relu))
         }
     }
 
@@ -655,6 +704,12 @@ mod lanes {
             unsafe fn mul(self, o: Self) -> Self {
                 Sse2([_mm_mul_ps(self.0[0], o.0[0]), _mm_mul_ps(self.0[1], o.0[1])])
             }
+            #[inline(always)]
+            unsafe fn relu(self) -> Self {
+                // Each lane where it is above zero (an ordered compare: false for NaN), else +0.
+                let positive = |v: __m128| _mm_and_ps(v, _mm_cmpgt_ps(v, _mm_setzero_ps()));
+                Sse2([positive(self.0[0]), positive(self.0[1])])
+            }
         }
 
         #[derive(Clone, Copy)]
@@ -691,6 +746,30 @@ mod lanes {
             unsafe fn mul(self, o: Self) -> Self {
                 Avx2(_mm256_mul_ps(self.0, o.0))
             }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn relu(self) -> Self {
+                // As `Sse2::relu`: an ordered, quiet compare.
+                Avx2(_mm256_and_ps(self.0, _mm256_cmp_ps::<_CMP_GT_OQ>(self.0, _mm256_setzero_ps())))
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn load_first(from: *const f32, n: usize) -> Self {
+                // Masked-off lanes read nothing (and cannot fault); they are zero.
+                Avx2(_mm256_maskload_ps(from, first_lanes(n)))
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn store_first(self, to: *mut f32, n: usize) {
+                _mm256_maskstore_ps(to, first_lanes(n), self.0)
+            }
+        }
+
+        /// The mask of the first `n` of eight lanes.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn first_lanes(n: usize) -> __m256i {
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7))
         }
     }
 }
@@ -803,12 +882,18 @@ mod tests {
                     let mut z = vec![f32::NAN; outputs * batch];
                     let mut dw = vec![f32::NAN; outputs * inputs];
                     let mut da = vec![f32::NAN; inputs * batch];
-                    dense(level, shape, &w, &b, &x, &mut z);
+                    dense(level, shape, &w, &b, &x, false, &mut z);
+                    let mut hidden = vec![f32::NAN; outputs * batch];
+                    dense(level, shape, &w, &b, &x, true, &mut hidden);
                     weight_gradient(level, shape, &delta, &x, &mut dw);
                     input_gradient(level, shape, &w, &delta, &mut Vec::new(), &mut da);
-                    for (what, got, want) in
-                        [("z", &z, &expected[0]), ("dW", &dw, &expected[1]), ("da", &da, &expected[2])]
-                    {
+                    let relu_of_z: Vec<f32> = expected[0].iter().map(|&z| relu(z)).collect();
+                    for (what, got, want) in [
+                        ("z", &z, &expected[0]),
+                        ("relu(z)", &hidden, &relu_of_z),
+                        ("dW", &dw, &expected[1]),
+                        ("da", &da, &expected[2]),
+                    ] {
                         assert_eq!(
                             bits(got),
                             bits(want),

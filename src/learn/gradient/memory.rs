@@ -101,16 +101,16 @@ impl ReplayMemory {
         let (o, a, width) = (self.observation_width, self.action_width, self.record_width());
         let start = if self.len < self.capacity { 0 } else { self.next };
         let size = picked.len();
-        let (mut observations, mut next_observations) =
-            (Vec::with_capacity(o * size), Vec::with_capacity(o * size));
-        let mut actions = Vec::with_capacity(a * size);
+        let mut observations = vec![0.0; o * size];
+        let mut next_observations = vec![0.0; o * size];
+        let mut actions = vec![0.0; a * size];
         let (mut rewards, mut terminal) = (Vec::with_capacity(size), Vec::with_capacity(size));
-        for &k in picked {
+        for (n, &k) in picked.iter().enumerate() {
             let slot = (start + k) % self.capacity;
             let record = &self.records[slot * width..(slot + 1) * width];
-            observations.extend_from_slice(&record[..o]);
-            next_observations.extend_from_slice(&record[o..2 * o]);
-            actions.extend_from_slice(&record[2 * o..2 * o + a]);
+            copy_short(&mut observations[n * o..(n + 1) * o], &record[..o]);
+            copy_short(&mut next_observations[n * o..(n + 1) * o], &record[o..2 * o]);
+            copy_short(&mut actions[n * a..(n + 1) * a], &record[2 * o..2 * o + a]);
             rewards.push(record[2 * o + a]);
             terminal.push(record[2 * o + a + 1] != 0.0);
         }
@@ -121,6 +121,29 @@ impl ReplayMemory {
             next_observations: DMatrix::from_vec(o, size, next_observations),
             terminal,
         }
+    }
+}
+
+/// `dst.copy_from_slice(src)` with the lengths of the built-in tasks' fields (1 to 8) as
+/// constants, so that each is a few moves and not a call to `memcpy`: three such calls per
+/// sampled transition were 6 % of a DQN run.
+#[inline(always)]
+fn copy_short(dst: &mut [f32], src: &[f32]) {
+    #[inline(always)]
+    fn fixed<const N: usize>(dst: &mut [f32], src: &[f32]) {
+        let values: &[f32; N] = src.try_into().expect("length N");
+        dst.copy_from_slice(values);
+    }
+    match src.len() {
+        1 => fixed::<1>(dst, src),
+        2 => fixed::<2>(dst, src),
+        3 => fixed::<3>(dst, src),
+        4 => fixed::<4>(dst, src),
+        5 => fixed::<5>(dst, src),
+        6 => fixed::<6>(dst, src),
+        7 => fixed::<7>(dst, src),
+        8 => fixed::<8>(dst, src),
+        _ => dst.copy_from_slice(src),
     }
 }
 
@@ -163,5 +186,15 @@ mod tests {
         // Fewer stored than asked: repeats are allowed, every draw is a stored transition.
         let few = filled(100, 3).sample(8, &mut rng_for(1));
         assert!(few.rewards.iter().all(|r| [0.0, 10.0, 20.0].contains(r)));
+    }
+
+    #[test]
+    fn short_copies_copy_every_length() {
+        for len in 0..12 {
+            let src: Vec<f32> = (0..len).map(|v| v as f32 + 0.5).collect();
+            let mut dst = vec![0.0; len];
+            copy_short(&mut dst, &src);
+            assert_eq!(dst, src, "length {len}");
+        }
     }
 }

@@ -136,7 +136,7 @@ impl Network {
 
     /// [`Network::forward`], keeping what [`Network::backward`] needs.
     pub fn forward_tape(&self, x: &DMatrix<f32>) -> (DMatrix<f32>, Tape) {
-        let mut tape = Tape { inputs: Vec::new() };
+        let mut tape = Tape { inputs: Vec::with_capacity(self.layers.len()) };
         let y = self.pass(x, Some(&mut tape));
         (y, tape)
     }
@@ -145,30 +145,22 @@ impl Network {
         assert_eq!(x.nrows(), self.inputs(), "input width");
         let (level, batch) = (kernels::current(), x.ncols());
         let last = self.layers.len() - 1;
-        let mut a = x.clone();
+        // The layer's input: `None` for the first, which reads `x` (copied only onto a tape).
+        let mut a: Option<DMatrix<f32>> = None;
         for (l, layer) in self.layers.iter().enumerate() {
             let (outputs, inputs) = layer.weights.shape();
             // z (outputs x batch) = W (outputs x inputs) * a (inputs x batch) + b per column.
             let mut z = DMatrix::zeros(outputs, batch);
             let shape = Shape { inputs, outputs, batch };
-            kernels::dense(
-                level,
-                shape,
-                layer.weights.as_slice(),
-                layer.bias.as_slice(),
-                a.as_slice(),
-                z.as_mut_slice(),
-            );
-            if l != last {
-                z.apply(|v| *v = v.max(0.0));
-            }
+            let (w, b) = (layer.weights.as_slice(), layer.bias.as_slice());
+            let input = a.as_ref().unwrap_or(x);
+            kernels::dense(level, shape, w, b, input.as_slice(), l != last, z.as_mut_slice());
             if let Some(tape) = tape.as_deref_mut() {
-                tape.inputs.push(std::mem::replace(&mut a, z));
-            } else {
-                a = z;
+                tape.inputs.push(a.take().unwrap_or_else(|| x.clone()));
             }
+            a = Some(z);
         }
-        a
+        a.expect("a network has a layer")
     }
 
     /// Back-propagates `d_output` (`outputs x batch`: the loss's gradient with respect to each

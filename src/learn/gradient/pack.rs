@@ -107,7 +107,7 @@ impl Pack {
             let mut z = vec![0.0; layer.outputs * batch * PACK];
             kernels::dense_packed(level, shape, &layer.weights, &layer.bias, &a, &mut z);
             if l != last {
-                z.iter_mut().for_each(|v| *v = v.max(0.0));
+                z.iter_mut().for_each(|v| *v = kernels::relu(*v));
             }
             let input = std::mem::replace(&mut a, z);
             if let Some(tape) = tape.as_deref_mut() {
