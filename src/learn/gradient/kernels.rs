@@ -209,7 +209,8 @@ unsafe fn input_gradient_body<V: Lanes8>(
     let Shape { inputs, outputs, batch } = shape;
     let (w, delta, da) = (&w[..inputs * outputs], &delta[..outputs * batch], &mut da[..inputs * batch]);
     // W row-major (`wt[o * inputs + i]`), so that the sums below run along the inputs.
-    transpose::<1>(w, inputs, outputs, wt);
+    // SAFETY: the caller's (the CPU has V's instructions).
+    unsafe { transpose_blocks::<V>(w, inputs, outputs, wt) };
     // Sample c's input gradient: W's rows (one per output) times delta[o, c].
     // SAFETY: the caller's (the CPU has V's instructions).
     let t = Terms { rows: wt, stride: inputs, step: 1, terms: outputs, bias: None, relu: false };
@@ -462,6 +463,37 @@ pub(super) fn relu(z: f32) -> f32 {
     if z > 0.0 { z } else { 0.0 }
 }
 
+/// [`transpose`] of single values, eight by eight through the vector unit where the matrix has
+/// whole blocks of eight (the scalar copy was a third of DDPG's input gradient), value by value
+/// along its edges.
+///
+/// # Safety
+/// The CPU must have `V`'s instructions.
+#[inline(always)]
+unsafe fn transpose_blocks<V: Lanes8>(w: &[f32], inputs: usize, outputs: usize, wt: &mut Vec<f32>) {
+    let w = &w[..inputs * outputs];
+    wt.resize(inputs * outputs, 0.0);
+    let (whole_inputs, whole_outputs) = (inputs / 8 * 8, outputs / 8 * 8);
+    for i in (0..whole_inputs).step_by(8) {
+        for o in (0..whole_outputs).step_by(8) {
+            // SAFETY: the caller's; every block lies inside both matrices.
+            unsafe {
+                // Block row r: input i + r's outputs o..o + 8.
+                let rows: [V; 8] = std::array::from_fn(|r| V::load(w.as_ptr().add((i + r) * outputs + o)));
+                for (q, column) in V::transpose8(rows).iter().enumerate() {
+                    column.store(wt.as_mut_ptr().add((o + q) * inputs + i));
+                }
+            }
+        }
+    }
+    for i in 0..inputs {
+        let outputs_left = if i < whole_inputs { whole_outputs..outputs } else { 0..outputs };
+        for o in outputs_left {
+            wt[o * inputs + i] = w[i * outputs + o];
+        }
+    }
+}
+
 /// [`combine`] over each `width`-long piece `n` of `out`, with the scalars `scalars(n)`: in
 /// groups that share the rows' loads, of eight pieces narrower than eight (one partial vector
 /// each: eight independent chains for the adders), of four up to 16 wide, of two when wider
@@ -611,6 +643,8 @@ mod lanes {
         unsafe fn mul(self, other: Self) -> Self;
         /// [`super::relu`] of each lane.
         unsafe fn relu(self) -> Self;
+        /// The eight vectors' transpose: lane `r` of vector `q` is lane `q` of `rows[r]`.
+        unsafe fn transpose8(rows: [Self; 8]) -> [Self; 8];
 
         /// The first `n` (below eight) values from `from`, the other lanes zero; reads only
         /// those `n`.
@@ -662,6 +696,10 @@ mod lanes {
         unsafe fn relu(self) -> Self {
             Portable(self.0.map(super::relu))
         }
+        #[inline(always)]
+        unsafe fn transpose8(rows: [Self; 8]) -> [Self; 8] {
+            std::array::from_fn(|q| Portable(std::array::from_fn(|r| rows[r].0[q])))
+        }
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -710,6 +748,27 @@ mod lanes {
                 let positive = |v: __m128| _mm_and_ps(v, _mm_cmpgt_ps(v, _mm_setzero_ps()));
                 Sse2([positive(self.0[0]), positive(self.0[1])])
             }
+            #[inline(always)]
+            unsafe fn transpose8(rows: [Self; 8]) -> [Self; 8] {
+                // Four 4x4 transposes: of the rows `4 * rr..` and the half `h` of their lanes.
+                let quarter = |rr: usize, h: usize| {
+                    let [a, b, c, d] = [0, 1, 2, 3].map(|k| rows[4 * rr + k].0[h]);
+                    let (ab_lo, ab_hi) = (_mm_unpacklo_ps(a, b), _mm_unpackhi_ps(a, b));
+                    let (cd_lo, cd_hi) = (_mm_unpacklo_ps(c, d), _mm_unpackhi_ps(c, d));
+                    [
+                        _mm_movelh_ps(ab_lo, cd_lo),
+                        _mm_movehl_ps(cd_lo, ab_lo),
+                        _mm_movelh_ps(ab_hi, cd_hi),
+                        _mm_movehl_ps(cd_hi, ab_hi),
+                    ]
+                };
+                let blocks = [[quarter(0, 0), quarter(1, 0)], [quarter(0, 1), quarter(1, 1)]];
+                // Vector q = 4 h + k: lanes 0-3 from rows 0-3, lanes 4-7 from rows 4-7.
+                std::array::from_fn(|q| {
+                    let (h, k) = (q / 4, q % 4);
+                    Sse2([blocks[h][0][k], blocks[h][1][k]])
+                })
+            }
         }
 
         #[derive(Clone, Copy)]
@@ -751,6 +810,32 @@ mod lanes {
             unsafe fn relu(self) -> Self {
                 // As `Sse2::relu`: an ordered, quiet compare.
                 Avx2(_mm256_and_ps(self.0, _mm256_cmp_ps::<_CMP_GT_OQ>(self.0, _mm256_setzero_ps())))
+            }
+            #[inline]
+            #[target_feature(enable = "avx2")]
+            unsafe fn transpose8(rows: [Self; 8]) -> [Self; 8] {
+                let r = rows.map(|v| v.0);
+                // Pairs of rows interleaved, then quadruples (each 128-bit half on its own),
+                // then the halves exchanged.
+                let pairs =
+                    |a: usize| [_mm256_unpacklo_ps(r[a], r[a + 1]), _mm256_unpackhi_ps(r[a], r[a + 1])];
+                let (p01, p23, p45, p67) = (pairs(0), pairs(2), pairs(4), pairs(6));
+                let quads = |x: [__m256; 2], y: [__m256; 2]| {
+                    [
+                        _mm256_shuffle_ps::<0x44>(x[0], y[0]),
+                        _mm256_shuffle_ps::<0xEE>(x[0], y[0]),
+                        _mm256_shuffle_ps::<0x44>(x[1], y[1]),
+                        _mm256_shuffle_ps::<0xEE>(x[1], y[1]),
+                    ]
+                };
+                let (low, high) = (quads(p01, p23), quads(p45, p67));
+                std::array::from_fn(|q| {
+                    Avx2(if q < 4 {
+                        _mm256_permute2f128_ps::<0x20>(low[q], high[q])
+                    } else {
+                        _mm256_permute2f128_ps::<0x31>(low[q - 4], high[q - 4])
+                    })
+                })
             }
             #[inline]
             #[target_feature(enable = "avx2")]
@@ -867,7 +952,7 @@ mod tests {
             |n: usize| -> Vec<f32> { (0..n).map(|_| uniform(&mut rng, -3.0, 3.0) as f32).collect() };
         // The paper's layers (4-16, 16-16, 16-2, DDPG's critic 4-32, 32-32, 32-1), odd shapes,
         // batches of one (acting), the paper's 32 and an odd one.
-        let shapes = [(4, 16), (16, 16), (16, 2), (4, 32), (32, 32), (32, 1), (7, 5), (3, 9)];
+        let shapes = [(4, 16), (16, 16), (16, 2), (4, 32), (32, 32), (32, 1), (7, 5), (3, 9), (17, 10)];
         let levels = Level::available();
         eprintln!("levels: {:?}", levels.iter().map(|l| l.name()).collect::<Vec<_>>());
         for (inputs, outputs) in shapes {
