@@ -105,8 +105,21 @@ impl ReplayMemory {
         let mut next_observations = vec![0.0; o * size];
         let mut actions = vec![0.0; a * size];
         let (mut rewards, mut terminal) = (Vec::with_capacity(size), Vec::with_capacity(size));
+        // Slot of the k-th oldest transition kept (k below the capacity).
+        let slot = |k: usize| if start + k >= self.capacity { start + k - self.capacity } else { start + k };
+        // A full memory outgrows the caches: ask for every record before copying any, so that
+        // the batch waits for the memory once, not once per transition.
+        #[cfg(target_arch = "x86_64")]
+        for &k in picked {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let record = &self.records[slot(k) * width..(slot(k) + 1) * width];
+            for at in [record.as_ptr(), record[width - 1..].as_ptr()] {
+                // SAFETY: a prefetch is a hint; it reads nothing and cannot fault.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(at.cast()) };
+            }
+        }
         for (n, &k) in picked.iter().enumerate() {
-            let slot = (start + k) % self.capacity;
+            let slot = slot(k);
             let record = &self.records[slot * width..(slot + 1) * width];
             copy_short(&mut observations[n * o..(n + 1) * o], &record[..o]);
             copy_short(&mut next_observations[n * o..(n + 1) * o], &record[o..2 * o]);
@@ -131,8 +144,9 @@ impl ReplayMemory {
 fn copy_short(dst: &mut [f32], src: &[f32]) {
     #[inline(always)]
     fn fixed<const N: usize>(dst: &mut [f32], src: &[f32]) {
-        let values: &[f32; N] = src.try_into().expect("length N");
-        dst.copy_from_slice(values);
+        let (to, from): (&mut [f32; N], &[f32; N]) =
+            (dst.try_into().expect("length N"), src.try_into().expect("length N"));
+        *to = *from;
     }
     match src.len() {
         1 => fixed::<1>(dst, src),
