@@ -7,6 +7,11 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+/// mimalloc, not glibc's: the learners allocate a few kilobyte-sized matrices per update, past
+/// glibc's per-thread cache, where its general path was a tenth of a DQN run.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     restore_default_sigpipe();
     match cli::Cli::parse().run() {
