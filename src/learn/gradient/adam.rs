@@ -92,8 +92,24 @@ struct Step {
 }
 
 impl Step {
-    /// Updates the moments with the (scaled) gradient `g` and moves the parameters `p`.
+    /// Updates the moments with the (scaled) gradient `g` and moves the parameters `p`: on
+    /// AVX where the CPU has it, twice the lanes of the baseline's SSE2, the same bits (each
+    /// operation is IEEE's, rounded once; nothing is fused).
     fn apply(&self, p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            #[target_feature(enable = "avx")]
+            fn wide(step: &Step, p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
+                step.apply_lanes(p, m, v, g)
+            }
+            // SAFETY: AVX was detected on this CPU.
+            return unsafe { wide(self, p, m, v, g) };
+        }
+        self.apply_lanes(p, m, v, g)
+    }
+
+    #[inline(always)]
+    fn apply_lanes(&self, p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]) {
         let (b1, b2, eps, scale, lr_t) = (self.o.beta1, self.o.beta2, self.o.epsilon, self.scale, self.lr_t);
         let n = p.len();
         // Slices of one known length: the loop compiles without bounds checks, vectorised.

@@ -651,16 +651,38 @@ mod lanes {
         #[inline(always)]
         unsafe fn load_first(from: *const f32, n: usize) -> Self {
             let mut values = [0.0f32; 8];
-            std::ptr::copy_nonoverlapping(from, values.as_mut_ptr(), n);
+            copy_few(from, values.as_mut_ptr(), n);
             Self::load(values.as_ptr())
         }
 
-        /// Stores the first `n` (below eight) lanes at `to`; writes only those `n`.
+        /// Stores the first `n` (below eight) lanes at `to`; writes only those `n`. (Through the
+        /// stack, not a masked store: AVX's is slow on AMD's cores.)
         #[inline(always)]
         unsafe fn store_first(self, to: *mut f32, n: usize) {
             let mut values = [0.0f32; 8];
             self.store(values.as_mut_ptr());
-            std::ptr::copy_nonoverlapping(values.as_ptr(), to, n);
+            copy_few(values.as_ptr(), to, n);
+        }
+    }
+
+    /// Copies `n` (below eight) values, each count a copy of constant length: a few moves, not
+    /// a call to `memcpy`.
+    #[inline(always)]
+    unsafe fn copy_few(from: *const f32, to: *mut f32, n: usize) {
+        debug_assert!(n < 8, "a partial vector");
+        #[inline(always)]
+        unsafe fn fixed<const N: usize>(from: *const f32, to: *mut f32) {
+            std::ptr::write_unaligned(to as *mut [f32; N], std::ptr::read_unaligned(from as *const [f32; N]))
+        }
+        match n {
+            0 => {}
+            1 => fixed::<1>(from, to),
+            2 => fixed::<2>(from, to),
+            3 => fixed::<3>(from, to),
+            4 => fixed::<4>(from, to),
+            5 => fixed::<5>(from, to),
+            6 => fixed::<6>(from, to),
+            _ => fixed::<7>(from, to),
         }
     }
 
@@ -842,11 +864,6 @@ mod lanes {
             unsafe fn load_first(from: *const f32, n: usize) -> Self {
                 // Masked-off lanes read nothing (and cannot fault); they are zero.
                 Avx2(_mm256_maskload_ps(from, first_lanes(n)))
-            }
-            #[inline]
-            #[target_feature(enable = "avx2")]
-            unsafe fn store_first(self, to: *mut f32, n: usize) {
-                _mm256_maskstore_ps(to, first_lanes(n), self.0)
             }
         }
 
