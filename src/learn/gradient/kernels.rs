@@ -626,6 +626,30 @@ unsafe fn block<V: Lanes8, const P: usize, const R: usize>(
     }
 }
 
+/// `dst.copy_from_slice(src)` with the lengths 1 to 8 as constants, so that a short copy is a
+/// few moves and not a call to `memcpy` (a partial vector's lanes; a replay memory's fields,
+/// three such calls per sampled transition were 6 % of a DQN run).
+#[inline(always)]
+pub(super) fn copy_short(dst: &mut [f32], src: &[f32]) {
+    #[inline(always)]
+    fn fixed<const N: usize>(dst: &mut [f32], src: &[f32]) {
+        let (to, from): (&mut [f32; N], &[f32; N]) =
+            (dst.try_into().expect("length N"), src.try_into().expect("length N"));
+        *to = *from;
+    }
+    match src.len() {
+        1 => fixed::<1>(dst, src),
+        2 => fixed::<2>(dst, src),
+        3 => fixed::<3>(dst, src),
+        4 => fixed::<4>(dst, src),
+        5 => fixed::<5>(dst, src),
+        6 => fixed::<6>(dst, src),
+        7 => fixed::<7>(dst, src),
+        8 => fixed::<8>(dst, src),
+        _ => dst.copy_from_slice(src),
+    }
+}
+
 use lanes::Lanes8;
 
 /// Eight f32 lanes on each level's vector unit; every operation rounds once, lane by lane.
@@ -651,7 +675,7 @@ mod lanes {
         #[inline(always)]
         unsafe fn load_first(from: *const f32, n: usize) -> Self {
             let mut values = [0.0f32; 8];
-            copy_few(from, values.as_mut_ptr(), n);
+            super::copy_short(&mut values[..n], std::slice::from_raw_parts(from, n));
             Self::load(values.as_ptr())
         }
 
@@ -661,28 +685,7 @@ mod lanes {
         unsafe fn store_first(self, to: *mut f32, n: usize) {
             let mut values = [0.0f32; 8];
             self.store(values.as_mut_ptr());
-            copy_few(values.as_ptr(), to, n);
-        }
-    }
-
-    /// Copies `n` (below eight) values, each count a copy of constant length: a few moves, not
-    /// a call to `memcpy`.
-    #[inline(always)]
-    unsafe fn copy_few(from: *const f32, to: *mut f32, n: usize) {
-        debug_assert!(n < 8, "a partial vector");
-        #[inline(always)]
-        unsafe fn fixed<const N: usize>(from: *const f32, to: *mut f32) {
-            std::ptr::write_unaligned(to as *mut [f32; N], std::ptr::read_unaligned(from as *const [f32; N]))
-        }
-        match n {
-            0 => {}
-            1 => fixed::<1>(from, to),
-            2 => fixed::<2>(from, to),
-            3 => fixed::<3>(from, to),
-            4 => fixed::<4>(from, to),
-            5 => fixed::<5>(from, to),
-            6 => fixed::<6>(from, to),
-            _ => fixed::<7>(from, to),
+            super::copy_short(std::slice::from_raw_parts_mut(to, n), &values[..n]);
         }
     }
 
@@ -1005,6 +1008,16 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn short_copies_copy_every_length() {
+        for len in 0..12 {
+            let src: Vec<f32> = (0..len).map(|v| v as f32 + 0.5).collect();
+            let mut dst = vec![0.0; len];
+            copy_short(&mut dst, &src);
+            assert_eq!(dst, src, "length {len}");
         }
     }
 }

@@ -5,6 +5,7 @@
 //! Not here: what a transition's numbers mean (the learner decides: a discrete action as its
 //! index, a continuous one as its value).
 
+use super::kernels::copy_short;
 use crate::rng::{Rng, below};
 use nalgebra::DMatrix;
 
@@ -137,30 +138,6 @@ impl ReplayMemory {
     }
 }
 
-/// `dst.copy_from_slice(src)` with the lengths of the built-in tasks' fields (1 to 8) as
-/// constants, so that each is a few moves and not a call to `memcpy`: three such calls per
-/// sampled transition were 6 % of a DQN run.
-#[inline(always)]
-fn copy_short(dst: &mut [f32], src: &[f32]) {
-    #[inline(always)]
-    fn fixed<const N: usize>(dst: &mut [f32], src: &[f32]) {
-        let (to, from): (&mut [f32; N], &[f32; N]) =
-            (dst.try_into().expect("length N"), src.try_into().expect("length N"));
-        *to = *from;
-    }
-    match src.len() {
-        1 => fixed::<1>(dst, src),
-        2 => fixed::<2>(dst, src),
-        3 => fixed::<3>(dst, src),
-        4 => fixed::<4>(dst, src),
-        5 => fixed::<5>(dst, src),
-        6 => fixed::<6>(dst, src),
-        7 => fixed::<7>(dst, src),
-        8 => fixed::<8>(dst, src),
-        _ => dst.copy_from_slice(src),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,15 +177,5 @@ mod tests {
         // Fewer stored than asked: repeats are allowed, every draw is a stored transition.
         let few = filled(100, 3).sample(8, &mut rng_for(1));
         assert!(few.rewards.iter().all(|r| [0.0, 10.0, 20.0].contains(r)));
-    }
-
-    #[test]
-    fn short_copies_copy_every_length() {
-        for len in 0..12 {
-            let src: Vec<f32> = (0..len).map(|v| v as f32 + 0.5).collect();
-            let mut dst = vec![0.0; len];
-            copy_short(&mut dst, &src);
-            assert_eq!(dst, src, "length {len}");
-        }
     }
 }
