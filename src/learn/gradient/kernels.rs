@@ -221,7 +221,7 @@ dispatch!(
     /// [`dense`] for a pack of eight networks of one shape: every value is eight lanes (`[f32;
     /// 8]`, lane `l` network `l`'s), laid out as [`dense`]'s scalars are (`w[(i * outputs + o) *
     /// 8 + l]`, `x[(c * inputs + i) * 8 + l]`). Each lane is computed in [`dense`]'s order.
-    dense_packed, dense_packed_body, (shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32])
+    dense_packed, dense_packed_body, (shape: Shape, w: &[f32], b: &[f32], x: &[f32], relu: bool, z: &mut [f32])
 );
 dispatch!(
     /// [`weight_gradient`] for a pack of eight networks (see [`dense_packed`]).
@@ -317,7 +317,14 @@ unsafe fn in_blocks<V: Lanes8>(
 }
 
 #[inline(always)]
-unsafe fn dense_packed_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[f32], z: &mut [f32]) {
+unsafe fn dense_packed_body<V: Lanes8>(
+    shape: Shape,
+    w: &[f32],
+    b: &[f32],
+    x: &[f32],
+    relu: bool,
+    z: &mut [f32],
+) {
     let Shape { inputs, outputs, batch } = shape;
     let (w, b, x, z) = (
         &w[..inputs * outputs * PACK],
@@ -330,8 +337,9 @@ unsafe fn dense_packed_body<V: Lanes8>(shape: Shape, w: &[f32], b: &[f32], x: &[
     unsafe {
         let mut store = |c: usize, o: usize, sums: &[V]| {
             for (q, sum) in sums.iter().enumerate() {
-                let bias = V::load(b.as_ptr().add((o + q) * PACK));
-                sum.add(bias).store(z.as_mut_ptr().add((c * outputs + o + q) * PACK));
+                let biased = sum.add(V::load(b.as_ptr().add((o + q) * PACK)));
+                let value = if relu { biased.relu() } else { biased };
+                value.store(z.as_mut_ptr().add((c * outputs + o + q) * PACK));
             }
         };
         if outputs >= 4 {
@@ -407,7 +415,7 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(
     let (w, delta, da) =
         (&w[..inputs * outputs * PACK], &delta[..outputs * batch * PACK], &mut da[..inputs * batch * PACK]);
     // W row-major (`wt[(o * inputs + i) * PACK + l]`), so that adjacent inputs are adjacent.
-    transpose::<PACK>(w, inputs, outputs, wt);
+    transpose_packed(w, inputs, outputs, wt);
     // SAFETY: as in `dense_packed_body`.
     unsafe {
         for c in 0..batch {
@@ -429,16 +437,15 @@ unsafe fn input_gradient_packed_body<V: Lanes8>(
     }
 }
 
-/// `W` (`outputs x inputs`, column-major, `L` values per entry) into `wt` row-major. `L` is a
-/// constant so that an entry's copy is a move, not a call to `memcpy` (a third of DDPG's time
-/// when it was a run-time length).
+/// A pack's `W` (`outputs x inputs`, column-major, eight lanes per entry) into `wt` row-major,
+/// an entry (one vector) at a time.
 #[inline]
-fn transpose<const L: usize>(w: &[f32], inputs: usize, outputs: usize, wt: &mut Vec<f32>) {
-    wt.resize(inputs * outputs * L, 0.0);
-    for (i, column) in w.chunks_exact(outputs * L).enumerate() {
-        for (o, values) in column.chunks_exact(L).enumerate() {
-            let entry: &[f32; L] = values.try_into().expect("chunks of L");
-            wt[(o * inputs + i) * L..][..L].copy_from_slice(entry);
+fn transpose_packed(w: &[f32], inputs: usize, outputs: usize, wt: &mut Vec<f32>) {
+    wt.resize(inputs * outputs * PACK, 0.0);
+    for (i, column) in w.chunks_exact(outputs * PACK).enumerate() {
+        for (o, values) in column.chunks_exact(PACK).enumerate() {
+            let entry: &[f32; PACK] = values.try_into().expect("chunks of PACK");
+            wt[(o * inputs + i) * PACK..][..PACK].copy_from_slice(entry);
         }
     }
 }
@@ -463,9 +470,9 @@ pub(super) fn relu(z: f32) -> f32 {
     if z > 0.0 { z } else { 0.0 }
 }
 
-/// [`transpose`] of single values, eight by eight through the vector unit where the matrix has
-/// whole blocks of eight (the scalar copy was a third of DDPG's input gradient), value by value
-/// along its edges.
+/// `W` (`outputs x inputs`, column-major) into `wt` row-major: eight by eight through the
+/// vector unit where the matrix has whole blocks of eight (a scalar copy was a third of DDPG's
+/// input gradient), value by value along its edges.
 ///
 /// # Safety
 /// The CPU must have `V`'s instructions.
@@ -943,15 +950,21 @@ mod tests {
                     let mut z = vec![f32::NAN; outputs * batch * PACK];
                     let mut dw = vec![f32::NAN; outputs * inputs * PACK];
                     let mut da = vec![f32::NAN; inputs * batch * PACK];
-                    dense_packed(level, shape, &w, &b, &x, &mut z);
+                    dense_packed(level, shape, &w, &b, &x, false, &mut z);
+                    let mut hidden = vec![f32::NAN; outputs * batch * PACK];
+                    dense_packed(level, shape, &w, &b, &x, true, &mut hidden);
                     weight_gradient_packed(level, shape, &delta, &x, &mut dw);
                     input_gradient_packed(level, shape, &w, &delta, &mut Vec::new(), &mut da);
                     for l in 0..PACK {
                         let expected =
                             by_definition(shape, &lane(&w, l), &lane(&b, l), &lane(&x, l), &lane(&delta, l));
-                        for (what, got, want) in
-                            [("z", &z, &expected[0]), ("dW", &dw, &expected[1]), ("da", &da, &expected[2])]
-                        {
+                        let relu_of_z: Vec<f32> = expected[0].iter().map(|&z| relu(z)).collect();
+                        for (what, got, want) in [
+                            ("z", &z, &expected[0]),
+                            ("relu(z)", &hidden, &relu_of_z),
+                            ("dW", &dw, &expected[1]),
+                            ("da", &da, &expected[2]),
+                        ] {
                             assert_eq!(
                                 bits(&lane(got, l)),
                                 bits(want),

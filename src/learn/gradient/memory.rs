@@ -113,7 +113,8 @@ impl ReplayMemory {
         #[cfg(target_arch = "x86_64")]
         for &k in picked {
             use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            let record = &self.records[slot(k) * width..(slot(k) + 1) * width];
+            let slot = slot(k);
+            let record = &self.records[slot * width..(slot + 1) * width];
             for at in [record.as_ptr(), record[width - 1..].as_ptr()] {
                 // SAFETY: a prefetch is a hint; it reads nothing and cannot fault.
                 unsafe { _mm_prefetch::<_MM_HINT_T0>(at.cast()) };

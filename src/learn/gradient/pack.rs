@@ -105,10 +105,7 @@ impl Pack {
         for (l, layer) in self.layers.iter().enumerate() {
             let shape = Shape { inputs: layer.inputs, outputs: layer.outputs, batch };
             let mut z = vec![0.0; layer.outputs * batch * PACK];
-            kernels::dense_packed(level, shape, &layer.weights, &layer.bias, &a, &mut z);
-            if l != last {
-                z.iter_mut().for_each(|v| *v = kernels::relu(*v));
-            }
+            kernels::dense_packed(level, shape, &layer.weights, &layer.bias, &a, l != last, &mut z);
             let input = std::mem::replace(&mut a, z);
             if let Some(tape) = tape.as_deref_mut() {
                 tape.inputs.push(input);
