@@ -2,7 +2,9 @@
 //! parses them in pure Rust, prost generates the Rust types, and the FileDescriptorSet (with
 //! every imported file) is written beside them so that each MCAP file can embed its schemas.
 //! The same way it compiles the outside formats mfea-rl writes: ONNX's official schema and the
-//! scalar part of TensorBoard's event files (schemas/third_party).
+//! scalar part of TensorBoard's event files (schemas/third_party). It also names the commit the
+//! crate is built from (`MFEA_RL_COMMIT`, for provenance files), where git can tell; a build
+//! outside a checkout, or without git, names none.
 
 use std::path::PathBuf;
 
@@ -22,5 +24,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("cargo:rerun-if-changed={proto}");
     }
     prost_build::Config::new().compile_fds(protox::compile(outside, ["schemas/third_party"])?)?;
+    println!("cargo:rustc-env=MFEA_RL_COMMIT={}", commit());
     Ok(())
+}
+
+/// The checkout's commit, or empty; asks cargo to look again when the checkout's HEAD moves.
+fn commit() -> String {
+    let git = |args: &[&str]| {
+        let output = std::process::Command::new("git").args(args).output().ok()?;
+        let text = String::from_utf8(output.stdout).ok()?;
+        output.status.success().then(|| text.trim().to_string())
+    };
+    let Some(commit) = git(&["rev-parse", "HEAD"]) else { return String::new() };
+    // HEAD, the branch it names, and the packed refs: a new commit changes one of them. A path
+    // that does not exist would make cargo run this script on every build, so only existing ones.
+    let branch = git(&["symbolic-ref", "-q", "HEAD"]);
+    for name in ["HEAD", "packed-refs"].into_iter().map(str::to_string).chain(branch) {
+        if let Some(path) =
+            git(&["rev-parse", "--git-path", &name]).filter(|p| std::path::Path::new(p).exists())
+        {
+            println!("cargo:rerun-if-changed={path}");
+        }
+    }
+    commit
 }

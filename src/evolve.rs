@@ -31,8 +31,8 @@ use crate::eval::ObservationStats;
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::learn::GradientLearner;
 use crate::log::{
-    ClockRecord, GenerationRecord, LogEvent, LogReader, PlacementRecord, RawMessage, Recorder,
-    RecorderOptions, RunHeader, Stop, Topic, placements, read_log,
+    GenerationRecord, Kept, LogEvent, LogReader, ProvenanceFile, RawMessage, Recorder, RecorderOptions,
+    RunHeader, Stop, Topic, kept_provenance, read_log,
 };
 use crate::mfea::{Evolution, Hybrid, RunState};
 use crate::run_folder::{LOG, RESUMING_EXTENSION, partial_log, run_dir};
@@ -55,7 +55,7 @@ pub struct EvolveOptions {
     /// Mirror every run's scalars live into TensorBoard event files below this folder (one
     /// per run, in `<experiment>/run-<N>/`).
     pub tensorboard: Option<PathBuf>,
-    /// Where this process runs, for each log's placement record [default: the whole study, on
+    /// Where this process runs, for each run's provenance file [default: the whole study, on
     /// this host].
     pub placement: Option<Placement>,
 }
@@ -74,8 +74,9 @@ pub struct RunJob {
     pub log: PathBuf,
 }
 
-/// The jobs the options select, in pipeline order; refuses unknown names and existing logs
-/// (unless overwriting) before anything runs.
+/// The jobs the options select (of the shard in `options.placement`; all without one), in
+/// pipeline order; refuses unknown names and this shard's existing logs (unless overwriting)
+/// before anything runs. Other shards' logs are theirs: shards may share one output folder.
 pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>> {
     for name in &options.experiments {
         if !pipeline.experiments.iter().any(|e| &e.name == name) {
@@ -105,6 +106,7 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
             rule: "a run index below the selected experiments' `runs`",
         });
     }
+    let jobs = options.placement().shard.select(jobs);
     if options.overwrite == Overwrite::Refuse && !options.resume {
         for job in &jobs {
             refuse_existing(job, false)?;
@@ -162,10 +164,6 @@ pub struct RunSummary {
 pub struct Salvage {
     pub state: RunState,
     pub messages: Vec<RawMessage>,
-    /// The wall clock of the kept generations.
-    pub clock: Vec<ClockRecord>,
-    /// Where the earlier invocations ran.
-    pub placements: Vec<PlacementRecord>,
     /// Where the partial log was damaged (not merely cut off), if it was: what followed the
     /// last complete generation before the damage is written again.
     pub damage: Option<String>,
@@ -424,8 +422,6 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
     }
     let Some(last) = last.filter(|_| header_seen) else { return Ok(Salvaged::StartOver { note: None }) };
     let complete = last.generation as u64;
-    let clock: Vec<ClockRecord> =
-        reader.clock().iter().filter(|c| c.generation as u64 <= complete).copied().collect();
     messages.retain(|m| m.generation() <= complete && m.topic != Topic::Event(EventKind::Finished));
     let tasks = expected.tasks.len();
     let population = last
@@ -483,8 +479,7 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
         rmp,
         observations,
     };
-    let placements = reader.placements().to_vec();
-    Ok(Salvaged::Continue(Box::new(Salvage { state, messages, clock, placements, damage, compact_genes })))
+    Ok(Salvaged::Continue(Box::new(Salvage { state, messages, damage, compact_genes })))
 }
 
 /// Ends a run with [`Error::Interrupted`] after the first generation completed (and recorded:
@@ -636,20 +631,18 @@ fn evolve_one(
         }
         recorder_options.compact_genes = salvage.compact_genes;
     }
-    recorder_options.placements = match &salvaged {
-        Some(salvage) => placements(&options.placement(), &salvage.placements, &salvage.clock),
-        None => placements(&options.placement(), &[], &[]),
-    };
-    let mut recorder = Recorder::create(writing, &header, &pipeline.source, &recorder_options)?;
     let resumed_from = salvaged.as_ref().map(|s| s.state.generation);
+    // Read before this invocation's provenance replaces it.
+    let kept = kept_provenance(&job.log, &header.to_proto()?.fingerprint, resumed_from);
+    let mut recorder = Recorder::create(writing, &header, &pipeline.source, &recorder_options)?;
+    recorder.keep_provenance(ProvenanceFile::start(&job.log, &header, &options.placement(), kept)?);
     let mut stop = StopOnInterrupt { partial: partial.clone(), first: resumed_from.map_or(0, |g| g + 1) };
     let (_, finished) = match salvaged {
         None => execute(&evolution, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?,
-        Some(Salvage { state, messages, clock, .. }) => {
+        Some(Salvage { state, messages, .. }) => {
             for message in &messages {
                 recorder.copy_raw(message)?;
             }
-            recorder.continue_clock(&clock)?;
             recorder.hold_population(&state.population);
             recorder.checkpoint()?;
             std::fs::rename(&next, &partial).map_err(|cause| Error::Io {
@@ -699,9 +692,10 @@ impl LearnerRun<'_> {
         };
         remove_if_present(partial)?;
         let options = run_recorder_options(self.options, header);
-        let options =
-            RecorderOptions { placements: placements(&self.options.placement(), &[], &[]), ..options };
         let mut recorder = Recorder::create(partial, header, &self.pipeline.source, &options)?;
+        let provenance =
+            ProvenanceFile::start(&self.job.log, header, &self.options.placement(), Kept::default())?;
+        recorder.keep_provenance(provenance);
         let mut stop = StopOnInterrupt { partial: partial.to_path_buf(), first: 0 };
         let finished = execute(learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?.1;
         let summary = finish_run(recorder, partial, self.job, finished, self.started, None)?;

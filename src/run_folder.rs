@@ -13,6 +13,8 @@ pub const LOG: &str = "evolve.mcap";
 pub const PARTIAL_EXTENSION: &str = "mcap.partial";
 /// Where a resume writes a partial log's salvaged copy before it replaces the partial.
 pub const RESUMING_EXTENSION: &str = "mcap.partial-next";
+/// When and where the run's log was written, beside it (see `log::Provenance`).
+pub const PROVENANCE: &str = "evolve.provenance.jsonl";
 /// Replay's outputs, beside the log.
 pub const TRAJECTORIES: &str = "trajectories.parquet";
 pub const EPISODES: &str = "episodes.parquet";
@@ -41,6 +43,18 @@ pub fn run_dir_name(run: u32) -> String {
 /// The partial log of a run, beside its final name.
 pub fn partial_log(log: &Path) -> PathBuf {
     log.with_extension(PARTIAL_EXTENSION)
+}
+
+/// The provenance file of the log at `log`, under any of its names (`evolve.mcap`, its
+/// `.partial`, a resume's copy): [`PROVENANCE`] beside it; for a log of another name, that
+/// name with `.provenance.jsonl` in place of `.mcap` and what follows it.
+pub fn provenance_of(log: &Path) -> PathBuf {
+    let name = log.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = match name.find(".mcap") {
+        Some(at) => &name[..at],
+        None => name.as_str(),
+    };
+    log.with_file_name(format!("{stem}.provenance.jsonl"))
 }
 
 /// Where `analyse` writes by default, and `pipeline` always: `analysis/` in the output folder.
@@ -111,5 +125,20 @@ pub mod analysis {
     /// The same, against wall seconds.
     pub fn algorithms_seconds_svg(label: &str) -> String {
         format!("algorithms-{label}-seconds.svg")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_name_of_a_log_has_the_provenance_file_beside_it() {
+        let dir = Path::new("out/x/run-0");
+        let log = dir.join(LOG);
+        for name in [log.clone(), partial_log(&log), log.with_extension(RESUMING_EXTENSION)] {
+            assert_eq!(provenance_of(&name), dir.join(PROVENANCE), "{}", name.display());
+        }
+        assert_eq!(provenance_of(Path::new("a/b.mcap")), Path::new("a/b.provenance.jsonl"));
     }
 }

@@ -180,11 +180,9 @@ fn the_python_mcap_reader_decodes_the_log_without_our_code() {
     assert_eq!(summary["genes_per_genome"], serde_json::json!([log.genomes[0].genes.len()]));
     let best: Vec<f64> = log.finished.as_ref().unwrap().best.iter().map(|b| b.fitness).collect();
     assert_eq!(summary["best_fitness"], serde_json::json!(best));
-    // One wall-clock record per generation, then where the run ran, the run's and the final
-    // timing (sorted).
-    let mut metadata = vec!["mfea-rl.clock"; log.generations.len()];
-    metadata.extend(["mfea-rl.placement", "mfea-rl.run", "mfea-rl.timing"]);
-    assert_eq!(summary["metadata"], serde_json::json!(metadata));
+    // Only what the settings determine: the run's own record (when and where it ran is in the
+    // provenance file beside the log).
+    assert_eq!(summary["metadata"], serde_json::json!(["mfea-rl.run"]));
     assert_eq!(summary["attachments"], serde_json::json!(["pipeline.toml"]));
 }
 

@@ -81,10 +81,12 @@ fn a_gymnasium_run_is_the_same_on_one_worker_and_on_three() {
             let args = ["evolve", s(&pipeline), "--out", s(&out), "--quiet", "--experiment", "gym-and-ours"];
             let ran = bridged(&args, &[("MFEA_RL_GYM_WORKERS", workers)]);
             assert!(ran.status.success(), "{}", stderr(&ran));
-            messages(&out.join("gym-and-ours/run-0/evolve.mcap"))
+            let log = out.join("gym-and-ours/run-0/evolve.mcap");
+            (messages(&log), std::fs::read(&log).unwrap())
         })
         .collect();
-    assert!(logs[0] == logs[1], "the log depends on the number of workers");
+    assert!(logs[0].0 == logs[1].0, "the log's messages depend on the number of workers");
+    assert!(logs[0].1 == logs[1].1, "the log's bytes depend on the number of workers");
 }
 
 /// CartPole until `trap` counts its resets down to zero; then the reset dies, hangs or raises.

@@ -109,7 +109,11 @@ fn several_evolve_processes_on_one_run_folder_leave_one_writer_and_a_whole_log()
     let log = read_log(run.join("evolve.mcap")).expect("the log reads whole");
     assert!(log.is_complete());
     assert_eq!(log.generations.len(), 61);
-    assert_eq!(names(&run), ["evolve.mcap"], "no partial, temporary or lock file is left");
+    assert_eq!(
+        names(&run),
+        ["evolve.mcap", "evolve.provenance.jsonl"],
+        "no partial, temporary or lock file is left"
+    );
 }
 
 #[test]
@@ -536,7 +540,14 @@ fn a_replay_killed_at_random_points_never_passes_for_complete_and_is_repaired() 
         assert!(members == complete, "after a kill at {delay_ms} ms the pipeline restores the set");
         assert_eq!(
             names(&run_dir),
-            ["episodes.parquet", "evolve.mcap", "policies.json", "replay.json", "trajectories.parquet"]
+            [
+                "episodes.parquet",
+                "evolve.mcap",
+                "evolve.provenance.jsonl",
+                "policies.json",
+                "replay.json",
+                "trajectories.parquet"
+            ]
         );
     }
 }

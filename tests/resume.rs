@@ -1,13 +1,12 @@
 //! Nothing lost: a real `evolve` killed with SIGKILL at several points resumes to exactly the
-//! messages of a run never interrupted; complete logs are left alone; logs of other settings
-//! are refused.
+//! messages, and the bytes, of a run never interrupted; complete logs are left alone; logs of
+//! other settings are refused.
 
 use crate::common;
 
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
-use common::{complete_generations, evolve, messages, stderr, write_pipeline};
+use common::{complete_generations, evolve, kill_after, messages, stderr, write_pipeline};
 
 const SLOW: &str = r#"
 name = "killed"
@@ -30,27 +29,14 @@ fn a_run_killed_at_any_point_resumes_to_the_uninterrupted_runs_messages() {
     let reference_out = dir.path().join("reference");
     assert!(evolve(&pipeline, &reference_out, &[]).status().unwrap().success());
     let reference = messages(&reference_out.join("pair/run-0/evolve.mcap"));
+    let reference_bytes = std::fs::read(reference_out.join("pair/run-0/evolve.mcap")).unwrap();
 
     // Kill points: as soon as the partial log exists (inside generation 0), after 3 complete
     // generations, and after 15.
-    for (case, kill_after) in [(0, 0usize), (1, 3), (2, 15)] {
+    for (case, kill_after_generations) in [(0, 0usize), (1, 3), (2, 15)] {
         let out = dir.path().join(format!("killed-{case}"));
         let partial = out.join("pair/run-0/evolve.mcap.partial");
-        let mut child =
-            evolve(&pipeline, &out, &[]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
-        let deadline = Instant::now() + Duration::from_secs(60);
-        let killed_at = loop {
-            let done = complete_generations(&partial);
-            if (partial.exists() && done >= kill_after) || Instant::now() > deadline {
-                child.kill().unwrap(); // SIGKILL
-                break done;
-            }
-            if child.try_wait().unwrap().is_some() {
-                panic!("case {case}: the run finished before it could be killed; make the pipeline slower");
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        };
-        child.wait().unwrap();
+        let killed_at = kill_after(evolve(&pipeline, &out, &[]), &partial, kill_after_generations);
         assert!(partial.exists(), "case {case}");
         assert!(
             !out.join("pair/run-0/evolve.mcap").exists(),
@@ -61,6 +47,10 @@ fn a_run_killed_at_any_point_resumes_to_the_uninterrupted_runs_messages() {
         assert!(resumed.status.success(), "case {case}: {}", stderr(&resumed));
         let log = out.join("pair/run-0/evolve.mcap");
         assert_eq!(messages(&log), reference, "case {case} (killed after {killed_at} complete generations)");
+        assert!(
+            std::fs::read(&log).unwrap() == reference_bytes,
+            "case {case} (killed after {killed_at} complete generations): the same messages, other bytes"
+        );
         assert!(!partial.exists() && !out.join("pair/run-0/evolve.mcap.partial-next").exists());
     }
 }

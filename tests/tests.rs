@@ -6,6 +6,7 @@ mod common;
 
 mod analyse_cli;
 mod architecture;
+mod byte_identity;
 mod cluster;
 mod compact_genes;
 mod damaged_inputs;

@@ -58,7 +58,7 @@ impl EvolveCommand {
             placement: Some(self.sharding.placement()?),
         };
         let shard = options.placement.as_ref().map_or(Shard::ALL, |p| p.shard);
-        let jobs = shard.select(plan(&pipeline, &options)?);
+        let jobs = plan(&pipeline, &options)?;
         // Held to the end: the same shard started again meanwhile stops at once.
         let _shard_lock = lock_shard(&options.out_dir, shard)?;
         let _ctrl_c = mfea_rl::interrupt::CatchInterrupts::install();

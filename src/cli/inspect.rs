@@ -223,12 +223,21 @@ fn print_summary(log: &RunLog) {
             (scheduler, "") => format!(", {scheduler} array task {}", field("array_index")),
             (scheduler, job) => format!(", {scheduler} job {job}"),
         };
+        // Logs written before the provenance file have no dates.
+        let dates = match (field("started"), field("ended")) {
+            ("", _) => String::new(),
+            (started, "") => format!(", from {started}"),
+            (started, ended) => format!(", from {started} to {ended}"),
+        };
         println!(
-            "invocation {} ran shard {}{scheduler} on {}",
+            "invocation {} ran shard {}{scheduler} on {}{dates}",
             field("invocation"),
             field("shard"),
             field("host")
         );
+    }
+    if let Some(why) = &log.timing_missing {
+        println!("timing: not known ({why})");
     }
     if let Some(last) = log.generations.last().filter(|_| h.settings.gradient().is_none()) {
         println!("effective crossovers / attempts (row = donor, column = receiver):");
@@ -315,6 +324,7 @@ fn document(log: &RunLog) -> serde_json::Value {
         "cut": log.cut,
         "wall_seconds": log.wall_seconds,
         "placements": log.placements,
+        "timing_missing": log.timing_missing,
         "generations": log.generations.iter().map(|g| generation_json(log, g)).collect::<Vec<_>>(),
         "transfer": transfer,
         "rmp": rmp,

@@ -8,6 +8,7 @@ mod bench;
 mod bench_bridge;
 mod bench_recording;
 mod bench_training;
+mod digest;
 mod evolve;
 mod export;
 mod inspect;
@@ -44,6 +45,7 @@ enum Command {
     Export(export::ExportCommand),
     Simulate(simulate::SimulateCommand),
     Tensorboard(tensorboard::TensorboardCommand),
+    Digest(digest::DigestCommand),
     Lineage(lineage::LineageCommand),
     Layout(layout::LayoutCommand),
     Bench(bench::BenchCommand),
@@ -90,6 +92,7 @@ impl Cli {
             Command::Export(command) => command.run(),
             Command::Simulate(command) => command.run(),
             Command::Tensorboard(command) => command.run(),
+            Command::Digest(command) => command.run(),
             Command::Lineage(command) => command.run(),
             Command::Layout(command) => command.run(),
             Command::Bench(command) => command.run(),

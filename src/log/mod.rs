@@ -6,15 +6,18 @@
 //!
 //! [`Recorder`] is an [`Observer`](crate::engine::Observer) of the engine and the only writer;
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
-//! codec between them lives in one place (`codec`). Content is deterministic: log times are a
-//! logical clock (`generation * 1e9 + sequence`); wall-clock timing goes into metadata records
-//! instead (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end), and so does
-//! where each invocation ran (`mfea-rl.placement`: shard, scheduler, job, host). A run's
-//! scalars can also be mirrored into a TensorBoard event file (`tensorboard`), live by the
-//! recorder or from a finished log, byte-identical either way.
+//! codec between them lives in one place (`codec`). A log's bytes are a function of its
+//! pipeline and seed: log times are a logical clock (`generation * 1e9 + sequence`), and the
+//! wall clock and where each invocation ran go to the provenance file beside the log
+//! (`provenance`). Logs written before that file existed kept them as metadata records
+//! (`mfea-rl.clock` after every generation, `mfea-rl.timing` at the end, `mfea-rl.placement`
+//! per invocation); the reader still takes them from there. A run's scalars can also be
+//! mirrored into a TensorBoard event file (`tensorboard`), live by the recorder or from a
+//! finished log, byte-identical either way.
 
 mod codec;
 mod genes;
+mod provenance;
 mod reader;
 mod recorder;
 mod tensorboard;
@@ -27,43 +30,37 @@ pub mod proto {
 
 pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
 pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
+pub use provenance::{
+    COMMIT, Invocation, Kept, Provenance, ProvenanceFile, Timing, file_sha256, kept_provenance,
+};
 pub use reader::{
     LogEvent, LogReader, RawMessage, RunLog, Stop, read_header, read_log, read_log_in_progress,
     read_log_summary,
 };
-pub use recorder::{Recorder, RecorderOptions, placements};
+pub use recorder::{Recorder, RecorderOptions};
 pub use tensorboard::{EVENT_FILE, EventFile, Scalar, Scalars, mirror_log, recorded_seconds, run_dir};
 
 use crate::engine::EventKind;
 
-/// The name of the metadata record written after every generation: the wall clock then.
+/// The name of the metadata record that logs written before the provenance file held after
+/// every generation: the wall clock then.
 pub const CLOCK_METADATA: &str = "mfea-rl.clock";
 
-/// The name of the metadata record written when an invocation of a run starts: where it runs
-/// (shard, scheduler, job, array index, host; see [`Placement`](crate::shard::Placement)).
-/// A resumed log keeps every earlier invocation's record before its own.
+/// The name of the metadata record that logs written before the provenance file held for each
+/// invocation of a run: where it ran (shard, scheduler, job, array index, host).
 pub const PLACEMENT_METADATA: &str = "mfea-rl.placement";
 
-/// Where one invocation of a run ran, as its log records it: `invocation` (0 first) and the
-/// fields `shard`, `scheduler`, `job_id`, `array_index`, `host` (empty where unknown).
-pub type PlacementRecord = std::collections::BTreeMap<String, String>;
+/// The name of the metadata record that logs written before the provenance file held at the end.
+pub const TIMING_METADATA: &str = "mfea-rl.timing";
 
-/// A placement as its log record, for invocation `invocation`.
-pub fn placement_record(placement: &crate::shard::Placement, invocation: u32) -> PlacementRecord {
-    let fields = [
-        ("invocation", invocation.to_string()),
-        ("shard", placement.shard.to_string()),
-        ("scheduler", placement.scheduler.map_or("", crate::shard::Scheduler::name).to_string()),
-        ("job_id", placement.job_id.clone().unwrap_or_default()),
-        ("array_index", placement.array_index.clone().unwrap_or_default()),
-        ("host", placement.host.clone()),
-    ];
-    fields.into_iter().map(|(k, v)| (k.to_string(), v)).collect()
-}
+/// Where one invocation of a run ran: `invocation` (0 first) and the fields `shard`,
+/// `scheduler`, `job_id`, `array_index`, `host` (empty where unknown); from a provenance file
+/// also `started`, `ended`, `version` and `commit`.
+pub type PlacementRecord = std::collections::BTreeMap<String, String>;
 
 /// The wall clock at the end of a generation: seconds since the run first started, summed over
 /// every invocation of a resumed run, and which invocation (0 first) completed it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClockRecord {
     pub generation: u32,
     pub seconds: f64,

@@ -11,7 +11,11 @@ use prost::Message as _;
 
 use super::codec::{GenerationRecord, GenomeRecord, OfTasks, OfWidths, RunHeader, UpdateRecord};
 use super::genes::HeldGenes;
-use super::{CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, Topic, proto};
+use super::provenance::{Provenance, Timing};
+use super::{
+    CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, TIMING_METADATA, Topic,
+    proto,
+};
 use crate::config::AlgorithmSettings;
 use crate::engine::EventKind;
 use crate::engine::TrainingEpisode;
@@ -134,12 +138,11 @@ pub struct LogReader {
     /// Per task, its observation's width (what `/observations` must match).
     obs_widths: Vec<usize>,
     generations_seen: Option<u32>,
-    /// The `wall_seconds` of the `mfea-rl.timing` metadata, once read.
-    wall_seconds: Option<f64>,
-    /// The `mfea-rl.timing` metadata's `invocations`, once read.
-    invocations: Option<String>,
-    clock: Vec<ClockRecord>,
-    placements: Vec<PlacementRecord>,
+    /// The timing a log written before the provenance file holds in its own metadata.
+    in_log: Timing,
+    /// The timing of the provenance file beside the log, once the `/run` message is read, or
+    /// why there is none.
+    beside: Option<std::result::Result<Timing, String>>,
     /// Genes a compact genome may be written against (see `genes`).
     held: HeldGenes,
     done: bool,
@@ -184,10 +187,8 @@ impl LogReader {
             mixed: false,
             obs_widths: Vec::new(),
             generations_seen: None,
-            wall_seconds: None,
-            invocations: None,
-            clock: Vec::new(),
-            placements: Vec::new(),
+            in_log: Timing::default(),
+            beside: None,
             held: HeldGenes::default(),
             done: false,
             stop: None,
@@ -198,25 +199,44 @@ impl LogReader {
         &self.path
     }
 
-    /// How long the run took, from the log's timing metadata (written when it finished).
+    /// The run's timing: from the log's own metadata for a log written before the provenance
+    /// file (as far as read), else from its provenance file (empty if that is missing or not
+    /// this log's; see [`LogReader::timing_missing`]).
+    pub fn timing(&self) -> &Timing {
+        match &self.beside {
+            Some(Ok(beside)) if self.in_log.is_empty() => beside,
+            _ => &self.in_log,
+        }
+    }
+
+    /// Why a log that keeps its timing in a provenance file has none: the file is missing,
+    /// damaged or another log's.
+    pub fn timing_missing(&self) -> Option<&str> {
+        match &self.beside {
+            Some(Err(why)) if self.in_log.is_empty() => Some(why),
+            _ => None,
+        }
+    }
+
+    /// How long the run took (known once it finished).
     pub fn wall_seconds(&self) -> Option<f64> {
-        self.wall_seconds
+        self.timing().wall_seconds
     }
 
-    /// Which generations each invocation of the run completed and the seconds it spent, from
-    /// the timing metadata (`first-last seconds`, comma-separated); older logs have none.
+    /// Which generations each invocation of the run completed and the seconds it spent
+    /// (`first-last seconds`, comma-separated; known once it finished).
     pub fn invocations(&self) -> Option<&str> {
-        self.invocations.as_deref()
+        self.timing().invocations.as_deref()
     }
 
-    /// The wall clock at the end of each generation read so far.
+    /// The wall clock at the end of each generation.
     pub fn clock(&self) -> &[ClockRecord] {
-        &self.clock
+        &self.timing().clock
     }
 
-    /// Where each invocation of the run ran, as far as read.
+    /// Where each invocation of the run ran.
     pub fn placements(&self) -> &[PlacementRecord] {
-        &self.placements
+        &self.timing().placements
     }
 
     /// The last complete generation read so far.
@@ -334,12 +354,12 @@ impl LogReader {
                     }
                     self.topics.insert(channel.id, topic);
                 }
-                mcap::records::Record::Metadata(m) if m.name == "mfea-rl.timing" => {
-                    self.wall_seconds = m.metadata.get("wall_seconds").and_then(|s| s.parse().ok());
-                    self.invocations = m.metadata.get("invocations").cloned();
+                mcap::records::Record::Metadata(m) if m.name == TIMING_METADATA => {
+                    self.in_log.wall_seconds = m.metadata.get("wall_seconds").and_then(|s| s.parse().ok());
+                    self.in_log.invocations = m.metadata.get("invocations").cloned();
                 }
                 mcap::records::Record::Metadata(m) if m.name == PLACEMENT_METADATA => {
-                    self.placements.push(m.metadata);
+                    self.in_log.placements.push(m.metadata);
                 }
                 mcap::records::Record::Metadata(m) if m.name == CLOCK_METADATA => {
                     let field = |name: &str| m.metadata.get(name).and_then(|v| v.parse::<f64>().ok());
@@ -347,7 +367,7 @@ impl LogReader {
                     if let (Some(generation), Some(seconds), Some(invocation)) =
                         (field("generation"), field("seconds"), field("invocation"))
                     {
-                        self.clock.push(ClockRecord {
+                        self.in_log.clock.push(ClockRecord {
                             generation: generation as u32,
                             seconds,
                             invocation: invocation as u32,
@@ -359,6 +379,9 @@ impl LogReader {
                 }
                 mcap::records::Record::Message { header, data } => {
                     let Some(&topic) = self.topics.get(&header.channel_id) else { continue };
+                    if topic == Topic::Run && self.beside.is_none() {
+                        self.read_beside(&data);
+                    }
                     return Ok(Some(RawMessage {
                         topic,
                         sequence: header.sequence,
@@ -369,6 +392,14 @@ impl LogReader {
                 _ => {}
             }
         }
+    }
+
+    /// Reads the provenance file of the run whose `/run` message is `run` (undecoded: a reader
+    /// of raw messages gets the timing too).
+    fn read_beside(&mut self, run: &[u8]) {
+        let Ok(run) = proto::Run::decode(run) else { return };
+        let log_bytes = self.file.metadata().map_or(0, |m| m.len());
+        self.beside = Some(Provenance::of_log(&self.path, &run.fingerprint, log_bytes).map(|p| p.timing()));
     }
 
     fn decode(&mut self, topic: Topic, data: &[u8]) -> std::result::Result<LogEvent, String> {
@@ -537,15 +568,19 @@ pub struct RunLog {
     pub updates: Vec<UpdateRecord>,
     /// mfea-dql: every migrated and refined genome, in order.
     pub injections: Vec<InjectionEvent>,
-    /// The wall clock at the end of each generation (metadata, not messages).
+    /// The wall clock at the end of each generation (from the provenance file, or an older
+    /// log's metadata; not messages).
     pub clock: Vec<ClockRecord>,
-    /// Where each invocation of the run ran (metadata): shard, scheduler, job, host.
+    /// Where each invocation of the run ran: shard, scheduler, job, host.
     pub placements: Vec<PlacementRecord>,
     /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
     /// finished.
     pub wall_seconds: Option<f64>,
     /// The generations each invocation completed and its seconds (see [`LogReader::invocations`]).
     pub invocations: Option<String>,
+    /// Why the timing above is empty, where the run's provenance file is missing, damaged or
+    /// another log's (see [`LogReader::timing_missing`]).
+    pub timing_missing: Option<String>,
     /// Read by [`read_log_in_progress`]: why reading stopped before a finished log's end (a run
     /// still being written, or cut off). What followed the last complete generation is left out.
     pub cut: Option<String>,
@@ -681,7 +716,9 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
         message: "it has no /run channel or message (is it an mfea-rl evolve log?)".into(),
     })?;
     let (mut genomes, mut evaluations, mut matings, generations, finished) = log;
-    let mut clock = reader.clock().to_vec();
+    let timing = reader.timing().clone();
+    let timing_missing = reader.timing_missing().map(str::to_string);
+    let mut clock = timing.clock;
     if in_progress && finished.is_none() {
         // A generation's messages are complete only once its /generations message is written.
         let last = generations.last().map_or(0, |g: &GenerationRecord| g.generation);
@@ -707,9 +744,10 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
         updates,
         injections,
         clock,
-        placements: reader.placements().to_vec(),
-        wall_seconds: reader.wall_seconds(),
-        invocations: reader.invocations().map(str::to_string),
+        placements: timing.placements,
+        wall_seconds: timing.wall_seconds,
+        invocations: timing.invocations,
+        timing_missing,
         cut,
     })
 }

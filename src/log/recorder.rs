@@ -1,4 +1,7 @@
-//! The recorder: an observer of the engine that writes every event to an MCAP file.
+//! The recorder: an observer of the engine that writes every event to an MCAP file. The file
+//! holds only what the run's settings determine (the messages, the run's metadata, the pipeline
+//! file), so the same pipeline and seed give the same bytes; the wall clock and where the run
+//! ran go to its provenance file instead (see `provenance`), which the recorder keeps in step.
 
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Seek, Write};
@@ -11,13 +14,10 @@ use mcap::records::MessageHeader;
 
 use super::codec::encode_genome;
 use super::genes::HeldGenes;
+use super::provenance::ProvenanceFile;
 use super::tensorboard::{EventFile, recorded_seconds};
-use super::{
-    CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, RawMessage, RunHeader,
-    Topic, placement_record, proto,
-};
-use crate::engine::{Event, Observer};
-use crate::shard::Placement;
+use super::{ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic, proto};
+use crate::engine::{Event, EventKind, Observer};
 use crate::{Error, Result};
 
 /// How logs are written.
@@ -35,35 +35,12 @@ pub struct RecorderOptions {
     /// Also mirror the run's scalars live into a TensorBoard event file in this folder (see
     /// `tensorboard`); an event file already there is replaced.
     pub tensorboard: Option<PathBuf>,
-    /// Where each invocation of the run ran, this one last (see [`placements`]): written as
-    /// metadata before the first message.
-    pub placements: Vec<PlacementRecord>,
 }
 
 impl Default for RecorderOptions {
     fn default() -> Self {
-        Self {
-            compression_level: 1,
-            chunk_size: 4 << 20,
-            compact_genes: false,
-            tensorboard: None,
-            placements: Vec::new(),
-        }
+        Self { compression_level: 1, chunk_size: 4 << 20, compact_genes: false, tensorboard: None }
     }
-}
-
-/// The placement records of a run's log: the earlier invocations' (as its partial log held
-/// them, `earlier`) that its kept generations came from (`clock`, the kept generations' wall
-/// clock), then this invocation's, `placement`.
-pub fn placements(
-    placement: &Placement,
-    earlier: &[PlacementRecord],
-    clock: &[ClockRecord],
-) -> Vec<PlacementRecord> {
-    let now = clock.last().map_or(0, |c| c.invocation + 1);
-    let invocation = |r: &PlacementRecord| r.get("invocation").and_then(|i| i.parse::<u32>().ok());
-    let kept = earlier.iter().filter(|r| invocation(r).is_some_and(|i| i < now)).cloned();
-    kept.chain([placement_record(placement, now)]).collect()
 }
 
 /// Work for the writer thread, in log order.
@@ -71,12 +48,12 @@ enum Job {
     /// Messages in order, sent together: one hand-over to the writer thread per batch rather
     /// than per message (a learner reports tens of thousands of updates a run).
     Messages(Vec<(MessageHeader, Vec<u8>)>),
-    /// Close the current chunk (end of a generation) and write the wall clock after it.
-    Flush(Option<ClockRecord>),
+    /// Close the current chunk (end of a generation).
+    Flush,
     /// Close the current chunk, push it to the file and answer.
     Checkpoint(SyncSender<()>),
-    /// Write the timing metadata and the summary; the last job.
-    Finish(BTreeMap<String, String>),
+    /// Write the summary; the last job.
+    Finish,
 }
 
 /// How many batches may wait for the writer thread.
@@ -104,8 +81,10 @@ pub struct Recorder {
     prior_seconds: f64,
     /// Which invocation of the run this is (0 for a fresh run).
     invocation: u32,
-    /// The wall clock at the end of each generation, over every invocation.
-    clock: Vec<ClockRecord>,
+    /// The wall clock at the end of the latest generation.
+    last_clock: Option<ClockRecord>,
+    /// Where the clock goes, and where the run ran (see `provenance`).
+    provenance: Option<ProvenanceFile>,
     /// With compact genes: the genes a reader holds at this point of the log.
     held: Option<HeldGenes>,
     tensorboard: Option<EventFile>,
@@ -168,11 +147,6 @@ impl Recorder {
         writer
             .write_metadata(&mcap::records::Metadata { name: "mfea-rl.run".into(), metadata })
             .map_err(fail)?;
-        for record in &options.placements {
-            let metadata =
-                mcap::records::Metadata { name: PLACEMENT_METADATA.into(), metadata: record.clone() };
-            writer.write_metadata(&metadata).map_err(fail)?;
-        }
         writer
             .attach(&mcap::Attachment {
                 log_time: 0,
@@ -203,7 +177,8 @@ impl Recorder {
             started: Instant::now(),
             prior_seconds: 0.0,
             invocation: 0,
-            clock: Vec::new(),
+            last_clock: None,
+            provenance: None,
             held: options.compact_genes.then(HeldGenes::default),
             tensorboard: match &options.tensorboard {
                 Some(dir) => Some(EventFile::create(dir, header, crate::fsutil::Overwrite::Replace)?),
@@ -271,6 +246,8 @@ impl Recorder {
 
     /// Copies a message of an earlier log of the same run as it was (resume), and moves the
     /// logical clock to it, so the engine's next events continue the sequence.
+    /// A generation's chunk is closed after its `/generations` message, as the run that wrote it
+    /// closed it, so that the copy is byte for byte the same file.
     pub fn copy_raw(&mut self, raw: &RawMessage) -> Result<()> {
         let channel = self.channels[raw.topic.index()];
         self.generation = raw.generation() as u32;
@@ -281,7 +258,8 @@ impl Recorder {
             log_time: raw.log_time,
             publish_time: raw.log_time,
         };
-        self.queue_message(header, raw.data.clone())
+        self.queue_message(header, raw.data.clone())?;
+        if raw.topic == Topic::Event(EventKind::Generation) { self.send(Job::Flush) } else { Ok(()) }
     }
 
     /// Closes the current chunk and waits until it is in the file.
@@ -304,20 +282,12 @@ impl Recorder {
         }
     }
 
-    /// Continues the wall clock of an earlier invocation of the same run (resume): `clock` is
-    /// what that log recorded up to the generation it is resumed from. The records are written
-    /// again, so that a later resume still finds them; time spent on generations that did not
-    /// complete before the interruption is not counted.
-    pub fn continue_clock(&mut self, clock: &[ClockRecord]) -> Result<()> {
-        self.clock = clock.to_vec();
-        if let Some(last) = clock.last() {
-            self.prior_seconds = last.seconds;
-            self.invocation = last.invocation + 1;
-        }
-        for record in clock {
-            self.send(Job::Flush(Some(*record)))?;
-        }
-        Ok(())
+    /// Keeps `provenance` in step with the log: the wall clock after every generation, and the
+    /// log's digest at the end. Its earlier invocations' clock is where this one's continues.
+    pub fn keep_provenance(&mut self, provenance: ProvenanceFile) {
+        self.prior_seconds = provenance.prior_seconds();
+        self.invocation = provenance.invocation();
+        self.provenance = Some(provenance);
     }
 
     /// The file was renamed: name the new path in errors.
@@ -325,23 +295,19 @@ impl Recorder {
         self.path = path.to_path_buf();
     }
 
-    /// Writes the timing metadata and the summary section, and waits for the file to be written.
+    /// Writes the summary section and waits for the file to be written; then completes the
+    /// provenance file with the log's digest.
     pub fn finish(mut self) -> Result<()> {
         if let Some(mirror) = self.tensorboard.take() {
             mirror.finish()?;
         }
-        let timing: BTreeMap<String, String> = [
-            ("wall_seconds".to_string(), format!("{:.3}", self.seconds())),
-            (
-                "generation_end_seconds".to_string(),
-                self.clock.iter().map(|c| format!("{:.3}", c.seconds)).collect::<Vec<_>>().join(","),
-            ),
-            ("invocations".to_string(), self.invocations()),
-        ]
-        .into_iter()
-        .collect();
-        self.send(Job::Finish(timing))?;
-        self.join()
+        let seconds = self.seconds();
+        self.send(Job::Finish)?;
+        self.join()?;
+        match self.provenance.take() {
+            Some(provenance) => provenance.finish(&self.path, seconds),
+            None => Ok(()),
+        }
     }
 }
 
@@ -349,29 +315,6 @@ impl Recorder {
     /// Seconds since the run first started, over every invocation.
     fn seconds(&self) -> f64 {
         self.prior_seconds + self.started.elapsed().as_secs_f64()
-    }
-
-    /// `first-last seconds` per invocation, comma-separated: the generations each invocation
-    /// completed and the wall time it spent on them (the last one up to the finish).
-    fn invocations(&self) -> String {
-        // (invocation, first generation, last generation, clock at the last) per invocation.
-        let mut spans: Vec<(u32, u32, u32, f64)> = Vec::new();
-        for c in &self.clock {
-            match spans.last_mut() {
-                Some(span) if span.0 == c.invocation => (span.2, span.3) = (c.generation, c.seconds),
-                _ => spans.push((c.invocation, c.generation, c.generation, c.seconds)),
-            }
-        }
-        if let Some(last) = spans.last_mut() {
-            last.3 = self.seconds();
-        }
-        let mut started = 0.0;
-        let mut text = Vec::new();
-        for (_, first, last, ended) in spans {
-            text.push(format!("{first}-{last} {:.3}", ended - started));
-            started = ended;
-        }
-        text.join(",")
     }
 }
 
@@ -396,33 +339,12 @@ fn write_jobs<W: Write + Seek>(mut writer: mcap::Writer<W>, jobs: Receiver<Job>,
                     writer.write_to_known_channel(&header, &data).map_err(fail)?;
                 }
             }
-            Job::Flush(clock) => {
-                writer.flush().map_err(fail)?;
-                if let Some(c) = clock {
-                    let metadata = [
-                        ("generation", c.generation.to_string()),
-                        ("seconds", format!("{:.3}", c.seconds)),
-                        ("invocation", c.invocation.to_string()),
-                    ];
-                    writer
-                        .write_metadata(&mcap::records::Metadata {
-                            name: CLOCK_METADATA.into(),
-                            metadata: metadata.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
-                        })
-                        .map_err(fail)?;
-                }
-            }
+            Job::Flush => writer.flush().map_err(fail)?,
             Job::Checkpoint(done) => {
                 writer.flush().map_err(fail)?;
                 let _ = done.send(());
             }
-            Job::Finish(timing) => {
-                writer
-                    .write_metadata(&mcap::records::Metadata {
-                        name: "mfea-rl.timing".into(),
-                        metadata: timing,
-                    })
-                    .map_err(fail)?;
+            Job::Finish => {
                 writer.finish().map_err(fail)?;
                 return Ok(());
             }
@@ -446,7 +368,7 @@ impl Observer for Recorder {
         self.record(event)?;
         if let Some(mirror) = &mut self.tensorboard {
             let seconds = match event {
-                Event::Generation(_) => self.clock.last().map_or(0.0, |c| recorded_seconds(c.seconds)),
+                Event::Generation(_) => self.last_clock.map_or(0.0, |c| recorded_seconds(c.seconds)),
                 _ => 0.0,
             };
             mirror.event(&event, seconds)?;
@@ -504,12 +426,15 @@ impl Recorder {
                     seconds: self.seconds(),
                     invocation: self.invocation,
                 };
-                self.clock.push(clock);
-                self.send(Job::Flush(Some(clock)))
+                self.last_clock = Some(clock);
+                if let Some(provenance) = &mut self.provenance {
+                    provenance.generation(clock)?;
+                }
+                self.send(Job::Flush)
             }
             Event::Finished(finished) => {
                 self.write(channel, &proto::Finished::from(finished))?;
-                self.send(Job::Flush(None))
+                self.send(Job::Flush)
             }
         }
     }

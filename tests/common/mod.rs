@@ -192,6 +192,28 @@ pub fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
         .collect()
 }
 
+/// Starts `command` (an `evolve` writing `partial`) and kills it with SIGKILL once `partial`
+/// holds `after` complete generations; returns how many it held when the kill was sent (one more
+/// may complete before the process dies). Panics if the run finishes first: make it slower.
+pub fn kill_after(mut command: Command, partial: &Path, after: usize) -> usize {
+    use std::time::{Duration, Instant};
+    let mut child =
+        command.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let done = complete_generations(partial);
+        if (partial.exists() && done >= after) || Instant::now() > deadline {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            return done;
+        }
+        if child.try_wait().unwrap().is_some() {
+            panic!("{}: the run finished before it could be killed; make it slower", partial.display());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 /// Complete generations readable in a (possibly truncated, possibly growing) log.
 pub fn complete_generations(path: &Path) -> usize {
     use mfea_rl::log::{LogEvent, LogReader};

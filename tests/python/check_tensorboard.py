@@ -9,6 +9,7 @@ Prints a JSON summary (scalars per tag); exits non-zero at the first difference.
 """
 
 import json
+import os
 import sys
 from collections import defaultdict
 
@@ -34,6 +35,12 @@ def expected(log_path):
         for record in reader.iter_metadata():
             if record.name == "mfea-rl.clock":
                 clock[int(record.metadata["generation"])] = float(record.metadata["seconds"])
+    if not clock:
+        # Logs since the provenance file keep their wall clock beside them, not inside.
+        provenance = os.path.join(os.path.dirname(log_path), "evolve.provenance.jsonl")
+        with open(provenance) as f:
+            records = [json.loads(line) for line in f]
+        clock = {r["generation"]: r["seconds"] for r in records if r["record"] == "generation"}
     with open(log_path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         tasks, discrete, population, env_steps, seconds = [], [], True, 0, 0.0
