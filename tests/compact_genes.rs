@@ -99,7 +99,7 @@ fn run_python_reference(compact: &Path, full: &Path) -> String {
 }
 
 #[test]
-fn a_compact_run_cut_off_resumes_to_the_uninterrupted_runs_messages() {
+fn a_compact_run_cut_off_resumes_to_the_uninterrupted_runs_bytes() {
     let dir = tempfile::tempdir().unwrap();
     let compact = evolved(dir.path(), "compact", &["--compact-genes"]);
     for experiment in ["mfea", "amfea"] {
@@ -114,6 +114,8 @@ fn a_compact_run_cut_off_resumes_to_the_uninterrupted_runs_messages() {
             .unwrap();
         assert!(resumed.status.success(), "{}", stderr(&resumed));
         assert_eq!(messages(&log(&out, experiment)), messages(&log(&compact, experiment)), "{experiment}");
+        let resumed = std::fs::read(log(&out, experiment)).unwrap();
+        assert!(resumed == whole, "{experiment}: the same messages, other bytes");
     }
 }
 

@@ -136,6 +136,19 @@ impl Timing {
     pub fn is_empty(&self) -> bool {
         self.clock.is_empty() && self.placements.is_empty() && self.wall_seconds.is_none()
     }
+
+    /// When the run first started, in seconds since the Unix epoch (to the millisecond), where
+    /// that is known (logs written before the provenance file have no dates).
+    pub fn started(&self) -> Option<f64> {
+        self.placements.first().and_then(|p| p.get("started")).and_then(|date| epoch_seconds(date))
+    }
+}
+
+/// An RFC 3339 date as seconds since the Unix epoch, to the millisecond: one function, so that
+/// every reader of a date gets the same bits.
+fn epoch_seconds(date: &str) -> Option<f64> {
+    let date = chrono::DateTime::parse_from_rfc3339(date).ok()?;
+    Some(date.timestamp_millis() as f64 / 1000.0)
 }
 
 impl Provenance {
@@ -285,6 +298,8 @@ pub struct ProvenanceFile {
     file: std::fs::File,
     invocation: u32,
     prior_seconds: f64,
+    /// When the run first started (see [`Timing::started`]).
+    started: Option<f64>,
     finished: bool,
 }
 
@@ -303,6 +318,7 @@ impl ProvenanceFile {
         let prior_seconds = earlier.clock.last().map_or(0.0, |c| c.seconds);
         let mut invocations = earlier.invocations;
         invocations.push(Invocation::new(placement, invocation));
+        let started = epoch_seconds(&invocations[0].started);
         let record = Provenance {
             experiment: run.experiment,
             run_index: run.run_index,
@@ -324,7 +340,7 @@ impl ProvenanceFile {
             path: path.clone(),
             cause,
         })?;
-        Ok(Self { path, file, invocation, prior_seconds, finished: false })
+        Ok(Self { path, file, invocation, prior_seconds, started, finished: false })
     }
 
     /// This invocation's number.
@@ -335,6 +351,11 @@ impl ProvenanceFile {
     /// Seconds the earlier invocations spent, as recorded: where this one's clock starts.
     pub fn prior_seconds(&self) -> f64 {
         self.prior_seconds
+    }
+
+    /// When the run first started, in seconds since the Unix epoch (see [`Timing::started`]).
+    pub fn started(&self) -> Option<f64> {
+        self.started
     }
 
     /// Appends one line, in one write.

@@ -287,6 +287,9 @@ impl Recorder {
     pub fn keep_provenance(&mut self, provenance: ProvenanceFile) {
         self.prior_seconds = provenance.prior_seconds();
         self.invocation = provenance.invocation();
+        if let (Some(mirror), Some(started)) = (&mut self.tensorboard, provenance.started()) {
+            mirror.start_at(started);
+        }
         self.provenance = Some(provenance);
     }
 

@@ -5,7 +5,9 @@
 //! hands over each event as it records it, with the clock it records) or from a finished log
 //! (read back in log order with its recorded clock), so the two files are byte-identical. The
 //! x-axis (TensorBoard's step) is env steps, so an MFEA and a gradient learner share it; wall
-//! time is the run's recorded seconds since it started (TensorBoard's "relative" axis).
+//! time is the date the run first started (from its provenance file) plus its recorded seconds,
+//! so TensorBoard's "wall" axis shows dates and its "relative" axis the run's seconds (a log
+//! without dates counts from the epoch).
 //!
 //! Not here: the log itself (see `recorder` and `reader`).
 
@@ -201,6 +203,8 @@ pub struct EventFile {
     file: BufWriter<std::fs::File>,
     out: Vec<u8>,
     scalars: Scalars,
+    /// Added to every scalar's wall time: when the run first started, since the Unix epoch.
+    origin: f64,
 }
 
 impl EventFile {
@@ -217,7 +221,7 @@ impl EventFile {
             Overwrite::Refuse => {}
         }
         let file = BufWriter::new(crate::fsutil::create_new(&path)?);
-        let mut this = Self { path, file, out: Vec::new(), scalars: Scalars::new(header) };
+        let mut this = Self { path, file, out: Vec::new(), scalars: Scalars::new(header), origin: 0.0 };
         let version = proto::Event {
             wall_time: 0.0,
             step: 0,
@@ -229,6 +233,12 @@ impl EventFile {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The run first started `seconds` after the Unix epoch: the scalars' wall times count from
+    /// there. Set before the first scalar.
+    pub fn start_at(&mut self, seconds: f64) {
+        self.origin = seconds;
     }
 
     /// Mirrors one event of the run; `seconds`: for a completed iteration, the clock the log
@@ -259,7 +269,7 @@ impl EventFile {
     fn write(&mut self, points: &[Scalar]) -> Result<()> {
         for point in points {
             let event = proto::Event {
-                wall_time: point.wall_time,
+                wall_time: self.origin + point.wall_time,
                 step: point.step,
                 what: Some(proto::event::What::Summary(proto::Summary {
                     value: vec![proto::summary::Value {
@@ -340,6 +350,9 @@ pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathB
     let clock: std::collections::HashMap<u32, f64> =
         reader.clock().iter().map(|c| (c.generation, c.seconds)).collect();
     let mut file = EventFile::create(&run_dir(root, &header), &header, overwrite)?;
+    if let Some(started) = reader.timing().started() {
+        file.start_at(started);
+    }
     for event in &mirrored {
         let seconds = match event {
             LogEvent::Generation(g) => clock.get(&g.generation).copied().unwrap_or(0.0),

@@ -8,6 +8,8 @@ mcap reader (no mfea-rl code).
 Prints a JSON summary (scalars per tag); exits non-zero at the first difference.
 """
 
+import calendar
+import datetime
 import json
 import os
 import sys
@@ -35,12 +37,18 @@ def expected(log_path):
         for record in reader.iter_metadata():
             if record.name == "mfea-rl.clock":
                 clock[int(record.metadata["generation"])] = float(record.metadata["seconds"])
+    origin = 0.0
     if not clock:
-        # Logs since the provenance file keep their wall clock beside them, not inside.
+        # Logs since the provenance file keep their wall clock beside them, not inside, and
+        # their wall times count from the date the run first started.
         provenance = os.path.join(os.path.dirname(log_path), "evolve.provenance.jsonl")
         with open(provenance) as f:
             records = [json.loads(line) for line in f]
         clock = {r["generation"]: r["seconds"] for r in records if r["record"] == "generation"}
+        started = next(r["started"] for r in records if r["record"] == "invocation")
+        date = datetime.datetime.fromisoformat(started)
+        millis = calendar.timegm(date.utctimetuple()) * 1000 + date.microsecond // 1000
+        origin = millis / 1000
     with open(log_path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         tasks, discrete, population, env_steps, seconds = [], [], True, 0, 0.0
@@ -49,7 +57,7 @@ def expected(log_path):
             return base if len(tasks) == 1 else f"{base}/{tasks[task]}"
 
         def add(name, step, value):
-            out.append((name, step, f32(value), seconds))
+            out.append((name, step, f32(value), origin + seconds))
 
         for _, channel, _, m in reader.iter_decoded_messages():
             topic = channel.topic
