@@ -276,7 +276,9 @@ fn slurm(given: Option<usize>, env: &dyn Fn(&str) -> Option<String>) -> Result<O
     let counted = number(env, "SLURM_ARRAY_TASK_COUNT")?;
     let count = count_of(Scheduler::Slurm, counted, given, "SLURM_ARRAY_TASK_COUNT", env)?;
     let max = number(env, "SLURM_ARRAY_TASK_MAX")?;
-    if let Some(max) = max.filter(|&max| count == 0 || min + (count - 1) * step != max) {
+    // Checked: the variables are the environment's, and a wrapped product could match `max`.
+    let last = count.checked_sub(1).and_then(|c| c.checked_mul(step)).and_then(|s| s.checked_add(min));
+    if let Some(max) = max.filter(|&max| last != Some(max)) {
         return Err(refusal(
             env,
             &format!(
@@ -355,6 +357,21 @@ mod tests {
             Err(error @ Error::ShardFromScheduler { .. }) => error.to_string(),
             other => panic!("expected a refusal, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_slurm_range_too_large_to_compute_is_refused_not_wrapped() {
+        let pairs = [
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "9223372036854775809"),
+            ("SLURM_ARRAY_TASK_STEP", "2"),
+            ("SLURM_ARRAY_TASK_MAX", "0"),
+        ];
+        let said = refused(auto(None, &pairs));
+        assert!(
+            said.contains("the array is not one range of 9223372036854775809 tasks from 0 to 0"),
+            "{said}"
+        );
     }
 
     #[test]

@@ -11,7 +11,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{log_of_one_genome, stderr, write_pipeline};
+use common::{log_of_one_genome, s, stderr, write_pipeline};
 use mfea_rl::log::read_log;
 
 const PIPELINE: &str = r#"
@@ -414,6 +414,46 @@ fn every_stage_that_reads_a_log_refuses_a_damaged_one_clearly_and_analyse_goes_o
             assert_eq!(common::messages(&log), original, "{case}: resume gave another log\n{said}");
         } else {
             assert!(said.contains("evolve.mcap.partial"), "{case}: {said}");
+        }
+    }
+}
+
+#[test]
+fn a_symbolic_link_loop_in_a_study_folder_neither_stalls_a_search_nor_doubles_its_logs() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "damaged.toml", PIPELINE);
+    let out = dir.path().join("out");
+    assert!(common::evolve(&pipeline, &out, &[]).status().unwrap().success());
+    std::os::unix::fs::symlink(".", out.join("a")).unwrap();
+    std::os::unix::fs::symlink(".", out.join("b")).unwrap();
+    let tb = dir.path().join("tb");
+    let commands: [&[&str]; 4] = [
+        &["digest", s(&out)],
+        &["replay", s(&out), "--quiet"],
+        &["tensorboard", s(&out), "--out", s(&tb), "--quiet"],
+        &["analyse", s(&out), "--quiet"],
+    ];
+    for args in commands {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while child.try_wait().unwrap().is_none() {
+            if Instant::now() > deadline {
+                child.kill().unwrap();
+                panic!("`{}` still runs after 60 s", args.join(" "));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let output = child.wait_with_output().unwrap();
+        assert!(output.status.success(), "{}: {}", args.join(" "), stderr(&output));
+        if args[0] == "digest" {
+            let listed = String::from_utf8(output.stdout).unwrap();
+            assert_eq!(listed.lines().filter(|l| !l.starts_with('#')).count(), 1, "{listed}");
         }
     }
 }

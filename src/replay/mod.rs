@@ -102,7 +102,12 @@ pub struct ReplaySummary {
     pub diverged: Option<String>,
 }
 
-/// Every `evolve.mcap` at `path` (a log, or a folder searched recursively), sorted.
+/// How deep below the folder given a search for logs looks (a study is three levels deep).
+const SEARCH_DEPTH: usize = 16;
+
+/// Every `evolve.mcap` at `path` (a log, or a folder searched recursively), sorted. The search
+/// never follows a symbolic link to a folder (so a link loop cannot make it run for ever, and
+/// no log is found twice) and stops [`SEARCH_DEPTH`] levels down; `path` itself may be a link.
 pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
     let io = |source| Error::Io { what: "cannot read", path: path.to_path_buf(), cause: source };
     let meta = std::fs::metadata(path).map_err(io)?;
@@ -110,8 +115,8 @@ pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
         return Ok(vec![path.to_path_buf()]);
     }
     let mut found = Vec::new();
-    let mut pending = vec![path.to_path_buf()];
-    while let Some(dir) = pending.pop() {
+    let mut pending = vec![(path.to_path_buf(), 0)];
+    while let Some((dir, depth)) = pending.pop() {
         for entry in std::fs::read_dir(&dir).map_err(|source| Error::Io {
             what: "cannot list",
             path: dir.clone(),
@@ -123,8 +128,16 @@ pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
                 cause: source,
             })?;
             let p = entry.path();
-            if p.is_dir() {
-                pending.push(p);
+            // The entry's own type: a link to a folder is not a folder here.
+            let kind = entry.file_type().map_err(|source| Error::Io {
+                what: "cannot list",
+                path: dir.clone(),
+                cause: source,
+            })?;
+            if kind.is_dir() {
+                if depth < SEARCH_DEPTH {
+                    pending.push((p, depth + 1));
+                }
             } else if p.file_name().is_some_and(|n| n == LOG) {
                 found.push(p);
             }
