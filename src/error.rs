@@ -145,6 +145,13 @@ pub enum Error {
 
     #[error("the replay outputs in `{}` are {state}", path.display())]
     ReplayOutputs { path: PathBuf, state: String },
+
+    #[error(
+        "the replay outputs in `{}` were made from another log than its `evolve.mcap` (evolved again since?); replay it again: mfea-rl replay {}",
+        path.display(),
+        path.display()
+    )]
+    StaleReplay { path: PathBuf },
 }
 
 /// An error's message followed by each of its causes (`a: b: c`), so that what the operating

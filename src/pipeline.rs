@@ -30,7 +30,7 @@ pub enum Progress {
 
 /// A job's progress from the files in its folder. A log made under other settings than the
 /// pipeline's is refused (as `evolve --resume` refuses it); replay outputs count as done only
-/// when they are a complete set made from this log with the pipeline's `test_episodes` and the
+/// when they are a complete set made from this log's bytes with the pipeline's `test_episodes` and the
 /// default selection (each task's final best). A run of function tasks is done once evolved.
 pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
     if !occupied(&job.log) {
@@ -45,7 +45,7 @@ pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
         return Ok(Progress::Done);
     }
     let dir = job.log.parent().expect("a run log lives in a run folder");
-    let wanted = ReplaySettings::new(&found, experiment.settings.test_episodes, None, None)?;
+    let wanted = ReplaySettings::new(&job.log, &found, experiment.settings.test_episodes, None, None)?;
     Ok(match outputs_state(dir) {
         OutputsState::Complete(settings) if settings == wanted => Progress::Done,
         _ => Progress::NeedsReplay,

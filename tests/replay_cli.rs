@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
-use common::{run_python, stderr, write_pipeline};
+use common::{run_python, s, stderr, write_pipeline};
 use mfea_rl::log::read_log;
 use mfea_rl::replay::{ReplayOptions, select_policies, test_policies, verify};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -396,4 +396,43 @@ fn replaying_a_folder_skips_the_finished_sets_says_so_and_replays_the_others() {
     // A single log with outputs is still refused without --force.
     let again = replay(&first, &[], "2");
     assert_eq!(again.status.code(), Some(1), "{}", stderr(&again));
+}
+
+#[test]
+fn replay_outputs_of_a_log_evolved_again_are_stale_made_again_by_replay_and_refused_by_readers() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = evolved(dir.path());
+    let out = run.parent().unwrap().parent().unwrap().to_path_buf();
+    assert!(replay(&out, &[], "2").status.success());
+    // The same run evolved again under other settings, over the replayed one.
+    let other = write_pipeline(dir.path(), "other.toml", &PIPELINE.replace("episodes = 4", "episodes = 5"));
+    let again = binary(&["evolve", s(&other), "--out", s(&out), "--quiet", "--force"], "2");
+    assert!(again.status.success(), "{}", stderr(&again));
+
+    let stale = "were made from another log than its `evolve.mcap` (evolved again since?); replay it again: mfea-rl replay";
+    let analysed = binary(&["analyse", s(&out), "--out", s(&dir.path().join("analysis")), "--quiet"], "2");
+    assert!(!analysed.status.success() && stderr(&analysed).contains(stale), "{}", stderr(&analysed));
+    let exported = binary(&["export", s(&run), "--out", s(&dir.path().join("export"))], "2");
+    assert!(!exported.status.success() && stderr(&exported).contains(stale), "{}", stderr(&exported));
+    let rendered = binary(&["render", s(&run), "--task", "acrobot:A", "--quiet"], "2");
+    assert!(!rendered.status.success() && stderr(&rendered).contains(stale), "{}", stderr(&rendered));
+
+    // `replay` on the folder makes them again (without --force: they are not the user's), and
+    // they are then exactly those of the new log replayed in a folder of its own.
+    let replayed = binary(&["replay", s(&out)], "2");
+    assert!(replayed.status.success(), "{}", stderr(&replayed));
+    assert!(
+        stderr(&replayed).contains("its replay outputs were made from another log"),
+        "{}",
+        stderr(&replayed)
+    );
+    let fresh = dir.path().join("fresh");
+    assert!(binary(&["evolve", s(&other), "--out", s(&fresh), "--quiet"], "2").status.success());
+    assert!(replay(&fresh, &[], "2").status.success());
+    for file in ["trajectories.parquet", "episodes.parquet", "policies.json", "replay.json"] {
+        let read = |root: &Path| std::fs::read(root.join("mixed/run-0").join(file)).unwrap();
+        assert!(read(&out) == read(&fresh), "{file}");
+    }
+    let analysed = binary(&["analyse", s(&out), "--out", s(&dir.path().join("analysis")), "--quiet"], "2");
+    assert!(analysed.status.success(), "{}", stderr(&analysed));
 }

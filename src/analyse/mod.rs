@@ -58,10 +58,11 @@ use crate::run_folder::EPISODES;
 use crate::run_folder::analysis as files;
 use crate::{Error, Result};
 
-/// What reading one run's files gave: its log's summary and, where replayed, its test returns.
+/// What reading one run's files gave: its log's summary and, where replayed, its test returns
+/// (an error where its replay outputs were made from another log: never analysed as its own).
 struct ReadRun {
     log: Result<RunLog>,
-    test_returns: Option<std::result::Result<TestRows, String>>,
+    test_returns: Result<Option<std::result::Result<TestRows, String>>>,
 }
 
 /// A run's test episodes: (task, genome, return).
@@ -69,12 +70,26 @@ type TestRows = Vec<(String, u64, f64)>;
 
 impl ReadRun {
     fn of(log: &Path) -> Self {
-        let episodes = log.with_file_name(EPISODES);
-        Self {
-            log: read_log_summary(log),
-            test_returns: episodes.exists().then(|| read_test_returns(&episodes)),
-        }
+        Self { log: read_log_summary(log), test_returns: test_returns_of(log) }
     }
+}
+
+/// The test returns replayed from `log`, read only from a complete set of replay outputs made
+/// from its bytes (`None`: it has none; an inner error: an incomplete set, skipped). A set made
+/// from another log (one evolved again since) is refused, naming the command that fixes it.
+fn test_returns_of(log: &Path) -> Result<Option<std::result::Result<TestRows, String>>> {
+    let dir = log.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    Ok(match crate::replay::outputs_state(dir) {
+        crate::replay::OutputsState::Absent => None,
+        crate::replay::OutputsState::Incomplete(state) => Some(Err(format!(
+            "its replay outputs are {state}; replay it again: mfea-rl replay {} --force",
+            dir.display()
+        ))),
+        crate::replay::OutputsState::Complete(settings) => {
+            crate::replay::check_made_from(log, &settings)?;
+            Some(read_test_returns(&log.with_file_name(EPISODES)))
+        }
+    })
 }
 
 /// One run's log with its test episodes (if replayed): (task, genome, return).
@@ -231,7 +246,7 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
                 ));
             }
             let episodes = path.with_file_name(EPISODES);
-            let test_returns = match read.test_returns {
+            let test_returns = match read.test_returns? {
                 Some(Ok(rows)) => Some(rows),
                 Some(Err(e)) => {
                     problems.push(format!("skipped `{}`: {e}", episodes.display()));

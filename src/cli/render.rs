@@ -54,6 +54,7 @@ impl RenderCommand {
                     self.source.display()
                 );
             }
+            mfea_rl::replay::check_current(&self.source)?;
             trajectories
         } else {
             self.source.clone()

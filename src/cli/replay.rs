@@ -77,6 +77,14 @@ impl ReplayCommand {
                 Err(error) => return Err(error.into()),
             };
             bar.inc(1);
+            if summary.replaced_stale {
+                bar.suspend(|| {
+                    eprintln!(
+                        "note: {}: its replay outputs were made from another log (evolved again since); replayed again",
+                        log.display()
+                    )
+                });
+            }
             if let Some(diverged) = &summary.diverged {
                 bar.suspend(|| {
                     eprintln!("note: {}: {diverged}; its last finite policies are replayed", log.display())

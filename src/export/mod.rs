@@ -187,6 +187,9 @@ pub fn policies_at(path: &Path, options: &ExportOptions) -> Result<Vec<ExportedP
 /// A `policies.json`'s policies; the log's fingerprint from the replay manifest beside it.
 fn from_policies_file(path: &Path) -> Result<Vec<ExportedPolicy>> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if dir.join(POLICIES) == path {
+        crate::replay::check_current(dir)?;
+    }
     let fingerprint = match outputs_state(dir) {
         OutputsState::Complete(settings) if dir.join(POLICIES) == path => Some(settings.log_fingerprint),
         _ => None,

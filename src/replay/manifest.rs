@@ -1,10 +1,11 @@
 //! `replay.json`: the record that a run's replay outputs form one complete set, naming the log
-//! (by fingerprint), the replay's settings and each member's size. A replay writes its members
+//! (by fingerprint and by the SHA-256 of its bytes), the replay's settings and each member's size. A replay writes its members
 //! under temporary names first (the old set stays whole meanwhile), removes the old manifest,
 //! moves `trajectories.parquet`, `episodes.parquet` and `policies.json` into place and writes the
 //! manifest last. A folder whose members are there without it, or whose members are missing or
-//! of other sizes, holds an interrupted replay; one whose settings differ from what is asked is
-//! stale.
+//! of other sizes, holds an interrupted replay; one whose settings differ from what is asked, or
+//! that was made from other log bytes than the log now beside it (a log evolved again), is
+//! stale: `replay` and `pipeline` make it again, readers refuse it ([`check_made_from`]).
 //!
 //! Not here: the members' own formats (`tables`, `policies`).
 
@@ -15,7 +16,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::{AtomicFile, Overwrite, occupied};
-use crate::log::RunHeader;
+use crate::log::{RunHeader, file_sha256};
 use crate::run_folder::{EPISODES, MANIFEST, POLICIES, TRAJECTORIES};
 use crate::{Error, Result};
 
@@ -26,6 +27,10 @@ pub const MANIFEST_FORMAT: &str = "mfea-rl/replay/1";
 pub struct ReplaySettings {
     /// The fingerprint of the log replayed (its `/run` message's).
     pub log_fingerprint: String,
+    /// The SHA-256 of the log replayed (empty in manifests written before it was recorded,
+    /// which therefore never match a log).
+    #[serde(default)]
+    pub log_sha256: String,
     /// Test episodes per policy.
     pub test_episodes: u32,
     /// The genome replayed instead of the best per task, if any.
@@ -35,16 +40,39 @@ pub struct ReplaySettings {
 }
 
 impl ReplaySettings {
-    /// A replay of the log whose header is `log`; `genome` and `generation` are the selection
-    /// (`None` for each task's final best).
+    /// A replay of the log at `path` whose header is `header`; `genome` and `generation` are the
+    /// selection (`None` for each task's final best).
     pub fn new(
-        log: &RunHeader,
+        path: &Path,
+        header: &RunHeader,
         test_episodes: u32,
         genome: Option<u64>,
         generation: Option<u32>,
     ) -> Result<Self> {
-        Ok(Self { log_fingerprint: log.to_proto()?.fingerprint, test_episodes, genome, generation })
+        let log_fingerprint = header.to_proto()?.fingerprint;
+        let (log_sha256, _) = file_sha256(path)?;
+        Ok(Self { log_fingerprint, log_sha256, test_episodes, genome, generation })
     }
+}
+
+/// Refuses the replay outputs in `dir` if they were made from another log than the one beside
+/// them. Outputs without their log (copied elsewhere) or without a manifest are not judged here.
+pub fn check_current(dir: &Path) -> Result<()> {
+    let log = dir.join(crate::run_folder::LOG);
+    match outputs_state(dir) {
+        OutputsState::Complete(settings) if log.exists() => check_made_from(&log, &settings),
+        _ => Ok(()),
+    }
+}
+
+/// Refuses replay outputs beside `log` made (as their `settings` say) from other bytes than it.
+pub fn check_made_from(log: &Path, settings: &ReplaySettings) -> Result<()> {
+    let (log_sha256, _) = file_sha256(log)?;
+    if settings.log_sha256 != log_sha256 {
+        let dir = log.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        return Err(Error::StaleReplay { path: dir.to_path_buf() });
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-pub use manifest::{OutputsState, ReplaySettings, outputs_state};
+pub use manifest::{OutputsState, ReplaySettings, check_current, check_made_from, outputs_state};
 pub use policies::{POLICIES_FORMAT, POLICIES_FORMAT_NORMALISED, write_policies};
 pub use read::{EpisodeChoice, StoredEpisode, StoredPolicy, read_episode, read_policies};
 pub use tables::{EpisodeKey, StepRow, TableOptions, write_episodes};
@@ -98,6 +98,9 @@ pub struct ReplaySummary {
     pub trajectory_rows: u64,
     /// Seconds spent testing the policies and writing the tables (they stream together).
     pub write_seconds: f64,
+    /// The folder held a complete set made from another log (one evolved again since), which
+    /// this replay replaced.
+    pub replaced_stale: bool,
     /// The run's learner diverged (its policies are the last finite ones): where and how.
     pub diverged: Option<String>,
 }
@@ -334,9 +337,15 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
     let _lock = RunLock::acquire(dir)?;
     remove_stale_temporaries(dir)?;
     let outputs = [TRAJECTORIES, EPISODES, POLICIES].map(|name| dir.join(name));
+    let mut overwrite = options.overwrite;
+    let mut replaced_stale = false;
     if options.overwrite == Overwrite::Refuse {
         match outputs_state(dir) {
             OutputsState::Absent => {}
+            // Outputs of a log that is no longer there are not the user's to keep: made again.
+            OutputsState::Complete(settings) if check_made_from(path, &settings).is_err() => {
+                (overwrite, replaced_stale) = (Overwrite::Replace, true);
+            }
             OutputsState::Complete(_) => {
                 return Err(Error::WouldOverwrite { path: outputs[0].clone() });
             }
@@ -371,18 +380,18 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         })
         .collect();
     let verified_episodes = verify(&log, &evaluator, &to_verify)?;
-    let settings = ReplaySettings::new(&log.header, episodes, options.genome, options.generation)?;
+    let settings = ReplaySettings::new(path, &log.header, episodes, options.genome, options.generation)?;
     let started = std::time::Instant::now();
     let [trajectories, episodes_path, policies_path] = &outputs;
     let mut tables =
-        tables::ReplayTables::create(&log, trajectories, episodes_path, options.overwrite, &options.tables)?;
+        tables::ReplayTables::create(&log, trajectories, episodes_path, overwrite, &options.tables)?;
     let tests = test_policies(&log, &evaluator, &policies, episodes, &mut |policy, episode, steps| {
         tables.push(policy, episode, &steps)
     })?;
     let trajectory_rows = tables.rows;
     let (trajectories, episodes_file) = tables.close()?;
     let policies_file =
-        write_policies(crate::fsutil::AtomicFile::create(policies_path, options.overwrite)?, &log, &tests)?;
+        write_policies(crate::fsutil::AtomicFile::create(policies_path, overwrite)?, &log, &tests)?;
     // Everything is written: publish. From the first rename until the manifest is written the
     // folder holds a mix of two sets, which without a manifest reads as incomplete.
     remove_if_present(&dir.join(MANIFEST))?;
@@ -397,6 +406,7 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         verified_episodes,
         trajectory_rows,
         write_seconds: started.elapsed().as_secs_f64(),
+        replaced_stale,
         diverged: log.divergence().map(|d| {
             let task = log.header.task_names().get(d.task).cloned().unwrap_or_default();
             format!("the learner of {task} {d}")
