@@ -9,6 +9,32 @@ use std::path::{Path, PathBuf};
 
 /// The run's log.
 pub const LOG: &str = "evolve.mcap";
+
+/// Refuses a name that becomes a file or folder name (a pipeline's, an experiment's), wherever
+/// it comes from (a pipeline file, a log): 1 to 100 ASCII letters, digits, `-`, `_` or `.`, not
+/// starting with `.`. So no name holds a separator, `..`, a control character or anything a
+/// file system reads otherwise, and none leads outside the folder it is joined to.
+pub fn check_portable(name: &str) -> Result<(), String> {
+    let portable = !name.is_empty()
+        && name.len() <= 100
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+        && !name.starts_with('.');
+    match portable {
+        true => Ok(()),
+        false => Err(format!(
+            "must be 1 to 100 letters, digits, `-`, `_` or `.` (not first), got `{}`",
+            name.escape_debug()
+        )),
+    }
+}
+
+/// A text (a task's name) as part of a file name: each separator (`/`, `\\`), `:` and control
+/// character becomes `-` (so `gymnasium:ALE/Pong-v5` gives `gymnasium-ALE-Pong-v5`); the rest
+/// stays, so the names of built-in tasks read as they always have.
+pub fn slug(text: &str) -> String {
+    text.chars().map(|c| if matches!(c, '/' | '\\' | ':') || c.is_control() { '-' } else { c }).collect()
+}
+
 /// The extension of a log while it is written: `evolve.mcap.partial`.
 pub const PARTIAL_EXTENSION: &str = "mcap.partial";
 /// Where a resume writes a partial log's salvaged copy before it replaces the partial.
@@ -86,7 +112,7 @@ pub mod analysis {
 
     /// A task's transfer-learning curves (`:` is not a file-name character everywhere).
     pub fn tl_figure(task: &str) -> String {
-        format!("tl-{}.svg", task.replace(':', "-"))
+        format!("tl-{}.svg", super::slug(task))
     }
 
     pub fn rmp_csv(experiment: &str) -> String {
@@ -140,5 +166,16 @@ mod tests {
             assert_eq!(provenance_of(&name), dir.join(PROVENANCE), "{}", name.display());
         }
         assert_eq!(provenance_of(Path::new("a/b.mcap")), Path::new("a/b.provenance.jsonl"));
+    }
+
+    #[test]
+    fn a_name_that_could_leave_its_folder_is_refused_and_a_task_slug_has_no_separator() {
+        for bad in ["../x", "a/b", "..", ".hidden", "", "a\nb", "tab\t", &"x".repeat(101)] {
+            assert!(check_portable(bad).is_err(), "{bad:?}");
+        }
+        assert!(check_portable("rq2-pendulum_1.5").is_ok());
+        assert_eq!(slug("gymnasium:ALE/Pong-v5"), "gymnasium-ALE-Pong-v5");
+        assert_eq!(slug("pendulum:A(max_torque=2.5)"), "pendulum-A(max_torque=2.5)");
+        assert_eq!(analysis::tl_figure("a:..\\b"), "tl-a-..-b.svg");
     }
 }

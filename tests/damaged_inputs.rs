@@ -457,3 +457,48 @@ fn a_symbolic_link_loop_in_a_study_folder_neither_stalls_a_search_nor_doubles_it
         }
     }
 }
+
+#[test]
+fn a_log_whose_experiment_name_is_a_path_is_refused_by_every_reader_and_nothing_escapes() {
+    use mfea_rl::config::Pipeline;
+    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = Pipeline::parse(Path::new("p.toml"), PIPELINE.to_string()).unwrap();
+    let mut header = RunHeader::new(&pipeline.name, pipeline.seed, &pipeline.experiments[0], 0);
+    // A valid fingerprint: the recorder computes it over the name as given.
+    header.experiment = "../../../ESCAPED".into();
+    let log = dir.path().join("in/x/run-0/evolve.mcap");
+    std::fs::create_dir_all(log.parent().unwrap()).unwrap();
+    Recorder::create(&log, &header, &pipeline.source, &RecorderOptions::default()).unwrap().finish().unwrap();
+    let (input, deep, tb) =
+        (dir.path().join("in"), dir.path().join("deep/a/b/analysis"), dir.path().join("tb"));
+    let commands: [&[&str]; 6] = [
+        &["inspect", s(&log)],
+        &["analyse", s(&input), "--out", s(&deep), "--quiet"],
+        &["tensorboard", s(&input), "--out", s(&tb), "--quiet"],
+        &["replay", s(&log), "--quiet"],
+        &["lineage", s(&log)],
+        &["digest", s(&input)],
+    ];
+    for args in commands {
+        let output = Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(args).output().unwrap();
+        let said = stderr(&output);
+        assert!(!output.status.success(), "{}: accepted", args[0]);
+        assert!(
+            said.contains("its experiment name must be 1 to 100 letters")
+                && said.contains("`../../../ESCAPED`"),
+            "{}: {said}",
+            args[0]
+        );
+    }
+    let mut pending = vec![dir.path().to_path_buf()];
+    while let Some(folder) = pending.pop() {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let path = entry.unwrap().path();
+            assert!(!path.to_string_lossy().contains("ESCAPED"), "{} was written", path.display());
+            if path.is_dir() {
+                pending.push(path);
+            }
+        }
+    }
+}

@@ -22,12 +22,20 @@ name = "swing"
 tasks = ["pendulum:A"]
 "#;
 
-/// The largest resident size of any child process waited for so far, in bytes.
-fn children_peak_bytes() -> u64 {
-    // SAFETY: getrusage fills the struct it is given.
+/// Runs `command` and returns its exit status and its own peak resident size in bytes (of it and
+/// the descendants it waited for): `wait4` on its pid, not the whole test process's children,
+/// which other tests running beside this one (a browser) would dominate.
+#[expect(clippy::zombie_processes, reason = "the child is reaped by wait4, which std cannot see")]
+fn run_measured(mut command: Command) -> (std::process::ExitStatus, u64) {
+    use std::os::unix::process::ExitStatusExt;
+    let child =
+        command.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let mut status = 0;
+    // SAFETY: wait4 fills the status and the struct it is given, for our own child.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) }, 0);
-    usage.ru_maxrss as u64 * 1024
+    let pid = unsafe { libc::wait4(child.id() as libc::pid_t, &mut status, 0, &mut usage) };
+    assert_eq!(pid, child.id() as libc::pid_t);
+    (std::process::ExitStatus::from_raw(status), usage.ru_maxrss as u64 * 1024)
 }
 
 #[test]
@@ -44,12 +52,10 @@ fn replaying_four_million_steps_keeps_memory_bounded() {
     let log = out.join("swing/run-0/evolve.mcap");
     // Pendulum episodes never terminate: 20,000 episodes are exactly 4,000,000 rows, which
     // buffered as rows before writing took well over 800 MB.
-    let replayed = Command::new(bin)
-        .args(["replay", log.to_str().unwrap(), "--episodes", "20000", "--quiet"])
-        .output()
-        .unwrap();
-    assert!(replayed.status.success(), "{}", stderr(&replayed));
-    let peak = children_peak_bytes();
+    let mut replay = Command::new(bin);
+    replay.args(["replay", log.to_str().unwrap(), "--episodes", "20000", "--quiet"]);
+    let (status, peak) = run_measured(replay);
+    assert!(status.success(), "replay failed: {status}");
     assert!(peak < 400 << 20, "replay peaked at {} MB", peak >> 20);
     let episodes = std::fs::metadata(out.join("swing/run-0/episodes.parquet")).unwrap().len();
     assert!(episodes > 0);

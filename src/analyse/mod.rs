@@ -74,22 +74,17 @@ impl ReadRun {
     }
 }
 
-/// The test returns replayed from `log`, read only from a complete set of replay outputs made
-/// from its bytes (`None`: it has none; an inner error: an incomplete set, skipped). A set made
-/// from another log (one evolved again since) is refused, naming the command that fixes it.
+/// The test returns replayed from `log`, if it has an `episodes.parquet` (an inner error: it
+/// cannot be read). A complete set of replay outputs made from other bytes than the log's (a log
+/// evolved again since) is refused, naming the command that fixes it; a table without its
+/// manifest (made by hand, or by a replay that was cut off) is read as it is.
 fn test_returns_of(log: &Path) -> Result<Option<std::result::Result<TestRows, String>>> {
     let dir = log.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    Ok(match crate::replay::outputs_state(dir) {
-        crate::replay::OutputsState::Absent => None,
-        crate::replay::OutputsState::Incomplete(state) => Some(Err(format!(
-            "its replay outputs are {state}; replay it again: mfea-rl replay {} --force",
-            dir.display()
-        ))),
-        crate::replay::OutputsState::Complete(settings) => {
-            crate::replay::check_made_from(log, &settings)?;
-            Some(read_test_returns(&log.with_file_name(EPISODES)))
-        }
-    })
+    if let crate::replay::OutputsState::Complete(settings) = crate::replay::outputs_state(dir) {
+        crate::replay::check_made_from(log, &settings)?;
+    }
+    let episodes = log.with_file_name(EPISODES);
+    Ok(episodes.exists().then(|| read_test_returns(&episodes)))
 }
 
 /// One run's log with its test episodes (if replayed): (task, genome, return).

@@ -95,8 +95,10 @@ impl RenderCommand {
         let Some(env) = task.env() else { bail!("{task_name}: not a built-in environment") };
         let title = format!("{task_name}, genome {genome}");
         let svg = animate(env, &title, &frames)?;
-        let name =
-            format!("{}-genome{genome}-{label}.svg", task_name.replace([':', '(', ')', ',', '=', ' '], "-"));
+        let name = format!(
+            "{}-genome{genome}-{label}.svg",
+            mfea_rl::run_folder::slug(&task_name).replace(['(', ')', ',', '=', ' '], "-")
+        );
         // The run's folder: where its trajectories or policies are.
         let folder = match &self.out {
             Some(dir) => dir.clone(),

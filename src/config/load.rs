@@ -208,19 +208,8 @@ fn fields_of<T: DeserializeOwned>() -> &'static [&'static str] {
 }
 /// Names become folder names: keep them portable.
 fn check_name(at: &Locator, v: &Spanned<String>, key: &str) -> Result<String> {
-    let name = v.get_ref();
-    let portable = !name.is_empty()
-        && name.len() <= 100
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
-        && !name.starts_with('.');
-    if !portable {
-        return Err(at.at(
-            v,
-            key,
-            format!("must be 1 to 100 letters, digits, `-`, `_` or `.` (not first), got `{name}`"),
-        ));
-    }
-    Ok(name.clone())
+    crate::run_folder::check_portable(v.get_ref()).map_err(|rule| at.at(v, key, rule))?;
+    Ok(v.get_ref().clone())
 }
 
 /// The position among `tasks` of the task a `source` key names: a built-in task in any of its

@@ -215,6 +215,12 @@ impl RunHeader {
             (None, Some(_)) => return Err(format!("algorithm `{}` has learner options", algorithm.name)),
             (None, None) => (None, None),
         };
+        // These become folder and file names (analysis tables, TensorBoard folders): a log is
+        // held to the rule a pipeline file is.
+        crate::run_folder::check_portable(&run.pipeline)
+            .map_err(|rule| format!("its pipeline name {rule}"))?;
+        crate::run_folder::check_portable(&run.experiment)
+            .map_err(|rule| format!("its experiment name {rule}"))?;
         let recorded_pm_prob = algorithm.pm_prob;
         let kind = match gradient {
             Some(_) => Algorithm::default(),
