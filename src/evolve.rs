@@ -311,10 +311,12 @@ fn refuse_foreign_partial(path: &Path, expected: &RunHeader) -> Result<Option<St
                 };
             }
             Ok(Some(_)) => {}
-            Ok(None) => return Ok(None),
+            Ok(None) => return cut_before_its_header(path, &reader).map(|()| None),
             Err(error) => {
                 return match reader.stop() {
-                    Some(Stop::Truncated(_) | Stop::NotMcap(_)) => Ok(None),
+                    Some(Stop::Truncated(_) | Stop::NotMcap(_)) => {
+                        cut_before_its_header(path, &reader).map(|()| None)
+                    }
                     Some(Stop::Damaged(_)) => Err(damaged_header(path, &error)),
                     None => Err(error),
                 };
@@ -343,6 +345,36 @@ fn replaced_note(path: &Path, foreign: &Error) -> String {
         "`{}` had no complete generation of another run ({why}): nothing in it was worth keeping, it is replaced",
         path.display()
     )
+}
+
+/// Accepts a partial log with no `/run` message read (all of it read, or up to a cut) as one of
+/// ours cut before it, which holds nothing to keep: an empty file, an MCAP file cut short with
+/// no other tool's channel in it (what a kill at the start leaves), or a link (removing it loses
+/// nothing). Anything else (damaged magic, a whole MCAP file of another tool, another kind of
+/// file) is refused: it is not ours to discard.
+fn cut_before_its_header(path: &Path, reader: &LogReader) -> Result<()> {
+    const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Ok(());
+    }
+    let mut start = Vec::with_capacity(MAGIC.len());
+    std::fs::File::open(path)
+        .and_then(|file| std::io::Read::read_to_end(&mut std::io::Read::take(file, 8), &mut start))
+        .map_err(|cause| Error::Io { what: "cannot read", path: path.to_path_buf(), cause })?;
+    let starts_as_mcap = MAGIC.starts_with(&start);
+    // A whole file without a /run message is never a run's log: what a kill leaves is cut.
+    let cut = matches!(reader.stop(), Some(Stop::Truncated(_)));
+    if start.is_empty() || (starts_as_mcap && cut && !reader.read_foreign()) {
+        return Ok(());
+    }
+    let what = match starts_as_mcap {
+        true => "it is an MCAP file without an mfea-rl `/run` message (another tool's?)",
+        false => "it does not start as an MCAP file (damaged, or another kind of file)",
+    };
+    Err(Error::DamagedPartial {
+        path: path.to_path_buf(),
+        message: format!("{what}: it is not a log of ours cut short"),
+    })
 }
 
 /// A partial log damaged before its `/run` message could be read.
@@ -419,6 +451,9 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
             _ => {}
         }
         messages.push(raw);
+    }
+    if !header_seen {
+        cut_before_its_header(path, &reader)?;
     }
     let Some(last) = last.filter(|_| header_seen) else { return Ok(Salvaged::StartOver { note: None }) };
     let complete = last.generation as u64;
@@ -654,7 +689,7 @@ fn evolve_one(
             execute(&evolution, Some(state), &mut Observers(vec![&mut recorder, extra, &mut stop]))?
         }
     };
-    let summary = finish_run(recorder, &partial, job, finished, started, resumed_from)?;
+    let summary = finish_run(recorder, job, finished, started, resumed_from)?;
     if let (Some(root), Some(_)) = (&options.tensorboard, resumed_from) {
         // The live mirror saw only this invocation's generations: the whole run from its log.
         crate::log::mirror_log(&job.log, root, Overwrite::Replace)?;
@@ -698,7 +733,7 @@ impl LearnerRun<'_> {
         recorder.keep_provenance(provenance);
         let mut stop = StopOnInterrupt { partial: partial.to_path_buf(), first: 0 };
         let finished = execute(learner, None, &mut Observers(vec![&mut recorder, extra, &mut stop]))?.1;
-        let summary = finish_run(recorder, partial, self.job, finished, self.started, None)?;
+        let summary = finish_run(recorder, self.job, finished, self.started, None)?;
         Ok(RunSummary { restarted, notes, ..summary })
     }
 }
@@ -706,18 +741,12 @@ impl LearnerRun<'_> {
 /// Closes a run's log and moves it to its final name.
 fn finish_run(
     recorder: Recorder,
-    partial: &Path,
     job: &RunJob,
     finished: FinishedEvent,
     started: Instant,
     resumed_from: Option<u32>,
 ) -> Result<RunSummary> {
-    recorder.finish()?;
-    std::fs::rename(partial, &job.log).map_err(|cause| Error::Io {
-        what: "cannot move the finished log to",
-        path: job.log.clone(),
-        cause,
-    })?;
+    recorder.finish_as(&job.log)?;
     Ok(RunSummary {
         log: job.log.clone(),
         finished,

@@ -204,3 +204,93 @@ fn a_partial_log_damaged_in_any_chunk_resumes_to_the_uninterrupted_log_or_is_ref
         assert!(continued >= chunks.len() - 2, "compact {compact}: {continued} continued, {refused} refused");
     }
 }
+
+#[test]
+fn a_partial_log_that_is_not_ours_cut_short_is_refused_never_discarded() {
+    const TWO: &str = r#"
+name = "two"
+seed = 4
+[defaults]
+population = 8
+generations = 3
+episodes = 2
+max_steps = 50
+runs = 1
+[[experiment]]
+name = "mfea"
+tasks = ["cartpole:A", "acrobot:A"]
+[[experiment]]
+name = "dqn"
+tasks = ["cartpole:A"]
+algorithm = "dqn"
+steps = 300
+eval_every = 150
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "two.toml", TWO);
+    let reference = dir.path().join("reference");
+    assert!(evolve(&pipeline, &reference, &[]).status().unwrap().success());
+    let mut foreign = std::io::Cursor::new(Vec::new());
+    {
+        let mut writer = mcap::Writer::new(&mut foreign).unwrap();
+        let channel = writer.add_channel(0, "/camera", "json", &Default::default()).unwrap();
+        let header =
+            mcap::records::MessageHeader { channel_id: channel, sequence: 0, log_time: 0, publish_time: 0 };
+        writer.write_to_known_channel(&header, b"{}").unwrap();
+        writer.finish().unwrap();
+    }
+    for experiment in ["mfea", "dqn"] {
+        let whole = std::fs::read(reference.join(experiment).join("run-0/evolve.mcap")).unwrap();
+        let mut damaged = whole[..whole.len() / 2].to_vec();
+        damaged[1] ^= 0x20; // `MCAP` becomes `mCAP`
+        let cases: [(&str, &[u8], Option<&str>); 4] = [
+            (
+                "damaged magic",
+                &damaged,
+                Some("it does not start as an MCAP file (damaged, or another kind of file)"),
+            ),
+            (
+                "another tool's MCAP",
+                foreign.get_ref(),
+                Some("it is an MCAP file without an mfea-rl `/run` message (another tool's?)"),
+            ),
+            ("empty", b"", None),
+            ("cut inside the magic", &whole[..5], None),
+        ];
+        for (case, bytes, refused) in cases {
+            let out = dir.path().join(format!("{experiment}-{}", case.replace(' ', "-")));
+            let partial = out.join(experiment).join("run-0/evolve.mcap.partial");
+            std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
+            std::fs::write(&partial, bytes).unwrap();
+            let pipeline_run = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+                .args(["pipeline", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+                .args(["--experiment", experiment])
+                .output()
+                .unwrap();
+            let resumed =
+                evolve(&pipeline, &out, &["--resume", "--experiment", experiment]).output().unwrap();
+            match refused {
+                Some(why) => {
+                    for (command, output) in [("pipeline", &pipeline_run), ("evolve --resume", &resumed)] {
+                        let said = stderr(output);
+                        assert_eq!(output.status.code(), Some(1), "{experiment}, {case}, {command}: {said}");
+                        assert!(
+                            said.contains(why) && said.contains("evolve.mcap.partial"),
+                            "{experiment}, {case}, {command}: {said}"
+                        );
+                    }
+                    assert_eq!(
+                        std::fs::read(&partial).unwrap(),
+                        bytes,
+                        "{experiment}, {case}: the partial log is kept"
+                    );
+                }
+                None => {
+                    assert!(pipeline_run.status.success(), "{experiment}, {case}: {}", stderr(&pipeline_run));
+                    let log = std::fs::read(out.join(experiment).join("run-0/evolve.mcap")).unwrap();
+                    assert!(log == whole, "{experiment}, {case}: started over to the same log");
+                }
+            }
+        }
+    }
+}

@@ -42,6 +42,10 @@ pub use tensorboard::{EVENT_FILE, EventFile, Scalar, Scalars, mirror_log, record
 
 use crate::engine::EventKind;
 
+/// The name of the metadata record every log holds: the run's identity, readable without
+/// decoding a message.
+pub const RUN_METADATA: &str = "mfea-rl.run";
+
 /// The name of the metadata record that logs written before the provenance file held after
 /// every generation: the wall clock then.
 pub const CLOCK_METADATA: &str = "mfea-rl.clock";

@@ -148,6 +148,8 @@ pub struct LogReader {
     done: bool,
     /// Why reading stopped early, if it did (see [`Stop`]).
     stop: Option<Stop>,
+    /// Whether a channel of a topic that is not ours was read: a file of another tool.
+    foreign: bool,
 }
 
 /// Why a log's reading stopped before its end.
@@ -192,6 +194,7 @@ impl LogReader {
             held: HeldGenes::default(),
             done: false,
             stop: None,
+            foreign: false,
         })
     }
 
@@ -247,6 +250,11 @@ impl LogReader {
     /// Why reading stopped before the end of the file, once it has (an error was returned).
     pub fn stop(&self) -> Option<&Stop> {
         self.stop.as_ref()
+    }
+
+    /// Whether a channel of a topic that is not ours was read so far: a file of another tool.
+    pub fn read_foreign(&self) -> bool {
+        self.foreign
     }
 
     fn corrupt(&self, what: impl std::fmt::Display) -> Error {
@@ -333,6 +341,7 @@ impl LogReader {
             match record {
                 mcap::records::Record::Channel(channel) => {
                     let Some(topic) = Topic::ALL.into_iter().find(|t| t.name() == channel.topic) else {
+                        self.foreign = true;
                         continue;
                     };
                     if channel.message_encoding != "protobuf" {

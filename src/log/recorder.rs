@@ -145,7 +145,7 @@ impl Recorder {
         .map(|(k, v)| (k.to_string(), v))
         .collect();
         writer
-            .write_metadata(&mcap::records::Metadata { name: "mfea-rl.run".into(), metadata })
+            .write_metadata(&mcap::records::Metadata { name: super::RUN_METADATA.into(), metadata })
             .map_err(fail)?;
         writer
             .attach(&mcap::Attachment {
@@ -300,15 +300,29 @@ impl Recorder {
 
     /// Writes the summary section and waits for the file to be written; then completes the
     /// provenance file with the log's digest.
-    pub fn finish(mut self) -> Result<()> {
+    pub fn finish(self) -> Result<()> {
+        let path = self.path.clone();
+        self.finish_as(&path)
+    }
+
+    /// As [`Recorder::finish`], moving the finished file to `target` (its final name) before the
+    /// provenance file is completed: publishing the log never waits for its digest.
+    pub fn finish_as(mut self, target: &Path) -> Result<()> {
         if let Some(mirror) = self.tensorboard.take() {
             mirror.finish()?;
         }
         let seconds = self.seconds();
         self.send(Job::Finish)?;
         self.join()?;
+        if target != self.path {
+            std::fs::rename(&self.path, target).map_err(|cause| Error::Io {
+                what: "cannot move the finished log to",
+                path: target.to_path_buf(),
+                cause,
+            })?;
+        }
         match self.provenance.take() {
-            Some(provenance) => provenance.finish(&self.path, seconds),
+            Some(provenance) => provenance.finish(target, seconds),
             None => Ok(()),
         }
     }
