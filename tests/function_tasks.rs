@@ -248,3 +248,47 @@ fn names_and_mixtures_that_make_no_sense_are_refused_with_the_name_at_fault() {
     );
     assert!(!dir.path().join("out").exists(), "nothing was written");
 }
+
+#[test]
+fn replay_of_a_folder_passes_over_a_function_run_and_replays_the_rest_and_render_says_why() {
+    const MIXED: &str = r#"
+name = "mixed"
+seed = 3
+[defaults]
+population = 10
+generations = 2
+episodes = 2
+max_steps = 40
+test_episodes = 2
+runs = 1
+[[experiment]]
+name = "a-cec"
+tasks = ["cec17:PI-LS"]
+[[experiment]]
+name = "b-cartpole"
+tasks = ["cartpole:A"]
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = common::write_pipeline(dir.path(), "mixed.toml", MIXED);
+    let out = dir.path().join("out");
+    succeeds(run(&["evolve", common::s(&pipeline), "--out", common::s(&out), "--quiet"], "2"));
+    // The function run comes first in the folder's order: the rest must still be replayed.
+    let replayed = run(&["replay", common::s(&out)], "2");
+    assert!(replayed.status.success(), "{}", stderr(&replayed));
+    assert!(
+        stderr(&replayed).contains(
+            "skipped, `cec17:PI-LS:1` is a function task: its evaluations in the log are all there is"
+        ),
+        "{}",
+        stderr(&replayed)
+    );
+    assert!(out.join("b-cartpole/run-0/replay.json").exists());
+    let rendered = run(&["render", common::s(&out.join("a-cec/run-0"))], "2");
+    assert!(!rendered.status.success());
+    assert!(
+        stderr(&rendered)
+            .contains("is a run of the function task `cec17:PI-LS:1`, which has no episodes to render"),
+        "{}",
+        stderr(&rendered)
+    );
+}

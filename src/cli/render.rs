@@ -48,6 +48,17 @@ impl RenderCommand {
     pub fn run(self) -> anyhow::Result<()> {
         let source = if self.source.is_dir() {
             let trajectories = self.source.join(TRAJECTORIES);
+            let log = self.source.join(mfea_rl::run_folder::LOG);
+            if !trajectories.exists() && log.exists() {
+                let header = mfea_rl::log::read_header(&log)?;
+                if let Some(task) = header.tasks.iter().find(|t| !t.has_episodes()) {
+                    bail!(
+                        "`{}` is a run of the function task `{}`, which has no episodes to render",
+                        self.source.display(),
+                        task.name()
+                    );
+                }
+            }
             if !trajectories.exists() {
                 bail!(
                     "`{}` has no {TRAJECTORIES} (run `mfea-rl replay` on it, or pass its {POLICIES} with --seed)",

@@ -74,6 +74,19 @@ impl ReplayCommand {
                     }
                     continue;
                 }
+                // A function task's run has no episodes: in a folder it is passed over, said once.
+                Err(mfea_rl::Error::NothingToReplay { task, .. }) if folder => {
+                    bar.inc(1);
+                    if !self.quiet.quiet {
+                        bar.suspend(|| {
+                            eprintln!(
+                                "{}: skipped, `{task}` is a function task: its evaluations in the log are all there is",
+                                log.display()
+                            )
+                        });
+                    }
+                    continue;
+                }
                 Err(error) => return Err(error.into()),
             };
             bar.inc(1);
