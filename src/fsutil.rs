@@ -31,6 +31,41 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     })
 }
 
+/// Folders a command created for its output, removed again (those still empty, deepest first)
+/// unless the command succeeded and called [`NewFolders::keep`]: a command that fails leaves no
+/// folder behind. Only empty folders are removed, so nothing anyone wrote is ever lost.
+#[derive(Debug)]
+pub struct NewFolders {
+    /// The folders that did not exist, outermost first.
+    created: Vec<PathBuf>,
+}
+
+impl NewFolders {
+    /// Creates `dir` and its missing parents.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let created: Vec<PathBuf> = dir
+            .ancestors()
+            .take_while(|d| !d.as_os_str().is_empty() && !d.exists())
+            .map(Path::to_path_buf)
+            .collect();
+        create_dir(dir)?;
+        Ok(Self { created: created.into_iter().rev().collect() })
+    }
+
+    /// The command succeeded: its folders stay.
+    pub fn keep(mut self) {
+        self.created.clear();
+    }
+}
+
+impl Drop for NewFolders {
+    fn drop(&mut self) {
+        for dir in self.created.iter().rev() {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+}
+
 /// Creates a new file for writing. Fails if anything exists at `path`, a symbolic link
 /// included (which is therefore never followed).
 pub fn create_new(path: &Path) -> Result<File> {

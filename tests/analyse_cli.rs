@@ -722,3 +722,30 @@ fn every_shipped_query_and_script_answers_right_on_every_algorithms_outputs() {
         );
     }
 }
+
+#[test]
+fn an_analysis_that_fails_leaves_no_folder_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let cases: [(&str, std::path::PathBuf, std::path::PathBuf); 3] = [
+        ("a typo", dir.path().join("out/typo"), dir.path().join("out/typo/analysis")),
+        ("an empty folder", empty.clone(), empty.join("analysis")),
+        ("a folder of pipelines", dir.path().join("pipelines"), dir.path().join("deep/new/analysis")),
+    ];
+    std::fs::create_dir(dir.path().join("pipelines")).unwrap();
+    std::fs::write(dir.path().join("pipelines/p.toml"), "name = \"p\"\n").unwrap();
+    for (case, input, out) in cases {
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+            .args(["analyse", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+            .output()
+            .unwrap();
+        assert!(!output.status.success(), "{case}");
+        assert!(!out.exists(), "{case}: {} was left behind", out.display());
+    }
+    assert!(
+        !dir.path().join("out").exists() && !dir.path().join("deep").exists(),
+        "no missing parent is left"
+    );
+    assert!(empty.exists(), "a folder that was there stays");
+}

@@ -767,7 +767,8 @@ pub struct AnalyseOptions {
 /// (`analysis.json` lists them); a folder holding anything else is refused unless forced.
 pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> Result<Analysis> {
     let earlier = folder::prepare(out_dir, options.force)?;
-    crate::fsutil::create_dir(out_dir)?;
+    // Gone again if the analysis fails (the folders it made, while still empty).
+    let folders = crate::fsutil::NewFolders::create(out_dir)?;
     // What a killed analyse left: its temporaries (the analysis files themselves are replaced).
     crate::fsutil::remove_stale_temporaries(out_dir)?;
     // What needs every genome is done as each run streams by: its lineage rows, and for the
@@ -898,6 +899,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> 
     let runs = loaded.experiments.values().map(Vec::len).sum();
     folder::finish(out_dir, earlier, inputs, runs, &loaded.problems, &out.written)?;
     out.written.push(out_dir.join(files::MANIFEST));
+    folders.keep();
     Ok(Analysis { written: out.written, problems: loaded.problems, runs })
 }
 
