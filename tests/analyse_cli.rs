@@ -749,3 +749,37 @@ fn an_analysis_that_fails_leaves_no_folder_behind() {
     );
     assert!(empty.exists(), "a folder that was there stays");
 }
+
+#[test]
+fn pipeline_refuses_an_analysis_folder_of_the_users_before_it_runs_anything() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(
+        dir.path(),
+        "p.toml",
+        &format!(
+            "name = \"p\"\nseed = 1\n{}",
+            r#"
+[defaults]
+population = 6
+generations = 2
+episodes = 2
+max_steps = 30
+runs = 1
+[[experiment]]
+name = "solo"
+tasks = ["cartpole:A"]
+"#
+        ),
+    );
+    let home = dir.path().join("home");
+    std::fs::create_dir_all(home.join("analysis")).unwrap();
+    std::fs::write(home.join("analysis/report.html"), "my own report").unwrap();
+    let ran = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["pipeline", pipeline.to_str().unwrap(), "--out", home.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(ran.status.code(), Some(1), "{}", stderr(&ran));
+    assert!(stderr(&ran).contains("choose another --out, or pass --force"), "{}", stderr(&ran));
+    assert_eq!(std::fs::read_to_string(home.join("analysis/report.html")).unwrap(), "my own report");
+    assert!(!home.join("solo").exists(), "nothing ran");
+}

@@ -44,6 +44,13 @@ use rayon::prelude::*;
 
 pub use ancestry::{Ancestor, Ancestry, CrossTaskMating, final_bests};
 pub use folder::MANIFEST_FORMAT;
+
+/// Refuses an output folder an analysis may not write into (see [`analyse`]): a file, or a
+/// folder holding other files than an earlier analysis, unless `force`. Reads only, so that a
+/// command can check before it does any work.
+pub fn check_output_folder(dir: &Path, force: bool) -> Result<()> {
+    folder::prepare(dir, force).map(drop)
+}
 pub use stats::{Cell, Kind, MachineColumn, Stats, Table, Value};
 
 use report::Report;

@@ -5,7 +5,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Args;
-use mfea_rl::analyse::{AnalyseOptions, analyse};
+use mfea_rl::analyse::{AnalyseOptions, analyse, check_output_folder};
 use mfea_rl::config::Pipeline;
 use mfea_rl::evolve::{EvolveOptions, evolve_run};
 use mfea_rl::fsutil::Overwrite;
@@ -37,7 +37,7 @@ pub struct PipelineCommand {
     #[arg(long, conflicts_with_all = ["shard", "force", "tensorboard", "compact_genes"])]
     merge: bool,
     /// Evolve again the runs whose logs were made under other settings (replacing them)
-    /// instead of refusing them.
+    /// instead of refusing them, and analyse into an analysis folder holding other files.
     #[arg(long)]
     force: bool,
     #[command(flatten)]
@@ -61,6 +61,11 @@ impl PipelineCommand {
         }
         let placement = self.sharding.placement()?;
         let shard = placement.shard;
+        // The analysis folder is ours to update only if an analysis made it: checked before
+        // any work (a shard does not analyse; its merge checks for itself).
+        if shard == mfea_rl::shard::Shard::ALL {
+            check_output_folder(&mfea_rl::run_folder::analysis_dir(&out), self.force)?;
+        }
         let (mut options, jobs) =
             jobs(&pipeline, out.clone(), &self.selection.experiments, &self.selection.runs, shard)?;
         // Held to the end: the same shard started again meanwhile stops at once.
@@ -224,8 +229,8 @@ impl PipelineCommand {
 
     /// The pipeline's own analysis, of every run in its output folder.
     fn analyse(&self, pipeline: &Pipeline, out: &Path, started: std::time::Instant) -> anyhow::Result<()> {
-        // The pipeline's own analysis folder: whatever an earlier version left there is replaced.
-        let options = AnalyseOptions { force: true };
+        // A folder of other files than an earlier analysis is the user's: refused unless forced.
+        let options = AnalyseOptions { force: self.force };
         let dir = mfea_rl::run_folder::analysis_dir(out);
         let analysis = analyse(&[out.to_path_buf()], &dir, &options)?;
         if !self.quiet.quiet {
