@@ -152,6 +152,20 @@ pub enum Error {
         path.display()
     )]
     StaleReplay { path: PathBuf },
+
+    #[error(
+        "two outputs of this analysis would both be `{}`: names made from two experiments' names meet (rename one in the pipeline file)",
+        path.display()
+    )]
+    OutputCollision { path: PathBuf },
+
+    #[error(
+        "`{}` and `{}` would both be mirrored into `{}` (the same experiment and run): give each its own --out",
+        first.display(),
+        second.display(),
+        target.display()
+    )]
+    MirrorCollision { first: PathBuf, second: PathBuf, target: PathBuf },
 }
 
 /// An error's message followed by each of its causes (`a: b: c`), so that what the operating

@@ -783,3 +783,41 @@ tasks = ["cartpole:A"]
     assert_eq!(std::fs::read_to_string(home.join("analysis/report.html")).unwrap(), "my own report");
     assert!(!home.join("solo").exists(), "nothing ran");
 }
+
+#[test]
+fn two_experiments_whose_names_make_the_same_file_name_are_refused_not_one_lost() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = r#"
+[defaults]
+population = 8
+generations = 2
+episodes = 2
+max_steps = 30
+runs = 1
+algorithm = "amfea"
+[[experiment]]
+name = "x"
+tasks = ["cartpole:A", "cartpole:B"]
+[[experiment]]
+name = "final-x-layer0"
+tasks = ["cartpole:A", "cartpole:C"]
+"#;
+    let pipeline = write_pipeline(dir.path(), "p.toml", &format!("name = \"p\"\nseed = 1\n{body}"));
+    let out = dir.path().join("out");
+    let evolved = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(evolved.status.success(), "{}", stderr(&evolved));
+    let analysed = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
+        .args(["analyse", out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(!analysed.status.success());
+    assert!(
+        stderr(&analysed).contains("two outputs of this analysis would both be")
+            && stderr(&analysed).contains("rmp-final-x-layer0"),
+        "{}",
+        stderr(&analysed)
+    );
+}

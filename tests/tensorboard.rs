@@ -150,3 +150,24 @@ fn a_resumed_runs_event_file_holds_the_whole_run_not_only_what_followed_the_resu
         "generations 0 to 4, those before the resume included: {checked}"
     );
 }
+
+#[test]
+fn two_folders_of_one_pipeline_are_refused_before_either_is_mirrored_over_the_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = "name = \"seeds\"\nseed = 1\n[defaults]\npopulation = 6\ngenerations = 2\nepisodes = 2\nmax_steps = 30\nruns = 1\n[[experiment]]\nname = \"cp\"\ntasks = [\"cartpole:A\"]\n";
+    let (seed1, seed2) = (dir.path().join("seed1"), dir.path().join("seed2"));
+    for (seed, out) in [("1", &seed1), ("2", &seed2)] {
+        let pipeline =
+            write_pipeline(dir.path(), "p.toml", &small.replace("seed = 1", &format!("seed = {seed}")));
+        let ran = mfea_rl(&["evolve", s(&pipeline), "--out", s(out), "--quiet"], "");
+        assert!(ran.status.success(), "{}", stderr(&ran));
+    }
+    let tb = dir.path().join("tb");
+    let mirrored = mfea_rl(&["tensorboard", s(&seed1), s(&seed2), "--out", s(&tb), "--force", "--quiet"], "");
+    assert!(!mirrored.status.success());
+    assert!(stderr(&mirrored).contains("would both be mirrored into"), "{}", stderr(&mirrored));
+    assert!(!tb.exists(), "nothing was written");
+    // One folder named twice is one mirror.
+    let twice = mfea_rl(&["tensorboard", s(&seed1), s(&seed1.join("cp")), "--out", s(&tb), "--quiet"], "");
+    assert!(twice.status.success(), "{}", stderr(&twice));
+}

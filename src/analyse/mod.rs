@@ -711,12 +711,21 @@ struct Outputs<'a> {
 }
 
 impl Outputs<'_> {
+    /// Notes `path` as one of this analysis's outputs, refusing a second output of the same name
+    /// (names made from two experiments' names can meet: `x`'s final-rmp figure and `final-x-layer0`'s
+    /// rmp figure), which would otherwise replace the first without a word.
+    fn claim(&mut self, path: PathBuf) -> Result<PathBuf> {
+        if self.written.contains(&path) {
+            return Err(Error::OutputCollision { path });
+        }
+        self.written.push(path.clone());
+        Ok(path)
+    }
+
     /// Writes `text` to `dir/name` (complete or not at all) and notes the file.
     fn file(&mut self, name: &str, text: &str) -> Result<()> {
-        let path = self.dir.join(name);
-        crate::fsutil::write_whole(&path, text.as_bytes(), Overwrite::Replace)?;
-        self.written.push(path);
-        Ok(())
+        let path = self.claim(self.dir.join(name))?;
+        crate::fsutil::write_whole(&path, text.as_bytes(), Overwrite::Replace)
     }
 
     /// A table's machine columns as `csv` and as Parquet beside it (`.parquet` for `.csv`).
@@ -724,10 +733,8 @@ impl Outputs<'_> {
     fn data(&mut self, csv: &str, kind: &str, table: &Table) -> Result<()> {
         self.file(csv, &table.csv())?;
         let stem = csv.strip_suffix(".csv").expect("a table's file name ends in .csv");
-        let path = self.dir.join(format!("{stem}.parquet"));
-        machine::write_parquet(&path, table, &machine::tag(kind))?;
-        self.written.push(path);
-        Ok(())
+        let path = self.claim(self.dir.join(format!("{stem}.parquet")))?;
+        machine::write_parquet(&path, table, &machine::tag(kind))
     }
 
     /// A table into `tables.md` and the report, as data (CSV and Parquet), and LaTeX as `tex`.
@@ -886,7 +893,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> 
         best_policies(&mut out.report, &runs[0], &bests[name]);
     }
     let ancestry = lineage.finish()?;
-    out.written.push(out_dir.join(files::LINEAGE));
+    out.claim(out_dir.join(files::LINEAGE))?;
     out.data(files::ANCESTRY, "ancestry", &ancestry)?;
     out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page. Every CSV has a Parquet twin with the same columns, one plain number per cell (`schemas/analysis-tables.md`); `analysis.json` lists every file.\n");
     out.md.push_str("\n## Problems\n\n");
@@ -905,7 +912,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> 
     out.file(files::REPORT, &html)?;
     let runs = loaded.experiments.values().map(Vec::len).sum();
     folder::finish(out_dir, earlier, inputs, runs, &loaded.problems, &out.written)?;
-    out.written.push(out_dir.join(files::MANIFEST));
+    out.claim(out_dir.join(files::MANIFEST))?;
     folders.keep();
     Ok(Analysis { written: out.written, problems: loaded.problems, runs })
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use mfea_rl::fsutil::Overwrite;
-use mfea_rl::log::mirror_log;
+use mfea_rl::log::{check_mirrors, mirror_log};
 use mfea_rl::replay::find_logs;
 
 use super::args::Quiet;
@@ -33,6 +33,10 @@ impl TensorboardCommand {
         for path in &self.logs {
             logs.extend(find_logs(path)?);
         }
+        // One log named twice (`out` and `out/x`) is one mirror.
+        let mut seen = std::collections::HashSet::new();
+        logs.retain(|log| seen.insert(std::fs::canonicalize(log).unwrap_or_else(|_| log.clone())));
+        check_mirrors(&logs, &self.out)?;
         for log in &logs {
             let written = mirror_log(log, &self.out, overwrite)?;
             if !self.quiet.quiet {

@@ -38,7 +38,9 @@ pub use reader::{
     read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};
-pub use tensorboard::{EVENT_FILE, EventFile, Scalar, Scalars, mirror_log, recorded_seconds, run_dir};
+pub use tensorboard::{
+    EVENT_FILE, EventFile, Scalar, Scalars, check_mirrors, mirror_log, recorded_seconds, run_dir,
+};
 
 use crate::engine::EventKind;
 

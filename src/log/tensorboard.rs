@@ -32,7 +32,20 @@ pub const EVENT_FILE: &str = "events.out.tfevents.0.mfea-rl";
 
 /// The folder of one run's event file below a TensorBoard root: `<experiment>/run-<N>`.
 pub fn run_dir(root: &Path, header: &RunHeader) -> PathBuf {
-    root.join(&header.experiment).join(format!("run-{}", header.run_index))
+    crate::run_folder::run_dir(root, &header.experiment, header.run_index)
+}
+
+/// Refuses to mirror `logs` below `root` where two of them would write one event file (two
+/// folders of the same pipeline hold the same experiments and runs), before anything is written.
+pub fn check_mirrors(logs: &[PathBuf], root: &Path) -> Result<()> {
+    let mut targets: std::collections::HashMap<PathBuf, &PathBuf> = std::collections::HashMap::new();
+    for log in logs {
+        let target = run_dir(root, &super::read_header(log)?);
+        if let Some(first) = targets.insert(target.clone(), log) {
+            return Err(Error::MirrorCollision { first: first.clone(), second: log.clone(), target });
+        }
+    }
+    Ok(())
 }
 
 /// One scalar: TensorBoard's tag, step (env steps) and wall time.
