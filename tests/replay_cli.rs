@@ -436,3 +436,24 @@ fn replay_outputs_of_a_log_evolved_again_are_stale_made_again_by_replay_and_refu
     let analysed = binary(&["analyse", s(&out), "--out", s(&dir.path().join("analysis")), "--quiet"], "2");
     assert!(analysed.status.success(), "{}", stderr(&analysed));
 }
+
+#[test]
+fn a_policies_file_whose_tasks_were_swapped_is_refused_by_render_and_export_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = evolved(dir.path());
+    assert!(replay(&run.join("evolve.mcap"), &[], "2").status.success());
+    let mut file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("policies.json")).unwrap()).unwrap();
+    let policies = file["policies"].as_array_mut().unwrap();
+    let (first, second) = (policies[0]["task"].clone(), policies[1]["task"].clone());
+    (policies[0]["task"], policies[1]["task"]) = (second, first);
+    let swapped = dir.path().join("swapped.json");
+    std::fs::write(&swapped, serde_json::to_string(&file).unwrap()).unwrap();
+    let said = "policy 0 (acrobot:A): its network takes 4 inputs and gives 2 outputs, but task `acrobot:A` has 6 observations and takes 3 outputs";
+    let rendered = binary(&["render", s(&swapped), "--seed", "1", "--task", "cartpole:B", "--quiet"], "2");
+    assert_eq!(rendered.status.code(), Some(1), "{}", stderr(&rendered));
+    assert!(stderr(&rendered).contains(said), "{}", stderr(&rendered));
+    let exported = binary(&["export", s(&swapped), "--out", s(&dir.path().join("export"))], "2");
+    assert_eq!(exported.status.code(), Some(1), "{}", stderr(&exported));
+    assert!(stderr(&exported).contains(said), "{}", stderr(&exported));
+}

@@ -232,6 +232,21 @@ pub fn read_policies(path: &Path) -> Result<Vec<StoredPolicy>> {
         .map(|(i, p)| {
             let fault = |e: String| bad(path, format!("policy {i} ({}): {e}", p.task));
             let network = network(&p).map_err(fault)?;
+            // A built-in task says what its network must take and give (a Gymnasium task's spaces
+            // are known only to Gymnasium): a policy of another task is refused, not run.
+            if let Ok(spec) = crate::env::TaskSpec::parse(&p.task)
+                && spec.kind().is_some()
+                && (network.shape().inputs, network.shape().outputs) != (spec.obs_dim(), spec.outputs())
+            {
+                return Err(fault(format!(
+                    "its network takes {} inputs and gives {} outputs, but task `{}` has {} observations and takes {} outputs",
+                    network.shape().inputs,
+                    network.shape().outputs,
+                    p.task,
+                    spec.obs_dim(),
+                    spec.outputs()
+                )));
+            }
             let action = ActionRule::parse(&p.action).map_err(|e| fault(e.to_string()))?;
             let action_bounds = match (p.action_low, p.action_high) {
                 (Some(low), Some(high))
