@@ -166,6 +166,9 @@ pub enum Error {
         target.display()
     )]
     MirrorCollision { first: PathBuf, second: PathBuf, target: PathBuf },
+
+    #[error("`{}` is {found}, not an evolve log", path.display())]
+    NotALog { path: PathBuf, found: &'static str },
 }
 
 /// An error's message followed by each of its causes (`a: b: c`), so that what the operating

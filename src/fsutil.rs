@@ -31,6 +31,78 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     })
 }
 
+/// What a path holds, told from its first bytes (or that it is a folder) before anything parses
+/// it, so that a command given the wrong kind of file says what it got instead of calling it
+/// damaged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sniffed {
+    Missing,
+    Folder,
+    Empty,
+    /// Starts as an MCAP file (or is cut inside its magic).
+    Mcap,
+    Parquet,
+    /// A JSON document of ours, by its `format`.
+    Policies,
+    ReplayManifest,
+    AnalysisManifest,
+    Json,
+    Text,
+    Other,
+}
+
+impl Sniffed {
+    /// The kind, as a phrase: "a Parquet table".
+    pub fn describe(self) -> &'static str {
+        match self {
+            Sniffed::Missing => "missing",
+            Sniffed::Folder => "a folder",
+            Sniffed::Empty => "an empty file",
+            Sniffed::Mcap => "an MCAP file",
+            Sniffed::Parquet => "a Parquet table",
+            Sniffed::Policies => "a policies file (policies.json)",
+            Sniffed::ReplayManifest => "a replay manifest (replay.json)",
+            Sniffed::AnalysisManifest => "an analysis list (analysis.json)",
+            Sniffed::Json => "a JSON file",
+            Sniffed::Text => "a text file",
+            Sniffed::Other => "a file of another kind",
+        }
+    }
+}
+
+/// What is at `path` (see [`Sniffed`]); reads at most its first 4 KiB.
+pub fn sniff(path: &Path) -> Sniffed {
+    const MCAP: &[u8] = b"\x89MCAP0\r\n";
+    let Ok(meta) = std::fs::metadata(path) else { return Sniffed::Missing };
+    if meta.is_dir() {
+        return Sniffed::Folder;
+    }
+    let mut start = Vec::with_capacity(4096);
+    if File::open(path)
+        .and_then(|f| std::io::Read::read_to_end(&mut std::io::Read::take(f, 4096), &mut start))
+        .is_err()
+    {
+        return Sniffed::Other;
+    }
+    let text = String::from_utf8_lossy(&start);
+    match start.as_slice() {
+        [] => Sniffed::Empty,
+        bytes if bytes.starts_with(MCAP) || MCAP.starts_with(bytes) => Sniffed::Mcap,
+        bytes if bytes.starts_with(b"PAR1") => Sniffed::Parquet,
+        _ if text.trim_start().starts_with(['{', '[']) => {
+            let format = |name: &str| text.contains(&format!("\"mfea-rl/{name}/"));
+            match () {
+                () if format("policies") => Sniffed::Policies,
+                () if format("replay") => Sniffed::ReplayManifest,
+                () if format("analysis") => Sniffed::AnalysisManifest,
+                () => Sniffed::Json,
+            }
+        }
+        _ if std::str::from_utf8(&start).is_ok() => Sniffed::Text,
+        _ => Sniffed::Other,
+    }
+}
+
 /// Folders a command created for its output, removed again (those still empty, deepest first)
 /// unless the command succeeded and called [`NewFolders::keep`]: a command that fails leaves no
 /// folder behind. Only empty folders are removed, so nothing anyone wrote is ever lost.

@@ -52,6 +52,24 @@ pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
     })
 }
 
+/// The folders of `out` that hold runs of experiments the pipeline no longer has (renamed or
+/// removed from its file since): the analysis of the folder takes them too, so the user is told.
+pub fn strays(pipeline: &Pipeline, out: &Path) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(out) else { return Vec::new() };
+    let mut found: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|name| !pipeline.experiments.iter().any(|e| &e.name == name))
+        .filter(|name| {
+            let runs = std::fs::read_dir(out.join(name)).into_iter().flatten().filter_map(|e| e.ok());
+            runs.into_iter().any(|run| run.path().join(crate::run_folder::LOG).is_file())
+        })
+        .collect();
+    found.sort();
+    found
+}
+
 /// Takes a started run folder's lock for a moment and removes the temporary files dead processes
 /// left there (a replay killed while writing, whose old set may still be whole); refuses at once
 /// a folder another process is writing.

@@ -66,6 +66,17 @@ pub fn run_dir_name(run: u32) -> String {
     format!("run-{run}")
 }
 
+/// The log a path names: itself, or for a run folder, its `evolve.mcap` (or while the run is in
+/// progress, its partial log), so that every command taking a log takes a run folder too.
+pub fn log_in(path: &Path) -> PathBuf {
+    if !path.is_dir() {
+        return path.to_path_buf();
+    }
+    let log = path.join(LOG);
+    let partial = partial_log(&log);
+    if !log.exists() && partial.exists() { partial } else { log }
+}
+
 /// The partial log of a run, beside its final name.
 pub fn partial_log(log: &Path) -> PathBuf {
     log.with_extension(PARTIAL_EXTENSION)

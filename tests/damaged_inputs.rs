@@ -145,7 +145,7 @@ fn files_that_are_not_our_logs_are_refused_by_name() {
     huge[9..17].copy_from_slice(&(1u64 << 40).to_le_bytes());
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("empty", Vec::new(), "not a readable mfea-rl log"),
-        ("text", b"seed = 1\n".to_vec(), "not a readable mfea-rl log"),
+        ("text", b"seed = 1\n".to_vec(), "is a text file, not an evolve log"),
         (
             "other-tool",
             other.into_inner(),
@@ -501,4 +501,75 @@ fn a_log_whose_experiment_name_is_a_path_is_refused_by_every_reader_and_nothing_
             }
         }
     }
+}
+
+#[test]
+fn a_wrong_kind_of_file_is_named_for_what_it_is_and_a_run_folder_is_taken_wherever_a_log_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "damaged.toml", PIPELINE);
+    let out = dir.path().join("out");
+    assert!(common::evolve(&pipeline, &out, &[]).status().unwrap().success());
+    let run = out.join("mixed/run-0");
+    let mfea_rl = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(args).output().unwrap();
+    assert!(mfea_rl(&["replay", s(&run), "--quiet"]).status.success());
+    let tb = dir.path().join("tb");
+    let (trajectories, policies) = (run.join("trajectories.parquet"), run.join("policies.json"));
+    let wrong: [(&[&str], &str); 4] = [
+        (&["inspect", s(&trajectories)], "trajectories.parquet` is a Parquet table, not an evolve log"),
+        (
+            &["tensorboard", s(&policies), "--out", s(&tb)],
+            "policies.json` is a policies file (policies.json), not an evolve log",
+        ),
+        (&["replay", s(&policies)], "policies.json` is a policies file (policies.json), not an evolve log"),
+        (&["lineage", s(&pipeline)], "damaged.toml` is a text file, not an evolve log"),
+    ];
+    for (args, said) in wrong {
+        let output = mfea_rl(args);
+        assert_eq!(output.status.code(), Some(1), "{args:?}: {}", stderr(&output));
+        assert!(stderr(&output).contains(said), "{args:?}: {}", stderr(&output));
+    }
+    for command in ["inspect", "lineage"] {
+        let output = mfea_rl(&[command, s(&run)]);
+        assert!(output.status.success(), "{command} of a run folder: {}", stderr(&output));
+    }
+    // A user's own analysis.json is not replaced, even with --force.
+    let mine = dir.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("analysis.json"), "{\"my\": \"notes\"}").unwrap();
+    let analysed = mfea_rl(&["analyse", s(&out), "--out", s(&mine), "--force", "--quiet"]);
+    assert!(!analysed.status.success());
+    assert!(stderr(&analysed).contains("it is not the list of an mfea-rl analysis"), "{}", stderr(&analysed));
+    assert_eq!(std::fs::read_to_string(mine.join("analysis.json")).unwrap(), "{\"my\": \"notes\"}");
+    // An experiment renamed in the pipeline file: its old runs are analysed, and that is said.
+    let renamed = write_pipeline(
+        dir.path(),
+        "renamed.toml",
+        &PIPELINE.replace("name = \"mixed\"", "name = \"mixed2\""),
+    );
+    let piped = mfea_rl(&["pipeline", s(&renamed), "--out", s(&out), "--quiet"]);
+    assert!(piped.status.success(), "{}", stderr(&piped));
+    assert!(stderr(&piped).contains("holds runs of experiment `mixed`, which"), "{}", stderr(&piped));
+}
+
+#[test]
+fn inspect_calls_a_run_being_written_running_with_its_writer_not_damaged() {
+    let dir = tempfile::tempdir().unwrap();
+    let slow =
+        PIPELINE.replace("generations = 4", "generations = 400").replace("max_steps = 60", "max_steps = 500");
+    let pipeline = write_pipeline(dir.path(), "slow.toml", &slow);
+    let out = dir.path().join("out");
+    let run = out.join("mixed/run-0");
+    let mut child = common::evolve(&pipeline, &out, &[]).spawn().unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while common::complete_generations(&run.join("evolve.mcap.partial")) < 1 {
+        assert!(std::time::Instant::now() < deadline && child.try_wait().unwrap().is_none(), "no generation");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let inspected = Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(["inspect", s(&run)]).output().unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = String::from_utf8_lossy(&inspected.stdout);
+    assert!(inspected.status.success(), "{}", stderr(&inspected));
+    assert!(text.contains(&format!("running (writer pid {})", child.id())), "{text}");
+    assert!(!text.contains("truncated or damaged"), "{text}");
 }

@@ -278,7 +278,8 @@ fn inspect_reads_the_complete_generations_of_a_run_in_progress() {
         assert_eq!(partial_g, &whole["generations"][g], "generation {g} as in the whole log");
     }
     let text = ok(&["inspect", partial.to_str().unwrap()]);
-    assert!(text.contains("in progress or cut off"), "{text}");
+    // Nobody writes it (no lock): a cut log, not a running one.
+    assert!(text.contains("cut off (") && text.contains("complete are shown"), "{text}");
     assert!(text.contains("best genome per task after generation"), "{text}");
 
     // --follow on a finished run prints every generation, then the summary, and ends.

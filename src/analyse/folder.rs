@@ -42,7 +42,13 @@ pub fn prepare(dir: &Path, force: bool) -> Result<Earlier> {
     }
     let manifest = dir.join(MANIFEST);
     if manifest.is_file() {
-        let bad = |message: String| Error::BadFile { path: manifest.clone(), message };
+        // Not ours, even with --force: writing our list would replace the user's file.
+        let bad = |why: String| Error::BadFile {
+            path: manifest.clone(),
+            message: format!(
+                "it is not the list of an mfea-rl analysis ({why}), so the folder is not ours to write into: choose another --out"
+            ),
+        };
         let text = std::fs::read_to_string(&manifest).map_err(|e| bad(e.to_string()))?;
         let found: Manifest = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
         if found.format != MANIFEST_FORMAT {

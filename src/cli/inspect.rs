@@ -20,7 +20,8 @@ enum Format {
 /// its complete generations.
 #[derive(Debug, Args)]
 pub struct InspectCommand {
-    /// An evolve.mcap or evolve.mcap.partial; for a run still in progress, either name works.
+    /// An evolve.mcap, its evolve.mcap.partial, or the run folder holding them; for a run still
+    /// in progress, any of these works.
     log: PathBuf,
     /// `text` for people; `json` for tools (with --follow: one JSON object per line, a
     /// generation each, then the summary).
@@ -55,7 +56,7 @@ fn existing(log: &Path) -> PathBuf {
 
 impl InspectCommand {
     pub fn run(self) -> anyhow::Result<()> {
-        let target = finished_name(&self.log);
+        let target = finished_name(&mfea_rl::run_folder::log_in(&self.log));
         if !self.follow {
             let log = read_log_in_progress(existing(&target))?;
             match self.format {
@@ -271,7 +272,23 @@ fn print_summary(log: &RunLog) {
             ),
             None => println!("complete"),
         },
-        (Some(cut), false) => println!("in progress or cut off ({cut}): its complete generations are shown"),
+        (Some(cut), false) => {
+            let complete = log
+                .generations
+                .last()
+                .map_or("no generation".to_string(), |g| format!("generations 0-{}", g.generation));
+            // A partial log being written ends inside its current chunk: that is a run, not damage.
+            let dir = super::folder_of(&log.path);
+            match mfea_rl::fsutil::writer(&dir) {
+                mfea_rl::fsutil::Writer::Alive(pid) => {
+                    println!("running (writer pid {pid}), {complete} complete")
+                }
+                mfea_rl::fsutil::Writer::Gone(pid) => println!(
+                    "cut off: its writer, process {pid}, is gone; {complete} complete (continue it with --resume)"
+                ),
+                mfea_rl::fsutil::Writer::Nobody => println!("cut off ({cut}): {complete} complete are shown"),
+            }
+        }
         (None, false) => println!("incomplete: the run did not finish"),
     }
 }

@@ -19,7 +19,8 @@ enum Format {
 /// ancestor with generation, operator, task and fitness, and the matings that crossed tasks.
 #[derive(Debug, Args)]
 pub struct LineageCommand {
-    /// An evolve.mcap (or a run in progress, evolve.mcap.partial: its complete generations).
+    /// An evolve.mcap or its run folder (or a run in progress, evolve.mcap.partial: its complete
+    /// generations).
     log: PathBuf,
     /// Trace this genome (repeat for several) instead of each task's final best.
     #[arg(long)]
@@ -47,7 +48,8 @@ pub struct LineageCommand {
 }
 
 impl LineageCommand {
-    pub fn run(self) -> anyhow::Result<()> {
+    pub fn run(mut self) -> anyhow::Result<()> {
+        self.log = mfea_rl::run_folder::log_in(&self.log);
         let log = read_log_in_progress(&self.log)?;
         if let (Some(cut), false) = (&log.cut, self.quiet.quiet) {
             eprintln!("note: {}: {cut}; reading its complete generations", self.log.display());

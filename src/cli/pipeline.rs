@@ -232,6 +232,13 @@ impl PipelineCommand {
         // A folder of other files than an earlier analysis is the user's: refused unless forced.
         let options = AnalyseOptions { force: self.force };
         let dir = mfea_rl::run_folder::analysis_dir(out);
+        for stray in mfea_rl::pipeline::strays(pipeline, out) {
+            eprintln!(
+                "note: `{}` holds runs of experiment `{stray}`, which {} no longer has; they are analysed too (move them away to leave them out)",
+                out.join(&stray).display(),
+                self.pipeline.display()
+            );
+        }
         let analysis = analyse(&[out.to_path_buf()], &dir, &options)?;
         if !self.quiet.quiet {
             for problem in &analysis.problems {

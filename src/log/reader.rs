@@ -638,6 +638,7 @@ impl RunLog {
 
 /// Reads only a log's `/run` message: what run it belongs to, without reading the rest.
 pub fn read_header(path: impl AsRef<Path>) -> Result<RunHeader> {
+    require_log(path.as_ref())?;
     let mut reader = LogReader::open(&path)?;
     while let Some(raw) = reader.next_raw()? {
         if raw.topic == Topic::Run
@@ -673,7 +674,19 @@ pub fn read_log_in_progress(path: impl AsRef<Path>) -> Result<RunLog> {
     read(path.as_ref(), true, false)
 }
 
+/// Refuses what is not an MCAP file before reading it as a log, naming what it is instead (a
+/// file cut inside the MCAP magic, or empty, is left for the reader to call truncated).
+fn require_log(path: &Path) -> Result<()> {
+    match crate::fsutil::sniff(path) {
+        crate::fsutil::Sniffed::Mcap | crate::fsutil::Sniffed::Empty | crate::fsutil::Sniffed::Missing => {
+            Ok(())
+        }
+        found => Err(Error::NotALog { path: path.to_path_buf(), found: found.describe() }),
+    }
+}
+
 fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
+    require_log(path)?;
     let mut reader = LogReader::open(path)?;
     let mut header = None;
     let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);

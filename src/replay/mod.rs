@@ -336,6 +336,8 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
     // Held until this function returns: no other process writes this run's files meanwhile.
     let _lock = RunLock::acquire(dir)?;
     remove_stale_temporaries(dir)?;
+    // What the input is comes first: a policies file is not refused for the outputs beside it.
+    let header = crate::log::read_header(path)?;
     let outputs = [TRAJECTORIES, EPISODES, POLICIES].map(|name| dir.join(name));
     let mut overwrite = options.overwrite;
     let mut replaced_stale = false;
@@ -357,7 +359,7 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
     if options.episodes == Some(0) {
         return Err(Error::InvalidSetting { name: "--episodes", value: "0".into(), rule: "at least 1" });
     }
-    if let Some(task) = crate::log::read_header(path)?.tasks.iter().find(|t| !t.has_episodes()) {
+    if let Some(task) = header.tasks.iter().find(|t| !t.has_episodes()) {
         return Err(Error::NothingToReplay { path: path.to_path_buf(), task: task.name() });
     }
     let log = read_log(path)?;
