@@ -457,3 +457,47 @@ fn a_policies_file_whose_tasks_were_swapped_is_refused_by_render_and_export_not_
     assert_eq!(exported.status.code(), Some(1), "{}", stderr(&exported));
     assert!(stderr(&exported).contains(said), "{}", stderr(&exported));
 }
+
+#[test]
+fn tables_rewritten_by_pandas_or_pyarrow_read_to_the_same_analysis_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = evolved(dir.path());
+    assert!(replay(&run.join("evolve.mcap"), &[], "2").status.success());
+    let out = dir.path().join("out");
+    let read = |root: &Path, what: &str| -> (Vec<u8>, Vec<u8>) {
+        let analysis = dir.path().join(format!("analysis-{what}"));
+        let analysed = binary(&["analyse", s(root), "--out", s(&analysis), "--quiet"], "2");
+        assert!(analysed.status.success(), "{what}: {}", stderr(&analysed));
+        let run = root.join("mixed/run-0");
+        let rendered = binary(&["render", s(&run), "--task", "acrobot:A", "--quiet"], "2");
+        assert!(rendered.status.success(), "{what}: {}", stderr(&rendered));
+        let svg = std::fs::read_dir(&run)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().is_some_and(|e| e == "svg"))
+            .unwrap();
+        let picture = std::fs::read(&svg).unwrap();
+        std::fs::remove_file(svg).unwrap();
+        (std::fs::read(analysis.join("test-returns.csv")).unwrap(), picture)
+    };
+    let original = read(&out, "original");
+    for mode in ["pandas", "large", "lz4"] {
+        let copy = dir.path().join(mode);
+        copy_dir(&out, &copy);
+        run_python("rewrite_tables.py", &[&copy.join("mixed/run-0"), Path::new(mode)]);
+        assert!(read(&copy, mode) == original, "{mode}: other test returns or another picture");
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let target = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            copy_dir(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).unwrap();
+        }
+    }
+}

@@ -37,8 +37,6 @@ mod svg;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, UInt64Type};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use rayon::prelude::*;
 
@@ -125,16 +123,12 @@ fn read_test_returns(path: &Path) -> std::result::Result<TestRows, String> {
         .map_err(|e| e.to_string())?;
     let mut rows = Vec::new();
     for batch in reader {
+        use crate::replay::columns::{column, naturals, numbers, required, texts};
         let batch = batch.map_err(|e| e.to_string())?;
-        let column = |name: &str| batch.column_by_name(name).ok_or_else(|| format!("no column `{name}`"));
-        let task = arrow_array::cast::as_dictionary_array::<arrow_array::types::Int32Type>(column("task")?);
-        let names = task.values().as_string::<i32>();
-        let genome = column("genome_id")?.as_primitive::<UInt64Type>();
-        let ret = column("return")?.as_primitive::<Float64Type>();
-        for i in 0..batch.num_rows() {
-            let key = task.keys().value(i) as usize;
-            rows.push((names.value(key).to_string(), genome.value(i), ret.value(i)));
-        }
+        let task = required("task", texts("task", column(&batch, "task")?)?)?;
+        let genome = required("genome_id", naturals("genome_id", column(&batch, "genome_id")?)?)?;
+        let ret = required("return", numbers("return", column(&batch, "return")?)?)?;
+        rows.extend(task.into_iter().zip(genome).zip(ret).map(|((t, g), r)| (t, g, r)));
     }
     Ok(rows)
 }

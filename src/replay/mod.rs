@@ -14,6 +14,7 @@
 //! stale when they are not. Not here: the Parquet and JSON encodings (see `tables` and
 //! `policies`).
 
+pub(crate) mod columns;
 mod manifest;
 mod policies;
 mod read;

@@ -3,9 +3,7 @@
 
 use std::path::Path;
 
-use arrow_array::cast::{AsArray, as_dictionary_array};
-use arrow_array::types::{Float64Type, Int32Type, UInt32Type, UInt64Type};
-use arrow_array::{Array, RecordBatch};
+use arrow_array::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use serde::Deserialize;
 
@@ -55,36 +53,44 @@ pub fn read_episode(path: &Path, choice: &EpisodeChoice) -> Result<StoredEpisode
         let batch = batch.map_err(|e| bad(path, e.to_string()))?;
         let columns = Columns::of(&batch).map_err(|e| bad(path, e))?;
         for row in 0..batch.num_rows() {
-            let task = columns.text(columns.task, row);
+            let task = columns.task[row].as_str();
             if !tasks_seen.iter().any(|t| t == task) {
                 tasks_seen.push(task.to_string());
             }
             let wanted_task = choice.task.as_deref().unwrap_or(&tasks_seen[0]);
-            let genome = columns.genome.value(row);
+            let genome = columns.genome[row];
             let matches = task == wanted_task
                 && choice.genome.is_none_or(|g| g == genome)
                 && found.as_ref().is_none_or(|f| f.genome_id == genome)
-                && columns.episode.value(row) == choice.episode;
+                && columns.episode[row] == u64::from(choice.episode);
             if !matches {
                 continue;
             }
+            let narrow = |name: &str, value: u64| {
+                u32::try_from(value)
+                    .map_err(|_| bad(path, format!("column `{name}` row {row} holds {value}, beyond u32")))
+            };
+            let run = narrow("run", columns.run[row])?;
+            let step = narrow("step", columns.step[row])?;
+            let discrete = columns.discrete[row].map(|a| narrow("action_discrete", a)).transpose()?;
             let episode = found.get_or_insert_with(|| StoredEpisode {
-                experiment: columns.text(columns.experiment, row).to_string(),
-                run: columns.run.value(row),
+                experiment: columns.experiment[row].clone().unwrap_or_default(),
+                run,
                 task: task.to_string(),
                 genome_id: genome,
                 episode: choice.episode,
-                episode_seed: columns.seed.value(row),
+                episode_seed: columns.seed[row],
                 frames: Vec::new(),
             });
-            let state = columns.state.iter().take_while(|c| c.is_valid(row)).map(|c| c.value(row)).collect();
-            let action = if columns.discrete.is_valid(row) {
-                Action::Discrete(columns.discrete.value(row) as u32)
-            } else {
-                Action::Continuous(columns.continuous.value(row))
+            let state = columns.state.iter().map_while(|c| c[row]).collect();
+            let action = match discrete {
+                Some(action) => Action::Discrete(action),
+                None => Action::Continuous(columns.continuous[row].ok_or_else(|| {
+                    bad(path, format!("row {row} has neither `action_discrete` nor `action_continuous`"))
+                })?),
             };
-            let ret = episode.frames.last().map_or(0.0, |f| f.ret) + columns.reward.value(row);
-            episode.frames.push(Frame { step: columns.step.value(row), state, action, ret });
+            let ret = episode.frames.last().map_or(0.0, |f| f.ret) + columns.reward[row];
+            episode.frames.push(Frame { step, state, action, ret });
         }
     }
     found.ok_or_else(|| {
@@ -101,54 +107,43 @@ pub fn read_episode(path: &Path, choice: &EpisodeChoice) -> Result<StoredEpisode
     })
 }
 
-/// The columns of a trajectories batch that an episode needs.
-struct Columns<'a> {
-    experiment: &'a dyn Array,
-    task: &'a dyn Array,
-    run: &'a arrow_array::PrimitiveArray<UInt32Type>,
-    genome: &'a arrow_array::PrimitiveArray<UInt64Type>,
-    episode: &'a arrow_array::PrimitiveArray<UInt32Type>,
-    seed: &'a arrow_array::PrimitiveArray<UInt64Type>,
-    step: &'a arrow_array::PrimitiveArray<UInt32Type>,
-    state: Vec<&'a arrow_array::PrimitiveArray<Float64Type>>,
-    discrete: &'a arrow_array::PrimitiveArray<Int32Type>,
-    continuous: &'a arrow_array::PrimitiveArray<Float64Type>,
-    reward: &'a arrow_array::PrimitiveArray<Float64Type>,
+/// The columns of a trajectories batch that an episode needs, read by name as any writer
+/// encodes them (see `columns`).
+struct Columns {
+    experiment: Vec<Option<String>>,
+    task: Vec<String>,
+    run: Vec<u64>,
+    genome: Vec<u64>,
+    episode: Vec<u64>,
+    seed: Vec<u64>,
+    step: Vec<u64>,
+    state: Vec<Vec<Option<f64>>>,
+    discrete: Vec<Option<u64>>,
+    continuous: Vec<Option<f64>>,
+    reward: Vec<f64>,
 }
 
-impl<'a> Columns<'a> {
-    fn of(batch: &'a RecordBatch) -> std::result::Result<Self, String> {
-        let column = |name: &str| {
-            batch.column_by_name(name).map(|c| c.as_ref()).ok_or_else(|| format!("no column `{name}`"))
-        };
+impl Columns {
+    fn of(batch: &RecordBatch) -> std::result::Result<Self, String> {
+        use super::columns::{column, naturals, numbers, required, texts};
+        let whole = |name: &str| required(name, naturals(name, column(batch, name)?)?);
         let mut state = Vec::new();
         while let Some(c) = batch.column_by_name(&format!("state_{}", state.len())) {
-            state.push(c.as_primitive_opt::<Float64Type>().ok_or("a state column is not float64")?);
+            state.push(numbers(&format!("state_{}", state.len()), c)?);
         }
-        let wrong = |name: &str| format!("column `{name}` has another type than trajectories/1 gives it");
         Ok(Self {
-            experiment: column("experiment")?,
-            task: column("task")?,
-            run: column("run")?.as_primitive_opt().ok_or_else(|| wrong("run"))?,
-            genome: column("genome_id")?.as_primitive_opt().ok_or_else(|| wrong("genome_id"))?,
-            episode: column("episode")?.as_primitive_opt().ok_or_else(|| wrong("episode"))?,
-            seed: column("episode_seed")?.as_primitive_opt().ok_or_else(|| wrong("episode_seed"))?,
-            step: column("step")?.as_primitive_opt().ok_or_else(|| wrong("step"))?,
+            experiment: texts("experiment", column(batch, "experiment")?)?,
+            task: required("task", texts("task", column(batch, "task")?)?)?,
+            run: whole("run")?,
+            genome: whole("genome_id")?,
+            episode: whole("episode")?,
+            seed: whole("episode_seed")?,
+            step: whole("step")?,
             state,
-            discrete: column("action_discrete")?
-                .as_primitive_opt()
-                .ok_or_else(|| wrong("action_discrete"))?,
-            continuous: column("action_continuous")?
-                .as_primitive_opt()
-                .ok_or_else(|| wrong("action_continuous"))?,
-            reward: column("reward")?.as_primitive_opt().ok_or_else(|| wrong("reward"))?,
+            discrete: naturals("action_discrete", column(batch, "action_discrete")?)?,
+            continuous: numbers("action_continuous", column(batch, "action_continuous")?)?,
+            reward: required("reward", numbers("reward", column(batch, "reward")?)?)?,
         })
-    }
-
-    /// The string of a dictionary-encoded key column.
-    fn text(&self, column: &'a dyn Array, row: usize) -> &'a str {
-        let dictionary = as_dictionary_array::<Int32Type>(column);
-        dictionary.values().as_string::<i32>().value(dictionary.keys().value(row) as usize)
     }
 }
 
