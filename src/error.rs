@@ -118,7 +118,7 @@ pub enum Error {
     ShardInUse { out: PathBuf, shard: String, holder: String },
 
     #[error(
-        "cannot merge `{}`: {missing} of the {total} runs of pipeline `{pipeline}` are not done: {runs}; run their shards again (they resume), then merge again",
+        "cannot merge `{}`: {missing} of the {total} runs of pipeline `{pipeline}` are not done: {runs}; run their shards again (they resume an interrupted run and replay what is not replayed as the pipeline asks), then merge again",
         out.display()
     )]
     RunsMissing { out: PathBuf, pipeline: String, missing: usize, total: usize, runs: String },

@@ -109,7 +109,7 @@ pub fn unfinished(pipeline: &Pipeline, jobs: &[RunJob]) -> Vec<String> {
             let dir = job.log.parent().expect("a run log lives in a run folder");
             let state = match progress(pipeline, job) {
                 Ok(Progress::Done) => return None,
-                Ok(Progress::NeedsReplay) => "evolved, not replayed".to_string(),
+                Ok(Progress::NeedsReplay) => replay_state(pipeline, job),
                 Ok(Progress::NeedsEvolve) => match (writer(dir), occupied(&partial_log(&job.log))) {
                     (Writer::Alive(pid), _) => format!("being evolved now by process {pid}"),
                     (_, true) => {
@@ -122,6 +122,27 @@ pub fn unfinished(pipeline: &Pipeline, jobs: &[RunJob]) -> Vec<String> {
             Some(format!("{name} ({state})"))
         })
         .collect()
+}
+
+/// What differs between an evolved run's replay outputs and what the pipeline asks of them.
+fn replay_state(pipeline: &Pipeline, job: &RunJob) -> String {
+    let dir = job.log.parent().expect("a run log lives in a run folder");
+    let test_episodes = pipeline.experiments[job.experiment].settings.test_episodes;
+    match outputs_state(dir) {
+        OutputsState::Absent => "evolved, not replayed".to_string(),
+        OutputsState::Incomplete(state) => format!("evolved; its replay outputs are {state}"),
+        OutputsState::Complete(settings) if crate::replay::check_made_from(&job.log, &settings).is_err() => {
+            "evolved; replayed from another log (evolved again since)".to_string()
+        }
+        OutputsState::Complete(settings) if settings.test_episodes != test_episodes => format!(
+            "evolved; replayed with {} test episodes where the pipeline asks {test_episodes}",
+            settings.test_episodes
+        ),
+        OutputsState::Complete(_) => {
+            "evolved; replayed another selection (--genome or --generation) than each task's final best"
+                .to_string()
+        }
+    }
 }
 
 /// The jobs of a shard of a pipeline (of the named experiments and runs, or all where none are

@@ -90,7 +90,8 @@ fn shards_read_from_slurm_variables_merge_into_the_unsharded_analysis_once_all_a
     assert!(
         stderr(&refused).contains(&format!(
             "cannot merge `{}`: 2 of the 6 runs of pipeline `tiny` are not done: family run 0 (not started), \
-             mixed run 1 (not started); run their shards again (they resume), then merge again",
+             mixed run 1 (not started); run their shards again (they resume an interrupted run and \
+             replay what is not replayed as the pipeline asks), then merge again",
             s(&shared)
         )),
         "{}",
@@ -322,4 +323,27 @@ fn evolve_and_replay_take_their_shard_of_the_runs_and_of_the_logs() {
     let replayed: Vec<String> =
         run_folders(&out).into_iter().filter(|run| out.join(run).join("replay.json").exists()).collect();
     assert_eq!(replayed, ["alone/run-0", "family/run-0", "mixed/run-0"]);
+}
+
+#[test]
+fn a_merge_says_what_differs_in_a_run_replayed_under_other_test_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = "name = \"t\"\nseed = 1\n[defaults]\npopulation = 6\ngenerations = 2\nepisodes = 2\nmax_steps = 30\nruns = 1\ntest_episodes = 2\n[[experiment]]\nname = \"cp\"\ntasks = [\"cartpole:A\"]\n";
+    let first = write_pipeline(dir.path(), "t.toml", text);
+    let out = dir.path().join("out");
+    assert!(output(&["pipeline", s(&first), "--out", s(&out), "--quiet"], &[]).status.success());
+    let second =
+        write_pipeline(dir.path(), "t2.toml", &text.replace("test_episodes = 2", "test_episodes = 3"));
+    let refused = output(&["pipeline", s(&second), "--out", s(&out), "--merge"], &[]);
+    assert_eq!(refused.status.code(), Some(1), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused)
+            .contains("cp run 0 (evolved; replayed with 2 test episodes where the pipeline asks 3)"),
+        "{}",
+        stderr(&refused)
+    );
+    // Running it again replays it as asked; then the merge goes through.
+    let again = output(&["pipeline", s(&second), "--out", s(&out), "--quiet"], &[]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(output(&["pipeline", s(&second), "--out", s(&out), "--merge", "--quiet"], &[]).status.success());
 }
