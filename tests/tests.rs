@@ -25,6 +25,7 @@ mod learners_on_gymnasium;
 mod learners_together;
 mod log_digests;
 mod mfea_engine;
+mod mutations;
 mod newcomer;
 mod observation_normalisation;
 mod old_logs;
