@@ -167,6 +167,9 @@ pub enum Error {
     )]
     MirrorCollision { first: PathBuf, second: PathBuf, target: PathBuf },
 
+    #[error("the finished log is left as `{}`, not published: its own reader refuses it: {message}", path.display())]
+    Unpublishable { path: PathBuf, message: String },
+
     #[error("`{}` is {found}, not an evolve log", path.display())]
     NotALog { path: PathBuf, found: &'static str },
 }

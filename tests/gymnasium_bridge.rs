@@ -381,3 +381,20 @@ fn bench_bridge_accounts_for_a_workers_time_beside_the_plain_loop() {
         assert!(row[1] > 0.0 && row[6].is_finite() && row[6] > -100.0, "{text}");
     }
 }
+
+#[test]
+fn a_log_its_own_reader_refuses_is_never_published() {
+    // Non-finite observations under normalisation leave statistics no reader accepts.
+    let text = "name = \"nan\"\nseed = 2\n[defaults]\npopulation = 8\ngenerations = 2\nepisodes = 2\nmax_steps = 40\nruns = 1\n\
+                [[experiment]]\nname = \"nanobs\"\nnormalise_observations = true\ntasks = [{ env = \"gymnasium\", \
+                id = \"mfea_rl_test_envs:NonFinite-v0\", kwargs = { what = \"observation\", after = 3 } }]\n";
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "nan.toml", text);
+    let out = dir.path().join("out");
+    let ran = bridged(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    assert_eq!(ran.status.code(), Some(1), "{}", stderr(&ran));
+    assert!(stderr(&ran).contains("not published: its own reader refuses it"), "{}", stderr(&ran));
+    assert!(stderr(&ran).contains("sums that no observations give"), "{}", stderr(&ran));
+    let run = out.join("nanobs/run-0");
+    assert!(!run.join("evolve.mcap").exists() && run.join("evolve.mcap.partial").exists());
+}

@@ -314,6 +314,11 @@ impl Recorder {
         let seconds = self.seconds();
         self.send(Job::Finish)?;
         self.join()?;
+        // A log is published only if its own reader takes it (a task that gave non-finite
+        // observations, say, can leave statistics no reader accepts): else it stays partial.
+        if let Err(refused) = super::read_log_summary(&self.path) {
+            return Err(Error::Unpublishable { path: self.path.clone(), message: refused.to_string() });
+        }
         if target != self.path {
             std::fs::rename(&self.path, target).map_err(|cause| Error::Io {
                 what: "cannot move the finished log to",

@@ -5,6 +5,8 @@ CartPole-v1 until the file PATH holds a count that its resets (of every worker) 
 that reset then removes the file and kills its process, hangs, or raises. Without the file it is
 plain CartPole, so a run resumed after the trap fired goes on normally.
 `NeedsExtra-v0` fails to make as an environment whose optional dependency is missing does.
+`NonFinite-v0(what="reward" | "observation", after=N)` is CartPole-v1 whose step N of every
+episode returns a NaN reward, or an observation with a NaN in it.
 """
 
 import fcntl
@@ -56,5 +58,27 @@ class NeedsExtra(CartPoleEnv):
         )
 
 
+class NonFinite(CartPoleEnv):
+    def __init__(self, what="reward", after=3, **kwargs):
+        super().__init__(**kwargs)
+        self.what, self.after, self.steps = what, after, 0
+
+    def reset(self, *, seed=None, options=None):
+        self.steps = 0
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        self.steps += 1
+        if self.steps == self.after:
+            if self.what == "reward":
+                reward = float("nan")
+            else:
+                obs = obs.copy()
+                obs[0] = float("nan")
+        return obs, reward, terminated, truncated, info
+
+
 gym.register(id="Trapped-v0", entry_point=Trapped, max_episode_steps=500)
+gym.register(id="NonFinite-v0", entry_point=NonFinite, max_episode_steps=500)
 gym.register(id="NeedsExtra-v0", entry_point=NeedsExtra)
