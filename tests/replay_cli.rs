@@ -276,7 +276,7 @@ fn bad_logs_give_clear_errors_and_no_outputs() {
             "is not a readable mfea-rl log: truncated or damaged MCAP data",
         ),
         ("empty", Vec::new(), "is not a readable mfea-rl log"),
-        ("text", b"name = \"not an mcap\"\n".to_vec(), "is not a readable mfea-rl log"),
+        ("text", b"name = \"not an mcap\"\n".to_vec(), "evolve.mcap` is a text file, not an evolve log"),
     ];
     for (name, content, expected) in cases {
         let folder = dir.path().join(name);

@@ -305,8 +305,9 @@ impl Recorder {
         self.finish_as(&path)
     }
 
-    /// As [`Recorder::finish`], moving the finished file to `target` (its final name) before the
-    /// provenance file is completed: publishing the log never waits for its digest.
+    /// As [`Recorder::finish`], moving the finished file to `target` (its final name: publishing
+    /// it) before the provenance file is completed, so publishing never waits for its digest. A
+    /// log its own reader refuses is not published: it stays where it was written.
     pub fn finish_as(mut self, target: &Path) -> Result<()> {
         if let Some(mirror) = self.tensorboard.take() {
             mirror.finish()?;
@@ -314,12 +315,12 @@ impl Recorder {
         let seconds = self.seconds();
         self.send(Job::Finish)?;
         self.join()?;
-        // A log is published only if its own reader takes it (a task that gave non-finite
-        // observations, say, can leave statistics no reader accepts): else it stays partial.
-        if let Err(refused) = super::read_log_summary(&self.path) {
-            return Err(Error::Unpublishable { path: self.path.clone(), message: refused.to_string() });
-        }
         if target != self.path {
+            // A log is published only if its own reader takes it (a task that gave non-finite
+            // observations, say, can leave statistics no reader accepts): else it stays partial.
+            if let Err(refused) = super::read_log_summary(&self.path) {
+                return Err(Error::Unpublishable { path: self.path.clone(), message: refused.to_string() });
+            }
             std::fs::rename(&self.path, target).map_err(|cause| Error::Io {
                 what: "cannot move the finished log to",
                 path: target.to_path_buf(),
