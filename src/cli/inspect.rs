@@ -116,8 +116,15 @@ impl InspectCommand {
                 }
                 printed = g.generation as usize + 1;
             }
-            if log.is_complete() {
+            // A finished partial log whose writer lives is about to be published under its final
+            // name: the summary names that (a finished one nobody writes stayed unpublished).
+            let publishing = path != target && matches!(writer, mfea_rl::fsutil::Writer::Alive(_));
+            if log.is_complete() && !publishing {
                 break log;
+            }
+            if log.is_complete() {
+                std::thread::sleep(Duration::from_secs_f64(self.interval));
+                continue;
             }
             // A partial log nobody writes any more: the run was killed (or interrupted).
             let stopped = match writer {
