@@ -111,7 +111,7 @@ const SEARCH_DEPTH: usize = 16;
 
 /// Every `evolve.mcap` at `path` (a log, or a folder searched recursively), sorted. The search
 /// never follows a symbolic link to a folder (so a link loop cannot make it run for ever, and
-/// no log is found twice) and stops [`SEARCH_DEPTH`] levels down; `path` itself may be a link.
+/// no log is found twice) and stops 16 levels down; `path` itself may be a link.
 pub fn find_logs(path: &Path) -> Result<Vec<PathBuf>> {
     let io = |source| Error::Io { what: "cannot read", path: path.to_path_buf(), cause: source };
     let meta = std::fs::metadata(path).map_err(io)?;
