@@ -353,23 +353,17 @@ fn replaced_note(path: &Path, foreign: &Error) -> String {
 /// nothing). Anything else (damaged magic, a whole MCAP file of another tool, another kind of
 /// file) is refused: it is not ours to discard.
 fn cut_before_its_header(path: &Path, reader: &LogReader) -> Result<()> {
-    const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+    use crate::fsutil::Sniffed;
     if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
         return Ok(());
     }
-    let mut start = Vec::with_capacity(MAGIC.len());
-    std::fs::File::open(path)
-        .and_then(|file| std::io::Read::read_to_end(&mut std::io::Read::take(file, 8), &mut start))
-        .map_err(|cause| Error::Io { what: "cannot read", path: path.to_path_buf(), cause })?;
-    let starts_as_mcap = MAGIC.starts_with(&start);
     // A whole file without a /run message is never a run's log: what a kill leaves is cut.
     let cut = matches!(reader.stop(), Some(Stop::Truncated(_)));
-    if start.is_empty() || (starts_as_mcap && cut && !reader.read_foreign()) {
-        return Ok(());
-    }
-    let what = match starts_as_mcap {
-        true => "it is an MCAP file without an mfea-rl `/run` message (another tool's?)",
-        false => "it does not start as an MCAP file (damaged, or another kind of file)",
+    let what = match crate::fsutil::sniff(path) {
+        Sniffed::Empty => return Ok(()),
+        Sniffed::Mcap if cut && !reader.read_foreign() => return Ok(()),
+        Sniffed::Mcap => "it is an MCAP file without an mfea-rl `/run` message (another tool's?)",
+        _ => "it does not start as an MCAP file (damaged, or another kind of file)",
     };
     Err(Error::DamagedPartial {
         path: path.to_path_buf(),

@@ -72,7 +72,6 @@ impl Sniffed {
 
 /// What is at `path` (see [`Sniffed`]); reads at most its first 4 KiB.
 pub fn sniff(path: &Path) -> Sniffed {
-    const MCAP: &[u8] = b"\x89MCAP0\r\n";
     let Ok(meta) = std::fs::metadata(path) else { return Sniffed::Missing };
     if meta.is_dir() {
         return Sniffed::Folder;
@@ -87,7 +86,7 @@ pub fn sniff(path: &Path) -> Sniffed {
     let text = String::from_utf8_lossy(&start);
     match start.as_slice() {
         [] => Sniffed::Empty,
-        bytes if bytes.starts_with(MCAP) || MCAP.starts_with(bytes) => Sniffed::Mcap,
+        bytes if bytes.starts_with(mcap::MAGIC) || mcap::MAGIC.starts_with(bytes) => Sniffed::Mcap,
         bytes if bytes.starts_with(b"PAR1") => Sniffed::Parquet,
         _ if text.trim_start().starts_with(['{', '[']) => {
             let format = |name: &str| text.contains(&format!("\"mfea-rl/{name}/"));

@@ -45,7 +45,8 @@ pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
         return Ok(Progress::Done);
     }
     let dir = job.log.parent().expect("a run log lives in a run folder");
-    let wanted = ReplaySettings::new(&job.log, &found, experiment.settings.test_episodes, None, None)?;
+    let (log_sha256, _) = crate::log::file_sha256(&job.log)?;
+    let wanted = ReplaySettings::new(&found, log_sha256, experiment.settings.test_episodes, None, None)?;
     Ok(match outputs_state(dir) {
         OutputsState::Complete(settings) if settings == wanted => Progress::Done,
         _ => Progress::NeedsReplay,

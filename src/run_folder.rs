@@ -66,6 +66,11 @@ pub fn run_dir_name(run: u32) -> String {
     format!("run-{run}")
 }
 
+/// The folder a file is in (`.` for a bare file name): where its run's other files are.
+pub fn folder_of(path: &Path) -> &Path {
+    path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
+}
+
 /// The log a path names: itself, or for a run folder, its `evolve.mcap` (or while the run is in
 /// progress, its partial log), so that every command taking a log takes a run folder too.
 pub fn log_in(path: &Path) -> PathBuf {

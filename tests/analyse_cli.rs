@@ -736,10 +736,10 @@ fn an_analysis_that_fails_leaves_no_folder_behind() {
     std::fs::create_dir(dir.path().join("pipelines")).unwrap();
     std::fs::write(dir.path().join("pipelines/p.toml"), "name = \"p\"\n").unwrap();
     for (case, input, out) in cases {
-        let output = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
-            .args(["analyse", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
-            .output()
-            .unwrap();
+        let output = common::mfea_rl(
+            &["analyse", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"],
+            "",
+        );
         assert!(!output.status.success(), "{case}");
         assert!(!out.exists(), "{case}: {} was left behind", out.display());
     }
@@ -774,10 +774,10 @@ tasks = ["cartpole:A"]
     let home = dir.path().join("home");
     std::fs::create_dir_all(home.join("analysis")).unwrap();
     std::fs::write(home.join("analysis/report.html"), "my own report").unwrap();
-    let ran = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
-        .args(["pipeline", pipeline.to_str().unwrap(), "--out", home.to_str().unwrap(), "--quiet"])
-        .output()
-        .unwrap();
+    let ran = common::mfea_rl(
+        &["pipeline", pipeline.to_str().unwrap(), "--out", home.to_str().unwrap(), "--quiet"],
+        "",
+    );
     assert_eq!(ran.status.code(), Some(1), "{}", stderr(&ran));
     assert!(stderr(&ran).contains("choose another --out, or pass --force"), "{}", stderr(&ran));
     assert_eq!(std::fs::read_to_string(home.join("analysis/report.html")).unwrap(), "my own report");
@@ -804,15 +804,12 @@ tasks = ["cartpole:A", "cartpole:C"]
 "#;
     let pipeline = write_pipeline(dir.path(), "p.toml", &format!("name = \"p\"\nseed = 1\n{body}"));
     let out = dir.path().join("out");
-    let evolved = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
-        .args(["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
-        .output()
-        .unwrap();
+    let evolved = common::mfea_rl(
+        &["evolve", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"],
+        "",
+    );
     assert!(evolved.status.success(), "{}", stderr(&evolved));
-    let analysed = std::process::Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
-        .args(["analyse", out.to_str().unwrap(), "--quiet"])
-        .output()
-        .unwrap();
+    let analysed = common::mfea_rl(&["analyse", out.to_str().unwrap(), "--quiet"], "");
     assert!(!analysed.status.success());
     assert!(
         stderr(&analysed).contains("two outputs of this analysis would both be")

@@ -11,7 +11,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{log_of_one_genome, s, stderr, write_pipeline};
+use common::{copy_tree, log_of_one_genome, s, stderr, write_pipeline};
 use mfea_rl::log::read_log;
 
 const PIPELINE: &str = r#"
@@ -303,20 +303,6 @@ fn a_crafted_log_with_wrong_gene_counts_is_refused_not_a_panic() {
 /// `PIPELINE` and a second experiment, which a damaged log of the first must not stop.
 const SECOND_EXPERIMENT: &str = "[[experiment]]\nname = \"alone\"\ntasks = [\"acrobot:A\"]\n";
 
-/// Copies a folder tree.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let entry = entry.unwrap();
-        let target = to.join(entry.file_name());
-        if entry.file_type().unwrap().is_dir() {
-            copy_tree(&entry.path(), &target);
-        } else {
-            std::fs::copy(entry.path(), target).unwrap();
-        }
-    }
-}
-
 #[test]
 fn every_stage_that_reads_a_log_refuses_a_damaged_one_clearly_and_analyse_goes_on_with_the_rest() {
     let dir = tempfile::tempdir().unwrap();
@@ -481,7 +467,7 @@ fn a_log_whose_experiment_name_is_a_path_is_refused_by_every_reader_and_nothing_
         &["digest", s(&input)],
     ];
     for args in commands {
-        let output = Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(args).output().unwrap();
+        let output = common::mfea_rl(args, "");
         let said = stderr(&output);
         assert!(!output.status.success(), "{}: accepted", args[0]);
         assert!(
@@ -510,7 +496,7 @@ fn a_wrong_kind_of_file_is_named_for_what_it_is_and_a_run_folder_is_taken_wherev
     let out = dir.path().join("out");
     assert!(common::evolve(&pipeline, &out, &[]).status().unwrap().success());
     let run = out.join("mixed/run-0");
-    let mfea_rl = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(args).output().unwrap();
+    let mfea_rl = |args: &[&str]| common::mfea_rl(args, "");
     assert!(mfea_rl(&["replay", s(&run), "--quiet"]).status.success());
     let tb = dir.path().join("tb");
     let (trajectories, policies) = (run.join("trajectories.parquet"), run.join("policies.json"));
@@ -565,7 +551,7 @@ fn inspect_calls_a_run_being_written_running_with_its_writer_not_damaged() {
         assert!(std::time::Instant::now() < deadline && child.try_wait().unwrap().is_none(), "no generation");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    let inspected = Command::new(env!("CARGO_BIN_EXE_mfea-rl")).args(["inspect", s(&run)]).output().unwrap();
+    let inspected = common::mfea_rl(&["inspect", s(&run)], "");
     child.kill().unwrap();
     child.wait().unwrap();
     let text = String::from_utf8_lossy(&inspected.stdout);

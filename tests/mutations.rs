@@ -76,13 +76,6 @@ fn files(dir: &Path) -> Vec<PathBuf> {
     found
 }
 
-fn copy(from: &Path, to: &Path) {
-    for file in files(from) {
-        std::fs::create_dir_all(to.join(&file).parent().unwrap()).unwrap();
-        std::fs::copy(from.join(&file), to.join(&file)).unwrap();
-    }
-}
-
 /// Runs the binary in `dir` with a timeout; its exit code (`None` if a signal ended it).
 fn run(dir: &Path, args: &[&str]) -> Option<i32> {
     let mut child = Command::new(env!("CARGO_BIN_EXE_mfea-rl"))
@@ -218,7 +211,7 @@ fn no_stage_panics_hangs_or_writes_outside_its_folder_on_a_damaged_study() {
     let seeds: Vec<u64> = FIXED.iter().copied().chain(0..cases).collect();
     for seed in seeds {
         let case = root.path().join(format!("case-{seed}"));
-        copy(&base, &case);
+        common::copy_tree(&base, &case);
         let user = case.join("user.txt");
         std::fs::write(&user, "a user's notes").unwrap();
         let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(0x6d75_7461_7465 ^ seed);

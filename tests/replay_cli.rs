@@ -483,21 +483,8 @@ fn tables_rewritten_by_pandas_or_pyarrow_read_to_the_same_analysis_and_render() 
     let original = read(&out, "original");
     for mode in ["pandas", "large", "lz4"] {
         let copy = dir.path().join(mode);
-        copy_dir(&out, &copy);
+        common::copy_tree(&out, &copy);
         run_python("rewrite_tables.py", &[&copy.join("mixed/run-0"), Path::new(mode)]);
         assert!(read(&copy, mode) == original, "{mode}: other test returns or another picture");
-    }
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for entry in std::fs::read_dir(from).unwrap() {
-        let path = entry.unwrap().path();
-        let target = to.join(path.file_name().unwrap());
-        if path.is_dir() {
-            copy_dir(&path, &target);
-        } else {
-            std::fs::copy(&path, &target).unwrap();
-        }
     }
 }

@@ -84,7 +84,7 @@ impl ReadRun {
 /// evolved again since) is refused, naming the command that fixes it; a table without its
 /// manifest (made by hand, or by a replay that was cut off) is read as it is.
 fn test_returns_of(log: &Path) -> Result<Option<std::result::Result<TestRows, String>>> {
-    let dir = log.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = crate::run_folder::folder_of(log);
     if let crate::replay::OutputsState::Complete(settings) = crate::replay::outputs_state(dir) {
         crate::replay::check_made_from(log, &settings)?;
     }

@@ -70,8 +70,7 @@ impl InspectCommand {
             return Ok(());
         }
         let (mut printed, mut header_printed, mut waiting_said) = (0, false, false);
-        let dir =
-            target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+        let dir = mfea_rl::run_folder::folder_of(&target).to_path_buf();
         // Twice in a row, so that a writer between its rename and its exit is not taken for gone.
         let mut gone_looks = 0;
         let mut log = loop {

@@ -116,5 +116,5 @@ pub fn plural(n: u64, noun: &str, nouns: Option<&str>) -> String {
 /// The folder a file is in: where a command writes what it makes from the file by default
 /// (`.` for a bare file name).
 pub fn folder_of(path: &std::path::Path) -> std::path::PathBuf {
-    path.parent().filter(|p| !p.as_os_str().is_empty()).map_or_else(|| ".".into(), |p| p.to_path_buf())
+    mfea_rl::run_folder::folder_of(path).to_path_buf()
 }

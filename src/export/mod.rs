@@ -186,7 +186,7 @@ pub fn policies_at(path: &Path, options: &ExportOptions) -> Result<Vec<ExportedP
 
 /// A `policies.json`'s policies; the log's fingerprint from the replay manifest beside it.
 fn from_policies_file(path: &Path) -> Result<Vec<ExportedPolicy>> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = crate::run_folder::folder_of(path);
     if dir.join(POLICIES) == path {
         crate::replay::check_current(dir)?;
     }

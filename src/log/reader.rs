@@ -676,7 +676,7 @@ pub fn read_log_in_progress(path: impl AsRef<Path>) -> Result<RunLog> {
 
 /// Refuses what is not an MCAP file before reading it as a log, naming what it is instead (a
 /// file cut inside the MCAP magic, or empty, is left for the reader to call truncated).
-fn require_log(path: &Path) -> Result<()> {
+pub(super) fn require_log(path: &Path) -> Result<()> {
     match crate::fsutil::sniff(path) {
         crate::fsutil::Sniffed::Mcap | crate::fsutil::Sniffed::Empty | crate::fsutil::Sniffed::Missing => {
             Ok(())

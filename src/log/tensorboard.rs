@@ -344,7 +344,7 @@ fn masked_crc(data: &[u8]) -> u32 {
 /// (the live mirror rounds its own the same way, see [`recorded_seconds`]). The log is read once;
 /// the events the mirror shows are kept until its clock, recorded after them, is known.
 pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathBuf> {
-    super::read_header(log)?;
+    super::reader::require_log(log)?;
     let mut reader = LogReader::open(log)?;
     let (mut header, mut mirrored) = (None, Vec::new());
     while let Some(event) = reader.next_event()? {

@@ -40,18 +40,22 @@ pub struct ReplaySettings {
 }
 
 impl ReplaySettings {
-    /// A replay of the log at `path` whose header is `header`; `genome` and `generation` are the
-    /// selection (`None` for each task's final best).
+    /// A replay of the log whose header is `header` and whose SHA-256 is `log_sha256`; `genome`
+    /// and `generation` are the selection (`None` for each task's final best).
     pub fn new(
-        path: &Path,
         header: &RunHeader,
+        log_sha256: String,
         test_episodes: u32,
         genome: Option<u64>,
         generation: Option<u32>,
     ) -> Result<Self> {
-        let log_fingerprint = header.to_proto()?.fingerprint;
-        let (log_sha256, _) = file_sha256(path)?;
-        Ok(Self { log_fingerprint, log_sha256, test_episodes, genome, generation })
+        Ok(Self {
+            log_fingerprint: header.to_proto()?.fingerprint,
+            log_sha256,
+            test_episodes,
+            genome,
+            generation,
+        })
     }
 }
 
@@ -69,8 +73,7 @@ pub fn check_current(dir: &Path) -> Result<()> {
 pub fn check_made_from(log: &Path, settings: &ReplaySettings) -> Result<()> {
     let (log_sha256, _) = file_sha256(log)?;
     if settings.log_sha256 != log_sha256 {
-        let dir = log.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        return Err(Error::StaleReplay { path: dir.to_path_buf() });
+        return Err(Error::StaleReplay { path: crate::run_folder::folder_of(log).to_path_buf() });
     }
     Ok(())
 }

@@ -333,12 +333,13 @@ fn replay_bytes(log_path: &Path, policies: usize, episodes: u32) -> u64 {
 
 /// Replays one log and writes its outputs beside it.
 pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = crate::run_folder::folder_of(path);
     // Held until this function returns: no other process writes this run's files meanwhile.
     let _lock = RunLock::acquire(dir)?;
     remove_stale_temporaries(dir)?;
     // What the input is comes first: a policies file is not refused for the outputs beside it.
     let header = crate::log::read_header(path)?;
+    let (log_sha256, _) = crate::log::file_sha256(path)?;
     let outputs = [TRAJECTORIES, EPISODES, POLICIES].map(|name| dir.join(name));
     let mut overwrite = options.overwrite;
     let mut replaced_stale = false;
@@ -346,7 +347,7 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         match outputs_state(dir) {
             OutputsState::Absent => {}
             // Outputs of a log that is no longer there are not the user's to keep: made again.
-            OutputsState::Complete(settings) if check_made_from(path, &settings).is_err() => {
+            OutputsState::Complete(settings) if settings.log_sha256 != log_sha256 => {
                 (overwrite, replaced_stale) = (Overwrite::Replace, true);
             }
             OutputsState::Complete(_) => {
@@ -383,7 +384,8 @@ pub fn replay_log(path: &Path, options: &ReplayOptions) -> Result<ReplaySummary>
         })
         .collect();
     let verified_episodes = verify(&log, &evaluator, &to_verify)?;
-    let settings = ReplaySettings::new(path, &log.header, episodes, options.genome, options.generation)?;
+    let settings =
+        ReplaySettings::new(&log.header, log_sha256, episodes, options.genome, options.generation)?;
     let started = std::time::Instant::now();
     let [trajectories, episodes_path, policies_path] = &outputs;
     let mut tables =
