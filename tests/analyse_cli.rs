@@ -14,8 +14,8 @@ use mfea_rl::engine::{
     Best, Event, FinishedEvent, GenerationEvent, GenomeEvent, Individual, Observer, Operator, Population,
     RmpMatrices, TransferCounts,
 };
-use mfea_rl::env::EpisodeResult;
 use mfea_rl::env::TaskSpec;
+use mfea_rl::env::{EpisodeResult, NonFinite};
 use mfea_rl::eval::Evaluation;
 use mfea_rl::fsutil::{AtomicFile, Overwrite};
 use mfea_rl::log::{Recorder, RecorderOptions, RunHeader, read_log};
@@ -63,7 +63,8 @@ fn hand_made_run(
                 weights: &[],
             }))
             .unwrap();
-        let episode = EpisodeResult { index: 0, seed: 0, ret: fitness, length: 1, terminated: true };
+        let episode =
+            EpisodeResult { index: 0, seed: 0, ret: fitness, length: 1, terminated: true, non_finite: None };
         recorder
             .observe(Event::Evaluation {
                 generation: 0,
@@ -147,12 +148,14 @@ fn hand_made_run(
             episodes: rets
                 .iter()
                 .enumerate()
+                // A NaN stands for an episode a non-finite reward of the environment ended.
                 .map(|(i, &ret)| EpisodeResult {
                     index: i as u32,
                     seed: i as u64,
                     ret,
                     length: 1,
                     terminated: true,
+                    non_finite: ret.is_nan().then_some(NonFinite { step: 1, observation: None, value: ret }),
                 })
                 .collect(),
         })
@@ -275,6 +278,38 @@ fn analysis_of_hand_made_logs_gives_the_hand_computed_numbers() {
     // Lineage and ancestry exist for every run.
     assert!(out.join("lineage.parquet").exists());
     assert_eq!(CsvTable::read(&out.join("ancestry.csv")).rows.len(), 2 + 2 * 4 + 2 * 4);
+}
+
+#[test]
+fn a_run_whose_test_episodes_met_a_non_finite_value_is_counted_apart_never_averaged() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("out");
+    let alone = experiment("alone", &["cartpole:A"], 2);
+    let bests: &[Vec<f64>] = &[vec![100.0], vec![200.0]];
+    hand_made_run(&root, &alone, 0, (bests, &[]), TransferCounts::new(1), &[vec![300.0, 100.0]]);
+    hand_made_run(&root, &alone, 1, (bests, &[]), TransferCounts::new(1), &[vec![f64::NAN, 500.0]]);
+    // The cut episode's return is null in the table: no number, not a NaN.
+    let file = std::fs::File::open(root.join("alone/run-1/episodes.parquet")).unwrap();
+    let batch = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    let column = batch.column_by_name("return").unwrap();
+    assert_eq!((column.null_count(), column.len()), (1, 2));
+    let out = root.join("analysis");
+    analyse(std::slice::from_ref(&root), &out, &AnalyseOptions::default()).unwrap();
+    let returns = CsvTable::read(&out.join("test-returns.csv"));
+    let row = returns.find(&[("experiment", "alone"), ("task", "cartpole:A")]);
+    // Run 0 alone is averaged (300, 100: mean 200); run 1 (its other episode's 500 included)
+    // is counted apart.
+    assert_eq!(returns.rows[row][2..6], ["1", "1", "1", "2"], "K, runs, diverged runs, test episodes");
+    assert_eq!(returns.number(row, "test_return_mean"), 200.0);
+    let tables = std::fs::read_to_string(out.join("tables.md")).unwrap();
+    assert!(tables.contains("1 of its test episodes have no finite return"), "{tables}");
+    assert!(!tables.contains("NaN"), "{tables}");
 }
 
 #[test]

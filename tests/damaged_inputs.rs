@@ -559,3 +559,26 @@ fn inspect_calls_a_run_being_written_running_with_its_writer_not_damaged() {
     assert!(text.contains(&format!("running (writer pid {})", child.id())), "{text}");
     assert!(!text.contains("truncated or damaged"), "{text}");
 }
+
+#[test]
+fn a_finished_log_its_own_reader_refuses_is_never_published() {
+    use mfea_rl::config::Pipeline;
+    use mfea_rl::engine::{Event, Observer};
+    use mfea_rl::eval::ObservationStats;
+    use mfea_rl::log::{Recorder, RecorderOptions, RunHeader};
+    // Statistics no observations give: what a recorder could be handed if a non-finite value
+    // got past the evaluation's rule.
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = Pipeline::parse(Path::new("p.toml"), PIPELINE.to_string()).unwrap();
+    let header = RunHeader::new(&pipeline.name, pipeline.seed, &pipeline.experiments[0], 0);
+    let (partial, log) = (dir.path().join("evolve.mcap.partial"), dir.path().join("evolve.mcap"));
+    let mut recorder =
+        Recorder::create(&partial, &header, &pipeline.source, &RecorderOptions::default()).unwrap();
+    let stats = ObservationStats { count: 1, sum: vec![f64::NAN; 4], sum_squares: vec![1.0; 4] };
+    let tasks = pipeline.experiments[0].tasks.len();
+    recorder.observe(Event::Observations { generation: 0, stats: &vec![stats; tasks] }).unwrap();
+    let refused = recorder.finish_as(&log).unwrap_err().to_string();
+    assert!(refused.contains("not published: its own reader refuses it"), "{refused}");
+    assert!(refused.contains("sums that no observations give"), "{refused}");
+    assert!(partial.exists() && !log.exists());
+}

@@ -382,19 +382,143 @@ fn bench_bridge_accounts_for_a_workers_time_beside_the_plain_loop() {
     }
 }
 
+/// Every algorithm on a task whose environment gives a NaN reward, a NaN observation or an
+/// infinite reward: experiments `{algorithm}-{what}`, each beside a healthy task where it takes two.
+fn non_finite_pipeline() -> String {
+    let mut text = String::from(
+        "name = \"nonfinite\"\nseed = 2\n[defaults]\npopulation = 8\ngenerations = 3\nepisodes = 2\nmax_steps = 30\n\
+         test_episodes = 3\nruns = 2\nsteps = 120\neval_every = 60\nwarmup = 20\nhidden = [8]\nshared_layers = 1\n",
+    );
+    let task = |what: &str, after: u32, pendulum: bool| {
+        let id = if pendulum { "NonFinitePendulum-v0" } else { "NonFinite-v0" };
+        format!(
+            "{{ env = \"gymnasium\", id = \"mfea_rl_test_envs:{id}\", kwargs = {{ what = \"{what}\", after = {after} }} }}"
+        )
+    };
+    // Run 1 of the observation cases meets its NaN only in later episodes of training (it
+    // comes at step 12, after many episodes end): every kind of stage sees one.
+    for (what, after) in [("reward", 5), ("observation", 12), ("infinity", 4)] {
+        for (algorithm, pendulum, two) in [
+            ("mfea", false, true),
+            ("mfea2", false, true),
+            ("amfea", false, true),
+            ("sequential-transfer", false, true),
+            ("mfea-dql", false, true),
+            ("dqn", false, false),
+            ("ddpg", true, false),
+            ("dql-transfer", false, true),
+            ("multitask-dql", false, true),
+        ] {
+            let tasks = match two {
+                true => format!("[{}, \"cartpole:A\"]", task(what, after, pendulum)),
+                false => format!("[{}]", task(what, after, pendulum)),
+            };
+            let source = if algorithm.ends_with("transfer") { "source = \"cartpole:A\"\n" } else { "" };
+            text += &format!(
+                "[[experiment]]\nname = \"{algorithm}-{what}\"\nalgorithm = \"{algorithm}\"\ntasks = {tasks}\n{source}"
+            );
+        }
+    }
+    text
+}
+
 #[test]
-fn a_log_its_own_reader_refuses_is_never_published() {
-    // Non-finite observations under normalisation leave statistics no reader accepts.
+fn no_table_of_any_algorithm_holds_nan_or_infinity_when_an_environment_gives_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = write_pipeline(dir.path(), "nan.toml", &non_finite_pipeline());
+    let out = dir.path().join("out");
+    let ran = bridged(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    let said = stderr(&ran);
+    assert!(ran.status.success(), "{said}");
+    // Every run ended where its environment gave the value, marked as diverged, and says so.
+    for what in ["reward", "observation", "infinity"] {
+        for algorithm in [
+            "mfea",
+            "mfea2",
+            "amfea",
+            "sequential-transfer",
+            "mfea-dql",
+            "dqn",
+            "ddpg",
+            "dql-transfer",
+            "multitask-dql",
+        ] {
+            let log =
+                mfea_rl::log::read_log(out.join(format!("{algorithm}-{what}/run-0/evolve.mcap"))).unwrap();
+            let divergence = log.divergence().unwrap_or_else(|| panic!("{algorithm}-{what} is not marked"));
+            let quantity = if what == "observation" {
+                "the environment's observation component 0"
+            } else {
+                "the environment's reward"
+            };
+            assert!(divergence.quantity.starts_with(quantity), "{algorithm}-{what}: {divergence}");
+        }
+    }
+    assert!(said.contains("the environment's reward at step 5"), "{said}");
+    // No table, figure or report anywhere holds a NaN or an infinity, outside the sentences that
+    // say which value of the environment set a run apart.
+    let mut files = Vec::new();
+    let mut stack = vec![out.join("analysis")];
+    while let Some(folder) = stack.pop() {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() { stack.push(path) } else { files.push(path) }
+        }
+    }
+    assert!(files.len() > 5, "{files:?}");
+    for file in &files {
+        let whole = String::from_utf8_lossy(&std::fs::read(file).unwrap()).into_owned();
+        let text: String =
+            whole.lines().filter(|l| !l.contains("counted apart")).collect::<Vec<_>>().join("\n");
+        for word in ["NaN", "nan", "inf", "Infinity"] {
+            let found = text.match_indices(word).find(|(at, _)| {
+                // A word of its own, not a part of one (`infinite`, `nano`, `final`).
+                let before = text[..*at].chars().last().is_none_or(|c| !c.is_alphanumeric());
+                let after = text[at + word.len()..].chars().next().is_none_or(|c| !c.is_alphabetic());
+                before && after
+            });
+            if let Some((at, _)) = found {
+                let around: String = text[at.saturating_sub(300)..].chars().take(400).collect();
+                let _ = std::fs::copy(file, "/tmp/nan-report.html");
+                panic!("{} holds {word}: {around}", file.display());
+            }
+        }
+    }
+    // The tables count every run apart: the machine-readable table says how many, per task.
+    let returns = std::fs::read_to_string(out.join("analysis/test-returns.csv")).unwrap();
+    assert!(returns.lines().any(|l| l.starts_with("dqn-reward,")), "{returns}");
+    // The episodes of a cut test are null in Parquet, and the log reads back everywhere.
+    let run = out.join("mfea-reward/run-0");
+    let inspected = bridged(&["inspect", s(&run.join("evolve.mcap"))], &[]);
+    assert!(inspected.status.success(), "{}", stderr(&inspected));
+    assert!(String::from_utf8_lossy(&inspected.stdout).contains("the environment's reward at step 5"));
+}
+
+#[test]
+fn a_non_finite_observation_under_normalisation_ends_the_run_with_a_log_every_stage_reads() {
+    // Non-finite observations would leave statistics no reader accepts: the step that gave one
+    // ends its episode and is never counted.
     let text = "name = \"nan\"\nseed = 2\n[defaults]\npopulation = 8\ngenerations = 2\nepisodes = 2\nmax_steps = 40\nruns = 1\n\
-                [[experiment]]\nname = \"nanobs\"\nnormalise_observations = true\ntasks = [{ env = \"gymnasium\", \
+                test_episodes = 2\n[[experiment]]\nname = \"nanobs\"\nnormalise_observations = true\ntasks = [{ env = \"gymnasium\", \
                 id = \"mfea_rl_test_envs:NonFinite-v0\", kwargs = { what = \"observation\", after = 3 } }]\n";
     let dir = tempfile::tempdir().unwrap();
     let pipeline = write_pipeline(dir.path(), "nan.toml", text);
     let out = dir.path().join("out");
-    let ran = bridged(&["evolve", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
-    assert_eq!(ran.status.code(), Some(1), "{}", stderr(&ran));
-    assert!(stderr(&ran).contains("not published: its own reader refuses it"), "{}", stderr(&ran));
-    assert!(stderr(&ran).contains("sums that no observations give"), "{}", stderr(&ran));
+    let ran = bridged(&["pipeline", s(&pipeline), "--out", s(&out), "--quiet"], &[]);
+    assert!(ran.status.success(), "{}", stderr(&ran));
+    assert!(stderr(&ran).contains("observation component 0 at step 3"), "{}", stderr(&ran));
     let run = out.join("nanobs/run-0");
-    assert!(!run.join("evolve.mcap").exists() && run.join("evolve.mcap.partial").exists());
+    assert!(run.join("evolve.mcap").exists() && !run.join("evolve.mcap.partial").exists());
+    for stage in [&["inspect"][..], &["export", "--out"][..]] {
+        let mut args: Vec<&str> = stage.to_vec();
+        let target = dir.path().join("exported");
+        if stage.len() > 1 {
+            args.push(s(&target));
+        }
+        args.push(s(&run));
+        let ran = bridged(&args, &[]);
+        assert!(ran.status.success(), "{stage:?}: {}", stderr(&ran));
+    }
+    let table = std::fs::read_to_string(out.join("analysis/test-returns.csv")).unwrap();
+    assert!(table.contains("nanobs,") && !table.contains("NaN"), "{table}");
 }

@@ -322,5 +322,10 @@ impl Ancestry {
 }
 
 fn fitness_text(fitness: Option<f64>) -> String {
-    fitness.map_or("–".to_string(), |f| format!("{f:.2}"))
+    match fitness {
+        None => "–".to_string(),
+        Some(f) if f.is_finite() => format!("{f:.2}"),
+        // Its evaluation met a value of the environment that is not finite.
+        Some(_) => "none (not finite)".to_string(),
+    }
 }

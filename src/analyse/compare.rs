@@ -108,7 +108,7 @@ pub fn table(groups: &[Group]) -> Table {
             for (name, algorithm, runs) in &group.experiments {
                 let returns = TestReturns::of(runs, task);
                 // Diverged runs are counted apart (in `runs`), not in the budgets.
-                let healthy: Vec<&RunData> = runs.iter().filter(|r| r.diverged().is_none()).collect();
+                let healthy: Vec<&RunData> = runs.iter().filter(|r| !r.counted_apart()).collect();
                 // The budget to a level, in evaluations or (`in_steps`) env steps.
                 let reach = |share: f64, in_steps: bool| {
                     let level = start + share * (best - start);

@@ -70,8 +70,9 @@ struct ReadRun {
     test_returns: Result<Option<std::result::Result<TestRows, String>>>,
 }
 
-/// A run's test episodes: (task, genome, return).
-type TestRows = Vec<(String, u64, f64)>;
+/// A run's test episodes: (task, genome, return; `None` where a non-finite value of the
+/// environment ended the episode, or an outside writer left NaN or infinity).
+type TestRows = Vec<(String, u64, Option<f64>)>;
 
 impl ReadRun {
     fn of(log: &Path) -> Self {
@@ -95,7 +96,11 @@ fn test_returns_of(log: &Path) -> Result<Option<std::result::Result<TestRows, St
 /// One run's log with its test episodes (if replayed): (task, genome, return).
 pub struct RunData {
     pub log: RunLog,
+    /// Only the finite returns; a run with any other is counted apart (`test_cut`).
     pub test_returns: Option<Vec<(String, u64, f64)>>,
+    /// How many of its test episodes have no finite return, if any did: the run is counted
+    /// apart, as a diverged one is.
+    pub test_cut: Option<usize>,
     /// The input folder's label, where folders of the same pipeline are compared (their runs
     /// overlap); `None` where every input holds other runs (the shards of one study).
     pub label: Option<String>,
@@ -105,6 +110,12 @@ impl RunData {
     /// Whether the run's learner diverged (it ended early; its results are counted apart).
     pub fn diverged(&self) -> Option<&crate::engine::Divergence> {
         self.log.divergence()
+    }
+
+    /// Whether the run is left out of every mean and counted apart: its learner diverged, an
+    /// environment's non-finite value ended it, or one ended some of its test episodes.
+    pub fn counted_apart(&self) -> bool {
+        self.diverged().is_some() || self.test_cut.is_some()
     }
 }
 
@@ -127,8 +138,9 @@ fn read_test_returns(path: &Path) -> std::result::Result<TestRows, String> {
         let batch = batch.map_err(|e| e.to_string())?;
         let task = required("task", texts("task", column(&batch, "task")?)?)?;
         let genome = required("genome_id", naturals("genome_id", column(&batch, "genome_id")?)?)?;
-        let ret = required("return", numbers("return", column(&batch, "return")?)?)?;
-        rows.extend(task.into_iter().zip(genome).zip(ret).map(|((t, g), r)| (t, g, r)));
+        let ret = numbers("return", column(&batch, "return")?)?;
+        let finite = ret.into_iter().map(|r| r.filter(|r| r.is_finite()));
+        rows.extend(task.into_iter().zip(genome).zip(finite).map(|((t, g), r)| (t, g, r)));
     }
     Ok(rows)
 }
@@ -242,22 +254,32 @@ pub fn load(inputs: &[PathBuf], visit: &mut dyn FnMut(&str, &RunData) -> Result<
                 ));
             }
             let episodes = path.with_file_name(EPISODES);
-            let test_returns = match read.test_returns? {
-                Some(Ok(rows)) => Some(rows),
+            let (test_returns, test_cut) = match read.test_returns? {
+                Some(Ok(rows)) => {
+                    let cut = rows.iter().filter(|(_, _, r)| r.is_none()).count();
+                    if cut > 0 {
+                        problems.push(format!(
+                            "`{}`: {cut} of its test episodes have no finite return (a value of the environment that is not finite ended them); the run is counted apart (as diverged) in every table",
+                            episodes.display()
+                        ));
+                    }
+                    let finite = rows.into_iter().filter_map(|(t, g, r)| Some((t, g, r?))).collect();
+                    (Some(finite), (cut > 0).then_some(cut))
+                }
                 Some(Err(e)) => {
                     problems.push(format!("skipped `{}`: {e}", episodes.display()));
-                    None
+                    (None, None)
                 }
                 // A function task has no episodes: its log is all there is to analyse.
-                None if log.header.tasks.iter().any(|t| !t.has_episodes()) => None,
+                None if log.header.tasks.iter().any(|t| !t.has_episodes()) => (None, None),
                 None => {
                     problems
                         .push(format!("`{}` has no replay outputs (run `mfea-rl replay`)", path.display()));
-                    None
+                    (None, None)
                 }
             };
             let label = labels.as_ref().map(|l| l[*input].clone());
-            let mut run = RunData { log, test_returns, label };
+            let mut run = RunData { log, test_returns, test_cut, label };
             visit(name, &run)?;
             // A learner's curves are drawn from its evaluations; an evolutionary run's summary
             // is its generations.
@@ -308,8 +330,8 @@ impl TestReturns {
     fn of(runs: &[RunData], task: &str) -> Self {
         let mut pooled = Vec::new();
         let mut means = Vec::new();
-        let diverged = runs.iter().filter(|r| r.diverged().is_some()).count();
-        for run in runs.iter().filter(|r| r.diverged().is_none()) {
+        let diverged = runs.iter().filter(|r| r.counted_apart()).count();
+        for run in runs.iter().filter(|r| !r.counted_apart()) {
             if let Some(rows) = &run.test_returns {
                 let values: Vec<f64> =
                     rows.iter().filter(|(t, _, _)| t == task).map(|(_, _, r)| *r).collect();
@@ -367,7 +389,7 @@ pub fn tables(loaded: &Loaded) -> (Table, Table, Vec<(String, Table)>) {
             let returns = TestReturns::of(runs, task);
             let training: Vec<f64> = runs
                 .iter()
-                .filter(|r| r.diverged().is_none())
+                .filter(|r| !r.counted_apart())
                 .filter_map(|r| r.log.generations.last().map(|g| g.best[k].fitness))
                 .collect();
             all.push(vec![
@@ -669,8 +691,20 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
         };
         let (evaluations, env_steps) = (mean_over_runs(|r| r.evaluations), mean_over_runs(|r| r.env_steps));
         for (k, task) in tasks.iter().enumerate() {
-            let values: Vec<f64> = runs.iter().map(|r| r.log.generations[g].best[k].fitness).collect();
-            let s = Stats::of(&values).expect("at least one run");
+            // A best that is not finite (every genome of a task met a non-finite value of the
+            // environment, which ended the run) is no point of the curve.
+            let values: Vec<f64> =
+                runs.iter().map(|r| r.log.generations[g].best[k].fitness).filter(|f| f.is_finite()).collect();
+            let Some(s) = Stats::of(&values) else { continue };
+            let x = match axis {
+                Axis::Evaluations => evaluations,
+                Axis::LogEnvSteps => env_steps.max(1.0).log10(),
+                Axis::Seconds => {
+                    let seconds: Vec<f64> =
+                        runs.iter().filter_map(|r| r.log.clock.get(g).map(|c| c.seconds)).collect();
+                    Stats::of(&seconds).map_or(f64::NAN, |s| s.mean)
+                }
+            };
             table.push(vec![
                 Cell::count(g),
                 Cell::number(evaluations, 0),
@@ -680,17 +714,12 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
                 Cell::count(s.n),
                 Cell::number(env_steps, 0),
             ]);
-            series[k].x.push(match axis {
-                Axis::Evaluations => evaluations,
-                Axis::LogEnvSteps => env_steps.max(1.0).log10(),
-                Axis::Seconds => {
-                    let seconds: Vec<f64> =
-                        runs.iter().filter_map(|r| r.log.clock.get(g).map(|c| c.seconds)).collect();
-                    Stats::of(&seconds).map_or(f64::NAN, |s| s.mean)
-                }
-            });
-            series[k].mean.push(s.mean);
-            series[k].std.push(s.std);
+            // Without a clock a generation has no place on the seconds axis.
+            if x.is_finite() {
+                series[k].x.push(x);
+                series[k].mean.push(s.mean);
+                series[k].std.push(s.std);
+            }
         }
     }
     (table, series)

@@ -25,7 +25,7 @@ use std::time::Duration;
 
 use worker::{Failure, Worker};
 
-use crate::env::{Action, EpisodeResult, GymActions, GymSpaces, GymTask, KwValue, StepView};
+use crate::env::{Action, EpisodeResult, GymActions, GymSpaces, GymTask, KwValue, NonFinite, StepView};
 use crate::policy::{InputNormaliser, Mlp, argmax};
 use crate::{Error, Result};
 
@@ -413,8 +413,24 @@ fn step_all(
     }
     let reply = worker.request(b'R', &payload).map_err(|f| (0, f))?;
     let mut obs = floats32(&reply, n * obs_dim).ok_or((0, garbled("reset")))?;
-    for i in 0..n {
-        on_reset(i, &obs[i * obs_dim..(i + 1) * obs_dim]);
+    let mut results = vec![None; n];
+    for (i, result) in results.iter_mut().enumerate() {
+        let first = &obs[i * obs_dim..(i + 1) * obs_dim];
+        match NonFinite::of_observation(0, first) {
+            // An episode whose first observation is not finite ends before its first step.
+            Some(cut) => {
+                let (index, seed) = seeds[i];
+                *result = Some(EpisodeResult {
+                    index,
+                    seed,
+                    ret: 0.0,
+                    length: 0,
+                    terminated: false,
+                    non_finite: Some(cut),
+                });
+            }
+            None => on_reset(i, first),
+        }
     }
     let mut episodes = Episodes {
         task,
@@ -425,7 +441,7 @@ fn step_all(
         obs_dim,
         max_steps,
         running: (0..n).map(|_| Running { ret: 0.0, steps: 0 }).collect(),
-        results: vec![None; n],
+        results,
         actions: vec![Vec::new(); n],
         scratch: Vec::new(),
         normalised: Vec::new(),
@@ -433,6 +449,9 @@ fn step_all(
     // Two groups of episodes in flight: while the worker steps one, the reply to the other is
     // read and its next actions computed, so neither side waits for the other to wake up.
     let mut groups: Vec<Vec<usize>> = vec![(0..n).step_by(2).collect(), (1..n).step_by(2).collect()];
+    for group in &mut groups {
+        group.retain(|&slot| episodes.results[slot].is_none());
+    }
     groups.retain(|g| !g.is_empty());
     let mut in_flight = std::collections::VecDeque::new();
     for (g, slots) in groups.iter().enumerate() {
@@ -528,6 +547,7 @@ impl Episodes<'_> {
             episode.steps += 1;
             let terminated = flags[j] & 1 != 0;
             let truncated = flags[j] & 2 != 0 || episode.steps >= self.max_steps;
+            let non_finite = NonFinite::of_step(episode.steps, reward, &obs[slot * d..(slot + 1) * d]);
             let action = &self.actions[slot];
             let (action_value, components) = match self.task.spaces.actions {
                 GymActions::Discrete(_) => (Action::Discrete(action[0] as u32), &[][..]),
@@ -544,12 +564,13 @@ impl Episodes<'_> {
                     reward,
                     terminated,
                     truncated,
+                    non_finite,
                 },
             );
-            if terminated || truncated {
+            if terminated || truncated || non_finite.is_some() {
                 let (ret, length) = (episode.ret, episode.steps);
                 let (index, seed) = self.seeds[slot];
-                self.results[slot] = Some(EpisodeResult { index, seed, ret, length, terminated });
+                self.results[slot] = Some(EpisodeResult { index, seed, ret, length, terminated, non_finite });
             }
         }
         Ok(())
@@ -578,6 +599,8 @@ pub struct SessionStep {
     pub terminated: bool,
     /// Gymnasium truncated the episode, or it reached the session's `max_steps`.
     pub truncated: bool,
+    /// The reward or the observation is not finite: the episode cannot go on.
+    pub non_finite: Option<NonFinite>,
 }
 
 impl Session {
@@ -654,6 +677,7 @@ impl Session {
         let flags = reply[4 * d + 8];
         self.steps += 1;
         Ok(SessionStep {
+            non_finite: NonFinite::of_step(self.steps, reward, &obs),
             obs,
             reward,
             terminated: flags & 1 != 0,

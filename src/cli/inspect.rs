@@ -198,7 +198,11 @@ fn print_summary(log: &RunLog) {
     if let Some(last) = log.generations.last() {
         println!("best genome per task after generation {}:", last.generation);
         for (b, name) in last.best.iter().zip(&names) {
-            println!("  {name:<28} genome {:>8}  fitness {:.2}", b.genome_id, b.fitness);
+            match b.fitness.is_finite() {
+                true => println!("  {name:<28} genome {:>8}  fitness {:.2}", b.genome_id, b.fitness),
+                // Every genome of the task met a value of its environment that is not finite.
+                false => println!("  {name:<28} genome {:>8}  no finite fitness", b.genome_id),
+            }
         }
     }
     if let Some(gradient) = h.settings.gradient() {

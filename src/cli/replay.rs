@@ -103,6 +103,21 @@ impl ReplayCommand {
                     eprintln!("note: {}: {diverged}; its last finite policies are replayed", log.display())
                 });
             }
+            for test in &summary.tests {
+                if let Some((first, cut)) = test.non_finite() {
+                    bar.suspend(|| {
+                        eprintln!(
+                            "note: {}: {} genome {} has no test return: {cut} of its {} episodes ended at a value of the environment that is not finite (first: {}, in the episode from seed {}); `analyse` counts the run apart",
+                            log.display(),
+                            summary.task_names[test.policy.task],
+                            test.policy.genome_id,
+                            test.episodes.len(),
+                            first.non_finite.expect("a cut episode"),
+                            first.seed,
+                        )
+                    });
+                }
+            }
             if !self.quiet.quiet {
                 bar.suspend(|| {
                     eprintln!(
@@ -114,6 +129,9 @@ impl ReplayCommand {
                         summary.trajectory_rows as f64 / summary.write_seconds / 1e6
                     );
                     for test in &summary.tests {
+                        if test.non_finite().is_some() {
+                            continue;
+                        }
                         eprintln!(
                             "  {} genome {}: training {:.2}, test {:.2} ± {:.2} over {} episodes",
                             summary.task_names[test.policy.task],

@@ -113,19 +113,60 @@ pub trait Learner {
 
 /// Runs `learner` to the end of its budget, from `start` (a state after a completed iteration)
 /// or from scratch, and reports the end of the run.
+///
+/// An evaluation without a finite fitness (an environment gave a value that is not finite, a
+/// function's objective overflowed) ends the run with the iteration that made it, marked as
+/// diverged the way a learner's divergence marks it: whatever the learner, such a value is an
+/// outcome of the run, never a fitness that goes on being ranked.
 pub fn execute<L: Learner>(
     learner: &L,
     start: Option<L::State>,
     observer: &mut dyn Observer,
 ) -> Result<(L::State, FinishedEvent)> {
+    let mut watch = NonFiniteWatch { inner: observer, found: None };
     let mut state = match start {
         Some(state) => state,
-        None => learner.init(observer)?,
+        None => learner.init(&mut watch)?,
     };
-    while !learner.terminate(&state) {
-        state = learner.next_iter(state, observer)?;
+    while watch.found.is_none() && !learner.terminate(&state) {
+        state = learner.next_iter(state, &mut watch)?;
     }
-    let finished = learner.summary(&state);
-    observer.observe(Event::Finished(&finished))?;
+    let mut finished = learner.summary(&state);
+    finished.diverged = match (finished.diverged.take(), watch.found) {
+        // The environment's value names the cause; a learner's own finding of the same
+        // iteration (its evaluation's NaN return) is its consequence.
+        (Some(own), Some(found)) if own.iteration < found.iteration => Some(own),
+        (own, found) => found.or(own),
+    };
+    watch.inner.observe(Event::Finished(&finished))?;
     Ok((state, finished))
+}
+
+/// Passes every event on, noting the first evaluation without a finite fitness.
+struct NonFiniteWatch<'o> {
+    inner: &'o mut dyn Observer,
+    found: Option<Divergence>,
+}
+
+impl Observer for NonFiniteWatch<'_> {
+    fn observe(&mut self, event: Event) -> Result<()> {
+        if self.found.is_none()
+            && let Event::Evaluation { generation, evaluation } = event
+            && !evaluation.mean.is_finite()
+        {
+            let quantity = match evaluation.non_finite() {
+                Some((episode, cut)) => format!(
+                    "{} (genome {}, evaluation episode from seed {})",
+                    cut.quantity_at(),
+                    evaluation.genome_id,
+                    episode.seed
+                ),
+                None => format!("evaluation return (genome {})", evaluation.genome_id),
+            };
+            let value = evaluation.non_finite().map_or(evaluation.mean, |(_, cut)| cut.value);
+            self.found =
+                Some(Divergence { iteration: generation, task: evaluation.task, update: 0, quantity, value });
+        }
+        self.inner.observe(event)
+    }
 }

@@ -190,7 +190,7 @@ impl TryFrom<Action> for f64 {
 }
 
 /// Why an episode ended, if it did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct StepFlags {
     pub terminated: bool,
     /// Gymnasium's `TimeLimit`: set when the step count reaches the limit, even on a
@@ -319,6 +319,57 @@ pub struct EpisodeResult {
     pub ret: f64,
     pub length: u32,
     pub terminated: bool,
+    /// The episode ended at a step whose reward or observation was not finite (it is neither
+    /// terminated nor truncated): its return is no fitness.
+    pub non_finite: Option<NonFinite>,
+}
+
+/// A value an environment gave that is not a finite number. It ends its episode there, and
+/// the run the way a diverging learner's ends: a non-finite value is an outcome, never a number
+/// to rank, average or tabulate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NonFinite {
+    /// The step that gave it, from 1; 0 for the observation after reset.
+    pub step: u32,
+    /// `None`: the reward; `Some(i)`: component `i` of the observation.
+    pub observation: Option<u32>,
+    pub value: f64,
+}
+
+impl NonFinite {
+    /// The first value of a step (its reward, then its observation's components) that is not
+    /// finite.
+    pub fn of_step(step: u32, reward: f64, obs: &[f32]) -> Option<Self> {
+        if !reward.is_finite() {
+            return Some(Self { step, observation: None, value: reward });
+        }
+        Self::of_observation(step, obs)
+    }
+
+    /// The first component of an observation that is not finite.
+    pub fn of_observation(step: u32, obs: &[f32]) -> Option<Self> {
+        let (i, &v) = obs.iter().enumerate().find(|(_, v)| !v.is_finite())?;
+        Some(Self { step, observation: Some(i as u32), value: f64::from(v) })
+    }
+
+    /// What gave it and when: `the environment's reward at step 3`, `the environment's
+    /// observation component 2 after reset`.
+    pub fn quantity_at(&self) -> String {
+        let what = match self.observation {
+            None => "reward".to_string(),
+            Some(i) => format!("observation component {i}"),
+        };
+        match self.step {
+            0 => format!("the environment's {what} after reset"),
+            step => format!("the environment's {what} at step {step}"),
+        }
+    }
+}
+
+impl std::fmt::Display for NonFinite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} was {}", self.quantity_at(), self.value)
+    }
 }
 
 /// One step as an episode's observer sees it (`eval::run_episode`'s callback, the bridge's).
@@ -336,6 +387,15 @@ pub struct StepView<'a> {
     pub reward: f64,
     pub terminated: bool,
     pub truncated: bool,
+    /// The step's reward or observation was not finite: the episode ends here.
+    pub non_finite: Option<NonFinite>,
+}
+
+impl StepView<'_> {
+    /// Whether the episode ends with this step (its observation is read by no policy).
+    pub fn is_last(&self) -> bool {
+        self.terminated || self.truncated || self.non_finite.is_some()
+    }
 }
 
 #[cfg(test)]

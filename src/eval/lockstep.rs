@@ -69,6 +69,7 @@ pub fn run_lockstep<D: Actor>(
                         ret: episode.ret,
                         length: episode.steps,
                         terminated,
+                        non_finite: None,
                     });
                     episode.done = true;
                 }

@@ -25,7 +25,7 @@ mod observations;
 
 use rayon::prelude::*;
 
-use crate::env::{Dynamics, Env, Episode, EpisodeResult, Physics, Runner, StepView, TaskSpec};
+use crate::env::{Dynamics, Env, Episode, EpisodeResult, NonFinite, Physics, Runner, StepView, TaskSpec};
 use crate::policy::{InputNormaliser, Kernel, Lanes, Mlp, NetworkShape, UnifiedLayout, argmax};
 use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
@@ -51,10 +51,19 @@ pub struct Evaluation {
     pub genome_id: u64,
     pub task: usize,
     pub episodes: Vec<EpisodeResult>,
-    /// The sum of the returns in episode order, divided by the episode count.
+    /// The sum of the returns in episode order, divided by the episode count; NaN when an
+    /// episode met a value of the environment that is not finite (see [`Evaluation::non_finite`]).
     pub mean: f64,
     /// Steps actually simulated: the sum of the episode lengths.
     pub env_steps: u64,
+}
+
+impl Evaluation {
+    /// The first value of the environment that was not finite, with the episode it ended; `None`
+    /// for an evaluation read from a log (which keeps only its NaN mean) or a healthy one.
+    pub fn non_finite(&self) -> Option<(&EpisodeResult, NonFinite)> {
+        self.episodes.iter().find_map(|e| e.non_finite.map(|n| (e, n)))
+    }
 }
 
 /// What a policy is made of: genes of the unified search space (evolved; decoded through the
@@ -373,7 +382,7 @@ impl Evaluator {
                     &mut |i, obs| episodes[i].add(obs),
                     // The last observation of an episode is never read by its policy.
                     &mut |i, step| {
-                        if !(step.terminated || step.truncated) {
+                        if !step.is_last() {
                             steps[i].add(step.obs)
                         }
                     },
@@ -542,7 +551,10 @@ pub fn run_env_episode(
 fn summarise(genome_id: u64, task: usize, episodes: Vec<EpisodeResult>) -> Evaluation {
     let total: f64 = episodes.iter().fold(0.0, |acc, e| acc + e.ret);
     let env_steps = episodes.iter().map(|e| e.length as u64).sum();
-    let mean = total / episodes.len() as f64;
+    // An episode cut by a non-finite value has a return that is no fitness (a short one, if an
+    // observation cut it): the evaluation has none either.
+    let cut = episodes.iter().any(|e| e.non_finite.is_some());
+    let mean = if cut { f64::NAN } else { total / episodes.len() as f64 };
     Evaluation { genome_id, task, episodes, mean, env_steps }
 }
 
@@ -632,9 +644,18 @@ where
             reward: transition.reward,
             terminated: flags.terminated,
             truncated: flags.truncated,
+            non_finite: None,
         });
         if flags.terminated || flags.truncated {
-            return EpisodeResult { index, seed, ret, length: episode.steps(), terminated: flags.terminated };
+            let length = episode.steps();
+            return EpisodeResult {
+                index,
+                seed,
+                ret,
+                length,
+                terminated: flags.terminated,
+                non_finite: None,
+            };
         }
     }
 }

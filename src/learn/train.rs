@@ -34,7 +34,8 @@ use crate::engine::{
 };
 use crate::engine::{Learner, Observer};
 use crate::env::{
-    Action, AnyEpisode, Dynamics, Env, Episode, GymActions, GymSpaces, GymTask, Runner, StepFlags, TaskSpec,
+    Action, AnyEpisode, Dynamics, Env, Episode, GymActions, GymSpaces, GymTask, NonFinite, Runner, StepFlags,
+    TaskSpec,
 };
 use crate::eval::{Evaluation, Evaluator, needs_episodes};
 use crate::policy::{Activation, Mlp, NetworkShape};
@@ -382,8 +383,9 @@ impl<'e> Stepper<'e> {
     }
 
     /// One step with `action` (a discrete action's index, or each continuous component): the
-    /// reward, the next observation and how the episode stands.
-    fn step(&mut self, action: &[f64]) -> Result<(f64, Vec<f32>, StepFlags)> {
+    /// reward, the next observation and how the episode stands, and the first of them that is
+    /// not finite (a built-in environment's never are).
+    fn step(&mut self, action: &[f64]) -> Result<(f64, Vec<f32>, StepFlags, Option<NonFinite>)> {
         match self {
             Stepper::Builtin { discrete, episode, .. } => {
                 let episode = episode.as_mut().expect("an episode is reset before it steps");
@@ -394,12 +396,12 @@ impl<'e> Stepper<'e> {
                 };
                 let (transition, flags) =
                     episode.step_action(action).expect("the learner matches the action space");
-                Ok((transition.reward, episode.observation(), flags))
+                Ok((transition.reward, episode.observation(), flags, None))
             }
             Stepper::Gymnasium(session) => {
                 let step = session.step(action)?;
                 let flags = StepFlags { terminated: step.terminated, truncated: step.truncated };
-                Ok((step.reward, step.obs, flags))
+                Ok((step.reward, step.obs, flags, step.non_finite))
             }
         }
     }
@@ -893,11 +895,19 @@ impl<'e> GradientLearner<'e> {
                 let seed = derive_seed(self.run_seed, Purpose::LearnerEpisode, &[task as u64, index]);
                 let obs = run.stepper.reset(seed, max_steps)?;
                 run.agent.new_episode();
-                Ongoing { obs, index, seed, ret: 0.0, length: 0 }
+                let ongoing = Ongoing { obs, index, seed, ret: 0.0, length: 0 };
+                if let Some(cut) = NonFinite::of_observation(0, &ongoing.obs) {
+                    return Ok(Self::cut_by(state, phase, task, ongoing, cut));
+                }
+                ongoing
             }
         };
         let (action, stored) = run.agent.action(&ongoing.obs, run.step, &mut run.rng);
-        let (reward, next, flags) = run.stepper.step(&action)?;
+        let (reward, next, flags, non_finite) = run.stepper.step(&action)?;
+        if let Some(cut) = non_finite {
+            // Nothing of the step is learned from: the run ends with this iteration.
+            return Ok(Self::cut_by(state, phase, task, ongoing, cut));
+        }
         let terminal = flags.terminated || (flags.truncated && training.truncation_is_terminal);
         run.memory.push(&ongoing.obs, &stored, reward as f32, &next, terminal);
         run.step += 1;
@@ -906,7 +916,26 @@ impl<'e> GradientLearner<'e> {
         ongoing.ret += reward;
         ongoing.obs = next;
         let updating = run.step > training.warmup && run.step.is_multiple_of(training.train_interval);
-        Ok(Stepped { task, phase, ongoing, flags, updating })
+        Ok(Stepped { task, phase, ongoing, flags, updating, cut: false })
+    }
+
+    /// The step that met a non-finite value of the environment: the run diverged there, and the
+    /// cut episode is not reported (its return is no number of the task's).
+    fn cut_by(
+        state: &mut TrainingState<'e>,
+        phase: usize,
+        task: usize,
+        ongoing: Ongoing,
+        cut: NonFinite,
+    ) -> Stepped {
+        state.diverged.get_or_insert(Divergence {
+            iteration: state.iteration,
+            task,
+            update: 0,
+            quantity: format!("{} (training episode from seed {})", cut.quantity_at(), ongoing.seed),
+            value: cut.value,
+        });
+        Stepped { task, phase, ongoing, flags: StepFlags::default(), updating: false, cut: true }
     }
 
     /// A batch for run `which`'s next update, from its memory and stream.
@@ -945,8 +974,11 @@ impl<'e> GradientLearner<'e> {
         stepped: Stepped,
         observer: &mut dyn Observer,
     ) -> Result<()> {
-        let Stepped { task, phase, ongoing, flags, updating } = stepped;
+        let Stepped { task, phase, ongoing, flags, updating, cut } = stepped;
         let run = &mut state.runs[which];
+        if cut {
+            return Ok(());
+        }
         if flags.terminated || flags.truncated || run.step == self.phases[phase].steps {
             observer.observe(Event::TrainingEpisode {
                 iteration: state.iteration,
@@ -1034,6 +1066,8 @@ pub(super) struct Stepped {
     ongoing: Ongoing,
     flags: StepFlags,
     pub(super) updating: bool,
+    /// A value of the environment was not finite: the episode ends unreported, the run diverged.
+    cut: bool,
 }
 
 impl<'e> Learner for GradientLearner<'e> {

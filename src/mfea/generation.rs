@@ -17,7 +17,7 @@ use super::Observations;
 use super::operators::{
     below, bounded_polynomial_mutation, permutation, polynomial_mutation, sbx, sbx_swapping,
 };
-use super::ranking::{assign, select};
+use super::ranking::{assign, better_first, select};
 use super::{Algorithm, InitialEvaluation, LayerTransfer, MfeaSettings, Operators};
 use crate::Result;
 use crate::engine::{
@@ -607,7 +607,7 @@ pub fn best_per_task(population: &[Individual], tasks: usize) -> Vec<Best> {
             population
                 .iter()
                 .filter_map(|p| p.fitness[task].map(|f| Best { fitness: f, genome_id: p.id }))
-                .min_by(|a, b| b.fitness.total_cmp(&a.fitness).then(a.genome_id.cmp(&b.genome_id)))
+                .min_by(|a, b| better_first(a.fitness, b.fitness).then(a.genome_id.cmp(&b.genome_id)))
                 .expect("every task keeps a member")
         })
         .collect()

@@ -59,7 +59,7 @@ use rayon::prelude::*;
 
 use super::generation::{Core, RunState};
 use super::operators::permutation;
-use super::ranking::assign;
+use super::ranking::{assign, better_first};
 use super::{Algorithm, MfeaSettings};
 use crate::engine::UpdateEvent;
 use crate::engine::{Divergence, Event, FinishedEvent, GenomeEvent, Individual, InjectionEvent, Operator};
@@ -514,7 +514,7 @@ impl<'e> Hybrid<'e> {
                     (0..children.len()).filter(|&i| children[i].1.skill_factor == task).collect();
                 own.sort_by(|&a, &b| {
                     let fitness = |i: usize| children[i].1.fitness[task].unwrap_or(f64::NEG_INFINITY);
-                    fitness(b).total_cmp(&fitness(a)).then(children[a].1.id.cmp(&children[b].1.id))
+                    better_first(fitness(a), fitness(b)).then(children[a].1.id.cmp(&children[b].1.id))
                 });
                 own.truncate(s.refine);
                 own
@@ -626,7 +626,7 @@ impl<'e> Hybrid<'e> {
                     .filter(|&i| population[i].skill_factor == task)
                     .min_by(|&a, &b| {
                         let fitness = |i: usize| population[i].fitness[task].unwrap_or(f64::NEG_INFINITY);
-                        fitness(a).total_cmp(&fitness(b)).then(population[b].id.cmp(&population[a].id))
+                        better_first(fitness(b), fitness(a)).then(population[b].id.cmp(&population[a].id))
                     })
                     .expect("every task keeps a member")
             })

@@ -8,6 +8,13 @@
 use super::Selection;
 use crate::engine::Individual;
 
+/// Orders fitness values best first. A NaN fitness (an evaluation an environment's non-finite
+/// value cut, which ends the run) is the worst of all, never a best or an elite.
+pub fn better_first(a: f64, b: f64) -> std::cmp::Ordering {
+    let ranked = |f: f64| if f.is_nan() { f64::NEG_INFINITY } else { f };
+    ranked(b).total_cmp(&ranked(a))
+}
+
 /// Ranks of every individual on every task (`None` where not evaluated), in pool order.
 pub fn factorial_ranks(pool: &[Individual], tasks: usize) -> Vec<Vec<Option<u32>>> {
     let mut ranks = vec![vec![None; tasks]; pool.len()];
@@ -17,7 +24,7 @@ pub fn factorial_ranks(pool: &[Individual], tasks: usize) -> Vec<Vec<Option<u32>
             (0..pool.len()).filter(|&i| pool[i].fitness[task].is_some()).collect();
         evaluated.sort_by(|&a, &b| {
             let (fa, fb) = (pool[a].fitness[task].unwrap(), pool[b].fitness[task].unwrap());
-            fb.total_cmp(&fa).then(pool[a].id.cmp(&pool[b].id))
+            better_first(fa, fb).then(pool[a].id.cmp(&pool[b].id))
         });
         for (position, &i) in evaluated.iter().enumerate() {
             ranks[i][task] = Some(position as u32 + 1);

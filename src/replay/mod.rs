@@ -78,6 +78,14 @@ pub struct PolicyTest {
 }
 
 impl PolicyTest {
+    /// The first test episode a non-finite value of the environment ended, and how many did.
+    pub fn non_finite(&self) -> Option<(&EpisodeResult, usize)> {
+        let mut cut = self.episodes.iter().filter(|e| e.non_finite.is_some());
+        let first = cut.next()?;
+        Some((first, 1 + cut.count()))
+    }
+
+    /// NaN where an episode was cut (see [`PolicyTest::non_finite`]).
     pub fn mean_return(&self) -> f64 {
         self.episodes.iter().map(|e| e.ret).sum::<f64>() / self.episodes.len() as f64
     }

@@ -51,9 +51,10 @@ struct PolicyJson<'a> {
     action_low: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     action_high: Option<Vec<f64>>,
-    /// The mean training return recorded in the log, and the replayed test return.
-    training_fitness: f64,
-    test_mean_return: f64,
+    /// The mean training return recorded in the log, and the replayed test return; null where
+    /// a non-finite value of the environment left none.
+    training_fitness: Option<f64>,
+    test_mean_return: Option<f64>,
     test_episodes: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     observation_normaliser: Option<NormaliserJson<'a>>,
@@ -124,8 +125,8 @@ pub fn write_policies(mut file: AtomicFile, log: &RunLog, tests: &[PolicyTest]) 
                 action: ActionRule::for_task(task).name(),
                 action_low: task.action_bounds().map(|(low, _)| low),
                 action_high: task.action_bounds().map(|(_, high)| high),
-                training_fitness: test.policy.training_fitness,
-                test_mean_return: test.mean_return(),
+                training_fitness: Some(test.policy.training_fitness).filter(|f| f.is_finite()),
+                test_mean_return: Some(test.mean_return()).filter(|f| f.is_finite()),
                 test_episodes: test.episodes.len(),
                 observation_normaliser: test.policy.normaliser.as_ref().map(|n| NormaliserJson {
                     mean: &n.mean,

@@ -171,7 +171,12 @@ pub fn trajectory_schema(widths: TableWidths) -> Schema {
 /// The schema of `episodes.parquet`.
 pub fn episode_schema(widths: TableWidths) -> Schema {
     let mut fields = key_fields();
-    fields.push(field("return", DataType::Float64, false, "sum of the episode's rewards"));
+    fields.push(field(
+        "return",
+        DataType::Float64,
+        true,
+        "sum of the episode's rewards; null for an episode a non-finite value of the environment ended",
+    ));
     fields.push(field("length", DataType::UInt32, false, "steps in the episode"));
     fields.push(field(
         "terminated",
@@ -426,7 +431,8 @@ impl EpisodeColumns {
     /// One episode of `task`; its start is the reset its seed gives.
     fn push(&mut self, key: &EpisodeKey, task: &TaskSpec, episode: &EpisodeResult) {
         self.keys.push(key);
-        self.ret.append_value(episode.ret);
+        // A return a non-finite value cut short is no return of the policy's: no number at all.
+        self.ret.append_option(episode.non_finite.is_none().then_some(episode.ret));
         self.length.append_value(episode.length);
         self.terminated.append_value(episode.terminated);
         let (obs, state) = task.start(episode.seed).unwrap_or_default();

@@ -5,8 +5,10 @@ CartPole-v1 until the file PATH holds a count that its resets (of every worker) 
 that reset then removes the file and kills its process, hangs, or raises. Without the file it is
 plain CartPole, so a run resumed after the trap fired goes on normally.
 `NeedsExtra-v0` fails to make as an environment whose optional dependency is missing does.
-`NonFinite-v0(what="reward" | "observation", after=N)` is CartPole-v1 whose step N of every
-episode returns a NaN reward, or an observation with a NaN in it.
+`NonFinite-v0(what="reward" | "observation" | "infinity", after=N)` is CartPole-v1 whose step N
+of every episode returns a NaN reward, an observation with a NaN in it, or an infinite reward
+(after=0: the observation after reset has the NaN). `NonFinitePendulum-v0` is the same on
+Pendulum-v1, for learners of continuous actions.
 """
 
 import fcntl
@@ -15,6 +17,7 @@ import time
 
 import gymnasium as gym
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+from gymnasium.envs.classic_control.pendulum import PendulumEnv
 
 
 class Trapped(CartPoleEnv):
@@ -58,27 +61,41 @@ class NeedsExtra(CartPoleEnv):
         )
 
 
-class NonFinite(CartPoleEnv):
-    def __init__(self, what="reward", after=3, **kwargs):
-        super().__init__(**kwargs)
-        self.what, self.after, self.steps = what, after, 0
+def _non_finite(base):
+    class NonFinite(base):
+        def __init__(self, what="reward", after=3, **kwargs):
+            super().__init__(**kwargs)
+            self.what, self.after, self.steps = what, after, 0
 
-    def reset(self, *, seed=None, options=None):
-        self.steps = 0
-        return super().reset(seed=seed, options=options)
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = super().step(action)
-        self.steps += 1
-        if self.steps == self.after:
-            if self.what == "reward":
-                reward = float("nan")
-            else:
+        def reset(self, *, seed=None, options=None):
+            self.steps = 0
+            obs, info = super().reset(seed=seed, options=options)
+            if self.after == 0:
                 obs = obs.copy()
                 obs[0] = float("nan")
-        return obs, reward, terminated, truncated, info
+            return obs, info
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = super().step(action)
+            self.steps += 1
+            if self.steps == self.after:
+                if self.what == "reward":
+                    reward = float("nan")
+                elif self.what == "infinity":
+                    reward = float("inf")
+                else:
+                    obs = obs.copy()
+                    obs[0] = float("nan")
+            return obs, reward, terminated, truncated, info
+
+    return NonFinite
+
+
+NonFinite = _non_finite(CartPoleEnv)
+NonFinitePendulum = _non_finite(PendulumEnv)
 
 
 gym.register(id="Trapped-v0", entry_point=Trapped, max_episode_steps=500)
 gym.register(id="NonFinite-v0", entry_point=NonFinite, max_episode_steps=500)
+gym.register(id="NonFinitePendulum-v0", entry_point=NonFinitePendulum, max_episode_steps=200)
 gym.register(id="NeedsExtra-v0", entry_point=NeedsExtra)

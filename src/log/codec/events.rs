@@ -71,6 +71,7 @@ impl TryFrom<proto::Evaluation> for (u32, Evaluation) {
                 ret: e.episode_returns[i],
                 length: e.episode_lengths[i],
                 terminated: e.episode_terminated[i],
+                non_finite: None,
             })
             .collect();
         Ok((
