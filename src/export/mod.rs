@@ -91,6 +91,8 @@ pub struct ExportedPolicy {
     pub actions: Vec<String>,
     /// The fingerprint of the evolve log it comes from, when known.
     pub log_fingerprint: Option<String>,
+    /// The SHA-256 of that log's bytes, when known: which file, not only which settings.
+    pub log_sha256: Option<String>,
 }
 
 impl ExportedPolicy {
@@ -122,6 +124,9 @@ impl ExportedPolicy {
         }
         if let Some(fingerprint) = &self.log_fingerprint {
             pairs.push(("mfea-rl.log_fingerprint", fingerprint.clone()));
+        }
+        if let Some(digest) = &self.log_sha256 {
+            pairs.push(("mfea-rl.log_sha256", digest.clone()));
         }
         pairs.push((
             "mfea-rl.arithmetic",
@@ -190,9 +195,11 @@ fn from_policies_file(path: &Path) -> Result<Vec<ExportedPolicy>> {
     if dir.join(POLICIES) == path {
         crate::replay::check_current(dir)?;
     }
-    let fingerprint = match outputs_state(dir) {
-        OutputsState::Complete(settings) if dir.join(POLICIES) == path => Some(settings.log_fingerprint),
-        _ => None,
+    let (fingerprint, digest) = match outputs_state(dir) {
+        OutputsState::Complete(settings) if dir.join(POLICIES) == path => {
+            (Some(settings.log_fingerprint), Some(settings.log_sha256))
+        }
+        _ => (None, None),
     };
     read_policies(path)?
         .into_iter()
@@ -239,6 +246,7 @@ fn from_policies_file(path: &Path) -> Result<Vec<ExportedPolicy>> {
                 observation,
                 actions,
                 log_fingerprint: fingerprint.clone(),
+                log_sha256: digest.clone(),
             })
         })
         .collect()
@@ -259,6 +267,7 @@ fn from_log(path: &Path, genome: Option<u64>) -> Result<Vec<ExportedPolicy>> {
     let evaluator = log.header.experiment().evaluator()?;
     let selected = select_policies(&log, &evaluator, &ReplayOptions { genome, ..ReplayOptions::default() })?;
     let fingerprint = log.header.to_proto()?.fingerprint;
+    let (digest, _) = crate::log::file_sha256(path)?;
     Ok(selected
         .into_iter()
         .map(|policy| {
@@ -276,6 +285,7 @@ fn from_log(path: &Path, genome: Option<u64>) -> Result<Vec<ExportedPolicy>> {
                 observation: task.observation_names(),
                 actions: task.action_names(),
                 log_fingerprint: Some(fingerprint.clone()),
+                log_sha256: Some(digest.clone()),
             }
         })
         .collect())

@@ -298,6 +298,7 @@ mod tests {
             observation: vec!["a".into(), "b".into(), "c".into()],
             actions: Vec::new(),
             log_fingerprint: Some("abc".into()),
+            log_sha256: None,
         }
     }
 

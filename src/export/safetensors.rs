@@ -73,6 +73,7 @@ mod tests {
             observation: vec!["x".into(), "y".into()],
             actions: vec!["left".into(), "right".into()],
             log_fingerprint: None,
+            log_sha256: None,
         };
         let bytes = tensors(&policy).unwrap();
         let read = safetensors::SafeTensors::deserialize(&bytes).unwrap();

@@ -11,6 +11,7 @@ equal it exactly for a model exported with `--arithmetic sequential`. Prints one
 model; exits non-zero at the first failure.
 """
 
+import hashlib
 import json
 import sys
 from pathlib import Path
@@ -59,6 +60,10 @@ def main():
         model = onnx.load(str(path))
         onnx.checker.check_model(model, full_check=True)
         meta = {p.key: p.value for p in model.metadata_props}
+        # The model names the very bytes of the log it comes from.
+        digest = hashlib.sha256((run / "evolve.mcap").read_bytes()).hexdigest()
+        if meta.get("mfea-rl.log_sha256") != digest:
+            fail(f"{path.name}: mfea-rl.log_sha256 {meta.get('mfea-rl.log_sha256')} is not the log's {digest}")
         task, genome = meta["mfea-rl.task"], int(meta["mfea-rl.genome_id"])
         policy = next(p for p in policies if p["task"] == task and p["genome_id"] == genome)
         sequential = any(n.op_type == "Split" for n in model.graph.node)
