@@ -12,8 +12,10 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("unknown environment `{name}` (known: {known})")]
-    UnknownEnv { name: String, known: String },
+    #[error(
+        "unknown environment `{name}`{near} (the forms of a task: ENV[:PRESET][(NAME=VALUE, ...)] with ENV one of {known}; cec17:PROBLEM:TASK, a CEC 2017 function; gymnasium:ID in a pipeline file, a Gymnasium task)"
+    )]
+    UnknownEnv { name: String, known: String, near: String },
 
     #[error("unknown preset `{preset}` for {env} (known: {known})")]
     UnknownPreset { env: &'static str, preset: String, known: String },
@@ -26,6 +28,17 @@ pub enum Error {
 
     #[error("setting `{name}` must be {rule}, got {value}")]
     InvalidSetting { name: &'static str, value: String, rule: &'static str },
+
+    #[error(
+        "`{learner}` learns tasks with {takes} actions, and {task} has {has} ones: use `{instead}` for it"
+    )]
+    WrongActions {
+        learner: &'static str,
+        takes: &'static str,
+        task: String,
+        has: &'static str,
+        instead: &'static str,
+    },
 
     #[error("Gymnasium task `{task}`: {message}")]
     Gymnasium { task: String, message: String },

@@ -117,7 +117,7 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
         if jobs.iter().any(|j| j.experiment == index) {
             let what = format!("a generation of `{}`", experiment.name);
             let bytes = experiment.generation_bytes()?;
-            crate::footprint::check(&what, bytes, limit, "lower `population` or `episodes`")?;
+            crate::footprint::check(&what, bytes, limit, experiment.memory_hint()?)?;
         }
     }
     Ok(jobs)

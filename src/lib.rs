@@ -35,6 +35,7 @@ pub mod interrupt;
 pub mod learn;
 pub mod log;
 pub mod mfea;
+mod names;
 pub mod pipeline;
 pub mod policy;
 pub mod render;

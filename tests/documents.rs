@@ -244,6 +244,22 @@ fn the_readmes_first_screen_says_how_to_get_the_mfea_rl_command_and_what_the_tes
 }
 
 #[test]
+fn ci_runs_the_readmes_test_command() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let ci = std::fs::read_to_string(root.join(".ci/run")).unwrap();
+    let command = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| l.starts_with("cargo test") && !l.contains("--no-run"))
+            .map(str::to_string)
+            .collect()
+    };
+    let (readme, ci) = (command(&readme), command(&ci));
+    assert_eq!(readme.len(), 1, "{readme:?}");
+    assert_eq!(ci, readme, "the README's test command is the one .ci/run runs");
+}
+
+#[test]
 fn the_guides_usage_lines_list_exactly_the_flags_of_each_commands_help() {
     let guide = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/guide.md")).unwrap();
     // Usage lines: `text` blocks whose lines start with `mfea-rl COMMAND` (continuations indented).

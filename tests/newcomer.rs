@@ -378,3 +378,90 @@ fn the_analysis_requirements_name_every_package_the_shipped_scripts_import() {
         }
     }
 }
+
+// 5. The words a pipeline file meets.
+
+/// `evolve`'s error for `SMALL` with `line` added to experiment `alone`.
+fn refusal_with(dir: &Path, line: &str) -> String {
+    let text = SMALL.replace("tasks = [\"cartpole:A\"]\n", &format!("tasks = [\"cartpole:A\"]\n{line}\n"));
+    let file = write_pipeline(dir, "words.toml", &text);
+    let output = run_in(dir, &["evolve", s(&file), "--out", s(&dir.join("out")), "--quiet"]);
+    assert_eq!(output.status.code(), Some(1), "{line}: {}", stderr(&output));
+    stderr(&output)
+}
+
+#[test]
+fn every_name_takes_its_hyphen_and_underscore_spellings() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = SMALL
+        .replace("test_episodes = 5", "Test-Episodes = 5\nselection = \"per-task\"\nactivation = \"ReLU\"")
+        .replace(
+            "tasks = [\"cartpole:A\", \"acrobot:A\"]",
+            "tasks = [\"CartPole:A\", \"acrobot:A\"]\nalgorithm = \"mfea-2\"",
+        );
+    let file = write_pipeline(dir.path(), "spelled.toml", &text);
+    let out = dir.path().join("out");
+    ok(run_in(dir.path(), &["evolve", s(&file), "--out", s(&out), "--quiet"]));
+    let log = mfea_rl::log::read_log(out.join("pair/run-0/evolve.mcap")).unwrap();
+    assert_eq!(log.header.settings.algorithm_name(), "mfea2");
+    assert_eq!(log.header.task_names(), ["cartpole:A", "acrobot:A"]);
+    assert_eq!(log.header.settings.test_episodes, 5);
+    // A learner's options too: `epsilon-greedy` is `epsilon_greedy`.
+    let learner = "name = \"l\"\nseed = 1\n[defaults]\nsteps = 200\neval_every = 100\nepisodes = 1\n\
+                   [[experiment]]\nname = \"dqn\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"DQN\"\nexploration = \"epsilon-greedy\"\n";
+    let file = write_pipeline(dir.path(), "learner.toml", learner);
+    ok(run_in(dir.path(), &["evolve", s(&file), "--out", s(&dir.path().join("l")), "--quiet"]));
+}
+
+#[test]
+fn unknown_keys_and_names_are_answered_with_the_closest_known_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let said = refusal_with(dir.path(), "populaton = 30");
+    assert!(
+        said.contains("unknown key `populaton`; did you mean `population`? (at `populaton = 30`)"),
+        "{said}"
+    );
+    assert!(!said.contains("sbx_eta"), "no list of every key: {said}");
+    let said = refusal_with(dir.path(), "algorithm = \"mfea3\"");
+    assert!(said.contains("got `mfea3`; did you mean `mfea` or `mfea2`?"), "{said}");
+    let said = refusal_with(dir.path(), "selection = \"globl\"");
+    assert!(
+        said.contains("`selection` must be one of global, per_task, got `globl`; did you mean `global`?"),
+        "{said}"
+    );
+}
+
+#[test]
+fn types_are_named_as_the_pipeline_file_writes_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let said = refusal_with(dir.path(), "population = \"30\"");
+    assert!(said.contains("invalid type: a string \"30\", expected a whole number"), "{said}");
+    let said = refusal_with(dir.path(), "rmp = \"high\"");
+    assert!(said.contains("expected a number") && !said.contains("f64"), "{said}");
+    let said = refusal_with(dir.path(), "hidden = 16");
+    assert!(said.contains("expected a list ([...])"), "{said}");
+}
+
+#[test]
+fn an_unknown_task_is_answered_with_every_form_a_task_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = SMALL.replace("\"cartpole:A\"]\n[[experiment]]", "\"cec2017:CI-HS:1\"]\n[[experiment]]");
+    let file = write_pipeline(dir.path(), "task.toml", &text);
+    let said = stderr(&run_in(dir.path(), &["evolve", s(&file), "--out", s(&dir.path().join("out"))]));
+    assert!(said.contains("unknown environment `cec2017`; did you mean `cec17`?"), "{said}");
+    for form in
+        ["ENV[:PRESET][(NAME=VALUE, ...)]", "cec17:PROBLEM:TASK", "gymnasium:ID", "mountaincar_continuous"]
+    {
+        assert!(said.contains(form), "{form}: {said}");
+    }
+    // A learner on a task of the other kind of actions is told which learner takes it.
+    let learner = "name = \"l\"\nseed = 1\n[[experiment]]\nname = \"e\"\ntasks = [\"pendulum:A\"]\nalgorithm = \"dqn\"\n";
+    let file = write_pipeline(dir.path(), "learner.toml", learner);
+    let said = stderr(&run_in(dir.path(), &["evolve", s(&file), "--out", s(&dir.path().join("l"))]));
+    assert!(
+        said.contains(
+            "`dqn` learns tasks with discrete actions, and pendulum:A has continuous ones: use `ddpg`"
+        ),
+        "{said}"
+    );
+}

@@ -24,10 +24,19 @@ fn with_experiment_line(line: &str) -> String {
 fn malformed_pipelines_are_reported_with_file_line_and_key() {
     let cases: Vec<(String, &str)> = vec![
         ("name = \"p\"\nseed = \n".into(), "bad.toml line 2: "),
-        (format!("{HEAD}population = 4\n"), "bad.toml line 3: unknown field `population`"),
-        (format!("{HEAD}[defaults]\npopulaton = 4\n"), "bad.toml line 4: unknown field `populaton`"),
-        (with_experiment_line("foo = 1"), "bad.toml line 6: unknown field `foo`"),
-        (with_experiment_line("population = \"abc\""), "bad.toml line 6: invalid type: string \"abc\""),
+        (format!("{HEAD}population = 4\n"), "bad.toml line 3: unknown key `population`"),
+        (
+            format!("{HEAD}[defaults]\npopulaton = 4\n"),
+            "bad.toml line 4: unknown key `populaton`; did you mean `population`? (at `populaton = 4`)",
+        ),
+        (
+            with_experiment_line("foo = 1"),
+            "bad.toml line 6: unknown key `foo` (the user guide's settings tables list every key)",
+        ),
+        (
+            with_experiment_line("population = \"abc\""),
+            "bad.toml line 6: invalid type: a string \"abc\", expected a whole number",
+        ),
         (
             with_experiment_line("population = 0"),
             "bad.toml line 6: `population` must be an integer from 2 to 100000, got 0",
@@ -97,7 +106,7 @@ fn malformed_pipelines_are_reported_with_file_line_and_key() {
         ),
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpol:A\"]\n"),
-            "bad.toml line 5: task: unknown environment `cartpol` (known: cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous)",
+            "bad.toml line 5: task: unknown environment `cartpol`; did you mean `cartpole`? (the forms of a task: ENV[:PRESET][(NAME=VALUE, ...)] with ENV one of cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous; cec17:PROBLEM:TASK, a CEC 2017 function; gymnasium:ID in a pipeline file, a Gymnasium task)",
         ),
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"cartpole:Z\"]\n"),
@@ -335,7 +344,7 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
     let cases: Vec<(String, &str)> = vec![
         (
             format!("{HEAD}[[experiment]]\nname = \"e\"\ntasks = [\"pendulum:A\"]\nalgorithm = \"dqn\"\n"),
-            "`e`: setting `algorithm` must be a task with discrete actions; one with continuous actions takes ddpg, got dqn on pendulum:A",
+            "`e`: `dqn` learns tasks with discrete actions, and pendulum:A has continuous ones: use `ddpg` for it",
         ),
         (two_task_experiment("algorithm = \"dqn\""), "one task per experiment with a gradient learner"),
         (

@@ -342,6 +342,8 @@ fn a_generation_too_large_for_memory_is_refused_with_its_estimate_and_the_limit(
         text.contains("GiB, more than the") && text.contains("four fifths of this machine's memory"),
         "{text}"
     );
+    // The advice names what dominates the estimate: here the episodes, not the genes.
+    assert!(text.ends_with("; lower `population` or `episodes`\n"), "{text}");
     assert!(!dir.path().join("out/alone/run-0").join("evolve.mcap.partial").exists());
 }
 
@@ -359,6 +361,10 @@ fn a_population_whose_genes_do_not_fit_is_refused_by_the_same_memory_rule() {
     let text = stderr(&output);
     assert!(text.contains("a generation of `alone` would need about"), "{text}");
     assert!(text.contains("four fifths of this machine's memory") && !text.contains("4 GiB"), "{text}");
+    assert!(
+        text.contains("; lower `hidden` (the genome's length grows with the square of its widths)"),
+        "{text}"
+    );
 }
 
 // 7. Symbolic links where outputs go.

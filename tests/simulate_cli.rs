@@ -87,7 +87,7 @@ fn malformed_lines_are_reported_with_their_line_number_and_field() {
         (r#"{"traj_id": "a", "initial_state": [0,0,0,0], "actions": []}"#, "missing field `env`"),
         (
             r#"{"traj_id": "a", "env": "cartpol", "initial_state": [0,0,0,0], "actions": []}"#,
-            "line 2: field `env`: unknown environment `cartpol` (known: cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous)",
+            "line 2: field `env`: unknown environment `cartpol`; did you mean `cartpole`? (the forms of a task: ENV[:PRESET][(NAME=VALUE, ...)] with ENV one of cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous; cec17:PROBLEM:TASK, a CEC 2017 function; gymnasium:ID in a pipeline file, a Gymnasium task)",
         ),
         (
             r#"{"traj_id": "a", "env": "cartpole:E", "initial_state": [0,0,0,0], "actions": []}"#,

@@ -44,7 +44,7 @@ fn bad_specifications_get_errors_naming_what_is_wrong() {
     let cases = [
         (
             "cartpol:A",
-            "unknown environment `cartpol` (known: cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous)",
+            "unknown environment `cartpol`; did you mean `cartpole`? (the forms of a task: ENV[:PRESET][(NAME=VALUE, ...)] with ENV one of cartpole, acrobot, pendulum, mountaincar, mountaincar_continuous; cec17:PROBLEM:TASK, a CEC 2017 function; gymnasium:ID in a pipeline file, a Gymnasium task)",
         ),
         ("cartpole:E", "unknown preset `E` for cartpole (known: A, B, C, D)"),
         (

@@ -13,6 +13,18 @@ impl Experiment {
     /// (every episode's result, in memory and encoded for the log) and the genes of parents,
     /// offspring and their queued log messages.
     pub fn generation_bytes(&self) -> Result<u64> {
+        Ok(self.memory_parts()?.iter().fold(0u64, |sum, (_, bytes)| sum.saturating_add(*bytes)))
+    }
+
+    /// What lowers the part of [`Experiment::generation_bytes`] that is the largest: the
+    /// settings that part grows with.
+    pub fn memory_hint(&self) -> Result<&'static str> {
+        let parts = self.memory_parts()?;
+        Ok(parts.iter().max_by_key(|(_, bytes)| *bytes).map_or("lower `population` or `episodes`", |p| p.0))
+    }
+
+    /// The parts of a generation's memory, each with the advice that lowers it.
+    fn memory_parts(&self) -> Result<Vec<(&'static str, u64)>> {
         let s = &self.settings;
         let (mfea, hybrid) = match &s.algorithm {
             AlgorithmSettings::Evolution(mfea) => (mfea, None),
@@ -36,7 +48,10 @@ impl Experiment {
                 };
                 let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
                 let episodes = (s.episodes as u64).saturating_mul(crate::footprint::EVALUATION_EPISODE_BYTES);
-                return Ok(memory.saturating_add(episodes));
+                return Ok(vec![
+                    ("lower `memory` (or `ddpg_memory`), the replay memory's transitions", memory),
+                    ("lower `episodes`", episodes),
+                ]);
             }
         };
         let dimension = self.layout()?.dimension as u64;
@@ -58,9 +73,16 @@ impl Experiment {
                 })
                 .fold(0u64, u64::saturating_add)
         });
-        Ok(episodes
-            .saturating_mul(crate::footprint::EVALUATION_EPISODE_BYTES)
-            .saturating_add(3 * population * dimension * 8)
-            .saturating_add(learners))
+        Ok(vec![
+            (
+                "lower `population` or `episodes`",
+                episodes.saturating_mul(crate::footprint::EVALUATION_EPISODE_BYTES),
+            ),
+            (
+                "lower `hidden` (the genome's length grows with the square of its widths) or `population`",
+                (3 * population).saturating_mul(dimension).saturating_mul(8),
+            ),
+            ("lower `memory`, `ddpg_memory` or `memory_per_generation`", learners),
+        ])
     }
 }

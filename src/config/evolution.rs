@@ -81,15 +81,14 @@ impl EvolutionKeys {
             s.mfea.pm_prob = Some(at.unit(v, "pm_prob")?);
         }
         if let Some(v) = &self.initial_evaluation {
-            let parsed = InitialEvaluation::parse(v.get_ref());
-            s.mfea.initial_evaluation = at.choice(v, "initial_evaluation", parsed, "paper, all")?;
+            s.mfea.initial_evaluation =
+                at.choice(v, "initial_evaluation", &["paper", "all"], InitialEvaluation::parse)?;
         }
         if let Some(v) = &self.selection {
-            s.mfea.selection =
-                at.choice(v, "selection", Selection::parse(v.get_ref()), "global, per_task")?;
+            s.mfea.selection = at.choice(v, "selection", &["global", "per_task"], Selection::parse)?;
         }
         if let Some(v) = &self.operators {
-            s.mfea.operators = at.choice(v, "operators", Operators::parse(v.get_ref()), "mfea, ddmtolab")?;
+            s.mfea.operators = at.choice(v, "operators", &["mfea", "ddmtolab"], Operators::parse)?;
         }
         if let Some(v) = &self.normalise_observations {
             s.mfea.observations = match v.get_ref() {
@@ -105,7 +104,7 @@ impl EvolutionKeys {
         }
         if let Some(v) = &self.algorithm {
             let known: Vec<&str> = AlgorithmSettings::names().collect();
-            let name = v.get_ref();
+            let name = crate::names::find(v.get_ref(), known.iter().copied()).unwrap_or_default();
             match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
                 (Some(algorithm), _) => {
                     s.mfea.algorithm = algorithm;
@@ -119,7 +118,7 @@ impl EvolutionKeys {
                     s.mfea.algorithm = Algorithm::Mfea;
                     (s.gradient, s.hybrid) = (None, Some(HybridSettings::default()));
                 }
-                (None, None) => return Err(at.unknown(v, "algorithm", &known.join(", "))),
+                (None, None) => return Err(at.unknown(v, "algorithm", &known)),
             }
         }
         Ok(())

@@ -135,13 +135,11 @@ impl GradientKeys {
             u.double = *v.get_ref();
         }
         if let Some(v) = &self.exploration {
-            dqn.exploration = match v.get_ref().as_str() {
-                "boltzmann" => DiscreteExploration::default(),
-                "epsilon_greedy" => {
-                    DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.05, steps: 10_000 }
-                }
-                _ => return Err(at.unknown(v, "exploration", "boltzmann, epsilon_greedy")),
-            };
+            dqn.exploration =
+                at.choice(v, "exploration", &["boltzmann", "epsilon_greedy"], |name| match name {
+                    "boltzmann" => Some(DiscreteExploration::default()),
+                    _ => Some(DiscreteExploration::EpsilonGreedy { start: 1.0, end: 0.05, steps: 10_000 }),
+                })?;
         }
         match &mut dqn.exploration {
             DiscreteExploration::Boltzmann { tau, clip } => {

@@ -49,12 +49,8 @@ impl HybridKeys {
             h.shared_trunk = *v.get_ref();
         }
         if let Some(v) = &self.refinement {
-            let lamarckian = match v.get_ref().as_str() {
-                "lamarckian" => Some(true),
-                "baldwinian" => Some(false),
-                _ => None,
-            };
-            h.lamarckian = at.choice(v, "refinement", lamarckian, "lamarckian, baldwinian")?;
+            h.lamarckian =
+                at.choice(v, "refinement", &["lamarckian", "baldwinian"], |n| Some(n == "lamarckian"))?;
         }
         Ok(())
     }

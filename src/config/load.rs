@@ -145,8 +145,9 @@ impl<const N: usize> TableKeys<N> {
     }
 }
 
-/// Splits `table` by key into one table per family, in order, every value keeping its position;
-/// a key no family owns is refused with serde's own message for an unknown field.
+/// Splits `table` by key into one table per family, in order, every value keeping its position.
+/// A key may be written in any spelling of its name (`test-episodes`, see `names`); a key no
+/// family owns is refused with the closest known keys.
 fn split<'i, const N: usize>(
     table: Spanned<DeTable<'i>>,
     keys: &'static TableKeys<N>,
@@ -156,10 +157,20 @@ fn split<'i, const N: usize>(
     let span: Range<usize> = table.span();
     let mut parts: [DeTable<'i>; N] = std::array::from_fn(|_| DeTable::new());
     for (key, value) in table.into_inner() {
-        let Some(part) = families.iter().position(|keys| keys.contains(&key.get_ref().as_ref())) else {
-            let error = <serde::de::value::Error as serde::de::Error>::unknown_field(key.get_ref(), all);
-            return Err(at.serde_error(key.span().start, &error.to_string()));
+        let written = key.get_ref().as_ref();
+        let Some(known) = crate::names::find(written, all.iter().copied()) else {
+            let near = crate::names::did_you_mean(written, all.iter().copied());
+            let message = match near.is_empty() {
+                true => format!("unknown key `{written}` (the user guide's settings tables list every key)"),
+                false => format!("unknown key `{written}`{near}"),
+            };
+            return Err(at.serde_error(key.span().start, &message));
         };
+        let part = families.iter().position(|keys| keys.contains(&known)).expect("a key of a family");
+        let key = Spanned::new(key.span(), std::borrow::Cow::Borrowed(known));
+        if parts[part].contains_key(&key) {
+            return Err(at.serde_error(key.span().start, &format!("key `{known}` is given twice")));
+        }
         parts[part].insert(key, value);
     }
     Ok(parts.map(|part| Spanned::new(span.clone(), part)))

@@ -35,9 +35,10 @@ impl Locator<'_> {
         }
     }
 
-    /// A TOML parse error, or a value of the wrong type, at its position.
+    /// A TOML parse error, or a value of the wrong type, at its position; types are said as
+    /// the file writes them ("a whole number"), not as Rust names them (`i64`).
     pub fn toml_error(&self, error: &toml::de::Error) -> Error {
-        self.serde_error(error.span().map_or(0, |s| s.start), error.message())
+        self.serde_error(error.span().map_or(0, |s| s.start), &plain_types(error.message()))
     }
 
     pub fn error(&self, offset: usize, message: String) -> Error {
@@ -105,13 +106,23 @@ impl Locator<'_> {
         }
     }
 
-    pub fn choice<T>(&self, v: &Spanned<String>, key: &str, parsed: Option<T>, known: &str) -> Result<T> {
-        parsed.ok_or_else(|| self.unknown(v, key, known))
+    /// What `key`'s value names: one of `known` in any of its spellings (see `names`), parsed.
+    pub fn choice<T>(
+        &self,
+        v: &Spanned<String>,
+        key: &str,
+        known: &[&'static str],
+        parse: impl Fn(&str) -> Option<T>,
+    ) -> Result<T> {
+        crate::names::find(v.get_ref(), known.iter().copied())
+            .and_then(parse)
+            .ok_or_else(|| self.unknown(v, key, known))
     }
 
-    /// `key`'s value names none of `known`.
-    pub fn unknown(&self, v: &Spanned<String>, key: &str, known: &str) -> Error {
-        self.at(v, key, format!("must be one of {known}, got `{}`", v.get_ref()))
+    /// `key`'s value names none of `known`: they are listed, the closest first.
+    pub fn unknown(&self, v: &Spanned<String>, key: &str, known: &[&str]) -> Error {
+        let near = crate::names::did_you_mean(v.get_ref(), known.iter().copied());
+        self.at(v, key, format!("must be one of {}, got `{}`{near}", known.join(", "), v.get_ref()))
     }
 
     pub fn hidden(&self, v: &Spanned<Vec<i64>>) -> Result<Vec<usize>> {
@@ -270,4 +281,26 @@ fn kind_of(value: &toml::Value) -> &'static str {
         toml::Value::Array(_) => "an array",
         toml::Value::Table(_) => "a table",
     }
+}
+
+/// serde's words for types, as a pipeline file's reader knows them.
+fn plain_types(message: &str) -> String {
+    const WORDS: [(&str, &str); 15] = [
+        ("expected i64", "expected a whole number"),
+        ("expected u64", "expected a whole number of 0 or more"),
+        ("expected u32", "expected a whole number of 0 or more"),
+        ("expected i32", "expected a whole number"),
+        ("expected usize", "expected a whole number of 0 or more"),
+        ("expected f64", "expected a number"),
+        ("expected f32", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+        ("expected a sequence", "expected a list ([...])"),
+        ("expected a map", "expected a table ({ ... })"),
+        ("invalid type: string", "invalid type: a string"),
+        ("invalid type: integer", "invalid type: a whole number"),
+        ("invalid type: floating point", "invalid type: a number"),
+        ("invalid type: boolean", "invalid type: a boolean"),
+        ("invalid type: sequence", "invalid type: a list"),
+    ];
+    WORDS.iter().fold(message.to_string(), |text, (serde, ours)| text.replace(serde, ours))
 }

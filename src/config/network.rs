@@ -44,7 +44,7 @@ impl NetworkKeys {
             s.hidden = at.hidden(v)?;
         }
         if let Some(v) = &self.activation {
-            s.activation = at.choice(v, "activation", Activation::parse(v.get_ref()).ok(), "relu, tanh")?;
+            s.activation = at.choice(v, "activation", &["relu", "tanh"], |n| Activation::parse(n).ok())?;
         }
         if let Some(v) = &self.shared_layers {
             s.shared_layers = at.count(v, "shared_layers", 0, 64)?;

@@ -169,9 +169,14 @@ impl EnvKind {
     }
 
     pub fn parse(name: &str) -> Result<Self> {
-        Self::ALL.iter().copied().find(|kind| kind.name() == name).ok_or_else(|| Error::UnknownEnv {
-            name: name.to_string(),
-            known: Self::ALL.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
+        let names = || Self::ALL.iter().map(|k| k.name());
+        let other_forms = [crate::functions::FAMILY, super::GYMNASIUM];
+        Self::ALL.iter().copied().find(|kind| crate::names::same(name, kind.name())).ok_or_else(|| {
+            Error::UnknownEnv {
+                name: name.to_string(),
+                known: names().collect::<Vec<_>>().join(", "),
+                near: crate::names::did_you_mean(name, names().chain(other_forms)),
+            }
         })
     }
 

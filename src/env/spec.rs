@@ -116,10 +116,10 @@ impl TaskSpec {
         if env_name.is_empty() {
             return Err(syntax("no environment name".to_string()));
         }
-        if env_name == functions::FAMILY {
+        if crate::names::same(env_name, functions::FAMILY) {
             return Self::parse_function(text, preset.unwrap_or(""), !overrides.is_empty());
         }
-        if env_name == GYMNASIUM {
+        if crate::names::same(env_name, GYMNASIUM) {
             return Err(syntax(
                 "a Gymnasium task is made by Python: give it in a pipeline file, \
                  where its spaces are asked of Gymnasium"

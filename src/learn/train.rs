@@ -663,18 +663,24 @@ impl<'e> GradientLearner<'e> {
                 );
             }
             GradientAlgorithm::Dqn(_) if tasks[0].discrete_actions().is_none() => {
-                return invalid(
-                    "algorithm",
-                    format!("dqn on {}", tasks[0]),
-                    "a task with discrete actions; one with continuous actions takes ddpg",
-                );
+                let (learner, instead, task) = ("dqn", "ddpg", tasks[0].name());
+                return Err(Error::WrongActions {
+                    learner,
+                    takes: "discrete",
+                    task,
+                    has: "continuous",
+                    instead,
+                });
             }
             GradientAlgorithm::Ddpg(_) if tasks[0].discrete_actions().is_some() => {
-                return invalid(
-                    "algorithm",
-                    format!("ddpg on {}", tasks[0]),
-                    "a task with continuous actions; one with discrete actions takes dqn",
-                );
+                let (learner, instead, task) = ("ddpg", "dqn", tasks[0].name());
+                return Err(Error::WrongActions {
+                    learner,
+                    takes: "continuous",
+                    task,
+                    has: "discrete",
+                    instead,
+                });
             }
             GradientAlgorithm::Multitask(m) if m.ddpg_memory == 0 => {
                 return invalid("memory", "0".into(), "at least 1");
