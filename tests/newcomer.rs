@@ -209,12 +209,11 @@ fn a_single_log_is_analysed_into_its_run_folder_and_drawings_land_beside_the_run
     assert_eq!(drawn.len(), 1, "{:?}", names(&run));
     assert!(drawn[0].starts_with("acrobot-A-genome"), "{drawn:?}");
     let lineage = ok(run_in(dir.path(), &["lineage", s(&run.join("evolve.mcap")), "--svg"]));
-    assert!(
-        names(&run).iter().any(|n| n.starts_with("lineage-genome") && n.ends_with(".svg")),
-        "{:?}",
-        names(&run)
-    );
-    assert!(stderr(&lineage).contains("drew the ancestry of genome"), "{}", stderr(&lineage));
+    // Both tasks' final bests are traced, and both are drawn.
+    let drawings: Vec<String> =
+        names(&run).into_iter().filter(|n| n.starts_with("lineage-genome") && n.ends_with(".svg")).collect();
+    assert_eq!(drawings.len(), 2, "{drawings:?}");
+    assert_eq!(stderr(&lineage).matches("drew the ancestry of genome").count(), 2, "{}", stderr(&lineage));
     assert_eq!(names(dir.path()), before, "nothing lands in the current folder");
     // Drawing again is refused, not overwritten; --out chooses the folder.
     let again = run_in(dir.path(), &["render", s(&run), "--task", "acrobot:A"]);
@@ -255,8 +254,22 @@ fn the_pipelines_closing_line_counts_runs_in_words_and_points_to_the_report() {
         stderr(&ok(run_in(dir.path(), &["pipeline", s(&file), "--out", s(&out), "--experiment", "alone"])));
     let last = said.lines().last().unwrap();
     let report = out.join("analysis/report.html");
-    assert!(last.starts_with("pipeline small: 1 run analysed into"), "{last}");
+    // What each stage took, and what the runs were.
+    assert!(last.starts_with("pipeline small: 1 run evolved in "), "{last}");
+    assert!(last.contains(" s, 1 replayed in ") && last.contains(" s; 1 run analysed into"), "{last}");
+    assert!(last.contains(" s in all); open "), "{last}");
     assert!(last.ends_with(&format!("; open {}", s(&report))), "{last}");
+    // Nothing left to do: the line says only the analysis.
+    let again =
+        stderr(&ok(run_in(dir.path(), &["pipeline", s(&file), "--out", s(&out), "--experiment", "alone"])));
+    assert!(again.lines().last().unwrap().starts_with("pipeline small: 1 run analysed into"), "{again}");
+    // A learner's run is trained, not evolved.
+    let learner = "name = \"l\"\nseed = 1\n[defaults]\nsteps = 200\neval_every = 100\nepisodes = 1\ntest_episodes = 2\nruns = 1\n\
+                   [[experiment]]\nname = \"dqn\"\ntasks = [\"cartpole:A\"]\nalgorithm = \"dqn\"\n";
+    let learner = write_pipeline(dir.path(), "learner.toml", learner);
+    let said = stderr(&ok(run_in(dir.path(), &["pipeline", s(&learner), "--out", s(&dir.path().join("l"))])));
+    assert!(said.contains("trained dqn run 0 in ") && !said.contains("evolved"), "{said}");
+    assert!(said.lines().last().unwrap().starts_with("pipeline l: 1 run trained in "), "{said}");
     assert!(!said.contains("shard"), "{said}");
     let sharded = stderr(&ok(run_in(
         dir.path(),
@@ -464,4 +477,28 @@ fn an_unknown_task_is_answered_with_every_form_a_task_takes() {
         ),
         "{said}"
     );
+}
+
+#[test]
+fn a_long_run_in_a_pipe_prints_plain_progress_lines_at_a_bounded_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_pipeline(dir.path(), "small.toml", &SMALL.replace("generations = 2", "generations = 4"));
+    let piped = |out: &str, every: &str, quiet: bool| {
+        let mut command = mfea_rl();
+        command.current_dir(dir.path()).args(["pipeline", s(&file), "--out", out]);
+        if quiet {
+            command.arg("--quiet");
+        }
+        stderr(&ok(command.env("MFEA_RL_PROGRESS_SECONDS", every).output().unwrap()))
+    };
+    // No interval: a line at every generation of every run, naming the run.
+    let every = piped("a", "0", false);
+    let lines: Vec<&str> = every.lines().filter(|l| l.starts_with("progress: ")).collect();
+    assert!(lines.len() >= 4 * 5, "{every}");
+    assert!(lines.iter().any(|l| l.contains("(pair run 1): ") && l.contains(" generations, ")), "{every}");
+    assert!(lines.iter().all(|l| l.contains("; best: ")), "{every}");
+    // An hour between lines: the first line only; quiet: none.
+    let hourly = piped("b", "3600", false);
+    assert_eq!(hourly.lines().filter(|l| l.starts_with("progress: ")).count(), 1, "{hourly}");
+    assert!(!piped("c", "0", true).contains("progress: "));
 }

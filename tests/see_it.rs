@@ -500,7 +500,11 @@ fn evolve_shows_a_progress_bar_with_eta_and_best_on_a_terminal_and_nothing_in_a_
     );
     assert!(piped.status.success());
     assert!(!stderr(&piped).contains("ETA"), "{}", stderr(&piped));
-    assert!(stderr(&piped).contains("classic run 0: 3 generations"), "the summary stays: {}", stderr(&piped));
+    assert!(
+        stderr(&piped).contains("classic run 0: evolved in 3 generations"),
+        "the summary stays: {}",
+        stderr(&piped)
+    );
 }
 
 #[test]

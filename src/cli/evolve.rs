@@ -67,7 +67,7 @@ impl EvolveCommand {
             let bar = generation_bar(experiment.iteration_limit() as u64, self.quiet.quiet);
             bar.set_prefix(format!("{} run {}", experiment.name, job.run));
             let tasks: Vec<String> = experiment.tasks.iter().map(|t| t.name()).collect();
-            let mut progress = GenerationProgress::new(&bar, tasks);
+            let mut progress = GenerationProgress::new(&bar, tasks, self.quiet.quiet);
             let summary = evolve_run(&pipeline, job, &options, &mut progress)?;
             bar.finish_and_clear();
             // Even quiet: these say the run was not simply continued.
@@ -100,12 +100,18 @@ impl EvolveCommand {
                     .best
                     .iter()
                     .zip(&experiment.tasks)
-                    .map(|(b, t)| format!("{t} {:.1}", b.fitness))
+                    .map(|(b, t)| match b.fitness.is_finite() {
+                        true => format!("{t} {:.1}", b.fitness),
+                        false => format!("{t} none finite"),
+                    })
                     .collect();
+                let algorithm = &experiment.settings.algorithm;
+                let unit = if algorithm.gradient().is_some() { "iterations" } else { "generations" };
                 eprintln!(
-                    "{} run {}: {} generations, {} evaluations, {:.2} M env steps, {:.1} s -> {}\n  best: {}",
+                    "{} run {}: {} in {} {unit}, {} evaluations, {:.2} M env steps, {:.1} s -> {}\n  best: {}",
                     experiment.name,
                     job.run,
+                    algorithm.verb(),
                     summary.finished.generations,
                     summary.finished.evaluations,
                     summary.finished.env_steps as f64 / 1e6,

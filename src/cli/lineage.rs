@@ -31,7 +31,7 @@ pub struct LineageCommand {
     /// List ancestors only up to this many parent steps (text; json has them all).
     #[arg(long)]
     depth: Option<u32>,
-    /// Also draw the ancestry graph of the first genome traced, as lineage-genome<id>.svg.
+    /// Also draw the ancestry graph of every genome traced, each as lineage-genome<id>.svg.
     #[arg(long)]
     svg: bool,
     /// The folder the drawing goes into [default: the log's folder].
@@ -59,11 +59,12 @@ impl LineageCommand {
             Some(dir) => dir.clone(),
             None => super::folder_of(&self.log),
         };
-        let drawing = genomes.first().map(|id| folder.join(format!("lineage-genome{id}.svg")));
+        let drawings: Vec<PathBuf> = match self.svg {
+            true => genomes.iter().map(|id| folder.join(format!("lineage-genome{id}.svg"))).collect(),
+            false => Vec::new(),
+        };
         // Refused before any work or output: an existing file is not replaced without --force.
-        if let (true, Some(path), false) = (self.svg, &drawing, self.force)
-            && mfea_rl::fsutil::occupied(path)
-        {
+        if let (Some(path), false) = (drawings.iter().find(|p| mfea_rl::fsutil::occupied(p)), self.force) {
             return Err(mfea_rl::Error::WouldOverwrite { path: path.clone() }.into());
         }
         if genomes.is_empty() {
@@ -92,20 +93,21 @@ impl LineageCommand {
                 println!("{}", serde_json::to_string_pretty(&document)?);
             }
         }
-        if let (true, Some(path)) = (self.svg, &drawing) {
-            let first = &traced[0];
+        if !drawings.is_empty() {
+            mfea_rl::fsutil::create_dir(&folder)?;
+        }
+        for (ancestry, path) in traced.iter().zip(&drawings) {
             let title = format!(
                 "{} run {}: ancestry of genome {} ({})",
                 log.header.experiment,
                 log.header.run_index,
-                first.genome_id,
-                first.root().task
+                ancestry.genome_id,
+                ancestry.root().task
             );
             let overwrite = if self.force { Overwrite::Replace } else { Overwrite::Refuse };
-            mfea_rl::fsutil::create_dir(&folder)?;
-            write_whole(path, first.svg(&title, self.max_nodes).as_bytes(), overwrite)?;
+            write_whole(path, ancestry.svg(&title, self.max_nodes).as_bytes(), overwrite)?;
             if !self.quiet.quiet {
-                eprintln!("drew the ancestry of genome {} into {}", first.genome_id, path.display());
+                eprintln!("drew the ancestry of genome {} into {}", ancestry.genome_id, path.display());
             }
         }
         Ok(())

@@ -77,6 +77,7 @@ impl PipelineCommand {
         let limits: Vec<u64> =
             jobs.iter().map(|job| pipeline.experiments[job.experiment].iteration_limit() as u64).collect();
         let bar = generation_bar(limits.iter().sum(), self.quiet.quiet);
+        let tally = Mutex::new(Tally::default());
         let say = |text: String| {
             if !self.quiet.quiet {
                 bar.suspend(|| eprintln!("{text}"));
@@ -88,8 +89,11 @@ impl PipelineCommand {
             let name = &experiment.name;
             bar.set_prefix(format!("run {}/{} ({name} run {})", i + 1, jobs.len(), job.run));
             tidy(job)?;
-            let mut watch =
-                GenerationProgress::new(&bar, experiment.tasks.iter().map(|t| t.name()).collect());
+            let mut watch = GenerationProgress::new(
+                &bar,
+                experiment.tasks.iter().map(|t| t.name()).collect(),
+                self.quiet.quiet,
+            );
             // A run of other settings is replaced only when asked to.
             let replace = EvolveOptions { resume: false, overwrite: Overwrite::Replace, ..options.clone() };
             let foreign = |e: &mfea_rl::Error| matches!(e, mfea_rl::Error::ForeignLog { .. });
@@ -109,7 +113,9 @@ impl PipelineCommand {
                 let resumed = summary
                     .resumed_from
                     .map_or(String::new(), |g| format!(" (resumed after generation {g})"));
-                say(format!("evolved {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
+                let verb = experiment.settings.algorithm.verb();
+                say(format!("{verb} {name} run {} in {:.1} s{resumed}", job.run, summary.seconds));
+                tally.lock().unwrap_or_else(|p| p.into_inner()).ran(verb, summary.seconds);
                 if let Some(d) = &summary.finished.diverged {
                     let task = experiment.tasks.get(d.task).map(|t| t.name()).unwrap_or_default();
                     bar.suspend(|| eprintln!("warning: {name} run {}: the learner of {task} {d}", job.run));
@@ -128,7 +134,9 @@ impl PipelineCommand {
                     episodes: Some(experiment.settings.test_episodes),
                     ..replay_options.clone()
                 };
+                let replaying = std::time::Instant::now();
                 let summary = replay_log(&job.log, &options)?;
+                tally.lock().unwrap_or_else(|p| p.into_inner()).replayed(replaying.elapsed().as_secs_f64());
                 say(format!(
                     "replayed {name} run {} ({} test episodes)",
                     job.run,
@@ -206,7 +214,8 @@ impl PipelineCommand {
             ));
             return Ok(());
         }
-        self.analyse(&pipeline, &out, started)
+        let tally = tally.into_inner().unwrap_or_else(|p| p.into_inner());
+        self.analyse(&pipeline, &out, started, &tally)
     }
 
     /// `--merge`: the analysis of every run of the pipeline, once all are done.
@@ -224,11 +233,17 @@ impl PipelineCommand {
             }
             .into());
         }
-        self.analyse(pipeline, out, started)
+        self.analyse(pipeline, out, started, &Tally::default())
     }
 
     /// The pipeline's own analysis, of every run in its output folder.
-    fn analyse(&self, pipeline: &Pipeline, out: &Path, started: std::time::Instant) -> anyhow::Result<()> {
+    fn analyse(
+        &self,
+        pipeline: &Pipeline,
+        out: &Path,
+        started: std::time::Instant,
+        tally: &Tally,
+    ) -> anyhow::Result<()> {
         // A folder of other files than an earlier analysis is the user's: refused unless forced.
         let options = AnalyseOptions { force: self.force };
         let dir = mfea_rl::run_folder::analysis_dir(out);
@@ -239,20 +254,71 @@ impl PipelineCommand {
                 self.pipeline.display()
             );
         }
+        let analysing = std::time::Instant::now();
         let analysis = analyse(&[out.to_path_buf()], &dir, &options)?;
         if !self.quiet.quiet {
             for problem in &analysis.problems {
                 eprintln!("note: {problem}");
             }
             eprintln!(
-                "pipeline {}: {} analysed into {} in {:.1} s; open {}",
+                "pipeline {}: {}{} analysed into {} in {:.1} s ({:.1} s in all); open {}",
                 pipeline.name,
+                tally.stages(),
                 super::plural(analysis.runs as u64, "run", None),
                 dir.display(),
+                analysing.elapsed().as_secs_f64(),
                 started.elapsed().as_secs_f64(),
                 dir.join(mfea_rl::run_folder::analysis::REPORT).display(),
             );
         }
         Ok(())
+    }
+}
+
+/// What this invocation's runs did, for the closing line: how many were evolved, trained or
+/// both, and replayed, with the seconds each stage took (summed over runs, which go side by side).
+#[derive(Debug, Default)]
+struct Tally {
+    /// (what the runs were, how many, their seconds), in the order first met.
+    ran: Vec<(&'static str, usize, f64)>,
+    replayed: usize,
+    replay_seconds: f64,
+}
+
+impl Tally {
+    fn ran(&mut self, verb: &'static str, seconds: f64) {
+        match self.ran.iter_mut().find(|(v, _, _)| *v == verb) {
+            Some((_, n, s)) => (*n, *s) = (*n + 1, *s + seconds),
+            None => self.ran.push((verb, 1, seconds)),
+        }
+    }
+
+    fn replayed(&mut self, seconds: f64) {
+        (self.replayed, self.replay_seconds) = (self.replayed + 1, self.replay_seconds + seconds);
+    }
+
+    /// `3 runs evolved in 2.1 s, 1 trained in 4.0 s, 4 replayed in 0.8 s; ` (empty where this
+    /// invocation found every run done).
+    fn stages(&self) -> String {
+        let mut parts: Vec<String> = self
+            .ran
+            .iter()
+            .enumerate()
+            .map(|(i, (verb, n, seconds))| match i {
+                0 => format!("{} {verb} in {seconds:.1} s", super::plural(*n as u64, "run", None)),
+                _ => format!("{n} {verb} in {seconds:.1} s"),
+            })
+            .collect();
+        if self.replayed > 0 {
+            let replayed = match parts.is_empty() {
+                true => super::plural(self.replayed as u64, "run", None),
+                false => self.replayed.to_string(),
+            };
+            parts.push(format!("{replayed} replayed in {:.1} s", self.replay_seconds));
+        }
+        match parts.is_empty() {
+            true => String::new(),
+            false => format!("{}; ", parts.join(", ")),
+        }
     }
 }

@@ -1,8 +1,22 @@
-//! Progress bars for `evolve` and `pipeline`: generations done, ETA and the current best per
-//! task. Drawn on a terminal only; in a pipe or CI they stay silent.
+//! Progress for `evolve` and `pipeline`: generations done, ETA and the current best per task.
+//! On a terminal, a bar; in a pipe (CI, a Slurm log, `| tee`), a plain line at most every 30
+//! seconds (`MFEA_RL_PROGRESS_SECONDS` sets another interval), so a long run is never silent.
+
+use std::io::IsTerminal;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mfea_rl::engine::{Event, Observer};
+
+/// When the last plain progress line was printed (by any run of this process).
+static LAST_LINE: Mutex<Option<Instant>> = Mutex::new(None);
+
+/// The least time between two plain progress lines.
+fn line_interval() -> Duration {
+    let seconds = std::env::var("MFEA_RL_PROGRESS_SECONDS").ok().and_then(|v| v.parse::<f64>().ok());
+    Duration::from_secs_f64(seconds.filter(|s| s.is_finite() && *s >= 0.0).unwrap_or(30.0))
+}
 
 /// A bar over `total` generations (of one run, or of every run of a pipeline).
 pub fn generation_bar(total: u64, quiet: bool) -> ProgressBar {
@@ -27,11 +41,28 @@ pub struct GenerationProgress<'a> {
     tasks: Vec<String>,
     /// Generations of this run already counted on the bar.
     counted: u64,
+    /// Not quiet, and stderr is no terminal: plain lines instead of the bar.
+    plain: bool,
 }
 
 impl<'a> GenerationProgress<'a> {
-    pub fn new(bar: &'a ProgressBar, tasks: Vec<String>) -> Self {
-        Self { bar, tasks, counted: 0 }
+    pub fn new(bar: &'a ProgressBar, tasks: Vec<String>, quiet: bool) -> Self {
+        Self { bar, tasks, counted: 0, plain: !quiet && !std::io::stderr().is_terminal() }
+    }
+
+    /// A plain line, if the last one is old enough.
+    fn line(&self, best: &str) {
+        let mut last = LAST_LINE.lock().unwrap_or_else(|p| p.into_inner());
+        if last.is_some_and(|at| at.elapsed() < line_interval()) {
+            return;
+        }
+        *last = Some(Instant::now());
+        let (done, total) = (self.bar.position(), self.bar.length().unwrap_or(0));
+        let elapsed = self.bar.elapsed().as_secs_f64();
+        eprintln!(
+            "progress: {}: {done}/{total} generations, {elapsed:.0} s elapsed; best: {best}",
+            self.bar.prefix()
+        );
     }
 
     /// Counts the rest of the run's `limit` generations as done (it ended early, or had run before).
@@ -54,6 +85,9 @@ impl Observer for GenerationProgress<'_> {
         let best: Vec<String> =
             event.best.iter().zip(&self.tasks).map(|(b, t)| format!("{t} {:.1}", b.fitness)).collect();
         self.bar.set_message(best.join(", "));
+        if self.plain {
+            self.line(&best.join(", "));
+        }
         Ok(())
     }
 }

@@ -100,6 +100,16 @@ pub enum AlgorithmSettings {
 }
 
 impl AlgorithmSettings {
+    /// What a run of the algorithm does to its policies, as messages say it: `evolved`,
+    /// `trained`, or `evolved and trained` (mfea-dql).
+    pub fn verb(&self) -> &'static str {
+        match self {
+            AlgorithmSettings::Evolution(_) => "evolved",
+            AlgorithmSettings::Gradient(_) => "trained",
+            AlgorithmSettings::Hybrid { .. } => "evolved and trained",
+        }
+    }
+
     /// Every algorithm's name (the registry of the `algorithm` key): evolutionary, the hybrid,
     /// then gradient, in the order comparisons list them.
     pub fn names() -> impl Iterator<Item = &'static str> {
