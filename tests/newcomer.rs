@@ -270,6 +270,13 @@ fn the_pipelines_closing_line_counts_runs_in_words_and_points_to_the_report() {
     let said = stderr(&ok(run_in(dir.path(), &["pipeline", s(&learner), "--out", s(&dir.path().join("l"))])));
     assert!(said.contains("trained dqn run 0 in ") && !said.contains("evolved"), "{said}");
     assert!(said.lines().last().unwrap().starts_with("pipeline l: 1 run trained in "), "{said}");
+    // The report shows each experiment's budget in its own family's settings.
+    let report = std::fs::read_to_string(dir.path().join("l/analysis/report.html")).unwrap();
+    assert!(report.contains("<td>200 steps, evaluated every 100</td>"), "{report}");
+    assert!(!report.contains("generations</td>"), "no evolution settings for a learner");
+    let evolved = std::fs::read_to_string(out.join("analysis/report.html")).unwrap();
+    assert!(evolved.contains("<td>population 8, 2 generations</td>"));
+    assert!(evolved.contains("<td>3 episodes of at most 40 steps</td>"));
     assert!(!said.contains("shard"), "{said}");
     let sharded = stderr(&ok(run_in(
         dir.path(),

@@ -949,10 +949,8 @@ fn settings_table(loaded: &Loaded) -> Table {
             ("algorithm", "algorithm"),
             ("tasks", "tasks"),
             ("runs read", "runs_read"),
-            ("population", "population"),
-            ("generations", "generations"),
-            ("episodes", "episodes"),
-            ("max steps", "max_steps"),
+            ("budget", "budget"),
+            ("evaluation", "evaluation"),
             ("hidden", "hidden"),
             ("seed", "seed"),
         ],
@@ -960,24 +958,51 @@ fn settings_table(loaded: &Loaded) -> Table {
     for (name, runs) in &loaded.experiments {
         let h = &runs[0].log.header;
         let s = &h.settings;
-        // A learner's row has always shown the evolution's defaults here (kept so that
-        // analyses compare across versions).
-        let unused = MfeaSettings::default();
-        let mfea = s.mfea().unwrap_or(&unused);
+        let evaluation = match h.tasks.iter().all(TaskSpec::has_episodes) {
+            true => format!("{} episodes of at most {} steps", s.episodes, s.max_steps),
+            false => "the objective".to_string(),
+        };
         table.push(vec![
             Cell::text(name),
             Cell::text(s.algorithm_name()),
             Cell::text(h.task_names().join(", ")),
             Cell::text(format!("{} of {}", runs.len(), s.runs)),
-            Cell::count(mfea.population),
-            Cell::count(mfea.generations),
-            Cell::count(s.episodes),
-            Cell::count(s.max_steps),
+            Cell::text(budget(&s.algorithm, h.tasks.len())),
+            Cell::text(evaluation),
             Cell::text(format!("{:?}", s.hidden)),
             Cell::count(h.root_seed),
         ]);
     }
     table
+}
+
+/// What a run of `algorithm` may spend, in its own family's settings.
+fn budget(algorithm: &AlgorithmSettings, tasks: usize) -> String {
+    let evolution = |mfea: &MfeaSettings| match mfea.max_evaluations {
+        Some(evaluations) => format!("population {}, {evaluations} evaluations", mfea.population),
+        None => format!("population {}, {} generations", mfea.population, mfea.generations),
+    };
+    match algorithm {
+        AlgorithmSettings::Evolution(mfea) => evolution(mfea),
+        AlgorithmSettings::Hybrid { mfea, hybrid } => format!(
+            "{}; learners: {} updates a generation, refine {}, migration every {}",
+            evolution(mfea),
+            hybrid.updates_per_generation,
+            hybrid.refine,
+            hybrid.migration_period
+        ),
+        AlgorithmSettings::Gradient(gradient) => {
+            let steps: Vec<String> = gradient.phases(tasks).iter().map(|p| p.steps.to_string()).collect();
+            let steps = match gradient.algorithm {
+                crate::learn::GradientAlgorithm::Multitask(_) => {
+                    format!("{} steps per task at once", steps[0])
+                }
+                _ if steps.len() == 1 => format!("{} steps", steps[0]),
+                _ => format!("{} steps, source first", steps.join(" + ")),
+            };
+            format!("{steps}, evaluated every {}", gradient.training.eval_every)
+        }
+    }
 }
 
 /// The final best policy of each task of `run` (whose ancestries are `bests`): its lineage graph
