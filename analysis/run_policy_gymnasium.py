@@ -19,6 +19,7 @@ gives here.
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -121,8 +122,22 @@ def act(policy, actor, obs, space):
     return y.astype(np.float64)  # the env clips pendulum's torque
 
 
+def quiet_mujoco(env_id):
+    """MuJoCo writes its warnings to MUJOCO_LOG.TXT in the current folder, which is the user's:
+    send them to stderr instead, before a MuJoCo environment is made."""
+    try:
+        entry_point = str(gym.spec(env_id).entry_point)
+    except Exception:
+        return  # an unknown id: make says so
+    if "mujoco" in entry_point:
+        import mujoco
+
+        mujoco.set_mju_user_warning(lambda text: print(f"MuJoCo warning: {text}", file=sys.stderr, flush=True))
+
+
 def make(policy):
     if policy["env"] == "gymnasium":
+        quiet_mujoco(policy["gymnasium_id"])
         # `params` are the keyword arguments of `gymnasium.make`.
         return gym.make(policy["gymnasium_id"], max_episode_steps=policy["max_steps"], **policy["params"])
     return gym.make(GYM_IDS[policy["env"]], max_episode_steps=policy["max_steps"])

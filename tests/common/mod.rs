@@ -465,14 +465,16 @@ pub fn bridged_pipeline(dir: &Path, name: &str, text: &str) -> PathBuf {
     out
 }
 
-/// `analysis/run_policy_gymnasium.py POLICIES EXTRA..` in the policies' folder (MuJoCo writes
-/// MUJOCO_LOG.TXT wherever the script runs): one JSON object per policy.
+/// `analysis/run_policy_gymnasium.py POLICIES EXTRA..` in the policies' folder: one JSON object
+/// per policy. The script leaves nothing where it runs (MuJoCo's MUJOCO_LOG.TXT included).
 pub fn gymnasium_script(policies: &Path, extra: &[&str]) -> Vec<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("analysis/run_policy_gymnasium.py");
+    let folder = policies.parent().unwrap();
     let mut command = Command::new(outside_python());
-    command.current_dir(policies.parent().unwrap()).arg(script).arg(policies).args(extra);
+    command.current_dir(folder).arg(script).arg(policies).args(extra);
     let output = command.output().unwrap();
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(!folder.join("MUJOCO_LOG.TXT").exists(), "the script wrote MUJOCO_LOG.TXT where it ran");
     String::from_utf8(output.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
 }
 
