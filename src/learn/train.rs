@@ -1369,9 +1369,9 @@ mod tests {
         assert!(!last.terminated && !last.truncated, "the cut episode is neither terminated nor truncated");
         assert!(state.network().layers.iter().all(|l| l.weights.iter().all(|w| w.is_finite())));
         let wrong = GradientLearner::new(short("dqn"), &pendulum, 1).err().unwrap();
-        assert!(wrong.to_string().contains("continuous actions takes ddpg"), "{wrong}");
+        assert!(wrong.to_string().contains("pendulum:A has continuous ones: use `ddpg`"), "{wrong}");
         let wrong = GradientLearner::new(short("ddpg"), &evaluator("cartpole:A", 2), 1).err().unwrap();
-        assert!(wrong.to_string().contains("discrete actions takes dqn"), "{wrong}");
+        assert!(wrong.to_string().contains("cartpole:A has discrete ones: use `dqn`"), "{wrong}");
         let two = evaluator_sharing(&["cartpole:A", "cartpole:B"], 3, 50);
         let wrong = GradientLearner::new(short("dqn"), &two, 1).err().unwrap();
         assert!(wrong.to_string().contains("one task per experiment"), "{wrong}");
