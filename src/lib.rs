@@ -12,8 +12,9 @@
 //! [`fsutil`] writes output files atomically and locks run folders; [`footprint`] estimates what a
 //! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is
 //! the seam every learner plugs into: the evolutionary ones ([`mfea`]) and the gradient ones
-//! ([`learn`]: DQN, DDPG, traditional transfer learning). The pure modules (`env`, `policy`,
-//! `eval`, `engine`, `mfea`, `learn`) never touch files.
+//! ([`learn`]: DQN, DDPG, traditional transfer learning). The modules `env`, `policy`,
+//! `engine`, `mfea` and `learn` never touch files; `eval` neither, but a Gymnasium task's
+//! episodes run in worker processes through [`bridge`].
 
 // First, so that its `with_env!` dispatch over every built-in environment is in scope below.
 #[macro_use]

@@ -1,6 +1,8 @@
 //! The command line: one file per subcommand, each a clap struct and a `run()`.
 //!
-//! Not here: logic. Subcommands turn raw arguments into library calls and nothing more.
+//! Not here: logic. Subcommands turn raw arguments into library calls and print what they give;
+//! `pipeline.rs` still runs the stages itself (their order, runs side by side, Ctrl-C), which is
+//! to move into the library's `pipeline`.
 
 mod analyse;
 mod args;

@@ -2,7 +2,9 @@
 //! schemas of `schemas/mfea_rl/v1/log.proto`), one channel per message type:
 //! `/run`, `/genomes`, `/evaluations`, `/matings`, `/generations`, `/finished`, `/rmp` (the
 //! learned rmp of MFEA-II and A-MFEA runs), for the gradient learners `/training_episodes`
-//! and `/updates`, and for mfea-dql `/updates` and `/injections` (migrated and refined genomes).
+//! and `/updates`, for mfea-dql `/updates` and `/injections` (migrated and refined genomes),
+//! and with observation normalisation `/observations` (the statistics each generation reads
+//! through).
 //!
 //! [`Recorder`] is an [`Observer`](crate::engine::Observer) of the engine and the only writer;
 //! [`LogReader`] streams a file back into the same event types the engine emitted, and the
