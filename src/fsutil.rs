@@ -275,12 +275,46 @@ impl AtomicFile {
     /// [`Overwrite::Replace`] (a link there is replaced, not followed), and only if nothing is
     /// there yet with [`Overwrite::Refuse`], checked atomically. On failure the temporary file
     /// is removed (by drop) and the target keeps its previous content.
-    pub fn commit(mut self) -> Result<()> {
+    pub fn commit(self) -> Result<()> {
+        self.close()?.commit()
+    }
+
+    /// Flushes, syncs and closes the file, still under its temporary name: a set of files is
+    /// published together by committing each once all are written ([`ClosedFile::commit`]).
+    pub fn close(mut self) -> Result<ClosedFile> {
         let writer = self.writer.take().expect("writer is present until commit");
         let write_error = |source| Error::Io { what: "cannot write", path: self.temp.clone(), cause: source };
         let file = writer.into_inner().map_err(|e| write_error(e.into_error()))?;
         file.sync_all().map_err(write_error)?;
         drop(file);
+        // The temporary file is the closed one's now: not removed by this drop.
+        self.committed = true;
+        Ok(ClosedFile {
+            target: std::mem::take(&mut self.target),
+            temp: std::mem::take(&mut self.temp),
+            overwrite: self.overwrite,
+            committed: false,
+        })
+    }
+}
+
+/// A whole file written under a temporary name beside its target, waiting to be moved into
+/// place; removed if dropped before [`ClosedFile::commit`].
+#[derive(Debug)]
+pub struct ClosedFile {
+    target: PathBuf,
+    temp: PathBuf,
+    overwrite: Overwrite,
+    committed: bool,
+}
+
+impl ClosedFile {
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Moves the file into place (see [`AtomicFile::commit`]).
+    pub fn commit(mut self) -> Result<()> {
         let moved = match self.overwrite {
             Overwrite::Replace => std::fs::rename(&self.temp, &self.target),
             // A hard link fails if the target exists, where a rename would replace it.
@@ -302,6 +336,14 @@ impl AtomicFile {
         })?;
         self.committed = true;
         Ok(())
+    }
+}
+
+impl Drop for ClosedFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.temp);
+        }
     }
 }
 

@@ -844,6 +844,21 @@ tasks = ["cartpole:A", "cartpole:C"]
         "",
     );
     assert!(evolved.status.success(), "{}", stderr(&evolved));
+    // An earlier analysis of experiment x alone: the refused one leaves every file of it as
+    // it was, since an analysis is published whole or not at all.
+    let only_x = common::mfea_rl(
+        &[
+            "analyse",
+            out.join("x").to_str().unwrap(),
+            "--out",
+            out.join("analysis").to_str().unwrap(),
+            "--quiet",
+        ],
+        "",
+    );
+    assert!(only_x.status.success(), "{}", stderr(&only_x));
+    common::copy_tree(&out.join("analysis"), &dir.path().join("before"));
+    let before = std::fs::read_dir(dir.path().join("before")).unwrap().count();
     let analysed = common::mfea_rl(&["analyse", out.to_str().unwrap(), "--quiet"], "");
     assert!(!analysed.status.success());
     assert!(
@@ -852,4 +867,12 @@ tasks = ["cartpole:A", "cartpole:C"]
         "{}",
         stderr(&analysed)
     );
+    let mut after = Vec::new();
+    for entry in std::fs::read_dir(out.join("analysis")).unwrap() {
+        let path = entry.unwrap().path();
+        let earlier = std::fs::read(dir.path().join("before").join(path.file_name().unwrap()));
+        assert_eq!(earlier.ok(), Some(std::fs::read(&path).unwrap()), "{} changed", path.display());
+        after.push(path);
+    }
+    assert_eq!(after.len(), before, "no file added or removed");
 }

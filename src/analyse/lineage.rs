@@ -13,7 +13,7 @@ use arrow_schema::{DataType, Field, Schema};
 use super::ancestry::own_fitness;
 use super::{Ancestry, Cell, RunData, Table};
 use crate::Result;
-use crate::fsutil::{AtomicFile, Overwrite};
+use crate::fsutil::{AtomicFile, ClosedFile, Overwrite};
 use crate::replay::{TableFile, TableOptions, dictionary};
 
 pub fn schema() -> Schema {
@@ -112,8 +112,9 @@ impl LineageWriter {
     }
 
     /// Publishes `lineage.parquet`; the ancestry table by experiment, run and task.
-    pub fn finish(self) -> Result<Table> {
-        self.table.close()?.commit()?;
+    /// The lineage file, complete but still to be moved into place, and the ancestry table.
+    pub fn finish(self) -> Result<(ClosedFile, Table)> {
+        let file = self.table.close()?.close()?;
         let mut rows = self.ancestry;
         rows.sort_by(|a, b| a.0.cmp(&b.0));
         let mut ancestry = Table::new(
@@ -128,6 +129,6 @@ impl LineageWriter {
             ],
         );
         rows.into_iter().for_each(|(_, row)| ancestry.push(row));
-        Ok(ancestry)
+        Ok((file, ancestry))
     }
 }

@@ -11,7 +11,7 @@ use arrow_schema::{DataType, Field, Schema};
 
 use super::stats::{Kind, Table, Value};
 use crate::Result;
-use crate::fsutil::{AtomicFile, Overwrite};
+use crate::fsutil::{AtomicFile, ClosedFile, Overwrite};
 use crate::replay::{TableFile, TableOptions};
 
 /// The schema's `mfea-rl.table` tag: which table, in which version of its columns.
@@ -19,8 +19,9 @@ pub fn tag(table: &str) -> String {
     format!("analysis/{table}/1")
 }
 
-/// Writes `table`'s machine columns to `path` (complete or not at all), tagged `tag`.
-pub fn write_parquet(path: &Path, table: &Table, tag: &str) -> Result<()> {
+/// Writes `table`'s machine columns for `path`, tagged `tag`: complete, still to be moved into
+/// place.
+pub fn write_parquet(path: &Path, table: &Table, tag: &str) -> Result<ClosedFile> {
     let columns = table.machine();
     let fields: Vec<Field> = columns
         .iter()
@@ -61,7 +62,7 @@ pub fn write_parquet(path: &Path, table: &Table, tag: &str) -> Result<()> {
     if !table.rows.is_empty() {
         writer.write(arrays)?;
     }
-    writer.close()?.commit()
+    writer.close()?.close()
 }
 
 fn text(value: &Value) -> Option<&str> {

@@ -55,7 +55,7 @@ use report::Report;
 
 use crate::config::AlgorithmSettings;
 use crate::env::TaskSpec;
-use crate::fsutil::Overwrite;
+use crate::fsutil::{AtomicFile, ClosedFile, Overwrite};
 use crate::log::{RunLog, read_header, read_log_summary};
 use crate::mfea::MfeaSettings;
 use crate::replay::find_logs;
@@ -729,6 +729,10 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
 struct Outputs<'a> {
     dir: &'a Path,
     written: Vec<PathBuf>,
+    /// Every file written so far, each complete under its temporary name: published together
+    /// once the whole analysis is done ([`Outputs::publish`]), so a failure or a collision
+    /// leaves the folder as it was.
+    pending: Vec<ClosedFile>,
     md: String,
     report: Report,
 }
@@ -745,10 +749,19 @@ impl Outputs<'_> {
         Ok(path)
     }
 
-    /// Writes `text` to `dir/name` (complete or not at all) and notes the file.
+    /// Writes `text` for `dir/name` (published with the rest) and notes the file.
     fn file(&mut self, name: &str, text: &str) -> Result<()> {
+        use std::io::Write;
         let path = self.claim(self.dir.join(name))?;
-        crate::fsutil::write_whole(&path, text.as_bytes(), Overwrite::Replace)
+        let mut file = AtomicFile::create(&path, Overwrite::Replace)?;
+        file.write_all(text.as_bytes()).map_err(|cause| Error::Io { what: "cannot write", path, cause })?;
+        self.pending.push(file.close()?);
+        Ok(())
+    }
+
+    /// Moves every file written into place, in the order written.
+    fn publish(&mut self) -> Result<()> {
+        self.pending.drain(..).try_for_each(ClosedFile::commit)
     }
 
     /// A table's machine columns as `csv` and as Parquet beside it (`.parquet` for `.csv`).
@@ -757,7 +770,8 @@ impl Outputs<'_> {
         self.file(csv, &table.csv())?;
         let stem = csv.strip_suffix(".csv").expect("a table's file name ends in .csv");
         let path = self.claim(self.dir.join(format!("{stem}.parquet")))?;
-        machine::write_parquet(&path, table, &machine::tag(kind))
+        self.pending.push(machine::write_parquet(&path, table, &machine::tag(kind))?);
+        Ok(())
     }
 
     /// A table into `tables.md` and the report, as data (CSV and Parquet), and LaTeX as `tex`.
@@ -823,6 +837,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> 
     let mut out = Outputs {
         dir: out_dir,
         written: Vec::new(),
+        pending: Vec::new(),
         md: String::from("# Analysis\n\n"),
         report: Report::new(title),
     };
@@ -915,8 +930,9 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> 
         )?;
         best_policies(&mut out.report, &runs[0], &bests[name]);
     }
-    let ancestry = lineage.finish()?;
+    let (lineage, ancestry) = lineage.finish()?;
     out.claim(out_dir.join(files::LINEAGE))?;
+    out.pending.push(lineage);
     out.data(files::ANCESTRY, "ancestry", &ancestry)?;
     out.md.push_str("\n## Transfer, convergence and lineage\n\nPer experiment: `transfer-<experiment>.csv/.svg` (evolved, K > 1), `convergence-<experiment>.csv/.svg`, `rmp-<experiment>.csv/.svg` (MFEA-II, A-MFEA); per comparison group `algorithms-<group>.svg` (and `algorithms-<group>-seconds.svg` where a gradient learner or mfea-dql takes part); `injections.csv` for mfea-dql; per target task of a dql-transfer experiment `tl-<task>.svg` and the rows of `tl-metrics.csv`; `lineage.parquet` and `ancestry.csv` for all; `report.html`, every table and figure on one page. Every CSV has a Parquet twin with the same columns, one plain number per cell (`schemas/analysis-tables.md`); `analysis.json` lists every file.\n");
     out.md.push_str("\n## Problems\n\n");
@@ -934,6 +950,7 @@ pub fn analyse(inputs: &[PathBuf], out_dir: &Path, options: &AnalyseOptions) -> 
     let html = out.report.html();
     out.file(files::REPORT, &html)?;
     let runs = loaded.experiments.values().map(Vec::len).sum();
+    out.publish()?;
     folder::finish(out_dir, earlier, inputs, runs, &loaded.problems, &out.written)?;
     out.claim(out_dir.join(files::MANIFEST))?;
     folders.keep();
