@@ -1,7 +1,8 @@
 //! What watches a run: the [`Event`] a learner reports, one variant per kind of report, and the
 //! [`Observer`] that receives them. Every consumer (the MCAP recorder, the progress bar, the
 //! hybrid's capture of its own generation, the tests) is one `observe` with a `match`, so a new
-//! kind of event is a new variant here and the compiler finds every place that must handle it.
+//! kind of event is a new variant here and the compiler finds the matches that must handle it;
+//! not [`EventKind::ALL`] or the log's side (see `docs/architecture.md`, "An event").
 //!
 //! Pure: no I/O. Not here: how an event is encoded (see `log`).
 

@@ -262,7 +262,13 @@ impl EventFile {
             Event::TrainingEpisode { episode, .. } => self.scalars.episode(episode),
             Event::Update { update, .. } => self.scalars.update(&update_record(update)),
             Event::Rmp { rmp, .. } => self.scalars.rmp(rmp),
-            _ => return Ok(()),
+            // Every kind listed, so that a new one is a decision here, not a silent skip.
+            Event::Genome(_)
+            | Event::Evaluation { .. }
+            | Event::Mating(_)
+            | Event::Observations { .. }
+            | Event::Injection(_)
+            | Event::Finished(_) => return Ok(()),
         };
         self.write(&points)
     }
@@ -274,7 +280,13 @@ impl EventFile {
             LogEvent::TrainingEpisode(episode) => self.scalars.episode(episode),
             LogEvent::Update(update) => self.scalars.update(update),
             LogEvent::Rmp { rmp, .. } => self.scalars.rmp(rmp),
-            _ => return Ok(()),
+            LogEvent::Run(_)
+            | LogEvent::Genome(_)
+            | LogEvent::Evaluation { .. }
+            | LogEvent::Mating(_)
+            | LogEvent::Observations { .. }
+            | LogEvent::Injection(_)
+            | LogEvent::Finished(_) => return Ok(()),
         };
         self.write(&points)
     }
@@ -354,7 +366,12 @@ pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathB
             | LogEvent::TrainingEpisode(_)
             | LogEvent::Update(_)
             | LogEvent::Rmp { .. } => mirrored.push(event),
-            _ => {}
+            LogEvent::Genome(_)
+            | LogEvent::Evaluation { .. }
+            | LogEvent::Mating(_)
+            | LogEvent::Observations { .. }
+            | LogEvent::Injection(_)
+            | LogEvent::Finished(_) => {}
         }
     }
     let header = header.ok_or_else(|| Error::Corrupt {

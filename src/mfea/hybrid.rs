@@ -276,7 +276,15 @@ impl Observer for Capture<'_> {
                 self.genomes.insert(genome.id, stored);
             }
             Event::Evaluation { evaluation, .. } => self.evaluations.push(evaluation.clone()),
-            _ => {}
+            // Every kind listed, so that a new one is a decision here, not a silent skip.
+            Event::Mating(_)
+            | Event::Rmp { .. }
+            | Event::Observations { .. }
+            | Event::TrainingEpisode { .. }
+            | Event::Update { .. }
+            | Event::Injection(_)
+            | Event::Generation(_)
+            | Event::Finished(_) => {}
         }
         self.inner.observe(event)
     }
