@@ -487,8 +487,14 @@ fn no_table_of_any_algorithm_holds_nan_or_infinity_when_an_environment_gives_the
     // The tables count every run apart: the machine-readable table says how many, per task.
     let returns = std::fs::read_to_string(out.join("analysis/test-returns.csv")).unwrap();
     assert!(returns.lines().any(|l| l.starts_with("dqn-reward,")), "{returns}");
-    // The episodes of a cut test are null in Parquet, and the log reads back everywhere.
+    // A cut test has no mean in policies.json (null, as its returns are in Parquet), and the
+    // log reads back.
     let run = out.join("mfea-reward/run-0");
+    let policies: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("policies.json")).unwrap()).unwrap();
+    let first = &policies["policies"][0];
+    assert!(first["test_mean_return"].is_null() && first["training_fitness"].is_null(), "{first}");
+    assert!(policies["policies"][1]["test_mean_return"].is_f64(), "the healthy task keeps its number");
     let inspected = bridged(&["inspect", s(&run.join("evolve.mcap"))], &[]);
     assert!(inspected.status.success(), "{}", stderr(&inspected));
     assert!(String::from_utf8_lossy(&inspected.stdout).contains("the environment's reward at step 5"));

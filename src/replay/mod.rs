@@ -87,6 +87,9 @@ impl PolicyTest {
 
     /// NaN where an episode was cut (see [`PolicyTest::non_finite`]).
     pub fn mean_return(&self) -> f64 {
+        if self.non_finite().is_some() {
+            return f64::NAN;
+        }
         self.episodes.iter().map(|e| e.ret).sum::<f64>() / self.episodes.len() as f64
     }
 
