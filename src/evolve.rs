@@ -22,7 +22,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use crate::config::{AlgorithmSettings, Pipeline};
 use crate::engine::{Event, EventKind, FinishedEvent, Individual, RmpMatrices};
@@ -206,18 +206,17 @@ pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> R
 }
 
 /// The settings in which two run headers differ, as `path: in the log, in the pipeline`, from
-/// their field-by-field listing (at most a few; the rest counted).
+/// their typed field-by-field values (at most a few; the rest counted).
 fn differences(found: &RunHeader, expected: &RunHeader) -> Vec<String> {
     /// What identifies a run, with names for the listing.
-    #[derive(Debug)]
-    #[allow(dead_code)] // read through Debug
+    #[derive(serde::Serialize)]
     struct Identity<'a> {
         pipeline: &'a str,
         experiment: &'a str,
         run: u32,
         seed: u64,
         run_seed: u64,
-        tasks: &'a [crate::env::TaskSpec],
+        tasks: Vec<String>,
         settings: &'a crate::config::ExperimentSettings,
     }
     let listing = |h: &'_ RunHeader| {
@@ -227,21 +226,35 @@ fn differences(found: &RunHeader, expected: &RunHeader) -> Vec<String> {
             run: h.run_index,
             seed: h.root_seed,
             run_seed: h.run_seed,
-            tasks: &h.tasks,
+            tasks: h.tasks.iter().map(|t| t.name()).collect(),
             settings: &h.settings,
         };
-        fields(&format!("{identity:#?}"))
+        let mut leaves = Vec::new();
+        // Plain data throughout: it always serialises (a failure would only list nothing).
+        if let Ok(value) = serde_json::to_value(&identity) {
+            fields(String::new(), &value, &mut leaves);
+        }
+        leaves
     };
-    let (found, expected) = (listing(found), listing(expected));
-    let mut changed: Vec<String> = found
+    let (found, expected): (BTreeMap<String, String>, BTreeMap<String, String>) =
+        (listing(found).into_iter().collect(), listing(expected).into_iter().collect());
+    let paths: std::collections::BTreeSet<&String> = found.keys().chain(expected.keys()).collect();
+    let said = |value: Option<&String>| value.map_or("none".to_string(), String::clone);
+    let differ: Vec<&String> =
+        paths.into_iter().filter(|path| found.get(*path) != expected.get(*path)).collect();
+    // Below a variant that changed, every field differs: the variant says it.
+    let under_changed = |path: &str| differ.iter().any(|other| path.starts_with(&format!("{other}.")));
+    let mut changed: Vec<String> = differ
         .iter()
-        .zip(&expected)
-        .filter(|(a, b)| a != b)
-        .map(|((path, a), (_, b))| format!("{path}: {a} in the log, {b} in the pipeline"))
+        .filter(|path| !under_changed(path))
+        .map(|path| {
+            format!(
+                "{path}: {} in the log, {} in the pipeline",
+                said(found.get(*path)),
+                said(expected.get(*path))
+            )
+        })
         .collect();
-    if found.len() != expected.len() {
-        changed.push(format!("{} settings in the log, {} in the pipeline", found.len(), expected.len()));
-    }
     const SHOWN: usize = 4;
     if changed.len() > SHOWN {
         let more = changed.len() - SHOWN;
@@ -251,41 +264,29 @@ fn differences(found: &RunHeader, expected: &RunHeader) -> Vec<String> {
     changed
 }
 
-/// Each leaf of a `{:#?}` listing as (its path: field names, and `[i]` for list items; its value).
-fn fields(listing: &str) -> Vec<(String, String)> {
-    // Per open level: its name, and for a list or tuple the count of its items so far.
-    let mut open: Vec<(String, Option<usize>)> = Vec::new();
-    let mut leaves = Vec::new();
-    for line in listing.lines().skip(1) {
-        let line = line.trim().trim_end_matches(',');
-        if line.is_empty() {
-            continue;
+/// Each leaf of `value` as (its path: field names and variant names joined by `.`, `[i]` for
+/// list items; its value), fields in name order. An enum's variant is a leaf of its own where
+/// it carries nothing, else a level named after it.
+fn fields(path: String, value: &serde_json::Value, leaves: &mut Vec<(String, String)>) {
+    use serde_json::Value;
+    let join = |name: &str| if path.is_empty() { name.to_string() } else { format!("{path}.{name}") };
+    match value {
+        // An enum's variant that carries fields (`{"Amfea": {...}}`: field names are snake case):
+        // the variant is a leaf, and its fields are below it.
+        Value::Object(members)
+            if members.len() == 1 && members.keys().all(|k| k.starts_with(|c: char| c.is_uppercase())) =>
+        {
+            let (variant, inner) = members.iter().next().expect("one member");
+            leaves.push((path.clone(), format!("{variant:?}")));
+            fields(join(variant), inner, leaves);
         }
-        if matches!(line, "}" | "]" | ")") {
-            open.pop();
-            continue;
+        Value::Object(members) => members.iter().for_each(|(name, v)| fields(join(name), v, leaves)),
+        Value::Array(items) => {
+            items.iter().enumerate().for_each(|(i, v)| fields(format!("{path}[{i}]"), v, leaves))
         }
-        let (name, value) = match line.split_once(": ") {
-            Some((name, value)) if !name.contains([' ', '"']) => (name.to_string(), value),
-            _ => match open.last_mut() {
-                Some((_, Some(items))) => {
-                    *items += 1;
-                    (format!("[{}]", *items - 1), line)
-                }
-                _ => (String::new(), line),
-            },
-        };
-        // A list or tuple numbers its items; a struct or variant (`Name {`, `Name(`) names them.
-        let list = value == "[" || value == "(";
-        if list || value.ends_with(['{', '(', '[']) {
-            open.push((name, list.then_some(0)));
-        } else {
-            let mut path: Vec<&str> = open.iter().map(|(n, _)| n.as_str()).chain([name.as_str()]).collect();
-            path.retain(|p| !p.is_empty());
-            leaves.push((path.join(".").replace(".[", "["), value.to_string()));
-        }
+        Value::String(text) => leaves.push((path, format!("{text:?}"))),
+        leaf => leaves.push((path, leaf.to_string())),
     }
-    leaves
 }
 
 /// Refuses a partial log whose `/run` message is another run's, or whose `/run` message cannot
@@ -756,27 +757,43 @@ fn finish_run(
 mod tests {
     #[test]
     fn a_listing_names_each_leaf_by_its_path() {
-        #[derive(Debug)]
-        #[allow(dead_code)]
+        #[derive(serde::Serialize)]
         struct Inner {
             rmp: f64,
             hidden: Vec<usize>,
         }
-        #[derive(Debug)]
-        #[allow(dead_code)]
+        #[derive(serde::Serialize)]
+        enum Kind {
+            Plain,
+            With(Inner),
+        }
+        #[derive(serde::Serialize)]
         struct Outer {
             episodes: u32,
             mfea: Inner,
             pair: (u8, u8),
             learner: Option<Inner>,
+            kind: Kind,
+            other: Kind,
         }
         let inner = || Inner { rmp: 0.3, hidden: vec![16, 8] };
-        let value = Outer { episodes: 3, mfea: inner(), pair: (1, 2), learner: Some(inner()) };
-        let leaves = super::fields(&format!("{value:#?}"));
+        let value = Outer {
+            episodes: 3,
+            mfea: inner(),
+            pair: (1, 2),
+            learner: Some(inner()),
+            kind: Kind::Plain,
+            other: Kind::With(inner()),
+        };
+        let mut leaves = Vec::new();
+        super::fields(String::new(), &serde_json::to_value(&value).unwrap(), &mut leaves);
         let paths: Vec<&str> = leaves.iter().map(|(p, _)| p.as_str()).collect();
-        let expected = ["episodes", "mfea.rmp", "mfea.hidden[0]", "mfea.hidden[1]", "pair[0]", "pair[1]"];
-        assert_eq!(paths[..6], expected);
-        assert_eq!(paths[6..], ["learner.rmp", "learner.hidden[0]", "learner.hidden[1]"]);
-        assert_eq!(leaves[2].1, "16");
+        let expected = ["episodes", "kind", "learner.hidden[0]", "learner.hidden[1]", "learner.rmp"];
+        assert_eq!(paths[..5], expected);
+        assert_eq!(paths[5..8], ["mfea.hidden[0]", "mfea.hidden[1]", "mfea.rmp"]);
+        assert_eq!(paths[8..12], ["other", "other.With.hidden[0]", "other.With.hidden[1]", "other.With.rmp"]);
+        assert_eq!(paths[12..], ["pair[0]", "pair[1]"]);
+        assert_eq!(leaves[8].1, "\"With\"");
+        assert_eq!((leaves[1].1.as_str(), leaves[5].1.as_str()), ("\"Plain\"", "16"));
     }
 }

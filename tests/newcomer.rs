@@ -238,6 +238,21 @@ fn a_log_of_other_settings_is_refused_naming_the_setting_that_changed_and_force_
     assert!(said.contains("pass --force to evolve it again"), "{said}");
     assert!(said.contains("settings.episodes: 3 in the log, 4 in the pipeline"), "{said}");
     assert!(!said.contains("fingerprint"), "{said}");
+    // Another algorithm: the variant that changed is named, not every field below it.
+    std::fs::write(
+        &file,
+        SMALL.replace("tasks = [\"cartpole:A\"]\n", "tasks = [\"cartpole:A\"]\nalgorithm = \"mfea2\"\n"),
+    )
+    .unwrap();
+    let said = stderr(&run_in(dir.path(), &["pipeline", s(&file), "--out", s(&out), "--quiet"]));
+    assert!(
+        said.contains(
+            "settings.algorithm.Evolution.algorithm: \"Mfea\" in the log, \"Mfea2\" in the pipeline"
+        ),
+        "{said}"
+    );
+    assert!(!said.contains("none in the"), "{said}");
+    std::fs::write(&file, SMALL.replace("episodes = 3", "episodes = 4")).unwrap();
     let log = out.join("alone/run-0/evolve.mcap");
     let before = std::fs::read(&log).unwrap();
     ok(run_in(dir.path(), &["pipeline", s(&file), "--out", s(&out), "--force", "--quiet"]));

@@ -71,7 +71,7 @@ pub struct Experiment {
 }
 
 /// Every setting of an experiment, defaults applied.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ExperimentSettings {
     /// The learner the experiment runs, with its own settings only.
     pub algorithm: AlgorithmSettings,
@@ -88,7 +88,7 @@ pub struct ExperimentSettings {
 /// Which learner an experiment runs, carrying that learner's settings and no other's.
 // One per experiment, read far more than moved: boxing the hybrid's would only add a deref.
 #[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub enum AlgorithmSettings {
     /// MFEA or one of its variants (`mfea`, `mfea2`, `amfea`, `sequential-transfer`: see
     /// [`MfeaSettings::algorithm`]).

@@ -43,7 +43,7 @@ use crate::rng::{Purpose, Rng, derive_seed, rng_for};
 use crate::{Error, Result};
 
 /// The settings every gradient learner shares; see [`GradientSettings::new`] for defaults.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrainingSettings {
     /// The training budget in env steps.
     pub steps: u64,
@@ -102,14 +102,14 @@ impl TrainingSettings {
 }
 
 /// The DQN learner's own settings; the defaults are the paper's code's.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct DqnSettings {
     pub update: DqnOptions,
     pub exploration: DiscreteExploration,
 }
 
 /// The DDPG learner's own settings; the defaults are the paper's code's.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct DdpgSettings {
     pub update: DdpgOptions,
     /// The critic's hidden widths over [action, observation].
@@ -136,7 +136,7 @@ impl Default for DdpgSettings {
 }
 
 /// Which gradient learner, with its own options.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub enum GradientAlgorithm {
     Dqn(DqnSettings),
     Ddpg(DdpgSettings),
@@ -150,7 +150,7 @@ pub enum GradientAlgorithm {
 
 /// `multitask-dql`'s options: each task is trained by the learner of its action space with the
 /// run's shared training settings (`steps` per task).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct MultitaskSettings {
     /// The first `shared_layers` layers are one trunk (see `trunk`); false: independent tasks.
     pub shared_trunk: bool,
@@ -173,7 +173,7 @@ impl Default for MultitaskSettings {
 
 /// `dql-transfer`'s options. Each task is trained by the learner of its action space (DQN for
 /// discrete actions, DDPG for continuous ones) with the run's shared training settings.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TransferSettings {
     /// The source task's index.
     pub source: usize,
@@ -236,7 +236,7 @@ impl GradientAlgorithm {
 }
 
 /// A gradient learner's whole configuration.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GradientSettings {
     /// Shared by every task's training; under `dql-transfer` its `steps` is unused (the
     /// phases' budgets are `source_steps` and `target_steps`).

@@ -75,7 +75,7 @@ use crate::{Error, Result};
 pub const HYBRID_NAME: &str = "mfea-dql";
 
 /// mfea-dql's options beside its MFEA's (see the module docs).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct HybridSettings {
     /// Replay memory of each DQN task (transitions).
     pub memory: usize,

@@ -39,7 +39,7 @@ pub use crate::engine::{NoObserver, Observer, Observers};
 use crate::{Error, Result};
 
 /// How the initial population is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum InitialEvaluation {
     /// As the paper's code: individual `i` gets skill factor `i mod K` and is evaluated on
     /// that task only.
@@ -63,7 +63,7 @@ impl InitialEvaluation {
 }
 
 /// How parents + offspring are cut back to the population size.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum Selection {
     /// The paper's: the best by scalar fitness.
     #[default]
@@ -86,7 +86,7 @@ impl Selection {
 }
 
 /// The variation operators of the MFEA.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum Operators {
     /// Gupta et al.'s, the paper's and the CEC 2017 benchmark kit's: SBX on every gene (no
     /// variable swap), both crossover children mutated, each imitating a random parent's task;
@@ -114,7 +114,7 @@ impl Operators {
 }
 
 /// Which algorithm evolves the tasks, with its own options.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub enum Algorithm {
     /// The paper's MFEA: one fixed `rmp` for every pair of tasks.
     #[default]
@@ -162,7 +162,7 @@ impl Algorithm {
 }
 
 /// What the evaluations' policies read.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub enum Observations {
     /// The environment's observations as they are (the paper).
     #[default]
@@ -187,7 +187,7 @@ impl Observations {
 }
 
 /// The algorithm's settings; [`MfeaSettings::default`] is the paper's.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct MfeaSettings {
     /// The whole population (not per task): 100.
     pub population: usize,

@@ -23,7 +23,7 @@ use crate::engine::{Learner, Observer};
 use crate::{Error, Result};
 
 /// The options of sequential transfer.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SequentialOptions {
     /// The source task's index.
     pub source: usize,

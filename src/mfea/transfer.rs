@@ -40,7 +40,7 @@ pub struct LayerTransfer {
 /// does when a pair does not cross: without it those children are near-copies of their parent
 /// (mutation at 1/|X^U| changes about one gene). Both chosen on a tuning seed (7) on the
 /// paper's pendulum experiment (`analysis/beyond.md`); the reported runs use other seeds.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct AmfeaOptions {
     pub rmp_min: f64,
     pub rmp_max: f64,

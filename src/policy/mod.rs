@@ -31,7 +31,7 @@ use crate::env::{EnvKind, TaskSpec};
 use crate::{Error, Result};
 
 /// The hidden layers' activation; the output layer is always linear.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize)]
 pub enum Activation {
     #[default]
     Relu,

@@ -11,7 +11,7 @@
 use super::nets::{Gradients, Network};
 
 /// Adam's settings; the default is Keras'.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct AdamOptions {
     pub learning_rate: f32,
     pub beta1: f32,

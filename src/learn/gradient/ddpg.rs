@@ -26,7 +26,7 @@ use super::memory::Batch;
 use super::nets::{Gradients, Network};
 
 /// The update's settings; the default is the paper's code.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DdpgOptions {
     pub gamma: f32,
     /// Soft target updates: `target = (1 - tau) target + tau online` after each step.

@@ -21,7 +21,7 @@ use super::nets::{Gradients, Network};
 use super::pack::{Pack, interleave, lane_matrix, shape_of};
 
 /// How the target network follows the online one.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum TargetUpdate {
     /// After every update: `target = (1 - tau) target + tau online` (keras-rl's
     /// `target_model_update < 1`; the paper's code: 0.01).
@@ -31,7 +31,7 @@ pub enum TargetUpdate {
 }
 
 /// The update's settings; the default is the paper's code.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DqnOptions {
     pub gamma: f32,
     /// Double DQN: the online network picks the next action, the target network values it.

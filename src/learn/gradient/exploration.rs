@@ -11,7 +11,7 @@ use crate::detmath::exp;
 use crate::rng::{Rng, below, standard_normal, unit_f64};
 
 /// How a discrete-action learner picks its actions while training.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum DiscreteExploration {
     /// Sample from `softmax(clip(Q / tau, -clip, clip))` (keras-rl's `BoltzmannQPolicy`).
     Boltzmann { tau: f64, clip: f64 },
