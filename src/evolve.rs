@@ -116,8 +116,8 @@ pub fn plan(pipeline: &Pipeline, options: &EvolveOptions) -> Result<Vec<RunJob>>
     for (index, experiment) in pipeline.experiments.iter().enumerate() {
         if jobs.iter().any(|j| j.experiment == index) {
             let what = format!("a generation of `{}`", experiment.name);
-            let bytes = experiment.generation_bytes()?;
-            crate::footprint::check(&what, bytes, limit, experiment.memory_hint()?)?;
+            let (bytes, hint) = experiment.generation_estimate()?;
+            crate::footprint::check(&what, bytes, limit, hint)?;
         }
     }
     Ok(jobs)

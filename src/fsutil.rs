@@ -234,13 +234,19 @@ pub fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes `bytes` to `path`, complete or not at all (see [`AtomicFile`]).
 pub fn write_whole(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<()> {
+    write_closed(path, bytes, overwrite)?.commit()
+}
+
+/// `bytes` written whole for `path`, still under a temporary name: published by
+/// [`ClosedFile::commit`], with others written the same way.
+pub fn write_closed(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<ClosedFile> {
     let mut file = AtomicFile::create(path, overwrite)?;
     std::io::Write::write_all(&mut file, bytes).map_err(|cause| Error::Io {
         what: "cannot write",
         path: path.to_path_buf(),
         cause,
     })?;
-    file.commit()
+    file.close()
 }
 
 /// A file being written; call [`AtomicFile::commit`] to publish it. Dropping it uncommitted

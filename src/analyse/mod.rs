@@ -55,7 +55,7 @@ use report::Report;
 
 use crate::config::AlgorithmSettings;
 use crate::env::TaskSpec;
-use crate::fsutil::{AtomicFile, ClosedFile, Overwrite};
+use crate::fsutil::{ClosedFile, Overwrite};
 use crate::log::{RunLog, read_header, read_log_summary};
 use crate::mfea::MfeaSettings;
 use crate::replay::find_logs;
@@ -751,11 +751,8 @@ impl Outputs<'_> {
 
     /// Writes `text` for `dir/name` (published with the rest) and notes the file.
     fn file(&mut self, name: &str, text: &str) -> Result<()> {
-        use std::io::Write;
         let path = self.claim(self.dir.join(name))?;
-        let mut file = AtomicFile::create(&path, Overwrite::Replace)?;
-        file.write_all(text.as_bytes()).map_err(|cause| Error::Io { what: "cannot write", path, cause })?;
-        self.pending.push(file.close()?);
+        self.pending.push(crate::fsutil::write_closed(&path, text.as_bytes(), Overwrite::Replace)?);
         Ok(())
     }
 

@@ -41,19 +41,21 @@ pub struct GenerationProgress<'a> {
     tasks: Vec<String>,
     /// Generations of this run already counted on the bar.
     counted: u64,
-    /// Not quiet, and stderr is no terminal: plain lines instead of the bar.
-    plain: bool,
+    /// Not quiet, and stderr is no terminal: plain lines, at most one per interval, instead
+    /// of the bar.
+    plain: Option<Duration>,
 }
 
 impl<'a> GenerationProgress<'a> {
     pub fn new(bar: &'a ProgressBar, tasks: Vec<String>, quiet: bool) -> Self {
-        Self { bar, tasks, counted: 0, plain: !quiet && !std::io::stderr().is_terminal() }
+        let plain = (!quiet && !std::io::stderr().is_terminal()).then(line_interval);
+        Self { bar, tasks, counted: 0, plain }
     }
 
     /// A plain line, if the last one is old enough.
-    fn line(&self, best: &str) {
+    fn line(&self, best: &str, interval: Duration) {
         let mut last = LAST_LINE.lock().unwrap_or_else(|p| p.into_inner());
-        if last.is_some_and(|at| at.elapsed() < line_interval()) {
+        if last.is_some_and(|at| at.elapsed() < interval) {
             return;
         }
         *last = Some(Instant::now());
@@ -85,8 +87,8 @@ impl Observer for GenerationProgress<'_> {
         let best: Vec<String> =
             event.best.iter().zip(&self.tasks).map(|(b, t)| format!("{t} {:.1}", b.fitness)).collect();
         self.bar.set_message(best.join(", "));
-        if self.plain {
-            self.line(&best.join(", "));
+        if let Some(interval) = self.plain {
+            self.line(&best.join(", "), interval);
         }
         Ok(())
     }

@@ -13,14 +13,17 @@ impl Experiment {
     /// (every episode's result, in memory and encoded for the log) and the genes of parents,
     /// offspring and their queued log messages.
     pub fn generation_bytes(&self) -> Result<u64> {
-        Ok(self.memory_parts()?.iter().fold(0u64, |sum, (_, bytes)| sum.saturating_add(*bytes)))
+        Ok(self.generation_estimate()?.0)
     }
 
-    /// What lowers the part of [`Experiment::generation_bytes`] that is the largest: the
-    /// settings that part grows with.
-    pub fn memory_hint(&self) -> Result<&'static str> {
+    /// [`Experiment::generation_bytes`], and what lowers its largest part: the settings that
+    /// part grows with.
+    pub fn generation_estimate(&self) -> Result<(u64, &'static str)> {
         let parts = self.memory_parts()?;
-        Ok(parts.iter().max_by_key(|(_, bytes)| *bytes).map_or("lower `population` or `episodes`", |p| p.0))
+        let bytes = parts.iter().fold(0u64, |sum, (_, bytes)| sum.saturating_add(*bytes));
+        let hint =
+            parts.iter().max_by_key(|(_, bytes)| *bytes).map_or("lower `population` or `episodes`", |p| p.0);
+        Ok((bytes, hint))
     }
 
     /// The parts of a generation's memory, each with the advice that lowers it.

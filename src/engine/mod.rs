@@ -154,16 +154,18 @@ impl Observer for NonFiniteWatch<'_> {
             && let Event::Evaluation { generation, evaluation } = event
             && !evaluation.mean.is_finite()
         {
-            let quantity = match evaluation.non_finite() {
-                Some((episode, cut)) => format!(
-                    "{} (genome {}, evaluation episode from seed {})",
-                    cut.quantity_at(),
-                    evaluation.genome_id,
-                    episode.seed
+            let (quantity, value) = match evaluation.non_finite() {
+                Some((episode, cut)) => (
+                    format!(
+                        "{} (genome {}, evaluation episode from seed {})",
+                        cut.quantity_at(),
+                        evaluation.genome_id,
+                        episode.seed
+                    ),
+                    cut.value,
                 ),
-                None => format!("evaluation return (genome {})", evaluation.genome_id),
+                None => (format!("evaluation return (genome {})", evaluation.genome_id), evaluation.mean),
             };
-            let value = evaluation.non_finite().map_or(evaluation.mean, |(_, cut)| cut.value);
             self.found =
                 Some(Divergence { iteration: generation, task: evaluation.task, update: 0, quantity, value });
         }

@@ -662,25 +662,15 @@ impl<'e> GradientLearner<'e> {
                     "one task per experiment with a gradient learner (train several tasks as several experiments)",
                 );
             }
-            GradientAlgorithm::Dqn(_) if tasks[0].discrete_actions().is_none() => {
-                let (learner, instead, task) = ("dqn", "ddpg", tasks[0].name());
-                return Err(Error::WrongActions {
-                    learner,
-                    takes: "discrete",
-                    task,
-                    has: "continuous",
-                    instead,
-                });
-            }
-            GradientAlgorithm::Ddpg(_) if tasks[0].discrete_actions().is_some() => {
-                let (learner, instead, task) = ("ddpg", "dqn", tasks[0].name());
-                return Err(Error::WrongActions {
-                    learner,
-                    takes: "continuous",
-                    task,
-                    has: "discrete",
-                    instead,
-                });
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_)
+                if matches!(settings.algorithm, GradientAlgorithm::Dqn(_))
+                    != tasks[0].discrete_actions().is_some() =>
+            {
+                let [(learner, takes), (instead, has)] = match settings.algorithm {
+                    GradientAlgorithm::Dqn(_) => [("dqn", "discrete"), ("ddpg", "continuous")],
+                    _ => [("ddpg", "continuous"), ("dqn", "discrete")],
+                };
+                return Err(Error::WrongActions { learner, takes, task: tasks[0].name(), has, instead });
             }
             GradientAlgorithm::Multitask(m) if m.ddpg_memory == 0 => {
                 return invalid("memory", "0".into(), "at least 1");
