@@ -73,6 +73,15 @@ pub enum Error {
     #[error("no experiment `{name}` in the pipeline (known: {known})")]
     UnknownExperiment { name: String, known: String },
 
+    #[error("unknown log channel `{name}` (known: {known})")]
+    UnknownChannel { name: String, known: String },
+
+    #[error("vector environment of `{task}`: {reason}")]
+    VectorTask { task: String, reason: String },
+
+    #[error("{env}: {reason}")]
+    VectorAction { env: &'static str, reason: String },
+
     #[error("`{}` belongs to another run: it holds {found}, made under other settings than this pipeline's {expected} ({changed})", path.display())]
     ForeignLog { path: PathBuf, found: String, expected: String, changed: String },
 

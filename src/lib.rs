@@ -46,5 +46,6 @@ pub mod run_folder;
 pub mod shard;
 pub mod simulate;
 pub mod vecmath;
+pub mod vector;
 
 pub use error::{Error, Result};

@@ -113,6 +113,18 @@ pub fn uniform(rng: &mut Rng, low: f64, high: f64) -> f64 {
     low + (high - low) * unit_f64(rng)
 }
 
+/// A source of uniform draws in `[low, high)`: what an environment's reset reads. Ours ([`Rng`])
+/// for runs; numpy's PCG64 (`vector`) where a reset must be Gymnasium's for the same seed.
+pub trait Uniform {
+    fn uniform(&mut self, low: f64, high: f64) -> f64;
+}
+
+impl Uniform for Rng {
+    fn uniform(&mut self, low: f64, high: f64) -> f64 {
+        uniform(self, low, high)
+    }
+}
+
 /// FNV-1a, 64 bits: a stable hash of a name for seed keys.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))

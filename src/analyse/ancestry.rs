@@ -117,6 +117,54 @@ impl Ancestry {
         Ok(Self { genome_id, tasks, ancestors, cross_task_matings })
     }
 
+    /// As a table, one row per ancestor in [`Ancestry::ancestors`]' order: `genome_id`,
+    /// `depth`, `generation`, `operator`, `parents` (a list), `skill_factor`, `task`, `fitness`
+    /// (null if never evaluated) and `crosses_tasks` (its parents are of another task).
+    pub fn to_batch(&self) -> arrow_array::RecordBatch {
+        use arrow_array::builder::{ListBuilder, UInt64Builder};
+        use arrow_array::{ArrayRef, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
+        use arrow_schema::{DataType, Field, Schema};
+        use std::sync::Arc;
+        let rows = &self.ancestors;
+        let skill: HashMap<u64, usize> = rows.iter().map(|a| (a.genome_id, a.skill_factor)).collect();
+        let mut parents =
+            ListBuilder::new(UInt64Builder::new()).with_field(Field::new("item", DataType::UInt64, false));
+        for ancestor in rows {
+            parents.values().append_slice(&ancestor.parents);
+            parents.append(true);
+        }
+        let columns: Vec<(&str, ArrayRef, bool)> = vec![
+            ("genome_id", Arc::new(UInt64Array::from_iter_values(rows.iter().map(|a| a.genome_id))), false),
+            ("depth", Arc::new(UInt32Array::from_iter_values(rows.iter().map(|a| a.depth))), false),
+            ("generation", Arc::new(UInt32Array::from_iter_values(rows.iter().map(|a| a.generation))), false),
+            ("operator", Arc::new(StringArray::from_iter_values(rows.iter().map(|a| a.operator))), false),
+            ("parents", Arc::new(parents.finish()), false),
+            (
+                "skill_factor",
+                Arc::new(UInt32Array::from_iter_values(rows.iter().map(|a| a.skill_factor as u32))),
+                false,
+            ),
+            ("task", Arc::new(StringArray::from_iter_values(rows.iter().map(|a| a.task.as_str()))), false),
+            ("fitness", Arc::new(Float64Array::from_iter(rows.iter().map(|a| a.fitness))), true),
+            (
+                "crosses_tasks",
+                Arc::new(BooleanArray::from_iter(
+                    rows.iter()
+                        .map(|a| Some(a.parents.iter().any(|p| skill.get(p) != Some(&a.skill_factor)))),
+                )),
+                false,
+            ),
+        ];
+        let schema = Schema::new(
+            columns
+                .iter()
+                .map(|(name, array, nullable)| Field::new(*name, array.data_type().clone(), *nullable))
+                .collect::<Vec<_>>(),
+        );
+        let arrays = columns.into_iter().map(|(_, array, _)| array).collect();
+        arrow_array::RecordBatch::try_new(Arc::new(schema), arrays).expect("columns built to their schema")
+    }
+
     /// The traced genome itself.
     pub fn root(&self) -> &Ancestor {
         &self.ancestors[0]

@@ -25,7 +25,51 @@ mod simulate;
 mod tensorboard;
 mod verify_math;
 
+use std::ffi::OsString;
+
 use clap::{Parser, Subcommand};
+
+/// The whole command line, for the binary and the Python package's `mfea-rl` script alike:
+/// parses `args` (the program name first), runs the subcommand, and reports an error with its
+/// chain and hint. Returns the exit status a shell expects.
+pub fn main(args: impl IntoIterator<Item = OsString>) -> u8 {
+    match Cli::parse_from(args).run() {
+        Ok(()) => 0,
+        Err(error) => {
+            eprintln!("error: {}", failure_message(&error));
+            // As a shell reports a process ended by the signal that stopped it.
+            match error.downcast_ref::<mfea_rl::Error>() {
+                Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {
+                    mfea_rl::interrupt::exit_status()
+                }
+                _ => 1,
+            }
+        }
+    }
+}
+
+/// An error as the command line reports it: its chain, then what to do in flags.
+pub fn failure_message(error: &anyhow::Error) -> String {
+    let hint = error.downcast_ref::<mfea_rl::Error>().and_then(hint).unwrap_or("");
+    format!("{}{hint}", chain(error))
+}
+
+/// The error and each of its causes, `a: b: c`, leaving out a cause its message already says (an
+/// I/O error's message quotes the operating system's, which is also its source).
+fn chain(error: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in error.chain() {
+        let said = cause.to_string();
+        if text.contains(&said) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&said);
+    }
+    text
+}
 
 /// Evolutionary multitask reinforcement learning (MFEA) with recorded, replayable logs.
 #[derive(Debug, Parser)]
@@ -59,7 +103,7 @@ enum Command {
 
 /// What to do about an error, in the command line's terms: the flag that resolves it. The
 /// library's messages stop before it (a library user has no flags).
-pub fn hint(error: &mfea_rl::Error) -> Option<&'static str> {
+fn hint(error: &mfea_rl::Error) -> Option<&'static str> {
     use mfea_rl::Error;
     Some(match error {
         Error::ForeignLog { .. } => "; move it away, use another --out, or pass --force to evolve it again",

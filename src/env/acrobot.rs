@@ -12,7 +12,7 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
-use crate::rng::{Rng, uniform};
+use crate::rng::Uniform;
 use crate::vecmath::pymath::py_square;
 use crate::vecmath::{Real, Wide};
 
@@ -286,9 +286,9 @@ impl Dynamics for Acrobot {
     type Shared = AcrobotTrig;
     const KIND: EnvKind = EnvKind::Acrobot;
 
-    fn reset(&self, rng: &mut Rng) -> Self::State {
+    fn reset(&self, rng: &mut impl Uniform) -> Self::State {
         // Gymnasium stores the reset state as float32.
-        std::array::from_fn(|_| uniform(rng, -0.1, 0.1) as f32 as f64)
+        std::array::from_fn(|_| rng.uniform(-0.1, 0.1) as f32 as f64)
     }
 
     fn shared(&self, s: &Self::State) -> AcrobotTrig {

@@ -6,7 +6,7 @@ use super::params::physical_params;
 use super::{
     ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each, step_then_trig,
 };
-use crate::rng::{Rng, uniform};
+use crate::rng::Uniform;
 
 physical_params! {
     /// CartPole's constants, named as Gymnasium's attributes.
@@ -103,8 +103,8 @@ impl Dynamics for CartPole {
     type Shared = CartPoleTrig;
     const KIND: EnvKind = EnvKind::CartPole;
 
-    fn reset(&self, rng: &mut Rng) -> Self::State {
-        std::array::from_fn(|_| uniform(rng, -0.05, 0.05))
+    fn reset(&self, rng: &mut impl Uniform) -> Self::State {
+        std::array::from_fn(|_| rng.uniform(-0.05, 0.05))
     }
 
     fn shared(&self, state: &Self::State) -> CartPoleTrig {

@@ -28,7 +28,7 @@ pub use pendulum::{Pendulum, PendulumParams};
 pub use registry::{ActionSpace, Builtin, Env, EnvKind, EnvSpec, PhysicalParams};
 pub use spec::{Runner, TaskSpec};
 
-use crate::rng::Rng;
+use crate::rng::Uniform;
 use crate::vecmath::VectorLibm;
 use crate::{Error, Result};
 
@@ -58,7 +58,7 @@ pub trait Dynamics {
     const KIND: EnvKind;
 
     /// A state from Gymnasium's reset distribution, drawn from `rng`.
-    fn reset(&self, rng: &mut Rng) -> Self::State;
+    fn reset(&self, rng: &mut impl Uniform) -> Self::State;
     fn shared(&self, state: &Self::State) -> Self::Shared;
     /// The observation Gymnasium returns for `state` (float64 state cast to float32).
     fn observe_shared(&self, state: &Self::State, shared: &Self::Shared) -> Self::Obs;

@@ -16,7 +16,7 @@
 
 use super::params::physical_params;
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Transition};
-use crate::rng::{Rng, uniform};
+use crate::rng::Uniform;
 use crate::vecmath::pymath::{np_clip, py_square};
 
 const MIN_POSITION: f64 = -1.2;
@@ -50,8 +50,8 @@ physical_params! {
 }
 
 /// The hill's reset: position uniform in `[-0.6, -0.4)`, at rest.
-fn reset_values(rng: &mut Rng) -> [f64; 2] {
-    [uniform(rng, -0.6, -0.4), 0.0]
+fn reset_values(rng: &mut impl Uniform) -> [f64; 2] {
+    [rng.uniform(-0.6, -0.4), 0.0]
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -107,7 +107,7 @@ impl Dynamics for MountainCar {
     type Shared = ();
     const KIND: EnvKind = EnvKind::MountainCar;
 
-    fn reset(&self, rng: &mut Rng) -> Self::State {
+    fn reset(&self, rng: &mut impl Uniform) -> Self::State {
         reset_values(rng)
     }
 
@@ -280,7 +280,7 @@ impl Dynamics for MountainCarContinuous {
     type Shared = ();
     const KIND: EnvKind = EnvKind::MountainCarContinuous;
 
-    fn reset(&self, rng: &mut Rng) -> Self::State {
+    fn reset(&self, rng: &mut impl Uniform) -> Self::State {
         CarState { values: reset_values(rng), float32: false }
     }
 

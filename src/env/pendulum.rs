@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 
 use super::params::physical_params;
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
-use crate::rng::{Rng, uniform};
+use crate::rng::Uniform;
 use crate::vecmath::pymath::{np_clip, py_square};
 use crate::vecmath::{Real, Wide};
 
@@ -146,8 +146,8 @@ impl Dynamics for Pendulum {
     type Shared = PendulumTrig;
     const KIND: EnvKind = EnvKind::Pendulum;
 
-    fn reset(&self, rng: &mut Rng) -> Self::State {
-        [uniform(rng, -PI, PI), uniform(rng, -1.0, 1.0)]
+    fn reset(&self, rng: &mut impl Uniform) -> Self::State {
+        [rng.uniform(-PI, PI), rng.uniform(-1.0, 1.0)]
     }
 
     fn shared(&self, state: &Self::State) -> PendulumTrig {

@@ -22,6 +22,7 @@ mod genes;
 mod provenance;
 mod reader;
 mod recorder;
+mod tables;
 mod tensorboard;
 
 /// The protobuf types generated from `schemas/mfea_rl/v1/log.proto`.
@@ -40,6 +41,7 @@ pub use reader::{
     read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};
+pub use tables::{LogTables, ProtoValue, TableOptions, TableReader, read_tables};
 pub use tensorboard::{
     EVENT_FILE, EventFile, Scalar, Scalars, check_mirrors, mirror_log, recorded_seconds, run_dir,
 };

@@ -62,6 +62,14 @@ pub fn libm_pow_2(x: f64) -> f64 {
     x.powf(black_box(2.0))
 }
 
+/// numpy's `x ** 2` of a float32 scalar: libm's `powf(x, 2.0f)`, which is not always the
+/// correctly rounded `x * x` (`-0.6819361f32` squares to `0.46503684`, one ulp above). Rare
+/// enough, and only on the Gymnasium-compatible float32 path (`vector`), to call every time.
+#[inline(never)]
+pub fn libm_powf_2(x: f32) -> f32 {
+    x.powf(black_box(2.0))
+}
+
 /// `a % b` for Python floats and numpy float64 (`npy_divmod`): the result takes b's sign.
 #[inline]
 pub fn py_mod(a: f64, b: f64) -> f64 {

@@ -1,0 +1,904 @@
+//! A log's messages as Arrow record batches, one table per channel: what a dataframe reads.
+//!
+//! The columns follow the protobuf schema itself, so every message type has its table without
+//! code of its own: each field is a column of its name (a repeated field a list column, a
+//! message field a struct column, an enum its value's name), after two columns of the MCAP
+//! message header, `log_time` and `sequence`. A message decodes here exactly as a protobuf
+//! reader decodes it from the same bytes (proto3 defaults for absent fields, the last value of
+//! a scalar written twice). The one addition: a genome written with compact genes
+//! (`--compact-genes`) has its `genes` column rebuilt, so the column always holds the genes.
+//!
+//! The file is read through [`LogReader`], so damaged, truncated and foreign files are refused
+//! with the messages every command gives, and a log still being written can be read up to its
+//! last complete generation ([`TableOptions::partial`]).
+//!
+//! Not here: the typed events (`reader`), or any file format but the log.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::builder::{ArrayBuilder, BooleanBuilder, PrimitiveBuilder, StringBuilder};
+use arrow_array::types::{Float32Type, Float64Type, Int32Type, Int64Type, UInt32Type, UInt64Type};
+use arrow_array::{Array as _, ArrayRef, ListArray, RecordBatch, StructArray};
+use arrow_schema::{DataType, Field, Fields, Schema, SchemaRef};
+use prost::Message as _;
+use prost_types::field_descriptor_proto::{Label, Type};
+
+use super::reader::{LogEvent, LogReader, require_log};
+use super::{DESCRIPTOR_SET, Topic};
+use crate::{Error, Result};
+
+/// How to read a log into tables.
+#[derive(Debug, Clone, Default)]
+pub struct TableOptions {
+    /// The channels to read (`/genomes`, `genomes`); `None` reads every one. `/run` is always
+    /// read, as the other messages are checked against it.
+    pub topics: Option<Vec<String>>,
+    /// Keep what a log still being written (or cut off) holds up to its last complete
+    /// generation, instead of refusing it; [`LogTables::cut`] then says what ended the reading.
+    pub partial: bool,
+    /// Rows per batch of [`TableReader`]; 0 means 65,536.
+    pub batch_rows: usize,
+}
+
+/// A whole log as tables.
+#[derive(Debug, Clone)]
+pub struct LogTables {
+    /// The `/run` message, as a tree of its fields.
+    pub run: ProtoValue,
+    /// Every channel read, in [`Topic::ALL`]'s order, with its rows (possibly none).
+    pub tables: Vec<(Topic, RecordBatch)>,
+    /// With [`TableOptions::partial`]: why the reading stopped before the log's end.
+    pub cut: Option<String>,
+}
+
+/// A decoded protobuf value, for the `/run` message (one message: a tree, not a table).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProtoValue {
+    Double(f64),
+    Float(f32),
+    Int(i64),
+    UInt(u64),
+    Bool(bool),
+    Text(String),
+    Bytes(Vec<u8>),
+    /// An enum value by its name (its number where the schema names none).
+    Enum(String),
+    List(Vec<ProtoValue>),
+    /// A message's fields in schema order; an absent message field is `None`.
+    Message(Vec<(String, Option<ProtoValue>)>),
+}
+
+/// Reads a whole log into one table per channel.
+pub fn read_tables(path: impl AsRef<Path>, options: &TableOptions) -> Result<LogTables> {
+    let mut reader = TableReader::open(path.as_ref(), options)?;
+    reader.batch_rows = usize::MAX;
+    // One batch per channel: it is handed out at the end of the file.
+    let mut batches = HashMap::new();
+    while let Some((topic, batch)) = reader.next_batch()? {
+        batches.insert(topic, batch);
+    }
+    let tables = reader
+        .wanted
+        .iter()
+        .map(|&topic| {
+            let batch =
+                batches.remove(&topic).unwrap_or_else(|| RecordBatch::new_empty(reader.schema(topic)));
+            (topic, batch)
+        })
+        .collect();
+    let run = reader.run.take().ok_or_else(|| no_run(path.as_ref()))?;
+    Ok(LogTables { run, tables, cut: reader.cut.take() })
+}
+
+fn no_run(path: &Path) -> Error {
+    Error::Corrupt {
+        path: path.to_path_buf(),
+        message: "it has no /run channel or message (is it an mfea-rl evolve log?)".into(),
+    }
+}
+
+/// Streams a log as record batches of at most [`TableOptions::batch_rows`] rows, each of one
+/// channel, in the order the channels' rows fill.
+pub struct TableReader {
+    reader: LogReader,
+    wanted: Vec<Topic>,
+    columns: HashMap<Topic, ChannelColumns>,
+    /// Per channel, its rows already handed out and its rows when the last complete generation
+    /// ended (what a partial read keeps).
+    handed: HashMap<Topic, usize>,
+    complete: HashMap<Topic, usize>,
+    run: Option<ProtoValue>,
+    partial: bool,
+    batch_rows: usize,
+    cut: Option<String>,
+    pending: Vec<(Topic, RecordBatch)>,
+    finished: bool,
+}
+
+impl TableReader {
+    /// Opens a log; nothing is read until the first batch is asked for.
+    pub fn open(path: &Path, options: &TableOptions) -> Result<Self> {
+        let wanted = match &options.topics {
+            None => Topic::ALL.into_iter().filter(|t| *t != Topic::Run).collect(),
+            Some(names) => names.iter().map(|name| topic_named(name)).collect::<Result<Vec<_>>>()?,
+        };
+        let wanted: Vec<Topic> =
+            Topic::ALL.into_iter().filter(|t| *t != Topic::Run && wanted.contains(t)).collect();
+        require_log(path)?;
+        let schema = descriptors();
+        let columns = wanted.iter().map(|&t| (t, ChannelColumns::new(schema, t.message()))).collect();
+        Ok(Self {
+            reader: LogReader::open(path)?,
+            wanted,
+            columns,
+            handed: HashMap::new(),
+            complete: HashMap::new(),
+            run: None,
+            partial: options.partial,
+            batch_rows: if options.batch_rows == 0 { 1 << 16 } else { options.batch_rows },
+            cut: None,
+            pending: Vec::new(),
+            finished: false,
+        })
+    }
+
+    /// The channels this reader reads, in [`Topic::ALL`]'s order.
+    pub fn topics(&self) -> &[Topic] {
+        &self.wanted
+    }
+
+    /// The `/run` message, once read (it is the log's first message).
+    pub fn run(&mut self) -> Result<&ProtoValue> {
+        while self.run.is_none() && !self.finished {
+            self.read_one()?;
+        }
+        let path = self.reader.path().to_path_buf();
+        self.run.as_ref().ok_or_else(|| no_run(&path))
+    }
+
+    /// With [`TableOptions::partial`]: why the reading stopped early, once it has.
+    pub fn cut(&self) -> Option<&str> {
+        self.cut.as_deref()
+    }
+
+    /// The Arrow schema of a channel's batches.
+    pub fn schema(&self, topic: Topic) -> SchemaRef {
+        self.columns[&topic].schema()
+    }
+
+    /// The next batch, or `None` once the log is read.
+    pub fn next_batch(&mut self) -> Result<Option<(Topic, RecordBatch)>> {
+        loop {
+            if let Some(batch) = self.pending.pop() {
+                return Ok(Some(batch));
+            }
+            if self.finished {
+                return Ok(None);
+            }
+            self.read_one()?;
+        }
+    }
+
+    /// Reads one message; queues a batch when a channel's rows reach the batch size, and every
+    /// channel's rest at the end.
+    fn read_one(&mut self) -> Result<()> {
+        let raw = match self.reader.next_raw() {
+            Ok(Some(raw)) => raw,
+            Ok(None) => return self.finish(None),
+            Err(error) if self.partial && self.reader.last_generation().is_some() => {
+                return self.finish(Some(error.to_string()));
+            }
+            Err(error) => return Err(error),
+        };
+        // The typed decoding checks the message as every command does, and rebuilds compact genes.
+        let event = match self.reader.decode_raw(&raw) {
+            Ok(event) => event,
+            Err(error) if self.partial && self.reader.last_generation().is_some() => {
+                return self.finish(Some(error.to_string()));
+            }
+            Err(error) => return Err(error),
+        };
+        if raw.topic == Topic::Run {
+            if self.run.is_none() {
+                let value = decode_value(descriptors(), Topic::Run.message(), &raw.data)
+                    .map_err(|why| self.damaged(Topic::Run, why))?;
+                self.run = Some(value);
+            }
+            return Ok(());
+        }
+        if let Some(columns) = self.columns.get_mut(&raw.topic) {
+            let genes = match &event {
+                LogEvent::Genome(genome) => Some(genome.genes.as_slice()),
+                _ => None,
+            };
+            columns
+                .append(raw.log_time, raw.sequence, &raw.data, genes)
+                .map_err(|why| self.damaged(raw.topic, why))?;
+        }
+        if let LogEvent::Generation(_) = event {
+            for (topic, columns) in &self.columns {
+                self.complete.insert(*topic, self.handed.get(topic).copied().unwrap_or(0) + columns.rows());
+            }
+        }
+        if self.columns.get(&raw.topic).is_some_and(|c| c.rows() >= self.batch_rows) {
+            let batch = self.take_batch(raw.topic);
+            self.pending.push((raw.topic, batch));
+        }
+        Ok(())
+    }
+
+    fn damaged(&self, topic: Topic, why: String) -> Error {
+        Error::Corrupt {
+            path: self.reader.path().to_path_buf(),
+            message: format!("a damaged {} message: {why}", topic.name()),
+        }
+    }
+
+    fn take_batch(&mut self, topic: Topic) -> RecordBatch {
+        let columns = self.columns.get_mut(&topic).expect("a wanted channel");
+        let rows = columns.rows();
+        let batch = columns.finish();
+        *self.handed.entry(topic).or_insert(0) += rows;
+        batch
+    }
+
+    fn finish(&mut self, cut: Option<String>) -> Result<()> {
+        self.finished = true;
+        let in_progress = cut.is_some();
+        self.cut = cut;
+        for topic in self.wanted.clone().into_iter().rev() {
+            let handed = self.handed.get(&topic).copied().unwrap_or(0);
+            let mut batch = self.take_batch(topic);
+            if in_progress {
+                // A generation's messages are complete only once its /generations message is.
+                let keep = self.complete.get(&topic).copied().unwrap_or(0).saturating_sub(handed);
+                batch = batch.slice(0, keep.min(batch.num_rows()));
+            }
+            if batch.num_rows() > 0 {
+                self.pending.push((topic, batch));
+            }
+        }
+        if self.run.is_none() {
+            return Err(no_run(self.reader.path()));
+        }
+        Ok(())
+    }
+}
+
+/// A channel by its topic, with or without the leading `/`.
+fn topic_named(name: &str) -> Result<Topic> {
+    let wanted = if name.starts_with('/') { name.to_string() } else { format!("/{name}") };
+    Topic::ALL.into_iter().find(|t| t.name() == wanted).ok_or_else(|| Error::UnknownChannel {
+        name: name.to_string(),
+        known: Topic::ALL.iter().map(|t| t.name()).collect::<Vec<_>>().join(", "),
+    })
+}
+
+/// Our schema's messages and enums by full name (`mfea_rl.v1.Genome`).
+struct Descriptors {
+    messages: HashMap<String, prost_types::DescriptorProto>,
+    enums: HashMap<String, Arc<HashMap<i32, String>>>,
+}
+
+fn descriptors() -> &'static Descriptors {
+    static SET: std::sync::OnceLock<Descriptors> = std::sync::OnceLock::new();
+    SET.get_or_init(|| {
+        let set = prost_types::FileDescriptorSet::decode(DESCRIPTOR_SET)
+            .expect("the crate's own descriptor set decodes");
+        let mut messages = HashMap::new();
+        let mut enums = HashMap::new();
+        for file in &set.file {
+            let package = file.package();
+            for e in &file.enum_type {
+                enums.insert(format!("{package}.{}", e.name()), enum_names(e));
+            }
+            let mut stack: Vec<(String, &prost_types::DescriptorProto)> =
+                file.message_type.iter().map(|m| (format!("{package}.{}", m.name()), m)).collect();
+            while let Some((name, message)) = stack.pop() {
+                for e in &message.enum_type {
+                    enums.insert(format!("{name}.{}", e.name()), enum_names(e));
+                }
+                stack.extend(message.nested_type.iter().map(|m| (format!("{name}.{}", m.name()), m)));
+                messages.insert(name, message.clone());
+            }
+        }
+        Descriptors { messages, enums }
+    })
+}
+
+fn enum_names(e: &prost_types::EnumDescriptorProto) -> Arc<HashMap<i32, String>> {
+    Arc::new(e.value.iter().map(|v| (v.number(), v.name().to_string())).collect())
+}
+
+/// A field's type name (`.mfea_rl.v1.Child`) without its leading dot.
+fn type_name(field: &prost_types::FieldDescriptorProto) -> &str {
+    field.type_name().trim_start_matches('.')
+}
+
+/// A channel's columns: the MCAP header's, then its message type's.
+struct ChannelColumns {
+    log_time: PrimitiveBuilder<UInt64Type>,
+    sequence: PrimitiveBuilder<UInt32Type>,
+    message: MessageColumns,
+}
+
+impl ChannelColumns {
+    fn new(schema: &Descriptors, message: &str) -> Self {
+        Self {
+            log_time: PrimitiveBuilder::new(),
+            sequence: PrimitiveBuilder::new(),
+            message: MessageColumns::new(schema, message),
+        }
+    }
+
+    fn rows(&self) -> usize {
+        self.message.rows
+    }
+
+    fn append(
+        &mut self,
+        log_time: u64,
+        sequence: u32,
+        data: &[u8],
+        genes: Option<&[f64]>,
+    ) -> std::result::Result<(), String> {
+        self.message.append(data, genes)?;
+        self.log_time.append_value(log_time);
+        self.sequence.append_value(sequence);
+        Ok(())
+    }
+
+    fn schema(&self) -> SchemaRef {
+        let mut fields = vec![
+            Field::new("log_time", DataType::UInt64, false),
+            Field::new("sequence", DataType::UInt32, false),
+        ];
+        fields.extend(self.message.fields().iter().map(|f| f.as_ref().clone()));
+        Arc::new(Schema::new(fields))
+    }
+
+    /// The rows so far as a batch (the builders start again empty).
+    fn finish(&mut self) -> RecordBatch {
+        let mut columns: Vec<ArrayRef> =
+            vec![Arc::new(self.log_time.finish()), Arc::new(self.sequence.finish())];
+        columns.extend(self.message.finish_columns());
+        RecordBatch::try_new(self.schema(), columns).expect("columns built to their schema")
+    }
+}
+
+/// The columns of one message type, filled row by row.
+struct MessageColumns {
+    fields: Vec<FieldColumn>,
+    by_number: HashMap<u32, usize>,
+    rows: usize,
+    /// Per field, whether the current row has set it.
+    set: Vec<bool>,
+}
+
+struct FieldColumn {
+    name: String,
+    repeated: bool,
+    kind: Kind,
+    values: Values,
+    /// A repeated field's list offsets (one per row, after the first 0).
+    offsets: Vec<i32>,
+}
+
+#[derive(Clone)]
+enum Kind {
+    Double,
+    Float,
+    Int32,
+    SInt32,
+    SFixed32,
+    Int64,
+    SInt64,
+    SFixed64,
+    UInt32,
+    Fixed32,
+    UInt64,
+    Fixed64,
+    Bool,
+    Text,
+    Bytes,
+    Enum(Arc<HashMap<i32, String>>),
+    Message,
+}
+
+enum Values {
+    F64(PrimitiveBuilder<Float64Type>),
+    F32(PrimitiveBuilder<Float32Type>),
+    I32(PrimitiveBuilder<Int32Type>),
+    I64(PrimitiveBuilder<Int64Type>),
+    U32(PrimitiveBuilder<UInt32Type>),
+    U64(PrimitiveBuilder<UInt64Type>),
+    Bool(BooleanBuilder),
+    Text(StringBuilder),
+    Bytes(arrow_array::builder::BinaryBuilder),
+    /// A nested message's columns, and per row whether it was present.
+    Message(Box<MessageColumns>, BooleanBuilder),
+}
+
+impl MessageColumns {
+    fn new(schema: &Descriptors, message: &str) -> Self {
+        let descriptor = &schema.messages[message];
+        let mut fields = Vec::new();
+        let mut by_number = HashMap::new();
+        for field in &descriptor.field {
+            let kind = match field.r#type() {
+                Type::Double => Kind::Double,
+                Type::Float => Kind::Float,
+                Type::Int32 => Kind::Int32,
+                Type::Sint32 => Kind::SInt32,
+                Type::Sfixed32 => Kind::SFixed32,
+                Type::Int64 => Kind::Int64,
+                Type::Sint64 => Kind::SInt64,
+                Type::Sfixed64 => Kind::SFixed64,
+                Type::Uint32 => Kind::UInt32,
+                Type::Fixed32 => Kind::Fixed32,
+                Type::Uint64 => Kind::UInt64,
+                Type::Fixed64 => Kind::Fixed64,
+                Type::Bool => Kind::Bool,
+                Type::String => Kind::Text,
+                Type::Bytes => Kind::Bytes,
+                Type::Enum => Kind::Enum(schema.enums[type_name(field)].clone()),
+                Type::Message => Kind::Message,
+                // Proto2 groups: our schema is proto3, which has none.
+                Type::Group => continue,
+            };
+            let values = match &kind {
+                Kind::Double => Values::F64(PrimitiveBuilder::new()),
+                Kind::Float => Values::F32(PrimitiveBuilder::new()),
+                Kind::Int32 | Kind::SInt32 | Kind::SFixed32 => Values::I32(PrimitiveBuilder::new()),
+                Kind::Int64 | Kind::SInt64 | Kind::SFixed64 => Values::I64(PrimitiveBuilder::new()),
+                Kind::UInt32 | Kind::Fixed32 => Values::U32(PrimitiveBuilder::new()),
+                Kind::UInt64 | Kind::Fixed64 => Values::U64(PrimitiveBuilder::new()),
+                Kind::Bool => Values::Bool(BooleanBuilder::new()),
+                Kind::Text | Kind::Enum(_) => Values::Text(StringBuilder::new()),
+                Kind::Bytes => Values::Bytes(arrow_array::builder::BinaryBuilder::new()),
+                Kind::Message => Values::Message(
+                    Box::new(MessageColumns::new(schema, type_name(field))),
+                    BooleanBuilder::new(),
+                ),
+            };
+            by_number.insert(field.number() as u32, fields.len());
+            fields.push(FieldColumn {
+                name: field.name().to_string(),
+                repeated: field.label() == Label::Repeated,
+                kind,
+                values,
+                offsets: Vec::new(),
+            });
+        }
+        let set = vec![false; fields.len()];
+        Self { fields, by_number, rows: 0, set }
+    }
+
+    /// Appends one message as a row. `genes`: a genome's genes as the typed reader rebuilt them,
+    /// which replace the (empty) `genes` field of a compact genome.
+    fn append(&mut self, data: &[u8], genes: Option<&[f64]>) -> std::result::Result<(), String> {
+        self.set.iter_mut().for_each(|s| *s = false);
+        let mut wire = Wire { data, at: 0 };
+        while !wire.done() {
+            let key = wire.varint()?;
+            let (number, wire_type) = ((key >> 3) as u32, (key & 7) as u8);
+            let Some(&index) = self.by_number.get(&number) else {
+                wire.skip(wire_type)?;
+                continue;
+            };
+            let field = &mut self.fields[index];
+            if field.name == "genes" && genes.is_some() {
+                wire.skip(wire_type)?;
+                continue;
+            }
+            let already = std::mem::replace(&mut self.set[index], true);
+            field.read(&mut wire, wire_type, already)?;
+        }
+        if let Some(genes) = genes
+            && let Some(field) = self.fields.iter_mut().find(|f| f.name == "genes")
+            && let Values::F64(values) = &mut field.values
+        {
+            values.append_slice(genes);
+        }
+        for (field, &set) in self.fields.iter_mut().zip(&self.set) {
+            field.end_row(set)?;
+        }
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// A row for an absent message field: every column its default, under a null parent.
+    fn append_absent(&mut self) {
+        for field in &mut self.fields {
+            field.end_row(false).expect("an absent field has nothing to check");
+        }
+        self.rows += 1;
+    }
+
+    /// Its columns' fields; only a singular message field is nullable (absent: null).
+    fn fields(&self) -> Fields {
+        self.fields
+            .iter()
+            .map(|f| Field::new(&f.name, f.data_type(), matches!(f.kind, Kind::Message) && !f.repeated))
+            .collect()
+    }
+
+    /// The rows so far as arrays (the builders start again empty).
+    fn finish_columns(&mut self) -> Vec<ArrayRef> {
+        self.rows = 0;
+        self.fields.iter_mut().map(FieldColumn::finish).collect()
+    }
+}
+
+impl FieldColumn {
+    fn item_type(&self) -> DataType {
+        match &self.values {
+            Values::F64(_) => DataType::Float64,
+            Values::F32(_) => DataType::Float32,
+            Values::I32(_) => DataType::Int32,
+            Values::I64(_) => DataType::Int64,
+            Values::U32(_) => DataType::UInt32,
+            Values::U64(_) => DataType::UInt64,
+            Values::Bool(_) => DataType::Boolean,
+            Values::Text(_) => DataType::Utf8,
+            Values::Bytes(_) => DataType::Binary,
+            Values::Message(columns, _) => DataType::Struct(columns.fields()),
+        }
+    }
+
+    fn data_type(&self) -> DataType {
+        let item = self.item_type();
+        if self.repeated { DataType::List(Arc::new(Field::new("item", item, false))) } else { item }
+    }
+
+    /// Reads one occurrence of the field (a packed run of values for a packed repeated one).
+    fn read(&mut self, wire: &mut Wire, wire_type: u8, already: bool) -> std::result::Result<(), String> {
+        let packed =
+            self.repeated && wire_type == 2 && !matches!(self.kind, Kind::Text | Kind::Bytes | Kind::Message);
+        if packed {
+            let bytes = wire.length_delimited()?;
+            let mut inner = Wire { data: bytes, at: 0 };
+            while !inner.done() {
+                self.read_scalar(&mut inner, self.scalar_wire_type())?;
+            }
+            return Ok(());
+        }
+        if !self.repeated && already {
+            if let Kind::Message = self.kind {
+                return Err(format!("field `{}` appears twice (merged messages are not read)", self.name));
+            }
+            self.pop_scalar();
+        }
+        self.read_scalar(wire, wire_type)
+    }
+
+    fn scalar_wire_type(&self) -> u8 {
+        match self.kind {
+            Kind::Double | Kind::Fixed64 | Kind::SFixed64 => 1,
+            Kind::Float | Kind::Fixed32 | Kind::SFixed32 => 5,
+            _ => 0,
+        }
+    }
+
+    fn read_scalar(&mut self, wire: &mut Wire, wire_type: u8) -> std::result::Result<(), String> {
+        let expected = match self.kind {
+            Kind::Text | Kind::Bytes | Kind::Message => 2,
+            _ => self.scalar_wire_type(),
+        };
+        if wire_type != expected {
+            return Err(format!(
+                "field `{}` has wire type {wire_type}, its schema says {expected}",
+                self.name
+            ));
+        }
+        let name = &self.name;
+        match (&self.kind, &mut self.values) {
+            (Kind::Double, Values::F64(b)) => b.append_value(f64::from_bits(wire.fixed64()?)),
+            (Kind::Float, Values::F32(b)) => b.append_value(f32::from_bits(wire.fixed32()?)),
+            (Kind::Int32, Values::I32(b)) => b.append_value(wire.varint()? as i32),
+            (Kind::SInt32, Values::I32(b)) => b.append_value(zigzag(wire.varint()?) as i32),
+            (Kind::SFixed32, Values::I32(b)) => b.append_value(wire.fixed32()? as i32),
+            (Kind::Int64, Values::I64(b)) => b.append_value(wire.varint()? as i64),
+            (Kind::SInt64, Values::I64(b)) => b.append_value(zigzag(wire.varint()?)),
+            (Kind::SFixed64, Values::I64(b)) => b.append_value(wire.fixed64()? as i64),
+            (Kind::UInt32, Values::U32(b)) => b.append_value(wire.varint()? as u32),
+            (Kind::Fixed32, Values::U32(b)) => b.append_value(wire.fixed32()?),
+            (Kind::UInt64, Values::U64(b)) => b.append_value(wire.varint()?),
+            (Kind::Fixed64, Values::U64(b)) => b.append_value(wire.fixed64()?),
+            (Kind::Bool, Values::Bool(b)) => b.append_value(wire.varint()? != 0),
+            (Kind::Enum(names), Values::Text(b)) => {
+                let number = wire.varint()? as i32;
+                match names.get(&number) {
+                    Some(known) => b.append_value(known),
+                    None => b.append_value(number.to_string()),
+                }
+            }
+            (Kind::Text, Values::Text(b)) => {
+                let bytes = wire.length_delimited()?;
+                let text = std::str::from_utf8(bytes).map_err(|_| format!("field `{name}` is not UTF-8"))?;
+                b.append_value(text);
+            }
+            (Kind::Bytes, Values::Bytes(b)) => b.append_value(wire.length_delimited()?),
+            (Kind::Message, Values::Message(columns, present)) => {
+                let bytes = wire.length_delimited()?;
+                columns.append(bytes, None).map_err(|why| format!("in field `{name}`: {why}"))?;
+                present.append_value(true);
+            }
+            _ => unreachable!("values are built for their kind"),
+        }
+        Ok(())
+    }
+
+    /// Drops the current row's value of a singular scalar set twice (the last one counts).
+    fn pop_scalar(&mut self) {
+        // Rebuilding a builder is rare (our writer never repeats a field): finish, then refill.
+        macro_rules! pop {
+            ($b:expr) => {{
+                let array = $b.finish();
+                let keep = array.len() - 1;
+                for i in 0..keep {
+                    $b.append_value(array.value(i));
+                }
+            }};
+        }
+        match &mut self.values {
+            Values::F64(b) => pop!(b),
+            Values::F32(b) => pop!(b),
+            Values::I32(b) => pop!(b),
+            Values::I64(b) => pop!(b),
+            Values::U32(b) => pop!(b),
+            Values::U64(b) => pop!(b),
+            Values::Bool(b) => pop!(b),
+            Values::Text(b) => pop!(b),
+            Values::Bytes(b) => pop!(b),
+            Values::Message(..) => {}
+        }
+    }
+
+    /// Ends a row: a repeated field's list closes, an unset singular field takes its default.
+    fn end_row(&mut self, set: bool) -> std::result::Result<(), String> {
+        if self.repeated {
+            if self.offsets.is_empty() {
+                self.offsets.push(0);
+            }
+            let length = self.value_count();
+            self.offsets.push(
+                i32::try_from(length).map_err(|_| format!("field `{}` has too many values", self.name))?,
+            );
+            return Ok(());
+        }
+        if set {
+            return Ok(());
+        }
+        match &mut self.values {
+            Values::F64(b) => b.append_value(0.0),
+            Values::F32(b) => b.append_value(0.0),
+            Values::I32(b) => b.append_value(0),
+            Values::I64(b) => b.append_value(0),
+            Values::U32(b) => b.append_value(0),
+            Values::U64(b) => b.append_value(0),
+            Values::Bool(b) => b.append_value(false),
+            Values::Text(b) => match &self.kind {
+                Kind::Enum(names) => b.append_value(names.get(&0).map_or("0", String::as_str)),
+                _ => b.append_value(""),
+            },
+            Values::Bytes(b) => b.append_value(b""),
+            Values::Message(columns, present) => {
+                columns.append_absent();
+                present.append_value(false);
+            }
+        }
+        Ok(())
+    }
+
+    fn value_count(&self) -> usize {
+        match &self.values {
+            Values::F64(b) => b.len(),
+            Values::F32(b) => b.len(),
+            Values::I32(b) => b.len(),
+            Values::I64(b) => b.len(),
+            Values::U32(b) => b.len(),
+            Values::U64(b) => b.len(),
+            Values::Bool(b) => b.len(),
+            Values::Text(b) => b.len(),
+            Values::Bytes(b) => b.len(),
+            Values::Message(columns, _) => columns.rows,
+        }
+    }
+
+    fn finish(&mut self) -> ArrayRef {
+        let item: ArrayRef = match &mut self.values {
+            Values::F64(b) => Arc::new(b.finish()),
+            Values::F32(b) => Arc::new(b.finish()),
+            Values::I32(b) => Arc::new(b.finish()),
+            Values::I64(b) => Arc::new(b.finish()),
+            Values::U32(b) => Arc::new(b.finish()),
+            Values::U64(b) => Arc::new(b.finish()),
+            Values::Bool(b) => Arc::new(b.finish()),
+            Values::Text(b) => Arc::new(b.finish()),
+            Values::Bytes(b) => Arc::new(b.finish()),
+            Values::Message(columns, present) => {
+                let fields = columns.fields();
+                let children = columns.finish_columns();
+                let present = present.finish();
+                let nulls = if self.repeated {
+                    None
+                } else {
+                    Some(arrow_buffer::NullBuffer::from(present.values().clone()))
+                };
+                Arc::new(StructArray::new(fields, children, nulls))
+            }
+        };
+        if !self.repeated {
+            return item;
+        }
+        let mut offsets = std::mem::take(&mut self.offsets);
+        if offsets.is_empty() {
+            offsets.push(0);
+        }
+        let field = Arc::new(Field::new("item", item.data_type().clone(), false));
+        let offsets = arrow_buffer::OffsetBuffer::new(arrow_buffer::ScalarBuffer::from(offsets));
+        Arc::new(ListArray::new(field, offsets, item, None))
+    }
+}
+
+fn zigzag(v: u64) -> i64 {
+    ((v >> 1) as i64) ^ -((v & 1) as i64)
+}
+
+/// The protobuf wire format, read from a byte slice.
+struct Wire<'a> {
+    data: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Wire<'a> {
+    fn done(&self) -> bool {
+        self.at >= self.data.len()
+    }
+
+    fn varint(&mut self) -> std::result::Result<u64, String> {
+        let mut value = 0u64;
+        for shift in (0..64).step_by(7) {
+            let byte = *self.data.get(self.at).ok_or("a varint runs past the message's end")?;
+            self.at += 1;
+            value |= u64::from(byte & 0x7f) << shift;
+            if byte & 0x80 == 0 {
+                return Ok(value);
+            }
+        }
+        Err("a varint longer than 10 bytes".into())
+    }
+
+    fn bytes(&mut self, n: usize) -> std::result::Result<&'a [u8], String> {
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&end| end <= self.data.len())
+            .ok_or("a field runs past the message's end")?;
+        let bytes = &self.data[self.at..end];
+        self.at = end;
+        Ok(bytes)
+    }
+
+    fn fixed64(&mut self) -> std::result::Result<u64, String> {
+        Ok(u64::from_le_bytes(self.bytes(8)?.try_into().expect("8 bytes")))
+    }
+
+    fn fixed32(&mut self) -> std::result::Result<u32, String> {
+        Ok(u32::from_le_bytes(self.bytes(4)?.try_into().expect("4 bytes")))
+    }
+
+    fn length_delimited(&mut self) -> std::result::Result<&'a [u8], String> {
+        let n = self.varint()?;
+        self.bytes(usize::try_from(n).map_err(|_| "a length beyond memory")?)
+    }
+
+    fn skip(&mut self, wire_type: u8) -> std::result::Result<(), String> {
+        match wire_type {
+            0 => self.varint().map(drop),
+            1 => self.bytes(8).map(drop),
+            2 => self.length_delimited().map(drop),
+            5 => self.bytes(4).map(drop),
+            other => Err(format!("wire type {other} is not one proto3 writes")),
+        }
+    }
+}
+
+/// Decodes one message into a [`ProtoValue`] tree (proto3 defaults for absent scalars).
+fn decode_value(schema: &Descriptors, message: &str, data: &[u8]) -> std::result::Result<ProtoValue, String> {
+    let descriptor = &schema.messages[message];
+    let mut values: Vec<Option<ProtoValue>> = vec![None; descriptor.field.len()];
+    let mut wire = Wire { data, at: 0 };
+    while !wire.done() {
+        let key = wire.varint()?;
+        let (number, wire_type) = ((key >> 3) as i32, (key & 7) as u8);
+        let Some(index) = descriptor.field.iter().position(|f| f.number() == number) else {
+            wire.skip(wire_type)?;
+            continue;
+        };
+        let field = &descriptor.field[index];
+        let repeated = field.label() == Label::Repeated;
+        let read = |wire: &mut Wire, wire_type: u8| -> std::result::Result<ProtoValue, String> {
+            Ok(match field.r#type() {
+                Type::Double => ProtoValue::Double(f64::from_bits(wire.fixed64()?)),
+                Type::Float => ProtoValue::Float(f32::from_bits(wire.fixed32()?)),
+                Type::Int32 => ProtoValue::Int(i64::from(wire.varint()? as i32)),
+                Type::Int64 => ProtoValue::Int(wire.varint()? as i64),
+                Type::Sint32 | Type::Sint64 => ProtoValue::Int(zigzag(wire.varint()?)),
+                Type::Sfixed32 => ProtoValue::Int(i64::from(wire.fixed32()? as i32)),
+                Type::Sfixed64 => ProtoValue::Int(wire.fixed64()? as i64),
+                Type::Uint32 => ProtoValue::UInt(u64::from(wire.varint()? as u32)),
+                Type::Uint64 => ProtoValue::UInt(wire.varint()?),
+                Type::Fixed32 => ProtoValue::UInt(u64::from(wire.fixed32()?)),
+                Type::Fixed64 => ProtoValue::UInt(wire.fixed64()?),
+                Type::Bool => ProtoValue::Bool(wire.varint()? != 0),
+                Type::Enum => {
+                    let number = wire.varint()? as i32;
+                    let names = &schema.enums[type_name(field)];
+                    ProtoValue::Enum(names.get(&number).cloned().unwrap_or_else(|| number.to_string()))
+                }
+                Type::String => {
+                    let bytes = wire.length_delimited()?;
+                    ProtoValue::Text(
+                        String::from_utf8(bytes.to_vec())
+                            .map_err(|_| format!("field `{}` is not UTF-8", field.name()))?,
+                    )
+                }
+                Type::Bytes => ProtoValue::Bytes(wire.length_delimited()?.to_vec()),
+                Type::Message => decode_value(schema, type_name(field), wire.length_delimited()?)?,
+                Type::Group => return Err(format!("field `{}` is a proto2 group", field.name())),
+            })
+            .and_then(|value| if wire_type > 5 { Err("an unknown wire type".into()) } else { Ok(value) })
+        };
+        let scalar = !matches!(field.r#type(), Type::String | Type::Bytes | Type::Message);
+        if repeated {
+            let list = values[index].get_or_insert_with(|| ProtoValue::List(Vec::new()));
+            let ProtoValue::List(list) = list else { unreachable!("a repeated field holds a list") };
+            if scalar && wire_type == 2 {
+                let mut inner = Wire { data: wire.length_delimited()?, at: 0 };
+                while !inner.done() {
+                    list.push(read(&mut inner, 0)?);
+                }
+            } else {
+                list.push(read(&mut wire, wire_type)?);
+            }
+        } else {
+            values[index] = Some(read(&mut wire, wire_type)?);
+        }
+    }
+    let fields = descriptor
+        .field
+        .iter()
+        .zip(values)
+        .map(|(field, value)| {
+            let value = value.or_else(|| default_of(schema, field));
+            (field.name().to_string(), value)
+        })
+        .collect();
+    Ok(ProtoValue::Message(fields))
+}
+
+/// A field's proto3 default: 0, false, "", the enum's 0, an empty list; `None` for a message.
+fn default_of(schema: &Descriptors, field: &prost_types::FieldDescriptorProto) -> Option<ProtoValue> {
+    if field.label() == Label::Repeated {
+        return Some(ProtoValue::List(Vec::new()));
+    }
+    Some(match field.r#type() {
+        Type::Double => ProtoValue::Double(0.0),
+        Type::Float => ProtoValue::Float(0.0),
+        Type::Int32 | Type::Int64 | Type::Sint32 | Type::Sint64 | Type::Sfixed32 | Type::Sfixed64 => {
+            ProtoValue::Int(0)
+        }
+        Type::Uint32 | Type::Uint64 | Type::Fixed32 | Type::Fixed64 => ProtoValue::UInt(0),
+        Type::Bool => ProtoValue::Bool(false),
+        Type::String => ProtoValue::Text(String::new()),
+        Type::Bytes => ProtoValue::Bytes(Vec::new()),
+        Type::Enum => {
+            ProtoValue::Enum(schema.enums[type_name(field)].get(&0).cloned().unwrap_or_else(|| "0".into()))
+        }
+        Type::Message | Type::Group => return None,
+    })
+}
