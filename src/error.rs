@@ -73,8 +73,8 @@ pub enum Error {
     #[error("no experiment `{name}` in the pipeline (known: {known})")]
     UnknownExperiment { name: String, known: String },
 
-    #[error("unknown log channel `{name}` (known: {known})")]
-    UnknownChannel { name: String, known: String },
+    #[error("unknown log channel `{name}`{near} (known: {known})")]
+    UnknownChannel { name: String, near: String, known: String },
 
     #[error("vector environment of `{task}`: {reason}")]
     VectorTask { task: String, reason: String },

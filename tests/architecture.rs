@@ -232,7 +232,7 @@ fn the_pure_layers_touch_no_file_process_or_socket() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let src = root.join("src");
     // The layers docs/architecture.md calls pure: their results depend on their inputs alone.
-    let pure = ["detmath", "rng", "vecmath", "env", "policy", "eval", "engine", "learn", "mfea"];
+    let pure = ["detmath", "rng", "vecmath", "env", "vector", "policy", "eval", "engine", "learn", "mfea"];
     let mut files = Vec::new();
     rust_files(&src, &mut files);
     let mut found = Vec::new();

@@ -384,6 +384,7 @@ fn the_analysis_requirements_name_every_package_the_shipped_scripts_import() {
         "struct",
         "subprocess",
         "sys",
+        "tempfile",
         "time",
     ];
     for entry in std::fs::read_dir(root.join("analysis"))
@@ -402,7 +403,8 @@ fn the_analysis_requirements_name_every_package_the_shipped_scripts_import() {
                 }
                 _ => continue,
             };
-            if standard.contains(&module) || module == "__future__" {
+            // The package of this checkout, as the binary is (the file's first line says so).
+            if standard.contains(&module) || module == "__future__" || module == "mfea_rl" {
                 continue;
             }
             assert!(

@@ -30,6 +30,7 @@ mod newcomer;
 mod observation_normalisation;
 mod old_logs;
 mod pipeline_files;
+mod python_package;
 mod reliability;
 mod replay_cli;
 mod replay_memory;

@@ -10,7 +10,10 @@
 //!
 //! The file is read through [`LogReader`], so damaged, truncated and foreign files are refused
 //! with the messages every command gives, and a log still being written can be read up to its
-//! last complete generation ([`TableOptions::partial`]).
+//! last complete generation ([`TableOptions::partial`]). Only `/run` and `/generations` (and,
+//! with compact genes, `/genomes`) are also decoded into typed events: the other rows are the
+//! messages as written, without the typed reader's checks of their values (a task index
+//! within the run's tasks), as a protobuf reader would give them.
 //!
 //! Not here: the typed events (`reader`), or any file format but the log.
 
@@ -27,6 +30,7 @@ use prost_types::field_descriptor_proto::{Label, Type};
 
 use super::reader::{LogEvent, LogReader, require_log};
 use super::{DESCRIPTOR_SET, Topic};
+use crate::engine::EventKind;
 use crate::{Error, Result};
 
 /// How to read a log into tables.
@@ -104,12 +108,13 @@ fn no_run(path: &Path) -> Error {
 pub struct TableReader {
     reader: LogReader,
     wanted: Vec<Topic>,
-    columns: HashMap<Topic, ChannelColumns>,
-    /// Per channel, its rows already handed out and its rows when the last complete generation
-    /// ended (what a partial read keeps).
-    handed: HashMap<Topic, usize>,
-    complete: HashMap<Topic, usize>,
+    /// By [`Topic::index`]: the wanted channels' columns.
+    channels: Vec<Option<Channel>>,
     run: Option<ProtoValue>,
+    /// The log writes compact genes: its genomes and generations are decoded typed as well.
+    compact: bool,
+    /// A `/generations` message was read: a partial read has something complete to keep.
+    generations_complete: bool,
     partial: bool,
     batch_rows: usize,
     cut: Option<String>,
@@ -128,14 +133,18 @@ impl TableReader {
             Topic::ALL.into_iter().filter(|t| *t != Topic::Run && wanted.contains(t)).collect();
         require_log(path)?;
         let schema = descriptors();
-        let columns = wanted.iter().map(|&t| (t, ChannelColumns::new(schema, t.message()))).collect();
+        let mut channels: Vec<Option<Channel>> = Topic::ALL.iter().map(|_| None).collect();
+        for &topic in &wanted {
+            let columns = ChannelColumns::new(schema, topic.message());
+            channels[topic.index()] = Some(Channel { columns, handed: 0, complete: 0 });
+        }
         Ok(Self {
             reader: LogReader::open(path)?,
             wanted,
-            columns,
-            handed: HashMap::new(),
-            complete: HashMap::new(),
+            channels,
             run: None,
+            compact: false,
+            generations_complete: false,
             partial: options.partial,
             batch_rows: if options.batch_rows == 0 { 1 << 16 } else { options.batch_rows },
             cut: None,
@@ -165,7 +174,7 @@ impl TableReader {
 
     /// The Arrow schema of a channel's batches.
     pub fn schema(&self, topic: Topic) -> SchemaRef {
-        self.columns[&topic].schema()
+        self.channels[topic.index()].as_ref().expect("a wanted channel").columns.schema()
     }
 
     /// The next batch, or `None` once the log is read.
@@ -187,61 +196,65 @@ impl TableReader {
         let raw = match self.reader.next_raw() {
             Ok(Some(raw)) => raw,
             Ok(None) => return self.finish(None),
-            Err(error) if self.partial && self.reader.last_generation().is_some() => {
-                return self.finish(Some(error.to_string()));
-            }
-            Err(error) => return Err(error),
+            Err(error) => return self.stopped(error),
         };
-        // The typed decoding checks the message as every command does, and rebuilds compact genes.
-        let event = match self.reader.decode_raw(&raw) {
+        // The typed decoding reads the header, counts the complete generations (which the
+        // reader's errors name), and with compact genes rebuilds each genome's genes from the
+        // genomes and survivors it holds. Other messages are decoded from the schema alone.
+        let typed = match raw.topic {
+            Topic::Run | Topic::Event(EventKind::Generation) => true,
+            Topic::Event(EventKind::Genome) => self.compact,
+            Topic::Event(_) => false,
+        };
+        let event = match typed.then(|| self.reader.decode_raw(&raw)).transpose() {
             Ok(event) => event,
-            Err(error) if self.partial && self.reader.last_generation().is_some() => {
-                return self.finish(Some(error.to_string()));
-            }
-            Err(error) => return Err(error),
+            Err(error) => return self.stopped(error),
         };
-        if raw.topic == Topic::Run {
+        if let Some(LogEvent::Run(header)) = &event {
+            self.compact = header.compact_genes;
             if self.run.is_none() {
                 let value = decode_value(descriptors(), Topic::Run.message(), &raw.data)
-                    .map_err(|why| self.damaged(Topic::Run, why))?;
+                    .map_err(|why| self.reader.refuse(format!("a damaged /run message: {why}")))?;
                 self.run = Some(value);
             }
             return Ok(());
         }
-        if let Some(columns) = self.columns.get_mut(&raw.topic) {
+        if let Some(Channel { columns, .. }) = &mut self.channels[raw.topic.index()] {
             let genes = match &event {
-                LogEvent::Genome(genome) => Some(genome.genes.as_slice()),
+                Some(LogEvent::Genome(genome)) => Some(genome.genes.as_slice()),
                 _ => None,
             };
-            columns
-                .append(raw.log_time, raw.sequence, &raw.data, genes)
-                .map_err(|why| self.damaged(raw.topic, why))?;
-        }
-        if let LogEvent::Generation(_) = event {
-            for (topic, columns) in &self.columns {
-                self.complete.insert(*topic, self.handed.get(topic).copied().unwrap_or(0) + columns.rows());
+            if let Err(why) = columns.append(raw.log_time, raw.sequence, &raw.data, genes) {
+                let error = self.reader.refuse(format!("a damaged {} message: {why}", raw.topic.name()));
+                return self.stopped(error);
             }
         }
-        if self.columns.get(&raw.topic).is_some_and(|c| c.rows() >= self.batch_rows) {
+        if raw.topic == Topic::Event(EventKind::Generation) {
+            self.generations_complete = true;
+            for channel in self.channels.iter_mut().flatten() {
+                channel.complete = channel.handed + channel.columns.rows();
+            }
+        }
+        if self.channels[raw.topic.index()].as_ref().is_some_and(|c| c.columns.rows() >= self.batch_rows) {
             let batch = self.take_batch(raw.topic);
             self.pending.push((raw.topic, batch));
         }
         Ok(())
     }
 
-    fn damaged(&self, topic: Topic, why: String) -> Error {
-        Error::Corrupt {
-            path: self.reader.path().to_path_buf(),
-            message: format!("a damaged {} message: {why}", topic.name()),
+    /// Reading stopped at `error`: a partial read keeps what was complete before it, if a
+    /// generation was; otherwise the error stands.
+    fn stopped(&mut self, error: Error) -> Result<()> {
+        if self.partial && self.generations_complete {
+            return self.finish(Some(error.to_string()));
         }
+        Err(error)
     }
 
     fn take_batch(&mut self, topic: Topic) -> RecordBatch {
-        let columns = self.columns.get_mut(&topic).expect("a wanted channel");
-        let rows = columns.rows();
-        let batch = columns.finish();
-        *self.handed.entry(topic).or_insert(0) += rows;
-        batch
+        let channel = self.channels[topic.index()].as_mut().expect("a wanted channel");
+        channel.handed += channel.columns.rows();
+        channel.columns.finish()
     }
 
     fn finish(&mut self, cut: Option<String>) -> Result<()> {
@@ -249,11 +262,12 @@ impl TableReader {
         let in_progress = cut.is_some();
         self.cut = cut;
         for topic in self.wanted.clone().into_iter().rev() {
-            let handed = self.handed.get(&topic).copied().unwrap_or(0);
+            let channel = self.channels[topic.index()].as_ref().expect("a wanted channel");
+            let (handed, complete) = (channel.handed, channel.complete);
             let mut batch = self.take_batch(topic);
             if in_progress {
                 // A generation's messages are complete only once its /generations message is.
-                let keep = self.complete.get(&topic).copied().unwrap_or(0).saturating_sub(handed);
+                let keep = complete.saturating_sub(handed);
                 batch = batch.slice(0, keep.min(batch.num_rows()));
             }
             if batch.num_rows() > 0 {
@@ -270,9 +284,11 @@ impl TableReader {
 /// A channel by its topic, with or without the leading `/`.
 fn topic_named(name: &str) -> Result<Topic> {
     let wanted = if name.starts_with('/') { name.to_string() } else { format!("/{name}") };
+    let names = || Topic::ALL.iter().map(|t| t.name());
     Topic::ALL.into_iter().find(|t| t.name() == wanted).ok_or_else(|| Error::UnknownChannel {
         name: name.to_string(),
-        known: Topic::ALL.iter().map(|t| t.name()).collect::<Vec<_>>().join(", "),
+        near: crate::names::did_you_mean(&wanted, names()),
+        known: names().collect::<Vec<_>>().join(", "),
     })
 }
 
@@ -315,6 +331,14 @@ fn enum_names(e: &prost_types::EnumDescriptorProto) -> Arc<HashMap<i32, String>>
 /// A field's type name (`.mfea_rl.v1.Child`) without its leading dot.
 fn type_name(field: &prost_types::FieldDescriptorProto) -> &str {
     field.type_name().trim_start_matches('.')
+}
+
+/// A wanted channel: its columns, the rows already handed out in batches, and its rows (handed
+/// out or not) when the last complete generation ended, which a partial read keeps.
+struct Channel {
+    columns: ChannelColumns,
+    handed: usize,
+    complete: usize,
 }
 
 /// A channel's columns: the MCAP header's, then its message type's.
@@ -371,7 +395,8 @@ impl ChannelColumns {
 /// The columns of one message type, filled row by row.
 struct MessageColumns {
     fields: Vec<FieldColumn>,
-    by_number: HashMap<u32, usize>,
+    /// Field number -> position in `fields` (numbers are small).
+    by_number: Vec<Option<usize>>,
     rows: usize,
     /// Per field, whether the current row has set it.
     set: Vec<bool>,
@@ -425,7 +450,7 @@ impl MessageColumns {
     fn new(schema: &Descriptors, message: &str) -> Self {
         let descriptor = &schema.messages[message];
         let mut fields = Vec::new();
-        let mut by_number = HashMap::new();
+        let mut by_number = Vec::new();
         for field in &descriptor.field {
             let kind = match field.r#type() {
                 Type::Double => Kind::Double,
@@ -463,7 +488,11 @@ impl MessageColumns {
                     BooleanBuilder::new(),
                 ),
             };
-            by_number.insert(field.number() as u32, fields.len());
+            let number = field.number() as usize;
+            if by_number.len() <= number {
+                by_number.resize(number + 1, None);
+            }
+            by_number[number] = Some(fields.len());
             fields.push(FieldColumn {
                 name: field.name().to_string(),
                 repeated: field.label() == Label::Repeated,
@@ -484,7 +513,7 @@ impl MessageColumns {
         while !wire.done() {
             let key = wire.varint()?;
             let (number, wire_type) = ((key >> 3) as u32, (key & 7) as u8);
-            let Some(&index) = self.by_number.get(&number) else {
+            let Some(&Some(index)) = self.by_number.get(number as usize) else {
                 wire.skip(wire_type)?;
                 continue;
             };
@@ -559,9 +588,35 @@ impl FieldColumn {
             self.repeated && wire_type == 2 && !matches!(self.kind, Kind::Text | Kind::Bytes | Kind::Message);
         if packed {
             let bytes = wire.length_delimited()?;
-            let mut inner = Wire { data: bytes, at: 0 };
-            while !inner.done() {
-                self.read_scalar(&mut inner, self.scalar_wire_type())?;
+            // The genes and weights are most of a log: fixed-width runs are copied whole.
+            let fixed = |width: usize| {
+                if bytes.len() % width == 0 {
+                    Ok(bytes.chunks_exact(width))
+                } else {
+                    Err(format!(
+                        "field `{}` has a packed run of {} bytes, not a multiple of {width}",
+                        self.name,
+                        bytes.len()
+                    ))
+                }
+            };
+            match (&self.kind, &mut self.values) {
+                (Kind::Double, Values::F64(b)) => {
+                    for value in fixed(8)? {
+                        b.append_value(f64::from_le_bytes(value.try_into().expect("8 bytes")));
+                    }
+                }
+                (Kind::Float, Values::F32(b)) => {
+                    for value in fixed(4)? {
+                        b.append_value(f32::from_le_bytes(value.try_into().expect("4 bytes")));
+                    }
+                }
+                _ => {
+                    let mut inner = Wire { data: bytes, at: 0 };
+                    while !inner.done() {
+                        self.read_scalar(&mut inner, self.scalar_wire_type())?;
+                    }
+                }
             }
             return Ok(());
         }

@@ -13,8 +13,8 @@
 mod numpy;
 
 use crate::env::{
-    Acrobot, Builtin, CartPole, Dynamics, EnvKind, MountainCar, MountainCarContinuous, Pendulum, TaskSpec,
-    Transition,
+    Acrobot, Builtin, CartPole, Dynamics, EnvKind, MountainCar, MountainCarContinuous, Pendulum, Physics,
+    TaskSpec, Transition,
 };
 use crate::vecmath::pymath::{libm_powf_2, np_clip, py_mod, py_square};
 use crate::{Error, Result};
@@ -172,6 +172,7 @@ impl VectorEnv {
 #[derive(Clone)]
 struct Lane<D: Dynamics> {
     state: D::State,
+    shared: D::Shared,
     /// Steps since the last reset (Gymnasium's `TimeLimit`).
     steps: u32,
     /// The episode ended at the last step: the next one resets.
@@ -183,6 +184,7 @@ struct Batch<D: Dynamics> {
     dynamics: D,
     lanes: Vec<Lane<D>>,
     time_limit: u32,
+    physics: Physics,
 }
 
 /// A batch with its family erased.
@@ -196,34 +198,62 @@ trait AnyBatch: Send {
 
 impl<D: Builtin + GymStep> Batch<D> {
     fn new(dynamics: D, n: usize) -> Self {
-        let lane = Lane { state: D::State::default(), steps: 0, ended: false, rng: None };
-        Self { time_limit: D::SPEC.time_limit, dynamics, lanes: vec![lane; n] }
+        let state = D::State::default();
+        let lane = Lane { state, shared: dynamics.shared(&state), steps: 0, ended: false, rng: None };
+        Self { time_limit: D::SPEC.time_limit, dynamics, lanes: vec![lane; n], physics: Physics::best() }
     }
 }
 
-/// Steps `lanes` (the first has index `first`), writing into the matching output slices.
-fn step_lanes<D: Builtin + GymStep>(
-    dynamics: &D,
+/// How a chunk of lanes steps: the shared settings of its batch.
+struct Stepping<'a, D> {
+    dynamics: &'a D,
     time_limit: u32,
-    lanes: &mut [Lane<D>],
-    first: usize,
-    actions: Actions<'_>,
-    out: StepOutput<'_>,
-) {
-    let width = D::KIND.obs_dim();
-    for (j, lane) in lanes.iter_mut().enumerate() {
-        let observation = &mut out.observations[j * width..(j + 1) * width];
-        if lane.ended {
-            reset_lane(dynamics, lane, None, observation);
-            (out.rewards[j], out.terminations[j], out.truncations[j]) = (0.0, false, false);
-            continue;
+    physics: Physics,
+}
+
+impl<D: Builtin + GymStep> Stepping<'_, D> {
+    /// Steps `lanes` (the first has index `first`), writing into the matching output slices:
+    /// the lanes that ended reset, the others step together through the environment's lane
+    /// step (the same bits as one at a time, as the evaluation's lockstep loop relies on).
+    fn step(&self, lanes: &mut [Lane<D>], first: usize, actions: Actions<'_>, out: StepOutput<'_>) {
+        let width = D::KIND.obs_dim();
+        let d = self.dynamics;
+        let mut active = Vec::with_capacity(lanes.len());
+        for (j, lane) in lanes.iter_mut().enumerate() {
+            if lane.ended {
+                reset_lane(d, lane, None, &mut out.observations[j * width..(j + 1) * width]);
+                (out.rewards[j], out.terminations[j], out.truncations[j]) = (0.0, false, false);
+            } else {
+                active.push(j);
+            }
         }
-        let Transition { reward, terminated } = dynamics.gym_step(&mut lane.state, actions, first + j);
-        lane.steps += 1;
-        let truncated = lane.steps >= time_limit;
-        observation.copy_from_slice(dynamics.observe(&lane.state).as_ref());
-        (out.rewards[j], out.terminations[j], out.truncations[j]) = (reward, terminated, truncated);
-        lane.ended = terminated || truncated;
+        let mut transitions = vec![Transition { reward: 0.0, terminated: false }; active.len()];
+        match active.iter().map(|&j| D::action(actions, first + j)).collect::<Option<Vec<_>>>() {
+            Some(taken) => {
+                let mut group: Vec<(D::State, D::Shared)> =
+                    active.iter().map(|&j| (lanes[j].state, lanes[j].shared)).collect();
+                d.step_group(&mut group, &taken, &mut transitions, self.physics);
+                for (&j, (state, shared)) in active.iter().zip(group) {
+                    (lanes[j].state, lanes[j].shared) = (state, shared);
+                }
+            }
+            None => {
+                for (&j, transition) in active.iter().zip(&mut transitions) {
+                    let lane = &mut lanes[j];
+                    *transition = d.step_as_gymnasium(&mut lane.state, actions, first + j);
+                    lane.shared = d.shared(&lane.state);
+                }
+            }
+        }
+        for (&j, Transition { reward, terminated }) in active.iter().zip(transitions) {
+            let lane = &mut lanes[j];
+            lane.steps += 1;
+            let truncated = lane.steps >= self.time_limit;
+            out.observations[j * width..(j + 1) * width]
+                .copy_from_slice(d.observe_shared(&lane.state, &lane.shared).as_ref());
+            (out.rewards[j], out.terminations[j], out.truncations[j]) = (reward, terminated, truncated);
+            lane.ended = terminated || truncated;
+        }
     }
 }
 
@@ -233,9 +263,10 @@ fn reset_lane<D: Dynamics>(dynamics: &D, lane: &mut Lane<D>, seed: Option<u128>,
     }
     let rng = lane.rng.get_or_insert_with(|| NumpyRng::from_seed(entropy()));
     lane.state = dynamics.reset(rng);
+    lane.shared = dynamics.shared(&lane.state);
     lane.steps = 0;
     lane.ended = false;
-    observation.copy_from_slice(dynamics.observe(&lane.state).as_ref());
+    observation.copy_from_slice(dynamics.observe_shared(&lane.state, &lane.shared).as_ref());
 }
 
 /// 128 bits from the operating system's randomness (std's hasher keys), for an unseeded
@@ -258,6 +289,7 @@ const CHUNK: usize = 512;
 impl<D: Builtin + GymStep> AnyBatch for Batch<D>
 where
     D::State: Send,
+    D::Shared: Send,
 {
     fn len(&self) -> usize {
         self.lanes.len()
@@ -272,13 +304,16 @@ where
     }
 
     fn step(&mut self, actions: Actions<'_>, out: StepOutput<'_>) {
-        step_lanes(&self.dynamics, self.time_limit, &mut self.lanes, 0, actions, out);
+        let stepping =
+            Stepping { dynamics: &self.dynamics, time_limit: self.time_limit, physics: self.physics };
+        stepping.step(&mut self.lanes, 0, actions, out);
     }
 
     fn step_parallel(&mut self, actions: Actions<'_>, out: StepOutput<'_>) {
         use rayon::prelude::*;
         let width = D::KIND.obs_dim();
-        let (dynamics, time_limit) = (&self.dynamics, self.time_limit);
+        let stepping =
+            Stepping { dynamics: &self.dynamics, time_limit: self.time_limit, physics: self.physics };
         self.lanes
             .par_chunks_mut(CHUNK)
             .zip(out.observations.par_chunks_mut(CHUNK * width))
@@ -288,7 +323,7 @@ where
             .enumerate()
             .for_each(|(c, ((((lanes, observations), rewards), terminations), truncations))| {
                 let out = StepOutput { observations, rewards, terminations, truncations };
-                step_lanes(dynamics, time_limit, lanes, c * CHUNK, actions, out);
+                stepping.step(lanes, c * CHUNK, actions, out);
             });
     }
 }
@@ -297,8 +332,15 @@ where
 trait GymStep: Dynamics {
     /// Whether every action is one this environment takes (checked before any steps).
     fn check(actions: Actions<'_>) -> std::result::Result<(), String>;
-    /// Steps with action `i` (already checked).
-    fn gym_step(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition;
+    /// Action `i` (already checked) as the dynamics take it, where Gymnasium's arithmetic for
+    /// its dtype is theirs; `None` where it is not (see [`GymStep::step_as_gymnasium`]).
+    fn action(actions: Actions<'_>, i: usize) -> Option<Self::Action>;
+    /// One step with action `i` in Gymnasium's arithmetic for a dtype the dynamics do not take
+    /// as such (Pendulum's float32 torque).
+    fn step_as_gymnasium(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition {
+        let action = Self::action(actions, i).expect("an action the dynamics take");
+        self.step(state, action)
+    }
 }
 
 fn check_discrete(n: u32, actions: Actions<'_>) -> std::result::Result<(), String> {
@@ -318,9 +360,9 @@ macro_rules! discrete_gym_step {
                 check_discrete(Self::KIND.discrete_actions().expect("a discrete environment"), actions)
             }
 
-            fn gym_step(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition {
+            fn action(actions: Actions<'_>, i: usize) -> Option<u32> {
                 let Actions::Int(actions) = actions else { unreachable!("checked") };
-                self.step(state, actions[i] as u32)
+                Some(actions[i] as u32)
             }
         }
     )*};
@@ -336,11 +378,17 @@ impl GymStep for Pendulum {
         }
     }
 
-    fn gym_step(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition {
+    fn action(actions: Actions<'_>, i: usize) -> Option<f64> {
         match actions {
-            Actions::F64(torques) => self.step(state, torques[i]),
+            Actions::F64(torques) => Some(torques[i]),
+            _ => None,
+        }
+    }
+
+    fn step_as_gymnasium(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition {
+        match actions {
             Actions::F32(torques) => pendulum_float32_step(self, state, torques[i]),
-            Actions::Int(_) => unreachable!("checked"),
+            _ => self.step(state, Self::action(actions, i).expect("checked")),
         }
     }
 }
@@ -380,8 +428,8 @@ impl GymStep for MountainCarContinuous {
         }
     }
 
-    fn gym_step(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition {
+    fn action(actions: Actions<'_>, i: usize) -> Option<f64> {
         let Actions::F32(actions) = actions else { unreachable!("checked") };
-        self.step(state, f64::from(actions[i]))
+        Some(f64::from(actions[i]))
     }
 }
