@@ -40,8 +40,9 @@ def make_log(folder: str) -> Path:
 
 
 def bench_read(path: Path):
+    mfea_rl.read_log(path)  # a log just written is still being flushed: read it once first
     best = float("inf")
-    for _ in range(3):
+    for _ in range(5):
         started = time.perf_counter()
         tables = mfea_rl.read_log(path)
         best = min(best, time.perf_counter() - started)
@@ -59,7 +60,7 @@ def bench_read(path: Path):
     size = path.stat().st_size / 1e6
     print(f"\n## Reading a {size:.0f} MB log ({ours:,} messages)\n")
     print("| reader | seconds | |\n|---|---|---|")
-    print(f"| `mfea_rl.read_log` (Arrow tables, best of 3) | {best:.3f} | {decoded / best:.0f}x |")
+    print(f"| `mfea_rl.read_log` (Arrow tables, best of 5) | {best:.3f} | {decoded / best:.0f}x |")
     print(f"| Python `mcap` reader, `iter_decoded_messages` | {decoded:.2f} | 1x |")
 
 

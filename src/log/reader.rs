@@ -24,6 +24,10 @@ use crate::eval::{Evaluation, ObservationStats};
 use crate::policy::InputNormaliser;
 use crate::{Error, Result};
 
+/// A message record's header: channel id (u16), sequence (u32), log time and publish time
+/// (u64 each), little-endian; the message's data follows.
+const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
+
 /// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
 const RECORD_LIMIT: usize = 256 << 20;
 
@@ -152,6 +156,16 @@ pub struct LogReader {
     foreign: bool,
 }
 
+/// A log found damaged at some point: what, and which generations before it are complete
+/// (`last_complete`, the last one's number), which is what a reader can still use.
+pub(crate) fn corrupt_at(path: &Path, last_complete: Option<u32>, what: impl std::fmt::Display) -> Error {
+    let complete = match last_complete {
+        None => "no generation is complete before that point".to_string(),
+        Some(g) => format!("generations 0 to {g} before that point are complete"),
+    };
+    Error::Corrupt { path: path.to_path_buf(), message: format!("{what} ({complete})") }
+}
+
 /// Why a log's reading stopped before its end.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Stop {
@@ -258,11 +272,7 @@ impl LogReader {
     }
 
     fn corrupt(&self, what: impl std::fmt::Display) -> Error {
-        let complete = match self.generations_seen {
-            None => "no generation is complete before that point".to_string(),
-            Some(g) => format!("generations 0 to {g} before that point are complete"),
-        };
-        Error::Corrupt { path: self.path.clone(), message: format!("{what} ({complete})") }
+        corrupt_at(&self.path, self.generations_seen, what)
     }
 
     /// The next event, or `None` at the end of the file.
@@ -278,9 +288,9 @@ impl LogReader {
         self.decode(raw.topic, &raw.data).map_err(|message| self.refuse(message))
     }
 
-    /// Ends the reading at a message that does not decode, with the error [`LogReader::decode_raw`]
-    /// gives (what is damaged, and which generations before it are complete).
-    pub(crate) fn refuse(&mut self, message: String) -> Error {
+    /// Ends the reading at a message that does not decode: what is damaged, and which
+    /// generations before it are complete.
+    fn refuse(&mut self, message: String) -> Error {
         self.done = true;
         self.stop = Some(Stop::Damaged(message.clone()));
         self.corrupt(message)
@@ -330,6 +340,23 @@ impl LogReader {
                     };
                     self.reader.notify_read(read);
                     continue;
+                }
+                // Most records are messages: read in place, their data copied once.
+                LinearReadEvent::Record { opcode: mcap::records::op::MESSAGE, data }
+                    if data.len() >= MESSAGE_HEADER =>
+                {
+                    let channel_id = u16::from_le_bytes([data[0], data[1]]);
+                    let Some(&topic) = self.topics.get(&channel_id) else { continue };
+                    let raw = RawMessage {
+                        topic,
+                        sequence: u32::from_le_bytes(data[2..6].try_into().expect("4 bytes")),
+                        log_time: u64::from_le_bytes(data[6..14].try_into().expect("8 bytes")),
+                        data: data[MESSAGE_HEADER..].to_vec(),
+                    };
+                    if topic == Topic::Run && self.beside.is_none() {
+                        self.read_beside(&raw.data);
+                    }
+                    return Ok(Some(raw));
                 }
                 LinearReadEvent::Record { opcode, data } => (opcode, data.to_vec()),
             };

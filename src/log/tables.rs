@@ -17,8 +17,8 @@
 //!
 //! Not here: the typed events (`reader`), or any file format but the log.
 
-use std::collections::HashMap;
-use std::path::Path;
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::builder::{ArrayBuilder, BooleanBuilder, PrimitiveBuilder, StringBuilder};
@@ -28,7 +28,7 @@ use arrow_schema::{DataType, Field, Fields, Schema, SchemaRef};
 use prost::Message as _;
 use prost_types::field_descriptor_proto::{Label, Type};
 
-use super::reader::{LogEvent, LogReader, require_log};
+use super::reader::{LogEvent, LogReader, RawMessage, corrupt_at, require_log};
 use super::{DESCRIPTOR_SET, Topic};
 use crate::engine::EventKind;
 use crate::{Error, Result};
@@ -105,20 +105,22 @@ fn no_run(path: &Path) -> Error {
 
 /// Streams a log as record batches of at most [`TableOptions::batch_rows`] rows, each of one
 /// channel, in the order the channels' rows fill.
+///
+/// The file is read and decompressed on a thread of its own ([`Feed`]) while this one decodes
+/// into columns: the two halves take about as long as each other.
 pub struct TableReader {
-    reader: LogReader,
+    path: PathBuf,
+    feed: Feed,
     wanted: Vec<Topic>,
     /// By [`Topic::index`]: the wanted channels' columns.
     channels: Vec<Option<Channel>>,
     run: Option<ProtoValue>,
-    /// The log writes compact genes: its genomes and generations are decoded typed as well.
-    compact: bool,
-    /// A `/generations` message was read: a partial read has something complete to keep.
-    generations_complete: bool,
+    /// The last complete generation read: what an error names, and what a partial read keeps.
+    last_complete: Option<u32>,
     partial: bool,
     batch_rows: usize,
     cut: Option<String>,
-    pending: Vec<(Topic, RecordBatch)>,
+    pending: VecDeque<(Topic, RecordBatch)>,
     finished: bool,
 }
 
@@ -136,19 +138,19 @@ impl TableReader {
         let mut channels: Vec<Option<Channel>> = Topic::ALL.iter().map(|_| None).collect();
         for &topic in &wanted {
             let columns = ChannelColumns::new(schema, topic.message());
-            channels[topic.index()] = Some(Channel { columns, handed: 0, complete: 0 });
+            channels[topic.index()] = Some(Channel { columns, handed: 0, held: Vec::new(), complete: 0 });
         }
         Ok(Self {
-            reader: LogReader::open(path)?,
+            path: path.to_path_buf(),
+            feed: Feed::start(LogReader::open(path)?),
             wanted,
             channels,
             run: None,
-            compact: false,
-            generations_complete: false,
+            last_complete: None,
             partial: options.partial,
             batch_rows: if options.batch_rows == 0 { 1 << 16 } else { options.batch_rows },
             cut: None,
-            pending: Vec::new(),
+            pending: VecDeque::new(),
             finished: false,
         })
     }
@@ -163,8 +165,7 @@ impl TableReader {
         while self.run.is_none() && !self.finished {
             self.read_one()?;
         }
-        let path = self.reader.path().to_path_buf();
-        self.run.as_ref().ok_or_else(|| no_run(&path))
+        self.run.as_ref().ok_or_else(|| no_run(&self.path))
     }
 
     /// With [`TableOptions::partial`]: why the reading stopped early, once it has.
@@ -180,7 +181,7 @@ impl TableReader {
     /// The next batch, or `None` once the log is read.
     pub fn next_batch(&mut self) -> Result<Option<(Topic, RecordBatch)>> {
         loop {
-            if let Some(batch) = self.pending.pop() {
+            if let Some(batch) = self.pending.pop_front() {
                 return Ok(Some(batch));
             }
             if self.finished {
@@ -190,32 +191,20 @@ impl TableReader {
         }
     }
 
-    /// Reads one message; queues a batch when a channel's rows reach the batch size, and every
-    /// channel's rest at the end.
+    /// Reads one message; a channel whose rows reach the batch size makes a batch, and at the
+    /// end every channel's rest does.
     fn read_one(&mut self) -> Result<()> {
-        let raw = match self.reader.next_raw() {
-            Ok(Some(raw)) => raw,
-            Ok(None) => return self.finish(None),
-            Err(error) => return self.stopped(error),
+        let (raw, event) = match self.feed.next() {
+            None => return self.finish(None),
+            Some(Fed::Stop(error)) => return self.stopped(error),
+            Some(Fed::Message(raw, event)) => (raw, event),
         };
-        // The typed decoding reads the header, counts the complete generations (which the
-        // reader's errors name), and with compact genes rebuilds each genome's genes from the
-        // genomes and survivors it holds. Other messages are decoded from the schema alone.
-        let typed = match raw.topic {
-            Topic::Run | Topic::Event(EventKind::Generation) => true,
-            Topic::Event(EventKind::Genome) => self.compact,
-            Topic::Event(_) => false,
-        };
-        let event = match typed.then(|| self.reader.decode_raw(&raw)).transpose() {
-            Ok(event) => event,
-            Err(error) => return self.stopped(error),
-        };
-        if let Some(LogEvent::Run(header)) = &event {
-            self.compact = header.compact_genes;
+        if raw.topic == Topic::Run {
             if self.run.is_none() {
-                let value = decode_value(descriptors(), Topic::Run.message(), &raw.data)
-                    .map_err(|why| self.reader.refuse(format!("a damaged /run message: {why}")))?;
-                self.run = Some(value);
+                match decode_value(descriptors(), Topic::Run.message(), &raw.data) {
+                    Ok(value) => self.run = Some(value),
+                    Err(why) => return Err(self.damaged(Topic::Run, why)),
+                }
             }
             return Ok(());
         }
@@ -225,59 +214,173 @@ impl TableReader {
                 _ => None,
             };
             if let Err(why) = columns.append(raw.log_time, raw.sequence, &raw.data, genes) {
-                let error = self.reader.refuse(format!("a damaged {} message: {why}", raw.topic.name()));
+                let error = self.damaged(raw.topic, why);
                 return self.stopped(error);
             }
         }
-        if raw.topic == Topic::Event(EventKind::Generation) {
-            self.generations_complete = true;
-            for channel in self.channels.iter_mut().flatten() {
-                channel.complete = channel.handed + channel.columns.rows();
+        if let Some(LogEvent::Generation(record)) = &event {
+            self.last_complete = Some(record.generation);
+            for &topic in &self.wanted {
+                let channel = self.channels[topic.index()].as_mut().expect("a wanted channel");
+                channel.complete = channel.rows();
+                // Every row held back is now of a complete generation.
+                let held = std::mem::take(&mut channel.held);
+                channel.handed += held.iter().map(RecordBatch::num_rows).sum::<usize>();
+                self.pending.extend(held.into_iter().map(|batch| (topic, batch)));
             }
         }
-        if self.channels[raw.topic.index()].as_ref().is_some_and(|c| c.columns.rows() >= self.batch_rows) {
-            let batch = self.take_batch(raw.topic);
-            self.pending.push((raw.topic, batch));
+        let full =
+            self.channels[raw.topic.index()].as_ref().is_some_and(|c| c.columns.rows() >= self.batch_rows);
+        if full {
+            let channel = self.channels[raw.topic.index()].as_mut().expect("a wanted channel");
+            let batch = channel.columns.finish();
+            if self.partial {
+                // Held back until its generation is known to be complete.
+                channel.held.push(batch);
+            } else {
+                channel.handed += batch.num_rows();
+                self.pending.push_back((raw.topic, batch));
+            }
         }
         Ok(())
+    }
+
+    fn damaged(&self, topic: Topic, why: String) -> Error {
+        corrupt_at(&self.path, self.last_complete, format!("a damaged {} message: {why}", topic.name()))
     }
 
     /// Reading stopped at `error`: a partial read keeps what was complete before it, if a
     /// generation was; otherwise the error stands.
     fn stopped(&mut self, error: Error) -> Result<()> {
-        if self.partial && self.generations_complete {
+        if self.partial && self.last_complete.is_some() {
             return self.finish(Some(error.to_string()));
         }
         Err(error)
-    }
-
-    fn take_batch(&mut self, topic: Topic) -> RecordBatch {
-        let channel = self.channels[topic.index()].as_mut().expect("a wanted channel");
-        channel.handed += channel.columns.rows();
-        channel.columns.finish()
     }
 
     fn finish(&mut self, cut: Option<String>) -> Result<()> {
         self.finished = true;
         let in_progress = cut.is_some();
         self.cut = cut;
-        for topic in self.wanted.clone().into_iter().rev() {
-            let channel = self.channels[topic.index()].as_ref().expect("a wanted channel");
-            let (handed, complete) = (channel.handed, channel.complete);
-            let mut batch = self.take_batch(topic);
-            if in_progress {
-                // A generation's messages are complete only once its /generations message is.
-                let keep = complete.saturating_sub(handed);
-                batch = batch.slice(0, keep.min(batch.num_rows()));
-            }
-            if batch.num_rows() > 0 {
-                self.pending.push((topic, batch));
+        for &topic in &self.wanted {
+            let channel = self.channels[topic.index()].as_mut().expect("a wanted channel");
+            let mut batches = std::mem::take(&mut channel.held);
+            batches.push(channel.columns.finish());
+            // A generation's messages are complete only once its /generations message is.
+            let mut keep = if in_progress { channel.complete - channel.handed } else { usize::MAX };
+            for batch in batches {
+                let rows = batch.num_rows().min(keep);
+                keep -= rows;
+                if rows > 0 {
+                    self.pending.push_back((topic, batch.slice(0, rows)));
+                }
             }
         }
         if self.run.is_none() {
-            return Err(no_run(self.reader.path()));
+            return Err(no_run(&self.path));
         }
         Ok(())
+    }
+}
+
+/// A wanted channel: its columns, the rows handed out in batches, the batches held back (a
+/// partial read hands a batch out only once a later `/generations` message shows its rows
+/// complete), and its row count when the last complete generation ended.
+struct Channel {
+    columns: ChannelColumns,
+    handed: usize,
+    held: Vec<RecordBatch>,
+    complete: usize,
+}
+
+impl Channel {
+    /// Every row so far: handed out, held back, or in the columns.
+    fn rows(&self) -> usize {
+        self.handed + self.held.iter().map(RecordBatch::num_rows).sum::<usize>() + self.columns.rows()
+    }
+}
+
+/// What the reading thread hands on: a message (with its typed event where one was decoded),
+/// or why the reading stopped.
+enum Fed {
+    Message(RawMessage, Option<LogEvent>),
+    Stop(Error),
+}
+
+/// The log's messages, read from the file on a thread of their own, a few hundred at a time.
+/// The typed decoding happens there too, where it is needed: the header; the generations (the
+/// reader's errors name the last complete one); and with compact genes the genomes, whose genes
+/// the reader rebuilds from the genomes and survivors it holds. Every other message is decoded
+/// from the schema alone, into columns.
+struct Feed {
+    receiver: Option<std::sync::mpsc::Receiver<Vec<Fed>>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    batch: std::vec::IntoIter<Fed>,
+}
+
+impl Feed {
+    fn start(mut reader: LogReader) -> Self {
+        let (sender, receiver) = std::sync::mpsc::sync_channel(8);
+        let thread = std::thread::spawn(move || {
+            let mut compact = false;
+            let mut batch = Vec::with_capacity(FEED_BATCH);
+            loop {
+                let fed = match reader.next_raw() {
+                    Ok(None) => break,
+                    Err(error) => Fed::Stop(error),
+                    Ok(Some(raw)) => {
+                        let typed = match raw.topic {
+                            Topic::Run | Topic::Event(EventKind::Generation) => true,
+                            Topic::Event(EventKind::Genome) => compact,
+                            Topic::Event(_) => false,
+                        };
+                        match typed.then(|| reader.decode_raw(&raw)).transpose() {
+                            Err(error) => Fed::Stop(error),
+                            Ok(event) => {
+                                if let Some(LogEvent::Run(header)) = &event {
+                                    compact = header.compact_genes;
+                                }
+                                Fed::Message(raw, event)
+                            }
+                        }
+                    }
+                };
+                let stop = matches!(fed, Fed::Stop(_));
+                batch.push(fed);
+                if (stop || batch.len() == FEED_BATCH)
+                    && sender.send(std::mem::replace(&mut batch, Vec::with_capacity(FEED_BATCH))).is_err()
+                {
+                    return; // The reader was dropped.
+                }
+                if stop {
+                    return;
+                }
+            }
+            let _ = sender.send(batch);
+        });
+        Self { receiver: Some(receiver), thread: Some(thread), batch: Vec::new().into_iter() }
+    }
+
+    fn next(&mut self) -> Option<Fed> {
+        loop {
+            if let Some(fed) = self.batch.next() {
+                return Some(fed);
+            }
+            self.batch = self.receiver.as_ref()?.recv().ok()?.into_iter();
+        }
+    }
+}
+
+/// Messages the reading thread sends at once.
+const FEED_BATCH: usize = 256;
+
+impl Drop for Feed {
+    fn drop(&mut self) {
+        // Closing the channel stops the thread at its next send.
+        self.receiver = None;
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
     }
 }
 
@@ -331,14 +434,6 @@ fn enum_names(e: &prost_types::EnumDescriptorProto) -> Arc<HashMap<i32, String>>
 /// A field's type name (`.mfea_rl.v1.Child`) without its leading dot.
 fn type_name(field: &prost_types::FieldDescriptorProto) -> &str {
     field.type_name().trim_start_matches('.')
-}
-
-/// A wanted channel: its columns, the rows already handed out in batches, and its rows (handed
-/// out or not) when the last complete generation ended, which a partial read keeps.
-struct Channel {
-    columns: ChannelColumns,
-    handed: usize,
-    complete: usize,
 }
 
 /// A channel's columns: the MCAP header's, then its message type's.

@@ -148,11 +148,12 @@ impl VectorEnv {
             .check(actions)
             .map_err(|reason| Error::VectorAction { env: self.kind.spec().gym_id, reason })?;
         match &self.pool {
-            None => self.batch.step(actions, out),
-            Some(pool) => {
+            // One chunk: handing it to a pool thread and back would only add the hand-over.
+            Some(pool) if self.num_envs() > self.batch.chunk() => {
                 let batch = &mut self.batch;
                 pool.install(|| batch.step_parallel(actions, out));
             }
+            _ => self.batch.step(actions, out),
         }
         Ok(())
     }
@@ -190,6 +191,8 @@ struct Batch<D: Dynamics> {
 /// A batch with its family erased.
 trait AnyBatch: Send {
     fn len(&self) -> usize;
+    /// Environments per thread's task ([`GymStep::CHUNK`]).
+    fn chunk(&self) -> usize;
     fn reset(&mut self, i: usize, seed: Option<u128>, observation: &mut [f32]);
     fn check(&self, actions: Actions<'_>) -> std::result::Result<(), String>;
     fn step(&mut self, actions: Actions<'_>, out: StepOutput<'_>);
@@ -283,9 +286,6 @@ fn entropy() -> u128 {
     (u128::from(half()) << 64) | u128::from(half())
 }
 
-/// Environments per task handed to a thread: enough that scheduling costs little.
-const CHUNK: usize = 512;
-
 impl<D: Builtin + GymStep> AnyBatch for Batch<D>
 where
     D::State: Send,
@@ -293,6 +293,10 @@ where
 {
     fn len(&self) -> usize {
         self.lanes.len()
+    }
+
+    fn chunk(&self) -> usize {
+        D::CHUNK
     }
 
     fn reset(&mut self, i: usize, seed: Option<u128>, observation: &mut [f32]) {
@@ -315,21 +319,25 @@ where
         let stepping =
             Stepping { dynamics: &self.dynamics, time_limit: self.time_limit, physics: self.physics };
         self.lanes
-            .par_chunks_mut(CHUNK)
-            .zip(out.observations.par_chunks_mut(CHUNK * width))
-            .zip(out.rewards.par_chunks_mut(CHUNK))
-            .zip(out.terminations.par_chunks_mut(CHUNK))
-            .zip(out.truncations.par_chunks_mut(CHUNK))
+            .par_chunks_mut(D::CHUNK)
+            .zip(out.observations.par_chunks_mut(D::CHUNK * width))
+            .zip(out.rewards.par_chunks_mut(D::CHUNK))
+            .zip(out.terminations.par_chunks_mut(D::CHUNK))
+            .zip(out.truncations.par_chunks_mut(D::CHUNK))
             .enumerate()
             .for_each(|(c, ((((lanes, observations), rewards), terminations), truncations))| {
                 let out = StepOutput { observations, rewards, terminations, truncations };
-                stepping.step(lanes, c * CHUNK, actions, out);
+                stepping.step(lanes, c * D::CHUNK, actions, out);
             });
     }
 }
 
 /// How Gymnasium's environment takes one action of each dtype.
 trait GymStep: Dynamics {
+    /// Environments per task handed to a thread: enough that handing it over costs little
+    /// beside the steps (measured: `analysis/bench/python_package.py`). A chunk's bits do not
+    /// depend on its size.
+    const CHUNK: usize;
     /// Whether every action is one this environment takes (checked before any steps).
     fn check(actions: Actions<'_>) -> std::result::Result<(), String>;
     /// Action `i` (already checked) as the dynamics take it, where Gymnasium's arithmetic for
@@ -354,8 +362,10 @@ fn check_discrete(n: u32, actions: Actions<'_>) -> std::result::Result<(), Strin
 }
 
 macro_rules! discrete_gym_step {
-    ($($ty:ty),*) => {$(
+    ($($ty:ty: $chunk:expr),*) => {$(
         impl GymStep for $ty {
+            const CHUNK: usize = $chunk;
+
             fn check(actions: Actions<'_>) -> std::result::Result<(), String> {
                 check_discrete(Self::KIND.discrete_actions().expect("a discrete environment"), actions)
             }
@@ -368,9 +378,13 @@ macro_rules! discrete_gym_step {
     )*};
 }
 
-discrete_gym_step!(CartPole, Acrobot, MountainCar);
+// CartPole's and MountainCar's steps are a few nanoseconds: below some thousands of
+// environments a second thread costs more than it saves. Acrobot's four-stage integration is not.
+discrete_gym_step!(CartPole: 16_384, Acrobot: 256, MountainCar: 16_384);
 
 impl GymStep for Pendulum {
+    const CHUNK: usize = 1024;
+
     fn check(actions: Actions<'_>) -> std::result::Result<(), String> {
         match actions {
             Actions::Int(_) => Err("takes float32 (or float64) torques, got int64".into()),
@@ -420,6 +434,8 @@ fn pendulum_float32_step(pendulum: &Pendulum, state: &mut [f64; 2], torque: f32)
 }
 
 impl GymStep for MountainCarContinuous {
+    const CHUNK: usize = 16_384;
+
     fn check(actions: Actions<'_>) -> std::result::Result<(), String> {
         match actions {
             Actions::F32(_) => Ok(()),

@@ -205,6 +205,14 @@ def test_a_cut_or_foreign_file_raises_log_error_with_the_command_lines_message(e
         if last < final:
             break
     assert last < final
+    # Streamed in small batches, a partial read hands out no row it later finds incomplete.
+    with pytest.warns(mfea_rl.PartialLogWarning):
+        streamed = {}
+        for topic, batch in mfea_rl.iter_batches(cut, batch_size=3, partial=True):
+            streamed.setdefault(topic, []).extend(batch.to_pylist())
+    for topic, table in kept.items():
+        if topic != "/run":
+            assert same(streamed.get(topic, []), table.to_pylist()), topic
     # What is kept is the whole log's first messages, up to and including the last complete generation.
     for topic in ["/genomes", "/evaluations", "/matings", "/generations"]:
         rows = kept[topic].to_pylist()
@@ -343,13 +351,17 @@ def test_a_random_rollout_equals_sync_vector_envs_bit_for_bit(env_id, preset):
 
 
 def test_threads_seed_lists_and_reset_masks_keep_gymnasiums_bits():
-    single = vector.make("Acrobot-v1", 1500)
-    threaded = vector.make("Acrobot-v1", 1500, threads=2)
-    single.reset(seed=3), threaded.reset(seed=3)
-    rng = np.random.default_rng(0)
-    for _ in range(700):
-        actions = rng.integers(0, 3, size=1500)
-        assert_same_step(single.step(actions), threaded.step(actions), "threads")
+    # Acrobot steps 256 environments per thread's task, Pendulum 1,024: both split here.
+    for env_id, n, draw in [
+        ("Acrobot-v1", 1500, lambda rng, n: rng.integers(0, 3, size=n)),
+        ("Pendulum-v1", 2500, lambda rng, n: rng.uniform(-2.5, 2.5, size=(n, 1)).astype(np.float32)),
+    ]:
+        single, threaded = vector.make(env_id, n), vector.make(env_id, n, threads=2)
+        single.reset(seed=3), threaded.reset(seed=3)
+        rng = np.random.default_rng(0)
+        for t in range(600):
+            actions = draw(rng, n)
+            assert_same_step(single.step(actions), threaded.step(actions), (env_id, "threads", t))
 
     ours, theirs = vector.make("CartPole-v1", 4), gym.make_vec("CartPole-v1", num_envs=4, vectorization_mode="sync")
     seeds = [4, None, 9, 2**70]
