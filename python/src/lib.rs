@@ -6,7 +6,6 @@
 //! in once more so that the `mfea-rl` script of a venv is the same program.
 
 #[path = "../../src/cli/mod.rs"]
-#[allow(dead_code)]
 mod cli;
 
 use std::ffi::OsString;
@@ -52,12 +51,20 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
 
 /// A library error as the command line words it (its causes chained), as the right exception.
 fn raise(error: mfea_rl::Error) -> PyErr {
-    let log = matches!(
-        error,
-        mfea_rl::Error::Corrupt { .. } | mfea_rl::Error::NotALog { .. } | mfea_rl::Error::Io { .. }
-    );
     let message = chained(&error);
-    if log { LogError::new_err(message) } else { Error::new_err(message) }
+    exception(Some(&error), message)
+}
+
+/// The exception for an error of this kind: a stopped run, a file that is not a readable log,
+/// or any other error.
+fn exception(error: Option<&mfea_rl::Error>, message: String) -> PyErr {
+    match error {
+        Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {
+            Interrupted::new_err(message)
+        }
+        Some(mfea_rl::Error::Corrupt { .. } | mfea_rl::Error::NotALog { .. }) => LogError::new_err(message),
+        _ => Error::new_err(message),
+    }
 }
 
 fn chained(error: &dyn std::error::Error) -> String {
@@ -233,18 +240,8 @@ fn cli_main(py: Python<'_>, argv: Vec<OsString>) -> u8 {
 fn run_command(py: Python<'_>, argv: Vec<OsString>) -> PyResult<()> {
     let command = cli::Cli::try_parse_from(argv).map_err(|e| PyValueError::new_err(e.to_string()))?;
     mfea_rl::interrupt::clear_request();
-    py.detach(|| command.run()).map_err(|error| {
-        let message = cli::failure_message(&error);
-        match error.downcast_ref::<mfea_rl::Error>() {
-            Some(mfea_rl::Error::Interrupted { .. } | mfea_rl::Error::PipelineInterrupted { .. }) => {
-                Interrupted::new_err(message)
-            }
-            Some(mfea_rl::Error::Corrupt { .. } | mfea_rl::Error::NotALog { .. }) => {
-                LogError::new_err(message)
-            }
-            _ => Error::new_err(message),
-        }
-    })
+    py.detach(|| command.run())
+        .map_err(|error| exception(error.downcast_ref::<mfea_rl::Error>(), cli::failure_message(&error)))
 }
 
 /// The name a pipeline file gives its study (the default output folder is `out/<name>`).

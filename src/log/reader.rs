@@ -285,15 +285,11 @@ impl LogReader {
 
     /// Decodes a message read by [`LogReader::next_raw`].
     pub fn decode_raw(&mut self, raw: &RawMessage) -> Result<LogEvent> {
-        self.decode(raw.topic, &raw.data).map_err(|message| self.refuse(message))
-    }
-
-    /// Ends the reading at a message that does not decode: what is damaged, and which
-    /// generations before it are complete.
-    fn refuse(&mut self, message: String) -> Error {
-        self.done = true;
-        self.stop = Some(Stop::Damaged(message.clone()));
-        self.corrupt(message)
+        self.decode(raw.topic, &raw.data).map_err(|message| {
+            self.done = true;
+            self.stop = Some(Stop::Damaged(message.clone()));
+            self.corrupt(message)
+        })
     }
 
     /// The next message of one of our channels, undecoded, or `None` at the end of the file.

@@ -37,7 +37,7 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Default)]
 pub struct TableOptions {
     /// The channels to read (`/genomes`, `genomes`); `None` reads every one. `/run` is always
-    /// read, as the other messages are checked against it.
+    /// read: it is [`LogTables::run`].
     pub topics: Option<Vec<String>>,
     /// Keep what a log still being written (or cut off) holds up to its last complete
     /// generation, instead of refusing it; [`LogTables::cut`] then says what ended the reading.
@@ -106,7 +106,7 @@ fn no_run(path: &Path) -> Error {
 /// Streams a log as record batches of at most [`TableOptions::batch_rows`] rows, each of one
 /// channel, in the order the channels' rows fill.
 ///
-/// The file is read and decompressed on a thread of its own ([`Feed`]) while this one decodes
+/// The file is read and decompressed on a thread of its own (`Feed`) while this one decodes
 /// into columns: the two halves take about as long as each other.
 pub struct TableReader {
     path: PathBuf,
