@@ -66,7 +66,7 @@ pub struct VectorEnv {
 }
 
 impl VectorEnv {
-    /// `num_envs` copies of a built-in task (`cartpole:B`, `pendulum{max_torque=2.5}`), stepped
+    /// `num_envs` copies of a built-in task (`cartpole:B`, `pendulum(max_torque=2.5)`), stepped
     /// on `threads` threads (1: the caller's).
     pub fn new(task: &TaskSpec, num_envs: usize, threads: usize) -> Result<Self> {
         let Some(env) = task.env() else {
@@ -123,7 +123,7 @@ impl VectorEnv {
         if let Some(mask) = mask {
             self.check_len("reset_mask", mask.len())?;
         }
-        self.check_len("observations", observations.len() / self.obs_dim().max(1))?;
+        self.check_observations(observations.len())?;
         for i in 0..n {
             if mask.is_none_or(|m| m[i]) {
                 self.batch.reset(
@@ -142,7 +142,7 @@ impl VectorEnv {
         self.check_len("rewards", out.rewards.len())?;
         self.check_len("terminations", out.terminations.len())?;
         self.check_len("truncations", out.truncations.len())?;
-        self.check_len("observations", out.observations.len() / self.obs_dim())?;
+        self.check_observations(out.observations.len())?;
         // Checked before anything moves, so that a refused step changes nothing.
         self.batch
             .check(actions)
@@ -156,6 +156,21 @@ impl VectorEnv {
             _ => self.batch.step(actions, out),
         }
         Ok(())
+    }
+
+    fn check_observations(&self, len: usize) -> Result<()> {
+        if len == self.num_envs() * self.obs_dim() {
+            return Ok(());
+        }
+        Err(Error::VectorAction {
+            env: self.kind.spec().gym_id,
+            reason: format!(
+                "observations hold {len} values, expected {} ({} environments of {})",
+                self.num_envs() * self.obs_dim(),
+                self.num_envs(),
+                self.obs_dim()
+            ),
+        })
     }
 
     fn check_len(&self, what: &str, len: usize) -> Result<()> {
