@@ -13,6 +13,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -270,15 +271,26 @@ def test_run_pipeline_runs_the_stages_and_ctrl_c_stops_it_after_the_generation(t
 
     long = tmp_path / "long.toml"
     long.write_text(
-        'name = "long"\nseed = 1\n[defaults]\npopulation = 60\ngenerations = 100000\nepisodes = 4\nruns = 1\n'
+        'name = "long"\nseed = 1\n[defaults]\npopulation = 60\ngenerations = 3000\nepisodes = 4\nruns = 1\n'
         '[[experiment]]\nname = "slow"\ntasks = ["acrobot:A", "acrobot:B"]\n'
     )
     before = signal.getsignal(signal.SIGINT)
-    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
+    partial = tmp_path / "long" / "slow" / "run-0" / "evolve.mcap.partial"
+
+    def press_ctrl_c():
+        # Once the run's log exists its handler is in place (a Ctrl-C before it would reach
+        # Python's, which cannot stop Rust code); after 60 s in any case.
+        deadline = time.monotonic() + 60
+        while not partial.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    presser = threading.Thread(target=press_ctrl_c)
+    presser.start()
     with pytest.raises(mfea_rl.Interrupted) as caught:
         mfea_rl.run_pipeline(long, tmp_path / "long", quiet=True)
-    timer.join()
+    presser.join()
     assert isinstance(caught.value, KeyboardInterrupt)
     assert "0 of the 1 runs are complete" in str(caught.value), caught.value
     assert (tmp_path / "long" / "slow" / "run-0" / "evolve.mcap.partial").exists()
