@@ -55,9 +55,8 @@ def read_log(path: PathLike, topics: Sequence[str] | None = None, partial: bool 
     with `PartialLogWarning`.
     """
     run, streams, cut = _native.read_log_tables(os.fspath(path), _topics(topics), partial)
-    if cut is not None:
-        warnings.warn(f"{os.fspath(path)}: read up to its last complete generation: {cut}", PartialLogWarning, stacklevel=2)
-    tables: dict = {"/run": run}
+    _warn_if_cut(path, cut)
+    tables: dict = {"/run": pa.table(run).to_pylist()[0]}
     for topic, stream in streams:
         tables[topic] = pa.table(stream)
     return tables
@@ -73,9 +72,7 @@ def iter_batches(
         reader = pa.RecordBatchReader.from_stream(stream)
         for batch in reader:
             yield topic, batch
-    cut = batches.cut()
-    if cut is not None:
-        warnings.warn(f"{os.fspath(path)}: read up to its last complete generation: {cut}", PartialLogWarning, stacklevel=2)
+    _warn_if_cut(path, batches.cut())
 
 
 def lineage(path: PathLike, genome_id: int) -> pa.Table:
@@ -123,14 +120,9 @@ class Policy:
     def __init__(self, native: _native.Policy):
         self._native = native
 
-    experiment = property(lambda self: self._native.experiment)
-    run = property(lambda self: self._native.run)
-    task = property(lambda self: self._native.task)
-    env = property(lambda self: self._native.env)
-    genome_id = property(lambda self: self._native.genome_id)
-    observation = property(lambda self: self._native.observation)
-    actions = property(lambda self: self._native.actions)
-    action_rule = property(lambda self: self._native.action_rule)
+    def __getattr__(self, name):
+        # experiment, run, task, env, genome_id, observation, actions, action_rule
+        return getattr(self._native, name)
 
     def outputs(self, observations) -> np.ndarray:
         """The network's outputs (float32) for one observation or a batch of them (rows)."""
@@ -154,6 +146,12 @@ def policies(run_folder: PathLike) -> list[Policy]:
     """The policies of a run folder (its replayed `policies.json`, else its evolve log's final
     bests), of a `policies.json`, or of an evolve log."""
     return [Policy(p) for p in _native.load_policies(os.fspath(run_folder))]
+
+
+def _warn_if_cut(path: PathLike, cut: str | None) -> None:
+    if cut is not None:
+        message = f"{os.fspath(path)}: read up to its last complete generation: {cut}"
+        warnings.warn(message, PartialLogWarning, stacklevel=3)
 
 
 def _topics(topics: Sequence[str] | None) -> list[str] | None:

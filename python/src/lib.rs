@@ -19,9 +19,9 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArr
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyCapsule, PyDict, PyList};
+use pyo3::types::PyCapsule;
 
-use mfea_rl::log::{ProtoValue, TableOptions, TableReader, Topic};
+use mfea_rl::log::{TableOptions, TableReader, Topic};
 use mfea_rl::vector::{Actions, StepOutput, VectorEnv};
 
 create_exception!(
@@ -51,8 +51,8 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
 
 /// A library error as the command line words it (its causes chained), as the right exception.
 fn raise(error: mfea_rl::Error) -> PyErr {
-    let message = chained(&error);
-    exception(Some(&error), message)
+    let error = anyhow::Error::from(error);
+    exception(error.downcast_ref::<mfea_rl::Error>(), cli::failure_message(&error))
 }
 
 /// The exception for an error of this kind: a stopped run, a file that is not a readable log,
@@ -65,19 +65,6 @@ fn exception(error: Option<&mfea_rl::Error>, message: String) -> PyErr {
         Some(mfea_rl::Error::Corrupt { .. } | mfea_rl::Error::NotALog { .. }) => LogError::new_err(message),
         _ => Error::new_err(message),
     }
-}
-
-fn chained(error: &dyn std::error::Error) -> String {
-    let mut text = error.to_string();
-    let mut source = error.source();
-    while let Some(cause) = source {
-        let said = cause.to_string();
-        if !text.contains(&said) {
-            text = format!("{text}: {said}");
-        }
-        source = cause.source();
-    }
-    text
 }
 
 /// A record batch as an object with `__arrow_c_stream__`, which `pyarrow.table()` and
@@ -117,9 +104,9 @@ fn options(topics: Option<Vec<String>>, partial: bool, batch_rows: usize) -> Tab
     TableOptions { topics, partial, batch_rows }
 }
 
-/// A whole log for Python: the `/run` dict, one stream per channel, and why a partial read
-/// stopped early.
-type LogForPython = (Py<PyAny>, Vec<(String, ArrowStream)>, Option<String>);
+/// A whole log for Python: the `/run` message (a one-row stream), one stream per channel, and
+/// why a partial read stopped early.
+type LogForPython = (ArrowStream, Vec<(String, ArrowStream)>, Option<String>);
 
 /// `(run, [(topic, stream)], cut)`: the whole log, one stream per channel.
 #[pyfunction]
@@ -132,7 +119,7 @@ fn read_log_tables(
 ) -> PyResult<LogForPython> {
     let tables =
         py.detach(|| mfea_rl::log::read_tables(&path, &options(topics, partial, 0))).map_err(raise)?;
-    let run = to_python(py, &tables.run)?;
+    let run = ArrowStream::of(tables.run);
     let streams = tables
         .tables
         .into_iter()
@@ -159,10 +146,9 @@ impl BatchIterator {
         Ok(Self { reader: Mutex::new(reader) })
     }
 
-    /// The `/run` message as a dict.
-    fn run(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        let run = lock(&self.reader).run().map_err(raise)?.clone();
-        to_python(py, &run)
+    /// The `/run` message, a one-row stream.
+    fn run(&self) -> PyResult<ArrowStream> {
+        Ok(ArrowStream::of(lock(&self.reader).run().map_err(raise)?.clone()))
     }
 
     /// Why a partial read stopped early, once it has.
@@ -186,32 +172,6 @@ impl BatchIterator {
 #[pyfunction]
 fn topics() -> Vec<&'static str> {
     Topic::ALL.iter().map(|t| t.name()).collect()
-}
-
-fn to_python(py: Python<'_>, value: &ProtoValue) -> PyResult<Py<PyAny>> {
-    Ok(match value {
-        ProtoValue::Double(v) => v.into_pyobject(py)?.into_any().unbind(),
-        ProtoValue::Float(v) => f64::from(*v).into_pyobject(py)?.into_any().unbind(),
-        ProtoValue::Int(v) => v.into_pyobject(py)?.into_any().unbind(),
-        ProtoValue::UInt(v) => v.into_pyobject(py)?.into_any().unbind(),
-        ProtoValue::Bool(v) => v.into_pyobject(py)?.to_owned().into_any().unbind(),
-        ProtoValue::Text(v) | ProtoValue::Enum(v) => v.into_pyobject(py)?.into_any().unbind(),
-        ProtoValue::Bytes(v) => PyBytes::new(py, v).into_any().unbind(),
-        ProtoValue::List(items) => {
-            let items = items.iter().map(|item| to_python(py, item)).collect::<PyResult<Vec<_>>>()?;
-            PyList::new(py, items)?.into_any().unbind()
-        }
-        ProtoValue::Message(fields) => {
-            let dict = PyDict::new(py);
-            for (name, field) in fields {
-                match field {
-                    Some(value) => dict.set_item(name, to_python(py, value)?)?,
-                    None => dict.set_item(name, py.None())?,
-                }
-            }
-            dict.into_any().unbind()
-        }
-    })
 }
 
 /// The ancestry of a genome, one row per ancestor (the genome first).

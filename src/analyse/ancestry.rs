@@ -119,14 +119,15 @@ impl Ancestry {
 
     /// As a table, one row per ancestor in [`Ancestry::ancestors`]' order: `genome_id`,
     /// `depth`, `generation`, `operator`, `parents` (a list), `skill_factor`, `task`, `fitness`
-    /// (null if never evaluated) and `crosses_tasks` (its parents are of another task).
+    /// (null if never evaluated) and `crosses_tasks` (it is in [`Ancestry::cross_task_matings`]).
     pub fn to_batch(&self) -> arrow_array::RecordBatch {
         use arrow_array::builder::{ListBuilder, UInt64Builder};
         use arrow_array::{ArrayRef, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
         use arrow_schema::{DataType, Field, Schema};
         use std::sync::Arc;
         let rows = &self.ancestors;
-        let skill: HashMap<u64, usize> = rows.iter().map(|a| (a.genome_id, a.skill_factor)).collect();
+        let crossed: std::collections::HashSet<u64> =
+            self.cross_task_matings.iter().map(|m| m.child).collect();
         let mut parents =
             ListBuilder::new(UInt64Builder::new()).with_field(Field::new("item", DataType::UInt64, false));
         for ancestor in rows {
@@ -148,10 +149,7 @@ impl Ancestry {
             ("fitness", Arc::new(Float64Array::from_iter(rows.iter().map(|a| a.fitness))), true),
             (
                 "crosses_tasks",
-                Arc::new(BooleanArray::from_iter(
-                    rows.iter()
-                        .map(|a| Some(a.parents.iter().any(|p| skill.get(p) != Some(&a.skill_factor)))),
-                )),
+                Arc::new(BooleanArray::from_iter(rows.iter().map(|a| Some(crossed.contains(&a.genome_id))))),
                 false,
             ),
         ];

@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use super::params::physical_params;
 use super::{ActionSpace, Builtin, Dynamics, EnvKind, EnvSpec, Physics, Transition, step_each};
 use crate::rng::Uniform;
-use crate::vecmath::pymath::{np_clip, py_square};
+use crate::vecmath::pymath::{libm_powf_2, np_clip, py_mod, py_square};
 use crate::vecmath::{Real, Wide};
 
 physical_params! {
@@ -85,6 +85,31 @@ impl Pendulum {
         for ((group, actions), out) in chunks {
             self.step_lanes(group, actions, out);
         }
+    }
+
+    /// Gymnasium's step for a float32 torque, the dtype of its action space (what a vector
+    /// env's caller sends): numpy keeps the torque's terms in float32, a Python float meeting a
+    /// float32 scalar being cast to float32. So the clip, `0.001 * u**2` (numpy squares a
+    /// float32 scalar with libm's `powf`) and `3 / (m * l**2) * u` are float32; the rest is
+    /// `advance`'s float64, in its order.
+    pub fn step_float32_torque(&self, state: &mut [f64; 2], torque: f32) -> Transition {
+        let p = &self.params;
+        let [th, thdot] = *state;
+        let bound = p.max_torque as f32;
+        let u = if torque < -bound {
+            -bound
+        } else if torque > bound {
+            bound
+        } else {
+            torque
+        };
+        let normalized = py_mod(th + PI, 2.0 * PI) - PI;
+        let costs = py_square(normalized) + 0.1 * py_square(thdot) + f64::from(0.001f32 * libm_powf_2(u));
+        let pushed = f64::from(self.torque_gain as f32 * u);
+        let newthdot =
+            np_clip(thdot + (self.gravity_gain * th.sin() + pushed) * p.dt, -p.max_speed, p.max_speed);
+        *state = [th + newthdot * p.dt, newthdot];
+        Transition { reward: -costs, terminated: false }
     }
 
     pub fn new(params: PendulumParams) -> Self {

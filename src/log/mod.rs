@@ -41,7 +41,7 @@ pub use reader::{
     read_log_summary,
 };
 pub use recorder::{Recorder, RecorderOptions};
-pub use tables::{LogTables, ProtoValue, TableOptions, TableReader, read_tables};
+pub use tables::{LogTables, TableOptions, TableReader, read_tables};
 pub use tensorboard::{
     EVENT_FILE, EventFile, Scalar, Scalars, check_mirrors, mirror_log, recorded_seconds, run_dir,
 };

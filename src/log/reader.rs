@@ -413,18 +413,7 @@ impl LogReader {
                 mcap::records::Record::Schema { header, data } => {
                     self.schemas.insert(header.id, (header, data.into_owned()));
                 }
-                mcap::records::Record::Message { header, data } => {
-                    let Some(&topic) = self.topics.get(&header.channel_id) else { continue };
-                    if topic == Topic::Run && self.beside.is_none() {
-                        self.read_beside(&data);
-                    }
-                    return Ok(Some(RawMessage {
-                        topic,
-                        sequence: header.sequence,
-                        log_time: header.log_time,
-                        data: data.into_owned(),
-                    }));
-                }
+                // Messages were read in place above (a shorter one does not parse).
                 _ => {}
             }
         }

@@ -49,29 +49,12 @@ pub struct TableOptions {
 /// A whole log as tables.
 #[derive(Debug, Clone)]
 pub struct LogTables {
-    /// The `/run` message, as a tree of its fields.
-    pub run: ProtoValue,
+    /// The `/run` message: one row of its fields, decoded as every other message is.
+    pub run: RecordBatch,
     /// Every channel read, in [`Topic::ALL`]'s order, with its rows (possibly none).
     pub tables: Vec<(Topic, RecordBatch)>,
     /// With [`TableOptions::partial`]: why the reading stopped before the log's end.
     pub cut: Option<String>,
-}
-
-/// A decoded protobuf value, for the `/run` message (one message: a tree, not a table).
-#[derive(Debug, Clone, PartialEq)]
-pub enum ProtoValue {
-    Double(f64),
-    Float(f32),
-    Int(i64),
-    UInt(u64),
-    Bool(bool),
-    Text(String),
-    Bytes(Vec<u8>),
-    /// An enum value by its name (its number where the schema names none).
-    Enum(String),
-    List(Vec<ProtoValue>),
-    /// A message's fields in schema order; an absent message field is `None`.
-    Message(Vec<(String, Option<ProtoValue>)>),
 }
 
 /// Reads a whole log into one table per channel.
@@ -114,7 +97,7 @@ pub struct TableReader {
     wanted: Vec<Topic>,
     /// By [`Topic::index`]: the wanted channels' columns.
     channels: Vec<Option<Channel>>,
-    run: Option<ProtoValue>,
+    run: Option<RecordBatch>,
     /// The last complete generation read: what an error names, and what a partial read keeps.
     last_complete: Option<u32>,
     partial: bool,
@@ -161,7 +144,7 @@ impl TableReader {
     }
 
     /// The `/run` message, once read (it is the log's first message).
-    pub fn run(&mut self) -> Result<&ProtoValue> {
+    pub fn run(&mut self) -> Result<&RecordBatch> {
         while self.run.is_none() && !self.finished {
             self.read_one()?;
         }
@@ -201,8 +184,8 @@ impl TableReader {
         };
         if raw.topic == Topic::Run {
             if self.run.is_none() {
-                match decode_value(descriptors(), Topic::Run.message(), &raw.data) {
-                    Ok(value) => self.run = Some(value),
+                match single_message(Topic::Run.message(), &raw.data) {
+                    Ok(row) => self.run = Some(row),
                     Err(why) => return Err(self.damaged(Topic::Run, why)),
                 }
             }
@@ -434,6 +417,14 @@ fn enum_names(e: &prost_types::EnumDescriptorProto) -> Arc<HashMap<i32, String>>
 /// A field's type name (`.mfea_rl.v1.Child`) without its leading dot.
 fn type_name(field: &prost_types::FieldDescriptorProto) -> &str {
     field.type_name().trim_start_matches('.')
+}
+
+/// One message as a one-row batch of its fields (the `/run` message, which is no table).
+fn single_message(message: &str, data: &[u8]) -> std::result::Result<RecordBatch, String> {
+    let mut columns = MessageColumns::new(descriptors(), message);
+    columns.append(data, None)?;
+    let schema = Arc::new(Schema::new(columns.fields()));
+    Ok(RecordBatch::try_new(schema, columns.finish_columns()).expect("columns built to their schema"))
 }
 
 /// A channel's columns: the MCAP header's, then its message type's.
@@ -955,100 +946,4 @@ impl<'a> Wire<'a> {
             other => Err(format!("wire type {other} is not one proto3 writes")),
         }
     }
-}
-
-/// Decodes one message into a [`ProtoValue`] tree (proto3 defaults for absent scalars).
-fn decode_value(schema: &Descriptors, message: &str, data: &[u8]) -> std::result::Result<ProtoValue, String> {
-    let descriptor = &schema.messages[message];
-    let mut values: Vec<Option<ProtoValue>> = vec![None; descriptor.field.len()];
-    let mut wire = Wire { data, at: 0 };
-    while !wire.done() {
-        let key = wire.varint()?;
-        let (number, wire_type) = ((key >> 3) as i32, (key & 7) as u8);
-        let Some(index) = descriptor.field.iter().position(|f| f.number() == number) else {
-            wire.skip(wire_type)?;
-            continue;
-        };
-        let field = &descriptor.field[index];
-        let repeated = field.label() == Label::Repeated;
-        let read = |wire: &mut Wire, wire_type: u8| -> std::result::Result<ProtoValue, String> {
-            Ok(match field.r#type() {
-                Type::Double => ProtoValue::Double(f64::from_bits(wire.fixed64()?)),
-                Type::Float => ProtoValue::Float(f32::from_bits(wire.fixed32()?)),
-                Type::Int32 => ProtoValue::Int(i64::from(wire.varint()? as i32)),
-                Type::Int64 => ProtoValue::Int(wire.varint()? as i64),
-                Type::Sint32 | Type::Sint64 => ProtoValue::Int(zigzag(wire.varint()?)),
-                Type::Sfixed32 => ProtoValue::Int(i64::from(wire.fixed32()? as i32)),
-                Type::Sfixed64 => ProtoValue::Int(wire.fixed64()? as i64),
-                Type::Uint32 => ProtoValue::UInt(u64::from(wire.varint()? as u32)),
-                Type::Uint64 => ProtoValue::UInt(wire.varint()?),
-                Type::Fixed32 => ProtoValue::UInt(u64::from(wire.fixed32()?)),
-                Type::Fixed64 => ProtoValue::UInt(wire.fixed64()?),
-                Type::Bool => ProtoValue::Bool(wire.varint()? != 0),
-                Type::Enum => {
-                    let number = wire.varint()? as i32;
-                    let names = &schema.enums[type_name(field)];
-                    ProtoValue::Enum(names.get(&number).cloned().unwrap_or_else(|| number.to_string()))
-                }
-                Type::String => {
-                    let bytes = wire.length_delimited()?;
-                    ProtoValue::Text(
-                        String::from_utf8(bytes.to_vec())
-                            .map_err(|_| format!("field `{}` is not UTF-8", field.name()))?,
-                    )
-                }
-                Type::Bytes => ProtoValue::Bytes(wire.length_delimited()?.to_vec()),
-                Type::Message => decode_value(schema, type_name(field), wire.length_delimited()?)?,
-                Type::Group => return Err(format!("field `{}` is a proto2 group", field.name())),
-            })
-            .and_then(|value| if wire_type > 5 { Err("an unknown wire type".into()) } else { Ok(value) })
-        };
-        let scalar = !matches!(field.r#type(), Type::String | Type::Bytes | Type::Message);
-        if repeated {
-            let list = values[index].get_or_insert_with(|| ProtoValue::List(Vec::new()));
-            let ProtoValue::List(list) = list else { unreachable!("a repeated field holds a list") };
-            if scalar && wire_type == 2 {
-                let mut inner = Wire { data: wire.length_delimited()?, at: 0 };
-                while !inner.done() {
-                    list.push(read(&mut inner, 0)?);
-                }
-            } else {
-                list.push(read(&mut wire, wire_type)?);
-            }
-        } else {
-            values[index] = Some(read(&mut wire, wire_type)?);
-        }
-    }
-    let fields = descriptor
-        .field
-        .iter()
-        .zip(values)
-        .map(|(field, value)| {
-            let value = value.or_else(|| default_of(schema, field));
-            (field.name().to_string(), value)
-        })
-        .collect();
-    Ok(ProtoValue::Message(fields))
-}
-
-/// A field's proto3 default: 0, false, "", the enum's 0, an empty list; `None` for a message.
-fn default_of(schema: &Descriptors, field: &prost_types::FieldDescriptorProto) -> Option<ProtoValue> {
-    if field.label() == Label::Repeated {
-        return Some(ProtoValue::List(Vec::new()));
-    }
-    Some(match field.r#type() {
-        Type::Double => ProtoValue::Double(0.0),
-        Type::Float => ProtoValue::Float(0.0),
-        Type::Int32 | Type::Int64 | Type::Sint32 | Type::Sint64 | Type::Sfixed32 | Type::Sfixed64 => {
-            ProtoValue::Int(0)
-        }
-        Type::Uint32 | Type::Uint64 | Type::Fixed32 | Type::Fixed64 => ProtoValue::UInt(0),
-        Type::Bool => ProtoValue::Bool(false),
-        Type::String => ProtoValue::Text(String::new()),
-        Type::Bytes => ProtoValue::Bytes(Vec::new()),
-        Type::Enum => {
-            ProtoValue::Enum(schema.enums[type_name(field)].get(&0).cloned().unwrap_or_else(|| "0".into()))
-        }
-        Type::Message | Type::Group => return None,
-    })
 }

@@ -16,7 +16,6 @@ use crate::env::{
     Acrobot, Builtin, CartPole, Dynamics, EnvKind, MountainCar, MountainCarContinuous, Pendulum, Physics,
     TaskSpec, Transition,
 };
-use crate::vecmath::pymath::{libm_powf_2, np_clip, py_mod, py_square};
 use crate::{Error, Result};
 
 pub use numpy::NumpyRng;
@@ -416,36 +415,10 @@ impl GymStep for Pendulum {
 
     fn step_as_gymnasium(&self, state: &mut Self::State, actions: Actions<'_>, i: usize) -> Transition {
         match actions {
-            Actions::F32(torques) => pendulum_float32_step(self, state, torques[i]),
+            Actions::F32(torques) => self.step_float32_torque(state, torques[i]),
             _ => self.step(state, Self::action(actions, i).expect("checked")),
         }
     }
-}
-
-/// Pendulum-v1's step for a float32 torque, the dtype of its action space. numpy keeps the
-/// torque's terms in float32 (a Python float meeting a float32 scalar is cast to float32):
-/// the clip, `0.001 * u**2` (numpy squares a float32 scalar with libm's `powf`) and
-/// `3 / (m * l**2) * u`; the rest is float64, as for a float64
-/// torque (`Pendulum::step`, which this follows line for line).
-fn pendulum_float32_step(pendulum: &Pendulum, state: &mut [f64; 2], torque: f32) -> Transition {
-    let p = pendulum.params();
-    let [th, thdot] = *state;
-    let bound = p.max_torque as f32;
-    let u = if torque < -bound {
-        -bound
-    } else if torque > bound {
-        bound
-    } else {
-        torque
-    };
-    let normalized = py_mod(th + std::f64::consts::PI, 2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-    let costs = py_square(normalized) + 0.1 * py_square(thdot) + f64::from(0.001f32 * libm_powf_2(u));
-    let gravity_gain = 3.0 * p.g / (2.0 * p.l);
-    let torque_gain = (3.0 / (p.m * py_square(p.l))) as f32;
-    let newthdot = thdot + (gravity_gain * th.sin() + f64::from(torque_gain * u)) * p.dt;
-    let newthdot = np_clip(newthdot, -p.max_speed, p.max_speed);
-    *state = [th + newthdot * p.dt, newthdot];
-    Transition { reward: -costs, terminated: false }
 }
 
 impl GymStep for MountainCarContinuous {
