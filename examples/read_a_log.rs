@@ -17,35 +17,29 @@ fn main() -> mfea_rl::Result<()> {
     };
     let mut made: BTreeMap<&'static str, u64> = BTreeMap::new();
     for event in LogReader::open(&path)? {
-        match event? {
-            LogEvent::Run(header) => {
-                println!(
-                    "{} / {} run {}: {}",
-                    header.pipeline,
-                    header.experiment,
-                    header.run_index,
-                    header.task_names().join(", ")
-                );
-            }
-            LogEvent::Genome(genome) => *made.entry(genome.operator.name()).or_default() += 1,
-            LogEvent::Generation(generation) => {
-                let best: Vec<String> = generation.best.iter().map(|b| format!("{:.1}", b.fitness)).collect();
-                let operators: Vec<String> = made.iter().map(|(op, n)| format!("{n} {op}")).collect();
-                println!(
-                    "generation {:3}: best {} ({})",
-                    generation.generation,
-                    best.join(", "),
-                    operators.join(", ")
-                );
-                made.clear();
-            }
-            LogEvent::Finished(finished) => {
-                println!(
-                    "finished: {} generations, {} evaluations",
-                    finished.generations, finished.evaluations
-                );
-            }
-            _ => {}
+        let event = event?;
+        if let LogEvent::Run(header) = &event {
+            println!(
+                "{} / {} run {}: {}",
+                header.pipeline,
+                header.experiment,
+                header.run_index,
+                header.task_names().join(", ")
+            );
+        } else if let LogEvent::Genome(genome) = &event {
+            *made.entry(genome.operator.name()).or_default() += 1;
+        } else if let LogEvent::Generation(generation) = &event {
+            let best: Vec<String> = generation.best.iter().map(|b| format!("{:.1}", b.fitness)).collect();
+            let operators: Vec<String> = made.iter().map(|(op, n)| format!("{n} {op}")).collect();
+            println!(
+                "generation {:3}: best {} ({})",
+                generation.generation,
+                best.join(", "),
+                operators.join(", ")
+            );
+            made.clear();
+        } else if let LogEvent::Finished(finished) = &event {
+            println!("finished: {} generations, {} evaluations", finished.generations, finished.evaluations);
         }
     }
     Ok(())

@@ -19,22 +19,19 @@ struct Watcher {
 
 impl Observer for Watcher {
     fn observe(&mut self, event: Event<'_>) -> mfea_rl::Result<()> {
-        match event {
-            Event::Mating(mating) if mating.crossover => {
-                self.children += mating.children.len() as u64;
-                self.effective += mating.children.iter().filter(|c| c.effective).count() as u64;
-            }
-            Event::Generation(generation) => {
-                let best: Vec<String> =
-                    generation.best.iter().map(|b| format!("{:6.1}", b.fitness)).collect();
-                println!(
-                    "generation {:2}: best {} after {} evaluations",
-                    generation.generation,
-                    best.join(" "),
-                    generation.evaluations
-                );
-            }
-            _ => {}
+        if let Event::Mating(mating) = event
+            && mating.crossover
+        {
+            self.children += mating.children.len() as u64;
+            self.effective += mating.children.iter().filter(|c| c.effective).count() as u64;
+        } else if let Event::Generation(generation) = event {
+            let best: Vec<String> = generation.best.iter().map(|b| format!("{:6.1}", b.fitness)).collect();
+            println!(
+                "generation {:2}: best {} after {} evaluations",
+                generation.generation,
+                best.join(" "),
+                generation.evaluations
+            );
         }
         Ok(())
     }

@@ -25,14 +25,14 @@ use std::time::Instant;
 use std::collections::{BTreeMap, HashMap};
 
 use crate::config::{AlgorithmSettings, Pipeline};
-use crate::engine::{Event, EventKind, FinishedEvent, Individual, RmpMatrices};
+use crate::engine::{Event, EventKind, FinishedEvent, GenerationRecord, Individual, RmpMatrices};
 use crate::engine::{Learner, Observer, Observers, execute};
 use crate::eval::ObservationStats;
 use crate::fsutil::{Overwrite, RunLock, occupied, remove_if_present, remove_stale_temporaries};
 use crate::learn::GradientLearner;
 use crate::log::{
-    GenerationRecord, Kept, LogEvent, LogReader, ProvenanceFile, RawMessage, Recorder, RecorderOptions,
-    RunHeader, Stop, Topic, kept_provenance, read_log,
+    Kept, LogEvent, LogReader, ProvenanceFile, RawMessage, Recorder, RecorderOptions, RunHeader, Stop, Topic,
+    kept_provenance, read_log,
 };
 use crate::mfea::{Evolution, Hybrid, RunState};
 use crate::run_folder::{LOG, RESUMING_EXTENSION, partial_log, run_dir};
@@ -421,29 +421,25 @@ pub fn salvage(path: &Path, expected: &RunHeader) -> Result<Salvaged> {
                 break;
             }
         };
-        match event {
-            LogEvent::Run(found) => {
-                if let Err(error) = check_same_run(path, &found, expected) {
-                    if has_complete_generation(&mut reader) {
-                        return Err(error);
-                    }
-                    return Ok(Salvaged::StartOver { note: Some(replaced_note(path, &error)) });
+        // The kinds a resumed run rebuilds its state from; every message is copied as it is.
+        if let LogEvent::Run(found) = event {
+            if let Err(error) = check_same_run(path, &found, expected) {
+                if has_complete_generation(&mut reader) {
+                    return Err(error);
                 }
-                header_seen = true;
-                compact_genes = found.compact_genes;
-                continue;
+                return Ok(Salvaged::StartOver { note: Some(replaced_note(path, &error)) });
             }
-            LogEvent::Genome(g) => {
-                genes.insert(g.id, (g.generation, g.genes));
-            }
-            LogEvent::Generation(g) => last = Some(g),
-            LogEvent::Rmp { generation, rmp: matrices } => {
-                rmp.insert(generation, matrices);
-            }
-            LogEvent::Observations { generation, stats } => {
-                observations.insert(generation, stats);
-            }
-            _ => {}
+            header_seen = true;
+            compact_genes = found.compact_genes;
+            continue;
+        } else if let LogEvent::Genome(g) = event {
+            genes.insert(g.id, (g.generation, g.genes));
+        } else if let LogEvent::Generation(g) = event {
+            last = Some(g);
+        } else if let LogEvent::Rmp((generation, matrices)) = event {
+            rmp.insert(generation, matrices);
+        } else if let LogEvent::Observations((generation, stats)) = event {
+            observations.insert(generation, stats);
         }
         messages.push(raw);
     }

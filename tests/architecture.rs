@@ -246,3 +246,48 @@ fn the_pure_layers_touch_no_file_process_or_socket() {
     }
     assert!(found.is_empty(), "I/O in a pure layer:\n{}", found.join("\n"));
 }
+
+/// The `_ =>` arms of `code` whose match is over events: an arm beside it, at its indentation
+/// and before the match ends, starts with `Event::` or `LogEvent::`.
+fn catch_alls_over_events(code: &str) -> Vec<usize> {
+    let lines: Vec<&str> = code.lines().collect();
+    let indent = |line: &str| line.len() - line.trim_start().len();
+    let mut found = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        if !line.trim_start().starts_with("_ =>") {
+            continue;
+        }
+        let depth = indent(line);
+        let siblings = lines[..i].iter().rev().take_while(|l| l.trim().is_empty() || indent(l) >= depth);
+        if siblings.filter(|l| indent(l) == depth).any(|l| {
+            let arm = l.trim_start();
+            arm.starts_with("Event::") || arm.starts_with("LogEvent::")
+        }) {
+            found.push(i + 1);
+        }
+    }
+    found
+}
+
+/// Every place that must handle each kind of event is generated from the one list in
+/// `engine/observer.rs`; an observer that reacts to some kinds names them (`if let`), so no
+/// hand-written match over events hides a kind behind `_ =>`.
+#[test]
+fn no_match_over_events_hides_a_kind_behind_a_catch_all_arm() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rust_files(&root.join("src"), &mut files);
+    rust_files(&root.join("tests"), &mut files);
+    rust_files(&root.join("examples"), &mut files);
+    let found: Vec<String> = files
+        .iter()
+        .flat_map(|file| {
+            let code = code_only(&std::fs::read_to_string(file).unwrap());
+            let shown = file.strip_prefix(root).unwrap().display().to_string();
+            catch_alls_over_events(&code).into_iter().map(move |line| format!("{shown}:{line}"))
+        })
+        .collect();
+    assert!(found.is_empty(), "a `_ =>` arm over events:\n{}", found.join("\n"));
+    let sample = "match event {\n    Event::Genome(g) => {}\n    Event::Mating(m) => {\n        x\n    }\n    _ => {}\n}\nmatch kind {\n    Kind::A => {}\n    _ => {}\n}\n";
+    assert_eq!(catch_alls_over_events(sample), [6]);
+}

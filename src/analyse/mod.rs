@@ -685,7 +685,7 @@ pub fn convergence(runs: &[RunData], axis: Axis) -> (Table, Vec<svg::Series>) {
         .map(|t| svg::Series { label: t.clone(), x: Vec::new(), mean: Vec::new(), std: Vec::new() })
         .collect();
     for g in 0..generations {
-        let mean_over_runs = |of: fn(&crate::log::GenerationRecord) -> u64| {
+        let mean_over_runs = |of: fn(&crate::engine::GenerationRecord) -> u64| {
             Stats::of(&runs.iter().map(|r| of(&r.log.generations[g]) as f64).collect::<Vec<_>>())
                 .map_or(0.0, |s| s.mean)
         };

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
-use mfea_rl::log::{GenerationRecord, RunLog, read_log_in_progress};
+use mfea_rl::engine::GenerationRecord;
+use mfea_rl::log::{RunLog, read_log_in_progress};
 use serde_json::json;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -338,3 +338,68 @@ pub struct DdpgSummary {
     /// `None` when the actor did not move (still warming up).
     pub actor_gradient_norm: Option<f32>,
 }
+
+// What a log keeps of the events above: owned records, read back by `log`.
+
+/// A genome as stored in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenomeRecord {
+    pub id: u64,
+    pub generation: u32,
+    pub operator: Operator,
+    pub parents: Vec<u64>,
+    pub skill_factor: usize,
+    /// An evolved genome's genes; empty for a learned network.
+    pub genes: Vec<f64>,
+    /// A learned network's weights; empty for an evolved genome.
+    pub weights: Vec<f32>,
+}
+
+impl GenomeRecord {
+    /// What the policy is made of.
+    pub fn parameters(&self) -> crate::eval::Parameters<'_> {
+        if self.weights.is_empty() {
+            crate::eval::Parameters::Genes(&self.genes)
+        } else {
+            crate::eval::Parameters::Weights(&self.weights)
+        }
+    }
+}
+
+/// A survivor of a generation as stored in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurvivorRecord {
+    pub genome_id: u64,
+    pub skill_factor: usize,
+    pub scalar_fitness: f64,
+    /// Per task: -fitness, or NaN where not evaluated.
+    pub factorial_costs: Vec<f64>,
+    /// Per task: 1 = best, 0 where not evaluated.
+    pub factorial_ranks: Vec<u32>,
+}
+
+/// A completed generation as stored in the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenerationRecord {
+    pub generation: u32,
+    pub survivors: Vec<SurvivorRecord>,
+    pub best: Vec<Best>,
+    pub evaluations: u64,
+    pub env_steps: u64,
+    pub transfer: TransferCounts,
+}
+
+/// An update as stored: the learner's summary flattened into the shared fields.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateRecord {
+    /// The task whose learner updated.
+    pub task: usize,
+    pub number: u64,
+    pub step: u64,
+    pub loss: f32,
+    pub mean_q: f32,
+    pub gradient_norm: f32,
+    pub exploration: f64,
+    /// DDPG: the actor's gradient norm if it moved.
+    pub actor_gradient_norm: Option<f32>,
+}

@@ -16,10 +16,11 @@ mod events;
 mod observer;
 
 pub use events::{
-    Best, ChildOutcome, DdpgSummary, Divergence, FinishedEvent, GenerationEvent, GenomeEvent, Individual,
-    InjectionEvent, MatingEvent, Operator, Population, RmpMatrices, TrainingEpisode, TransferCounts,
-    UpdateEvent, UpdateSummary,
+    Best, ChildOutcome, DdpgSummary, Divergence, FinishedEvent, GenerationEvent, GenerationRecord,
+    GenomeEvent, GenomeRecord, Individual, InjectionEvent, MatingEvent, Operator, Population, RmpMatrices,
+    SurvivorRecord, TrainingEpisode, TransferCounts, UpdateEvent, UpdateRecord, UpdateSummary,
 };
+pub(crate) use observer::with_events;
 pub use observer::{Event, EventKind, NoObserver, Observer, Observers};
 
 use crate::Result;

@@ -1189,17 +1189,14 @@ mod tests {
 
     impl Observer for Collect {
         fn observe(&mut self, event: Event<'_>) -> Result<()> {
-            match event {
-                Event::TrainingEpisode { iteration, episode: e } => self.episodes.push((iteration, *e)),
-                Event::Update { update: u, .. } => {
-                    let (UpdateEvent::Dqn { number, .. } | UpdateEvent::Ddpg { number, .. }) = *u;
-                    self.updates.push(number);
-                }
-                Event::Genome(g) => {
-                    self.snapshots.push((g.id, g.operator, g.parents.clone(), g.weights.len()))
-                }
-                Event::Generation(e) => self.evaluations.push((e.generation, e.env_steps, e.best[0].fitness)),
-                _ => {}
+            if let Event::TrainingEpisode { iteration, episode: e } = event {
+                self.episodes.push((iteration, *e));
+            } else if let Event::Update { update: u, .. } = event {
+                self.updates.push(u.number());
+            } else if let Event::Genome(g) = event {
+                self.snapshots.push((g.id, g.operator, g.parents.clone(), g.weights.len()));
+            } else if let Event::Generation(e) = event {
+                self.evaluations.push((e.generation, e.env_steps, e.best[0].fitness));
             }
             Ok(())
         }

@@ -31,7 +31,7 @@ pub mod proto {
     include!(concat!(env!("OUT_DIR"), "/mfea_rl.v1.rs"));
 }
 
-pub use codec::{GenerationRecord, GenomeRecord, RunHeader, SurvivorRecord, UpdateRecord};
+pub use codec::RunHeader;
 pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
 pub use provenance::{
     COMMIT, Invocation, Kept, Provenance, ProvenanceFile, Timing, file_sha256, kept_provenance,
@@ -109,42 +109,34 @@ impl Topic {
             Topic::Event(kind) => 1 + kind as usize,
         }
     }
-
-    /// The channel's topic.
-    pub fn name(self) -> &'static str {
-        match self {
-            Topic::Run => "/run",
-            Topic::Event(kind) => match kind {
-                EventKind::Genome => "/genomes",
-                EventKind::Evaluation => "/evaluations",
-                EventKind::Mating => "/matings",
-                EventKind::Generation => "/generations",
-                EventKind::Finished => "/finished",
-                EventKind::Rmp => "/rmp",
-                EventKind::TrainingEpisode => "/training_episodes",
-                EventKind::Update => "/updates",
-                EventKind::Injection => "/injections",
-                EventKind::Observations => "/observations",
-            },
-        }
-    }
-
-    /// The protobuf message type of its messages.
-    pub fn message(self) -> &'static str {
-        match self {
-            Topic::Run => "mfea_rl.v1.Run",
-            Topic::Event(kind) => match kind {
-                EventKind::Genome => "mfea_rl.v1.Genome",
-                EventKind::Evaluation => "mfea_rl.v1.Evaluation",
-                EventKind::Mating => "mfea_rl.v1.Mating",
-                EventKind::Generation => "mfea_rl.v1.Generation",
-                EventKind::Finished => "mfea_rl.v1.Finished",
-                EventKind::Rmp => "mfea_rl.v1.Rmp",
-                EventKind::TrainingEpisode => "mfea_rl.v1.TrainingEpisode",
-                EventKind::Update => "mfea_rl.v1.Update",
-                EventKind::Injection => "mfea_rl.v1.Injection",
-                EventKind::Observations => "mfea_rl.v1.Observations",
-            },
-        }
-    }
 }
+
+/// Makes [`Topic::name`] and [`Topic::message`] from the list of event kinds
+/// (`engine::with_events!`).
+macro_rules! define_topics {
+    ($(
+        $(#[$doc:meta])*
+        $variant:ident $fields:tt as $pattern:tt => $payload:expr,
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+    )*) => {
+        impl Topic {
+            /// The channel's topic.
+            pub fn name(self) -> &'static str {
+                match self {
+                    Topic::Run => "/run",
+                    $(Topic::Event(EventKind::$variant) => $topic,)*
+                }
+            }
+
+            /// The protobuf message type of its messages.
+            pub fn message(self) -> &'static str {
+                match self {
+                    Topic::Run => "mfea_rl.v1.Run",
+                    $(Topic::Event(EventKind::$variant) => concat!("mfea_rl.v1.", stringify!($message)),)*
+                }
+            }
+        }
+    };
+}
+
+crate::engine::with_events!(define_topics);

@@ -9,17 +9,16 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use prost::Message as _;
 
-use super::codec::{GenerationRecord, GenomeRecord, OfTasks, OfWidths, RunHeader, UpdateRecord};
-use super::genes::HeldGenes;
+use super::codec::{Decode, RunHeader, RunShape};
 use super::provenance::{Provenance, Timing};
 use super::{
     CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, TIMING_METADATA, Topic,
     proto,
 };
-use crate::config::AlgorithmSettings;
-use crate::engine::EventKind;
-use crate::engine::TrainingEpisode;
-use crate::engine::{FinishedEvent, InjectionEvent, MatingEvent, RmpMatrices};
+use crate::engine::{
+    EventKind, FinishedEvent, GenerationRecord, GenomeRecord, InjectionEvent, MatingEvent, RmpMatrices,
+    TrainingEpisode, UpdateRecord,
+};
 use crate::eval::{Evaluation, ObservationStats};
 use crate::policy::InputNormaliser;
 use crate::{Error, Result};
@@ -31,36 +30,123 @@ const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
 /// No record of ours comes near this; a larger one is corruption, not a reason to allocate.
 const RECORD_LIMIT: usize = 256 << 20;
 
-/// One message of a log, decoded.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LogEvent {
-    Run(Box<RunHeader>),
-    Genome(GenomeRecord),
-    Evaluation {
-        generation: u32,
-        evaluation: Evaluation,
-    },
-    Mating(MatingEvent),
-    Generation(GenerationRecord),
-    Finished(FinishedEvent),
-    /// The rmp in force after `generation` (MFEA-II, A-MFEA).
-    Rmp {
-        generation: u32,
-        rmp: RmpMatrices,
-    },
-    /// With observation normalisation: per task, the statistics of the observations read up
-    /// to and including `generation`.
-    Observations {
-        generation: u32,
-        stats: Vec<ObservationStats>,
-    },
-    /// Gradient learners: a training episode ended.
-    TrainingEpisode(TrainingEpisode),
-    /// Gradient learners and mfea-dql: an update.
-    Update(UpdateRecord),
-    /// mfea-dql: a migrated or refined genome.
-    Injection(InjectionEvent),
+/// Makes from the list of event kinds (`engine::with_events!`) what reading handles for every
+/// kind: [`LogEvent`], its decoding, and [`RunLog`]'s fields with their collection.
+macro_rules! define_reading {
+    ($(
+        $(#[$doc:meta])*
+        $variant:ident $fields:tt as $pattern:tt => $payload:expr,
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+    )*) => {
+        /// One message of a log, decoded.
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum LogEvent {
+            Run(Box<RunHeader>),
+            $($(#[$doc])* $variant($record),)*
+        }
+
+        /// Decodes a message of an event's channel, checked against its run.
+        fn decode_event(kind: EventKind, data: &[u8], run: &mut RunShape) -> std::result::Result<LogEvent, String> {
+            Ok(match kind {
+                $(EventKind::$variant => {
+                    let message = proto::$message::decode(data)
+                        .map_err(|e| format!("a damaged {} message: {e}", $topic))?;
+                    LogEvent::$variant(<$record as Decode<proto::$message>>::decode(message, run)?)
+                })*
+            })
+        }
+
+        /// A whole log in memory, grouped by kind.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct RunLog {
+            pub path: PathBuf,
+            pub header: RunHeader,
+            $($(#[$doc])* pub $field: kept!($keep $record),)*
+            /// The wall clock at the end of each generation (from the provenance file, or an
+            /// older log's metadata; not messages).
+            pub clock: Vec<ClockRecord>,
+            /// Where each invocation of the run ran: shard, scheduler, job, host.
+            pub placements: Vec<PlacementRecord>,
+            /// How long the run took (wall clock, summed over the invocations of a resumed run),
+            /// if it finished.
+            pub wall_seconds: Option<f64>,
+            /// The generations each invocation completed and its seconds (see
+            /// [`LogReader::invocations`]).
+            pub invocations: Option<String>,
+            /// Why the timing above is empty, where the run's provenance file is missing, damaged
+            /// or another log's (see [`LogReader::timing_missing`]).
+            pub timing_missing: Option<String>,
+            /// Read by [`read_log_in_progress`]: why reading stopped before a finished log's end
+            /// (a run still being written, or cut off). What followed the last complete
+            /// generation is left out.
+            pub cut: Option<String>,
+        }
+
+        /// A log's messages after `/run` as they are read, by kind.
+        #[derive(Default)]
+        struct Collected {
+            $($field: kept!($keep $record),)*
+        }
+
+        impl Collected {
+            /// Keeps one event, or gives back the run's header.
+            fn keep(&mut self, event: LogEvent, summary: Option<&RunShape>) -> Option<RunHeader> {
+                match event {
+                    LogEvent::Run(header) => return Some(*header),
+                    $(LogEvent::$variant(mut record) => {
+                        if let Some(run) = summary {
+                            <$record as Decode<proto::$message>>::summarise(&mut record, run);
+                        }
+                        keep!($keep self.$field, record);
+                    })*
+                }
+                None
+            }
+
+            /// Drops what belongs to generations after `last`.
+            fn cut_after(&mut self, last: u32) {
+                $(cut!($keep self.$field, proto::$message, last);)*
+            }
+
+            fn into_log(self, path: PathBuf, header: RunHeader, timing: Timing, cut: Option<String>) -> RunLog {
+                RunLog {
+                    path,
+                    header,
+                    $($field: self.$field,)*
+                    clock: timing.clock,
+                    placements: timing.placements,
+                    wall_seconds: timing.wall_seconds,
+                    invocations: timing.invocations,
+                    timing_missing: None,
+                    cut,
+                }
+            }
+        }
+    };
 }
+
+macro_rules! kept {
+    (all $record:ty) => { Vec<$record> };
+    (last $record:ty) => { Option<$record> };
+}
+
+macro_rules! keep {
+    (all $to:expr, $record:expr) => {
+        $to.push($record)
+    };
+    (last $to:expr, $record:expr) => {
+        $to = Some($record)
+    };
+}
+
+macro_rules! cut {
+    (all $records:expr, $message:ty, $last:expr) => {
+        $records.retain(|r| Decode::<$message>::generation(r).is_none_or(|g| g <= $last))
+    };
+    (last $record:expr, $message:ty, $last:expr) => {};
+}
+
+crate::engine::with_events!(define_reading);
 
 /// A message as stored: its channel, header fields and encoded bytes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -132,23 +218,14 @@ pub struct LogReader {
     topics: HashMap<u16, Topic>,
     /// Schema records seen, by id: whether each fits the message type it names.
     schemas: HashMap<u16, (mcap::records::SchemaHeader, Vec<u8>)>,
-    tasks: Option<usize>,
-    /// |X^U| of the run, once its /run message is read.
-    dimension: usize,
-    /// Per task, the weights of a learned network (gradient learners); empty otherwise.
-    weights: Vec<usize>,
-    /// mfea-dql: a genome has genes, the weights of its task's network, or both.
-    mixed: bool,
-    /// Per task, its observation's width (what `/observations` must match).
-    obs_widths: Vec<usize>,
+    /// What the run's messages are checked against, once its /run message is read.
+    run: Option<RunShape>,
     generations_seen: Option<u32>,
     /// The timing a log written before the provenance file holds in its own metadata.
     in_log: Timing,
     /// The timing of the provenance file beside the log, once the `/run` message is read, or
     /// why there is none.
     beside: Option<std::result::Result<Timing, String>>,
-    /// Genes a compact genome may be written against (see `genes`).
-    held: HeldGenes,
     done: bool,
     /// Why reading stopped early, if it did (see [`Stop`]).
     stop: Option<Stop>,
@@ -197,15 +274,10 @@ impl LogReader {
             reader: LinearReader::new_with_options(options),
             topics: HashMap::new(),
             schemas: HashMap::new(),
-            tasks: None,
-            dimension: 0,
-            weights: Vec::new(),
-            mixed: false,
-            obs_widths: Vec::new(),
+            run: None,
             generations_seen: None,
             in_log: Timing::default(),
             beside: None,
-            held: HeldGenes::default(),
             done: false,
             stop: None,
             foreign: false,
@@ -428,140 +500,25 @@ impl LogReader {
     }
 
     fn decode(&mut self, topic: Topic, data: &[u8]) -> std::result::Result<LogEvent, String> {
-        let bad = |what: &str, e: prost::DecodeError| format!("a damaged {what} message: {e}");
-        let tasks = self.tasks;
-        let needs_run = || tasks.ok_or_else(|| "a message before the /run message".to_string());
-        Ok(match topic {
+        match topic {
             Topic::Run => {
-                if tasks.is_some() {
+                if self.run.is_some() {
                     return Err("a second /run message".into());
                 }
-                let run = proto::Run::decode(data).map_err(|e| bad("/run", e))?;
+                let run = proto::Run::decode(data).map_err(|e| format!("a damaged /run message: {e}"))?;
                 let header = RunHeader::from_proto(&run).map_err(|e| format!("its /run message: {e}"))?;
-                let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
-                // A learner's genomes are its task network's weights instead of genes.
-                let learned = || layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect();
-                (self.dimension, self.weights, self.mixed) = match &header.settings.algorithm {
-                    AlgorithmSettings::Gradient(_) => (0, learned(), false),
-                    AlgorithmSettings::Hybrid { .. } => (layout.dimension, learned(), true),
-                    AlgorithmSettings::Evolution(_) => (layout.dimension, Vec::new(), false),
-                };
-                self.tasks = Some(header.tasks.len());
-                self.obs_widths = header.tasks.iter().map(|t| t.obs_dim()).collect();
-                LogEvent::Run(Box::new(header))
+                self.run = Some(RunShape::of(&header)?);
+                Ok(LogEvent::Run(Box::new(header)))
             }
-            Topic::Event(EventKind::Genome) => {
-                let tasks = needs_run()?;
-                let (mut genome, compact) = <(GenomeRecord, _)>::try_from(
-                    proto::Genome::decode(data).map_err(|e| bad("/genomes", e))?,
-                )?;
-                if let Some(compact) = &compact {
-                    genome.genes = self.held.decode(genome.id, &genome.parents, compact)?;
+            Topic::Event(kind) => {
+                let run = self.run.as_mut().ok_or("a message before the /run message")?;
+                let event = decode_event(kind, data, run)?;
+                if let LogEvent::Generation(record) = &event {
+                    self.generations_seen = Some(record.generation);
                 }
-                let genes_fit = genome.genes.len() == self.dimension
-                    || (self.mixed && genome.genes.is_empty() && !genome.weights.is_empty());
-                if !genes_fit || genome.skill_factor >= tasks {
-                    return Err(format!(
-                        "genome {} has {} genes and skill factor {} (the run has {} genes and {tasks} tasks)",
-                        genome.id,
-                        genome.genes.len(),
-                        genome.skill_factor,
-                        self.dimension
-                    ));
-                }
-                let expected = self.weights.get(genome.skill_factor).copied().unwrap_or(0);
-                let weights_fit =
-                    genome.weights.len() == expected || (self.mixed && genome.weights.is_empty());
-                if !weights_fit {
-                    return Err(format!(
-                        "genome {} has {} learned weights (the network of its task has {expected})",
-                        genome.id,
-                        genome.weights.len(),
-                    ));
-                }
-                // Genes live in [0, 1]; anything else would decode to weights no run made.
-                if let Some((i, gene)) =
-                    genome.genes.iter().enumerate().find(|(_, g)| !(0.0..=1.0).contains(*g))
-                {
-                    return Err(format!("genome {} has gene {i} = {gene}, outside [0, 1]", genome.id));
-                }
-                self.held.record(genome.id, &genome.parents, &genome.genes);
-                LogEvent::Genome(genome)
+                Ok(event)
             }
-            Topic::Event(EventKind::Evaluation) => {
-                let tasks = needs_run()?;
-                let (generation, evaluation) = <(u32, Evaluation)>::try_from(
-                    proto::Evaluation::decode(data).map_err(|e| bad("/evaluations", e))?,
-                )?;
-                if evaluation.task >= tasks {
-                    return Err(format!(
-                        "evaluation of genome {} names task {} of {tasks}",
-                        evaluation.genome_id, evaluation.task
-                    ));
-                }
-                LogEvent::Evaluation { generation, evaluation }
-            }
-            Topic::Event(EventKind::Mating) => {
-                needs_run()?;
-                LogEvent::Mating(MatingEvent::from(
-                    proto::Mating::decode(data).map_err(|e| bad("/matings", e))?,
-                ))
-            }
-            Topic::Event(EventKind::Generation) => {
-                let tasks = needs_run()?;
-                let g = proto::Generation::decode(data).map_err(|e| bad("/generations", e))?;
-                let record = GenerationRecord::try_from(OfTasks(g, tasks))?;
-                self.held.keep_survivors(record.survivors.iter().map(|s| s.genome_id));
-                self.generations_seen = Some(record.generation);
-                LogEvent::Generation(record)
-            }
-            Topic::Event(EventKind::Finished) => {
-                needs_run()?;
-                LogEvent::Finished(FinishedEvent::from(
-                    proto::Finished::decode(data).map_err(|e| bad("/finished", e))?,
-                ))
-            }
-            Topic::Event(EventKind::Rmp) => {
-                let tasks = needs_run()?;
-                let (generation, rmp) = <(u32, RmpMatrices)>::try_from(OfTasks(
-                    proto::Rmp::decode(data).map_err(|e| bad("/rmp", e))?,
-                    tasks,
-                ))?;
-                LogEvent::Rmp { generation, rmp }
-            }
-            Topic::Event(EventKind::Observations) => {
-                needs_run()?;
-                let message = proto::Observations::decode(data).map_err(|e| bad("/observations", e))?;
-                let (generation, stats) =
-                    <(u32, Vec<ObservationStats>)>::try_from(OfWidths(message, &self.obs_widths))?;
-                LogEvent::Observations { generation, stats }
-            }
-            Topic::Event(EventKind::TrainingEpisode) => {
-                needs_run()?;
-                LogEvent::TrainingEpisode(TrainingEpisode::from(
-                    proto::TrainingEpisode::decode(data).map_err(|e| bad("/training_episodes", e))?,
-                ))
-            }
-            Topic::Event(EventKind::Update) => {
-                needs_run()?;
-                LogEvent::Update(UpdateRecord::from(
-                    proto::Update::decode(data).map_err(|e| bad("/updates", e))?,
-                ))
-            }
-            Topic::Event(EventKind::Injection) => {
-                let tasks = needs_run()?;
-                let injection = InjectionEvent::try_from(
-                    proto::Injection::decode(data).map_err(|e| bad("/injections", e))?,
-                )?;
-                if injection.task >= tasks {
-                    return Err(format!(
-                        "injection of genome {} names task {} of {tasks}",
-                        injection.genome_id, injection.task
-                    ));
-                }
-                LogEvent::Injection(injection)
-            }
-        })
+        }
     }
 }
 
@@ -571,44 +528,6 @@ impl Iterator for LogReader {
     fn next(&mut self) -> Option<Self::Item> {
         self.next_event().transpose()
     }
-}
-
-/// A whole log in memory, grouped by kind.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunLog {
-    pub path: PathBuf,
-    pub header: RunHeader,
-    pub genomes: Vec<GenomeRecord>,
-    pub evaluations: Vec<(u32, Evaluation)>,
-    pub matings: Vec<MatingEvent>,
-    pub generations: Vec<GenerationRecord>,
-    pub finished: Option<FinishedEvent>,
-    /// MFEA-II and A-MFEA: the rmp in force after each generation, in order.
-    pub rmp: Vec<(u32, RmpMatrices)>,
-    /// With observation normalisation: per task, the statistics of the observations read up to
-    /// and including each generation, in order.
-    pub observations: Vec<(u32, Vec<ObservationStats>)>,
-    /// Gradient learners: every training episode and every recorded update, in order.
-    pub training_episodes: Vec<TrainingEpisode>,
-    pub updates: Vec<UpdateRecord>,
-    /// mfea-dql: every migrated and refined genome, in order.
-    pub injections: Vec<InjectionEvent>,
-    /// The wall clock at the end of each generation (from the provenance file, or an older
-    /// log's metadata; not messages).
-    pub clock: Vec<ClockRecord>,
-    /// Where each invocation of the run ran: shard, scheduler, job, host.
-    pub placements: Vec<PlacementRecord>,
-    /// How long the run took (wall clock, summed over the invocations of a resumed run), if it
-    /// finished.
-    pub wall_seconds: Option<f64>,
-    /// The generations each invocation completed and its seconds (see [`LogReader::invocations`]).
-    pub invocations: Option<String>,
-    /// Why the timing above is empty, where the run's provenance file is missing, damaged or
-    /// another log's (see [`LogReader::timing_missing`]).
-    pub timing_missing: Option<String>,
-    /// Read by [`read_log_in_progress`]: why reading stopped before a finished log's end (a run
-    /// still being written, or cut off). What followed the last complete generation is left out.
-    pub cut: Option<String>,
 }
 
 impl RunLog {
@@ -705,10 +624,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
     require_log(path)?;
     let mut reader = LogReader::open(path)?;
     let mut header = None;
-    let mut log = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), None);
-    let mut rmp = Vec::new();
-    let mut observations = Vec::new();
-    let (mut training_episodes, mut updates, mut injections) = (Vec::new(), Vec::new(), Vec::new());
+    let mut log = Collected::default();
     let mut cut = None;
     loop {
         let event = match reader.next_event() {
@@ -720,72 +636,50 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
             }
             Err(error) => return Err(error),
         };
-        match event {
-            LogEvent::Run(h) => header = Some(*h),
-            LogEvent::Genome(mut g) => {
-                if summary {
-                    (g.genes, g.weights) = (Vec::new(), Vec::new());
-                }
-                log.0.push(g)
-            }
-            LogEvent::Evaluation { generation, mut evaluation } => {
-                if summary {
-                    evaluation.episodes = Vec::new();
-                }
-                log.1.push((generation, evaluation))
-            }
-            LogEvent::Mating(m) => log.2.push(m),
-            LogEvent::Generation(mut g) => {
-                if summary && header.as_ref().is_some_and(|h: &RunHeader| h.settings.hybrid().is_none()) {
-                    g.survivors = Vec::new();
-                }
-                log.3.push(g)
-            }
-            LogEvent::Finished(f) => log.4 = Some(f),
-            LogEvent::Rmp { generation, rmp: matrices } => rmp.push((generation, matrices)),
-            LogEvent::Observations { generation, stats } => observations.push((generation, stats)),
-            LogEvent::TrainingEpisode(e) => training_episodes.push(e),
-            LogEvent::Update(u) => updates.push(u),
-            LogEvent::Injection(i) => injections.push(i),
+        let run = reader.run.as_ref().filter(|_| summary);
+        if let Some(found) = log.keep(event, run) {
+            header = Some(found);
         }
     }
     let header = header.ok_or_else(|| Error::Corrupt {
         path: reader.path().to_path_buf(),
         message: "it has no /run channel or message (is it an mfea-rl evolve log?)".into(),
     })?;
-    let (mut genomes, mut evaluations, mut matings, generations, finished) = log;
-    let timing = reader.timing().clone();
-    let timing_missing = reader.timing_missing().map(str::to_string);
-    let mut clock = timing.clock;
-    if in_progress && finished.is_none() {
+    let mut timing = reader.timing().clone();
+    if in_progress && log.finished.is_none() {
         // A generation's messages are complete only once its /generations message is written.
-        let last = generations.last().map_or(0, |g: &GenerationRecord| g.generation);
-        genomes.retain(|g| g.generation <= last);
-        evaluations.retain(|(g, _)| *g <= last);
-        matings.retain(|m| m.generation <= last);
-        rmp.retain(|(g, _)| *g <= last);
-        observations.retain(|(g, _)| *g <= last);
-        injections.retain(|i| i.generation <= last);
-        clock.retain(|c| c.generation <= last);
+        let last = log.generations.last().map_or(0, |g: &GenerationRecord| g.generation);
+        log.cut_after(last);
+        timing.clock.retain(|c| c.generation <= last);
     }
-    Ok(RunLog {
-        path: reader.path().to_path_buf(),
-        header,
-        genomes,
-        evaluations,
-        matings,
-        generations,
-        finished,
-        rmp,
-        observations,
-        training_episodes,
-        updates,
-        injections,
-        clock,
-        placements: timing.placements,
-        wall_seconds: timing.wall_seconds,
-        invocations: timing.invocations,
-        timing_missing,
-        cut,
-    })
+    let timing_missing = reader.timing_missing().map(str::to_string);
+    Ok(RunLog { timing_missing, ..log.into_log(reader.path().to_path_buf(), header, timing, cut) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The list of kinds drives every dispatch; this checks what the compiler cannot: that each
+    /// kind's channel is its own, names a message of our schema, and decodes through that
+    /// message (a damaged one is reported under the kind's topic).
+    #[test]
+    fn every_kind_of_event_has_its_own_topic_a_message_of_the_schema_and_a_decoder() {
+        let mut names = std::collections::HashSet::new();
+        for kind in EventKind::ALL {
+            let topic = Topic::Event(kind);
+            assert_eq!(Topic::ALL[topic.index()], topic, "{kind:?}");
+            assert!(names.insert(topic.name()), "{kind:?}: topic {} twice", topic.name());
+            assert!(
+                our_fields().contains_key(topic.message()),
+                "{kind:?}: {} is not in the schema",
+                topic.message()
+            );
+            let mut run = RunShape::default();
+            // Field 1 as a varint whose bytes never end: no message of ours decodes from it.
+            let error = decode_event(kind, &[0x08, 0xff], &mut run).unwrap_err();
+            assert!(error.starts_with(&format!("a damaged {} message", topic.name())), "{kind:?}: {error}");
+        }
+        assert_eq!(names.len() + 1, Topic::ALL.len());
+    }
 }

@@ -12,11 +12,11 @@ use std::time::Instant;
 
 use mcap::records::MessageHeader;
 
-use super::codec::encode_genome;
+use super::codec::Encode;
 use super::genes::HeldGenes;
 use super::provenance::ProvenanceFile;
 use super::tensorboard::{EventFile, recorded_seconds};
-use super::{ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic, proto};
+use super::{ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic};
 use crate::engine::{Event, EventKind, Observer};
 use crate::{Error, Result};
 
@@ -390,9 +390,10 @@ impl Observer for Recorder {
     fn observe(&mut self, event: Event<'_>) -> Result<()> {
         self.record(event)?;
         if let Some(mirror) = &mut self.tensorboard {
-            let seconds = match event {
-                Event::Generation(_) => self.last_clock.map_or(0.0, |c| recorded_seconds(c.seconds)),
-                _ => 0.0,
+            let seconds = if let Event::Generation(_) = event {
+                self.last_clock.map_or(0.0, |c| recorded_seconds(c.seconds))
+            } else {
+                0.0
             };
             mirror.event(&event, seconds)?;
             if matches!(event, Event::Generation(_) | Event::Finished(_)) {
@@ -403,62 +404,52 @@ impl Observer for Recorder {
     }
 }
 
+/// Makes the recorder's dispatch from the list of event kinds (`engine::with_events!`): each
+/// kind's payload, encoded by its codec.
+macro_rules! define_recording {
+    ($(
+        $(#[$doc:meta])*
+        $variant:ident $fields:tt as $pattern:tt => $payload:expr,
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+    )*) => {
+        /// An event's message, and the iteration it moves the log's clock to (if it does).
+        fn encode_event(event: Event<'_>, held: Option<&mut HeldGenes>) -> (Option<u32>, Vec<u8>) {
+            match event {
+                $(Event::$variant $pattern => {
+                    let payload = $payload;
+                    (payload.clock(), payload.encode(held))
+                })*
+            }
+        }
+    };
+}
+
+crate::engine::with_events!(define_recording);
+
 impl Recorder {
     /// Writes one event into the log.
     fn record(&mut self, event: Event<'_>) -> Result<()> {
         let channel = self.channels[Topic::Event(event.kind()).index()];
-        match event {
-            Event::Genome(genome) => {
-                self.at_generation(genome.generation);
-                let compact = self.held.as_ref().and_then(|held| held.encode(&genome.parents, genome.genes));
-                let mut data = Vec::new();
-                encode_genome(genome, compact.as_ref(), &mut data);
-                if let Some(held) = &mut self.held {
-                    held.record(genome.id, &genome.parents, genome.genes);
-                }
-                self.write_bytes(channel, data)
-            }
-            Event::Evaluation { generation, evaluation } => {
-                self.write(channel, &proto::Evaluation::from((generation, evaluation)))
-            }
-            Event::Mating(mating) => self.write(channel, &proto::Mating::from(mating)),
-            Event::Rmp { generation, rmp } => self.write(channel, &proto::Rmp::from((generation, rmp))),
-            Event::Observations { generation, stats } => {
-                self.write(channel, &proto::Observations::from((generation, stats)))
-            }
-            Event::TrainingEpisode { iteration, episode } => {
-                self.at_generation(iteration);
-                self.write(channel, &proto::TrainingEpisode::from(episode))
-            }
-            Event::Update { iteration, update } => {
-                self.at_generation(iteration);
-                self.write(channel, &proto::Update::from(update))
-            }
-            Event::Injection(injection) => self.write(channel, &proto::Injection::from(injection)),
-            Event::Generation(generation) => {
-                self.write(channel, &proto::Generation::from(generation))?;
-                if let Some(held) = &mut self.held {
-                    // A learner's survivors, as written, are its tasks' latest policies.
-                    match &generation.population {
-                        Some(population) => held.keep_survivors(population.members.iter().map(|p| p.id)),
-                        None => held.keep_survivors(generation.best.iter().map(|b| b.genome_id)),
-                    }
-                }
-                let clock = ClockRecord {
-                    generation: generation.generation,
-                    seconds: self.seconds(),
-                    invocation: self.invocation,
-                };
-                self.last_clock = Some(clock);
-                if let Some(provenance) = &mut self.provenance {
-                    provenance.generation(clock)?;
-                }
-                self.send(Job::Flush)
-            }
-            Event::Finished(finished) => {
-                self.write(channel, &proto::Finished::from(finished))?;
-                self.send(Job::Flush)
+        let (clock, data) = encode_event(event, self.held.as_mut());
+        if let Some(generation) = clock {
+            self.at_generation(generation);
+        }
+        self.write_bytes(channel, data)?;
+        // The end of an iteration: its clock, and a chunk closed so that it reads back whole.
+        if let Event::Generation(generation) = event {
+            let clock = ClockRecord {
+                generation: generation.generation,
+                seconds: self.seconds(),
+                invocation: self.invocation,
+            };
+            self.last_clock = Some(clock);
+            if let Some(provenance) = &mut self.provenance {
+                provenance.generation(clock)?;
             }
         }
+        if matches!(event, Event::Generation(_) | Event::Finished(_)) {
+            self.send(Job::Flush)?;
+        }
+        Ok(())
     }
 }

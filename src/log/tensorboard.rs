@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 
 use prost::Message;
 
-use super::{GenerationRecord, LogEvent, LogReader, RunHeader, UpdateRecord};
-use crate::engine::{Event, GenerationEvent, RmpMatrices, TrainingEpisode, UpdateEvent};
+use super::codec::update_record;
+use super::{LogEvent, LogReader, RunHeader};
+use crate::engine::{Event, GenerationEvent, GenerationRecord, RmpMatrices, TrainingEpisode, UpdateRecord};
 use crate::fsutil::Overwrite;
 use crate::{Error, Result};
 
@@ -257,36 +258,33 @@ impl EventFile {
     /// Mirrors one event of the run; `seconds`: for a completed iteration, the clock the log
     /// records for it.
     pub fn event(&mut self, event: &Event<'_>, seconds: f64) -> Result<()> {
-        let points = match event {
-            Event::Generation(g) => self.scalars.generation(&Generation::from(*g), seconds),
-            Event::TrainingEpisode { episode, .. } => self.scalars.episode(episode),
-            Event::Update { update, .. } => self.scalars.update(&update_record(update)),
-            Event::Rmp { rmp, .. } => self.scalars.rmp(rmp),
-            // Every kind listed, so that a new one is a decision here, not a silent skip.
-            Event::Genome(_)
-            | Event::Evaluation { .. }
-            | Event::Mating(_)
-            | Event::Observations { .. }
-            | Event::Injection(_)
-            | Event::Finished(_) => return Ok(()),
+        // The kinds with scalars, as in `log_event`; the mirror leaves every other kind out.
+        let points = if let Event::Generation(g) = event {
+            self.scalars.generation(&Generation::from(*g), seconds)
+        } else if let Event::TrainingEpisode { episode, .. } = event {
+            self.scalars.episode(episode)
+        } else if let Event::Update { update, .. } = event {
+            self.scalars.update(&update_record(update))
+        } else if let Event::Rmp { rmp, .. } = event {
+            self.scalars.rmp(rmp)
+        } else {
+            return Ok(());
         };
         self.write(&points)
     }
 
     /// Mirrors one event read back from a log; `seconds` as for [`EventFile::event`].
     fn log_event(&mut self, event: &LogEvent, seconds: f64) -> Result<()> {
-        let points = match event {
-            LogEvent::Generation(g) => self.scalars.generation(&Generation::from(g), seconds),
-            LogEvent::TrainingEpisode(episode) => self.scalars.episode(episode),
-            LogEvent::Update(update) => self.scalars.update(update),
-            LogEvent::Rmp { rmp, .. } => self.scalars.rmp(rmp),
-            LogEvent::Run(_)
-            | LogEvent::Genome(_)
-            | LogEvent::Evaluation { .. }
-            | LogEvent::Mating(_)
-            | LogEvent::Observations { .. }
-            | LogEvent::Injection(_)
-            | LogEvent::Finished(_) => return Ok(()),
+        let points = if let LogEvent::Generation(g) = event {
+            self.scalars.generation(&Generation::from(g), seconds)
+        } else if let LogEvent::TrainingEpisode(episode) = event {
+            self.scalars.episode(episode)
+        } else if let LogEvent::Update(update) = event {
+            self.scalars.update(update)
+        } else if let LogEvent::Rmp((_, rmp)) = event {
+            self.scalars.rmp(rmp)
+        } else {
+            return Ok(());
         };
         self.write(&points)
     }
@@ -335,10 +333,6 @@ impl EventFile {
     }
 }
 
-fn update_record(update: &UpdateEvent) -> UpdateRecord {
-    UpdateRecord::from(super::proto::Update::from(update))
-}
-
 /// Seconds as the log records them (three decimals), so that a live mirror and one made from
 /// the log carry the same values.
 pub fn recorded_seconds(seconds: f64) -> f64 {
@@ -360,18 +354,13 @@ pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathB
     let mut reader = LogReader::open(log)?;
     let (mut header, mut mirrored) = (None, Vec::new());
     while let Some(event) = reader.next_event()? {
-        match event {
-            LogEvent::Run(found) => header = Some(found),
-            LogEvent::Generation(_)
-            | LogEvent::TrainingEpisode(_)
-            | LogEvent::Update(_)
-            | LogEvent::Rmp { .. } => mirrored.push(event),
-            LogEvent::Genome(_)
-            | LogEvent::Evaluation { .. }
-            | LogEvent::Mating(_)
-            | LogEvent::Observations { .. }
-            | LogEvent::Injection(_)
-            | LogEvent::Finished(_) => {}
+        if let LogEvent::Run(found) = event {
+            header = Some(found);
+        } else if matches!(
+            event,
+            LogEvent::Generation(_) | LogEvent::TrainingEpisode(_) | LogEvent::Update(_) | LogEvent::Rmp(_)
+        ) {
+            mirrored.push(event);
         }
     }
     let header = header.ok_or_else(|| Error::Corrupt {
@@ -385,9 +374,10 @@ pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathB
         file.start_at(started);
     }
     for event in &mirrored {
-        let seconds = match event {
-            LogEvent::Generation(g) => clock.get(&g.generation).copied().unwrap_or(0.0),
-            _ => 0.0,
+        let seconds = if let LogEvent::Generation(g) = event {
+            clock.get(&g.generation).copied().unwrap_or(0.0)
+        } else {
+            0.0
         };
         file.log_event(event, seconds)?;
     }

@@ -933,22 +933,18 @@ mod tests {
 
     impl Observer for Collect {
         fn observe(&mut self, event: Event<'_>) -> Result<()> {
-            match event {
-                Event::Genome(g) => {
-                    let record =
-                        (g.operator, g.parents.clone(), g.skill_factor, g.genes.to_vec(), g.weights.to_vec());
-                    self.genomes.insert(g.id, record);
-                }
-                Event::Evaluation { evaluation: e, .. } => {
-                    self.fitness.insert((e.genome_id, e.task), e.mean);
-                    self.evaluations.push(e.clone());
-                }
-                Event::Injection(i) => self.injections.push(*i),
-                Event::Generation(e) => {
-                    let members = e.population.map_or(&[][..], |p| p.members);
-                    self.populations.push(members.iter().map(|p| (p.id, p.skill_factor)).collect());
-                }
-                _ => {}
+            if let Event::Genome(g) = event {
+                let record =
+                    (g.operator, g.parents.clone(), g.skill_factor, g.genes.to_vec(), g.weights.to_vec());
+                self.genomes.insert(g.id, record);
+            } else if let Event::Evaluation { evaluation: e, .. } = event {
+                self.fitness.insert((e.genome_id, e.task), e.mean);
+                self.evaluations.push(e.clone());
+            } else if let Event::Injection(i) = event {
+                self.injections.push(*i);
+            } else if let Event::Generation(e) = event {
+                let members = e.population.map_or(&[][..], |p| p.members);
+                self.populations.push(members.iter().map(|p| (p.id, p.skill_factor)).collect());
             }
             Ok(())
         }

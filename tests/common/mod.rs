@@ -155,28 +155,26 @@ pub struct EventCollector {
 
 impl Observer for EventCollector {
     fn observe(&mut self, event: Event<'_>) -> mfea_rl::Result<()> {
-        match event {
-            Event::Genome(e) => {
-                let genes = e.genes.iter().map(|g| g.to_bits()).collect();
-                self.genomes.push((e.id, e.generation, e.operator, e.parents.clone(), e.skill_factor, genes));
-            }
-            Event::Evaluation { generation, evaluation } => {
-                self.evaluations.push((generation, evaluation.clone()))
-            }
-            Event::Mating(e) => self.matings.push(e.clone()),
-            Event::Rmp { generation, rmp } => self.rmp.push((generation, rmp.clone())),
-            Event::Generation(e) => {
-                let population = e.population.expect("an evolutionary run reports its population");
-                let members = population
-                    .members
-                    .iter()
-                    .map(|p| (p.id, p.skill_factor, p.scalar_fitness.to_bits()))
-                    .collect();
-                let transfer = population.transfer.clone();
-                self.generations.push((e.generation, members, e.evaluations, e.env_steps, transfer));
-                self.best.push(e.best.iter().map(|b| (b.fitness.to_bits(), b.genome_id)).collect());
-            }
-            _ => {}
+        // The kinds it collects; the others are not compared.
+        if let Event::Genome(e) = event {
+            let genes = e.genes.iter().map(|g| g.to_bits()).collect();
+            self.genomes.push((e.id, e.generation, e.operator, e.parents.clone(), e.skill_factor, genes));
+        } else if let Event::Evaluation { generation, evaluation } = event {
+            self.evaluations.push((generation, evaluation.clone()));
+        } else if let Event::Mating(e) = event {
+            self.matings.push(e.clone());
+        } else if let Event::Rmp { generation, rmp } = event {
+            self.rmp.push((generation, rmp.clone()));
+        } else if let Event::Generation(e) = event {
+            let population = e.population.expect("an evolutionary run reports its population");
+            let members = population
+                .members
+                .iter()
+                .map(|p| (p.id, p.skill_factor, p.scalar_fitness.to_bits()))
+                .collect();
+            let transfer = population.transfer.clone();
+            self.generations.push((e.generation, members, e.evaluations, e.env_steps, transfer));
+            self.best.push(e.best.iter().map(|b| (b.fitness.to_bits(), b.genome_id)).collect());
         }
         Ok(())
     }

@@ -1,44 +1,24 @@
 //! The messages of a run's events after its genomes: evaluations, matings, the learned rmp,
 //! generations, the end of the run, and a learner's training episodes, updates and injections.
-//! Each is a `From`/`TryFrom` pair between an engine event and its protobuf message; a decoder
-//! that must know the run's task count takes its message as [`OfTasks`].
+//! Each kind is an [`Encode`] of the payload the engine reports and a [`Decode`] of the record
+//! the reader gives back, the decoder checking the message against its run ([`RunShape`]).
 
+use prost::Message as _;
+
+use super::super::genes::HeldGenes;
 use super::super::proto;
+use super::{Decode, Encode, RunShape};
 use crate::engine::{
-    Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, InjectionEvent, MatingEvent, Operator,
-    RmpMatrices, TrainingEpisode, TransferCounts, UpdateEvent,
+    Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, GenerationRecord, InjectionEvent,
+    MatingEvent, Operator, RmpMatrices, SurvivorRecord, TrainingEpisode, TransferCounts, UpdateEvent,
+    UpdateRecord,
 };
 use crate::env::EpisodeResult;
 use crate::eval::{Evaluation, ObservationStats};
 
-/// A message to decode with the number of tasks of its run, which its sizes must match.
-pub struct OfTasks<M>(pub M, pub usize);
-
-/// A survivor of a generation as stored in the log.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SurvivorRecord {
-    pub genome_id: u64,
-    pub skill_factor: usize,
-    pub scalar_fitness: f64,
-    /// Per task: -fitness, or NaN where not evaluated.
-    pub factorial_costs: Vec<f64>,
-    /// Per task: 1 = best, 0 where not evaluated.
-    pub factorial_ranks: Vec<u32>,
-}
-
-/// A completed generation as stored in the log.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GenerationRecord {
-    pub generation: u32,
-    pub survivors: Vec<SurvivorRecord>,
-    pub best: Vec<Best>,
-    pub evaluations: u64,
-    pub env_steps: u64,
-    pub transfer: TransferCounts,
-}
-
-impl From<(u32, &Evaluation)> for proto::Evaluation {
-    fn from((generation, e): (u32, &Evaluation)) -> Self {
+impl Encode for (u32, &Evaluation) {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let &(generation, e) = self;
         proto::Evaluation {
             genome_id: e.genome_id,
             generation,
@@ -50,13 +30,12 @@ impl From<(u32, &Evaluation)> for proto::Evaluation {
             episode_lengths: e.episodes.iter().map(|p| p.length).collect(),
             episode_terminated: e.episodes.iter().map(|p| p.terminated).collect(),
         }
+        .encode_to_vec()
     }
 }
 
-impl TryFrom<proto::Evaluation> for (u32, Evaluation) {
-    type Error = String;
-
-    fn try_from(e: proto::Evaluation) -> std::result::Result<Self, String> {
+impl Decode<proto::Evaluation> for (u32, Evaluation) {
+    fn decode(e: proto::Evaluation, run: &mut RunShape) -> Result<Self, String> {
         let n = e.episode_seeds.len();
         if e.episode_returns.len() != n || e.episode_lengths.len() != n || e.episode_terminated.len() != n {
             return Err(format!(
@@ -74,6 +53,12 @@ impl TryFrom<proto::Evaluation> for (u32, Evaluation) {
                 non_finite: None,
             })
             .collect();
+        if e.task as usize >= run.tasks {
+            return Err(format!(
+                "evaluation of genome {} names task {} of {}",
+                e.genome_id, e.task, run.tasks
+            ));
+        }
         Ok((
             e.generation,
             Evaluation {
@@ -85,10 +70,19 @@ impl TryFrom<proto::Evaluation> for (u32, Evaluation) {
             },
         ))
     }
+
+    fn generation(&self) -> Option<u32> {
+        Some(self.0)
+    }
+
+    fn summarise(&mut self, _: &RunShape) {
+        self.1.episodes = Vec::new();
+    }
 }
 
-impl From<&MatingEvent> for proto::Mating {
-    fn from(m: &MatingEvent) -> Self {
+impl Encode for MatingEvent {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let m = self;
         proto::Mating {
             generation: m.generation,
             index: m.index,
@@ -112,12 +106,13 @@ impl From<&MatingEvent> for proto::Mating {
                 })
                 .collect(),
         }
+        .encode_to_vec()
     }
 }
 
-impl From<proto::Mating> for MatingEvent {
-    fn from(m: proto::Mating) -> Self {
-        MatingEvent {
+impl Decode<proto::Mating> for MatingEvent {
+    fn decode(m: proto::Mating, _: &mut RunShape) -> Result<Self, String> {
+        Ok(MatingEvent {
             generation: m.generation,
             index: m.index,
             parents: [m.parent_a, m.parent_b],
@@ -137,12 +132,17 @@ impl From<proto::Mating> for MatingEvent {
                     donor_layers: c.donor_layers,
                 })
                 .collect(),
-        }
+        })
+    }
+
+    fn generation(&self) -> Option<u32> {
+        Some(self.generation)
     }
 }
 
-impl From<(u32, &[ObservationStats])> for proto::Observations {
-    fn from((generation, stats): (u32, &[ObservationStats])) -> Self {
+impl Encode for (u32, &[ObservationStats]) {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let &(generation, stats) = self;
         let tasks = stats
             .iter()
             .map(|s| {
@@ -156,17 +156,14 @@ impl From<(u32, &[ObservationStats])> for proto::Observations {
                 }
             })
             .collect();
-        proto::Observations { generation, tasks }
+        proto::Observations { generation, tasks }.encode_to_vec()
     }
 }
 
-/// A `/observations` message checked against the observation widths of the run's tasks.
-pub struct OfWidths<'w, T>(pub T, pub &'w [usize]);
-
-impl TryFrom<OfWidths<'_, proto::Observations>> for (u32, Vec<ObservationStats>) {
-    type Error = String;
-
-    fn try_from(OfWidths(o, widths): OfWidths<proto::Observations>) -> std::result::Result<Self, String> {
+/// Checked against the observation widths of the run's tasks.
+impl Decode<proto::Observations> for (u32, Vec<ObservationStats>) {
+    fn decode(o: proto::Observations, run: &mut RunShape) -> Result<Self, String> {
+        let widths = &run.obs_widths;
         if o.tasks.len() != widths.len() {
             return Err(format!(
                 "observations of generation {} have {} tasks, the run {}",
@@ -192,18 +189,22 @@ impl TryFrom<OfWidths<'_, proto::Observations>> for (u32, Vec<ObservationStats>)
             .collect::<std::result::Result<_, _>>()?;
         Ok((o.generation, stats))
     }
-}
 
-impl From<(u32, &RmpMatrices)> for proto::Rmp {
-    fn from((generation, rmp): (u32, &RmpMatrices)) -> Self {
-        proto::Rmp { generation, layers: rmp.layers as u32, values: rmp.values.clone() }
+    fn generation(&self) -> Option<u32> {
+        Some(self.0)
     }
 }
 
-impl TryFrom<OfTasks<proto::Rmp>> for (u32, RmpMatrices) {
-    type Error = String;
+impl Encode for (u32, &RmpMatrices) {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let &(generation, rmp) = self;
+        proto::Rmp { generation, layers: rmp.layers as u32, values: rmp.values.clone() }.encode_to_vec()
+    }
+}
 
-    fn try_from(OfTasks(r, tasks): OfTasks<proto::Rmp>) -> std::result::Result<Self, String> {
+impl Decode<proto::Rmp> for (u32, RmpMatrices) {
+    fn decode(r: proto::Rmp, run: &mut RunShape) -> Result<Self, String> {
+        let tasks = run.tasks;
         let layers = r.layers as usize;
         if layers == 0
             || r.values.len() != layers * tasks * tasks
@@ -216,13 +217,25 @@ impl TryFrom<OfTasks<proto::Rmp>> for (u32, RmpMatrices) {
         }
         Ok((r.generation, RmpMatrices { tasks, layers, values: r.values }))
     }
+
+    fn generation(&self) -> Option<u32> {
+        Some(self.0)
+    }
 }
 
 /// A learner without a population (the gradient learners) is written as the format has always
 /// written it: each task's latest policy as a survivor of that task, evaluated on it alone, rank
 /// 1 and scalar fitness 1, and no crossover.
-impl From<&GenerationEvent<'_>> for proto::Generation {
-    fn from(e: &GenerationEvent<'_>) -> Self {
+impl Encode for GenerationEvent<'_> {
+    fn encode(&self, held: Option<&mut HeldGenes>) -> Vec<u8> {
+        let e = self;
+        if let Some(held) = held {
+            // A learner's survivors, as written, are its tasks' latest policies.
+            match &e.population {
+                Some(population) => held.keep_survivors(population.members.iter().map(|p| p.id)),
+                None => held.keep_survivors(e.best.iter().map(|b| b.genome_id)),
+            }
+        }
         let tasks = e.best.len();
         let (survivors, crossover_attempts, crossover_effective) = match &e.population {
             Some(population) => (
@@ -268,13 +281,13 @@ impl From<&GenerationEvent<'_>> for proto::Generation {
             crossover_attempts,
             crossover_effective,
         }
+        .encode_to_vec()
     }
 }
 
-impl TryFrom<OfTasks<proto::Generation>> for GenerationRecord {
-    type Error = String;
-
-    fn try_from(OfTasks(g, tasks): OfTasks<proto::Generation>) -> std::result::Result<Self, String> {
+impl Decode<proto::Generation> for GenerationRecord {
+    fn decode(g: proto::Generation, run: &mut RunShape) -> Result<Self, String> {
+        let tasks = run.tasks;
         if g.best_fitness.len() != tasks
             || g.best_genome.len() != tasks
             || g.crossover_attempts.len() != tasks * tasks
@@ -292,7 +305,7 @@ impl TryFrom<OfTasks<proto::Generation>> for GenerationRecord {
                 g.generation, s.genome_id
             ));
         }
-        Ok(GenerationRecord {
+        let record = GenerationRecord {
             generation: g.generation,
             survivors: g
                 .survivors
@@ -313,7 +326,20 @@ impl TryFrom<OfTasks<proto::Generation>> for GenerationRecord {
                 attempts: g.crossover_attempts,
                 effective: g.crossover_effective,
             },
-        })
+        };
+        run.held.keep_survivors(record.survivors.iter().map(|s| s.genome_id));
+        Ok(record)
+    }
+
+    fn generation(&self) -> Option<u32> {
+        Some(self.generation)
+    }
+
+    /// mfea-dql keeps its survivors: its injections are checked against them.
+    fn summarise(&mut self, run: &RunShape) {
+        if !run.mixed {
+            self.survivors = Vec::new();
+        }
     }
 }
 
@@ -322,8 +348,9 @@ fn bests(fitness: &[f64], genomes: &[u64]) -> Vec<Best> {
     fitness.iter().zip(genomes).map(|(&fitness, &genome_id)| Best { fitness, genome_id }).collect()
 }
 
-impl From<&FinishedEvent> for proto::Finished {
-    fn from(f: &FinishedEvent) -> Self {
+impl Encode for FinishedEvent {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let f = self;
         proto::Finished {
             generations: f.generations,
             evaluations: f.evaluations,
@@ -338,12 +365,13 @@ impl From<&FinishedEvent> for proto::Finished {
                 value: d.value,
             }),
         }
+        .encode_to_vec()
     }
 }
 
-impl From<proto::Finished> for FinishedEvent {
-    fn from(f: proto::Finished) -> Self {
-        FinishedEvent {
+impl Decode<proto::Finished> for FinishedEvent {
+    fn decode(f: proto::Finished, _: &mut RunShape) -> Result<Self, String> {
+        Ok(FinishedEvent {
             generations: f.generations,
             evaluations: f.evaluations,
             env_steps: f.env_steps,
@@ -355,12 +383,17 @@ impl From<proto::Finished> for FinishedEvent {
                 quantity: d.quantity,
                 value: d.value,
             }),
-        }
+        })
+    }
+
+    fn generation(&self) -> Option<u32> {
+        None
     }
 }
 
-impl From<&TrainingEpisode> for proto::TrainingEpisode {
-    fn from(e: &TrainingEpisode) -> Self {
+impl Encode for (u32, &TrainingEpisode) {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let e = self.1;
         proto::TrainingEpisode {
             task: e.task as u32,
             index: e.index,
@@ -371,12 +404,17 @@ impl From<&TrainingEpisode> for proto::TrainingEpisode {
             terminated: e.terminated,
             truncated: e.truncated,
         }
+        .encode_to_vec()
+    }
+
+    fn clock(&self) -> Option<u32> {
+        Some(self.0)
     }
 }
 
-impl From<proto::TrainingEpisode> for TrainingEpisode {
-    fn from(e: proto::TrainingEpisode) -> Self {
-        TrainingEpisode {
+impl Decode<proto::TrainingEpisode> for TrainingEpisode {
+    fn decode(e: proto::TrainingEpisode, _: &mut RunShape) -> Result<Self, String> {
+        Ok(TrainingEpisode {
             task: e.task as usize,
             index: e.index,
             seed: e.seed,
@@ -385,71 +423,84 @@ impl From<proto::TrainingEpisode> for TrainingEpisode {
             steps: e.steps,
             terminated: e.terminated,
             truncated: e.truncated,
-        }
+        })
+    }
+
+    /// Kept whole in a log read in progress: a training episode names no iteration.
+    fn generation(&self) -> Option<u32> {
+        None
     }
 }
 
-/// An update as stored: the learner's summary flattened into the shared fields.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateRecord {
-    /// The task whose learner updated.
-    pub task: usize,
-    pub number: u64,
-    pub step: u64,
-    pub loss: f32,
-    pub mean_q: f32,
-    pub gradient_norm: f32,
-    pub exploration: f64,
-    /// DDPG: the actor's gradient norm if it moved.
-    pub actor_gradient_norm: Option<f32>,
-}
+impl Encode for (u32, &UpdateEvent) {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        update_message(self.1).encode_to_vec()
+    }
 
-impl From<&UpdateEvent> for proto::Update {
-    fn from(u: &UpdateEvent) -> Self {
-        match *u {
-            UpdateEvent::Dqn { task, number, step, summary, exploration } => proto::Update {
-                task: task as u32,
-                number,
-                step,
-                loss: summary.loss,
-                mean_q: summary.mean_q,
-                gradient_norm: summary.gradient_norm,
-                exploration,
-                actor_updated: false,
-                actor_gradient_norm: 0.0,
-            },
-            UpdateEvent::Ddpg { task, number, step, summary, exploration } => proto::Update {
-                task: task as u32,
-                number,
-                step,
-                loss: summary.critic_loss,
-                mean_q: summary.mean_q,
-                gradient_norm: summary.critic_gradient_norm,
-                exploration,
-                actor_updated: summary.actor_gradient_norm.is_some(),
-                actor_gradient_norm: summary.actor_gradient_norm.unwrap_or(0.0),
-            },
-        }
+    fn clock(&self) -> Option<u32> {
+        Some(self.0)
     }
 }
 
-impl From<proto::Update> for UpdateRecord {
-    fn from(u: proto::Update) -> Self {
-        UpdateRecord {
-            task: u.task as usize,
-            number: u.number,
-            step: u.step,
-            loss: u.loss,
-            mean_q: u.mean_q,
-            gradient_norm: u.gradient_norm,
-            exploration: u.exploration,
-            actor_gradient_norm: u.actor_updated.then_some(u.actor_gradient_norm),
-        }
+fn update_message(u: &UpdateEvent) -> proto::Update {
+    match *u {
+        UpdateEvent::Dqn { task, number, step, summary, exploration } => proto::Update {
+            task: task as u32,
+            number,
+            step,
+            loss: summary.loss,
+            mean_q: summary.mean_q,
+            gradient_norm: summary.gradient_norm,
+            exploration,
+            actor_updated: false,
+            actor_gradient_norm: 0.0,
+        },
+        UpdateEvent::Ddpg { task, number, step, summary, exploration } => proto::Update {
+            task: task as u32,
+            number,
+            step,
+            loss: summary.critic_loss,
+            mean_q: summary.mean_q,
+            gradient_norm: summary.critic_gradient_norm,
+            exploration,
+            actor_updated: summary.actor_gradient_norm.is_some(),
+            actor_gradient_norm: summary.actor_gradient_norm.unwrap_or(0.0),
+        },
     }
 }
 
-impl From<&InjectionEvent> for proto::Injection {
-    fn from(i: &InjectionEvent) -> Self {
+/// An update as a log gives it back (the TensorBoard mirror writes both the same way).
+pub(in crate::log) fn update_record(u: &UpdateEvent) -> UpdateRecord {
+    update_from(update_message(u))
+}
+
+impl Decode<proto::Update> for UpdateRecord {
+    fn decode(u: proto::Update, _: &mut RunShape) -> Result<Self, String> {
+        Ok(update_from(u))
+    }
+
+    /// Kept whole in a log read in progress, as training episodes are.
+    fn generation(&self) -> Option<u32> {
+        None
+    }
+}
+
+fn update_from(u: proto::Update) -> UpdateRecord {
+    UpdateRecord {
+        task: u.task as usize,
+        number: u.number,
+        step: u.step,
+        loss: u.loss,
+        mean_q: u.mean_q,
+        gradient_norm: u.gradient_norm,
+        exploration: u.exploration,
+        actor_gradient_norm: u.actor_updated.then_some(u.actor_gradient_norm),
+    }
+}
+
+impl Encode for InjectionEvent {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        let i = self;
         proto::Injection {
             generation: i.generation,
             operator: proto::Operator::from(i.operator) as i32,
@@ -464,13 +515,12 @@ impl From<&InjectionEvent> for proto::Injection {
             fitness_after: i.fitness_after,
             clipped: i.clipped as u32,
         }
+        .encode_to_vec()
     }
 }
 
-impl TryFrom<proto::Injection> for InjectionEvent {
-    type Error = String;
-
-    fn try_from(i: proto::Injection) -> std::result::Result<Self, String> {
+impl Decode<proto::Injection> for InjectionEvent {
+    fn decode(i: proto::Injection, run: &mut RunShape) -> Result<Self, String> {
         let operator = match proto::Operator::try_from(i.operator) {
             Ok(proto::Operator::Migration) => Operator::Migration,
             Ok(proto::Operator::Refinement) => Operator::Refinement,
@@ -481,6 +531,12 @@ impl TryFrom<proto::Injection> for InjectionEvent {
                 ));
             }
         };
+        if i.task as usize >= run.tasks {
+            return Err(format!(
+                "injection of genome {} names task {} of {}",
+                i.genome_id, i.task, run.tasks
+            ));
+        }
         Ok(InjectionEvent {
             generation: i.generation,
             operator,
@@ -495,5 +551,9 @@ impl TryFrom<proto::Injection> for InjectionEvent {
             fitness_after: i.fitness_after,
             clipped: i.clipped as usize,
         })
+    }
+
+    fn generation(&self) -> Option<u32> {
+        Some(self.generation)
     }
 }

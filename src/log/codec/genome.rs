@@ -1,34 +1,10 @@
 //! The `/genomes` messages: every policy created, with its genes (or compact genes) or learned
 //! weights, written by hand from the borrowed genes (genomes are most of a log).
 
-use super::super::genes::CompactGenes;
+use super::super::genes::{CompactGenes, HeldGenes};
 use super::super::proto;
-use crate::engine::{GenomeEvent, Operator};
-
-/// A genome as stored in the log.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GenomeRecord {
-    pub id: u64,
-    pub generation: u32,
-    pub operator: Operator,
-    pub parents: Vec<u64>,
-    pub skill_factor: usize,
-    /// An evolved genome's genes; empty for a learned network.
-    pub genes: Vec<f64>,
-    /// A learned network's weights; empty for an evolved genome.
-    pub weights: Vec<f32>,
-}
-
-impl GenomeRecord {
-    /// What the policy is made of.
-    pub fn parameters(&self) -> crate::eval::Parameters<'_> {
-        if self.weights.is_empty() {
-            crate::eval::Parameters::Genes(&self.genes)
-        } else {
-            crate::eval::Parameters::Weights(&self.weights)
-        }
-    }
-}
+use super::{Decode, Encode, RunShape};
+use crate::engine::{GenomeEvent, GenomeRecord, Operator};
 
 impl From<Operator> for proto::Operator {
     fn from(op: Operator) -> Self {
@@ -74,7 +50,7 @@ impl From<&CompactGenes> for proto::CompactGenes {
 /// borrowed genes (one copy instead of two: genomes are most of a log). Follows prost's proto3
 /// rules: fields at their default are skipped, repeated numbers are packed. With `compact`, the
 /// genes are left out for it.
-pub(in crate::log) fn encode_genome(e: &GenomeEvent, compact: Option<&CompactGenes>, buf: &mut Vec<u8>) {
+fn encode_genome(e: &GenomeEvent, compact: Option<&CompactGenes>, buf: &mut Vec<u8>) {
     use prost::encoding::{double, float, int32, uint32, uint64};
     let operator = proto::Operator::from(e.operator) as i32;
     let skill_factor = e.skill_factor as u32;
@@ -102,10 +78,30 @@ pub(in crate::log) fn encode_genome(e: &GenomeEvent, compact: Option<&CompactGen
 }
 
 /// A genome as stored, and its compact genes if it has them instead of `genes`.
-impl TryFrom<proto::Genome> for (GenomeRecord, Option<CompactGenes>) {
-    type Error = String;
+impl Encode for GenomeEvent<'_> {
+    /// With `held`, the genes go as a change to genes written before where that is smaller.
+    fn encode(&self, held: Option<&mut HeldGenes>) -> Vec<u8> {
+        let mut data = Vec::new();
+        match held {
+            Some(held) => {
+                let compact = held.encode(&self.parents, self.genes);
+                encode_genome(self, compact.as_ref(), &mut data);
+                held.record(self.id, &self.parents, self.genes);
+            }
+            None => encode_genome(self, None, &mut data),
+        }
+        data
+    }
 
-    fn try_from(g: proto::Genome) -> std::result::Result<Self, String> {
+    fn clock(&self) -> Option<u32> {
+        Some(self.generation)
+    }
+}
+
+/// Checked against the run: its gene count (or its task network's weights, for a learner's
+/// genome), its tasks, and genes in [0, 1]; compact genes are rebuilt from those held.
+impl Decode<proto::Genome> for GenomeRecord {
+    fn decode(g: proto::Genome, run: &mut RunShape) -> Result<Self, String> {
         let operator = match proto::Operator::try_from(g.operator) {
             Ok(proto::Operator::Initial) => Operator::Initial,
             Ok(proto::Operator::Crossover) => Operator::Crossover,
@@ -119,14 +115,7 @@ impl TryFrom<proto::Genome> for (GenomeRecord, Option<CompactGenes>) {
         if g.compact.is_some() && !g.genes.is_empty() {
             return Err(format!("genome {} has both genes and compact genes", g.id));
         }
-        let compact = g.compact.map(|c| CompactGenes {
-            base: c.base,
-            sibling: c.sibling,
-            positions: c.positions,
-            values: c.values,
-            residual: c.residual,
-        });
-        let record = GenomeRecord {
+        let mut genome = GenomeRecord {
             id: g.id,
             generation: g.generation,
             operator,
@@ -135,7 +124,51 @@ impl TryFrom<proto::Genome> for (GenomeRecord, Option<CompactGenes>) {
             genes: g.genes,
             weights: g.weights,
         };
-        Ok((record, compact))
+        if let Some(c) = g.compact {
+            let compact = CompactGenes {
+                base: c.base,
+                sibling: c.sibling,
+                positions: c.positions,
+                values: c.values,
+                residual: c.residual,
+            };
+            genome.genes = run.held.decode(genome.id, &genome.parents, &compact)?;
+        }
+        let genes_fit = genome.genes.len() == run.dimension
+            || (run.mixed && genome.genes.is_empty() && !genome.weights.is_empty());
+        if !genes_fit || genome.skill_factor >= run.tasks {
+            return Err(format!(
+                "genome {} has {} genes and skill factor {} (the run has {} genes and {} tasks)",
+                genome.id,
+                genome.genes.len(),
+                genome.skill_factor,
+                run.dimension,
+                run.tasks
+            ));
+        }
+        let expected = run.weights.get(genome.skill_factor).copied().unwrap_or(0);
+        let weights_fit = genome.weights.len() == expected || (run.mixed && genome.weights.is_empty());
+        if !weights_fit {
+            return Err(format!(
+                "genome {} has {} learned weights (the network of its task has {expected})",
+                genome.id,
+                genome.weights.len(),
+            ));
+        }
+        // Genes live in [0, 1]; anything else would decode to weights no run made.
+        if let Some((i, gene)) = genome.genes.iter().enumerate().find(|(_, g)| !(0.0..=1.0).contains(*g)) {
+            return Err(format!("genome {} has gene {i} = {gene}, outside [0, 1]", genome.id));
+        }
+        run.held.record(genome.id, &genome.parents, &genome.genes);
+        Ok(genome)
+    }
+
+    fn generation(&self) -> Option<u32> {
+        Some(self.generation)
+    }
+
+    fn summarise(&mut self, _: &RunShape) {
+        (self.genes, self.weights) = (Vec::new(), Vec::new());
     }
 }
 

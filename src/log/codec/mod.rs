@@ -1,16 +1,80 @@
 //! Conversions between our types and the log's protobuf messages, both ways, one file per
 //! family of messages: the run's header (`run`), genomes (`genome`), and the events after them
-//! (`events`). Each is a `From`/`TryFrom` impl (decoders that can fail give the reason as a
-//! `String`, which the reader turns into a `Corrupt` error naming the file); the genome
-//! encoder alone is written by hand, for speed.
+//! (`events`). Each kind of event is an [`Encode`] of the payload the engine reports and a
+//! [`Decode`] of the record the reader gives back; a decoder that fails gives the reason as a
+//! `String`, which the reader turns into a `Corrupt` error naming the file. The genome encoder
+//! alone is written by hand, for speed.
 //!
-//! Not here: reading or writing files (see `reader` and `recorder`).
+//! Not here: reading or writing files (see `reader` and `recorder`), or which kinds there are
+//! (the list in `engine`, from which both dispatch).
 
 mod events;
 mod genome;
 mod run;
 
-pub use events::{GenerationRecord, OfTasks, OfWidths, SurvivorRecord, UpdateRecord};
-pub use genome::GenomeRecord;
-pub(super) use genome::encode_genome;
+pub(super) use events::update_record;
 pub use run::RunHeader;
+
+use super::genes::HeldGenes;
+use crate::config::AlgorithmSettings;
+
+/// An event's payload as the recorder writes it.
+pub(super) trait Encode {
+    /// Its message's bytes; `held` holds the genes written before where the log writes genes
+    /// compactly.
+    fn encode(&self, held: Option<&mut HeldGenes>) -> Vec<u8>;
+
+    /// The iteration its message moves the log's logical clock to, for the kinds that open one
+    /// (a genome, a training episode, an update).
+    fn clock(&self) -> Option<u32> {
+        None
+    }
+}
+
+/// An event's record as the reader decodes it from its message `M`, checked against its run.
+pub(super) trait Decode<M>: Sized {
+    fn decode(message: M, run: &mut RunShape) -> Result<Self, String>;
+
+    /// The generation whose messages it belongs to: a log read in progress keeps those up to its
+    /// last complete generation. `None`: kept whatever the cut.
+    fn generation(&self) -> Option<u32>;
+
+    /// Drops what a summary of the run does not need (see `read_log_summary`).
+    fn summarise(&mut self, _run: &RunShape) {}
+}
+
+/// What decoding a run's messages checks them against, read from its `/run` message, and the
+/// genes held to rebuild compact genomes.
+#[derive(Debug, Default)]
+pub(super) struct RunShape {
+    pub tasks: usize,
+    /// Genes of an evolved genome (0 for a gradient learner).
+    pub dimension: usize,
+    /// Per task, the weights of a learned network (none for the evolutionary family).
+    pub weights: Vec<usize>,
+    /// mfea-dql: a genome has genes or a learned network's weights.
+    pub mixed: bool,
+    pub obs_widths: Vec<usize>,
+    pub held: HeldGenes,
+}
+
+impl RunShape {
+    pub fn of(header: &RunHeader) -> Result<Self, String> {
+        let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
+        // A learner's genomes are its task network's weights instead of genes.
+        let learned = || layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect();
+        let (dimension, weights, mixed) = match &header.settings.algorithm {
+            AlgorithmSettings::Gradient(_) => (0, learned(), false),
+            AlgorithmSettings::Hybrid { .. } => (layout.dimension, learned(), true),
+            AlgorithmSettings::Evolution(_) => (layout.dimension, Vec::new(), false),
+        };
+        Ok(Self {
+            tasks: header.tasks.len(),
+            dimension,
+            weights,
+            mixed,
+            obs_widths: header.tasks.iter().map(|t| t.obs_dim()).collect(),
+            held: HeldGenes::default(),
+        })
+    }
+}
