@@ -1,19 +1,16 @@
-//! Runs a small pipeline from code, the three stages as `mfea-rl pipeline` runs them: every run
-//! evolved into its log, each log replayed into Parquet, then the whole study analysed.
+//! Runs a small pipeline from code, as `mfea-rl pipeline` runs it: every run evolved into its
+//! log, each log replayed into Parquet, then the whole study analysed, with a reporter that
+//! prints each stage as it is done.
 //!
 //!     cargo run --release --example run_pipeline [OUT_DIR]
 //!
-//! `OUT_DIR` (default `out/example-pipeline`) must not hold the logs of an earlier run: like the
-//! binary, the library never overwrites a log unless told to.
+//! `OUT_DIR` (default `out/example-pipeline`): running again finds every stage done and only
+//! analyses, as the command does.
 
 use std::path::{Path, PathBuf};
 
-use mfea_rl::analyse::{AnalyseOptions, analyse};
 use mfea_rl::config::Pipeline;
-use mfea_rl::engine::NoObserver;
-use mfea_rl::evolve::{EvolveOptions, evolve_run, plan};
-use mfea_rl::replay::{ReplayOptions, replay_log};
-use mfea_rl::run_folder::analysis_dir;
+use mfea_rl::pipeline::{Reporter, RunOptions, run};
 
 /// Two experiments, one run each, a few seconds in all.
 const PIPELINE: &str = r#"
@@ -33,26 +30,25 @@ name = "two-poles"
 tasks = ["cartpole:A", "cartpole:C"]
 "#;
 
+/// Prints what the pipeline says; its runs go side by side, so lines come from two threads.
+struct Print;
+
+impl Reporter for Print {
+    fn done(&self, line: &str) {
+        println!("{line}");
+    }
+
+    fn warning(&self, text: &str) {
+        eprintln!("warning: {text}");
+    }
+}
+
 fn main() -> mfea_rl::Result<()> {
     let out: PathBuf = std::env::args().nth(1).unwrap_or_else(|| "out/example-pipeline".into()).into();
     let pipeline = Pipeline::parse(Path::new("example.toml"), PIPELINE.to_string())?;
-    let options = EvolveOptions { out_dir: out.clone(), ..EvolveOptions::default() };
-    for job in plan(&pipeline, &options)? {
-        let run = evolve_run(&pipeline, &job, &options, &mut NoObserver)?;
-        let best: Vec<String> = run.finished.best.iter().map(|b| format!("{:.1}", b.fitness)).collect();
-        println!(
-            "evolved {} in {:.1} s: best fitness per task {}",
-            run.log.display(),
-            run.seconds,
-            best.join(", ")
-        );
-        let replayed = replay_log(&run.log, &ReplayOptions::default())?;
-        for test in &replayed.tests {
-            let task = &replayed.task_names[test.policy.task];
-            println!("  genome {} on {task}: test return {:.1}", test.policy.genome_id, test.mean_return());
-        }
+    let summary = run(&pipeline, &RunOptions::new(&out), &Print)?;
+    if let Some((analysis, dir, _)) = &summary.analysis {
+        println!("analysed {} runs into {}", analysis.runs, dir.display());
     }
-    let analysis = analyse(std::slice::from_ref(&out), &analysis_dir(&out), &AnalyseOptions::default())?;
-    println!("analysed {} runs into {}", analysis.runs, analysis_dir(&out).display());
     Ok(())
 }

@@ -85,30 +85,34 @@ def run_pipeline(
     path: PathLike,
     out: PathLike | None = None,
     *,
-    force: bool = False,
     experiments: Sequence[str] = (),
+    runs: Sequence[int] = (),
+    force: bool = False,
     quiet: bool = False,
-    args: Sequence[str] = (),
+    compact_genes: bool = False,
+    tensorboard: PathLike | None = None,
 ) -> str:
     """Runs a pipeline file's stages as `mfea-rl pipeline` does and returns its output folder.
 
-    `out` defaults to the command's default (`out/<pipeline name>`); `experiments` limits it to
-    those experiments; `args` are any further flags of the command (`["--resume"]`). Messages
-    go to this process's standard error, as the command's do. Ctrl-C stops the runs after their
-    generation and raises `mfea_rl.Interrupted` (a `KeyboardInterrupt`) saying what is kept;
-    running again continues them.
+    `out` defaults to the command's default (`out/<pipeline name>`); `experiments` and `runs`
+    limit it to those experiments and run indices; `force`, `compact_genes` and `tensorboard`
+    are the command's `--force`, `--compact-genes` and `--tensorboard DIR`. What the command
+    prints goes to `sys.stderr` (in a notebook, the cell's output). Ctrl-C stops the runs after
+    their generation and raises `mfea_rl.Interrupted` (a `KeyboardInterrupt`) saying what is
+    kept; running again continues them.
     """
     if out is None:
         out = os.path.join("out", _native.pipeline_name(os.fspath(path)))
-    argv = ["mfea-rl", "pipeline", os.fspath(path), "--out", os.fspath(out)]
-    if force:
-        argv.append("--force")
-    if quiet:
-        argv.append("--quiet")
-    for name in experiments:
-        argv += ["--experiment", name]
-    argv += [str(a) for a in args]
-    _native.run_command(argv)
+    _native.run_pipeline(
+        os.fspath(path),
+        os.fspath(out),
+        [str(e) for e in experiments],
+        [int(r) for r in runs],
+        force,
+        quiet,
+        compact_genes,
+        None if tensorboard is None else os.fspath(tensorboard),
+    )
     return os.fspath(out)
 
 

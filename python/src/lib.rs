@@ -14,7 +14,6 @@ use std::sync::{Mutex, MutexGuard};
 
 use arrow_array::ffi_stream::FFI_ArrowArrayStream;
 use arrow_array::{RecordBatch, RecordBatchIterator};
-use clap::Parser as _;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyValueError};
@@ -195,13 +194,69 @@ fn cli_main(py: Python<'_>, argv: Vec<OsString>) -> u8 {
     py.detach(|| cli::main(argv))
 }
 
-/// Runs a command as the command line does, raising instead of exiting: for `run_pipeline`.
+/// Writes a pipeline's messages to Python's `sys.stderr` (a notebook shows them in its cell),
+/// from whichever thread reports them.
+struct PythonStderr {
+    quiet: bool,
+}
+
+impl PythonStderr {
+    fn write(&self, text: &str) {
+        Python::attach(|py| {
+            // A stderr that cannot be written to loses the line, never the run.
+            let _ = py
+                .import("sys")
+                .and_then(|sys| sys.getattr("stderr")?.call_method1("write", (format!("{text}\n"),)));
+        });
+    }
+}
+
+impl mfea_rl::pipeline::Reporter for PythonStderr {
+    fn done(&self, line: &str) {
+        if !self.quiet {
+            self.write(line);
+        }
+    }
+
+    fn warning(&self, text: &str) {
+        self.write(&format!("warning: {text}"));
+    }
+
+    fn note(&self, text: &str) {
+        self.write(&format!("note: {text}"));
+    }
+}
+
+/// Runs a pipeline's stages as `mfea-rl pipeline` does (`mfea_rl::pipeline::run`), raising
+/// instead of exiting.
 #[pyfunction]
-fn run_command(py: Python<'_>, argv: Vec<OsString>) -> PyResult<()> {
-    let command = cli::Cli::try_parse_from(argv).map_err(|e| PyValueError::new_err(e.to_string()))?;
+#[pyo3(signature = (path, out, experiments, runs, force, quiet, compact_genes, tensorboard))]
+#[allow(clippy::too_many_arguments)]
+fn run_pipeline(
+    py: Python<'_>,
+    path: PathBuf,
+    out: PathBuf,
+    experiments: Vec<String>,
+    runs: Vec<u32>,
+    force: bool,
+    quiet: bool,
+    compact_genes: bool,
+    tensorboard: Option<PathBuf>,
+) -> PyResult<()> {
+    let started = std::time::Instant::now();
+    let pipeline = mfea_rl::config::Pipeline::load_only(&path, &experiments).map_err(raise)?;
+    let mut options = mfea_rl::pipeline::RunOptions::new(out);
+    (options.experiments, options.runs, options.force) = (experiments, runs, force);
+    (options.compact_genes, options.tensorboard) = (compact_genes, tensorboard);
+    let reporter = PythonStderr { quiet };
     mfea_rl::interrupt::clear_request();
-    py.detach(|| command.run())
-        .map_err(|error| exception(error.downcast_ref::<mfea_rl::Error>(), cli::failure_message(&error)))
+    let summary = py.detach(|| mfea_rl::pipeline::run(&pipeline, &options, &reporter)).map_err(raise)?;
+    if !quiet {
+        for line in cli::pipeline::closing_lines(&pipeline, &summary, started.elapsed().as_secs_f64()) {
+            reporter.write(&line);
+        }
+    }
+    Ok(())
 }
 
 /// The name a pipeline file gives its study (the default output folder is `out/<name>`).
@@ -406,7 +461,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(topics, m)?)?;
     m.add_function(wrap_pyfunction!(lineage_table, m)?)?;
     m.add_function(wrap_pyfunction!(cli_main, m)?)?;
-    m.add_function(wrap_pyfunction!(run_command, m)?)?;
+    m.add_function(wrap_pyfunction!(run_pipeline, m)?)?;
     m.add_function(wrap_pyfunction!(load_policies, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline_name, m)?)?;
     Ok(())

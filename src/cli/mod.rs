@@ -16,7 +16,7 @@ mod export;
 mod inspect;
 mod layout;
 mod lineage;
-mod pipeline;
+pub(crate) mod pipeline;
 mod plan;
 mod progress;
 mod render;

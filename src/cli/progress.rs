@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mfea_rl::engine::{Event, Observer};
+use mfea_rl::pipeline::RunWatch;
 
 /// When the last plain progress line was printed (by any run of this process).
 static LAST_LINE: Mutex<Option<Instant>> = Mutex::new(None);
@@ -67,16 +68,18 @@ impl<'a> GenerationProgress<'a> {
         );
     }
 
-    /// Counts the rest of the run's `limit` generations as done (it ended early, or had run before).
-    pub fn complete(&mut self, limit: u64) {
-        self.advance_to(limit);
-    }
-
     fn advance_to(&mut self, generations: u64) {
         if generations > self.counted {
             self.bar.inc(generations - self.counted);
             self.counted = generations;
         }
+    }
+}
+
+impl RunWatch for GenerationProgress<'_> {
+    /// Counts the rest of the run's `limit` generations as done (it ended early, or had run before).
+    fn complete(&mut self, limit: u64) {
+        self.advance_to(limit);
     }
 }
 

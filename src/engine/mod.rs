@@ -124,32 +124,55 @@ pub fn execute<L: Learner>(
     start: Option<L::State>,
     observer: &mut dyn Observer,
 ) -> Result<(L::State, FinishedEvent)> {
-    let mut watch = NonFiniteWatch { inner: observer, found: None };
+    let mut control = RunControl::new(observer);
     let mut state = match start {
         Some(state) => state,
-        None => learner.init(&mut watch)?,
+        None => learner.init(&mut control)?,
     };
-    while watch.found.is_none() && !learner.terminate(&state) {
-        state = learner.next_iter(state, &mut watch)?;
+    while !control.stops(learner, &state) {
+        state = learner.next_iter(state, &mut control)?;
     }
-    let mut finished = learner.summary(&state);
-    finished.diverged = match (finished.diverged.take(), watch.found) {
-        // The environment's value names the cause; a learner's own finding of the same
-        // iteration (its evaluation's NaN return) is its consequence.
-        (Some(own), Some(found)) if own.iteration < found.iteration => Some(own),
-        (own, found) => found.or(own),
-    };
-    watch.inner.observe(Event::Finished(&finished))?;
+    let finished = control.finish(learner, &state)?;
     Ok((state, finished))
 }
 
-/// Passes every event on, noting the first evaluation without a finite fitness.
-struct NonFiniteWatch<'o> {
+/// A run as the executor drives it, for whoever drives a learner's iterations (`execute`, and
+/// `learn::execute_together` for runs in lockstep): the observer every event goes through, which
+/// notes the first evaluation without a finite fitness, and the one place where the run stops and
+/// its end is made and reported.
+pub struct RunControl<'o> {
     inner: &'o mut dyn Observer,
     found: Option<Divergence>,
 }
 
-impl Observer for NonFiniteWatch<'_> {
+impl<'o> RunControl<'o> {
+    pub fn new(observer: &'o mut dyn Observer) -> Self {
+        Self { inner: observer, found: None }
+    }
+
+    /// Whether the run takes no further iteration: its budget is spent, or an evaluation had no
+    /// finite fitness.
+    pub fn stops<L: Learner>(&self, learner: &L, state: &L::State) -> bool {
+        self.found.is_some() || learner.terminate(state)
+    }
+
+    /// The run's end: the learner's summary, diverged where an evaluation or the learner says
+    /// so, reported to the observer.
+    pub fn finish<L: Learner>(&mut self, learner: &L, state: &L::State) -> Result<FinishedEvent> {
+        let mut finished = learner.summary(state);
+        finished.diverged = match (finished.diverged.take(), self.found.take()) {
+            // The environment's value names the cause; a learner's own finding of the same
+            // iteration (its evaluation's NaN return) is its consequence.
+            (Some(own), Some(found)) if own.iteration < found.iteration => Some(own),
+            (own, found) => found.or(own),
+        };
+        self.inner.observe(Event::Finished(&finished))?;
+        Ok(finished)
+    }
+}
+
+/// Passes every event on, noting the first evaluation without a finite fitness.
+impl Observer for RunControl<'_> {
     fn observe(&mut self, event: Event) -> Result<()> {
         if self.found.is_none()
             && let Event::Evaluation { generation, evaluation } = event

@@ -19,12 +19,19 @@
 use super::gradient::{Batch, DqnUpdate, update_together};
 use super::train::{GradientLearner, Stepped, TrainingState};
 use crate::Result;
-use crate::engine::{Event, FinishedEvent, Learner, Observer};
+use crate::engine::{FinishedEvent, Learner, Observer, RunControl};
 
 /// One run of a group: its learner and the observer that sees its events.
 pub struct TogetherRun<'a, 'e> {
     pub learner: &'a GradientLearner<'e>,
     pub observer: &'a mut dyn Observer,
+}
+
+/// A run of a group as it is driven: its learner, and its observer inside the executor's
+/// control (which stops it and reports its end as `execute` does).
+struct Member<'a, 'e> {
+    learner: &'a GradientLearner<'e>,
+    control: RunControl<'a>,
 }
 
 /// Where a run of a group stands between rounds.
@@ -43,9 +50,14 @@ enum Stand {
 pub fn execute_together<'e>(
     runs: &mut [TogetherRun<'_, 'e>],
 ) -> Result<Vec<(TrainingState<'e>, FinishedEvent)>> {
+    let mut runs: Vec<Member<'_, 'e>> = runs
+        .iter_mut()
+        .map(|r| Member { learner: r.learner, control: RunControl::new(&mut *r.observer) })
+        .collect();
+    let runs = &mut runs[..];
     let mut states: Vec<Option<TrainingState<'e>>> = Vec::with_capacity(runs.len());
     for run in runs.iter_mut() {
-        states.push(Some(run.learner.init(run.observer)?));
+        states.push(Some(run.learner.init(&mut run.control)?));
     }
     let mut stands: Vec<Stand> = runs.iter().map(|_| Stand::Between).collect();
     loop {
@@ -72,7 +84,7 @@ pub fn execute_together<'e>(
 /// Moves a run on until it has an env step to take in the next round or has finished: ends the
 /// iteration whose training is done, begins the next, reports the run's end.
 fn settle<'e>(
-    run: &mut TogetherRun<'_, 'e>,
+    run: &mut Member<'_, 'e>,
     state: &mut Option<TrainingState<'e>>,
     stand: &mut Stand,
 ) -> Result<()> {
@@ -83,20 +95,18 @@ fn settle<'e>(
             Stand::Finished(_) => return Ok(()),
             Stand::Training(until) if learner.trains_on(current, until) => return Ok(()),
             Stand::Training(_) => {
-                learner.end_iteration(current, run.observer)?;
+                learner.end_iteration(current, &mut run.control)?;
                 *stand = Stand::Between;
             }
-            Stand::Between if learner.terminate(current) => {
-                let finished = learner.summary(current);
-                run.observer.observe(Event::Finished(&finished))?;
-                *stand = Stand::Finished(finished);
+            Stand::Between if run.control.stops(learner, current) => {
+                *stand = Stand::Finished(run.control.finish(learner, current)?);
             }
             Stand::Between if learner.settings().algorithm.concurrent() => {
                 let whole = state.take().expect("a state per run");
-                *state = Some(learner.next_iter(whole, run.observer)?);
+                *state = Some(learner.next_iter(whole, &mut run.control)?);
             }
             Stand::Between => {
-                if let Some(until) = learner.begin_iteration(current, run.observer)? {
+                if let Some(until) = learner.begin_iteration(current, &mut run.control)? {
                     *stand = Stand::Training(until);
                 }
             }
@@ -107,7 +117,7 @@ fn settle<'e>(
 /// One env step of every active run, then their updates: the `g`-th gradient step of every run
 /// that makes one at this step together, then each run's episode end.
 fn round<'e>(
-    runs: &mut [TogetherRun<'_, 'e>],
+    runs: &mut [Member<'_, 'e>],
     states: &mut [Option<TrainingState<'e>>],
     active: &[usize],
 ) -> Result<()> {
@@ -160,14 +170,14 @@ fn round<'e>(
                 Some(summary) => current.dqn_updated(0, task, summary),
                 None => current.update_alone(0, task, &batches[m]),
             };
-            if runs[k].learner.record_update(current, update, runs[k].observer)? {
+            if runs[k].learner.record_update(current, update, &mut runs[k].control)? {
                 updating[i] = false;
             }
         }
     }
     for (&k, stepped) in active.iter().zip(stepped) {
         let current = states[k].as_mut().expect("a state per run");
-        runs[k].learner.finish_step(current, 0, stepped, runs[k].observer)?;
+        runs[k].learner.finish_step(current, 0, stepped, &mut runs[k].control)?;
     }
     Ok(())
 }
