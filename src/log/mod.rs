@@ -7,8 +7,10 @@
 //! through).
 //!
 //! [`Recorder`] is an [`Observer`](crate::engine::Observer) of the engine and the only writer;
-//! [`LogReader`] streams a file back into the same event types the engine emitted, and the
-//! codec between them lives in one place (`codec`). A log's bytes are a function of its
+//! [`LogReader`] streams a file back as [`LogEvent`]s, the engine's owned records of the events
+//! it emitted, and the codec between them lives in one place (`codec`). Which kinds there are
+//! is the engine's one list (`engine::with_events!`), from which the topics here, the reader's
+//! events and `RunLog`, and the recorder's dispatch are made. A log's bytes are a function of its
 //! pipeline and seed: log times are a logical clock (`generation * 1e9 + sequence`), and the
 //! wall clock and where each invocation ran go to the provenance file beside the log
 //! (`provenance`). Logs written before that file existed kept them as metadata records
