@@ -6,15 +6,20 @@
 //!
 //! Not here: recording (the recorder observes these learners as it observes MFEA).
 
+mod agent;
 pub mod gradient;
+mod networks;
+mod settings;
+mod stepper;
 mod together;
 mod train;
 mod trunk;
 
-pub use together::{TogetherRun, execute_together};
-pub use train::{
-    CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientLearner, GradientSettings,
-    MultitaskSettings, Phase, TrainingSettings, TrainingState, TransferSettings, action_bounds, copy_layers,
-    initial_networks,
+pub use networks::{action_bounds, copy_layers, initial_networks};
+pub use settings::{
+    CopiedLayers, DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, MultitaskSettings, Phase,
+    TrainingSettings, TransferSettings,
 };
+pub use together::{TogetherRun, execute_together};
+pub use train::{GradientLearner, TrainingState};
 pub use trunk::SharedTrunk;
