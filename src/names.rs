@@ -72,6 +72,45 @@ pub fn did_you_mean<'a>(written: &str, known: impl IntoIterator<Item = &'a str>)
     }
 }
 
+/// An enum of algorithms, each variant with its name and (if it has any) its options, written
+/// once: the enum, `NAMES` in the list's order (the order comparisons list them), `name` and
+/// `parse` (the variant of a name, its options at their `Default`) all follow from the list, so
+/// no list of names is kept by hand beside it.
+macro_rules! algorithms {
+    (
+        $(#[$meta:meta])*
+        pub enum $enum:ident {
+            $( $(#[$doc:meta])* $variant:ident $(($options:ty))? = $name:literal, )*
+        }
+    ) => {
+        $(#[$meta])*
+        pub enum $enum {
+            $( $(#[$doc])* $variant $(($options))?, )*
+        }
+
+        impl $enum {
+            /// Every name, in the order comparisons list them.
+            pub const NAMES: [&'static str; [$($name),*].len()] = [$($name),*];
+
+            /// The name, as the `algorithm` key writes it.
+            pub fn name(&self) -> &'static str {
+                match self {
+                    $($enum::$variant { .. } => $name,)*
+                }
+            }
+
+            /// The algorithm of this name with its default options.
+            pub fn parse(name: &str) -> Option<Self> {
+                match name {
+                    $($name => Some($enum::$variant $((<$options>::default()))?),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+pub(crate) use algorithms;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,7 +9,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::locator::Locator;
-use super::{AlgorithmSettings, Draft, MAX_GENERATIONS};
+use super::{AlgorithmSettings, Draft, Family, MAX_GENERATIONS};
 use crate::Result;
 use crate::learn::{GradientAlgorithm, GradientSettings};
 use crate::mfea::{
@@ -108,15 +108,15 @@ impl EvolutionKeys {
             match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
                 (Some(algorithm), _) => {
                     s.mfea.algorithm = algorithm;
-                    (s.gradient, s.hybrid) = (None, None);
+                    s.family = Family::Evolution;
                 }
                 // Its options are applied once the experiment's learner is known.
                 (None, Some(learner)) => {
-                    (s.gradient, s.hybrid) = (Some(GradientSettings::new(learner)), None);
+                    s.family = Family::Gradient(GradientSettings::new(learner));
                 }
                 (None, None) if name == HYBRID_NAME => {
                     s.mfea.algorithm = Algorithm::Mfea;
-                    (s.gradient, s.hybrid) = (None, Some(HybridSettings::default()));
+                    s.family = Family::Hybrid(HybridSettings::default());
                 }
                 (None, None) => return Err(at.unknown(v, "algorithm", &known)),
             }

@@ -23,7 +23,7 @@ use super::gradient::{GradientKeys, multitask_settings, transfer_settings};
 use super::hybrid::{HybridKeys, hybrid_settings};
 use super::locator::Locator;
 use super::network::NetworkKeys;
-use super::{AlgorithmSettings, Draft, Experiment, Pipeline};
+use super::{AlgorithmSettings, Draft, Experiment, Family, Pipeline};
 use crate::env::{GYMNASIUM, GymTask, TaskSpec};
 use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
 use crate::mfea::{Algorithm, HYBRID_NAME, Hybrid, MfeaSettings};
@@ -337,7 +337,7 @@ impl Pipeline {
             }
             let mut settings = defaults.clone();
             e.keys.apply(&mut settings, &at)?;
-            if let Some(gradient) = &settings.gradient {
+            if let Family::Gradient(gradient) = &settings.family {
                 // The learner's options from `[defaults]` then this table, onto its defaults.
                 let g = match &gradient.algorithm {
                     GradientAlgorithm::Multitask(_) => {
@@ -416,11 +416,12 @@ impl Pipeline {
                 if !g.algorithm.concurrent() {
                     settings.shared_layers = 0;
                 }
-                settings.gradient = Some(g);
+                settings.family = Family::Gradient(g);
                 settings.mfea = MfeaSettings::default();
                 settings.weight_range = Draft::default().weight_range;
-            } else if settings.hybrid.is_some() {
-                settings.hybrid = Some(hybrid_settings(&at, defaults_table.as_ref(), &e.keys, &name)?);
+            } else if let Family::Hybrid(_) = settings.family {
+                settings.family =
+                    Family::Hybrid(hybrid_settings(&at, defaults_table.as_ref(), &e.keys, &name)?);
             } else if let Some(&(key, offset)) = e.keys.gradient_keys().first() {
                 return Err(at.error(
                     offset,
@@ -476,7 +477,7 @@ impl Pipeline {
                 };
                 return Err(at.error(message.0, message.1));
             }
-            if settings.gradient.is_none() {
+            if !matches!(settings.family, Family::Gradient(_)) {
                 // The algorithm's own options: its defaults, then `[defaults]`' keys that fit
                 // it, then this table's, which must all fit it.
                 let mut algorithm =

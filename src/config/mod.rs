@@ -144,7 +144,7 @@ impl AlgorithmSettings {
     pub fn gradient(&self) -> Option<&GradientSettings> {
         match self {
             AlgorithmSettings::Gradient(gradient) => Some(gradient),
-            _ => None,
+            AlgorithmSettings::Evolution(_) | AlgorithmSettings::Hybrid { .. } => None,
         }
     }
 
@@ -152,7 +152,7 @@ impl AlgorithmSettings {
     pub fn hybrid(&self) -> Option<&HybridSettings> {
         match self {
             AlgorithmSettings::Hybrid { hybrid, .. } => Some(hybrid),
-            _ => None,
+            AlgorithmSettings::Evolution(_) | AlgorithmSettings::Gradient(_) => None,
         }
     }
 
@@ -201,9 +201,10 @@ impl ExperimentSettings {
 /// ([`Draft::finish`] keeps only that one's).
 #[derive(Debug, Clone, PartialEq)]
 struct Draft {
+    /// The evolution's settings, kept whatever the family (`[defaults]` may set them for the
+    /// experiments that evolve).
     mfea: MfeaSettings,
-    gradient: Option<GradientSettings>,
-    hybrid: Option<HybridSettings>,
+    family: Family,
     hidden: Vec<usize>,
     activation: Activation,
     shared_layers: usize,
@@ -217,13 +218,20 @@ struct Draft {
     observation_clip: f32,
 }
 
+/// The family of learner the tables chose so far, with its own settings where it has them.
+#[derive(Debug, Clone, PartialEq)]
+enum Family {
+    Evolution,
+    Hybrid(HybridSettings),
+    Gradient(GradientSettings),
+}
+
 impl Default for Draft {
     /// The paper's settings.
     fn default() -> Self {
         Self {
             mfea: MfeaSettings::default(),
-            gradient: None,
-            hybrid: None,
+            family: Family::Evolution,
             hidden: vec![16, 16, 16],
             activation: Activation::Relu,
             shared_layers: 3,
@@ -239,19 +247,19 @@ impl Default for Draft {
 
 impl Draft {
     fn algorithm_name(&self) -> &'static str {
-        match (&self.gradient, &self.hybrid) {
-            (Some(gradient), _) => gradient.algorithm.name(),
-            (None, Some(_)) => HYBRID_NAME,
-            (None, None) => self.mfea.algorithm.name(),
+        match &self.family {
+            Family::Gradient(gradient) => gradient.algorithm.name(),
+            Family::Hybrid(_) => HYBRID_NAME,
+            Family::Evolution => self.mfea.algorithm.name(),
         }
     }
 
     /// The settings of the algorithm the tables chose, the others' dropped.
     fn finish(self) -> ExperimentSettings {
-        let algorithm = match (self.gradient, self.hybrid) {
-            (Some(gradient), _) => AlgorithmSettings::Gradient(gradient),
-            (None, Some(hybrid)) => AlgorithmSettings::Hybrid { mfea: self.mfea, hybrid },
-            (None, None) => AlgorithmSettings::Evolution(self.mfea),
+        let algorithm = match self.family {
+            Family::Gradient(gradient) => AlgorithmSettings::Gradient(gradient),
+            Family::Hybrid(hybrid) => AlgorithmSettings::Hybrid { mfea: self.mfea, hybrid },
+            Family::Evolution => AlgorithmSettings::Evolution(self.mfea),
         };
         ExperimentSettings {
             algorithm,

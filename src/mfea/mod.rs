@@ -113,48 +113,28 @@ impl Operators {
     }
 }
 
-/// Which algorithm evolves the tasks, with its own options.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub enum Algorithm {
-    /// The paper's MFEA: one fixed `rmp` for every pair of tasks.
-    #[default]
-    Mfea,
-    /// MFEA-II (Bali et al. 2019): the rmp matrix is learned each generation from the population;
-    /// a pair across tasks that does not cross over crosses each parent within its own task.
-    Mfea2,
-    /// A-MFEA-RL style (Martinez et al. 2022): crossover across tasks only in the shared layers,
-    /// with an rmp per ordered task pair and layer, adapted by the crossovers' outcomes; the
-    /// child's other layers cross within its own task (`within_task`).
-    Amfea(AmfeaOptions),
-    /// The traditional method: the source task alone, then each other task from a copy of the
-    /// source's best shared layers.
-    SequentialTransfer(SequentialOptions),
+crate::names::algorithms! {
+    /// Which algorithm evolves the tasks, with its own options.
+    #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+    pub enum Algorithm {
+        /// The paper's MFEA: one fixed `rmp` for every pair of tasks.
+        #[default]
+        Mfea = "mfea",
+        /// MFEA-II (Bali et al. 2019): the rmp matrix is learned each generation from the
+        /// population; a pair across tasks that does not cross over crosses each parent within
+        /// its own task.
+        Mfea2 = "mfea2",
+        /// A-MFEA-RL style (Martinez et al. 2022): crossover across tasks only in the shared
+        /// layers, with an rmp per ordered task pair and layer, adapted by the crossovers'
+        /// outcomes; the child's other layers cross within its own task (`within_task`).
+        Amfea(AmfeaOptions) = "amfea",
+        /// The traditional method: the source task alone, then each other task from a copy of
+        /// the source's best shared layers.
+        SequentialTransfer(SequentialOptions) = "sequential-transfer",
+    }
 }
 
 impl Algorithm {
-    /// Every name, in the order comparisons list them.
-    pub const NAMES: [&str; 4] = ["mfea", "mfea2", "amfea", "sequential-transfer"];
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            Algorithm::Mfea => "mfea",
-            Algorithm::Mfea2 => "mfea2",
-            Algorithm::Amfea(_) => "amfea",
-            Algorithm::SequentialTransfer(_) => "sequential-transfer",
-        }
-    }
-
-    /// The algorithm of this name with its default options.
-    pub fn parse(name: &str) -> Option<Self> {
-        match name {
-            "mfea" => Some(Algorithm::Mfea),
-            "mfea2" => Some(Algorithm::Mfea2),
-            "amfea" => Some(Algorithm::Amfea(AmfeaOptions::default())),
-            "sequential-transfer" => Some(Algorithm::SequentialTransfer(SequentialOptions::default())),
-            _ => None,
-        }
-    }
-
     /// Whether the algorithm records a learned rmp every generation.
     pub fn uses_rmp(&self) -> bool {
         matches!(self, Algorithm::Mfea2 | Algorithm::Amfea(_))
