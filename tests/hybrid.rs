@@ -242,7 +242,7 @@ fn hybrid_keys_are_refused_where_they_do_not_apply() {
         ),
         (
             "algorithm = \"mfea-dql\"\ntransfer_layers = 2",
-            "`transfer_layers` does not apply to algorithm mfea-dql (experiment `x`): it is a key of dql-transfer",
+            "`transfer_layers` does not apply to algorithm mfea-dql (experiment `x`): it is a key of algorithm dql-transfer",
         ),
         (
             "algorithm = \"mfea-dql\"\nrefinement = \"darwinian\"",
@@ -264,9 +264,16 @@ fn hybrid_keys_are_refused_where_they_do_not_apply() {
         ),
         (
             "algorithm = \"dqn\"\nshared_trunk = true",
-            "`shared_trunk` applies to algorithms multitask-dql and mfea-dql only",
+            "`shared_trunk` applies to algorithms mfea-dql and multitask-dql only",
         ),
-        ("algorithm = \"multitask-dql\"\nrefine = 1", "`refine` does not apply to algorithm multitask-dql"),
+        (
+            "algorithm = \"multitask-dql\"\nrefine = 1",
+            "`refine` applies to algorithm mfea-dql only; experiment `x` runs multitask-dql",
+        ),
+        (
+            "algorithm = \"dql-transfer\"\nrefine = 1",
+            "`refine` applies to algorithm mfea-dql only; experiment `x` runs dql-transfer",
+        ),
     ];
     for (keys, expected) in cases {
         let tasks =

@@ -218,7 +218,7 @@ fn algorithm_keys_are_checked_against_the_algorithm_and_the_tasks() {
         ),
         (
             two_task_experiment("freeze = false"),
-            "bad.toml line 6: `freeze` applies to algorithm sequential-transfer only; experiment `e` runs mfea",
+            "bad.toml line 6: `freeze` applies to algorithms sequential-transfer and dql-transfer only; experiment `e` runs mfea",
         ),
         (
             two_task_experiment("algorithm = \"mfea2\"\nrmp_raise = 0.1"),
@@ -349,24 +349,24 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
         (two_task_experiment("algorithm = \"dqn\""), "one task per experiment with a gradient learner"),
         (
             dqn("population = 10"),
-            "bad.toml line 7: `population` applies to the evolutionary algorithms only; experiment `e` runs dqn",
+            "bad.toml line 7: `population` applies to algorithms mfea, mfea2, amfea, sequential-transfer and mfea-dql only; experiment `e` runs dqn",
         ),
         (
             dqn("clipnorm = 1.0"),
-            "bad.toml line 7: `clipnorm` applies to algorithm ddpg only; this experiment runs dqn",
+            "bad.toml line 7: `clipnorm` applies to algorithms mfea-dql, ddpg, dql-transfer and multitask-dql only; experiment `e` runs dqn",
         ),
         (
             with_experiment_line("algorithm = \"ddpg\"\ndouble_dqn = false")
                 .replace("cartpole:A", "pendulum:A"),
-            "bad.toml line 7: `double_dqn` applies to algorithm dqn only; this experiment runs ddpg",
+            "bad.toml line 7: `double_dqn` applies to algorithms mfea-dql, dqn, dql-transfer and multitask-dql only; experiment `e` runs ddpg",
         ),
         (
             with_experiment_line("steps = 100"),
-            "bad.toml line 6: `steps` applies to algorithms dqn, ddpg, dql-transfer and multitask-dql only; experiment `e` runs mfea",
+            "bad.toml line 6: `steps` applies to algorithms dqn, ddpg and multitask-dql only; experiment `e` runs mfea",
         ),
         (
             with_experiment_line("learning_rate = 0.01"),
-            "bad.toml line 6: `learning_rate` applies to algorithms dqn, ddpg, dql-transfer, multitask-dql and mfea-dql only; experiment `e` runs mfea",
+            "bad.toml line 6: `learning_rate` applies to algorithms mfea-dql, dqn, ddpg, dql-transfer and multitask-dql only; experiment `e` runs mfea",
         ),
         (
             dqn("epsilon = [1.0, 0.1]"),
@@ -394,7 +394,7 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
         ),
         (
             two_task_experiment("algorithm = \"dql-transfer\"\nsteps = 100"),
-            "bad.toml line 7: `steps` does not apply to dql-transfer: set `source_steps` and `target_steps`",
+            "bad.toml line 7: `steps` does not apply to algorithm dql-transfer (experiment `e`): set `source_steps` and `target_steps`, the budgets of its phases",
         ),
         (
             two_task_experiment("algorithm = \"dql-transfer\"\nsource = \"pendulum:A\""),
@@ -406,7 +406,7 @@ fn gradient_learner_keys_are_checked_against_the_learner_the_task_and_the_algori
         ),
         (
             two_task_experiment("algorithm = \"dql-transfer\"\nrmp = 0.5"),
-            "`rmp` applies to the evolutionary algorithms only; experiment `e` runs dql-transfer",
+            "`rmp` applies to algorithms mfea, mfea2, amfea, sequential-transfer and mfea-dql only; experiment `e` runs dql-transfer",
         ),
         (
             with_experiment_line("algorithm = \"dql-transfer\""),

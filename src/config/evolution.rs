@@ -160,39 +160,4 @@ impl EvolutionKeys {
         }
         Ok(())
     }
-
-    /// The MFEA's own keys present (not `algorithm` and its options), with their offsets.
-    pub fn mfea_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(
-            self,
-            population,
-            generations,
-            max_evaluations,
-            rmp,
-            sbx_eta,
-            pm_eta,
-            pm_prob,
-            initial_evaluation,
-            selection,
-            operators,
-            normalise_observations,
-            observation_clip,
-        )
-    }
-
-    /// The options of A-MFEA and sequential transfer this table sets, with their offsets and
-    /// the algorithm each belongs to.
-    pub fn algorithm_options(&self) -> Vec<(&'static str, usize, &'static str)> {
-        let owned =
-            |keys: Vec<(&'static str, usize)>, owner| keys.into_iter().map(move |(k, at)| (k, at, owner));
-        owned(present_keys!(self, rmp_bounds, rmp_raise, rmp_lower, within_task), "amfea")
-            .chain(owned(present_keys!(self, source, source_share, freeze), "sequential-transfer"))
-            .collect()
-    }
-
-    /// The first option this table sets that `algorithm` does not use, with its offset and
-    /// the algorithm it belongs to.
-    pub fn foreign_option(&self, algorithm: &Algorithm) -> Option<(&'static str, usize, &'static str)> {
-        self.algorithm_options().into_iter().find(|(_, _, owner)| *owner != algorithm.name())
-    }
 }

@@ -93,19 +93,10 @@ impl GradientKeys {
                 false => Ok(()),
             }
         };
+        // The other learner's keys are refused by `learners`; here they are left.
         match &mut g.algorithm {
-            GradientAlgorithm::Dqn(dqn) => {
-                self.apply_dqn(dqn, at, &misplaced)?;
-                for (key, span) in self.ddpg_keys() {
-                    misplaced(key, span, "algorithm ddpg")?;
-                }
-            }
-            GradientAlgorithm::Ddpg(ddpg) => {
-                self.apply_ddpg(ddpg, at, strict)?;
-                for (key, span) in self.dqn_keys() {
-                    misplaced(key, span, "algorithm dqn")?;
-                }
-            }
+            GradientAlgorithm::Dqn(dqn) => self.apply_dqn(dqn, at, &misplaced)?,
+            GradientAlgorithm::Ddpg(ddpg) => self.apply_ddpg(ddpg, at, strict)?,
             // Their two learners take these keys one at a time (see `both_learners`).
             GradientAlgorithm::Transfer(_) | GradientAlgorithm::Multitask(_) => {}
         }
@@ -240,64 +231,6 @@ impl GradientKeys {
         }
         Ok(())
     }
-
-    /// The keys every gradient learner shares, with their offsets.
-    pub fn shared_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(
-            self,
-            steps,
-            memory,
-            warmup,
-            batch,
-            train_interval,
-            gradient_steps,
-            eval_every,
-            log_every,
-            truncation_is_terminal,
-            learning_rate,
-            gamma,
-            target_update,
-            huber_delta,
-        )
-    }
-
-    /// DQN's own keys present, with their offsets.
-    pub fn dqn_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(self, double_dqn, exploration, boltzmann_tau, q_clip, epsilon, epsilon_steps)
-    }
-
-    /// DDPG's own keys present, with their offsets.
-    pub fn ddpg_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(self, critic_hidden, actor_warmup, ou_theta, ou_sigma, ou_dt, clipnorm)
-    }
-
-    /// `dql-transfer`'s own keys present (`source` and `freeze` it shares with
-    /// sequential-transfer), with their offsets.
-    pub fn transfer_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(self, source_steps, target_steps, transfer_layers)
-    }
-
-    /// The keys of a learner's own acting and schedule, which mfea-dql's learners (they never
-    /// act) do not take, with their offsets.
-    pub fn acting_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(
-            self,
-            steps,
-            warmup,
-            train_interval,
-            gradient_steps,
-            eval_every,
-            exploration,
-            boltzmann_tau,
-            q_clip,
-            epsilon,
-            epsilon_steps,
-            actor_warmup,
-            ou_theta,
-            ou_sigma,
-            ou_dt,
-        )
-    }
 }
 
 /// `dql-transfer`'s settings from `[defaults]` then the experiment's table: the keys of DQN
@@ -313,13 +246,6 @@ pub(super) fn transfer_settings(
     shared_layers: usize,
     layers: usize,
 ) -> Result<GradientSettings> {
-    if let Some(v) = &e.gradient.steps {
-        return Err(at.at(
-            v,
-            "steps",
-            "does not apply to dql-transfer: set `source_steps` and `target_steps`",
-        ));
-    }
     let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
     let mut t = TransferSettings {
         layers: shared_layers.min(layers),

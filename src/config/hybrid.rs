@@ -13,7 +13,7 @@ use super::gradient::both_learners;
 use super::load::SettingsTable;
 use super::locator::Locator;
 use crate::Result;
-use crate::mfea::{HYBRID_NAME, HybridSettings, MAX_POPULATION};
+use crate::mfea::{HybridSettings, MAX_POPULATION};
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -54,50 +54,16 @@ impl HybridKeys {
         }
         Ok(())
     }
-
-    /// mfea-dql's own keys present, with their offsets.
-    pub fn hybrid_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(
-            self,
-            updates_per_generation,
-            memory_per_generation,
-            migration_period,
-            refine,
-            refine_steps,
-            refinement
-        )
-    }
-
-    /// `shared_trunk`, which mfea-dql and multitask-dql take, with its offset.
-    pub fn trunk_keys(&self) -> Vec<(&'static str, usize)> {
-        present_keys!(self, shared_trunk)
-    }
 }
 
 /// mfea-dql's settings from `[defaults]` then the experiment's table: the keys of DQN and of
-/// DDPG go to the learner they fit (both take the shared ones), then its own keys. Keys of the
-/// learners' own acting and schedule (they never act: they learn from the population's
-/// episodes) are refused in the experiment's table.
+/// DDPG go to the learner they fit (both take the shared ones), then its own keys. (The keys of
+/// the learners' own acting and schedule, which they never use, are refused by `learners`.)
 pub(super) fn hybrid_settings(
     at: &Locator,
     defaults: Option<&SettingsTable>,
     e: &SettingsTable,
-    name: &str,
 ) -> Result<HybridSettings> {
-    let acting = e.gradient.acting_keys();
-    let transfer = e.gradient.transfer_keys();
-    if let Some(&(key, offset)) = acting.iter().chain(&transfer).min_by_key(|(_, offset)| *offset) {
-        // Each refused key with its own reason.
-        let why = if transfer.iter().any(|(k, _)| *k == key) {
-            "it is a key of dql-transfer, whose phases train one task after another; here every task's learner learns at once beside the evolution (the knowledge between tasks moves through the population)"
-        } else {
-            "its learners never act, they learn from the population's evaluation episodes between generations"
-        };
-        return Err(at.error(
-            offset,
-            format!("`{key}` does not apply to algorithm {HYBRID_NAME} (experiment `{name}`): {why}"),
-        ));
-    }
     let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
     let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
     // The learners' defaults differ from the hybrid's: take only what a table sets.

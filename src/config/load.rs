@@ -21,12 +21,13 @@ use toml::de::{DeTable, DeValue};
 use super::evolution::EvolutionKeys;
 use super::gradient::{GradientKeys, multitask_settings, transfer_settings};
 use super::hybrid::{HybridKeys, hybrid_settings};
+use super::learners::check_own_keys;
 use super::locator::Locator;
 use super::network::NetworkKeys;
 use super::{AlgorithmSettings, Draft, Experiment, Family, Pipeline};
 use crate::env::{GYMNASIUM, GymTask, TaskSpec};
 use crate::learn::{GradientAlgorithm, GradientLearner, GradientSettings};
-use crate::mfea::{Algorithm, HYBRID_NAME, Hybrid, MfeaSettings};
+use crate::mfea::{Algorithm, Hybrid, MfeaSettings};
 use crate::{Error, Result};
 
 /// The keys of one settings table (`[defaults]`, or an experiment's), each family's apart.
@@ -59,13 +60,15 @@ struct ExperimentTable {
     name: Spanned<String>,
     tasks: Spanned<Vec<Spanned<toml::Value>>>,
     keys: SettingsTable,
+    /// Its settings keys in file order.
+    present: Vec<KeyAt>,
 }
 
 impl SettingsTable {
     /// Reads a table of settings keys only (`[defaults]`).
     fn read(table: Spanned<DeTable<'_>>, at: &Locator) -> Result<Self> {
         static KEYS: TableKeys<4> = TableKeys::new(SettingsTable::families);
-        let [evolution, network, gradient, hybrid] = split(table, &KEYS, at)?;
+        let ([evolution, network, gradient, hybrid], _) = split(table, &KEYS, at)?;
         Self::from_parts([evolution, network, gradient, hybrid], at)
     }
 
@@ -95,19 +98,12 @@ impl SettingsTable {
         self.evolution.apply(s, at)?;
         self.network.apply(s, at)
     }
+}
 
-    /// The evolutionary algorithms' keys present, with their offsets.
-    fn evolution_keys(&self) -> Vec<(&'static str, usize)> {
-        let network = present_keys!(self.network, weight_range, shared_layers);
-        let options = self.evolution.algorithm_options().into_iter().map(|(key, at, _)| (key, at));
-        self.evolution.mfea_keys().into_iter().chain(network).chain(options).collect()
-    }
-
-    /// The keys of the gradient learners present, with their offsets.
-    fn gradient_keys(&self) -> Vec<(&'static str, usize)> {
-        let g = &self.gradient;
-        [g.shared_keys(), g.transfer_keys(), g.dqn_keys(), g.ddpg_keys()].concat()
-    }
+/// Every key a settings table may hold.
+#[cfg(test)]
+pub(super) fn settings_keys() -> Vec<&'static str> {
+    SettingsTable::families().concat()
 }
 
 impl ExperimentTable {
@@ -117,10 +113,11 @@ impl ExperimentTable {
             let [evolution, network, gradient, hybrid] = SettingsTable::families();
             [fields_of::<ExperimentKeys>(), evolution, network, gradient, hybrid]
         });
-        let [own, evolution, network, gradient, hybrid] = split(table, &KEYS, at)?;
+        let ([own, evolution, network, gradient, hybrid], mut present) = split(table, &KEYS, at)?;
         let ExperimentKeys { name, tasks } = family(own, at)?;
         let keys = SettingsTable::from_parts([evolution, network, gradient, hybrid], at)?;
-        Ok(Self { name, tasks, keys })
+        present.retain(|(key, _)| !fields_of::<ExperimentKeys>().contains(key));
+        Ok(Self { name, tasks, keys, present })
     }
 }
 
@@ -145,17 +142,22 @@ impl<const N: usize> TableKeys<N> {
     }
 }
 
-/// Splits `table` by key into one table per family, in order, every value keeping its position.
-/// A key may be written in any spelling of its name (`test-episodes`, see `names`); a key no
-/// family owns is refused with the closest known keys.
+/// A key of a table as the tool spells it, with its offset in the file.
+type KeyAt = (&'static str, usize);
+
+/// Splits `table` by key into one table per family, in order, every value keeping its position,
+/// and lists its keys (as the tool spells them) in file order with their offsets. A key may be
+/// written in any spelling of its name (`test-episodes`, see `names`); a key no family owns is
+/// refused with the closest known keys.
 fn split<'i, const N: usize>(
     table: Spanned<DeTable<'i>>,
     keys: &'static TableKeys<N>,
     at: &Locator,
-) -> Result<[Spanned<DeTable<'i>>; N]> {
+) -> Result<([Spanned<DeTable<'i>>; N], Vec<KeyAt>)> {
     let (families, all) = keys.get();
     let span: Range<usize> = table.span();
     let mut parts: [DeTable<'i>; N] = std::array::from_fn(|_| DeTable::new());
+    let mut present = Vec::new();
     for (key, value) in table.into_inner() {
         let written = key.get_ref().as_ref();
         let Some(known) = crate::names::find(written, all.iter().copied()) else {
@@ -171,9 +173,11 @@ fn split<'i, const N: usize>(
         if parts[part].contains_key(&key) {
             return Err(at.serde_error(key.span().start, &format!("key `{known}` is given twice")));
         }
+        present.push((known, key.span().start));
         parts[part].insert(key, value);
     }
-    Ok(parts.map(|part| Spanned::new(span.clone(), part)))
+    present.sort_by_key(|&(_, offset)| offset);
+    Ok((parts.map(|part| Spanned::new(span.clone(), part)), present))
 }
 
 /// Deserializes one family's part of a table, every error at the position of its value.
@@ -275,7 +279,7 @@ impl Pipeline {
         let document = DeTable::parse(&source).map_err(|e| at.toml_error(&e))?;
         static KEYS: TableKeys<2> =
             TableKeys::new(|| [fields_of::<PipelineKeys>(), &["defaults", "experiment"]]);
-        let [top, mut sections] = split(document, &KEYS, &at)?;
+        let ([top, mut sections], _) = split(document, &KEYS, &at)?;
         let PipelineKeys { name, seed } = family(top, &at)?;
         let name = check_name(&at, &name, "name")?;
         let seed = u64::try_from(*seed.get_ref()).map_err(|_| {
@@ -337,20 +341,11 @@ impl Pipeline {
             }
             let mut settings = defaults.clone();
             e.keys.apply(&mut settings, &at)?;
+            check_own_keys(&settings, &e.present, &name, &at)?;
             if let Family::Gradient(gradient) = &settings.family {
                 // The learner's options from `[defaults]` then this table, onto its defaults.
                 let g = match &gradient.algorithm {
                     GradientAlgorithm::Multitask(_) => {
-                        if let Some(&(key, offset)) =
-                            e.keys.gradient.transfer_keys().iter().chain(&e.keys.hybrid.hybrid_keys()).next()
-                        {
-                            return Err(at.error(
-                                offset,
-                                format!(
-                                    "`{key}` does not apply to algorithm multitask-dql (experiment `{name}`)"
-                                ),
-                            ));
-                        }
                         multitask_settings(&at, defaults_table.as_ref(), &e.keys)?
                     }
                     GradientAlgorithm::Transfer(_) => transfer_settings(
@@ -368,48 +363,9 @@ impl Pipeline {
                             d.gradient.apply(&mut g, &at, false)?;
                         }
                         e.keys.gradient.apply(&mut g, &at, true)?;
-                        if let Some(&(key, offset)) =
-                            e.keys.gradient.transfer_keys().iter().chain(&e.keys.hybrid.hybrid_keys()).next()
-                        {
-                            return Err(at.error(
-                                offset,
-                                format!(
-                                    "`{key}` applies to algorithm {} only; experiment `{name}` runs {}",
-                                    if e.keys.hybrid.hybrid_keys().iter().any(|(k, _)| *k == key) {
-                                        HYBRID_NAME
-                                    } else {
-                                        "dql-transfer"
-                                    },
-                                    g.algorithm.name()
-                                ),
-                            ));
-                        }
                         g
                     }
                 };
-                let own = |key: &str| match g.algorithm {
-                    GradientAlgorithm::Transfer(_) => key == "source" || key == "freeze",
-                    // The trunk is the layers the unified layout shares.
-                    GradientAlgorithm::Multitask(_) => key == "shared_layers",
-                    _ => false,
-                };
-                if let (false, Some(&(key, offset))) =
-                    (g.algorithm.concurrent(), e.keys.hybrid.trunk_keys().first())
-                {
-                    return Err(at.error(
-                        offset,
-                        format!("`{key}` applies to algorithms multitask-dql and {HYBRID_NAME} only; experiment `{name}` runs {}", g.algorithm.name()),
-                    ));
-                }
-                if let Some(&(key, offset)) = e.keys.evolution_keys().iter().find(|(key, _)| !own(key)) {
-                    return Err(at.error(
-                        offset,
-                        format!(
-                            "`{key}` applies to the evolutionary algorithms only; experiment `{name}` runs {}",
-                            g.algorithm.name()
-                        ),
-                    ));
-                }
                 // Evolution's settings mean nothing to a learner: keep them at their defaults so
                 // that the log's header says only what is in force (multitask-dql's trunk is the
                 // `shared_layers` in force).
@@ -420,27 +376,7 @@ impl Pipeline {
                 settings.mfea = MfeaSettings::default();
                 settings.weight_range = Draft::default().weight_range;
             } else if let Family::Hybrid(_) = settings.family {
-                settings.family =
-                    Family::Hybrid(hybrid_settings(&at, defaults_table.as_ref(), &e.keys, &name)?);
-            } else if let Some(&(key, offset)) = e.keys.gradient_keys().first() {
-                return Err(at.error(
-                    offset,
-                    format!(
-                        "`{key}` applies to algorithms dqn, ddpg, dql-transfer{} only; experiment `{name}` runs {}",
-                        if e.keys.gradient.acting_keys().iter().any(|(k, _)| *k == key) { " and multitask-dql".to_string() } else { format!(", multitask-dql and {HYBRID_NAME}") },
-                        settings.mfea.algorithm.name()
-                    ),
-                ));
-            } else if let Some(&(key, offset)) =
-                e.keys.hybrid.hybrid_keys().iter().chain(&e.keys.hybrid.trunk_keys()).next()
-            {
-                return Err(at.error(
-                    offset,
-                    format!(
-                        "`{key}` applies to algorithm {HYBRID_NAME} only; experiment `{name}` runs {}",
-                        settings.mfea.algorithm.name()
-                    ),
-                ));
+                settings.family = Family::Hybrid(hybrid_settings(&at, defaults_table.as_ref(), &e.keys)?);
             }
             let layers = settings.hidden.len() + 1;
             if settings.shared_layers > layers {
@@ -484,15 +420,6 @@ impl Pipeline {
                     Algorithm::parse(settings.mfea.algorithm.name()).expect("a known algorithm's name");
                 if let Some(d) = &defaults_table {
                     d.evolution.apply_algorithm_options(&mut algorithm, &at)?;
-                }
-                if let Some((key, offset, owner)) = e.keys.evolution.foreign_option(&algorithm) {
-                    return Err(at.error(
-                        offset,
-                        format!(
-                            "`{key}` applies to algorithm {owner} only; experiment `{name}` runs {}",
-                            settings.algorithm_name()
-                        ),
-                    ));
                 }
                 e.keys.evolution.apply_algorithm_options(&mut algorithm, &at)?;
                 settings.mfea.algorithm = algorithm;

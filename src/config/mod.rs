@@ -47,6 +47,7 @@ mod estimate;
 mod evolution;
 mod gradient;
 mod hybrid;
+mod learners;
 mod load;
 mod locator;
 mod network;
@@ -246,14 +247,6 @@ impl Default for Draft {
 }
 
 impl Draft {
-    fn algorithm_name(&self) -> &'static str {
-        match &self.family {
-            Family::Gradient(gradient) => gradient.algorithm.name(),
-            Family::Hybrid(_) => HYBRID_NAME,
-            Family::Evolution => self.mfea.algorithm.name(),
-        }
-    }
-
     /// The settings of the algorithm the tables chose, the others' dropped.
     fn finish(self) -> ExperimentSettings {
         let algorithm = match self.family {

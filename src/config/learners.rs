@@ -1,0 +1,244 @@
+//! Which settings keys each learner takes: the one authority on whether a key of an
+//! experiment's own table applies to the algorithm it runs, and on who takes a key it refuses.
+//! Every refusal of a key for not applying is made here, worded from the same table, so no
+//! error message lists algorithm names by hand and none can disagree with what is accepted.
+//!
+//! `[defaults]` is not checked here: it may hold the keys of several algorithms, each reaching
+//! the experiments it fits. Keys every experiment has (its network and its evaluation) are
+//! not listed. Not here: the values' checks (see `locator` and each family's file).
+
+use super::locator::Locator;
+use super::{AlgorithmSettings, Draft, Family};
+use crate::Result;
+use crate::learn::GradientAlgorithm;
+use crate::mfea::{Algorithm, HYBRID_NAME};
+
+/// The keys of every evolution: the MFEA's, and the unified layout's that only an evolved
+/// genome has.
+const EVOLUTION: &[&str] = &[
+    "population",
+    "generations",
+    "max_evaluations",
+    "rmp",
+    "sbx_eta",
+    "pm_eta",
+    "pm_prob",
+    "initial_evaluation",
+    "selection",
+    "operators",
+    "normalise_observations",
+    "observation_clip",
+    "weight_range",
+    "shared_layers",
+];
+const AMFEA: &[&str] = &["rmp_bounds", "rmp_raise", "rmp_lower", "within_task"];
+const SEQUENTIAL: &[&str] = &["source", "source_share", "freeze"];
+/// The keys every gradient learner shares.
+const TRAINING: &[&str] = &[
+    "steps",
+    "memory",
+    "warmup",
+    "batch",
+    "train_interval",
+    "gradient_steps",
+    "eval_every",
+    "log_every",
+    "truncation_is_terminal",
+    "learning_rate",
+    "gamma",
+    "target_update",
+    "huber_delta",
+];
+const DQN: &[&str] = &["double_dqn", "exploration", "boltzmann_tau", "q_clip", "epsilon", "epsilon_steps"];
+const DDPG: &[&str] = &["critic_hidden", "actor_warmup", "ou_theta", "ou_sigma", "ou_dt", "clipnorm"];
+/// dql-transfer's own keys; `source` and `freeze` as sequential transfer names them.
+const TRANSFER: &[&str] = &["source_steps", "target_steps", "transfer_layers", "source", "freeze"];
+const HYBRID: &[&str] = &[
+    "updates_per_generation",
+    "memory_per_generation",
+    "migration_period",
+    "refine",
+    "refine_steps",
+    "refinement",
+];
+/// What a learner that acts and keeps its own schedule has, and mfea-dql's learners do not.
+const ACTING: &[&str] = &[
+    "steps",
+    "warmup",
+    "train_interval",
+    "gradient_steps",
+    "eval_every",
+    "exploration",
+    "boltzmann_tau",
+    "q_clip",
+    "epsilon",
+    "epsilon_steps",
+    "actor_warmup",
+    "ou_theta",
+    "ou_sigma",
+    "ou_dt",
+];
+
+/// Why a learner refuses a key its kind would take.
+#[derive(Debug, Clone, Copy)]
+enum Refusal {
+    /// mfea-dql's learners learn from the population's episodes.
+    NeverActs,
+    /// mfea-dql trains every task's learner at once.
+    AllTasksAtOnce,
+    /// dql-transfer's budget is its phases'.
+    PhaseBudgets,
+}
+
+/// A learner as the `algorithm` key chooses it.
+#[derive(Debug, Clone, Copy)]
+enum Learner<'a> {
+    Evolution(&'a Algorithm),
+    Hybrid,
+    Gradient(&'a GradientAlgorithm),
+}
+
+impl Learner<'_> {
+    fn name(&self) -> &'static str {
+        match self {
+            Learner::Evolution(algorithm) => algorithm.name(),
+            Learner::Hybrid => HYBRID_NAME,
+            Learner::Gradient(algorithm) => algorithm.name(),
+        }
+    }
+
+    /// Whether an experiment running it may set `key` in its own table (beyond the keys every
+    /// experiment has): every learner's keys, listed once, by variant.
+    fn takes(&self, key: &str) -> bool {
+        let groups: &[&[&str]] = match self {
+            Learner::Evolution(algorithm) => match algorithm {
+                Algorithm::Mfea | Algorithm::Mfea2 => &[EVOLUTION],
+                Algorithm::Amfea(_) => &[EVOLUTION, AMFEA],
+                Algorithm::SequentialTransfer(_) => &[EVOLUTION, SEQUENTIAL],
+            },
+            Learner::Hybrid => &[EVOLUTION, HYBRID, &["shared_trunk"], TRAINING, DQN, DDPG],
+            Learner::Gradient(algorithm) => match algorithm {
+                GradientAlgorithm::Dqn(_) => &[TRAINING, DQN],
+                GradientAlgorithm::Ddpg(_) => &[TRAINING, DDPG],
+                GradientAlgorithm::Transfer(_) => &[TRAINING, DQN, DDPG, TRANSFER],
+                // The trunk is the layers the unified layout shares.
+                GradientAlgorithm::Multitask(_) => &[TRAINING, DQN, DDPG, &["shared_layers", "shared_trunk"]],
+            },
+        };
+        groups.iter().any(|group| group.contains(&key)) && self.refusal(key).is_none()
+    }
+
+    /// Why it refuses a key that a learner of its kind would take: said instead of who takes
+    /// the key, as the likelier mistake.
+    fn refusal(&self, key: &str) -> Option<Refusal> {
+        match self {
+            Learner::Hybrid if ACTING.contains(&key) => Some(Refusal::NeverActs),
+            Learner::Hybrid if TRANSFER[..3].contains(&key) => Some(Refusal::AllTasksAtOnce),
+            Learner::Gradient(GradientAlgorithm::Transfer(_)) if key == "steps" => {
+                Some(Refusal::PhaseBudgets)
+            }
+            Learner::Evolution(_) | Learner::Hybrid | Learner::Gradient(_) => None,
+        }
+    }
+
+    /// Every learner, in the order of [`AlgorithmSettings::names`].
+    fn every(visit: &mut dyn FnMut(Learner<'_>)) {
+        for name in AlgorithmSettings::names() {
+            match (Algorithm::parse(name), GradientAlgorithm::parse(name)) {
+                (Some(algorithm), _) => visit(Learner::Evolution(&algorithm)),
+                (None, Some(algorithm)) => visit(Learner::Gradient(&algorithm)),
+                (None, None) => visit(Learner::Hybrid),
+            }
+        }
+    }
+}
+
+/// Who takes `key`: `algorithm X` or `algorithms X, Y and Z`.
+fn takers(key: &str) -> String {
+    let mut names = Vec::new();
+    Learner::every(&mut |learner| {
+        if learner.takes(key) {
+            names.push(learner.name());
+        }
+    });
+    match names.as_slice() {
+        [] => "no algorithm".to_string(),
+        [one] => format!("algorithm {one}"),
+        [rest @ .., last] => format!("algorithms {} and {last}", rest.join(", ")),
+    }
+}
+
+/// Refuses the first key of an experiment's own table (in file order) that the algorithm of
+/// `draft` does not take, naming who takes it or why this one does not.
+pub(super) fn check_own_keys(
+    draft: &Draft,
+    present: &[(&'static str, usize)],
+    experiment: &str,
+    at: &Locator,
+) -> Result<()> {
+    let learner = match &draft.family {
+        Family::Evolution => Learner::Evolution(&draft.mfea.algorithm),
+        Family::Hybrid(_) => Learner::Hybrid,
+        Family::Gradient(gradient) => Learner::Gradient(&gradient.algorithm),
+    };
+    let always = |key: &str| {
+        ["algorithm", "hidden", "activation", "episodes", "max_steps", "test_episodes", "runs"].contains(&key)
+    };
+    let Some(&(key, offset)) = present.iter().find(|(key, _)| !always(key) && !learner.takes(key)) else {
+        return Ok(());
+    };
+    let algorithm = learner.name();
+    let why = match learner.refusal(key) {
+        None => {
+            let message = format!(
+                "`{key}` applies to {} only; experiment `{experiment}` runs {algorithm}",
+                takers(key)
+            );
+            return Err(at.error(offset, message));
+        }
+        Some(Refusal::NeverActs) => {
+            "its learners never act, they learn from the population's evaluation episodes between generations"
+                .into()
+        }
+        Some(Refusal::AllTasksAtOnce) => format!(
+            "it is a key of {}, whose phases train one task after another; here every task's learner learns at once beside the evolution (the knowledge between tasks moves through the population)",
+            takers(key)
+        ),
+        Some(Refusal::PhaseBudgets) => {
+            "set `source_steps` and `target_steps`, the budgets of its phases".into()
+        }
+    };
+    let message =
+        format!("`{key}` does not apply to algorithm {algorithm} (experiment `{experiment}`): {why}");
+    Err(at.error(offset, message))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_settings_key_is_taken_by_some_learner_and_every_listed_key_exists() {
+        let keys = super::super::load::settings_keys();
+        let mut taken = Vec::new();
+        Learner::every(&mut |learner| {
+            taken.extend(keys.iter().copied().filter(|key| learner.takes(key)));
+        });
+        let always = ["algorithm", "hidden", "activation", "episodes", "max_steps", "test_episodes", "runs"];
+        for key in &keys {
+            assert!(always.contains(key) || taken.contains(key), "no learner takes `{key}`");
+        }
+        for group in [EVOLUTION, AMFEA, SEQUENTIAL, TRAINING, DQN, DDPG, TRANSFER, HYBRID, ACTING] {
+            for key in group {
+                assert!(keys.contains(key), "`{key}` is listed but no settings table has it");
+            }
+        }
+    }
+
+    #[test]
+    fn a_refused_key_names_who_takes_it() {
+        assert_eq!(takers("rmp_raise"), "algorithm amfea");
+        assert_eq!(takers("shared_trunk"), "algorithms mfea-dql and multitask-dql");
+        assert_eq!(takers("source_steps"), "algorithm dql-transfer");
+    }
+}
