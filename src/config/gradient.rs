@@ -10,14 +10,10 @@
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::load::SettingsTable;
 use super::locator::Locator;
 use crate::Result;
-use crate::env::TaskSpec;
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
-use crate::learn::{
-    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, MultitaskSettings, TransferSettings,
-};
+use crate::learn::{DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, TransferSettings};
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -231,85 +227,4 @@ impl GradientKeys {
         }
         Ok(())
     }
-}
-
-/// `dql-transfer`'s settings from `[defaults]` then the experiment's table: the keys of DQN
-/// and of DDPG go to the learner they fit (both take the shared ones), then its own keys;
-/// `steps` is refused (each phase has its budget). `transfer_layers` defaults to the
-/// `shared_layers` in force.
-pub(super) fn transfer_settings(
-    at: &Locator,
-    defaults: Option<&SettingsTable>,
-    e: &SettingsTable,
-    tasks: &[TaskSpec],
-    name: &str,
-    shared_layers: usize,
-    layers: usize,
-) -> Result<GradientSettings> {
-    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
-    let mut t = TransferSettings {
-        layers: shared_layers.min(layers),
-        dqn: dqn_settings,
-        ddpg: ddpg_settings,
-        ddpg_memory: ddpg.training.memory,
-        ..TransferSettings::default()
-    };
-    if let Some(d) = defaults {
-        d.gradient.apply_transfer(&mut t, d.evolution.freeze.as_ref(), layers, at)?;
-    }
-    e.gradient.apply_transfer(&mut t, e.evolution.freeze.as_ref(), layers, at)?;
-    if let Some(v) = e.evolution.source.as_ref().or(defaults.and_then(|d| d.evolution.source.as_ref())) {
-        t.source = super::load::source_task(v, tasks, name, at)?;
-    }
-    Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Transfer(Box::new(t)) })
-}
-
-/// A DQN and a DDPG learner, each with the keys of `[defaults]` then of the experiment's table
-/// that fit it (both take the shared ones): the two learners of an experiment that trains tasks
-/// of both action spaces. Returns both settings whole and their own parts.
-pub(super) fn both_learners(
-    at: &Locator,
-    defaults: Option<&SettingsTable>,
-    e: &SettingsTable,
-) -> Result<(GradientSettings, GradientSettings, DqnSettings, DdpgSettings)> {
-    let learner = |algorithm: GradientAlgorithm| -> Result<GradientSettings> {
-        let mut g = GradientSettings::new(algorithm);
-        if let Some(d) = defaults {
-            d.gradient.apply(&mut g, at, false)?;
-        }
-        e.gradient.apply(&mut g, at, false)?;
-        Ok(g)
-    };
-    let (dqn, ddpg) = (
-        learner(GradientAlgorithm::Dqn(DqnSettings::default()))?,
-        learner(GradientAlgorithm::Ddpg(DdpgSettings::default()))?,
-    );
-    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
-        (dqn.algorithm.clone(), ddpg.algorithm.clone())
-    else {
-        unreachable!("applying keys keeps a learner's kind")
-    };
-    Ok((dqn, ddpg, dqn_settings, ddpg_settings))
-}
-
-/// multitask-dql's settings from `[defaults]` then the experiment's table: as dql-transfer's
-/// learners (the keys of DQN and DDPG to the learner they fit), `steps` per task, and
-/// `shared_trunk`.
-pub(super) fn multitask_settings(
-    at: &Locator,
-    defaults: Option<&SettingsTable>,
-    e: &SettingsTable,
-) -> Result<GradientSettings> {
-    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
-    let mut m = MultitaskSettings {
-        dqn: dqn_settings,
-        ddpg: ddpg_settings,
-        ddpg_memory: ddpg.training.memory,
-        ..Default::default()
-    };
-    if let Some(v) = e.hybrid.shared_trunk.as_ref().or(defaults.and_then(|d| d.hybrid.shared_trunk.as_ref()))
-    {
-        m.shared_trunk = *v.get_ref();
-    }
-    Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Multitask(Box::new(m)) })
 }

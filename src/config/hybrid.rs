@@ -9,8 +9,6 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::MAX_GENERATIONS;
-use super::gradient::both_learners;
-use super::load::SettingsTable;
 use super::locator::Locator;
 use crate::Result;
 use crate::mfea::{HybridSettings, MAX_POPULATION};
@@ -54,30 +52,4 @@ impl HybridKeys {
         }
         Ok(())
     }
-}
-
-/// mfea-dql's settings from `[defaults]` then the experiment's table: the keys of DQN and of
-/// DDPG go to the learner they fit (both take the shared ones), then its own keys. (The keys of
-/// the learners' own acting and schedule, which they never use, are refused by `learners`.)
-pub(super) fn hybrid_settings(
-    at: &Locator,
-    defaults: Option<&SettingsTable>,
-    e: &SettingsTable,
-) -> Result<HybridSettings> {
-    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
-    let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
-    // The learners' defaults differ from the hybrid's: take only what a table sets.
-    let set = |key: fn(&SettingsTable) -> bool| key(e) || defaults.is_some_and(key);
-    if set(|t| t.gradient.memory.is_some()) {
-        (h.memory, h.ddpg_memory) = (dqn.training.memory, ddpg.training.memory);
-    }
-    if set(|t| t.gradient.log_every.is_some()) {
-        h.log_every = dqn.training.log_every;
-    }
-    (h.batch, h.truncation_is_terminal) = (dqn.training.batch, dqn.training.truncation_is_terminal);
-    if let Some(d) = defaults {
-        d.hybrid.apply(&mut h, at)?;
-    }
-    e.hybrid.apply(&mut h, at)?;
-    Ok(h)
 }

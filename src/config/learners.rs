@@ -1,17 +1,23 @@
-//! Which settings keys each learner takes: the one authority on whether a key of an
-//! experiment's own table applies to the algorithm it runs, and on who takes a key it refuses.
-//! Every refusal of a key for not applying is made here, worded from the same table, so no
-//! error message lists algorithm names by hand and none can disagree with what is accepted.
+//! Which settings keys each learner takes, and the settings of the learners made of several
+//! families' keys (dql-transfer, multitask-dql, mfea-dql: DQN's and DDPG's keys each to the
+//! learner they fit). This is the one authority on whether a key of an experiment's own table
+//! applies to the algorithm it runs, and on who takes a key it refuses: every refusal of a key
+//! for not applying is made here, worded from the same table, so no error message lists
+//! algorithm names by hand and none can disagree with what is accepted.
 //!
 //! `[defaults]` is not checked here: it may hold the keys of several algorithms, each reaching
 //! the experiments it fits. Keys every experiment has (its network and its evaluation) are
 //! not listed. Not here: the values' checks (see `locator` and each family's file).
 
 use super::locator::Locator;
+use super::table::SettingsTable;
 use super::{AlgorithmSettings, Draft, Family};
 use crate::Result;
-use crate::learn::GradientAlgorithm;
-use crate::mfea::{Algorithm, HYBRID_NAME};
+use crate::env::TaskSpec;
+use crate::learn::{
+    DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, MultitaskSettings, TransferSettings,
+};
+use crate::mfea::{Algorithm, HYBRID_NAME, HybridSettings};
 
 /// The keys of every evolution: the MFEA's, and the unified layout's that only an evolved
 /// genome has.
@@ -213,13 +219,120 @@ pub(super) fn check_own_keys(
     Err(at.error(offset, message))
 }
 
+/// `dql-transfer`'s settings from `[defaults]` then the experiment's table: the keys of DQN
+/// and of DDPG go to the learner they fit (both take the shared ones), then its own keys;
+/// `steps` is refused (each phase has its budget). `transfer_layers` defaults to the
+/// `shared_layers` in force.
+pub(super) fn transfer_settings(
+    at: &Locator,
+    defaults: Option<&SettingsTable>,
+    e: &SettingsTable,
+    tasks: &[TaskSpec],
+    name: &str,
+    shared_layers: usize,
+    layers: usize,
+) -> Result<GradientSettings> {
+    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
+    let mut t = TransferSettings {
+        layers: shared_layers.min(layers),
+        dqn: dqn_settings,
+        ddpg: ddpg_settings,
+        ddpg_memory: ddpg.training.memory,
+        ..TransferSettings::default()
+    };
+    if let Some(d) = defaults {
+        d.gradient.apply_transfer(&mut t, d.evolution.freeze.as_ref(), layers, at)?;
+    }
+    e.gradient.apply_transfer(&mut t, e.evolution.freeze.as_ref(), layers, at)?;
+    if let Some(v) = e.evolution.source.as_ref().or(defaults.and_then(|d| d.evolution.source.as_ref())) {
+        t.source = at.source_task(v, tasks, name)?;
+    }
+    Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Transfer(Box::new(t)) })
+}
+
+/// A DQN and a DDPG learner, each with the keys of `[defaults]` then of the experiment's table
+/// that fit it (both take the shared ones): the two learners of an experiment that trains tasks
+/// of both action spaces. Returns both settings whole and their own parts.
+pub(super) fn both_learners(
+    at: &Locator,
+    defaults: Option<&SettingsTable>,
+    e: &SettingsTable,
+) -> Result<(GradientSettings, GradientSettings, DqnSettings, DdpgSettings)> {
+    let learner = |algorithm: GradientAlgorithm| -> Result<GradientSettings> {
+        let mut g = GradientSettings::new(algorithm);
+        if let Some(d) = defaults {
+            d.gradient.apply(&mut g, at, false)?;
+        }
+        e.gradient.apply(&mut g, at, false)?;
+        Ok(g)
+    };
+    let (dqn, ddpg) = (
+        learner(GradientAlgorithm::Dqn(DqnSettings::default()))?,
+        learner(GradientAlgorithm::Ddpg(DdpgSettings::default()))?,
+    );
+    let (GradientAlgorithm::Dqn(dqn_settings), GradientAlgorithm::Ddpg(ddpg_settings)) =
+        (dqn.algorithm.clone(), ddpg.algorithm.clone())
+    else {
+        unreachable!("applying keys keeps a learner's kind")
+    };
+    Ok((dqn, ddpg, dqn_settings, ddpg_settings))
+}
+
+/// multitask-dql's settings from `[defaults]` then the experiment's table: as dql-transfer's
+/// learners (the keys of DQN and DDPG to the learner they fit), `steps` per task, and
+/// `shared_trunk`.
+pub(super) fn multitask_settings(
+    at: &Locator,
+    defaults: Option<&SettingsTable>,
+    e: &SettingsTable,
+) -> Result<GradientSettings> {
+    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
+    let mut m = MultitaskSettings {
+        dqn: dqn_settings,
+        ddpg: ddpg_settings,
+        ddpg_memory: ddpg.training.memory,
+        ..Default::default()
+    };
+    if let Some(v) = e.hybrid.shared_trunk.as_ref().or(defaults.and_then(|d| d.hybrid.shared_trunk.as_ref()))
+    {
+        m.shared_trunk = *v.get_ref();
+    }
+    Ok(GradientSettings { training: dqn.training, algorithm: GradientAlgorithm::Multitask(Box::new(m)) })
+}
+
+/// mfea-dql's settings from `[defaults]` then the experiment's table: the keys of DQN and of
+/// DDPG go to the learner they fit (both take the shared ones), then its own keys. (The keys of
+/// the learners' own acting and schedule, which they never use, are refused by `learners`.)
+pub(super) fn hybrid_settings(
+    at: &Locator,
+    defaults: Option<&SettingsTable>,
+    e: &SettingsTable,
+) -> Result<HybridSettings> {
+    let (dqn, ddpg, dqn_settings, ddpg_settings) = both_learners(at, defaults, e)?;
+    let mut h = HybridSettings { dqn: dqn_settings, ddpg: ddpg_settings, ..HybridSettings::default() };
+    // The learners' defaults differ from the hybrid's: take only what a table sets.
+    let set = |key: fn(&SettingsTable) -> bool| key(e) || defaults.is_some_and(key);
+    if set(|t| t.gradient.memory.is_some()) {
+        (h.memory, h.ddpg_memory) = (dqn.training.memory, ddpg.training.memory);
+    }
+    if set(|t| t.gradient.log_every.is_some()) {
+        h.log_every = dqn.training.log_every;
+    }
+    (h.batch, h.truncation_is_terminal) = (dqn.training.batch, dqn.training.truncation_is_terminal);
+    if let Some(d) = defaults {
+        d.hybrid.apply(&mut h, at)?;
+    }
+    e.hybrid.apply(&mut h, at)?;
+    Ok(h)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn every_settings_key_is_taken_by_some_learner_and_every_listed_key_exists() {
-        let keys = super::super::load::settings_keys();
+        let keys = super::super::table::settings_keys();
         let mut taken = Vec::new();
         Learner::every(&mut |learner| {
             taken.extend(keys.iter().copied().filter(|key| learner.takes(key)));

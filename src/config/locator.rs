@@ -231,6 +231,24 @@ impl Locator<'_> {
 }
 
 impl Locator<'_> {
+    /// The position among `tasks` of the task a `source` key names: a built-in task in any of its
+    /// spellings, or a Gymnasium task by its name (`gymnasium:ID`, with its keyword arguments as
+    /// the experiment's task list writes them).
+    pub fn source_task(&self, v: &Spanned<String>, tasks: &[TaskSpec], experiment: &str) -> Result<usize> {
+        let text = v.get_ref().trim();
+        let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
+        let wanted = if text.starts_with(GYMNASIUM) {
+            let (id, kwargs) = GymTask::parse_name(text).map_err(|err| self.at(v, "source", err))?;
+            tasks.iter().position(|t| t.gym().is_some_and(|g| g.id == id && g.kwargs == kwargs))
+        } else {
+            let spec = TaskSpec::parse(text).map_err(|err| self.at(v, "source", err))?;
+            tasks.iter().position(|t| t.name() == spec.name())
+        };
+        wanted.ok_or_else(|| {
+            self.at(v, "source", format!("`{text}` is not a task of `{experiment}` ({})", names.join(", ")))
+        })
+    }
+
     /// `{ env = "gymnasium", id = "...", kwargs = { ... } }`: its spaces asked of Python.
     pub fn gymnasium_table(&self, table: &toml::Table) -> std::result::Result<TaskSpec, String> {
         if let Some(key) = table.keys().find(|k| !["env", "id", "kwargs"].contains(&k.as_str())) {

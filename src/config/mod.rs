@@ -51,6 +51,7 @@ mod learners;
 mod load;
 mod locator;
 mod network;
+mod table;
 
 /// A validated pipeline.
 #[derive(Debug, Clone)]
