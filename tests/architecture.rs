@@ -291,3 +291,88 @@ fn no_match_over_events_hides_a_kind_behind_a_catch_all_arm() {
     let sample = "match event {\n    Event::Genome(g) => {}\n    Event::Mating(m) => {\n        x\n    }\n    _ => {}\n}\nmatch kind {\n    Kind::A => {}\n    _ => {}\n}\n";
     assert_eq!(catch_alls_over_events(sample), [6]);
 }
+
+/// The sibling files of `dir` (its `.rs` files but `mod.rs`, by stem) each file refers to, as
+/// `super::name` or `crate::<folder>::name`.
+fn sibling_references(src: &Path, dir: &Path) -> BTreeMap<String, Vec<String>> {
+    let stems: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "rs") && !p.ends_with("mod.rs"))
+        .map(|p| p.file_stem().unwrap().to_str().unwrap().to_string())
+        .collect();
+    let folder = dir.strip_prefix(src).unwrap().to_str().unwrap().replace('/', "::");
+    let mut graph = BTreeMap::new();
+    for stem in &stems {
+        let code = code_only(&std::fs::read_to_string(dir.join(format!("{stem}.rs"))).unwrap());
+        let refers = |other: &String| {
+            let by = |prefix: String| {
+                code.match_indices(&prefix).any(|(at, _)| {
+                    !code[..at].ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ':')
+                        && !code[at + prefix.len()..].starts_with(|c: char| c.is_alphanumeric() || c == '_')
+                })
+            };
+            by(format!("super::{other}")) || by(format!("crate::{folder}::{other}"))
+        };
+        let uses = stems.iter().filter(|other| *other != stem && refers(other)).cloned().collect();
+        graph.insert(stem.clone(), uses);
+    }
+    graph
+}
+
+/// A cycle in `graph`, if it has one, as the files around it.
+fn a_cycle(graph: &BTreeMap<String, Vec<String>>) -> Option<Vec<String>> {
+    fn visit(
+        node: &str,
+        graph: &BTreeMap<String, Vec<String>>,
+        path: &mut Vec<String>,
+        done: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(at) = path.iter().position(|n| n == node) {
+            return Some(path[at..].to_vec());
+        }
+        if done.iter().any(|n| n == node) {
+            return None;
+        }
+        path.push(node.to_string());
+        for next in &graph[node] {
+            if let Some(cycle) = visit(next, graph, path, done) {
+                return Some(cycle);
+            }
+        }
+        path.pop();
+        done.push(node.to_string());
+        None
+    }
+    let mut done = Vec::new();
+    graph.keys().find_map(|node| visit(node, graph, &mut Vec::new(), &mut done))
+}
+
+/// Inside a folder, the files form layers too: no two of them use each other, directly or
+/// round a longer circle (a circle is one file in two pieces, or a missing file below both).
+#[test]
+fn no_files_of_one_folder_use_each_other_in_a_circle() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut dirs = vec![src.clone()];
+    let mut found = Vec::new();
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                dirs.push(path);
+            }
+        }
+        if dir != src
+            && let Some(cycle) = a_cycle(&sibling_references(&src, &dir))
+        {
+            found.push(format!("{}: {}", dir.strip_prefix(&src).unwrap().display(), cycle.join(" -> ")));
+        }
+    }
+    assert!(found.is_empty(), "files that use each other:\n{}", found.join("\n"));
+    let graph: BTreeMap<String, Vec<String>> =
+        [("a", vec!["b"]), ("b", vec!["c"]), ("c", vec!["a"]), ("d", vec![])]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v.into_iter().map(str::to_string).collect()))
+            .collect();
+    assert_eq!(a_cycle(&graph), Some(vec!["a".to_string(), "b".to_string(), "c".to_string()]));
+}

@@ -37,6 +37,7 @@ pub use codec::RunHeader;
 pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
 pub use provenance::{
     COMMIT, Invocation, Kept, Provenance, ProvenanceFile, Timing, file_sha256, kept_provenance,
+    recorded_seconds,
 };
 pub use reader::{
     LogEvent, LogReader, RawMessage, RunLog, Stop, read_header, read_log, read_log_in_progress,
@@ -44,9 +45,7 @@ pub use reader::{
 };
 pub use recorder::{Recorder, RecorderOptions};
 pub use tables::{LogTables, TableOptions, TableReader, read_tables};
-pub use tensorboard::{
-    EVENT_FILE, EventFile, Scalar, Scalars, check_mirrors, mirror_log, recorded_seconds, run_dir,
-};
+pub use tensorboard::{EVENT_FILE, EventFile, Scalar, Scalars, check_mirrors, mirror_log, run_dir};
 
 use crate::engine::EventKind;
 

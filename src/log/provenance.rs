@@ -369,7 +369,7 @@ impl ProvenanceFile {
 
     /// A generation completed at `clock` (its seconds as the recorder counts them).
     pub fn generation(&mut self, clock: ClockRecord) -> Result<()> {
-        let seconds = super::tensorboard::recorded_seconds(clock.seconds);
+        let seconds = recorded_seconds(clock.seconds);
         self.append(&Line::Generation(ClockRecord { seconds, ..clock }))
     }
 
@@ -379,7 +379,7 @@ impl ProvenanceFile {
         let (log_sha256, log_bytes) = file_sha256(log)?;
         self.finished = true;
         self.append(&Line::Ended { invocation: self.invocation, ended: now() })?;
-        let wall_seconds = super::tensorboard::recorded_seconds(wall_seconds);
+        let wall_seconds = recorded_seconds(wall_seconds);
         self.append(&Line::Finished { wall_seconds, log_bytes, log_sha256 })?;
         self.file.sync_all().map_err(|cause| Error::Io {
             what: "cannot write",
@@ -428,6 +428,12 @@ pub fn kept_provenance(log: &Path, fingerprint: &str, complete: Option<u32>) -> 
     let next_invocation = clock.last().map_or(1, |c| c.invocation + 1);
     let invocations = found.invocations.into_iter().filter(|i| i.invocation < next_invocation).collect();
     Kept { invocations, clock, next_invocation }
+}
+
+/// Seconds as the log records them (three decimals), so that a live mirror and one made from
+/// the log carry the same values.
+pub fn recorded_seconds(seconds: f64) -> f64 {
+    format!("{seconds:.3}").parse().expect("a formatted float parses")
 }
 
 #[cfg(test)]

@@ -14,8 +14,8 @@ use mcap::records::MessageHeader;
 
 use super::codec::Encode;
 use super::genes::HeldGenes;
-use super::provenance::ProvenanceFile;
-use super::tensorboard::{EventFile, recorded_seconds};
+use super::provenance::{ProvenanceFile, recorded_seconds};
+use super::tensorboard::EventFile;
 use super::{ClockRecord, DESCRIPTOR_SET, RawMessage, RunHeader, Topic};
 use crate::engine::{Event, EventKind, Observer};
 use crate::{Error, Result};

@@ -333,12 +333,6 @@ impl EventFile {
     }
 }
 
-/// Seconds as the log records them (three decimals), so that a live mirror and one made from
-/// the log carry the same values.
-pub fn recorded_seconds(seconds: f64) -> f64 {
-    format!("{seconds:.3}").parse().expect("a formatted float parses")
-}
-
 /// TensorBoard's (TFRecord's) CRC: CRC-32C, rotated right by 15 and offset.
 fn masked_crc(data: &[u8]) -> u32 {
     let crc = crc32c::crc32c(data);
@@ -347,7 +341,7 @@ fn masked_crc(data: &[u8]) -> u32 {
 
 /// Writes the event file of the finished log at `log` into its run folder below `root`: the same
 /// bytes as the live mirror of that run. The clock of each iteration is the one the log records
-/// (the live mirror rounds its own the same way, see [`recorded_seconds`]). The log is read once;
+/// (the live mirror rounds its own the same way, see [`recorded_seconds`](super::recorded_seconds)). The log is read once;
 /// the events the mirror shows are kept until its clock, recorded after them, is known.
 pub fn mirror_log(log: &Path, root: &Path, overwrite: Overwrite) -> Result<PathBuf> {
     super::reader::require_log(log)?;

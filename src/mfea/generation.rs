@@ -1,7 +1,6 @@
 //! What the evolutionary algorithms share: the generational machinery of [`Core`] (the initial
 //! population, the pairing of a generation's members, the operators, evaluation and the
-//! reports, selection) and [`Evolution`], which binds [`MfeaSettings`] to the algorithm they
-//! name. Each algorithm is its own type in its own file (`mfea.rs`, `mfea2.rs`, `amfea.rs`,
+//! reports, selection) and the state a run passes on ([`RunState`]). Each algorithm is its own type in its own file (`mfea.rs`, `mfea2.rs`, `amfea.rs`,
 //! `sequential.rs`) and decides what differs: which members mate, what a pair's children are,
 //! how rmp moves, how survivors are selected, when the budget is spent.
 //!
@@ -18,13 +17,13 @@ use super::operators::{
     below, bounded_polynomial_mutation, permutation, polynomial_mutation, sbx, sbx_swapping,
 };
 use super::ranking::{assign, better_first, select};
-use super::{Algorithm, InitialEvaluation, LayerTransfer, MfeaSettings, Operators};
+use super::{InitialEvaluation, LayerTransfer, MfeaSettings, Operators};
 use crate::Result;
+use crate::engine::Observer;
 use crate::engine::{
     Best, ChildOutcome, Event, FinishedEvent, GenerationEvent, GenomeEvent, Individual, MatingEvent,
     Operator, Population, RmpMatrices, TransferCounts,
 };
-use crate::engine::{Learner, Observer, execute};
 use crate::eval::{Candidate, Evaluation, Evaluator, ObservationStats};
 use crate::policy::GeneRange;
 use crate::rng::{Purpose, Rng, derive_seed, rng_for, unit_f64};
@@ -44,60 +43,6 @@ pub struct RunState {
     /// With observation normalisation: per task, the statistics of every observation read so
     /// far, which the next generation normalises with.
     pub observations: Option<Vec<ObservationStats>>,
-}
-
-/// Any evolutionary algorithm, chosen by `settings.algorithm`: the entry point for running one.
-pub struct Evolution<'e> {
-    learner: Box<dyn Learner<State = RunState> + 'e>,
-}
-
-impl<'e> Evolution<'e> {
-    /// Checks the settings against the evaluator's tasks and layout and builds the algorithm.
-    pub fn new(settings: MfeaSettings, evaluator: &'e Evaluator, run_seed: u64) -> Result<Self> {
-        settings.validate(evaluator.tasks().len(), evaluator.layout().slots.len())?;
-        settings.validate_observations(evaluator.tasks())?;
-        let algorithm = settings.algorithm;
-        let core = Core::new(settings, evaluator, run_seed);
-        let learner: Box<dyn Learner<State = RunState> + 'e> = match algorithm {
-            Algorithm::Mfea => Box::new(super::mfea::Mfea::new(core)),
-            Algorithm::Mfea2 => Box::new(super::mfea2::Mfea2::new(core)),
-            Algorithm::Amfea(options) => Box::new(super::amfea::Amfea::new(core, options)),
-            Algorithm::SequentialTransfer(options) => {
-                Box::new(super::sequential::SequentialTransfer::new(core, options)?)
-            }
-        };
-        Ok(Self { learner })
-    }
-
-    /// Runs from scratch to the end of the budget.
-    pub fn run(&self, observer: &mut dyn Observer) -> Result<RunState> {
-        Ok(execute(self, None, observer)?.0)
-    }
-
-    /// Continues a run from a completed generation to the end of the budget.
-    pub fn run_from(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
-        Ok(execute(self, Some(state), observer)?.0)
-    }
-}
-
-impl Learner for Evolution<'_> {
-    type State = RunState;
-
-    fn init(&self, observer: &mut dyn Observer) -> Result<RunState> {
-        self.learner.init(observer)
-    }
-
-    fn next_iter(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
-        self.learner.next_iter(state, observer)
-    }
-
-    fn terminate(&self, state: &RunState) -> bool {
-        self.learner.terminate(state)
-    }
-
-    fn summary(&self, state: &RunState) -> FinishedEvent {
-        self.learner.summary(state)
-    }
 }
 
 /// A child before evaluation.

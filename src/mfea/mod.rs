@@ -18,6 +18,7 @@
 //! Pure: no I/O (the MCAP recorder is an observer in `log`). Not here: fitness (see `eval`).
 
 mod amfea;
+mod evolution;
 mod generation;
 mod hybrid;
 #[allow(clippy::module_inception)]
@@ -28,7 +29,8 @@ mod ranking;
 mod sequential;
 mod transfer;
 
-pub use generation::{Evolution, RunState, best_per_task};
+pub use evolution::Evolution;
+pub use generation::{RunState, best_per_task};
 pub use hybrid::{HYBRID_NAME, Hybrid, HybridSettings, HybridState, fit_to_range};
 pub use operators::{below, permutation, polynomial_mutation, sbx};
 pub use ranking::{assign as assign_ranks, factorial_ranks, select};

@@ -3,16 +3,11 @@
 
 #[cfg(target_arch = "x86_64")]
 use super::simd::{Avx2, Avx2First8, Avx512, Sse2, Sse2First4};
-use super::simd::{Portable, Vec16};
+use super::simd::{LANES, Lanes, Portable, Vec16};
 use super::{Activation, NetworkShape};
 
 #[cfg(target_arch = "x86_64")]
 mod few_lanes;
-
-/// Inputs evaluated together by [`Mlp::forward_lanes`]: one episode per lane.
-pub const LANES: usize = 16;
-/// One value per lane.
-pub type Lanes = [f32; LANES];
 
 #[derive(Debug, Clone, PartialEq)]
 struct Layer {

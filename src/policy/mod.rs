@@ -24,8 +24,9 @@ mod normaliser;
 mod simd;
 
 pub use layout::{GeneRange, LayerGenes, TaskLayout, UnifiedLayout};
-pub use mlp::{Kernel, LANES, LaneBuffers, Lanes, Mlp, tanh_f32};
+pub use mlp::{Kernel, LaneBuffers, Mlp, tanh_f32};
 pub use normaliser::InputNormaliser;
+pub use simd::{LANES, Lanes};
 
 use crate::env::{EnvKind, TaskSpec};
 use crate::{Error, Result};

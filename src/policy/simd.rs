@@ -4,7 +4,11 @@
 
 #![allow(unsafe_op_in_unsafe_fn)]
 
-use super::mlp::{LANES, Lanes};
+/// Inputs evaluated together by [`Mlp::forward_lanes`](super::Mlp::forward_lanes): one episode
+/// per lane.
+pub const LANES: usize = 16;
+/// One value per lane.
+pub type Lanes = [f32; LANES];
 
 /// Lane-wise operations on 16 f32 values. Implementations are `unsafe` to call because the
 /// caller must run on a CPU with the instructions they use.
