@@ -462,7 +462,7 @@ pub struct ForwardRow {
 }
 
 /// Flops of one forward pass: a multiply and an add per weight, an add per bias.
-pub fn forward_flops(inputs: usize, hidden: &[usize], outputs: usize) -> u64 {
+pub(crate) fn forward_flops(inputs: usize, hidden: &[usize], outputs: usize) -> u64 {
     let widths: Vec<usize> = std::iter::once(inputs).chain(hidden.iter().copied()).chain([outputs]).collect();
     widths.windows(2).map(|w| (2 * w[0] * w[1] + w[1]) as u64).sum()
 }

@@ -42,7 +42,7 @@ pub fn ln(x: f64) -> f64 {
 }
 
 /// x^y for x in (0, 1] (the operators' only use): exp(y ln x), with x^y = 0 where that underflows.
-pub fn pow_unit(x: f64, y: f64) -> f64 {
+pub(crate) fn pow_unit(x: f64, y: f64) -> f64 {
     debug_assert!(x > 0.0 && x <= 1.0, "pow_unit base {x}");
     if x == 1.0 {
         return 1.0;

@@ -182,7 +182,7 @@ pub enum Salvaged {
 /// Refuses a log whose `/run` message is not this run's (another pipeline, seed or settings).
 /// `test_episodes` and `runs` do not change what a run evolves, so a log made under other
 /// values of those is still this run's (replay checks its own outputs against `test_episodes`).
-pub fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> Result<()> {
+pub(crate) fn check_same_run(path: &Path, found: &RunHeader, expected: &RunHeader) -> Result<()> {
     let mut comparable = found.clone();
     comparable.settings.test_episodes = expected.settings.test_episodes;
     comparable.settings.runs = expected.settings.runs;

@@ -26,7 +26,7 @@ fn physical_memory() -> Option<u64> {
 }
 
 /// Bytes in a human unit.
-pub fn describe(bytes: u64) -> String {
+pub(crate) fn describe(bytes: u64) -> String {
     let gib = bytes as f64 / (1u64 << 30) as f64;
     if gib >= 1.0 {
         format!("{gib:.1} GiB")
@@ -50,4 +50,4 @@ pub fn check(what: &str, needed: u64, limit: u64, hint: &'static str) -> Result<
 }
 
 /// Per recorded episode of an evaluation: its result in memory and its encoded log entry.
-pub const EVALUATION_EPISODE_BYTES: u64 = 32 + 24;
+pub(crate) const EVALUATION_EPISODE_BYTES: u64 = 32 + 24;

@@ -53,7 +53,7 @@ pub enum Sniffed {
 
 impl Sniffed {
     /// The kind, as a phrase: "a Parquet table".
-    pub fn describe(self) -> &'static str {
+    pub(crate) fn describe(self) -> &'static str {
         match self {
             Sniffed::Missing => "missing",
             Sniffed::Folder => "a folder",
@@ -139,7 +139,7 @@ impl Drop for NewFolders {
 
 /// Creates a new file for writing. Fails if anything exists at `path`, a symbolic link
 /// included (which is therefore never followed).
-pub fn create_new(path: &Path) -> Result<File> {
+pub(crate) fn create_new(path: &Path) -> Result<File> {
     let mut options = std::fs::OpenOptions::new();
     options.write(true).create_new(true);
     #[cfg(unix)]
@@ -156,13 +156,13 @@ pub fn occupied(path: &Path) -> bool {
 }
 
 /// Where the symbolic link at `path` points, when it points at nothing.
-pub fn dangling_link(path: &Path) -> Option<PathBuf> {
+pub(crate) fn dangling_link(path: &Path) -> Option<PathBuf> {
     let target = std::fs::read_link(path).ok()?;
     (!path.exists()).then_some(target)
 }
 
 /// Refuses a dangling symbolic link at `path`: it is not a file of ours to read or keep.
-pub fn refuse_dangling_link(path: &Path) -> Result<()> {
+pub(crate) fn refuse_dangling_link(path: &Path) -> Result<()> {
     match dangling_link(path) {
         Some(target) => Err(Error::DanglingLink { path: path.to_path_buf(), target }),
         None => Ok(()),
@@ -170,7 +170,7 @@ pub fn refuse_dangling_link(path: &Path) -> Result<()> {
 }
 
 /// Removes whatever file or link is at `path` (a link itself, never its target); fine if none.
-pub fn remove_if_present(path: &Path) -> Result<()> {
+pub(crate) fn remove_if_present(path: &Path) -> Result<()> {
     match std::fs::remove_file(path) {
         Err(cause) if cause.kind() != std::io::ErrorKind::NotFound => {
             Err(Error::Io { what: "cannot remove", path: path.to_path_buf(), cause })
@@ -191,7 +191,7 @@ fn temp_name(target: &Path) -> PathBuf {
 }
 
 /// Whether `name` is one of our temporary files' names.
-pub fn is_temporary(name: &str) -> bool {
+pub(crate) fn is_temporary(name: &str) -> bool {
     name.strip_prefix('.').is_some_and(|n| n.contains(TEMP_MARK))
 }
 
@@ -213,7 +213,7 @@ fn process_alive(pid: u32) -> bool {
 
 /// Removes the temporary files in `dir` that processes no longer running left behind (a
 /// `kill -9` during a write); returns the removed paths. Others' live temporaries stay.
-pub fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
+pub(crate) fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = match std::fs::read_dir(dir) {
         Ok(entries) => entries,
         Err(cause) if cause.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -239,7 +239,7 @@ pub fn write_whole(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<()
 
 /// `bytes` written whole for `path`, still under a temporary name: published by
 /// [`ClosedFile::commit`], with others written the same way.
-pub fn write_closed(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<ClosedFile> {
+pub(crate) fn write_closed(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<ClosedFile> {
     let mut file = AtomicFile::create(path, overwrite)?;
     std::io::Write::write_all(&mut file, bytes).map_err(|cause| Error::Io {
         what: "cannot write",
@@ -386,14 +386,14 @@ pub struct RunLock {
 
 impl RunLock {
     /// Locks `dir` (creating it), or fails at once with [`Error::RunInUse`].
-    pub fn acquire(dir: &Path) -> Result<Self> {
+    pub(crate) fn acquire(dir: &Path) -> Result<Self> {
         Self::acquire_named(dir, crate::run_folder::LOCK)
     }
 
     /// Locks `dir` by the lock file `name` in it (creating the folder): another lock of the
     /// same folder, such as a shard's in a pipeline's output folder. Fails at once with
     /// [`Error::RunInUse`].
-    pub fn acquire_named(dir: &Path, name: &str) -> Result<Self> {
+    pub(crate) fn acquire_named(dir: &Path, name: &str) -> Result<Self> {
         create_dir(dir)?;
         let path = dir.join(name);
         // A holder removes the file before it lets go, so a file we lock may already be gone

@@ -9,7 +9,7 @@
 //! [`analyse`] are the three stages, and [`pipeline`] runs them in sequence. [`simulate`] and
 //! [`bench`](mod@bench) are audit and measurement tools; [`export`] writes policies as ONNX models or
 //! safetensors for other tools; [`rng`] holds the one RNG and seed derivation;
-//! [`fsutil`] writes output files atomically and locks run folders; [`footprint`] estimates what a
+//! [`fsutil`] writes output files atomically and locks run folders; `footprint` estimates what a
 //! stage needs before it starts; [`interrupt`] turns Ctrl-C into a clean stop. [`engine`] is
 //! the seam every learner plugs into: the evolutionary ones ([`mfea`]) and the gradient ones
 //! ([`learn`]: DQN, DDPG, traditional transfer learning). The modules `env`, `policy`,
@@ -29,7 +29,7 @@ mod error;
 pub mod eval;
 pub mod evolve;
 pub mod export;
-pub mod footprint;
+pub(crate) mod footprint;
 pub mod fsutil;
 pub mod functions;
 pub mod interrupt;

@@ -108,11 +108,6 @@ pub trait RunWatch: Observer {
 
 impl RunWatch for NoObserver {}
 
-/// A reporter that says nothing.
-pub struct Silent;
-
-impl Reporter for Silent {}
-
 /// What an invocation of [`run`] (or [`merge`]) did.
 #[derive(Debug, Clone, Default)]
 pub struct Summary {
@@ -377,7 +372,7 @@ pub fn progress(pipeline: &Pipeline, job: &RunJob) -> Result<Progress> {
 
 /// The folders of `out` that hold runs of experiments the pipeline no longer has (renamed or
 /// removed from its file since): the analysis of the folder takes them too, so the user is told.
-pub fn strays(pipeline: &Pipeline, out: &Path) -> Vec<String> {
+pub(crate) fn strays(pipeline: &Pipeline, out: &Path) -> Vec<String> {
     let Ok(entries) = std::fs::read_dir(out) else { return Vec::new() };
     let mut found: Vec<String> = entries
         .filter_map(|e| e.ok())

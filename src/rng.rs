@@ -97,7 +97,7 @@ pub fn below(n: usize, rng: &mut Rng) -> usize {
 
 /// A standard normal draw by Marsaglia's polar method (only `+ - * /`, `sqrt` and our `ln`, so
 /// the same bits everywhere).
-pub fn standard_normal(rng: &mut Rng) -> f64 {
+pub(crate) fn standard_normal(rng: &mut Rng) -> f64 {
     loop {
         let (u, v) = (2.0 * unit_f64(rng) - 1.0, 2.0 * unit_f64(rng) - 1.0);
         let s = u * u + v * v;

@@ -36,23 +36,23 @@ pub fn slug(text: &str) -> String {
 }
 
 /// The extension of a log while it is written: `evolve.mcap.partial`.
-pub const PARTIAL_EXTENSION: &str = "mcap.partial";
+pub(crate) const PARTIAL_EXTENSION: &str = "mcap.partial";
 /// Where a resume writes a partial log's salvaged copy before it replaces the partial.
-pub const RESUMING_EXTENSION: &str = "mcap.partial-next";
+pub(crate) const RESUMING_EXTENSION: &str = "mcap.partial-next";
 /// When and where the run's log was written, beside it (see `log::Provenance`).
 pub const PROVENANCE: &str = "evolve.provenance.jsonl";
 /// Replay's outputs, beside the log.
 pub const TRAJECTORIES: &str = "trajectories.parquet";
-pub const EPISODES: &str = "episodes.parquet";
+pub(crate) const EPISODES: &str = "episodes.parquet";
 pub const POLICIES: &str = "policies.json";
 /// Replay's manifest: what was replayed, and how; written last.
-pub const MANIFEST: &str = "replay.json";
+pub(crate) const MANIFEST: &str = "replay.json";
 /// The lock of a folder some process writes into.
-pub const LOCK: &str = ".mfea-rl.lock";
+pub(crate) const LOCK: &str = ".mfea-rl.lock";
 
 /// The lock a shard of a pipeline holds in the pipeline's output folder while it runs (`0/1`
 /// for the whole pipeline), so that the same shard started twice stops at once.
-pub fn shard_lock(index: usize, count: usize) -> String {
+pub(crate) fn shard_lock(index: usize, count: usize) -> String {
     format!(".mfea-rl-shard-{index}-of-{count}.lock")
 }
 
@@ -62,7 +62,7 @@ pub fn run_dir(out_dir: &Path, experiment: &str, run: u32) -> PathBuf {
 }
 
 /// A run folder's own name.
-pub fn run_dir_name(run: u32) -> String {
+pub(crate) fn run_dir_name(run: u32) -> String {
     format!("run-{run}")
 }
 
@@ -107,19 +107,19 @@ pub fn analysis_dir(out_dir: &Path) -> PathBuf {
 /// The files of an analysis folder.
 pub mod analysis {
     /// The list of the files the folder's analysis wrote.
-    pub const MANIFEST: &str = "analysis.json";
-    pub const TABLES: &str = "tables.md";
+    pub(crate) const MANIFEST: &str = "analysis.json";
+    pub(crate) const TABLES: &str = "tables.md";
     pub const REPORT: &str = "report.html";
-    pub const LINEAGE: &str = "lineage.parquet";
-    pub const ANCESTRY: &str = "ancestry.csv";
-    pub const TEST_RETURNS: &str = "test-returns.csv";
-    pub const FUNCTIONS: &str = "functions.csv";
-    pub const FUNCTION_RUNS: &str = "function-runs.csv";
-    pub const TABLE2: (&str, &str) = ("table2.csv", "table2.tex");
+    pub(crate) const LINEAGE: &str = "lineage.parquet";
+    pub(crate) const ANCESTRY: &str = "ancestry.csv";
+    pub(crate) const TEST_RETURNS: &str = "test-returns.csv";
+    pub(crate) const FUNCTIONS: &str = "functions.csv";
+    pub(crate) const FUNCTION_RUNS: &str = "function-runs.csv";
+    pub(crate) const TABLE2: (&str, &str) = ("table2.csv", "table2.tex");
     pub const ALGORITHMS: &str = "algorithms.csv";
-    pub const GAP: &str = "gap.csv";
-    pub const TL_METRICS: &str = "tl-metrics.csv";
-    pub const INJECTIONS: &str = "injections.csv";
+    pub(crate) const GAP: &str = "gap.csv";
+    pub(crate) const TL_METRICS: &str = "tl-metrics.csv";
+    pub(crate) const INJECTIONS: &str = "injections.csv";
 
     /// Table III of `name` (an experiment, or an algorithm's), as CSV and LaTeX.
     pub fn table3(name: &str) -> (String, String) {
@@ -127,45 +127,45 @@ pub mod analysis {
     }
 
     /// A task's transfer-learning curves (`:` is not a file-name character everywhere).
-    pub fn tl_figure(task: &str) -> String {
+    pub(crate) fn tl_figure(task: &str) -> String {
         format!("tl-{}.svg", super::slug(task))
     }
 
-    pub fn rmp_csv(experiment: &str) -> String {
+    pub(crate) fn rmp_csv(experiment: &str) -> String {
         format!("rmp-{experiment}.csv")
     }
 
-    pub fn rmp_svg(experiment: &str) -> String {
+    pub(crate) fn rmp_svg(experiment: &str) -> String {
         format!("rmp-{experiment}.svg")
     }
 
-    pub fn rmp_final_svg(experiment: &str, layer: usize) -> String {
+    pub(crate) fn rmp_final_svg(experiment: &str, layer: usize) -> String {
         format!("rmp-final-{experiment}-layer{layer}.svg")
     }
 
-    pub fn transfer_csv(experiment: &str) -> String {
+    pub(crate) fn transfer_csv(experiment: &str) -> String {
         format!("transfer-{experiment}.csv")
     }
 
-    pub fn transfer_svg(experiment: &str) -> String {
+    pub(crate) fn transfer_svg(experiment: &str) -> String {
         format!("transfer-{experiment}.svg")
     }
 
-    pub fn convergence_csv(experiment: &str) -> String {
+    pub(crate) fn convergence_csv(experiment: &str) -> String {
         format!("convergence-{experiment}.csv")
     }
 
-    pub fn convergence_svg(experiment: &str) -> String {
+    pub(crate) fn convergence_svg(experiment: &str) -> String {
         format!("convergence-{experiment}.svg")
     }
 
     /// The comparison of algorithms on one group of tasks, against evaluations or env steps.
-    pub fn algorithms_svg(label: &str) -> String {
+    pub(crate) fn algorithms_svg(label: &str) -> String {
         format!("algorithms-{label}.svg")
     }
 
     /// The same, against wall seconds.
-    pub fn algorithms_seconds_svg(label: &str) -> String {
+    pub(crate) fn algorithms_seconds_svg(label: &str) -> String {
         format!("algorithms-{label}-seconds.svg")
     }
 }

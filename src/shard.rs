@@ -13,7 +13,7 @@ use crate::{Error, Result};
 
 /// The environment variable of ours that gives the shard count where the scheduler gives none
 /// (a Kubernetes Indexed Job), as `--shards` does.
-pub const SHARDS_VARIABLE: &str = "MFEA_RL_SHARDS";
+pub(crate) const SHARDS_VARIABLE: &str = "MFEA_RL_SHARDS";
 
 /// A share of a list of work: the items whose position is `index` mod `count`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -52,7 +52,7 @@ pub struct Ancestry {
 }
 
 /// Each evaluation's mean return by (genome, task): a genome's fitness on its own task.
-pub fn own_fitness(log: &RunLog) -> HashMap<(u64, usize), f64> {
+pub(crate) fn own_fitness(log: &RunLog) -> HashMap<(u64, usize), f64> {
     log.evaluations.iter().map(|(_, e)| ((e.genome_id, e.task), e.mean)).collect()
 }
 
@@ -68,7 +68,11 @@ impl Ancestry {
     }
 
     /// [`Ancestry::trace`] with the run's `own_fitness` computed once for several traces.
-    pub fn trace_with(log: &RunLog, genome_id: u64, fitness: &HashMap<(u64, usize), f64>) -> Result<Self> {
+    pub(crate) fn trace_with(
+        log: &RunLog,
+        genome_id: u64,
+        fitness: &HashMap<(u64, usize), f64>,
+    ) -> Result<Self> {
         let tasks = log.header.task_names();
         let unknown = |id: u64, what: &str| Error::Corrupt {
             path: log.path.clone(),
@@ -169,7 +173,7 @@ impl Ancestry {
     }
 
     /// Ancestors (the genome itself excluded) per task, in task order.
-    pub fn count_by_task(&self) -> Vec<usize> {
+    pub(crate) fn count_by_task(&self) -> Vec<usize> {
         let mut counts = vec![0; self.tasks.len()];
         for a in &self.ancestors[1..] {
             counts[a.skill_factor] += 1;

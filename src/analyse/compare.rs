@@ -23,10 +23,10 @@ use crate::config::ExperimentSettings;
 use crate::run_folder::analysis as files;
 
 /// Percentages per (donor, receiver), as the heat maps take them.
-pub type Matrix = Vec<Vec<f64>>;
+pub(crate) type Matrix = Vec<Vec<f64>>;
 
 /// Experiments over the same task list, each with its algorithm's name.
-pub struct Group<'a> {
+pub(crate) struct Group<'a> {
     pub tasks: Vec<String>,
     /// The observation normalisation's clip (its bits) all of them evaluate with, if any.
     pub observations: Option<u32>,
@@ -145,7 +145,7 @@ pub fn table(groups: &[Group]) -> Table {
 /// ones, not its budget).
 /// A group's convergence figures: against evaluations, or where a gradient learner or mfea-dql
 /// takes part against env steps (log10) and against wall seconds.
-pub fn convergence_figures(group: &Group) -> Vec<(String, String)> {
+pub(crate) fn convergence_figures(group: &Group) -> Vec<(String, String)> {
     let learner = group.experiments.iter().any(|(_, _, runs)| {
         let s = &runs[0].log.header.settings;
         s.algorithm.learns_by_gradient()
@@ -275,7 +275,7 @@ fn group_label(group: &Group) -> String {
 /// Per task, and averaged over each environment's tasks: each algorithm's change against MFEA
 /// together and, where the tasks were also evolved alone, the share of MFEA's gap to "alone"
 /// it recovers.
-pub fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
+pub(crate) fn gap_table(groups: &[Group], experiments: &BTreeMap<String, Vec<RunData>>) -> Table {
     let mut table = Table::new(
         "The gap to evolving alone: test return alone (K = 1, MFEA), together under MFEA, and under each \
          other algorithm; recovered = (algorithm - MFEA) / (alone - MFEA); change = (algorithm - MFEA) / |MFEA|",
@@ -433,7 +433,7 @@ pub fn rmp(runs: &[RunData]) -> Option<(Table, Vec<Series>, Vec<Matrix>)> {
 }
 
 /// The rmp outputs' SVGs for one experiment.
-pub fn rmp_figures(
+pub(crate) fn rmp_figures(
     name: &str,
     tasks: &[String],
     series: &[Series],

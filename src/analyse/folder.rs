@@ -30,13 +30,13 @@ struct Manifest {
 
 /// The files an earlier analysis left in the folder (empty for a new folder).
 #[derive(Debug, Default)]
-pub struct Earlier {
+pub(crate) struct Earlier {
     files: BTreeSet<String>,
 }
 
 /// Checks that `dir` may take an analysis: it is new, empty, or holds an earlier analysis (or
 /// `force` says to write beside whatever it holds). Returns the earlier analysis's files.
-pub fn prepare(dir: &Path, force: bool) -> Result<Earlier> {
+pub(crate) fn prepare(dir: &Path, force: bool) -> Result<Earlier> {
     if dir.is_file() {
         return Err(Error::NotAnAnalysisFolder { path: dir.to_path_buf(), found: "a file".into() });
     }

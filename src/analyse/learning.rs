@@ -28,7 +28,7 @@ use crate::log::RunLog;
 /// Greedy evaluations of one task over its training: (env steps into it, mean return), and the
 /// wall seconds into it at each point (NaN where the log has no clock record).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Curve {
+pub(crate) struct Curve {
     pub points: Vec<(f64, f64)>,
     pub seconds: Vec<f64>,
 }
@@ -54,7 +54,7 @@ impl Curve {
     }
 
     /// The env steps at which the curve first reaches `level`.
-    pub fn steps_to(&self, level: f64) -> Option<f64> {
+    pub(crate) fn steps_to(&self, level: f64) -> Option<f64> {
         self.points.iter().find(|p| p.1 >= level).map(|p| p.0)
     }
 }
@@ -67,7 +67,7 @@ fn seconds_at(log: &RunLog, generation: u32) -> f64 {
 /// Task `task`'s curve in a learner's log: every evaluation of its networks from its phase's
 /// start (a target's transfer network, else its initial one), env steps and seconds counted
 /// from there.
-pub fn task_curve(log: &RunLog, task: usize) -> Option<Curve> {
+pub(crate) fn task_curve(log: &RunLog, task: usize) -> Option<Curve> {
     let start = log
         .genomes
         .iter()

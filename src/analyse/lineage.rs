@@ -38,7 +38,7 @@ pub fn schema() -> Schema {
 type AncestryKey = (String, u32, usize, usize);
 
 /// `lineage.parquet` being written a run at a time, and the ancestry table of the runs so far.
-pub struct LineageWriter {
+pub(crate) struct LineageWriter {
     table: TableFile,
     ancestry: Vec<(AncestryKey, Vec<Cell>)>,
 }

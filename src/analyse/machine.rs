@@ -21,7 +21,7 @@ pub fn tag(table: &str) -> String {
 
 /// Writes `table`'s machine columns for `path`, tagged `tag`: complete, still to be moved into
 /// place.
-pub fn write_parquet(path: &Path, table: &Table, tag: &str) -> Result<ClosedFile> {
+pub(crate) fn write_parquet(path: &Path, table: &Table, tag: &str) -> Result<ClosedFile> {
     let columns = table.machine();
     let fields: Vec<Field> = columns
         .iter()

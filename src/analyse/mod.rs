@@ -46,7 +46,7 @@ pub use folder::MANIFEST_FORMAT;
 /// Refuses an output folder an analysis may not write into (see [`analyse`]): a file, or a
 /// folder holding other files than an earlier analysis, unless `force`. Reads only, so that a
 /// command can check before it does any work.
-pub fn check_output_folder(dir: &Path, force: bool) -> Result<()> {
+pub(crate) fn check_output_folder(dir: &Path, force: bool) -> Result<()> {
     folder::prepare(dir, force).map(drop)
 }
 pub use stats::{Cell, Kind, MachineColumn, Stats, Table, Value};
@@ -506,7 +506,7 @@ fn has_episodes(runs: &[RunData]) -> bool {
 /// The function tasks' results: per experiment and task, the best objective each run ended
 /// with (the negated final best fitness), and against the same task evolved alone (an
 /// experiment of that one task, same folder label) a two-sided Wilcoxon rank-sum test.
-pub fn function_table(loaded: &Loaded) -> Table {
+pub(crate) fn function_table(loaded: &Loaded) -> Table {
     let mut table = Table::new(
         "Function tasks: the best objective each run ended with (lower is better; mean and std over runs, \
          the std dividing by n), and against the task alone (two-sided Wilcoxon rank-sum p, normal \
@@ -565,7 +565,7 @@ pub fn function_table(loaded: &Loaded) -> Table {
 }
 
 /// The function tasks' results run by run: what [`function_table`] summarises.
-pub fn function_runs(loaded: &Loaded) -> Table {
+pub(crate) fn function_runs(loaded: &Loaded) -> Table {
     let mut table = Table::new(
         "Function tasks, run by run: the best objective each run ended with",
         &[

@@ -10,7 +10,7 @@ use super::Table;
 use crate::render::escape;
 
 /// The page being built.
-pub struct Report {
+pub(crate) struct Report {
     title: String,
     /// (level, anchor, heading) for the table of contents.
     contents: Vec<(u8, String, String)>,
@@ -55,7 +55,7 @@ impl Report {
         self.contents.push((level, anchor, text.to_string()));
     }
 
-    pub fn paragraph(&mut self, text: &str) {
+    pub(crate) fn paragraph(&mut self, text: &str) {
         let _ = writeln!(self.body, "<p>{}</p>", escape(text));
     }
 

@@ -115,11 +115,11 @@ impl Cell {
         Self::Number { value: Some(value).filter(|v| v.is_finite()), decimals }
     }
 
-    pub fn maybe_number(value: Option<f64>, decimals: usize) -> Self {
+    pub(crate) fn maybe_number(value: Option<f64>, decimals: usize) -> Self {
         Self::Number { value: value.filter(|v| v.is_finite()), decimals }
     }
 
-    pub fn percent(value: Option<f64>, decimals: usize, signed: bool) -> Self {
+    pub(crate) fn percent(value: Option<f64>, decimals: usize, signed: bool) -> Self {
         Self::Percent { value: value.filter(|v| v.is_finite()), decimals, signed }
     }
 
@@ -259,11 +259,11 @@ impl Table {
     }
 
     /// Row `i` as it reads.
-    pub fn display_row(&self, i: usize) -> Vec<String> {
+    pub(crate) fn display_row(&self, i: usize) -> Vec<String> {
         self.rows[i].iter().map(Cell::display).collect()
     }
 
-    pub fn markdown(&self) -> String {
+    pub(crate) fn markdown(&self) -> String {
         let mut out = format!(
             "### {}\n\n| {} |\n|{}\n",
             self.title,
@@ -327,7 +327,7 @@ impl Table {
         out
     }
 
-    pub fn latex(&self) -> String {
+    pub(crate) fn latex(&self) -> String {
         let escape = |s: &String| s.replace('_', "\\_").replace('%', "\\%").replace('±', "$\\pm$");
         let mut out = format!(
             "% {}\n\\begin{{tabular}}{{l{}}}\n\\hline\n{} \\\\\n\\hline\n",

@@ -16,7 +16,7 @@ fn shade(t: f64) -> String {
 /// A heat map of percentages `values[row][column]` (NaN for no data, grey, which `missing`
 /// explains), with labels; the colour runs from white at 0 to dark blue at the largest value,
 /// printed in the legend.
-pub fn heat_map(
+pub(crate) fn heat_map(
     title: &str,
     labels: &[String],
     values: &[Vec<f64>],
@@ -107,21 +107,21 @@ pub(super) const COLOURS: [&str; 12] = [
 
 /// Small multiples: one panel per series (tasks have different return scales), each a line of
 /// the mean with a band of ± std.
-pub fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
+pub(crate) fn line_panels(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
     let panels: Vec<Panel> =
         series.iter().map(|s| Panel { label: s.label.clone(), lines: std::slice::from_ref(s) }).collect();
     panels_svg(title, x_label, y_label, &panels, None)
 }
 
 /// One panel of several lines.
-pub struct Panel<'a> {
+pub(crate) struct Panel<'a> {
     pub label: String,
     pub lines: &'a [Series],
 }
 
 /// Small multiples with several lines per panel (the same line labels in every panel, e.g.
 /// one per algorithm), coloured by line and named in a legend.
-pub fn compared_panels(title: &str, x_label: &str, y_label: &str, panels: &[Panel]) -> String {
+pub(crate) fn compared_panels(title: &str, x_label: &str, y_label: &str, panels: &[Panel]) -> String {
     let legend: Vec<String> =
         panels.first().map_or(Vec::new(), |p| p.lines.iter().map(|l| l.label.clone()).collect());
     panels_svg(title, x_label, y_label, panels, Some(&legend))
@@ -274,7 +274,7 @@ fn panels_svg(
 
 /// An axis: ticks at round numbers (1, 2 or 5 times a power of ten) that span the data.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Ticks {
+pub(crate) struct Ticks {
     pub values: Vec<f64>,
     step: f64,
 }
@@ -282,7 +282,7 @@ pub struct Ticks {
 impl Ticks {
     /// About five round ticks from at or below the smallest value to at or above the largest;
     /// `None` without a finite value.
-    pub fn covering(values: impl IntoIterator<Item = f64>) -> Option<Self> {
+    pub(crate) fn covering(values: impl IntoIterator<Item = f64>) -> Option<Self> {
         let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
         for v in values.into_iter().filter(|v| v.is_finite()) {
             (low, high) = (low.min(v), high.max(v));

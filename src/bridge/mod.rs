@@ -31,7 +31,7 @@ use crate::{Error, Result};
 
 /// How the workers are started, from the environment variables above.
 #[derive(Debug, Clone)]
-pub struct BridgeConfig {
+pub(crate) struct BridgeConfig {
     pub python: String,
     pub workers: usize,
     pub timeout: Duration,
@@ -193,7 +193,7 @@ fn make_request(id: &str, kwargs: &[(String, KwValue)]) -> String {
 }
 
 /// Lets at most `workers` workers live from now on (for benchmarks of several pool sizes).
-pub fn set_workers(workers: usize) -> Result<()> {
+pub(crate) fn set_workers(workers: usize) -> Result<()> {
     let pool = pool()?;
     pool.limit.store(workers.max(1), std::sync::atomic::Ordering::Relaxed);
     let mut state = pool.lock();
@@ -350,7 +350,7 @@ fn explain(message: &str) -> String {
 /// `on_reset(i, observation)` sees the first observation of episode `seeds[i]`, then
 /// `on_step(i, view)` sees it step by step. Results are in `seeds` order. An episode ends when
 /// Gymnasium terminates or truncates it, or after `max_steps`.
-pub fn run_episodes(
+pub(crate) fn run_episodes(
     task: &GymTask,
     mlp: &Mlp,
     normaliser: Option<&InputNormaliser>,

@@ -18,7 +18,7 @@ impl Experiment {
 
     /// [`Experiment::generation_bytes`], and what lowers its largest part: the settings that
     /// part grows with.
-    pub fn generation_estimate(&self) -> Result<(u64, &'static str)> {
+    pub(crate) fn generation_estimate(&self) -> Result<(u64, &'static str)> {
         let parts = self.memory_parts()?;
         let bytes = parts.iter().fold(0u64, |sum, (_, bytes)| sum.saturating_add(*bytes));
         let hint =

@@ -127,7 +127,7 @@ impl EvolutionKeys {
     /// Applies the keys of `algorithm`'s own options present (A-MFEA's, sequential transfer's
     /// but `source`, which names a task); keys of other algorithms are left (the caller refuses
     /// them in an experiment's own table).
-    pub fn apply_algorithm_options(&self, algorithm: &mut Algorithm, at: &Locator) -> Result<()> {
+    pub(crate) fn apply_algorithm_options(&self, algorithm: &mut Algorithm, at: &Locator) -> Result<()> {
         match algorithm {
             Algorithm::Amfea(o) => {
                 if let Some(v) = &self.rmp_bounds {

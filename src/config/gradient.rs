@@ -206,7 +206,7 @@ impl GradientKeys {
 
     /// Applies `dql-transfer`'s own keys present to `t` (`source` names a task: the caller
     /// resolves it); `freeze` is the key sequential transfer shares.
-    pub fn apply_transfer(
+    pub(crate) fn apply_transfer(
         &self,
         t: &mut TransferSettings,
         freeze: Option<&Spanned<bool>>,

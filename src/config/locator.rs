@@ -20,12 +20,12 @@ pub(super) struct Locator<'a> {
 }
 
 impl Locator<'_> {
-    pub fn line_of(&self, offset: usize) -> usize {
+    pub(crate) fn line_of(&self, offset: usize) -> usize {
         self.source[..offset.min(self.source.len())].matches('\n').count() + 1
     }
 
     /// A TOML or serde error at `offset`, with the line's text as the parser saw it.
-    pub fn serde_error(&self, offset: usize, message: &str) -> Error {
+    pub(crate) fn serde_error(&self, offset: usize, message: &str) -> Error {
         let line = self.line_of(offset);
         let text = self.source.lines().nth(line - 1).unwrap_or("").trim();
         Error::Pipeline {
@@ -37,7 +37,7 @@ impl Locator<'_> {
 
     /// A TOML parse error, or a value of the wrong type, at its position; types are said as
     /// the file writes them ("a whole number"), not as Rust names them (`i64`).
-    pub fn toml_error(&self, error: &toml::de::Error) -> Error {
+    pub(crate) fn toml_error(&self, error: &toml::de::Error) -> Error {
         self.serde_error(error.span().map_or(0, |s| s.start), &plain_types(error.message()))
     }
 
@@ -234,7 +234,12 @@ impl Locator<'_> {
     /// The position among `tasks` of the task a `source` key names: a built-in task in any of its
     /// spellings, or a Gymnasium task by its name (`gymnasium:ID`, with its keyword arguments as
     /// the experiment's task list writes them).
-    pub fn source_task(&self, v: &Spanned<String>, tasks: &[TaskSpec], experiment: &str) -> Result<usize> {
+    pub(crate) fn source_task(
+        &self,
+        v: &Spanned<String>,
+        tasks: &[TaskSpec],
+        experiment: &str,
+    ) -> Result<usize> {
         let text = v.get_ref().trim();
         let names: Vec<String> = tasks.iter().map(TaskSpec::name).collect();
         let wanted = if text.starts_with(GYMNASIUM) {
@@ -250,7 +255,7 @@ impl Locator<'_> {
     }
 
     /// `{ env = "gymnasium", id = "...", kwargs = { ... } }`: its spaces asked of Python.
-    pub fn gymnasium_table(&self, table: &toml::Table) -> std::result::Result<TaskSpec, String> {
+    pub(crate) fn gymnasium_table(&self, table: &toml::Table) -> std::result::Result<TaskSpec, String> {
         if let Some(key) = table.keys().find(|k| !["env", "id", "kwargs"].contains(&k.as_str())) {
             return Err(format!("a Gymnasium task takes `id` and `kwargs`, not `{key}`"));
         }

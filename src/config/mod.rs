@@ -159,7 +159,7 @@ impl AlgorithmSettings {
     }
 
     /// Whether a gradient learner trains, alone (`Gradient`) or beside the evolution (`Hybrid`).
-    pub fn learns_by_gradient(&self) -> bool {
+    pub(crate) fn learns_by_gradient(&self) -> bool {
         !matches!(self, AlgorithmSettings::Evolution(_))
     }
 }
@@ -173,7 +173,7 @@ impl Default for ExperimentSettings {
 
 impl ExperimentSettings {
     /// Every algorithm's name; see [`AlgorithmSettings::names`].
-    pub fn algorithm_names() -> impl Iterator<Item = &'static str> {
+    pub(crate) fn algorithm_names() -> impl Iterator<Item = &'static str> {
         AlgorithmSettings::names()
     }
 
@@ -298,4 +298,4 @@ impl Experiment {
 }
 
 /// The most generations a run may have; also the limit a `max_evaluations` budget runs under.
-pub const MAX_GENERATIONS: u32 = 1_000_000;
+pub(crate) const MAX_GENERATIONS: u32 = 1_000_000;

@@ -140,7 +140,7 @@ pub fn execute<L: Learner>(
 /// `learn::execute_together` for runs in lockstep): the observer every event goes through, which
 /// notes the first evaluation without a finite fitness, and the one place where the run stops and
 /// its end is made and reported.
-pub struct RunControl<'o> {
+pub(crate) struct RunControl<'o> {
     inner: &'o mut dyn Observer,
     found: Option<Divergence>,
 }

@@ -20,7 +20,7 @@ pub enum KwValue {
 
 impl KwValue {
     /// JSON text of the value: what the name shows and the worker reads.
-    pub fn to_json(&self) -> serde_json::Value {
+    pub(crate) fn to_json(&self) -> serde_json::Value {
         match self {
             KwValue::Bool(b) => serde_json::Value::Bool(*b),
             KwValue::Int(i) => serde_json::Value::from(*i),
@@ -71,7 +71,7 @@ pub struct GymTask {
 
 impl GymTask {
     /// Checks an id and keyword arguments before anything asks Python about them.
-    pub fn check_request(id: &str, kwargs: &[(String, KwValue)]) -> Result<()> {
+    pub(crate) fn check_request(id: &str, kwargs: &[(String, KwValue)]) -> Result<()> {
         let invalid = |reason: String| Error::TaskSyntax { spec: format!("{GYMNASIUM}:{id}"), reason };
         if id.is_empty() || id.chars().any(|c| c.is_whitespace() || "(),".contains(c)) {
             return Err(invalid("the id must be a Gymnasium id such as `LunarLander-v3`".to_string()));
@@ -103,7 +103,7 @@ impl GymTask {
     }
 
     /// The id and keyword arguments of a name written by [`GymTask::name`].
-    pub fn parse_name(text: &str) -> Result<(String, Vec<(String, KwValue)>)> {
+    pub(crate) fn parse_name(text: &str) -> Result<(String, Vec<(String, KwValue)>)> {
         let syntax = |reason: &str| Error::TaskSyntax { spec: text.to_string(), reason: reason.to_string() };
         let rest = text
             .trim()
@@ -136,7 +136,7 @@ impl GymTask {
 
     /// The keyword arguments as a JSON object, for the worker and outside readers (a JSON
     /// object's order is not kept: the name holds it).
-    pub fn kwargs_json(kwargs: &[(String, KwValue)]) -> serde_json::Value {
+    pub(crate) fn kwargs_json(kwargs: &[(String, KwValue)]) -> serde_json::Value {
         serde_json::Value::Object(kwargs.iter().map(|(k, v)| (k.clone(), v.to_json())).collect())
     }
 

@@ -92,7 +92,7 @@ pub trait Dynamics {
 }
 
 /// [`Dynamics::step_group`] one episode at a time: the reference every lane step must equal.
-pub fn step_each<D: Dynamics + ?Sized>(
+pub(crate) fn step_each<D: Dynamics + ?Sized>(
     dynamics: &D,
     group: &mut [(D::State, D::Shared)],
     actions: &[D::Action],
@@ -238,7 +238,7 @@ impl<'a, D: Dynamics> Episode<'a, D> {
 
 /// An episode of any environment behind one type, for code off the hot path that holds
 /// episodes of several environments at once.
-pub trait AnyEpisode {
+pub(crate) trait AnyEpisode {
     fn observation(&self) -> Vec<f32>;
     /// One step with an outside action; `Err` gives back an action of the wrong kind.
     fn step_action(&mut self, action: Action) -> std::result::Result<(Transition, StepFlags), Action>;
@@ -258,7 +258,7 @@ where
 }
 
 /// Checks a raw state from outside: the right number of finite components.
-pub fn check_state(kind: EnvKind, values: &[f64]) -> Result<()> {
+pub(crate) fn check_state(kind: EnvKind, values: &[f64]) -> Result<()> {
     let names = kind.state_names();
     if values.len() != names.len() {
         return Err(Error::StateLength {
@@ -275,7 +275,7 @@ pub fn check_state(kind: EnvKind, values: &[f64]) -> Result<()> {
 }
 
 /// A checked raw state as an environment's own state type.
-pub fn checked_state<S: Default + AsMut<[f64]>>(kind: EnvKind, values: &[f64]) -> Result<S> {
+pub(crate) fn checked_state<S: Default + AsMut<[f64]>>(kind: EnvKind, values: &[f64]) -> Result<S> {
     check_state(kind, values)?;
     let mut state = S::default();
     state.as_mut().copy_from_slice(values);
@@ -283,7 +283,7 @@ pub fn checked_state<S: Default + AsMut<[f64]>>(kind: EnvKind, values: &[f64]) -
 }
 
 /// Converts an outside action into the environment's own type, refusing what it cannot take.
-pub fn checked_action(kind: EnvKind, action: Action) -> Result<Action> {
+pub(crate) fn checked_action(kind: EnvKind, action: Action) -> Result<Action> {
     let invalid = |reason, shown: String| Error::InvalidAction { env: kind.name(), reason, action: shown };
     match (kind.discrete_actions(), action) {
         (Some(n), Action::Discrete(a)) if a < n => Ok(action),
@@ -339,7 +339,7 @@ pub struct NonFinite {
 impl NonFinite {
     /// The first value of a step (its reward, then its observation's components) that is not
     /// finite.
-    pub fn of_step(step: u32, reward: f64, obs: &[f32]) -> Option<Self> {
+    pub(crate) fn of_step(step: u32, reward: f64, obs: &[f32]) -> Option<Self> {
         if !reward.is_finite() {
             return Some(Self { step, observation: None, value: reward });
         }
@@ -347,14 +347,14 @@ impl NonFinite {
     }
 
     /// The first component of an observation that is not finite.
-    pub fn of_observation(step: u32, obs: &[f32]) -> Option<Self> {
+    pub(crate) fn of_observation(step: u32, obs: &[f32]) -> Option<Self> {
         let (i, &v) = obs.iter().enumerate().find(|(_, v)| !v.is_finite())?;
         Some(Self { step, observation: Some(i as u32), value: f64::from(v) })
     }
 
     /// What gave it and when: `the environment's reward at step 3`, `the environment's
     /// observation component 2 after reset`.
-    pub fn quantity_at(&self) -> String {
+    pub(crate) fn quantity_at(&self) -> String {
         let what = match self.observation {
             None => "reward".to_string(),
             Some(i) => format!("observation component {i}"),
@@ -393,7 +393,7 @@ pub struct StepView<'a> {
 
 impl StepView<'_> {
     /// Whether the episode ends with this step (its observation is read by no policy).
-    pub fn is_last(&self) -> bool {
+    pub(crate) fn is_last(&self) -> bool {
         self.terminated || self.truncated || self.non_finite.is_some()
     }
 }

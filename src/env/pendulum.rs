@@ -92,7 +92,7 @@ impl Pendulum {
     /// float32 scalar being cast to float32. So the clip, `0.001 * u**2` (numpy squares a
     /// float32 scalar with libm's `powf`) and `3 / (m * l**2) * u` are float32; the rest is
     /// `advance`'s float64, in its order.
-    pub fn step_float32_torque(&self, state: &mut [f64; 2], torque: f32) -> Transition {
+    pub(crate) fn step_float32_torque(&self, state: &mut [f64; 2], torque: f32) -> Transition {
         let p = &self.params;
         let [th, thdot] = *state;
         let bound = p.max_torque as f32;

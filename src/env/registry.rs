@@ -82,7 +82,7 @@ impl EnvSpec {
     }
 
     /// The preset letters, comma-separated, for messages.
-    pub fn preset_names(&self) -> String {
+    pub(crate) fn preset_names(&self) -> String {
         self.presets.iter().map(|(name, _)| *name).collect::<Vec<_>>().join(", ")
     }
 
@@ -181,12 +181,12 @@ impl EnvKind {
     }
 
     /// Gymnasium's registered `max_episode_steps`.
-    pub fn time_limit(self) -> u32 {
+    pub(crate) fn time_limit(self) -> u32 {
         self.spec().time_limit
     }
 
     /// The internal state's components, in order.
-    pub fn state_names(self) -> &'static [&'static str] {
+    pub(crate) fn state_names(self) -> &'static [&'static str] {
         self.spec().state
     }
 

@@ -86,7 +86,7 @@ impl TaskSpec {
     /// The tasks a name in a pipeline's task list stands for: a CEC 2017 problem without a task
     /// number (`cec17:CI-HS`) is its two tasks, anything else the one task [`TaskSpec::parse`]
     /// gives.
-    pub fn parse_list_item(text: &str) -> Result<Vec<Self>> {
+    pub(crate) fn parse_list_item(text: &str) -> Result<Vec<Self>> {
         match text.trim().split(':').collect::<Vec<_>>()[..] {
             [family, problem] if family.trim() == functions::FAMILY => {
                 let problem = Problem::parse(problem)?;
@@ -166,7 +166,7 @@ impl TaskSpec {
     }
 
     /// What evaluates the task.
-    pub fn runner(&self) -> Runner<'_> {
+    pub(crate) fn runner(&self) -> Runner<'_> {
         match &self.source {
             Source::Builtin { env, .. } => Runner::Builtin(env),
             Source::Gymnasium(task) => Runner::Gymnasium(task),
@@ -214,7 +214,7 @@ impl TaskSpec {
     }
 
     /// Components of the task's internal state (none that we can read for a Gymnasium task).
-    pub fn state_dim(&self) -> usize {
+    pub(crate) fn state_dim(&self) -> usize {
         self.kind().map_or(0, |kind| kind.state_names().len())
     }
 
@@ -233,7 +233,7 @@ impl TaskSpec {
     /// The bounds a continuous action is clipped to, per component, before it acts: by the
     /// environment for a built-in one (pendulum's `max_torque`, the mountain car's unit force),
     /// by mfea-rl for a Gymnasium Box. `None` for discrete actions.
-    pub fn action_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+    pub(crate) fn action_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
         match &self.source {
             Source::Builtin { env: Env::Pendulum(p), .. } => {
                 let limit = p.params().max_torque;
@@ -262,7 +262,7 @@ impl TaskSpec {
     }
 
     /// The observation's components by name (`obs_0`, ... for a Gymnasium task, flattened).
-    pub fn observation_names(&self) -> Vec<String> {
+    pub(crate) fn observation_names(&self) -> Vec<String> {
         match self.kind() {
             Some(kind) => kind.spec().observation.iter().map(|n| n.to_string()).collect(),
             None => (0..self.obs_dim()).map(|i| format!("obs_{i}")).collect(),
@@ -271,7 +271,7 @@ impl TaskSpec {
 
     /// The discrete actions by name (`0`, `1`, ... for a Gymnasium task); empty for continuous
     /// actions.
-    pub fn action_names(&self) -> Vec<String> {
+    pub(crate) fn action_names(&self) -> Vec<String> {
         match self.kind().map(|kind| kind.spec().actions) {
             Some(ActionSpace::Discrete(names)) => names.iter().map(|n| n.to_string()).collect(),
             Some(ActionSpace::Continuous(_)) => Vec::new(),
@@ -290,7 +290,7 @@ impl TaskSpec {
     }
 
     /// The environment's own time limit, if it has one.
-    pub fn time_limit(&self) -> Option<u32> {
+    pub(crate) fn time_limit(&self) -> Option<u32> {
         match &self.source {
             Source::Builtin { kind, .. } => Some(kind.time_limit()),
             Source::Gymnasium(task) => (task.spaces.time_limit > 0).then_some(task.spaces.time_limit),
@@ -299,7 +299,7 @@ impl TaskSpec {
     }
 
     /// The steps an episode can last under a cap of `max_steps`.
-    pub fn episode_limit(&self, max_steps: u32) -> u32 {
+    pub(crate) fn episode_limit(&self, max_steps: u32) -> u32 {
         self.time_limit().map_or(max_steps, |limit| limit.min(max_steps))
     }
 

@@ -154,7 +154,7 @@ impl Evaluator {
     }
 
     /// The same evaluator on another engine.
-    pub fn with_engine(mut self, engine: Engine) -> Self {
+    pub(crate) fn with_engine(mut self, engine: Engine) -> Self {
         self.engine = engine;
         self
     }
@@ -452,7 +452,7 @@ impl Experience {
     }
 
     /// Numbers per step in `actions`.
-    pub fn action_width(&self) -> usize {
+    pub(crate) fn action_width(&self) -> usize {
         self.actions.len() / self.len().max(1)
     }
 
@@ -474,7 +474,7 @@ impl Evaluator {
     /// environment's on the scalar path (the engines agree bit for bit, so the transitions are
     /// the evaluation's), a Gymnasium task's through the workers (its reset from the seed makes
     /// the same episode).
-    pub fn experience(&self, mlp: &Mlp, task: usize, seed: u64) -> Result<Experience> {
+    pub(crate) fn experience(&self, mlp: &Mlp, task: usize, seed: u64) -> Result<Experience> {
         fn first_observation<D: Dynamics>(d: &D, seed: u64) -> Vec<f32> {
             Episode::new(d, d.reset(&mut rng_for(seed)), None).observe().as_ref().to_vec()
         }
@@ -518,7 +518,7 @@ fn no_episodes(spec: &TaskSpec) -> Error {
 }
 
 /// The error for observation normalisation on a built-in environment.
-pub fn builtin_normalised(spec: &TaskSpec) -> Error {
+pub(crate) fn builtin_normalised(spec: &TaskSpec) -> Error {
     Error::InvalidSetting {
         name: "normalise_observations",
         value: format!("true with task {}", spec.name()),
@@ -527,7 +527,7 @@ pub fn builtin_normalised(spec: &TaskSpec) -> Error {
 }
 
 /// The error for a function task given to `what`, which needs episodes.
-pub fn needs_episodes(spec: &TaskSpec, what: &str) -> Error {
+pub(crate) fn needs_episodes(spec: &TaskSpec, what: &str) -> Error {
     Error::FunctionTask {
         task: spec.name(),
         message: format!(
@@ -568,7 +568,7 @@ pub trait Actor: Dynamics {
 }
 
 /// How a network's outputs become an action of this type.
-pub trait FromOutputs: Sized {
+pub(crate) trait FromOutputs: Sized {
     fn from_lane(y: &[Lanes], lane: usize) -> Self;
     fn from_outputs(y: &[f32]) -> Self;
 }

@@ -20,7 +20,7 @@ pub use cec17::{CEC17, PROBLEMS, Problem, problem_data};
 use crate::{Error, Result};
 
 /// The family name that selects a function task: `cec17:CI-HS:1`.
-pub const FAMILY: &str = "cec17";
+pub(crate) const FAMILY: &str = "cec17";
 
 /// One of the benchmark's seven base functions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

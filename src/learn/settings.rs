@@ -50,7 +50,7 @@ impl Default for TrainingSettings {
 
 impl TrainingSettings {
     /// Refuses settings that cannot train, naming the first such setting.
-    pub fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         let counts = [
             ("steps", self.steps),
             ("memory", self.memory as u64),

@@ -118,7 +118,8 @@ impl<'e> TrainingState<'e> {
     }
 
     /// The network of the `k`-th task trained at once (the current phase's for `k = 0`).
-    pub fn network_of(&self, k: usize) -> &Network {
+    #[cfg(test)]
+    pub(crate) fn network_of(&self, k: usize) -> &Network {
         self.runs[k].agent.policy()
     }
 

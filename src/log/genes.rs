@@ -46,7 +46,7 @@ impl HeldGenes {
     }
 
     /// A generation ended: keep only its survivors.
-    pub fn keep_survivors(&mut self, survivors: impl IntoIterator<Item = u64>) {
+    pub(crate) fn keep_survivors(&mut self, survivors: impl IntoIterator<Item = u64>) {
         let keep: std::collections::HashSet<u64> = survivors.into_iter().collect();
         self.genes.retain(|id, _| keep.contains(id));
         self.last = None;

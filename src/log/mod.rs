@@ -51,23 +51,23 @@ use crate::engine::EventKind;
 
 /// The name of the metadata record every log holds: the run's identity, readable without
 /// decoding a message.
-pub const RUN_METADATA: &str = "mfea-rl.run";
+pub(crate) const RUN_METADATA: &str = "mfea-rl.run";
 
 /// The name of the metadata record that logs written before the provenance file held after
 /// every generation: the wall clock then.
-pub const CLOCK_METADATA: &str = "mfea-rl.clock";
+pub(crate) const CLOCK_METADATA: &str = "mfea-rl.clock";
 
 /// The name of the metadata record that logs written before the provenance file held for each
 /// invocation of a run: where it ran (shard, scheduler, job, array index, host).
-pub const PLACEMENT_METADATA: &str = "mfea-rl.placement";
+pub(crate) const PLACEMENT_METADATA: &str = "mfea-rl.placement";
 
 /// The name of the metadata record that logs written before the provenance file held at the end.
-pub const TIMING_METADATA: &str = "mfea-rl.timing";
+pub(crate) const TIMING_METADATA: &str = "mfea-rl.timing";
 
 /// Where one invocation of a run ran: `invocation` (0 first) and the fields `shard`,
 /// `scheduler`, `job_id`, `array_index`, `host` (empty where unknown); from a provenance file
 /// also `started`, `ended`, `version` and `commit`.
-pub type PlacementRecord = std::collections::BTreeMap<String, String>;
+pub(crate) type PlacementRecord = std::collections::BTreeMap<String, String>;
 
 /// The wall clock at the end of a generation: seconds since the run first started, summed over
 /// every invocation of a resumed run, and which invocation (0 first) completed it.
@@ -79,10 +79,10 @@ pub struct ClockRecord {
 }
 
 /// The FileDescriptorSet of the log's schemas, with every imported file.
-pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_descriptor_set.bin"));
+pub(crate) const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/log_descriptor_set.bin"));
 
 /// The `format` field of every log's `/run` message.
-pub const FORMAT: &str = "mfea-rl/evolve/1";
+pub(crate) const FORMAT: &str = "mfea-rl/evolve/1";
 
 /// One channel of a log: the run's header, or one kind of the engine's events.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

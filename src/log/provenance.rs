@@ -26,7 +26,7 @@ use crate::shard::{Placement, Scheduler};
 use crate::{Error, Result};
 
 /// The `format` field of every provenance file's first record.
-pub const FORMAT: &str = "mfea-rl/provenance/1";
+pub(crate) const FORMAT: &str = "mfea-rl/provenance/1";
 
 /// The commit this binary was built from, where the build knew it (empty otherwise).
 pub const COMMIT: &str = env!("MFEA_RL_COMMIT");
@@ -103,7 +103,7 @@ impl Invocation {
     }
 
     /// As a placement record: the fields older logs held as metadata, and the dates.
-    pub fn placement_record(&self) -> PlacementRecord {
+    pub(crate) fn placement_record(&self) -> PlacementRecord {
         let fields = [
             ("invocation", self.invocation.to_string()),
             ("shard", self.shard.clone()),
@@ -202,7 +202,7 @@ impl Provenance {
 
     /// The provenance of the log at `log` (fingerprint `fingerprint`, `log_bytes` long), if its
     /// file is there and is that log's: `Err` says why not (missing, damaged, stale).
-    pub fn of_log(log: &Path, fingerprint: &str, log_bytes: u64) -> std::result::Result<Self, String> {
+    pub(crate) fn of_log(log: &Path, fingerprint: &str, log_bytes: u64) -> std::result::Result<Self, String> {
         let path = crate::run_folder::provenance_of(log);
         let found = Self::read(&path).map_err(|why| format!("`{}`: {why}", path.display()))?;
         if found.fingerprint != fingerprint {
@@ -349,7 +349,7 @@ impl ProvenanceFile {
     }
 
     /// Seconds the earlier invocations spent, as recorded: where this one's clock starts.
-    pub fn prior_seconds(&self) -> f64 {
+    pub(crate) fn prior_seconds(&self) -> f64 {
         self.prior_seconds
     }
 

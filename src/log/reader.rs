@@ -329,7 +329,7 @@ impl LogReader {
     }
 
     /// The last complete generation read so far.
-    pub fn last_generation(&self) -> Option<u32> {
+    pub(crate) fn last_generation(&self) -> Option<u32> {
         self.generations_seen
     }
 
@@ -339,7 +339,7 @@ impl LogReader {
     }
 
     /// Whether a channel of a topic that is not ours was read so far: a file of another tool.
-    pub fn read_foreign(&self) -> bool {
+    pub(crate) fn read_foreign(&self) -> bool {
         self.foreign
     }
 
@@ -348,7 +348,7 @@ impl LogReader {
     }
 
     /// The next event, or `None` at the end of the file.
-    pub fn next_event(&mut self) -> Result<Option<LogEvent>> {
+    pub(crate) fn next_event(&mut self) -> Result<Option<LogEvent>> {
         match self.next_raw()? {
             None => Ok(None),
             Some(raw) => self.decode_raw(&raw).map(Some),
@@ -356,7 +356,7 @@ impl LogReader {
     }
 
     /// Decodes a message read by [`LogReader::next_raw`].
-    pub fn decode_raw(&mut self, raw: &RawMessage) -> Result<LogEvent> {
+    pub(crate) fn decode_raw(&mut self, raw: &RawMessage) -> Result<LogEvent> {
         self.decode(raw.topic, &raw.data).map_err(|message| {
             self.done = true;
             self.stop = Some(Stop::Damaged(message.clone()));

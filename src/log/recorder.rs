@@ -248,7 +248,7 @@ impl Recorder {
     /// logical clock to it, so the engine's next events continue the sequence.
     /// A generation's chunk is closed after its `/generations` message, as the run that wrote it
     /// closed it, so that the copy is byte for byte the same file.
-    pub fn copy_raw(&mut self, raw: &RawMessage) -> Result<()> {
+    pub(crate) fn copy_raw(&mut self, raw: &RawMessage) -> Result<()> {
         let channel = self.channels[raw.topic.index()];
         self.generation = raw.generation() as u32;
         self.sequence = raw.sequence + 1;
@@ -263,7 +263,7 @@ impl Recorder {
     }
 
     /// Closes the current chunk and waits until it is in the file.
-    pub fn checkpoint(&mut self) -> Result<()> {
+    pub(crate) fn checkpoint(&mut self) -> Result<()> {
         let (done, wait) = sync_channel(1);
         self.send(Job::Checkpoint(done))?;
         wait.recv().map_err(|_| {
@@ -284,7 +284,7 @@ impl Recorder {
 
     /// Keeps `provenance` in step with the log: the wall clock after every generation, and the
     /// log's digest at the end. Its earlier invocations' clock is where this one's continues.
-    pub fn keep_provenance(&mut self, provenance: ProvenanceFile) {
+    pub(crate) fn keep_provenance(&mut self, provenance: ProvenanceFile) {
         self.prior_seconds = provenance.prior_seconds();
         self.invocation = provenance.invocation();
         if let (Some(mirror), Some(started)) = (&mut self.tensorboard, provenance.started()) {

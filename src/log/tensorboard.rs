@@ -251,7 +251,7 @@ impl EventFile {
 
     /// The run first started `seconds` after the Unix epoch: the scalars' wall times count from
     /// there. Set before the first scalar.
-    pub fn start_at(&mut self, seconds: f64) {
+    pub(crate) fn start_at(&mut self, seconds: f64) {
         self.origin = seconds;
     }
 

@@ -40,11 +40,6 @@ impl<'e> Evolution<'e> {
     pub fn run(&self, observer: &mut dyn Observer) -> Result<RunState> {
         Ok(execute(self, None, observer)?.0)
     }
-
-    /// Continues a run from a completed generation to the end of the budget.
-    pub fn run_from(&self, state: RunState, observer: &mut dyn Observer) -> Result<RunState> {
-        Ok(execute(self, Some(state), observer)?.0)
-    }
 }
 
 impl Learner for Evolution<'_> {

@@ -75,7 +75,7 @@ impl Pair<'_> {
         &self.state.population
     }
 
-    pub fn same_task(&self) -> bool {
+    pub(crate) fn same_task(&self) -> bool {
         let p = self.parents();
         p[self.a].skill_factor == p[self.b].skill_factor
     }
@@ -128,12 +128,12 @@ impl<'e> Core<'e> {
         &self.evaluator.layout().slots
     }
 
-    pub fn generation_rng(&self, generation: u32) -> Rng {
+    pub(crate) fn generation_rng(&self, generation: u32) -> Rng {
         rng_for(derive_seed(self.run_seed, Purpose::Generation, &[generation as u64]))
     }
 
     /// Whether `generations` or `max_evaluations` forbids another generation of `population`.
-    pub fn budget_spent(&self, state: &RunState) -> bool {
+    pub(crate) fn budget_spent(&self, state: &RunState) -> bool {
         state.generation >= self.settings.generations
             || self
                 .settings
@@ -154,7 +154,7 @@ impl<'e> Core<'e> {
     /// Generation 0 before its reports of rmp and generation: `size` genomes of uniform genes
     /// (drawn genome by genome, gene by gene, from generation 0's stream), evaluated as
     /// `initial_evaluation` says, their genomes and evaluations reported, selected to `size`.
-    pub fn initialize(
+    pub(crate) fn initialize(
         &self,
         size: usize,
         rmp: Option<RmpMatrices>,
@@ -226,7 +226,7 @@ impl<'e> Core<'e> {
     /// One generation's children from the members `in_play`: a permutation of them, then per
     /// consecutive pair the rmp draw and `children`'s; then every child's genome and evaluation
     /// are reported, then every mating with how its children did.
-    pub fn breed(
+    pub(crate) fn breed(
         &self,
         state: &RunState,
         in_play: &[usize],
@@ -298,7 +298,7 @@ impl<'e> Core<'e> {
 
     /// The state after a bred generation: parents and children ranked, then `survivors` picks
     /// the population from them.
-    pub fn next_state(
+    pub(crate) fn next_state(
         &self,
         state: RunState,
         bred: Bred,
@@ -327,7 +327,7 @@ impl<'e> Core<'e> {
 
     /// The paper's MFEA's children of a pair: a pair of one task always crosses over, a pair
     /// across tasks when its rmp draw is below `rmp`; otherwise each parent mutates a copy.
-    pub fn mfea_children(&self, pair: &Pair, rng: &mut Rng) -> Children {
+    pub(crate) fn mfea_children(&self, pair: &Pair, rng: &mut Rng) -> Children {
         if pair.same_task() || pair.rmp_draw < self.settings.rmp {
             Children { offspring: self.crossover_children(pair, false, rng), crossover: true }
         } else {
@@ -340,7 +340,7 @@ impl<'e> Core<'e> {
     /// child keeps the shared-slot genes of the parent it imitates. Under DDMTOLab's operators:
     /// its SBX (three draws per gene), no mutation, and one draw for the first child (below 0.5:
     /// it imitates a), the second imitating the other parent.
-    pub fn crossover_children(&self, pair: &Pair, frozen: bool, rng: &mut Rng) -> Vec<Offspring> {
+    pub(crate) fn crossover_children(&self, pair: &Pair, frozen: bool, rng: &mut Rng) -> Vec<Offspring> {
         let (parents, s) = (pair.parents(), &self.settings);
         let (a, b) = (&parents[pair.a], &parents[pair.b]);
         let dimension = a.genes.len();
@@ -382,7 +382,7 @@ impl<'e> Core<'e> {
 
     /// The pair did not cross over: each parent (a, then b) mutates a copy of itself; with
     /// `frozen`, the copies keep their parent's shared-slot genes.
-    pub fn mutation_children(&self, pair: &Pair, frozen: bool, rng: &mut Rng) -> Vec<Offspring> {
+    pub(crate) fn mutation_children(&self, pair: &Pair, frozen: bool, rng: &mut Rng) -> Vec<Offspring> {
         let parents = pair.parents();
         [pair.a, pair.b]
             .into_iter()
@@ -398,7 +398,7 @@ impl<'e> Core<'e> {
 
     /// A child of `parent` on its own task: its SBX with `partner` (or a copy without one),
     /// mutated.
-    pub fn own_task_child(
+    pub(crate) fn own_task_child(
         &self,
         parents: &[Individual],
         parent: usize,
@@ -424,7 +424,7 @@ impl<'e> Core<'e> {
     }
 
     /// The first SBX child of (parent, partner), or the parent's genes without a partner.
-    pub fn within_task_genes(
+    pub(crate) fn within_task_genes(
         &self,
         parents: &[Individual],
         parent: usize,
@@ -468,7 +468,7 @@ impl<'e> Core<'e> {
     /// Evaluates children on their skill factors (through the normalisers of `observations`,
     /// if normalising), reporting each genome then each evaluation; the statistics of the
     /// observations so far, this evaluation's added.
-    pub fn evaluate_and_report(
+    pub(crate) fn evaluate_and_report(
         &self,
         generation: u32,
         first_id: u64,

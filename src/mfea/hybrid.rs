@@ -124,7 +124,7 @@ impl Default for HybridSettings {
 
 impl HybridSettings {
     /// Refuses settings that cannot run, naming the first such setting.
-    pub fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         let counts = [
             ("memory", self.memory as u64),
             ("memory", self.ddpg_memory as u64),
@@ -234,12 +234,14 @@ pub struct HybridState {
 
 impl HybridState {
     /// Task `task`'s learner network (DQN's online network, DDPG's actor) as it is now.
-    pub fn learner_network(&self, task: usize) -> &Network {
+    #[cfg(test)]
+    pub(crate) fn learner_network(&self, task: usize) -> &Network {
         self.learners[task].policy()
     }
 
     /// Transitions in task `task`'s replay memory.
-    pub fn memory_len(&self, task: usize) -> usize {
+    #[cfg(test)]
+    pub(crate) fn memory_len(&self, task: usize) -> usize {
         self.learners[task].memory.len()
     }
 }

@@ -138,7 +138,7 @@ crate::names::algorithms! {
 
 impl Algorithm {
     /// Whether the algorithm records a learned rmp every generation.
-    pub fn uses_rmp(&self) -> bool {
+    pub(crate) fn uses_rmp(&self) -> bool {
         matches!(self, Algorithm::Mfea2 | Algorithm::Amfea(_))
     }
 }
@@ -157,7 +157,7 @@ pub enum Observations {
 
 impl Observations {
     /// The clip OpenAI ES uses.
-    pub const DEFAULT_CLIP: f32 = 5.0;
+    pub(crate) const DEFAULT_CLIP: f32 = 5.0;
 
     /// The clip in force, if normalising.
     pub fn clip(self) -> Option<f32> {
@@ -190,7 +190,7 @@ pub struct MfeaSettings {
 
 impl MfeaSettings {
     /// Evaluations of the initial population: one per member, or one per member and task.
-    pub fn initial_evaluations(&self, tasks: usize) -> u64 {
+    pub(crate) fn initial_evaluations(&self, tasks: usize) -> u64 {
         match self.initial_evaluation {
             InitialEvaluation::Paper => self.population as u64,
             InitialEvaluation::All => self.population as u64 * tasks as u64,
@@ -232,12 +232,12 @@ impl Default for MfeaSettings {
 
 /// The largest population accepted: far above any useful size, low enough that a typo cannot
 /// exhaust memory.
-pub const MAX_POPULATION: usize = 100_000;
+pub(crate) const MAX_POPULATION: usize = 100_000;
 
 impl MfeaSettings {
     /// Checks that the tasks can be evaluated as `observations` says: normalisation needs
     /// Gymnasium tasks.
-    pub fn validate_observations(&self, tasks: &[crate::env::TaskSpec]) -> Result<()> {
+    pub(crate) fn validate_observations(&self, tasks: &[crate::env::TaskSpec]) -> Result<()> {
         match (self.observations, tasks.iter().find(|t| t.gym().is_none())) {
             (Observations::Normalised { .. }, Some(task)) => Err(crate::eval::builtin_normalised(task)),
             _ => Ok(()),
@@ -245,7 +245,7 @@ impl MfeaSettings {
     }
 
     /// Checks every value; `tasks` is K, `shared_layers` the layers in shared slots.
-    pub fn validate(&self, tasks: usize, shared_layers: usize) -> Result<()> {
+    pub(crate) fn validate(&self, tasks: usize, shared_layers: usize) -> Result<()> {
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
         if self.population < 2 || !self.population.is_multiple_of(2) || self.population > MAX_POPULATION {
             return invalid("population", self.population.to_string(), "an even number from 2 to 100000");

@@ -57,7 +57,7 @@ fn mutate_genes(genes: &mut [f64], prob: f64, rng: &mut Rng, moved: impl Fn(f64,
 /// setting beta to 1 (the gene is not crossed: each child keeps its own parent's). Then
 /// `c1 = ((1+beta) p1 + (1-beta) p2) / 2`, `c2 = ((1-beta) p1 + (1+beta) p2) / 2`, clipped to
 /// [0, 1].
-pub fn sbx_swapping(p1: &[f64], p2: &[f64], eta: f64, rng: &mut Rng, c1: &mut [f64], c2: &mut [f64]) {
+pub(crate) fn sbx_swapping(p1: &[f64], p2: &[f64], eta: f64, rng: &mut Rng, c1: &mut [f64], c2: &mut [f64]) {
     let exponent = 1.0 / (eta + 1.0);
     for i in 0..p1.len() {
         let mut beta = spread(unit_f64(rng), exponent);
@@ -76,7 +76,7 @@ pub fn sbx_swapping(p1: &[f64], p2: &[f64], eta: f64, rng: &mut Rng, c1: &mut [f
 /// draw `u` and moves by `(2u + (1-2u)(1-x)^(eta+1))^(1/(eta+1)) - 1` if `u <= 0.5`, else by
 /// `1 - (2(1-u) + 2(u-0.5) x^(eta+1))^(1/(eta+1))`, then is clipped to [0, 1]. Returns how many
 /// genes mutated.
-pub fn bounded_polynomial_mutation(genes: &mut [f64], eta: f64, prob: f64, rng: &mut Rng) -> usize {
+pub(crate) fn bounded_polynomial_mutation(genes: &mut [f64], eta: f64, prob: f64, rng: &mut Rng) -> usize {
     let exponent = 1.0 / (eta + 1.0);
     // t^(eta+1) and t^(1/(eta+1)) for t in [0, 1].
     let power = |t: f64, e: f64| if t <= 0.0 { 0.0 } else { pow_unit(t.min(1.0), e) };

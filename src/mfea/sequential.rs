@@ -97,17 +97,17 @@ impl Schedule {
         Ok(Self { phase_population: population, phases, evaluations })
     }
 
-    pub fn last_generation(&self) -> u32 {
+    pub(crate) fn last_generation(&self) -> u32 {
         self.phases.last().map_or(0, |p| p.last)
     }
 
     /// The phase generation `generation` belongs to (none for generation 0 and past the end).
-    pub fn phase_at(&self, generation: u32) -> Option<&Phase> {
+    pub(crate) fn phase_at(&self, generation: u32) -> Option<&Phase> {
         self.phases.iter().find(|p| (p.first..=p.last).contains(&generation))
     }
 
     /// Whether `generation` is a target's transfer generation.
-    pub fn is_transfer(&self, generation: u32) -> bool {
+    pub(crate) fn is_transfer(&self, generation: u32) -> bool {
         self.phases[1..].iter().any(|p| p.first == generation)
     }
 }

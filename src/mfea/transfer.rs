@@ -59,7 +59,7 @@ impl Default for AmfeaOptions {
 
 impl AmfeaOptions {
     /// Checks the bounds and steps; `initial` is the rmp every pair starts from.
-    pub fn validate(&self, initial: f64) -> Result<()> {
+    pub(crate) fn validate(&self, initial: f64) -> Result<()> {
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
         let (lo, hi) = (self.rmp_min, self.rmp_max);
         if !(0.0 <= lo && lo <= hi && hi <= 1.0) {
@@ -170,7 +170,7 @@ fn golden_section(f: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// The std of MFEA-II's perturbation of each learned rmp.
-pub const RMP_NOISE: f64 = 0.01;
+pub(crate) const RMP_NOISE: f64 = 0.01;
 
 /// MFEA-II's rmp matrix for `tasks` (each task's members), comparing tasks `i` and `j` on
 /// `common_genes(i, j)`. Draws from `rng`: every task's noise samples (task order), then one

@@ -182,7 +182,7 @@ impl UnifiedLayout {
 
     /// Decodes task `task`'s network from a genome into `mlp` (of that task's shape), without
     /// allocating.
-    pub fn decode_into(&self, genome: &[f64], task: usize, mlp: &mut Mlp) {
+    pub(crate) fn decode_into(&self, genome: &[f64], task: usize, mlp: &mut Mlp) {
         assert_eq!(genome.len(), self.dimension, "genome length");
         let (lo, hi) = self.weight_range;
         let weight = |gene: f64| (lo + (hi - lo) * gene) as f32;
@@ -206,7 +206,7 @@ impl UnifiedLayout {
     /// [`UnifiedLayout::decode_into`]; the genome's other genes are left as they are): a weight
     /// w becomes the gene `(w - lo) / (hi - lo)` in f64, which decodes back to w exactly. A
     /// weight outside the range is clipped to its nearer end; returns how many were.
-    pub fn encode_into(&self, mlp: &Mlp, task: usize, genome: &mut [f64]) -> usize {
+    pub(crate) fn encode_into(&self, mlp: &Mlp, task: usize, genome: &mut [f64]) -> usize {
         assert_eq!(genome.len(), self.dimension, "genome length");
         let (lo, hi) = self.weight_range;
         let mut clipped = 0;
@@ -266,7 +266,7 @@ impl UnifiedLayout {
 }
 
 /// What `weight_range` must be.
-pub const WEIGHT_RANGE_RULE: &str =
+pub(crate) const WEIGHT_RANGE_RULE: &str =
     "two finite numbers, the first below the second, each within f32's range (|x| <= 3.4028235e38)";
 
 /// Whether `x` decodes to a finite f32 weight.

@@ -141,7 +141,7 @@ impl Mlp {
 
     /// The network of `shape` with `parameters` in the order of [`Mlp::parameters`]; `None` if
     /// their number does not fit the shape.
-    pub fn from_parameters(shape: &NetworkShape, parameters: &[f32]) -> Option<Self> {
+    pub(crate) fn from_parameters(shape: &NetworkShape, parameters: &[f32]) -> Option<Self> {
         let mut mlp = Self::zeros(shape);
         if parameters.len() != mlp.params.len() {
             return None;
@@ -158,7 +158,7 @@ impl Mlp {
         Some(mlp)
     }
 
-    pub fn layer_count(&self) -> usize {
+    pub(crate) fn layer_count(&self) -> usize {
         self.layers.len()
     }
 
@@ -174,12 +174,12 @@ impl Mlp {
     }
 
     /// The first layer with a weight or bias that is not finite (a diverged learner's).
-    pub fn non_finite_layer(&self) -> Option<usize> {
+    pub(crate) fn non_finite_layer(&self) -> Option<usize> {
         (0..self.layer_count()).find(|&l| self.weights(l).iter().chain(self.bias(l)).any(|w| !w.is_finite()))
     }
 
     /// Changes layer `l`'s weights (`outputs x inputs` row-major) and biases in place.
-    pub fn update_layer(&mut self, l: usize, update: impl FnOnce(&mut [f32], &mut [f32])) {
+    pub(crate) fn update_layer(&mut self, l: usize, update: impl FnOnce(&mut [f32], &mut [f32])) {
         let layer = &self.layers[l];
         let (weights, rest) = self.params[layer.weights..].split_at_mut(layer.inputs * layer.outputs);
         update(weights, &mut rest[..layer.outputs]);
@@ -240,7 +240,7 @@ impl Mlp {
     }
 
     /// [`Mlp::forward_lanes`] on a chosen kernel (every kernel gives the same bits).
-    pub fn forward_lanes_on<'s>(
+    pub(crate) fn forward_lanes_on<'s>(
         &self,
         kernel: Kernel,
         x: &[Lanes],
@@ -253,7 +253,7 @@ impl Mlp {
     /// covers them (on x86_64; the portable kernel always runs all 16): unit-major on AVX2 for
     /// up to 4 lanes, otherwise 4 or 8 lanes a register. The other lanes of the result hold
     /// nothing meaningful.
-    pub fn forward_first_lanes<'s>(
+    pub(crate) fn forward_first_lanes<'s>(
         &self,
         kernel: Kernel,
         x: &[Lanes],
@@ -538,7 +538,7 @@ unsafe fn peak_rounds_avx512(iterations: u64) -> (u64, f32) {
 
 impl Kernel {
     /// Runs the peak loop of this kernel for `iterations` rounds (see `peak_rounds`).
-    pub fn peak_mul_add(self, iterations: u64) -> (u64, f32) {
+    pub(crate) fn peak_mul_add(self, iterations: u64) -> (u64, f32) {
         match self.0 {
             // SAFETY: the portable and SSE2 (x86_64 baseline) paths need nothing special.
             KernelKind::Portable => unsafe { peak_rounds::<Portable, { PEAK_REGISTERS / 4 }>(iterations) },

@@ -28,7 +28,9 @@ pub use mlp::{Kernel, LaneBuffers, Mlp, tanh_f32};
 pub use normaliser::InputNormaliser;
 pub use simd::{LANES, Lanes};
 
-use crate::env::{EnvKind, TaskSpec};
+#[cfg(test)]
+use crate::env::EnvKind;
+use crate::env::TaskSpec;
 use crate::{Error, Result};
 
 /// The hidden layers' activation; the output layer is always linear.
@@ -72,7 +74,7 @@ pub enum ActionRule {
 }
 
 impl ActionRule {
-    pub fn for_task(task: &TaskSpec) -> Self {
+    pub(crate) fn for_task(task: &TaskSpec) -> Self {
         match task.discrete_actions() {
             Some(_) => ActionRule::Argmax,
             None => ActionRule::Identity,
@@ -110,12 +112,13 @@ pub struct NetworkShape {
 
 /// The largest hidden layer we accept: far above anything useful here, low enough that a typo
 /// cannot ask for gigabytes.
-pub const MAX_LAYER_WIDTH: usize = 4096;
+pub(crate) const MAX_LAYER_WIDTH: usize = 4096;
 
 impl NetworkShape {
     /// The network for an environment: its observation in, one output per discrete action (or
     /// one torque).
-    pub fn for_env(kind: EnvKind, hidden: &[usize], activation: Activation) -> Result<Self> {
+    #[cfg(test)]
+    pub(crate) fn for_env(kind: EnvKind, hidden: &[usize], activation: Activation) -> Result<Self> {
         Self::with_ends(kind.obs_dim(), kind.discrete_actions().map_or(1, |n| n as usize), hidden, activation)
     }
 
@@ -123,7 +126,7 @@ impl NetworkShape {
     /// "network" has no inputs and no hidden layers: its one layer's biases are the decision
     /// variables, which is how the unified layout lays them out (one shared slot); nothing
     /// ever evaluates it as a network.
-    pub fn for_task(task: &TaskSpec, hidden: &[usize], activation: Activation) -> Result<Self> {
+    pub(crate) fn for_task(task: &TaskSpec, hidden: &[usize], activation: Activation) -> Result<Self> {
         match task.function_task() {
             Some(function) => Ok(Self { inputs: 0, hidden: Vec::new(), outputs: function.dim, activation }),
             None => Self::with_ends(task.obs_dim(), task.outputs(), hidden, activation),
@@ -149,7 +152,7 @@ impl NetworkShape {
     }
 
     /// Parameters of each layer: weights then biases, `inputs * outputs + outputs`.
-    pub fn layer_params(&self) -> Vec<usize> {
+    pub(crate) fn layer_params(&self) -> Vec<usize> {
         self.layers().iter().map(|&(i, o)| i * o + o).collect()
     }
 }

@@ -24,7 +24,7 @@ fn wrong(name: &str, column: &dyn Array, wanted: &str) -> String {
 
 /// A text column's values, row by row (`None` for a null): plain, large or view strings, or a
 /// dictionary of them under any key type.
-pub fn texts(name: &str, column: &dyn Array) -> Result<Vec<Option<String>>, String> {
+pub(crate) fn texts(name: &str, column: &dyn Array) -> Result<Vec<Option<String>>, String> {
     if let Some(dictionary) = column.as_any_dictionary_opt() {
         let values = texts(name, dictionary.values().as_ref())?;
         let keys = dictionary.normalized_keys();
@@ -50,7 +50,7 @@ pub fn texts(name: &str, column: &dyn Array) -> Result<Vec<Option<String>>, Stri
 /// A whole-number column's values (`None` for a null) from any integer width, or from floats
 /// that hold whole numbers (pandas' nullable integers, NaN for null); a value outside `u64` is
 /// refused with its row.
-pub fn naturals(name: &str, column: &dyn Array) -> Result<Vec<Option<u64>>, String> {
+pub(crate) fn naturals(name: &str, column: &dyn Array) -> Result<Vec<Option<u64>>, String> {
     let out_of_range = |row: usize, value: String| {
         format!("column `{name}` row {row} holds {value}, not a whole number of ours")
     };

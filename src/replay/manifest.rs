@@ -142,7 +142,7 @@ pub fn outputs_state(dir: &Path) -> OutputsState {
 }
 
 /// Writes the manifest of the set now in `dir`: the last step of a replay.
-pub fn write_manifest(dir: &Path, settings: &ReplaySettings) -> Result<()> {
+pub(crate) fn write_manifest(dir: &Path, settings: &ReplaySettings) -> Result<()> {
     let files = MEMBERS
         .into_iter()
         .map(|m| {

@@ -272,7 +272,7 @@ pub fn verify(log: &RunLog, evaluator: &Evaluator, evaluations: &[(u32, &Evaluat
 }
 
 /// Where tested episodes go, in order: the policy, the episode and its steps.
-pub type EpisodeSink<'a> = dyn FnMut(&SelectedPolicy, &EpisodeResult, Vec<StepRow>) -> Result<()> + 'a;
+pub(crate) type EpisodeSink<'a> = dyn FnMut(&SelectedPolicy, &EpisodeResult, Vec<StepRow>) -> Result<()> + 'a;
 
 /// Test episodes computed at once (in parallel) before their steps are handed on.
 const TEST_CHUNK: usize = 256;

@@ -31,7 +31,7 @@ use crate::{Error, Result};
 
 /// How many `obs_*` and `state_*` columns a trajectory table has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TableWidths {
+pub(crate) struct TableWidths {
     pub obs: usize,
     pub state: usize,
     /// Components of the widest continuous action: `action_continuous`, then
@@ -123,7 +123,7 @@ fn key_fields() -> Vec<Field> {
 }
 
 /// The schema of `trajectories.parquet`.
-pub fn trajectory_schema(widths: TableWidths) -> Schema {
+pub(crate) fn trajectory_schema(widths: TableWidths) -> Schema {
     let mut fields = key_fields();
     fields.push(field("step", DataType::UInt32, false, "1-based step number within the episode"));
     for i in 0..widths.obs {

@@ -125,7 +125,7 @@ impl VectorLibm {
 
     /// `pow(x, 2)` of `N` values (a multiple of four).
     #[inline(always)]
-    pub fn py_square<const N: usize>(self, x: [f64; N]) -> [f64; N] {
+    pub(crate) fn py_square<const N: usize>(self, x: [f64; N]) -> [f64; N] {
         let mut out = [0.0; N];
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as in `cos_sin`.
@@ -142,7 +142,7 @@ impl VectorLibm {
 /// functions through the four-lane twins when [`VectorLibm::detect`] allows them, libm lane by
 /// lane otherwise. Wider than four so that independent groups of four overlap in the CPU.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Wide<const N: usize>(pub [f64; N]);
+pub(crate) struct Wide<const N: usize>(pub [f64; N]);
 
 macro_rules! lane_op {
     ($trait:ident, $method:ident, $op:tt) => {

@@ -36,7 +36,7 @@ pub(crate) const SQUARE_MAX_EXPONENT: u64 = 1023 + 127;
 /// other powers of two (where the ulp below is smaller) and outside that range, we call `pow`. `mfea-rl verify-math` compares this with `pow` on as many
 /// inputs as asked.
 #[inline]
-pub fn py_square(x: f64) -> f64 {
+pub(crate) fn py_square(x: f64) -> f64 {
     const SPLIT: f64 = 134_217_729.0; // 2^27 + 1
     const MANTISSA: u64 = (1 << 52) - 1;
     let hi = x * x;
@@ -58,7 +58,7 @@ pub fn py_square(x: f64) -> f64 {
 /// libm `pow(x, 2.0)` itself. The exponent goes through `black_box` because LLVM rewrites a
 /// visible `pow(x, 2.0)` into `x * x`.
 #[inline(never)]
-pub fn libm_pow_2(x: f64) -> f64 {
+pub(crate) fn libm_pow_2(x: f64) -> f64 {
     x.powf(black_box(2.0))
 }
 
@@ -66,13 +66,13 @@ pub fn libm_pow_2(x: f64) -> f64 {
 /// correctly rounded `x * x` (`-0.6819361f32` squares to `0.46503684`, one ulp above). Rare
 /// enough, and only on the Gymnasium-compatible float32 path (`vector`), to call every time.
 #[inline(never)]
-pub fn libm_powf_2(x: f32) -> f32 {
+pub(crate) fn libm_powf_2(x: f32) -> f32 {
     x.powf(black_box(2.0))
 }
 
 /// `a % b` for Python floats and numpy float64 (`npy_divmod`): the result takes b's sign.
 #[inline]
-pub fn py_mod(a: f64, b: f64) -> f64 {
+pub(crate) fn py_mod(a: f64, b: f64) -> f64 {
     let m = fmod(a, b);
     if m != 0.0 { if (b < 0.0) != (m < 0.0) { m + b } else { m } } else { 0.0_f64.copysign(b) }
 }
@@ -112,7 +112,7 @@ fn fused_remainder(m: f64, d: f64) -> f64 {
 /// without branches, so that the compiler computes the lanes side by side; a lane beyond its
 /// reach (a quotient from 2^30, NaN, infinities) goes through [`py_mod`] itself.
 #[inline(always)]
-pub fn py_mod_lanes<const N: usize>(a: [f64; N], b: f64) -> [f64; N] {
+pub(crate) fn py_mod_lanes<const N: usize>(a: [f64; N], b: f64) -> [f64; N] {
     if !(b > 0.0 && b.is_normal()) {
         return a.map(|a| py_mod(a, b));
     }
@@ -144,7 +144,7 @@ const FUSED_MAX_QUOTIENT: f64 = (1u64 << 30) as f64;
 
 /// `np.clip(x, lo, hi)` for non-NaN input.
 #[inline]
-pub fn np_clip(x: f64, lo: f64, hi: f64) -> f64 {
+pub(crate) fn np_clip(x: f64, lo: f64, hi: f64) -> f64 {
     let x = if x < lo { lo } else { x };
     if x > hi { hi } else { x }
 }

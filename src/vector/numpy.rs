@@ -30,7 +30,7 @@ pub struct NumpyRng {
 impl NumpyRng {
     /// As `np.random.default_rng(seed)` and Gymnasium's `seeding.np_random(seed)` for a
     /// non-negative integer seed.
-    pub fn from_seed(seed: u128) -> Self {
+    pub(crate) fn from_seed(seed: u128) -> Self {
         let mut words = Vec::new();
         let mut rest = seed;
         while rest > 0 || words.is_empty() {
@@ -55,7 +55,7 @@ impl NumpyRng {
     }
 
     /// PCG64's XSL-RR output of the next state.
-    pub fn next_u64(&mut self) -> u64 {
+    pub(crate) fn next_u64(&mut self) -> u64 {
         self.step();
         let folded = ((self.state >> 64) as u64) ^ (self.state as u64);
         folded.rotate_right((self.state >> 122) as u32)

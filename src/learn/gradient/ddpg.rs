@@ -152,7 +152,7 @@ impl DdpgUpdate {
 
     /// `mean Q(mu(s), s)` over `observations` and its gradient with respect to the actor's
     /// parameters (the direction that raises it).
-    pub fn actor_objective(&self, observations: &DMatrix<f32>) -> (f32, Gradients) {
+    pub(crate) fn actor_objective(&self, observations: &DMatrix<f32>) -> (f32, Gradients) {
         actor_objective(&self.actor, &self.critic, observations, self.bounds.as_ref())
     }
 

@@ -31,7 +31,7 @@
 use std::sync::OnceLock;
 
 /// The environment variable that picks the learners' [`Level`].
-pub const KERNELS_VARIABLE: &str = "MFEA_RL_LEARNER_KERNELS";
+pub(crate) const KERNELS_VARIABLE: &str = "MFEA_RL_LEARNER_KERNELS";
 
 /// A build of the kernels for a level of the vector instructions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

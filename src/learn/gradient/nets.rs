@@ -69,7 +69,7 @@ impl Gradients {
     }
 
     /// The Euclidean norm over the parameters of layers `first` onwards.
-    pub fn norm_from(&self, first: usize) -> f32 {
+    pub(crate) fn norm_from(&self, first: usize) -> f32 {
         let squares: f32 = self
             .weights
             .iter()
@@ -91,7 +91,7 @@ impl Network {
     /// A network of layer widths `widths` (inputs first, outputs last), initialised as Keras
     /// does by default: weights Glorot-uniform, `U(-l, l)` with `l = sqrt(6 / (inputs +
     /// outputs))`, drawn row by row; biases zero.
-    pub fn glorot_uniform(widths: &[usize], rng: &mut Rng) -> Self {
+    pub(crate) fn glorot_uniform(widths: &[usize], rng: &mut Rng) -> Self {
         assert!(widths.len() >= 2, "a network needs inputs and outputs");
         let layers = widths
             .windows(2)
@@ -118,7 +118,7 @@ impl Network {
     }
 
     /// Zeros shaped like this network's parameters.
-    pub fn zero_gradients(&self) -> Gradients {
+    pub(crate) fn zero_gradients(&self) -> Gradients {
         Gradients {
             weights: self
                 .layers
@@ -135,7 +135,7 @@ impl Network {
     }
 
     /// [`Network::forward`], keeping what [`Network::backward`] needs.
-    pub fn forward_tape(&self, x: &DMatrix<f32>) -> (DMatrix<f32>, Tape) {
+    pub(crate) fn forward_tape(&self, x: &DMatrix<f32>) -> (DMatrix<f32>, Tape) {
         let mut tape = Tape { inputs: Vec::with_capacity(self.layers.len()) };
         let y = self.pass(x, Some(&mut tape));
         (y, tape)
@@ -166,20 +166,21 @@ impl Network {
     /// Back-propagates `d_output` (`outputs x batch`: the loss's gradient with respect to each
     /// output of each sample) through the pass recorded in `tape`; returns every parameter's
     /// gradient and the gradient with respect to the inputs (`inputs x batch`).
-    pub fn backward(&self, tape: &Tape, d_output: &DMatrix<f32>) -> (Gradients, DMatrix<f32>) {
+    #[cfg(test)]
+    pub(crate) fn backward(&self, tape: &Tape, d_output: &DMatrix<f32>) -> (Gradients, DMatrix<f32>) {
         let (gradients, d_input) = self.propagate(tape, d_output, true, true);
         (gradients.expect("asked for"), d_input.expect("asked for"))
     }
 
     /// Only the parameters' gradients of [`Network::backward`] (what a learner's own update
     /// needs): the gradient with respect to the inputs is not computed.
-    pub fn gradients(&self, tape: &Tape, d_output: &DMatrix<f32>) -> Gradients {
+    pub(crate) fn gradients(&self, tape: &Tape, d_output: &DMatrix<f32>) -> Gradients {
         self.propagate(tape, d_output, true, false).0.expect("asked for")
     }
 
     /// Only the gradient with respect to the inputs (DDPG's actor takes it from the critic,
     /// whose own parameters it does not move): the parameters' gradients are not computed.
-    pub fn input_gradient(&self, tape: &Tape, d_output: &DMatrix<f32>) -> DMatrix<f32> {
+    pub(crate) fn input_gradient(&self, tape: &Tape, d_output: &DMatrix<f32>) -> DMatrix<f32> {
         self.propagate(tape, d_output, false, true).1.expect("asked for")
     }
 
@@ -246,7 +247,7 @@ impl Network {
 
     /// Moves every parameter towards `online`'s: `self = (1 - tau) self + tau online` (a soft
     /// target-network update; `tau = 1` copies).
-    pub fn blend_towards(&mut self, online: &Network, tau: f32) {
+    pub(crate) fn blend_towards(&mut self, online: &Network, tau: f32) {
         for (target, source) in self.layers.iter_mut().zip(&online.layers) {
             target.weights.zip_apply(&source.weights, |t, s| *t = (1.0 - tau) * *t + tau * s);
             target.bias.zip_apply(&source.bias, |t, s| *t = (1.0 - tau) * *t + tau * s);
@@ -255,7 +256,7 @@ impl Network {
 
     /// The network with the parameters of the crate's inference network `mlp` (an evolved
     /// genome decoded, say), to train from; [`Network::to_mlp`] gives `mlp` back.
-    pub fn from_mlp(mlp: &crate::policy::Mlp) -> Self {
+    pub(crate) fn from_mlp(mlp: &crate::policy::Mlp) -> Self {
         let layers = mlp
             .shape()
             .layers()

@@ -193,7 +193,7 @@ impl RunHeader {
     }
 
     /// Rebuilds a header from its message, checking it against what this build would write.
-    pub fn from_proto(run: &proto::Run) -> std::result::Result<Self, String> {
+    pub(crate) fn from_proto(run: &proto::Run) -> std::result::Result<Self, String> {
         if run.format != FORMAT {
             return Err(format!("format is `{}`, expected `{FORMAT}`", run.format));
         }
