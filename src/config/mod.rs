@@ -52,6 +52,7 @@ mod load;
 mod locator;
 mod network;
 mod table;
+mod tasks;
 
 /// A validated pipeline.
 #[derive(Debug, Clone)]

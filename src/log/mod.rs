@@ -21,6 +21,7 @@
 
 mod codec;
 mod genes;
+mod header;
 mod provenance;
 mod reader;
 mod recorder;
@@ -33,8 +34,8 @@ pub mod proto {
     include!(concat!(env!("OUT_DIR"), "/mfea_rl.v1.rs"));
 }
 
-pub use codec::RunHeader;
 pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
+pub use header::RunHeader;
 pub use provenance::{
     COMMIT, Invocation, Kept, Provenance, ProvenanceFile, Timing, file_sha256, kept_provenance,
     recorded_seconds,

@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use prost::Message as _;
 
-use super::codec::{Decode, RunHeader, RunShape};
+use super::codec::{Decode, RunShape};
 use super::provenance::{Provenance, Timing};
 use super::{
-    CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, TIMING_METADATA, Topic,
-    proto,
+    CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, RunHeader,
+    TIMING_METADATA, Topic, proto,
 };
 use crate::engine::{
     EventKind, FinishedEvent, GenerationRecord, GenomeRecord, InjectionEvent, MatingEvent, RmpMatrices,

@@ -10,11 +10,12 @@
 
 mod events;
 mod genome;
+mod learners;
 mod run;
 
 pub(super) use events::update_record;
-pub use run::RunHeader;
 
+use super::RunHeader;
 use super::genes::HeldGenes;
 use crate::config::AlgorithmSettings;
 
