@@ -53,6 +53,16 @@
 //!
 //! Pure: no I/O.
 
+mod capture;
+mod learner;
+mod settings;
+
+pub use learner::fit_to_range;
+pub use settings::HybridSettings;
+
+use capture::{Capture, Stored};
+use learner::{Model, TaskLearner, project};
+
 use std::collections::HashMap;
 
 use rayon::prelude::*;
@@ -66,160 +76,13 @@ use crate::engine::{Divergence, Event, FinishedEvent, GenomeEvent, Individual, I
 use crate::engine::{Learner, Observer};
 use crate::eval::{Evaluation, Evaluator, Experience};
 use crate::learn::gradient::{Adam, DdpgUpdate, DqnUpdate, Network, ReplayMemory, actor_objective};
-use crate::learn::{DdpgSettings, DqnSettings, SharedTrunk, initial_networks};
+use crate::learn::{SharedTrunk, initial_networks};
 use crate::policy::{Activation, Mlp, NetworkShape};
-use crate::rng::{Purpose, Rng, derive_seed, rng_for};
+use crate::rng::{Purpose, derive_seed, rng_for};
 use crate::{Error, Result};
 
 /// The algorithm's name in pipelines and logs.
 pub const HYBRID_NAME: &str = "mfea-dql";
-
-/// mfea-dql's options beside its MFEA's (see the module docs).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct HybridSettings {
-    /// Replay memory of each DQN task (transitions).
-    pub memory: usize,
-    /// Replay memory of each DDPG task.
-    pub ddpg_memory: usize,
-    pub batch: usize,
-    /// Every this many updates of a learner one is reported.
-    pub log_every: u64,
-    /// A step-cap end is terminal for the TD target (keras-rl's behaviour).
-    pub truncation_is_terminal: bool,
-    pub updates_per_generation: u64,
-    /// 0: every evaluation episode goes into the memory.
-    pub memory_per_generation: u64,
-    /// 0: no migration.
-    pub migration_period: u32,
-    /// 0: no refinement.
-    pub refine: usize,
-    pub refine_steps: u64,
-    pub lamarckian: bool,
-    /// The learners' first `shared_layers` layers are one trunk (see `learn::SharedTrunk`).
-    pub shared_trunk: bool,
-    pub dqn: DqnSettings,
-    pub ddpg: DdpgSettings,
-}
-
-impl Default for HybridSettings {
-    fn default() -> Self {
-        Self {
-            memory: 100_000,
-            ddpg_memory: 100_000,
-            batch: 32,
-            log_every: 100,
-            truncation_is_terminal: true,
-            updates_per_generation: 1_000,
-            memory_per_generation: 25_000,
-            migration_period: 5,
-            refine: 2,
-            refine_steps: 50,
-            lamarckian: true,
-            shared_trunk: false,
-            dqn: DqnSettings::default(),
-            ddpg: DdpgSettings::default(),
-        }
-    }
-}
-
-impl HybridSettings {
-    /// Refuses settings that cannot run, naming the first such setting.
-    pub(crate) fn validate(&self) -> Result<()> {
-        let counts = [
-            ("memory", self.memory as u64),
-            ("memory", self.ddpg_memory as u64),
-            ("batch", self.batch as u64),
-            ("log_every", self.log_every),
-        ];
-        if let Some(&(name, _)) = counts.iter().find(|(_, value)| *value == 0) {
-            return Err(Error::InvalidSetting { name, value: "0".into(), rule: "at least 1" });
-        }
-        if self.refine > 0 && self.refine_steps == 0 {
-            return Err(Error::InvalidSetting {
-                name: "refine_steps",
-                value: "0".into(),
-                rule: "at least 1 when `refine` is above 0",
-            });
-        }
-        Ok(())
-    }
-}
-
-/// One task's networks and optimiser state.
-#[allow(clippy::large_enum_variant)]
-enum Model {
-    Dqn(DqnUpdate),
-    Ddpg(DdpgUpdate),
-}
-
-/// One task's learner, its memory and its stream.
-struct TaskLearner {
-    model: Model,
-    memory: ReplayMemory,
-    rng: Rng,
-    updates: u64,
-    /// The id of its last snapshot in the log.
-    snapshot: Option<u64>,
-    /// An update of it was not finite: it trains no more (the run ends this generation).
-    diverged: bool,
-}
-
-impl TaskLearner {
-    /// The network that would act: DQN's online network, DDPG's actor.
-    fn policy(&self) -> &Network {
-        match &self.model {
-            Model::Dqn(u) => &u.online,
-            Model::Ddpg(u) => &u.actor,
-        }
-    }
-
-    fn policy_mut(&mut self) -> &mut Network {
-        match &mut self.model {
-            Model::Dqn(u) => &mut u.online,
-            Model::Ddpg(u) => &mut u.actor,
-        }
-    }
-
-    /// `count` updates on batches of `batch` from the memory (none while it is empty); the
-    /// reported ones (every `log_every`-th) are returned.
-    /// A DDPG actor is projected into `range` after each step.
-    fn train(
-        &mut self,
-        task: usize,
-        (count, batch, step, log_every): (u64, usize, u64, u64),
-        range: (f32, f32),
-    ) -> Vec<UpdateEvent> {
-        let mut reported = Vec::new();
-        if self.memory.is_empty() || self.diverged {
-            return reported;
-        }
-        for _ in 0..count {
-            let sample = self.memory.sample(batch, &mut self.rng);
-            self.updates += 1;
-            let number = self.updates;
-            let event = match &mut self.model {
-                Model::Dqn(u) => {
-                    UpdateEvent::Dqn { task, number, step, summary: u.update(&sample), exploration: 0.0 }
-                }
-                Model::Ddpg(u) => {
-                    let summary = u.update(&sample, true);
-                    project(&mut u.actor, range);
-                    UpdateEvent::Ddpg { task, number, step, summary, exploration: 0.0 }
-                }
-            };
-            // The update that diverged is reported whatever `log_every` says, and ends training.
-            let diverged = event.non_finite().is_some();
-            if number.is_multiple_of(log_every) || diverged {
-                reported.push(event);
-            }
-            if diverged {
-                self.diverged = true;
-                break;
-            }
-        }
-        reported
-    }
-}
 
 /// Everything a run carries from one generation to the next: the population and the learners.
 pub struct HybridState {
@@ -246,52 +109,6 @@ impl HybridState {
     }
 }
 
-/// What an observer saw of one generation that the learners need: every genome's parameters
-/// and every evaluation, in report order. It passes every report on.
-struct Capture<'o> {
-    inner: &'o mut dyn Observer,
-    genomes: HashMap<u64, Stored>,
-    evaluations: Vec<Evaluation>,
-}
-
-/// A genome as the memories re-run it.
-enum Stored {
-    Genes(Vec<f64>),
-    Weights(Vec<f32>),
-}
-
-impl<'o> Capture<'o> {
-    fn new(inner: &'o mut dyn Observer) -> Self {
-        Self { inner, genomes: HashMap::new(), evaluations: Vec::new() }
-    }
-}
-
-impl Observer for Capture<'_> {
-    fn observe(&mut self, event: Event<'_>) -> Result<()> {
-        match event {
-            Event::Genome(genome) => {
-                let stored = if genome.weights.is_empty() {
-                    Stored::Genes(genome.genes.to_vec())
-                } else {
-                    Stored::Weights(genome.weights.to_vec())
-                };
-                self.genomes.insert(genome.id, stored);
-            }
-            Event::Evaluation { evaluation, .. } => self.evaluations.push(evaluation.clone()),
-            // Every kind listed, so that a new one is a decision here, not a silent skip.
-            Event::Mating(_)
-            | Event::Rmp { .. }
-            | Event::Observations { .. }
-            | Event::TrainingEpisode { .. }
-            | Event::Update { .. }
-            | Event::Injection(_)
-            | Event::Generation(_)
-            | Event::Finished(_) => {}
-        }
-        self.inner.observe(event)
-    }
-}
-
 /// A genome made outside breeding (refined, a snapshot, a migrant), before its evaluation.
 struct Made {
     id: u64,
@@ -313,59 +130,6 @@ struct Refinement {
     loss_before: f32,
     loss_after: f32,
     clipped: usize,
-}
-
-/// Rescales a ReLU network into `[-bound, bound]` where that keeps what it does (see the module
-/// docs); `argmax_output`: the output layer may be scaled too. Where it may not (a continuous
-/// action), the layers' largest weights are first balanced to their geometric mean: layer l's
-/// weights times `r_l = mean / max|W_l|` and its biases times the product of `r_1..r_l`, which
-/// with the product of every `r_l` being 1 leaves the outputs as they were.
-pub fn fit_to_range(network: &Network, bound: f32, argmax_output: bool) -> Network {
-    let mut fitted = network.clone();
-    let inside = |n: &Network| {
-        n.layers.iter().all(|l| l.weights.iter().chain(l.bias.iter()).all(|w| w.abs() <= bound))
-    };
-    if inside(&fitted) {
-        return fitted;
-    }
-    let last = fitted.layers.len() - 1;
-    let largest_weight =
-        |layer: &crate::learn::gradient::Dense| layer.weights.iter().fold(0.0f32, |m, w| m.max(w.abs()));
-    let maxima: Vec<f64> = fitted.layers.iter().map(|l| largest_weight(l) as f64).collect();
-    if !argmax_output && maxima.iter().all(|m| m.is_finite() && *m > 0.0) {
-        let mean = (maxima.iter().map(|m| m.ln()).sum::<f64>() / maxima.len() as f64).exp();
-        let mut product = 1.0f64;
-        for (layer, largest) in fitted.layers.iter_mut().zip(&maxima) {
-            let r = mean / largest;
-            product *= r;
-            layer.weights *= r as f32;
-            layer.bias *= product as f32;
-        }
-    }
-    let mut carried = 1.0f32;
-    for (l, layer) in fitted.layers.iter_mut().enumerate() {
-        layer.weights *= carried;
-        carried = 1.0;
-        if l < last || argmax_output {
-            let largest = layer.weights.iter().chain(layer.bias.iter()).fold(0.0f32, |m, w| m.max(w.abs()));
-            if largest > bound && largest.is_finite() {
-                let c = largest / bound;
-                layer.weights /= c;
-                layer.bias /= c;
-                carried = c;
-            }
-        }
-    }
-    fitted
-}
-
-/// Clamps every weight and bias of `network` into `[lo, hi]`: a continuous task's actor is
-/// kept inside the search space after every step (projected gradient descent), so that it
-/// encodes into genes exactly; argmax tasks need not be (see [`fit_to_range`]).
-fn project(network: &mut Network, (lo, hi): (f32, f32)) {
-    for layer in &mut network.layers {
-        layer.weights.iter_mut().chain(layer.bias.iter_mut()).for_each(|w| *w = w.clamp(lo, hi));
-    }
 }
 
 /// MFEA with a gradient learner per task, bound to its settings, tasks and run seed.
