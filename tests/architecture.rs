@@ -376,3 +376,45 @@ fn no_files_of_one_folder_use_each_other_in_a_circle() {
             .collect();
     assert_eq!(a_cycle(&graph), Some(vec!["a".to_string(), "b".to_string(), "c".to_string()]));
 }
+
+/// `a/{b,c}.rs` as `a/b.rs` and `a/c.rs`.
+fn expand_braces(path: &str) -> Vec<String> {
+    match (path.find('{'), path.find('}')) {
+        (Some(open), Some(close)) if open < close => path[open + 1..close]
+            .split(',')
+            .flat_map(|part| expand_braces(&format!("{}{part}{}", &path[..open], &path[close + 1..])))
+            .collect(),
+        _ => vec![path.to_string()],
+    }
+}
+
+/// The architecture document says where things are; every file and folder it names in code
+/// spans (from the repository's root, or below `src/` as the layers write them) exists.
+#[test]
+fn every_path_the_architecture_document_names_exists() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("docs/architecture.md")).unwrap();
+    let tops = ["src/", "tests/", "schemas/", "python/", "examples/", "analysis/", "docs/"];
+    let extensions = [".rs", ".py", ".md", ".proto", ".toml"];
+    let mut missing = Vec::new();
+    let mut checked = 0;
+    for (i, span) in doc.split('`').enumerate() {
+        let named = span.trim_start_matches("../");
+        let is_path = i % 2 == 1
+            && named.contains('/')
+            && !named.contains(' ')
+            && (tops.iter().any(|t| named.starts_with(t)) || extensions.iter().any(|e| named.ends_with(e)));
+        if !is_path {
+            continue;
+        }
+        for path in expand_braces(named) {
+            checked += 1;
+            if !root.join(&path).exists() && !root.join("src").join(&path).exists() {
+                missing.push(path);
+            }
+        }
+    }
+    assert!(checked > 50, "only {checked} paths found: is the document's format what this test reads?");
+    assert!(missing.is_empty(), "docs/architecture.md names what does not exist: {missing:?}");
+    assert_eq!(expand_braces("a/{b,c}.rs"), ["a/b.rs", "a/c.rs"]);
+}
