@@ -15,11 +15,8 @@
 mod events;
 mod observer;
 
-pub use events::{
-    Best, ChildOutcome, DdpgSummary, Divergence, FinishedEvent, GenerationEvent, GenerationRecord,
-    GenomeEvent, GenomeRecord, Individual, InjectionEvent, MatingEvent, Operator, Population, RmpMatrices,
-    SurvivorRecord, TrainingEpisode, TransferCounts, UpdateEvent, UpdateRecord, UpdateSummary,
-};
+// The whole vocabulary: a new kind of event needs no line here.
+pub use events::*;
 pub(crate) use observer::with_events;
 pub use observer::{Event, EventKind, NoObserver, Observer, Observers};
 

@@ -7,10 +7,8 @@
 //!
 //! Pure: no I/O. Not here: how an event is encoded (see `log`).
 
-use super::events::{
-    FinishedEvent, GenerationEvent, GenomeEvent, InjectionEvent, MatingEvent, RmpMatrices, TrainingEpisode,
-    UpdateEvent,
-};
+// The list names its payloads from here.
+use super::events::*;
 use crate::Result;
 use crate::eval::{Evaluation, ObservationStats};
 

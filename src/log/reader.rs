@@ -15,10 +15,8 @@ use super::{
     CLOCK_METADATA, ClockRecord, DESCRIPTOR_SET, PLACEMENT_METADATA, PlacementRecord, RunHeader,
     TIMING_METADATA, Topic, proto,
 };
-use crate::engine::{
-    EventKind, FinishedEvent, GenerationRecord, GenomeRecord, InjectionEvent, MatingEvent, RmpMatrices,
-    TrainingEpisode, UpdateRecord,
-};
+// The records of every kind of the list, which the reading made from it names.
+use crate::engine::*;
 use crate::eval::{Evaluation, ObservationStats};
 use crate::policy::InputNormaliser;
 use crate::{Error, Result};

@@ -8,11 +8,7 @@ use prost::Message as _;
 use super::super::genes::HeldGenes;
 use super::super::proto;
 use super::{Decode, Encode, RunShape};
-use crate::engine::{
-    Best, ChildOutcome, Divergence, FinishedEvent, GenerationEvent, GenerationRecord, InjectionEvent,
-    MatingEvent, Operator, RmpMatrices, SurvivorRecord, TrainingEpisode, TransferCounts, UpdateEvent,
-    UpdateRecord,
-};
+use crate::engine::*;
 use crate::env::EpisodeResult;
 use crate::eval::{Evaluation, ObservationStats};
 
