@@ -121,10 +121,7 @@ pub fn comparisons(experiments: &BTreeMap<String, Vec<RunData>>) -> Vec<Comparis
             .iter()
             .filter(|(_, runs)| {
                 let h = &runs[0].log.header;
-                let single = matches!(
-                    h.settings.gradient().map(|g| &g.algorithm),
-                    Some(GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_))
-                );
+                let single = h.settings.gradient().is_some_and(|g| g.algorithm.learns_one_task_alone());
                 single && h.task_names() == [task]
             })
             .collect();

@@ -47,7 +47,7 @@ impl Experiment {
                             None => m.ddpg_memory,
                         })
                         .sum(),
-                    _ => gradient.training.memory,
+                    GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => gradient.training.memory,
                 };
                 let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
                 let episodes = (s.episodes as u64).saturating_mul(crate::footprint::EVALUATION_EPISODE_BYTES);

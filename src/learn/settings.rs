@@ -179,6 +179,15 @@ impl GradientAlgorithm {
     pub fn concurrent(&self) -> bool {
         matches!(self, GradientAlgorithm::Multitask(_))
     }
+
+    /// Whether it learns one task from scratch, alone: what a comparison takes as a task's
+    /// learner without transfer.
+    pub fn learns_one_task_alone(&self) -> bool {
+        match self {
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => true,
+            GradientAlgorithm::Transfer(_) | GradientAlgorithm::Multitask(_) => false,
+        }
+    }
 }
 
 /// A gradient learner's whole configuration.
@@ -195,7 +204,9 @@ impl GradientSettings {
     pub fn new(algorithm: GradientAlgorithm) -> Self {
         let memory = match algorithm {
             GradientAlgorithm::Ddpg(_) => 100_000,
-            _ => 50_000,
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Transfer(_) | GradientAlgorithm::Multitask(_) => {
+                50_000
+            }
         };
         Self { training: TrainingSettings { memory, ..TrainingSettings::default() }, algorithm }
     }

@@ -231,7 +231,7 @@ impl<'e> GradientLearner<'e> {
                     return invalid("memory", "0".into(), "at least 1");
                 }
             }
-            _ => {}
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) | GradientAlgorithm::Multitask(_) => {}
         }
         if let Some(layout) = evaluator.layout().tasks.iter().find(|l| l.shape.activation != Activation::Relu)
         {

@@ -236,14 +236,19 @@ pub(super) fn learner_from_proto(
     };
     training.validate().map_err(|e| e.to_string())?;
     let shared = (l.learning_rate as f32, l.gamma as f32, l.huber_delta as f32);
-    let algorithm = match (&algorithm, &l.options) {
-        (GradientAlgorithm::Dqn(_), Some(Options::Dqn(o))) => {
+    let mismatch = || format!("the learner options are not those of algorithm `{}`", algorithm.name());
+    // Every learner by name (the compiler asks for a new one), then its options' kind.
+    let algorithm = match &algorithm {
+        GradientAlgorithm::Dqn(_) => {
+            let Some(Options::Dqn(o)) = &l.options else { return Err(mismatch()) };
             GradientAlgorithm::Dqn(dqn_from_proto(o, shared)?)
         }
-        (GradientAlgorithm::Ddpg(_), Some(Options::Ddpg(o))) => {
+        GradientAlgorithm::Ddpg(_) => {
+            let Some(Options::Ddpg(o)) = &l.options else { return Err(mismatch()) };
             GradientAlgorithm::Ddpg(ddpg_from_proto(o, shared))
         }
-        (GradientAlgorithm::Transfer(_), Some(Options::Transfer(o))) => {
+        GradientAlgorithm::Transfer(_) => {
+            let Some(Options::Transfer(o)) = &l.options else { return Err(mismatch()) };
             let (Some(dqn), Some(ddpg)) = (&o.dqn, &o.ddpg) else {
                 return Err("the dql-transfer options lack DQN's or DDPG's".into());
             };
@@ -259,7 +264,8 @@ pub(super) fn learner_from_proto(
                 ddpg_memory: o.ddpg_memory as usize,
             }))
         }
-        (GradientAlgorithm::Multitask(_), Some(Options::Multitask(o))) => {
+        GradientAlgorithm::Multitask(_) => {
+            let Some(Options::Multitask(o)) = &l.options else { return Err(mismatch()) };
             let (Some(dqn), Some(ddpg)) = (&o.dqn, &o.ddpg) else {
                 return Err("the multitask-dql options lack DQN's or DDPG's".into());
             };
@@ -271,7 +277,6 @@ pub(super) fn learner_from_proto(
                 ddpg_memory: o.ddpg_memory as usize,
             }))
         }
-        _ => return Err(format!("the learner options are not those of algorithm `{}`", algorithm.name())),
     };
     Ok(GradientSettings { training, algorithm })
 }
