@@ -182,26 +182,29 @@ impl<'e> GradientLearner<'e> {
             return Err(needs_episodes(function, "gradient learners"));
         }
         let invalid = |name, value: String, rule| Err(Error::InvalidSetting { name, value, rule });
+        // Every learner by name, so that a new one is asked what it checks.
         match &settings.algorithm {
-            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) if tasks.len() != 1 => {
-                return invalid(
-                    "tasks",
-                    format!("{} tasks with algorithm {name}", tasks.len()),
-                    "one task per experiment with a gradient learner (train several tasks as several experiments)",
-                );
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => {
+                if tasks.len() != 1 {
+                    return invalid(
+                        "tasks",
+                        format!("{} tasks with algorithm {name}", tasks.len()),
+                        "one task per experiment with a gradient learner (train several tasks as several experiments)",
+                    );
+                }
+                let dqn = matches!(settings.algorithm, GradientAlgorithm::Dqn(_));
+                if dqn != tasks[0].discrete_actions().is_some() {
+                    let [(learner, takes), (instead, has)] = match dqn {
+                        true => [("dqn", "discrete"), ("ddpg", "continuous")],
+                        false => [("ddpg", "continuous"), ("dqn", "discrete")],
+                    };
+                    return Err(Error::WrongActions { learner, takes, task: tasks[0].name(), has, instead });
+                }
             }
-            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_)
-                if matches!(settings.algorithm, GradientAlgorithm::Dqn(_))
-                    != tasks[0].discrete_actions().is_some() =>
-            {
-                let [(learner, takes), (instead, has)] = match settings.algorithm {
-                    GradientAlgorithm::Dqn(_) => [("dqn", "discrete"), ("ddpg", "continuous")],
-                    _ => [("ddpg", "continuous"), ("dqn", "discrete")],
-                };
-                return Err(Error::WrongActions { learner, takes, task: tasks[0].name(), has, instead });
-            }
-            GradientAlgorithm::Multitask(m) if m.ddpg_memory == 0 => {
-                return invalid("memory", "0".into(), "at least 1");
+            GradientAlgorithm::Multitask(m) => {
+                if m.ddpg_memory == 0 {
+                    return invalid("memory", "0".into(), "at least 1");
+                }
             }
             GradientAlgorithm::Transfer(t) => {
                 if tasks.len() < 2 {
@@ -231,7 +234,6 @@ impl<'e> GradientLearner<'e> {
                     return invalid("memory", "0".into(), "at least 1");
                 }
             }
-            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) | GradientAlgorithm::Multitask(_) => {}
         }
         if let Some(layout) = evaluator.layout().tasks.iter().find(|l| l.shape.activation != Activation::Relu)
         {
