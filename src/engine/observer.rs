@@ -21,8 +21,9 @@ use crate::eval::{Evaluation, ObservationStats};
 /// Everything that must handle every kind is generated from this list by a macro given to it:
 /// the [`Event`] enum, [`EventKind`] and its `ALL` here; the log's topics, its reader's events,
 /// their decoding and `RunLog`'s collection and truncation, and the recorder's dispatch. So a
-/// new kind is one entry here, its message in `log.proto` and its section in
-/// `schemas/evolve-log.md`; observers that react to some kinds only name those.
+/// new kind is its entry here, its message in `log.proto` and its section in
+/// `schemas/evolve-log.md`, and, if it carries a type of its own, that type (in `events.rs`) and
+/// its codec (the compiler asks for it); observers that react to some kinds only name those.
 macro_rules! with_events {
     ($then:ident) => {
         $then! {
