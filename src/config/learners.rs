@@ -7,7 +7,7 @@
 //!
 //! `[defaults]` is not checked here: it may hold the keys of several algorithms, each reaching
 //! the experiments it fits. Keys every experiment has (its network and its evaluation) are
-//! not listed. Not here: the values' checks (see `locator` and each family's file).
+//! always taken. Not here: the values' checks (see `locator` and each family's file).
 
 use super::locator::Locator;
 use super::table::SettingsTable;
@@ -19,6 +19,9 @@ use crate::learn::{
 };
 use crate::mfea::{Algorithm, HYBRID_NAME, HybridSettings};
 
+/// The keys every experiment has, whatever its algorithm: its network and its evaluation.
+const EVERY_EXPERIMENT: &[&str] =
+    &["algorithm", "hidden", "activation", "episodes", "max_steps", "test_episodes", "runs"];
 /// The keys of every evolution: the MFEA's, and the unified layout's that only an evolved
 /// genome has.
 const EVOLUTION: &[&str] = &[
@@ -187,10 +190,9 @@ pub(super) fn check_own_keys(
         Family::Hybrid(_) => Learner::Hybrid,
         Family::Gradient(gradient) => Learner::Gradient(&gradient.algorithm),
     };
-    let always = |key: &str| {
-        ["algorithm", "hidden", "activation", "episodes", "max_steps", "test_episodes", "runs"].contains(&key)
-    };
-    let Some(&(key, offset)) = present.iter().find(|(key, _)| !always(key) && !learner.takes(key)) else {
+    let Some(&(key, offset)) =
+        present.iter().find(|(key, _)| !EVERY_EXPERIMENT.contains(key) && !learner.takes(key))
+    else {
         return Ok(());
     };
     let algorithm = learner.name();
@@ -337,9 +339,8 @@ mod tests {
         Learner::every(&mut |learner| {
             taken.extend(keys.iter().copied().filter(|key| learner.takes(key)));
         });
-        let always = ["algorithm", "hidden", "activation", "episodes", "max_steps", "test_episodes", "runs"];
         for key in &keys {
-            assert!(always.contains(key) || taken.contains(key), "no learner takes `{key}`");
+            assert!(EVERY_EXPERIMENT.contains(key) || taken.contains(key), "no learner takes `{key}`");
         }
         for group in [EVOLUTION, AMFEA, SEQUENTIAL, TRAINING, DQN, DDPG, TRANSFER, HYBRID, ACTING] {
             for key in group {
