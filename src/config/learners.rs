@@ -60,8 +60,9 @@ const TRAINING: &[&str] = &[
 ];
 const DQN: &[&str] = &["double_dqn", "exploration", "boltzmann_tau", "q_clip", "epsilon", "epsilon_steps"];
 const DDPG: &[&str] = &["critic_hidden", "actor_warmup", "ou_theta", "ou_sigma", "ou_dt", "clipnorm"];
-/// dql-transfer's own keys; `source` and `freeze` as sequential transfer names them.
-const TRANSFER: &[&str] = &["source_steps", "target_steps", "transfer_layers", "source", "freeze"];
+/// dql-transfer's phases; beside them it takes `source` and `freeze`, as sequential transfer
+/// names them.
+const PHASES: &[&str] = &["source_steps", "target_steps", "transfer_layers"];
 const HYBRID: &[&str] = &[
     "updates_per_generation",
     "memory_per_generation",
@@ -129,7 +130,7 @@ impl Learner<'_> {
             Learner::Gradient(algorithm) => match algorithm {
                 GradientAlgorithm::Dqn(_) => &[TRAINING, DQN],
                 GradientAlgorithm::Ddpg(_) => &[TRAINING, DDPG],
-                GradientAlgorithm::Transfer(_) => &[TRAINING, DQN, DDPG, TRANSFER],
+                GradientAlgorithm::Transfer(_) => &[TRAINING, DQN, DDPG, PHASES, &["source", "freeze"]],
                 // The trunk is the layers the unified layout shares.
                 GradientAlgorithm::Multitask(_) => &[TRAINING, DQN, DDPG, &["shared_layers", "shared_trunk"]],
             },
@@ -142,7 +143,7 @@ impl Learner<'_> {
     fn refusal(&self, key: &str) -> Option<Refusal> {
         match self {
             Learner::Hybrid if ACTING.contains(&key) => Some(Refusal::NeverActs),
-            Learner::Hybrid if TRANSFER[..3].contains(&key) => Some(Refusal::AllTasksAtOnce),
+            Learner::Hybrid if PHASES.contains(&key) => Some(Refusal::AllTasksAtOnce),
             Learner::Gradient(GradientAlgorithm::Transfer(_)) if key == "steps" => {
                 Some(Refusal::PhaseBudgets)
             }
@@ -342,7 +343,7 @@ mod tests {
         for key in &keys {
             assert!(EVERY_EXPERIMENT.contains(key) || taken.contains(key), "no learner takes `{key}`");
         }
-        for group in [EVOLUTION, AMFEA, SEQUENTIAL, TRAINING, DQN, DDPG, TRANSFER, HYBRID, ACTING] {
+        for group in [EVOLUTION, AMFEA, SEQUENTIAL, TRAINING, DQN, DDPG, PHASES, HYBRID, ACTING] {
             for key in group {
                 assert!(keys.contains(key), "`{key}` is listed but no settings table has it");
             }

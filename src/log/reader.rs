@@ -106,16 +106,18 @@ macro_rules! define_reading {
                 $(cut!($keep self.$field, proto::$message, last);)*
             }
 
-            fn into_log(self, path: PathBuf, header: RunHeader, timing: Timing, cut: Option<String>) -> RunLog {
+            /// The log of `reader`'s file, with its timing as read (and cut) and why reading
+            /// stopped early.
+            fn into_log(self, reader: &LogReader, header: RunHeader, timing: Timing, cut: Option<String>) -> RunLog {
                 RunLog {
-                    path,
+                    path: reader.path().to_path_buf(),
                     header,
                     $($field: self.$field,)*
                     clock: timing.clock,
                     placements: timing.placements,
                     wall_seconds: timing.wall_seconds,
                     invocations: timing.invocations,
-                    timing_missing: None,
+                    timing_missing: reader.timing_missing().map(str::to_string),
                     cut,
                 }
             }
@@ -650,8 +652,7 @@ fn read(path: &Path, in_progress: bool, summary: bool) -> Result<RunLog> {
         log.cut_after(last);
         timing.clock.retain(|c| c.generation <= last);
     }
-    let timing_missing = reader.timing_missing().map(str::to_string);
-    Ok(RunLog { timing_missing, ..log.into_log(reader.path().to_path_buf(), header, timing, cut) })
+    Ok(log.into_log(&reader, header, timing, cut))
 }
 
 #[cfg(test)]
