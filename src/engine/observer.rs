@@ -20,10 +20,24 @@ use crate::eval::{Evaluation, ObservationStats};
 ///
 /// Everything that must handle every kind is generated from this list by a macro given to it:
 /// the [`Event`] enum, [`EventKind`] and its `ALL` here; the log's topics, its reader's events,
-/// their decoding and `RunLog`'s collection and truncation, and the recorder's dispatch. So a
-/// new kind is its entry here, its message in `log.proto` and its section in
-/// `schemas/evolve-log.md`, and, if it carries a type of its own, that type (in `events.rs`) and
-/// its codec (the compiler asks for it); observers that react to some kinds only name those.
+/// their decoding and `RunLog`'s collection and truncation, and the recorder's dispatch.
+/// Observers that react to some kinds only name those.
+///
+/// A new kind is three edits: its entry here, its message in `log.proto` and its section in
+/// `schemas/evolve-log.md`, when it is *plain*: its fields are values, its payload is its
+/// message built from them (`Plain`, `proto` are in scope where payloads are built), and its
+/// record is that message as decoded, which a log in progress cuts by the field `by` names:
+///
+/// ```text
+/// /// A checkpoint was written after `generation`.
+/// Checkpoint { generation: u32, bytes: u64 } as { generation, bytes }
+///     => Plain(proto::Checkpoint { generation, bytes }),
+///     record proto::Checkpoint, topic "/checkpoints", message Checkpoint, all checkpoints by generation;
+/// ```
+///
+/// A kind whose record is checked against its run (task indices, gene counts) or carries a type
+/// of its own also has that type (in `events.rs`) and its codec (`log/codec`; the compiler asks
+/// for it).
 macro_rules! with_events {
     ($then:ident) => {
         $then! {
@@ -74,7 +88,7 @@ macro_rules! define_events {
     ($(
         $(#[$doc:meta])*
         $variant:ident $fields:tt as $pattern:tt => $payload:expr,
-            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident $(by $by:ident)?;
     )*) => {
         /// One report of a learner, borrowed from it for the length of the call.
         #[derive(Debug, Clone, Copy)]

@@ -119,7 +119,7 @@ macro_rules! define_topics {
     ($(
         $(#[$doc:meta])*
         $variant:ident $fields:tt as $pattern:tt => $payload:expr,
-            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident $(by $by:ident)?;
     )*) => {
         impl Topic {
             /// The channel's topic.

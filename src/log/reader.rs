@@ -34,7 +34,7 @@ macro_rules! define_reading {
     ($(
         $(#[$doc:meta])*
         $variant:ident $fields:tt as $pattern:tt => $payload:expr,
-            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident $(by $by:ident)?;
     )*) => {
         /// One message of a log, decoded.
         #[derive(Debug, Clone, PartialEq)]
@@ -49,7 +49,7 @@ macro_rules! define_reading {
                 $(EventKind::$variant => {
                     let message = proto::$message::decode(data)
                         .map_err(|e| format!("a damaged {} message: {e}", $topic))?;
-                    LogEvent::$variant(<$record as Decode<proto::$message>>::decode(message, run)?)
+                    LogEvent::$variant(<$record as Decode<proto::$message>>::from_message(message, run)?)
                 })*
             })
         }
@@ -103,7 +103,7 @@ macro_rules! define_reading {
 
             /// Drops what belongs to generations after `last`.
             fn cut_after(&mut self, last: u32) {
-                $(cut!($keep self.$field, proto::$message, last);)*
+                $(cut!($keep self.$field, proto::$message, last $(, by $by)?);)*
             }
 
             /// The log of `reader`'s file, with its timing as read (and cut) and why reading
@@ -143,7 +143,11 @@ macro_rules! cut {
     (all $records:expr, $message:ty, $last:expr) => {
         $records.retain(|r| Decode::<$message>::generation(r).is_none_or(|g| g <= $last))
     };
-    (last $record:expr, $message:ty, $last:expr) => {};
+    // A plain kind: its message's field holds the generation.
+    (all $records:expr, $message:ty, $last:expr, by $by:ident) => {
+        $records.retain(|r| r.$by <= $last)
+    };
+    (last $record:expr, $message:ty, $last:expr $(, by $by:ident)?) => {};
 }
 
 crate::engine::with_events!(define_reading);

@@ -410,10 +410,13 @@ macro_rules! define_recording {
     ($(
         $(#[$doc:meta])*
         $variant:ident $fields:tt as $pattern:tt => $payload:expr,
-            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident;
+            record $record:ty, topic $topic:literal, message $message:ident, $keep:ident $field:ident $(by $by:ident)?;
     )*) => {
         /// An event's message, and the iteration it moves the log's clock to (if it does).
         fn encode_event(event: Event<'_>, held: Option<&mut HeldGenes>) -> (Option<u32>, Vec<u8>) {
+            // What a plain kind's payload is written with, in the list.
+            #[allow(unused_imports)]
+            use super::{codec::Plain, proto};
             match event {
                 $(Event::$variant $pattern => {
                     let payload = $payload;

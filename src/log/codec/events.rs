@@ -31,7 +31,7 @@ impl Encode for (u32, &Evaluation) {
 }
 
 impl Decode<proto::Evaluation> for (u32, Evaluation) {
-    fn decode(e: proto::Evaluation, run: &mut RunShape) -> Result<Self, String> {
+    fn from_message(e: proto::Evaluation, run: &mut RunShape) -> Result<Self, String> {
         let n = e.episode_seeds.len();
         if e.episode_returns.len() != n || e.episode_lengths.len() != n || e.episode_terminated.len() != n {
             return Err(format!(
@@ -107,7 +107,7 @@ impl Encode for MatingEvent {
 }
 
 impl Decode<proto::Mating> for MatingEvent {
-    fn decode(m: proto::Mating, _: &mut RunShape) -> Result<Self, String> {
+    fn from_message(m: proto::Mating, _: &mut RunShape) -> Result<Self, String> {
         Ok(MatingEvent {
             generation: m.generation,
             index: m.index,
@@ -158,7 +158,7 @@ impl Encode for (u32, &[ObservationStats]) {
 
 /// Checked against the observation widths of the run's tasks.
 impl Decode<proto::Observations> for (u32, Vec<ObservationStats>) {
-    fn decode(o: proto::Observations, run: &mut RunShape) -> Result<Self, String> {
+    fn from_message(o: proto::Observations, run: &mut RunShape) -> Result<Self, String> {
         let widths = &run.obs_widths;
         if o.tasks.len() != widths.len() {
             return Err(format!(
@@ -199,7 +199,7 @@ impl Encode for (u32, &RmpMatrices) {
 }
 
 impl Decode<proto::Rmp> for (u32, RmpMatrices) {
-    fn decode(r: proto::Rmp, run: &mut RunShape) -> Result<Self, String> {
+    fn from_message(r: proto::Rmp, run: &mut RunShape) -> Result<Self, String> {
         let tasks = run.tasks;
         let layers = r.layers as usize;
         if layers == 0
@@ -282,7 +282,7 @@ impl Encode for GenerationEvent<'_> {
 }
 
 impl Decode<proto::Generation> for GenerationRecord {
-    fn decode(g: proto::Generation, run: &mut RunShape) -> Result<Self, String> {
+    fn from_message(g: proto::Generation, run: &mut RunShape) -> Result<Self, String> {
         let tasks = run.tasks;
         if g.best_fitness.len() != tasks
             || g.best_genome.len() != tasks
@@ -366,7 +366,7 @@ impl Encode for FinishedEvent {
 }
 
 impl Decode<proto::Finished> for FinishedEvent {
-    fn decode(f: proto::Finished, _: &mut RunShape) -> Result<Self, String> {
+    fn from_message(f: proto::Finished, _: &mut RunShape) -> Result<Self, String> {
         Ok(FinishedEvent {
             generations: f.generations,
             evaluations: f.evaluations,
@@ -409,7 +409,7 @@ impl Encode for (u32, &TrainingEpisode) {
 }
 
 impl Decode<proto::TrainingEpisode> for TrainingEpisode {
-    fn decode(e: proto::TrainingEpisode, _: &mut RunShape) -> Result<Self, String> {
+    fn from_message(e: proto::TrainingEpisode, _: &mut RunShape) -> Result<Self, String> {
         Ok(TrainingEpisode {
             task: e.task as usize,
             index: e.index,
@@ -471,7 +471,7 @@ pub(in crate::log) fn update_record(u: &UpdateEvent) -> UpdateRecord {
 }
 
 impl Decode<proto::Update> for UpdateRecord {
-    fn decode(u: proto::Update, _: &mut RunShape) -> Result<Self, String> {
+    fn from_message(u: proto::Update, _: &mut RunShape) -> Result<Self, String> {
         Ok(update_from(u))
     }
 
@@ -516,7 +516,7 @@ impl Encode for InjectionEvent {
 }
 
 impl Decode<proto::Injection> for InjectionEvent {
-    fn decode(i: proto::Injection, run: &mut RunShape) -> Result<Self, String> {
+    fn from_message(i: proto::Injection, run: &mut RunShape) -> Result<Self, String> {
         let operator = match proto::Operator::try_from(i.operator) {
             Ok(proto::Operator::Migration) => Operator::Migration,
             Ok(proto::Operator::Refinement) => Operator::Refinement,

@@ -101,7 +101,7 @@ impl Encode for GenomeEvent<'_> {
 /// Checked against the run: its gene count (or its task network's weights, for a learner's
 /// genome), its tasks, and genes in [0, 1]; compact genes are rebuilt from those held.
 impl Decode<proto::Genome> for GenomeRecord {
-    fn decode(g: proto::Genome, run: &mut RunShape) -> Result<Self, String> {
+    fn from_message(g: proto::Genome, run: &mut RunShape) -> Result<Self, String> {
         let operator = match proto::Operator::try_from(g.operator) {
             Ok(proto::Operator::Initial) => Operator::Initial,
             Ok(proto::Operator::Crossover) => Operator::Crossover,

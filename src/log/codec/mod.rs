@@ -34,7 +34,7 @@ pub(super) trait Encode {
 
 /// An event's record as the reader decodes it from its message `M`, checked against its run.
 pub(super) trait Decode<M>: Sized {
-    fn decode(message: M, run: &mut RunShape) -> Result<Self, String>;
+    fn from_message(message: M, run: &mut RunShape) -> Result<Self, String>;
 
     /// The generation whose messages it belongs to: a log read in progress keeps those up to its
     /// last complete generation. `None`: kept whatever the cut.
@@ -42,6 +42,30 @@ pub(super) trait Decode<M>: Sized {
 
     /// Drops what a summary of the run does not need (see `read_log_summary`).
     fn summarise(&mut self, _run: &RunShape) {}
+}
+
+/// The payload of a plain kind of event: its protobuf message itself, built in the list's entry
+/// from the event's fields (see `engine::with_events!`). Its record is the message as decoded,
+/// so such a kind needs no codec of its own.
+#[allow(dead_code, reason = "for a plain kind; none of today's kinds is (their records check the run)")]
+pub(super) struct Plain<M>(pub M);
+
+impl<M: prost::Message> Encode for Plain<M> {
+    fn encode(&self, _: Option<&mut HeldGenes>) -> Vec<u8> {
+        self.0.encode_to_vec()
+    }
+}
+
+/// A plain kind's record: the message, unchecked but for its decoding. Its generation, for the
+/// cut of a log in progress, is the field the list's entry names (`by`), not this one's.
+impl<M: prost::Message + Default> Decode<M> for M {
+    fn from_message(message: M, _: &mut RunShape) -> Result<Self, String> {
+        Ok(message)
+    }
+
+    fn generation(&self) -> Option<u32> {
+        None
+    }
 }
 
 /// What decoding a run's messages checks them against, read from its `/run` message, and the
@@ -77,5 +101,26 @@ impl RunShape {
             obs_widths: header.tasks.iter().map(|t| t.obs_dim()).collect(),
             held: HeldGenes::default(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use prost::Message as _;
+
+    use super::*;
+    use crate::log::proto;
+
+    #[test]
+    fn a_plain_kinds_message_reads_back_as_it_was_written() {
+        let message =
+            proto::Divergence { iteration: 3, task: 1, update: 9, quantity: "loss".into(), value: f64::NAN };
+        let bytes = Plain(message.clone()).encode(None);
+        let decoded = proto::Divergence::decode(bytes.as_slice()).unwrap();
+        let record =
+            <proto::Divergence as Decode<_>>::from_message(decoded, &mut RunShape::default()).unwrap();
+        assert_eq!((record.iteration, record.task, record.update), (3, 1, 9));
+        assert_eq!((record.quantity.as_str(), record.value.to_bits()), ("loss", f64::NAN.to_bits()));
+        assert_eq!(record.generation(), None);
     }
 }
