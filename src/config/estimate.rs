@@ -6,7 +6,6 @@
 use super::{AlgorithmSettings, Experiment};
 use crate::Result;
 use crate::env::TaskSpec;
-use crate::learn::GradientAlgorithm;
 
 impl Experiment {
     /// About how many bytes one generation holds at once: the evaluations of its candidates
@@ -36,19 +35,8 @@ impl Experiment {
                 // The replay memory (two observations, an action, a reward and a flag per
                 // transition) and one evaluation's episodes.
                 let obs = self.tasks.iter().map(|t| t.obs_dim() as u64).max().unwrap_or(0);
-                // multitask-dql keeps every task's memory at once.
-                let transitions = match &gradient.algorithm {
-                    GradientAlgorithm::Transfer(t) => gradient.training.memory.max(t.ddpg_memory),
-                    GradientAlgorithm::Multitask(m) => self
-                        .tasks
-                        .iter()
-                        .map(|t| match t.discrete_actions() {
-                            Some(_) => gradient.training.memory,
-                            None => m.ddpg_memory,
-                        })
-                        .sum(),
-                    GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => gradient.training.memory,
-                };
+                let transitions =
+                    gradient.transitions_held(self.tasks.iter().map(|t| t.discrete_actions().is_some()));
                 let memory = (transitions as u64).saturating_mul(4 * (2 * obs + 3));
                 let episodes = (s.episodes as u64).saturating_mul(crate::footprint::EVALUATION_EPISODE_BYTES);
                 return Ok(vec![

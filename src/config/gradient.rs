@@ -3,9 +3,11 @@
 //! exploration and its parameters), DDPG's (`critic_hidden`, `actor_warmup`, the noise,
 //! `clipnorm`) and dql-transfer's phases (`source_steps`, `target_steps`, `transfer_layers`);
 //! and the settings of the learners that train tasks of both action spaces (dql-transfer,
-//! multitask-dql), each learner taking the keys that fit it.
+//! multitask-dql), each learner taking the keys that fit it; and which of them each gradient
+//! learner takes ([`keys_of`], beside how it applies them, so that a learner's keys are written
+//! in one file).
 //!
-//! Not here: whether an experiment may set them (see `load`).
+//! Not here: refusing a key an experiment's learner does not take (see `learners`).
 
 use serde::Deserialize;
 use toml::Spanned;
@@ -14,6 +16,42 @@ use super::locator::Locator;
 use crate::Result;
 use crate::learn::gradient::{DiscreteExploration, TargetUpdate};
 use crate::learn::{DdpgSettings, DqnSettings, GradientAlgorithm, GradientSettings, TransferSettings};
+
+/// The keys every gradient learner shares.
+pub(super) const TRAINING: &[&str] = &[
+    "steps",
+    "memory",
+    "warmup",
+    "batch",
+    "train_interval",
+    "gradient_steps",
+    "eval_every",
+    "log_every",
+    "truncation_is_terminal",
+    "learning_rate",
+    "gamma",
+    "target_update",
+    "huber_delta",
+];
+pub(super) const DQN: &[&str] =
+    &["double_dqn", "exploration", "boltzmann_tau", "q_clip", "epsilon", "epsilon_steps"];
+pub(super) const DDPG: &[&str] =
+    &["critic_hidden", "actor_warmup", "ou_theta", "ou_sigma", "ou_dt", "clipnorm"];
+/// dql-transfer's phases; beside them it takes `source` and `freeze`, as sequential transfer
+/// names them.
+pub(super) const PHASES: &[&str] = &["source_steps", "target_steps", "transfer_layers"];
+
+/// The keys an experiment running `algorithm` may set beyond those every experiment has, in
+/// groups; every learner by name, so that a new one is asked for its keys.
+pub(super) fn keys_of(algorithm: &GradientAlgorithm) -> &'static [&'static [&'static str]] {
+    match algorithm {
+        GradientAlgorithm::Dqn(_) => &[TRAINING, DQN],
+        GradientAlgorithm::Ddpg(_) => &[TRAINING, DDPG],
+        GradientAlgorithm::Transfer(_) => &[TRAINING, DQN, DDPG, PHASES, &["source", "freeze"]],
+        // The trunk is the layers the unified layout shares.
+        GradientAlgorithm::Multitask(_) => &[TRAINING, DQN, DDPG, &["shared_layers", "shared_trunk"]],
+    }
+}
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -9,6 +9,7 @@
 //! the experiments it fits. Keys every experiment has (its network and its evaluation) are
 //! always taken. Not here: the values' checks (see `locator` and each family's file).
 
+use super::gradient::{self, DDPG, DQN, PHASES, TRAINING};
 use super::locator::Locator;
 use super::table::SettingsTable;
 use super::{AlgorithmSettings, Draft, Family};
@@ -42,27 +43,6 @@ const EVOLUTION: &[&str] = &[
 ];
 const AMFEA: &[&str] = &["rmp_bounds", "rmp_raise", "rmp_lower", "within_task"];
 const SEQUENTIAL: &[&str] = &["source", "source_share", "freeze"];
-/// The keys every gradient learner shares.
-const TRAINING: &[&str] = &[
-    "steps",
-    "memory",
-    "warmup",
-    "batch",
-    "train_interval",
-    "gradient_steps",
-    "eval_every",
-    "log_every",
-    "truncation_is_terminal",
-    "learning_rate",
-    "gamma",
-    "target_update",
-    "huber_delta",
-];
-const DQN: &[&str] = &["double_dqn", "exploration", "boltzmann_tau", "q_clip", "epsilon", "epsilon_steps"];
-const DDPG: &[&str] = &["critic_hidden", "actor_warmup", "ou_theta", "ou_sigma", "ou_dt", "clipnorm"];
-/// dql-transfer's phases; beside them it takes `source` and `freeze`, as sequential transfer
-/// names them.
-const PHASES: &[&str] = &["source_steps", "target_steps", "transfer_layers"];
 const HYBRID: &[&str] = &[
     "updates_per_generation",
     "memory_per_generation",
@@ -127,13 +107,7 @@ impl Learner<'_> {
                 Algorithm::SequentialTransfer(_) => &[EVOLUTION, SEQUENTIAL],
             },
             Learner::Hybrid => &[EVOLUTION, HYBRID, &["shared_trunk"], TRAINING, DQN, DDPG],
-            Learner::Gradient(algorithm) => match algorithm {
-                GradientAlgorithm::Dqn(_) => &[TRAINING, DQN],
-                GradientAlgorithm::Ddpg(_) => &[TRAINING, DDPG],
-                GradientAlgorithm::Transfer(_) => &[TRAINING, DQN, DDPG, PHASES, &["source", "freeze"]],
-                // The trunk is the layers the unified layout shares.
-                GradientAlgorithm::Multitask(_) => &[TRAINING, DQN, DDPG, &["shared_layers", "shared_trunk"]],
-            },
+            Learner::Gradient(algorithm) => gradient::keys_of(algorithm),
         };
         groups.iter().any(|group| group.contains(&key)) && self.refusal(key).is_none()
     }

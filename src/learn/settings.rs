@@ -211,6 +211,20 @@ impl GradientSettings {
         Self { training: TrainingSettings { memory, ..TrainingSettings::default() }, algorithm }
     }
 
+    /// The most replay-memory transitions a run holds at once, its tasks' action spaces given in
+    /// order (`true`: discrete): one task's memory, the larger of the two for `dql-transfer`'s
+    /// phases, and every task's for `multitask-dql`, which trains them all at once.
+    pub fn transitions_held(&self, discrete: impl IntoIterator<Item = bool>) -> usize {
+        let memory = self.training.memory;
+        match &self.algorithm {
+            GradientAlgorithm::Dqn(_) | GradientAlgorithm::Ddpg(_) => memory,
+            GradientAlgorithm::Transfer(t) => memory.max(t.ddpg_memory),
+            GradientAlgorithm::Multitask(m) => {
+                discrete.into_iter().map(|discrete| if discrete { memory } else { m.ddpg_memory }).sum()
+            }
+        }
+    }
+
     /// The phases of a run of `tasks` tasks: one for DQN and DDPG; the source's, then each
     /// target's in task order for `dql-transfer`; one per task, all at once, for
     /// `multitask-dql`.
