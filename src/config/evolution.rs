@@ -1,9 +1,11 @@
 //! The keys of the evolutionary algorithms: the MFEA's (population, budget, rmp, operators,
 //! initial evaluation, selection, observation normalisation), `algorithm` itself, and the options of A-MFEA
 //! (`rmp_bounds`, `rmp_raise`, `rmp_lower`, `within_task`) and of sequential transfer
-//! (`source`, `source_share`, `freeze`; dql-transfer shares `source` and `freeze`).
+//! (`source`, `source_share`, `freeze`; dql-transfer shares `source` and `freeze`); and which
+//! of them each algorithm takes (`keys_of`, beside how they are applied, so that an
+//! algorithm's keys are written in one file).
 //!
-//! Not here: whether an experiment may set them (see `load`).
+//! Not here: refusing a key an experiment's algorithm does not take (see `learners`).
 
 use serde::Deserialize;
 use toml::Spanned;
@@ -16,6 +18,37 @@ use crate::mfea::{
     Algorithm, HYBRID_NAME, HybridSettings, InitialEvaluation, MAX_POPULATION, Observations, Operators,
     Selection,
 };
+
+/// The keys of every evolution: the MFEA's, and the unified layout's that only an evolved
+/// genome has.
+pub(super) const EVOLUTION: &[&str] = &[
+    "population",
+    "generations",
+    "max_evaluations",
+    "rmp",
+    "sbx_eta",
+    "pm_eta",
+    "pm_prob",
+    "initial_evaluation",
+    "selection",
+    "operators",
+    "normalise_observations",
+    "observation_clip",
+    "weight_range",
+    "shared_layers",
+];
+pub(super) const AMFEA: &[&str] = &["rmp_bounds", "rmp_raise", "rmp_lower", "within_task"];
+pub(super) const SEQUENTIAL: &[&str] = &["source", "source_share", "freeze"];
+
+/// The keys an experiment running `algorithm` may set beyond those every experiment has, in
+/// groups; every algorithm by name, so that a new one is asked for its keys.
+pub(super) fn keys_of(algorithm: &Algorithm) -> &'static [&'static [&'static str]] {
+    match algorithm {
+        Algorithm::Mfea | Algorithm::Mfea2 => &[EVOLUTION],
+        Algorithm::Amfea(_) => &[EVOLUTION, AMFEA],
+        Algorithm::SequentialTransfer(_) => &[EVOLUTION, SEQUENTIAL],
+    }
+}
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -4,7 +4,7 @@
 //! `clipnorm`) and dql-transfer's phases (`source_steps`, `target_steps`, `transfer_layers`);
 //! and the settings of the learners that train tasks of both action spaces (dql-transfer,
 //! multitask-dql), each learner taking the keys that fit it; and which of them each gradient
-//! learner takes ([`keys_of`], beside how it applies them, so that a learner's keys are written
+//! learner takes (`keys_of`, beside how it applies them, so that a learner's keys are written
 //! in one file).
 //!
 //! Not here: refusing a key an experiment's learner does not take (see `learners`).

@@ -9,6 +9,7 @@
 //! the experiments it fits. Keys every experiment has (its network and its evaluation) are
 //! always taken. Not here: the values' checks (see `locator` and each family's file).
 
+use super::evolution::{self, EVOLUTION};
 use super::gradient::{self, DDPG, DQN, PHASES, TRAINING};
 use super::locator::Locator;
 use super::table::SettingsTable;
@@ -23,26 +24,6 @@ use crate::mfea::{Algorithm, HYBRID_NAME, HybridSettings};
 /// The keys every experiment has, whatever its algorithm: its network and its evaluation.
 const EVERY_EXPERIMENT: &[&str] =
     &["algorithm", "hidden", "activation", "episodes", "max_steps", "test_episodes", "runs"];
-/// The keys of every evolution: the MFEA's, and the unified layout's that only an evolved
-/// genome has.
-const EVOLUTION: &[&str] = &[
-    "population",
-    "generations",
-    "max_evaluations",
-    "rmp",
-    "sbx_eta",
-    "pm_eta",
-    "pm_prob",
-    "initial_evaluation",
-    "selection",
-    "operators",
-    "normalise_observations",
-    "observation_clip",
-    "weight_range",
-    "shared_layers",
-];
-const AMFEA: &[&str] = &["rmp_bounds", "rmp_raise", "rmp_lower", "within_task"];
-const SEQUENTIAL: &[&str] = &["source", "source_share", "freeze"];
 const HYBRID: &[&str] = &[
     "updates_per_generation",
     "memory_per_generation",
@@ -101,11 +82,7 @@ impl Learner<'_> {
     /// experiment has): every learner's keys, listed once, by variant.
     fn takes(&self, key: &str) -> bool {
         let groups: &[&[&str]] = match self {
-            Learner::Evolution(algorithm) => match algorithm {
-                Algorithm::Mfea | Algorithm::Mfea2 => &[EVOLUTION],
-                Algorithm::Amfea(_) => &[EVOLUTION, AMFEA],
-                Algorithm::SequentialTransfer(_) => &[EVOLUTION, SEQUENTIAL],
-            },
+            Learner::Evolution(algorithm) => evolution::keys_of(algorithm),
             Learner::Hybrid => &[EVOLUTION, HYBRID, &["shared_trunk"], TRAINING, DQN, DDPG],
             Learner::Gradient(algorithm) => gradient::keys_of(algorithm),
         };
@@ -305,6 +282,7 @@ pub(super) fn hybrid_settings(
 
 #[cfg(test)]
 mod tests {
+    use super::super::evolution::{AMFEA, SEQUENTIAL};
     use super::*;
 
     #[test]

@@ -24,13 +24,17 @@ impl RunHeader {
         // written before the options moved into the variants.
         let amfea = match s.mfea().map(|mfea| mfea.algorithm) {
             Some(Algorithm::Amfea(options)) => Some(options),
-            _ => None,
+            Some(Algorithm::Mfea | Algorithm::Mfea2 | Algorithm::SequentialTransfer(_)) | None => None,
         };
         let sequential = match s.mfea() {
             Some(mfea @ MfeaSettings { algorithm: Algorithm::SequentialTransfer(options), .. }) => {
                 Some((*options, Schedule::new(mfea, options, self.tasks.len())?))
             }
-            _ => None,
+            Some(MfeaSettings {
+                algorithm: Algorithm::Mfea | Algorithm::Mfea2 | Algorithm::Amfea(_),
+                ..
+            })
+            | None => None,
         };
         let range =
             |r: &crate::policy::GeneRange| proto::GeneRange { start: r.start as u32, end: r.end as u32 };
@@ -196,7 +200,8 @@ impl RunHeader {
                 source_share: Some(algorithm.source_share),
                 freeze: algorithm.freeze,
             }),
-            other => other,
+            // Every algorithm by name: one with options of its own is asked to read them.
+            Algorithm::Mfea | Algorithm::Mfea2 => kind,
         };
         let mfea = || -> std::result::Result<MfeaSettings, String> {
             Ok(MfeaSettings {
