@@ -1,6 +1,7 @@
-//! Which settings keys each learner takes, and the settings of the learners made of several
-//! families' keys (dql-transfer, multitask-dql, mfea-dql: DQN's and DDPG's keys each to the
-//! learner they fit). This is the one authority on whether a key of an experiment's own table
+//! Whether a learner takes a settings key (each family's file lists its learners' keys beside
+//! how they apply, `keys_of`; mfea-dql's are here), and the settings of the learners made of
+//! several families' keys (dql-transfer, multitask-dql, mfea-dql: DQN's and DDPG's keys each
+//! to the learner they fit). This is the one authority on whether a key of an experiment's own table
 //! applies to the algorithm it runs, and on who takes a key it refuses: every refusal of a key
 //! for not applying is made here, worded from the same table, so no error message lists
 //! algorithm names by hand and none can disagree with what is accepted.
@@ -79,7 +80,7 @@ impl Learner<'_> {
     }
 
     /// Whether an experiment running it may set `key` in its own table (beyond the keys every
-    /// experiment has): every learner's keys, listed once, by variant.
+    /// experiment has): the groups its family's file gives it, and mfea-dql's.
     fn takes(&self, key: &str) -> bool {
         let groups: &[&[&str]] = match self {
             Learner::Evolution(algorithm) => evolution::keys_of(algorithm),

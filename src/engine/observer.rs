@@ -23,10 +23,10 @@ use crate::eval::{Evaluation, ObservationStats};
 /// their decoding and `RunLog`'s collection and truncation, and the recorder's dispatch.
 /// Observers that react to some kinds only name those.
 ///
-/// A new kind is three edits: its entry here, its message in `log.proto` and its section in
-/// `schemas/evolve-log.md`, when it is *plain*: its fields are values, its payload is its
-/// message built from them (`Plain`, `proto` are in scope where payloads are built), and its
-/// record is that message as decoded, which a log in progress cuts by the field `by` names:
+/// A *plain* kind is three edits: its entry here, its message in `log.proto` and its row in
+/// `schemas/evolve-log.md`. Its fields are values, its payload is its message built from them
+/// (`Plain` and `proto` are in scope where payloads are built), and its record is that message
+/// as decoded, which a log in progress cuts by the field `by` names:
 ///
 /// ```text
 /// /// A checkpoint was written after `generation`.

@@ -47,7 +47,7 @@ pub(super) trait Decode<M>: Sized {
 /// The payload of a plain kind of event: its protobuf message itself, built in the list's entry
 /// from the event's fields (see `engine::with_events!`). Its record is the message as decoded,
 /// so such a kind needs no codec of its own.
-#[allow(dead_code, reason = "for a plain kind; none of today's kinds is (their records check the run)")]
+#[allow(dead_code, reason = "only a plain kind's entry builds one; today's kinds check their records")]
 pub(super) struct Plain<M>(pub M);
 
 impl<M: prost::Message> Encode for Plain<M> {
@@ -57,7 +57,7 @@ impl<M: prost::Message> Encode for Plain<M> {
 }
 
 /// A plain kind's record: the message, unchecked but for its decoding. Its generation, for the
-/// cut of a log in progress, is the field the list's entry names (`by`), not this one's.
+/// cut of a log in progress, is the field the list's entry names (`by`), not this method's.
 impl<M: prost::Message + Default> Decode<M> for M {
     fn from_message(message: M, _: &mut RunShape) -> Result<Self, String> {
         Ok(message)
