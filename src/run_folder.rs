@@ -14,18 +14,23 @@ pub const LOG: &str = "evolve.mcap";
 /// it comes from (a pipeline file, a log): 1 to 100 ASCII letters, digits, `-`, `_` or `.`, not
 /// starting with `.`. So no name holds a separator, `..`, a control character or anything a
 /// file system reads otherwise, and none leads outside the folder it is joined to.
-pub fn check_portable(name: &str) -> Result<(), String> {
+pub fn check_portable(name: &str) -> Result<(), UnportableName> {
     let portable = !name.is_empty()
         && name.len() <= 100
         && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
         && !name.starts_with('.');
     match portable {
         true => Ok(()),
-        false => Err(format!(
-            "must be 1 to 100 letters, digits, `-`, `_` or `.` (not first), got `{}`",
-            name.escape_debug()
-        )),
+        false => Err(UnportableName { name: name.to_string() }),
     }
+}
+
+/// A name [`check_portable`] refuses; it says the rule, for the caller to put after the name's
+/// key or place.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("must be 1 to 100 letters, digits, `-`, `_` or `.` (not first), got `{}`", .name.escape_debug())]
+pub struct UnportableName {
+    pub name: String,
 }
 
 /// A text (a task's name) as part of a file name: each separator (`/`, `\\`), `:` and control

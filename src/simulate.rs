@@ -112,11 +112,21 @@ struct ResponseLine<'a> {
     steps: &'a [SimulatedStep],
 }
 
-/// Parses one input line; the message names the field that is wrong.
-pub fn parse_trajectory(line: &str) -> std::result::Result<Trajectory, String> {
-    let request: RequestLine = serde_json::from_str(line).map_err(|e| e.to_string())?;
-    fn field(name: &'static str) -> impl Fn(Error) -> String {
-        move |e| format!("field `{name}`: {e}")
+/// Why an input line is not a trajectory: it is not a JSON object of the line's fields, or one
+/// field is wrong (named as the line writes it, `actions[3]`).
+#[derive(Debug, thiserror::Error)]
+pub enum BadTrajectory {
+    #[error("{0}")]
+    Json(#[from] serde_json::Error),
+    #[error("field `{field}`: {reason}")]
+    Field { field: String, reason: String },
+}
+
+/// Parses one input line.
+pub fn parse_trajectory(line: &str) -> std::result::Result<Trajectory, BadTrajectory> {
+    let request: RequestLine = serde_json::from_str(line)?;
+    fn field(name: &'static str) -> impl Fn(Error) -> BadTrajectory {
+        move |e| BadTrajectory::Field { field: name.to_string(), reason: e.to_string() }
     }
     let base = TaskSpec::parse(&request.env).map_err(field("env"))?;
     let mut overrides = base.overrides().to_vec();
@@ -128,12 +138,13 @@ pub fn parse_trajectory(line: &str) -> std::result::Result<Trajectory, String> {
         .iter()
         .enumerate()
         .map(|(i, number)| {
-            parse_action(kind, number).map_err(|reason| format!("field `actions[{i}]`: {reason}"))
+            parse_action(kind, number)
+                .map_err(|e| BadTrajectory::Field { field: format!("actions[{i}]"), reason: e.to_string() })
         })
         .collect::<std::result::Result<Vec<_>, _>>()?;
     check_state(kind, &request.initial_state).map_err(field("initial_state"))?;
     if request.max_steps == Some(0) {
-        return Err("field `max_steps`: must be at least 1".to_string());
+        return Err(BadTrajectory::Field { field: "max_steps".into(), reason: "must be at least 1".into() });
     }
     Ok(Trajectory {
         traj_id: request.traj_id,
@@ -144,7 +155,7 @@ pub fn parse_trajectory(line: &str) -> std::result::Result<Trajectory, String> {
     })
 }
 
-fn parse_action(kind: EnvKind, number: &serde_json::Number) -> std::result::Result<Action, String> {
+fn parse_action(kind: EnvKind, number: &serde_json::Number) -> Result<Action> {
     // Anything that is not a small non-negative integer reaches checked_action as a float, whose
     // refusal message names the environment's action space.
     let action = match number.as_u64() {
@@ -153,7 +164,7 @@ fn parse_action(kind: EnvKind, number: &serde_json::Number) -> std::result::Resu
         }
         _ => Action::Continuous(number.as_f64().unwrap_or(f64::NAN)),
     };
-    checked_action(kind, action).map_err(|e| e.to_string())
+    checked_action(kind, action)
 }
 
 /// What a run of [`simulate_lines`] did.
@@ -178,7 +189,7 @@ pub fn simulate_lines(input: impl BufRead, source_name: &str, mut output: impl W
         if line.trim().is_empty() {
             continue;
         }
-        let trajectory = parse_trajectory(&line).map_err(line_error)?;
+        let trajectory = parse_trajectory(&line).map_err(|e| line_error(e.to_string()))?;
         let steps = simulate(&trajectory).map_err(|e| line_error(e.to_string()))?;
         let encoded = serde_json::to_string(&ResponseLine { traj_id: &trajectory.traj_id, steps: &steps })
             .expect("steps hold only finite numbers");

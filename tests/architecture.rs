@@ -1,6 +1,8 @@
 //! The architecture document's promises, checked against the code: the layers of `src/` as
 //! `docs/architecture.md` declares them, and no `crate::` path that points up that order. A new
-//! top-level module must take its place in the document before this passes.
+//! top-level module must take its place in the document before this passes. Also the rules the
+//! document states for the code as a whole: no catch-all over events, no circle of files in a
+//! folder, no public function whose error is a `String`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -417,4 +419,48 @@ fn every_path_the_architecture_document_names_exists() {
     assert!(checked > 50, "only {checked} paths found: is the document's format what this test reads?");
     assert!(missing.is_empty(), "docs/architecture.md names what does not exist: {missing:?}");
     assert_eq!(expand_braces("a/{b,c}.rs"), ["a/b.rs", "a/c.rs"]);
+}
+
+/// The lines of `code` where a `pub fn` (not `pub(crate)` or narrower) returns an error that
+/// is a `String`.
+fn public_string_errors(code: &str) -> Vec<usize> {
+    let mut found = Vec::new();
+    for (at, _) in code.match_indices("pub fn ") {
+        if code[..at].ends_with(|c: char| c.is_alphanumeric() || c == '_') {
+            continue;
+        }
+        let rest = &code[at..];
+        let end = rest.find(['{', ';']).unwrap_or(rest.len());
+        let signature: String = rest[..end].split_whitespace().collect::<Vec<_>>().join(" ");
+        if signature.split_once("->").is_some_and(|(_, returned)| returned.trim_end().ends_with(", String>"))
+        {
+            found.push(code[..at].matches('\n').count() + 1);
+        }
+    }
+    found
+}
+
+#[test]
+fn no_public_function_of_the_library_gives_its_error_as_a_string() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let found: Vec<String> = files
+        .iter()
+        // The binary is the `anyhow` edge, not the library.
+        .filter(|file| !file.starts_with(src.join("cli")) && !file.ends_with("main.rs"))
+        .flat_map(|file| {
+            let code = code_only(&std::fs::read_to_string(file).unwrap());
+            let shown = file.strip_prefix(root).unwrap().display().to_string();
+            public_string_errors(&code).into_iter().map(move |line| format!("{shown}:{line}"))
+        })
+        .collect();
+    assert!(
+        found.is_empty(),
+        "a public function whose error is a String (give it a type, or narrow it):\n{}",
+        found.join("\n")
+    );
+    let sample = "pub fn a() -> Result<u8, String> {}\npub(crate) fn b() -> Result<(), String> {}\npub fn c(\n    x: u8,\n) -> std::result::Result<Vec<u8>, String>;\npub fn d() -> Result<String> {}\n";
+    assert_eq!(public_string_errors(sample), [1, 3]);
 }

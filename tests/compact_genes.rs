@@ -146,11 +146,12 @@ fn a_run_resumed_without_or_with_the_flag_keeps_the_encoding_its_log_started_wit
 
 #[test]
 fn a_compact_genome_that_refers_to_genes_not_held_is_a_clear_error() {
-    use mfea_rl::log::{CompactGenes, HeldGenes};
+    use mfea_rl::log::{BadCompactGenes, CompactGenes, HeldGenes};
     let mut held = HeldGenes::default();
     held.hold_population([(3, [0.5, 0.5, 0.5].as_slice())]);
     let dangling =
         CompactGenes { base: 2, sibling: false, positions: vec![], values: vec![], residual: vec![] };
     let error = held.decode(7, &[2], &dangling).unwrap_err();
-    assert!(error.contains("refer to genome 2, whose genes are not held"), "{error}");
+    assert_eq!(error, BadCompactGenes::NotHeld { genome: 7, other: 2 });
+    assert!(error.to_string().contains("refer to genome 2, whose genes are not held"), "{error}");
 }

@@ -102,55 +102,77 @@ impl HeldGenes {
         best.filter(|(bytes, _)| bytes + 16 < 8 * genes.len()).map(|(_, compact)| compact)
     }
 
-    /// The genes `compact` stands for, in a genome with `parents`; why not, for a reference to
+    /// The genes `compact` stands for, in genome `id` with `parents`; why not, for a reference to
     /// genes not held or a position out of range.
-    pub fn decode(&self, id: u64, parents: &[u64], compact: &CompactGenes) -> Result<Vec<f64>, String> {
-        let held = |other: u64| {
-            self.genes.get(&other).ok_or_else(|| {
-                format!("genome {id}'s compact genes refer to genome {other}, whose genes are not held at that point")
-            })
-        };
+    pub fn decode(
+        &self,
+        id: u64,
+        parents: &[u64],
+        compact: &CompactGenes,
+    ) -> Result<Vec<f64>, BadCompactGenes> {
+        let held = |other: u64| self.genes.get(&other).ok_or(BadCompactGenes::NotHeld { genome: id, other });
         let base = held(compact.base)?;
         let mut genes = if compact.sibling {
             let [a, b] = parents else {
-                return Err(format!(
-                    "genome {id}'s genes are a sibling prediction, but it has {} parents",
-                    parents.len()
-                ));
+                return Err(BadCompactGenes::SiblingParents { genome: id, parents: parents.len() });
             };
             let (a, b) = (held(*a)?, held(*b)?);
             if a.len() != base.len() || b.len() != base.len() {
-                return Err(format!("genome {id}'s parents and sibling have genes of different lengths"));
+                return Err(BadCompactGenes::SiblingLengths { genome: id });
             }
             if compact.residual.len() != base.len() {
-                return Err(format!(
-                    "genome {id}'s sibling residual has {} values for {} genes",
-                    compact.residual.len(),
-                    base.len()
-                ));
+                return Err(BadCompactGenes::ResidualLength {
+                    genome: id,
+                    residual: compact.residual.len(),
+                    genes: base.len(),
+                });
             }
             let predicted = sibling_prediction(a, b, base);
             predicted.iter().zip(&compact.residual).map(|(p, r)| f64::from_bits(p.to_bits() ^ r)).collect()
         } else if !compact.residual.is_empty() {
-            return Err(format!("genome {id}'s compact genes have a residual but no sibling"));
+            return Err(BadCompactGenes::ResidualWithoutSibling { genome: id });
         } else {
             base.clone()
         };
         if compact.positions.len() != compact.values.len() {
-            return Err(format!(
-                "genome {id}'s compact genes have {} positions and {} values",
-                compact.positions.len(),
-                compact.values.len()
-            ));
+            return Err(BadCompactGenes::PositionsAndValues {
+                genome: id,
+                positions: compact.positions.len(),
+                values: compact.values.len(),
+            });
         }
+        let count = genes.len();
         for (&position, &value) in compact.positions.iter().zip(&compact.values) {
-            let slot = genes.get_mut(position as usize).ok_or_else(|| {
-                format!("genome {id}'s compact genes set gene {position} of {}", base.len())
+            let slot = genes.get_mut(position as usize).ok_or(BadCompactGenes::PositionOutOfRange {
+                genome: id,
+                position,
+                genes: count,
             })?;
             *slot = value;
         }
         Ok(genes)
     }
+}
+
+/// Why a genome's compact genes cannot be rebuilt from the genes held: its log is damaged.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BadCompactGenes {
+    #[error(
+        "genome {genome}'s compact genes refer to genome {other}, whose genes are not held at that point"
+    )]
+    NotHeld { genome: u64, other: u64 },
+    #[error("genome {genome}'s genes are a sibling prediction, but it has {parents} parents")]
+    SiblingParents { genome: u64, parents: usize },
+    #[error("genome {genome}'s parents and sibling have genes of different lengths")]
+    SiblingLengths { genome: u64 },
+    #[error("genome {genome}'s sibling residual has {residual} values for {genes} genes")]
+    ResidualLength { genome: u64, residual: usize, genes: usize },
+    #[error("genome {genome}'s compact genes have a residual but no sibling")]
+    ResidualWithoutSibling { genome: u64 },
+    #[error("genome {genome}'s compact genes have {positions} positions and {values} values")]
+    PositionsAndValues { genome: u64, positions: usize, values: usize },
+    #[error("genome {genome}'s compact genes set gene {position} of {genes}")]
+    PositionOutOfRange { genome: u64, position: u32, genes: usize },
 }
 
 /// The second SBX child of parents `a` and `b` whose first child is `c`, gene by gene in binary64
@@ -221,15 +243,23 @@ mod tests {
         held.keep_survivors([1]);
         let compact =
             CompactGenes { base: 5, sibling: false, positions: vec![], values: vec![], residual: vec![] };
-        assert!(held.decode(6, &[5], &compact).unwrap_err().contains("refer to genome 5"));
+        let error = held.decode(6, &[5], &compact).unwrap_err();
+        assert_eq!(error, BadCompactGenes::NotHeld { genome: 6, other: 5 });
+        assert!(error.to_string().contains("refer to genome 5"), "{error}");
         let out_of_range =
             CompactGenes { base: 1, sibling: false, positions: vec![2], values: vec![0.1], residual: vec![] };
-        assert!(held.decode(6, &[1], &out_of_range).unwrap_err().contains("set gene 2 of 2"));
+        let error = held.decode(6, &[1], &out_of_range).unwrap_err();
+        assert_eq!(error, BadCompactGenes::PositionOutOfRange { genome: 6, position: 2, genes: 2 });
+        assert!(error.to_string().contains("set gene 2 of 2"), "{error}");
         let no_parents =
             CompactGenes { base: 1, sibling: true, positions: vec![], values: vec![], residual: vec![0; 2] };
-        assert!(held.decode(6, &[1], &no_parents).unwrap_err().contains("has 1 parents"));
+        let error = held.decode(6, &[1], &no_parents).unwrap_err();
+        assert_eq!(error, BadCompactGenes::SiblingParents { genome: 6, parents: 1 });
+        assert!(error.to_string().contains("has 1 parents"), "{error}");
         let short =
             CompactGenes { base: 1, sibling: true, positions: vec![], values: vec![], residual: vec![0] };
-        assert!(held.decode(6, &[1, 1], &short).unwrap_err().contains("residual has 1 values for 2 genes"));
+        let error = held.decode(6, &[1, 1], &short).unwrap_err();
+        assert_eq!(error, BadCompactGenes::ResidualLength { genome: 6, residual: 1, genes: 2 });
+        assert!(error.to_string().contains("residual has 1 values for 2 genes"), "{error}");
     }
 }

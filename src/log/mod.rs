@@ -34,7 +34,7 @@ pub mod proto {
     include!(concat!(env!("OUT_DIR"), "/mfea_rl.v1.rs"));
 }
 
-pub use genes::{CompactGenes, HeldGenes, sibling_prediction};
+pub use genes::{BadCompactGenes, CompactGenes, HeldGenes, sibling_prediction};
 pub use header::RunHeader;
 pub use provenance::{
     COMMIT, Invocation, Kept, Provenance, ProvenanceFile, Timing, file_sha256, kept_provenance,

@@ -154,7 +154,7 @@ fn epoch_seconds(date: &str) -> Option<f64> {
 impl Provenance {
     /// Reads a provenance file; `Err` says why it cannot be used. A last line cut in two (a run
     /// killed while appending it) is passed over.
-    pub fn read(path: &Path) -> std::result::Result<Self, String> {
+    pub(super) fn read(path: &Path) -> std::result::Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
         let mut lines = text.split_inclusive('\n').enumerate().peekable();
         let mut found: Option<Self> = None;

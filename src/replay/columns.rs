@@ -14,7 +14,7 @@ use arrow_array::{Array, ArrayRef, RecordBatch};
 use arrow_schema::DataType;
 
 /// A column of a batch by name, or why not.
-pub fn column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef, String> {
+pub(crate) fn column<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ArrayRef, String> {
     batch.column_by_name(name).ok_or_else(|| format!("no column `{name}`"))
 }
 
@@ -103,7 +103,7 @@ pub(crate) fn naturals(name: &str, column: &dyn Array) -> Result<Vec<Option<u64>
 }
 
 /// A number column's values (`None` for a null) from `f64` or `f32` (widened exactly).
-pub fn numbers(name: &str, column: &dyn Array) -> Result<Vec<Option<f64>>, String> {
+pub(crate) fn numbers(name: &str, column: &dyn Array) -> Result<Vec<Option<f64>>, String> {
     match column.data_type() {
         DataType::Float64 => Ok(column.as_primitive::<Float64Type>().iter().collect()),
         DataType::Float32 => {
@@ -114,7 +114,7 @@ pub fn numbers(name: &str, column: &dyn Array) -> Result<Vec<Option<f64>>, Strin
 }
 
 /// The values of a column that must hold one in every row.
-pub fn required<T>(name: &str, values: Vec<Option<T>>) -> Result<Vec<T>, String> {
+pub(crate) fn required<T>(name: &str, values: Vec<Option<T>>) -> Result<Vec<T>, String> {
     values
         .into_iter()
         .enumerate()

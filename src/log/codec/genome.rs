@@ -132,7 +132,8 @@ impl Decode<proto::Genome> for GenomeRecord {
                 values: c.values,
                 residual: c.residual,
             };
-            genome.genes = run.held.decode(genome.id, &genome.parents, &compact)?;
+            genome.genes =
+                run.held.decode(genome.id, &genome.parents, &compact).map_err(|e| e.to_string())?;
         }
         let genes_fit = genome.genes.len() == run.dimension
             || (run.mixed && genome.genes.is_empty() && !genome.weights.is_empty());

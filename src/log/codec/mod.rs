@@ -84,7 +84,7 @@ pub(super) struct RunShape {
 }
 
 impl RunShape {
-    pub fn of(header: &RunHeader) -> Result<Self, String> {
+    pub(super) fn of(header: &RunHeader) -> Result<Self, String> {
         let layout = header.experiment().layout().map_err(|e| format!("its /run message: {e}"))?;
         // A learner's genomes are its task network's weights instead of genes.
         let learned = || layout.tasks.iter().map(|t| t.shape.layer_params().iter().sum()).collect();
