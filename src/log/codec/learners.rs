@@ -66,7 +66,8 @@ impl From<&GradientSettings> for proto::Learner {
                 )
             }
             GradientAlgorithm::Transfer(transfer) => {
-                let (u, d) = (&transfer.dqn.update, &transfer.ddpg.update);
+                let u = &transfer.dqn.update;
+                let (ddpg_learning_rate, ddpg_gamma, ddpg_huber_delta) = ddpg_rates(&transfer.ddpg);
                 let options = proto::TransferOptions {
                     source: transfer.source as u32,
                     source_steps: transfer.source_steps,
@@ -76,22 +77,23 @@ impl From<&GradientSettings> for proto::Learner {
                     dqn: Some(proto::DqnOptions::from(&transfer.dqn)),
                     ddpg: Some(proto::DdpgOptions::from(&transfer.ddpg)),
                     ddpg_memory: transfer.ddpg_memory as u64,
-                    ddpg_learning_rate: d.critic_adam.learning_rate as f64,
-                    ddpg_gamma: d.gamma as f64,
-                    ddpg_huber_delta: d.huber_delta as f64,
+                    ddpg_learning_rate,
+                    ddpg_gamma,
+                    ddpg_huber_delta,
                 };
                 (u.adam.learning_rate, u.gamma, u.huber_delta, Options::Transfer(options))
             }
             GradientAlgorithm::Multitask(m) => {
-                let (u, d) = (&m.dqn.update, &m.ddpg.update);
+                let u = &m.dqn.update;
+                let (ddpg_learning_rate, ddpg_gamma, ddpg_huber_delta) = ddpg_rates(&m.ddpg);
                 let options = proto::MultitaskOptions {
                     shared_trunk: m.shared_trunk,
                     dqn: Some(proto::DqnOptions::from(&m.dqn)),
                     ddpg: Some(proto::DdpgOptions::from(&m.ddpg)),
                     ddpg_memory: m.ddpg_memory as u64,
-                    ddpg_learning_rate: d.critic_adam.learning_rate as f64,
-                    ddpg_gamma: d.gamma as f64,
-                    ddpg_huber_delta: d.huber_delta as f64,
+                    ddpg_learning_rate,
+                    ddpg_gamma,
+                    ddpg_huber_delta,
                 };
                 (u.adam.learning_rate, u.gamma, u.huber_delta, Options::Multitask(options))
             }
@@ -138,6 +140,13 @@ fn dqn_from_proto(
     Ok(dqn)
 }
 
+/// The (rate, gamma, Huber delta) of DDPG's optimisers, which the options of a learner that
+/// trains DDPG beside DQN (dql-transfer, multitask-dql, mfea-dql) write apart from DQN's.
+fn ddpg_rates(ddpg: &DdpgSettings) -> (f64, f64, f64) {
+    let u = &ddpg.update;
+    (u.critic_adam.learning_rate as f64, u.gamma as f64, u.huber_delta as f64)
+}
+
 /// DDPG's options from their message and the (rate, gamma, Huber delta) of its optimisers.
 fn ddpg_from_proto(o: &proto::DdpgOptions, (rate, gamma, delta): (f32, f32, f32)) -> DdpgSettings {
     let mut ddpg = DdpgSettings::default();
@@ -155,7 +164,8 @@ fn ddpg_from_proto(o: &proto::DdpgOptions, (rate, gamma, delta): (f32, f32, f32)
 
 impl From<&HybridSettings> for proto::Learner {
     fn from(h: &HybridSettings) -> Self {
-        let (u, d) = (&h.dqn.update, &h.ddpg.update);
+        let u = &h.dqn.update;
+        let (ddpg_learning_rate, ddpg_gamma, ddpg_huber_delta) = ddpg_rates(&h.ddpg);
         let options = proto::HybridOptions {
             updates_per_generation: h.updates_per_generation,
             memory_per_generation: h.memory_per_generation,
@@ -167,9 +177,9 @@ impl From<&HybridSettings> for proto::Learner {
             dqn: Some(proto::DqnOptions::from(&h.dqn)),
             ddpg: Some(proto::DdpgOptions::from(&h.ddpg)),
             ddpg_memory: h.ddpg_memory as u64,
-            ddpg_learning_rate: d.critic_adam.learning_rate as f64,
-            ddpg_gamma: d.gamma as f64,
-            ddpg_huber_delta: d.huber_delta as f64,
+            ddpg_learning_rate,
+            ddpg_gamma,
+            ddpg_huber_delta,
         };
         proto::Learner {
             memory: h.memory as u64,
